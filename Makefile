@@ -1,0 +1,37 @@
+# One-command entry points. `make run` runs the main job, `make test` the test suite; both install
+# what is missing first (Debian packages for bindgen and plot fonts).
+CARGO ?= cargo
+APT_PACKAGES := libclang-dev pkg-config libfontconfig1-dev fonts-dejavu-core
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+HIL := target/release/hil
+
+.PHONY: deps run test lint bench clean-runs
+
+deps:
+	@missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+		echo "installing:$$missing"; \
+		$(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $$missing; \
+	fi
+	@command -v cargo-nextest >/dev/null 2>&1 || $(CARGO) install --locked cargo-nextest
+
+$(HIL): deps
+	$(CARGO) build --release -p hil-bench --bin hil
+
+run: deps
+	$(CARGO) build --release -p hil-bench --bin hil
+	$(HIL) margin pendulum
+	$(HIL) simulate pendulum
+
+test: deps
+	$(CARGO) nextest run --cargo-profile ci --workspace --no-fail-fast
+
+lint:
+	$(CARGO) fmt --all -- --check
+	$(CARGO) clippy --profile ci --all-targets -- -D warnings
+
+bench: deps
+	$(CARGO) bench -p hil-bench
+
+clean-runs:
+	rm -rf runs

@@ -1,0 +1,11 @@
+//! The `hil` tool's library: scenario set-up, the offline closed loop, the delay-margin search
+//! and the recordings (CSV, plots, JSON summaries).
+
+pub mod margin;
+pub mod offline;
+pub mod plot;
+pub mod setup;
+pub mod simulate;
+
+pub use setup::{Bench, SetupError};
+pub use simulate::{LoopOptions, LoopOutcome, Trajectory};

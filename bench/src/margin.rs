@@ -1,0 +1,325 @@
+//! The delay budget: the analytic delay margin of the design loop and the largest delay the
+//! full nonlinear adaptive loop survives, found by bisection on a small-signal growth rate.
+
+use controller::margin::{delay_margin, DelayMargin, MarginError};
+use controller::place::{place_rows, PlaceError};
+use nalgebra::{DMatrix, DVector};
+use serde::Serialize;
+
+use crate::simulate::{run_loop, LoopOptions};
+use crate::Bench;
+
+/// The stability criterion, as printed in reports.
+pub const CRITERION: &str = "small-signal envelope growth: perturb the equilibrium by margin.perturbation, \
+run the full nonlinear adaptive loop (training and pole placement on) for margin.horizon_s, take the peak \
+normalized |x| per window of 4π/ω_c, fit ln(peak) against time over the last three quarters; stable iff the \
+fitted growth rate is < 0";
+
+/// Why the budget cannot be computed.
+#[derive(Debug, thiserror::Error)]
+pub enum BudgetError {
+    #[error("pole placement on the linearized plant failed: {0}")]
+    Place(#[from] PlaceError),
+    #[error(transparent)]
+    Margin(#[from] MarginError),
+    #[error("the loop is unstable even without delay (growth rate {growth:.3e} /s); no delay budget exists")]
+    UnstableWithoutDelay { growth: f64 },
+    #[error("the loop stayed stable up to {delay} s; no finite maximum delay found")]
+    NoInstability { delay: f64 },
+}
+
+/// The design loop: the plant linearized at the equilibrium and the K placed for it.
+#[derive(Debug, Clone, Serialize)]
+pub struct DesignLoop {
+    /// Row-major A.
+    pub a: Vec<f64>,
+    pub b: Vec<f64>,
+    pub gain: Vec<f64>,
+    #[serde(skip)]
+    pub margin: DelayMargin,
+}
+
+/// Analytic delay margin of u = −K x on the plant linearized at x = 0, u = 0.
+pub fn design_loop(bench: &Bench) -> Result<DesignLoop, BudgetError> {
+    let n = bench.states();
+    let (a, b) = bench.plant.linearize(&vec![0.0; n], &[0.0]);
+    let gain = place_rows(&a, &b, &bench.config.poles)?;
+    let margin = delay_margin(
+        &DMatrix::from_row_slice(n, n, &a),
+        &DVector::from_column_slice(&b),
+        &DVector::from_column_slice(&gain),
+    )?;
+    Ok(DesignLoop { a, b, gain, margin })
+}
+
+/// One small-signal run at a given delay.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Verdict {
+    pub delay_s: f64,
+    /// Fitted growth rate of the envelope (1/s); +inf when the run blew up.
+    pub growth_rate_per_s: f64,
+    pub stable: bool,
+    pub outcome: Outcome,
+}
+
+/// What the small-signal run did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Outcome {
+    /// The envelope decayed (fitted growth < 0).
+    Decayed,
+    /// The envelope grew (fitted growth ≥ 0).
+    Grew,
+    /// The response left the small-signal region (|x| > 100× the perturbation) or diverged.
+    LeftSmallSignal,
+    /// The response decayed to numerical zero.
+    Vanished,
+}
+
+/// Peak normalized |x| per window, and the fitted exponential growth rate.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Envelope {
+    pub window_s: f64,
+    pub peaks: Vec<f64>,
+    pub exploded: bool,
+    pub vanished: bool,
+}
+
+impl Envelope {
+    /// Slope of ln(peak) against time over the last three quarters of the windows.
+    pub fn growth_rate(&self) -> f64 {
+        if self.exploded {
+            return f64::INFINITY;
+        }
+        if self.vanished {
+            return f64::NEG_INFINITY;
+        }
+        let skip = (self.peaks.len() / 4).max(1);
+        let points: Vec<(f64, f64)> = self
+            .peaks
+            .iter()
+            .enumerate()
+            .skip(skip)
+            .map(|(i, p)| ((i as f64 + 0.5) * self.window_s, p.ln()))
+            .collect();
+        if points.len() < 2 {
+            return f64::NAN;
+        }
+        let count = points.len() as f64;
+        let (mt, my) = points
+            .iter()
+            .fold((0.0, 0.0), |(a, b), (t, y)| (a + t / count, b + y / count));
+        let (sty, stt) = points.iter().fold((0.0, 0.0), |(a, b), (t, y)| {
+            (a + (t - mt) * (y - my), b + (t - mt).powi(2))
+        });
+        sty / stt
+    }
+}
+
+/// Growth beyond this multiple of the perturbation leaves the small-signal region: unstable.
+pub const SMALL_SIGNAL_LIMIT: f64 = 100.0;
+
+/// Runs the regulation loop from `initial_state` and tracks its envelope.
+pub fn envelope(
+    bench: &Bench,
+    delay_s: f64,
+    initial_state: &[f64],
+    horizon_s: f64,
+    window_s: f64,
+) -> Envelope {
+    let scale = bench.state_scale();
+    let norm = |x: &[f64]| {
+        x.iter()
+            .zip(&scale)
+            .map(|(v, s)| (v / s).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let start = norm(initial_state);
+    let options = LoopOptions {
+        duration_s: horizon_s,
+        initial_state: initial_state.to_vec(),
+        reference: None,
+        ..LoopOptions::from_bench(bench, delay_s)
+    };
+    let windows = (horizon_s / window_s).floor().max(1.0) as usize;
+    let mut env = Envelope {
+        window_s,
+        peaks: Vec::with_capacity(windows + 1),
+        ..Envelope::default()
+    };
+    let mut current = 0.0f64;
+    let mut window_end = window_s;
+    let mut controller = bench.controller();
+    let outcome = run_loop(bench.plant.as_ref(), controller.as_mut(), &options, |s| {
+        if s.t >= window_end {
+            env.peaks.push(current);
+            current = 0.0;
+            window_end += window_s;
+        }
+        let r = norm(s.x);
+        current = current.max(r);
+        if r.is_nan() || r >= SMALL_SIGNAL_LIMIT * start {
+            env.exploded = true;
+            return false;
+        }
+        if env.peaks.len() >= 2 && r < 1e-9 * start && current < 1e-9 * start {
+            env.vanished = true;
+            return false;
+        }
+        true
+    });
+    env.exploded |= outcome.diverged;
+    env
+}
+
+/// Small-signal verdict at `delay_s`.
+pub fn judge(bench: &Bench, delay_s: f64, window_s: f64) -> Verdict {
+    let m = &bench.scenario.margin;
+    let env = envelope(bench, delay_s, &m.perturbation, m.horizon_s, window_s);
+    let growth = env.growth_rate();
+    let outcome = if env.exploded {
+        Outcome::LeftSmallSignal
+    } else if env.vanished {
+        Outcome::Vanished
+    } else if growth < 0.0 {
+        Outcome::Decayed
+    } else {
+        Outcome::Grew
+    };
+    Verdict {
+        delay_s,
+        growth_rate_per_s: growth,
+        stable: matches!(outcome, Outcome::Decayed | Outcome::Vanished),
+        outcome,
+    }
+}
+
+/// Judges several delays at once, one thread each.
+pub fn judge_all(bench: &Bench, delays: &[f64], window_s: f64) -> Vec<Verdict> {
+    let forks: Vec<Bench> = delays.iter().skip(1).map(|_| bench.fork()).collect();
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = forks
+            .into_iter()
+            .zip(delays.iter().skip(1))
+            .map(|(fork, &delay)| scope.spawn(move || judge(&fork, delay, window_s)))
+            .collect();
+        let mut verdicts = vec![judge(bench, delays[0], window_s)];
+        verdicts.extend(
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("margin worker panicked")),
+        );
+        verdicts
+    })
+}
+
+/// Everything `hil margin` reports.
+#[derive(Debug, Clone, Serialize)]
+pub struct Budget {
+    pub scenario: String,
+    pub analytic_delay_margin_s: Option<f64>,
+    pub crossover_rad_s: Option<f64>,
+    pub phase_margin_rad: Option<f64>,
+    pub design_gain: Vec<f64>,
+    /// Largest delay judged stable by the simulation (lower end of the final bracket).
+    pub simulated_max_delay_s: f64,
+    /// Smallest delay judged unstable (upper end of the final bracket).
+    pub simulated_first_unstable_s: f64,
+    pub period_s: f64,
+    /// Zero-order-hold share, h/2.
+    pub sampling_delay_s: f64,
+    pub criterion: &'static str,
+    pub window_s: f64,
+    pub horizon_s: f64,
+    pub thesis_stable_s: Option<f64>,
+    pub thesis_unstable_s: Option<f64>,
+    /// Whether the simulated maximum lies in the thesis's [stable, unstable) bracket.
+    pub within_thesis_bracket: Option<bool>,
+    pub evaluations: Vec<Verdict>,
+}
+
+/// The window of the envelope: two periods of the design loop's crossover oscillation.
+pub fn window_for(design: &DesignLoop, horizon_s: f64) -> f64 {
+    let omega = design.margin.critical.map_or(1.0, |c| c.omega_rad_s);
+    (4.0 * std::f64::consts::PI / omega).clamp(0.5, horizon_s / 8.0)
+}
+
+/// Analytic margin plus bisection of the simulated maximum delay to `margin.tolerance_s`.
+pub fn budget(bench: &Bench) -> Result<Budget, BudgetError> {
+    let design = design_loop(bench)?;
+    let m = &bench.scenario.margin;
+    let window = window_for(&design, m.horizon_s);
+    let mut evaluations = Vec::new();
+    let (mut lo, mut hi) = (0.0, m.search_max_s);
+    let first = judge_all(bench, &[lo, hi], window);
+    evaluations.extend_from_slice(&first);
+    if !first[0].stable {
+        return Err(BudgetError::UnstableWithoutDelay {
+            growth: first[0].growth_rate_per_s,
+        });
+    }
+    let mut hi_stable = first[1].stable;
+    while hi_stable {
+        lo = hi;
+        hi *= 2.0;
+        if hi > 64.0 * m.search_max_s {
+            return Err(BudgetError::NoInstability { delay: lo });
+        }
+        let v = judge(bench, hi, window);
+        evaluations.push(v);
+        hi_stable = v.stable;
+    }
+    // Two probes per round on two cores: the bracket shrinks threefold each round.
+    let probes = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .clamp(1, 2);
+    while hi - lo > m.tolerance_s {
+        let delays: Vec<f64> = (1..=probes)
+            .map(|i| lo + (hi - lo) * i as f64 / (probes + 1) as f64)
+            .collect();
+        let verdicts = judge_all(bench, &delays, window);
+        evaluations.extend_from_slice(&verdicts);
+        let (mut new_lo, mut new_hi) = (lo, hi);
+        for v in &verdicts {
+            if v.stable {
+                new_lo = new_lo.max(v.delay_s);
+            } else {
+                new_hi = new_hi.min(v.delay_s);
+            }
+        }
+        if new_lo >= new_hi {
+            // Non-monotone verdicts: keep the lowest unstable probe as the edge.
+            new_lo = verdicts
+                .iter()
+                .filter(|v| v.stable && v.delay_s < new_hi)
+                .map(|v| v.delay_s)
+                .fold(lo, f64::max);
+        }
+        lo = new_lo;
+        hi = new_hi;
+    }
+    let critical = design.margin.critical;
+    let within = match (m.thesis_stable_s, m.thesis_unstable_s) {
+        (Some(s), Some(u)) => Some(lo >= s && lo < u),
+        _ => None,
+    };
+    Ok(Budget {
+        scenario: bench.scenario.name.clone(),
+        analytic_delay_margin_s: critical.map(|c| c.delay_margin_s),
+        crossover_rad_s: critical.map(|c| c.omega_rad_s),
+        phase_margin_rad: critical.map(|c| c.phase_margin_rad),
+        design_gain: design.gain,
+        simulated_max_delay_s: lo,
+        simulated_first_unstable_s: hi,
+        period_s: bench.scenario.run.period_s,
+        sampling_delay_s: bench.scenario.run.period_s / 2.0,
+        criterion: CRITERION,
+        window_s: window,
+        horizon_s: m.horizon_s,
+        thesis_stable_s: m.thesis_stable_s,
+        thesis_unstable_s: m.thesis_unstable_s,
+        within_thesis_bracket: within,
+        evaluations,
+    })
+}

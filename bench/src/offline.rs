@@ -1,0 +1,212 @@
+//! `hil simulate`: one offline closed-loop run, its recordings and its summary.
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::plot::{self, Panel};
+use crate::simulate::{record, LoopOptions, Trajectory};
+use crate::Bench;
+
+/// What a run achieved, as `summary.json` and `--json` give it.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub scenario: String,
+    pub delay_s: f64,
+    pub period_s: f64,
+    pub duration_s: f64,
+    pub samples: u64,
+    pub diverged: bool,
+    pub state_names: Vec<String>,
+    pub initial_state: Vec<f64>,
+    pub final_state: Vec<f64>,
+    /// max |x_j| over the last second of the run.
+    pub last_second_max_abs: Vec<f64>,
+    /// Earliest time after which |x_j| stays below 1e-3 for every state (regulation only).
+    pub settled_1e3_s: Option<f64>,
+    /// RMS position-tracking error over the scenario's window (tracking only).
+    pub tracking_rms_error: Option<f64>,
+    pub tracking_window_s: Option<[f64; 2]>,
+    pub trainings: u64,
+    pub placements: u64,
+    pub placement_failures: u64,
+    pub held_commands: u64,
+    pub final_gain: Vec<f64>,
+    pub initial_w: Vec<Vec<Vec<f64>>>,
+    pub final_w: Vec<Vec<Vec<f64>>>,
+    pub files: Vec<String>,
+}
+
+/// Computes the summary of a recorded run.
+pub fn summarize(bench: &Bench, options: &LoopOptions, traj: &Trajectory) -> Summary {
+    let names: Vec<String> = bench
+        .plant
+        .state_names()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let t: Vec<f64> = traj.column("t").map(Iterator::collect).unwrap_or_default();
+    let end = t.last().copied().unwrap_or(0.0);
+    let state =
+        |name: &str| -> Vec<f64> { traj.column(name).map(Iterator::collect).unwrap_or_default() };
+    let states: Vec<Vec<f64>> = names.iter().map(|n| state(n)).collect();
+    let last_second_max_abs = states
+        .iter()
+        .map(|v| {
+            v.iter()
+                .zip(&t)
+                .filter(|(_, t)| **t >= end - 1.0)
+                .fold(0.0f64, |m, (x, _)| m.max(x.abs()))
+        })
+        .collect();
+    let settled_1e3_s = if options.reference.is_none() {
+        let last_out = (0..t.len())
+            .rev()
+            .find(|&i| states.iter().any(|v| v[i].abs() >= 1e-3));
+        match last_out {
+            None => Some(0.0),
+            Some(i) if i + 1 < t.len() => Some(t[i + 1]),
+            Some(_) => None,
+        }
+    } else {
+        None
+    };
+    let window = bench
+        .scenario
+        .reference
+        .as_ref()
+        .and_then(|r| r.error_window_s);
+    let tracking_rms_error = options.reference.map(|r| {
+        let pos = state(&names[r.position]);
+        let reference = state(&format!("{}_ref", names[r.position]));
+        let [from, to] = window.unwrap_or([0.0, end]);
+        let (sum, count) = pos
+            .iter()
+            .zip(&reference)
+            .zip(&t)
+            .filter(|(_, t)| **t >= from && **t <= to)
+            .fold((0.0, 0usize), |(s, c), ((p, r), _)| {
+                (s + (p - r).powi(2), c + 1)
+            });
+        (sum / count.max(1) as f64).sqrt()
+    });
+    let final_state = states
+        .iter()
+        .map(|v| v.last().copied().unwrap_or(f64::NAN))
+        .collect();
+    Summary {
+        scenario: bench.scenario.name.clone(),
+        delay_s: options.delay_s,
+        period_s: options.period_s,
+        duration_s: options.duration_s,
+        samples: traj.rows() as u64,
+        diverged: false,
+        state_names: names,
+        initial_state: options.initial_state.clone(),
+        final_state,
+        last_second_max_abs,
+        settled_1e3_s,
+        tracking_rms_error,
+        tracking_window_s: options.reference.map(|_| window.unwrap_or([0.0, end])),
+        trainings: 0,
+        placements: 0,
+        placement_failures: 0,
+        held_commands: 0,
+        final_gain: Vec::new(),
+        initial_w: bench.config.initial_w.clone(),
+        final_w: Vec::new(),
+        files: Vec::new(),
+    }
+}
+
+/// Why the outputs could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    #[error("cannot write {path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+}
+
+fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
+    move |source| OutputError::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+/// Runs the scenario offline and writes trajectory.csv, trajectory.svg/.png and summary.json.
+/// A plot that cannot be drawn (e.g. no fonts) is reported in `warnings`, not fatal.
+pub fn simulate(
+    bench: &Bench,
+    options: &LoopOptions,
+    out: &Path,
+) -> Result<(Summary, Vec<String>), OutputError> {
+    std::fs::create_dir_all(out).map_err(io_error(out))?;
+    let (traj, outcome, controller) = record(bench, options);
+    let mut summary = summarize(bench, options, &traj);
+    let stats = controller.stats();
+    summary.diverged = outcome.diverged;
+    summary.trainings = stats.trainings;
+    summary.placements = stats.placements;
+    summary.placement_failures = stats.placement_failures;
+    summary.held_commands = outcome.held_commands;
+    summary.final_gain = controller.gain().to_vec();
+    summary.final_w = controller.weights();
+    let csv = out.join("trajectory.csv");
+    let mut file = std::io::BufWriter::new(std::fs::File::create(&csv).map_err(io_error(&csv))?);
+    traj.write_csv(&mut file).map_err(io_error(&csv))?;
+    std::io::Write::flush(&mut file).map_err(io_error(&csv))?;
+    summary.files.push(csv.display().to_string());
+    let mut warnings = Vec::new();
+    let names = bench.plant.state_names();
+    let tracking = options.reference.is_some();
+    let mut panels: Vec<Panel<'_>> = names
+        .iter()
+        .map(|n| Panel {
+            title: n.to_string(),
+            solid: n,
+            dashed: tracking.then(|| format!("{n}_ref")),
+        })
+        .collect();
+    panels.push(Panel {
+        title: "u (applied dashed)".into(),
+        solid: "u",
+        dashed: Some("u_applied".into()),
+    });
+    let title = format!("{}: delay {:.4} s", bench.scenario.name, options.delay_s);
+    match plot::trajectory(out, "trajectory", &title, &traj, &panels) {
+        Ok(files) => summary.files.extend(files),
+        Err(e) => warnings.push(e.to_string()),
+    }
+    let json = out.join("summary.json");
+    let text = serde_json::to_string_pretty(&summary).expect("summary serializes");
+    std::fs::write(&json, text + "\n").map_err(io_error(&json))?;
+    summary.files.push(json.display().to_string());
+    Ok((summary, warnings))
+}
+
+/// `runs/<prefix>-<UTC timestamp>` under the current directory.
+pub fn default_out_dir(prefix: &str) -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    PathBuf::from("runs").join(format!(
+        "{prefix}-{year:04}{month:02}{day:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    ))
+}

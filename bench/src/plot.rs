@@ -1,0 +1,130 @@
+//! Trajectory plots like thesis Fig. 2-7 and 3-8, as SVG and PNG (plotters).
+
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::simulate::Trajectory;
+
+/// Why a plot could not be drawn.
+#[derive(Debug, thiserror::Error)]
+#[error("plot {path}: {message}")]
+pub struct PlotError {
+    pub path: String,
+    pub message: String,
+}
+
+/// One panel: a title and the columns drawn in it (solid first, dashed after).
+pub struct Panel<'a> {
+    pub title: String,
+    pub solid: &'a str,
+    pub dashed: Option<String>,
+}
+
+fn series(traj: &Trajectory, column: &str) -> Vec<(f64, f64)> {
+    match (traj.column("t"), traj.column(column)) {
+        (Some(t), Some(v)) => t.zip(v).filter(|(_, v)| v.is_finite()).collect(),
+        _ => Vec::new(),
+    }
+}
+
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    traj: &Trajectory,
+    panels: &[Panel<'_>],
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let root = root
+        .titled(title, ("sans-serif", 22))
+        .map_err(|e| e.to_string())?;
+    let areas = root.split_evenly((panels.len(), 1));
+    for (area, panel) in areas.iter().zip(panels) {
+        let solid = series(traj, panel.solid);
+        let dashed = panel
+            .dashed
+            .as_deref()
+            .map(|c| series(traj, c))
+            .unwrap_or_default();
+        let (t0, t1) = solid
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (t, _)| {
+                (a.min(*t), b.max(*t))
+            });
+        let (lo, hi) = solid
+            .iter()
+            .chain(&dashed)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (_, v)| {
+                (a.min(*v), b.max(*v))
+            });
+        if t0.partial_cmp(&t1) != Some(std::cmp::Ordering::Less) || !lo.is_finite() {
+            continue;
+        }
+        let pad = ((hi - lo) * 0.08).max(1e-9);
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, ("sans-serif", 16))
+            .margin(8)
+            .x_label_area_size(28)
+            .y_label_area_size(60)
+            .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("t (s)")
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        chart
+            .draw_series(LineSeries::new(solid, &BLUE))
+            .map_err(|e| e.to_string())?;
+        if !dashed.is_empty() {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    dashed,
+                    6,
+                    4,
+                    ShapeStyle::from(&RED).stroke_width(1),
+                ))
+                .map_err(|e| e.to_string())?;
+        }
+    }
+    root.present().map_err(|e| e.to_string())
+}
+
+/// Writes `<stem>.svg` and `<stem>.png` with one panel per entry of `panels`.
+pub fn trajectory(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    traj: &Trajectory,
+    panels: &[Panel<'_>],
+) -> Result<Vec<String>, PlotError> {
+    let height = 220 * panels.len() as u32 + 40;
+    let svg = dir.join(format!("{stem}.svg"));
+    let png = dir.join(format!("{stem}.png"));
+    draw(
+        SVGBackend::new(&svg, (900, height)).into_drawing_area(),
+        title,
+        traj,
+        panels,
+    )
+    .map_err(|message| PlotError {
+        path: svg.display().to_string(),
+        message,
+    })?;
+    draw(
+        BitMapBackend::new(&png, (900, height)).into_drawing_area(),
+        title,
+        traj,
+        panels,
+    )
+    .map_err(|message| PlotError {
+        path: png.display().to_string(),
+        message,
+    })?;
+    Ok(vec![svg.display().to_string(), png.display().to_string()])
+}

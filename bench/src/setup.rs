@@ -1,0 +1,239 @@
+//! Turns a [`Scenario`] into a plant, the controller's initial model and its configuration.
+
+use controller::adapt::{ControlLaw, ControllerConfig, TrainInput};
+use controller::identify::{self, IdentifyError, Kinematic, RuleFitRows};
+use controller::place::DesiredPoles;
+use controller::train::{StepWeighting, TrainConfig};
+use controller::FuzzyGrid;
+use hil_common::scenario::{
+    ExcitationSpec, InitialSpec, PlantSpec, Scenario, StepWeightingSpec, TrainInputSpec,
+};
+use plant_sim::{MassSpringDamper, Pendulum, PhysicalParameters, Plant};
+
+/// Why a scenario cannot be set up.
+#[derive(Debug, thiserror::Error)]
+pub enum SetupError {
+    #[error(transparent)]
+    Scenario(#[from] hil_common::ScenarioError),
+    #[error("{scenario}: least-squares initialization failed: {source}")]
+    Identify {
+        scenario: String,
+        source: IdentifyError,
+    },
+    #[error("{scenario}: bad operating points: {source}")]
+    Grid {
+        scenario: String,
+        source: controller::fuzzy::GridError,
+    },
+    #[error("{scenario}: controller: {source}")]
+    Controller {
+        scenario: String,
+        source: controller::adapt::BuildError,
+    },
+}
+
+/// Where W(0) came from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum InitialSource {
+    Table,
+    /// Least squares, with each rule's fit and the number of excitation samples used.
+    LeastSquares {
+        fits: Vec<RuleFitRows>,
+        samples: usize,
+    },
+}
+
+/// A scenario made concrete: plant, W(0), controller configuration.
+pub struct Bench {
+    pub scenario: Scenario,
+    pub plant: Box<dyn Plant>,
+    pub config: ControllerConfig,
+    pub initial: InitialSource,
+}
+
+/// Builds the scenario's plant.
+pub fn plant(spec: &PlantSpec) -> Box<dyn Plant> {
+    match spec {
+        PlantSpec::Pendulum(p) => {
+            let base = match (&p.physical, p.a, p.b) {
+                (Some(ph), _, _) => Pendulum::from_physical(&PhysicalParameters {
+                    m0: ph.m0,
+                    m1: ph.m1,
+                    r1: ph.r1,
+                    r2: ph.r2,
+                    l: ph.l,
+                    i1: ph.i1,
+                    i2: ph.i2,
+                    e: ph.e.unwrap_or(-ph.r2 / ph.r1),
+                    g: ph.g,
+                }),
+                (None, Some(a), Some(b)) => Pendulum {
+                    a,
+                    b,
+                    c: 0.0,
+                    u_max: None,
+                },
+                _ => unreachable!("validated by Scenario::parse"),
+            };
+            Box::new(Pendulum {
+                c: p.friction,
+                u_max: p.u_max,
+                ..base
+            })
+        }
+        PlantSpec::Msd(m) => Box::new(MassSpringDamper {
+            damping_cubic: m.damping_cubic,
+            stiffness: m.stiffness,
+            stiffness_cubic: m.stiffness_cubic,
+        }),
+    }
+}
+
+/// Open-loop excitation u = A sin(ωt) sampled every period: (x, u, ẋ) rows for eq. (6)-(7).
+pub fn excite(
+    plant: &dyn Plant,
+    spec: &ExcitationSpec,
+    period_s: f64,
+    substeps: u32,
+) -> Vec<(Vec<f64>, f64, Vec<f64>)> {
+    let ExcitationSpec {
+        amplitude,
+        omega_rad_s: omega,
+        duration_s,
+        initial_state,
+        state_bound,
+    } = spec;
+    let mut rk = plant_sim::Rk4::new(substeps);
+    let mut x = initial_state.clone();
+    let mut xdot = vec![0.0; x.len()];
+    let steps = (duration_s / period_s).round() as usize;
+    let mut data = Vec::with_capacity(steps + 1);
+    for k in 0..=steps {
+        let t = k as f64 * period_s;
+        let out_of_bounds = state_bound.iter().zip(&x).any(|(b, v)| v.abs() > *b);
+        if out_of_bounds || !x.iter().all(|v| v.is_finite()) {
+            break;
+        }
+        let u = amplitude * (omega * t).sin();
+        plant.derivatives(t, &x, &[u], &mut xdot);
+        data.push((x.clone(), u, xdot.clone()));
+        rk.advance(plant, t, &mut x, &[u], period_s);
+    }
+    data
+}
+
+impl Bench {
+    pub fn load(name_or_path: &str) -> Result<Self, SetupError> {
+        Self::new(Scenario::load(name_or_path)?)
+    }
+
+    pub fn new(scenario: Scenario) -> Result<Self, SetupError> {
+        let plant = plant(&scenario.plant);
+        let c = &scenario.controller;
+        let kinematic: Vec<Kinematic> = c
+            .kinematic
+            .iter()
+            .map(|&[row, state]| Kinematic { row, state })
+            .collect();
+        let (initial_w, initial) = match &c.initial {
+            InitialSpec::Table(table) => (table.clone(), InitialSource::Table),
+            InitialSpec::LeastSquares(e) => {
+                let grid = FuzzyGrid::new(c.operating_points.clone()).map_err(|source| {
+                    SetupError::Grid {
+                        scenario: scenario.source.clone(),
+                        source,
+                    }
+                })?;
+                let data = excite(
+                    plant.as_ref(),
+                    e,
+                    scenario.run.period_s,
+                    scenario.run.substeps,
+                );
+                let fits =
+                    identify::least_squares_rows(&grid, &data, &kinematic).map_err(|source| {
+                        SetupError::Identify {
+                            scenario: scenario.source.clone(),
+                            source,
+                        }
+                    })?;
+                (
+                    fits.iter().map(|f| f.w.clone()).collect(),
+                    InitialSource::LeastSquares {
+                        fits,
+                        samples: data.len(),
+                    },
+                )
+            }
+        };
+        let config = ControllerConfig {
+            operating_points: c.operating_points.clone(),
+            initial_w,
+            kinematic,
+            poles: DesiredPoles {
+                real: c.poles.clone(),
+                pairs: c.pole_pairs.iter().map(|p| (p[0], p[1])).collect(),
+            },
+            train: TrainConfig {
+                e2: c.e2,
+                max_iterations: c.max_iterations,
+                weighting: match c.step_weighting {
+                    StepWeightingSpec::Uniform => StepWeighting::Uniform,
+                    StepWeightingSpec::Membership => StepWeighting::Membership,
+                },
+            },
+            threshold: c.threshold,
+            train_every: c.train_every,
+            adapt: c.adapt,
+            train_input: match c.train_input {
+                TrainInputSpec::Applied => TrainInput::Applied,
+                TrainInputSpec::Commanded => TrainInput::Commanded,
+            },
+            law: if scenario.reference.is_some() {
+                ControlLaw::Tracking
+            } else {
+                ControlLaw::Regulation
+            },
+            u_limit: c.u_limit,
+        };
+        controller::adapt::build(&config).map_err(|source| SetupError::Controller {
+            scenario: scenario.source.clone(),
+            source,
+        })?;
+        Ok(Self {
+            scenario,
+            plant,
+            config,
+            initial,
+        })
+    }
+
+    /// An independent copy (own plant instance) for another thread; W(0) is not re-identified.
+    pub fn fork(&self) -> Self {
+        Self {
+            scenario: self.scenario.clone(),
+            plant: plant(&self.scenario.plant),
+            config: self.config.clone(),
+            initial: self.initial.clone(),
+        }
+    }
+
+    /// A fresh controller in its initial state.
+    pub fn controller(&self) -> Box<dyn controller::LoopController> {
+        controller::adapt::build(&self.config).expect("configuration was checked in Bench::new")
+    }
+
+    pub fn states(&self) -> usize {
+        self.plant.states()
+    }
+
+    /// Scale of each state for envelope norms: the largest operating point magnitude.
+    pub fn state_scale(&self) -> Vec<f64> {
+        self.config
+            .operating_points
+            .iter()
+            .map(|axis| axis.iter().fold(0.0f64, |m, p| m.max(p.abs())))
+            .map(|s| if s > 0.0 { s } else { 1.0 })
+            .collect()
+    }
+}

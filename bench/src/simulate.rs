@@ -1,0 +1,261 @@
+//! The offline closed loop: plant, zero-order hold at period h, a transport delay on u and the
+//! adaptive controller, all in one process.
+
+use std::collections::VecDeque;
+
+use controller::adapt::Observation;
+use controller::LoopController;
+use hil_common::scenario::ReferenceSpec;
+use plant_sim::{Plant, Rk4, MAX_STATES};
+
+use crate::Bench;
+
+/// r(t) on one state and ṙ on another: x_r and ẋ_r.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reference {
+    pub amplitude: f64,
+    pub omega: f64,
+    pub position: usize,
+    pub velocity: usize,
+}
+
+impl Reference {
+    pub fn from_spec(spec: &ReferenceSpec) -> Self {
+        Self {
+            amplitude: spec.amplitude,
+            omega: spec.omega_rad_s,
+            position: spec.position_state,
+            velocity: spec.velocity_state,
+        }
+    }
+
+    /// Writes x_r(t) and ẋ_r(t).
+    pub fn at(&self, t: f64, x_ref: &mut [f64], xdot_ref: &mut [f64]) {
+        let (a, w) = (self.amplitude, self.omega);
+        let (s, c) = (w * t).sin_cos();
+        x_ref[self.position] = a * s;
+        x_ref[self.velocity] = a * w * c;
+        xdot_ref[self.position] = a * w * c;
+        xdot_ref[self.velocity] = -a * w * w * s;
+    }
+}
+
+/// How to run the loop.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopOptions {
+    pub period_s: f64,
+    pub duration_s: f64,
+    pub initial_state: Vec<f64>,
+    /// Transport delay on the command (the thesis's "Transport Delay" block).
+    pub delay_s: f64,
+    pub reference: Option<Reference>,
+    pub substeps: u32,
+    /// |x_j| beyond this ends the run as diverged.
+    pub divergence_bound: f64,
+}
+
+impl LoopOptions {
+    /// The scenario's own run settings with the given delay.
+    pub fn from_bench(bench: &Bench, delay_s: f64) -> Self {
+        let s = &bench.scenario;
+        Self {
+            period_s: s.run.period_s,
+            duration_s: s.run.duration_s,
+            initial_state: s.run.initial_state.clone(),
+            delay_s,
+            reference: s.reference.as_ref().map(Reference::from_spec),
+            substeps: s.run.substeps,
+            divergence_bound: 1e6,
+        }
+    }
+}
+
+/// One sample of the loop as an observer sees it.
+#[derive(Clone, Copy)]
+pub struct Sample<'a> {
+    pub t: f64,
+    pub x: &'a [f64],
+    pub x_ref: &'a [f64],
+    pub command: f64,
+    pub applied: f64,
+    pub controller: &'a dyn LoopController,
+}
+
+/// How the run ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopOutcome {
+    pub samples: u64,
+    pub diverged: bool,
+    /// Samples whose command was rejected (held the last good one).
+    pub held_commands: u64,
+    pub final_time: f64,
+}
+
+/// Runs the closed loop, calling `observe` at every sample. The loop itself allocates only the
+/// delay line, once, before the first sample.
+pub fn run_loop(
+    plant: &dyn Plant,
+    controller: &mut dyn LoopController,
+    options: &LoopOptions,
+    mut observe: impl FnMut(&Sample<'_>) -> bool,
+) -> LoopOutcome {
+    let n = plant.states();
+    let h = options.period_s;
+    let steps = (options.duration_s / h).round() as u64;
+    let mut x = [0.0; MAX_STATES];
+    x[..n].copy_from_slice(&options.initial_state);
+    let mut xdot = [0.0; MAX_STATES];
+    let (mut x_ref, mut xdot_ref) = ([0.0; MAX_STATES], [0.0; MAX_STATES]);
+    let mut rk = Rk4::new(options.substeps);
+    let capacity = (options.delay_s / h).ceil() as usize + 4;
+    let mut delay_line: VecDeque<(f64, f64)> = VecDeque::with_capacity(capacity);
+    let mut applied = 0.0;
+    let mut held_commands = 0;
+    let mut last_good = 0.0;
+    let mut diverged = false;
+    let mut k = 0;
+    while k <= steps {
+        let t = k as f64 * h;
+        plant.derivatives(t, &x[..n], &[applied], &mut xdot[..n]);
+        if let Some(r) = &options.reference {
+            r.at(t, &mut x_ref[..n], &mut xdot_ref[..n]);
+        }
+        let obs = Observation {
+            x: &x[..n],
+            xdot: &xdot[..n],
+            u_applied: applied,
+            x_ref: &x_ref[..n],
+            xdot_ref: &xdot_ref[..n],
+        };
+        let command = match controller.step(&obs) {
+            Ok(u) => {
+                last_good = u;
+                u
+            }
+            Err(_) => {
+                held_commands += 1;
+                last_good
+            }
+        };
+        let keep_going = observe(&Sample {
+            t,
+            x: &x[..n],
+            x_ref: &x_ref[..n],
+            command,
+            applied,
+            controller: &*controller,
+        });
+        if !keep_going || k == steps {
+            break;
+        }
+        if delay_line.len() == delay_line.capacity() {
+            delay_line.pop_front();
+        }
+        delay_line.push_back((t + options.delay_s, command));
+        let end = (k + 1) as f64 * h;
+        let mut from = t;
+        while let Some(&(effective, u)) = delay_line.front() {
+            if effective > end - 1e-12 * h {
+                break;
+            }
+            if effective > from {
+                rk.advance(plant, from, &mut x[..n], &[applied], effective - from);
+                from = effective;
+            }
+            applied = u;
+            delay_line.pop_front();
+        }
+        rk.advance(plant, from, &mut x[..n], &[applied], end - from);
+        k += 1;
+        if x[..n]
+            .iter()
+            .any(|v| !v.is_finite() || v.abs() > options.divergence_bound)
+        {
+            diverged = true;
+            break;
+        }
+    }
+    LoopOutcome {
+        samples: k + 1,
+        diverged,
+        held_commands,
+        final_time: k as f64 * h,
+    }
+}
+
+/// A recorded run: one row per sample.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Trajectory {
+    pub columns: Vec<String>,
+    /// Row-major values, `columns.len()` per row.
+    pub values: Vec<f64>,
+}
+
+impl Trajectory {
+    pub fn rows(&self) -> usize {
+        if self.columns.is_empty() {
+            0
+        } else {
+            self.values.len() / self.columns.len()
+        }
+    }
+
+    pub fn column(&self, name: &str) -> Option<impl Iterator<Item = f64> + '_> {
+        let width = self.columns.len();
+        let index = self.columns.iter().position(|c| c == name)?;
+        Some(self.values.iter().skip(index).step_by(width).copied())
+    }
+
+    /// Writes the CSV (header, then one line per sample).
+    pub fn write_csv(&self, out: &mut impl std::io::Write) -> std::io::Result<()> {
+        writeln!(out, "{}", self.columns.join(","))?;
+        for row in self.values.chunks(self.columns.len()) {
+            let mut first = true;
+            for v in row {
+                if !first {
+                    out.write_all(b",")?;
+                }
+                first = false;
+                write!(out, "{v}")?;
+            }
+            out.write_all(b"\n")?;
+        }
+        Ok(())
+    }
+}
+
+/// Runs the scenario's loop and records time, states, reference, u, applied u, μ_i, K and ‖ε‖.
+pub fn record(
+    bench: &Bench,
+    options: &LoopOptions,
+) -> (Trajectory, LoopOutcome, Box<dyn LoopController>) {
+    let mut controller = bench.controller();
+    let names = bench.plant.state_names();
+    let mut columns = vec!["t".to_owned()];
+    columns.extend(names.iter().map(|s| s.to_string()));
+    if options.reference.is_some() {
+        columns.extend(names.iter().map(|s| format!("{s}_ref")));
+    }
+    columns.push("u".into());
+    columns.push("u_applied".into());
+    columns.extend((1..=controller.rules()).map(|i| format!("mu_{i}")));
+    columns.extend((1..=controller.states()).map(|j| format!("k_{j}")));
+    columns.push("model_error".into());
+    let rows = (options.duration_s / options.period_s).round() as usize + 1;
+    let mut values = Vec::with_capacity(rows * columns.len());
+    let tracking = options.reference.is_some();
+    let outcome = run_loop(bench.plant.as_ref(), controller.as_mut(), options, |s| {
+        values.push(s.t);
+        values.extend_from_slice(s.x);
+        if tracking {
+            values.extend_from_slice(s.x_ref);
+        }
+        values.push(s.command);
+        values.push(s.applied);
+        values.extend_from_slice(s.controller.mu());
+        values.extend_from_slice(s.controller.gain());
+        values.push(s.controller.model_error());
+        true
+    });
+    (Trajectory { columns, values }, outcome, controller)
+}

@@ -1,0 +1,514 @@
+//! Scenario files: plant, controller, run and margin-search settings, read from TOML.
+//!
+//! Built-in names (`pendulum`, `msd`) resolve to the files shipped in `scenarios/`; anything else
+//! is a path. Unknown keys are errors, and every error names the file, the key and what was
+//! expected.
+
+use std::path::Path;
+
+use serde::Deserialize;
+
+/// Built-in scenarios: name and file text (the shipped `scenarios/*.toml`).
+pub const BUILTINS: &[(&str, &str)] = &[
+    ("pendulum", include_str!("../../scenarios/pendulum.toml")),
+    (
+        "pendulum-ls",
+        include_str!("../../scenarios/pendulum-ls.toml"),
+    ),
+    ("msd", include_str!("../../scenarios/msd.toml")),
+];
+
+/// Why a scenario cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("scenario `{name}` is neither a built-in ({builtins}) nor a readable file: {source}")]
+    NotFound {
+        name: String,
+        builtins: String,
+        source: std::io::Error,
+    },
+    #[error("{file}: {message}")]
+    Parse { file: String, message: String },
+    #[error("{file}: key `{key}`: expected {expected}")]
+    Invalid {
+        file: String,
+        key: &'static str,
+        expected: String,
+    },
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    pub plant: PlantSpec,
+    pub controller: ControllerSpec,
+    pub run: RunSpec,
+    #[serde(default)]
+    pub reference: Option<ReferenceSpec>,
+    pub margin: MarginSpec,
+    /// Where the scenario came from, for messages.
+    #[serde(skip)]
+    pub source: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(tag = "model", rename_all = "kebab-case")]
+pub enum PlantSpec {
+    /// θ̈ = a sin θ − c θ̇ + b sat(u), eq. (21)-(22).
+    Pendulum(PendulumSpec),
+    /// ẍ = −c3 ẋ³ − k1 x − k3 x³ + u, Example 1.
+    Msd(MsdSpec),
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PendulumSpec {
+    /// Gravity term a (s⁻²) of eq. (22); give a and b, or `physical`.
+    pub a: Option<f64>,
+    /// Input gain b of eq. (22).
+    pub b: Option<f64>,
+    /// Eq. (21) parameters instead of a and b.
+    pub physical: Option<PhysicalSpec>,
+    /// Viscous friction c (s⁻¹).
+    #[serde(default)]
+    pub friction: f64,
+    /// Input saturation |u| ≤ u_max.
+    pub u_max: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicalSpec {
+    pub m0: f64,
+    pub m1: f64,
+    pub r1: f64,
+    pub r2: f64,
+    pub l: f64,
+    pub i1: f64,
+    pub i2: f64,
+    /// Defaults to −r2/r1.
+    pub e: Option<f64>,
+    #[serde(default = "default_g")]
+    pub g: f64,
+}
+
+fn default_g() -> f64 {
+    9.8
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MsdSpec {
+    #[serde(default = "msd_c3")]
+    pub damping_cubic: f64,
+    #[serde(default = "msd_k1")]
+    pub stiffness: f64,
+    #[serde(default = "msd_k3")]
+    pub stiffness_cubic: f64,
+}
+
+fn msd_c3() -> f64 {
+    0.1
+}
+fn msd_k1() -> f64 {
+    0.02
+}
+fn msd_k3() -> f64 {
+    0.67
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerSpec {
+    /// Desired real closed-loop poles.
+    pub poles: Vec<f64>,
+    /// Complex-conjugate pole pairs as [re, im].
+    #[serde(default)]
+    pub pole_pairs: Vec<[f64; 2]>,
+    /// Nominal operating points, one list per state (premise variables are the states).
+    pub operating_points: Vec<Vec<f64>>,
+    /// Known derivative-chain rows as [row, state]: ẋ_row = x_state exactly.
+    #[serde(default)]
+    pub kinematic: Vec<[usize; 2]>,
+    pub initial: InitialSpec,
+    /// Retrain when ‖ε‖ exceeds this.
+    #[serde(default)]
+    pub threshold: f64,
+    /// Retraining period in samples (the pulse generator).
+    #[serde(default = "one")]
+    pub train_every: u32,
+    /// Relative-change threshold e2 of the training iteration.
+    #[serde(default = "default_e2")]
+    pub e2: f64,
+    #[serde(default = "default_iterations")]
+    pub max_iterations: usize,
+    #[serde(default)]
+    pub step_weighting: StepWeightingSpec,
+    #[serde(default)]
+    pub train_input: TrainInputSpec,
+    /// False freezes W(0).
+    #[serde(default = "yes")]
+    pub adapt: bool,
+    /// Command limit |u| ≤ u_limit.
+    pub u_limit: Option<f64>,
+}
+
+fn one() -> u32 {
+    1
+}
+fn yes() -> bool {
+    true
+}
+fn default_e2() -> f64 {
+    1e-6
+}
+fn default_iterations() -> usize {
+    4
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StepWeightingSpec {
+    #[default]
+    Uniform,
+    Membership,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TrainInputSpec {
+    #[default]
+    Applied,
+    Commanded,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields)]
+pub enum InitialSpec {
+    /// W_i(0) per rule, rows as in Table 3-1 (n rows of Aᵀ, then Bᵀ).
+    Table(Vec<Vec<Vec<f64>>>),
+    /// μ-weighted least squares from an open-loop excitation of the plant.
+    LeastSquares(ExcitationSpec),
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExcitationSpec {
+    /// u(t) = amplitude · sin(omega t).
+    pub amplitude: f64,
+    #[serde(default = "unit_omega")]
+    pub omega_rad_s: f64,
+    pub duration_s: f64,
+    pub initial_state: Vec<f64>,
+    /// Stop collecting once any |x_j| exceeds this bound (an unstable plant leaves the region).
+    #[serde(default)]
+    pub state_bound: Vec<f64>,
+}
+
+fn unit_omega() -> f64 {
+    1.0
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSpec {
+    #[serde(default = "default_period")]
+    pub period_s: f64,
+    pub duration_s: f64,
+    pub initial_state: Vec<f64>,
+    /// RK4 sub-steps per period.
+    #[serde(default = "one")]
+    pub substeps: u32,
+}
+
+fn default_period() -> f64 {
+    0.001
+}
+
+/// r(t) = amplitude · sin(omega t) on one state, its derivative on another.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceSpec {
+    #[serde(default = "unit")]
+    pub amplitude: f64,
+    #[serde(default = "unit_omega")]
+    pub omega_rad_s: f64,
+    pub position_state: usize,
+    pub velocity_state: usize,
+    /// RMS tracking error window [from, to] in seconds for the summary.
+    #[serde(default)]
+    pub error_window_s: Option<[f64; 2]>,
+}
+
+fn unit() -> f64 {
+    1.0
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MarginSpec {
+    /// Small state the equilibrium is perturbed by for the small-signal stability test.
+    pub perturbation: Vec<f64>,
+    /// Simulated seconds of each small-signal run.
+    #[serde(default = "default_horizon")]
+    pub horizon_s: f64,
+    /// Bisection stops when the bracket is this narrow.
+    #[serde(default = "default_tolerance")]
+    pub tolerance_s: f64,
+    /// Upper end of the first bracket (doubled until unstable).
+    pub search_max_s: f64,
+    /// The thesis's last stable and first unstable delays (simulation).
+    pub thesis_stable_s: Option<f64>,
+    pub thesis_unstable_s: Option<f64>,
+}
+
+fn default_horizon() -> f64 {
+    200.0
+}
+fn default_tolerance() -> f64 {
+    1e-5
+}
+
+/// True for a number > 0 (false for NaN).
+fn is_positive(v: f64) -> bool {
+    v > 0.0
+}
+
+/// True for a number < 0 (false for NaN).
+fn is_negative(v: f64) -> bool {
+    v < 0.0
+}
+
+impl Scenario {
+    /// Resolves a built-in name or reads a file.
+    pub fn load(name_or_path: &str) -> Result<Self, ScenarioError> {
+        if let Some((name, text)) = BUILTINS.iter().find(|(name, _)| *name == name_or_path) {
+            return Self::parse(
+                text,
+                &format!("built-in scenario `{name}` (scenarios/{name}.toml)"),
+            );
+        }
+        let text = std::fs::read_to_string(Path::new(name_or_path)).map_err(|source| {
+            ScenarioError::NotFound {
+                name: name_or_path.to_owned(),
+                builtins: BUILTINS
+                    .iter()
+                    .map(|(n, _)| *n)
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                source,
+            }
+        })?;
+        Self::parse(&text, name_or_path)
+    }
+
+    /// Parses and validates scenario text; `file` names it in errors.
+    pub fn parse(text: &str, file: &str) -> Result<Self, ScenarioError> {
+        let mut scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            file: file.to_owned(),
+            message: e.to_string().trim_end().to_owned(),
+        })?;
+        scenario.source = file.to_owned();
+        scenario.validate()?;
+        Ok(scenario)
+    }
+
+    fn invalid(&self, key: &'static str, expected: impl Into<String>) -> ScenarioError {
+        ScenarioError::Invalid {
+            file: self.source.clone(),
+            key,
+            expected: expected.into(),
+        }
+    }
+
+    /// State count the plant implies.
+    pub fn states(&self) -> usize {
+        match self.plant {
+            PlantSpec::Pendulum(_) | PlantSpec::Msd(_) => 2,
+        }
+    }
+
+    fn validate(&self) -> Result<(), ScenarioError> {
+        let n = self.states();
+        if let PlantSpec::Pendulum(p) = &self.plant {
+            match (p.a, p.b, &p.physical) {
+                (Some(_), Some(_), None) | (None, None, Some(_)) => {}
+                _ => {
+                    return Err(self.invalid(
+                        "plant",
+                        "either both `a` and `b`, or a `physical` table, not both",
+                    ))
+                }
+            }
+            if p.u_max.is_some_and(|u| !is_positive(u)) {
+                return Err(self.invalid("plant.u_max", "a positive number"));
+            }
+        }
+        let c = &self.controller;
+        if c.poles.len() + 2 * c.pole_pairs.len() != n {
+            return Err(self.invalid(
+                "controller.poles",
+                format!("{n} poles in all (with pole_pairs counting two each)"),
+            ));
+        }
+        if c.poles.iter().any(|p| !is_negative(*p))
+            || c.pole_pairs.iter().any(|p| !is_negative(p[0]))
+        {
+            return Err(self.invalid(
+                "controller.poles",
+                "poles in the open left half plane (negative real parts)",
+            ));
+        }
+        if c.operating_points.len() != n {
+            return Err(self.invalid(
+                "controller.operating_points",
+                format!("{n} lists, one per state"),
+            ));
+        }
+        if c.operating_points.iter().any(|axis| {
+            axis.is_empty()
+                || axis
+                    .windows(2)
+                    .any(|w| w[0].partial_cmp(&w[1]) != Some(std::cmp::Ordering::Less))
+        }) {
+            return Err(self.invalid(
+                "controller.operating_points",
+                "non-empty, strictly increasing lists",
+            ));
+        }
+        if c.kinematic
+            .iter()
+            .any(|[row, state]| *row >= n || *state >= n)
+        {
+            return Err(self.invalid(
+                "controller.kinematic",
+                format!("[row, state] pairs with indices below {n}"),
+            ));
+        }
+        if c.train_every == 0 {
+            return Err(self.invalid("controller.train_every", "an integer ≥ 1"));
+        }
+        if c.u_limit.is_some_and(|u| !is_positive(u)) {
+            return Err(self.invalid("controller.u_limit", "a positive number"));
+        }
+        let rules: usize = c.operating_points.iter().map(Vec::len).product();
+        match &c.initial {
+            InitialSpec::Table(table) => {
+                if table.len() != rules {
+                    return Err(self.invalid(
+                        "controller.initial.table",
+                        format!("{rules} matrices, one per rule"),
+                    ));
+                }
+                if table
+                    .iter()
+                    .any(|w| w.len() != n + 1 || w.iter().any(|row| row.len() != n))
+                {
+                    return Err(self.invalid(
+                        "controller.initial.table",
+                        format!(
+                            "each W_i as {} rows of {n} numbers ({n} rows of Aᵀ, then Bᵀ)",
+                            n + 1
+                        ),
+                    ));
+                }
+            }
+            InitialSpec::LeastSquares(e) => {
+                if e.initial_state.len() != n {
+                    return Err(self.invalid(
+                        "controller.initial.least-squares.initial_state",
+                        format!("{n} numbers"),
+                    ));
+                }
+                if !e.state_bound.is_empty() && e.state_bound.len() != n {
+                    return Err(self.invalid(
+                        "controller.initial.least-squares.state_bound",
+                        format!("empty or {n} numbers"),
+                    ));
+                }
+                if !is_positive(e.duration_s) {
+                    return Err(self.invalid(
+                        "controller.initial.least-squares.duration_s",
+                        "a positive number of seconds",
+                    ));
+                }
+            }
+        }
+        let r = &self.run;
+        if !(r.period_s > 0.0 && r.period_s < 1.0) {
+            return Err(self.invalid("run.period_s", "a period between 0 and 1 s"));
+        }
+        if !is_positive(r.duration_s) {
+            return Err(self.invalid("run.duration_s", "a positive number of seconds"));
+        }
+        if r.initial_state.len() != n {
+            return Err(self.invalid("run.initial_state", format!("{n} numbers")));
+        }
+        if let Some(reference) = &self.reference {
+            if reference.position_state >= n || reference.velocity_state >= n {
+                return Err(self.invalid("reference", format!("state indices below {n}")));
+            }
+        }
+        let m = &self.margin;
+        if m.perturbation.len() != n || m.perturbation.iter().all(|p| *p == 0.0) {
+            return Err(self.invalid("margin.perturbation", format!("{n} numbers, not all zero")));
+        }
+        if !(m.search_max_s > 0.0 && m.tolerance_s > 0.0 && m.horizon_s > 0.0) {
+            return Err(self.invalid("margin", "positive search_max_s, tolerance_s and horizon_s"));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtins_parse() {
+        for (name, _) in BUILTINS {
+            Scenario::load(name).unwrap();
+        }
+    }
+
+    #[test]
+    fn unknown_key_names_file_and_key() {
+        let text = BUILTINS[0].1.replace("[run]", "[run]\nperiod = 0.001");
+        let err = Scenario::parse(&text, "my.toml").unwrap_err().to_string();
+        assert!(
+            err.contains("my.toml")
+                && err.contains("unknown field `period`")
+                && err.contains("period_s"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn wrong_type_and_bad_values_are_named() {
+        let text = BUILTINS[0]
+            .1
+            .replace("duration_s = 10.0", "duration_s = \"ten\"");
+        let err = Scenario::parse(&text, "x.toml").unwrap_err().to_string();
+        assert!(
+            err.contains("x.toml") && err.contains("duration_s"),
+            "{err}"
+        );
+        let text = BUILTINS[0]
+            .1
+            .replace("poles = [-2.0, -1.5]", "poles = [-2.0]");
+        let err = Scenario::parse(&text, "x.toml").unwrap_err().to_string();
+        assert!(
+            err.contains("controller.poles") && err.contains("2 poles"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn missing_file_lists_builtins() {
+        let err = Scenario::load("no-such-scenario").unwrap_err().to_string();
+        assert!(err.contains("pendulum") && err.contains("msd"), "{err}");
+    }
+}

@@ -1,0 +1,378 @@
+//! The adaptive rule of thesis section 2.3 with regulation and tracking laws.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::fuzzy::{FuzzyGrid, GridError};
+use crate::identify::Kinematic;
+use crate::model::{Fnn, LocalModel, ModelError};
+use crate::place::{DesiredPoles, PlaceError, Placer};
+use crate::train::{self, TrainConfig};
+
+/// Which input the training pairs with the measured ẋ as eq. (8)'s u.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TrainInput {
+    /// The input the plant reports it applied over the last period (default; does not drift
+    /// under delay).
+    #[default]
+    Applied,
+    /// The controller's own last command (drifts under delay; kept for comparison).
+    Commanded,
+}
+
+/// Control law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ControlLaw {
+    /// u = −K x.
+    #[default]
+    Regulation,
+    /// u = u_s − K (x − x_r), u_s = B_f⁺ (ẋ_r − A_f x_r).
+    Tracking,
+}
+
+/// Everything the controller needs, independent of the state dimension.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerConfig {
+    /// Nominal operating points per state (premise variables are the states).
+    pub operating_points: Vec<Vec<f64>>,
+    /// W_i(0) per rule, row by row as in Table 3-1.
+    pub initial_w: Vec<Vec<Vec<f64>>>,
+    pub kinematic: Vec<Kinematic>,
+    pub poles: DesiredPoles,
+    pub train: TrainConfig,
+    /// Retrain only when ‖ε‖ exceeds this.
+    pub threshold: f64,
+    /// Retraining period in samples (the thesis's pulse generator).
+    pub train_every: u32,
+    /// False freezes the model at W(0) (no training, one placement).
+    pub adapt: bool,
+    pub train_input: TrainInput,
+    pub law: ControlLaw,
+    /// Symmetric command limit |u| ≤ u_limit.
+    pub u_limit: Option<f64>,
+}
+
+/// Why a controller cannot be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BuildError {
+    #[error(transparent)]
+    Grid(#[from] GridError),
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error(transparent)]
+    Place(#[from] PlaceError),
+    #[error(
+        "rule {rule}: W(0) must have {rows} rows of {cols} values (n rows of Aᵀ then one of Bᵀ)"
+    )]
+    WeightShape {
+        rule: usize,
+        rows: usize,
+        cols: usize,
+    },
+    #[error("{states} states: the controller supports 1 to {max}")]
+    StateCount { states: usize, max: usize },
+    #[error("kinematic row {row} -> state {state} is outside the {states} states")]
+    Kinematic {
+        row: usize,
+        state: usize,
+        states: usize,
+    },
+    #[error("train_every must be at least 1")]
+    TrainPeriod,
+}
+
+/// Why a step produced no command; the caller holds the last good one.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum StepError {
+    #[error("non-finite {field} in the sample")]
+    NonFiniteInput { field: &'static str },
+    #[error("sample has {given} states, controller expects {expected}")]
+    Dimension { given: usize, expected: usize },
+    #[error("the control law produced a non-finite command")]
+    NonFiniteCommand,
+}
+
+/// One sample as the controller sees it.
+#[derive(Debug, Clone, Copy)]
+pub struct Observation<'a> {
+    pub x: &'a [f64],
+    pub xdot: &'a [f64],
+    /// The input the plant applied over the last period.
+    pub u_applied: f64,
+    /// Reference state and its derivative (zeros for regulation).
+    pub x_ref: &'a [f64],
+    pub xdot_ref: &'a [f64],
+}
+
+/// Counters a run reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ControllerStats {
+    pub samples: u64,
+    pub trainings: u64,
+    pub placements: u64,
+    pub placement_failures: u64,
+    pub rejected_samples: u64,
+    pub rejected_commands: u64,
+}
+
+/// The controller behind a state-dimension-free interface, for runtime dispatch.
+pub trait LoopController: Send {
+    /// One sample in, one command out. Allocation-free.
+    fn step(&mut self, obs: &Observation<'_>) -> Result<f64, StepError>;
+    fn states(&self) -> usize;
+    fn rules(&self) -> usize;
+    fn mu(&self) -> &[f64];
+    fn gain(&self) -> &[f64];
+    /// ‖ε‖ = ‖ẋ_f − ẋ‖ at the last sample.
+    fn model_error(&self) -> f64;
+    fn stats(&self) -> ControllerStats;
+    fn last_command(&self) -> f64;
+    /// W_i of every rule, row by row (Table 3-1 layout).
+    fn weights(&self) -> Vec<Vec<Vec<f64>>>;
+}
+
+/// The adaptive FNN controller for N states and one input.
+#[derive(Debug, Clone)]
+pub struct AdaptiveController<const N: usize> {
+    fnn: Fnn<N, 1>,
+    placer: Placer<N>,
+    kinematic: Vec<Kinematic>,
+    train: TrainConfig,
+    threshold: f64,
+    train_every: u64,
+    adapt: bool,
+    train_input: TrainInput,
+    law: ControlLaw,
+    u_limit: Option<f64>,
+    designed: bool,
+    last_command: f64,
+    model_error: f64,
+    stats: ControllerStats,
+}
+
+impl<const N: usize> AdaptiveController<N> {
+    pub fn new(config: &ControllerConfig) -> Result<Self, BuildError> {
+        let grid = FuzzyGrid::new(config.operating_points.clone())?;
+        let mut rules = Vec::with_capacity(config.initial_w.len());
+        for (i, w) in config.initial_w.iter().enumerate() {
+            let model = LocalModel::<N, 1>::from_w_rows(w).ok_or(BuildError::WeightShape {
+                rule: i + 1,
+                rows: N + 1,
+                cols: N,
+            })?;
+            rules.push(model);
+        }
+        if let Some(k) = config.kinematic.iter().find(|k| k.row >= N || k.state >= N) {
+            return Err(BuildError::Kinematic {
+                row: k.row,
+                state: k.state,
+                states: N,
+            });
+        }
+        if config.train_every == 0 {
+            return Err(BuildError::TrainPeriod);
+        }
+        Ok(Self {
+            fnn: Fnn::new(grid, rules)?,
+            placer: Placer::new(&config.poles)?,
+            kinematic: config.kinematic.clone(),
+            train: config.train,
+            threshold: config.threshold,
+            train_every: u64::from(config.train_every),
+            adapt: config.adapt,
+            train_input: config.train_input,
+            law: config.law,
+            u_limit: config.u_limit,
+            designed: false,
+            last_command: 0.0,
+            model_error: 0.0,
+            stats: ControllerStats::default(),
+        })
+    }
+
+    pub fn fnn(&self) -> &Fnn<N, 1> {
+        &self.fnn
+    }
+
+    pub fn gain_matrix(&self) -> &SMatrix<f64, 1, N> {
+        self.placer.gain()
+    }
+
+    /// Feed-forward u_s = B_f⁺ (ẋ_r − A_f x_r) of the tracking law.
+    fn feed_forward(
+        model: &LocalModel<N, 1>,
+        x_ref: &SVector<f64, N>,
+        xdot_ref: &SVector<f64, N>,
+    ) -> f64 {
+        let b = model.b.column(0);
+        let bb = b.norm_squared();
+        if bb > 0.0 {
+            b.dot(&(xdot_ref - model.a * x_ref)) / bb
+        } else {
+            0.0
+        }
+    }
+
+    fn typed_step(&mut self, obs: &Observation<'_>) -> Result<f64, StepError> {
+        for (field, values) in [
+            ("x", obs.x),
+            ("xdot", obs.xdot),
+            ("x_ref", obs.x_ref),
+            ("xdot_ref", obs.xdot_ref),
+        ] {
+            if values.len() != N {
+                return Err(StepError::Dimension {
+                    given: values.len(),
+                    expected: N,
+                });
+            }
+            if !values.iter().all(|v| v.is_finite()) {
+                return Err(StepError::NonFiniteInput { field });
+            }
+        }
+        if !obs.u_applied.is_finite() {
+            return Err(StepError::NonFiniteInput { field: "u_applied" });
+        }
+        let x = SVector::<f64, N>::from_column_slice(obs.x);
+        let xdot = SVector::<f64, N>::from_column_slice(obs.xdot);
+        let u = SVector::<f64, 1>::from_element(match self.train_input {
+            TrainInput::Applied => obs.u_applied,
+            TrainInput::Commanded => self.last_command,
+        });
+        self.fnn.fire(&x);
+        let mut model = self.fnn.inferred();
+        self.model_error = (model.a * x + model.b * u - xdot).norm();
+        let due = self.adapt && self.stats.samples.is_multiple_of(self.train_every);
+        self.stats.samples += 1;
+        let retrain = due && self.model_error > self.threshold;
+        if retrain {
+            train::train(&mut self.fnn, &x, &u, &xdot, &self.train, &self.kinematic);
+            self.stats.trainings += 1;
+            model = self.fnn.inferred();
+        }
+        if retrain || !self.designed {
+            // A refused placement keeps the last good K; the placer counts it.
+            if self
+                .placer
+                .update(&model.a, &model.b.column(0).into_owned())
+                .is_ok()
+            {
+                self.designed = true;
+            }
+        }
+        let command = match self.law {
+            ControlLaw::Regulation => -(self.placer.gain() * x)[0],
+            ControlLaw::Tracking => {
+                let x_ref = SVector::<f64, N>::from_column_slice(obs.x_ref);
+                let xdot_ref = SVector::<f64, N>::from_column_slice(obs.xdot_ref);
+                Self::feed_forward(&model, &x_ref, &xdot_ref)
+                    - (self.placer.gain() * (x - x_ref))[0]
+            }
+        };
+        if !command.is_finite() {
+            return Err(StepError::NonFiniteCommand);
+        }
+        let command = match self.u_limit {
+            Some(limit) => command.clamp(-limit, limit),
+            None => command,
+        };
+        self.last_command = command;
+        Ok(command)
+    }
+}
+
+impl<const N: usize> LoopController for AdaptiveController<N> {
+    fn step(&mut self, obs: &Observation<'_>) -> Result<f64, StepError> {
+        let result = self.typed_step(obs);
+        match result {
+            Err(StepError::NonFiniteCommand) => self.stats.rejected_commands += 1,
+            Err(_) => self.stats.rejected_samples += 1,
+            Ok(_) => {}
+        }
+        result
+    }
+
+    fn states(&self) -> usize {
+        N
+    }
+
+    fn rules(&self) -> usize {
+        self.fnn.rules().len()
+    }
+
+    fn mu(&self) -> &[f64] {
+        self.fnn.mu()
+    }
+
+    fn gain(&self) -> &[f64] {
+        self.placer.gain().as_slice()
+    }
+
+    fn model_error(&self) -> f64 {
+        self.model_error
+    }
+
+    fn stats(&self) -> ControllerStats {
+        ControllerStats {
+            placements: self.placer.placements(),
+            placement_failures: self.placer.failures(),
+            ..self.stats
+        }
+    }
+
+    fn last_command(&self) -> f64 {
+        self.last_command
+    }
+
+    fn weights(&self) -> Vec<Vec<Vec<f64>>> {
+        self.fnn.rules().iter().map(LocalModel::w_rows).collect()
+    }
+}
+
+/// Calls `$body` with `N` bound to the runtime state count `$n` (1 to [`crate::MAX_STATES`]).
+#[macro_export]
+macro_rules! with_states {
+    ($n:expr, $N:ident => $body:expr, else $fallback:expr) => {
+        match $n {
+            1 => {
+                const $N: usize = 1;
+                $body
+            }
+            2 => {
+                const $N: usize = 2;
+                $body
+            }
+            3 => {
+                const $N: usize = 3;
+                $body
+            }
+            4 => {
+                const $N: usize = 4;
+                $body
+            }
+            5 => {
+                const $N: usize = 5;
+                $body
+            }
+            6 => {
+                const $N: usize = 6;
+                $body
+            }
+            7 => {
+                const $N: usize = 7;
+                $body
+            }
+            8 => {
+                const $N: usize = 8;
+                $body
+            }
+            _ => $fallback,
+        }
+    };
+}
+
+/// Builds the controller for the state count the configuration implies.
+pub fn build(config: &ControllerConfig) -> Result<Box<dyn LoopController>, BuildError> {
+    let states = config.operating_points.len();
+    with_states!(states, N => Ok(Box::new(AdaptiveController::<N>::new(config)?)),
+        else Err(BuildError::StateCount { states, max: crate::MAX_STATES }))
+}

@@ -1,0 +1,139 @@
+//! Dynamic optimal training of the weighting matrices, eq. (13)-(20).
+
+use nalgebra::SVector;
+
+use crate::identify::Kinematic;
+use crate::model::Fnn;
+
+/// How one training step is shared among the rules.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StepWeighting {
+    /// The thesis: every W_i takes the same step, eq. (20).
+    #[default]
+    Uniform,
+    /// Each W_i steps along its own gradient ∂J/∂W_i = μ_i R E/(mn).
+    Membership,
+}
+
+/// Stopping rule and variant of the training.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrainConfig {
+    /// Relative change of W_i below which iteration stops (the thesis's e2).
+    pub e2: f64,
+    pub max_iterations: usize,
+    pub weighting: StepWeighting,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            e2: 1e-6,
+            max_iterations: 4,
+            weighting: StepWeighting::Uniform,
+        }
+    }
+}
+
+/// What one call of [`train`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TrainOutcome {
+    pub iterations: usize,
+    pub cost_before: f64,
+    pub cost_after: f64,
+}
+
+/// Coefficients of J_{k+1} − J_k = aβ² + bβ, eq. (16)-(18), for the uniform step.
+pub fn cost_change_coefficients<const N: usize, const M: usize>(
+    x: &SVector<f64, N>,
+    u: &SVector<f64, M>,
+    error: &SVector<f64, N>,
+) -> (f64, f64) {
+    let mn = (M * N) as f64;
+    let rtr = x.norm_squared() + u.norm_squared();
+    let eet = error.norm_squared();
+    let a = 0.5 * mn.powi(-3) * rtr * eet * rtr;
+    let b = -mn.powi(-2) * rtr * eet;
+    (a, b)
+}
+
+/// Optimal learning rate, eq. (19): β_opt = −b/(2a) = mn/(RᵀR).
+pub fn optimal_rate<const N: usize, const M: usize>(
+    x: &SVector<f64, N>,
+    u: &SVector<f64, M>,
+) -> f64 {
+    let rtr = x.norm_squared() + u.norm_squared();
+    if rtr > 0.0 {
+        (M * N) as f64 / rtr
+    } else {
+        0.0
+    }
+}
+
+/// One update W_i ← W_i − β_i R E/(mn), eq. (20), with β_i = β (uniform) or β μ_i
+/// (membership). Rows fixed by kinematics are left alone. Returns max_i ‖ΔW_i‖/‖W_i‖.
+pub fn step<const N: usize, const M: usize>(
+    fnn: &mut Fnn<N, M>,
+    x: &SVector<f64, N>,
+    u: &SVector<f64, M>,
+    xdot: &SVector<f64, N>,
+    beta: f64,
+    weighting: StepWeighting,
+    kinematic: &[Kinematic],
+) -> f64 {
+    let mut error = fnn.output(x, u) - xdot;
+    for k in kinematic {
+        error[k.row] = 0.0;
+    }
+    let scale = beta / (M * N) as f64;
+    let delta_a = error * x.transpose() * scale;
+    let delta_b = error * u.transpose() * scale;
+    let mut largest = 0.0f64;
+    let Fnn { rules, mu, .. } = fnn;
+    for (rule, &mu_i) in rules.iter_mut().zip(mu.iter()) {
+        let share = match weighting {
+            StepWeighting::Uniform => 1.0,
+            StepWeighting::Membership => mu_i,
+        };
+        let norm_before = rule.norm();
+        rule.a -= delta_a * share;
+        rule.b -= delta_b * share;
+        let change = share * (delta_a.norm_squared() + delta_b.norm_squared()).sqrt();
+        if norm_before > 0.0 {
+            largest = largest.max(change / norm_before);
+        } else if change > 0.0 {
+            largest = f64::INFINITY;
+        }
+    }
+    largest
+}
+
+/// Trains on one measurement (x, u, ẋ) at the optimal rate until the relative change of every
+/// W_i is below e2, eq. (19)-(20) and design step (5). Firing strengths must be current.
+pub fn train<const N: usize, const M: usize>(
+    fnn: &mut Fnn<N, M>,
+    x: &SVector<f64, N>,
+    u: &SVector<f64, M>,
+    xdot: &SVector<f64, N>,
+    config: &TrainConfig,
+    kinematic: &[Kinematic],
+) -> TrainOutcome {
+    let cost_before = fnn.cost(x, u, xdot);
+    let mut beta = optimal_rate(x, u);
+    if config.weighting == StepWeighting::Membership {
+        let sum_sq: f64 = fnn.mu().iter().map(|m| m * m).sum();
+        beta = if sum_sq > 0.0 { beta / sum_sq } else { 0.0 };
+    }
+    let mut iterations = 0;
+    while iterations < config.max_iterations && beta > 0.0 {
+        iterations += 1;
+        let change = step(fnn, x, u, xdot, beta, config.weighting, kinematic);
+        if change < config.e2 {
+            break;
+        }
+    }
+    TrainOutcome {
+        iterations,
+        cost_before,
+        cost_after: fnn.cost(x, u, xdot),
+    }
+}
