@@ -23,7 +23,9 @@ run: deps
 	$(HIL) margin pendulum
 	$(HIL) simulate pendulum
 
+# The CLI tests call the binaries of the same profile, so build them first.
 test: deps
+	$(CARGO) build --profile ci --workspace --bins
 	$(CARGO) nextest run --cargo-profile ci --workspace --no-fail-fast
 
 lint:

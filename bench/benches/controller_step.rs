@@ -1,1 +1,92 @@
-fn main() {}
+//! Controller step: inference, training and pole placement for the 4-rule pendulum.
+//!
+//! Method: build the controller from the shipped `pendulum` scenario, feed it a recorded closed-loop
+//! trajectory (so training and placement run on every sample, as in a real run), time each step
+//! with `Instant`, and report percentiles. The baseline, measured in the same run on the same
+//! samples, is the inference alone (firing strengths and A_f, B_f); the ratio shows what training
+//! and placement add. Targets: median ≤ 0.5 µs, p99.9 ≤ 2 µs.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use controller::adapt::{AdaptiveController, Observation};
+use hil::simulate::{record, LoopOptions};
+use hil::Bench;
+use nalgebra::SVector;
+
+fn percentile(sorted: &[u64], p: f64) -> u64 {
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+}
+
+fn report(label: &str, mut ns: Vec<u64>) -> u64 {
+    ns.sort_unstable();
+    let median = percentile(&ns, 0.5);
+    println!(
+        "{label:<34} p50 {:>6} ns  p99 {:>6} ns  p99.9 {:>6} ns  max {:>7} ns  ({} samples)",
+        median,
+        percentile(&ns, 0.99),
+        percentile(&ns, 0.999),
+        ns[ns.len() - 1],
+        ns.len()
+    );
+    median
+}
+
+fn main() {
+    let bench = Bench::load("pendulum").expect("pendulum scenario");
+    let options = LoopOptions {
+        duration_s: 10.0,
+        ..LoopOptions::from_bench(&bench, 0.0)
+    };
+    let (traj, _, _) = record(&bench, &options);
+    let t: Vec<f64> = traj.column("theta").unwrap().collect();
+    let v: Vec<f64> = traj.column("theta_dot").unwrap().collect();
+    let u: Vec<f64> = traj.column("u_applied").unwrap().collect();
+    let plant = bench.plant.as_ref();
+    let samples: Vec<([f64; 2], [f64; 2], f64)> = (0..t.len())
+        .map(|k| {
+            let mut xdot = [0.0; 2];
+            plant.derivatives(0.0, &[v[k], t[k]], &[u[k]], &mut xdot);
+            ([v[k], t[k]], xdot, u[k])
+        })
+        .collect();
+    let zeros = [0.0; 2];
+    let rounds = 5;
+
+    let mut inference = Vec::with_capacity(samples.len() * rounds);
+    let mut typed = AdaptiveController::<2>::new(&bench.config).unwrap();
+    for _ in 0..rounds {
+        for (x, _, _) in &samples {
+            let x = SVector::<f64, 2>::from_column_slice(x);
+            let start = Instant::now();
+            let model = black_box(&mut typed).fnn_mut_for_bench(&x);
+            black_box(model);
+            inference.push(start.elapsed().as_nanos() as u64);
+        }
+    }
+
+    let mut steps = Vec::with_capacity(samples.len() * rounds);
+    for _ in 0..rounds {
+        let mut controller = bench.controller();
+        for (x, xdot, u) in &samples {
+            let obs = Observation {
+                x,
+                xdot,
+                u_applied: *u,
+                x_ref: &zeros,
+                xdot_ref: &zeros,
+            };
+            let start = Instant::now();
+            let command = controller.step(black_box(&obs));
+            black_box(command.ok());
+            steps.push(start.elapsed().as_nanos() as u64);
+        }
+    }
+    println!("controller step, 4-rule pendulum, training + Ackermann every sample");
+    let base = report("baseline: inference only", inference);
+    let full = report("full step (infer, train, place)", steps);
+    println!(
+        "ratio full / inference at p50: {:.2}x",
+        full as f64 / base.max(1) as f64
+    );
+}

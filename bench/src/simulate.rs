@@ -155,17 +155,21 @@ pub fn run_loop(
         let end = (k + 1) as f64 * h;
         let mut from = t;
         while let Some(&(effective, u)) = delay_line.front() {
-            if effective > end - 1e-12 * h {
+            if effective > end + 1e-9 * h {
                 break;
             }
-            if effective > from {
-                rk.advance(plant, from, &mut x[..n], &[applied], effective - from);
-                from = effective;
+            // A command due at (or within rounding of) the period's end acts from the end on.
+            let switch = effective.clamp(from, end);
+            if switch > from {
+                rk.advance(plant, from, &mut x[..n], &[applied], switch - from);
+                from = switch;
             }
             applied = u;
             delay_line.pop_front();
         }
-        rk.advance(plant, from, &mut x[..n], &[applied], end - from);
+        if end > from {
+            rk.advance(plant, from, &mut x[..n], &[applied], end - from);
+        }
         k += 1;
         if x[..n]
             .iter()

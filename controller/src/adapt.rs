@@ -193,6 +193,12 @@ impl<const N: usize> AdaptiveController<N> {
         &self.fnn
     }
 
+    /// Firing strengths and (A_f, B_f) at x: the inference part of a step, for benchmarks.
+    pub fn fnn_mut_for_bench(&mut self, x: &SVector<f64, N>) -> LocalModel<N, 1> {
+        self.fnn.fire(x);
+        self.fnn.inferred()
+    }
+
     pub fn gain_matrix(&self) -> &SMatrix<f64, 1, N> {
         self.placer.gain()
     }

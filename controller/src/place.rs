@@ -89,6 +89,7 @@ pub fn ackermann<const N: usize>(
     }
     let inverse = ctrb.try_inverse().ok_or(PlaceError::Uncontrollable)?;
     let condition = norm1(&ctrb) * norm1(&inverse);
+    let last_row = inverse.row(N - 1).into_owned();
     if !condition.is_finite() || condition > MAX_CONDITION {
         return Err(PlaceError::IllConditioned { condition });
     }
@@ -97,7 +98,6 @@ pub fn ackermann<const N: usize>(
     for j in (0..N).rev() {
         phi = phi * a + SMatrix::<f64, N, N>::identity() * characteristic[j];
     }
-    let last_row = inverse.row(N - 1).into_owned();
     Ok(last_row * phi)
 }
 

@@ -1,0 +1,158 @@
+//! The `hil` command as users and CI scripts call it.
+
+use std::process::Command;
+
+use hil_tests::{hil_bin, scratch_dir};
+
+#[test]
+fn simulate_writes_csv_plots_and_summary() {
+    let out = scratch_dir("simulate");
+    let result = Command::new(hil_bin())
+        .args(["simulate", "pendulum", "--delay", "0.01", "--json", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    assert_eq!(summary["scenario"], "pendulum");
+    assert_eq!(summary["delay_s"], 0.01);
+    assert!(summary["final_state"][1].as_f64().unwrap().abs() < 1e-3);
+    for file in [
+        "trajectory.csv",
+        "trajectory.svg",
+        "trajectory.png",
+        "summary.json",
+    ] {
+        let meta = std::fs::metadata(out.join(file)).unwrap_or_else(|_| panic!("{file} missing"));
+        assert!(meta.len() > 100, "{file} is empty");
+    }
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert_eq!(
+        header,
+        "t,theta_dot,theta,u,u_applied,mu_1,mu_2,mu_3,mu_4,k_1,k_2,model_error"
+    );
+    assert_eq!(csv.lines().count(), 1 + 10_001);
+}
+
+#[test]
+fn margin_json_has_the_public_fields() {
+    let result = Command::new(hil_bin())
+        .args(["margin", "pendulum", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    let dm = v["analytic_delay_margin_s"].as_f64().unwrap();
+    let sim = v["simulated_max_delay_s"].as_f64().unwrap();
+    assert!((dm / 0.022968 - 1.0).abs() < 1e-4);
+    assert!((0.022..0.023).contains(&sim));
+    assert!(v["crossover_rad_s"].as_f64().is_some() && v["phase_margin_rad"].as_f64().is_some());
+    assert!(v["criterion"].as_str().unwrap().contains("growth"));
+}
+
+#[test]
+fn margin_text_report_shows_thesis_figures_side_by_side() {
+    let result = Command::new(hil_bin())
+        .args(["margin", "msd"])
+        .output()
+        .unwrap();
+    assert!(result.status.success());
+    let text = String::from_utf8(result.stdout).unwrap();
+    for needle in [
+        "analytic delay margin",
+        "simulated max delay",
+        "thesis (trial)",
+        "0.37",
+        "0.39",
+        "criterion",
+    ] {
+        assert!(text.contains(needle), "missing {needle:?} in\n{text}");
+    }
+}
+
+#[test]
+fn bad_scenarios_exit_2_with_file_and_key() {
+    let dir = scratch_dir("bad-scenario");
+    let good = hil_common::scenario::BUILTINS[0].1;
+    let cases = [
+        (
+            "unknown.toml",
+            good.replace("[run]", "[run]\nspeed = 3"),
+            vec!["unknown.toml", "unknown field `speed`"],
+        ),
+        (
+            "type.toml",
+            good.replace("period_s = 0.001", "period_s = \"fast\""),
+            vec!["type.toml", "period_s"],
+        ),
+        (
+            "shape.toml",
+            good.replace("initial_state = [-2.0, 0.17]", "initial_state = [1.0]"),
+            vec!["shape.toml", "run.initial_state", "2 numbers"],
+        ),
+        (
+            "syntax.toml",
+            good.replace("[plant]", "[plant"),
+            vec!["syntax.toml", "line"],
+        ),
+    ];
+    for (name, text, needles) in cases {
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        let result = Command::new(hil_bin())
+            .arg("simulate")
+            .arg(&path)
+            .arg("--out")
+            .arg(dir.join("out"))
+            .output()
+            .unwrap();
+        assert_eq!(result.status.code(), Some(2), "{name}");
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        for needle in needles {
+            assert!(
+                stderr.contains(needle),
+                "{name}: {needle:?} not in {stderr}"
+            );
+        }
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+    let missing = Command::new(hil_bin())
+        .args(["margin", "no-such-scenario"])
+        .output()
+        .unwrap();
+    assert_eq!(missing.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("pendulum"));
+}
+
+#[test]
+fn insufficient_excitation_is_a_clear_error() {
+    let dir = scratch_dir("excitation");
+    let text = hil_common::scenario::BUILTINS
+        .iter()
+        .find(|(n, _)| *n == "pendulum-ls")
+        .unwrap()
+        .1
+        .replace("amplitude = 0.03", "amplitude = 0.0");
+    let path = dir.join("flat.toml");
+    std::fs::write(&path, text).unwrap();
+    let result = Command::new(hil_bin())
+        .arg("margin")
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert_eq!(result.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(
+        stderr.contains("not enough excitation for rule"),
+        "{stderr}"
+    );
+}

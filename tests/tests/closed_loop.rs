@@ -1,0 +1,89 @@
+//! The adaptive loop on the native plants: balance, tracking and the training-input choice.
+
+use controller::adapt::TrainInput;
+use hil::simulate::{record, LoopOptions};
+use hil::Bench;
+
+/// max |θ| over t ≥ `from`.
+fn max_abs_after(bench: &Bench, options: &LoopOptions, column: &str, from: f64) -> (f64, bool) {
+    let (traj, outcome, _) = record(bench, options);
+    let t: Vec<f64> = traj.column("t").unwrap().collect();
+    let v: Vec<f64> = traj.column(column).unwrap().collect();
+    let peak = t
+        .iter()
+        .zip(&v)
+        .filter(|(t, _)| **t >= from)
+        .fold(0.0f64, |m, (_, v)| m.max(v.abs()));
+    (peak, outcome.diverged)
+}
+
+#[test]
+fn pendulum_is_balanced_from_both_thesis_starts_with_both_initializations() {
+    for scenario in ["pendulum", "pendulum-ls"] {
+        let bench = Bench::load(scenario).unwrap();
+        for start in [[-2.0, 0.17], [1.0, 0.17]] {
+            let options = LoopOptions {
+                initial_state: start.to_vec(),
+                duration_s: 10.0,
+                ..LoopOptions::from_bench(&bench, 0.0)
+            };
+            let (peak, diverged) = max_abs_after(&bench, &options, "theta", 8.0);
+            assert!(
+                !diverged && peak < 1e-3,
+                "{scenario} from {start:?}: max |θ| after 8 s = {peak}"
+            );
+        }
+    }
+}
+
+#[test]
+fn msd_tracks_sin_t() {
+    let bench = Bench::load("msd").unwrap();
+    let options = LoopOptions::from_bench(&bench, 0.0);
+    assert_eq!(options.initial_state, vec![0.2, 0.2]);
+    let (traj, outcome, _) = record(&bench, &options);
+    let summary = hil::offline::summarize(&bench, &options, &traj);
+    assert!(!outcome.diverged);
+    assert_eq!(summary.tracking_window_s, Some([10.0, 20.0]));
+    let rms = summary.tracking_rms_error.unwrap();
+    assert!(rms <= 0.02, "position RMS error over [10, 20] s = {rms}");
+}
+
+#[test]
+fn training_on_the_applied_input_does_not_drift_under_delay() {
+    // SPEC 4.1: with 5 ms of delay, training on the controller's own command drifts the model
+    // until the loop diverges; training on the input the plant applied does not, over 60 s+.
+    let mut bench = Bench::load("pendulum").unwrap();
+    let options = LoopOptions {
+        duration_s: 90.0,
+        ..LoopOptions::from_bench(&bench, 0.005)
+    };
+    let (applied_peak, applied_diverged) = max_abs_after(&bench, &options, "theta", 60.0);
+    assert!(
+        !applied_diverged && applied_peak < 1e-3,
+        "applied input: max |θ| over [60, 90] s = {applied_peak}"
+    );
+    bench.config.train_input = TrainInput::Commanded;
+    let (commanded_peak, commanded_diverged) = max_abs_after(&bench, &options, "theta", 0.0);
+    assert!(
+        commanded_diverged || commanded_peak > 1.0,
+        "own command: max |θ| = {commanded_peak}, expected a drift to failure"
+    );
+}
+
+#[test]
+fn transport_delay_shifts_the_applied_input() {
+    let bench = Bench::load("pendulum").unwrap();
+    let options = LoopOptions {
+        duration_s: 0.2,
+        ..LoopOptions::from_bench(&bench, 0.010)
+    };
+    let (traj, _, _) = record(&bench, &options);
+    let u: Vec<f64> = traj.column("u").unwrap().collect();
+    let applied: Vec<f64> = traj.column("u_applied").unwrap().collect();
+    // A 10 ms delay at a 1 ms period: the sample at k carries the command of sample k − 10.
+    for k in 10..u.len() {
+        assert_eq!(applied[k], u[k - 10], "sample {k}");
+    }
+    assert!(applied[..10].iter().all(|&a| a == 0.0));
+}
