@@ -6,9 +6,9 @@ use controller::place::DesiredPoles;
 use controller::train::{StepWeighting, TrainConfig};
 use controller::FuzzyGrid;
 use hil_common::scenario::{
-    ExcitationSpec, InitialSpec, PlantSpec, Scenario, StepWeightingSpec, TrainInputSpec,
+    ExcitationSpec, InitialSpec, Scenario, StepWeightingSpec, TrainInputSpec,
 };
-use plant_sim::{MassSpringDamper, Pendulum, PhysicalParameters, Plant};
+use plant_sim::Plant;
 
 /// Why a scenario cannot be set up.
 #[derive(Debug, thiserror::Error)]
@@ -51,43 +51,7 @@ pub struct Bench {
     pub initial: InitialSource,
 }
 
-/// Builds the scenario's plant.
-pub fn plant(spec: &PlantSpec) -> Box<dyn Plant> {
-    match spec {
-        PlantSpec::Pendulum(p) => {
-            let base = match (&p.physical, p.a, p.b) {
-                (Some(ph), _, _) => Pendulum::from_physical(&PhysicalParameters {
-                    m0: ph.m0,
-                    m1: ph.m1,
-                    r1: ph.r1,
-                    r2: ph.r2,
-                    l: ph.l,
-                    i1: ph.i1,
-                    i2: ph.i2,
-                    e: ph.e.unwrap_or(-ph.r2 / ph.r1),
-                    g: ph.g,
-                }),
-                (None, Some(a), Some(b)) => Pendulum {
-                    a,
-                    b,
-                    c: 0.0,
-                    u_max: None,
-                },
-                _ => unreachable!("validated by Scenario::parse"),
-            };
-            Box::new(Pendulum {
-                c: p.friction,
-                u_max: p.u_max,
-                ..base
-            })
-        }
-        PlantSpec::Msd(m) => Box::new(MassSpringDamper {
-            damping_cubic: m.damping_cubic,
-            stiffness: m.stiffness,
-            stiffness_cubic: m.stiffness_cubic,
-        }),
-    }
-}
+pub use plant_sim::spec::plant;
 
 /// Open-loop excitation u = A sin(ωt) sampled every period: (x, u, ẋ) rows for eq. (6)-(7).
 pub fn excite(

@@ -1,44 +1,13 @@
 //! The offline closed loop: plant, zero-order hold at period h, a transport delay on u and the
 //! adaptive controller, all in one process.
 
-use std::collections::VecDeque;
-
 use controller::adapt::Observation;
 use controller::LoopController;
-use hil_common::scenario::ReferenceSpec;
-use plant_sim::{Plant, Rk4, MAX_STATES};
+use plant_sim::{DelayLine, Plant, Rk4, MAX_STATES};
 
 use crate::Bench;
 
-/// r(t) on one state and ṙ on another: x_r and ẋ_r.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Reference {
-    pub amplitude: f64,
-    pub omega: f64,
-    pub position: usize,
-    pub velocity: usize,
-}
-
-impl Reference {
-    pub fn from_spec(spec: &ReferenceSpec) -> Self {
-        Self {
-            amplitude: spec.amplitude,
-            omega: spec.omega_rad_s,
-            position: spec.position_state,
-            velocity: spec.velocity_state,
-        }
-    }
-
-    /// Writes x_r(t) and ẋ_r(t).
-    pub fn at(&self, t: f64, x_ref: &mut [f64], xdot_ref: &mut [f64]) {
-        let (a, w) = (self.amplitude, self.omega);
-        let (s, c) = (w * t).sin_cos();
-        x_ref[self.position] = a * s;
-        x_ref[self.velocity] = a * w * c;
-        xdot_ref[self.position] = a * w * c;
-        xdot_ref[self.velocity] = -a * w * w * s;
-    }
-}
+pub use plant_sim::SineReference as Reference;
 
 /// How to run the loop.
 #[derive(Debug, Clone, PartialEq)]
@@ -63,7 +32,7 @@ impl LoopOptions {
             duration_s: s.run.duration_s,
             initial_state: s.run.initial_state.clone(),
             delay_s,
-            reference: s.reference.as_ref().map(Reference::from_spec),
+            reference: plant_sim::spec::reference(s.reference.as_ref()),
             substeps: s.run.substeps,
             divergence_bound: 1e6,
         }
@@ -107,15 +76,14 @@ pub fn run_loop(
     let mut xdot = [0.0; MAX_STATES];
     let (mut x_ref, mut xdot_ref) = ([0.0; MAX_STATES], [0.0; MAX_STATES]);
     let mut rk = Rk4::new(options.substeps);
-    let capacity = (options.delay_s / h).ceil() as usize + 4;
-    let mut delay_line: VecDeque<(f64, f64)> = VecDeque::with_capacity(capacity);
-    let mut applied = 0.0;
+    let mut delay_line = DelayLine::new(options.delay_s, h, 0.0);
     let mut held_commands = 0;
     let mut last_good = 0.0;
     let mut diverged = false;
     let mut k = 0;
     while k <= steps {
         let t = k as f64 * h;
+        let applied = delay_line.applied();
         plant.derivatives(t, &x[..n], &[applied], &mut xdot[..n]);
         if let Some(r) = &options.reference {
             r.at(t, &mut x_ref[..n], &mut xdot_ref[..n]);
@@ -148,28 +116,8 @@ pub fn run_loop(
         if !keep_going || k == steps {
             break;
         }
-        if delay_line.len() == delay_line.capacity() {
-            delay_line.pop_front();
-        }
-        delay_line.push_back((t + options.delay_s, command));
-        let end = (k + 1) as f64 * h;
-        let mut from = t;
-        while let Some(&(effective, u)) = delay_line.front() {
-            if effective > end + 1e-9 * h {
-                break;
-            }
-            // A command due at (or within rounding of) the period's end acts from the end on.
-            let switch = effective.clamp(from, end);
-            if switch > from {
-                rk.advance(plant, from, &mut x[..n], &[applied], switch - from);
-                from = switch;
-            }
-            applied = u;
-            delay_line.pop_front();
-        }
-        if end > from {
-            rk.advance(plant, from, &mut x[..n], &[applied], end - from);
-        }
+        delay_line.push(t + options.delay_s, command);
+        delay_line.advance(plant, &mut rk, &mut x[..n], t, (k + 1) as f64 * h);
         k += 1;
         if x[..n]
             .iter()

@@ -1,6 +1,25 @@
-//! What the controller and plant processes share: the scenario format (and, for HIL runs, the
-//! sample types and service names).
+//! What the controller and plant processes share: the scenario format, the sample types and
+//! service names of the link, latency histograms and signal handling.
 
+pub mod latency;
+pub mod link;
 pub mod scenario;
+pub mod signals;
 
 pub use scenario::{Scenario, ScenarioError};
+
+/// Exit codes shared by `hil`, `plant-sim` and `controller`.
+pub mod exit {
+    /// The run passed (or the command did what was asked).
+    pub const OK: u8 = 0;
+    /// The run completed but failed its check: budget, misses, or the loop did not stabilize.
+    pub const CHECK_FAILED: u8 = 1;
+    /// Bad input: scenario, flags, report file, missing binary.
+    pub const BAD_INPUT: u8 = 2;
+    /// Recordings could not be written, or the IPC layer failed.
+    pub const IO: u8 = 3;
+    /// The peer process died or stopped answering; recordings up to the loss were flushed.
+    pub const PEER_LOST: u8 = 4;
+    /// Interrupted by SIGINT/SIGTERM; recordings were flushed.
+    pub const INTERRUPTED: u8 = 130;
+}

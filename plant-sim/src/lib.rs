@@ -3,12 +3,17 @@
 //! Plants are written as ẋ = f(t, x, u) over slices so that native models and (later) FMUs sit
 //! behind one trait. Nothing on the stepping path allocates.
 
+pub mod delay;
 pub mod msd;
 pub mod pendulum;
+pub mod reference;
 pub mod rk4;
+pub mod spec;
 
+pub use delay::DelayLine;
 pub use msd::MassSpringDamper;
 pub use pendulum::{Pendulum, PhysicalParameters};
+pub use reference::SineReference;
 pub use rk4::Rk4;
 
 /// Largest state dimension a plant may have.

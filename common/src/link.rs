@@ -1,0 +1,236 @@
+//! The plant–controller link: fixed-capacity `#[repr(C)]` payloads and per-run service names.
+
+use iceoryx2::node::NodeView;
+use iceoryx2::prelude::*;
+
+/// Largest state and input counts a sample carries.
+pub const MAX_STATES: usize = 8;
+pub const MAX_INPUTS: usize = 4;
+
+/// Sample flag: the plant ends the run after this sample; the controller should exit.
+pub const FLAG_END: u32 = 1;
+
+/// One period's measurement, published by the plant (which owns the clock).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+pub struct PlantSample {
+    pub seq: u64,
+    /// Plant monotonic clock at publication, ns since the plant's start.
+    pub sent_ns: u64,
+    /// Simulation time of the sample, s.
+    pub sim_time: f64,
+    pub states: u32,
+    pub inputs: u32,
+    pub flags: u32,
+    pub reserved: u32,
+    pub x: [f64; MAX_STATES],
+    pub xdot: [f64; MAX_STATES],
+    /// The input the plant applied over the last period (used for training, SPEC 4.1).
+    pub u_applied: [f64; MAX_INPUTS],
+    /// Reference state and derivative at `sim_time` (zeros for regulation).
+    pub x_ref: [f64; MAX_STATES],
+    pub xdot_ref: [f64; MAX_STATES],
+}
+
+impl Default for PlantSample {
+    fn default() -> Self {
+        Self {
+            seq: 0,
+            sent_ns: 0,
+            sim_time: 0.0,
+            states: 0,
+            inputs: 0,
+            flags: 0,
+            reserved: 0,
+            x: [0.0; MAX_STATES],
+            xdot: [0.0; MAX_STATES],
+            u_applied: [0.0; MAX_INPUTS],
+            x_ref: [0.0; MAX_STATES],
+            xdot_ref: [0.0; MAX_STATES],
+        }
+    }
+}
+
+/// Command status as the controller reports it.
+pub const STATUS_OK: u32 = 0;
+/// The controller rejected the sample (non-finite values) or its own command; `u` repeats the
+/// last good command.
+pub const STATUS_HELD: u32 = 1;
+
+/// The controller's answer to one sample.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+pub struct Command {
+    /// Sequence number of the sample this answers.
+    pub seq: u64,
+    /// Controller compute time for this sample, ns (its own clock: a duration, not a timestamp).
+    pub compute_ns: u64,
+    pub u: [f64; MAX_INPUTS],
+    pub inputs: u32,
+    pub status: u32,
+}
+
+/// Service names of one run: two runs with different ids never see each other.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Services {
+    pub run_id: String,
+    pub sample: String,
+    pub command: String,
+    /// Event service the plant notifies after each sample (controller's event wake-up mode).
+    pub wake: String,
+}
+
+impl Services {
+    pub fn new(run_id: &str) -> Self {
+        Self {
+            run_id: run_id.to_owned(),
+            sample: format!("fnn-hil/{run_id}/sample"),
+            command: format!("fnn-hil/{run_id}/command"),
+            wake: format!("fnn-hil/{run_id}/wake"),
+        }
+    }
+
+    pub fn plant_node(&self) -> String {
+        format!("plant/{}", self.run_id)
+    }
+
+    pub fn controller_node(&self) -> String {
+        format!("controller/{}", self.run_id)
+    }
+}
+
+/// A fresh run id: process id and wall-clock nanoseconds.
+pub fn new_run_id() -> String {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    format!("{}-{:x}", std::process::id(), nanos & 0xffff_ffff_ffff)
+}
+
+/// Link failures, named by what was being done.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    #[error("iceoryx2: {what}: {detail}")]
+    Ipc { what: &'static str, detail: String },
+}
+
+/// Wraps an iceoryx2 error with what was being attempted.
+pub fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> LinkError {
+    move |e| LinkError::Ipc {
+        what,
+        detail: format!("{e:?}"),
+    }
+}
+
+/// Creates a node named `name` with iceoryx2's signal handling disabled (see [`crate::signals`]).
+pub fn node(name: &str) -> Result<Node<ipc::Service>, LinkError> {
+    let name = NodeName::new(name).map_err(ipc("node name"))?;
+    NodeBuilder::new()
+        .name(&name)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(ipc("create node"))
+}
+
+/// Removes what dead nodes (e.g. a SIGKILLed run) left in shared memory; returns how many.
+pub fn remove_stale_nodes() -> usize {
+    let mut dead = Vec::new();
+    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
+        if let NodeState::Dead(view) = state {
+            dead.push(view);
+        }
+        CallbackProgression::Continue
+    });
+    dead.into_iter()
+        .filter(|view| view.clone().try_remove_stale_resources().is_ok())
+        .count()
+}
+
+/// Liveness of the node called `name`, by iceoryx2's dead-node detection.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Peer {
+    Alive,
+    Dead,
+    Absent,
+}
+
+/// Looks `name` up in the node list; a dead node's resources are removed on the way.
+pub fn peer_state(name: &str) -> Peer {
+    let mut found = Peer::Absent;
+    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
+        match &state {
+            NodeState::Alive(view) => {
+                if view
+                    .details()
+                    .as_ref()
+                    .is_some_and(|d| d.name().as_str() == name)
+                {
+                    found = Peer::Alive;
+                    return CallbackProgression::Stop;
+                }
+            }
+            NodeState::Dead(view) => {
+                if view
+                    .details()
+                    .as_ref()
+                    .is_some_and(|d| d.name().as_str() == name)
+                {
+                    found = Peer::Dead;
+                    let _ = view.clone().try_remove_stale_resources();
+                    return CallbackProgression::Stop;
+                }
+            }
+            _ => {}
+        }
+        CallbackProgression::Continue
+    });
+    found
+}
+
+/// Pub-sub service settings both sides must agree on.
+pub fn sample_service(
+    node: &Node<ipc::Service>,
+    services: &Services,
+) -> Result<
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, PlantSample, ()>,
+    LinkError,
+> {
+    let name = ServiceName::new(&services.sample).map_err(ipc("sample service name"))?;
+    node.service_builder(&name)
+        .publish_subscribe::<PlantSample>()
+        .max_publishers(1)
+        .max_subscribers(2)
+        .history_size(0)
+        .subscriber_max_buffer_size(4)
+        .open_or_create()
+        .map_err(ipc("open sample service"))
+}
+
+pub fn command_service(
+    node: &Node<ipc::Service>,
+    services: &Services,
+) -> Result<
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, Command, ()>,
+    LinkError,
+> {
+    let name = ServiceName::new(&services.command).map_err(ipc("command service name"))?;
+    node.service_builder(&name)
+        .publish_subscribe::<Command>()
+        .max_publishers(1)
+        .max_subscribers(2)
+        .history_size(0)
+        .subscriber_max_buffer_size(4)
+        .open_or_create()
+        .map_err(ipc("open command service"))
+}
+
+pub fn wake_service(
+    node: &Node<ipc::Service>,
+    services: &Services,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, LinkError> {
+    let name = ServiceName::new(&services.wake).map_err(ipc("wake service name"))?;
+    node.service_builder(&name)
+        .event()
+        .open_or_create()
+        .map_err(ipc("open wake service"))
+}

@@ -1,0 +1,73 @@
+//! Zero-order hold with a transport delay: commands take effect at given instants, and a period
+//! is integrated in parts where a command changes inside it.
+
+use std::collections::VecDeque;
+
+use crate::{Plant, Rk4};
+
+/// Pending commands (effective time, u) and the input now applied. The queue is allocated once.
+#[derive(Debug, Clone)]
+pub struct DelayLine {
+    pending: VecDeque<(f64, f64)>,
+    applied: f64,
+    dropped: u64,
+}
+
+impl DelayLine {
+    /// Room for a delay of `delay_s` at period `period_s` (plus slack), starting at input `u0`.
+    pub fn new(delay_s: f64, period_s: f64, u0: f64) -> Self {
+        let capacity = (delay_s / period_s).ceil() as usize + 4;
+        Self {
+            pending: VecDeque::with_capacity(capacity),
+            applied: u0,
+            dropped: 0,
+        }
+    }
+
+    /// The input acting on the plant now.
+    pub fn applied(&self) -> f64 {
+        self.applied
+    }
+
+    /// Commands lost because the queue was full (never, when sized for the delay).
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+
+    /// Queues `u` to act from `effective_s` on (times must not decrease).
+    pub fn push(&mut self, effective_s: f64, u: f64) {
+        if self.pending.len() == self.pending.capacity() {
+            self.pending.pop_front();
+            self.dropped += 1;
+        }
+        self.pending.push_back((effective_s, u));
+    }
+
+    /// Integrates `x` from `from` to `end`, switching inputs at their effective instants. A
+    /// command due at (or within rounding of) `end` acts from `end` on.
+    pub fn advance(
+        &mut self,
+        plant: &dyn Plant,
+        rk: &mut Rk4,
+        x: &mut [f64],
+        mut from: f64,
+        end: f64,
+    ) {
+        let tolerance = 1e-9 * (end - from).abs().max(1e-12);
+        while let Some(&(effective, u)) = self.pending.front() {
+            if effective > end + tolerance {
+                break;
+            }
+            let switch = effective.clamp(from, end);
+            if switch > from {
+                rk.advance(plant, from, x, &[self.applied], switch - from);
+                from = switch;
+            }
+            self.applied = u;
+            self.pending.pop_front();
+        }
+        if end > from {
+            rk.advance(plant, from, x, &[self.applied], end - from);
+        }
+    }
+}

@@ -1,0 +1,53 @@
+//! Plants and references from scenario sections.
+
+use hil_common::scenario::{PlantSpec, ReferenceSpec};
+
+use crate::{MassSpringDamper, Pendulum, PhysicalParameters, Plant, SineReference};
+
+/// Builds the scenario's plant.
+pub fn plant(spec: &PlantSpec) -> Box<dyn Plant> {
+    match spec {
+        PlantSpec::Pendulum(p) => {
+            let base = match (&p.physical, p.a, p.b) {
+                (Some(ph), _, _) => Pendulum::from_physical(&PhysicalParameters {
+                    m0: ph.m0,
+                    m1: ph.m1,
+                    r1: ph.r1,
+                    r2: ph.r2,
+                    l: ph.l,
+                    i1: ph.i1,
+                    i2: ph.i2,
+                    e: ph.e.unwrap_or(-ph.r2 / ph.r1),
+                    g: ph.g,
+                }),
+                (None, Some(a), Some(b)) => Pendulum {
+                    a,
+                    b,
+                    c: 0.0,
+                    u_max: None,
+                },
+                _ => unreachable!("validated by Scenario::parse"),
+            };
+            Box::new(Pendulum {
+                c: p.friction,
+                u_max: p.u_max,
+                ..base
+            })
+        }
+        PlantSpec::Msd(m) => Box::new(MassSpringDamper {
+            damping_cubic: m.damping_cubic,
+            stiffness: m.stiffness,
+            stiffness_cubic: m.stiffness_cubic,
+        }),
+    }
+}
+
+/// The scenario's reference, if it tracks one.
+pub fn reference(spec: Option<&ReferenceSpec>) -> Option<SineReference> {
+    spec.map(|r| SineReference {
+        amplitude: r.amplitude,
+        omega: r.omega_rad_s,
+        position: r.position_state,
+        velocity: r.velocity_state,
+    })
+}
