@@ -128,3 +128,121 @@ pub fn trajectory(
     })?;
     Ok(vec![svg.display().to_string(), png.display().to_string()])
 }
+
+/// A named, coloured percentile curve.
+type Curve<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
+
+/// `.hgrm` percentile curve: (1/(1−q), value µs) for q < 1.
+fn hgrm_points(path: &Path) -> Vec<(f64, f64)> {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    text.lines()
+        .filter(|l| !l.trim_start().starts_with('#'))
+        .filter_map(|l| {
+            let cols: Vec<&str> = l.split_whitespace().collect();
+            let value = cols.first()?.parse::<f64>().ok()?;
+            let q = cols.get(1)?.parse::<f64>().ok()?;
+            (q < 1.0).then(|| (1.0 / (1.0 - q), value))
+        })
+        .collect()
+}
+
+fn draw_latency<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    curves: &[Curve<'_>],
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let x_max = curves
+        .iter()
+        .flat_map(|(_, c, _)| c.iter().map(|p| p.0))
+        .fold(10.0f64, f64::max);
+    let y_max = curves
+        .iter()
+        .flat_map(|(_, c, _)| c.iter().map(|p| p.1))
+        .fold(1.0f64, f64::max);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(36)
+        .y_label_area_size(60)
+        .build_cartesian_2d((1.0..x_max).log_scale(), (0.01..y_max * 1.5).log_scale())
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc("1/(1-percentile): 10 = p90, 100 = p99, 1000 = p99.9")
+        .y_desc("latency (µs)")
+        .draw()
+        .map_err(|e| e.to_string())?;
+    for (name, points, color) in curves {
+        let color = *color;
+        chart
+            .draw_series(LineSeries::new(
+                points.iter().map(|&(x, y)| (x, y.max(0.01))),
+                &color,
+            ))
+            .map_err(|e| e.to_string())?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| e.to_string())?;
+    root.present().map_err(|e| e.to_string())
+}
+
+/// Latency percentile distributions of a HIL run (from its `.hgrm` files), SVG and PNG.
+pub fn latency(
+    dir: &Path,
+    stem: &str,
+    report: &crate::live::Report,
+) -> Result<Vec<String>, PlotError> {
+    let curves = vec![
+        ("total", hgrm_points(&dir.join("latency_total.hgrm")), BLUE),
+        (
+            "compute",
+            hgrm_points(&dir.join("latency_compute.hgrm")),
+            RED,
+        ),
+        (
+            "transport",
+            hgrm_points(&dir.join("latency_transport.hgrm")),
+            GREEN,
+        ),
+        (
+            "period jitter",
+            hgrm_points(&dir.join("latency_jitter.hgrm")),
+            MAGENTA,
+        ),
+    ];
+    let title = format!(
+        "{} ({}) latency distribution, {} samples",
+        report.scenario, report.mode, report.samples
+    );
+    let svg = dir.join(format!("{stem}.svg"));
+    let png = dir.join(format!("{stem}.png"));
+    draw_latency(
+        SVGBackend::new(&svg, (900, 560)).into_drawing_area(),
+        &title,
+        &curves,
+    )
+    .map_err(|message| PlotError {
+        path: svg.display().to_string(),
+        message,
+    })?;
+    draw_latency(
+        BitMapBackend::new(&png, (900, 560)).into_drawing_area(),
+        &title,
+        &curves,
+    )
+    .map_err(|message| PlotError {
+        path: png.display().to_string(),
+        message,
+    })?;
+    Ok(vec![svg.display().to_string(), png.display().to_string()])
+}

@@ -122,6 +122,11 @@ pub fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> LinkErro
     }
 }
 
+/// iceoryx2 logs errors only, unless `IOX2_LOG_LEVEL` says otherwise.
+pub fn init_logging() {
+    set_log_level_from_env_or(LogLevel::Error);
+}
+
 /// Creates a node named `name` with iceoryx2's signal handling disabled (see [`crate::signals`]).
 pub fn node(name: &str) -> Result<Node<ipc::Service>, LinkError> {
     let name = NodeName::new(name).map_err(ipc("node name"))?;
@@ -156,33 +161,20 @@ pub enum Peer {
 
 /// Looks `name` up in the node list; a dead node's resources are removed on the way.
 pub fn peer_state(name: &str) -> Peer {
+    let named = |details: &Option<iceoryx2::node::NodeDetails>| {
+        details.as_ref().is_some_and(|d| d.name().as_str() == name)
+    };
     let mut found = Peer::Absent;
     let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
         match &state {
-            NodeState::Alive(view) => {
-                if view
-                    .details()
-                    .as_ref()
-                    .is_some_and(|d| d.name().as_str() == name)
-                {
-                    found = Peer::Alive;
-                    return CallbackProgression::Stop;
-                }
+            NodeState::Alive(view) if named(view.details()) => found = Peer::Alive,
+            NodeState::Dead(view) if named(view.details()) => {
+                found = Peer::Dead;
+                let _ = view.clone().try_remove_stale_resources();
             }
-            NodeState::Dead(view) => {
-                if view
-                    .details()
-                    .as_ref()
-                    .is_some_and(|d| d.name().as_str() == name)
-                {
-                    found = Peer::Dead;
-                    let _ = view.clone().try_remove_stale_resources();
-                    return CallbackProgression::Stop;
-                }
-            }
-            _ => {}
+            _ => return CallbackProgression::Continue,
         }
-        CallbackProgression::Continue
+        CallbackProgression::Stop
     });
     found
 }

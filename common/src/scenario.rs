@@ -222,6 +222,19 @@ pub struct RunSpec {
     /// RK4 sub-steps per period.
     #[serde(default = "one")]
     pub substeps: u32,
+    /// A regulation run "stabilized" when, over its last `settle_window_s`, every |x_j| divided
+    /// by its largest operating point stays below this.
+    #[serde(default = "default_settle_tolerance")]
+    pub settle_tolerance: f64,
+    #[serde(default = "default_settle_window")]
+    pub settle_window_s: f64,
+}
+
+fn default_settle_tolerance() -> f64 {
+    0.05
+}
+fn default_settle_window() -> f64 {
+    1.0
 }
 
 fn default_period() -> f64 {
@@ -241,6 +254,13 @@ pub struct ReferenceSpec {
     /// RMS tracking error window [from, to] in seconds for the summary.
     #[serde(default)]
     pub error_window_s: Option<[f64; 2]>,
+    /// A run "tracks" when that RMS error is at most this.
+    #[serde(default = "default_tracking_tolerance")]
+    pub tolerance: f64,
+}
+
+fn default_tracking_tolerance() -> f64 {
+    0.02
 }
 
 fn unit() -> f64 {

@@ -9,7 +9,7 @@ use crate::place::{DesiredPoles, PlaceError, Placer};
 use crate::train::{self, TrainConfig};
 
 /// Which input the training pairs with the measured ẋ as eq. (8)'s u.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum TrainInput {
     /// The input the plant reports it applied over the last period (default; does not drift
     /// under delay).
@@ -20,7 +20,7 @@ pub enum TrainInput {
 }
 
 /// Control law.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum ControlLaw {
     /// u = −K x.
     #[default]
@@ -30,7 +30,7 @@ pub enum ControlLaw {
 }
 
 /// Everything the controller needs, independent of the state dimension.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ControllerConfig {
     /// Nominal operating points per state (premise variables are the states).
     pub operating_points: Vec<Vec<f64>>,
@@ -104,7 +104,7 @@ pub struct Observation<'a> {
 }
 
 /// Counters a run reports.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub struct ControllerStats {
     pub samples: u64,
     pub trainings: u64,

@@ -6,7 +6,7 @@ use crate::fuzzy::FuzzyGrid;
 use crate::model::LocalModel;
 
 /// A known derivative-chain row: ẋ_row = x_state exactly (Tables 3-1 and 3-2 show 1 and 0 there).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Kinematic {
     pub row: usize,
     pub state: usize,

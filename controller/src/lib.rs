@@ -12,6 +12,7 @@ pub mod fuzzy;
 pub mod identify;
 pub mod margin;
 pub mod model;
+pub mod node;
 pub mod place;
 pub mod train;
 

@@ -3,7 +3,7 @@
 use nalgebra::{SMatrix, SVector};
 
 /// Desired closed-loop poles: real poles plus complex-conjugate pairs (re, im).
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct DesiredPoles {
     pub real: Vec<f64>,
     pub pairs: Vec<(f64, f64)>,

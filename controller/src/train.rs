@@ -6,7 +6,7 @@ use crate::identify::Kinematic;
 use crate::model::Fnn;
 
 /// How one training step is shared among the rules.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum StepWeighting {
     /// The thesis: every W_i takes the same step, eq. (20).
     #[default]
@@ -16,7 +16,7 @@ pub enum StepWeighting {
 }
 
 /// Stopping rule and variant of the training.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TrainConfig {
     /// Relative change of W_i below which iteration stops (the thesis's e2).
     pub e2: f64,

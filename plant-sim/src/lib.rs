@@ -5,6 +5,7 @@
 
 pub mod delay;
 pub mod msd;
+pub mod node;
 pub mod pendulum;
 pub mod reference;
 pub mod rk4;

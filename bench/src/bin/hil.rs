@@ -5,10 +5,13 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+use controller::node::Wake;
+use hil::live::{self, Limits, RunOptions};
 use hil::margin::{self, Budget};
 use hil::offline;
 use hil::simulate::LoopOptions;
 use hil::Bench;
+use hil_common::{exit, signals};
 
 const EXIT_CODES: &str =
     "Exit codes: 0 success; 1 the loop diverged (simulate) or the budget could not be \
@@ -42,6 +45,51 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Two-process HIL run over iceoryx2: plant-sim and controller as OS processes, every sample's
+    /// delay measured and held against the loop's delay budget.
+    #[command(after_help = EXIT_CODES)]
+    Run {
+        #[arg(default_value = "pendulum")]
+        scenario: String,
+        /// Wait for each command instead of pacing in real time (deterministic, for CI).
+        #[arg(long)]
+        lockstep: bool,
+        /// Run length, seconds (default: the scenario's).
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Sampling period, seconds (default: the scenario's).
+        #[arg(long)]
+        period: Option<f64>,
+        /// Extra delay on every command at the plant, seconds (the thesis's "Integer Delay").
+        #[arg(long, default_value_t = 0.0)]
+        inject_delay: f64,
+        /// Controller wake-up: spin (lowest latency) or event (no busy core).
+        #[arg(long, value_enum, default_value_t = Wake::Spin)]
+        wake: Wake,
+        /// Output folder (default: runs/<UTC time>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Fail when the consumed delay exceeds this fraction of the allowed delay.
+        #[arg(long, default_value_t = 1.0)]
+        max_fraction: f64,
+        /// Fail when there are more deadline misses than this.
+        #[arg(long)]
+        max_misses: Option<u64>,
+        /// Print report.json instead of the human report.
+        #[arg(long)]
+        json: bool,
+    },
+    /// CI delay-margin gate on a report.json: exit 0 on pass, 1 on a violation, 2 on bad input.
+    #[command(after_help = EXIT_CODES)]
+    Check {
+        report: PathBuf,
+        /// Largest allowed consumed_delay_s / allowed_delay_s (default: the run's own limit).
+        #[arg(long)]
+        max_fraction: Option<f64>,
+        /// Largest allowed number of deadline misses (default: the run's own limit).
+        #[arg(long)]
+        max_misses: Option<u64>,
+    },
     /// Delay budget: analytic delay margin and simulated maximum delay beside the thesis's figures.
     #[command(after_help = EXIT_CODES)]
     Margin {
@@ -59,8 +107,84 @@ fn bad_input(message: impl std::fmt::Display) -> ExitCode {
 }
 
 fn main() -> ExitCode {
+    signals::install();
+    hil_common::link::init_logging();
     let cli = Cli::parse();
     match cli.command {
+        Command::Run {
+            scenario,
+            lockstep,
+            duration,
+            period,
+            inject_delay,
+            wake,
+            out,
+            max_fraction,
+            max_misses,
+            json,
+        } => {
+            if !(inject_delay >= 0.0 && inject_delay.is_finite())
+                || duration.is_some_and(|d| !(d > 0.0))
+                || period.is_some_and(|p| !(p > 0.0 && p < 1.0))
+            {
+                return bad_input(
+                    "--inject-delay must be ≥ 0, --duration positive and --period in (0, 1) s",
+                );
+            }
+            if max_fraction.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+                return bad_input(format!(
+                    "--max-fraction must be positive, got {max_fraction}"
+                ));
+            }
+            let bench = match Bench::load(&scenario) {
+                Ok(b) => b,
+                Err(e) => return bad_input(e),
+            };
+            let budget = match live::budget_for(&bench, period) {
+                Ok(b) => b,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(e.exit_code());
+                }
+            };
+            let options = RunOptions {
+                lockstep,
+                duration_s: duration,
+                period_s: period,
+                inject_delay_s: inject_delay,
+                initial_state: None,
+                wake,
+                out: out.unwrap_or_else(|| offline::default_out_dir(&bench.scenario.name)),
+                limits: Limits {
+                    max_fraction,
+                    max_misses,
+                },
+                plots: true,
+                quiet: false,
+            };
+            match live::run(&bench, &budget, &options) {
+                Ok(report) => {
+                    if json {
+                        println!(
+                            "{}",
+                            serde_json::to_string_pretty(&report).expect("report serializes")
+                        );
+                    } else {
+                        live::print(&report);
+                    }
+                    ExitCode::from(run_exit_code(&report))
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(e.exit_code())
+                }
+            }
+        }
+        Command::Check {
+            report,
+            max_fraction,
+            max_misses,
+        } => check(&report, max_fraction, max_misses),
         Command::Simulate {
             scenario,
             delay,
@@ -68,7 +192,7 @@ fn main() -> ExitCode {
             out,
             json,
         } => {
-            if !(delay >= 0.0 && delay.is_finite()) {
+            if delay.is_nan() || delay < 0.0 || delay.is_infinite() {
                 return bad_input(format!("--delay must be a finite number ≥ 0, got {delay}"));
             }
             let bench = match Bench::load(&scenario) {
@@ -77,7 +201,7 @@ fn main() -> ExitCode {
             };
             let mut options = LoopOptions::from_bench(&bench, delay);
             if let Some(d) = duration {
-                if !(d > 0.0 && d.is_finite()) {
+                if d.is_nan() || d <= 0.0 || d.is_infinite() {
                     return bad_input(format!("--duration must be positive, got {d}"));
                 }
                 options.duration_s = d;
@@ -210,4 +334,54 @@ fn print_budget(b: &Budget) {
         b.horizon_s,
         b.window_s
     );
+}
+
+fn run_exit_code(report: &live::Report) -> u8 {
+    use plant_sim::node::PlantExit;
+    match report.plant_exit {
+        PlantExit::Interrupted => exit::INTERRUPTED,
+        PlantExit::ControllerLost
+        | PlantExit::ControllerUnresponsive
+        | PlantExit::ControllerNeverStarted => exit::PEER_LOST,
+        PlantExit::Completed if report.pass => exit::OK,
+        PlantExit::Completed => exit::CHECK_FAILED,
+    }
+}
+
+fn check(path: &std::path::Path, max_fraction: Option<f64>, max_misses: Option<u64>) -> ExitCode {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) => return bad_input(format!("cannot read {}: {e}", path.display())),
+    };
+    let mut report: live::Report = match serde_json::from_str(&text) {
+        Ok(r) => r,
+        Err(e) => return bad_input(format!("{} is not a hil run report: {e}", path.display())),
+    };
+    if max_fraction.is_some_and(|f| f.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)) {
+        return bad_input("--max-fraction must be positive");
+    }
+    let limits = Limits {
+        max_fraction: max_fraction.unwrap_or(report.limits.max_fraction),
+        max_misses: max_misses.or(report.limits.max_misses),
+    };
+    live::judge(&mut report, limits);
+    println!(
+        "{}: consumed {:.6} s of the allowed {:.6} s ({:.2}%, limit {:.2}%), {} deadline misses (limit {})",
+        path.display(),
+        report.consumed_delay_s,
+        report.budget.allowed_delay_s,
+        100.0 * report.consumed_fraction,
+        100.0 * limits.max_fraction,
+        report.deadline_misses,
+        limits.max_misses.map_or("none".into(), |m| m.to_string())
+    );
+    if report.pass {
+        println!("PASS");
+        ExitCode::from(exit::OK)
+    } else {
+        for r in &report.reasons {
+            println!("FAIL: {r}");
+        }
+        ExitCode::from(exit::CHECK_FAILED)
+    }
 }

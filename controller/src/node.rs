@@ -1,0 +1,179 @@
+//! The controller process: subscribe to plant samples, step the adaptive controller, publish the
+//! command with its measured compute time. Two wake-up modes: spin (lowest latency) and event
+//! (sleeps on an iceoryx2 listener between samples, no busy core).
+
+use std::time::{Duration, Instant};
+
+use hil_common::link::{
+    self, Command, LinkError, Peer, PlantSample, Services, FLAG_END, MAX_INPUTS, STATUS_HELD,
+    STATUS_OK,
+};
+use hil_common::signals;
+use serde::Serialize;
+
+use crate::adapt::{self, BuildError, ControllerConfig, ControllerStats, Observation};
+
+/// How the controller waits for the next sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Wake {
+    /// Busy-poll the subscriber.
+    #[default]
+    Spin,
+    /// Block on the plant's wake event between samples.
+    Event,
+}
+
+/// Process settings.
+#[derive(Debug, Clone)]
+pub struct NodeOptions {
+    pub run_id: String,
+    pub wake: Wake,
+    /// Without samples for this long, ask iceoryx2 whether the plant is still alive.
+    pub idle_check: Duration,
+    /// Give up if the plant never appears within this time.
+    pub startup_timeout: Duration,
+}
+
+/// Why the controller stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Exit {
+    /// The plant sent its last sample.
+    PlantEnded,
+    /// The plant process died (iceoryx2 dead-node detection) or vanished.
+    PlantLost,
+    /// The plant never appeared.
+    PlantNeverStarted,
+    /// SIGINT or SIGTERM.
+    Interrupted,
+}
+
+/// What the controller process reports at exit.
+#[derive(Debug, Clone, Serialize)]
+pub struct NodeReport {
+    pub run_id: String,
+    pub wake: Wake,
+    pub exit: Exit,
+    pub samples: u64,
+    pub stats: ControllerStats,
+    pub final_gain: Vec<f64>,
+}
+
+/// Failures of the controller process.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    #[error(transparent)]
+    Link(#[from] LinkError),
+    #[error("controller configuration: {0}")]
+    Build(#[from] BuildError),
+    #[error("the plant sends {given} states but the controller has {expected}")]
+    Dimension { given: usize, expected: usize },
+}
+
+/// Runs the controller until the plant ends, dies, or a signal arrives.
+pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeReport, NodeError> {
+    let services = Services::new(&options.run_id);
+    let mut controller = adapt::build(config)?;
+    let n = controller.states();
+    let node = link::node(&services.controller_node())?;
+    let subscriber = link::sample_service(&node, &services)?
+        .subscriber_builder()
+        .create()
+        .map_err(link::ipc("create sample subscriber"))?;
+    let publisher = link::command_service(&node, &services)?
+        .publisher_builder()
+        .create()
+        .map_err(link::ipc("create command publisher"))?;
+    let listener = match options.wake {
+        Wake::Event => Some(
+            link::wake_service(&node, &services)?
+                .listener_builder()
+                .create()
+                .map_err(link::ipc("create wake listener"))?,
+        ),
+        Wake::Spin => None,
+    };
+    let plant_node = services.plant_node();
+    let started = Instant::now();
+    let mut last_sample = Instant::now();
+    let mut seen_plant = false;
+    let mut samples = 0u64;
+    let mut spins = 0u32;
+    let exit = loop {
+        if signals::stop_requested() {
+            break Exit::Interrupted;
+        }
+        let received = subscriber.receive().map_err(link::ipc("receive sample"))?;
+        let Some(sample) = received else {
+            if let Some(listener) = &listener {
+                listener
+                    .timed_wait(|_| {}, Duration::from_millis(5))
+                    .map_err(link::ipc("wait for wake event"))?;
+            } else {
+                std::hint::spin_loop();
+                spins = spins.wrapping_add(1);
+                if !spins.is_multiple_of(4096) {
+                    continue;
+                }
+            }
+            let idle = last_sample.elapsed();
+            if seen_plant && idle >= options.idle_check {
+                match link::peer_state(&plant_node) {
+                    Peer::Alive => last_sample = Instant::now(),
+                    Peer::Dead | Peer::Absent => break Exit::PlantLost,
+                }
+            } else if !seen_plant && started.elapsed() >= options.startup_timeout {
+                break Exit::PlantNeverStarted;
+            }
+            continue;
+        };
+        let s: &PlantSample = &sample;
+        if s.states as usize != n {
+            return Err(NodeError::Dimension {
+                given: s.states as usize,
+                expected: n,
+            });
+        }
+        seen_plant = true;
+        let start = Instant::now();
+        let obs = Observation {
+            x: &s.x[..n],
+            xdot: &s.xdot[..n],
+            u_applied: s.u_applied[0],
+            x_ref: &s.x_ref[..n],
+            xdot_ref: &s.xdot_ref[..n],
+        };
+        let (u, status) = match controller.step(&obs) {
+            Ok(u) => (u, STATUS_OK),
+            Err(_) => (controller.last_command(), STATUS_HELD),
+        };
+        let compute_ns = start.elapsed().as_nanos() as u64;
+        let mut command = Command {
+            seq: s.seq,
+            compute_ns,
+            u: [0.0; MAX_INPUTS],
+            inputs: 1,
+            status,
+        };
+        command.u[0] = u;
+        let end = s.flags & FLAG_END != 0;
+        drop(sample);
+        publisher
+            .send_copy(command)
+            .map_err(link::ipc("send command"))?;
+        samples += 1;
+        last_sample = Instant::now();
+        if end {
+            break Exit::PlantEnded;
+        }
+    };
+    Ok(NodeReport {
+        run_id: options.run_id.clone(),
+        wake: options.wake,
+        exit,
+        samples,
+        stats: controller.stats(),
+        final_gain: controller.gain().to_vec(),
+    })
+}

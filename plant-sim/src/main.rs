@@ -1,0 +1,134 @@
+//! `plant-sim`: the plant process of a HIL run. Thin: the loop is `plant_sim::node`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::Parser;
+use hil_common::{exit, signals, Scenario};
+use plant_sim::node::{self, PlantExit, PlantOptions};
+
+/// Plant process: owns the clock, publishes a sample every period, applies the controller's commands.
+#[derive(Parser)]
+#[command(
+    version,
+    after_help = "Exit codes: 0 completed; 2 bad input; 3 IPC or write failure; \
+4 the controller died, stopped answering or never started (recordings flushed); 130 interrupted (recordings flushed)."
+)]
+struct Args {
+    /// Built-in scenario name or TOML file.
+    scenario: String,
+    /// Run id shared with the controller process.
+    #[arg(long)]
+    run_id: String,
+    /// Output folder for trajectory.csv, latency_*.hgrm and plant.json.
+    #[arg(long)]
+    out: PathBuf,
+    /// Wait for each command instead of pacing in real time.
+    #[arg(long)]
+    lockstep: bool,
+    #[arg(long)]
+    duration: Option<f64>,
+    #[arg(long)]
+    period: Option<f64>,
+    /// Extra delay on every command, seconds.
+    #[arg(long, default_value_t = 0.0)]
+    inject_delay: f64,
+    /// Start from this state instead of the scenario's (comma-separated).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    initial_state: Option<Vec<f64>>,
+    /// Notify the controller's wake event after each sample (for `controller --wake event`).
+    #[arg(long)]
+    notify: bool,
+    /// Seconds to wait for the controller's ports.
+    #[arg(long, default_value_t = 10.0)]
+    startup_timeout: f64,
+    /// Seconds a live controller may stay silent before the run is given up.
+    #[arg(long, default_value_t = 1.0)]
+    unresponsive_after: f64,
+}
+
+fn bad_input(message: impl std::fmt::Display) -> ExitCode {
+    eprintln!("plant-sim: error: {message}");
+    ExitCode::from(exit::BAD_INPUT)
+}
+
+fn main() -> ExitCode {
+    signals::install();
+    hil_common::link::init_logging();
+    let args = Args::parse();
+    let scenario = match Scenario::load(&args.scenario) {
+        Ok(s) => s,
+        Err(e) => return bad_input(e),
+    };
+    let period_s = args.period.unwrap_or(scenario.run.period_s);
+    let duration_s = args.duration.unwrap_or(scenario.run.duration_s);
+    let valid = period_s > 0.0 && period_s < 1.0 && duration_s > 0.0 && args.inject_delay >= 0.0;
+    if !valid {
+        return bad_input(
+            "--period must lie in (0, 1) s, --duration be positive and --inject-delay ≥ 0",
+        );
+    }
+    let plant = plant_sim::spec::plant(&scenario.plant);
+    let options = PlantOptions {
+        run_id: args.run_id,
+        lockstep: args.lockstep,
+        period_s,
+        duration_s,
+        inject_delay_s: args.inject_delay,
+        notify: args.notify,
+        initial_state: args
+            .initial_state
+            .unwrap_or_else(|| scenario.run.initial_state.clone()),
+        substeps: scenario.run.substeps,
+        reference: plant_sim::spec::reference(scenario.reference.as_ref()),
+        startup_timeout: Duration::from_secs_f64(args.startup_timeout.max(0.1)),
+        loss_check_after: Duration::from_millis(20),
+        unresponsive_after: Duration::from_secs_f64(args.unresponsive_after.max(0.05)),
+        deadline_guard: Duration::from_micros(50),
+    };
+    let (report, recording, latencies) = match node::run(plant.as_ref(), &options) {
+        Ok(r) => r,
+        Err(node::PlantError::Dimension { given, expected }) => {
+            return bad_input(format!(
+                "initial state has {given} values, the plant has {expected} states"
+            ))
+        }
+        Err(e) => {
+            eprintln!("plant-sim: error: {e}");
+            return ExitCode::from(exit::IO);
+        }
+    };
+    if let Err(e) = node::write_outputs(&args.out, &report, &recording, &latencies) {
+        eprintln!(
+            "plant-sim: error: cannot write recordings to {}: {e}",
+            args.out.display()
+        );
+        return ExitCode::from(exit::IO);
+    }
+    match report.exit {
+        PlantExit::Completed => ExitCode::from(exit::OK),
+        PlantExit::Interrupted => {
+            eprintln!(
+                "plant-sim: interrupted at t = {:.3} s; recordings flushed to {}",
+                report.sim_time_s,
+                args.out.display()
+            );
+            ExitCode::from(exit::INTERRUPTED)
+        }
+        lost => {
+            eprintln!(
+                "plant-sim: {} at t = {:.3} s after {} deadline misses; output held, recordings flushed to {}",
+                match lost {
+                    PlantExit::ControllerLost => "controller process lost",
+                    PlantExit::ControllerUnresponsive => "controller stopped answering",
+                    _ => "controller never started",
+                },
+                report.lost_at_s.unwrap_or(report.sim_time_s),
+                report.deadline_misses,
+                args.out.display()
+            );
+            ExitCode::from(exit::PEER_LOST)
+        }
+    }
+}
