@@ -123,10 +123,11 @@ fn main() -> ExitCode {
             max_misses,
             json,
         } => {
-            if !(inject_delay >= 0.0 && inject_delay.is_finite())
-                || duration.is_some_and(|d| !(d > 0.0))
-                || period.is_some_and(|p| !(p > 0.0 && p < 1.0))
-            {
+            let valid = inject_delay >= 0.0
+                && inject_delay.is_finite()
+                && duration.is_none_or(|d| d > 0.0)
+                && period.is_none_or(|p| p > 0.0 && p < 1.0);
+            if !valid {
                 return bad_input(
                     "--inject-delay must be ≥ 0, --duration positive and --period in (0, 1) s",
                 );
