@@ -7,6 +7,7 @@ pub mod offline;
 pub mod plot;
 pub mod setup;
 pub mod simulate;
+pub mod sweep;
 
 pub use setup::{Bench, SetupError};
 pub use simulate::{LoopOptions, LoopOutcome, Trajectory};

@@ -119,6 +119,64 @@ impl Envelope {
 /// Growth beyond this multiple of the perturbation leaves the small-signal region: unstable.
 pub const SMALL_SIGNAL_LIMIT: f64 = 100.0;
 
+/// Builds an [`Envelope`] sample by sample; `observe` returns false once the verdict is settled
+/// (blown up or decayed to numerical zero).
+pub struct EnvelopeTracker {
+    scale: Vec<f64>,
+    start: f64,
+    current: f64,
+    window_end: f64,
+    pub envelope: Envelope,
+}
+
+impl EnvelopeTracker {
+    pub fn new(bench: &Bench, initial_state: &[f64], horizon_s: f64, window_s: f64) -> Self {
+        let scale = bench.state_scale();
+        let windows = (horizon_s / window_s).floor().max(1.0) as usize;
+        let mut tracker = Self {
+            scale,
+            start: 0.0,
+            current: 0.0,
+            window_end: window_s,
+            envelope: Envelope {
+                window_s,
+                peaks: Vec::with_capacity(windows + 1),
+                ..Envelope::default()
+            },
+        };
+        tracker.start = tracker.norm(initial_state);
+        tracker
+    }
+
+    fn norm(&self, x: &[f64]) -> f64 {
+        x.iter()
+            .zip(&self.scale)
+            .map(|(v, s)| (v / s).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    pub fn observe(&mut self, t: f64, x: &[f64]) -> bool {
+        let r = self.norm(x);
+        let env = &mut self.envelope;
+        if t >= self.window_end {
+            env.peaks.push(self.current);
+            self.current = 0.0;
+            self.window_end += env.window_s;
+        }
+        self.current = self.current.max(r);
+        if r.is_nan() || r >= SMALL_SIGNAL_LIMIT * self.start {
+            env.exploded = true;
+            return false;
+        }
+        if env.peaks.len() >= 2 && r < 1e-9 * self.start && self.current < 1e-9 * self.start {
+            env.vanished = true;
+            return false;
+        }
+        true
+    }
+}
+
 /// Runs the regulation loop from `initial_state` and tracks its envelope.
 pub fn envelope(
     bench: &Bench,
@@ -127,72 +185,48 @@ pub fn envelope(
     horizon_s: f64,
     window_s: f64,
 ) -> Envelope {
-    let scale = bench.state_scale();
-    let norm = |x: &[f64]| {
-        x.iter()
-            .zip(&scale)
-            .map(|(v, s)| (v / s).powi(2))
-            .sum::<f64>()
-            .sqrt()
-    };
-    let start = norm(initial_state);
     let options = LoopOptions {
         duration_s: horizon_s,
         initial_state: initial_state.to_vec(),
         reference: None,
         ..LoopOptions::from_bench(bench, delay_s)
     };
-    let windows = (horizon_s / window_s).floor().max(1.0) as usize;
-    let mut env = Envelope {
-        window_s,
-        peaks: Vec::with_capacity(windows + 1),
-        ..Envelope::default()
-    };
-    let mut current = 0.0f64;
-    let mut window_end = window_s;
+    let mut tracker = EnvelopeTracker::new(bench, initial_state, horizon_s, window_s);
     let mut controller = bench.controller();
     let outcome = run_loop(bench.plant.as_ref(), controller.as_mut(), &options, |s| {
-        if s.t >= window_end {
-            env.peaks.push(current);
-            current = 0.0;
-            window_end += window_s;
-        }
-        let r = norm(s.x);
-        current = current.max(r);
-        if r.is_nan() || r >= SMALL_SIGNAL_LIMIT * start {
-            env.exploded = true;
-            return false;
-        }
-        if env.peaks.len() >= 2 && r < 1e-9 * start && current < 1e-9 * start {
-            env.vanished = true;
-            return false;
-        }
-        true
+        tracker.observe(s.t, s.x)
     });
+    let mut env = tracker.envelope;
     env.exploded |= outcome.diverged;
     env
+}
+
+impl Envelope {
+    /// The verdict this envelope gives at `delay_s`.
+    pub fn verdict(&self, delay_s: f64) -> Verdict {
+        let growth = self.growth_rate();
+        let outcome = if self.exploded {
+            Outcome::LeftSmallSignal
+        } else if self.vanished {
+            Outcome::Vanished
+        } else if growth < 0.0 {
+            Outcome::Decayed
+        } else {
+            Outcome::Grew
+        };
+        Verdict {
+            delay_s,
+            growth_rate_per_s: growth,
+            stable: matches!(outcome, Outcome::Decayed | Outcome::Vanished),
+            outcome,
+        }
+    }
 }
 
 /// Small-signal verdict at `delay_s`.
 pub fn judge(bench: &Bench, delay_s: f64, window_s: f64) -> Verdict {
     let m = &bench.scenario.margin;
-    let env = envelope(bench, delay_s, &m.perturbation, m.horizon_s, window_s);
-    let growth = env.growth_rate();
-    let outcome = if env.exploded {
-        Outcome::LeftSmallSignal
-    } else if env.vanished {
-        Outcome::Vanished
-    } else if growth < 0.0 {
-        Outcome::Decayed
-    } else {
-        Outcome::Grew
-    };
-    Verdict {
-        delay_s,
-        growth_rate_per_s: growth,
-        stable: matches!(outcome, Outcome::Decayed | Outcome::Vanished),
-        outcome,
-    }
+    envelope(bench, delay_s, &m.perturbation, m.horizon_s, window_s).verdict(delay_s)
 }
 
 /// Judges several delays at once, one thread each.

@@ -90,6 +90,29 @@ enum Command {
         #[arg(long)]
         max_misses: Option<u64>,
     },
+    /// Largest injected delay the live two-process loop survives, by bisection, beside the
+    /// simulated maximum and the thesis's indirect estimate of the computational delay.
+    #[command(name = "sweep-delay", after_help = EXIT_CODES)]
+    SweepDelay {
+        #[arg(default_value = "pendulum")]
+        scenario: String,
+        /// Probe in lock-step instead of real time (fast; then transport does not act on the loop).
+        #[arg(long)]
+        lockstep: bool,
+        #[arg(long, value_enum, default_value_t = Wake::Spin)]
+        wake: Wake,
+        /// Seconds of each probe.
+        #[arg(long, default_value_t = 40.0)]
+        horizon: f64,
+        /// Stop when the bracket is this narrow, seconds.
+        #[arg(long, default_value_t = 5e-5)]
+        tolerance: f64,
+        /// Output folder for the probes (default: runs/sweep-<scenario>-<UTC time>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
     /// Delay budget: analytic delay margin and simulated maximum delay beside the thesis's figures.
     #[command(after_help = EXIT_CODES)]
     Margin {
@@ -186,6 +209,15 @@ fn main() -> ExitCode {
             max_fraction,
             max_misses,
         } => check(&report, max_fraction, max_misses),
+        Command::SweepDelay {
+            scenario,
+            lockstep,
+            wake,
+            horizon,
+            tolerance,
+            out,
+            json,
+        } => sweep(scenario, lockstep, wake, horizon, tolerance, out, json),
         Command::Simulate {
             scenario,
             delay,
@@ -384,5 +416,53 @@ fn check(path: &std::path::Path, max_fraction: Option<f64>, max_misses: Option<u
             println!("FAIL: {r}");
         }
         ExitCode::from(exit::CHECK_FAILED)
+    }
+}
+
+fn sweep(
+    scenario: String,
+    lockstep: bool,
+    wake: Wake,
+    horizon: f64,
+    tolerance: f64,
+    out: Option<PathBuf>,
+    json: bool,
+) -> ExitCode {
+    if horizon.is_nan() || horizon <= 0.0 || tolerance.is_nan() || tolerance <= 0.0 {
+        return bad_input("--horizon and --tolerance must be positive");
+    }
+    let bench = match Bench::load(&scenario) {
+        Ok(b) => b,
+        Err(e) => return bad_input(e),
+    };
+    let options = hil::sweep::SweepOptions {
+        lockstep,
+        wake,
+        horizon_s: horizon,
+        tolerance_s: tolerance,
+        out: out
+            .unwrap_or_else(|| offline::default_out_dir(&format!("sweep-{}", bench.scenario.name))),
+        progress: !json,
+    };
+    match hil::sweep::sweep(&bench, &options) {
+        Ok(report) => {
+            let path = options.out.join("sweep.json");
+            let text = serde_json::to_string_pretty(&report).expect("sweep report serializes");
+            if let Err(e) = std::fs::write(&path, text.clone() + "\n") {
+                eprintln!("error: cannot write {}: {e}", path.display());
+                return ExitCode::from(exit::IO);
+            }
+            if json {
+                println!("{text}");
+            } else {
+                hil::sweep::print(&report);
+                println!("  wrote {}", path.display());
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code())
+        }
     }
 }

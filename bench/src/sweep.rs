@@ -1,0 +1,246 @@
+//! `hil sweep-delay`: the thesis's trial-and-error experiment on the live two-process loop.
+//! Bisection on the injected delay finds the largest delay the live loop survives (same
+//! small-signal criterion as `hil margin`), beside the simulated maximum, and derives the
+//! thesis's indirect estimate of the computational delay (simulated max − live max, Ch. 4).
+
+use std::path::PathBuf;
+
+use controller::node::Wake;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+
+use crate::live::{self, Limits, RunError, RunOptions};
+use crate::margin::{self, Budget, EnvelopeTracker, Verdict};
+use crate::Bench;
+
+/// Sweep settings.
+#[derive(Debug, Clone)]
+pub struct SweepOptions {
+    pub lockstep: bool,
+    pub wake: Wake,
+    /// Seconds of each live probe.
+    pub horizon_s: f64,
+    /// Bisection stops at this bracket width.
+    pub tolerance_s: f64,
+    pub out: PathBuf,
+    pub progress: bool,
+}
+
+/// One live probe.
+#[derive(Debug, Clone, Serialize)]
+pub struct Probe {
+    #[serde(flatten)]
+    pub verdict: Verdict,
+    pub samples: u64,
+    pub deadline_misses: u64,
+    /// Median and p99.9 sample-to-command latency of the probe, s.
+    pub latency_p50_s: f64,
+    pub latency_p999_s: f64,
+    pub dir: String,
+}
+
+/// What `hil sweep-delay` reports.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepReport {
+    pub scenario: String,
+    pub mode: String,
+    /// Largest injected delay the live loop survived (lower end of the final bracket).
+    pub hil_max_delay_s: f64,
+    pub hil_first_unstable_s: f64,
+    pub simulated_max_delay_s: f64,
+    pub analytic_delay_margin_s: Option<f64>,
+    /// Thesis Ch. 4: simulated maximum − live maximum.
+    pub indirect_computational_delay_s: f64,
+    /// Directly measured sample-to-command latency (median over probes of each probe's p50 and
+    /// p99.9) and the zero-order-hold share h/2.
+    pub measured_latency_p50_s: f64,
+    pub measured_latency_p999_s: f64,
+    pub sampling_delay_s: f64,
+    pub tolerance_s: f64,
+    pub horizon_s: f64,
+    pub criterion: &'static str,
+    pub probes: Vec<Probe>,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// One live run at `delay_s` from the margin perturbation, judged by its envelope.
+fn probe(
+    bench: &Bench,
+    budget: &Budget,
+    options: &SweepOptions,
+    delay_s: f64,
+    index: usize,
+) -> Result<Probe, RunError> {
+    let dir = options.out.join(format!("probe-{index:02}-{delay_s:.6}"));
+    let run = RunOptions {
+        lockstep: options.lockstep,
+        duration_s: Some(options.horizon_s),
+        period_s: None,
+        inject_delay_s: delay_s,
+        initial_state: Some(bench.scenario.margin.perturbation.clone()),
+        wake: options.wake,
+        out: dir.clone(),
+        limits: Limits::default(),
+        plots: false,
+        quiet: true,
+    };
+    let report = live::run(bench, budget, &run)?;
+    if report.plant_exit != plant_sim::node::PlantExit::Completed {
+        return Err(RunError::BadInput(format!(
+            "probe at {delay_s} s ended early: {:?} (see {})",
+            report.plant_exit,
+            dir.display()
+        )));
+    }
+    let traj = live::read_csv(&dir.join("trajectory.csv"))?;
+    let names = bench.plant.state_names();
+    let columns: Vec<Vec<f64>> = names
+        .iter()
+        .map(|n| traj.column(n).map(Iterator::collect).unwrap_or_default())
+        .collect();
+    let t: Vec<f64> = traj.column("t").map(Iterator::collect).unwrap_or_default();
+    let mut tracker = EnvelopeTracker::new(
+        bench,
+        &bench.scenario.margin.perturbation,
+        options.horizon_s,
+        budget.window_s,
+    );
+    let mut x = vec![0.0; names.len()];
+    for (k, &tk) in t.iter().enumerate() {
+        for (j, c) in columns.iter().enumerate() {
+            x[j] = c[k];
+        }
+        if !tracker.observe(tk, &x) {
+            break;
+        }
+    }
+    Ok(Probe {
+        verdict: tracker.envelope.verdict(delay_s),
+        samples: report.samples,
+        deadline_misses: report.deadline_misses,
+        latency_p50_s: report.latency_ns.total.p50 as f64 * 1e-9,
+        latency_p999_s: report.latency_ns.total.p999 as f64 * 1e-9,
+        dir: dir.display().to_string(),
+    })
+}
+
+/// Bisection on the injected delay around the simulated maximum.
+pub fn sweep(bench: &Bench, options: &SweepOptions) -> Result<SweepReport, RunError> {
+    let budget = margin::budget(bench)?;
+    let sim = budget.simulated_max_delay_s;
+    let h = budget.period_s;
+    let bar = if options.progress {
+        ProgressBar::new(12)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] probe {pos}/{len} {msg}")
+            .expect("static template"),
+    );
+    let mut probes: Vec<Probe> = Vec::new();
+    let run_probe = |delay: f64, probes: &mut Vec<Probe>| -> Result<bool, RunError> {
+        bar.set_message(format!("injected delay {delay:.6} s"));
+        let p = probe(bench, &budget, options, delay, probes.len())?;
+        bar.inc(1);
+        let stable = p.verdict.stable;
+        bar.println(format!(
+            "  {delay:.6} s: {} (growth {:+.3e} /s, {} misses)",
+            if stable { "stable" } else { "unstable" },
+            p.verdict.growth_rate_per_s,
+            p.deadline_misses
+        ));
+        probes.push(p);
+        Ok(stable)
+    };
+    // Start from a bracket around the simulated maximum; widen it until it holds.
+    let (mut lo, mut hi) = ((sim - 4.0 * h).max(0.0), sim + 2.0 * h);
+    while !run_probe(lo, &mut probes)? {
+        if lo == 0.0 {
+            bar.finish_and_clear();
+            return Err(RunError::BadInput(
+                "the live loop is unstable even without injected delay".into(),
+            ));
+        }
+        hi = lo;
+        lo = (lo - 8.0 * h).max(0.0);
+    }
+    while run_probe(hi, &mut probes)? {
+        lo = hi;
+        hi += 8.0 * h;
+    }
+    let rounds = ((hi - lo) / options.tolerance_s).log2().ceil().max(0.0) as u64;
+    bar.set_length(probes.len() as u64 + rounds);
+    while hi - lo > options.tolerance_s {
+        let mid = 0.5 * (lo + hi);
+        if run_probe(mid, &mut probes)? {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    bar.finish_and_clear();
+    Ok(SweepReport {
+        scenario: bench.scenario.name.clone(),
+        mode: if options.lockstep {
+            "lockstep".into()
+        } else {
+            "real-time".into()
+        },
+        hil_max_delay_s: lo,
+        hil_first_unstable_s: hi,
+        simulated_max_delay_s: sim,
+        analytic_delay_margin_s: budget.analytic_delay_margin_s,
+        indirect_computational_delay_s: sim - lo,
+        measured_latency_p50_s: median(probes.iter().map(|p| p.latency_p50_s).collect()),
+        measured_latency_p999_s: median(probes.iter().map(|p| p.latency_p999_s).collect()),
+        sampling_delay_s: h / 2.0,
+        tolerance_s: options.tolerance_s,
+        horizon_s: options.horizon_s,
+        criterion: margin::CRITERION,
+        probes,
+    })
+}
+
+/// The human report.
+pub fn print(r: &SweepReport) {
+    println!(
+        "delay sweep of {} on the live two-process loop ({}), {} probes of {} s",
+        r.scenario,
+        r.mode,
+        r.probes.len(),
+        r.horizon_s
+    );
+    println!(
+        "  {:<44} {:>10.6} s (first unstable {:.6} s, tolerance {} s)",
+        "live HIL maximum injected delay", r.hil_max_delay_s, r.hil_first_unstable_s, r.tolerance_s
+    );
+    println!(
+        "  {:<44} {:>10.6} s",
+        "simulated maximum delay", r.simulated_max_delay_s
+    );
+    if let Some(dm) = r.analytic_delay_margin_s {
+        println!("  {:<44} {:>10.6} s", "analytic delay margin", dm);
+    }
+    println!(
+        "  {:<44} {:>10.6} s",
+        "indirect estimate (simulated − live, Ch. 4)", r.indirect_computational_delay_s
+    );
+    println!(
+        "  {:<44} {:>10.6} s p50, {:.6} s p99.9",
+        "direct: measured sample→command latency",
+        r.measured_latency_p50_s,
+        r.measured_latency_p999_s
+    );
+    println!(
+        "  {:<44} {:>10.6} s (not in either estimate: both loops sample)",
+        "sampling share h/2", r.sampling_delay_s
+    );
+}
