@@ -15,13 +15,10 @@ deps:
 	fi
 	@command -v cargo-nextest >/dev/null 2>&1 || $(CARGO) install --locked cargo-nextest
 
-$(HIL): deps
-	$(CARGO) build --release -p hil-bench --bin hil
-
+# The main job: a real-time two-process pendulum run and its latency-vs-budget report.
 run: deps
-	$(CARGO) build --release -p hil-bench --bin hil
-	$(HIL) margin pendulum
-	$(HIL) simulate pendulum
+	$(CARGO) build --release --workspace --bins
+	$(HIL) run pendulum
 
 # The CLI tests call the binaries of the same profile, so build them first.
 test: deps
@@ -33,6 +30,7 @@ lint:
 	$(CARGO) clippy --profile ci --all-targets -- -D warnings
 
 bench: deps
+	$(CARGO) build --release --workspace --bins
 	$(CARGO) bench -p hil-bench
 
 clean-runs:

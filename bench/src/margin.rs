@@ -74,6 +74,8 @@ pub enum Outcome {
     LeftSmallSignal,
     /// The response decayed to numerical zero.
     Vanished,
+    /// Too few windows to fit a growth rate (horizon shorter than a few windows).
+    Inconclusive,
 }
 
 /// Peak normalized |x| per window, and the fitted exponential growth rate.
@@ -115,6 +117,9 @@ impl Envelope {
         sty / stt
     }
 }
+
+/// A growth-rate fit needs at least this many envelope windows in the horizon.
+pub const MIN_WINDOWS: f64 = 4.0;
 
 /// Growth beyond this multiple of the perturbation leaves the small-signal region: unstable.
 pub const SMALL_SIGNAL_LIMIT: f64 = 100.0;
@@ -209,6 +214,8 @@ impl Envelope {
             Outcome::LeftSmallSignal
         } else if self.vanished {
             Outcome::Vanished
+        } else if growth.is_nan() {
+            Outcome::Inconclusive
         } else if growth < 0.0 {
             Outcome::Decayed
         } else {

@@ -134,6 +134,15 @@ fn probe(
 /// Bisection on the injected delay around the simulated maximum.
 pub fn sweep(bench: &Bench, options: &SweepOptions) -> Result<SweepReport, RunError> {
     let budget = margin::budget(bench)?;
+    if options.horizon_s < margin::MIN_WINDOWS * budget.window_s {
+        return Err(RunError::BadInput(format!(
+            "--horizon {} s is too short: the growth-rate fit needs {} envelope windows of {:.3} s, i.e. at least {:.1} s",
+            options.horizon_s,
+            margin::MIN_WINDOWS,
+            budget.window_s,
+            margin::MIN_WINDOWS * budget.window_s
+        )));
+    }
     let sim = budget.simulated_max_delay_s;
     let h = budget.period_s;
     let bar = if options.progress {

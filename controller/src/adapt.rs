@@ -382,3 +382,95 @@ pub fn build(config: &ControllerConfig) -> Result<Box<dyn LoopController>, Build
     with_states!(states, N => Ok(Box::new(AdaptiveController::<N>::new(config)?)),
         else Err(BuildError::StateCount { states, max: crate::MAX_STATES }))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pendulum_config() -> ControllerConfig {
+        let w = vec![vec![0.0, 1.0], vec![149.3, 0.0], vec![2214.3, 0.0]];
+        ControllerConfig {
+            operating_points: vec![vec![-2.0, 2.0], vec![-0.17, 0.17]],
+            initial_w: vec![w; 4],
+            kinematic: vec![Kinematic { row: 1, state: 0 }],
+            poles: DesiredPoles::real(&[-2.0, -1.5]),
+            train: TrainConfig::default(),
+            threshold: 0.0,
+            train_every: 1,
+            adapt: true,
+            train_input: TrainInput::Applied,
+            law: ControlLaw::Regulation,
+            u_limit: None,
+        }
+    }
+
+    #[test]
+    fn non_finite_samples_are_rejected_and_counted() {
+        let mut c = build(&pendulum_config()).unwrap();
+        let zeros = [0.0; 2];
+        let good = Observation {
+            x: &[0.1, 0.01],
+            xdot: &[0.3, 0.1],
+            u_applied: 0.0,
+            x_ref: &zeros,
+            xdot_ref: &zeros,
+        };
+        let u = c.step(&good).unwrap();
+        for bad in [[f64::NAN, 0.0], [0.0, f64::INFINITY]] {
+            let obs = Observation { x: &bad, ..good };
+            assert_eq!(c.step(&obs), Err(StepError::NonFiniteInput { field: "x" }));
+        }
+        let obs = Observation {
+            u_applied: f64::NAN,
+            ..good
+        };
+        assert_eq!(
+            c.step(&obs),
+            Err(StepError::NonFiniteInput { field: "u_applied" })
+        );
+        assert_eq!(c.stats().rejected_samples, 3);
+        assert_eq!(c.last_command(), u, "the last good command is kept");
+    }
+
+    #[test]
+    fn threshold_and_period_gate_retraining() {
+        let mut config = pendulum_config();
+        config.train_every = 10;
+        let mut c = build(&config).unwrap();
+        let zeros = [0.0; 2];
+        for k in 0..100 {
+            let x = [(0.37 * k as f64).sin(), 0.1 * (0.91 * k as f64).cos()];
+            let obs = Observation {
+                x: &x,
+                xdot: &[1.0, x[0]],
+                u_applied: 0.001,
+                x_ref: &zeros,
+                xdot_ref: &zeros,
+            };
+            c.step(&obs).unwrap();
+        }
+        assert_eq!(c.stats().trainings, 10, "one retraining per 10 samples");
+        config.threshold = 1e9;
+        let mut frozen = build(&config).unwrap();
+        let obs = Observation {
+            x: &[0.1, 0.01],
+            xdot: &[1.0, 0.1],
+            u_applied: 0.001,
+            x_ref: &zeros,
+            xdot_ref: &zeros,
+        };
+        for _ in 0..50 {
+            frozen.step(&obs).unwrap();
+        }
+        assert_eq!(
+            frozen.stats().trainings,
+            0,
+            "‖ε‖ below the threshold: stand still"
+        );
+        assert_eq!(
+            frozen.stats().placements,
+            1,
+            "K is designed once, at the first sample"
+        );
+    }
+}

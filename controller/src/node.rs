@@ -113,6 +113,10 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
             } else {
                 std::hint::spin_loop();
                 spins = spins.wrapping_add(1);
+                if spins.is_multiple_of(256) {
+                    // Lets the plant run when both share a core; returns at once otherwise.
+                    std::thread::yield_now();
+                }
                 if !spins.is_multiple_of(4096) {
                     continue;
                 }

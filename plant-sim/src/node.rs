@@ -337,6 +337,10 @@ pub fn run(
             }
             std::hint::spin_loop();
             spins = spins.wrapping_add(1);
+            if spins.is_multiple_of(256) {
+                // Lets the controller run when both share a core; returns at once otherwise.
+                std::thread::yield_now();
+            }
             if !spins.is_multiple_of(1024) {
                 continue;
             }

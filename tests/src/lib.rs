@@ -34,18 +34,23 @@ pub fn scratch_dir(label: &str) -> PathBuf {
     dir
 }
 
-/// The `hil` binary of the same build profile as the running test.
-pub fn hil_bin() -> PathBuf {
+/// A workspace binary of the same build profile as the running test.
+pub fn bin(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
     let profile_dir = exe
         .parent()
         .and_then(|deps| deps.parent())
         .expect("target/<profile>/deps");
-    let bin = profile_dir.join("hil");
+    let bin = profile_dir.join(name);
     assert!(
         bin.exists(),
-        "{} is missing: build it with the same profile (cargo build -p hil-bench)",
+        "{} is missing: build the binaries with the same profile first (make test does)",
         bin.display()
     );
     bin
+}
+
+/// The `hil` binary of the same build profile as the running test.
+pub fn hil_bin() -> PathBuf {
+    bin("hil")
 }

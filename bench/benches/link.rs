@@ -1,0 +1,355 @@
+//! Transport round trip: the bench's link against raw iceoryx2 and Unix datagram sockets.
+//!
+//! Method: this process plays the plant. Each transport does 3 runs of 100,000 round trips (one
+//! sample out, one command back) with the same payload types (`PlantSample`, `Command`) after
+//! 10,000 warm-up trips, timing each with `Instant`; the figures are the median of the 3 runs'
+//! percentiles.
+//! - **link**: the bench's own services (`hil_common::link`) answered by the real `controller`
+//!   binary running the pendulum FNN; its reported compute time is subtracted per trip. Both wake
+//!   modes: spin, and event (the plant notifies an iceoryx2 event, the controller sleeps on it).
+//! - **raw iceoryx2**: the same payloads over a bare publish-subscribe pair, echoed by a child
+//!   copy of this benchmark that spins.
+//! - **UDS**: a Unix datagram socket pair, echoed by a child that spins on non-blocking receive.
+//!
+//! Ratios printed: link / raw iceoryx2 (target ≤ 1.2) and UDS / link (target ≥ 2).
+
+use std::os::unix::net::UnixDatagram;
+use std::process::{Child, Command as Process, Stdio};
+use std::time::{Duration, Instant};
+
+use hil_common::link::{self, Command, PlantSample, Services, FLAG_END};
+use iceoryx2::prelude::*;
+
+const TRIPS: usize = 100_000;
+const WARMUP: usize = 10_000;
+const RUNS: usize = 3;
+
+#[derive(Clone, Copy)]
+struct Figures {
+    p50: f64,
+    p99: f64,
+    p999: f64,
+}
+
+fn percentiles(mut ns: Vec<u64>) -> Figures {
+    ns.sort_unstable();
+    let at = |q: f64| ns[((ns.len() - 1) as f64 * q).round() as usize] as f64 / 1000.0;
+    Figures {
+        p50: at(0.5),
+        p99: at(0.99),
+        p999: at(0.999),
+    }
+}
+
+fn median_of(runs: Vec<Figures>) -> Figures {
+    let pick = |f: fn(&Figures) -> f64| {
+        let mut v: Vec<f64> = runs.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    Figures {
+        p50: pick(|f| f.p50),
+        p99: pick(|f| f.p99),
+        p999: pick(|f| f.p999),
+    }
+}
+
+/// Times `RUNS` × `TRIPS` round trips after `WARMUP`; `trip(seq)` does one and returns the ns
+/// to subtract (the controller's compute time, or 0).
+fn time_trips(mut trip: impl FnMut(u64) -> u64) -> Figures {
+    let mut runs = Vec::new();
+    let mut seq = 0;
+    for _ in 0..RUNS {
+        let mut ns = Vec::with_capacity(TRIPS);
+        for i in 0..WARMUP + TRIPS {
+            seq += 1;
+            let start = Instant::now();
+            let subtract = trip(seq);
+            if i >= WARMUP {
+                ns.push((start.elapsed().as_nanos() as u64).saturating_sub(subtract));
+            }
+        }
+        runs.push(percentiles(ns));
+    }
+    median_of(runs)
+}
+
+fn sample(seq: u64) -> PlantSample {
+    let mut s = PlantSample {
+        seq,
+        states: 2,
+        inputs: 1,
+        ..PlantSample::default()
+    };
+    s.x[0] = 1e-3 * (seq % 7) as f64;
+    s.x[1] = 1e-3;
+    s.xdot[0] = 0.1;
+    s.xdot[1] = s.x[0];
+    s
+}
+
+fn spawn_self(role: &str, arg: &str) -> Child {
+    Process::new(std::env::current_exe().unwrap())
+        .env("HIL_LINK_BENCH_ROLE", role)
+        .env("HIL_LINK_BENCH_ARG", arg)
+        .stdin(Stdio::null())
+        .spawn()
+        .expect("spawn echo child")
+}
+
+fn raw_names(run_id: &str) -> (ServiceName, ServiceName) {
+    (
+        ServiceName::new(&format!("raw-bench/{run_id}/ping")).unwrap(),
+        ServiceName::new(&format!("raw-bench/{run_id}/pong")).unwrap(),
+    )
+}
+
+/// Child: echo raw iceoryx2 samples as commands until the END flag.
+fn raw_echo(run_id: &str) {
+    let node = link::node(&format!("raw-echo/{run_id}")).unwrap();
+    let (ping, pong) = raw_names(run_id);
+    let sub = node
+        .service_builder(&ping)
+        .publish_subscribe::<PlantSample>()
+        .open_or_create()
+        .unwrap()
+        .subscriber_builder()
+        .create()
+        .unwrap();
+    let publisher = node
+        .service_builder(&pong)
+        .publish_subscribe::<Command>()
+        .open_or_create()
+        .unwrap()
+        .publisher_builder()
+        .create()
+        .unwrap();
+    loop {
+        if let Some(s) = sub.receive().unwrap() {
+            let reply = Command {
+                seq: s.seq,
+                ..Command::default()
+            };
+            let end = s.flags & FLAG_END != 0;
+            drop(s);
+            publisher.send_copy(reply).unwrap();
+            if end {
+                return;
+            }
+        }
+    }
+}
+
+fn raw_iceoryx2() -> Figures {
+    let run_id = link::new_run_id();
+    let node = link::node(&format!("raw-ping/{run_id}")).unwrap();
+    let (ping, pong) = raw_names(&run_id);
+    let ping_service = node
+        .service_builder(&ping)
+        .publish_subscribe::<PlantSample>()
+        .open_or_create()
+        .unwrap();
+    let publisher = ping_service.publisher_builder().create().unwrap();
+    let sub = node
+        .service_builder(&pong)
+        .publish_subscribe::<Command>()
+        .open_or_create()
+        .unwrap()
+        .subscriber_builder()
+        .create()
+        .unwrap();
+    let mut child = spawn_self("raw", &run_id);
+    while ping_service.dynamic_config().number_of_subscribers() == 0 {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    std::thread::sleep(Duration::from_millis(50));
+    let figures = time_trips(|seq| {
+        publisher.send_copy(sample(seq)).unwrap();
+        loop {
+            if let Some(c) = sub.receive().unwrap() {
+                if c.seq == seq {
+                    return 0;
+                }
+            }
+        }
+    });
+    publisher
+        .send_copy(PlantSample {
+            flags: FLAG_END,
+            ..sample(u64::MAX)
+        })
+        .unwrap();
+    let _ = child.wait();
+    figures
+}
+
+fn bench_link(wake: &str) -> Figures {
+    let run_id = link::new_run_id();
+    let services = Services::new(&run_id);
+    let node = link::node(&services.plant_node()).unwrap();
+    let samples = link::sample_service(&node, &services).unwrap();
+    let commands = link::command_service(&node, &services).unwrap();
+    let publisher = samples.publisher_builder().create().unwrap();
+    let sub = commands.subscriber_builder().create().unwrap();
+    let notifier = (wake == "event").then(|| {
+        link::wake_service(&node, &services)
+            .unwrap()
+            .notifier_builder()
+            .create()
+            .unwrap()
+    });
+    let dir = std::env::temp_dir().join(format!("hil-link-bench-{run_id}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("controller-config.json");
+    std::fs::write(
+        &config,
+        serde_json::to_string(&hil::Bench::load("pendulum").unwrap().config).unwrap(),
+    )
+    .unwrap();
+    let exe = std::env::current_exe().unwrap();
+    let controller_bin = exe
+        .parent()
+        .and_then(|d| d.parent())
+        .unwrap()
+        .join("controller");
+    assert!(
+        controller_bin.is_file(),
+        "{} missing: cargo build --release --workspace --bins",
+        controller_bin.display()
+    );
+    let mut child = Process::new(controller_bin)
+        .arg("--config")
+        .arg(&config)
+        .args(["--run-id", &run_id, "--wake", wake])
+        .spawn()
+        .unwrap();
+    while samples.dynamic_config().number_of_subscribers() == 0
+        || commands.dynamic_config().number_of_publishers() == 0
+    {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    std::thread::sleep(Duration::from_millis(50));
+    let figures = time_trips(|seq| {
+        publisher.send_copy(sample(seq)).unwrap();
+        if let Some(n) = &notifier {
+            n.notify().unwrap();
+        }
+        loop {
+            if let Some(c) = sub.receive().unwrap() {
+                if c.seq == seq {
+                    return c.compute_ns;
+                }
+            }
+        }
+    });
+    publisher
+        .send_copy(PlantSample {
+            flags: FLAG_END,
+            ..sample(u64::MAX)
+        })
+        .unwrap();
+    if let Some(n) = &notifier {
+        n.notify().unwrap();
+    }
+    let _ = child.wait();
+    let _ = std::fs::remove_dir_all(&dir);
+    figures
+}
+
+fn as_bytes<T: Copy>(value: &T) -> &[u8] {
+    // SAFETY: T is a #[repr(C)] plain-old-data payload; reading its bytes is sound.
+    unsafe {
+        std::slice::from_raw_parts((value as *const T).cast::<u8>(), std::mem::size_of::<T>())
+    }
+}
+
+fn uds_echo(path: &str) {
+    let socket = UnixDatagram::bind(format!("{path}.echo")).unwrap();
+    socket.connect(path).unwrap();
+    socket.set_nonblocking(true).unwrap();
+    let mut buf = [0u8; 1024];
+    let reply = Command::default();
+    loop {
+        if let Ok(n) = socket.recv(&mut buf) {
+            socket.send(as_bytes(&reply)).unwrap();
+            if n == 1 {
+                return;
+            }
+        }
+    }
+}
+
+fn uds() -> Figures {
+    let path = std::env::temp_dir()
+        .join(format!("hil-uds-bench-{}", link::new_run_id()))
+        .display()
+        .to_string();
+    let socket = UnixDatagram::bind(&path).unwrap();
+    let mut child = spawn_self("uds", &path);
+    let echo = format!("{path}.echo");
+    while std::fs::metadata(&echo).is_err() {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    std::thread::sleep(Duration::from_millis(50));
+    socket.connect(&echo).unwrap();
+    socket.set_nonblocking(true).unwrap();
+    let mut buf = [0u8; 1024];
+    let figures = time_trips(|seq| {
+        socket.send(as_bytes(&sample(seq))).unwrap();
+        while socket.recv(&mut buf).is_err() {}
+        0
+    });
+    socket.send(&[0u8]).unwrap();
+    let _ = child.wait();
+    let _ = std::fs::remove_file(&path);
+    let _ = std::fs::remove_file(&echo);
+    figures
+}
+
+fn main() {
+    link::init_logging();
+    if let Ok(role) = std::env::var("HIL_LINK_BENCH_ROLE") {
+        let arg = std::env::var("HIL_LINK_BENCH_ARG").unwrap_or_default();
+        match role.as_str() {
+            "raw" => raw_echo(&arg),
+            "uds" => uds_echo(&arg),
+            _ => {}
+        }
+        return;
+    }
+    if std::env::args().any(|a| a == "--list") {
+        return;
+    }
+    link::init_logging();
+    println!(
+        "transport round trip, {TRIPS} trips x {RUNS} runs, payload {} B out / {} B back (µs)",
+        std::mem::size_of::<PlantSample>(),
+        std::mem::size_of::<Command>()
+    );
+    let raw = raw_iceoryx2();
+    let spin = bench_link("spin");
+    let event = bench_link("event");
+    let unix = uds();
+    let line = |name: &str, f: Figures| {
+        println!(
+            "  {name:<42} p50 {:>7.2}  p99 {:>7.2}  p99.9 {:>8.2}",
+            f.p50, f.p99, f.p999
+        )
+    };
+    line("baseline: raw iceoryx2 ping-pong (spin)", raw);
+    line("bench link, spin (compute subtracted)", spin);
+    line("bench link, event wake-up (compute subtracted)", event);
+    line("baseline: Unix datagram socket (spin)", unix);
+    println!(
+        "  ratio link(spin) / raw iceoryx2 at p50: {:.2}x (target ≤ 1.2)",
+        spin.p50 / raw.p50
+    );
+    println!(
+        "  ratio UDS / link(spin) at p50: {:.2}x (target ≥ 2)",
+        unix.p50 / spin.p50
+    );
+    println!(
+        "  ratio link(event) / link(spin) at p50: {:.1}x",
+        event.p50 / spin.p50
+    );
+}
