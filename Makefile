@@ -4,6 +4,7 @@ CARGO ?= cargo
 APT_PACKAGES := libclang-dev pkg-config libfontconfig1-dev fonts-dejavu-core
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 HIL := target/release/hil
+VENV := .venv
 
 .PHONY: deps run test lint bench clean-runs
 
@@ -14,15 +15,18 @@ deps:
 		$(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $$missing; \
 	fi
 	@command -v cargo-nextest >/dev/null 2>&1 || $(CARGO) install --locked cargo-nextest
+	@[ -x $(VENV)/bin/fmpy ] && $(VENV)/bin/python -c "import libcosimpy" 2>/dev/null || { \
+		echo "creating $(VENV) with the FMI peer tools (fmpy, libcosimpy)"; \
+		python3 -m venv $(VENV) && $(VENV)/bin/pip install -q --upgrade pip && $(VENV)/bin/pip install -q fmpy libcosimpy; }
 
 # The main job: a real-time two-process pendulum run and its latency-vs-budget report.
 run: deps
-	$(CARGO) build --release --workspace --bins
+	$(CARGO) build --release --workspace
 	$(HIL) run pendulum
 
-# The CLI tests call the binaries of the same profile, so build them first.
+# The CLI tests call the binaries (and pack the FMU library) of the same profile: build them first.
 test: deps
-	$(CARGO) build --profile ci --workspace --bins
+	$(CARGO) build --profile ci --workspace
 	$(CARGO) nextest run --cargo-profile ci --workspace --no-fail-fast
 
 lint:
@@ -30,7 +34,7 @@ lint:
 	$(CARGO) clippy --profile ci --all-targets -- -D warnings
 
 bench: deps
-	$(CARGO) build --release --workspace --bins
+	$(CARGO) build --release --workspace
 	$(CARGO) bench -p hil-bench
 
 clean-runs:

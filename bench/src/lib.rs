@@ -1,6 +1,7 @@
 //! The `hil` tool's library: scenario set-up, the offline closed loop, the delay-margin search
 //! and the recordings (CSV, plots, JSON summaries).
 
+pub mod fmu_build;
 pub mod live;
 pub mod margin;
 pub mod offline;

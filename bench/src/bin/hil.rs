@@ -113,6 +113,11 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// FMU tools.
+    Fmu {
+        #[command(subcommand)]
+        action: FmuAction,
+    },
     /// Delay budget: analytic delay margin and simulated maximum delay beside the thesis's figures.
     #[command(after_help = EXIT_CODES)]
     Margin {
@@ -121,6 +126,16 @@ enum Command {
         /// Print the result as JSON.
         #[arg(long)]
         json: bool,
+    },
+}
+
+#[derive(Subcommand)]
+enum FmuAction {
+    /// Pack the pendulum FMU (FMI 2.0 Co-Simulation) from the built library and the generated
+    /// modelDescription.xml, into target/fmu/ unless --out says otherwise.
+    Build {
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
 }
 
@@ -201,6 +216,24 @@ fn main() -> ExitCode {
                 Err(e) => {
                     eprintln!("error: {e}");
                     ExitCode::from(e.exit_code())
+                }
+            }
+        }
+        Command::Fmu {
+            action: FmuAction::Build { out },
+        } => {
+            let dir = out.unwrap_or_else(hil::fmu_build::default_dir);
+            match hil::fmu_build::build(&dir) {
+                Ok(paths) => {
+                    for p in paths {
+                        println!("wrote {}", p.display());
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(e @ hil::fmu_build::FmuBuildError::MissingLibrary { .. }) => bad_input(e),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(exit::IO)
                 }
             }
         }

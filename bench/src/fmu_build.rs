@@ -1,0 +1,76 @@
+//! `hil fmu build`: packs the pendulum FMU from the built shared library and the generated
+//! modelDescription.xml.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use zip::write::SimpleFileOptions;
+
+/// Why the FMU could not be packed.
+#[derive(Debug, thiserror::Error)]
+pub enum FmuBuildError {
+    #[error("{path} is missing: build the workspace first (cargo build --release --workspace)")]
+    MissingLibrary { path: String },
+    #[error("cannot write {path}: {message}")]
+    Write { path: String, message: String },
+}
+
+/// The shared library next to the running executable.
+pub fn library_path() -> PathBuf {
+    let exe = std::env::current_exe().unwrap_or_default();
+    exe.parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default()
+        .join("libpendulum_fmu.so")
+}
+
+/// `<target>/fmu`, beside the profile folders.
+pub fn default_dir() -> PathBuf {
+    let exe = std::env::current_exe().unwrap_or_default();
+    exe.parent()
+        .and_then(Path::parent)
+        .map(Path::to_path_buf)
+        .unwrap_or_default()
+        .join("fmu")
+}
+
+/// Writes an FMI 2.0 Co-Simulation FMU: the generated modelDescription.xml and the library.
+fn pack(library: &[u8], path: &Path) -> Result<(), FmuBuildError> {
+    let err = |e: &dyn std::fmt::Display| FmuBuildError::Write {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
+    let file = std::fs::File::create(path).map_err(|e| err(&e))?;
+    let mut zip = zip::ZipWriter::new(file);
+    let options = SimpleFileOptions::default().unix_permissions(0o755);
+    let (xml, platform) = (pendulum_fmu::xml::fmi2(), "linux64");
+    zip.start_file("modelDescription.xml", options)
+        .map_err(|e| err(&e))?;
+    zip.write_all(xml.as_bytes()).map_err(|e| err(&e))?;
+    zip.start_file(
+        format!(
+            "binaries/{platform}/{}.so",
+            pendulum_fmu::xml::MODEL_IDENTIFIER
+        ),
+        options,
+    )
+    .map_err(|e| err(&e))?;
+    zip.write_all(library).map_err(|e| err(&e))?;
+    zip.finish().map_err(|e| err(&e))?;
+    Ok(())
+}
+
+/// Packs `pendulum-fmi2.fmu` into `dir`; returns the written paths.
+pub fn build(dir: &Path) -> Result<Vec<PathBuf>, FmuBuildError> {
+    let lib = library_path();
+    let library = std::fs::read(&lib).map_err(|_| FmuBuildError::MissingLibrary {
+        path: lib.display().to_string(),
+    })?;
+    std::fs::create_dir_all(dir).map_err(|e| FmuBuildError::Write {
+        path: dir.display().to_string(),
+        message: e.to_string(),
+    })?;
+    let path = dir.join("pendulum-fmi2.fmu");
+    pack(&library, &path)?;
+    Ok(vec![path])
+}

@@ -1,0 +1,464 @@
+//! The FMI 2.0 Co-Simulation C ABI over [`Instance`].
+#![allow(non_snake_case, clippy::missing_safety_doc)]
+
+use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
+use std::ptr;
+
+use crate::model::{Instance, Phase, Snapshot};
+use crate::xml;
+
+pub type Component = *mut c_void;
+pub type Status = c_int;
+pub const OK: Status = 0;
+pub const WARNING: Status = 1;
+pub const DISCARD: Status = 2;
+pub const ERROR: Status = 3;
+
+type Logger = Option<
+    unsafe extern "C" fn(*mut c_void, *const c_char, Status, *const c_char, *const c_char, ...),
+>;
+
+#[repr(C)]
+pub struct CallbackFunctions {
+    pub logger: Logger,
+    pub allocate_memory: Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>,
+    pub free_memory: Option<unsafe extern "C" fn(*mut c_void)>,
+    pub step_finished: Option<unsafe extern "C" fn(*mut c_void, Status)>,
+    pub component_environment: *mut c_void,
+}
+
+/// An instance with the environment's logger.
+pub struct Fmi2 {
+    pub instance: Instance,
+    logger: Logger,
+    environment: *mut c_void,
+    name: CString,
+}
+
+impl Fmi2 {
+    fn log(&self, status: Status, message: &str) {
+        if let Some(logger) = self.logger {
+            let category = c"logStatusError";
+            let text = CString::new(message.replace('%', "%%")).unwrap_or_default();
+            // SAFETY: the logger is the environment's printf-style callback; the format has no
+            // directives left.
+            unsafe {
+                logger(
+                    self.environment,
+                    self.name.as_ptr(),
+                    status,
+                    category.as_ptr(),
+                    text.as_ptr(),
+                )
+            };
+        }
+    }
+}
+
+unsafe fn component<'a>(c: Component) -> Option<&'a mut Fmi2> {
+    // SAFETY: `c` is null or a pointer fmi2Instantiate returned.
+    unsafe { (c as *mut Fmi2).as_mut() }
+}
+
+macro_rules! with_component {
+    ($c:expr, $f:ident => $body:expr) => {
+        match unsafe { component($c) } {
+            Some($f) => $body,
+            None => ERROR,
+        }
+    };
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
+    c"default".as_ptr()
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2GetVersion() -> *const c_char {
+    c"2.0".as_ptr()
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetDebugLogging(
+    c: Component,
+    _on: c_int,
+    _n: usize,
+    _categories: *const *const c_char,
+) -> Status {
+    with_component!(c, _f => OK)
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Instantiate(
+    name: *const c_char,
+    kind: c_int,
+    guid: *const c_char,
+    _resources: *const c_char,
+    functions: *const CallbackFunctions,
+    _visible: c_int,
+    _logging: c_int,
+) -> Component {
+    let name = if name.is_null() {
+        "pendulum".to_owned()
+    } else {
+        unsafe { CStr::from_ptr(name) }
+            .to_string_lossy()
+            .into_owned()
+    };
+    let (logger, environment) = match unsafe { functions.as_ref() } {
+        Some(f) => (f.logger, f.component_environment),
+        None => (None, ptr::null_mut()),
+    };
+    let fmu = Fmi2 {
+        instance: Instance::new(&name),
+        logger,
+        environment,
+        name: CString::new(name).unwrap_or_default(),
+    };
+    if kind != 1 {
+        fmu.log(ERROR, "this FMU supports Co-Simulation only");
+        return ptr::null_mut();
+    }
+    let expected = xml::token();
+    let given = if guid.is_null() {
+        String::new()
+    } else {
+        unsafe { CStr::from_ptr(guid) }
+            .to_string_lossy()
+            .into_owned()
+    };
+    if given != expected {
+        fmu.log(
+            ERROR,
+            &format!("GUID {given} does not match this binary's {expected}"),
+        );
+        return ptr::null_mut();
+    }
+    Box::into_raw(Box::new(fmu)) as Component
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeInstance(c: Component) {
+    if !c.is_null() {
+        // SAFETY: created by Box::into_raw in fmi2Instantiate.
+        drop(unsafe { Box::from_raw(c as *mut Fmi2) });
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetupExperiment(
+    c: Component,
+    _tol_defined: c_int,
+    _tol: f64,
+    start: f64,
+    _stop_defined: c_int,
+    _stop: f64,
+) -> Status {
+    with_component!(c, f => {
+        f.instance.time = start;
+        OK
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Component) -> Status {
+    with_component!(c, f => {
+        let t = f.instance.time;
+        f.instance.enter_initialization(t);
+        OK
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Component) -> Status {
+    with_component!(c, f => {
+        f.instance.exit_initialization();
+        OK
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Terminate(c: Component) -> Status {
+    with_component!(c, f => {
+        f.instance.phase = Phase::Terminated;
+        OK
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Reset(c: Component) -> Status {
+    with_component!(c, f => {
+        f.instance.reset();
+        OK
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetReal(
+    c: Component,
+    vr: *const c_uint,
+    n: usize,
+    value: *mut f64,
+) -> Status {
+    with_component!(c, f => {
+        if n == 0 {
+            return OK;
+        }
+        // SAFETY: the caller passes arrays of length n.
+        let (vr, value) = unsafe { (std::slice::from_raw_parts(vr, n), std::slice::from_raw_parts_mut(value, n)) };
+        for (r, v) in vr.iter().zip(value.iter_mut()) {
+            match f.instance.get(*r) {
+                Ok(x) => *v = x,
+                Err(e) => {
+                    f.log(ERROR, &e.to_string());
+                    return ERROR;
+                }
+            }
+        }
+        OK
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetReal(
+    c: Component,
+    vr: *const c_uint,
+    n: usize,
+    value: *const f64,
+) -> Status {
+    with_component!(c, f => {
+        if n == 0 {
+            return OK;
+        }
+        // SAFETY: the caller passes arrays of length n.
+        let (vr, value) = unsafe { (std::slice::from_raw_parts(vr, n), std::slice::from_raw_parts(value, n)) };
+        for (r, v) in vr.iter().zip(value) {
+            if let Err(e) = f.instance.set(*r, *v) {
+                f.log(ERROR, &e.to_string());
+                return ERROR;
+            }
+        }
+        OK
+    })
+}
+
+/// This FMU has Real variables only: other types exist for no value reference.
+macro_rules! no_variables_of_this_type {
+    ($($name:ident($($arg:ty),*)),* $(,)?) => {$(
+        #[no_mangle]
+        pub unsafe extern "C" fn $name(c: Component, _vr: *const c_uint, n: usize, $(_: $arg),*) -> Status {
+            with_component!(c, f => {
+                if n == 0 {
+                    OK
+                } else {
+                    f.log(ERROR, concat!(stringify!($name), ": the FMU has no variables of this type"));
+                    ERROR
+                }
+            })
+        }
+    )*};
+}
+
+no_variables_of_this_type!(
+    fmi2GetInteger(*mut c_int),
+    fmi2GetBoolean(*mut c_int),
+    fmi2GetString(*mut *const c_char),
+    fmi2SetInteger(*const c_int),
+    fmi2SetBoolean(*const c_int),
+    fmi2SetString(*const *const c_char),
+);
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetFMUstate(c: Component, state: *mut *mut c_void) -> Status {
+    with_component!(c, f => {
+        if state.is_null() {
+            return ERROR;
+        }
+        let snapshot = f.instance.snapshot();
+        // SAFETY: state points to the caller's slot; an existing snapshot is overwritten in place.
+        unsafe {
+            match ((*state) as *mut Snapshot).as_mut() {
+                Some(old) => *old = snapshot,
+                None => *state = Box::into_raw(Box::new(snapshot)) as *mut c_void,
+            }
+        }
+        OK
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetFMUstate(c: Component, state: *mut c_void) -> Status {
+    with_component!(c, f => {
+        // SAFETY: state is null or a snapshot from fmi2GetFMUstate/fmi2DeSerializeFMUstate.
+        match unsafe { (state as *const Snapshot).as_ref() } {
+            Some(s) => {
+                f.instance.restore(s);
+                OK
+            }
+            None => ERROR,
+        }
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut *mut c_void) -> Status {
+    with_component!(c, _f => {
+        if !state.is_null() {
+            // SAFETY: *state is null or a boxed snapshot.
+            unsafe {
+                if !(*state).is_null() {
+                    drop(Box::from_raw(*state as *mut Snapshot));
+                }
+                *state = ptr::null_mut();
+            }
+        }
+        OK
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+    c: Component,
+    _state: *mut c_void,
+    size: *mut usize,
+) -> Status {
+    with_component!(c, _f => {
+        if size.is_null() {
+            return ERROR;
+        }
+        unsafe { *size = Snapshot::BYTES };
+        OK
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializeFMUstate(
+    c: Component,
+    state: *mut c_void,
+    bytes: *mut c_char,
+    size: usize,
+) -> Status {
+    with_component!(c, _f => {
+        // SAFETY: state is a boxed snapshot, bytes an array of `size` bytes.
+        match unsafe { (state as *const Snapshot).as_ref() } {
+            Some(s) if size >= Snapshot::BYTES && !bytes.is_null() => {
+                let data = s.to_bytes();
+                unsafe { ptr::copy_nonoverlapping(data.as_ptr(), bytes as *mut u8, data.len()) };
+                OK
+            }
+            _ => ERROR,
+        }
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+    c: Component,
+    bytes: *const c_char,
+    size: usize,
+    state: *mut *mut c_void,
+) -> Status {
+    with_component!(c, f => {
+        if bytes.is_null() || state.is_null() {
+            return ERROR;
+        }
+        // SAFETY: bytes is an array of `size` bytes.
+        let data = unsafe { std::slice::from_raw_parts(bytes as *const u8, size) };
+        match Snapshot::from_bytes(data) {
+            Some(s) => {
+                unsafe { *state = Box::into_raw(Box::new(s)) as *mut c_void };
+                OK
+            }
+            None => {
+                f.log(ERROR, "serialized FMU state has the wrong size or content");
+                ERROR
+            }
+        }
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+    c: Component,
+    _u: *const c_uint,
+    _nu: usize,
+    _k: *const c_uint,
+    _nk: usize,
+    _dk: *const f64,
+    _du: *mut f64,
+) -> Status {
+    with_component!(c, f => {
+        f.log(ERROR, "directional derivatives are not provided");
+        ERROR
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+    c: Component,
+    _vr: *const c_uint,
+    _n: usize,
+    _order: *const c_int,
+    _v: *const f64,
+) -> Status {
+    with_component!(c, f => {
+        f.log(ERROR, "input derivatives are not supported (canInterpolateInputs=false)");
+        ERROR
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+    c: Component,
+    _vr: *const c_uint,
+    _n: usize,
+    _order: *const c_int,
+    _v: *mut f64,
+) -> Status {
+    with_component!(c, f => {
+        f.log(ERROR, "output derivatives are not provided (maxOutputDerivativeOrder=0)");
+        ERROR
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DoStep(
+    c: Component,
+    current: f64,
+    h: f64,
+    _no_prior: c_int,
+) -> Status {
+    with_component!(c, f => match f.instance.do_step(current, h) {
+        Ok(()) => OK,
+        Err(e) => {
+            f.log(DISCARD, &e.to_string());
+            DISCARD
+        }
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2CancelStep(c: Component) -> Status {
+    with_component!(c, _f => ERROR)
+}
+
+macro_rules! no_async_status {
+    ($($name:ident($out:ty)),* $(,)?) => {$(
+        #[no_mangle]
+        pub unsafe extern "C" fn $name(c: Component, _kind: c_int, _value: *mut $out) -> Status {
+            with_component!(c, _f => DISCARD)
+        }
+    )*};
+}
+
+no_async_status!(
+    fmi2GetStatus(Status),
+    fmi2GetRealStatus(f64),
+    fmi2GetIntegerStatus(c_int),
+    fmi2GetBooleanStatus(c_int),
+    fmi2GetStringStatus(*const c_char),
+);
+
+#[allow(dead_code)]
+const _WARNING_IS_PART_OF_THE_ABI: Status = WARNING;

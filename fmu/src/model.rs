@@ -1,0 +1,388 @@
+//! The variable table and the instance state both ABIs wrap.
+
+use plant_sim::{Pendulum, Plant, Rk4};
+
+/// Causality of a variable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Causality {
+    Independent,
+    Parameter,
+    Input,
+    Output,
+}
+
+/// One model variable: the single source of the modelDescription and of get/set.
+#[derive(Debug, Clone, Copy)]
+pub struct Variable {
+    pub name: &'static str,
+    pub value_reference: u32,
+    pub causality: Causality,
+    pub start: Option<f64>,
+    pub unit: &'static str,
+    pub description: &'static str,
+}
+
+pub const THETA: u32 = 0;
+pub const THETA_DOT: u32 = 1;
+pub const THETA_DDOT: u32 = 2;
+pub const U: u32 = 3;
+pub const A: u32 = 4;
+pub const B: u32 = 5;
+pub const C: u32 = 6;
+pub const U_MAX: u32 = 7;
+pub const THETA_START: u32 = 8;
+pub const THETA_DOT_START: u32 = 9;
+pub const STEP: u32 = 10;
+pub const TIME: u32 = 11;
+
+const fn var(
+    name: &'static str,
+    value_reference: u32,
+    causality: Causality,
+    start: Option<f64>,
+    unit: &'static str,
+    description: &'static str,
+) -> Variable {
+    Variable {
+        name,
+        value_reference,
+        causality,
+        start,
+        unit,
+        description,
+    }
+}
+
+/// Every variable, in value-reference order.
+pub const VARIABLES: [Variable; 12] = [
+    var(
+        "theta",
+        THETA,
+        Causality::Output,
+        None,
+        "rad",
+        "pendulum angle from upright",
+    ),
+    var(
+        "theta_dot",
+        THETA_DOT,
+        Causality::Output,
+        None,
+        "rad/s",
+        "angular velocity",
+    ),
+    var(
+        "theta_ddot",
+        THETA_DDOT,
+        Causality::Output,
+        None,
+        "rad/s2",
+        "angular acceleration at the current input",
+    ),
+    var(
+        "u",
+        U,
+        Causality::Input,
+        Some(0.0),
+        "",
+        "input: motor torque (eq. 22) or volts (rig-like)",
+    ),
+    var(
+        "a",
+        A,
+        Causality::Parameter,
+        Some(149.3003),
+        "1/s2",
+        "gravity term of eq. (22)",
+    ),
+    var(
+        "b",
+        B,
+        Causality::Parameter,
+        Some(2214.3),
+        "",
+        "input gain of eq. (22) (k_v for volts)",
+    ),
+    var(
+        "c",
+        C,
+        Causality::Parameter,
+        Some(0.0),
+        "1/s",
+        "viscous friction",
+    ),
+    var(
+        "u_max",
+        U_MAX,
+        Causality::Parameter,
+        Some(0.0),
+        "",
+        "input saturation |u| <= u_max (0: none)",
+    ),
+    var(
+        "theta_start",
+        THETA_START,
+        Causality::Parameter,
+        Some(0.0),
+        "rad",
+        "initial angle",
+    ),
+    var(
+        "theta_dot_start",
+        THETA_DOT_START,
+        Causality::Parameter,
+        Some(0.0),
+        "rad/s",
+        "initial angular velocity",
+    ),
+    var(
+        "step",
+        STEP,
+        Causality::Parameter,
+        Some(1e-3),
+        "s",
+        "largest internal RK4 step",
+    ),
+    var(
+        "time",
+        TIME,
+        Causality::Independent,
+        None,
+        "s",
+        "simulation time",
+    ),
+];
+
+/// Life-cycle state (FMI 2.0 and 3.0 share it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    Instantiated,
+    Initialization,
+    Stepping,
+    Terminated,
+}
+
+/// What an FMU state snapshot holds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Snapshot {
+    pub values: [f64; 12],
+    pub time: f64,
+    pub x: [f64; 2],
+    pub phase: Phase,
+}
+
+/// One FMU instance.
+#[derive(Debug, Clone)]
+pub struct Instance {
+    pub name: String,
+    /// Parameter and input values by value reference (outputs are computed).
+    pub values: [f64; 12],
+    pub time: f64,
+    /// [θ̇, θ], plant-sim's state order.
+    pub x: [f64; 2],
+    pub phase: Phase,
+    rk: Rk4,
+}
+
+/// Why a call is refused.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Refusal {
+    UnknownReference(u32),
+    NotSettable(&'static str),
+    BadStep(String),
+    NotFinite(&'static str),
+}
+
+impl std::fmt::Display for Refusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Refusal::UnknownReference(vr) => write!(f, "unknown value reference {vr}"),
+            Refusal::NotSettable(name) => write!(f, "variable {name} cannot be set now"),
+            Refusal::BadStep(why) => write!(f, "doStep refused: {why}"),
+            Refusal::NotFinite(name) => write!(f, "{name} is not finite"),
+        }
+    }
+}
+
+impl Instance {
+    pub fn new(name: &str) -> Self {
+        let mut values = [0.0; 12];
+        for v in &VARIABLES {
+            values[v.value_reference as usize] = v.start.unwrap_or(0.0);
+        }
+        Self {
+            name: name.to_owned(),
+            values,
+            time: 0.0,
+            x: [0.0; 2],
+            phase: Phase::Instantiated,
+            rk: Rk4::new(1),
+        }
+    }
+
+    pub fn pendulum(&self) -> Pendulum {
+        let u_max = self.values[U_MAX as usize];
+        Pendulum {
+            a: self.values[A as usize],
+            b: self.values[B as usize],
+            c: self.values[C as usize],
+            u_max: (u_max > 0.0).then_some(u_max),
+        }
+    }
+
+    /// Initialization: the state takes its start parameters.
+    pub fn enter_initialization(&mut self, start_time: f64) {
+        self.time = start_time;
+        self.x = [
+            self.values[THETA_DOT_START as usize],
+            self.values[THETA_START as usize],
+        ];
+        self.phase = Phase::Initialization;
+    }
+
+    pub fn exit_initialization(&mut self) {
+        self.x = [
+            self.values[THETA_DOT_START as usize],
+            self.values[THETA_START as usize],
+        ];
+        self.phase = Phase::Stepping;
+    }
+
+    pub fn get(&self, vr: u32) -> Result<f64, Refusal> {
+        match vr {
+            THETA => Ok(self.x[1]),
+            THETA_DOT => Ok(self.x[0]),
+            TIME => Ok(self.time),
+            THETA_DDOT => {
+                let mut dx = [0.0; 2];
+                self.pendulum().derivatives(
+                    self.time,
+                    &self.x,
+                    &[self.values[U as usize]],
+                    &mut dx,
+                );
+                Ok(dx[0])
+            }
+            _ => self
+                .values
+                .get(vr as usize)
+                .copied()
+                .ok_or(Refusal::UnknownReference(vr)),
+        }
+    }
+
+    pub fn set(&mut self, vr: u32, value: f64) -> Result<(), Refusal> {
+        let variable = VARIABLES
+            .get(vr as usize)
+            .ok_or(Refusal::UnknownReference(vr))?;
+        let allowed = match variable.causality {
+            Causality::Output | Causality::Independent => false,
+            Causality::Input => true,
+            Causality::Parameter => {
+                matches!(self.phase, Phase::Instantiated | Phase::Initialization)
+            }
+        };
+        if !allowed {
+            return Err(Refusal::NotSettable(variable.name));
+        }
+        if !value.is_finite() {
+            return Err(Refusal::NotFinite(variable.name));
+        }
+        self.values[vr as usize] = value;
+        Ok(())
+    }
+
+    /// Advances from `time` by `h` with the input held, in RK4 steps no longer than `step`.
+    pub fn do_step(&mut self, current: f64, h: f64) -> Result<(), Refusal> {
+        if self.phase != Phase::Stepping {
+            return Err(Refusal::BadStep("not initialized".into()));
+        }
+        if h.is_nan() || h <= 0.0 || h.is_infinite() {
+            return Err(Refusal::BadStep(format!(
+                "communication step {h} must be positive"
+            )));
+        }
+        if (current - self.time).abs() > 1e-9 * current.abs().max(1.0) {
+            return Err(Refusal::BadStep(format!(
+                "currentCommunicationPoint {current} is not the FMU's time {}",
+                self.time
+            )));
+        }
+        let step = self.values[STEP as usize];
+        let substeps = if step > 0.0 {
+            (h / step - 1e-9).ceil().max(1.0) as u32
+        } else {
+            1
+        };
+        if self.rk.substeps() != substeps {
+            self.rk = Rk4::new(substeps);
+        }
+        let plant = self.pendulum();
+        let u = self.values[U as usize];
+        self.rk.advance(&plant, current, &mut self.x, &[u], h);
+        self.time = current + h;
+        Ok(())
+    }
+
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            values: self.values,
+            time: self.time,
+            x: self.x,
+            phase: self.phase,
+        }
+    }
+
+    pub fn restore(&mut self, s: &Snapshot) {
+        self.values = s.values;
+        self.time = s.time;
+        self.x = s.x;
+        self.phase = s.phase;
+    }
+
+    pub fn reset(&mut self) {
+        *self = Self::new(&self.name);
+    }
+}
+
+impl Snapshot {
+    pub const BYTES: usize = 8 * (12 + 1 + 2) + 1;
+
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(Self::BYTES);
+        for v in self
+            .values
+            .iter()
+            .chain([self.time].iter())
+            .chain(self.x.iter())
+        {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        out.push(self.phase as u8);
+        out
+    }
+
+    pub fn from_bytes(bytes: &[u8]) -> Option<Self> {
+        if bytes.len() != Self::BYTES {
+            return None;
+        }
+        let f = |i: usize| f64::from_le_bytes(bytes[8 * i..8 * i + 8].try_into().expect("8 bytes"));
+        let mut values = [0.0; 12];
+        for (i, v) in values.iter_mut().enumerate() {
+            *v = f(i);
+        }
+        let phase = match bytes[Self::BYTES - 1] {
+            0 => Phase::Instantiated,
+            1 => Phase::Initialization,
+            2 => Phase::Stepping,
+            3 => Phase::Terminated,
+            _ => return None,
+        };
+        Some(Self {
+            values,
+            time: f(12),
+            x: [f(13), f(14)],
+            phase,
+        })
+    }
+}
