@@ -2,7 +2,7 @@
 
 use std::fmt::Write;
 
-use crate::model::{Causality, VARIABLES};
+use crate::model::{Causality, Variable, VARIABLES};
 
 /// The shared library's base name inside the FMU (`binaries/<platform>/pendulum_fmu.so`).
 pub const MODEL_IDENTIFIER: &str = "pendulum_fmu";
@@ -31,6 +31,21 @@ fn escape(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
+/// causality, variability, initial and start attributes (the same in FMI 2.0 and 3.0).
+fn attributes(v: &Variable) -> (&'static str, &'static str, &'static str, String) {
+    let (causality, variability, initial) = match v.causality {
+        Causality::Independent => ("independent", "continuous", ""),
+        Causality::Parameter => ("parameter", "fixed", r#" initial="exact""#),
+        Causality::Input => ("input", "continuous", ""),
+        Causality::Output => ("output", "continuous", r#" initial="calculated""#),
+    };
+    let start = v
+        .start
+        .map(|s| format!(r#" start="{s:?}""#))
+        .unwrap_or_default();
+    (causality, variability, initial, start)
+}
+
 /// FMI 2.0 Co-Simulation model description.
 pub fn fmi2() -> String {
     let mut x = String::new();
@@ -54,16 +69,7 @@ pub fn fmi2() -> String {
         .iter()
         .filter(|v| v.causality != Causality::Independent)
     {
-        let (causality, variability, initial) = match v.causality {
-            Causality::Independent => ("independent", "continuous", ""),
-            Causality::Parameter => ("parameter", "fixed", r#" initial="exact""#),
-            Causality::Input => ("input", "continuous", ""),
-            Causality::Output => ("output", "continuous", r#" initial="calculated""#),
-        };
-        let start = v
-            .start
-            .map(|s| format!(r#" start="{s:?}""#))
-            .unwrap_or_default();
+        let (causality, variability, initial, start) = attributes(v);
         let _ = writeln!(
             x,
             r#"    <ScalarVariable name="{}" valueReference="{}" description="{}" causality="{causality}" variability="{variability}"{initial}><Real{start}/></ScalarVariable>"#,
@@ -114,16 +120,7 @@ pub fn fmi3() -> String {
     );
     let _ = writeln!(x, "  <ModelVariables>");
     for v in &VARIABLES {
-        let (causality, variability, initial) = match v.causality {
-            Causality::Independent => ("independent", "continuous", ""),
-            Causality::Parameter => ("parameter", "fixed", r#" initial="exact""#),
-            Causality::Input => ("input", "continuous", ""),
-            Causality::Output => ("output", "continuous", r#" initial="calculated""#),
-        };
-        let start = v
-            .start
-            .map(|s| format!(r#" start="{s:?}""#))
-            .unwrap_or_default();
+        let (causality, variability, initial, start) = attributes(v);
         let _ = writeln!(
             x,
             r#"    <Float64 name="{}" valueReference="{}" description="{}" causality="{causality}" variability="{variability}"{initial}{start}/>"#,
