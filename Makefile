@@ -22,11 +22,13 @@ deps:
 # The main job: a real-time two-process pendulum run and its latency-vs-budget report.
 run: deps
 	$(CARGO) build --release --workspace
+	$(HIL) fmu build
 	$(HIL) run pendulum
 
 # The CLI tests call the binaries (and pack the FMU library) of the same profile: build them first.
 test: deps
 	$(CARGO) build --profile ci --workspace
+	target/ci/hil fmu build
 	$(CARGO) nextest run --cargo-profile ci --workspace --no-fail-fast
 
 lint:

@@ -278,7 +278,7 @@ pub fn read_csv(path: &Path) -> Result<Trajectory, RunError> {
 
 /// Judges the recorded trajectory: regulation settles, tracking tracks.
 pub fn outcome(bench: &Bench, traj: &Trajectory, completed: bool) -> Outcome {
-    let names = bench.plant.state_names();
+    let names = bench.state_names();
     let t: Vec<f64> = traj.column("t").map(Iterator::collect).unwrap_or_default();
     let end = t.last().copied().unwrap_or(0.0);
     let column =
@@ -317,7 +317,7 @@ pub fn outcome(bench: &Bench, traj: &Trajectory, completed: bool) -> Outcome {
             }
         }
         Some(r) => {
-            let name = names[r.position_state];
+            let name = &names[r.position_state];
             let pos = column(name);
             let reference = column(&format!("{name}_ref"));
             let [from, to] = r.error_window_s.unwrap_or([0.0, end]);
@@ -577,7 +577,7 @@ pub fn run(bench: &Bench, budget: &Budget, options: &RunOptions) -> Result<Repor
         }
     }
     if options.plots {
-        let names = bench.plant.state_names();
+        let names = bench.state_names();
         let tracking = bench.scenario.reference.is_some();
         let mut panels: Vec<Panel<'_>> = names
             .iter()

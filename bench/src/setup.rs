@@ -6,7 +6,7 @@ use controller::place::DesiredPoles;
 use controller::train::{StepWeighting, TrainConfig};
 use controller::FuzzyGrid;
 use hil_common::scenario::{
-    ExcitationSpec, InitialSpec, Scenario, StepWeightingSpec, TrainInputSpec,
+    ExcitationSpec, InitialSpec, PlantSpec, Scenario, StepWeightingSpec, TrainInputSpec,
 };
 use plant_sim::Plant;
 
@@ -25,6 +25,8 @@ pub enum SetupError {
         scenario: String,
         source: controller::fuzzy::GridError,
     },
+    #[error("{scenario}: key `plant.twin`: expected a native scenario, `{twin}` is not one")]
+    Twin { scenario: String, twin: String },
     #[error("{scenario}: controller: {source}")]
     Controller {
         scenario: String,
@@ -51,7 +53,20 @@ pub struct Bench {
     pub initial: InitialSource,
 }
 
-pub use plant_sim::spec::plant;
+/// The native model behind a scenario: its own plant, or for an FMU scenario its twin's (used
+/// for the delay budget and least-squares excitation; the HIL run drives the FMU itself).
+pub fn design_plant(scenario: &Scenario) -> Result<Box<dyn Plant>, SetupError> {
+    match &scenario.plant {
+        PlantSpec::Fmu(f) => {
+            let twin = Scenario::load(&f.twin)?;
+            plant_sim::spec::native(&twin.plant).ok_or_else(|| SetupError::Twin {
+                scenario: scenario.source.clone(),
+                twin: f.twin.clone(),
+            })
+        }
+        spec => Ok(plant_sim::spec::native(spec).expect("native plant spec")),
+    }
+}
 
 /// Open-loop excitation u = A sin(ωt) sampled every period: (x, u, ẋ) rows for eq. (6)-(7).
 pub fn excite(
@@ -92,7 +107,7 @@ impl Bench {
     }
 
     pub fn new(scenario: Scenario) -> Result<Self, SetupError> {
-        let plant = plant(&scenario.plant);
+        let plant = design_plant(&scenario)?;
         let c = &scenario.controller;
         let kinematic: Vec<Kinematic> = c
             .kinematic
@@ -176,7 +191,7 @@ impl Bench {
     pub fn fork(&self) -> Self {
         Self {
             scenario: self.scenario.clone(),
-            plant: plant(&self.scenario.plant),
+            plant: design_plant(&self.scenario).expect("the twin loaded in Bench::new"),
             config: self.config.clone(),
             initial: self.initial.clone(),
         }
@@ -189,6 +204,19 @@ impl Bench {
 
     pub fn states(&self) -> usize {
         self.plant.states()
+    }
+
+    /// State names as the plant process records them (the FMU's variables for an FMU plant).
+    pub fn state_names(&self) -> Vec<String> {
+        match &self.scenario.plant {
+            PlantSpec::Fmu(f) => f.states.clone(),
+            _ => self
+                .plant
+                .state_names()
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
+        }
     }
 
     /// Scale of each state for envelope norms: the largest operating point magnitude.

@@ -100,7 +100,7 @@ fn probe(
         )));
     }
     let traj = live::read_csv(&dir.join("trajectory.csv"))?;
-    let names = bench.plant.state_names();
+    let names = bench.state_names();
     let columns: Vec<Vec<f64>> = names
         .iter()
         .map(|n| traj.column(n).map(Iterator::collect).unwrap_or_default())

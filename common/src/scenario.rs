@@ -16,6 +16,14 @@ pub const BUILTINS: &[(&str, &str)] = &[
         include_str!("../../scenarios/pendulum-ls.toml"),
     ),
     ("msd", include_str!("../../scenarios/msd.toml")),
+    (
+        "pendulum-fmu",
+        include_str!("../../scenarios/pendulum-fmu.toml"),
+    ),
+    (
+        "pendulum-heavy",
+        include_str!("../../scenarios/pendulum-heavy.toml"),
+    ),
 ];
 
 /// Why a scenario cannot be used.
@@ -61,6 +69,33 @@ pub enum PlantSpec {
     Pendulum(PendulumSpec),
     /// ẍ = −c3 ẋ³ − k1 x − k3 x³ + u, Example 1.
     Msd(MsdSpec),
+    /// An FMI 2.0 Co-Simulation FMU, loaded through the FMI ABI.
+    Fmu(FmuSpec),
+}
+
+/// An FMU plant and how the controller's signals map to its variables.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FmuSpec {
+    /// The .fmu file; `${fmu_dir}` is where `hil fmu build` packs (target/fmu), a relative path
+    /// is taken from the scenario file's folder.
+    pub path: String,
+    /// Output variables holding the controller's states, in its order.
+    pub states: Vec<String>,
+    /// Output variables holding each state's derivative; "" estimates it by a backward finite
+    /// difference over the last period (reported).
+    pub derivatives: Vec<String>,
+    /// The input variable the command drives.
+    pub input: String,
+    /// Variables (parameters or start values) that take `run.initial_state`, one per state.
+    #[serde(default)]
+    pub initial_state: Vec<String>,
+    /// Values set before initialization, by variable name.
+    #[serde(default)]
+    pub parameters: std::collections::BTreeMap<String, f64>,
+    /// A native scenario of the same plant, for the delay budget and any least-squares
+    /// excitation (the controller itself only sees the FMU).
+    pub twin: String,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -346,8 +381,9 @@ impl Scenario {
 
     /// State count the plant implies.
     pub fn states(&self) -> usize {
-        match self.plant {
+        match &self.plant {
             PlantSpec::Pendulum(_) | PlantSpec::Msd(_) => 2,
+            PlantSpec::Fmu(f) => f.states.len(),
         }
     }
 
@@ -365,6 +401,29 @@ impl Scenario {
             }
             if p.u_max.is_some_and(|u| !is_positive(u)) {
                 return Err(self.invalid("plant.u_max", "a positive number"));
+            }
+        }
+        if let PlantSpec::Fmu(f) = &self.plant {
+            if f.states.is_empty() || f.states.len() > 8 {
+                return Err(self.invalid("plant.states", "1 to 8 FMU output variable names"));
+            }
+            if f.derivatives.len() != f.states.len() {
+                return Err(self.invalid(
+                    "plant.derivatives",
+                    format!(
+                        "{} names, one per state (\"\" for a finite difference)",
+                        f.states.len()
+                    ),
+                ));
+            }
+            if !f.initial_state.is_empty() && f.initial_state.len() != f.states.len() {
+                return Err(self.invalid(
+                    "plant.initial_state",
+                    format!("empty or {} variable names", f.states.len()),
+                ));
+            }
+            if f.twin == self.name {
+                return Err(self.invalid("plant.twin", "a native scenario other than this one"));
             }
         }
         let c = &self.controller;

@@ -34,6 +34,7 @@ pub const THETA_START: u32 = 8;
 pub const THETA_DOT_START: u32 = 9;
 pub const STEP: u32 = 10;
 pub const TIME: u32 = 11;
+pub const FAIL_AT: u32 = 12;
 
 const fn var(
     name: &'static str,
@@ -54,7 +55,7 @@ const fn var(
 }
 
 /// Every variable, in value-reference order.
-pub const VARIABLES: [Variable; 12] = [
+pub const VARIABLES: [Variable; 13] = [
     var(
         "theta",
         THETA,
@@ -151,6 +152,14 @@ pub const VARIABLES: [Variable; 12] = [
         "s",
         "simulation time",
     ),
+    var(
+        "fail_at",
+        FAIL_AT,
+        Causality::Parameter,
+        Some(0.0),
+        "s",
+        "fault injection: doStep fails from this time on (0: never)",
+    ),
 ];
 
 /// Life-cycle state (FMI 2.0 and 3.0 share it).
@@ -165,7 +174,7 @@ pub enum Phase {
 /// What an FMU state snapshot holds.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Snapshot {
-    pub values: [f64; 12],
+    pub values: [f64; 13],
     pub time: f64,
     pub x: [f64; 2],
     pub phase: Phase,
@@ -176,7 +185,7 @@ pub struct Snapshot {
 pub struct Instance {
     pub name: String,
     /// Parameter and input values by value reference (outputs are computed).
-    pub values: [f64; 12],
+    pub values: [f64; 13],
     pub time: f64,
     /// [θ̇, θ], plant-sim's state order.
     pub x: [f64; 2],
@@ -206,7 +215,7 @@ impl std::fmt::Display for Refusal {
 
 impl Instance {
     pub fn new(name: &str) -> Self {
-        let mut values = [0.0; 12];
+        let mut values = [0.0; 13];
         for v in &VARIABLES {
             values[v.value_reference as usize] = v.start.unwrap_or(0.0);
         }
@@ -308,6 +317,12 @@ impl Instance {
                 self.time
             )));
         }
+        let fail_at = self.values[FAIL_AT as usize];
+        if fail_at > 0.0 && current + h > fail_at + 1e-12 {
+            return Err(Refusal::BadStep(format!(
+                "fault injected by fail_at = {fail_at} s"
+            )));
+        }
         let step = self.values[STEP as usize];
         let substeps = if step > 0.0 {
             (h / step - 1e-9).ceil().max(1.0) as u32
@@ -346,7 +361,7 @@ impl Instance {
 }
 
 impl Snapshot {
-    pub const BYTES: usize = 8 * (12 + 1 + 2) + 1;
+    pub const BYTES: usize = 8 * (13 + 1 + 2) + 1;
 
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut out = Vec::with_capacity(Self::BYTES);
@@ -367,7 +382,7 @@ impl Snapshot {
             return None;
         }
         let f = |i: usize| f64::from_le_bytes(bytes[8 * i..8 * i + 8].try_into().expect("8 bytes"));
-        let mut values = [0.0; 12];
+        let mut values = [0.0; 13];
         for (i, v) in values.iter_mut().enumerate() {
             *v = f(i);
         }

@@ -45,14 +45,20 @@ impl DelayLine {
 
     /// Integrates `x` from `from` to `end`, switching inputs at their effective instants. A
     /// command due at (or within rounding of) `end` acts from `end` on.
-    pub fn advance(
+    pub fn advance(&mut self, plant: &dyn Plant, rk: &mut Rk4, x: &mut [f64], from: f64, end: f64) {
+        let _ = self.advance_with(from, end, |t, dt, u| {
+            rk.advance(plant, t, x, &[u], dt);
+            Ok::<(), std::convert::Infallible>(())
+        });
+    }
+
+    /// The same for any stepper: `step(t, dt, u)` advances the plant by `dt` with `u` held.
+    pub fn advance_with<E>(
         &mut self,
-        plant: &dyn Plant,
-        rk: &mut Rk4,
-        x: &mut [f64],
         mut from: f64,
         end: f64,
-    ) {
+        mut step: impl FnMut(f64, f64, f64) -> Result<(), E>,
+    ) -> Result<(), E> {
         let tolerance = 1e-9 * (end - from).abs().max(1e-12);
         while let Some(&(effective, u)) = self.pending.front() {
             if effective > end + tolerance {
@@ -60,14 +66,15 @@ impl DelayLine {
             }
             let switch = effective.clamp(from, end);
             if switch > from {
-                rk.advance(plant, from, x, &[self.applied], switch - from);
+                step(from, switch - from, self.applied)?;
                 from = switch;
             }
             self.applied = u;
             self.pending.pop_front();
         }
         if end > from {
-            rk.advance(plant, from, x, &[self.applied], end - from);
+            step(from, end - from, self.applied)?;
         }
+        Ok(())
     }
 }

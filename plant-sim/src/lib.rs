@@ -4,18 +4,21 @@
 //! behind one trait. Nothing on the stepping path allocates.
 
 pub mod delay;
+pub mod fmu;
 pub mod msd;
 pub mod node;
 pub mod pendulum;
 pub mod reference;
 pub mod rk4;
 pub mod spec;
+pub mod stepper;
 
 pub use delay::DelayLine;
 pub use msd::MassSpringDamper;
 pub use pendulum::{Pendulum, PhysicalParameters};
 pub use reference::SineReference;
 pub use rk4::Rk4;
+pub use stepper::{Native, StepError, Stepper};
 
 /// Largest state dimension a plant may have.
 pub const MAX_STATES: usize = 8;

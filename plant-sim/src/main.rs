@@ -5,8 +5,10 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::Parser;
+use hil_common::scenario::PlantSpec;
 use hil_common::{exit, signals, Scenario};
 use plant_sim::node::{self, PlantExit, PlantOptions};
+use plant_sim::{fmu, Native, Stepper};
 
 /// Plant process: owns the clock, publishes a sample every period, applies the controller's commands.
 #[derive(Parser)]
@@ -69,7 +71,40 @@ fn main() -> ExitCode {
             "--period must lie in (0, 1) s, --duration be positive and --inject-delay ≥ 0",
         );
     }
-    let plant = plant_sim::spec::plant(&scenario.plant);
+    let initial_state = args
+        .initial_state
+        .unwrap_or_else(|| scenario.run.initial_state.clone());
+    if initial_state.len() != scenario.states() {
+        return bad_input(format!(
+            "initial state has {} values, the plant has {} states",
+            initial_state.len(),
+            scenario.states()
+        ));
+    }
+    let mut plant: Box<dyn Stepper> = match &scenario.plant {
+        PlantSpec::Fmu(f) => {
+            let path = fmu::resolve_path(&f.path, &scenario.source);
+            let parameters: Vec<(String, f64)> =
+                f.parameters.iter().map(|(k, v)| (k.clone(), *v)).collect();
+            let mapping = fmu::Mapping {
+                states: &f.states,
+                derivatives: &f.derivatives,
+                input: &f.input,
+                initial_state_vars: &f.initial_state,
+                initial_state: &initial_state,
+                parameters: &parameters,
+            };
+            match fmu::Fmu2Plant::open(&path, &mapping) {
+                Ok(p) => Box::new(p),
+                Err(e) => return bad_input(e),
+            }
+        }
+        native => Box::new(Native::new(
+            plant_sim::spec::native(native).expect("native plant spec"),
+            scenario.run.substeps,
+            &initial_state,
+        )),
+    };
     let options = PlantOptions {
         run_id: args.run_id,
         lockstep: args.lockstep,
@@ -77,23 +112,14 @@ fn main() -> ExitCode {
         duration_s,
         inject_delay_s: args.inject_delay,
         notify: args.notify,
-        initial_state: args
-            .initial_state
-            .unwrap_or_else(|| scenario.run.initial_state.clone()),
-        substeps: scenario.run.substeps,
         reference: plant_sim::spec::reference(scenario.reference.as_ref()),
         startup_timeout: Duration::from_secs_f64(args.startup_timeout.max(0.1)),
         loss_check_after: Duration::from_millis(20),
         unresponsive_after: Duration::from_secs_f64(args.unresponsive_after.max(0.05)),
         deadline_guard: Duration::from_micros(50),
     };
-    let (report, recording, latencies) = match node::run(plant.as_ref(), &options) {
+    let (report, recording, latencies) = match node::run(plant.as_mut(), &options) {
         Ok(r) => r,
-        Err(node::PlantError::Dimension { given, expected }) => {
-            return bad_input(format!(
-                "initial state has {given} values, the plant has {expected} states"
-            ))
-        }
         Err(e) => {
             eprintln!("plant-sim: error: {e}");
             return ExitCode::from(exit::IO);
@@ -108,6 +134,15 @@ fn main() -> ExitCode {
     }
     match report.exit {
         PlantExit::Completed => ExitCode::from(exit::OK),
+        PlantExit::PlantFailed => {
+            eprintln!(
+                "plant-sim: the plant failed at t = {:.3} s: {}; recordings flushed to {}",
+                report.sim_time_s,
+                report.failure.as_deref().unwrap_or("unknown"),
+                args.out.display()
+            );
+            ExitCode::from(exit::BAD_INPUT)
+        }
         PlantExit::Interrupted => {
             eprintln!(
                 "plant-sim: interrupted at t = {:.3} s; recordings flushed to {}",

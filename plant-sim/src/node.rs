@@ -15,7 +15,7 @@ use hil_common::signals;
 use iceoryx2::prelude::PortFactory;
 use serde::{Deserialize, Serialize};
 
-use crate::{DelayLine, Plant, Rk4, SineReference, MAX_STATES};
+use crate::{DelayLine, SineReference, Stepper, MAX_STATES};
 
 /// How to run the plant.
 #[derive(Debug, Clone)]
@@ -29,8 +29,6 @@ pub struct PlantOptions {
     pub inject_delay_s: f64,
     /// Notify the controller's wake event after each sample (its event mode).
     pub notify: bool,
-    pub initial_state: Vec<f64>,
-    pub substeps: u32,
     pub reference: Option<SineReference>,
     pub startup_timeout: Duration,
     /// Missing commands for this long trigger an iceoryx2 liveness check of the controller.
@@ -52,6 +50,8 @@ pub enum PlantExit {
     ControllerUnresponsive,
     ControllerNeverStarted,
     Interrupted,
+    /// The plant itself failed (an FMU refused a step); see `failure`.
+    PlantFailed,
 }
 
 /// Histograms of the run, ns.
@@ -108,6 +108,10 @@ pub struct PlantReport {
     pub held_by_controller: u64,
     /// Simulation time at which the controller was lost.
     pub lost_at_s: Option<f64>,
+    /// What failed, for `plant-failed`.
+    pub failure: Option<String>,
+    /// What the plant is (native model or FMU, estimated derivatives).
+    pub plant: String,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
     pub state_names: Vec<String>,
@@ -144,8 +148,6 @@ impl Recording {
 pub enum PlantError {
     #[error(transparent)]
     Link(#[from] LinkError),
-    #[error("initial state has {given} values, the plant has {expected} states")]
-    Dimension { given: usize, expected: usize },
 }
 
 fn wait_until(target: Instant) {
@@ -161,16 +163,10 @@ fn wait_until(target: Instant) {
 
 /// Runs the plant side of a HIL run until the duration, a loss or a signal.
 pub fn run(
-    plant: &dyn Plant,
+    plant: &mut dyn Stepper,
     options: &PlantOptions,
 ) -> Result<(PlantReport, Recording, Latencies), PlantError> {
     let n = plant.states();
-    if options.initial_state.len() != n {
-        return Err(PlantError::Dimension {
-            given: options.initial_state.len(),
-            expected: n,
-        });
-    }
     let services = Services::new(&options.run_id);
     let node = link::node(&services.plant_node())?;
     let sample_service = link::sample_service(&node, &services)?;
@@ -195,7 +191,7 @@ pub fn run(
     };
     let controller_node = services.controller_node();
 
-    let names: Vec<String> = plant.state_names().iter().map(|s| s.to_string()).collect();
+    let names: Vec<String> = plant.state_names();
     let mut columns = vec!["t".to_owned()];
     columns.extend(names.iter().cloned());
     if options.reference.is_some() {
@@ -229,10 +225,12 @@ pub fn run(
         rejected_commands: 0,
         held_by_controller: 0,
         lost_at_s: None,
+        failure: None,
+        plant: plant.describe(),
         sim_time_s: 0.0,
         wall_time_s: 0.0,
         state_names: names,
-        final_state: options.initial_state.clone(),
+        final_state: Vec::new(),
         latency_ns: latencies.summary(),
     };
 
@@ -256,10 +254,8 @@ pub fn run(
     }
 
     let mut x = [0.0; MAX_STATES];
-    x[..n].copy_from_slice(&options.initial_state);
     let mut xdot = [0.0; MAX_STATES];
     let (mut x_ref, mut xdot_ref) = ([0.0; MAX_STATES], [0.0; MAX_STATES]);
-    let mut rk = Rk4::new(options.substeps);
     let slack = if options.lockstep { 0.0 } else { 1.0 };
     let mut delay = DelayLine::new(options.inject_delay_s + slack * h, h, 0.0);
     let period = Duration::from_secs_f64(h);
@@ -278,7 +274,14 @@ pub fn run(
             break;
         }
         let applied = delay.applied();
-        plant.derivatives(t, &x[..n], &[applied], &mut xdot[..n]);
+        let read = plant
+            .read_state(&mut x[..n])
+            .and_then(|()| plant.read_derivatives(t, applied, &mut xdot[..n]));
+        if let Err(e) = read {
+            report.exit = PlantExit::PlantFailed;
+            report.failure = Some(e.to_string());
+            break;
+        }
         if let Some(r) = &options.reference {
             r.at(t, &mut x_ref[..n], &mut xdot_ref[..n]);
         }
@@ -423,7 +426,11 @@ pub fn run(
             report.exit = PlantExit::Interrupted;
             break;
         }
-        delay.advance(plant, &mut rk, &mut x[..n], t, t + h);
+        if let Err(e) = delay.advance_with(t, t + h, |from, dt, u| plant.step(from, dt, u)) {
+            report.exit = PlantExit::PlantFailed;
+            report.failure = Some(e.to_string());
+            break;
+        }
         k += 1;
     }
     report.wall_time_s = origin.elapsed().as_secs_f64();

@@ -4,9 +4,9 @@ use hil_common::scenario::{PlantSpec, ReferenceSpec};
 
 use crate::{MassSpringDamper, Pendulum, PhysicalParameters, Plant, SineReference};
 
-/// Builds the scenario's plant.
-pub fn plant(spec: &PlantSpec) -> Box<dyn Plant> {
-    match spec {
+/// Builds the scenario's native plant (`None` for an FMU, which [`crate::fmu`] opens).
+pub fn native(spec: &PlantSpec) -> Option<Box<dyn Plant>> {
+    Some(match spec {
         PlantSpec::Pendulum(p) => {
             let base = match (&p.physical, p.a, p.b) {
                 (Some(ph), _, _) => Pendulum::from_physical(&PhysicalParameters {
@@ -39,7 +39,8 @@ pub fn plant(spec: &PlantSpec) -> Box<dyn Plant> {
             stiffness: m.stiffness,
             stiffness_cubic: m.stiffness_cubic,
         }),
-    }
+        PlantSpec::Fmu(_) => return None,
+    })
 }
 
 /// The scenario's reference, if it tracks one.

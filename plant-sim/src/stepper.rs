@@ -1,0 +1,89 @@
+//! A plant the HIL loop can step: a native model under RK4, or an FMU.
+
+use crate::{Plant, Rk4, MAX_STATES};
+
+/// Why a plant could not advance or be read.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    #[error("the FMU refused {call} at t = {t} s: {detail}")]
+    Fmu {
+        call: &'static str,
+        t: f64,
+        detail: String,
+    },
+}
+
+/// A plant advanced in time by the HIL loop, input held over each call.
+pub trait Stepper {
+    fn states(&self) -> usize;
+    fn state_names(&self) -> Vec<String>;
+    /// The current state.
+    fn read_state(&mut self, x: &mut [f64]) -> Result<(), StepError>;
+    /// ẋ at the current state with input `u` held (a finite difference where the plant gives
+    /// none).
+    fn read_derivatives(&mut self, t: f64, u: f64, xdot: &mut [f64]) -> Result<(), StepError>;
+    /// Advances from `t` by `dt` with `u` held.
+    fn step(&mut self, t: f64, dt: f64, u: f64) -> Result<(), StepError>;
+    /// One line for reports: what runs, and any estimated derivatives.
+    fn describe(&self) -> String;
+}
+
+/// A native [`Plant`] integrated by [`Rk4`].
+pub struct Native {
+    plant: Box<dyn Plant>,
+    rk: Rk4,
+    x: [f64; MAX_STATES],
+}
+
+impl Native {
+    pub fn new(plant: Box<dyn Plant>, substeps: u32, initial_state: &[f64]) -> Self {
+        let mut x = [0.0; MAX_STATES];
+        x[..initial_state.len()].copy_from_slice(initial_state);
+        Self {
+            plant,
+            rk: Rk4::new(substeps),
+            x,
+        }
+    }
+}
+
+impl Stepper for Native {
+    fn states(&self) -> usize {
+        self.plant.states()
+    }
+
+    fn state_names(&self) -> Vec<String> {
+        self.plant
+            .state_names()
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    }
+
+    fn read_state(&mut self, x: &mut [f64]) -> Result<(), StepError> {
+        let n = self.plant.states();
+        x[..n].copy_from_slice(&self.x[..n]);
+        Ok(())
+    }
+
+    fn read_derivatives(&mut self, t: f64, u: f64, xdot: &mut [f64]) -> Result<(), StepError> {
+        let n = self.plant.states();
+        self.plant
+            .derivatives(t, &self.x[..n], &[u], &mut xdot[..n]);
+        Ok(())
+    }
+
+    fn step(&mut self, t: f64, dt: f64, u: f64) -> Result<(), StepError> {
+        let n = self.plant.states();
+        self.rk
+            .advance(self.plant.as_ref(), t, &mut self.x[..n], &[u], dt);
+        Ok(())
+    }
+
+    fn describe(&self) -> String {
+        format!(
+            "native model, RK4 with {} sub-step(s) per call",
+            self.rk.substeps()
+        )
+    }
+}

@@ -1,0 +1,367 @@
+//! FMU plants in plant-sim: the swap matrix as two-process runs, and every bad-FMU case.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use hil_tests::{bin, hil_bin, scratch_dir};
+use serde_json::Value;
+use zip::write::SimpleFileOptions;
+
+/// Packs the project's FMU into target/fmu (where `${fmu_dir}` points) and returns it.
+fn built_fmu() -> PathBuf {
+    let out = Command::new(hil_bin())
+        .args(["fmu", "build"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let line = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .next()
+        .unwrap()
+        .to_owned();
+    PathBuf::from(line.trim_start_matches("wrote "))
+}
+
+fn hil(args: &[&str]) -> Output {
+    Command::new(hil_bin()).args(args).output().unwrap()
+}
+
+#[test]
+fn the_same_controller_balances_native_fmu_and_heavy_plants() {
+    built_fmu();
+    for scenario in ["pendulum", "pendulum-fmu", "pendulum-heavy"] {
+        let out = scratch_dir(scenario);
+        let result = hil(&[
+            "run",
+            scenario,
+            "--lockstep",
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(
+            result.status.code(),
+            Some(0),
+            "{scenario}: {}",
+            String::from_utf8_lossy(&result.stderr)
+        );
+        let r: Value = serde_json::from_slice(&result.stdout).unwrap();
+        assert_eq!(r["outcome"]["stabilized"], true, "{scenario}");
+        let plant: Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("plant.json")).unwrap())
+                .unwrap();
+        let described = plant["plant"].as_str().unwrap();
+        assert_eq!(
+            described.contains("FMI 2.0 Co-Simulation FMU"),
+            scenario != "pendulum",
+            "{described}"
+        );
+    }
+}
+
+#[test]
+fn the_fmu_plant_matches_the_native_plant_in_lockstep() {
+    built_fmu();
+    let (a, b) = (scratch_dir("native"), scratch_dir("fmu"));
+    for (scenario, dir) in [("pendulum", &a), ("pendulum-fmu", &b)] {
+        assert_eq!(
+            hil(&[
+                "run",
+                scenario,
+                "--lockstep",
+                "--duration",
+                "3",
+                "--out",
+                dir.to_str().unwrap()
+            ])
+            .status
+            .code(),
+            Some(1),
+            "3 s is too short to settle: exit 1, but both run"
+        );
+    }
+    let read = |d: &Path| -> Vec<Vec<f64>> {
+        std::fs::read_to_string(d.join("trajectory.csv"))
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').take(3).map(|v| v.parse().unwrap()).collect())
+            .collect()
+    };
+    let (native, fmu) = (read(&a), read(&b));
+    assert_eq!(native.len(), fmu.len());
+    for (n, f) in native.iter().zip(&fmu) {
+        for (x, y) in n.iter().zip(f) {
+            assert!((x - y).abs() <= 1e-9, "native {n:?} vs FMU {f:?}");
+        }
+    }
+}
+
+#[test]
+fn real_time_fmu_run_stabilizes() {
+    built_fmu();
+    let out = scratch_dir("fmu-realtime");
+    let result = hil(&[
+        "run",
+        "pendulum-fmu",
+        "--duration",
+        "6",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        result.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let r: Value = serde_json::from_slice(&result.stdout).unwrap();
+    assert_eq!(r["outcome"]["stabilized"], true);
+}
+
+/// A scenario file for `pendulum-fmu` with its FMU path and extra lines changed.
+fn scenario_with(dir: &Path, fmu: &Path, edit: impl Fn(String) -> String) -> PathBuf {
+    let base = hil_common::scenario::BUILTINS
+        .iter()
+        .find(|(n, _)| *n == "pendulum-fmu")
+        .unwrap()
+        .1;
+    let text = edit(base.replace("${fmu_dir}/pendulum-fmi2.fmu", &fmu.display().to_string()));
+    let path = dir.join("scenario.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn plant_sim(scenario: &Path, out: &Path) -> Output {
+    Command::new(bin("plant-sim"))
+        .arg(scenario)
+        .args(["--run-id", "bad-fmu", "--startup-timeout", "0.2", "--out"])
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+fn assert_bad_fmu(scenario: &Path, dir: &Path, needles: &[&str]) {
+    let result = plant_sim(scenario, &dir.join("out"));
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(2), "{stderr}");
+    for needle in needles {
+        assert!(stderr.contains(needle), "{needle:?} not in {stderr}");
+    }
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+/// Repacks the real FMU with `entries` (name, bytes) in place of its own.
+fn repack(path: &Path, entries: &[(&str, Vec<u8>)]) {
+    let mut zip = zip::ZipWriter::new(std::fs::File::create(path).unwrap());
+    for (name, bytes) in entries {
+        zip.start_file(*name, SimpleFileOptions::default()).unwrap();
+        zip.write_all(bytes).unwrap();
+    }
+    zip.finish().unwrap();
+}
+
+fn fmu_parts() -> (String, Vec<u8>) {
+    let fmu = built_fmu();
+    let mut archive = zip::ZipArchive::new(std::fs::File::open(fmu).unwrap()).unwrap();
+    let mut xml = String::new();
+    std::io::Read::read_to_string(
+        &mut archive.by_name("modelDescription.xml").unwrap(),
+        &mut xml,
+    )
+    .unwrap();
+    let mut lib = Vec::new();
+    std::io::Read::read_to_end(
+        &mut archive.by_name("binaries/linux64/pendulum_fmu.so").unwrap(),
+        &mut lib,
+    )
+    .unwrap();
+    (xml, lib)
+}
+
+#[test]
+fn corrupt_zip() {
+    let dir = scratch_dir("corrupt");
+    let fmu = dir.join("corrupt.fmu");
+    std::fs::write(&fmu, b"PK\x03\x04 this is not a zip archive").unwrap();
+    assert_bad_fmu(
+        &scenario_with(&dir, &fmu, |t| t),
+        &dir,
+        &["cannot open FMU", "corrupt.fmu"],
+    );
+}
+
+#[test]
+fn zip_slip_entry_is_refused_and_nothing_escapes() {
+    let dir = scratch_dir("zip-slip");
+    let (xml, lib) = fmu_parts();
+    let fmu = dir.join("slip.fmu");
+    repack(
+        &fmu,
+        &[
+            ("modelDescription.xml", xml.into_bytes()),
+            ("binaries/linux64/pendulum_fmu.so", lib),
+            (
+                "../../../../../../tmp/hil-zip-slip-escaped",
+                b"gotcha".to_vec(),
+            ),
+        ],
+    );
+    let _ = std::fs::remove_file("/tmp/hil-zip-slip-escaped");
+    assert_bad_fmu(
+        &scenario_with(&dir, &fmu, |t| t),
+        &dir,
+        &["cannot open FMU"],
+    );
+    assert!(
+        !Path::new("/tmp/hil-zip-slip-escaped").exists(),
+        "an entry escaped the extraction folder"
+    );
+}
+
+#[test]
+fn no_binary_for_this_platform() {
+    let dir = scratch_dir("no-binary");
+    let (xml, lib) = fmu_parts();
+    let fmu = dir.join("win.fmu");
+    repack(
+        &fmu,
+        &[
+            ("modelDescription.xml", xml.into_bytes()),
+            ("binaries/win64/pendulum_fmu.dll", lib),
+        ],
+    );
+    assert_bad_fmu(
+        &scenario_with(&dir, &fmu, |t| t),
+        &dir,
+        &["no binary for this platform", "linux64"],
+    );
+}
+
+#[test]
+fn model_exchange_only() {
+    let dir = scratch_dir("me-only");
+    let (xml, lib) = fmu_parts();
+    let me = xml
+        .lines()
+        .map(|l| {
+            if l.trim_start().starts_with("<CoSimulation") {
+                r#"  <ModelExchange modelIdentifier="pendulum_fmu"/>"#.to_owned()
+            } else {
+                l.to_owned()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let fmu = dir.join("me.fmu");
+    repack(
+        &fmu,
+        &[
+            ("modelDescription.xml", me.into_bytes()),
+            ("binaries/linux64/pendulum_fmu.so", lib),
+        ],
+    );
+    assert_bad_fmu(
+        &scenario_with(&dir, &fmu, |t| t),
+        &dir,
+        &["no Co-Simulation interface"],
+    );
+}
+
+#[test]
+fn missing_or_wrong_causality_variables() {
+    let dir = scratch_dir("variables");
+    let fmu = built_fmu();
+    let missing = scenario_with(&dir, &fmu, |t| {
+        t.replace(
+            r#"states = ["theta_dot", "theta"]"#,
+            r#"states = ["theta_dot", "phi"]"#,
+        )
+    });
+    assert_bad_fmu(&missing, &dir, &["variable `phi` does not exist"]);
+    let wrong = scenario_with(&dir, &fmu, |t| {
+        t.replace(r#"input = "u""#, r#"input = "theta""#)
+    });
+    assert_bad_fmu(
+        &wrong,
+        &dir,
+        &["variable `theta`", "causality Output", "the input"],
+    );
+}
+
+#[test]
+fn failing_instantiate() {
+    let dir = scratch_dir("instantiate");
+    let (xml, lib) = fmu_parts();
+    let token = pendulum_fmu::xml::token();
+    let fmu = dir.join("guid.fmu");
+    repack(
+        &fmu,
+        &[
+            (
+                "modelDescription.xml",
+                xml.replace(&token, "{not-this-binary}").into_bytes(),
+            ),
+            ("binaries/linux64/pendulum_fmu.so", lib),
+        ],
+    );
+    assert_bad_fmu(
+        &scenario_with(&dir, &fmu, |t| t),
+        &dir,
+        &["fmi2Instantiate failed"],
+    );
+}
+
+#[test]
+fn failing_do_step_mid_run_ends_cleanly_with_recordings() {
+    let dir = scratch_dir("dostep");
+    let fmu = built_fmu();
+    let scenario = scenario_with(&dir, &fmu, |t| {
+        t.replace("b = 2214.3\n", "b = 2214.3\nfail_at = 0.5\n")
+    });
+    let out = dir.join("run");
+    let result = hil(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--lockstep",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        result.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let r: Value = serde_json::from_slice(&result.stdout).unwrap();
+    assert_eq!(r["plant_exit"], "plant-failed");
+    let plant: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("plant.json")).unwrap()).unwrap();
+    assert!(
+        plant["failure"].as_str().unwrap().contains("fmi2DoStep"),
+        "{plant}"
+    );
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert_eq!(
+        csv.lines().count() - 1,
+        501,
+        "every sample up to the failing step (t = 0 to 0.5 s) is recorded"
+    );
+    let last_t: f64 = csv
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((last_t - 0.5).abs() < 1e-9);
+}
