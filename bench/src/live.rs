@@ -31,6 +31,8 @@ pub struct RunOptions {
     pub plots: bool,
     /// Print the children's messages.
     pub quiet: bool,
+    /// Swap the plant live at this time to this scenario or FMU.
+    pub swap: Option<(f64, String)>,
 }
 
 /// The CI gate's limits.
@@ -152,6 +154,10 @@ pub struct Report {
     pub rejected_commands: u64,
     pub held_by_controller: u64,
     pub plant_exit: PlantExit,
+    /// What the plant was (native model or FMU).
+    pub plant: String,
+    /// The live swap, if any: when, to what, the hand-over time and deadlines it cost.
+    pub swap: Option<plant_sim::node::SwapReport>,
     pub controller_exit_code: Option<i32>,
     pub lost_at_s: Option<f64>,
     pub latency_ns: LatencyReport,
@@ -461,6 +467,13 @@ pub fn run(bench: &Bench, budget: &Budget, options: &RunOptions) -> Result<Repor
     plant_cmd
         .arg("--inject-delay")
         .arg(options.inject_delay_s.to_string());
+    if let Some((at, to)) = &options.swap {
+        plant_cmd
+            .arg("--swap-at")
+            .arg(at.to_string())
+            .arg("--swap-to")
+            .arg(to);
+    }
     let mut plant = match plant_cmd
         .stdin(Stdio::null())
         .stdout(Stdio::null())
@@ -546,6 +559,8 @@ pub fn run(bench: &Bench, budget: &Budget, options: &RunOptions) -> Result<Repor
         rejected_commands: plant_report.rejected_commands,
         held_by_controller: plant_report.held_by_controller,
         plant_exit: plant_report.exit,
+        plant: plant_report.plant.clone(),
+        swap: plant_report.swap.clone(),
         controller_exit_code: controller_status.and_then(|s| s.code()),
         lost_at_s: plant_report.lost_at_s,
         latency_ns: latency,
@@ -632,6 +647,13 @@ pub fn print(report: &Report) {
         "  plant exit: {:?}; deadline misses {}, late {}, rejected {}",
         report.plant_exit, report.deadline_misses, report.late_commands, report.rejected_commands
     );
+    println!("  plant: {}", report.plant);
+    if let Some(s) = &report.swap {
+        println!(
+            "  swap at t = {:.3} s to {} ({}): hand-over {:.1} µs, {} deadline miss(es) in that period",
+            s.at_s, s.to, s.plant, s.handover_us, s.misses_in_swap_period
+        );
+    }
     println!("  latency (µs)        p50      p90      p99    p99.9   p99.99      max");
     let l = &report.latency_ns;
     for (name, f) in [

@@ -90,6 +90,7 @@ fn probe(
         limits: Limits::default(),
         plots: false,
         quiet: true,
+        swap: None,
     };
     let report = live::run(bench, budget, &run)?;
     if report.plant_exit != plant_sim::node::PlantExit::Completed {

@@ -45,6 +45,9 @@ pub struct Fmu2Plant {
     state_refs: Vec<u32>,
     derivative_refs: Vec<Option<u32>>,
     input_ref: u32,
+    initial_refs: Vec<u32>,
+    parameter_refs: Vec<u32>,
+    parameter_values: Vec<f64>,
     previous: Option<(f64, [f64; MAX_STATES])>,
 }
 
@@ -57,14 +60,6 @@ pub struct Mapping<'a> {
     pub initial_state_vars: &'a [String],
     pub initial_state: &'a [f64],
     pub parameters: &'a [(String, f64)],
-}
-
-fn err<'a>(path: &'a str, call: &'static str) -> impl Fn(fmi::fmi2::Fmi2Error) -> FmuError + 'a {
-    move |e| FmuError::Call {
-        path: path.to_owned(),
-        call,
-        detail: format!("{e:?}"),
-    }
 }
 
 impl Fmu2Plant {
@@ -167,7 +162,7 @@ impl Fmu2Plant {
             .iter()
             .map(|(n, _)| lookup(n, &[Causality::Parameter, Causality::Input], "a parameter"))
             .collect::<Result<Vec<_>, _>>()?;
-        let mut instance =
+        let instance =
             import
                 .instantiate_cs("plant", false, false)
                 .map_err(|e| FmuError::Call {
@@ -175,25 +170,8 @@ impl Fmu2Plant {
                     call: "fmi2Instantiate",
                     detail: e.to_string(),
                 })?;
-        instance
-            .setup_experiment(None, 0.0, None)
-            .map_err(err(&shown, "fmi2SetupExperiment"))?;
         let values: Vec<f64> = mapping.parameters.iter().map(|(_, v)| *v).collect();
-        if !parameter_refs.is_empty() {
-            instance
-                .set_real(&parameter_refs, &values)
-                .map_err(err(&shown, "fmi2SetReal (parameters)"))?;
-        }
-        if !initial_refs.is_empty() {
-            instance
-                .set_real(&initial_refs, mapping.initial_state)
-                .map_err(err(&shown, "fmi2SetReal (initial state)"))?;
-        }
-        Common::enter_initialization_mode(&mut instance)
-            .map_err(err(&shown, "fmi2EnterInitializationMode"))?;
-        Common::exit_initialization_mode(&mut instance)
-            .map_err(err(&shown, "fmi2ExitInitializationMode"))?;
-        Ok(Self {
+        let mut plant = Self {
             instance,
             _import: import,
             path: shown,
@@ -201,8 +179,42 @@ impl Fmu2Plant {
             state_refs,
             derivative_refs,
             input_ref,
+            initial_refs,
+            parameter_refs,
+            parameter_values: values,
             previous: None,
-        })
+        };
+        plant
+            .initialize(0.0, mapping.initial_state)
+            .map_err(|e| FmuError::Call {
+                path: plant.path.clone(),
+                call: "initialization",
+                detail: e.to_string(),
+            })?;
+        Ok(plant)
+    }
+
+    /// Parameters, initial state, then initialization mode at time `t`.
+    fn initialize(&mut self, t: f64, x0: &[f64]) -> Result<(), StepError> {
+        self.instance
+            .setup_experiment(None, t, None)
+            .map_err(|e| self.refused("fmi2SetupExperiment", t, e))?;
+        if !self.parameter_refs.is_empty() {
+            self.instance
+                .set_real(&self.parameter_refs, &self.parameter_values)
+                .map_err(|e| self.refused("fmi2SetReal (parameters)", t, e))?;
+        }
+        if !self.initial_refs.is_empty() {
+            self.instance
+                .set_real(&self.initial_refs, x0)
+                .map_err(|e| self.refused("fmi2SetReal (initial state)", t, e))?;
+        }
+        Common::enter_initialization_mode(&mut self.instance)
+            .map_err(|e| self.refused("fmi2EnterInitializationMode", t, e))?;
+        Common::exit_initialization_mode(&mut self.instance)
+            .map_err(|e| self.refused("fmi2ExitInitializationMode", t, e))?;
+        self.previous = None;
+        Ok(())
     }
 
     fn refused(&self, call: &'static str, t: f64, e: fmi::fmi2::Fmi2Error) -> StepError {
@@ -266,6 +278,20 @@ impl Stepper for Fmu2Plant {
             .do_step(t, dt, true)
             .map_err(|e| self.refused("fmi2DoStep", t, e))?;
         Ok(())
+    }
+
+    fn restart(&mut self, t: f64, x0: &[f64]) -> Result<(), StepError> {
+        if self.initial_refs.is_empty() {
+            return Err(StepError::Fmu {
+                call: "restart",
+                t,
+                detail:
+                    "the scenario names no plant.initial_state variables to hand the state over"
+                        .into(),
+            });
+        }
+        Common::reset(&mut self.instance).map_err(|e| self.refused("fmi2Reset", t, e))?;
+        self.initialize(t, x0)
     }
 
     fn describe(&self) -> String {

@@ -8,7 +8,6 @@ use clap::Parser;
 use hil_common::scenario::PlantSpec;
 use hil_common::{exit, signals, Scenario};
 use plant_sim::node::{self, PlantExit, PlantOptions};
-use plant_sim::{fmu, Native, Stepper};
 
 /// Plant process: owns the clock, publishes a sample every period, applies the controller's commands.
 #[derive(Parser)]
@@ -45,6 +44,12 @@ struct Args {
     /// Seconds to wait for the controller's ports.
     #[arg(long, default_value_t = 10.0)]
     startup_timeout: f64,
+    /// Replace the plant live at the sample boundary nearest this time, handing the state over.
+    #[arg(long)]
+    swap_at: Option<f64>,
+    /// The plant to swap to: a scenario (name or file) or, for an FMU scenario, a .fmu path.
+    #[arg(long)]
+    swap_to: Option<String>,
     /// Seconds a live controller may stay silent before the run is given up.
     #[arg(long, default_value_t = 1.0)]
     unresponsive_after: f64,
@@ -81,29 +86,46 @@ fn main() -> ExitCode {
             scenario.states()
         ));
     }
-    let mut plant: Box<dyn Stepper> = match &scenario.plant {
-        PlantSpec::Fmu(f) => {
-            let path = fmu::resolve_path(&f.path, &scenario.source);
-            let parameters: Vec<(String, f64)> =
-                f.parameters.iter().map(|(k, v)| (k.clone(), *v)).collect();
-            let mapping = fmu::Mapping {
-                states: &f.states,
-                derivatives: &f.derivatives,
-                input: &f.input,
-                initial_state_vars: &f.initial_state,
-                initial_state: &initial_state,
-                parameters: &parameters,
+    let mut plant = match plant_sim::spec::stepper(&scenario, &initial_state) {
+        Ok(p) => p,
+        Err(e) => return bad_input(e),
+    };
+    let swap = match (&args.swap_to, args.swap_at) {
+        (None, None) => None,
+        (Some(to), Some(at_s)) => {
+            let target = if to.ends_with(".fmu") {
+                match &scenario.plant {
+                    PlantSpec::Fmu(f) => {
+                        let spec = hil_common::scenario::FmuSpec { path: to.clone(), ..f.clone() };
+                        plant_sim::spec::open_fmu(&spec, "", &initial_state)
+                    }
+                    _ => return bad_input("--swap-to a bare .fmu needs an FMU scenario for its variable mapping; give a scenario instead"),
+                }
+            } else {
+                match Scenario::load(to) {
+                    Ok(s) if s.states() == scenario.states() => {
+                        plant_sim::spec::stepper(&s, &initial_state)
+                    }
+                    Ok(s) => {
+                        return bad_input(format!(
+                            "--swap-to {to} has {} states, the running plant {}",
+                            s.states(),
+                            scenario.states()
+                        ))
+                    }
+                    Err(e) => return bad_input(e),
+                }
             };
-            match fmu::Fmu2Plant::open(&path, &mapping) {
-                Ok(p) => Box::new(p),
+            match target {
+                Ok(p) => Some(node::Swap {
+                    at_s,
+                    to: p,
+                    label: to.clone(),
+                }),
                 Err(e) => return bad_input(e),
             }
         }
-        native => Box::new(Native::new(
-            plant_sim::spec::native(native).expect("native plant spec"),
-            scenario.run.substeps,
-            &initial_state,
-        )),
+        _ => return bad_input("--swap-at and --swap-to go together"),
     };
     let options = PlantOptions {
         run_id: args.run_id,
@@ -118,7 +140,7 @@ fn main() -> ExitCode {
         unresponsive_after: Duration::from_secs_f64(args.unresponsive_after.max(0.05)),
         deadline_guard: Duration::from_micros(50),
     };
-    let (report, recording, latencies) = match node::run(plant.as_mut(), &options) {
+    let (report, recording, latencies) = match node::run(plant.as_mut(), swap, &options) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("plant-sim: error: {e}");

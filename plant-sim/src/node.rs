@@ -54,6 +54,27 @@ pub enum PlantExit {
     PlantFailed,
 }
 
+/// A plant to swap in at a sample boundary.
+pub struct Swap {
+    pub at_s: f64,
+    pub to: Box<dyn Stepper>,
+    pub label: String,
+}
+
+/// What the swap did.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SwapReport {
+    /// The sample boundary of the swap.
+    pub at_s: f64,
+    pub to: String,
+    pub plant: String,
+    /// Time to hand the state over (reset and re-initialize the new plant), µs.
+    pub handover_us: f64,
+    pub misses_before: u64,
+    /// Deadline misses in the period of the swap.
+    pub misses_in_swap_period: u64,
+}
+
 /// Histograms of the run, ns.
 #[derive(Debug, Clone, Default)]
 pub struct Latencies {
@@ -112,6 +133,8 @@ pub struct PlantReport {
     pub failure: Option<String>,
     /// What the plant is (native model or FMU, estimated derivatives).
     pub plant: String,
+    /// The live swap, if one happened.
+    pub swap: Option<SwapReport>,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
     pub state_names: Vec<String>,
@@ -163,9 +186,12 @@ fn wait_until(target: Instant) {
 
 /// Runs the plant side of a HIL run until the duration, a loss or a signal.
 pub fn run(
-    plant: &mut dyn Stepper,
+    first: &mut dyn Stepper,
+    mut swap: Option<Swap>,
     options: &PlantOptions,
 ) -> Result<(PlantReport, Recording, Latencies), PlantError> {
+    let mut swapped = false;
+    let plant: &mut dyn Stepper = first;
     let n = plant.states();
     let services = Services::new(&options.run_id);
     let node = link::node(&services.plant_node())?;
@@ -227,6 +253,7 @@ pub fn run(
         lost_at_s: None,
         failure: None,
         plant: plant.describe(),
+        swap: None,
         sim_time_s: 0.0,
         wall_time_s: 0.0,
         state_names: names,
@@ -273,6 +300,32 @@ pub fn run(
             report.exit = PlantExit::Interrupted;
             break;
         }
+        if let Some(s) = swap.as_mut().filter(|s| !swapped && t >= s.at_s - 0.5 * h) {
+            // Live swap at this sample boundary: hand the current state to the new plant.
+            let started = Instant::now();
+            let misses_before = report.deadline_misses;
+            let handed = plant
+                .read_state(&mut x[..n])
+                .and_then(|()| s.to.restart(t, &x[..n]));
+            if let Err(e) = handed {
+                report.exit = PlantExit::PlantFailed;
+                report.failure = Some(format!("swap to {}: {e}", s.label));
+                break;
+            }
+            swapped = true;
+            report.swap = Some(SwapReport {
+                at_s: t,
+                to: s.label.clone(),
+                plant: s.to.describe(),
+                handover_us: started.elapsed().as_secs_f64() * 1e6,
+                misses_before,
+                misses_in_swap_period: 0,
+            });
+        }
+        let plant: &mut dyn Stepper = match (&mut swap, swapped) {
+            (Some(s), true) => s.to.as_mut(),
+            _ => &mut *plant,
+        };
         let applied = delay.applied();
         let read = plant
             .read_state(&mut x[..n])
@@ -419,6 +472,9 @@ pub fn run(
         ]);
         report.sim_time_s = t;
         report.final_state = x[..n].to_vec();
+        if let Some(sw) = report.swap.as_mut().filter(|sw| sw.at_s == t) {
+            sw.misses_in_swap_period = report.deadline_misses - sw.misses_before;
+        }
         if report.exit != PlantExit::Completed || last {
             break;
         }

@@ -1,8 +1,11 @@
 //! Plants and references from scenario sections.
 
-use hil_common::scenario::{PlantSpec, ReferenceSpec};
+use hil_common::scenario::{FmuSpec, PlantSpec, ReferenceSpec, Scenario};
 
-use crate::{MassSpringDamper, Pendulum, PhysicalParameters, Plant, SineReference};
+use crate::fmu::{self, FmuError};
+use crate::{
+    MassSpringDamper, Native, Pendulum, PhysicalParameters, Plant, SineReference, Stepper,
+};
 
 /// Builds the scenario's native plant (`None` for an FMU, which [`crate::fmu`] opens).
 pub fn native(spec: &PlantSpec) -> Option<Box<dyn Plant>> {
@@ -51,4 +54,36 @@ pub fn reference(spec: Option<&ReferenceSpec>) -> Option<SineReference> {
         position: r.position_state,
         velocity: r.velocity_state,
     })
+}
+
+/// Opens an FMU plant from its scenario section, in `initial_state`.
+pub fn open_fmu(
+    f: &FmuSpec,
+    scenario_source: &str,
+    initial_state: &[f64],
+) -> Result<Box<dyn Stepper>, FmuError> {
+    let path = fmu::resolve_path(&f.path, scenario_source);
+    let parameters: Vec<(String, f64)> =
+        f.parameters.iter().map(|(k, v)| (k.clone(), *v)).collect();
+    let mapping = fmu::Mapping {
+        states: &f.states,
+        derivatives: &f.derivatives,
+        input: &f.input,
+        initial_state_vars: &f.initial_state,
+        initial_state,
+        parameters: &parameters,
+    };
+    Ok(Box::new(fmu::Fmu2Plant::open(&path, &mapping)?))
+}
+
+/// The scenario's plant, ready to step from `initial_state`.
+pub fn stepper(scenario: &Scenario, initial_state: &[f64]) -> Result<Box<dyn Stepper>, FmuError> {
+    match &scenario.plant {
+        PlantSpec::Fmu(f) => open_fmu(f, &scenario.source, initial_state),
+        spec => Ok(Box::new(Native::new(
+            native(spec).expect("native plant spec"),
+            scenario.run.substeps,
+            initial_state,
+        ))),
+    }
 }

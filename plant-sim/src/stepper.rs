@@ -24,6 +24,8 @@ pub trait Stepper {
     fn read_derivatives(&mut self, t: f64, u: f64, xdot: &mut [f64]) -> Result<(), StepError>;
     /// Advances from `t` by `dt` with `u` held.
     fn step(&mut self, t: f64, dt: f64, u: f64) -> Result<(), StepError>;
+    /// Restarts the plant at time `t` in state `x0` (a live swap hands the state over).
+    fn restart(&mut self, t: f64, x0: &[f64]) -> Result<(), StepError>;
     /// One line for reports: what runs, and any estimated derivatives.
     fn describe(&self) -> String;
 }
@@ -77,6 +79,11 @@ impl Stepper for Native {
         let n = self.plant.states();
         self.rk
             .advance(self.plant.as_ref(), t, &mut self.x[..n], &[u], dt);
+        Ok(())
+    }
+
+    fn restart(&mut self, _t: f64, x0: &[f64]) -> Result<(), StepError> {
+        self.x[..x0.len()].copy_from_slice(x0);
         Ok(())
     }
 

@@ -365,3 +365,120 @@ fn failing_do_step_mid_run_ends_cleanly_with_recordings() {
         .unwrap();
     assert!((last_t - 0.5).abs() < 1e-9);
 }
+
+#[test]
+fn live_swap_hands_the_state_over_exactly() {
+    built_fmu();
+    let (plain, swapped) = (scratch_dir("no-swap"), scratch_dir("swap"));
+    let base = hil(&[
+        "run",
+        "pendulum",
+        "--lockstep",
+        "--out",
+        plain.to_str().unwrap(),
+    ]);
+    assert_eq!(base.status.code(), Some(0));
+    let result = hil(&[
+        "run",
+        "pendulum",
+        "--lockstep",
+        "--swap-at",
+        "3",
+        "--swap-to",
+        "pendulum-fmu",
+        "--json",
+        "--out",
+        swapped.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        result.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let r: Value = serde_json::from_slice(&result.stdout).unwrap();
+    assert_eq!(r["swap"]["at_s"], 3.0);
+    assert_eq!(r["swap"]["to"], "pendulum-fmu");
+    assert!(r["swap"]["plant"].as_str().unwrap().contains("FMU"));
+    assert_eq!(r["swap"]["misses_in_swap_period"], 0);
+    // The FMU runs the same model: the swapped run follows the unswapped one.
+    let read = |d: &Path| -> Vec<Vec<f64>> {
+        std::fs::read_to_string(d.join("trajectory.csv"))
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').take(3).map(|v| v.parse().unwrap()).collect())
+            .collect()
+    };
+    for (a, b) in read(&plain).iter().zip(read(&swapped).iter()) {
+        assert!(
+            (a[1] - b[1]).abs() <= 1e-9 && (a[2] - b[2]).abs() <= 1e-9,
+            "{a:?} vs {b:?}"
+        );
+    }
+}
+
+#[test]
+fn live_swap_to_a_heavier_pendulum_stays_balanced_in_real_time() {
+    built_fmu();
+    let out = scratch_dir("swap-heavy");
+    let result = hil(&[
+        "run",
+        "pendulum-fmu",
+        "--duration",
+        "8",
+        "--swap-at",
+        "2",
+        "--swap-to",
+        "pendulum-heavy",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        result.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let r: Value = serde_json::from_slice(&result.stdout).unwrap();
+    assert_eq!(r["outcome"]["stabilized"], true);
+    assert_eq!(r["swap"]["at_s"], 2.0);
+    assert!(
+        r["swap"]["handover_us"].as_f64().unwrap() < 1000.0,
+        "hand-over within a period: {}",
+        r["swap"]
+    );
+}
+
+#[test]
+fn bad_swap_requests_exit_2() {
+    let out = scratch_dir("bad-swap");
+    let missing = hil(&[
+        "run",
+        "pendulum",
+        "--lockstep",
+        "--swap-at",
+        "1",
+        "--swap-to",
+        "no-such-plant",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(missing.status.code(), Some(2));
+    let bare = hil(&[
+        "run",
+        "pendulum",
+        "--lockstep",
+        "--swap-at",
+        "1",
+        "--swap-to",
+        "x.fmu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(bare.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bare.stderr).contains("needs an FMU scenario"));
+    let half = hil(&["run", "pendulum", "--swap-at", "1"]);
+    assert_eq!(half.status.code(), Some(2), "--swap-at needs --swap-to");
+}

@@ -75,6 +75,12 @@ enum Command {
         /// Fail when there are more deadline misses than this.
         #[arg(long)]
         max_misses: Option<u64>,
+        /// Replace the plant live at this time (s), handing the state over at a sample boundary.
+        #[arg(long, requires = "swap_to")]
+        swap_at: Option<f64>,
+        /// What to swap to: a scenario (name or TOML) or, for an FMU scenario, a .fmu file.
+        #[arg(long, requires = "swap_at")]
+        swap_to: Option<String>,
         /// Print report.json instead of the human report.
         #[arg(long)]
         json: bool,
@@ -159,6 +165,8 @@ fn main() -> ExitCode {
             out,
             max_fraction,
             max_misses,
+            swap_at,
+            swap_to,
             json,
         } => {
             let valid = inject_delay >= 0.0
@@ -200,6 +208,7 @@ fn main() -> ExitCode {
                 },
                 plots: true,
                 quiet: false,
+                swap: swap_at.zip(swap_to),
             };
             match live::run(&bench, &budget, &options) {
                 Ok(report) => {
