@@ -34,8 +34,16 @@ pub fn default_dir() -> PathBuf {
         .join("fmu")
 }
 
-/// Writes an FMI 2.0 Co-Simulation FMU: the generated modelDescription.xml and the library.
-fn pack(library: &[u8], path: &Path) -> Result<(), FmuBuildError> {
+/// FMI version of a packed FMU.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fmi {
+    V2,
+    V3,
+}
+
+/// Writes a Co-Simulation FMU: the generated modelDescription.xml and the library, which
+/// exports both the FMI 2.0 and the FMI 3.0 functions.
+fn pack(library: &[u8], fmi: Fmi, path: &Path) -> Result<(), FmuBuildError> {
     let err = |e: &dyn std::fmt::Display| FmuBuildError::Write {
         path: path.display().to_string(),
         message: e.to_string(),
@@ -43,7 +51,10 @@ fn pack(library: &[u8], path: &Path) -> Result<(), FmuBuildError> {
     let file = std::fs::File::create(path).map_err(|e| err(&e))?;
     let mut zip = zip::ZipWriter::new(file);
     let options = SimpleFileOptions::default().unix_permissions(0o755);
-    let (xml, platform) = (pendulum_fmu::xml::fmi2(), "linux64");
+    let (xml, platform) = match fmi {
+        Fmi::V2 => (pendulum_fmu::xml::fmi2(), "linux64"),
+        Fmi::V3 => (pendulum_fmu::xml::fmi3(), "x86_64-linux"),
+    };
     zip.start_file("modelDescription.xml", options)
         .map_err(|e| err(&e))?;
     zip.write_all(xml.as_bytes()).map_err(|e| err(&e))?;
@@ -60,7 +71,7 @@ fn pack(library: &[u8], path: &Path) -> Result<(), FmuBuildError> {
     Ok(())
 }
 
-/// Packs `pendulum-fmi2.fmu` into `dir`; returns the written paths.
+/// Packs `pendulum-fmi2.fmu` and `pendulum-fmi3.fmu` into `dir`; returns the written paths.
 pub fn build(dir: &Path) -> Result<Vec<PathBuf>, FmuBuildError> {
     let lib = library_path();
     let library = std::fs::read(&lib).map_err(|_| FmuBuildError::MissingLibrary {
@@ -70,7 +81,14 @@ pub fn build(dir: &Path) -> Result<Vec<PathBuf>, FmuBuildError> {
         path: dir.display().to_string(),
         message: e.to_string(),
     })?;
-    let path = dir.join("pendulum-fmi2.fmu");
-    pack(&library, &path)?;
-    Ok(vec![path])
+    let mut written = Vec::new();
+    for (fmi, name) in [
+        (Fmi::V2, "pendulum-fmi2.fmu"),
+        (Fmi::V3, "pendulum-fmi3.fmu"),
+    ] {
+        let path = dir.join(name);
+        pack(&library, fmi, &path)?;
+        written.push(path);
+    }
+    Ok(written)
 }

@@ -5,6 +5,7 @@
 //! [`VARIABLES`], the table the code reads and writes through.
 
 pub mod fmi2;
+pub mod fmi3;
 pub mod model;
 pub mod xml;
 

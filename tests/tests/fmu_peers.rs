@@ -126,6 +126,22 @@ fn libcosim_cosimulation_matches_the_native_model() {
 }
 
 #[test]
+fn fmi3_model_description_comes_from_the_same_table() {
+    let xml = pendulum_fmu::xml::fmi3();
+    for v in &pendulum_fmu::VARIABLES {
+        assert!(
+            xml.contains(&format!(
+                r#"<Float64 name="{}" valueReference="{}""#,
+                v.name, v.value_reference
+            )),
+            "{}",
+            v.name
+        );
+    }
+    assert!(xml.contains(r#"fmiVersion="3.0""#) && xml.contains(&pendulum_fmu::xml::token()));
+}
+
+#[test]
 fn model_description_comes_from_the_variable_table() {
     let xml = pendulum_fmu::xml::fmi2();
     for v in pendulum_fmu::VARIABLES

@@ -137,8 +137,8 @@ enum Command {
 
 #[derive(Subcommand)]
 enum FmuAction {
-    /// Pack the pendulum FMU (FMI 2.0 Co-Simulation) from the built library and the generated
-    /// modelDescription.xml, into target/fmu/ unless --out says otherwise.
+    /// Pack the pendulum FMUs (FMI 2.0 and 3.0 Co-Simulation) from the built library and the
+    /// generated modelDescription.xml, into target/fmu/ unless --out says otherwise.
     Build {
         #[arg(long)]
         out: Option<PathBuf>,

@@ -1,0 +1,472 @@
+//! The FMI 3.0 Co-Simulation C ABI over [`Instance`] (no event mode, Float64 variables only).
+#![allow(non_snake_case, clippy::missing_safety_doc)]
+
+use std::ffi::{c_char, c_int, c_void, CStr, CString};
+use std::ptr;
+
+use crate::model::{Instance, Phase, Snapshot};
+use crate::xml;
+
+pub type Status = c_int;
+pub const OK: Status = 0;
+pub const DISCARD: Status = 2;
+pub const ERROR: Status = 3;
+
+type Log = Option<unsafe extern "C" fn(*mut c_void, Status, *const c_char, *const c_char)>;
+
+/// An instance with the environment's logger.
+pub struct Fmi3 {
+    pub instance: Instance,
+    log: Log,
+    environment: *mut c_void,
+}
+
+impl Fmi3 {
+    fn log(&self, status: Status, message: &str) {
+        if let Some(log) = self.log {
+            let text = CString::new(message).unwrap_or_default();
+            // SAFETY: the environment's callback, with NUL-terminated strings.
+            unsafe {
+                log(
+                    self.environment,
+                    status,
+                    c"logStatusError".as_ptr(),
+                    text.as_ptr(),
+                )
+            };
+        }
+    }
+}
+
+unsafe fn instance<'a>(c: *mut c_void) -> Option<&'a mut Fmi3> {
+    // SAFETY: null or a pointer fmi3InstantiateCoSimulation returned.
+    unsafe { (c as *mut Fmi3).as_mut() }
+}
+
+macro_rules! with_instance {
+    ($c:expr, $f:ident => $body:expr) => {
+        match unsafe { instance($c) } {
+            Some($f) => $body,
+            None => ERROR,
+        }
+    };
+}
+
+#[no_mangle]
+pub extern "C" fn fmi3GetVersion() -> *const c_char {
+    c"3.0".as_ptr()
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3SetDebugLogging(
+    c: *mut c_void,
+    _on: bool,
+    _n: usize,
+    _categories: *const *const c_char,
+) -> Status {
+    with_instance!(c, _f => OK)
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
+    name: *const c_char,
+    token: *const c_char,
+    _resources: *const c_char,
+    _visible: bool,
+    _logging: bool,
+    event_mode_used: bool,
+    _early_return: bool,
+    _required: *const u32,
+    _n_required: usize,
+    environment: *mut c_void,
+    log: Log,
+    _intermediate: *mut c_void,
+) -> *mut c_void {
+    let name = if name.is_null() {
+        "pendulum".to_owned()
+    } else {
+        unsafe { CStr::from_ptr(name) }
+            .to_string_lossy()
+            .into_owned()
+    };
+    let fmu = Fmi3 {
+        instance: Instance::new(&name),
+        log,
+        environment,
+    };
+    let given = if token.is_null() {
+        String::new()
+    } else {
+        unsafe { CStr::from_ptr(token) }
+            .to_string_lossy()
+            .into_owned()
+    };
+    if given != xml::token() {
+        fmu.log(
+            ERROR,
+            &format!(
+                "instantiation token {given} does not match this binary's {}",
+                xml::token()
+            ),
+        );
+        return ptr::null_mut();
+    }
+    if event_mode_used {
+        fmu.log(ERROR, "this FMU has no event mode (hasEventMode=false)");
+        return ptr::null_mut();
+    }
+    Box::into_raw(Box::new(fmu)) as *mut c_void
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3FreeInstance(c: *mut c_void) {
+    if !c.is_null() {
+        // SAFETY: created by Box::into_raw above.
+        drop(unsafe { Box::from_raw(c as *mut Fmi3) });
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3EnterInitializationMode(
+    c: *mut c_void,
+    _tol_defined: bool,
+    _tol: f64,
+    start: f64,
+    _stop_defined: bool,
+    _stop: f64,
+) -> Status {
+    with_instance!(c, f => {
+        f.instance.enter_initialization(start);
+        OK
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3ExitInitializationMode(c: *mut c_void) -> Status {
+    with_instance!(c, f => {
+        f.instance.exit_initialization();
+        OK
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3EnterStepMode(c: *mut c_void) -> Status {
+    with_instance!(c, _f => OK)
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3EnterEventMode(c: *mut c_void) -> Status {
+    with_instance!(c, f => {
+        f.log(ERROR, "this FMU has no event mode");
+        ERROR
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3Terminate(c: *mut c_void) -> Status {
+    with_instance!(c, f => {
+        f.instance.phase = Phase::Terminated;
+        OK
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3Reset(c: *mut c_void) -> Status {
+    with_instance!(c, f => {
+        f.instance.reset();
+        OK
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3GetFloat64(
+    c: *mut c_void,
+    vr: *const u32,
+    nvr: usize,
+    values: *mut f64,
+    n_values: usize,
+) -> Status {
+    with_instance!(c, f => {
+        if nvr == 0 {
+            return OK;
+        }
+        if n_values < nvr {
+            return ERROR;
+        }
+        // SAFETY: arrays of the given lengths.
+        let (vr, values) = unsafe { (std::slice::from_raw_parts(vr, nvr), std::slice::from_raw_parts_mut(values, nvr)) };
+        for (r, v) in vr.iter().zip(values.iter_mut()) {
+            match f.instance.get(*r) {
+                Ok(x) => *v = x,
+                Err(e) => {
+                    f.log(ERROR, &e.to_string());
+                    return ERROR;
+                }
+            }
+        }
+        OK
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3SetFloat64(
+    c: *mut c_void,
+    vr: *const u32,
+    nvr: usize,
+    values: *const f64,
+    n_values: usize,
+) -> Status {
+    with_instance!(c, f => {
+        if nvr == 0 {
+            return OK;
+        }
+        if n_values < nvr {
+            return ERROR;
+        }
+        // SAFETY: arrays of the given lengths.
+        let (vr, values) = unsafe { (std::slice::from_raw_parts(vr, nvr), std::slice::from_raw_parts(values, nvr)) };
+        for (r, v) in vr.iter().zip(values) {
+            if let Err(e) = f.instance.set(*r, *v) {
+                f.log(ERROR, &e.to_string());
+                return ERROR;
+            }
+        }
+        OK
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3DoStep(
+    c: *mut c_void,
+    current: f64,
+    h: f64,
+    _no_prior: bool,
+    event_handling_needed: *mut bool,
+    terminate: *mut bool,
+    early_return: *mut bool,
+    last_successful_time: *mut f64,
+) -> Status {
+    with_instance!(c, f => {
+        let status = match f.instance.do_step(current, h) {
+            Ok(()) => OK,
+            Err(e) => {
+                f.log(DISCARD, &e.to_string());
+                DISCARD
+            }
+        };
+        // SAFETY: out-parameters from the importer, each null or valid.
+        unsafe {
+            for flag in [event_handling_needed, terminate, early_return] {
+                if let Some(flag) = flag.as_mut() {
+                    *flag = false;
+                }
+            }
+            if let Some(t) = last_successful_time.as_mut() {
+                *t = f.instance.time;
+            }
+        }
+        status
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3GetFMUState(c: *mut c_void, state: *mut *mut c_void) -> Status {
+    with_instance!(c, f => {
+        if state.is_null() {
+            return ERROR;
+        }
+        let snapshot = f.instance.snapshot();
+        // SAFETY: the caller's slot; an existing snapshot is overwritten in place.
+        unsafe {
+            match ((*state) as *mut Snapshot).as_mut() {
+                Some(old) => *old = snapshot,
+                None => *state = Box::into_raw(Box::new(snapshot)) as *mut c_void,
+            }
+        }
+        OK
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3SetFMUState(c: *mut c_void, state: *mut c_void) -> Status {
+    with_instance!(c, f => match unsafe { (state as *const Snapshot).as_ref() } {
+        Some(s) => {
+            f.instance.restore(s);
+            OK
+        }
+        None => ERROR,
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3FreeFMUState(c: *mut c_void, state: *mut *mut c_void) -> Status {
+    with_instance!(c, _f => {
+        if !state.is_null() {
+            // SAFETY: *state is null or a boxed snapshot.
+            unsafe {
+                if !(*state).is_null() {
+                    drop(Box::from_raw(*state as *mut Snapshot));
+                }
+                *state = ptr::null_mut();
+            }
+        }
+        OK
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3SerializedFMUStateSize(
+    c: *mut c_void,
+    _state: *mut c_void,
+    size: *mut usize,
+) -> Status {
+    with_instance!(c, _f => {
+        if size.is_null() {
+            return ERROR;
+        }
+        unsafe { *size = Snapshot::BYTES };
+        OK
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3SerializeFMUState(
+    c: *mut c_void,
+    state: *mut c_void,
+    bytes: *mut u8,
+    size: usize,
+) -> Status {
+    with_instance!(c, _f => match unsafe { (state as *const Snapshot).as_ref() } {
+        Some(s) if size >= Snapshot::BYTES && !bytes.is_null() => {
+            let data = s.to_bytes();
+            unsafe { ptr::copy_nonoverlapping(data.as_ptr(), bytes, data.len()) };
+            OK
+        }
+        _ => ERROR,
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3DeserializeFMUState(
+    c: *mut c_void,
+    bytes: *const u8,
+    size: usize,
+    state: *mut *mut c_void,
+) -> Status {
+    with_instance!(c, f => {
+        if bytes.is_null() || state.is_null() {
+            return ERROR;
+        }
+        match Snapshot::from_bytes(unsafe { std::slice::from_raw_parts(bytes, size) }) {
+            Some(s) => {
+                unsafe { *state = Box::into_raw(Box::new(s)) as *mut c_void };
+                OK
+            }
+            None => {
+                f.log(ERROR, "serialized FMU state has the wrong size or content");
+                ERROR
+            }
+        }
+    })
+}
+
+/// This FMU has Float64 variables only: the other types exist for no value reference.
+macro_rules! no_variables_of_this_type {
+    ($($name:ident),* $(,)?) => {$(
+        #[no_mangle]
+        pub unsafe extern "C" fn $name(c: *mut c_void, _vr: *const u32, nvr: usize) -> Status {
+            with_instance!(c, f => {
+                if nvr == 0 {
+                    OK
+                } else {
+                    f.log(ERROR, concat!(stringify!($name), ": the FMU has no variables of this type"));
+                    ERROR
+                }
+            })
+        }
+    )*};
+}
+
+no_variables_of_this_type!(
+    fmi3GetFloat32,
+    fmi3GetInt8,
+    fmi3GetUInt8,
+    fmi3GetInt16,
+    fmi3GetUInt16,
+    fmi3GetInt32,
+    fmi3GetUInt32,
+    fmi3GetInt64,
+    fmi3GetUInt64,
+    fmi3GetBoolean,
+    fmi3GetString,
+    fmi3GetBinary,
+    fmi3GetClock,
+    fmi3SetFloat32,
+    fmi3SetInt8,
+    fmi3SetUInt8,
+    fmi3SetInt16,
+    fmi3SetUInt16,
+    fmi3SetInt32,
+    fmi3SetUInt32,
+    fmi3SetInt64,
+    fmi3SetUInt64,
+    fmi3SetBoolean,
+    fmi3SetString,
+    fmi3SetBinary,
+    fmi3SetClock,
+);
+
+/// Model Exchange, Scheduled Execution, clocks, configuration mode and derivatives: not offered
+/// (the modelDescription says so); the symbols exist because importers load them all.
+macro_rules! not_supported {
+    ($($name:ident),* $(,)?) => {$(
+        #[no_mangle]
+        pub unsafe extern "C" fn $name(c: *mut c_void) -> Status {
+            with_instance!(c, f => {
+                f.log(ERROR, concat!(stringify!($name), " is not supported by this Co-Simulation FMU"));
+                ERROR
+            })
+        }
+    )*};
+}
+
+not_supported!(
+    fmi3ActivateModelPartition,
+    fmi3CompletedIntegratorStep,
+    fmi3EnterConfigurationMode,
+    fmi3EnterContinuousTimeMode,
+    fmi3EvaluateDiscreteStates,
+    fmi3ExitConfigurationMode,
+    fmi3GetAdjointDerivative,
+    fmi3GetContinuousStateDerivatives,
+    fmi3GetContinuousStates,
+    fmi3GetDirectionalDerivative,
+    fmi3GetEventIndicators,
+    fmi3GetIntervalDecimal,
+    fmi3GetIntervalFraction,
+    fmi3GetNominalsOfContinuousStates,
+    fmi3GetNumberOfContinuousStates,
+    fmi3GetNumberOfEventIndicators,
+    fmi3GetNumberOfVariableDependencies,
+    fmi3GetOutputDerivatives,
+    fmi3GetShiftDecimal,
+    fmi3GetShiftFraction,
+    fmi3GetVariableDependencies,
+    fmi3SetContinuousStates,
+    fmi3SetIntervalDecimal,
+    fmi3SetIntervalFraction,
+    fmi3SetShiftDecimal,
+    fmi3SetShiftFraction,
+    fmi3SetTime,
+    fmi3UpdateDiscreteStates,
+);
+
+#[no_mangle]
+pub extern "C" fn fmi3InstantiateModelExchange() -> *mut c_void {
+    ptr::null_mut()
+}
+
+#[no_mangle]
+pub extern "C" fn fmi3InstantiateScheduledExecution() -> *mut c_void {
+    ptr::null_mut()
+}
