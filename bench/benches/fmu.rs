@@ -11,7 +11,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-use plant_sim::fmu::{Fmu2Plant, Mapping};
+use plant_sim::fmu::{FmuPlant, Mapping};
 use plant_sim::{Native, Pendulum, Stepper};
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -51,7 +51,7 @@ fn main() {
         (0..3)
             .map(|_| {
                 steps_per_second(
-                    &mut Fmu2Plant::open(&fmu, &mapping).expect("open FMU"),
+                    &mut FmuPlant::open(&fmu, &mapping).expect("open FMU"),
                     steps,
                 )
             })
@@ -91,7 +91,7 @@ fn main() {
     };
     println!("FMU steps per second, pendulum FMI 2.0 CS, h = 1 ms");
     println!(
-        "  plant-sim Fmu2Plant (set input + fmi2DoStep)   {:>12.0} steps/s",
+        "  plant-sim FmuPlant   (set input + fmi2DoStep)   {:>12.0} steps/s",
         fmu_rate
     );
     println!(

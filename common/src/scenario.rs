@@ -24,6 +24,10 @@ pub const BUILTINS: &[(&str, &str)] = &[
         "pendulum-heavy",
         include_str!("../../scenarios/pendulum-heavy.toml"),
     ),
+    (
+        "pendulum-fmu3",
+        include_str!("../../scenarios/pendulum-fmu3.toml"),
+    ),
 ];
 
 /// Why a scenario cannot be used.
@@ -69,7 +73,7 @@ pub enum PlantSpec {
     Pendulum(PendulumSpec),
     /// ẍ = −c3 ẋ³ − k1 x − k3 x³ + u, Example 1.
     Msd(MsdSpec),
-    /// An FMI 2.0 Co-Simulation FMU, loaded through the FMI ABI.
+    /// An FMI 2.0 or 3.0 Co-Simulation FMU, loaded through the FMI ABI.
     Fmu(FmuSpec),
 }
 

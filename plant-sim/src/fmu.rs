@@ -1,10 +1,13 @@
-//! FMI 2.0 Co-Simulation FMUs as HIL plants, loaded through the `fmi` crate.
+//! FMI 2.0 and 3.0 Co-Simulation FMUs as HIL plants, loaded through the `fmi` crate.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use fmi::fmi2::import::Fmi2Import;
-use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
-use fmi::schema::fmi2::Causality;
+use fmi::fmi2::instance::{CoSimulation as _, Common as Common2, InstanceCS as Instance2};
+use fmi::fmi3::import::Fmi3Import;
+use fmi::fmi3::instance::InstanceCS as Instance3;
+use fmi::fmi3::{CoSimulation as _, Common as Common3, Fmi3Model as _, GetSet as _};
+use fmi::schema::fmi3::AbstractVariableTrait as _;
 use fmi::traits::FmiImport;
 
 use crate::stepper::{StepError, Stepper};
@@ -15,7 +18,7 @@ use crate::MAX_STATES;
 pub enum FmuError {
     #[error("cannot open FMU {path}: {detail}")]
     Open { path: String, detail: String },
-    #[error("FMU {path} is FMI {version}; plant-sim loads FMI 2.0 Co-Simulation FMUs")]
+    #[error("FMU {path} is FMI {version}; plant-sim loads FMI 2.0 and 3.0 Co-Simulation FMUs")]
     Version { path: String, version: String },
     #[error("FMU {path} has no Co-Simulation interface (Model Exchange only)")]
     NotCoSimulation { path: String },
@@ -35,22 +38,6 @@ pub enum FmuError {
     },
 }
 
-/// An FMI 2.0 CS instance with the controller's signal mapping.
-pub struct Fmu2Plant {
-    // Field order matters: the instance must drop before the import deletes its files.
-    instance: InstanceCS,
-    _import: Fmi2Import,
-    path: String,
-    names: Vec<String>,
-    state_refs: Vec<u32>,
-    derivative_refs: Vec<Option<u32>>,
-    input_ref: u32,
-    initial_refs: Vec<u32>,
-    parameter_refs: Vec<u32>,
-    parameter_values: Vec<f64>,
-    previous: Option<(f64, [f64; MAX_STATES])>,
-}
-
 /// The variable mapping an FMU plant needs.
 #[derive(Debug, Clone)]
 pub struct Mapping<'a> {
@@ -62,73 +49,280 @@ pub struct Mapping<'a> {
     pub parameters: &'a [(String, f64)],
 }
 
-impl Fmu2Plant {
+/// What a mapping needs to know of a variable's causality.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Parameter,
+    Input,
+    Output,
+    Local,
+    Other,
+}
+
+/// (name, value reference, causality) of every Real/Float64 variable.
+type VariableTable = Vec<(String, u32, Kind)>;
+
+/// The FMI-version-specific calls.
+trait Backend {
+    fn version(&self) -> &'static str;
+    fn set(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String>;
+    fn get(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String>;
+    /// Before parameters are set (FMI 2: fmi2SetupExperiment).
+    fn begin(&mut self, t: f64) -> Result<(), String>;
+    /// Enter and exit initialization mode at `t`.
+    fn initialize(&mut self, t: f64) -> Result<(), String>;
+    fn reset(&mut self) -> Result<(), String>;
+    fn step(&mut self, t: f64, dt: f64) -> Result<(), String>;
+}
+
+// Field order matters in both: the instance must drop before the import deletes its files.
+struct Fmi2 {
+    instance: Instance2,
+    _import: Fmi2Import,
+}
+
+struct Fmi3 {
+    instance: Instance3,
+    _import: Fmi3Import,
+}
+
+fn text<E: std::fmt::Debug>(e: E) -> String {
+    format!("{e:?}")
+}
+
+impl Backend for Fmi2 {
+    fn version(&self) -> &'static str {
+        "FMI 2.0"
+    }
+    fn set(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
+        self.instance.set_real(vrs, values).map(drop).map_err(text)
+    }
+    fn get(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String> {
+        self.instance.get_real(vrs, values).map(drop).map_err(text)
+    }
+    fn begin(&mut self, t: f64) -> Result<(), String> {
+        self.instance
+            .setup_experiment(None, t, None)
+            .map(drop)
+            .map_err(text)
+    }
+    fn initialize(&mut self, _t: f64) -> Result<(), String> {
+        Common2::enter_initialization_mode(&mut self.instance).map_err(text)?;
+        Common2::exit_initialization_mode(&mut self.instance)
+            .map(drop)
+            .map_err(text)
+    }
+    fn reset(&mut self) -> Result<(), String> {
+        Common2::reset(&mut self.instance).map(drop).map_err(text)
+    }
+    fn step(&mut self, t: f64, dt: f64) -> Result<(), String> {
+        self.instance.do_step(t, dt, true).map(drop).map_err(text)
+    }
+}
+
+impl Backend for Fmi3 {
+    fn version(&self) -> &'static str {
+        "FMI 3.0"
+    }
+    fn set(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
+        self.instance
+            .set_float64(vrs, values)
+            .map(drop)
+            .map_err(text)
+    }
+    fn get(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String> {
+        self.instance
+            .get_float64(vrs, values)
+            .map(drop)
+            .map_err(text)
+    }
+    fn begin(&mut self, _t: f64) -> Result<(), String> {
+        Ok(())
+    }
+    fn initialize(&mut self, t: f64) -> Result<(), String> {
+        Common3::enter_initialization_mode(&mut self.instance, None, t, None).map_err(text)?;
+        Common3::exit_initialization_mode(&mut self.instance)
+            .map(drop)
+            .map_err(text)
+    }
+    fn reset(&mut self) -> Result<(), String> {
+        Common3::reset(&mut self.instance).map(drop).map_err(text)
+    }
+    fn step(&mut self, t: f64, dt: f64) -> Result<(), String> {
+        let (mut event, mut terminate, mut early, mut last) = (false, false, false, 0.0);
+        self.instance
+            .do_step(
+                t,
+                dt,
+                true,
+                &mut event,
+                &mut terminate,
+                &mut early,
+                &mut last,
+            )
+            .map_err(text)?;
+        if terminate {
+            return Err("the FMU asked to terminate".into());
+        }
+        Ok(())
+    }
+}
+
+/// A Co-Simulation FMU with the controller's signal mapping.
+pub struct FmuPlant {
+    backend: Box<dyn Backend>,
+    path: String,
+    names: Vec<String>,
+    state_refs: Vec<u32>,
+    derivative_refs: Vec<Option<u32>>,
+    input_ref: u32,
+    initial_refs: Vec<u32>,
+    parameter_refs: Vec<u32>,
+    parameter_values: Vec<f64>,
+    previous: Option<(f64, [f64; MAX_STATES])>,
+}
+
+/// The library an import would load, checked to exist in the archive.
+fn check_binary(
+    path: &str,
+    root: &Path,
+    relative: Result<PathBuf, fmi::Error>,
+) -> Result<(), FmuError> {
+    let relative = relative.map_err(|e| FmuError::NoBinary {
+        path: path.to_owned(),
+        detail: e.to_string(),
+    })?;
+    if root.join(&relative).is_file() {
+        Ok(())
+    } else {
+        Err(FmuError::NoBinary {
+            path: path.to_owned(),
+            detail: format!("{} is not in the archive", relative.display()),
+        })
+    }
+}
+
+impl FmuPlant {
     /// Opens, maps, instantiates and initializes the FMU at t = 0.
     pub fn open(path: &Path, mapping: &Mapping<'_>) -> Result<Self, FmuError> {
         let shown = path.display().to_string();
-        let peek = fmi::import::peek_descr_path(path).map_err(|e| FmuError::Open {
+        let open_err = |e: fmi::Error| FmuError::Open {
             path: shown.clone(),
             detail: e.to_string(),
-        })?;
-        if !peek.fmi_version.starts_with("2.") {
-            return Err(FmuError::Version {
-                path: shown,
-                version: peek.fmi_version,
-            });
-        }
-        let import: Fmi2Import = fmi::import::from_path(path).map_err(|e| FmuError::Open {
-            path: shown.clone(),
-            detail: e.to_string(),
-        })?;
-        let md = import.model_description();
-        let Some(cs) = md.co_simulation.as_ref() else {
-            return Err(FmuError::NotCoSimulation { path: shown });
         };
-        let library =
-            import
-                .archive_path()
-                .join(import.shared_lib_path(&cs.model_identifier).map_err(|e| {
-                    FmuError::NoBinary {
+        let peek = fmi::import::peek_descr_path(path).map_err(open_err)?;
+        let (backend, variables): (Box<dyn Backend>, VariableTable) =
+            if peek.fmi_version.starts_with("2.") {
+                let import: Fmi2Import = fmi::import::from_path(path).map_err(open_err)?;
+                let md = import.model_description();
+                let cs = md.co_simulation.as_ref().ok_or(FmuError::NotCoSimulation {
+                    path: shown.clone(),
+                })?;
+                check_binary(
+                    &shown,
+                    import.archive_path(),
+                    import.shared_lib_path(&cs.model_identifier),
+                )?;
+                use fmi::schema::fmi2::Causality as C;
+                let variables = md
+                    .model_variables
+                    .variables
+                    .iter()
+                    .map(|v| {
+                        let kind = match v.causality {
+                            C::Parameter => Kind::Parameter,
+                            C::Input => Kind::Input,
+                            C::Output => Kind::Output,
+                            C::Local => Kind::Local,
+                            _ => Kind::Other,
+                        };
+                        (v.name.clone(), v.value_reference, kind)
+                    })
+                    .collect();
+                let instance =
+                    import
+                        .instantiate_cs("plant", false, false)
+                        .map_err(|e| FmuError::Call {
+                            path: shown.clone(),
+                            call: "fmi2Instantiate",
+                            detail: e.to_string(),
+                        })?;
+                (
+                    Box::new(Fmi2 {
+                        instance,
+                        _import: import,
+                    }),
+                    variables,
+                )
+            } else if peek.fmi_version.starts_with("3.") {
+                let import: Fmi3Import = fmi::import::from_path(path).map_err(open_err)?;
+                let md = import.model_description();
+                let cs = md.co_simulation.as_ref().ok_or(FmuError::NotCoSimulation {
+                    path: shown.clone(),
+                })?;
+                check_binary(
+                    &shown,
+                    import.archive_path(),
+                    import.shared_lib_path(&cs.model_identifier),
+                )?;
+                use fmi::schema::fmi3::Causality as C;
+                let variables = md
+                    .model_variables
+                    .float64()
+                    .iter()
+                    .map(|v| {
+                        let kind = match v.causality() {
+                            C::Parameter => Kind::Parameter,
+                            C::Input => Kind::Input,
+                            C::Output => Kind::Output,
+                            C::Local => Kind::Local,
+                            _ => Kind::Other,
+                        };
+                        (v.name().to_owned(), v.value_reference(), kind)
+                    })
+                    .collect();
+                let instance = import
+                    .instantiate_cs("plant", false, false, false, false, &[])
+                    .map_err(|e| FmuError::Call {
                         path: shown.clone(),
+                        call: "fmi3InstantiateCoSimulation",
                         detail: e.to_string(),
-                    }
-                })?);
-        if !library.is_file() {
-            return Err(FmuError::NoBinary {
-                path: shown,
-                detail: format!(
-                    "{} is not in the archive",
-                    library
-                        .strip_prefix(import.archive_path())
-                        .unwrap_or(&library)
-                        .display()
-                ),
-            });
-        }
-        let lookup = |name: &str, wanted: &[Causality], role: &str| -> Result<u32, FmuError> {
-            let v = md
-                .model_variables
-                .variables
+                    })?;
+                (
+                    Box::new(Fmi3 {
+                        instance,
+                        _import: import,
+                    }),
+                    variables,
+                )
+            } else {
+                return Err(FmuError::Version {
+                    path: shown,
+                    version: peek.fmi_version,
+                });
+            };
+        let lookup = |name: &str, wanted: &[Kind], role: &str| -> Result<u32, FmuError> {
+            let (_, vr, kind) = variables
                 .iter()
-                .find(|v| v.name == name)
+                .find(|(n, _, _)| n == name)
                 .ok_or_else(|| FmuError::Variable {
                     path: shown.clone(),
                     name: name.to_owned(),
-                    problem: "does not exist".into(),
+                    problem: "does not exist (as a Real/Float64 variable)".into(),
                 })?;
-            if !wanted.contains(&v.causality) {
+            if !wanted.contains(kind) {
                 return Err(FmuError::Variable {
                     path: shown.clone(),
                     name: name.to_owned(),
                     problem: format!(
-                        "has causality {:?}, but as {role} it must be {wanted:?}",
-                        v.causality
+                        "has causality {kind:?}, but as {role} it must be one of {wanted:?}"
                     ),
                 });
             }
-            Ok(v.value_reference)
+            Ok(*vr)
         };
-        let readable = [Causality::Output, Causality::Local];
+        let readable = [Kind::Output, Kind::Local];
+        let settable = [Kind::Parameter, Kind::Input, Kind::Local, Kind::Output];
         let state_refs = mapping
             .states
             .iter()
@@ -145,13 +339,7 @@ impl Fmu2Plant {
                 }
             })
             .collect::<Result<Vec<_>, _>>()?;
-        let input_ref = lookup(mapping.input, &[Causality::Input], "the input")?;
-        let settable = [
-            Causality::Parameter,
-            Causality::Input,
-            Causality::Local,
-            Causality::Output,
-        ];
+        let input_ref = lookup(mapping.input, &[Kind::Input], "the input")?;
         let initial_refs = mapping
             .initial_state_vars
             .iter()
@@ -160,20 +348,10 @@ impl Fmu2Plant {
         let parameter_refs = mapping
             .parameters
             .iter()
-            .map(|(n, _)| lookup(n, &[Causality::Parameter, Causality::Input], "a parameter"))
+            .map(|(n, _)| lookup(n, &[Kind::Parameter, Kind::Input], "a parameter"))
             .collect::<Result<Vec<_>, _>>()?;
-        let instance =
-            import
-                .instantiate_cs("plant", false, false)
-                .map_err(|e| FmuError::Call {
-                    path: shown.clone(),
-                    call: "fmi2Instantiate",
-                    detail: e.to_string(),
-                })?;
-        let values: Vec<f64> = mapping.parameters.iter().map(|(_, v)| *v).collect();
         let mut plant = Self {
-            instance,
-            _import: import,
+            backend,
             path: shown,
             names: mapping.states.to_vec(),
             state_refs,
@@ -181,7 +359,7 @@ impl Fmu2Plant {
             input_ref,
             initial_refs,
             parameter_refs,
-            parameter_values: values,
+            parameter_values: mapping.parameters.iter().map(|(_, v)| *v).collect(),
             previous: None,
         };
         plant
@@ -196,38 +374,27 @@ impl Fmu2Plant {
 
     /// Parameters, initial state, then initialization mode at time `t`.
     fn initialize(&mut self, t: f64, x0: &[f64]) -> Result<(), StepError> {
-        self.instance
-            .setup_experiment(None, t, None)
-            .map_err(|e| self.refused("fmi2SetupExperiment", t, e))?;
+        let fail = |call: &'static str| move |detail: String| StepError::Fmu { call, t, detail };
+        self.backend.begin(t).map_err(fail("setup"))?;
         if !self.parameter_refs.is_empty() {
-            self.instance
-                .set_real(&self.parameter_refs, &self.parameter_values)
-                .map_err(|e| self.refused("fmi2SetReal (parameters)", t, e))?;
+            self.backend
+                .set(&self.parameter_refs, &self.parameter_values)
+                .map_err(fail("set parameters"))?;
         }
         if !self.initial_refs.is_empty() {
-            self.instance
-                .set_real(&self.initial_refs, x0)
-                .map_err(|e| self.refused("fmi2SetReal (initial state)", t, e))?;
+            self.backend
+                .set(&self.initial_refs, x0)
+                .map_err(fail("set initial state"))?;
         }
-        Common::enter_initialization_mode(&mut self.instance)
-            .map_err(|e| self.refused("fmi2EnterInitializationMode", t, e))?;
-        Common::exit_initialization_mode(&mut self.instance)
-            .map_err(|e| self.refused("fmi2ExitInitializationMode", t, e))?;
+        self.backend
+            .initialize(t)
+            .map_err(fail("initialization mode"))?;
         self.previous = None;
         Ok(())
     }
-
-    fn refused(&self, call: &'static str, t: f64, e: fmi::fmi2::Fmi2Error) -> StepError {
-        let _ = &self.path;
-        StepError::Fmu {
-            call,
-            t,
-            detail: format!("{e:?}"),
-        }
-    }
 }
 
-impl Stepper for Fmu2Plant {
+impl Stepper for FmuPlant {
     fn states(&self) -> usize {
         self.state_refs.len()
     }
@@ -238,26 +405,37 @@ impl Stepper for Fmu2Plant {
 
     fn read_state(&mut self, x: &mut [f64]) -> Result<(), StepError> {
         let n = self.state_refs.len();
-        self.instance
-            .get_real(&self.state_refs, &mut x[..n])
-            .map_err(|e| self.refused("fmi2GetReal", f64::NAN, e))?;
-        Ok(())
+        self.backend
+            .get(&self.state_refs, &mut x[..n])
+            .map_err(|detail| StepError::Fmu {
+                call: "get states",
+                t: f64::NAN,
+                detail,
+            })
     }
 
     fn read_derivatives(&mut self, t: f64, u: f64, xdot: &mut [f64]) -> Result<(), StepError> {
         let n = self.state_refs.len();
-        self.instance
-            .set_real(&[self.input_ref], &[u])
-            .map_err(|e| self.refused("fmi2SetReal", t, e))?;
+        self.backend
+            .set(&[self.input_ref], &[u])
+            .map_err(|detail| StepError::Fmu {
+                call: "set input",
+                t,
+                detail,
+            })?;
         let mut x = [0.0; MAX_STATES];
         self.read_state(&mut x)?;
         for j in 0..n {
             xdot[j] = match self.derivative_refs[j] {
                 Some(vr) => {
                     let mut v = [0.0];
-                    self.instance
-                        .get_real(&[vr], &mut v)
-                        .map_err(|e| self.refused("fmi2GetReal", t, e))?;
+                    self.backend
+                        .get(&[vr], &mut v)
+                        .map_err(|detail| StepError::Fmu {
+                            call: "get derivative",
+                            t,
+                            detail,
+                        })?;
                     v[0]
                 }
                 None => match &self.previous {
@@ -271,13 +449,21 @@ impl Stepper for Fmu2Plant {
     }
 
     fn step(&mut self, t: f64, dt: f64, u: f64) -> Result<(), StepError> {
-        self.instance
-            .set_real(&[self.input_ref], &[u])
-            .map_err(|e| self.refused("fmi2SetReal", t, e))?;
-        self.instance
-            .do_step(t, dt, true)
-            .map_err(|e| self.refused("fmi2DoStep", t, e))?;
-        Ok(())
+        let call = if self.backend.version() == "FMI 2.0" {
+            "fmi2DoStep"
+        } else {
+            "fmi3DoStep"
+        };
+        self.backend
+            .set(&[self.input_ref], &[u])
+            .map_err(|detail| StepError::Fmu {
+                call: "set input",
+                t,
+                detail,
+            })?;
+        self.backend
+            .step(t, dt)
+            .map_err(|detail| StepError::Fmu { call, t, detail })
     }
 
     fn restart(&mut self, t: f64, x0: &[f64]) -> Result<(), StepError> {
@@ -290,7 +476,11 @@ impl Stepper for Fmu2Plant {
                         .into(),
             });
         }
-        Common::reset(&mut self.instance).map_err(|e| self.refused("fmi2Reset", t, e))?;
+        self.backend.reset().map_err(|detail| StepError::Fmu {
+            call: "reset",
+            t,
+            detail,
+        })?;
         self.initialize(t, x0)
     }
 
@@ -302,12 +492,12 @@ impl Stepper for Fmu2Plant {
             .filter(|(d, _)| d.is_none())
             .map(|(_, n)| n.as_str())
             .collect();
+        let base = format!("{} Co-Simulation FMU {}", self.backend.version(), self.path);
         if estimated.is_empty() {
-            format!("FMI 2.0 Co-Simulation FMU {}", self.path)
+            base
         } else {
             format!(
-                "FMI 2.0 Co-Simulation FMU {} (derivatives of {} by backward finite difference)",
-                self.path,
+                "{base} (derivatives of {} by backward finite difference)",
                 estimated.join(", ")
             )
         }
@@ -315,7 +505,7 @@ impl Stepper for Fmu2Plant {
 }
 
 /// Where `hil fmu build` packs FMUs: `<target>/fmu`, beside the running binary's profile folder.
-pub fn default_fmu_dir() -> std::path::PathBuf {
+pub fn default_fmu_dir() -> PathBuf {
     let exe = std::env::current_exe().unwrap_or_default();
     exe.parent()
         .and_then(Path::parent)
@@ -326,7 +516,7 @@ pub fn default_fmu_dir() -> std::path::PathBuf {
 
 /// Resolves a scenario's FMU path: `${fmu_dir}` is [`default_fmu_dir`]; a relative path is taken
 /// from the scenario file's folder (from the working directory for built-in scenarios).
-pub fn resolve_path(spec_path: &str, scenario_source: &str) -> std::path::PathBuf {
+pub fn resolve_path(spec_path: &str, scenario_source: &str) -> PathBuf {
     let expanded = spec_path.replace("${fmu_dir}", &default_fmu_dir().display().to_string());
     let path = Path::new(&expanded);
     if path.is_absolute() {

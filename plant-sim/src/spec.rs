@@ -73,7 +73,7 @@ pub fn open_fmu(
         initial_state,
         parameters: &parameters,
     };
-    Ok(Box::new(fmu::Fmu2Plant::open(&path, &mapping)?))
+    Ok(Box::new(fmu::FmuPlant::open(&path, &mapping)?))
 }
 
 /// The scenario's plant, ready to step from `initial_state`.

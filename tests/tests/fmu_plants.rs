@@ -34,7 +34,12 @@ fn hil(args: &[&str]) -> Output {
 #[test]
 fn the_same_controller_balances_native_fmu_and_heavy_plants() {
     built_fmu();
-    for scenario in ["pendulum", "pendulum-fmu", "pendulum-heavy"] {
+    for scenario in [
+        "pendulum",
+        "pendulum-fmu",
+        "pendulum-fmu3",
+        "pendulum-heavy",
+    ] {
         let out = scratch_dir(scenario);
         let result = hil(&[
             "run",
@@ -57,8 +62,13 @@ fn the_same_controller_balances_native_fmu_and_heavy_plants() {
                 .unwrap();
         let described = plant["plant"].as_str().unwrap();
         assert_eq!(
-            described.contains("FMI 2.0 Co-Simulation FMU"),
+            described.contains("Co-Simulation FMU"),
             scenario != "pendulum",
+            "{described}"
+        );
+        assert_eq!(
+            described.contains("FMI 3.0"),
+            scenario == "pendulum-fmu3",
             "{described}"
         );
     }
