@@ -5,6 +5,7 @@ pub mod fmu_build;
 pub mod live;
 pub mod margin;
 pub mod offline;
+pub mod open_loop;
 pub mod plot;
 pub mod setup;
 pub mod simulate;

@@ -232,7 +232,7 @@ impl Envelope {
 
 /// Small-signal verdict at `delay_s`.
 pub fn judge(bench: &Bench, delay_s: f64, window_s: f64) -> Verdict {
-    let m = &bench.scenario.margin;
+    let m = &bench.margin;
     envelope(bench, delay_s, &m.perturbation, m.horizon_s, window_s).verdict(delay_s)
 }
 
@@ -289,7 +289,7 @@ pub fn window_for(design: &DesignLoop, horizon_s: f64) -> f64 {
 /// Analytic margin plus bisection of the simulated maximum delay to `margin.tolerance_s`.
 pub fn budget(bench: &Bench) -> Result<Budget, BudgetError> {
     let design = design_loop(bench)?;
-    let m = &bench.scenario.margin;
+    let m = &bench.margin;
     let window = window_for(&design, m.horizon_s);
     let mut evaluations = Vec::new();
     let (mut lo, mut hi) = (0.0, m.search_max_s);

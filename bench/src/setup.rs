@@ -27,6 +27,11 @@ pub enum SetupError {
     },
     #[error("{scenario}: key `plant.twin`: expected a native scenario, `{twin}` is not one")]
     Twin { scenario: String, twin: String },
+    #[error("{scenario}: a closed-loop run needs a [{section}] section (the scenario has only an open-loop plant)")]
+    Missing {
+        scenario: String,
+        section: &'static str,
+    },
     #[error("{scenario}: controller: {source}")]
     Controller {
         scenario: String,
@@ -48,6 +53,8 @@ pub enum InitialSource {
 /// A scenario made concrete: plant, W(0), controller configuration.
 pub struct Bench {
     pub scenario: Scenario,
+    /// The scenario's margin-search settings.
+    pub margin: hil_common::scenario::MarginSpec,
     pub plant: Box<dyn Plant>,
     pub config: ControllerConfig,
     pub initial: InitialSource,
@@ -108,7 +115,17 @@ impl Bench {
 
     pub fn new(scenario: Scenario) -> Result<Self, SetupError> {
         let plant = design_plant(&scenario)?;
-        let c = &scenario.controller;
+        let c = scenario
+            .controller
+            .as_ref()
+            .ok_or_else(|| SetupError::Missing {
+                scenario: scenario.source.clone(),
+                section: "controller",
+            })?;
+        let margin = scenario.margin.clone().ok_or_else(|| SetupError::Missing {
+            scenario: scenario.source.clone(),
+            section: "margin",
+        })?;
         let kinematic: Vec<Kinematic> = c
             .kinematic
             .iter()
@@ -181,6 +198,7 @@ impl Bench {
         })?;
         Ok(Self {
             scenario,
+            margin,
             plant,
             config,
             initial,
@@ -191,6 +209,7 @@ impl Bench {
     pub fn fork(&self) -> Self {
         Self {
             scenario: self.scenario.clone(),
+            margin: self.margin.clone(),
             plant: design_plant(&self.scenario).expect("the twin loaded in Bench::new"),
             config: self.config.clone(),
             initial: self.initial.clone(),

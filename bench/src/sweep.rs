@@ -84,7 +84,7 @@ fn probe(
         duration_s: Some(options.horizon_s),
         period_s: None,
         inject_delay_s: delay_s,
-        initial_state: Some(bench.scenario.margin.perturbation.clone()),
+        initial_state: Some(bench.margin.perturbation.clone()),
         wake: options.wake,
         out: dir.clone(),
         limits: Limits::default(),
@@ -109,7 +109,7 @@ fn probe(
     let t: Vec<f64> = traj.column("t").map(Iterator::collect).unwrap_or_default();
     let mut tracker = EnvelopeTracker::new(
         bench,
-        &bench.scenario.margin.perturbation,
+        &bench.margin.perturbation,
         options.horizon_s,
         budget.window_s,
     );

@@ -56,11 +56,18 @@ pub struct Scenario {
     #[serde(default)]
     pub description: String,
     pub plant: PlantSpec,
-    pub controller: ControllerSpec,
+    /// The closed loop; absent for a plant checked open loop only.
+    #[serde(default)]
+    pub controller: Option<ControllerSpec>,
     pub run: RunSpec,
     #[serde(default)]
     pub reference: Option<ReferenceSpec>,
-    pub margin: MarginSpec,
+    /// The delay-margin search (needed for the delay budget of closed-loop runs).
+    #[serde(default)]
+    pub margin: Option<MarginSpec>,
+    /// The input of an open-loop run (`hil run --open-loop`).
+    #[serde(default)]
+    pub open_loop: Option<OpenLoopSpec>,
     /// Where the scenario came from, for messages.
     #[serde(skip)]
     pub source: String,
@@ -89,7 +96,8 @@ pub struct FmuSpec {
     /// Output variables holding each state's derivative; "" estimates it by a backward finite
     /// difference over the last period (reported).
     pub derivatives: Vec<String>,
-    /// The input variable the command drives.
+    /// The input variable the command drives ("" for an FMU without inputs, open loop only).
+    #[serde(default)]
     pub input: String,
     /// Variables (parameters or start values) that take `run.initial_state`, one per state.
     #[serde(default)]
@@ -280,6 +288,43 @@ fn default_period() -> f64 {
     0.001
 }
 
+/// The input of an open-loop run: held at `offset`, a step of `amplitude` at `at_s`, or
+/// `offset + amplitude · sin(omega t)`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OpenLoopSpec {
+    #[serde(default)]
+    pub signal: OpenLoopSignal,
+    #[serde(default)]
+    pub offset: f64,
+    #[serde(default)]
+    pub amplitude: f64,
+    #[serde(default)]
+    pub at_s: f64,
+    #[serde(default = "unit_omega")]
+    pub omega_rad_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OpenLoopSignal {
+    #[default]
+    Hold,
+    Step,
+    Sine,
+}
+
+impl OpenLoopSpec {
+    /// u(t).
+    pub fn at(&self, t: f64) -> f64 {
+        match self.signal {
+            OpenLoopSignal::Hold => self.offset,
+            OpenLoopSignal::Step => self.offset + if t >= self.at_s { self.amplitude } else { 0.0 },
+            OpenLoopSignal::Sine => self.offset + self.amplitude * (self.omega_rad_s * t).sin(),
+        }
+    }
+}
+
 /// r(t) = amplitude · sin(omega t) on one state, its derivative on another.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -430,93 +475,94 @@ impl Scenario {
                 return Err(self.invalid("plant.twin", "a native scenario other than this one"));
             }
         }
-        let c = &self.controller;
-        if c.poles.len() + 2 * c.pole_pairs.len() != n {
-            return Err(self.invalid(
-                "controller.poles",
-                format!("{n} poles in all (with pole_pairs counting two each)"),
-            ));
-        }
-        if c.poles.iter().any(|p| !is_negative(*p))
-            || c.pole_pairs.iter().any(|p| !is_negative(p[0]))
-        {
-            return Err(self.invalid(
-                "controller.poles",
-                "poles in the open left half plane (negative real parts)",
-            ));
-        }
-        if c.operating_points.len() != n {
-            return Err(self.invalid(
-                "controller.operating_points",
-                format!("{n} lists, one per state"),
-            ));
-        }
-        if c.operating_points.iter().any(|axis| {
-            axis.is_empty()
-                || axis
-                    .windows(2)
-                    .any(|w| w[0].partial_cmp(&w[1]) != Some(std::cmp::Ordering::Less))
-        }) {
-            return Err(self.invalid(
-                "controller.operating_points",
-                "non-empty, strictly increasing lists",
-            ));
-        }
-        if c.kinematic
-            .iter()
-            .any(|[row, state]| *row >= n || *state >= n)
-        {
-            return Err(self.invalid(
-                "controller.kinematic",
-                format!("[row, state] pairs with indices below {n}"),
-            ));
-        }
-        if c.train_every == 0 {
-            return Err(self.invalid("controller.train_every", "an integer ≥ 1"));
-        }
-        if c.u_limit.is_some_and(|u| !is_positive(u)) {
-            return Err(self.invalid("controller.u_limit", "a positive number"));
-        }
-        let rules: usize = c.operating_points.iter().map(Vec::len).product();
-        match &c.initial {
-            InitialSpec::Table(table) => {
-                if table.len() != rules {
-                    return Err(self.invalid(
-                        "controller.initial.table",
-                        format!("{rules} matrices, one per rule"),
-                    ));
-                }
-                if table
-                    .iter()
-                    .any(|w| w.len() != n + 1 || w.iter().any(|row| row.len() != n))
-                {
-                    return Err(self.invalid(
-                        "controller.initial.table",
-                        format!(
-                            "each W_i as {} rows of {n} numbers ({n} rows of Aᵀ, then Bᵀ)",
-                            n + 1
-                        ),
-                    ));
-                }
+        if let Some(c) = &self.controller {
+            if c.poles.len() + 2 * c.pole_pairs.len() != n {
+                return Err(self.invalid(
+                    "controller.poles",
+                    format!("{n} poles in all (with pole_pairs counting two each)"),
+                ));
             }
-            InitialSpec::LeastSquares(e) => {
-                if e.initial_state.len() != n {
-                    return Err(self.invalid(
-                        "controller.initial.least-squares.initial_state",
-                        format!("{n} numbers"),
-                    ));
+            if c.poles.iter().any(|p| !is_negative(*p))
+                || c.pole_pairs.iter().any(|p| !is_negative(p[0]))
+            {
+                return Err(self.invalid(
+                    "controller.poles",
+                    "poles in the open left half plane (negative real parts)",
+                ));
+            }
+            if c.operating_points.len() != n {
+                return Err(self.invalid(
+                    "controller.operating_points",
+                    format!("{n} lists, one per state"),
+                ));
+            }
+            if c.operating_points.iter().any(|axis| {
+                axis.is_empty()
+                    || axis
+                        .windows(2)
+                        .any(|w| w[0].partial_cmp(&w[1]) != Some(std::cmp::Ordering::Less))
+            }) {
+                return Err(self.invalid(
+                    "controller.operating_points",
+                    "non-empty, strictly increasing lists",
+                ));
+            }
+            if c.kinematic
+                .iter()
+                .any(|[row, state]| *row >= n || *state >= n)
+            {
+                return Err(self.invalid(
+                    "controller.kinematic",
+                    format!("[row, state] pairs with indices below {n}"),
+                ));
+            }
+            if c.train_every == 0 {
+                return Err(self.invalid("controller.train_every", "an integer ≥ 1"));
+            }
+            if c.u_limit.is_some_and(|u| !is_positive(u)) {
+                return Err(self.invalid("controller.u_limit", "a positive number"));
+            }
+            let rules: usize = c.operating_points.iter().map(Vec::len).product();
+            match &c.initial {
+                InitialSpec::Table(table) => {
+                    if table.len() != rules {
+                        return Err(self.invalid(
+                            "controller.initial.table",
+                            format!("{rules} matrices, one per rule"),
+                        ));
+                    }
+                    if table
+                        .iter()
+                        .any(|w| w.len() != n + 1 || w.iter().any(|row| row.len() != n))
+                    {
+                        return Err(self.invalid(
+                            "controller.initial.table",
+                            format!(
+                                "each W_i as {} rows of {n} numbers ({n} rows of Aᵀ, then Bᵀ)",
+                                n + 1
+                            ),
+                        ));
+                    }
                 }
-                if !e.state_bound.is_empty() && e.state_bound.len() != n {
-                    return Err(self.invalid(
-                        "controller.initial.least-squares.state_bound",
-                        format!("empty or {n} numbers"),
-                    ));
-                }
-                if !is_positive(e.duration_s) {
-                    return Err(self.invalid(
-                        "controller.initial.least-squares.duration_s",
-                        "a positive number of seconds",
-                    ));
+                InitialSpec::LeastSquares(e) => {
+                    if e.initial_state.len() != n {
+                        return Err(self.invalid(
+                            "controller.initial.least-squares.initial_state",
+                            format!("{n} numbers"),
+                        ));
+                    }
+                    if !e.state_bound.is_empty() && e.state_bound.len() != n {
+                        return Err(self.invalid(
+                            "controller.initial.least-squares.state_bound",
+                            format!("empty or {n} numbers"),
+                        ));
+                    }
+                    if !is_positive(e.duration_s) {
+                        return Err(self.invalid(
+                            "controller.initial.least-squares.duration_s",
+                            "a positive number of seconds",
+                        ));
+                    }
                 }
             }
         }
@@ -535,12 +581,23 @@ impl Scenario {
                 return Err(self.invalid("reference", format!("state indices below {n}")));
             }
         }
-        let m = &self.margin;
-        if m.perturbation.len() != n || m.perturbation.iter().all(|p| *p == 0.0) {
-            return Err(self.invalid("margin.perturbation", format!("{n} numbers, not all zero")));
+        if let Some(m) = &self.margin {
+            if m.perturbation.len() != n || m.perturbation.iter().all(|p| *p == 0.0) {
+                return Err(
+                    self.invalid("margin.perturbation", format!("{n} numbers, not all zero"))
+                );
+            }
+            if !(m.search_max_s > 0.0 && m.tolerance_s > 0.0 && m.horizon_s > 0.0) {
+                return Err(
+                    self.invalid("margin", "positive search_max_s, tolerance_s and horizon_s")
+                );
+            }
         }
-        if !(m.search_max_s > 0.0 && m.tolerance_s > 0.0 && m.horizon_s > 0.0) {
-            return Err(self.invalid("margin", "positive search_max_s, tolerance_s and horizon_s"));
+        if self.controller.is_none() && self.open_loop.is_none() {
+            return Err(self.invalid(
+                "controller",
+                "a [controller] section (closed loop) or an [open_loop] section",
+            ));
         }
         Ok(())
     }

@@ -43,6 +43,7 @@ pub enum FmuError {
 pub struct Mapping<'a> {
     pub states: &'a [String],
     pub derivatives: &'a [String],
+    /// "" for an FMU without inputs (open loop only).
     pub input: &'a str,
     pub initial_state_vars: &'a [String],
     pub initial_state: &'a [f64],
@@ -175,7 +176,7 @@ pub struct FmuPlant {
     names: Vec<String>,
     state_refs: Vec<u32>,
     derivative_refs: Vec<Option<u32>>,
-    input_ref: u32,
+    input_ref: Option<u32>,
     initial_refs: Vec<u32>,
     parameter_refs: Vec<u32>,
     parameter_values: Vec<f64>,
@@ -339,7 +340,11 @@ impl FmuPlant {
                 }
             })
             .collect::<Result<Vec<_>, _>>()?;
-        let input_ref = lookup(mapping.input, &[Kind::Input], "the input")?;
+        let input_ref = if mapping.input.is_empty() {
+            None
+        } else {
+            Some(lookup(mapping.input, &[Kind::Input], "the input")?)
+        };
         let initial_refs = mapping
             .initial_state_vars
             .iter()
@@ -370,6 +375,20 @@ impl FmuPlant {
                 detail: e.to_string(),
             })?;
         Ok(plant)
+    }
+
+    fn set_input(&mut self, t: f64, u: f64) -> Result<(), StepError> {
+        match self.input_ref {
+            Some(vr) => self
+                .backend
+                .set(&[vr], &[u])
+                .map_err(|detail| StepError::Fmu {
+                    call: "set input",
+                    t,
+                    detail,
+                }),
+            None => Ok(()),
+        }
     }
 
     /// Parameters, initial state, then initialization mode at time `t`.
@@ -416,13 +435,7 @@ impl Stepper for FmuPlant {
 
     fn read_derivatives(&mut self, t: f64, u: f64, xdot: &mut [f64]) -> Result<(), StepError> {
         let n = self.state_refs.len();
-        self.backend
-            .set(&[self.input_ref], &[u])
-            .map_err(|detail| StepError::Fmu {
-                call: "set input",
-                t,
-                detail,
-            })?;
+        self.set_input(t, u)?;
         let mut x = [0.0; MAX_STATES];
         self.read_state(&mut x)?;
         for j in 0..n {
@@ -454,13 +467,7 @@ impl Stepper for FmuPlant {
         } else {
             "fmi3DoStep"
         };
-        self.backend
-            .set(&[self.input_ref], &[u])
-            .map_err(|detail| StepError::Fmu {
-                call: "set input",
-                t,
-                detail,
-            })?;
+        self.set_input(t, u)?;
         self.backend
             .step(t, dt)
             .map_err(|detail| StepError::Fmu { call, t, detail })
@@ -482,6 +489,10 @@ impl Stepper for FmuPlant {
             detail,
         })?;
         self.initialize(t, x0)
+    }
+
+    fn has_input(&self) -> bool {
+        self.input_ref.is_some()
     }
 
     fn describe(&self) -> String {

@@ -50,6 +50,10 @@ struct Args {
     /// The plant to swap to: a scenario (name or file) or, for an FMU scenario, a .fmu path.
     #[arg(long)]
     swap_to: Option<String>,
+    /// No controller: drive the plant with the scenario's [open_loop] input (held at 0 without
+    /// one) and record every mapped state and derivative.
+    #[arg(long)]
+    open_loop: bool,
     /// Seconds a live controller may stay silent before the run is given up.
     #[arg(long, default_value_t = 1.0)]
     unresponsive_after: f64,
@@ -90,6 +94,39 @@ fn main() -> ExitCode {
         Ok(p) => p,
         Err(e) => return bad_input(e),
     };
+    if args.open_loop {
+        let spec = scenario.open_loop.clone();
+        let signal = move |t: f64| spec.as_ref().map_or(0.0, |s| s.at(t));
+        return match node::open_loop(plant.as_mut(), &signal, period_s, duration_s) {
+            Ok(recording) => {
+                let written = std::fs::create_dir_all(&args.out)
+                    .and_then(|()| recording.write_csv(&args.out.join("trajectory.csv")));
+                match written {
+                    Ok(()) => {
+                        eprintln!(
+                            "plant-sim: open loop, {} samples of {}",
+                            recording.values.len() / recording.columns.len(),
+                            plant.describe()
+                        );
+                        ExitCode::from(exit::OK)
+                    }
+                    Err(e) => {
+                        eprintln!("plant-sim: error: cannot write {}: {e}", args.out.display());
+                        ExitCode::from(exit::IO)
+                    }
+                }
+            }
+            Err(e) => {
+                eprintln!("plant-sim: the plant failed in the open-loop run: {e}");
+                ExitCode::from(exit::BAD_INPUT)
+            }
+        };
+    }
+    if !plant.has_input() {
+        return bad_input(
+            "the plant has no input (plant.input is empty): it can only run --open-loop",
+        );
+    }
     let swap = match (&args.swap_to, args.swap_at) {
         (None, None) => None,
         (Some(to), Some(at_s)) => {

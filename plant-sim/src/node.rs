@@ -518,3 +518,36 @@ pub fn write_outputs(
     let text = serde_json::to_string_pretty(report).expect("report serializes");
     std::fs::write(dir.join("plant.json"), text + "\n")
 }
+
+/// An open-loop run: no controller, the input follows `signal`; every sample records the states
+/// and their derivatives.
+pub fn open_loop(
+    plant: &mut dyn Stepper,
+    signal: &dyn Fn(f64) -> f64,
+    period_s: f64,
+    duration_s: f64,
+) -> Result<Recording, crate::StepError> {
+    let n = plant.states();
+    let names = plant.state_names();
+    let mut columns = vec!["t".to_owned()];
+    columns.extend(names.iter().cloned());
+    columns.extend(names.iter().map(|s| format!("d_{s}")));
+    columns.push("u".into());
+    let steps = (duration_s / period_s).round() as u64;
+    let mut values = Vec::with_capacity((steps as usize + 1) * columns.len());
+    let (mut x, mut xdot) = ([0.0; MAX_STATES], [0.0; MAX_STATES]);
+    for k in 0..=steps {
+        let t = k as f64 * period_s;
+        let u = signal(t);
+        plant.read_state(&mut x[..n])?;
+        plant.read_derivatives(t, u, &mut xdot[..n])?;
+        values.push(t);
+        values.extend_from_slice(&x[..n]);
+        values.extend_from_slice(&xdot[..n]);
+        values.push(u);
+        if k < steps {
+            plant.step(t, period_s, u)?;
+        }
+    }
+    Ok(Recording { columns, values })
+}

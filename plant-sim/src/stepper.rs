@@ -28,6 +28,10 @@ pub trait Stepper {
     fn restart(&mut self, t: f64, x0: &[f64]) -> Result<(), StepError>;
     /// One line for reports: what runs, and any estimated derivatives.
     fn describe(&self) -> String;
+    /// Whether a command can drive it (an FMU without inputs runs open loop only).
+    fn has_input(&self) -> bool {
+        true
+    }
 }
 
 /// A native [`Plant`] integrated by [`Rk4`].

@@ -492,3 +492,103 @@ fn bad_swap_requests_exit_2() {
     let half = hil(&["run", "pendulum", "--swap-at", "1"]);
     assert_eq!(half.status.code(), Some(2), "--swap-at needs --swap-to");
 }
+
+#[test]
+fn open_loop_run_of_an_fmu_matches_fmpy() {
+    let fmu = built_fmu();
+    let dir = scratch_dir("open-loop");
+    let scenario = dir.join("open-loop.toml");
+    std::fs::write(
+        &scenario,
+        format!(
+            r#"name = "fmu-open-loop"
+[plant]
+model = "fmu"
+path = "{}"
+states = ["theta_dot", "theta"]
+derivatives = ["theta_ddot", ""]
+input = "u"
+initial_state = ["theta_dot_start", "theta_start"]
+twin = "pendulum"
+[run]
+period_s = 0.001
+duration_s = 1.0
+initial_state = [0.0, 0.1]
+[open_loop]
+signal = "sine"
+amplitude = 0.001
+"#,
+            fmu.display()
+        ),
+    )
+    .unwrap();
+    let out = dir.join("run");
+    let result = hil(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--open-loop",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        result.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let r: Value = serde_json::from_slice(&result.stdout).unwrap();
+    assert_eq!(r["mode"], "open-loop");
+    assert_eq!(r["samples"], 1001);
+    assert!(
+        String::from_utf8_lossy(&result.stderr).contains("backward finite difference"),
+        "the estimated derivative is said"
+    );
+    // FMPy on the same FMU with the same input.
+    let python = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("peers/run_fmu.py");
+    let fmpy_csv = dir.join("fmpy.csv");
+    let peer = Command::new(python)
+        .arg(script)
+        .args(["fmpy"])
+        .arg(&fmu)
+        .arg(&fmpy_csv)
+        .args(["0.001", "1.0", "0.1", "0.001"])
+        .output()
+        .unwrap();
+    assert!(
+        peer.status.success(),
+        "{}",
+        String::from_utf8_lossy(&peer.stderr)
+    );
+    let parse = |p: &Path| -> Vec<Vec<f64>> {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect()
+    };
+    let ours = parse(&out.join("trajectory.csv"));
+    let theirs = parse(&fmpy_csv);
+    assert_eq!(ours.len(), theirs.len());
+    for (o, f) in ours.iter().zip(&theirs) {
+        // ours: t, theta_dot, theta, ...; FMPy: t, theta, theta_dot.
+        assert!(
+            (o[0] - f[0]).abs() < 1e-9
+                && (o[2] - f[1]).abs() <= 1e-9
+                && (o[1] - f[2]).abs() <= 1e-9,
+            "{o:?} vs {f:?}"
+        );
+    }
+    // Without a [controller] the scenario is open loop only.
+    let closed = hil(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--lockstep",
+        "--out",
+        dir.join("closed").to_str().unwrap(),
+    ]);
+    assert_eq!(closed.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&closed.stderr).contains("needs a [controller] section"));
+}

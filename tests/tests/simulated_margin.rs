@@ -39,10 +39,7 @@ fn msd_simulated_maximum_lies_in_the_thesis_bracket() {
 fn verdicts_on_both_sides_of_the_edge() {
     // Near the margin a short or bounded-means-stable test misjudges: these must come out right.
     let bench = Bench::load("pendulum").unwrap();
-    let window = window_for(
-        &design_loop(&bench).unwrap(),
-        bench.scenario.margin.horizon_s,
-    );
+    let window = window_for(&design_loop(&bench).unwrap(), bench.margin.horizon_s);
     let stable = judge(&bench, 0.022, window);
     let unstable = judge(&bench, 0.023, window);
     assert!(

@@ -81,6 +81,10 @@ enum Command {
         /// What to swap to: a scenario (name or TOML) or, for an FMU scenario, a .fmu file.
         #[arg(long, requires = "swap_at")]
         swap_to: Option<String>,
+        /// No controller: drive the plant with the scenario's [open_loop] input and record every
+        /// mapped state and derivative (check an FMU before wiring it into a loop).
+        #[arg(long)]
+        open_loop: bool,
         /// Print report.json instead of the human report.
         #[arg(long)]
         json: bool,
@@ -167,8 +171,12 @@ fn main() -> ExitCode {
             max_misses,
             swap_at,
             swap_to,
+            open_loop,
             json,
         } => {
+            if open_loop {
+                return run_open_loop(&scenario, duration, period, out, json);
+            }
             let valid = inject_delay >= 0.0
                 && inject_delay.is_finite()
                 && duration.is_none_or(|d| d > 0.0)
@@ -500,6 +508,52 @@ fn sweep(
             } else {
                 hil::sweep::print(&report);
                 println!("  wrote {}", path.display());
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+fn run_open_loop(
+    scenario_arg: &str,
+    duration: Option<f64>,
+    period: Option<f64>,
+    out: Option<PathBuf>,
+    json: bool,
+) -> ExitCode {
+    let scenario = match hil_common::Scenario::load(scenario_arg) {
+        Ok(s) => s,
+        Err(e) => return bad_input(e),
+    };
+    let argument = if std::path::Path::new(scenario_arg).is_file() {
+        scenario_arg.to_owned()
+    } else {
+        scenario.name.clone()
+    };
+    let out =
+        out.unwrap_or_else(|| offline::default_out_dir(&format!("open-loop-{}", scenario.name)));
+    match hil::open_loop::run(&scenario, &argument, duration, period, &out) {
+        Ok(report) => {
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&report).expect("report serializes")
+                );
+            } else {
+                println!(
+                    "open-loop run of {}: {} samples",
+                    report.scenario, report.samples
+                );
+                for (c, v) in report.columns.iter().zip(&report.final_values) {
+                    println!("  final {c:<14} {v:+.6e}");
+                }
+                for f in &report.files {
+                    println!("  wrote {f}");
+                }
             }
             ExitCode::SUCCESS
         }

@@ -1,0 +1,103 @@
+//! `hil run --open-loop`: the plant process alone, its input held or scripted, every mapped
+//! state and derivative recorded. How a user checks a third-party FMU before wiring it in.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+use hil_common::Scenario;
+use serde::Serialize;
+
+use crate::live::{self, RunError};
+use crate::plot::{self, Panel};
+
+/// `report.json` of an open-loop run.
+#[derive(Debug, Clone, Serialize)]
+pub struct OpenLoopReport {
+    pub scenario: String,
+    pub mode: &'static str,
+    pub samples: usize,
+    pub columns: Vec<String>,
+    pub final_values: Vec<f64>,
+    pub files: Vec<String>,
+}
+
+/// Runs `plant-sim --open-loop` for the scenario and writes its CSV, plots and report.json.
+pub fn run(
+    scenario: &Scenario,
+    scenario_arg: &str,
+    duration_s: Option<f64>,
+    period_s: Option<f64>,
+    out: &Path,
+) -> Result<OpenLoopReport, RunError> {
+    std::fs::create_dir_all(out).map_err(|source| RunError::Io {
+        what: format!("create {}", out.display()),
+        source,
+    })?;
+    let plant_bin = live::sibling("plant-sim")?;
+    let mut cmd = Command::new(&plant_bin);
+    cmd.arg(scenario_arg)
+        .args(["--open-loop", "--run-id", "open-loop", "--out"])
+        .arg(out);
+    if let Some(d) = duration_s {
+        cmd.arg("--duration").arg(d.to_string());
+    }
+    if let Some(p) = period_s {
+        cmd.arg("--period").arg(p.to_string());
+    }
+    let status = cmd
+        .stdin(Stdio::null())
+        .status()
+        .map_err(|source| RunError::Io {
+            what: format!("start {}", plant_bin.display()),
+            source,
+        })?;
+    if !status.success() {
+        return Err(RunError::BadInput(format!(
+            "the open-loop plant run failed (exit code {:?}, see its message above)",
+            status.code()
+        )));
+    }
+    let csv = out.join("trajectory.csv");
+    let traj = live::read_csv(&csv)?;
+    let mut files = vec![csv.display().to_string()];
+    let panels: Vec<Panel<'_>> = traj
+        .columns
+        .iter()
+        .skip(1)
+        .map(|c| Panel {
+            title: c.clone(),
+            solid: c,
+            dashed: None,
+        })
+        .collect();
+    match plot::trajectory(
+        out,
+        "trajectory",
+        &format!("{} open loop", scenario.name),
+        &traj,
+        &panels,
+    ) {
+        Ok(f) => files.extend(f),
+        Err(e) => eprintln!("warning: {e}"),
+    }
+    let rows = traj.rows();
+    let width = traj.columns.len();
+    let report = OpenLoopReport {
+        scenario: scenario.name.clone(),
+        mode: "open-loop",
+        samples: rows,
+        columns: traj.columns.clone(),
+        final_values: traj.values[(rows.saturating_sub(1)) * width..].to_vec(),
+        files: {
+            let path: PathBuf = out.join("report.json");
+            files.push(path.display().to_string());
+            files
+        },
+    };
+    let text = serde_json::to_string_pretty(&report).expect("report serializes");
+    std::fs::write(out.join("report.json"), text + "\n").map_err(|source| RunError::Io {
+        what: "write report.json".into(),
+        source,
+    })?;
+    Ok(report)
+}
