@@ -181,6 +181,7 @@ pub struct FmuPlant {
     parameter_refs: Vec<u32>,
     parameter_values: Vec<f64>,
     previous: Option<(f64, [f64; MAX_STATES])>,
+    variable_steps: bool,
 }
 
 /// The library an import would load, checked to exist in the archive.
@@ -212,6 +213,7 @@ impl FmuPlant {
             detail: e.to_string(),
         };
         let peek = fmi::import::peek_descr_path(path).map_err(open_err)?;
+        let variable_steps;
         let (backend, variables): (Box<dyn Backend>, VariableTable) =
             if peek.fmi_version.starts_with("2.") {
                 let import: Fmi2Import = fmi::import::from_path(path).map_err(open_err)?;
@@ -224,6 +226,9 @@ impl FmuPlant {
                     import.archive_path(),
                     import.shared_lib_path(&cs.model_identifier),
                 )?;
+                variable_steps = cs
+                    .can_handle_variable_communication_step_size
+                    .unwrap_or(false);
                 use fmi::schema::fmi2::Causality as C;
                 let variables = md
                     .model_variables
@@ -266,6 +271,9 @@ impl FmuPlant {
                     import.archive_path(),
                     import.shared_lib_path(&cs.model_identifier),
                 )?;
+                variable_steps = cs
+                    .can_handle_variable_communication_step_size
+                    .unwrap_or(false);
                 use fmi::schema::fmi3::Causality as C;
                 let variables = md
                     .model_variables
@@ -366,6 +374,7 @@ impl FmuPlant {
             parameter_refs,
             parameter_values: mapping.parameters.iter().map(|(_, v)| *v).collect(),
             previous: None,
+            variable_steps,
         };
         plant
             .initialize(0.0, mapping.initial_state)
@@ -495,6 +504,10 @@ impl Stepper for FmuPlant {
         self.input_ref.is_some()
     }
 
+    fn splits_periods(&self) -> bool {
+        self.variable_steps
+    }
+
     fn describe(&self) -> String {
         let estimated: Vec<&str> = self
             .derivative_refs
@@ -503,7 +516,10 @@ impl Stepper for FmuPlant {
             .filter(|(d, _)| d.is_none())
             .map(|(_, n)| n.as_str())
             .collect();
-        let base = format!("{} Co-Simulation FMU {}", self.backend.version(), self.path);
+        let mut base = format!("{} Co-Simulation FMU {}", self.backend.version(), self.path);
+        if !self.variable_steps {
+            base.push_str(" (fixed communication step: commands act from the next sample, period splitting disabled)");
+        }
         if estimated.is_empty() {
             base
         } else {

@@ -446,6 +446,12 @@ pub fn run(
                     } else {
                         (arrival - sent).as_secs_f64()
                     };
+                    // A fixed-step FMU takes the command from the next sample on.
+                    let acts_after = if plant.splits_periods() || acts_after == 0.0 {
+                        acts_after
+                    } else {
+                        h
+                    };
                     delay.push(t + acts_after + options.inject_delay_s, c.u[0]);
                 } else {
                     report.rejected_commands += 1;

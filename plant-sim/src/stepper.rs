@@ -32,6 +32,11 @@ pub trait Stepper {
     fn has_input(&self) -> bool {
         true
     }
+    /// Whether a period may be integrated in parts (an FMU that cannot vary its communication
+    /// step says no: commands then act from the next sample).
+    fn splits_periods(&self) -> bool {
+        true
+    }
 }
 
 /// A native [`Plant`] integrated by [`Rk4`].

@@ -592,3 +592,49 @@ amplitude = 0.001
     assert_eq!(closed.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&closed.stderr).contains("needs a [controller] section"));
 }
+
+#[test]
+fn fixed_step_fmu_disables_period_splitting_and_says_so() {
+    let dir = scratch_dir("fixed-step");
+    let (xml, lib) = fmu_parts();
+    let fixed = xml.replace(
+        r#"canHandleVariableCommunicationStepSize="true""#,
+        r#"canHandleVariableCommunicationStepSize="false""#,
+    );
+    assert_ne!(fixed, xml);
+    let fmu = dir.join("fixed.fmu");
+    repack(
+        &fmu,
+        &[
+            ("modelDescription.xml", fixed.into_bytes()),
+            ("binaries/linux64/pendulum_fmu.so", lib),
+        ],
+    );
+    let scenario = scenario_with(&dir, &fmu, |t| t);
+    let out = dir.join("run");
+    let result = hil(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--duration",
+        "8",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        result.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let r: Value = serde_json::from_slice(&result.stdout).unwrap();
+    assert!(
+        r["plant"]
+            .as_str()
+            .unwrap()
+            .contains("period splitting disabled"),
+        "{}",
+        r["plant"]
+    );
+    assert_eq!(r["outcome"]["stabilized"], true);
+}
