@@ -638,3 +638,71 @@ fn fixed_step_fmu_disables_period_splitting_and_says_so() {
     );
     assert_eq!(r["outcome"]["stabilized"], true);
 }
+
+#[test]
+fn open_loop_accepts_an_fmu_without_inputs() {
+    // A second FMU: the pendulum library packed with a modelDescription that offers no input.
+    let dir = scratch_dir("no-inputs");
+    let (xml, lib) = fmu_parts();
+    let no_input: String = xml
+        .lines()
+        .filter(|l| !l.contains(r#"causality="input""#))
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert!(!no_input.contains(r#"causality="input""#));
+    let fmu = dir.join("free.fmu");
+    repack(
+        &fmu,
+        &[
+            ("modelDescription.xml", no_input.into_bytes()),
+            ("binaries/linux64/pendulum_fmu.so", lib),
+        ],
+    );
+    let scenario = dir.join("free.toml");
+    std::fs::write(
+        &scenario,
+        format!(
+            "name = \"free-swing\"\n[plant]\nmodel = \"fmu\"\npath = \"{}\"\nstates = [\"theta_dot\", \"theta\"]\nderivatives = [\"theta_ddot\", \"theta_dot\"]\ninitial_state = [\"theta_dot_start\", \"theta_start\"]\ntwin = \"pendulum\"\n[run]\nperiod_s = 0.001\nduration_s = 0.2\ninitial_state = [0.0, 0.01]\n[open_loop]\n",
+            fmu.display()
+        ),
+    )
+    .unwrap();
+    let out = dir.join("run");
+    let result = hil(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--open-loop",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        result.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    // The unforced inverted pendulum falls: θ grows like cosh(√a t) from 0.01 rad (0.2 s keeps it small).
+    let rows: Vec<Vec<f64>> = std::fs::read_to_string(out.join("trajectory.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let last = rows.last().unwrap();
+    let expected = 0.01 * (149.3003f64.sqrt() * 0.2).cosh();
+    assert!(
+        (last[2] / expected - 1.0).abs() < 0.01,
+        "θ(0.2) = {} vs linearized {expected}",
+        last[2]
+    );
+    // Closed loop needs an input: refused with a clear message.
+    let plant = Command::new(bin("plant-sim"))
+        .arg(&scenario)
+        .args(["--run-id", "no-input", "--out"])
+        .arg(dir.join("closed"))
+        .output()
+        .unwrap();
+    assert_eq!(plant.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&plant.stderr).contains("only run --open-loop"));
+}
