@@ -593,15 +593,7 @@ pub fn run(bench: &Bench, budget: &Budget, options: &RunOptions) -> Result<Repor
     }
     if options.plots {
         let names = bench.state_names();
-        let tracking = bench.scenario.reference.is_some();
-        let mut panels: Vec<Panel<'_>> = names
-            .iter()
-            .map(|n| Panel {
-                title: n.to_string(),
-                solid: n,
-                dashed: tracking.then(|| format!("{n}_ref")),
-            })
-            .collect();
+        let mut panels = plot::state_panels(&names, bench.scenario.reference.is_some());
         panels.push(Panel {
             title: "u applied".into(),
             solid: "u_applied",

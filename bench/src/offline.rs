@@ -160,16 +160,8 @@ pub fn simulate(
     std::io::Write::flush(&mut file).map_err(io_error(&csv))?;
     summary.files.push(csv.display().to_string());
     let mut warnings = Vec::new();
-    let names = bench.plant.state_names();
-    let tracking = options.reference.is_some();
-    let mut panels: Vec<Panel<'_>> = names
-        .iter()
-        .map(|n| Panel {
-            title: n.to_string(),
-            solid: n,
-            dashed: tracking.then(|| format!("{n}_ref")),
-        })
-        .collect();
+    let names = bench.state_names();
+    let mut panels = plot::state_panels(&names, options.reference.is_some());
     panels.push(Panel {
         title: "u (applied dashed)".into(),
         solid: "u",

@@ -22,6 +22,18 @@ pub struct Panel<'a> {
     pub dashed: Option<String>,
 }
 
+/// One panel per state, with its reference dashed when tracking.
+pub fn state_panels(names: &[String], tracking: bool) -> Vec<Panel<'_>> {
+    names
+        .iter()
+        .map(|n| Panel {
+            title: n.clone(),
+            solid: n,
+            dashed: tracking.then(|| format!("{n}_ref")),
+        })
+        .collect()
+}
+
 fn series(traj: &Trajectory, column: &str) -> Vec<(f64, f64)> {
     match (traj.column("t"), traj.column(column)) {
         (Some(t), Some(v)) => t.zip(v).filter(|(_, v)| v.is_finite()).collect(),

@@ -5,6 +5,7 @@ use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
 use std::ptr;
 
 use crate::model::{Instance, Phase, Snapshot};
+use crate::snapshot;
 use crate::xml;
 
 pub type Component = *mut c_void;
@@ -271,48 +272,18 @@ no_variables_of_this_type!(
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetFMUstate(c: Component, state: *mut *mut c_void) -> Status {
-    with_component!(c, f => {
-        if state.is_null() {
-            return ERROR;
-        }
-        let snapshot = f.instance.snapshot();
-        // SAFETY: state points to the caller's slot; an existing snapshot is overwritten in place.
-        unsafe {
-            match ((*state) as *mut Snapshot).as_mut() {
-                Some(old) => *old = snapshot,
-                None => *state = Box::into_raw(Box::new(snapshot)) as *mut c_void,
-            }
-        }
-        OK
-    })
+    with_component!(c, f => if unsafe { snapshot::get(&f.instance, state) } { OK } else { ERROR })
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetFMUstate(c: Component, state: *mut c_void) -> Status {
-    with_component!(c, f => {
-        // SAFETY: state is null or a snapshot from fmi2GetFMUstate/fmi2DeSerializeFMUstate.
-        match unsafe { (state as *const Snapshot).as_ref() } {
-            Some(s) => {
-                f.instance.restore(s);
-                OK
-            }
-            None => ERROR,
-        }
-    })
+    with_component!(c, f => if unsafe { snapshot::set(&mut f.instance, state) } { OK } else { ERROR })
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut *mut c_void) -> Status {
     with_component!(c, _f => {
-        if !state.is_null() {
-            // SAFETY: *state is null or a boxed snapshot.
-            unsafe {
-                if !(*state).is_null() {
-                    drop(Box::from_raw(*state as *mut Snapshot));
-                }
-                *state = ptr::null_mut();
-            }
-        }
+        unsafe { snapshot::free(state) };
         OK
     })
 }
@@ -323,12 +294,12 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
     _state: *mut c_void,
     size: *mut usize,
 ) -> Status {
-    with_component!(c, _f => {
-        if size.is_null() {
-            return ERROR;
+    with_component!(c, _f => match unsafe { size.as_mut() } {
+        Some(size) => {
+            *size = Snapshot::BYTES;
+            OK
         }
-        unsafe { *size = Snapshot::BYTES };
-        OK
+        None => ERROR,
     })
 }
 
@@ -339,17 +310,7 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
     bytes: *mut c_char,
     size: usize,
 ) -> Status {
-    with_component!(c, _f => {
-        // SAFETY: state is a boxed snapshot, bytes an array of `size` bytes.
-        match unsafe { (state as *const Snapshot).as_ref() } {
-            Some(s) if size >= Snapshot::BYTES && !bytes.is_null() => {
-                let data = s.to_bytes();
-                unsafe { ptr::copy_nonoverlapping(data.as_ptr(), bytes as *mut u8, data.len()) };
-                OK
-            }
-            _ => ERROR,
-        }
-    })
+    with_component!(c, _f => if unsafe { snapshot::serialize(state, bytes as *mut u8, size) } { OK } else { ERROR })
 }
 
 #[no_mangle]
@@ -359,22 +320,11 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     size: usize,
     state: *mut *mut c_void,
 ) -> Status {
-    with_component!(c, f => {
-        if bytes.is_null() || state.is_null() {
-            return ERROR;
-        }
-        // SAFETY: bytes is an array of `size` bytes.
-        let data = unsafe { std::slice::from_raw_parts(bytes as *const u8, size) };
-        match Snapshot::from_bytes(data) {
-            Some(s) => {
-                unsafe { *state = Box::into_raw(Box::new(s)) as *mut c_void };
-                OK
-            }
-            None => {
-                f.log(ERROR, "serialized FMU state has the wrong size or content");
-                ERROR
-            }
-        }
+    with_component!(c, f => if unsafe { snapshot::deserialize(bytes as *const u8, size, state) } {
+        OK
+    } else {
+        f.log(ERROR, "serialized FMU state has the wrong size or content");
+        ERROR
     })
 }
 

@@ -5,6 +5,7 @@ use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::ptr;
 
 use crate::model::{Instance, Phase, Snapshot};
+use crate::snapshot;
 use crate::xml;
 
 pub type Status = c_int;
@@ -271,45 +272,18 @@ pub unsafe extern "C" fn fmi3DoStep(
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi3GetFMUState(c: *mut c_void, state: *mut *mut c_void) -> Status {
-    with_instance!(c, f => {
-        if state.is_null() {
-            return ERROR;
-        }
-        let snapshot = f.instance.snapshot();
-        // SAFETY: the caller's slot; an existing snapshot is overwritten in place.
-        unsafe {
-            match ((*state) as *mut Snapshot).as_mut() {
-                Some(old) => *old = snapshot,
-                None => *state = Box::into_raw(Box::new(snapshot)) as *mut c_void,
-            }
-        }
-        OK
-    })
+    with_instance!(c, f => if unsafe { snapshot::get(&f.instance, state) } { OK } else { ERROR })
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi3SetFMUState(c: *mut c_void, state: *mut c_void) -> Status {
-    with_instance!(c, f => match unsafe { (state as *const Snapshot).as_ref() } {
-        Some(s) => {
-            f.instance.restore(s);
-            OK
-        }
-        None => ERROR,
-    })
+    with_instance!(c, f => if unsafe { snapshot::set(&mut f.instance, state) } { OK } else { ERROR })
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi3FreeFMUState(c: *mut c_void, state: *mut *mut c_void) -> Status {
     with_instance!(c, _f => {
-        if !state.is_null() {
-            // SAFETY: *state is null or a boxed snapshot.
-            unsafe {
-                if !(*state).is_null() {
-                    drop(Box::from_raw(*state as *mut Snapshot));
-                }
-                *state = ptr::null_mut();
-            }
-        }
+        unsafe { snapshot::free(state) };
         OK
     })
 }
@@ -320,12 +294,12 @@ pub unsafe extern "C" fn fmi3SerializedFMUStateSize(
     _state: *mut c_void,
     size: *mut usize,
 ) -> Status {
-    with_instance!(c, _f => {
-        if size.is_null() {
-            return ERROR;
+    with_instance!(c, _f => match unsafe { size.as_mut() } {
+        Some(size) => {
+            *size = Snapshot::BYTES;
+            OK
         }
-        unsafe { *size = Snapshot::BYTES };
-        OK
+        None => ERROR,
     })
 }
 
@@ -336,14 +310,7 @@ pub unsafe extern "C" fn fmi3SerializeFMUState(
     bytes: *mut u8,
     size: usize,
 ) -> Status {
-    with_instance!(c, _f => match unsafe { (state as *const Snapshot).as_ref() } {
-        Some(s) if size >= Snapshot::BYTES && !bytes.is_null() => {
-            let data = s.to_bytes();
-            unsafe { ptr::copy_nonoverlapping(data.as_ptr(), bytes, data.len()) };
-            OK
-        }
-        _ => ERROR,
-    })
+    with_instance!(c, _f => if unsafe { snapshot::serialize(state, bytes, size) } { OK } else { ERROR })
 }
 
 #[no_mangle]
@@ -353,20 +320,11 @@ pub unsafe extern "C" fn fmi3DeserializeFMUState(
     size: usize,
     state: *mut *mut c_void,
 ) -> Status {
-    with_instance!(c, f => {
-        if bytes.is_null() || state.is_null() {
-            return ERROR;
-        }
-        match Snapshot::from_bytes(unsafe { std::slice::from_raw_parts(bytes, size) }) {
-            Some(s) => {
-                unsafe { *state = Box::into_raw(Box::new(s)) as *mut c_void };
-                OK
-            }
-            None => {
-                f.log(ERROR, "serialized FMU state has the wrong size or content");
-                ERROR
-            }
-        }
+    with_instance!(c, f => if unsafe { snapshot::deserialize(bytes, size, state) } {
+        OK
+    } else {
+        f.log(ERROR, "serialized FMU state has the wrong size or content");
+        ERROR
     })
 }
 

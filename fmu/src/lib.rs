@@ -7,6 +7,7 @@
 pub mod fmi2;
 pub mod fmi3;
 pub mod model;
+pub mod snapshot;
 pub mod xml;
 
 pub use model::{Instance, Variable, VARIABLES};
