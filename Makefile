@@ -36,6 +36,7 @@ lint:
 	$(CARGO) clippy --profile ci --all-targets -- -D warnings
 
 bench: deps
+	@command -v fmi-sim >/dev/null 2>&1 || $(CARGO) install --locked fmi-sim
 	$(CARGO) build --release --workspace
 	$(CARGO) bench -p hil-bench
 

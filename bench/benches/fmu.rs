@@ -4,8 +4,10 @@
 //! `Fmu2Plant` stepping it 1,000,000 times at h = 1 ms (each step sets the input and calls
 //! fmi2DoStep through the `fmi` crate), (2) the native model through the same `Stepper`
 //! interface, and (3) FMPy 0.3 (`.venv`, `make deps`) calling `doStep` alone in a Python loop,
-//! 200,000 times, on the same FMU. Medians of 3 runs. Target: ≥ 20× FMPy. fmi-sim (crates.io)
-//! is not measured: installing it takes ~6 min on this machine.
+//! 200,000 times, on the same FMU; (4) fmi-sim 0.7 (crates.io, `make bench` installs it)
+//! co-simulating the same FMU at the same step for 1 s and for 101 s of simulated time, the
+//! difference giving its marginal steps per second (start-up excluded; fmi-sim writes every step
+//! to its CSV, which it cannot switch off). Medians of 3 runs. Targets: ≥ 20× FMPy, ≥ 1× fmi-sim.
 
 use std::path::Path;
 use std::process::Command;
@@ -89,22 +91,55 @@ fn main() {
     } else {
         median(runs)
     };
+    let fmi_sim = |stop: &str| -> Option<f64> {
+        let csv = dir.join("fmi-sim.csv");
+        let start = Instant::now();
+        let status = Command::new("fmi-sim")
+            .args(["-q", "--model"])
+            .arg(&fmu)
+            .arg("-o")
+            .arg(&csv)
+            .args([
+                "co-simulation",
+                "--step",
+                "0.001",
+                "-s",
+                "0",
+                "-f",
+                stop,
+                "-n",
+                "1",
+            ])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .status()
+            .ok()?;
+        status.success().then(|| start.elapsed().as_secs_f64())
+    };
+    let marginal: Vec<f64> = (0..3)
+        .filter_map(|_| Some(100_000.0 / (fmi_sim("101")? - fmi_sim("1")?)))
+        .collect();
+    let fmi_sim_rate = if marginal.is_empty() {
+        f64::NAN
+    } else {
+        median(marginal)
+    };
     println!("FMU steps per second, pendulum FMI 2.0 CS, h = 1 ms");
-    println!(
-        "  plant-sim FmuPlant   (set input + fmi2DoStep)   {:>12.0} steps/s",
-        fmu_rate
-    );
-    println!(
-        "  baseline: FMPy bare doStep loop                {:>12.0} steps/s",
-        fmpy_rate
-    );
-    println!(
-        "  baseline: native model, same Stepper interface {:>12.0} steps/s",
-        native_rate
+    let line = |name: &str, rate: f64| println!("  {name:<48} {rate:>12.0} steps/s");
+    line("plant-sim FmuPlant (set input + fmi2DoStep)", fmu_rate);
+    line("baseline: FMPy bare doStep loop", fmpy_rate);
+    line("baseline: fmi-sim co-simulation (marginal)", fmi_sim_rate);
+    line(
+        "baseline: native model, same Stepper interface",
+        native_rate,
     );
     println!(
         "  ratio plant-sim FMU / FMPy: {:.1}x (target ≥ 20x)",
         fmu_rate / fmpy_rate
+    );
+    println!(
+        "  ratio plant-sim FMU / fmi-sim: {:.1}x (target ≥ 1x)",
+        fmu_rate / fmi_sim_rate
     );
     println!(
         "  ratio native / plant-sim FMU: {:.1}x (cost of the FMI call boundary)",
