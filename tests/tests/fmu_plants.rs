@@ -696,6 +696,42 @@ fn open_loop_accepts_an_fmu_without_inputs() {
         "θ(0.2) = {} vs linearized {expected}",
         last[2]
     );
+    // FMPy simulates the same input-free FMU to the same trajectory (and validates it).
+    let python = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
+    let validate = Command::new(python.with_file_name("fmpy"))
+        .arg("validate")
+        .arg(&fmu)
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&validate.stdout).contains("No problems found"));
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("peers/run_fmu.py");
+    let fmpy_csv = dir.join("fmpy.csv");
+    let peer = Command::new(&python)
+        .arg(script)
+        .arg("fmpy")
+        .arg(&fmu)
+        .arg(&fmpy_csv)
+        .args(["0.001", "0.2", "0.01", "0.0"])
+        .output()
+        .unwrap();
+    assert!(
+        peer.status.success(),
+        "{}",
+        String::from_utf8_lossy(&peer.stderr)
+    );
+    let theirs: Vec<Vec<f64>> = std::fs::read_to_string(&fmpy_csv)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(theirs.len(), rows.len());
+    for (o, f) in rows.iter().zip(&theirs) {
+        assert!(
+            (o[2] - f[1]).abs() <= 1e-9 && (o[1] - f[2]).abs() <= 1e-9,
+            "{o:?} vs FMPy {f:?}"
+        );
+    }
     // Closed loop needs an input: refused with a clear message.
     let plant = Command::new(bin("plant-sim"))
         .arg(&scenario)
