@@ -208,16 +208,13 @@ pub unsafe extern "C" fn fmi2GetReal(
         }
         // SAFETY: the caller passes arrays of length n.
         let (vr, value) = unsafe { (std::slice::from_raw_parts(vr, n), std::slice::from_raw_parts_mut(value, n)) };
-        for (r, v) in vr.iter().zip(value.iter_mut()) {
-            match f.instance.get(*r) {
-                Ok(x) => *v = x,
-                Err(e) => {
-                    f.log(ERROR, &e.to_string());
-                    return ERROR;
-                }
+        match f.instance.get_many(vr, value) {
+            Ok(()) => OK,
+            Err(e) => {
+                f.log(ERROR, &e.to_string());
+                ERROR
             }
         }
-        OK
     })
 }
 
@@ -234,13 +231,13 @@ pub unsafe extern "C" fn fmi2SetReal(
         }
         // SAFETY: the caller passes arrays of length n.
         let (vr, value) = unsafe { (std::slice::from_raw_parts(vr, n), std::slice::from_raw_parts(value, n)) };
-        for (r, v) in vr.iter().zip(value) {
-            if let Err(e) = f.instance.set(*r, *v) {
+        match f.instance.set_many(vr, value) {
+            Ok(()) => OK,
+            Err(e) => {
                 f.log(ERROR, &e.to_string());
-                return ERROR;
+                ERROR
             }
         }
-        OK
     })
 }
 

@@ -196,16 +196,13 @@ pub unsafe extern "C" fn fmi3GetFloat64(
         }
         // SAFETY: arrays of the given lengths.
         let (vr, values) = unsafe { (std::slice::from_raw_parts(vr, nvr), std::slice::from_raw_parts_mut(values, nvr)) };
-        for (r, v) in vr.iter().zip(values.iter_mut()) {
-            match f.instance.get(*r) {
-                Ok(x) => *v = x,
-                Err(e) => {
-                    f.log(ERROR, &e.to_string());
-                    return ERROR;
-                }
+        match f.instance.get_many(vr, values) {
+            Ok(()) => OK,
+            Err(e) => {
+                f.log(ERROR, &e.to_string());
+                ERROR
             }
         }
-        OK
     })
 }
 
@@ -226,13 +223,13 @@ pub unsafe extern "C" fn fmi3SetFloat64(
         }
         // SAFETY: arrays of the given lengths.
         let (vr, values) = unsafe { (std::slice::from_raw_parts(vr, nvr), std::slice::from_raw_parts(values, nvr)) };
-        for (r, v) in vr.iter().zip(values) {
-            if let Err(e) = f.instance.set(*r, *v) {
+        match f.instance.set_many(vr, values) {
+            Ok(()) => OK,
+            Err(e) => {
                 f.log(ERROR, &e.to_string());
-                return ERROR;
+                ERROR
             }
         }
-        OK
     })
 }
 

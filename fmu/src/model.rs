@@ -301,6 +301,22 @@ impl Instance {
         Ok(())
     }
 
+    /// [`Instance::get`] for each value reference.
+    pub fn get_many(&self, vrs: &[u32], values: &mut [f64]) -> Result<(), Refusal> {
+        for (vr, value) in vrs.iter().zip(values.iter_mut()) {
+            *value = self.get(*vr)?;
+        }
+        Ok(())
+    }
+
+    /// [`Instance::set`] for each value reference.
+    pub fn set_many(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), Refusal> {
+        for (vr, value) in vrs.iter().zip(values) {
+            self.set(*vr, *value)?;
+        }
+        Ok(())
+    }
+
     /// Advances from `time` by `h` with the input held, in RK4 steps no longer than `step`.
     pub fn do_step(&mut self, current: f64, h: f64) -> Result<(), Refusal> {
         if self.phase != Phase::Stepping {
