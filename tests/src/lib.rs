@@ -54,3 +54,38 @@ pub fn bin(name: &str) -> PathBuf {
 pub fn hil_bin() -> PathBuf {
     bin("hil")
 }
+
+/// Runs `hil` with `args`.
+pub fn run_hil(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(hil_bin())
+        .args(args)
+        .stdin(std::process::Stdio::null())
+        .output()
+        .expect("run hil")
+}
+
+/// Asserts a command exited 0 (showing its stderr otherwise) and parses its stdout as JSON.
+pub fn ok_json(result: &std::process::Output) -> serde_json::Value {
+    assert_eq!(
+        result.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    serde_json::from_slice(&result.stdout).expect("JSON on stdout")
+}
+
+/// The project's virtualenv Python with the FMI peer tools (`make deps` creates it), or
+/// `$HIL_PYTHON`.
+pub fn venv_python() -> PathBuf {
+    let venv = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
+    let python = std::env::var_os("HIL_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or(venv);
+    assert!(
+        python.exists(),
+        "{} is missing: `make deps` creates the virtualenv with fmpy and libcosimpy",
+        python.display()
+    );
+    python
+}

@@ -4,21 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use hil_tests::{hil_bin, scratch_dir};
+use hil_tests::{hil_bin, scratch_dir, venv_python as python};
 use plant_sim::{Pendulum, Rk4};
-
-fn python() -> PathBuf {
-    let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
-    let python = std::env::var_os("HIL_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or(venv);
-    assert!(
-        python.exists(),
-        "{} is missing: `make deps` creates the virtualenv with fmpy and libcosimpy",
-        python.display()
-    );
-    python
-}
 
 fn build_fmus(dir: &Path) -> PathBuf {
     let out = Command::new(hil_bin())

@@ -4,7 +4,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use hil_tests::{bin, hil_bin, scratch_dir};
+use hil_tests::{bin, hil_bin, ok_json, run_hil as hil, scratch_dir, venv_python};
 use serde_json::Value;
 use zip::write::SimpleFileOptions;
 
@@ -25,10 +25,6 @@ fn built_fmu() -> PathBuf {
         .unwrap()
         .to_owned();
     PathBuf::from(line.trim_start_matches("wrote "))
-}
-
-fn hil(args: &[&str]) -> Output {
-    Command::new(hil_bin()).args(args).output().unwrap()
 }
 
 #[test]
@@ -125,13 +121,7 @@ fn real_time_fmu_run_stabilizes() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert_eq!(
-        result.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-    let r: Value = serde_json::from_slice(&result.stdout).unwrap();
+    let r = ok_json(&result);
     assert_eq!(r["outcome"]["stabilized"], true);
 }
 
@@ -400,13 +390,7 @@ fn live_swap_hands_the_state_over_exactly() {
         "--out",
         swapped.to_str().unwrap(),
     ]);
-    assert_eq!(
-        result.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-    let r: Value = serde_json::from_slice(&result.stdout).unwrap();
+    let r = ok_json(&result);
     assert_eq!(r["swap"]["at_s"], 3.0);
     assert_eq!(r["swap"]["to"], "pendulum-fmu");
     assert!(r["swap"]["plant"].as_str().unwrap().contains("FMU"));
@@ -445,13 +429,7 @@ fn live_swap_to_a_heavier_pendulum_stays_balanced_in_real_time() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert_eq!(
-        result.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-    let r: Value = serde_json::from_slice(&result.stdout).unwrap();
+    let r = ok_json(&result);
     assert_eq!(r["outcome"]["stabilized"], true);
     assert_eq!(r["swap"]["at_s"], 2.0);
     assert!(
@@ -531,13 +509,7 @@ amplitude = 0.001
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert_eq!(
-        result.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-    let r: Value = serde_json::from_slice(&result.stdout).unwrap();
+    let r = ok_json(&result);
     assert_eq!(r["mode"], "open-loop");
     assert_eq!(r["samples"], 1001);
     assert!(
@@ -545,7 +517,7 @@ amplitude = 0.001
         "the estimated derivative is said"
     );
     // FMPy on the same FMU with the same input.
-    let python = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
+    let python = venv_python();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("peers/run_fmu.py");
     let fmpy_csv = dir.join("fmpy.csv");
     let peer = Command::new(python)
@@ -621,13 +593,7 @@ fn fixed_step_fmu_disables_period_splitting_and_says_so() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert_eq!(
-        result.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-    let r: Value = serde_json::from_slice(&result.stdout).unwrap();
+    let r = ok_json(&result);
     assert!(
         r["plant"]
             .as_str()
@@ -697,7 +663,7 @@ fn open_loop_accepts_an_fmu_without_inputs() {
         last[2]
     );
     // FMPy simulates the same input-free FMU to the same trajectory (and validates it).
-    let python = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
+    let python = venv_python();
     let validate = Command::new(python.with_file_name("fmpy"))
         .arg("validate")
         .arg(&fmu)

@@ -2,20 +2,12 @@
 
 use std::os::unix::process::CommandExt;
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use hil_common::link::{self, Command as LinkCommand, Services, FLAG_END};
-use hil_tests::{bin, hil_bin, scratch_dir};
+use hil_tests::{bin, hil_bin, ok_json, run_hil, scratch_dir};
 use serde_json::Value;
-
-fn run_hil(args: &[&str]) -> Output {
-    Command::new(hil_bin())
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("run hil")
-}
 
 fn read_json(path: &Path) -> Value {
     serde_json::from_str(
@@ -84,13 +76,7 @@ fn lockstep_run_stabilizes_and_every_sample_is_answered() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert_eq!(
-        result.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-    let r: Value = serde_json::from_slice(&result.stdout).unwrap();
+    let r = ok_json(&result);
     assert_eq!(r["samples"], 10_001);
     assert_eq!(r["answered"], r["samples"]);
     assert_eq!(r["deadline_misses"], 0);
@@ -141,13 +127,7 @@ fn real_time_run_stabilizes_with_every_sample_accounted_for() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert_eq!(
-        result.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-    let r: Value = serde_json::from_slice(&result.stdout).unwrap();
+    let r = ok_json(&result);
     assert_eq!(r["mode"], "real-time");
     assert_eq!(r["samples"], 6001);
     assert_eq!(r["outcome"]["stabilized"], true);
@@ -511,13 +491,7 @@ fn sweep_delay_finds_the_live_maximum_beside_the_simulated_one() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert_eq!(
-        result.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-    let r: Value = serde_json::from_slice(&result.stdout).unwrap();
+    let r = ok_json(&result);
     let live = r["hil_max_delay_s"].as_f64().unwrap();
     let sim = r["simulated_max_delay_s"].as_f64().unwrap();
     assert!((0.022..0.023).contains(&live), "live maximum {live}");
