@@ -70,6 +70,7 @@ fn main() {
         let mut controller = bench.controller();
         for (x, xdot, u) in &samples {
             let obs = Observation {
+                t: 0.0,
                 x,
                 xdot,
                 u_applied: *u,

@@ -2,6 +2,7 @@
 //! and the recordings (CSV, plots, JSON summaries).
 
 pub mod fmu_build;
+pub mod identify;
 pub mod live;
 pub mod margin;
 pub mod offline;
@@ -10,6 +11,7 @@ pub mod plot;
 pub mod setup;
 pub mod simulate;
 pub mod sweep;
+pub mod swing_up;
 
 pub use setup::{Bench, SetupError};
 pub use simulate::{LoopOptions, LoopOutcome, Trajectory};

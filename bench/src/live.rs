@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 use crate::margin::{self, Budget};
 use crate::plot::{self, Panel};
 use crate::simulate::Trajectory;
+use crate::swing_up::StageTimeline;
 use crate::Bench;
 
 /// How to run.
@@ -33,6 +34,8 @@ pub struct RunOptions {
     pub quiet: bool,
     /// Swap the plant live at this time to this scenario or FMU.
     pub swap: Option<(f64, String)>,
+    /// Keep the [sensor]'s single measured state but drop its quantization and noise.
+    pub ideal_sensor: bool,
 }
 
 /// The CI gate's limits.
@@ -174,6 +177,14 @@ pub struct Report {
     /// The same with the worst latency instead of p99.9.
     pub consumed_fraction_worst: f64,
     pub outcome: Outcome,
+    /// Two-stage runs: the instant stage 2 took over, and the whole stage timeline.
+    #[serde(default)]
+    pub handover_s: Option<f64>,
+    #[serde(default)]
+    pub stages: Option<StageTimeline>,
+    /// Why the run ended early, if the controller or plant said.
+    #[serde(default)]
+    pub failure: Option<String>,
     pub limits: Limits,
     pub pass: bool,
     pub reasons: Vec<String>,
@@ -353,13 +364,36 @@ pub fn outcome(bench: &Bench, traj: &Trajectory, completed: bool) -> Outcome {
     }
 }
 
+/// The outcome of a two-stage run: swing-up within its limit, then |θ| held in the band.
+pub fn two_stage_outcome(
+    timeline: &StageTimeline,
+    final_state: Vec<f64>,
+    completed: bool,
+) -> Outcome {
+    Outcome {
+        stabilized: completed && timeline.held,
+        criterion: format!(
+            "two-stage: hand-over (|θ| < {}°) within {} s, then |θ| < {}° over the last {} s",
+            timeline.handover_window_deg,
+            timeline.stage1_time_limit_s,
+            timeline.hold_band_deg,
+            crate::swing_up::HOLD_S
+        ),
+        final_state,
+        measure: vec![timeline.hold_max_abs_deg],
+    }
+}
+
 /// Applies the limits: pass iff the plant completed, the loop stabilized, the consumed fraction
 /// is within `max_fraction` and misses within `max_misses`.
 pub fn judge(report: &mut Report, limits: Limits) {
     report.limits = limits;
     let mut reasons = Vec::new();
     if report.plant_exit != PlantExit::Completed {
-        reasons.push(format!("the run did not complete: {:?}", report.plant_exit));
+        reasons.push(match &report.failure {
+            Some(f) => format!("the run did not complete: {:?}: {f}", report.plant_exit),
+            None => format!("the run did not complete: {:?}", report.plant_exit),
+        });
     }
     if !report.outcome.stabilized {
         reasons.push(format!(
@@ -451,6 +485,9 @@ pub fn run(bench: &Bench, budget: &Budget, options: &RunOptions) -> Result<Repor
     if options.lockstep {
         plant_cmd.arg("--lockstep");
     }
+    if options.ideal_sensor {
+        plant_cmd.arg("--ideal-sensor");
+    }
     if options.wake == Wake::Event {
         plant_cmd.arg("--notify");
     }
@@ -527,7 +564,31 @@ pub fn run(bench: &Bench, budget: &Budget, options: &RunOptions) -> Result<Repor
     };
     let traj = read_csv(&out.join("trajectory.csv"))?;
     let completed = plant_report.exit == PlantExit::Completed;
-    let outcome = outcome(bench, &traj, completed);
+    let mut outcome = outcome(bench, &traj, completed);
+    let controller_report: Option<controller::node::NodeReport> =
+        std::fs::read_to_string(out.join("controller.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok());
+    let stages = match (
+        bench.config.swing_up,
+        controller_report.as_ref().and_then(|r| r.stages),
+    ) {
+        (Some(sw), Some(stage_report)) => {
+            let t: Vec<f64> = traj.column("t").map(Iterator::collect).unwrap_or_default();
+            let theta: Vec<f64> = traj
+                .column(&bench.state_names()[sw.angle])
+                .map(Iterator::collect)
+                .unwrap_or_default();
+            let timeline = crate::swing_up::timeline(&t, &theta, &stage_report, sw.time_limit_s);
+            outcome = two_stage_outcome(&timeline, outcome.final_state, completed);
+            Some(timeline)
+        }
+        _ => None,
+    };
+    let failure = controller_report
+        .as_ref()
+        .and_then(|r| r.failure.clone())
+        .or_else(|| plant_report.failure.clone());
     let period = plant_report.period_s;
     let latency: LatencyReport = plant_report.latency_ns.into();
     let sampling = period / 2.0;
@@ -572,6 +633,9 @@ pub fn run(bench: &Bench, budget: &Budget, options: &RunOptions) -> Result<Repor
         remaining_margin_s: allowed - consumed,
         consumed_fraction_worst: worst / allowed,
         outcome,
+        handover_s: stages.as_ref().and_then(|s| s.handover_s),
+        stages,
+        failure,
         limits: options.limits,
         pass: false,
         reasons: Vec::new(),

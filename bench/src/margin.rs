@@ -43,6 +43,12 @@ pub struct DesignLoop {
 pub fn design_loop(bench: &Bench) -> Result<DesignLoop, BudgetError> {
     let n = bench.states();
     let (a, b) = bench.plant.linearize(&vec![0.0; n], &[0.0]);
+    placed_loop(bench, a, b)
+}
+
+/// K placed for (A, B) and the delay margin of u = −K x on that model.
+fn placed_loop(bench: &Bench, a: Vec<f64>, b: Vec<f64>) -> Result<DesignLoop, BudgetError> {
+    let n = bench.states();
     let gain = place_rows(&a, &b, &bench.config.poles)?;
     let margin = delay_margin(
         &DMatrix::from_row_slice(n, n, &a),
@@ -50,6 +56,26 @@ pub fn design_loop(bench: &Bench) -> Result<DesignLoop, BudgetError> {
         &DVector::from_column_slice(&gain),
     )?;
     Ok(DesignLoop { a, b, gain, margin })
+}
+
+/// The loop as the controller designs it at the start: the FNN's W(0) inferred at x = 0
+/// (A_f, B_f of eq. 2) and the K placed for it; its margin is the identified model's.
+pub fn identified_loop(bench: &Bench) -> Result<DesignLoop, BudgetError> {
+    let n = bench.states();
+    let grid = controller::FuzzyGrid::new(bench.config.operating_points.clone())
+        .expect("grid checked in Bench::new");
+    let mut mu = vec![0.0; grid.rules()];
+    grid.firing_strengths(&vec![0.0; n], &mut mu);
+    let (mut a, mut b) = (vec![0.0; n * n], vec![0.0; n]);
+    for (w, m) in bench.config.initial_w.iter().zip(&mu) {
+        for i in 0..n {
+            for j in 0..n {
+                a[i * n + j] += m * w[j][i];
+            }
+            b[i] += m * w[n][i];
+        }
+    }
+    placed_loop(bench, a, b)
 }
 
 /// One small-signal run at a given delay.
@@ -194,6 +220,8 @@ pub fn envelope(
         duration_s: horizon_s,
         initial_state: initial_state.to_vec(),
         reference: None,
+        // Small-signal: the sensor's single reading stays, its noise floor would hide the decay.
+        sensor: bench.scenario.sensor.as_ref().map(|s| s.ideal()),
         ..LoopOptions::from_bench(bench, delay_s)
     };
     let mut tracker = EnvelopeTracker::new(bench, initial_state, horizon_s, window_s);
@@ -263,6 +291,11 @@ pub struct Budget {
     pub crossover_rad_s: Option<f64>,
     pub phase_margin_rad: Option<f64>,
     pub design_gain: Vec<f64>,
+    /// The same for the controller's initial model (W(0) at x = 0, e.g. identified from steps).
+    pub identified_delay_margin_s: Option<f64>,
+    pub identified_gain: Vec<f64>,
+    /// W(0) came from least squares (not a table typed in).
+    pub initial_is_identified: bool,
     /// Largest delay judged stable by the simulation (lower end of the final bracket).
     pub simulated_max_delay_s: f64,
     /// Smallest delay judged unstable (upper end of the final bracket).
@@ -289,6 +322,7 @@ pub fn window_for(design: &DesignLoop, horizon_s: f64) -> f64 {
 /// Analytic margin plus bisection of the simulated maximum delay to `margin.tolerance_s`.
 pub fn budget(bench: &Bench) -> Result<Budget, BudgetError> {
     let design = design_loop(bench)?;
+    let identified = identified_loop(bench);
     let m = &bench.margin;
     let window = window_for(&design, m.horizon_s);
     let mut evaluations = Vec::new();
@@ -351,6 +385,13 @@ pub fn budget(bench: &Bench) -> Result<Budget, BudgetError> {
         crossover_rad_s: critical.map(|c| c.omega_rad_s),
         phase_margin_rad: critical.map(|c| c.phase_margin_rad),
         design_gain: design.gain,
+        identified_delay_margin_s: identified
+            .as_ref()
+            .ok()
+            .and_then(|d| d.margin.critical)
+            .map(|c| c.delay_margin_s),
+        identified_gain: identified.map(|d| d.gain).unwrap_or_default(),
+        initial_is_identified: !matches!(bench.initial, crate::setup::InitialSource::Table),
         simulated_max_delay_s: lo,
         simulated_first_unstable_s: hi,
         period_s: bench.scenario.run.period_s,

@@ -6,6 +6,7 @@ use serde::Serialize;
 
 use crate::plot::{self, Panel};
 use crate::simulate::{record, LoopOptions, Trajectory};
+use crate::swing_up::StageTimeline;
 use crate::Bench;
 
 /// What a run achieved, as `summary.json` and `--json` give it.
@@ -34,7 +35,64 @@ pub struct Summary {
     pub final_gain: Vec<f64>,
     pub initial_w: Vec<Vec<Vec<f64>>>,
     pub final_w: Vec<Vec<Vec<f64>>>,
+    /// Two-stage runs: the instant stage 2 took over, and the whole stage timeline.
+    pub handover_s: Option<f64>,
+    pub stages: Option<StageTimeline>,
+    /// Why the run ended early (stage 1 out of time), if it did.
+    pub failure: Option<String>,
+    /// Step-experiment identification (initial = steps): per-rule fits beside Table 3-2.
+    pub identification: Option<Identification>,
     pub files: Vec<String>,
+}
+
+/// The least-squares fit from the step experiment, as reports carry it.
+#[derive(Debug, Clone, Serialize)]
+pub struct Identification {
+    pub samples: usize,
+    pub steps: Vec<crate::identify::StepRecord>,
+    pub rules: Vec<IdentifiedRule>,
+    /// Means over the rules of the θ̈ row's θ coefficient and input gain (used by the swing-up).
+    pub gravity: f64,
+    pub gain: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct IdentifiedRule {
+    pub point: Vec<f64>,
+    pub w: Vec<Vec<f64>>,
+    pub residual_rms: Vec<f64>,
+    pub thesis_w: Option<[[f64; 2]; 3]>,
+}
+
+/// The identification a bench was set up with, if it came from steps.
+pub fn identification(bench: &Bench) -> Option<Identification> {
+    let crate::setup::InitialSource::Steps(fit) = &bench.initial else {
+        return None;
+    };
+    let grid = controller::FuzzyGrid::new(bench.config.operating_points.clone()).ok()?;
+    Some(Identification {
+        samples: fit.samples,
+        steps: fit.records.clone(),
+        rules: fit
+            .fits
+            .iter()
+            .enumerate()
+            .map(|(i, f)| {
+                let point = grid.operating_point(i);
+                IdentifiedRule {
+                    thesis_w: crate::identify::TABLE_3_2
+                        .iter()
+                        .find(|(p, _)| p.as_slice() == point.as_slice())
+                        .map(|(_, w)| *w),
+                    point,
+                    w: f.w.clone(),
+                    residual_rms: f.residual_rms.clone(),
+                }
+            })
+            .collect(),
+        gravity: fit.gravity,
+        gain: fit.gain,
+    })
 }
 
 /// Computes the summary of a recorded run.
@@ -115,6 +173,10 @@ pub fn summarize(bench: &Bench, options: &LoopOptions, traj: &Trajectory) -> Sum
         final_gain: Vec::new(),
         initial_w: bench.config.initial_w.clone(),
         final_w: Vec::new(),
+        handover_s: None,
+        stages: None,
+        failure: None,
+        identification: identification(bench),
         files: Vec::new(),
     }
 }
@@ -154,6 +216,18 @@ pub fn simulate(
     summary.held_commands = outcome.held_commands;
     summary.final_gain = controller.gain().to_vec();
     summary.final_w = controller.weights();
+    if let (Some(report), Some(sw)) = (controller.stages(), bench.config.swing_up) {
+        let t: Vec<f64> = traj.column("t").map(Iterator::collect).unwrap_or_default();
+        let names = bench.state_names();
+        let theta: Vec<f64> = traj
+            .column(&names[sw.angle])
+            .map(Iterator::collect)
+            .unwrap_or_default();
+        let timeline = crate::swing_up::timeline(&t, &theta, &report, sw.time_limit_s);
+        summary.handover_s = timeline.handover_s;
+        summary.failure = timeline.failure.clone();
+        summary.stages = Some(timeline);
+    }
     let csv = out.join("trajectory.csv");
     let mut file = std::io::BufWriter::new(std::fs::File::create(&csv).map_err(io_error(&csv))?);
     traj.write_csv(&mut file).map_err(io_error(&csv))?;

@@ -3,6 +3,8 @@
 use controller::adapt::{ControlLaw, ControllerConfig, TrainInput};
 use controller::identify::{self, IdentifyError, Kinematic, RuleFitRows};
 use controller::place::DesiredPoles;
+use controller::sense::EstimatorConfig;
+use controller::swing_up::SwingUpConfig;
 use controller::train::{StepWeighting, TrainConfig};
 use controller::FuzzyGrid;
 use hil_common::scenario::{
@@ -48,6 +50,8 @@ pub enum InitialSource {
         fits: Vec<RuleFitRows>,
         samples: usize,
     },
+    /// Least squares from the rig's step experiment.
+    Steps(crate::identify::StepFit),
 }
 
 /// A scenario made concrete: plant, W(0), controller configuration.
@@ -131,15 +135,36 @@ impl Bench {
             .iter()
             .map(|&[row, state]| Kinematic { row, state })
             .collect();
+        let grid_of = |scenario: &Scenario| {
+            FuzzyGrid::new(c.operating_points.clone()).map_err(|source| SetupError::Grid {
+                scenario: scenario.source.clone(),
+                source,
+            })
+        };
         let (initial_w, initial) = match &c.initial {
             InitialSpec::Table(table) => (table.clone(), InitialSource::Table),
-            InitialSpec::LeastSquares(e) => {
-                let grid = FuzzyGrid::new(c.operating_points.clone()).map_err(|source| {
-                    SetupError::Grid {
-                        scenario: scenario.source.clone(),
-                        source,
-                    }
+            InitialSpec::Steps(st) => {
+                let grid = grid_of(&scenario)?;
+                let fit = crate::identify::identify_steps(
+                    plant.as_ref(),
+                    scenario.sensor.as_ref(),
+                    st,
+                    &grid,
+                    &kinematic,
+                    scenario.run.period_s,
+                    scenario.run.substeps,
+                )
+                .map_err(|source| SetupError::Identify {
+                    scenario: scenario.source.clone(),
+                    source,
                 })?;
+                (
+                    fit.fits.iter().map(|f| f.w.clone()).collect(),
+                    InitialSource::Steps(fit),
+                )
+            }
+            InitialSpec::LeastSquares(e) => {
+                let grid = grid_of(&scenario)?;
                 let data = excite(
                     plant.as_ref(),
                     e,
@@ -162,6 +187,34 @@ impl Bench {
                 )
             }
         };
+        let estimator = c.estimator.as_ref().and_then(|e| {
+            let sensor = scenario.sensor.as_ref()?;
+            let velocity = kinematic.iter().find(|k| k.row == sensor.state)?.state;
+            Some(EstimatorConfig {
+                position: sensor.state,
+                velocity,
+                bandwidth_rad_s: e.bandwidth_rad_s,
+                period_s: scenario.run.period_s,
+                model: Some(crate::identify::acceleration_model(
+                    &initial_w,
+                    sensor.state,
+                    velocity,
+                )),
+            })
+        });
+        let swing_up = scenario.swing_up.as_ref().map(|sw| {
+            let (gravity, gain) =
+                crate::identify::gravity_and_gain_rows(&initial_w, sw.angle_state, sw.rate_state);
+            SwingUpConfig {
+                angle: sw.angle_state,
+                rate: sw.rate_state,
+                v_max: sw.v_max,
+                handover_rad: sw.handover_deg.to_radians(),
+                time_limit_s: sw.time_limit_s,
+                gravity,
+                gain,
+            }
+        });
         let config = ControllerConfig {
             operating_points: c.operating_points.clone(),
             initial_w,
@@ -191,6 +244,8 @@ impl Bench {
                 ControlLaw::Regulation
             },
             u_limit: c.u_limit,
+            estimator,
+            swing_up,
         };
         controller::adapt::build(&config).map_err(|source| SetupError::Controller {
             scenario: scenario.source.clone(),

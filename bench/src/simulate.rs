@@ -2,8 +2,10 @@
 //! adaptive controller, all in one process.
 
 use controller::adapt::Observation;
+use controller::swing_up::SwingUpFailure;
 use controller::LoopController;
-use plant_sim::{DelayLine, Plant, Rk4, MAX_STATES};
+use hil_common::scenario::SensorSpec;
+use plant_sim::{DelayLine, Plant, Rk4, Sensor, MAX_STATES};
 
 use crate::Bench;
 
@@ -21,6 +23,8 @@ pub struct LoopOptions {
     pub substeps: u32,
     /// |x_j| beyond this ends the run as diverged.
     pub divergence_bound: f64,
+    /// The rig's sensor: the controller then sees one measured state only.
+    pub sensor: Option<SensorSpec>,
 }
 
 impl LoopOptions {
@@ -35,6 +39,7 @@ impl LoopOptions {
             reference: plant_sim::spec::reference(s.reference.as_ref()),
             substeps: s.run.substeps,
             divergence_bound: 1e6,
+            sensor: s.sensor.clone(),
         }
     }
 }
@@ -58,6 +63,8 @@ pub struct LoopOutcome {
     /// Samples whose command was rejected (held the last good one).
     pub held_commands: u64,
     pub final_time: f64,
+    /// The controller ended the run (stage 1 out of time).
+    pub aborted: Option<SwingUpFailure>,
 }
 
 /// Runs the closed loop, calling `observe` at every sample. The loop itself allocates only the
@@ -80,6 +87,9 @@ pub fn run_loop(
     let mut held_commands = 0;
     let mut last_good = 0.0;
     let mut diverged = false;
+    let mut aborted = None;
+    let mut sensor = options.sensor.as_ref().map(Sensor::new);
+    let (mut x_seen, mut xdot_seen) = ([0.0; MAX_STATES], [0.0; MAX_STATES]);
     let mut k = 0;
     while k <= steps {
         let t = k as f64 * h;
@@ -88,9 +98,17 @@ pub fn run_loop(
         if let Some(r) = &options.reference {
             r.at(t, &mut x_ref[..n], &mut xdot_ref[..n]);
         }
+        let (x_obs, xdot_obs) = match &mut sensor {
+            Some(s) => {
+                s.measure(&x[..n], &mut x_seen[..n], &mut xdot_seen[..n]);
+                (&x_seen[..n], &xdot_seen[..n])
+            }
+            None => (&x[..n], &xdot[..n]),
+        };
         let obs = Observation {
-            x: &x[..n],
-            xdot: &xdot[..n],
+            t,
+            x: x_obs,
+            xdot: xdot_obs,
             u_applied: applied,
             x_ref: &x_ref[..n],
             xdot_ref: &xdot_ref[..n],
@@ -113,6 +131,10 @@ pub fn run_loop(
             applied,
             controller: &*controller,
         });
+        if let Some(failure) = controller.aborted() {
+            aborted = Some(failure);
+            break;
+        }
         if !keep_going || k == steps {
             break;
         }
@@ -132,6 +154,7 @@ pub fn run_loop(
         diverged,
         held_commands,
         final_time: k as f64 * h,
+        aborted,
     }
 }
 
@@ -193,6 +216,15 @@ pub fn record(
     columns.extend((1..=controller.rules()).map(|i| format!("mu_{i}")));
     columns.extend((1..=controller.states()).map(|j| format!("k_{j}")));
     columns.push("model_error".into());
+    let swing = bench.config.swing_up;
+    let estimating = bench.config.estimator.is_some();
+    if estimating {
+        columns.extend(names.iter().map(|s| format!("{s}_est")));
+    }
+    if swing.is_some() {
+        columns.push("angle_deg".into());
+        columns.push("stage".into());
+    }
     let rows = (options.duration_s / options.period_s).round() as usize + 1;
     let mut values = Vec::with_capacity(rows * columns.len());
     let tracking = options.reference.is_some();
@@ -207,6 +239,22 @@ pub fn record(
         values.extend_from_slice(s.controller.mu());
         values.extend_from_slice(s.controller.gain());
         values.push(s.controller.model_error());
+        if estimating {
+            let est = s.controller.estimate();
+            if est.len() == s.x.len() {
+                values.extend_from_slice(est);
+            } else {
+                values.extend(std::iter::repeat_n(f64::NAN, s.x.len()));
+            }
+        }
+        if let Some(sw) = &swing {
+            values.push(controller::swing_up::wrap_angle(s.x[sw.angle]).to_degrees());
+            values.push(match s.controller.stages().map(|r| r.stage) {
+                Some(controller::swing_up::Stage::Balance) => 1.0,
+                Some(controller::swing_up::Stage::Failed) => 2.0,
+                _ => 0.0,
+            });
+        }
         true
     });
     (Trajectory { columns, values }, outcome, controller)

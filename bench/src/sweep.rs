@@ -91,6 +91,7 @@ fn probe(
         plots: false,
         quiet: true,
         swap: None,
+        ideal_sensor: true,
     };
     let report = live::run(bench, budget, &run)?;
     if report.plant_exit != plant_sim::node::PlantExit::Completed {

@@ -57,6 +57,10 @@ pub const STATUS_OK: u32 = 0;
 /// last good command.
 pub const STATUS_HELD: u32 = 1;
 
+/// The controller ends the run after this command (a two-stage run whose swing-up ran out of
+/// time); its report says why.
+pub const STATUS_ABORT: u32 = 2;
+
 /// The controller's answer to one sample.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]

@@ -28,6 +28,8 @@ pub const BUILTINS: &[(&str, &str)] = &[
         "pendulum-fmu3",
         include_str!("../../scenarios/pendulum-fmu3.toml"),
     ),
+    ("rig", include_str!("../../scenarios/rig.toml")),
+    ("rig-fmu", include_str!("../../scenarios/rig-fmu.toml")),
 ];
 
 /// Why a scenario cannot be used.
@@ -68,6 +70,12 @@ pub struct Scenario {
     /// The input of an open-loop run (`hil run --open-loop`).
     #[serde(default)]
     pub open_loop: Option<OpenLoopSpec>,
+    /// A rig-like sensor on one state: encoder quantization and seeded Gaussian noise.
+    #[serde(default)]
+    pub sensor: Option<SensorSpec>,
+    /// Stage 1 of the rig experiment (thesis 3.2): energy-pumping swing-up from hanging.
+    #[serde(default)]
+    pub swing_up: Option<SwingUpSpec>,
     /// Where the scenario came from, for messages.
     #[serde(skip)]
     pub source: String,
@@ -115,15 +123,79 @@ pub struct FmuSpec {
 pub struct PendulumSpec {
     /// Gravity term a (s⁻²) of eq. (22); give a and b, or `physical`.
     pub a: Option<f64>,
-    /// Input gain b of eq. (22).
+    /// Input gain b of eq. (22); on the rig-like plant the voltage gain k_v (rad/s² per volt).
+    #[serde(alias = "k_v")]
     pub b: Option<f64>,
     /// Eq. (21) parameters instead of a and b.
     pub physical: Option<PhysicalSpec>,
     /// Viscous friction c (s⁻¹).
     #[serde(default)]
     pub friction: f64,
-    /// Input saturation |u| ≤ u_max.
+    /// Input saturation |u| ≤ u_max (`v_max` on the rig-like plant).
+    #[serde(alias = "v_max")]
     pub u_max: Option<f64>,
+}
+
+/// What the controller measures of a state: the rig's encoder (thesis 3.4). Only `state` is
+/// measured; the controller estimates the others (`[controller.estimator]`).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorSpec {
+    /// Index of the measured state (the pendulum's θ is state 1).
+    pub state: usize,
+    /// Encoder counts per revolution; 0 measures without quantization.
+    #[serde(default)]
+    pub encoder_counts: u32,
+    /// Standard deviation of additive Gaussian noise, in the state's unit.
+    #[serde(default)]
+    pub noise_std: f64,
+    /// Noise seed: the same seed repeats the same run.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+impl SensorSpec {
+    /// The same single measured state, without quantization or noise (for small-signal runs).
+    pub fn ideal(&self) -> Self {
+        Self {
+            encoder_counts: 0,
+            noise_std: 0.0,
+            ..self.clone()
+        }
+    }
+}
+
+/// Energy-pumping swing-up, SPEC 3: V = V_max·sign(θ̇) while E = ½θ̇² + â(cos θ − 1) < 0.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SwingUpSpec {
+    /// Pump amplitude (volts); the plant saturates beyond its own `v_max`.
+    pub v_max: f64,
+    /// Stage 2 takes over once |θ| is below this.
+    #[serde(default = "default_handover")]
+    pub handover_deg: f64,
+    /// Stage 1 that has not reached the hand-over window by then ends the run.
+    #[serde(default = "default_swing_limit")]
+    pub time_limit_s: f64,
+    /// Index of the angle (from upright) and of its rate.
+    #[serde(default = "one_usize")]
+    pub angle_state: usize,
+    #[serde(default)]
+    pub rate_state: usize,
+}
+
+fn default_handover() -> f64 {
+    10.0
+}
+fn default_swing_limit() -> f64 {
+    20.0
+}
+fn one_usize() -> usize {
+    1
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -201,6 +273,17 @@ pub struct ControllerSpec {
     pub adapt: bool,
     /// Command limit |u| ≤ u_limit.
     pub u_limit: Option<f64>,
+    /// Estimate the unmeasured states from the `[sensor]` state.
+    #[serde(default)]
+    pub estimator: Option<EstimatorSpec>,
+}
+
+/// Fading-memory (critically damped α-β-γ) estimator of position, rate and acceleration.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimatorSpec {
+    /// Bandwidth ω of the triple pole e^(−ωh): higher follows faster and passes more noise.
+    pub bandwidth_rad_s: f64,
 }
 
 fn one() -> u32 {
@@ -239,6 +322,43 @@ pub enum InitialSpec {
     Table(Vec<Vec<Vec<f64>>>),
     /// μ-weighted least squares from an open-loop excitation of the plant.
     LeastSquares(ExcitationSpec),
+    /// Least squares from the rig's step experiment (thesis 3.4): ±volts steps applied as the
+    /// falling pendulum passes each trigger angle, rates from the measured angle.
+    Steps(StepSpec),
+}
+
+/// The step experiment of thesis 3.4.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StepSpec {
+    /// Step amplitude; each trigger is run with +volts and −volts.
+    pub volts: f64,
+    /// The step is applied as |θ| passes each of these angles, on both sides of upright.
+    #[serde(default = "default_triggers")]
+    pub trigger_deg: Vec<f64>,
+    /// The pendulum is released at rest this much nearer upright than the trigger.
+    #[serde(default = "default_release_before")]
+    pub release_before_deg: f64,
+    /// Seconds recorded after each step (the record also ends when |θ| > `bound_deg`).
+    pub window_s: f64,
+    #[serde(default = "default_step_bound")]
+    pub bound_deg: f64,
+    /// Half-width (samples) of the local quadratic fit that differentiates the measured angle.
+    #[serde(default = "default_half_width")]
+    pub smoothing_half_width: usize,
+}
+
+fn default_triggers() -> Vec<f64> {
+    vec![10.0, 15.0, 20.0]
+}
+fn default_release_before() -> f64 {
+    5.0
+}
+fn default_step_bound() -> f64 {
+    40.0
+}
+fn default_half_width() -> usize {
+    10
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -544,6 +664,30 @@ impl Scenario {
                         ));
                     }
                 }
+                InitialSpec::Steps(st) => {
+                    if n != 2 || c.kinematic.is_empty() {
+                        return Err(self.invalid(
+                            "controller.initial.steps",
+                            "a two-state angle/rate plant with a `kinematic` row (the pendulum)",
+                        ));
+                    }
+                    if !is_positive(st.volts)
+                        || !is_positive(st.window_s)
+                        || st.trigger_deg.is_empty()
+                        || st.trigger_deg.iter().any(|d| !is_positive(*d))
+                    {
+                        return Err(self.invalid(
+                            "controller.initial.steps",
+                            "positive volts and window_s and a non-empty list of positive trigger_deg",
+                        ));
+                    }
+                    if st.smoothing_half_width < 2 {
+                        return Err(self.invalid(
+                            "controller.initial.steps.smoothing_half_width",
+                            "at least 2 samples",
+                        ));
+                    }
+                }
                 InitialSpec::LeastSquares(e) => {
                     if e.initial_state.len() != n {
                         return Err(self.invalid(
@@ -591,6 +735,59 @@ impl Scenario {
                 return Err(
                     self.invalid("margin", "positive search_max_s, tolerance_s and horizon_s")
                 );
+            }
+        }
+        if let Some(sensor) = &self.sensor {
+            if sensor.state >= n {
+                return Err(self.invalid("sensor.state", format!("a state index below {n}")));
+            }
+            if !(sensor.noise_std >= 0.0 && sensor.noise_std.is_finite()) {
+                return Err(self.invalid("sensor.noise_std", "a number ≥ 0"));
+            }
+            if self
+                .controller
+                .as_ref()
+                .is_some_and(|c| c.estimator.is_none())
+            {
+                return Err(self.invalid(
+                    "controller.estimator",
+                    "an estimator: with a [sensor] the controller measures one state only",
+                ));
+            }
+        }
+        if let Some(c) = self.controller.as_ref().filter(|c| c.estimator.is_some()) {
+            let est = c.estimator.as_ref().expect("filtered");
+            if !is_positive(est.bandwidth_rad_s) {
+                return Err(
+                    self.invalid("controller.estimator.bandwidth_rad_s", "a positive number")
+                );
+            }
+            if self.sensor.is_none() || n != 2 || c.kinematic.is_empty() {
+                return Err(self.invalid(
+                    "controller.estimator",
+                    "a [sensor] section and a two-state angle/rate plant with a `kinematic` row",
+                ));
+            }
+        }
+        if let Some(sw) = &self.swing_up {
+            if n != 2
+                || sw.angle_state >= n
+                || sw.rate_state >= n
+                || sw.angle_state == sw.rate_state
+            {
+                return Err(self.invalid(
+                    "swing_up",
+                    "a two-state plant with distinct angle_state and rate_state",
+                ));
+            }
+            if !is_positive(sw.v_max) || !is_positive(sw.time_limit_s) {
+                return Err(self.invalid("swing_up", "positive v_max and time_limit_s"));
+            }
+            if !(sw.handover_deg > 0.0 && sw.handover_deg < 90.0) {
+                return Err(self.invalid("swing_up.handover_deg", "an angle between 0 and 90"));
+            }
+            if self.controller.is_none() {
+                return Err(self.invalid("controller", "a stage-2 controller after the swing-up"));
             }
         }
         if self.controller.is_none() && self.open_loop.is_none() {

@@ -6,6 +6,8 @@ use crate::fuzzy::{FuzzyGrid, GridError};
 use crate::identify::Kinematic;
 use crate::model::{Fnn, LocalModel, ModelError};
 use crate::place::{DesiredPoles, PlaceError, Placer};
+use crate::sense::EstimatorConfig;
+use crate::swing_up::{StageReport, Staged, SwingUpConfig, SwingUpFailure};
 use crate::train::{self, TrainConfig};
 
 /// Which input the training pairs with the measured ẋ as eq. (8)'s u.
@@ -49,6 +51,12 @@ pub struct ControllerConfig {
     pub law: ControlLaw,
     /// Symmetric command limit |u| ≤ u_limit.
     pub u_limit: Option<f64>,
+    /// Estimate the unmeasured states from one measured angle (the rig's encoder).
+    #[serde(default)]
+    pub estimator: Option<EstimatorConfig>,
+    /// Stage 1: swing up from hanging before this controller takes over.
+    #[serde(default)]
+    pub swing_up: Option<SwingUpConfig>,
 }
 
 /// Why a controller cannot be built.
@@ -94,6 +102,8 @@ pub enum StepError {
 /// One sample as the controller sees it.
 #[derive(Debug, Clone, Copy)]
 pub struct Observation<'a> {
+    /// Run time of the sample, s.
+    pub t: f64,
     pub x: &'a [f64],
     pub xdot: &'a [f64],
     /// The input the plant applied over the last period.
@@ -128,6 +138,18 @@ pub trait LoopController: Send {
     fn last_command(&self) -> f64;
     /// W_i of every rule, row by row (Table 3-1 layout).
     fn weights(&self) -> Vec<Vec<Vec<f64>>>;
+    /// The state the control law last used, where it differs from the sample (estimated).
+    fn estimate(&self) -> &[f64] {
+        &[]
+    }
+    /// The stage timeline of a two-stage (swing-up) run.
+    fn stages(&self) -> Option<StageReport> {
+        None
+    }
+    /// Set once the controller has ended the run (stage 1 out of time).
+    fn aborted(&self) -> Option<SwingUpFailure> {
+        None
+    }
 }
 
 /// The adaptive FNN controller for N states and one input.
@@ -378,6 +400,20 @@ macro_rules! with_states {
 
 /// Builds the controller for the state count the configuration implies.
 pub fn build(config: &ControllerConfig) -> Result<Box<dyn LoopController>, BuildError> {
+    if config.estimator.is_some() || config.swing_up.is_some() {
+        let inner = ControllerConfig {
+            estimator: None,
+            swing_up: None,
+            u_limit: None,
+            ..config.clone()
+        };
+        return Ok(Box::new(Staged::new(
+            build(&inner)?,
+            config.estimator,
+            config.swing_up,
+            config.u_limit,
+        )));
+    }
     let states = config.operating_points.len();
     with_states!(states, N => Ok(Box::new(AdaptiveController::<N>::new(config)?)),
         else Err(BuildError::StateCount { states, max: crate::MAX_STATES }))
@@ -401,6 +437,8 @@ mod tests {
             train_input: TrainInput::Applied,
             law: ControlLaw::Regulation,
             u_limit: None,
+            estimator: None,
+            swing_up: None,
         }
     }
 
@@ -409,6 +447,7 @@ mod tests {
         let mut c = build(&pendulum_config()).unwrap();
         let zeros = [0.0; 2];
         let good = Observation {
+            t: 0.0,
             x: &[0.1, 0.01],
             xdot: &[0.3, 0.1],
             u_applied: 0.0,
@@ -441,6 +480,7 @@ mod tests {
         for k in 0..100 {
             let x = [(0.37 * k as f64).sin(), 0.1 * (0.91 * k as f64).cos()];
             let obs = Observation {
+                t: 0.0,
                 x: &x,
                 xdot: &[1.0, x[0]],
                 u_applied: 0.001,
@@ -453,6 +493,7 @@ mod tests {
         config.threshold = 1e9;
         let mut frozen = build(&config).unwrap();
         let obs = Observation {
+            t: 0.0,
             x: &[0.1, 0.01],
             xdot: &[1.0, 0.1],
             u_applied: 0.001,

@@ -230,3 +230,57 @@ pub fn least_squares_rows(
         })
     }, else Err(IdentifyError::PremiseCount { premises: states, states: crate::MAX_STATES }))
 }
+
+/// Position, rate and acceleration of a sampled signal by a local quadratic fit over 2m + 1
+/// samples (Savitzky-Golay): the rig's θ̇ and θ̈ from its measured θ (thesis 3.4, step (2)).
+/// Only the samples with a full window, m..len−m, get an estimate.
+pub fn differentiate(readings: &[f64], period_s: f64, half_width: usize) -> Vec<[f64; 3]> {
+    let m = half_width as i64;
+    if readings.len() < 2 * half_width + 1 || half_width == 0 {
+        return Vec::new();
+    }
+    let count = (2 * m + 1) as f64;
+    let s2: f64 = (-m..=m).map(|j| (j * j) as f64).sum();
+    let mean_j2 = s2 / count;
+    let s4: f64 = (-m..=m).map(|j| ((j * j) as f64 - mean_j2).powi(2)).sum();
+    (half_width..readings.len() - half_width)
+        .map(|k| {
+            let window = &readings[k - half_width..=k + half_width];
+            let (mut sum, mut first, mut second) = (0.0, 0.0, 0.0);
+            for (y, j) in window.iter().zip(-m..=m) {
+                let j = j as f64;
+                sum += y;
+                first += j * y;
+                second += (j * j - mean_j2) * y;
+            }
+            let c1 = first / s2;
+            let c2 = second / s4;
+            let c0 = sum / count - c2 * mean_j2;
+            [c0, c1 / period_s, 2.0 * c2 / (period_s * period_s)]
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod differentiate_tests {
+    use super::differentiate;
+
+    #[test]
+    fn a_parabola_is_differentiated_exactly() {
+        let h = 1e-3;
+        let y: Vec<f64> = (0..100)
+            .map(|k| {
+                let t = k as f64 * h;
+                0.2 - 3.0 * t + 40.0 * t * t
+            })
+            .collect();
+        let d = differentiate(&y, h, 7);
+        assert_eq!(d.len(), 100 - 14);
+        for (i, [p, v, a]) in d.iter().enumerate() {
+            let t = (i + 7) as f64 * h;
+            assert!((p - (0.2 - 3.0 * t + 40.0 * t * t)).abs() < 1e-12);
+            assert!((v - (-3.0 + 80.0 * t)).abs() < 1e-9, "{v}");
+            assert!((a - 80.0).abs() < 1e-6, "{a}");
+        }
+    }
+}

@@ -3,7 +3,8 @@
 //! Module names follow the thesis: [`fuzzy`] memberships (eq. 1-3), [`model`] inference
 //! (eq. 2, 11, 12), [`identify`] least-squares start (eq. 5-7), [`train`] dynamic optimal
 //! training (eq. 13-20), [`place`] pole placement, [`adapt`] the adaptive rule of section 2.3 and
-//! [`margin`] the analytic delay margin the thesis left as future work.
+//! [`margin`] the analytic delay margin the thesis left as future work; [`sense`] estimates the
+//! rig's unmeasured states from its encoder and [`swing_up`] is stage 1 of the rig experiment.
 //!
 //! The per-sample path ([`adapt::AdaptiveController::step`]) allocates nothing.
 
@@ -14,6 +15,8 @@ pub mod margin;
 pub mod model;
 pub mod node;
 pub mod place;
+pub mod sense;
+pub mod swing_up;
 pub mod train;
 
 pub use adapt::{AdaptiveController, ControlLaw, ControllerConfig, LoopController, StepError};

@@ -14,8 +14,8 @@ use hil_common::{exit, signals};
 #[derive(Parser)]
 #[command(
     version,
-    after_help = "Exit codes: 0 the plant ended the run; 2 bad input; 3 IPC failure; \
-4 the plant died or never started; 130 interrupted."
+    after_help = "Exit codes: 0 the plant ended the run; 1 the controller ended it (swing-up out of \
+time); 2 bad input; 3 IPC failure; 4 the plant died or never started; 130 interrupted."
 )]
 struct Args {
     /// Controller configuration (JSON, as `hil run` writes it to controller-config.json).
@@ -89,6 +89,13 @@ fn main() -> ExitCode {
                 options.run_id, args.startup_timeout
             );
             ExitCode::from(exit::PEER_LOST)
+        }
+        Exit::Aborted => {
+            eprintln!(
+                "controller: ended the run: {}",
+                report.failure.as_deref().unwrap_or("stage 1 failed")
+            );
+            ExitCode::from(exit::CHECK_FAILED)
         }
         Exit::Interrupted => {
             eprintln!("controller: interrupted after {} samples", report.samples);

@@ -5,16 +5,17 @@
 use std::time::{Duration, Instant};
 
 use hil_common::link::{
-    self, Command, LinkError, Peer, PlantSample, Services, FLAG_END, MAX_INPUTS, STATUS_HELD,
-    STATUS_OK,
+    self, Command, LinkError, Peer, PlantSample, Services, FLAG_END, MAX_INPUTS, STATUS_ABORT,
+    STATUS_HELD, STATUS_OK,
 };
 use hil_common::signals;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::adapt::{self, BuildError, ControllerConfig, ControllerStats, Observation};
+use crate::swing_up::StageReport;
 
 /// How the controller waits for the next sample.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum Wake {
     /// Busy-poll the subscriber.
@@ -36,7 +37,7 @@ pub struct NodeOptions {
 }
 
 /// Why the controller stopped.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Exit {
     /// The plant sent its last sample.
@@ -47,10 +48,12 @@ pub enum Exit {
     PlantNeverStarted,
     /// SIGINT or SIGTERM.
     Interrupted,
+    /// The controller ended the run (stage 1 out of time); see `failure`.
+    Aborted,
 }
 
 /// What the controller process reports at exit.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct NodeReport {
     pub run_id: String,
     pub wake: Wake,
@@ -58,6 +61,9 @@ pub struct NodeReport {
     pub samples: u64,
     pub stats: ControllerStats,
     pub final_gain: Vec<f64>,
+    /// Two-stage runs: the stage timeline as the controller saw it.
+    pub stages: Option<StageReport>,
+    pub failure: Option<String>,
 }
 
 /// Failures of the controller process.
@@ -142,16 +148,21 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
         seen_plant = true;
         let start = Instant::now();
         let obs = Observation {
+            t: s.sim_time,
             x: &s.x[..n],
             xdot: &s.xdot[..n],
             u_applied: s.u_applied[0],
             x_ref: &s.x_ref[..n],
             xdot_ref: &s.xdot_ref[..n],
         };
-        let (u, status) = match controller.step(&obs) {
+        let (u, mut status) = match controller.step(&obs) {
             Ok(u) => (u, STATUS_OK),
             Err(_) => (controller.last_command(), STATUS_HELD),
         };
+        let aborted = controller.aborted().is_some();
+        if aborted {
+            status = STATUS_ABORT;
+        }
         let compute_ns = start.elapsed().as_nanos() as u64;
         let mut command = Command {
             seq: s.seq,
@@ -168,6 +179,9 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
             .map_err(link::ipc("send command"))?;
         samples += 1;
         last_sample = Instant::now();
+        if aborted {
+            break Exit::Aborted;
+        }
         if end {
             break Exit::PlantEnded;
         }
@@ -179,5 +193,7 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
         samples,
         stats: controller.stats(),
         final_gain: controller.gain().to_vec(),
+        stages: controller.stages(),
+        failure: controller.aborted().map(|f| f.to_string()),
     })
 }

@@ -10,6 +10,7 @@ pub mod node;
 pub mod pendulum;
 pub mod reference;
 pub mod rk4;
+pub mod sensor;
 pub mod spec;
 pub mod stepper;
 
@@ -18,6 +19,7 @@ pub use msd::MassSpringDamper;
 pub use pendulum::{Pendulum, PhysicalParameters};
 pub use reference::SineReference;
 pub use rk4::Rk4;
+pub use sensor::Sensor;
 pub use stepper::{Native, StepError, Stepper};
 
 /// Largest state dimension a plant may have.

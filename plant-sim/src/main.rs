@@ -13,8 +13,8 @@ use plant_sim::node::{self, PlantExit, PlantOptions};
 #[derive(Parser)]
 #[command(
     version,
-    after_help = "Exit codes: 0 completed; 2 bad input; 3 IPC or write failure; \
-4 the controller died, stopped answering or never started (recordings flushed); 130 interrupted (recordings flushed)."
+    after_help = "Exit codes: 0 completed; 1 the controller ended the run (swing-up out of time; \
+recordings flushed); 2 bad input; 3 IPC or write failure; 4 the controller died, stopped answering or never started (recordings flushed); 130 interrupted (recordings flushed)."
 )]
 struct Args {
     /// Built-in scenario name or TOML file.
@@ -57,6 +57,10 @@ struct Args {
     /// Seconds a live controller may stay silent before the run is given up.
     #[arg(long, default_value_t = 1.0)]
     unresponsive_after: f64,
+    /// Keep the scenario's [sensor] (one measured state) but without quantization and noise:
+    /// the small-signal delay search needs a noise-free reading.
+    #[arg(long)]
+    ideal_sensor: bool,
 }
 
 fn bad_input(message: impl std::fmt::Display) -> ExitCode {
@@ -176,6 +180,13 @@ fn main() -> ExitCode {
         loss_check_after: Duration::from_millis(20),
         unresponsive_after: Duration::from_secs_f64(args.unresponsive_after.max(0.05)),
         deadline_guard: Duration::from_micros(50),
+        sensor: scenario.sensor.as_ref().map(|s| {
+            if args.ideal_sensor {
+                s.ideal()
+            } else {
+                s.clone()
+            }
+        }),
     };
     let (report, recording, latencies) = match node::run(plant.as_mut(), swap, &options) {
         Ok(r) => r,
@@ -201,6 +212,14 @@ fn main() -> ExitCode {
                 args.out.display()
             );
             ExitCode::from(exit::BAD_INPUT)
+        }
+        PlantExit::ControllerEnded => {
+            eprintln!(
+                "plant-sim: the controller ended the run at t = {:.3} s (see controller.json); recordings flushed to {}",
+                report.sim_time_s,
+                args.out.display()
+            );
+            ExitCode::from(exit::CHECK_FAILED)
         }
         PlantExit::Interrupted => {
             eprintln!(

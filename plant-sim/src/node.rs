@@ -9,13 +9,14 @@ use std::time::{Duration, Instant};
 
 use hil_common::latency::{Latency, Percentiles};
 use hil_common::link::{
-    self, Command, LinkError, Peer, PlantSample, Services, FLAG_END, STATUS_HELD,
+    self, Command, LinkError, Peer, PlantSample, Services, FLAG_END, STATUS_ABORT, STATUS_HELD,
 };
+use hil_common::scenario::SensorSpec;
 use hil_common::signals;
 use iceoryx2::prelude::PortFactory;
 use serde::{Deserialize, Serialize};
 
-use crate::{DelayLine, SineReference, Stepper, MAX_STATES};
+use crate::{DelayLine, Sensor, SineReference, Stepper, MAX_STATES};
 
 /// How to run the plant.
 #[derive(Debug, Clone)]
@@ -37,6 +38,8 @@ pub struct PlantOptions {
     pub unresponsive_after: Duration,
     /// A command must arrive this long before the next sample to count as on time.
     pub deadline_guard: Duration,
+    /// The rig's sensor: the controller receives the measured state only.
+    pub sensor: Option<SensorSpec>,
 }
 
 /// Why the plant stopped.
@@ -52,6 +55,8 @@ pub enum PlantExit {
     Interrupted,
     /// The plant itself failed (an FMU refused a step); see `failure`.
     PlantFailed,
+    /// The controller ended the run (a swing-up out of time); its report says why.
+    ControllerEnded,
 }
 
 /// A plant to swap in at a sample boundary.
@@ -233,6 +238,10 @@ pub fn run(
         ]
         .map(String::from),
     );
+    let mut sensor = options.sensor.as_ref().map(Sensor::new);
+    if let Some(s) = &sensor {
+        columns.push(format!("{}_measured", names[s.state()]));
+    }
     let h = options.period_s;
     let steps = (options.duration_s / h).round() as u64;
     let mut values = Vec::with_capacity((steps as usize + 1) * columns.len());
@@ -282,6 +291,7 @@ pub fn run(
 
     let mut x = [0.0; MAX_STATES];
     let mut xdot = [0.0; MAX_STATES];
+    let (mut x_sent, mut xdot_sent) = ([0.0; MAX_STATES], [0.0; MAX_STATES]);
     let (mut x_ref, mut xdot_ref) = ([0.0; MAX_STATES], [0.0; MAX_STATES]);
     let slack = if options.lockstep { 0.0 } else { 1.0 };
     let mut delay = DelayLine::new(options.inject_delay_s + slack * h, h, 0.0);
@@ -350,8 +360,15 @@ pub fn run(
             flags: if last { FLAG_END } else { 0 },
             ..PlantSample::default()
         };
-        payload.x[..n].copy_from_slice(&x[..n]);
-        payload.xdot[..n].copy_from_slice(&xdot[..n]);
+        match &mut sensor {
+            Some(s) => s.measure(&x[..n], &mut x_sent[..n], &mut xdot_sent[..n]),
+            None => {
+                x_sent[..n].copy_from_slice(&x[..n]);
+                xdot_sent[..n].copy_from_slice(&xdot[..n]);
+            }
+        }
+        payload.x[..n].copy_from_slice(&x_sent[..n]);
+        payload.xdot[..n].copy_from_slice(&xdot_sent[..n]);
         payload.u_applied[0] = applied;
         payload.x_ref[..n].copy_from_slice(&x_ref[..n]);
         payload.xdot_ref[..n].copy_from_slice(&xdot_ref[..n]);
@@ -439,6 +456,11 @@ pub fn run(
                 if c.status == STATUS_HELD {
                     report.held_by_controller += 1;
                 }
+                if c.status == STATUS_ABORT {
+                    report.exit = PlantExit::ControllerEnded;
+                    report.failure =
+                        Some("the controller ended the run (see controller.json)".into());
+                }
                 if c.u[0].is_finite() {
                     row_command = c.u[0];
                     let acts_after = if options.lockstep {
@@ -476,6 +498,9 @@ pub fn run(
             row_compute,
             if command.is_none() { 1.0 } else { 0.0 },
         ]);
+        if let Some(s) = &sensor {
+            values.push(x_sent[s.state()]);
+        }
         report.sim_time_s = t;
         report.final_state = x[..n].to_vec();
         if let Some(sw) = report.swap.as_mut().filter(|sw| sw.at_s == t) {

@@ -58,6 +58,7 @@ fn controller_step_allocates_nothing() {
             for k in 0..20_000 {
                 let xdot = [-x[1], x[0]];
                 let obs = Observation {
+                    t: k as f64 * 1e-3,
                     x: &x,
                     xdot: &xdot,
                     u_applied: 0.01 * k as f64,

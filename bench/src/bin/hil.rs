@@ -217,6 +217,7 @@ fn main() -> ExitCode {
                 plots: true,
                 quiet: false,
                 swap: swap_at.zip(swap_to),
+                ideal_sensor: false,
             };
             match live::run(&bench, &budget, &options) {
                 Ok(report) => {
@@ -391,6 +392,14 @@ fn print_budget(b: &Budget) {
         fmt_opt(b.crossover_rad_s, 4),
         fmt_opt(b.phase_margin_rad, 5)
     );
+    if b.initial_is_identified {
+        println!(
+            "  {:<38} {:>12}  (K = {:?} placed on W(0) at x = 0)",
+            "analytic margin, identified model",
+            fmt_opt(b.identified_delay_margin_s, 6),
+            b.identified_gain
+        );
+    }
     println!(
         "  {:<38} {:>12.6}  (first unstable {:.6}, period {} s adds ≈ h/2 = {} s)",
         "simulated max delay (adaptive loop)",
@@ -428,7 +437,7 @@ fn run_exit_code(report: &live::Report) -> u8 {
         | PlantExit::ControllerUnresponsive
         | PlantExit::ControllerNeverStarted => exit::PEER_LOST,
         PlantExit::Completed if report.pass => exit::OK,
-        PlantExit::Completed => exit::CHECK_FAILED,
+        PlantExit::Completed | PlantExit::ControllerEnded => exit::CHECK_FAILED,
     }
 }
 

@@ -1,0 +1,88 @@
+//! The stage timeline of a two-stage rig run (thesis 3.2, 3.4): swing-up, hand-over, settle,
+//! hold. The same figures for an offline run and a HIL run.
+
+use controller::swing_up::{wrap_angle, Stage, StageReport};
+use serde::{Deserialize, Serialize};
+
+/// Stage 2 must hold |θ| below this band (degrees) over the run's last `HOLD_S` seconds.
+pub const HOLD_BAND_DEG: f64 = 2.0;
+pub const HOLD_S: f64 = 10.0;
+
+/// Swing-up time, hand-over instant, settle time and how well stage 2 holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StageTimeline {
+    /// Final stage: swing-up (never reached the window), balance, or failed (stage 1 timed out).
+    pub stage: Stage,
+    /// Instant stage 2 took over (s); the swing-up time from hanging.
+    pub handover_s: Option<f64>,
+    /// The hand-over window |θ| < this (degrees).
+    pub handover_window_deg: f64,
+    /// [θ̇ (rad/s), θ (deg)] at the hand-over, as stage 2 saw them.
+    pub handover_rate_rad_s: Option<f64>,
+    pub handover_angle_deg: Option<f64>,
+    /// Half-swings of stage 1.
+    pub swings: u32,
+    pub stage1_time_limit_s: f64,
+    /// First instant after the hand-over from which |θ| < `hold_band_deg` until the end.
+    pub settle_s: Option<f64>,
+    pub hold_band_deg: f64,
+    /// The run's last `HOLD_S` seconds, and max |θ| over them (degrees).
+    pub hold_window_s: [f64; 2],
+    pub hold_max_abs_deg: f64,
+    /// Hand-over within the stage-1 limit, and |θ| inside the band over the whole hold window.
+    pub held: bool,
+    pub fell_at_s: Option<f64>,
+    /// k̂_v·V_max (rad/s²) and stage 2's largest command demand (volts) against the limit.
+    pub authority_rad_s2: f64,
+    pub stage2_peak_demand: f64,
+    pub stage2_saturated_samples: u64,
+    /// Why the run ended early, when it did.
+    pub failure: Option<String>,
+}
+
+/// The timeline from the recorded angle (unwrapped plant θ) and the controller's report.
+pub fn timeline(
+    t: &[f64],
+    theta: &[f64],
+    report: &StageReport,
+    time_limit_s: f64,
+) -> StageTimeline {
+    let end = t.last().copied().unwrap_or(0.0);
+    let wrapped_deg: Vec<f64> = theta.iter().map(|v| wrap_angle(*v).to_degrees()).collect();
+    let settle_s = report.handover_s.and_then(|h| {
+        let last_out = (0..t.len())
+            .rev()
+            .find(|&i| wrapped_deg[i].abs() >= HOLD_BAND_DEG);
+        match last_out {
+            None => Some(h),
+            Some(i) if i + 1 < t.len() => Some(t[i + 1].max(h)),
+            Some(_) => None,
+        }
+    });
+    let from = end - HOLD_S;
+    let hold_max = t
+        .iter()
+        .zip(&wrapped_deg)
+        .filter(|(tk, _)| **tk >= from - 1e-9)
+        .fold(0.0f64, |m, (_, d)| m.max(d.abs()));
+    let in_time = report.handover_s.is_some_and(|h| h <= time_limit_s);
+    StageTimeline {
+        stage: report.stage,
+        handover_s: report.handover_s,
+        handover_window_deg: report.handover_rad.to_degrees(),
+        handover_rate_rad_s: report.handover_state.map(|s| s[0]),
+        handover_angle_deg: report.handover_state.map(|s| s[1].to_degrees()),
+        swings: report.swings,
+        stage1_time_limit_s: time_limit_s,
+        settle_s,
+        hold_band_deg: HOLD_BAND_DEG,
+        hold_window_s: [from.max(0.0), end],
+        hold_max_abs_deg: hold_max,
+        held: in_time && hold_max < HOLD_BAND_DEG && report.stage == Stage::Balance,
+        fell_at_s: report.fell_at_s,
+        authority_rad_s2: report.authority_rad_s2,
+        stage2_peak_demand: report.stage2_peak_demand,
+        stage2_saturated_samples: report.stage2_saturated_samples,
+        failure: report.failure.map(|f| f.to_string()),
+    }
+}

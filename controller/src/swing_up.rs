@@ -1,0 +1,358 @@
+//! Stage 1 of the rig experiment (thesis 3.2, SPEC 3): pump energy in step with the swing, then
+//! hand over to the FNN controller (stage 2) near upright.
+
+use serde::{Deserialize, Serialize};
+
+use crate::adapt::{ControllerStats, LoopController, Observation, StepError};
+use crate::sense::{Estimator, EstimatorConfig};
+use crate::MAX_STATES;
+
+/// Swing-up settings, with the gravity term and voltage gain as identified (not the plant's).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SwingUpConfig {
+    /// Index of the angle θ (from upright) and of its rate θ̇.
+    pub angle: usize,
+    pub rate: usize,
+    /// Pump amplitude V_max.
+    pub v_max: f64,
+    /// Stage 2 takes over at |θ| < this (rad).
+    pub handover_rad: f64,
+    pub time_limit_s: f64,
+    /// Identified â (s⁻²) and k̂_v (rad/s² per volt).
+    pub gravity: f64,
+    pub gain: f64,
+}
+
+/// Pendulum energy E = ½θ̇² + â(cos θ − 1): zero at upright rest, −2â hanging (SPEC 3).
+pub fn energy(gravity: f64, theta: f64, theta_dot: f64) -> f64 {
+    0.5 * theta_dot * theta_dot + gravity * (theta.cos() - 1.0)
+}
+
+/// The pump: dE/dt = θ̇(k_v V − c θ̇), so V = V_max·sign(k̂_v θ̇) while E < 0, else coast.
+/// At rest (θ̇ = 0) it pushes positive, which starts the first swing.
+pub fn pump(config: &SwingUpConfig, theta: f64, theta_dot: f64) -> f64 {
+    if energy(config.gravity, theta, theta_dot) >= 0.0 {
+        return 0.0;
+    }
+    let direction = theta_dot * config.gain.signum();
+    if direction < 0.0 {
+        -config.v_max
+    } else {
+        config.v_max
+    }
+}
+
+/// θ wrapped to (−π, π].
+pub fn wrap_angle(theta: f64) -> f64 {
+    let two_pi = std::f64::consts::TAU;
+    let w = theta - two_pi * (theta / two_pi).round();
+    if w <= -std::f64::consts::PI {
+        w + two_pi
+    } else {
+        w
+    }
+}
+
+/// Where a two-stage run is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Stage {
+    SwingUp,
+    Balance,
+    /// Stage 1 ran out of time: the run ends.
+    Failed,
+}
+
+/// Why stage 1 failed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, thiserror::Error)]
+#[error(
+    "swing-up did not reach |θ| < {handover_deg:.1}° within {time_limit_s} s: closest |θ| {closest_deg:.1}°, \
+peak energy {peak_energy:.1} of the 0 needed (hanging is {hanging_energy:.1}); authority k̂_v·V_max = \
+{authority_rad_s2:.1} rad/s² against friction losses — more volts or a larger gain are needed"
+)]
+pub struct SwingUpFailure {
+    pub handover_deg: f64,
+    pub time_limit_s: f64,
+    pub closest_deg: f64,
+    pub peak_energy: f64,
+    pub hanging_energy: f64,
+    pub authority_rad_s2: f64,
+}
+
+/// The stage timeline of a two-stage run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StageReport {
+    pub stage: Stage,
+    /// Instant stage 2 took over (run time, s).
+    pub handover_s: Option<f64>,
+    /// [θ̇, θ] (wrapped) as stage 2 saw them at the hand-over.
+    pub handover_state: Option<[f64; 2]>,
+    pub handover_rad: f64,
+    /// Half-swings of stage 1 (sign changes of θ̇).
+    pub swings: u32,
+    pub peak_energy: f64,
+    /// Largest |u| stage 2 asked for before the limit, and the limit's authority k̂_v·u_limit.
+    pub stage2_peak_demand: f64,
+    pub stage2_saturated_samples: u64,
+    pub authority_rad_s2: f64,
+    /// First instant after the hand-over with |θ| > 90° (stage 2 lost the pendulum).
+    pub fell_at_s: Option<f64>,
+    pub failure: Option<SwingUpFailure>,
+}
+
+/// The rig's controller: estimator on the encoder angle, swing-up, then the FNN controller.
+pub struct Staged {
+    inner: Box<dyn LoopController>,
+    estimator: Option<(Estimator, EstimatorConfig)>,
+    swing: Option<SwingUpConfig>,
+    u_limit: Option<f64>,
+    x: [f64; MAX_STATES],
+    xdot: [f64; MAX_STATES],
+    report: StageReport,
+    last_rate_sign: f64,
+    last_command: f64,
+    closest: f64,
+    rejected: u64,
+}
+
+impl Staged {
+    /// Wraps the stage-2 controller (built without its own command limit: this applies it).
+    pub fn new(
+        inner: Box<dyn LoopController>,
+        estimator: Option<EstimatorConfig>,
+        swing: Option<SwingUpConfig>,
+        u_limit: Option<f64>,
+    ) -> Self {
+        let authority = swing.map_or(f64::NAN, |s| (s.gain * u_limit.unwrap_or(s.v_max)).abs());
+        Self {
+            inner,
+            estimator: estimator
+                .map(|c| (Estimator::new(c.bandwidth_rad_s, c.period_s, c.model), c)),
+            swing,
+            u_limit,
+            x: [0.0; MAX_STATES],
+            xdot: [0.0; MAX_STATES],
+            report: StageReport {
+                stage: if swing.is_some() {
+                    Stage::SwingUp
+                } else {
+                    Stage::Balance
+                },
+                handover_s: None,
+                handover_state: None,
+                handover_rad: swing.map_or(f64::NAN, |s| s.handover_rad),
+                swings: 0,
+                peak_energy: f64::NEG_INFINITY,
+                stage2_peak_demand: 0.0,
+                stage2_saturated_samples: 0,
+                authority_rad_s2: authority,
+                fell_at_s: None,
+                failure: None,
+            },
+            last_rate_sign: 0.0,
+            last_command: 0.0,
+            closest: f64::INFINITY,
+            rejected: 0,
+        }
+    }
+
+    /// Fills `self.x`, `self.xdot` from the observation (estimating what is not measured).
+    fn observe(&mut self, obs: &Observation<'_>) -> Result<(), StepError> {
+        let n = self.inner.states();
+        if obs.x.len() != n || obs.xdot.len() != n {
+            return Err(StepError::Dimension {
+                given: obs.x.len(),
+                expected: n,
+            });
+        }
+        match &mut self.estimator {
+            Some((est, c)) => {
+                let reading = obs.x[c.position];
+                if !reading.is_finite() {
+                    return Err(StepError::NonFiniteInput { field: "x" });
+                }
+                let (p, v, a) = est.update(reading, obs.u_applied);
+                self.x[c.position] = p;
+                self.x[c.velocity] = v;
+                self.xdot[c.velocity] = a;
+                self.xdot[c.position] = v;
+            }
+            None => {
+                self.x[..n].copy_from_slice(obs.x);
+                self.xdot[..n].copy_from_slice(obs.xdot);
+            }
+        }
+        if let Some(s) = &self.swing {
+            self.x[s.angle] = wrap_angle(self.x[s.angle]);
+        }
+        Ok(())
+    }
+
+    fn typed_step(&mut self, obs: &Observation<'_>) -> Result<f64, StepError> {
+        self.observe(obs)?;
+        let n = self.inner.states();
+        if let Some(s) = self.swing {
+            let (theta, rate) = (self.x[s.angle], self.x[s.rate]);
+            match self.report.stage {
+                Stage::SwingUp if theta.abs() < s.handover_rad => {
+                    self.report.stage = Stage::Balance;
+                    self.report.handover_s = Some(obs.t);
+                    self.report.handover_state = Some([rate, theta]);
+                }
+                Stage::SwingUp if obs.t >= s.time_limit_s => {
+                    self.report.stage = Stage::Failed;
+                    self.report.failure = Some(SwingUpFailure {
+                        handover_deg: s.handover_rad.to_degrees(),
+                        time_limit_s: s.time_limit_s,
+                        closest_deg: self.closest.to_degrees(),
+                        peak_energy: self.report.peak_energy,
+                        hanging_energy: -2.0 * s.gravity,
+                        authority_rad_s2: (s.gain * s.v_max).abs(),
+                    });
+                    self.last_command = 0.0;
+                    return Ok(0.0);
+                }
+                Stage::SwingUp => {
+                    self.closest = self.closest.min(theta.abs());
+                    let e = energy(s.gravity, theta, rate);
+                    self.report.peak_energy = self.report.peak_energy.max(e);
+                    let sign = rate.signum();
+                    if rate != 0.0 && self.last_rate_sign != 0.0 && sign != self.last_rate_sign {
+                        self.report.swings += 1;
+                    }
+                    if rate != 0.0 {
+                        self.last_rate_sign = sign;
+                    }
+                    let v = pump(&s, theta, rate);
+                    self.last_command = v;
+                    return Ok(v);
+                }
+                Stage::Failed => return Ok(0.0),
+                Stage::Balance => {
+                    if theta.abs() > std::f64::consts::FRAC_PI_2 && self.report.fell_at_s.is_none()
+                    {
+                        self.report.fell_at_s = Some(obs.t);
+                    }
+                }
+            }
+        }
+        let inner_obs = Observation {
+            x: &self.x[..n],
+            xdot: &self.xdot[..n],
+            ..*obs
+        };
+        let demand = self.inner.step(&inner_obs)?;
+        self.report.stage2_peak_demand = self.report.stage2_peak_demand.max(demand.abs());
+        let command = match self.u_limit {
+            Some(limit) if demand.abs() > limit => {
+                self.report.stage2_saturated_samples += 1;
+                demand.clamp(-limit, limit)
+            }
+            _ => demand,
+        };
+        self.last_command = command;
+        Ok(command)
+    }
+}
+
+impl LoopController for Staged {
+    fn step(&mut self, obs: &Observation<'_>) -> Result<f64, StepError> {
+        let result = self.typed_step(obs);
+        if matches!(result, Err(StepError::NonFiniteInput { .. }))
+            && self.report.stage != Stage::Balance
+        {
+            self.rejected += 1;
+        }
+        result
+    }
+
+    fn states(&self) -> usize {
+        self.inner.states()
+    }
+
+    fn rules(&self) -> usize {
+        self.inner.rules()
+    }
+
+    fn mu(&self) -> &[f64] {
+        self.inner.mu()
+    }
+
+    fn gain(&self) -> &[f64] {
+        self.inner.gain()
+    }
+
+    fn model_error(&self) -> f64 {
+        self.inner.model_error()
+    }
+
+    fn stats(&self) -> ControllerStats {
+        let inner = self.inner.stats();
+        ControllerStats {
+            rejected_samples: inner.rejected_samples + self.rejected,
+            ..inner
+        }
+    }
+
+    fn last_command(&self) -> f64 {
+        self.last_command
+    }
+
+    fn weights(&self) -> Vec<Vec<Vec<f64>>> {
+        self.inner.weights()
+    }
+
+    fn estimate(&self) -> &[f64] {
+        &self.x[..self.inner.states()]
+    }
+
+    fn stages(&self) -> Option<StageReport> {
+        self.swing.map(|_| self.report)
+    }
+
+    fn aborted(&self) -> Option<SwingUpFailure> {
+        self.report.failure
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn angles_wrap_to_the_half_open_circle() {
+        use std::f64::consts::PI;
+        for (raw, wrapped) in [
+            (0.1, 0.1),
+            (2.0 * PI - 0.1, -0.1),
+            (-PI, PI),
+            (3.0 * PI, PI),
+        ] {
+            assert!((wrap_angle(raw) - wrapped).abs() < 1e-12, "{raw}");
+        }
+    }
+
+    #[test]
+    fn the_pump_feeds_energy_in_step_with_the_swing() {
+        let c = SwingUpConfig {
+            angle: 1,
+            rate: 0,
+            v_max: 10.0,
+            handover_rad: 0.17,
+            time_limit_s: 20.0,
+            gravity: 149.3,
+            gain: 8.0,
+        };
+        assert_eq!(
+            energy(c.gravity, std::f64::consts::PI, 0.0),
+            -2.0 * c.gravity
+        );
+        // dE/dt = θ̇·k_v·V ≥ 0 whenever it pumps.
+        for &(theta, rate) in &[(3.0, 1.0), (3.0, -1.0), (2.0, 4.0), (-2.5, -3.0)] {
+            let v = pump(&c, theta, rate);
+            assert!(rate * c.gain * v > 0.0, "θ {theta}, θ̇ {rate}: V {v}");
+        }
+        assert_eq!(pump(&c, 0.1, 5.0), 0.0, "E > 0: coast");
+        assert_eq!(pump(&c, std::f64::consts::PI, 0.0), 10.0, "at rest: kick");
+    }
+}
