@@ -565,10 +565,17 @@ pub fn run(bench: &Bench, budget: &Budget, options: &RunOptions) -> Result<Repor
     let traj = read_csv(&out.join("trajectory.csv"))?;
     let completed = plant_report.exit == PlantExit::Completed;
     let mut outcome = outcome(bench, &traj, completed);
+    let controller_json = out.join("controller.json");
+    // Absent when the controller died; present but unreadable is a defect worth saying.
     let controller_report: Option<controller::node::NodeReport> =
-        std::fs::read_to_string(out.join("controller.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok());
+        match std::fs::read_to_string(&controller_json) {
+            Ok(text) => {
+                Some(serde_json::from_str(&text).map_err(|e| {
+                    RunError::BadInput(format!("{}: {e}", controller_json.display()))
+                })?)
+            }
+            Err(_) => None,
+        };
     let stages = match (
         bench.config.swing_up,
         controller_report.as_ref().and_then(|r| r.stages),
@@ -657,7 +664,21 @@ pub fn run(bench: &Bench, budget: &Budget, options: &RunOptions) -> Result<Repor
     }
     if options.plots {
         let names = bench.state_names();
-        let mut panels = plot::state_panels(&names, bench.scenario.reference.is_some());
+        let mut panels = if report.stages.is_some() {
+            crate::swing_up::stage_panels()
+        } else {
+            Vec::new()
+        };
+        panels.extend(plot::state_panels(
+            &names,
+            bench.scenario.reference.is_some(),
+        ));
+        let traj = match (&report.stages, bench.config.swing_up) {
+            (Some(_), Some(sw)) => {
+                crate::swing_up::with_stage_columns(&traj, &names[sw.angle], report.handover_s)
+            }
+            _ => traj,
+        };
         panels.push(Panel {
             title: "u applied".into(),
             solid: "u_applied",
@@ -763,6 +784,9 @@ pub fn print(report: &Report) {
         100.0 * report.consumed_fraction_worst,
         report.remaining_margin_s
     );
+    if let Some(s) = &report.stages {
+        crate::swing_up::print_timeline(s);
+    }
     println!(
         "  outcome: {} ({}; measure {:?})",
         if report.outcome.stabilized {

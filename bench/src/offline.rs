@@ -64,17 +64,19 @@ pub struct IdentifiedRule {
     pub thesis_w: Option<[[f64; 2]; 3]>,
 }
 
-/// The identification a bench was set up with, if it came from steps.
+/// The identification a bench was set up with, if W(0) came from least squares.
 pub fn identification(bench: &Bench) -> Option<Identification> {
-    let crate::setup::InitialSource::Steps(fit) = &bench.initial else {
-        return None;
+    let (fits, samples, steps) = match &bench.initial {
+        crate::setup::InitialSource::Steps(fit) => (&fit.fits, fit.samples, fit.records.clone()),
+        crate::setup::InitialSource::LeastSquares { fits, samples } => (fits, *samples, Vec::new()),
+        crate::setup::InitialSource::Table => return None,
     };
     let grid = controller::FuzzyGrid::new(bench.config.operating_points.clone()).ok()?;
+    let (gravity, gain) = crate::identify::gravity_and_gain_rows(&bench.config.initial_w, 1, 0);
     Some(Identification {
-        samples: fit.samples,
-        steps: fit.records.clone(),
-        rules: fit
-            .fits
+        samples,
+        steps,
+        rules: fits
             .iter()
             .enumerate()
             .map(|(i, f)| {
@@ -90,9 +92,61 @@ pub fn identification(bench: &Bench) -> Option<Identification> {
                 }
             })
             .collect(),
-        gravity: fit.gravity,
-        gain: fit.gain,
+        gravity,
+        gain,
     })
+}
+
+/// The fit beside Table 3-2, as `hil identify` prints it.
+pub fn print_identification(scenario: &str, id: &Identification) {
+    let rows = |w: &[Vec<f64>]| {
+        w.iter()
+            .map(|r| {
+                r.iter()
+                    .map(|v| format!("{v:>9.4}"))
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            })
+            .collect::<Vec<_>>()
+            .join(" |")
+    };
+    println!(
+        "identification of {scenario}: weighted least squares over {} samples{}",
+        id.samples,
+        if id.steps.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " from {} step records (θ̇, θ̈ differentiated from the measured θ)",
+                id.steps.len()
+            )
+        }
+    );
+    for s in &id.steps {
+        println!(
+            "  step {:+5.1} V as θ passes {:+5.1}°: {} samples kept, up to |θ| {:.1}°, |θ̇| {:.2} rad/s",
+            s.volts,
+            s.side * s.trigger_deg,
+            s.samples,
+            s.max_abs_theta_deg,
+            s.max_abs_rate
+        );
+    }
+    println!("  W_i rows: (a11 a21) | (a12 a22) | (b1 b2); residual RMS per row of ẋ");
+    for (i, r) in id.rules.iter().enumerate() {
+        println!("  rule {} at {:?}", i + 1, r.point);
+        println!("    fitted     {}", rows(&r.w));
+        let residual: Vec<String> = r.residual_rms.iter().map(|v| format!("{v:.3e}")).collect();
+        println!("    residual   {}", residual.join(" "));
+        if let Some(t) = r.thesis_w {
+            let thesis: Vec<Vec<f64>> = t.iter().map(|row| row.to_vec()).collect();
+            println!("    Table 3-2  {}", rows(&thesis));
+        }
+    }
+    println!(
+        "  means over the rules: â = {:.4} s⁻² (θ coefficient of θ̈), k̂_v = {:.4} per input unit",
+        id.gravity, id.gain
+    );
 }
 
 /// Computes the summary of a recorded run.
@@ -228,6 +282,14 @@ pub fn simulate(
         summary.failure = timeline.failure.clone();
         summary.stages = Some(timeline);
     }
+    let traj = match bench.config.swing_up {
+        Some(sw) => crate::swing_up::with_stage_columns(
+            &traj,
+            &bench.state_names()[sw.angle],
+            summary.handover_s,
+        ),
+        None => traj,
+    };
     let csv = out.join("trajectory.csv");
     let mut file = std::io::BufWriter::new(std::fs::File::create(&csv).map_err(io_error(&csv))?);
     traj.write_csv(&mut file).map_err(io_error(&csv))?;
@@ -235,7 +297,12 @@ pub fn simulate(
     summary.files.push(csv.display().to_string());
     let mut warnings = Vec::new();
     let names = bench.state_names();
-    let mut panels = plot::state_panels(&names, options.reference.is_some());
+    let mut panels = if summary.stages.is_some() {
+        crate::swing_up::stage_panels()
+    } else {
+        Vec::new()
+    };
+    panels.extend(plot::state_panels(&names, options.reference.is_some()));
     panels.push(Panel {
         title: "u (applied dashed)".into(),
         solid: "u",

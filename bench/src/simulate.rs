@@ -181,6 +181,19 @@ impl Trajectory {
         Some(self.values.iter().skip(index).step_by(width).copied())
     }
 
+    /// The same trajectory with one more column.
+    pub fn with_column(&self, name: &str, column: &[f64]) -> Self {
+        let width = self.columns.len();
+        let mut columns = self.columns.clone();
+        columns.push(name.to_owned());
+        let mut values = Vec::with_capacity(self.values.len() + column.len());
+        for (row, v) in self.values.chunks(width.max(1)).zip(column) {
+            values.extend_from_slice(row);
+            values.push(*v);
+        }
+        Self { columns, values }
+    }
+
     /// Writes the CSV (header, then one line per sample).
     pub fn write_csv(&self, out: &mut impl std::io::Write) -> std::io::Result<()> {
         writeln!(out, "{}", self.columns.join(","))?;
@@ -222,7 +235,6 @@ pub fn record(
         columns.extend(names.iter().map(|s| format!("{s}_est")));
     }
     if swing.is_some() {
-        columns.push("angle_deg".into());
         columns.push("stage".into());
     }
     let rows = (options.duration_s / options.period_s).round() as usize + 1;
@@ -247,8 +259,7 @@ pub fn record(
                 values.extend(std::iter::repeat_n(f64::NAN, s.x.len()));
             }
         }
-        if let Some(sw) = &swing {
-            values.push(controller::swing_up::wrap_angle(s.x[sw.angle]).to_degrees());
+        if swing.is_some() {
             values.push(match s.controller.stages().map(|r| r.stage) {
                 Some(controller::swing_up::Stage::Balance) => 1.0,
                 Some(controller::swing_up::Stage::Failed) => 2.0,

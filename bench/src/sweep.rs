@@ -49,6 +49,10 @@ pub struct SweepReport {
     pub hil_first_unstable_s: f64,
     pub simulated_max_delay_s: f64,
     pub analytic_delay_margin_s: Option<f64>,
+    /// The analytic margin of the controller's initial (identified) model, W(0) at x = 0.
+    pub identified_delay_margin_s: Option<f64>,
+    /// The thesis's own figures for the rig experiment (Fig. 3-26 to 3-28, Ch. 4), beside ours.
+    pub thesis: Option<ThesisDelays>,
     /// Thesis Ch. 4: simulated maximum − live maximum.
     pub indirect_computational_delay_s: f64,
     /// Directly measured sample-to-command latency (median over probes of each probe's p50 and
@@ -61,6 +65,23 @@ pub struct SweepReport {
     pub criterion: &'static str,
     pub probes: Vec<Probe>,
 }
+
+/// Thesis 3.4 and Ch. 4: simulation maximum, rig maximum (DS1104) and their difference.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ThesisDelays {
+    pub simulated_max_delay_s: f64,
+    pub rig_max_delay_s: f64,
+    pub rig_first_unstable_s: f64,
+    pub indirect_computational_delay_s: f64,
+}
+
+/// The published figures (not computed: what ours are compared with).
+pub const THESIS_RIG: ThesisDelays = ThesisDelays {
+    simulated_max_delay_s: 0.022,
+    rig_max_delay_s: 0.019,
+    rig_first_unstable_s: 0.020,
+    indirect_computational_delay_s: 0.003,
+};
 
 fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
@@ -209,6 +230,11 @@ pub fn sweep(bench: &Bench, options: &SweepOptions) -> Result<SweepReport, RunEr
         hil_first_unstable_s: hi,
         simulated_max_delay_s: sim,
         analytic_delay_margin_s: budget.analytic_delay_margin_s,
+        identified_delay_margin_s: budget
+            .initial_is_identified
+            .then_some(budget.identified_delay_margin_s)
+            .flatten(),
+        thesis: bench.scenario.swing_up.is_some().then_some(THESIS_RIG),
         indirect_computational_delay_s: sim - lo,
         measured_latency_p50_s: median(probes.iter().map(|p| p.latency_p50_s).collect()),
         measured_latency_p999_s: median(probes.iter().map(|p| p.latency_p999_s).collect()),
@@ -240,6 +266,12 @@ pub fn print(r: &SweepReport) {
     if let Some(dm) = r.analytic_delay_margin_s {
         println!("  {:<44} {:>10.6} s", "analytic delay margin", dm);
     }
+    if let Some(dm) = r.identified_delay_margin_s {
+        println!(
+            "  {:<44} {:>10.6} s",
+            "analytic delay margin, identified model", dm
+        );
+    }
     println!(
         "  {:<44} {:>10.6} s",
         "indirect estimate (simulated − live, Ch. 4)", r.indirect_computational_delay_s
@@ -254,4 +286,13 @@ pub fn print(r: &SweepReport) {
         "  {:<44} {:>10.6} s (not in either estimate: both loops sample)",
         "sampling share h/2", r.sampling_delay_s
     );
+    if let Some(t) = &r.thesis {
+        println!(
+            "  thesis (DS1104 rig): simulated {:.3} s, rig {:.3} s stable / {:.3} s not, indirect {:.3} s",
+            t.simulated_max_delay_s,
+            t.rig_max_delay_s,
+            t.rig_first_unstable_s,
+            t.indirect_computational_delay_s
+        );
+    }
 }

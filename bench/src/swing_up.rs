@@ -4,6 +4,9 @@
 use controller::swing_up::{wrap_angle, Stage, StageReport};
 use serde::{Deserialize, Serialize};
 
+use crate::plot::Panel;
+use crate::simulate::Trajectory;
+
 /// Stage 2 must hold |θ| below this band (degrees) over the run's last `HOLD_S` seconds.
 pub const HOLD_BAND_DEG: f64 = 2.0;
 pub const HOLD_S: f64 = 10.0;
@@ -84,5 +87,85 @@ pub fn timeline(
         stage2_peak_demand: report.stage2_peak_demand,
         stage2_saturated_samples: report.stage2_saturated_samples,
         failure: report.failure.map(|f| f.to_string()),
+    }
+}
+
+/// Adds `angle_deg` (θ in degrees, continuous, shifted by whole turns so that the upright the
+/// run ends at is 0°: a hanging start reads 180° as in Fig. 3-18) and, where the recording lacks
+/// it (the plant's HIL recording), `stage` (0 swing-up, 1 FNN) from the hand-over instant.
+pub fn with_stage_columns(traj: &Trajectory, angle: &str, handover_s: Option<f64>) -> Trajectory {
+    let theta: Vec<f64> = traj
+        .column(angle)
+        .map(Iterator::collect)
+        .unwrap_or_default();
+    let turns = theta
+        .last()
+        .map_or(0.0, |end| (end / std::f64::consts::TAU).round());
+    let deg: Vec<f64> = theta
+        .iter()
+        .map(|v| (v - turns * std::f64::consts::TAU).to_degrees())
+        .collect();
+    let mut out = traj.with_column("angle_deg", &deg);
+    if out.column("stage").is_none() {
+        let stage: Vec<f64> = traj
+            .column("t")
+            .map(|c| {
+                c.map(|t| f64::from(u8::from(handover_s.is_some_and(|h| t >= h))))
+                    .collect()
+            })
+            .unwrap_or_default();
+        out = out.with_column("stage", &stage);
+    }
+    out
+}
+
+/// θ(t) in degrees from upright (thesis Fig. 3-18, 3-22 to 3-24) and the stage, first.
+pub fn stage_panels() -> Vec<Panel<'static>> {
+    vec![
+        Panel {
+            title: "theta (deg from upright): Fig. 3-18, 3-22 to 3-24".into(),
+            solid: "angle_deg",
+            dashed: None,
+        },
+        Panel {
+            title: "stage (0 swing-up, 1 FNN controller)".into(),
+            solid: "stage",
+            dashed: None,
+        },
+    ]
+}
+
+/// The timeline as the human reports print it.
+pub fn print_timeline(s: &StageTimeline) {
+    let opt = |v: Option<f64>| v.map_or("—".to_owned(), |v| format!("{v:.3} s"));
+    println!(
+        "  stages: {:?}; swing-up {} half-swings, hand-over (|θ| < {}°) at {}{}",
+        s.stage,
+        s.swings,
+        s.handover_window_deg,
+        opt(s.handover_s),
+        match (s.handover_angle_deg, s.handover_rate_rad_s) {
+            (Some(a), Some(r)) => format!(" at θ = {a:.2}°, θ̇ = {r:.3} rad/s"),
+            _ => String::new(),
+        }
+    );
+    println!(
+        "    settled in ±{}° from {}; max |θ| over [{:.1}, {:.1}] s = {:.4}°: {}",
+        s.hold_band_deg,
+        opt(s.settle_s),
+        s.hold_window_s[0],
+        s.hold_window_s[1],
+        s.hold_max_abs_deg,
+        if s.held { "held" } else { "NOT held" }
+    );
+    println!(
+        "    stage 2 peak demand {:.2} (saturated {} samples), authority k̂_v·u_limit {:.1} rad/s²",
+        s.stage2_peak_demand, s.stage2_saturated_samples, s.authority_rad_s2
+    );
+    if let Some(t) = s.fell_at_s {
+        println!("    stage 2 lost the pendulum (|θ| > 90°) at {t:.3} s");
+    }
+    if let Some(f) = &s.failure {
+        println!("    FAILED: {f}");
     }
 }

@@ -130,18 +130,23 @@ mod tests {
 
     #[test]
     fn a_sine_at_the_loop_crossover_keeps_its_phase() {
-        // 1.77 rad/s: the rate estimate of sin(ωt) lags by less than 1e-4 rad.
+        // At 1.77 rad/s the rate estimate of sin(ωt) lags by under 1 mrad (the pendulum loop's
+        // phase margin is 40 mrad): an equivalent delay below 0.5 ms.
         let (w, h) = (1.77, 1e-3);
         let mut e = Estimator::new(60.0, h, None);
-        let mut worst = 0.0f64;
-        for k in 0..20_000 {
+        let (mut in_phase, mut quadrature) = (0.0, 0.0);
+        // Whole cycles after the start-up transient, so the correlation has no leakage.
+        let (from, to) = (5.0, 5.0 + 10.0 * std::f64::consts::TAU / w);
+        for k in 0..=(to / h) as usize {
             let t = k as f64 * h;
             let (_, v, _) = e.update((w * t).sin(), 0.0);
-            if t > 2.0 {
-                worst = worst.max((v - w * (w * t).cos()).abs() / w);
+            if t >= from {
+                in_phase += v * (w * t).cos();
+                quadrature += v * (w * t).sin();
             }
         }
-        assert!(worst < 1e-4, "{worst}");
+        let lag = quadrature.atan2(in_phase);
+        assert!(lag.abs() < 1e-3, "phase {lag} rad");
     }
 
     #[test]

@@ -142,7 +142,8 @@ impl Staged {
                 handover_state: None,
                 handover_rad: swing.map_or(f64::NAN, |s| s.handover_rad),
                 swings: 0,
-                peak_energy: f64::NEG_INFINITY,
+                // Hanging at rest is the least energy there is (finite, so reports serialize).
+                peak_energy: swing.map_or(0.0, |s| -2.0 * s.gravity),
                 stage2_peak_demand: 0.0,
                 stage2_saturated_samples: 0,
                 authority_rad_s2: authority,

@@ -89,3 +89,25 @@ pub fn venv_python() -> PathBuf {
     );
     python
 }
+
+/// The text of a built-in scenario, for tests that run an edited copy.
+pub fn builtin_text(name: &str) -> String {
+    hil_common::scenario::BUILTINS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .unwrap_or_else(|| panic!("no built-in scenario {name}"))
+        .1
+        .to_owned()
+}
+
+/// `hil run SCENARIO --lockstep --json --out OUT`.
+pub fn run_lockstep(scenario: &str, out: &std::path::Path) -> std::process::Output {
+    run_hil(&[
+        "run",
+        scenario,
+        "--lockstep",
+        "--json",
+        "--out",
+        out.to_str().expect("UTF-8 path"),
+    ])
+}

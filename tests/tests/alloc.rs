@@ -96,3 +96,31 @@ fn closed_loop_allocates_only_its_delay_line_once() {
     );
     assert!(totals[0] <= 1, "{totals:?}");
 }
+
+#[test]
+fn rig_loop_with_sensor_estimator_and_swing_up_allocates_nothing_per_sample() {
+    // Encoder noise, the estimator, stage 1 and the hand-over to stage 2 all run per sample.
+    let bench = Bench::load("rig").unwrap();
+    let mut totals = Vec::new();
+    for duration in [4.0, 12.0] {
+        let options = LoopOptions {
+            duration_s: duration,
+            ..LoopOptions::from_bench(&bench, 0.0)
+        };
+        let mut controller = bench.controller();
+        totals.push(count(|| {
+            run_loop(bench.plant.as_ref(), controller.as_mut(), &options, |_| {
+                true
+            });
+        }));
+        assert!(
+            controller.stages().unwrap().handover_s.is_some(),
+            "the run reached stage 2"
+        );
+    }
+    assert_eq!(
+        totals[0], totals[1],
+        "allocations grow with the number of samples: {totals:?}"
+    );
+    assert!(totals[0] <= 1, "{totals:?}");
+}

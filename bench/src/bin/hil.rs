@@ -123,6 +123,15 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Identify the initial FNN model as the scenario says (the rig's step experiment or a sine
+    /// excitation) and print each rule's least-squares fit and residuals beside Table 3-2.
+    #[command(after_help = EXIT_CODES)]
+    Identify {
+        #[arg(default_value = "rig")]
+        scenario: String,
+        #[arg(long)]
+        json: bool,
+    },
     /// FMU tools.
     Fmu {
         #[command(subcommand)]
@@ -255,6 +264,7 @@ fn main() -> ExitCode {
                 }
             }
         }
+        Command::Identify { scenario, json } => identify(&scenario, json),
         Command::Check {
             report,
             max_fraction,
@@ -311,7 +321,7 @@ fn main() -> ExitCode {
             } else {
                 print_summary(&summary);
             }
-            if summary.diverged {
+            if summary.diverged || summary.failure.is_some() {
                 ExitCode::from(1)
             } else {
                 ExitCode::SUCCESS
@@ -350,7 +360,13 @@ fn print_summary(s: &offline::Summary) {
     );
     println!(
         "  outcome: {}",
-        if s.diverged { "DIVERGED" } else { "completed" }
+        if s.diverged {
+            "DIVERGED"
+        } else if s.failure.is_some() {
+            "ended early"
+        } else {
+            "completed"
+        }
     );
     for (i, name) in s.state_names.iter().enumerate() {
         println!(
@@ -369,6 +385,9 @@ fn print_summary(s: &offline::Summary) {
         s.trainings, s.placements, s.placement_failures, s.held_commands
     );
     println!("  final K = {:?}", s.final_gain);
+    if let Some(st) = &s.stages {
+        hil::swing_up::print_timeline(st);
+    }
     for f in &s.files {
         println!("  wrote {f}");
     }
@@ -426,6 +445,29 @@ fn print_budget(b: &Budget) {
         b.horizon_s,
         b.window_s
     );
+}
+
+fn identify(scenario: &str, json: bool) -> ExitCode {
+    let bench = match Bench::load(scenario) {
+        Ok(b) => b,
+        Err(e) => return bad_input(e),
+    };
+    let Some(identification) = offline::identification(&bench) else {
+        return bad_input(format!(
+            "scenario {} takes W(0) from a table: nothing to identify (use controller.initial.steps \
+             or controller.initial.least-squares)",
+            bench.scenario.name
+        ));
+    };
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&identification).expect("identification serializes")
+        );
+    } else {
+        offline::print_identification(&bench.scenario.name, &identification);
+    }
+    ExitCode::SUCCESS
 }
 
 fn run_exit_code(report: &live::Report) -> u8 {

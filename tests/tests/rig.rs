@@ -1,0 +1,161 @@
+//! The rig experiment offline (thesis 3.4, SPEC 1.1 and 3): identification from step commands,
+//! swing-up from hanging and the FNN catching the pendulum near upright.
+
+use hil::offline::{self, Summary};
+use hil::setup::InitialSource;
+use hil::simulate::LoopOptions;
+use hil::Bench;
+use hil_common::scenario::{PlantSpec, Scenario};
+use hil_tests::{builtin_text, scratch_dir};
+
+fn rig_with(edits: &[(&str, &str)]) -> Bench {
+    let mut source = builtin_text("rig");
+    for (from, to) in edits {
+        assert!(source.contains(from), "{from}");
+        source = source.replacen(from, to, 1);
+    }
+    let scenario = Scenario::parse(&source, "rig (edited)").unwrap_or_else(|e| panic!("{e}"));
+    Bench::new(scenario).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn simulate(bench: &Bench, label: &str) -> Summary {
+    let options = LoopOptions::from_bench(bench, 0.0);
+    offline::simulate(bench, &options, &scratch_dir(label))
+        .unwrap()
+        .0
+}
+
+#[test]
+fn steps_recover_kv_within_10_percent_and_a_within_15_percent_near_upright() {
+    let bench = Bench::load("rig").unwrap();
+    let PlantSpec::Pendulum(plant) = &bench.scenario.plant else {
+        panic!("rig is a native pendulum");
+    };
+    let (a, k_v) = (plant.a.unwrap(), plant.b.unwrap());
+    let InitialSource::Steps(fit) = &bench.initial else {
+        panic!("rig identifies W(0) from steps");
+    };
+    // Table 3-2 structure: 4 rules at [±2, ±0.2], θ̇ varying slowest.
+    let grid = controller::FuzzyGrid::new(bench.config.operating_points.clone()).unwrap();
+    let points: Vec<Vec<f64>> = (0..grid.rules()).map(|i| grid.operating_point(i)).collect();
+    let table_points: Vec<Vec<f64>> = hil::identify::TABLE_3_2
+        .iter()
+        .map(|(p, _)| p.to_vec())
+        .collect();
+    assert_eq!(points, table_points);
+    // Thesis 3.4: ±10 V at 10°, 15° and 20°, on both sides.
+    assert_eq!(fit.records.len(), 3 * 2 * 2);
+    for (i, rule) in fit.fits.iter().enumerate() {
+        let (a_fit, k_fit) = (rule.w[1][0], rule.w[2][0]);
+        assert!(
+            (k_fit / k_v - 1.0).abs() < 0.10,
+            "rule {}: k_v {k_fit} vs {k_v}",
+            i + 1
+        );
+        assert!(
+            (a_fit / a - 1.0).abs() < 0.15,
+            "rule {}: a {a_fit} vs {a}",
+            i + 1
+        );
+        assert_eq!(rule.w[0][1], 1.0, "kinematic row d/dt θ = θ̇ is fixed");
+        assert!(
+            rule.residual_rms[0].is_finite() && rule.residual_rms[0] > 0.0,
+            "noisy data leave a residual"
+        );
+    }
+    // The swing-up and the estimator use the identified figures, not the plant's.
+    let sw = bench.config.swing_up.unwrap();
+    assert_eq!(sw.gravity, fit.gravity);
+    assert_ne!(sw.gravity, a);
+}
+
+#[test]
+fn the_same_seed_identifies_the_same_model_and_another_seed_another() {
+    let first = Bench::load("rig").unwrap().config.initial_w;
+    let again = Bench::load("rig").unwrap().config.initial_w;
+    let other = rig_with(&[("seed = 1", "seed = 2")]).config.initial_w;
+    assert_eq!(first, again);
+    assert_ne!(first, other);
+}
+
+#[test]
+fn too_little_step_data_is_a_clear_error_not_a_bad_model() {
+    let source = builtin_text("rig").replace("window_s = 0.3", "window_s = 0.005");
+    let scenario = Scenario::parse(&source, "short-steps.toml").unwrap();
+    let err = Bench::new(scenario)
+        .err()
+        .expect("setup must fail")
+        .to_string();
+    assert!(
+        err.contains("short-steps.toml") && err.contains("not enough excitation"),
+        "{err}"
+    );
+}
+
+fn assert_two_stage(summary: &Summary, window_deg: f64) {
+    let s = summary
+        .stages
+        .as_ref()
+        .expect("a two-stage run has a timeline");
+    let handover = summary.handover_s.expect("stage 2 took over");
+    assert_eq!(s.handover_s, Some(handover));
+    assert!(handover <= 20.0, "hand-over at {handover} s");
+    assert!(
+        s.swings >= 3,
+        "several swings from hanging, got {} half-swings",
+        s.swings
+    );
+    assert!(s.handover_angle_deg.unwrap().abs() < window_deg);
+    assert!(
+        s.hold_window_s[1] - s.hold_window_s[0] >= 10.0 - 1e-9,
+        "{:?}",
+        s.hold_window_s
+    );
+    assert!(
+        s.hold_max_abs_deg < 2.0 && s.held,
+        "max |θ| {}° over {:?}",
+        s.hold_max_abs_deg,
+        s.hold_window_s
+    );
+    assert!(s.settle_s.unwrap() > handover && s.fell_at_s.is_none());
+    assert!(summary.failure.is_none() && !summary.diverged);
+}
+
+#[test]
+fn swing_up_from_hanging_hands_over_at_10_degrees_and_the_fnn_holds() {
+    let bench = Bench::load("rig").unwrap();
+    assert_eq!(bench.scenario.run.initial_state[1], std::f64::consts::PI);
+    let summary = simulate(&bench, "rig10");
+    assert_two_stage(&summary, 10.0);
+    assert_eq!(summary.stages.unwrap().handover_window_deg, 10.0);
+}
+
+#[test]
+fn hand_over_at_15_degrees_also_holds_as_in_fig_3_24() {
+    let bench = rig_with(&[("handover_deg = 10.0", "handover_deg = 15.0")]);
+    let summary = simulate(&bench, "rig15");
+    assert_two_stage(&summary, 15.0);
+    let s = summary.stages.unwrap();
+    assert!(
+        s.handover_angle_deg.unwrap().abs() > 10.0,
+        "caught between 10° and 15°"
+    );
+}
+
+#[test]
+fn a_swing_up_too_weak_to_reach_the_window_fails_with_that_reason() {
+    let bench = rig_with(&[("v_max = 3.0     # volts", "v_max = 1.0     # volts")]);
+    let summary = simulate(&bench, "rig-weak");
+    let s = summary.stages.as_ref().unwrap();
+    assert_eq!(s.stage, controller::swing_up::Stage::Failed);
+    let failure = summary.failure.as_deref().expect("a failure reason");
+    assert!(
+        failure.contains("swing-up did not reach |θ| < 10.0° within 20 s")
+            && failure.contains("authority"),
+        "{failure}"
+    );
+    // The run ends at the stage-1 limit, not at the scenario's 30 s.
+    let last_t = summary.samples as f64 * summary.period_s;
+    assert!((19.9..20.1).contains(&last_t), "ended at {last_t} s");
+    assert!(!s.held && summary.handover_s.is_none());
+}
