@@ -14,7 +14,7 @@ use std::process::Command;
 use std::time::Instant;
 
 use plant_sim::fmu::{FmuPlant, Mapping};
-use plant_sim::{Native, Pendulum, Stepper};
+use plant_sim::{Native, Pendulum, Plant, Stepper};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -63,7 +63,11 @@ fn main() {
         (0..3)
             .map(|_| {
                 steps_per_second(
-                    &mut Native::new(Box::new(Pendulum::thesis()), 1, &[0.0, 0.0]),
+                    &mut Native::new(
+                        Box::new(Pendulum::thesis()) as Box<dyn Plant>,
+                        1,
+                        &[0.0, 0.0],
+                    ),
                     steps,
                 )
             })

@@ -26,12 +26,7 @@ pub fn library_path() -> PathBuf {
 
 /// `<target>/fmu`, beside the profile folders.
 pub fn default_dir() -> PathBuf {
-    let exe = std::env::current_exe().unwrap_or_default();
-    exe.parent()
-        .and_then(Path::parent)
-        .map(Path::to_path_buf)
-        .unwrap_or_default()
-        .join("fmu")
+    plant_sim::fmu::default_fmu_dir()
 }
 
 /// FMI version of a packed FMU.

@@ -5,14 +5,17 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use crate::plot::{self, Panel};
-use crate::simulate::{record, LoopOptions, Trajectory};
+use crate::simulate::{record, record_on, LoopOptions, Trajectory};
 use crate::swing_up::StageTimeline;
 use crate::Bench;
+use hil_common::scenario::PlantSpec;
 
 /// What a run achieved, as `summary.json` and `--json` give it.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
     pub scenario: String,
+    /// What ran: the native model, or the FMU (loaded in-process) of an FMU scenario.
+    pub plant: String,
     pub delay_s: f64,
     pub period_s: f64,
     pub duration_s: f64,
@@ -208,6 +211,7 @@ pub fn summarize(bench: &Bench, options: &LoopOptions, traj: &Trajectory) -> Sum
         .collect();
     Summary {
         scenario: bench.scenario.name.clone(),
+        plant: String::new(),
         delay_s: options.delay_s,
         period_s: options.period_s,
         duration_s: options.duration_s,
@@ -238,6 +242,8 @@ pub fn summarize(bench: &Bench, options: &LoopOptions, traj: &Trajectory) -> Sum
 /// Why the outputs could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
+    #[error("the plant failed: {0}")]
+    Plant(String),
     #[error("cannot write {path}: {source}")]
     Io {
         path: String,
@@ -260,8 +266,22 @@ pub fn simulate(
     out: &Path,
 ) -> Result<(Summary, Vec<String>), OutputError> {
     std::fs::create_dir_all(out).map_err(io_error(out))?;
-    let (traj, outcome, controller) = record(bench, options);
+    // An FMU scenario runs its FMU, loaded in this process through the FMI ABI.
+    let (traj, outcome, controller, plant) = match &bench.scenario.plant {
+        PlantSpec::Fmu(_) => {
+            let mut fmu = plant_sim::spec::stepper(&bench.scenario, &options.initial_state)
+                .map_err(|e| OutputError::Plant(e.to_string()))?;
+            let (traj, outcome, controller) = record_on(bench, fmu.as_mut(), options)
+                .map_err(|e| OutputError::Plant(e.to_string()))?;
+            (traj, outcome, controller, fmu.describe())
+        }
+        _ => {
+            let (traj, outcome, controller) = record(bench, options);
+            (traj, outcome, controller, "native model".to_owned())
+        }
+    };
     let mut summary = summarize(bench, options, &traj);
+    summary.plant = plant;
     let stats = controller.stats();
     summary.diverged = outcome.diverged;
     summary.trainings = stats.trainings;

@@ -5,7 +5,7 @@ use controller::adapt::Observation;
 use controller::swing_up::SwingUpFailure;
 use controller::LoopController;
 use hil_common::scenario::SensorSpec;
-use plant_sim::{DelayLine, Plant, Rk4, Sensor, MAX_STATES};
+use plant_sim::{DelayLine, Native, Plant, Sensor, StepError, Stepper, MAX_STATES};
 
 use crate::Bench;
 
@@ -70,19 +70,31 @@ pub struct LoopOutcome {
 /// Runs the closed loop, calling `observe` at every sample. The loop itself allocates only the
 /// delay line, once, before the first sample.
 pub fn run_loop(
-    plant: &dyn Plant,
+    plant: &(dyn Plant + 'static),
+    controller: &mut dyn LoopController,
+    options: &LoopOptions,
+    observe: impl FnMut(&Sample<'_>) -> bool,
+) -> LoopOutcome {
+    let mut native = Native::new(plant, options.substeps, &options.initial_state);
+    run_stepper_loop(&mut native, controller, options, observe)
+        .expect("a native plant does not fail a step")
+}
+
+/// The same loop over any [`Stepper`] (an FMU loaded in this process, for `hil simulate` of an
+/// FMU scenario), already in `options.initial_state`. A command acts from its sample on, as in a
+/// lock-step HIL run.
+pub fn run_stepper_loop(
+    plant: &mut dyn Stepper,
     controller: &mut dyn LoopController,
     options: &LoopOptions,
     mut observe: impl FnMut(&Sample<'_>) -> bool,
-) -> LoopOutcome {
+) -> Result<LoopOutcome, StepError> {
     let n = plant.states();
     let h = options.period_s;
     let steps = (options.duration_s / h).round() as u64;
     let mut x = [0.0; MAX_STATES];
-    x[..n].copy_from_slice(&options.initial_state);
     let mut xdot = [0.0; MAX_STATES];
     let (mut x_ref, mut xdot_ref) = ([0.0; MAX_STATES], [0.0; MAX_STATES]);
-    let mut rk = Rk4::new(options.substeps);
     let mut delay_line = DelayLine::new(options.delay_s, h, 0.0);
     let mut held_commands = 0;
     let mut last_good = 0.0;
@@ -94,7 +106,17 @@ pub fn run_loop(
     while k <= steps {
         let t = k as f64 * h;
         let applied = delay_line.applied();
-        plant.derivatives(t, &x[..n], &[applied], &mut xdot[..n]);
+        plant.read_state(&mut x[..n])?;
+        if k > 0
+            && x[..n]
+                .iter()
+                .any(|v| !v.is_finite() || v.abs() > options.divergence_bound)
+        {
+            diverged = true;
+            k -= 1;
+            break;
+        }
+        plant.read_derivatives(t, applied, &mut xdot[..n])?;
         if let Some(r) = &options.reference {
             r.at(t, &mut x_ref[..n], &mut xdot_ref[..n]);
         }
@@ -139,23 +161,16 @@ pub fn run_loop(
             break;
         }
         delay_line.push(t + options.delay_s, command);
-        delay_line.advance(plant, &mut rk, &mut x[..n], t, (k + 1) as f64 * h);
+        delay_line.advance_with(t, (k + 1) as f64 * h, |from, dt, u| plant.step(from, dt, u))?;
         k += 1;
-        if x[..n]
-            .iter()
-            .any(|v| !v.is_finite() || v.abs() > options.divergence_bound)
-        {
-            diverged = true;
-            break;
-        }
     }
-    LoopOutcome {
+    Ok(LoopOutcome {
         samples: k + 1,
         diverged,
         held_commands,
         final_time: k as f64 * h,
         aborted,
-    }
+    })
 }
 
 /// A recorded run: one row per sample.
@@ -212,13 +227,28 @@ impl Trajectory {
     }
 }
 
-/// Runs the scenario's loop and records time, states, reference, u, applied u, μ_i, K and ‖ε‖.
+/// Runs the scenario's loop on its native (design) plant and records time, states, reference,
+/// u, applied u, μ_i, K and ‖ε‖.
 pub fn record(
     bench: &Bench,
     options: &LoopOptions,
 ) -> (Trajectory, LoopOutcome, Box<dyn LoopController>) {
+    let mut native = Native::new(
+        bench.plant.as_ref(),
+        options.substeps,
+        &options.initial_state,
+    );
+    record_on(bench, &mut native, options).expect("a native plant does not fail a step")
+}
+
+/// [`record`] on the given plant (an FMU scenario's FMU for `hil simulate`).
+pub fn record_on(
+    bench: &Bench,
+    plant: &mut dyn Stepper,
+    options: &LoopOptions,
+) -> Result<(Trajectory, LoopOutcome, Box<dyn LoopController>), StepError> {
     let mut controller = bench.controller();
-    let names = bench.plant.state_names();
+    let names = bench.state_names();
     let mut columns = vec!["t".to_owned()];
     columns.extend(names.iter().map(|s| s.to_string()));
     if options.reference.is_some() {
@@ -240,7 +270,7 @@ pub fn record(
     let rows = (options.duration_s / options.period_s).round() as usize + 1;
     let mut values = Vec::with_capacity(rows * columns.len());
     let tracking = options.reference.is_some();
-    let outcome = run_loop(bench.plant.as_ref(), controller.as_mut(), options, |s| {
+    let outcome = run_stepper_loop(plant, controller.as_mut(), options, |s| {
         values.push(s.t);
         values.extend_from_slice(s.x);
         if tracking {
@@ -267,6 +297,6 @@ pub fn record(
             });
         }
         true
-    });
-    (Trajectory { columns, values }, outcome, controller)
+    })?;
+    Ok((Trajectory { columns, values }, outcome, controller))
 }

@@ -531,11 +531,19 @@ impl Stepper for FmuPlant {
     }
 }
 
-/// Where `hil fmu build` packs FMUs: `<target>/fmu`, beside the running binary's profile folder.
+/// Where `hil fmu build` packs FMUs: `<target>/fmu`, beside the running binary's profile folder
+/// (`$HIL_FMU_DIR` overrides).
 pub fn default_fmu_dir() -> PathBuf {
+    if let Some(dir) = std::env::var_os("HIL_FMU_DIR") {
+        return PathBuf::from(dir);
+    }
     let exe = std::env::current_exe().unwrap_or_default();
-    exe.parent()
-        .and_then(Path::parent)
+    let mut dir = exe.parent().map(Path::to_path_buf).unwrap_or_default();
+    // Test executables live one level deeper, in target/<profile>/deps.
+    if dir.file_name().is_some_and(|n| n == "deps") {
+        dir.pop();
+    }
+    dir.parent()
         .map(Path::to_path_buf)
         .unwrap_or_default()
         .join("fmu")

@@ -1,5 +1,7 @@
 //! A plant the HIL loop can step: a native model under RK4, or an FMU.
 
+use std::ops::Deref;
+
 use crate::{Plant, Rk4, MAX_STATES};
 
 /// Why a plant could not advance or be read.
@@ -39,15 +41,15 @@ pub trait Stepper {
     }
 }
 
-/// A native [`Plant`] integrated by [`Rk4`].
-pub struct Native {
-    plant: Box<dyn Plant>,
+/// A native [`Plant`] integrated by [`Rk4`], owning the plant (`Box`) or borrowing it (`&dyn`).
+pub struct Native<P: Deref<Target = dyn Plant> = Box<dyn Plant>> {
+    plant: P,
     rk: Rk4,
     x: [f64; MAX_STATES],
 }
 
-impl Native {
-    pub fn new(plant: Box<dyn Plant>, substeps: u32, initial_state: &[f64]) -> Self {
+impl<P: Deref<Target = dyn Plant>> Native<P> {
+    pub fn new(plant: P, substeps: u32, initial_state: &[f64]) -> Self {
         let mut x = [0.0; MAX_STATES];
         x[..initial_state.len()].copy_from_slice(initial_state);
         Self {
@@ -58,7 +60,7 @@ impl Native {
     }
 }
 
-impl Stepper for Native {
+impl<P: Deref<Target = dyn Plant>> Stepper for Native<P> {
     fn states(&self) -> usize {
         self.plant.states()
     }
@@ -86,8 +88,7 @@ impl Stepper for Native {
 
     fn step(&mut self, t: f64, dt: f64, u: f64) -> Result<(), StepError> {
         let n = self.plant.states();
-        self.rk
-            .advance(self.plant.as_ref(), t, &mut self.x[..n], &[u], dt);
+        self.rk.advance(&*self.plant, t, &mut self.x[..n], &[u], dt);
         Ok(())
     }
 

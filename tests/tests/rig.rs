@@ -131,6 +131,19 @@ fn swing_up_from_hanging_hands_over_at_10_degrees_and_the_fnn_holds() {
 }
 
 #[test]
+fn offline_on_the_fmu_the_rig_run_is_the_native_one() {
+    // `hil simulate rig-fmu` loads the FMU in-process through the FMI ABI.
+    let fmu = simulate(&Bench::load("rig-fmu").unwrap(), "rig-fmu");
+    assert!(fmu.plant.contains("FMI 2.0"), "{}", fmu.plant);
+    assert_two_stage(&fmu, 10.0);
+    let native = simulate(&Bench::load("rig").unwrap(), "rig-native");
+    assert_eq!(fmu.handover_s, native.handover_s);
+    for (a, b) in fmu.final_state.iter().zip(&native.final_state) {
+        assert!((a - b).abs() < 1e-9, "{a} vs {b}");
+    }
+}
+
+#[test]
 fn hand_over_at_15_degrees_also_holds_as_in_fig_3_24() {
     let bench = rig_with(&[("handover_deg = 10.0", "handover_deg = 15.0")]);
     let summary = simulate(&bench, "rig15");

@@ -164,6 +164,11 @@ fn bad_input(message: impl std::fmt::Display) -> ExitCode {
 }
 
 fn main() -> ExitCode {
+    // `hil ... | head` ends quietly, as Unix tools do, instead of panicking on a closed stdout.
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     signals::install();
     hil_common::link::init_logging();
     let cli = Cli::parse();
@@ -305,6 +310,7 @@ fn main() -> ExitCode {
             });
             let (summary, warnings) = match offline::simulate(&bench, &options, &out) {
                 Ok(r) => r,
+                Err(e @ offline::OutputError::Plant(_)) => return bad_input(e),
                 Err(e) => {
                     eprintln!("error: {e}");
                     return ExitCode::from(3);
@@ -355,8 +361,8 @@ fn main() -> ExitCode {
 
 fn print_summary(s: &offline::Summary) {
     println!(
-        "scenario {}  delay {:.4} s  period {} s  {} samples",
-        s.scenario, s.delay_s, s.period_s, s.samples
+        "scenario {}  delay {:.4} s  period {} s  {} samples  plant: {}",
+        s.scenario, s.delay_s, s.period_s, s.samples, s.plant
     );
     println!(
         "  outcome: {}",
