@@ -5,6 +5,10 @@
 //! with `Instant`, and report percentiles. The baseline, measured in the same run on the same
 //! samples, is the inference alone (firing strengths and A_f, B_f); the ratio shows what training
 //! and placement add. Targets: median ≤ 0.5 µs, p99.9 ≤ 2 µs.
+//!
+//! The rig's controller (scenario `rig`: encoder estimator, swing-up, then the FNN) is timed the
+//! same way on its own recorded 30 s run, replayed through the same seeded sensor, and reported as
+//! a ratio to the pendulum's full step.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -90,4 +94,46 @@ fn main() {
         "ratio full / inference at p50: {:.2}x",
         full as f64 / base.max(1) as f64
     );
+    let rig = rig_steps();
+    let rig_p50 = report("rig: estimator + stages + FNN", rig);
+    println!(
+        "ratio rig / pendulum full step at p50: {:.2}x",
+        rig_p50 as f64 / full.max(1) as f64
+    );
+}
+
+/// Step times of the rig's two-stage controller over its recorded run.
+fn rig_steps() -> Vec<u64> {
+    let bench = Bench::load("rig").expect("rig scenario");
+    let options = LoopOptions::from_bench(&bench, 0.0);
+    let (traj, _, _) = record(&bench, &options);
+    let theta: Vec<f64> = traj.column("theta").unwrap().collect();
+    let applied: Vec<f64> = traj.column("u_applied").unwrap().collect();
+    let zeros = [0.0; 2];
+    let dt = options.period_s;
+    let mut steps = Vec::with_capacity(theta.len() * 3);
+    for _ in 0..3 {
+        let mut sensor = plant_sim::Sensor::new(bench.scenario.sensor.as_ref().unwrap());
+        let mut controller = bench.controller();
+        for (k, (th, u)) in theta.iter().zip(&applied).enumerate() {
+            let x = [f64::NAN, sensor.read(*th)];
+            let obs = Observation {
+                t: k as f64 * dt,
+                x: &x,
+                xdot: &[f64::NAN; 2],
+                u_applied: *u,
+                x_ref: &zeros,
+                xdot_ref: &zeros,
+            };
+            let start = Instant::now();
+            let command = controller.step(black_box(&obs));
+            black_box(command.ok());
+            steps.push(start.elapsed().as_nanos() as u64);
+        }
+        assert!(
+            controller.stages().unwrap().handover_s.is_some(),
+            "the replay reaches stage 2"
+        );
+    }
+    steps
 }
