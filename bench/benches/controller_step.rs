@@ -14,6 +14,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use controller::adapt::{AdaptiveController, Observation};
+use controller::LoopController;
 use hil::simulate::{record, LoopOptions};
 use hil::Bench;
 use nalgebra::SVector;
@@ -54,7 +55,6 @@ fn main() {
             ([v[k], t[k]], xdot, u[k])
         })
         .collect();
-    let zeros = [0.0; 2];
     let rounds = 5;
 
     let mut inference = Vec::with_capacity(samples.len() * rounds);
@@ -73,18 +73,7 @@ fn main() {
     for _ in 0..rounds {
         let mut controller = bench.controller();
         for (x, xdot, u) in &samples {
-            let obs = Observation {
-                t: 0.0,
-                x,
-                xdot,
-                u_applied: *u,
-                x_ref: &zeros,
-                xdot_ref: &zeros,
-            };
-            let start = Instant::now();
-            let command = controller.step(black_box(&obs));
-            black_box(command.ok());
-            steps.push(start.elapsed().as_nanos() as u64);
+            steps.push(timed_step(controller.as_mut(), 0.0, x, xdot, *u));
         }
     }
     println!("controller step, 4-rule pendulum, training + Ackermann every sample");
@@ -102,6 +91,29 @@ fn main() {
     );
 }
 
+/// One controller step on a regulation sample, timed in ns.
+fn timed_step(
+    controller: &mut dyn LoopController,
+    t: f64,
+    x: &[f64],
+    xdot: &[f64],
+    u_applied: f64,
+) -> u64 {
+    let zeros = [0.0; 2];
+    let obs = Observation {
+        t,
+        x,
+        xdot,
+        u_applied,
+        x_ref: &zeros,
+        xdot_ref: &zeros,
+    };
+    let start = Instant::now();
+    let command = controller.step(black_box(&obs));
+    black_box(command.ok());
+    start.elapsed().as_nanos() as u64
+}
+
 /// Step times of the rig's two-stage controller over its recorded run.
 fn rig_steps() -> Vec<u64> {
     let bench = Bench::load("rig").expect("rig scenario");
@@ -109,7 +121,6 @@ fn rig_steps() -> Vec<u64> {
     let (traj, _, _) = record(&bench, &options);
     let theta: Vec<f64> = traj.column("theta").unwrap().collect();
     let applied: Vec<f64> = traj.column("u_applied").unwrap().collect();
-    let zeros = [0.0; 2];
     let dt = options.period_s;
     let mut steps = Vec::with_capacity(theta.len() * 3);
     for _ in 0..3 {
@@ -117,18 +128,13 @@ fn rig_steps() -> Vec<u64> {
         let mut controller = bench.controller();
         for (k, (th, u)) in theta.iter().zip(&applied).enumerate() {
             let x = [f64::NAN, sensor.read(*th)];
-            let obs = Observation {
-                t: k as f64 * dt,
-                x: &x,
-                xdot: &[f64::NAN; 2],
-                u_applied: *u,
-                x_ref: &zeros,
-                xdot_ref: &zeros,
-            };
-            let start = Instant::now();
-            let command = controller.step(black_box(&obs));
-            black_box(command.ok());
-            steps.push(start.elapsed().as_nanos() as u64);
+            steps.push(timed_step(
+                controller.as_mut(),
+                k as f64 * dt,
+                &x,
+                &[f64::NAN; 2],
+                *u,
+            ));
         }
         assert!(
             controller.stages().unwrap().handover_s.is_some(),
