@@ -172,3 +172,23 @@ fn a_swing_up_too_weak_to_reach_the_window_fails_with_that_reason() {
     assert!((19.9..20.1).contains(&last_t), "ended at {last_t} s");
     assert!(!s.held && summary.handover_s.is_none());
 }
+
+#[test]
+fn hil_identify_prints_the_fit_beside_table_3_2() {
+    let text = hil_tests::run_hil(&["identify", "rig"]);
+    assert_eq!(text.status.code(), Some(0));
+    let out = String::from_utf8_lossy(&text.stdout);
+    assert_eq!(out.matches("Table 3-2").count(), 4, "{out}");
+    assert_eq!(out.matches("residual").count(), 5, "{out}");
+    let json = hil_tests::ok_json(&hil_tests::run_hil(&["identify", "rig", "--json"]));
+    let rules = json["rules"].as_array().unwrap();
+    assert_eq!(rules.len(), 4);
+    for rule in rules {
+        assert_eq!(rule["thesis_w"].as_array().unwrap().len(), 3);
+        assert!(rule["residual_rms"][0].as_f64().unwrap() > 0.0);
+    }
+    assert_eq!(json["steps"].as_array().unwrap().len(), 12);
+    let table = hil_tests::run_hil(&["identify", "pendulum"]);
+    assert_eq!(table.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&table.stderr).contains("nothing to identify"));
+}
