@@ -311,6 +311,9 @@ pub struct Budget {
     /// Whether the simulated maximum lies in the thesis's [stable, unstable) bracket.
     pub within_thesis_bracket: Option<bool>,
     pub evaluations: Vec<Verdict>,
+    /// Two-stage scenarios (`hil margin`, `hil sweep-delay`): the large-signal search.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub two_stage: Option<crate::swing_up::CatchSearch>,
 }
 
 /// The window of the envelope: two periods of the design loop's crossover oscillation.
@@ -403,5 +406,6 @@ pub fn budget(bench: &Bench) -> Result<Budget, BudgetError> {
         thesis_unstable_s: m.thesis_unstable_s,
         within_thesis_bracket: within,
         evaluations,
+        two_stage: None,
     })
 }

@@ -51,6 +51,8 @@ pub struct SweepReport {
     pub analytic_delay_margin_s: Option<f64>,
     /// The analytic margin of the controller's initial (identified) model, W(0) at x = 0.
     pub identified_delay_margin_s: Option<f64>,
+    /// Two-stage scenarios: the whole experiment's (swing-up, catch, hold) largest delay, offline.
+    pub two_stage_max_delay_s: Option<f64>,
     /// The thesis's own figures for the rig experiment (Fig. 3-26 to 3-28, Ch. 4), beside ours.
     pub thesis: Option<ThesisDelays>,
     /// Thesis Ch. 4: simulated maximum − live maximum.
@@ -235,6 +237,12 @@ pub fn sweep(bench: &Bench, options: &SweepOptions) -> Result<SweepReport, RunEr
             .then_some(budget.identified_delay_margin_s)
             .flatten(),
         thesis: bench.scenario.swing_up.is_some().then_some(THESIS_RIG),
+        two_stage_max_delay_s: crate::swing_up::catch_search(
+            bench,
+            crate::swing_up::CATCH_STEP_S,
+            budget.simulated_first_unstable_s,
+        )
+        .map(|c| c.max_delay_s),
         indirect_computational_delay_s: sim - lo,
         measured_latency_p50_s: median(probes.iter().map(|p| p.latency_p50_s).collect()),
         measured_latency_p999_s: median(probes.iter().map(|p| p.latency_p999_s).collect()),
@@ -265,6 +273,14 @@ pub fn print(r: &SweepReport) {
     );
     if let Some(dm) = r.analytic_delay_margin_s {
         println!("  {:<44} {:>10.6} s", "analytic delay margin", dm);
+    }
+    if let Some(d) = r.two_stage_max_delay_s {
+        println!(
+            "  {:<44} {:>10.6} s (offline scan, step {} s)",
+            "two-stage run (swing-up, catch, hold)",
+            d,
+            crate::swing_up::CATCH_STEP_S
+        );
     }
     if let Some(dm) = r.identified_delay_margin_s {
         println!(

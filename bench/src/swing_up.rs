@@ -169,3 +169,95 @@ pub fn print_timeline(s: &StageTimeline) {
         println!("    FAILED: {f}");
     }
 }
+
+/// The largest delay the whole two-stage experiment survives (swing-up from hanging, catch,
+/// hold), offline with the scenario's sensor noise: the large-signal counterpart of the
+/// small-signal delay search, and the closer analogue of the thesis's Fig. 3-26 to 3-28. The
+/// catch is not monotone in the delay near its edge, so this is a scan on a grid, not a bisection.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CatchSearch {
+    /// Every grid delay up to this one held; the next grid delay did not.
+    pub max_delay_s: f64,
+    pub first_failing_s: Option<f64>,
+    pub step_s: f64,
+    /// Grid delays above the first failure that held again (the edge is ragged).
+    pub held_above_first_failure_s: Vec<f64>,
+    pub criterion: String,
+    pub evaluations: Vec<CatchRun>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CatchRun {
+    pub delay_s: f64,
+    pub held: bool,
+    pub handover_s: Option<f64>,
+    pub fell_at_s: Option<f64>,
+    pub hold_max_abs_deg: f64,
+}
+
+/// Grid step of the two-stage delay scan.
+pub const CATCH_STEP_S: f64 = 5e-4;
+
+/// One offline two-stage run at `delay_s`.
+pub fn catch_run(bench: &crate::Bench, delay_s: f64) -> Option<CatchRun> {
+    let sw = bench.config.swing_up?;
+    let options = crate::LoopOptions::from_bench(bench, delay_s);
+    let (traj, _, controller) = crate::simulate::record(bench, &options);
+    let t: Vec<f64> = traj.column("t")?.collect();
+    let theta: Vec<f64> = traj.column(&bench.state_names()[sw.angle])?.collect();
+    let s = timeline(&t, &theta, &controller.stages()?, sw.time_limit_s);
+    Some(CatchRun {
+        delay_s,
+        held: s.held,
+        handover_s: s.handover_s,
+        fell_at_s: s.fell_at_s,
+        hold_max_abs_deg: s.hold_max_abs_deg,
+    })
+}
+
+/// Scans delays 0, step, 2·step, … up to `up_to_s` (two threads). `None` for a scenario without
+/// a swing-up.
+pub fn catch_search(bench: &crate::Bench, step_s: f64, up_to_s: f64) -> Option<CatchSearch> {
+    bench.config.swing_up?;
+    let count = (up_to_s / step_s).floor() as usize + 1;
+    let delays: Vec<f64> = (0..count).map(|i| i as f64 * step_s).collect();
+    let (even, odd): (Vec<f64>, Vec<f64>) = (
+        delays.iter().copied().step_by(2).collect(),
+        delays.iter().copied().skip(1).step_by(2).collect(),
+    );
+    let fork = bench.fork();
+    let (mut runs, other) = std::thread::scope(|scope| {
+        let handle = scope.spawn(move || {
+            odd.iter()
+                .filter_map(|&d| catch_run(&fork, d))
+                .collect::<Vec<_>>()
+        });
+        let mine: Vec<CatchRun> = even.iter().filter_map(|&d| catch_run(bench, d)).collect();
+        (mine, handle.join().expect("catch worker panicked"))
+    });
+    runs.extend(other);
+    runs.sort_by(|a, b| a.delay_s.total_cmp(&b.delay_s));
+    let first_failure = runs.iter().position(|r| !r.held);
+    let max_delay_s = match first_failure {
+        // Fails without delay (or nothing ran): there is no delay budget to speak of.
+        Some(0) => return None,
+        Some(i) => runs[i - 1].delay_s,
+        None => runs.last()?.delay_s,
+    };
+    let first_failing_s = first_failure.map(|i| runs[i].delay_s);
+    Some(CatchSearch {
+        max_delay_s,
+        first_failing_s,
+        step_s,
+        held_above_first_failure_s: runs
+            .iter()
+            .filter(|r| r.held && first_failing_s.is_some_and(|f| r.delay_s > f))
+            .map(|r| r.delay_s)
+            .collect(),
+        criterion: format!(
+            "the full two-stage run from the scenario's start (sensor noise on) hands over within the \
+             stage-1 limit and holds |θ| < {HOLD_BAND_DEG}° over its last {HOLD_S} s"
+        ),
+        evaluations: runs,
+    })
+}

@@ -192,3 +192,26 @@ fn hil_identify_prints_the_fit_beside_table_3_2() {
     assert_eq!(table.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&table.stderr).contains("nothing to identify"));
 }
+
+#[test]
+fn the_whole_experiment_tolerates_less_delay_than_balancing_alone() {
+    // hil margin rig: the large-signal scan (swing-up, catch, hold) beside the small-signal search.
+    let b = hil_tests::ok_json(&hil_tests::run_hil(&["margin", "rig", "--json"]));
+    let small_signal = b["simulated_max_delay_s"].as_f64().unwrap();
+    let scan = &b["two_stage"];
+    let catch = scan["max_delay_s"].as_f64().unwrap();
+    let first_failing = scan["first_failing_s"].as_f64().unwrap();
+    assert!(
+        catch > 0.0 && catch < small_signal,
+        "{catch} vs {small_signal}"
+    );
+    assert!((first_failing - catch - scan["step_s"].as_f64().unwrap()).abs() < 1e-12);
+    let runs = scan["evaluations"].as_array().unwrap();
+    assert!(runs
+        .iter()
+        .filter(|r| r["delay_s"].as_f64().unwrap() <= catch)
+        .all(|r| r["held"] == true));
+    // Without a swing-up there is no such scan.
+    let plain = hil_tests::ok_json(&hil_tests::run_hil(&["margin", "pendulum", "--json"]));
+    assert!(plain.get("two_stage").is_none());
+}

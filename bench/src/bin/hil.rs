@@ -339,7 +339,12 @@ fn main() -> ExitCode {
                 Err(e) => return bad_input(e),
             };
             match margin::budget(&bench) {
-                Ok(budget) => {
+                Ok(mut budget) => {
+                    budget.two_stage = hil::swing_up::catch_search(
+                        &bench,
+                        hil::swing_up::CATCH_STEP_S,
+                        budget.simulated_first_unstable_s,
+                    );
                     if json {
                         println!(
                             "{}",
@@ -451,6 +456,23 @@ fn print_budget(b: &Budget) {
         b.horizon_s,
         b.window_s
     );
+    if let Some(c) = &b.two_stage {
+        println!(
+            "  {:<38} {:>12.6}  (first failing {}; scan of {} offline runs of the whole experiment, step {} s)",
+            "two-stage run (swing-up, catch, hold)",
+            c.max_delay_s,
+            fmt_opt(c.first_failing_s, 6),
+            c.evaluations.len(),
+            c.step_s
+        );
+        if !c.held_above_first_failure_s.is_empty() {
+            println!(
+                "  {:<38} {:?}",
+                "  (ragged edge: held again at)", c.held_above_first_failure_s
+            );
+        }
+        println!("  criterion: {}", c.criterion);
+    }
 }
 
 fn identify(scenario: &str, json: bool) -> ExitCode {
