@@ -174,7 +174,8 @@ pub fn summarize(bench: &Bench, options: &LoopOptions, traj: &Trajectory) -> Sum
                 .fold(0.0f64, |m, (x, _)| m.max(x.abs()))
         })
         .collect();
-    let settled_1e3_s = if options.reference.is_none() {
+    // A two-stage run is judged by its stage timeline (its sensor noise keeps |x| near 1e-3).
+    let settled_1e3_s = if options.reference.is_none() && bench.config.swing_up.is_none() {
         let last_out = (0..t.len())
             .rev()
             .find(|&i| states.iter().any(|v| v[i].abs() >= 1e-3));

@@ -189,8 +189,8 @@ impl Staged {
         Ok(())
     }
 
+    /// The stage logic on the state [`Self::observe`] filled in.
     fn typed_step(&mut self, obs: &Observation<'_>) -> Result<f64, StepError> {
-        self.observe(obs)?;
         let n = self.inner.states();
         if let Some(s) = self.swing {
             let (theta, rate) = (self.x[s.angle], self.x[s.rate]);
@@ -258,13 +258,13 @@ impl Staged {
 
 impl LoopController for Staged {
     fn step(&mut self, obs: &Observation<'_>) -> Result<f64, StepError> {
-        let result = self.typed_step(obs);
-        if matches!(result, Err(StepError::NonFiniteInput { .. }))
-            && self.report.stage != Stage::Balance
-        {
+        // Samples this wrapper refuses (before the FNN sees them) are counted here; the FNN
+        // counts its own.
+        if let Err(e) = self.observe(obs) {
             self.rejected += 1;
+            return Err(e);
         }
-        result
+        self.typed_step(obs)
     }
 
     fn states(&self) -> usize {
@@ -319,6 +319,65 @@ impl LoopController for Staged {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_non_finite_reading_is_refused_and_counted_in_either_stage() {
+        use crate::adapt::ControllerConfig;
+        use crate::identify::Kinematic;
+        use crate::place::DesiredPoles;
+        let w = vec![vec![-0.5, 1.0], vec![149.3, 0.0], vec![8.0, 0.0]];
+        let config = ControllerConfig {
+            operating_points: vec![vec![-2.0, 2.0], vec![-0.2, 0.2]],
+            initial_w: vec![w; 4],
+            kinematic: vec![Kinematic { row: 1, state: 0 }],
+            poles: DesiredPoles::real(&[-2.0, -1.5]),
+            train: crate::train::TrainConfig::default(),
+            threshold: 0.2,
+            train_every: 1,
+            adapt: true,
+            train_input: crate::adapt::TrainInput::Applied,
+            law: crate::adapt::ControlLaw::Regulation,
+            u_limit: Some(10.0),
+            estimator: Some(EstimatorConfig {
+                position: 1,
+                velocity: 0,
+                bandwidth_rad_s: 60.0,
+                period_s: 1e-3,
+                model: None,
+            }),
+            swing_up: Some(SwingUpConfig {
+                angle: 1,
+                rate: 0,
+                v_max: 3.0,
+                handover_rad: 0.17,
+                time_limit_s: 20.0,
+                gravity: 149.3,
+                gain: 8.0,
+            }),
+        };
+        let mut c = crate::adapt::build(&config).unwrap();
+        let zeros = [0.0; 2];
+        let step = |c: &mut Box<dyn LoopController>, t: f64, theta: f64| {
+            c.step(&Observation {
+                t,
+                x: &[f64::NAN, theta],
+                xdot: &[f64::NAN; 2],
+                u_applied: 0.0,
+                x_ref: &zeros,
+                xdot_ref: &zeros,
+            })
+        };
+        // Hanging: stage 1 pumps; a NaN reading is refused and counted.
+        assert_eq!(step(&mut c, 0.0, std::f64::consts::PI), Ok(3.0));
+        assert!(step(&mut c, 0.001, f64::NAN).is_err());
+        assert_eq!(c.stats().rejected_samples, 1);
+        // Near upright: stage 2; the same holds there.
+        let mut c = crate::adapt::build(&config).unwrap();
+        assert!(step(&mut c, 0.0, 0.01).is_ok());
+        assert_eq!(c.stages().unwrap().stage, Stage::Balance);
+        assert!(step(&mut c, 0.001, f64::INFINITY).is_err());
+        assert_eq!(c.stats().rejected_samples, 1);
+    }
 
     #[test]
     fn angles_wrap_to_the_half_open_circle() {
