@@ -113,19 +113,26 @@ pub struct BudgetReport {
     pub allowed_delay_s: f64,
     pub crossover_rad_s: Option<f64>,
     pub phase_margin_rad: Option<f64>,
+    /// Two-stage scenarios: the whole experiment's scanned maximum (swing-up, catch, hold). The
+    /// allowed delay is then capped by it + h/2 too, since that is what such a run does.
+    #[serde(default)]
+    pub two_stage_max_delay_s: Option<f64>,
 }
 
 impl BudgetReport {
     pub fn from_budget(b: &Budget) -> Self {
         let simulated_total = b.simulated_max_delay_s + b.sampling_delay_s;
+        let two_stage = b.two_stage.as_ref().map(|c| c.max_delay_s);
+        let allowed = b
+            .analytic_delay_margin_s
+            .map_or(simulated_total, |dm| dm.min(simulated_total));
         Self {
             analytic_delay_margin_s: b.analytic_delay_margin_s,
             simulated_max_delay_s: b.simulated_max_delay_s,
-            allowed_delay_s: b
-                .analytic_delay_margin_s
-                .map_or(simulated_total, |dm| dm.min(simulated_total)),
+            allowed_delay_s: two_stage.map_or(allowed, |d| allowed.min(d + b.sampling_delay_s)),
             crossover_rad_s: b.crossover_rad_s,
             phase_margin_rad: b.phase_margin_rad,
+            two_stage_max_delay_s: two_stage,
         }
     }
 }
@@ -237,20 +244,29 @@ pub fn sibling(name: &str) -> Result<PathBuf, RunError> {
     )))
 }
 
-/// The budget at the run's period.
+/// The budget at the run's period; for a two-stage scenario with the whole experiment's scan.
 pub fn budget_for(bench: &Bench, period_s: Option<f64>) -> Result<Budget, RunError> {
-    match period_s {
+    let rebuilt = match period_s {
         Some(p) if (p - bench.scenario.run.period_s).abs() > 1e-15 => {
             let mut scenario = bench.scenario.clone();
             scenario.run.period_s = p;
-            let rebuilt = Bench {
+            Some(Bench {
                 scenario,
                 ..bench.fork()
-            };
-            Ok(margin::budget(&rebuilt)?)
+            })
         }
-        _ => Ok(margin::budget(bench)?),
+        _ => None,
+    };
+    let bench = rebuilt.as_ref().unwrap_or(bench);
+    let mut budget = margin::budget(bench)?;
+    if bench.config.swing_up.is_some() {
+        budget.two_stage = crate::swing_up::catch_search(
+            bench,
+            crate::swing_up::CATCH_STEP_S,
+            budget.simulated_first_unstable_s,
+        );
     }
+    Ok(budget)
 }
 
 fn wait_child(child: &mut Child, limit: Duration) -> Option<std::process::ExitStatus> {
@@ -760,6 +776,13 @@ pub fn print(report: &Report) {
         b.simulated_max_delay_s,
         b.simulated_max_delay_s + report.sampling_delay_s
     );
+    if let Some(d) = b.two_stage_max_delay_s {
+        println!(
+            "    whole two-stage experiment   {:>10.6} s (+ h/2 = {:.6} s; swing-up, catch, hold)",
+            d,
+            d + report.sampling_delay_s
+        );
+    }
     println!(
         "    allowed                      {:>10.6} s",
         b.allowed_delay_s

@@ -17,7 +17,16 @@ fn assert_caught_and_held(report: &Value) {
     assert_eq!(stages["held"], true);
     assert_eq!(report["outcome"]["stabilized"], true);
     assert_eq!(report["pass"], true, "{}", report["reasons"]);
-    // The delay figures of a HIL run are there too.
+    // The delay figures of a HIL run are there too. The whole experiment tolerates less delay
+    // than balancing alone, and caps what the run may consume.
+    let budget = &report["budget"];
+    let two_stage = budget["two_stage_max_delay_s"].as_f64().unwrap();
+    let h = report["period_s"].as_f64().unwrap();
+    assert!(two_stage < budget["simulated_max_delay_s"].as_f64().unwrap());
+    assert_eq!(
+        budget["allowed_delay_s"].as_f64().unwrap(),
+        two_stage + 0.5 * h
+    );
     assert!(report["consumed_fraction"].as_f64().unwrap() < 1.0);
     assert!(report["latency_ns"]["total"]["count"].as_u64().unwrap() > 29_000);
 }
