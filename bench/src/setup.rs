@@ -232,6 +232,7 @@ impl Bench {
                 },
             },
             threshold: c.threshold,
+            min_regressor_norm: c.min_regressor_norm,
             train_every: c.train_every,
             adapt: c.adapt,
             train_input: match c.train_input {

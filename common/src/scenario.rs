@@ -256,6 +256,9 @@ pub struct ControllerSpec {
     /// Retrain when ‖ε‖ exceeds this.
     #[serde(default)]
     pub threshold: f64,
+    /// ... and ‖[x; u]‖ exceeds this (a dead zone against measurement noise; 0: the thesis).
+    #[serde(default)]
+    pub min_regressor_norm: f64,
     /// Retraining period in samples (the pulse generator).
     #[serde(default = "one")]
     pub train_every: u32,

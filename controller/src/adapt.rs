@@ -43,6 +43,11 @@ pub struct ControllerConfig {
     pub train: TrainConfig,
     /// Retrain only when ‖ε‖ exceeds this.
     pub threshold: f64,
+    /// Dead zone on the regressor: retrain only when ‖R‖ = ‖[x; u]‖ exceeds this. Eq. (19)'s
+    /// rate mn/(RᵀR) makes one update ε/‖R‖ large, so with noisy measurements a tiny R near
+    /// the equilibrium turns noise into big jumps of W. 0 (default) is the thesis's rule.
+    #[serde(default)]
+    pub min_regressor_norm: f64,
     /// Retraining period in samples (the thesis's pulse generator).
     pub train_every: u32,
     /// False freezes the model at W(0) (no training, one placement).
@@ -160,6 +165,7 @@ pub struct AdaptiveController<const N: usize> {
     kinematic: Vec<Kinematic>,
     train: TrainConfig,
     threshold: f64,
+    min_regressor_norm: f64,
     train_every: u64,
     adapt: bool,
     train_input: TrainInput,
@@ -199,6 +205,7 @@ impl<const N: usize> AdaptiveController<N> {
             kinematic: config.kinematic.clone(),
             train: config.train,
             threshold: config.threshold,
+            min_regressor_norm: config.min_regressor_norm,
             train_every: u64::from(config.train_every),
             adapt: config.adapt,
             train_input: config.train_input,
@@ -271,7 +278,9 @@ impl<const N: usize> AdaptiveController<N> {
         self.model_error = (model.a * x + model.b * u - xdot).norm();
         let due = self.adapt && self.stats.samples.is_multiple_of(self.train_every);
         self.stats.samples += 1;
-        let retrain = due && self.model_error > self.threshold;
+        let excited =
+            x.norm_squared() + u.norm_squared() > self.min_regressor_norm * self.min_regressor_norm;
+        let retrain = due && self.model_error > self.threshold && excited;
         if retrain {
             train::train(&mut self.fnn, &x, &u, &xdot, &self.train, &self.kinematic);
             self.stats.trainings += 1;
@@ -432,6 +441,7 @@ mod tests {
             poles: DesiredPoles::real(&[-2.0, -1.5]),
             train: TrainConfig::default(),
             threshold: 0.0,
+            min_regressor_norm: 0.0,
             train_every: 1,
             adapt: true,
             train_input: TrainInput::Applied,
@@ -469,6 +479,29 @@ mod tests {
         );
         assert_eq!(c.stats().rejected_samples, 3);
         assert_eq!(c.last_command(), u, "the last good command is kept");
+    }
+
+    #[test]
+    fn the_regressor_dead_zone_skips_noise_sized_samples() {
+        let mut config = pendulum_config();
+        config.min_regressor_norm = 0.05;
+        let mut c = build(&config).unwrap();
+        let zeros = [0.0; 2];
+        let mut step = |x: [f64; 2], u: f64| {
+            c.step(&Observation {
+                t: 0.0,
+                x: &x,
+                xdot: &[5.0, x[0]],
+                u_applied: u,
+                x_ref: &zeros,
+                xdot_ref: &zeros,
+            })
+            .unwrap();
+            c.stats().trainings
+        };
+        // ‖[x; u]‖ = 0.03 < 0.05: a large model error, but no training.
+        assert_eq!(step([0.02, 0.01], 0.02), 0);
+        assert_eq!(step([0.2, 0.01], 0.02), 1, "an excited sample trains");
     }
 
     #[test]

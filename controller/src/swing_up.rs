@@ -333,6 +333,7 @@ mod tests {
             poles: DesiredPoles::real(&[-2.0, -1.5]),
             train: crate::train::TrainConfig::default(),
             threshold: 0.2,
+            min_regressor_norm: 0.0,
             train_every: 1,
             adapt: true,
             train_input: crate::adapt::TrainInput::Applied,

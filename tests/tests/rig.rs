@@ -215,3 +215,12 @@ fn the_whole_experiment_tolerates_less_delay_than_balancing_alone() {
     let plain = hil_tests::ok_json(&hil_tests::run_hil(&["margin", "pendulum", "--json"]));
     assert!(plain.get("two_stage").is_none());
 }
+
+#[test]
+fn the_experiment_holds_for_other_noise_seeds_too() {
+    for seed in 2..=6 {
+        let bench = rig_with(&[("seed = 1", &format!("seed = {seed}"))]);
+        let summary = simulate(&bench, "rig-seed");
+        assert_two_stage(&summary, 10.0);
+    }
+}
