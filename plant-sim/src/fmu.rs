@@ -208,9 +208,15 @@ impl FmuPlant {
     /// Opens, maps, instantiates and initializes the FMU at t = 0.
     pub fn open(path: &Path, mapping: &Mapping<'_>) -> Result<Self, FmuError> {
         let shown = path.display().to_string();
+        // The project's own FMUs are packed by `hil fmu build`: say so when one is missing.
+        let hint = if !path.exists() && path.starts_with(default_fmu_dir()) {
+            " (the project's FMUs are packed by `hil fmu build`; `make run` and `make test` do it)"
+        } else {
+            ""
+        };
         let open_err = |e: fmi::Error| FmuError::Open {
             path: shown.clone(),
-            detail: e.to_string(),
+            detail: format!("{e}{hint}"),
         };
         let peek = fmi::import::peek_descr_path(path).map_err(open_err)?;
         let variable_steps;
