@@ -160,6 +160,9 @@ pub struct Report {
     pub samples: u64,
     pub answered: u64,
     pub deadline_misses: u64,
+    /// Misses whose sample the plant itself sent after the deadline (host scheduling).
+    #[serde(default)]
+    pub misses_published_late: u64,
     pub late_commands: u64,
     pub rejected_commands: u64,
     pub held_by_controller: u64,
@@ -429,8 +432,9 @@ pub fn judge(report: &mut Report, limits: Limits) {
     if let Some(max) = limits.max_misses {
         if report.deadline_misses > max {
             reasons.push(format!(
-                "{} deadline misses, above --max-misses {max}",
-                report.deadline_misses
+                "{} deadline misses, above --max-misses {max} ({} of them sent after their own \
+                 deadline: the host ran the plant late)",
+                report.deadline_misses, report.misses_published_late
             ));
         }
     }
@@ -639,6 +643,7 @@ pub fn run(bench: &Bench, budget: &Budget, options: &RunOptions) -> Result<Repor
         samples: plant_report.samples,
         answered: plant_report.answered,
         deadline_misses: plant_report.deadline_misses,
+        misses_published_late: plant_report.misses_published_late,
         late_commands: plant_report.late_commands,
         rejected_commands: plant_report.rejected_commands,
         held_by_controller: plant_report.held_by_controller,
@@ -736,8 +741,16 @@ pub fn print(report: &Report) {
         report.samples,
         report.inject_delay_s
     );
+    let host_share = if report.misses_published_late > 0 {
+        format!(
+            " ({} sent after their own deadline: the host ran the plant late)",
+            report.misses_published_late
+        )
+    } else {
+        String::new()
+    };
     println!(
-        "  plant exit: {:?}; deadline misses {}, late {}, rejected {}",
+        "  plant exit: {:?}; deadline misses {}{host_share}, late {}, rejected {}",
         report.plant_exit, report.deadline_misses, report.late_commands, report.rejected_commands
     );
     println!("  plant: {}", report.plant);

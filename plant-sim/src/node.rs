@@ -126,6 +126,10 @@ pub struct PlantReport {
     /// Samples answered in time.
     pub answered: u64,
     pub deadline_misses: u64,
+    /// Of those, samples that went out at or after their own deadline: the host ran the plant
+    /// late, so no command could have made it.
+    #[serde(default)]
+    pub misses_published_late: u64,
     /// Commands that arrived after their deadline (discarded).
     pub late_commands: u64,
     /// Non-finite commands (rejected, last good one held).
@@ -256,6 +260,7 @@ pub fn run(
         samples: 0,
         answered: 0,
         deadline_misses: 0,
+        misses_published_late: 0,
         late_commands: 0,
         rejected_commands: 0,
         held_by_controller: 0,
@@ -482,6 +487,9 @@ pub fn run(
             None => {
                 if report.exit == PlantExit::Completed && !signals::stop_requested() {
                     report.deadline_misses += 1;
+                    if deadline.is_some_and(|d| sent >= d) {
+                        report.misses_published_late += 1;
+                    }
                 }
                 silent_since.get_or_insert(sent);
             }

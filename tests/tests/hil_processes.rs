@@ -2,7 +2,7 @@
 
 use std::os::unix::process::CommandExt;
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use hil_common::link::{self, Command as LinkCommand, Services, FLAG_END};
@@ -41,6 +41,34 @@ fn controller_config(dir: &Path) -> std::path::PathBuf {
     let path = dir.join("controller-config.json");
     std::fs::write(&path, serde_json::to_string(&bench.config).unwrap()).unwrap();
     path
+}
+
+/// Starts a real-time pendulum controller and plant by hand, joined by a fresh run id; both
+/// stderr streams piped.
+fn spawn_real_time_pair(out: &Path, duration_s: &str) -> (Child, Child) {
+    let run_id = link::new_run_id();
+    let config = controller_config(out);
+    let controller = Command::new(bin("controller"))
+        .arg("--config")
+        .arg(&config)
+        .args(["--run-id", &run_id])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let plant = Command::new(bin("plant-sim"))
+        .args([
+            "pendulum",
+            "--run-id",
+            &run_id,
+            "--duration",
+            duration_s,
+            "--out",
+        ])
+        .arg(out)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    (controller, plant)
 }
 
 fn assert_parts_add_up(report: &Value) {
@@ -141,6 +169,7 @@ fn real_time_run_stabilizes_with_every_sample_accounted_for() {
         samples,
         "every sample is answered or counted as missed"
     );
+    assert!(r["misses_published_late"].as_u64().unwrap() <= misses);
     assert_eq!(
         r["latency_ns"]["jitter"]["count"].as_u64().unwrap(),
         samples
@@ -236,23 +265,34 @@ fn check_gates_a_real_report() {
 }
 
 #[test]
+fn a_stalled_plant_process_has_its_misses_put_down_to_the_host() {
+    let out = scratch_dir("stalled-plant");
+    let (mut controller, mut plant) = spawn_real_time_pair(&out, "3");
+    std::thread::sleep(Duration::from_millis(1200));
+    // What a preempting host does to the plant, only longer: 40 periods without the CPU.
+    kill(plant.id(), libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(40));
+    kill(plant.id(), libc::SIGCONT);
+    let status = plant.wait().unwrap();
+    let _ = controller.wait();
+    assert_eq!(status.code(), Some(0), "plant exit code");
+    let report = read_json(&out.join("plant.json"));
+    let (misses, host) = (
+        report["deadline_misses"].as_u64().unwrap(),
+        report["misses_published_late"].as_u64().unwrap(),
+    );
+    // The samples overdue after the stall go out back to back, each past its own deadline.
+    assert!(
+        (30..=misses).contains(&host),
+        "{host} of {misses} misses put down to the host after a 40 ms stall"
+    );
+    assert_eq!(report["exit"], "completed");
+}
+
+#[test]
 fn killed_controller_is_detected_and_the_plant_flushes() {
     let out = scratch_dir("kill-controller");
-    let run_id = link::new_run_id();
-    let config = controller_config(&out);
-    let mut controller = Command::new(bin("controller"))
-        .arg("--config")
-        .arg(&config)
-        .args(["--run-id", &run_id])
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut plant = Command::new(bin("plant-sim"))
-        .args(["pendulum", "--run-id", &run_id, "--duration", "30", "--out"])
-        .arg(&out)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let (mut controller, mut plant) = spawn_real_time_pair(&out, "30");
     std::thread::sleep(Duration::from_millis(1500));
     kill(controller.id(), libc::SIGKILL);
     let killed = Instant::now();
@@ -299,20 +339,7 @@ fn killed_controller_is_detected_and_the_plant_flushes() {
 #[test]
 fn dead_plant_makes_the_controller_exit_cleanly() {
     let out = scratch_dir("kill-plant");
-    let run_id = link::new_run_id();
-    let config = controller_config(&out);
-    let controller = Command::new(bin("controller"))
-        .arg("--config")
-        .arg(&config)
-        .args(["--run-id", &run_id])
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut plant = Command::new(bin("plant-sim"))
-        .args(["pendulum", "--run-id", &run_id, "--duration", "30", "--out"])
-        .arg(&out)
-        .spawn()
-        .unwrap();
+    let (controller, mut plant) = spawn_real_time_pair(&out, "30");
     std::thread::sleep(Duration::from_millis(1000));
     kill(plant.id(), libc::SIGKILL);
     let killed = Instant::now();
