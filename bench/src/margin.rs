@@ -304,6 +304,8 @@ pub struct Budget {
     /// Zero-order-hold share, h/2.
     pub sampling_delay_s: f64,
     pub criterion: &'static str,
+    /// How each training step was shared among the rules in the simulated loop.
+    pub step_weighting: controller::train::StepWeighting,
     pub window_s: f64,
     pub horizon_s: f64,
     pub thesis_stable_s: Option<f64>,
@@ -400,6 +402,7 @@ pub fn budget(bench: &Bench) -> Result<Budget, BudgetError> {
         period_s: bench.scenario.run.period_s,
         sampling_delay_s: bench.scenario.run.period_s / 2.0,
         criterion: CRITERION,
+        step_weighting: bench.config.train.weighting,
         window_s: window,
         horizon_s: m.horizon_s,
         thesis_stable_s: m.thesis_stable_s,

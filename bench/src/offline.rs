@@ -31,6 +31,8 @@ pub struct Summary {
     /// RMS position-tracking error over the scenario's window (tracking only).
     pub tracking_rms_error: Option<f64>,
     pub tracking_window_s: Option<[f64; 2]>,
+    /// How each training step was shared among the rules (`uniform` or `membership`).
+    pub step_weighting: controller::train::StepWeighting,
     pub trainings: u64,
     pub placements: u64,
     pub placement_failures: u64,
@@ -225,6 +227,7 @@ pub fn summarize(bench: &Bench, options: &LoopOptions, traj: &Trajectory) -> Sum
         settled_1e3_s,
         tracking_rms_error,
         tracking_window_s: options.reference.map(|_| window.unwrap_or([0.0, end])),
+        step_weighting: bench.config.train.weighting,
         trainings: 0,
         placements: 0,
         placement_failures: 0,

@@ -7,6 +7,7 @@ use crate::model::Fnn;
 
 /// How one training step is shared among the rules.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum StepWeighting {
     /// The thesis: every W_i takes the same step, eq. (20).
     #[default]

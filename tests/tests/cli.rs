@@ -60,6 +60,37 @@ fn margin_json_has_the_public_fields() {
 }
 
 #[test]
+fn step_weighting_can_be_overridden_from_the_command_line() {
+    let out = scratch_dir("simulate-membership");
+    let run = |args: &[&str]| -> serde_json::Value {
+        let result = Command::new(hil_bin()).args(args).output().unwrap();
+        assert!(
+            result.status.success(),
+            "{}",
+            String::from_utf8_lossy(&result.stderr)
+        );
+        serde_json::from_slice(&result.stdout).unwrap()
+    };
+    let simulated = run(&[
+        "simulate",
+        "msd",
+        "--step-weighting",
+        "membership",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(simulated["step_weighting"], "membership");
+    let scenario_default = run(&["margin", "pendulum", "--json"]);
+    assert_eq!(scenario_default["step_weighting"], "uniform");
+    let bad = Command::new(hil_bin())
+        .args(["margin", "pendulum", "--step-weighting", "sideways"])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+}
+
+#[test]
 fn margin_text_report_shows_thesis_figures_side_by_side() {
     let result = Command::new(hil_bin())
         .args(["margin", "msd"])

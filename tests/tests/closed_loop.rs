@@ -1,6 +1,7 @@
 //! The adaptive loop on the native plants: balance, tracking and the training-input choice.
 
 use controller::adapt::TrainInput;
+use controller::train::StepWeighting;
 use hil::simulate::{record, LoopOptions};
 use hil::Bench;
 
@@ -86,4 +87,47 @@ fn transport_delay_shifts_the_applied_input() {
         assert_eq!(applied[k], u[k - 10], "sample {k}");
     }
     assert!(applied[..10].iter().all(|&a| a == 0.0));
+}
+
+/// RMS position error of the MSD over its tracking window, with the given step and delay.
+fn msd_tracking_rms(weighting: StepWeighting, delay_s: f64) -> f64 {
+    let mut bench = Bench::load("msd").unwrap();
+    bench.config.train.weighting = weighting;
+    let options = LoopOptions::from_bench(&bench, delay_s);
+    let (traj, outcome, _) = record(&bench, &options);
+    assert!(!outcome.diverged, "{weighting:?} at {delay_s} s diverged");
+    hil::offline::summarize(&bench, &options, &traj)
+        .tracking_rms_error
+        .unwrap()
+}
+
+#[test]
+fn the_membership_weighted_step_tracks_the_msd_closer() {
+    // SPEC 2: each W_i stepping along its own gradient ∂J/∂W_i, against eq. (20)'s common step.
+    for delay in [0.0, 0.01, 0.02] {
+        let uniform = msd_tracking_rms(StepWeighting::Uniform, delay);
+        let membership = msd_tracking_rms(StepWeighting::Membership, delay);
+        assert!(
+            membership < 0.75 * uniform,
+            "delay {delay} s: RMS {membership} (membership) vs {uniform} (uniform)"
+        );
+    }
+}
+
+#[test]
+fn the_membership_weighted_step_leaves_the_pendulum_delay_margin_alone() {
+    // At the equilibrium all four μ_i are 1/4, and β μ_i / Σμ_j² = β: the small-signal loop,
+    // and so the simulated maximum delay, is the same as with eq. (20).
+    let mut bench = Bench::load("pendulum-ls").unwrap();
+    let uniform = hil::margin::budget(&bench).unwrap();
+    bench.config.train.weighting = StepWeighting::Membership;
+    let membership = hil::margin::budget(&bench).unwrap();
+    assert_eq!(membership.step_weighting, StepWeighting::Membership);
+    assert!(
+        (membership.simulated_max_delay_s - uniform.simulated_max_delay_s).abs()
+            <= bench.margin.tolerance_s,
+        "{} vs {}",
+        membership.simulated_max_delay_s,
+        uniform.simulated_max_delay_s
+    );
 }

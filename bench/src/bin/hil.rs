@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use controller::node::Wake;
+use controller::train::StepWeighting;
 use hil::live::{self, Limits, RunOptions};
 use hil::margin::{self, Budget};
 use hil::offline;
@@ -44,6 +45,9 @@ enum Command {
         /// Print the summary as JSON.
         #[arg(long)]
         json: bool,
+        /// Override the scenario's training step: uniform (eq. 20) or membership (∂J/∂W_i).
+        #[arg(long, value_enum)]
+        step_weighting: Option<Weighting>,
     },
     /// Two-process HIL run over iceoryx2: plant-sim and controller as OS processes, every sample's
     /// delay measured and held against the loop's delay budget.
@@ -145,7 +149,29 @@ enum Command {
         /// Print the result as JSON.
         #[arg(long)]
         json: bool,
+        /// Override the scenario's training step: uniform (eq. 20) or membership (∂J/∂W_i).
+        #[arg(long, value_enum)]
+        step_weighting: Option<Weighting>,
     },
+}
+
+/// How one training step is shared among the rules (scenario key `controller.step_weighting`).
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum Weighting {
+    Uniform,
+    Membership,
+}
+
+/// Loads a scenario, with the training step overridden if asked.
+fn load_bench(scenario: &str, weighting: Option<Weighting>) -> Result<Bench, String> {
+    let mut bench = Bench::load(scenario).map_err(|e| e.to_string())?;
+    if let Some(w) = weighting {
+        bench.config.train.weighting = match w {
+            Weighting::Uniform => StepWeighting::Uniform,
+            Weighting::Membership => StepWeighting::Membership,
+        };
+    }
+    Ok(bench)
 }
 
 #[derive(Subcommand)]
@@ -290,11 +316,12 @@ fn main() -> ExitCode {
             duration,
             out,
             json,
+            step_weighting,
         } => {
             if delay.is_nan() || delay < 0.0 || delay.is_infinite() {
                 return bad_input(format!("--delay must be a finite number ≥ 0, got {delay}"));
             }
-            let bench = match Bench::load(&scenario) {
+            let bench = match load_bench(&scenario, step_weighting) {
                 Ok(b) => b,
                 Err(e) => return bad_input(e),
             };
@@ -333,8 +360,12 @@ fn main() -> ExitCode {
                 ExitCode::SUCCESS
             }
         }
-        Command::Margin { scenario, json } => {
-            let bench = match Bench::load(&scenario) {
+        Command::Margin {
+            scenario,
+            json,
+            step_weighting,
+        } => {
+            let bench = match load_bench(&scenario, step_weighting) {
                 Ok(b) => b,
                 Err(e) => return bad_input(e),
             };
@@ -451,10 +482,14 @@ fn print_budget(b: &Budget) {
     }
     println!("  criterion: {}", b.criterion);
     println!(
-        "  {} small-signal runs of {} s, window {:.3} s",
+        "  {} small-signal runs of {} s, window {:.3} s, training step {}",
         b.evaluations.len(),
         b.horizon_s,
-        b.window_s
+        b.window_s,
+        match b.step_weighting {
+            StepWeighting::Uniform => "uniform (eq. 20)",
+            StepWeighting::Membership => "membership-weighted",
+        }
     );
     if let Some(c) = &b.two_stage {
         println!(
