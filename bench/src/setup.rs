@@ -210,6 +210,7 @@ impl Bench {
                 rate: sw.rate_state,
                 v_max: sw.v_max,
                 handover_rad: sw.handover_deg.to_radians(),
+                arrive_rad: sw.arrive_deg.to_radians(),
                 time_limit_s: sw.time_limit_s,
                 gravity,
                 gain,

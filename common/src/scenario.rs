@@ -169,7 +169,8 @@ impl SensorSpec {
     }
 }
 
-/// Energy-pumping swing-up, SPEC 3: V = V_max·sign(θ̇) while E = ½θ̇² + â(cos θ − 1) < 0.
+/// Energy-pumping swing-up, SPEC 3: V = V_max·sign(θ̇) while E = ½θ̇² + â(cos θ − 1) < E*,
+/// E* = â(cos θ_arrive − 1) (0 by default: upright energy).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SwingUpSpec {
@@ -178,6 +179,9 @@ pub struct SwingUpSpec {
     /// Stage 2 takes over once |θ| is below this.
     #[serde(default = "default_handover")]
     pub handover_deg: f64,
+    /// The pump stops at the energy of rest this far from upright (0: upright energy).
+    #[serde(default)]
+    pub arrive_deg: f64,
     /// Stage 1 that has not reached the hand-over window by then ends the run.
     #[serde(default = "default_swing_limit")]
     pub time_limit_s: f64,
@@ -788,6 +792,12 @@ impl Scenario {
             }
             if !(sw.handover_deg > 0.0 && sw.handover_deg < 90.0) {
                 return Err(self.invalid("swing_up.handover_deg", "an angle between 0 and 90"));
+            }
+            if !(sw.arrive_deg >= 0.0 && sw.arrive_deg < sw.handover_deg) {
+                return Err(self.invalid(
+                    "swing_up.arrive_deg",
+                    "an angle ≥ 0 and below handover_deg (the swing must reach the window)",
+                ));
             }
             if self.controller.is_none() {
                 return Err(self.invalid("controller", "a stage-2 controller after the swing-up"));

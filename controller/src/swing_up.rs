@@ -17,6 +17,10 @@ pub struct SwingUpConfig {
     pub v_max: f64,
     /// Stage 2 takes over at |θ| < this (rad).
     pub handover_rad: f64,
+    /// The pump stops at the energy of rest at this angle from upright: 0 pumps to upright
+    /// energy (SPEC 3); a few degrees under `handover_rad` arrive slower, a gentler catch.
+    #[serde(default)]
+    pub arrive_rad: f64,
     pub time_limit_s: f64,
     /// Identified â (s⁻²) and k̂_v (rad/s² per volt).
     pub gravity: f64,
@@ -28,10 +32,15 @@ pub fn energy(gravity: f64, theta: f64, theta_dot: f64) -> f64 {
     0.5 * theta_dot * theta_dot + gravity * (theta.cos() - 1.0)
 }
 
-/// The pump: dE/dt = θ̇(k_v V − c θ̇), so V = V_max·sign(k̂_v θ̇) while E < 0, else coast.
+/// The energy the pump aims for: E* = â(cos θ_arrive − 1), that of rest at θ_arrive (SPEC 3).
+pub fn target_energy(config: &SwingUpConfig) -> f64 {
+    config.gravity * (config.arrive_rad.cos() - 1.0)
+}
+
+/// The pump: dE/dt = θ̇(k_v V − c θ̇), so V = V_max·sign(k̂_v θ̇) while E < E*, else coast.
 /// At rest (θ̇ = 0) it pushes positive, which starts the first swing.
 pub fn pump(config: &SwingUpConfig, theta: f64, theta_dot: f64) -> f64 {
-    if energy(config.gravity, theta, theta_dot) >= 0.0 {
+    if energy(config.gravity, theta, theta_dot) >= target_energy(config) {
         return 0.0;
     }
     let direction = theta_dot * config.gain.signum();
@@ -67,7 +76,7 @@ pub enum Stage {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, thiserror::Error)]
 #[error(
     "swing-up did not reach |θ| < {handover_deg:.1}° within {time_limit_s} s: closest |θ| {closest_deg:.1}°, \
-peak energy {peak_energy:.1} of the 0 needed (hanging is {hanging_energy:.1}); authority k̂_v·V_max = \
+peak energy {peak_energy:.1} of the {target_energy:.1} needed (hanging is {hanging_energy:.1}); authority k̂_v·V_max = \
 {authority_rad_s2:.1} rad/s² against friction losses — more volts or a larger gain are needed"
 )]
 pub struct SwingUpFailure {
@@ -75,6 +84,9 @@ pub struct SwingUpFailure {
     pub time_limit_s: f64,
     pub closest_deg: f64,
     pub peak_energy: f64,
+    /// E* the pump aimed for (0 unless `arrive_deg` is set).
+    #[serde(default)]
+    pub target_energy: f64,
     pub hanging_energy: f64,
     pub authority_rad_s2: f64,
 }
@@ -207,6 +219,7 @@ impl Staged {
                         time_limit_s: s.time_limit_s,
                         closest_deg: self.closest.to_degrees(),
                         peak_energy: self.report.peak_energy,
+                        target_energy: target_energy(&s),
                         hanging_energy: -2.0 * s.gravity,
                         authority_rad_s2: (s.gain * s.v_max).abs(),
                     });
@@ -351,6 +364,7 @@ mod tests {
                 rate: 0,
                 v_max: 3.0,
                 handover_rad: 0.17,
+                arrive_rad: 0.0,
                 time_limit_s: 20.0,
                 gravity: 149.3,
                 gain: 8.0,
@@ -400,6 +414,7 @@ mod tests {
             rate: 0,
             v_max: 10.0,
             handover_rad: 0.17,
+            arrive_rad: 0.0,
             time_limit_s: 20.0,
             gravity: 149.3,
             gain: 8.0,
@@ -415,5 +430,15 @@ mod tests {
         }
         assert_eq!(pump(&c, 0.1, 5.0), 0.0, "E > 0: coast");
         assert_eq!(pump(&c, std::f64::consts::PI, 0.0), 10.0, "at rest: kick");
+        // Aiming at rest 8° from upright: it coasts once E reaches that of rest at 8°.
+        let gentle = SwingUpConfig {
+            arrive_rad: 8f64.to_radians(),
+            ..c
+        };
+        let e8 = target_energy(&gentle);
+        assert!((e8 - energy(c.gravity, 8f64.to_radians(), 0.0)).abs() < 1e-12 && e8 < 0.0);
+        let rate_at_20deg = (2.0 * (e8 - energy(c.gravity, 20f64.to_radians(), 0.0))).sqrt();
+        assert_eq!(pump(&gentle, 20f64.to_radians(), rate_at_20deg + 0.01), 0.0);
+        assert_ne!(pump(&gentle, 20f64.to_radians(), rate_at_20deg - 0.01), 0.0);
     }
 }

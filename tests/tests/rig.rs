@@ -224,3 +224,52 @@ fn the_experiment_holds_for_other_noise_seeds_too() {
         assert_two_stage(&summary, 10.0);
     }
 }
+
+#[test]
+fn a_gentler_arrival_lets_the_whole_experiment_take_more_delay() {
+    // The pump aims at rest 8° from upright instead of upright energy: the pendulum enters the
+    // 10° window slower, and the catch survives more delay (the thesis's rig: 14-19 ms).
+    let spec = rig_with(&[]);
+    let gentle = rig_with(&[(
+        "handover_deg = 10.0",
+        "handover_deg = 10.0\narrive_deg = 8.0",
+    )]);
+    let (fast, slow) = (simulate(&spec, "rig-spec"), simulate(&gentle, "rig-gentle"));
+    assert_two_stage(&slow, 10.0);
+    let rate = |s: &Summary| {
+        s.stages
+            .as_ref()
+            .unwrap()
+            .handover_rate_rad_s
+            .unwrap()
+            .abs()
+    };
+    assert!(
+        rate(&slow) < 0.75 * rate(&fast),
+        "hand-over at {} rad/s vs {} rad/s",
+        rate(&slow),
+        rate(&fast)
+    );
+    let up_to = 0.0235;
+    let step = hil::swing_up::CATCH_STEP_S;
+    let spec_max = hil::swing_up::catch_search(&spec, step, up_to)
+        .unwrap()
+        .max_delay_s;
+    let gentle_max = hil::swing_up::catch_search(&gentle, step, up_to)
+        .unwrap()
+        .max_delay_s;
+    assert!(
+        gentle_max >= spec_max + 0.004 && gentle_max >= 0.014,
+        "whole experiment: {gentle_max} s with arrive_deg = 8 vs {spec_max} s"
+    );
+    // The window must stay reachable.
+    let source = builtin_text("rig").replacen(
+        "handover_deg = 10.0",
+        "handover_deg = 10.0\narrive_deg = 12.0",
+        1,
+    );
+    let error = Scenario::parse(&source, "rig (edited)")
+        .unwrap_err()
+        .to_string();
+    assert!(error.contains("swing_up.arrive_deg"), "{error}");
+}
