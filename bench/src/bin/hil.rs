@@ -564,13 +564,15 @@ fn check(path: &std::path::Path, max_fraction: Option<f64>, max_misses: Option<u
     };
     live::judge(&mut report, limits);
     println!(
-        "{}: consumed {:.6} s of the allowed {:.6} s ({:.2}%, limit {:.2}%), {} deadline misses (limit {})",
+        "{}: consumed {:.6} s of the allowed {:.6} s ({:.2}%, limit {:.2}%), {} deadline misses \
+         ({} sent late by the host; limit {})",
         path.display(),
         report.consumed_delay_s,
         report.budget.allowed_delay_s,
         100.0 * report.consumed_fraction,
         100.0 * limits.max_fraction,
         report.deadline_misses,
+        report.misses_published_late,
         limits.max_misses.map_or("none".into(), |m| m.to_string())
     );
     if report.pass {
