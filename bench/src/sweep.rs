@@ -24,6 +24,9 @@ pub struct SweepOptions {
     pub tolerance_s: f64,
     pub out: PathBuf,
     pub progress: bool,
+    /// Two-stage scenarios: also run the whole experiment live at the offline scan's edge and at
+    /// the thesis's Fig. 3-26 to 3-28 delays.
+    pub two_stage: bool,
 }
 
 /// One live probe.
@@ -66,7 +69,30 @@ pub struct SweepReport {
     pub horizon_s: f64,
     pub criterion: &'static str,
     pub probes: Vec<Probe>,
+    /// With `--two-stage`: the whole experiment (swing-up, catch, hold) run live, per delay.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub two_stage_live: Vec<LiveCatch>,
 }
+
+/// One live run of the whole two-stage experiment at an injected delay, beside the offline
+/// scan's verdict at the same delay and the thesis's where it reported one.
+#[derive(Debug, Clone, Serialize)]
+pub struct LiveCatch {
+    pub delay_s: f64,
+    pub held: bool,
+    pub handover_s: Option<f64>,
+    pub fell_at_s: Option<f64>,
+    pub hold_max_abs_deg: f64,
+    pub deadline_misses: u64,
+    /// The offline scan's verdict at this delay (None off its grid or range).
+    pub offline_held: Option<bool>,
+    /// Fig. 3-26 to 3-28: held at 0.014 s and 0.019 s, not at 0.020 s.
+    pub thesis_held: Option<bool>,
+    pub dir: String,
+}
+
+/// The thesis's whole-experiment trials on the DS1104 rig (Fig. 3-26 to 3-28).
+pub const THESIS_RIG_TRIALS: [(f64, bool); 3] = [(0.014, true), (0.019, true), (0.020, false)];
 
 /// Thesis 3.4 and Ch. 4: simulation maximum, rig maximum (DS1104) and their difference.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -93,6 +119,24 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// A quiet, unplotted HIL run of the scenario as it stands, at `delay_s` of injected delay.
+fn sweep_run(options: &SweepOptions, out: PathBuf, delay_s: f64) -> RunOptions {
+    RunOptions {
+        lockstep: options.lockstep,
+        duration_s: None,
+        period_s: None,
+        inject_delay_s: delay_s,
+        initial_state: None,
+        wake: options.wake,
+        out,
+        limits: Limits::default(),
+        plots: false,
+        quiet: true,
+        swap: None,
+        ideal_sensor: false,
+    }
+}
+
 /// One live run at `delay_s` from the margin perturbation, judged by its envelope.
 fn probe(
     bench: &Bench,
@@ -103,18 +147,10 @@ fn probe(
 ) -> Result<Probe, RunError> {
     let dir = options.out.join(format!("probe-{index:02}-{delay_s:.6}"));
     let run = RunOptions {
-        lockstep: options.lockstep,
         duration_s: Some(options.horizon_s),
-        period_s: None,
-        inject_delay_s: delay_s,
         initial_state: Some(bench.margin.perturbation.clone()),
-        wake: options.wake,
-        out: dir.clone(),
-        limits: Limits::default(),
-        plots: false,
-        quiet: true,
-        swap: None,
         ideal_sensor: true,
+        ..sweep_run(options, dir.clone(), delay_s)
     };
     let report = live::run(bench, budget, &run)?;
     if report.plant_exit != plant_sim::node::PlantExit::Completed {
@@ -158,6 +194,12 @@ fn probe(
 
 /// Bisection on the injected delay around the simulated maximum.
 pub fn sweep(bench: &Bench, options: &SweepOptions) -> Result<SweepReport, RunError> {
+    if options.two_stage && bench.config.swing_up.is_none() {
+        return Err(RunError::BadInput(format!(
+            "--two-stage needs a scenario with a [swing_up] stage; {} has none",
+            bench.scenario.name
+        )));
+    }
     let budget = margin::budget(bench)?;
     if options.horizon_s < margin::MIN_WINDOWS * budget.window_s {
         return Err(RunError::BadInput(format!(
@@ -221,6 +263,15 @@ pub fn sweep(bench: &Bench, options: &SweepOptions) -> Result<SweepReport, RunEr
         }
     }
     bar.finish_and_clear();
+    let scan = crate::swing_up::catch_search(
+        bench,
+        crate::swing_up::CATCH_STEP_S,
+        budget.simulated_first_unstable_s,
+    );
+    let two_stage_live = match (&scan, options.two_stage) {
+        (Some(scan), true) => live_catches(bench, &budget, options, scan)?,
+        _ => Vec::new(),
+    };
     Ok(SweepReport {
         scenario: bench.scenario.name.clone(),
         mode: if options.lockstep {
@@ -237,12 +288,7 @@ pub fn sweep(bench: &Bench, options: &SweepOptions) -> Result<SweepReport, RunEr
             .then_some(budget.identified_delay_margin_s)
             .flatten(),
         thesis: bench.scenario.swing_up.is_some().then_some(THESIS_RIG),
-        two_stage_max_delay_s: crate::swing_up::catch_search(
-            bench,
-            crate::swing_up::CATCH_STEP_S,
-            budget.simulated_first_unstable_s,
-        )
-        .map(|c| c.max_delay_s),
+        two_stage_max_delay_s: scan.map(|c| c.max_delay_s),
         indirect_computational_delay_s: sim - lo,
         measured_latency_p50_s: median(probes.iter().map(|p| p.latency_p50_s).collect()),
         measured_latency_p999_s: median(probes.iter().map(|p| p.latency_p999_s).collect()),
@@ -251,7 +297,58 @@ pub fn sweep(bench: &Bench, options: &SweepOptions) -> Result<SweepReport, RunEr
         horizon_s: options.horizon_s,
         criterion: margin::CRITERION,
         probes,
+        two_stage_live,
     })
+}
+
+/// Runs the whole experiment live at the scan's edge (last held, first failing) and at the
+/// thesis's trial delays.
+fn live_catches(
+    bench: &Bench,
+    budget: &Budget,
+    options: &SweepOptions,
+    scan: &crate::swing_up::CatchSearch,
+) -> Result<Vec<LiveCatch>, RunError> {
+    let mut delays: Vec<f64> = std::iter::once(scan.max_delay_s)
+        .chain(scan.first_failing_s)
+        .chain(THESIS_RIG_TRIALS.iter().map(|(d, _)| *d))
+        .collect();
+    delays.sort_by(f64::total_cmp);
+    delays.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
+    let mut out = Vec::with_capacity(delays.len());
+    for (i, &delay_s) in delays.iter().enumerate() {
+        let dir = options.out.join(format!("two-stage-{i:02}-{delay_s:.6}"));
+        let report = live::run(bench, budget, &sweep_run(options, dir.clone(), delay_s))?;
+        let stages = report.stages.as_ref();
+        let offline_held = scan
+            .evaluations
+            .iter()
+            .find(|r| (r.delay_s - delay_s).abs() < 1e-9)
+            .map(|r| r.held);
+        let thesis_held = THESIS_RIG_TRIALS
+            .iter()
+            .find(|(d, _)| (d - delay_s).abs() < 1e-12)
+            .map(|(_, held)| *held);
+        let entry = LiveCatch {
+            delay_s,
+            held: stages.is_some_and(|s| s.held),
+            handover_s: stages.and_then(|s| s.handover_s),
+            fell_at_s: stages.and_then(|s| s.fell_at_s),
+            hold_max_abs_deg: stages.map_or(f64::NAN, |s| s.hold_max_abs_deg),
+            deadline_misses: report.deadline_misses,
+            offline_held,
+            thesis_held,
+            dir: dir.display().to_string(),
+        };
+        if options.progress {
+            println!(
+                "  whole experiment at {delay_s:.6} s: {}",
+                if entry.held { "held" } else { "not held" }
+            );
+        }
+        out.push(entry);
+    }
+    Ok(out)
 }
 
 /// The human report.
@@ -310,5 +407,26 @@ pub fn print(r: &SweepReport) {
             t.rig_first_unstable_s,
             t.indirect_computational_delay_s
         );
+    }
+    if !r.two_stage_live.is_empty() {
+        println!("  whole experiment live (swing-up, catch, hold; Fig. 3-26 to 3-28):");
+        let verdict = |held: Option<bool>| match held {
+            Some(true) => "held",
+            Some(false) => "not held",
+            None => "—",
+        };
+        for c in &r.two_stage_live {
+            println!(
+                "    {:.6} s: {:<8} (max |θ| over the last {} s {:.3}°{}; offline {}, thesis {})",
+                c.delay_s,
+                verdict(Some(c.held)),
+                crate::swing_up::HOLD_S,
+                c.hold_max_abs_deg,
+                c.fell_at_s
+                    .map_or(String::new(), |t| format!(", fell at {t:.2} s")),
+                verdict(c.offline_held),
+                verdict(c.thesis_held)
+            );
+        }
     }
 }

@@ -1,6 +1,8 @@
 //! The rig experiment as a two-process HIL run (lock-step): native plant and FMU, the weak
 //! swing-up ending the run with its reason, and the delay sweep's figures side by side.
 
+use std::path::Path;
+
 use hil_tests::{builtin_text, ok_json, run_hil, run_lockstep, scratch_dir};
 use serde_json::Value;
 
@@ -85,6 +87,7 @@ fn sweep_delay_rig_reports_live_simulated_analytic_indirect_and_direct_together(
         "sweep-delay",
         "rig",
         "--lockstep",
+        "--two-stage",
         "--json",
         "--out",
         out.to_str().unwrap(),
@@ -107,4 +110,27 @@ fn sweep_delay_rig_reports_live_simulated_analytic_indirect_and_direct_together(
     assert!(f("measured_latency_p999_s") > 0.0 && f("measured_latency_p50_s") > 0.0);
     assert_eq!(r["thesis"]["rig_max_delay_s"], 0.019);
     assert_eq!(r["thesis"]["indirect_computational_delay_s"], 0.003);
+    // --two-stage: the whole experiment live at the offline scan's edge and at Fig. 3-26 to
+    // 3-28's delays. Lock-step is deterministic, so each live verdict is the offline one.
+    let runs = r["two_stage_live"].as_array().unwrap();
+    let edge = f("two_stage_max_delay_s");
+    let at = |d: f64| {
+        runs.iter()
+            .find(|c| (c["delay_s"].as_f64().unwrap() - d).abs() < 1e-9)
+            .unwrap_or_else(|| panic!("no live run at {d} s"))
+    };
+    assert_eq!(at(edge)["held"], true);
+    assert_eq!(at(edge + 5e-4)["held"], false);
+    for (d, thesis) in [(0.014, true), (0.019, true), (0.020, false)] {
+        assert_eq!(at(d)["thesis_held"], thesis);
+    }
+    for c in runs {
+        assert_eq!(c["held"], c["offline_held"], "at {} s", c["delay_s"]);
+        assert!(Path::new(c["dir"].as_str().unwrap())
+            .join("report.json")
+            .exists());
+    }
+    let plain = run_hil(&["sweep-delay", "pendulum", "--lockstep", "--two-stage"]);
+    assert_eq!(plain.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&plain.stderr).contains("[swing_up]"));
 }

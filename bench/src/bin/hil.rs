@@ -126,6 +126,10 @@ enum Command {
         out: Option<PathBuf>,
         #[arg(long)]
         json: bool,
+        /// Two-stage scenarios: also run the whole experiment (swing-up, catch, hold) live at the
+        /// offline scan's edge and at the thesis's 14, 19 and 20 ms.
+        #[arg(long)]
+        two_stage: bool,
     },
     /// Identify the initial FNN model as the scenario says (the rig's step experiment or a sine
     /// excitation) and print each rule's least-squares fit and residuals beside Table 3-2.
@@ -309,7 +313,21 @@ fn main() -> ExitCode {
             tolerance,
             out,
             json,
-        } => sweep(scenario, lockstep, wake, horizon, tolerance, out, json),
+            two_stage,
+        } => sweep(
+            &scenario,
+            out,
+            json,
+            hil::sweep::SweepOptions {
+                lockstep,
+                wake,
+                horizon_s: horizon,
+                tolerance_s: tolerance,
+                out: PathBuf::new(),
+                progress: !json,
+                two_stage,
+            },
+        ),
         Command::Simulate {
             scenario,
             delay,
@@ -587,30 +605,21 @@ fn check(path: &std::path::Path, max_fraction: Option<f64>, max_misses: Option<u
 }
 
 fn sweep(
-    scenario: String,
-    lockstep: bool,
-    wake: Wake,
-    horizon: f64,
-    tolerance: f64,
+    scenario: &str,
     out: Option<PathBuf>,
     json: bool,
+    mut options: hil::sweep::SweepOptions,
 ) -> ExitCode {
+    let (horizon, tolerance) = (options.horizon_s, options.tolerance_s);
     if horizon.is_nan() || horizon <= 0.0 || tolerance.is_nan() || tolerance <= 0.0 {
         return bad_input("--horizon and --tolerance must be positive");
     }
-    let bench = match Bench::load(&scenario) {
+    let bench = match Bench::load(scenario) {
         Ok(b) => b,
         Err(e) => return bad_input(e),
     };
-    let options = hil::sweep::SweepOptions {
-        lockstep,
-        wake,
-        horizon_s: horizon,
-        tolerance_s: tolerance,
-        out: out
-            .unwrap_or_else(|| offline::default_out_dir(&format!("sweep-{}", bench.scenario.name))),
-        progress: !json,
-    };
+    options.out =
+        out.unwrap_or_else(|| offline::default_out_dir(&format!("sweep-{}", bench.scenario.name)));
     match hil::sweep::sweep(&bench, &options) {
         Ok(report) => {
             let path = options.out.join("sweep.json");
