@@ -8,6 +8,8 @@
 //! co-simulating the same FMU at the same step for 1 s and for 101 s of simulated time, the
 //! difference giving its marginal steps per second (start-up excluded; fmi-sim writes every step
 //! to its CSV, which it cannot switch off). Medians of 3 runs. Targets: ≥ 20× FMPy, ≥ 1× fmi-sim.
+//! Then (5) the live-swap hand-over, `FmuPlant::restart`, timed 10,000 times one by one, as a
+//! multiple of one doStep and a share of the 1 ms period.
 
 use std::path::Path;
 use std::process::Command;
@@ -148,6 +150,31 @@ fn main() {
     println!(
         "  ratio native / plant-sim FMU: {:.1}x (cost of the FMI call boundary)",
         native_rate / fmu_rate
+    );
+    // Live swap: the hand-over is one `restart` (fmi2Reset, then initialization with the state
+    // as start values), timed one by one against the doStep it interrupts.
+    let mut plant = FmuPlant::open(&fmu, &mapping).expect("open FMU");
+    let mut handover_ns: Vec<f64> = (0..10_000)
+        .map(|k| {
+            let x0 = [0.01 * f64::from(k % 7), 0.1];
+            let start = Instant::now();
+            plant.restart(1.0, &x0).expect("restart");
+            let ns = start.elapsed().as_nanos() as f64;
+            plant.step(1.0, 1e-3, 0.0).expect("step");
+            ns
+        })
+        .collect();
+    handover_ns.sort_by(f64::total_cmp);
+    let at = |p: f64| handover_ns[((handover_ns.len() - 1) as f64 * p).round() as usize] / 1e3;
+    println!(
+        "  {:<48} p50 {:.2} µs, p99 {:.2} µs, p99.9 {:.2} µs = {:.1}x one doStep at p50, \
+         {:.3}% of the 1 ms period",
+        "live-swap hand-over (FmuPlant::restart)",
+        at(0.5),
+        at(0.99),
+        at(0.999),
+        at(0.5) * 1e-6 * fmu_rate,
+        at(0.5) / 10.0
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
