@@ -237,6 +237,18 @@ fn check_gates_a_real_report() {
         "{}",
         String::from_utf8_lossy(&sane.stdout)
     );
+    // A run's folder stands for its report; --full reprints the whole stored report first.
+    let full = run_hil(&["check", out.to_str().unwrap(), "--full"]);
+    assert_eq!(full.status.code(), Some(0));
+    let text = String::from_utf8_lossy(&full.stdout);
+    for part in [
+        "latency (µs)",
+        "delay budget",
+        "consumed",
+        "outcome: stabilized",
+    ] {
+        assert!(text.contains(part), "{part} missing from:\n{text}");
+    }
     // The gate on hil run itself.
     let gated = run_hil(&[
         "run",

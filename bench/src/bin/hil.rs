@@ -96,6 +96,7 @@ enum Command {
     /// CI delay-margin gate on a report.json: exit 0 on pass, 1 on a violation, 2 on bad input.
     #[command(after_help = EXIT_CODES)]
     Check {
+        /// A run's report.json, or the run's folder.
         report: PathBuf,
         /// Largest allowed consumed_delay_s / allowed_delay_s (default: the run's own limit).
         #[arg(long)]
@@ -103,6 +104,9 @@ enum Command {
         /// Largest allowed number of deadline misses (default: the run's own limit).
         #[arg(long)]
         max_misses: Option<u64>,
+        /// Print the whole stored report, as `hil run` printed it, before the verdict.
+        #[arg(long)]
+        full: bool,
     },
     /// Largest injected delay the live two-process loop survives, by bisection, beside the
     /// simulated maximum and the thesis's indirect estimate of the computational delay.
@@ -304,7 +308,8 @@ fn main() -> ExitCode {
             report,
             max_fraction,
             max_misses,
-        } => check(&report, max_fraction, max_misses),
+            full,
+        } => check(&report, max_fraction, max_misses, full),
         Command::SweepDelay {
             scenario,
             lockstep,
@@ -564,7 +569,19 @@ fn run_exit_code(report: &live::Report) -> u8 {
     }
 }
 
-fn check(path: &std::path::Path, max_fraction: Option<f64>, max_misses: Option<u64>) -> ExitCode {
+fn check(
+    path: &std::path::Path,
+    max_fraction: Option<f64>,
+    max_misses: Option<u64>,
+    full: bool,
+) -> ExitCode {
+    let joined;
+    let path = if path.is_dir() {
+        joined = path.join("report.json");
+        joined.as_path()
+    } else {
+        path
+    };
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) => return bad_input(format!("cannot read {}: {e}", path.display())),
@@ -581,6 +598,9 @@ fn check(path: &std::path::Path, max_fraction: Option<f64>, max_misses: Option<u
         max_misses: max_misses.or(report.limits.max_misses),
     };
     live::judge(&mut report, limits);
+    if full {
+        live::print(&report);
+    }
     println!(
         "{}: consumed {:.6} s of the allowed {:.6} s ({:.2}%, limit {:.2}%), {} deadline misses \
          ({} sent late by the host; limit {})",
