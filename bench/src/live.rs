@@ -718,6 +718,10 @@ pub fn run(bench: &Bench, budget: &Budget, options: &RunOptions) -> Result<Repor
             Ok(files) => report.files.extend(files),
             Err(e) => notes.push(e.to_string()),
         }
+        match plot::budget(out, "budget", &report) {
+            Ok(files) => report.files.extend(files),
+            Err(e) => notes.push(e.to_string()),
+        }
         for n in notes {
             eprintln!("warning: {n}");
         }

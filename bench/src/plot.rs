@@ -258,3 +258,173 @@ pub fn latency(
     })?;
     Ok(vec![svg.display().to_string(), png.display().to_string()])
 }
+
+/// One bar of the budget picture: a label, seconds, colour.
+type Bar = (String, f64, RGBColor);
+
+/// The delay budget of a HIL run at a glance: each share of the consumed delay as a bar on a
+/// log axis of seconds, against the allowed delay and the figures it is the minimum of.
+pub fn budget(
+    dir: &Path,
+    stem: &str,
+    report: &crate::live::Report,
+) -> Result<Vec<String>, PlotError> {
+    let s = |ns: u64| ns as f64 * 1e-9;
+    let l = &report.latency_ns;
+    let h_half = report.sampling_delay_s;
+    let bars: Vec<Bar> = vec![
+        ("sampling, ZOH h/2".into(), h_half, RGBColor(120, 120, 120)),
+        (
+            "injected".into(),
+            report.inject_delay_s,
+            RGBColor(150, 100, 200),
+        ),
+        ("compute p99.9".into(), s(l.compute.p999), RED),
+        ("transport p99.9".into(), s(l.transport.p999), GREEN),
+        (
+            "consumed (h/2 + injected + total p99.9)".into(),
+            report.consumed_delay_s,
+            BLUE,
+        ),
+        (
+            "worst sample (h/2 + injected + total max)".into(),
+            h_half + report.inject_delay_s + s(l.total.max),
+            RGBColor(80, 80, 200),
+        ),
+    ];
+    let b = &report.budget;
+    let mut marks: Vec<(String, f64, RGBColor)> = vec![(
+        format!("allowed {:.6} s", b.allowed_delay_s),
+        b.allowed_delay_s,
+        BLACK,
+    )];
+    if let Some(dm) = b.analytic_delay_margin_s {
+        marks.push((format!("analytic margin {dm:.6} s"), dm, MAGENTA));
+    }
+    marks.push((
+        format!(
+            "simulated max + h/2 {:.6} s",
+            b.simulated_max_delay_s + h_half
+        ),
+        b.simulated_max_delay_s + h_half,
+        CYAN,
+    ));
+    if let Some(t) = b.two_stage_max_delay_s {
+        marks.push((
+            format!("whole experiment + h/2 {:.6} s", t + h_half),
+            t + h_half,
+            RGBColor(230, 140, 0),
+        ));
+    }
+    let title = format!(
+        "{} ({}) delay budget: {:.2}% of the allowed {:.6} s consumed",
+        report.scenario,
+        report.mode,
+        100.0 * report.consumed_fraction,
+        b.allowed_delay_s
+    );
+    let svg = dir.join(format!("{stem}.svg"));
+    let png = dir.join(format!("{stem}.png"));
+    let err = |path: &Path| {
+        let path = path.display().to_string();
+        move |message| PlotError { path, message }
+    };
+    draw_budget(
+        SVGBackend::new(&svg, (900, 420)).into_drawing_area(),
+        &title,
+        &bars,
+        &marks,
+    )
+    .map_err(err(&svg))?;
+    draw_budget(
+        BitMapBackend::new(&png, (900, 420)).into_drawing_area(),
+        &title,
+        &bars,
+        &marks,
+    )
+    .map_err(err(&png))?;
+    Ok(vec![svg.display().to_string(), png.display().to_string()])
+}
+
+fn draw_budget<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    bars: &[Bar],
+    marks: &[Bar],
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    const FLOOR_S: f64 = 1e-7;
+    let x_max = bars.iter().chain(marks).map(|b| b.1).fold(1e-3, f64::max) * 3.0;
+    let rows = bars.len() as f64;
+    let labels: Vec<String> = bars.iter().map(|b| b.0.clone()).collect();
+    // Two empty rows on top hold the legend.
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 16))
+        .margin(10)
+        .x_label_area_size(36)
+        .y_label_area_size(250)
+        .build_cartesian_2d((FLOOR_S..x_max).log_scale(), 0.0..rows + 2.0)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc("delay, log scale")
+        .x_label_formatter(&|x| seconds_label(*x))
+        .y_labels(bars.len() * 2 + 5)
+        .y_label_formatter(&|y| {
+            let i = (rows - y - 0.5).round();
+            if (rows - y - 0.5 - i).abs() < 0.05 && i >= 0.0 && (i as usize) < labels.len() {
+                labels[i as usize].clone()
+            } else {
+                String::new()
+            }
+        })
+        .disable_y_mesh()
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let top = |i: usize| rows - i as f64;
+    chart
+        .draw_series(bars.iter().enumerate().map(|(i, (_, v, color))| {
+            Rectangle::new(
+                [(FLOOR_S, top(i) - 0.8), (v.max(FLOOR_S), top(i) - 0.2)],
+                color.filled(),
+            )
+        }))
+        .map_err(|e| e.to_string())?;
+    for (name, v, color) in marks {
+        let color = *color;
+        chart
+            .draw_series(LineSeries::new(
+                [(*v, 0.0), (*v, rows)],
+                color.stroke_width(2),
+            ))
+            .map_err(|e| e.to_string())?
+            .label(name.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| e.to_string())?;
+    root.present().map_err(|e| e.to_string())
+}
+
+/// 1e-6 → "1 µs": tick labels in the unit that reads best.
+fn seconds_label(s: f64) -> String {
+    let (value, unit) = if s >= 1.0 {
+        (s, "s")
+    } else if s >= 1e-3 {
+        (s * 1e3, "ms")
+    } else if s >= 1e-6 {
+        (s * 1e6, "µs")
+    } else {
+        (s * 1e9, "ns")
+    };
+    let rounded = (value * 1e3).round() / 1e3;
+    format!("{rounded} {unit}")
+}

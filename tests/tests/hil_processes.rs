@@ -136,11 +136,24 @@ fn lockstep_run_stabilizes_and_every_sample_is_answered() {
         "trajectory.png",
         "latency.svg",
         "latency.png",
+        "budget.svg",
+        "budget.png",
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
     let hgrm = std::fs::read_to_string(out.join("latency_total.hgrm")).unwrap();
     assert!(hgrm.contains("Percentile") && hgrm.contains("#[Max"));
+    // The budget picture is drawn from the report's own figures.
+    let svg = std::fs::read_to_string(out.join("budget.svg")).unwrap();
+    assert!(
+        svg.contains(&format!("allowed {allowed:.6} s")),
+        "allowed line"
+    );
+    let fraction = 100.0 * r["consumed_fraction"].as_f64().unwrap();
+    assert!(
+        svg.contains(&format!("{fraction:.2}% of the allowed")),
+        "title"
+    );
 }
 
 #[test]
