@@ -293,11 +293,7 @@ pub fn budget(
         ),
     ];
     let b = &report.budget;
-    let mut marks: Vec<(String, f64, RGBColor)> = vec![(
-        format!("allowed {:.6} s", b.allowed_delay_s),
-        b.allowed_delay_s,
-        BLACK,
-    )];
+    let mut marks: Vec<(String, f64, RGBColor)> = Vec::new();
     if let Some(dm) = b.analytic_delay_margin_s {
         marks.push((format!("analytic margin {dm:.6} s"), dm, MAGENTA));
     }
@@ -316,6 +312,12 @@ pub fn budget(
             RGBColor(230, 140, 0),
         ));
     }
+    // Last, so that it shows as a thin black line on the margin it equals.
+    marks.push((
+        format!("allowed {:.6} s", b.allowed_delay_s),
+        b.allowed_delay_s,
+        BLACK,
+    ));
     let title = format!(
         "{} ({}) delay budget: {:.2}% of the allowed {:.6} s consumed",
         report.scenario,
@@ -398,7 +400,7 @@ where
         chart
             .draw_series(LineSeries::new(
                 [(*v, 0.0), (*v, rows)],
-                color.stroke_width(2),
+                color.stroke_width(if color == BLACK { 1 } else { 4 }),
             ))
             .map_err(|e| e.to_string())?
             .label(name.as_str())
