@@ -33,6 +33,12 @@ pub trait Plant: Send {
     /// Writes f(t, x, u) into `dx`.
     fn derivatives(&self, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]);
 
+    /// One RK4 advance with this model's derivatives called statically (what
+    /// [`Rk4::advance`] dispatches to); models need not override it.
+    fn rk4_advance(&self, rk: &mut Rk4, t: f64, x: &mut [f64], u: &[f64], dt: f64) {
+        rk.advance_static(self, t, x, u, dt);
+    }
+
     /// Jacobians (A, B) at (x0, u0), row-major A (n×n) and B (n×m). Central differences by
     /// default; models override with their exact form.
     fn linearize(&self, x0: &[f64], u0: &[f64]) -> (Vec<f64>, Vec<f64>) {

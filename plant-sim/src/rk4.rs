@@ -23,8 +23,22 @@ impl Rk4 {
         self.substeps
     }
 
-    /// Advances `x` from `t` over `dt` with `u` held, in `substeps` equal RK4 steps.
+    /// Advances `x` from `t` over `dt` with `u` held, in `substeps` equal RK4 steps. One
+    /// dynamic call: the model's own [`Plant::rk4_advance`] runs the steps with its
+    /// derivatives inlined.
     pub fn advance(&mut self, plant: &dyn Plant, t: f64, x: &mut [f64], u: &[f64], dt: f64) {
+        plant.rk4_advance(self, t, x, u, dt);
+    }
+
+    /// [`Rk4::advance`] for a model known at compile time.
+    pub fn advance_static<P: Plant + ?Sized>(
+        &mut self,
+        plant: &P,
+        t: f64,
+        x: &mut [f64],
+        u: &[f64],
+        dt: f64,
+    ) {
         let n = x.len();
         debug_assert!(n <= MAX_STATES);
         let h = dt / f64::from(self.substeps);
