@@ -90,6 +90,31 @@ pub fn step<const N: usize, const M: usize>(
     let delta_b = error * u.transpose() * scale;
     let mut largest = 0.0f64;
     let Fnn { rules, mu, .. } = fnn;
+    if weighting == StepWeighting::Uniform {
+        // The same ΔW for every rule: max_i ‖ΔW‖/‖W_i‖ = ‖ΔW‖/√(min_i ‖W_i‖²), exactly
+        // (sqrt and division are correctly rounded and monotone), with one sqrt per step.
+        let mut smallest_sq = f64::INFINITY;
+        let mut degenerate = false;
+        for rule in rules.iter_mut() {
+            let norm_sq = rule.a.norm_squared() + rule.b.norm_squared();
+            if norm_sq > 0.0 {
+                smallest_sq = smallest_sq.min(norm_sq);
+            } else {
+                degenerate = true;
+            }
+            rule.a -= delta_a;
+            rule.b -= delta_b;
+        }
+        let change = (delta_a.norm_squared() + delta_b.norm_squared()).sqrt();
+        return if degenerate && change > 0.0 {
+            f64::INFINITY
+        } else if smallest_sq.is_finite() {
+            // As f64::max in the general loop: a NaN ratio counts as no change.
+            0.0f64.max(change / smallest_sq.sqrt())
+        } else {
+            0.0
+        };
+    }
     for (rule, &mu_i) in rules.iter_mut().zip(mu.iter()) {
         let share = match weighting {
             StepWeighting::Uniform => 1.0,

@@ -64,6 +64,16 @@ pub fn run_hil(args: &[&str]) -> std::process::Output {
         .expect("run hil")
 }
 
+/// `hil run ARGS` in real time for a functional test: the budget gate is opened wide
+/// (`--max-fraction 1e6`). A noisy host can push the p99.9 latency past the budget and fail the
+/// gate; that is measured (`make run`, benchmarks) and the gate itself is tested on its own.
+pub fn run_real_time(args: &[&str]) -> std::process::Output {
+    assert_eq!(args.first(), Some(&"run"));
+    let mut all = args.to_vec();
+    all.extend(["--max-fraction", "1e6"]);
+    run_hil(&all)
+}
+
 /// Asserts a command exited 0 (showing its stderr otherwise) and parses its stdout as JSON.
 pub fn ok_json(result: &std::process::Output) -> serde_json::Value {
     assert_eq!(

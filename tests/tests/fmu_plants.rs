@@ -4,7 +4,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use hil_tests::{bin, hil_bin, ok_json, run_hil as hil, scratch_dir, venv_python};
+use hil_tests::{bin, hil_bin, ok_json, run_hil as hil, run_real_time, scratch_dir, venv_python};
 use serde_json::Value;
 use zip::write::SimpleFileOptions;
 
@@ -112,7 +112,7 @@ fn the_fmu_plant_matches_the_native_plant_in_lockstep() {
 fn real_time_fmu_run_stabilizes() {
     built_fmu();
     let out = scratch_dir("fmu-realtime");
-    let result = hil(&[
+    let result = run_real_time(&[
         "run",
         "pendulum-fmu",
         "--duration",
@@ -416,7 +416,7 @@ fn live_swap_hands_the_state_over_exactly() {
 fn live_swap_to_a_heavier_pendulum_stays_balanced_in_real_time() {
     built_fmu();
     let out = scratch_dir("swap-heavy");
-    let result = hil(&[
+    let result = run_real_time(&[
         "run",
         "pendulum-fmu",
         "--duration",
@@ -592,7 +592,7 @@ fn fixed_step_fmu_disables_period_splitting_and_says_so() {
     );
     let scenario = scenario_with(&dir, &fmu, |t| t);
     let out = dir.join("run");
-    let result = hil(&[
+    let result = run_real_time(&[
         "run",
         scenario.to_str().unwrap(),
         "--duration",

@@ -6,7 +6,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use hil_common::link::{self, Command as LinkCommand, Services, FLAG_END};
-use hil_tests::{bin, hil_bin, ok_json, run_hil, scratch_dir};
+use hil_tests::{bin, hil_bin, ok_json, run_hil, run_real_time, scratch_dir};
 use serde_json::Value;
 
 fn read_json(path: &Path) -> Value {
@@ -159,7 +159,7 @@ fn lockstep_run_stabilizes_and_every_sample_is_answered() {
 #[test]
 fn real_time_run_stabilizes_with_every_sample_accounted_for() {
     let out = scratch_dir("realtime");
-    let result = run_hil(&[
+    let result = run_real_time(&[
         "run",
         "pendulum",
         "--duration",
@@ -197,7 +197,7 @@ fn real_time_run_stabilizes_with_every_sample_accounted_for() {
 #[test]
 fn event_wake_mode_runs() {
     let out = scratch_dir("event");
-    let result = run_hil(&[
+    let result = run_real_time(&[
         "run",
         "pendulum",
         "--duration",
