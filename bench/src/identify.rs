@@ -41,14 +41,12 @@ pub struct StepData {
     pub records: Vec<StepRecord>,
 }
 
-/// The identified model: per-rule fits and the swing-up's â, k̂_v (means over the rules).
+/// The identified model: per-rule fits, the step records and the samples used.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StepFit {
     pub fits: Vec<RuleFitRows>,
     pub records: Vec<StepRecord>,
     pub samples: usize,
-    pub gravity: f64,
-    pub gain: f64,
 }
 
 /// Runs every step of the experiment on `plant` (state [θ̇, θ]) with the rig's sensor.
@@ -164,13 +162,9 @@ pub fn identify_steps(
 ) -> Result<StepFit, IdentifyError> {
     let data = run_steps(plant, sensor, spec, period_s, substeps);
     let fits = identify::least_squares_rows(grid, &data.rows, kinematic)?;
-    let w: Vec<Vec<Vec<f64>>> = fits.iter().map(|f| f.w.clone()).collect();
-    let (gravity, gain) = gravity_and_gain_rows(&w, 1, 0);
     Ok(StepFit {
         fits,
         records: data.records,
         samples: data.rows.len(),
-        gravity,
-        gain,
     })
 }

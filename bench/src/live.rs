@@ -260,16 +260,7 @@ pub fn budget_for(bench: &Bench, period_s: Option<f64>) -> Result<Budget, RunErr
         }
         _ => None,
     };
-    let bench = rebuilt.as_ref().unwrap_or(bench);
-    let mut budget = margin::budget(bench)?;
-    if bench.config.swing_up.is_some() {
-        budget.two_stage = crate::swing_up::catch_search(
-            bench,
-            crate::swing_up::CATCH_STEP_S,
-            budget.simulated_first_unstable_s,
-        );
-    }
-    Ok(budget)
+    Ok(margin::budget(rebuilt.as_ref().unwrap_or(bench))?)
 }
 
 fn wait_child(child: &mut Child, limit: Duration) -> Option<std::process::ExitStatus> {
@@ -596,22 +587,13 @@ pub fn run(bench: &Bench, budget: &Budget, options: &RunOptions) -> Result<Repor
             }
             Err(_) => None,
         };
-    let stages = match (
-        bench.config.swing_up,
-        controller_report.as_ref().and_then(|r| r.stages),
-    ) {
-        (Some(sw), Some(stage_report)) => {
-            let t: Vec<f64> = traj.column("t").map(Iterator::collect).unwrap_or_default();
-            let theta: Vec<f64> = traj
-                .column(&bench.state_names()[sw.angle])
-                .map(Iterator::collect)
-                .unwrap_or_default();
-            let timeline = crate::swing_up::timeline(&t, &theta, &stage_report, sw.time_limit_s);
-            outcome = two_stage_outcome(&timeline, outcome.final_state, completed);
-            Some(timeline)
-        }
-        _ => None,
-    };
+    let stages = controller_report
+        .as_ref()
+        .and_then(|r| r.stages)
+        .and_then(|report| crate::swing_up::timeline_of(bench, &traj, &report));
+    if let Some(timeline) = &stages {
+        outcome = two_stage_outcome(timeline, outcome.final_state, completed);
+    }
     let failure = controller_report
         .as_ref()
         .and_then(|r| r.failure.clone())

@@ -313,7 +313,7 @@ pub struct Budget {
     /// Whether the simulated maximum lies in the thesis's [stable, unstable) bracket.
     pub within_thesis_bracket: Option<bool>,
     pub evaluations: Vec<Verdict>,
-    /// Two-stage scenarios (`hil margin`, `hil sweep-delay`): the large-signal search.
+    /// Two-stage scenarios: the whole experiment's large-signal scan (none otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub two_stage: Option<crate::swing_up::CatchSearch>,
 }
@@ -324,7 +324,8 @@ pub fn window_for(design: &DesignLoop, horizon_s: f64) -> f64 {
     (4.0 * std::f64::consts::PI / omega).clamp(0.5, horizon_s / 8.0)
 }
 
-/// Analytic margin plus bisection of the simulated maximum delay to `margin.tolerance_s`.
+/// Analytic margin plus bisection of the simulated maximum delay to `margin.tolerance_s`, and for
+/// a two-stage scenario the scan of the whole experiment up to the first unstable delay.
 pub fn budget(bench: &Bench) -> Result<Budget, BudgetError> {
     let design = design_loop(bench)?;
     let identified = identified_loop(bench);
@@ -409,6 +410,6 @@ pub fn budget(bench: &Bench) -> Result<Budget, BudgetError> {
         thesis_unstable_s: m.thesis_unstable_s,
         within_thesis_bracket: within,
         evaluations,
-        two_stage: None,
+        two_stage: crate::swing_up::catch_search(bench, crate::swing_up::CATCH_STEP_S, hi),
     })
 }

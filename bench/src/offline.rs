@@ -294,14 +294,10 @@ pub fn simulate(
     summary.held_commands = outcome.held_commands;
     summary.final_gain = controller.gain().to_vec();
     summary.final_w = controller.weights();
-    if let (Some(report), Some(sw)) = (controller.stages(), bench.config.swing_up) {
-        let t: Vec<f64> = traj.column("t").map(Iterator::collect).unwrap_or_default();
-        let names = bench.state_names();
-        let theta: Vec<f64> = traj
-            .column(&names[sw.angle])
-            .map(Iterator::collect)
-            .unwrap_or_default();
-        let timeline = crate::swing_up::timeline(&t, &theta, &report, sw.time_limit_s);
+    let timeline = controller
+        .stages()
+        .and_then(|report| crate::swing_up::timeline_of(bench, &traj, &report));
+    if let Some(timeline) = timeline {
         summary.handover_s = timeline.handover_s;
         summary.failure = timeline.failure.clone();
         summary.stages = Some(timeline);

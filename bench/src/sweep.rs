@@ -78,11 +78,8 @@ pub struct SweepReport {
 /// scan's verdict at the same delay and the thesis's where it reported one.
 #[derive(Debug, Clone, Serialize)]
 pub struct LiveCatch {
-    pub delay_s: f64,
-    pub held: bool,
-    pub handover_s: Option<f64>,
-    pub fell_at_s: Option<f64>,
-    pub hold_max_abs_deg: f64,
+    #[serde(flatten)]
+    pub run: crate::swing_up::CatchRun,
     pub deadline_misses: u64,
     /// The offline scan's verdict at this delay (None off its grid or range).
     pub offline_held: Option<bool>,
@@ -263,12 +260,8 @@ pub fn sweep(bench: &Bench, options: &SweepOptions) -> Result<SweepReport, RunEr
         }
     }
     bar.finish_and_clear();
-    let scan = crate::swing_up::catch_search(
-        bench,
-        crate::swing_up::CATCH_STEP_S,
-        budget.simulated_first_unstable_s,
-    );
-    let two_stage_live = match (&scan, options.two_stage) {
+    let scan = budget.two_stage.as_ref();
+    let two_stage_live = match (scan, options.two_stage) {
         (Some(scan), true) => live_catches(bench, &budget, options, scan)?,
         _ => Vec::new(),
     };
@@ -319,7 +312,6 @@ fn live_catches(
     for (i, &delay_s) in delays.iter().enumerate() {
         let dir = options.out.join(format!("two-stage-{i:02}-{delay_s:.6}"));
         let report = live::run(bench, budget, &sweep_run(options, dir.clone(), delay_s))?;
-        let stages = report.stages.as_ref();
         let offline_held = scan
             .evaluations
             .iter()
@@ -330,11 +322,7 @@ fn live_catches(
             .find(|(d, _)| (d - delay_s).abs() < 1e-12)
             .map(|(_, held)| *held);
         let entry = LiveCatch {
-            delay_s,
-            held: stages.is_some_and(|s| s.held),
-            handover_s: stages.and_then(|s| s.handover_s),
-            fell_at_s: stages.and_then(|s| s.fell_at_s),
-            hold_max_abs_deg: stages.map_or(f64::NAN, |s| s.hold_max_abs_deg),
+            run: crate::swing_up::CatchRun::from_timeline(delay_s, report.stages.as_ref()),
             deadline_misses: report.deadline_misses,
             offline_held,
             thesis_held,
@@ -343,7 +331,7 @@ fn live_catches(
         if options.progress {
             println!(
                 "  whole experiment at {delay_s:.6} s: {}",
-                if entry.held { "held" } else { "not held" }
+                if entry.run.held { "held" } else { "not held" }
             );
         }
         out.push(entry);
@@ -418,11 +406,12 @@ pub fn print(r: &SweepReport) {
         for c in &r.two_stage_live {
             println!(
                 "    {:.6} s: {:<8} (max |θ| over the last {} s {:.3}°{}; offline {}, thesis {})",
-                c.delay_s,
-                verdict(Some(c.held)),
+                c.run.delay_s,
+                verdict(Some(c.run.held)),
                 crate::swing_up::HOLD_S,
-                c.hold_max_abs_deg,
-                c.fell_at_s
+                c.run.hold_max_abs_deg,
+                c.run
+                    .fell_at_s
                     .map_or(String::new(), |t| format!(", fell at {t:.2} s")),
                 verdict(c.offline_held),
                 verdict(c.thesis_held)

@@ -90,6 +90,19 @@ pub fn timeline(
     }
 }
 
+/// The timeline of a recorded two-stage run of `bench` (offline or HIL): its angle column and
+/// the controller's stage report. `None` for a scenario without a swing-up.
+pub fn timeline_of(
+    bench: &crate::Bench,
+    traj: &Trajectory,
+    report: &StageReport,
+) -> Option<StageTimeline> {
+    let sw = bench.config.swing_up?;
+    let t: Vec<f64> = traj.column("t")?.collect();
+    let theta: Vec<f64> = traj.column(&bench.state_names()[sw.angle])?.collect();
+    Some(timeline(&t, &theta, report, sw.time_limit_s))
+}
+
 /// Adds `angle_deg` (θ in degrees, continuous, shifted by whole turns so that the upright the
 /// run ends at is 0°: a hanging start reads 180° as in Fig. 3-18) and, where the recording lacks
 /// it (the plant's HIL recording), `stage` (0 swing-up, 1 FNN) from the hand-over instant.
@@ -195,24 +208,30 @@ pub struct CatchRun {
     pub hold_max_abs_deg: f64,
 }
 
+impl CatchRun {
+    /// The verdict of a run at `delay_s` from its timeline; none (the run broke off before
+    /// one was drawn up) is not held.
+    pub fn from_timeline(delay_s: f64, timeline: Option<&StageTimeline>) -> Self {
+        Self {
+            delay_s,
+            held: timeline.is_some_and(|s| s.held),
+            handover_s: timeline.and_then(|s| s.handover_s),
+            fell_at_s: timeline.and_then(|s| s.fell_at_s),
+            hold_max_abs_deg: timeline.map_or(f64::NAN, |s| s.hold_max_abs_deg),
+        }
+    }
+}
+
 /// Grid step of the two-stage delay scan.
 pub const CATCH_STEP_S: f64 = 5e-4;
 
 /// One offline two-stage run at `delay_s`.
 pub fn catch_run(bench: &crate::Bench, delay_s: f64) -> Option<CatchRun> {
-    let sw = bench.config.swing_up?;
+    bench.config.swing_up?;
     let options = crate::LoopOptions::from_bench(bench, delay_s);
     let (traj, _, controller) = crate::simulate::record(bench, &options);
-    let t: Vec<f64> = traj.column("t")?.collect();
-    let theta: Vec<f64> = traj.column(&bench.state_names()[sw.angle])?.collect();
-    let s = timeline(&t, &theta, &controller.stages()?, sw.time_limit_s);
-    Some(CatchRun {
-        delay_s,
-        held: s.held,
-        handover_s: s.handover_s,
-        fell_at_s: s.fell_at_s,
-        hold_max_abs_deg: s.hold_max_abs_deg,
-    })
+    let s = timeline_of(bench, &traj, &controller.stages()?)?;
+    Some(CatchRun::from_timeline(delay_s, Some(&s)))
 }
 
 /// Scans delays 0, step, 2·step, … up to `up_to_s` (two threads). `None` for a scenario without

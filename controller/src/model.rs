@@ -33,7 +33,12 @@ impl<const N: usize, const M: usize> LocalModel<N, M> {
 
     /// Frobenius norm of W_i.
     pub fn norm(&self) -> f64 {
-        (self.a.norm_squared() + self.b.norm_squared()).sqrt()
+        self.norm_squared().sqrt()
+    }
+
+    /// ‖W_i‖².
+    pub fn norm_squared(&self) -> f64 {
+        self.a.norm_squared() + self.b.norm_squared()
     }
 }
 

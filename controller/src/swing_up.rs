@@ -39,8 +39,9 @@ pub fn target_energy(config: &SwingUpConfig) -> f64 {
 
 /// The pump: dE/dt = θ̇(k_v V − c θ̇), so V = V_max·sign(k̂_v θ̇) while E < E*, else coast.
 /// At rest (θ̇ = 0) it pushes positive, which starts the first swing.
-pub fn pump(config: &SwingUpConfig, theta: f64, theta_dot: f64) -> f64 {
-    if energy(config.gravity, theta, theta_dot) >= target_energy(config) {
+/// `energy` is [`energy`] at the sample (the caller has it already).
+pub fn pump(config: &SwingUpConfig, energy: f64, theta_dot: f64) -> f64 {
+    if energy >= target_energy(config) {
         return 0.0;
     }
     let direction = theta_dot * config.gain.signum();
@@ -237,7 +238,7 @@ impl Staged {
                     if rate != 0.0 {
                         self.last_rate_sign = sign;
                     }
-                    let v = pump(&s, theta, rate);
+                    let v = pump(&s, e, rate);
                     self.last_command = v;
                     return Ok(v);
                 }
@@ -425,11 +426,14 @@ mod tests {
         );
         // dE/dt = θ̇·k_v·V ≥ 0 whenever it pumps.
         for &(theta, rate) in &[(3.0, 1.0), (3.0, -1.0), (2.0, 4.0), (-2.5, -3.0)] {
-            let v = pump(&c, theta, rate);
+            let v = pump(&c, energy(c.gravity, theta, rate), rate);
             assert!(rate * c.gain * v > 0.0, "θ {theta}, θ̇ {rate}: V {v}");
         }
-        assert_eq!(pump(&c, 0.1, 5.0), 0.0, "E > 0: coast");
-        assert_eq!(pump(&c, std::f64::consts::PI, 0.0), 10.0, "at rest: kick");
+        let at = |c: &SwingUpConfig, theta: f64, rate: f64| {
+            pump(c, energy(c.gravity, theta, rate), rate)
+        };
+        assert_eq!(at(&c, 0.1, 5.0), 0.0, "E > 0: coast");
+        assert_eq!(at(&c, std::f64::consts::PI, 0.0), 10.0, "at rest: kick");
         // Aiming at rest 8° from upright: it coasts once E reaches that of rest at 8°.
         let gentle = SwingUpConfig {
             arrive_rad: 8f64.to_radians(),
@@ -438,7 +442,7 @@ mod tests {
         let e8 = target_energy(&gentle);
         assert!((e8 - energy(c.gravity, 8f64.to_radians(), 0.0)).abs() < 1e-12 && e8 < 0.0);
         let rate_at_20deg = (2.0 * (e8 - energy(c.gravity, 20f64.to_radians(), 0.0))).sqrt();
-        assert_eq!(pump(&gentle, 20f64.to_radians(), rate_at_20deg + 0.01), 0.0);
-        assert_ne!(pump(&gentle, 20f64.to_radians(), rate_at_20deg - 0.01), 0.0);
+        assert_eq!(at(&gentle, 20f64.to_radians(), rate_at_20deg + 0.01), 0.0);
+        assert_ne!(at(&gentle, 20f64.to_radians(), rate_at_20deg - 0.01), 0.0);
     }
 }

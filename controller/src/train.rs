@@ -6,7 +6,17 @@ use crate::identify::Kinematic;
 use crate::model::Fnn;
 
 /// How one training step is shared among the rules.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum StepWeighting {
     /// The thesis: every W_i takes the same step, eq. (20).
@@ -88,7 +98,7 @@ pub fn step<const N: usize, const M: usize>(
     let scale = beta / (M * N) as f64;
     let delta_a = error * x.transpose() * scale;
     let delta_b = error * u.transpose() * scale;
-    let mut largest = 0.0f64;
+    let delta_norm = (delta_a.norm_squared() + delta_b.norm_squared()).sqrt();
     let Fnn { rules, mu, .. } = fnn;
     if weighting == StepWeighting::Uniform {
         // The same ΔW for every rule: max_i ‖ΔW‖/‖W_i‖ = ‖ΔW‖/√(min_i ‖W_i‖²), exactly
@@ -96,7 +106,7 @@ pub fn step<const N: usize, const M: usize>(
         let mut smallest_sq = f64::INFINITY;
         let mut degenerate = false;
         for rule in rules.iter_mut() {
-            let norm_sq = rule.a.norm_squared() + rule.b.norm_squared();
+            let norm_sq = rule.norm_squared();
             if norm_sq > 0.0 {
                 smallest_sq = smallest_sq.min(norm_sq);
             } else {
@@ -105,25 +115,21 @@ pub fn step<const N: usize, const M: usize>(
             rule.a -= delta_a;
             rule.b -= delta_b;
         }
-        let change = (delta_a.norm_squared() + delta_b.norm_squared()).sqrt();
-        return if degenerate && change > 0.0 {
+        return if degenerate && delta_norm > 0.0 {
             f64::INFINITY
         } else if smallest_sq.is_finite() {
-            // As f64::max in the general loop: a NaN ratio counts as no change.
-            0.0f64.max(change / smallest_sq.sqrt())
+            // As f64::max below: a NaN ratio counts as no change.
+            0.0f64.max(delta_norm / smallest_sq.sqrt())
         } else {
             0.0
         };
     }
+    let mut largest = 0.0f64;
     for (rule, &mu_i) in rules.iter_mut().zip(mu.iter()) {
-        let share = match weighting {
-            StepWeighting::Uniform => 1.0,
-            StepWeighting::Membership => mu_i,
-        };
         let norm_before = rule.norm();
-        rule.a -= delta_a * share;
-        rule.b -= delta_b * share;
-        let change = share * (delta_a.norm_squared() + delta_b.norm_squared()).sqrt();
+        rule.a -= delta_a * mu_i;
+        rule.b -= delta_b * mu_i;
+        let change = mu_i * delta_norm;
         if norm_before > 0.0 {
             largest = largest.max(change / norm_before);
         } else if change > 0.0 {

@@ -297,6 +297,8 @@ pub fn run(
     let mut x = [0.0; MAX_STATES];
     let mut xdot = [0.0; MAX_STATES];
     let (mut x_sent, mut xdot_sent) = ([0.0; MAX_STATES], [0.0; MAX_STATES]);
+    // The state of the last recorded row (copied, not allocated, per sample).
+    let mut last_recorded: Option<[f64; MAX_STATES]> = None;
     let (mut x_ref, mut xdot_ref) = ([0.0; MAX_STATES], [0.0; MAX_STATES]);
     let slack = if options.lockstep { 0.0 } else { 1.0 };
     let mut delay = DelayLine::new(options.inject_delay_s + slack * h, h, 0.0);
@@ -510,7 +512,7 @@ pub fn run(
             values.push(x_sent[s.state()]);
         }
         report.sim_time_s = t;
-        report.final_state = x[..n].to_vec();
+        last_recorded = Some(x);
         if let Some(sw) = report.swap.as_mut().filter(|sw| sw.at_s == t) {
             sw.misses_in_swap_period = report.deadline_misses - sw.misses_before;
         }
@@ -527,6 +529,9 @@ pub fn run(
             break;
         }
         k += 1;
+    }
+    if let Some(x) = last_recorded {
+        report.final_state = x[..n].to_vec();
     }
     report.wall_time_s = origin.elapsed().as_secs_f64();
     report.latency_ns = latencies.summary();

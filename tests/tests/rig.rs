@@ -65,7 +65,8 @@ fn steps_recover_kv_within_10_percent_and_a_within_15_percent_near_upright() {
     }
     // The swing-up and the estimator use the identified figures, not the plant's.
     let sw = bench.config.swing_up.unwrap();
-    assert_eq!(sw.gravity, fit.gravity);
+    let mean_a = fit.fits.iter().map(|f| f.w[1][0]).sum::<f64>() / fit.fits.len() as f64;
+    assert_eq!(sw.gravity, mean_a);
     assert_ne!(sw.gravity, a);
 }
 

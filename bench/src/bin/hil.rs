@@ -47,7 +47,7 @@ enum Command {
         json: bool,
         /// Override the scenario's training step: uniform (eq. 20) or membership (∂J/∂W_i).
         #[arg(long, value_enum)]
-        step_weighting: Option<Weighting>,
+        step_weighting: Option<StepWeighting>,
     },
     /// Two-process HIL run over iceoryx2: plant-sim and controller as OS processes, every sample's
     /// delay measured and held against the loop's delay budget.
@@ -159,25 +159,15 @@ enum Command {
         json: bool,
         /// Override the scenario's training step: uniform (eq. 20) or membership (∂J/∂W_i).
         #[arg(long, value_enum)]
-        step_weighting: Option<Weighting>,
+        step_weighting: Option<StepWeighting>,
     },
 }
 
-/// How one training step is shared among the rules (scenario key `controller.step_weighting`).
-#[derive(Clone, Copy, clap::ValueEnum)]
-enum Weighting {
-    Uniform,
-    Membership,
-}
-
 /// Loads a scenario, with the training step overridden if asked.
-fn load_bench(scenario: &str, weighting: Option<Weighting>) -> Result<Bench, String> {
+fn load_bench(scenario: &str, weighting: Option<StepWeighting>) -> Result<Bench, String> {
     let mut bench = Bench::load(scenario).map_err(|e| e.to_string())?;
     if let Some(w) = weighting {
-        bench.config.train.weighting = match w {
-            Weighting::Uniform => StepWeighting::Uniform,
-            Weighting::Membership => StepWeighting::Membership,
-        };
+        bench.config.train.weighting = w;
     }
     Ok(bench)
 }
@@ -393,12 +383,7 @@ fn main() -> ExitCode {
                 Err(e) => return bad_input(e),
             };
             match margin::budget(&bench) {
-                Ok(mut budget) => {
-                    budget.two_stage = hil::swing_up::catch_search(
-                        &bench,
-                        hil::swing_up::CATCH_STEP_S,
-                        budget.simulated_first_unstable_s,
-                    );
+                Ok(budget) => {
                     if json {
                         println!(
                             "{}",
