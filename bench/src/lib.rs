@@ -8,6 +8,7 @@ pub mod margin;
 pub mod offline;
 pub mod open_loop;
 pub mod plot;
+pub mod recorded;
 pub mod setup;
 pub mod simulate;
 pub mod sweep;

@@ -1,11 +1,18 @@
 //! `hil run`: the controller and the plant as two OS processes over iceoryx2, and the report that
 //! holds the measured delay against the loop's delay budget.
+//!
+//! A run owns its folder ([`RunDir`]): every file in it carries the run id, and the report is
+//! built only from the files this run wrote. A plant that dies still gets a report, from the rows
+//! that reached disk; a verdict is re-derived from the raw figures ([`derive`]), also by
+//! `hil check`.
 
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use controller::node::Wake;
+use hil_common::files::{self, RunDir};
 use hil_common::latency::Percentiles;
 use hil_common::{exit, link, signals};
 use plant_sim::node::{LatencySummary, PlantExit, PlantReport};
@@ -13,6 +20,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::margin::{self, Budget};
 use crate::plot::{self, Panel};
+use crate::recorded::{self, Recorded, RecordedError};
 use crate::simulate::Trajectory;
 use crate::swing_up::StageTimeline;
 use crate::Bench;
@@ -27,6 +35,8 @@ pub struct RunOptions {
     pub initial_state: Option<Vec<f64>>,
     pub wake: Wake,
     pub out: PathBuf,
+    /// Empty a non-empty `out` first instead of refusing it.
+    pub overwrite: bool,
     pub limits: Limits,
     /// Skip plots (sweeps run many times).
     pub plots: bool,
@@ -42,6 +52,7 @@ pub struct RunOptions {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Limits {
     /// consumed_delay_s / allowed_delay_s must not exceed this.
+    #[serde(with = "hil_common::float")]
     pub max_fraction: f64,
     /// Deadline misses allowed (None: any).
     pub max_misses: Option<u64>,
@@ -60,6 +71,7 @@ impl Default for Limits {
 #[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct LatencyFigures {
     pub count: u64,
+    #[serde(with = "hil_common::float")]
     pub mean: f64,
     pub p50: u64,
     pub p90: u64,
@@ -106,45 +118,116 @@ impl From<LatencySummary> for LatencyReport {
 /// The loop's delay budget as the report states it.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct BudgetReport {
+    #[serde(with = "hil_common::float")]
     pub analytic_delay_margin_s: Option<f64>,
+    #[serde(with = "hil_common::float")]
     pub simulated_max_delay_s: f64,
     /// min(analytic margin, simulated maximum + h/2): the total delay, sampling included, the
     /// loop tolerates.
+    #[serde(with = "hil_common::float")]
     pub allowed_delay_s: f64,
+    #[serde(with = "hil_common::float")]
     pub crossover_rad_s: Option<f64>,
+    #[serde(with = "hil_common::float")]
     pub phase_margin_rad: Option<f64>,
     /// Two-stage scenarios: the whole experiment's scanned maximum (swing-up, catch, hold). The
     /// allowed delay is then capped by it + h/2 too, since that is what such a run does.
-    #[serde(default)]
+    #[serde(default, with = "hil_common::float")]
     pub two_stage_max_delay_s: Option<f64>,
 }
 
 impl BudgetReport {
     pub fn from_budget(b: &Budget) -> Self {
-        let simulated_total = b.simulated_max_delay_s + b.sampling_delay_s;
-        let two_stage = b.two_stage.as_ref().map(|c| c.max_delay_s);
-        let allowed = b
-            .analytic_delay_margin_s
-            .map_or(simulated_total, |dm| dm.min(simulated_total));
-        Self {
+        let mut report = Self {
             analytic_delay_margin_s: b.analytic_delay_margin_s,
             simulated_max_delay_s: b.simulated_max_delay_s,
-            allowed_delay_s: two_stage.map_or(allowed, |d| allowed.min(d + b.sampling_delay_s)),
+            allowed_delay_s: f64::NAN,
             crossover_rad_s: b.crossover_rad_s,
             phase_margin_rad: b.phase_margin_rad,
-            two_stage_max_delay_s: two_stage,
+            two_stage_max_delay_s: b.two_stage.as_ref().map(|c| c.max_delay_s),
+        };
+        report.allowed_delay_s = report.allowed(b.sampling_delay_s);
+        report
+    }
+
+    /// No budget (the run was interrupted before it was computed): every figure NaN.
+    pub fn unknown() -> Self {
+        Self {
+            analytic_delay_margin_s: None,
+            simulated_max_delay_s: f64::NAN,
+            allowed_delay_s: f64::NAN,
+            crossover_rad_s: None,
+            phase_margin_rad: None,
+            two_stage_max_delay_s: None,
         }
     }
+
+    /// min(analytic margin, simulated maximum + h/2, two-stage maximum + h/2).
+    pub fn allowed(&self, sampling_delay_s: f64) -> f64 {
+        let simulated = self.simulated_max_delay_s + sampling_delay_s;
+        let allowed = self
+            .analytic_delay_margin_s
+            .map_or(simulated, |dm| dm.min(simulated));
+        self.two_stage_max_delay_s
+            .map_or(allowed, |d| allowed.min(d + sampling_delay_s))
+    }
+}
+
+/// Which criterion an outcome is judged by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OutcomeKind {
+    /// Every max |x_j| over the settle window divided by `scale[j]` is below `tolerance`.
+    Regulation,
+    /// The RMS position error (`measure[0]`) is at most `tolerance`.
+    Tracking,
+    /// Hand-over in time, then max |θ| over the hold window (`measure[0]`, degrees) below
+    /// `tolerance`.
+    TwoStage,
 }
 
 /// Whether the plant ended where it should.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Outcome {
     pub stabilized: bool,
+    pub kind: OutcomeKind,
     pub criterion: String,
+    #[serde(with = "hil_common::float")]
     pub final_state: Vec<f64>,
-    /// Regulation: max |x_j| over the settle window. Tracking: RMS position error.
+    /// Regulation: max |x_j| over the settle window (NaN when the window holds no row or a
+    /// state went NaN). Tracking: RMS position error. Two-stage: max |θ| in the hold window.
+    #[serde(with = "hil_common::float")]
     pub measure: Vec<f64>,
+    /// Regulation: each state's largest operating point (the measure's unit).
+    #[serde(with = "hil_common::float")]
+    pub scale: Vec<f64>,
+    #[serde(with = "hil_common::float")]
+    pub tolerance: f64,
+}
+
+impl Outcome {
+    /// The criterion applied to `measure`, for a run that completed.
+    pub fn holds(&self, completed: bool, stages: Option<&StageTimeline>) -> bool {
+        let tol = self.tolerance;
+        let met = match self.kind {
+            OutcomeKind::Regulation => {
+                self.measure.len() == self.scale.len()
+                    && !self.measure.is_empty()
+                    && self
+                        .measure
+                        .iter()
+                        .zip(&self.scale)
+                        .all(|(m, s)| m / s < tol)
+            }
+            OutcomeKind::Tracking => self.measure.first().is_some_and(|m| *m <= tol),
+            OutcomeKind::TwoStage => stages.is_some_and(|s| {
+                let in_time = s.handover_s.is_some_and(|h| h <= s.stage1_time_limit_s);
+                let balanced = s.stage == controller::swing_up::Stage::Balance;
+                in_time && balanced && self.measure.first().is_some_and(|m| *m < tol)
+            }),
+        };
+        completed && met
+    }
 }
 
 /// `report.json`.
@@ -154,8 +237,11 @@ pub struct Report {
     pub run_id: String,
     pub mode: String,
     pub wake: String,
+    #[serde(with = "hil_common::float")]
     pub period_s: f64,
+    #[serde(with = "hil_common::float")]
     pub duration_s: f64,
+    #[serde(with = "hil_common::float")]
     pub inject_delay_s: f64,
     pub samples: u64,
     pub answered: u64,
@@ -172,29 +258,42 @@ pub struct Report {
     /// The live swap, if any: when, to what, the hand-over time and deadlines it cost.
     pub swap: Option<plant_sim::node::SwapReport>,
     pub controller_exit_code: Option<i32>,
+    /// The plant process's exit code (None: killed by a signal, or never started).
+    #[serde(default)]
+    pub plant_exit_code: Option<i32>,
+    #[serde(with = "hil_common::float")]
     pub lost_at_s: Option<f64>,
     pub latency_ns: LatencyReport,
     /// Zero-order hold: h/2.
+    #[serde(with = "hil_common::float")]
     pub sampling_delay_s: f64,
     /// The sample-to-command latency counted against the budget (its p99.9).
+    #[serde(with = "hil_common::float")]
     pub transport_delay_s: f64,
     /// sampling + injected + p99.9 sample-to-command latency.
+    #[serde(with = "hil_common::float")]
     pub consumed_delay_s: f64,
     pub budget: BudgetReport,
+    #[serde(with = "hil_common::float")]
     pub consumed_fraction: f64,
     /// allowed − consumed.
+    #[serde(with = "hil_common::float")]
     pub remaining_margin_s: f64,
     /// The same with the worst latency instead of p99.9.
+    #[serde(with = "hil_common::float")]
     pub consumed_fraction_worst: f64,
     pub outcome: Outcome,
     /// Two-stage runs: the instant stage 2 took over, and the whole stage timeline.
-    #[serde(default)]
+    #[serde(default, with = "hil_common::float")]
     pub handover_s: Option<f64>,
     #[serde(default)]
     pub stages: Option<StageTimeline>,
     /// Why the run ended early, if the controller or plant said.
     #[serde(default)]
     pub failure: Option<String>,
+    /// Rows the plant's writer lost to a full ring (0 in a sound run).
+    #[serde(default)]
+    pub rows_dropped: u64,
     pub limits: Limits,
     pub pass: bool,
     pub reasons: Vec<String>,
@@ -213,16 +312,25 @@ pub enum RunError {
     },
     #[error(transparent)]
     Budget(#[from] margin::BudgetError),
-    #[error("the plant process failed (exit code {code:?}) without a report")]
-    PlantFailed { code: Option<i32> },
+    #[error(transparent)]
+    Claim(#[from] files::ClaimError),
+    #[error(transparent)]
+    Recorded(#[from] RecordedError),
+    #[error("the plant process rejected its input (see its message above)")]
+    PlantRejectedInput,
 }
 
 impl RunError {
     pub fn exit_code(&self) -> u8 {
         match self {
-            RunError::BadInput(_) => exit::BAD_INPUT,
+            RunError::BadInput(_) | RunError::PlantRejectedInput => exit::BAD_INPUT,
+            RunError::Budget(margin::BudgetError::Interrupted) => exit::INTERRUPTED,
             RunError::Budget(_) => exit::CHECK_FAILED,
-            RunError::Io { .. } | RunError::PlantFailed { .. } => exit::IO,
+            RunError::Claim(e) if e.is_io() => exit::IO,
+            RunError::Claim(_) => exit::BAD_INPUT,
+            RunError::Recorded(RecordedError::Io { .. }) => exit::IO,
+            RunError::Recorded(_) => exit::BAD_INPUT,
+            RunError::Io { .. } => exit::IO,
         }
     }
 }
@@ -263,7 +371,61 @@ pub fn budget_for(bench: &Bench, period_s: Option<f64>) -> Result<Budget, RunErr
     Ok(margin::budget(rebuilt.as_ref().unwrap_or(bench))?)
 }
 
-fn wait_child(child: &mut Child, limit: Duration) -> Option<std::process::ExitStatus> {
+/// A run's id and the folder it owns for its whole life.
+#[derive(Debug)]
+pub struct Claimed {
+    pub run_id: String,
+    pub dir: RunDir,
+}
+
+/// Takes `options.out` for a new run: refused if another run holds it, or if it is not empty
+/// unless `options.overwrite`.
+pub fn claim(options: &RunOptions) -> Result<Claimed, RunError> {
+    let run_id = link::new_run_id();
+    let dir = RunDir::claim(&options.out, &run_id, options.overwrite)?;
+    Ok(Claimed { run_id, dir })
+}
+
+/// Checks the run's timing against the scenario and the documented ranges (exit 2).
+pub fn validate(bench: &Bench, options: &RunOptions) -> Result<(), RunError> {
+    let s = &bench.scenario;
+    let duration = options.duration_s.unwrap_or(s.run.duration_s);
+    let timing = hil_common::bounds::Timing {
+        period_s: options.period_s.unwrap_or(s.run.period_s),
+        duration_s: duration,
+        inject_delay_s: options.inject_delay_s,
+        swap_at_s: options.swap.as_ref().map(|(at, _)| *at),
+    };
+    let bad = |e: hil_common::bounds::BoundsError| RunError::BadInput(e.to_string());
+    timing
+        .check(&hil_common::bounds::TimingFlags::CLI)
+        .map_err(bad)?;
+    hil_common::bounds::within(
+        "--max-fraction",
+        options.limits.max_fraction,
+        f64::MIN_POSITIVE,
+        f64::MAX,
+    )
+    .map_err(bad)?;
+    let too_short = |key: &str, needs: f64| {
+        RunError::BadInput(format!(
+            "--duration {duration} s is shorter than {key} ({needs} s) of {}: the outcome would \
+             be judged on an empty window",
+            s.name
+        ))
+    };
+    if s.reference.is_none() && s.run.settle_window_s > duration {
+        return Err(too_short("run.settle_window_s", s.run.settle_window_s));
+    }
+    if let Some([_, to]) = s.reference.as_ref().and_then(|r| r.error_window_s) {
+        if to > duration {
+            return Err(too_short("the end of reference.error_window_s", to));
+        }
+    }
+    Ok(())
+}
+
+fn wait_child(child: &mut Child, limit: Duration) -> Option<ExitStatus> {
     let start = Instant::now();
     loop {
         if let Ok(Some(status)) = child.try_wait() {
@@ -283,27 +445,30 @@ fn interrupt(child: &Child) {
     }
 }
 
-/// Reads a CSV written by the plant (header, numbers).
-pub fn read_csv(path: &Path) -> Result<Trajectory, RunError> {
-    let text = std::fs::read_to_string(path).map_err(io(format!("read {}", path.display())))?;
-    let mut lines = text.lines();
-    let columns: Vec<String> = lines
-        .next()
-        .unwrap_or_default()
-        .split(',')
-        .map(String::from)
-        .collect();
-    let mut values = Vec::new();
-    for line in lines {
-        values.extend(
-            line.split(',')
-                .map(|v| v.parse::<f64>().unwrap_or(f64::NAN)),
-        );
+/// The child gets SIGTERM when `hil` dies (PR_SET_PDEATHSIG), so no child outlives its run.
+fn die_with_parent(command: &mut Command) -> &mut Command {
+    let parent = std::process::id() as libc::pid_t;
+    // SAFETY: prctl, getppid and raise are async-signal-safe; nothing is allocated.
+    unsafe {
+        command.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            if libc::getppid() != parent {
+                libc::raise(libc::SIGTERM);
+            }
+            Ok(())
+        })
     }
-    Ok(Trajectory { columns, values })
 }
 
-/// Judges the recorded trajectory: regulation settles, tracking tracks.
+/// Reads a CSV written by the plant (optional tag line, header, numbers).
+pub fn read_csv(path: &Path) -> Result<Trajectory, RunError> {
+    Ok(recorded::read_csv(path)?.trajectory)
+}
+
+/// Judges the recorded trajectory: regulation settles, tracking tracks. A window without rows,
+/// or a state that went NaN, gives a NaN measure, which never holds.
 pub fn outcome(bench: &Bench, traj: &Trajectory, completed: bool) -> Outcome {
     let names = bench.state_names();
     let t: Vec<f64> = traj.column("t").map(Iterator::collect).unwrap_or_default();
@@ -315,32 +480,32 @@ pub fn outcome(bench: &Bench, traj: &Trajectory, completed: bool) -> Outcome {
         .map(|n| column(n).last().copied().unwrap_or(f64::NAN))
         .collect();
     let s = &bench.scenario;
-    match &s.reference {
+    let mut outcome = match &s.reference {
         None => {
-            let scale = bench.state_scale();
             let from = end - s.run.settle_window_s;
+            let in_window = t.iter().filter(|t| **t >= from).count();
             let measure: Vec<f64> = names
                 .iter()
                 .map(|n| {
-                    column(n)
-                        .iter()
-                        .zip(&t)
-                        .filter(|(_, t)| **t >= from)
-                        .fold(0.0f64, |m, (v, _)| m.max(v.abs()))
+                    let values = column(n);
+                    let windowed = values.iter().zip(&t).filter(|(_, t)| **t >= from);
+                    match in_window {
+                        0 => f64::NAN,
+                        _ => recorded::max_abs(windowed.map(|(v, _)| *v)),
+                    }
                 })
                 .collect();
-            let settled = measure
-                .iter()
-                .zip(&scale)
-                .all(|(m, sc)| m / sc < s.run.settle_tolerance);
             Outcome {
-                stabilized: completed && settled,
+                stabilized: false,
+                kind: OutcomeKind::Regulation,
                 criterion: format!(
                     "regulation: over the last {} s every |x_j| / (largest operating point) < {}",
                     s.run.settle_window_s, s.run.settle_tolerance
                 ),
                 final_state,
                 measure,
+                scale: bench.state_scale(),
+                tolerance: s.run.settle_tolerance,
             }
         }
         Some(r) => {
@@ -356,22 +521,26 @@ pub fn outcome(bench: &Bench, traj: &Trajectory, completed: bool) -> Outcome {
                 .fold((0.0, 0usize), |(a, c), ((p, q), _)| {
                     (a + (p - q).powi(2), c + 1)
                 });
-            let rms = if count > 0 {
-                (sum / count as f64).sqrt()
-            } else {
-                f64::INFINITY
+            let rms = match count {
+                0 => f64::NAN,
+                _ => (sum / count as f64).sqrt(),
             };
             Outcome {
-                stabilized: completed && rms <= r.tolerance,
+                stabilized: false,
+                kind: OutcomeKind::Tracking,
                 criterion: format!(
                     "tracking: RMS position error over [{from}, {to}] s ≤ {}",
                     r.tolerance
                 ),
                 final_state,
                 measure: vec![rms],
+                scale: Vec::new(),
+                tolerance: r.tolerance,
             }
         }
-    }
+    };
+    outcome.stabilized = outcome.holds(completed, None);
+    outcome
 }
 
 /// The outcome of a two-stage run: swing-up within its limit, then |θ| held in the band.
@@ -380,8 +549,9 @@ pub fn two_stage_outcome(
     final_state: Vec<f64>,
     completed: bool,
 ) -> Outcome {
-    Outcome {
-        stabilized: completed && timeline.held,
+    let mut outcome = Outcome {
+        stabilized: false,
+        kind: OutcomeKind::TwoStage,
         criterion: format!(
             "two-stage: hand-over (|θ| < {}°) within {} s, then |θ| < {}° over the last {} s",
             timeline.handover_window_deg,
@@ -391,12 +561,135 @@ pub fn two_stage_outcome(
         ),
         final_state,
         measure: vec![timeline.hold_max_abs_deg],
+        scale: Vec::new(),
+        tolerance: timeline.hold_band_deg,
+    };
+    outcome.stabilized = outcome.holds(completed, Some(timeline));
+    outcome
+}
+
+/// The figures a verdict rests on, re-derived from the raw ones: the period, the injected delay,
+/// the latency percentiles, the budget's parts and the outcome's measure.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Derived {
+    pub sampling_delay_s: f64,
+    pub transport_delay_s: f64,
+    pub consumed_delay_s: f64,
+    pub allowed_delay_s: f64,
+    pub consumed_fraction: f64,
+    pub consumed_fraction_worst: f64,
+    pub remaining_margin_s: f64,
+    pub stabilized: bool,
+}
+
+/// Derives the verdict's figures from the report's raw ones.
+pub fn derive(report: &Report) -> Derived {
+    let sampling = report.period_s / 2.0;
+    let transport = report.latency_ns.total.p999 as f64 * 1e-9;
+    let worst = report.latency_ns.total.max as f64 * 1e-9;
+    let consumed = sampling + report.inject_delay_s + transport;
+    let allowed = report.budget.allowed(sampling);
+    let completed = report.plant_exit == PlantExit::Completed;
+    Derived {
+        sampling_delay_s: sampling,
+        transport_delay_s: transport,
+        consumed_delay_s: consumed,
+        allowed_delay_s: allowed,
+        consumed_fraction: consumed / allowed,
+        consumed_fraction_worst: (sampling + report.inject_delay_s + worst) / allowed,
+        remaining_margin_s: allowed - consumed,
+        stabilized: report.outcome.holds(completed, report.stages.as_ref()),
     }
 }
 
-/// Applies the limits: pass iff the plant completed, the loop stabilized, the consumed fraction
-/// is within `max_fraction` and misses within `max_misses`.
+/// Err naming every stored figure that disagrees with what the raw ones give.
+pub fn check_consistency(report: &Report) -> Result<(), String> {
+    let d = derive(report);
+    let same = |a: f64, b: f64| {
+        (a.is_nan() && b.is_nan()) || a == b || (a - b).abs() <= 1e-9 * a.abs().max(b.abs())
+    };
+    let mut problems = Vec::new();
+    for (name, stored, derived, how) in [
+        (
+            "sampling_delay_s",
+            report.sampling_delay_s,
+            d.sampling_delay_s,
+            "period_s / 2",
+        ),
+        (
+            "transport_delay_s",
+            report.transport_delay_s,
+            d.transport_delay_s,
+            "latency_ns.total.p999",
+        ),
+        (
+            "consumed_delay_s",
+            report.consumed_delay_s,
+            d.consumed_delay_s,
+            "sampling + injected + transport",
+        ),
+        (
+            "budget.allowed_delay_s",
+            report.budget.allowed_delay_s,
+            d.allowed_delay_s,
+            "min(analytic margin, simulated maximum + h/2)",
+        ),
+        (
+            "consumed_fraction",
+            report.consumed_fraction,
+            d.consumed_fraction,
+            "consumed / allowed",
+        ),
+        (
+            "consumed_fraction_worst",
+            report.consumed_fraction_worst,
+            d.consumed_fraction_worst,
+            "worst sample / allowed",
+        ),
+        (
+            "remaining_margin_s",
+            report.remaining_margin_s,
+            d.remaining_margin_s,
+            "allowed − consumed",
+        ),
+    ] {
+        if !same(stored, derived) {
+            problems.push(format!("{name} is {stored} but {how} gives {derived}"));
+        }
+    }
+    if report.outcome.stabilized != d.stabilized {
+        problems.push(format!(
+            "outcome.stabilized is {} but the measure {:?} against tolerance {} gives {}",
+            report.outcome.stabilized,
+            report.outcome.measure,
+            report.outcome.tolerance,
+            d.stabilized
+        ));
+    }
+    if report.answered + report.deadline_misses != report.samples {
+        problems.push(format!(
+            "answered {} + deadline_misses {} is not samples {}",
+            report.answered, report.deadline_misses, report.samples
+        ));
+    }
+    match problems.is_empty() {
+        true => Ok(()),
+        false => Err(format!("inconsistent report: {}", problems.join("; "))),
+    }
+}
+
+/// Applies the limits to the re-derived figures: pass iff the plant completed, the loop met its
+/// outcome, the consumed fraction is within `max_fraction` and misses within `max_misses`.
 pub fn judge(report: &mut Report, limits: Limits) {
+    let d = derive(report);
+    report.sampling_delay_s = d.sampling_delay_s;
+    report.transport_delay_s = d.transport_delay_s;
+    report.consumed_delay_s = d.consumed_delay_s;
+    report.budget.allowed_delay_s = d.allowed_delay_s;
+    report.consumed_fraction = d.consumed_fraction;
+    report.consumed_fraction_worst = d.consumed_fraction_worst;
+    report.remaining_margin_s = d.remaining_margin_s;
+    report.outcome.stabilized = d.stabilized;
     report.limits = limits;
     let mut reasons = Vec::new();
     if report.plant_exit != PlantExit::Completed {
@@ -405,19 +698,17 @@ pub fn judge(report: &mut Report, limits: Limits) {
             None => format!("the run did not complete: {:?}", report.plant_exit),
         });
     }
-    if !report.outcome.stabilized {
+    if !d.stabilized {
         reasons.push(format!(
             "the loop did not meet its outcome ({})",
             report.outcome.criterion
         ));
     }
-    if report.consumed_fraction.is_nan() || report.consumed_fraction > limits.max_fraction {
+    let fraction = d.consumed_fraction;
+    if fraction.is_nan() || fraction > limits.max_fraction {
         reasons.push(format!(
             "consumed delay {:.6} s is {:.4} of the allowed {:.6} s, above --max-fraction {}",
-            report.consumed_delay_s,
-            report.consumed_fraction,
-            report.budget.allowed_delay_s,
-            limits.max_fraction
+            d.consumed_delay_s, fraction, d.allowed_delay_s, limits.max_fraction
         ));
     }
     if let Some(max) = limits.max_misses {
@@ -429,113 +720,122 @@ pub fn judge(report: &mut Report, limits: Limits) {
             ));
         }
     }
+    if report.rows_dropped > 0 {
+        reasons.push(format!(
+            "{} recorded rows were lost (the writer fell behind): the run's data is incomplete",
+            report.rows_dropped
+        ));
+    }
     report.pass = reasons.is_empty();
     report.reasons = reasons;
 }
 
-/// Runs the two processes and writes report.json, plots and the plant's recordings to `out`.
-pub fn run(bench: &Bench, budget: &Budget, options: &RunOptions) -> Result<Report, RunError> {
-    let out = &options.out;
-    std::fs::create_dir_all(out).map_err(io(format!("create {}", out.display())))?;
-    let config_path = out.join("controller-config.json");
-    let text = serde_json::to_string_pretty(&bench.config).expect("config serializes");
-    std::fs::write(&config_path, text).map_err(io(format!("write {}", config_path.display())))?;
-    let plant_bin = sibling("plant-sim")?;
-    let controller_bin = sibling("controller")?;
-    link::remove_stale_nodes();
-    let run_id = link::new_run_id();
-    let scenario_path = out.join("scenario.toml");
-    let scenario_arg = if Path::new(&bench.scenario.source).is_file() {
-        bench.scenario.source.clone()
-    } else {
-        let builtin = hil_common::scenario::BUILTINS
-            .iter()
-            .find(|(n, _)| *n == bench.scenario.name)
-            .map(|(_, t)| *t);
-        match builtin {
-            Some(text) => {
-                std::fs::write(&scenario_path, text).map_err(io("write scenario copy"))?;
-                scenario_path.display().to_string()
-            }
-            None => bench.scenario.name.clone(),
-        }
+/// The children's command lines.
+struct Children {
+    controller: Command,
+    plant: Command,
+}
+
+fn children(options: &RunOptions, run: &Claimed, scenario_arg: &str) -> Result<Children, RunError> {
+    let out = run.dir.path();
+    let stderr = || match options.quiet {
+        true => Stdio::null(),
+        false => Stdio::inherit(),
     };
-    let stderr = || {
-        if options.quiet {
-            Stdio::null()
-        } else {
-            Stdio::inherit()
-        }
-    };
-    let mut controller = Command::new(&controller_bin)
+    let mut controller = Command::new(sibling("controller")?);
+    controller
         .arg("--config")
-        .arg(&config_path)
-        .args([
-            "--run-id",
-            &run_id,
-            "--wake",
-            if options.wake == Wake::Event {
-                "event"
-            } else {
-                "spin"
-            },
-        ])
+        .arg(out.join("controller-config.json"))
+        .args(["--run-id", &run.run_id, "--wake", options.wake.name()])
         .arg("--report")
-        .arg(out.join("controller.json"))
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(stderr())
-        .spawn()
-        .map_err(io(format!("start {}", controller_bin.display())))?;
-    let mut plant_cmd = Command::new(&plant_bin);
-    plant_cmd
-        .arg(&scenario_arg)
-        .args(["--run-id", &run_id])
+        .arg(out.join("controller.json"));
+    let mut plant = Command::new(sibling("plant-sim")?);
+    plant
+        .arg(scenario_arg)
+        .args(["--run-id", &run.run_id])
         .arg("--out")
-        .arg(out);
-    if options.lockstep {
-        plant_cmd.arg("--lockstep");
+        .arg(out)
+        .arg("--inject-delay")
+        .arg(options.inject_delay_s.to_string());
+    for (on, flag) in [
+        (options.lockstep, "--lockstep"),
+        (options.ideal_sensor, "--ideal-sensor"),
+        (options.wake == Wake::Event, "--notify"),
+    ] {
+        if on {
+            plant.arg(flag);
+        }
     }
-    if options.ideal_sensor {
-        plant_cmd.arg("--ideal-sensor");
-    }
-    if options.wake == Wake::Event {
-        plant_cmd.arg("--notify");
-    }
-    if let Some(d) = options.duration_s {
-        plant_cmd.arg("--duration").arg(d.to_string());
-    }
-    if let Some(p) = options.period_s {
-        plant_cmd.arg("--period").arg(p.to_string());
+    for (flag, value) in [
+        ("--duration", options.duration_s),
+        ("--period", options.period_s),
+    ] {
+        if let Some(v) = value {
+            plant.arg(flag).arg(v.to_string());
+        }
     }
     if let Some(x0) = &options.initial_state {
         let joined: Vec<String> = x0.iter().map(f64::to_string).collect();
-        plant_cmd.arg(format!("--initial-state={}", joined.join(",")));
+        plant.arg(format!("--initial-state={}", joined.join(",")));
     }
-    plant_cmd
-        .arg("--inject-delay")
-        .arg(options.inject_delay_s.to_string());
     if let Some((at, to)) = &options.swap {
-        plant_cmd
+        plant
             .arg("--swap-at")
             .arg(at.to_string())
             .arg("--swap-to")
             .arg(to);
     }
-    let mut plant = match plant_cmd
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(stderr())
+    for c in [&mut controller, &mut plant] {
+        die_with_parent(c)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(stderr());
+    }
+    Ok(Children { controller, plant })
+}
+
+/// Writes the controller's configuration and, for a built-in, a copy of the scenario; returns
+/// the scenario argument for the plant.
+fn write_inputs(bench: &Bench, run: &Claimed) -> Result<String, RunError> {
+    let out = run.dir.path();
+    let config_path = out.join("controller-config.json");
+    let text = serde_json::to_string_pretty(&bench.config).expect("config serializes");
+    files::write_atomic(&config_path, text.as_bytes())
+        .map_err(io(format!("write {}", config_path.display())))?;
+    if Path::new(&bench.scenario.source).is_file() {
+        return Ok(bench.scenario.source.clone());
+    }
+    let builtin = hil_common::scenario::BUILTINS
+        .iter()
+        .find(|(n, _)| *n == bench.scenario.name);
+    match builtin {
+        Some((_, text)) => {
+            let path = out.join("scenario.toml");
+            let tagged = format!("# run_id = {}\n{text}", run.run_id);
+            files::write_atomic(&path, tagged.as_bytes()).map_err(io("write scenario copy"))?;
+            Ok(path.display().to_string())
+        }
+        None => Ok(bench.scenario.name.clone()),
+    }
+}
+
+/// Runs both children until the plant exits, passing a stop request on; returns both statuses.
+fn supervise(children: Children) -> Result<(ExitStatus, Option<ExitStatus>), RunError> {
+    let Children {
+        controller: mut controller_cmd,
+        plant: mut plant_cmd,
+    } = children;
+    let mut controller = controller_cmd
         .spawn()
-    {
+        .map_err(io(format!("start {:?}", controller_cmd.get_program())))?;
+    let mut plant = match plant_cmd.spawn() {
         Ok(p) => p,
         Err(e) => {
             let _ = controller.kill();
             let _ = controller.wait();
-            return Err(io(format!("start {}", plant_bin.display()))(e));
+            return Err(io(format!("start {:?}", plant_cmd.get_program()))(e));
         }
     };
-    // Wait for the plant; pass a stop request on to both children.
     let mut forwarded = false;
     let plant_status = loop {
         if let Ok(Some(status)) = plant.try_wait() {
@@ -558,100 +858,247 @@ pub fn run(bench: &Bench, budget: &Budget, options: &RunOptions) -> Result<Repor
             })
         }
     };
+    Ok((plant_status, controller_status))
+}
+
+/// How a child ended, in words.
+fn ended(status: &ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(code), _) => format!("exit code {code}"),
+        (None, Some(sig)) => format!("signal {sig}"),
+        _ => "an unknown status".into(),
+    }
+}
+
+/// The plant's report: its plant.json, or, when it died without one, what its rows give.
+fn plant_side(
+    bench: &Bench,
+    options: &RunOptions,
+    run: &Claimed,
+    status: &ExitStatus,
+) -> Result<(PlantReport, Recorded), RunError> {
+    let out = run.dir.path();
     let plant_json = out.join("plant.json");
-    let plant_report: PlantReport = match std::fs::read_to_string(&plant_json) {
-        Ok(text) => serde_json::from_str(&text)
-            .map_err(|e| RunError::BadInput(format!("{}: {e}", plant_json.display())))?,
-        Err(_) if plant_status.code() == Some(i32::from(exit::BAD_INPUT)) => {
-            return Err(RunError::BadInput(
-                "the plant process rejected its input (see its message above)".into(),
-            ))
+    let csv = out.join("trajectory.csv");
+    match std::fs::read_to_string(&plant_json) {
+        Ok(text) => {
+            let report: PlantReport = serde_json::from_str(&text)
+                .map_err(|e| RunError::BadInput(format!("{}: {e}", plant_json.display())))?;
+            of_this_run(&plant_json, &report.run_id, run)?;
+            let recorded = recorded::read_trajectory(&csv, &run.run_id)?;
+            recorded::cross_check(&report, &recorded::bookkeeping(&recorded.trajectory))?;
+            Ok((report, recorded))
+        }
+        Err(_) if status.code() == Some(i32::from(exit::BAD_INPUT)) && !csv.exists() => {
+            Err(RunError::PlantRejectedInput)
         }
         Err(_) => {
-            return Err(RunError::PlantFailed {
-                code: plant_status.code(),
-            })
+            let recorded = match recorded::read_trajectory(&csv, &run.run_id) {
+                Ok(r) => r,
+                Err(RecordedError::Io { .. }) => empty_recording(bench),
+                Err(e) => return Err(e.into()),
+            };
+            let rows = recorded::bookkeeping(&recorded.trajectory);
+            let how = format!(
+                "the plant process died ({}) without its report",
+                ended(status)
+            );
+            let template = planned_plant_report(bench, options, run);
+            let (report, latencies) =
+                recorded::lost_plant_report(template, &recorded.trajectory, rows, how);
+            latencies
+                .write_hgrm(out, &run.run_id)
+                .map_err(io("write the recovered histograms"))?;
+            Ok((report, recorded))
         }
+    }
+}
+
+/// An empty trajectory with the plant's columns, for a plant that wrote nothing.
+fn empty_recording(bench: &Bench) -> Recorded {
+    let columns = plant_sim::node::columns(&bench.state_names(), false, None);
+    Recorded {
+        trajectory: Trajectory {
+            columns,
+            values: Vec::new(),
+        },
+        run_id: None,
+        truncated_tail: false,
+    }
+}
+
+/// The plant report as planned before any sample: what a lost or never-started run starts from.
+fn planned_plant_report(bench: &Bench, options: &RunOptions, run: &Claimed) -> PlantReport {
+    let s = &bench.scenario;
+    let planned = plant_sim::node::Planned {
+        run_id: run.run_id.clone(),
+        lockstep: options.lockstep,
+        period_s: options.period_s.unwrap_or(s.run.period_s),
+        inject_delay_s: options.inject_delay_s,
+        duration_s: options.duration_s.unwrap_or(s.run.duration_s),
     };
-    let traj = read_csv(&out.join("trajectory.csv"))?;
-    let completed = plant_report.exit == PlantExit::Completed;
-    let mut outcome = outcome(bench, &traj, completed);
-    let controller_json = out.join("controller.json");
+    let mut report = PlantReport::new(planned, s.name.clone(), bench.state_names());
+    report.exit = PlantExit::Interrupted;
+    report
+}
+
+/// The controller's report, if it wrote one for this run.
+fn controller_side(run: &Claimed) -> Result<Option<controller::node::NodeReport>, RunError> {
+    let path = run.dir.path().join("controller.json");
     // Absent when the controller died; present but unreadable is a defect worth saying.
-    let controller_report: Option<controller::node::NodeReport> =
-        match std::fs::read_to_string(&controller_json) {
-            Ok(text) => {
-                Some(serde_json::from_str(&text).map_err(|e| {
-                    RunError::BadInput(format!("{}: {e}", controller_json.display()))
-                })?)
-            }
-            Err(_) => None,
-        };
-    let stages = controller_report
-        .as_ref()
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return Ok(None);
+    };
+    let report: controller::node::NodeReport = serde_json::from_str(&text)
+        .map_err(|e| RunError::BadInput(format!("{}: {e}", path.display())))?;
+    of_this_run(&path, &report.run_id, run)?;
+    Ok(Some(report))
+}
+
+/// Err unless a file read back carries this run's id.
+fn of_this_run(path: &Path, found: &str, run: &Claimed) -> Result<(), RunError> {
+    if found == run.run_id {
+        return Ok(());
+    }
+    Err(RecordedError::OtherRun {
+        path: path.display().to_string(),
+        found: found.to_owned(),
+        expected: run.run_id.clone(),
+    }
+    .into())
+}
+
+/// Runs the two processes in the claimed folder and writes report.json, plots and the plant's
+/// recordings there.
+pub fn run(
+    bench: &Bench,
+    budget: &Budget,
+    options: &RunOptions,
+    run: &Claimed,
+) -> Result<Report, RunError> {
+    link::remove_stale_nodes();
+    let scenario_arg = write_inputs(bench, run)?;
+    let commands = children(options, run, &scenario_arg)?;
+    let (plant_status, controller_status) = supervise(commands)?;
+    let (plant_report, recorded) = match plant_side(bench, options, run, &plant_status) {
+        Err(RunError::PlantRejectedInput) => {
+            // Nothing ran: the folder is left empty for the corrected run.
+            let _ = run.dir.clear();
+            return Err(RunError::PlantRejectedInput);
+        }
+        other => other?,
+    };
+    let controller_report = controller_side(run)?;
+    let mut report = assemble(
+        bench,
+        BudgetReport::from_budget(budget),
+        options,
+        plant_report,
+        &recorded.trajectory,
+        controller_report.as_ref(),
+    );
+    report.controller_exit_code = controller_status.and_then(|s| s.code());
+    report.plant_exit_code = plant_status.code();
+    judge(&mut report, options.limits);
+    finish(bench, options, run, &recorded.trajectory, report)
+}
+
+/// Validates, claims `options.out` and runs (what a sweep's probes do).
+pub fn run_in(bench: &Bench, budget: &Budget, options: &RunOptions) -> Result<Report, RunError> {
+    validate(bench, options)?;
+    let claimed = claim(options)?;
+    run(bench, budget, options, &claimed)
+}
+
+/// The report of a run stopped before its processes started (Ctrl-C while the budget was
+/// computed): interrupted, nothing measured, never a pass.
+pub fn interrupted_before_start(
+    bench: &Bench,
+    options: &RunOptions,
+    run: &Claimed,
+) -> Result<Report, RunError> {
+    let mut plant = planned_plant_report(bench, options, run);
+    plant.failure = Some("interrupted before the run started".into());
+    let traj = empty_recording(bench).trajectory;
+    let mut report = assemble(bench, BudgetReport::unknown(), options, plant, &traj, None);
+    judge(&mut report, options.limits);
+    finish(bench, options, run, &traj, report)
+}
+
+/// The report from the plant's and controller's reports and the recorded trajectory.
+fn assemble(
+    bench: &Bench,
+    budget: BudgetReport,
+    options: &RunOptions,
+    plant: PlantReport,
+    traj: &Trajectory,
+    controller: Option<&controller::node::NodeReport>,
+) -> Report {
+    let completed = plant.exit == PlantExit::Completed;
+    let mut outcome = outcome(bench, traj, completed);
+    let stages = controller
         .and_then(|r| r.stages)
-        .and_then(|report| crate::swing_up::timeline_of(bench, &traj, &report));
+        .and_then(|report| crate::swing_up::timeline_of(bench, traj, &report));
     if let Some(timeline) = &stages {
         outcome = two_stage_outcome(timeline, outcome.final_state, completed);
     }
-    let failure = controller_report
-        .as_ref()
+    let failure = controller
         .and_then(|r| r.failure.clone())
-        .or_else(|| plant_report.failure.clone());
-    let period = plant_report.period_s;
-    let latency: LatencyReport = plant_report.latency_ns.into();
-    let sampling = period / 2.0;
-    let transport = latency.total.p999 as f64 * 1e-9;
-    let consumed = sampling + plant_report.inject_delay_s + transport;
-    let budget_report = BudgetReport::from_budget(budget);
-    let allowed = budget_report.allowed_delay_s;
-    let worst = sampling + plant_report.inject_delay_s + latency.total.max as f64 * 1e-9;
-    let mut report = Report {
+        .or_else(|| plant.failure.clone());
+    Report {
         scenario: bench.scenario.name.clone(),
-        run_id,
-        mode: if plant_report.lockstep {
-            "lockstep".into()
-        } else {
-            "real-time".into()
+        run_id: plant.run_id,
+        mode: match plant.lockstep {
+            true => "lockstep".into(),
+            false => "real-time".into(),
         },
-        wake: if options.wake == Wake::Event {
-            "event".into()
-        } else {
-            "spin".into()
-        },
-        period_s: period,
-        duration_s: plant_report.sim_time_s,
-        inject_delay_s: plant_report.inject_delay_s,
-        samples: plant_report.samples,
-        answered: plant_report.answered,
-        deadline_misses: plant_report.deadline_misses,
-        misses_published_late: plant_report.misses_published_late,
-        late_commands: plant_report.late_commands,
-        rejected_commands: plant_report.rejected_commands,
-        held_by_controller: plant_report.held_by_controller,
-        plant_exit: plant_report.exit,
-        plant: plant_report.plant.clone(),
-        swap: plant_report.swap.clone(),
-        controller_exit_code: controller_status.and_then(|s| s.code()),
-        lost_at_s: plant_report.lost_at_s,
-        latency_ns: latency,
-        sampling_delay_s: sampling,
-        transport_delay_s: transport,
-        consumed_delay_s: consumed,
-        budget: budget_report,
-        consumed_fraction: consumed / allowed,
-        remaining_margin_s: allowed - consumed,
-        consumed_fraction_worst: worst / allowed,
+        wake: options.wake.name().into(),
+        period_s: plant.period_s,
+        duration_s: plant.sim_time_s,
+        inject_delay_s: plant.inject_delay_s,
+        samples: plant.samples,
+        answered: plant.answered,
+        deadline_misses: plant.deadline_misses,
+        misses_published_late: plant.misses_published_late,
+        late_commands: plant.late_commands,
+        rejected_commands: plant.rejected_commands,
+        held_by_controller: plant.held_by_controller,
+        plant_exit: plant.exit,
+        plant: plant.plant,
+        swap: plant.swap,
+        controller_exit_code: None,
+        plant_exit_code: None,
+        lost_at_s: plant.lost_at_s,
+        latency_ns: plant.latency_ns.into(),
+        sampling_delay_s: f64::NAN,
+        transport_delay_s: f64::NAN,
+        consumed_delay_s: f64::NAN,
+        budget,
+        consumed_fraction: f64::NAN,
+        remaining_margin_s: f64::NAN,
+        consumed_fraction_worst: f64::NAN,
         outcome,
         handover_s: stages.as_ref().and_then(|s| s.handover_s),
         stages,
         failure,
+        rows_dropped: plant.rows_dropped,
         limits: options.limits,
         pass: false,
         reasons: Vec::new(),
         files: Vec::new(),
-    };
-    judge(&mut report, options.limits);
+    }
+}
+
+/// Lists the recordings, draws the plots and writes report.json (atomically).
+fn finish(
+    bench: &Bench,
+    options: &RunOptions,
+    run: &Claimed,
+    traj: &Trajectory,
+    mut report: Report,
+) -> Result<Report, RunError> {
+    let out = run.dir.path();
     for f in [
         "trajectory.csv",
         "latency_total.hgrm",
@@ -665,54 +1112,59 @@ pub fn run(bench: &Bench, budget: &Budget, options: &RunOptions) -> Result<Repor
             report.files.push(out.join(f).display().to_string());
         }
     }
-    if options.plots {
-        let names = bench.state_names();
-        let mut panels = if report.stages.is_some() {
-            crate::swing_up::stage_panels()
-        } else {
-            Vec::new()
-        };
-        panels.extend(plot::state_panels(
-            &names,
-            bench.scenario.reference.is_some(),
-        ));
-        let traj = match (&report.stages, bench.config.swing_up) {
-            (Some(_), Some(sw)) => {
-                crate::swing_up::with_stage_columns(&traj, &names[sw.angle], report.handover_s)
-            }
-            _ => traj,
-        };
-        panels.push(Panel {
-            title: "u applied".into(),
-            solid: "u_applied",
-            dashed: None,
-        });
-        let title = format!(
-            "{} HIL ({}), injected delay {:.4} s",
-            report.scenario, report.mode, report.inject_delay_s
-        );
-        let mut notes = Vec::new();
-        match plot::trajectory(out, "trajectory", &title, &traj, &panels) {
-            Ok(files) => report.files.extend(files),
-            Err(e) => notes.push(e.to_string()),
-        }
-        match plot::latency(out, "latency", &report) {
-            Ok(files) => report.files.extend(files),
-            Err(e) => notes.push(e.to_string()),
-        }
-        match plot::budget(out, "budget", &report) {
-            Ok(files) => report.files.extend(files),
-            Err(e) => notes.push(e.to_string()),
-        }
-        for n in notes {
-            eprintln!("warning: {n}");
-        }
+    if options.plots && traj.rows() > 0 {
+        let files = draw(bench, out, traj, &report);
+        report.files.extend(files);
     }
     let path = out.join("report.json");
     report.files.push(path.display().to_string());
     let text = serde_json::to_string_pretty(&report).expect("report serializes");
-    std::fs::write(&path, text + "\n").map_err(io(format!("write {}", path.display())))?;
+    files::write_atomic(&path, (text + "\n").as_bytes())
+        .map_err(io(format!("write {}", path.display())))?;
     Ok(report)
+}
+
+/// The trajectory, latency and budget plots; a plot that fails is a warning.
+fn draw(bench: &Bench, out: &Path, traj: &Trajectory, report: &Report) -> Vec<String> {
+    let names = bench.state_names();
+    let mut panels = if report.stages.is_some() {
+        crate::swing_up::stage_panels()
+    } else {
+        Vec::new()
+    };
+    panels.extend(plot::state_panels(
+        &names,
+        bench.scenario.reference.is_some(),
+    ));
+    let staged;
+    let traj = match (&report.stages, bench.config.swing_up) {
+        (Some(_), Some(sw)) => {
+            staged = crate::swing_up::with_stage_columns(traj, &names[sw.angle], report.handover_s);
+            &staged
+        }
+        _ => traj,
+    };
+    panels.push(Panel {
+        title: "u applied".into(),
+        solid: "u_applied",
+        dashed: None,
+    });
+    let title = format!(
+        "{} HIL ({}), injected delay {:.4} s",
+        report.scenario, report.mode, report.inject_delay_s
+    );
+    let mut files = Vec::new();
+    for drawn in [
+        plot::trajectory(out, "trajectory", &title, traj, &panels),
+        plot::latency(out, "latency", report),
+        plot::budget(out, "budget", report),
+    ] {
+        match drawn {
+            Ok(f) => files.extend(f),
+            Err(e) => eprintln!("warning: {e}"),
+        }
+    }
+    files
 }
 
 /// The human report.

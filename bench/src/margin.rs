@@ -26,6 +26,16 @@ pub enum BudgetError {
     UnstableWithoutDelay { growth: f64 },
     #[error("the loop stayed stable up to {delay} s; no finite maximum delay found")]
     NoInstability { delay: f64 },
+    #[error("interrupted while the delay budget was computed")]
+    Interrupted,
+}
+
+/// Err(Interrupted) once SIGINT or SIGTERM arrived (checked between probes).
+fn not_interrupted() -> Result<(), BudgetError> {
+    match hil_common::signals::stop_requested() {
+        true => Err(BudgetError::Interrupted),
+        false => Ok(()),
+    }
 }
 
 /// The design loop: the plant linearized at the equilibrium and the K placed for it.
@@ -334,6 +344,7 @@ pub fn budget(bench: &Bench) -> Result<Budget, BudgetError> {
     let mut evaluations = Vec::new();
     let (mut lo, mut hi) = (0.0, m.search_max_s);
     let first = judge_all(bench, &[lo, hi], window);
+    not_interrupted()?;
     evaluations.extend_from_slice(&first);
     if !first[0].stable {
         return Err(BudgetError::UnstableWithoutDelay {
@@ -342,6 +353,7 @@ pub fn budget(bench: &Bench) -> Result<Budget, BudgetError> {
     }
     let mut hi_stable = first[1].stable;
     while hi_stable {
+        not_interrupted()?;
         lo = hi;
         hi *= 2.0;
         if hi > 64.0 * m.search_max_s {
@@ -356,6 +368,7 @@ pub fn budget(bench: &Bench) -> Result<Budget, BudgetError> {
         .map_or(1, |n| n.get())
         .clamp(1, 2);
     while hi - lo > m.tolerance_s {
+        not_interrupted()?;
         let delays: Vec<f64> = (1..=probes)
             .map(|i| lo + (hi - lo) * i as f64 / (probes + 1) as f64)
             .collect();

@@ -335,7 +335,7 @@ pub fn simulate(
     }
     let json = out.join("summary.json");
     let text = serde_json::to_string_pretty(&summary).expect("summary serializes");
-    std::fs::write(&json, text + "\n").map_err(io_error(&json))?;
+    hil_common::files::write_atomic(&json, (text + "\n").as_bytes()).map_err(io_error(&json))?;
     summary.files.push(json.display().to_string());
     Ok((summary, warnings))
 }

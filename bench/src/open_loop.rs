@@ -95,9 +95,11 @@ pub fn run(
         },
     };
     let text = serde_json::to_string_pretty(&report).expect("report serializes");
-    std::fs::write(out.join("report.json"), text + "\n").map_err(|source| RunError::Io {
-        what: "write report.json".into(),
-        source,
-    })?;
+    hil_common::files::write_atomic(&out.join("report.json"), (text + "\n").as_bytes()).map_err(
+        |source| RunError::Io {
+            what: "write report.json".into(),
+            source,
+        },
+    )?;
     Ok(report)
 }

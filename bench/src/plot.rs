@@ -107,6 +107,17 @@ where
     root.present().map_err(|e| e.to_string())
 }
 
+/// Renders into a temporary name and renames it to `path`, so a plot is whole or absent.
+fn atomically(
+    path: &Path,
+    render: impl FnOnce(&Path) -> Result<(), String>,
+) -> Result<(), PlotError> {
+    hil_common::files::render_atomic(path, render).map_err(|e| PlotError {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })
+}
+
 /// Writes `<stem>.svg` and `<stem>.png` with one panel per entry of `panels`.
 pub fn trajectory(
     dir: &Path,
@@ -118,25 +129,21 @@ pub fn trajectory(
     let height = 220 * panels.len() as u32 + 40;
     let svg = dir.join(format!("{stem}.svg"));
     let png = dir.join(format!("{stem}.png"));
-    draw(
-        SVGBackend::new(&svg, (900, height)).into_drawing_area(),
-        title,
-        traj,
-        panels,
-    )
-    .map_err(|message| PlotError {
-        path: svg.display().to_string(),
-        message,
+    atomically(&svg, |tmp| {
+        draw(
+            SVGBackend::new(tmp, (900, height)).into_drawing_area(),
+            title,
+            traj,
+            panels,
+        )
     })?;
-    draw(
-        BitMapBackend::new(&png, (900, height)).into_drawing_area(),
-        title,
-        traj,
-        panels,
-    )
-    .map_err(|message| PlotError {
-        path: png.display().to_string(),
-        message,
+    atomically(&png, |tmp| {
+        draw(
+            BitMapBackend::new(tmp, (900, height)).into_drawing_area(),
+            title,
+            traj,
+            panels,
+        )
     })?;
     Ok(vec![svg.display().to_string(), png.display().to_string()])
 }
@@ -238,23 +245,19 @@ pub fn latency(
     );
     let svg = dir.join(format!("{stem}.svg"));
     let png = dir.join(format!("{stem}.png"));
-    draw_latency(
-        SVGBackend::new(&svg, (900, 560)).into_drawing_area(),
-        &title,
-        &curves,
-    )
-    .map_err(|message| PlotError {
-        path: svg.display().to_string(),
-        message,
+    atomically(&svg, |tmp| {
+        draw_latency(
+            SVGBackend::new(tmp, (900, 560)).into_drawing_area(),
+            &title,
+            &curves,
+        )
     })?;
-    draw_latency(
-        BitMapBackend::new(&png, (900, 560)).into_drawing_area(),
-        &title,
-        &curves,
-    )
-    .map_err(|message| PlotError {
-        path: png.display().to_string(),
-        message,
+    atomically(&png, |tmp| {
+        draw_latency(
+            BitMapBackend::new(tmp, (900, 560)).into_drawing_area(),
+            &title,
+            &curves,
+        )
     })?;
     Ok(vec![svg.display().to_string(), png.display().to_string()])
 }
@@ -327,24 +330,22 @@ pub fn budget(
     );
     let svg = dir.join(format!("{stem}.svg"));
     let png = dir.join(format!("{stem}.png"));
-    let err = |path: &Path| {
-        let path = path.display().to_string();
-        move |message| PlotError { path, message }
-    };
-    draw_budget(
-        SVGBackend::new(&svg, (900, 420)).into_drawing_area(),
-        &title,
-        &bars,
-        &marks,
-    )
-    .map_err(err(&svg))?;
-    draw_budget(
-        BitMapBackend::new(&png, (900, 420)).into_drawing_area(),
-        &title,
-        &bars,
-        &marks,
-    )
-    .map_err(err(&png))?;
+    atomically(&svg, |tmp| {
+        draw_budget(
+            SVGBackend::new(tmp, (900, 420)).into_drawing_area(),
+            &title,
+            &bars,
+            &marks,
+        )
+    })?;
+    atomically(&png, |tmp| {
+        draw_budget(
+            BitMapBackend::new(tmp, (900, 420)).into_drawing_area(),
+            &title,
+            &bars,
+            &marks,
+        )
+    })?;
     Ok(vec![svg.display().to_string(), png.display().to_string()])
 }
 

@@ -126,6 +126,7 @@ fn sweep_run(options: &SweepOptions, out: PathBuf, delay_s: f64) -> RunOptions {
         initial_state: None,
         wake: options.wake,
         out,
+        overwrite: true,
         limits: Limits::default(),
         plots: false,
         quiet: true,
@@ -149,7 +150,7 @@ fn probe(
         ideal_sensor: true,
         ..sweep_run(options, dir.clone(), delay_s)
     };
-    let report = live::run(bench, budget, &run)?;
+    let report = live::run_in(bench, budget, &run)?;
     if report.plant_exit != plant_sim::node::PlantExit::Completed {
         return Err(RunError::BadInput(format!(
             "probe at {delay_s} s ended early: {:?} (see {})",
@@ -311,7 +312,7 @@ fn live_catches(
     let mut out = Vec::with_capacity(delays.len());
     for (i, &delay_s) in delays.iter().enumerate() {
         let dir = options.out.join(format!("two-stage-{i:02}-{delay_s:.6}"));
-        let report = live::run(bench, budget, &sweep_run(options, dir.clone(), delay_s))?;
+        let report = live::run_in(bench, budget, &sweep_run(options, dir.clone(), delay_s))?;
         let offline_held = scan
             .evaluations
             .iter()

@@ -17,26 +17,38 @@ pub struct StageTimeline {
     /// Final stage: swing-up (never reached the window), balance, or failed (stage 1 timed out).
     pub stage: Stage,
     /// Instant stage 2 took over (s); the swing-up time from hanging.
+    #[serde(with = "hil_common::float")]
     pub handover_s: Option<f64>,
     /// The hand-over window |θ| < this (degrees).
+    #[serde(with = "hil_common::float")]
     pub handover_window_deg: f64,
     /// [θ̇ (rad/s), θ (deg)] at the hand-over, as stage 2 saw them.
+    #[serde(with = "hil_common::float")]
     pub handover_rate_rad_s: Option<f64>,
+    #[serde(with = "hil_common::float")]
     pub handover_angle_deg: Option<f64>,
     /// Half-swings of stage 1.
     pub swings: u32,
+    #[serde(with = "hil_common::float")]
     pub stage1_time_limit_s: f64,
     /// First instant after the hand-over from which |θ| < `hold_band_deg` until the end.
+    #[serde(with = "hil_common::float")]
     pub settle_s: Option<f64>,
+    #[serde(with = "hil_common::float")]
     pub hold_band_deg: f64,
     /// The run's last `HOLD_S` seconds, and max |θ| over them (degrees).
+    #[serde(with = "hil_common::float")]
     pub hold_window_s: [f64; 2],
+    #[serde(with = "hil_common::float")]
     pub hold_max_abs_deg: f64,
     /// Hand-over within the stage-1 limit, and |θ| inside the band over the whole hold window.
     pub held: bool,
+    #[serde(with = "hil_common::float")]
     pub fell_at_s: Option<f64>,
     /// k̂_v·V_max (rad/s²) and stage 2's largest command demand (volts) against the limit.
+    #[serde(with = "hil_common::float")]
     pub authority_rad_s2: f64,
+    #[serde(with = "hil_common::float")]
     pub stage2_peak_demand: f64,
     pub stage2_saturated_samples: u64,
     /// Why the run ended early, when it did.

@@ -1,7 +1,6 @@
 //! Per-sample latency histograms (HdrHistogram) and their `.hgrm` percentile files.
 
 use std::io::Write;
-use std::path::Path;
 
 use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
@@ -10,6 +9,7 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Percentiles {
     pub count: u64,
+    #[serde(with = "crate::float")]
     pub mean: f64,
     pub p50: u64,
     pub p90: u64,
@@ -72,9 +72,9 @@ impl Latency {
     }
 
     /// Writes the HdrHistogram percentile distribution (`.hgrm`, values in µs), the format
-    /// HdrHistogram's plotters and `HistogramLogProcessor` read.
-    pub fn write_hgrm(&self, path: &Path) -> std::io::Result<()> {
-        let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
+    /// HdrHistogram's plotters and `HistogramLogProcessor` read, with the run id in a footer
+    /// line (`#[RunId = ...]`).
+    pub fn write_hgrm_to(&self, out: &mut impl Write, run_id: &str) -> std::io::Result<()> {
         let h = &self.histogram;
         writeln!(
             out,
@@ -117,6 +117,7 @@ impl Latency {
             h.buckets(),
             h.distinct_values()
         )?;
+        writeln!(out, "#[RunId   = {run_id}]")?;
         out.flush()
     }
 }

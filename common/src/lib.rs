@@ -1,6 +1,9 @@
 //! What the controller and plant processes share: the scenario format, the sample types and
 //! service names of the link, latency histograms and signal handling.
 
+pub mod bounds;
+pub mod files;
+pub mod float;
 pub mod latency;
 pub mod link;
 pub mod scenario;

@@ -46,7 +46,7 @@ pub enum ScenarioError {
     #[error("{file}: key `{key}`: expected {expected}")]
     Invalid {
         file: String,
-        key: &'static str,
+        key: String,
         expected: String,
     },
 }
@@ -503,6 +503,30 @@ fn default_tolerance() -> f64 {
     1e-5
 }
 
+/// The dotted key of the first NaN or infinite number in `table` (TOML writes them `nan`, `inf`).
+fn first_non_finite(table: &toml::Table, prefix: &str) -> Option<(String, f64)> {
+    table.iter().find_map(|(name, value)| {
+        let key = if prefix.is_empty() {
+            name.clone()
+        } else {
+            format!("{prefix}.{name}")
+        };
+        non_finite_in(value, key)
+    })
+}
+
+fn non_finite_in(value: &toml::Value, key: String) -> Option<(String, f64)> {
+    match value {
+        toml::Value::Float(v) if !v.is_finite() => Some((key, *v)),
+        toml::Value::Table(t) => first_non_finite(t, &key),
+        toml::Value::Array(items) => items
+            .iter()
+            .enumerate()
+            .find_map(|(i, item)| non_finite_in(item, format!("{key}[{i}]"))),
+        _ => None,
+    }
+}
+
 /// True for a number > 0 (false for NaN).
 fn is_positive(v: f64) -> bool {
     v > 0.0
@@ -538,21 +562,132 @@ impl Scenario {
 
     /// Parses and validates scenario text; `file` names it in errors.
     pub fn parse(text: &str, file: &str) -> Result<Self, ScenarioError> {
-        let mut scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+        let parse_error = |e: toml::de::Error| ScenarioError::Parse {
             file: file.to_owned(),
             message: e.to_string().trim_end().to_owned(),
-        })?;
+        };
+        let table: toml::Table = toml::from_str(text).map_err(parse_error)?;
+        if let Some((key, value)) = first_non_finite(&table, "") {
+            return Err(ScenarioError::Invalid {
+                file: file.to_owned(),
+                key,
+                expected: format!("a finite number, got {value}"),
+            });
+        }
+        let mut scenario: Scenario = toml::from_str(text).map_err(parse_error)?;
         scenario.source = file.to_owned();
         scenario.validate()?;
         Ok(scenario)
     }
 
-    fn invalid(&self, key: &'static str, expected: impl Into<String>) -> ScenarioError {
+    fn invalid(&self, key: impl Into<String>, expected: impl Into<String>) -> ScenarioError {
         ScenarioError::Invalid {
             file: self.source.clone(),
-            key,
+            key: key.into(),
             expected: expected.into(),
         }
+    }
+
+    fn bounds(&self, e: crate::bounds::BoundsError) -> ScenarioError {
+        self.invalid(e.key, format!("{}, got {}", e.expected, e.got))
+    }
+
+    /// `run`: period, duration (at least two periods), sub-steps and the settle criterion.
+    fn validate_run(&self) -> Result<(), ScenarioError> {
+        use crate::bounds::{self, Timing, TimingFlags};
+        let r = &self.run;
+        let flags = TimingFlags {
+            period: "run.period_s",
+            duration: "run.duration_s",
+            inject_delay: "run",
+        };
+        Timing {
+            period_s: r.period_s,
+            duration_s: r.duration_s,
+            inject_delay_s: 0.0,
+            swap_at_s: None,
+        }
+        .check(&flags)
+        .map_err(|e| self.bounds(e))?;
+        if r.initial_state.len() != self.states() {
+            return Err(self.invalid("run.initial_state", format!("{} numbers", self.states())));
+        }
+        if !(1..=10_000).contains(&r.substeps) {
+            return Err(self.invalid("run.substeps", "an integer in [1, 10000]"));
+        }
+        bounds::positive_up_to("run.settle_tolerance", r.settle_tolerance, 1e6)
+            .map_err(|e| self.bounds(e))?;
+        if self.controller.is_none() || self.reference.is_some() {
+            // An open-loop or tracking run is not judged on the settle window.
+            return Ok(());
+        }
+        let window = bounds::positive_up_to("run.settle_window_s", r.settle_window_s, r.duration_s)
+            .map_err(|e| self.bounds(e))?;
+        if window < r.period_s {
+            return Err(self.invalid(
+                "run.settle_window_s",
+                format!("at least one period ({} s), got {window}", r.period_s),
+            ));
+        }
+        Ok(())
+    }
+
+    /// `reference.error_window_s`: inside the run and at least one period long; `tolerance` > 0.
+    fn validate_error_window(&self, r: &ReferenceSpec) -> Result<(), ScenarioError> {
+        crate::bounds::positive_up_to("reference.tolerance", r.tolerance, 1e6)
+            .map_err(|e| self.bounds(e))?;
+        let Some([from, to]) = r.error_window_s else {
+            return Ok(());
+        };
+        let end = self.run.duration_s;
+        if !(from >= 0.0 && to <= end && to - from >= self.run.period_s) {
+            return Err(self.invalid(
+                "reference.error_window_s",
+                format!(
+                    "[from, to] inside the run [0, {end}] s and at least one period long, got \
+                     [{from}, {to}]"
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// `margin`: horizon, search bound and a tolerance the bisection can reach.
+    fn validate_margin(&self, m: &MarginSpec) -> Result<(), ScenarioError> {
+        use crate::bounds::{self, DELAY_MAX_S, HORIZON_MAX_S, TOLERANCE_MIN_S};
+        let fail = |e| self.bounds(e);
+        bounds::positive_up_to("margin.horizon_s", m.horizon_s, HORIZON_MAX_S).map_err(fail)?;
+        if m.horizon_s < 8.0 * self.run.period_s {
+            return Err(self.invalid("margin.horizon_s", "at least eight periods"));
+        }
+        bounds::positive_up_to("margin.search_max_s", m.search_max_s, DELAY_MAX_S).map_err(fail)?;
+        bounds::within(
+            "margin.tolerance_s",
+            m.tolerance_s,
+            TOLERANCE_MIN_S,
+            m.search_max_s,
+        )
+        .map_err(fail)?;
+        Ok(())
+    }
+
+    /// Training: thresholds ≥ 0, e2 in (0, 1], 1 to 1000 iterations.
+    fn validate_training(&self, c: &ControllerSpec) -> Result<(), ScenarioError> {
+        use crate::bounds;
+        let fail = |e| self.bounds(e);
+        bounds::within("controller.threshold", c.threshold, 0.0, f64::MAX).map_err(fail)?;
+        bounds::within(
+            "controller.min_regressor_norm",
+            c.min_regressor_norm,
+            0.0,
+            f64::MAX,
+        )
+        .map_err(fail)?;
+        bounds::positive_up_to("controller.e2", c.e2, 1.0).map_err(fail)?;
+        if !(1..=1000).contains(&c.max_iterations) {
+            return Err(self.invalid("controller.max_iterations", "an integer in [1, 1000]"));
+        }
+        Ok(())
     }
 
     /// State count the plant implies.
@@ -646,6 +781,7 @@ impl Scenario {
             if c.train_every == 0 {
                 return Err(self.invalid("controller.train_every", "an integer ≥ 1"));
             }
+            self.validate_training(c)?;
             if c.u_limit.is_some_and(|u| !is_positive(u)) {
                 return Err(self.invalid("controller.u_limit", "a positive number"));
             }
@@ -717,20 +853,12 @@ impl Scenario {
                 }
             }
         }
-        let r = &self.run;
-        if !(r.period_s > 0.0 && r.period_s < 1.0) {
-            return Err(self.invalid("run.period_s", "a period between 0 and 1 s"));
-        }
-        if !is_positive(r.duration_s) {
-            return Err(self.invalid("run.duration_s", "a positive number of seconds"));
-        }
-        if r.initial_state.len() != n {
-            return Err(self.invalid("run.initial_state", format!("{n} numbers")));
-        }
+        self.validate_run()?;
         if let Some(reference) = &self.reference {
             if reference.position_state >= n || reference.velocity_state >= n {
                 return Err(self.invalid("reference", format!("state indices below {n}")));
             }
+            self.validate_error_window(reference)?;
         }
         if let Some(m) = &self.margin {
             if m.perturbation.len() != n || m.perturbation.iter().all(|p| *p == 0.0) {
@@ -738,11 +866,7 @@ impl Scenario {
                     self.invalid("margin.perturbation", format!("{n} numbers, not all zero"))
                 );
             }
-            if !(m.search_max_s > 0.0 && m.tolerance_s > 0.0 && m.horizon_s > 0.0) {
-                return Err(
-                    self.invalid("margin", "positive search_max_s, tolerance_s and horizon_s")
-                );
-            }
+            self.validate_margin(m)?;
         }
         if let Some(sensor) = &self.sensor {
             if sensor.state >= n {

@@ -53,11 +53,20 @@ fn main() -> ExitCode {
             return ExitCode::from(exit::BAD_INPUT);
         }
     };
+    let startup_timeout = hil_common::bounds::run_id("--run-id", &args.run_id)
+        .and_then(|()| hil_common::bounds::timeout("--startup-timeout", args.startup_timeout, 0.1));
+    let startup_timeout = match startup_timeout {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("controller: error: {e}");
+            return ExitCode::from(exit::BAD_INPUT);
+        }
+    };
     let options = NodeOptions {
         run_id: args.run_id,
         wake: args.wake,
         idle_check: Duration::from_millis(100),
-        startup_timeout: Duration::from_secs_f64(args.startup_timeout.max(0.1)),
+        startup_timeout,
     };
     let report = match node::run(&config, &options) {
         Ok(r) => r,
@@ -72,7 +81,7 @@ fn main() -> ExitCode {
     };
     if let Some(path) = &args.report {
         let text = serde_json::to_string_pretty(&report).expect("report serializes");
-        if let Err(e) = std::fs::write(path, text + "\n") {
+        if let Err(e) = hil_common::files::write_atomic(path, (text + "\n").as_bytes()) {
             eprintln!("controller: error: cannot write {}: {e}", path.display());
             return ExitCode::from(exit::IO);
         }

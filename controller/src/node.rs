@@ -25,6 +25,16 @@ pub enum Wake {
     Event,
 }
 
+impl Wake {
+    /// The name `--wake` takes and reports print.
+    pub fn name(self) -> &'static str {
+        match self {
+            Wake::Spin => "spin",
+            Wake::Event => "event",
+        }
+    }
+}
+
 /// Process settings.
 #[derive(Debug, Clone)]
 pub struct NodeOptions {
@@ -60,6 +70,7 @@ pub struct NodeReport {
     pub exit: Exit,
     pub samples: u64,
     pub stats: ControllerStats,
+    #[serde(with = "hil_common::float")]
     pub final_gain: Vec<f64>,
     /// Two-stage runs: the stage timeline as the controller saw it.
     pub stages: Option<StageReport>,

@@ -97,18 +97,25 @@ pub struct SwingUpFailure {
 pub struct StageReport {
     pub stage: Stage,
     /// Instant stage 2 took over (run time, s).
+    #[serde(with = "hil_common::float")]
     pub handover_s: Option<f64>,
     /// [θ̇, θ] (wrapped) as stage 2 saw them at the hand-over.
+    #[serde(with = "hil_common::float")]
     pub handover_state: Option<[f64; 2]>,
+    #[serde(with = "hil_common::float")]
     pub handover_rad: f64,
     /// Half-swings of stage 1 (sign changes of θ̇).
     pub swings: u32,
+    #[serde(with = "hil_common::float")]
     pub peak_energy: f64,
     /// Largest |u| stage 2 asked for before the limit, and the limit's authority k̂_v·u_limit.
+    #[serde(with = "hil_common::float")]
     pub stage2_peak_demand: f64,
     pub stage2_saturated_samples: u64,
+    #[serde(with = "hil_common::float")]
     pub authority_rad_s2: f64,
     /// First instant after the hand-over with |θ| > 90° (stage 2 lost the pendulum).
+    #[serde(with = "hil_common::float")]
     pub fell_at_s: Option<f64>,
     pub failure: Option<SwingUpFailure>,
 }

@@ -8,6 +8,7 @@ pub mod fmu;
 pub mod msd;
 pub mod node;
 pub mod pendulum;
+pub mod record;
 pub mod reference;
 pub mod rk4;
 pub mod sensor;

@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use clap::Parser;
 use hil_common::scenario::PlantSpec;
-use hil_common::{exit, signals, Scenario};
+use hil_common::{bounds, exit, signals, Scenario};
 use plant_sim::node::{self, PlantExit, PlantOptions};
 
 /// Plant process: owns the clock, publishes a sample every period, applies the controller's commands.
@@ -14,7 +14,7 @@ use plant_sim::node::{self, PlantExit, PlantOptions};
 #[command(
     version,
     after_help = "Exit codes: 0 completed; 1 the controller ended the run (swing-up out of time; \
-recordings flushed); 2 bad input; 3 IPC or write failure; 4 the controller died, stopped answering or never started (recordings flushed); 130 interrupted (recordings flushed)."
+recordings flushed) or the plant diverged (a state went non-finite; recordings flushed); 2 bad input; 3 IPC or write failure; 4 the controller died, stopped answering or never started (recordings flushed); 130 interrupted (recordings flushed)."
 )]
 struct Args {
     /// Built-in scenario name or TOML file.
@@ -78,12 +78,28 @@ fn main() -> ExitCode {
     };
     let period_s = args.period.unwrap_or(scenario.run.period_s);
     let duration_s = args.duration.unwrap_or(scenario.run.duration_s);
-    let valid = period_s > 0.0 && period_s < 1.0 && duration_s > 0.0 && args.inject_delay >= 0.0;
-    if !valid {
-        return bad_input(
-            "--period must lie in (0, 1) s, --duration be positive and --inject-delay ≥ 0",
-        );
-    }
+    let timing = bounds::Timing {
+        period_s,
+        duration_s,
+        inject_delay_s: args.inject_delay,
+        swap_at_s: args.swap_at,
+    };
+    let checked = timing
+        .check(&bounds::TimingFlags::CLI)
+        .and_then(|()| bounds::run_id("--run-id", &args.run_id))
+        .and_then(|()| bounds::timeout("--startup-timeout", args.startup_timeout, 0.1))
+        .and_then(|startup| {
+            let silent = bounds::timeout(
+                "--unresponsive-after",
+                args.unresponsive_after,
+                bounds::UNRESPONSIVE_MIN_S,
+            )?;
+            Ok((startup, silent))
+        });
+    let (startup_timeout, unresponsive_after) = match checked {
+        Ok(t) => t,
+        Err(e) => return bad_input(e),
+    };
     let initial_state = args
         .initial_state
         .unwrap_or_else(|| scenario.run.initial_state.clone());
@@ -176,9 +192,9 @@ fn main() -> ExitCode {
         inject_delay_s: args.inject_delay,
         notify: args.notify,
         reference: plant_sim::spec::reference(scenario.reference.as_ref()),
-        startup_timeout: Duration::from_secs_f64(args.startup_timeout.max(0.1)),
+        startup_timeout,
         loss_check_after: Duration::from_millis(20),
-        unresponsive_after: Duration::from_secs_f64(args.unresponsive_after.max(0.05)),
+        unresponsive_after,
         deadline_guard: Duration::from_micros(50),
         sensor: scenario.sensor.as_ref().map(|s| {
             if args.ideal_sensor {
@@ -187,15 +203,23 @@ fn main() -> ExitCode {
                 s.clone()
             }
         }),
+        out: args.out.clone(),
     };
-    let (report, recording, latencies) = match node::run(plant.as_mut(), swap, &options) {
+    if let Err(e) = std::fs::create_dir_all(&args.out) {
+        eprintln!(
+            "plant-sim: error: cannot create {}: {e}",
+            args.out.display()
+        );
+        return ExitCode::from(exit::IO);
+    }
+    let (report, latencies) = match node::run(plant.as_mut(), swap, &options) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("plant-sim: error: {e}");
             return ExitCode::from(exit::IO);
         }
     };
-    if let Err(e) = node::write_outputs(&args.out, &report, &recording, &latencies) {
+    if let Err(e) = node::write_outputs(&args.out, &report, &latencies) {
         eprintln!(
             "plant-sim: error: cannot write recordings to {}: {e}",
             args.out.display()
@@ -212,6 +236,14 @@ fn main() -> ExitCode {
                 args.out.display()
             );
             ExitCode::from(exit::BAD_INPUT)
+        }
+        PlantExit::PlantDiverged => {
+            eprintln!(
+                "plant-sim: {}; recordings flushed to {}",
+                report.failure.as_deref().unwrap_or("the plant diverged"),
+                args.out.display()
+            );
+            ExitCode::from(exit::CHECK_FAILED)
         }
         PlantExit::ControllerEnded => {
             eprintln!(

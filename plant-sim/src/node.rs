@@ -7,14 +7,19 @@ use std::io::Write;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use hil_common::latency::{Latency, Percentiles};
+use std::path::PathBuf;
+
+use hil_common::files;
 use hil_common::link::{
     self, Command, LinkError, Peer, PlantSample, Services, FLAG_END, STATUS_ABORT, STATUS_HELD,
 };
 use hil_common::scenario::SensorSpec;
 use hil_common::signals;
-use iceoryx2::prelude::PortFactory;
+use iceoryx2::port::{notifier::Notifier, publisher::Publisher, subscriber::Subscriber};
+use iceoryx2::prelude::{ipc, Node, PortFactory};
 use serde::{Deserialize, Serialize};
+
+use crate::record::{RecordError, Recorder, Row, RowSink, SampleLatency, MAX_COLUMNS};
 
 use crate::{DelayLine, Sensor, SineReference, Stepper, MAX_STATES};
 
@@ -40,6 +45,8 @@ pub struct PlantOptions {
     pub deadline_guard: Duration,
     /// The rig's sensor: the controller receives the measured state only.
     pub sensor: Option<SensorSpec>,
+    /// The run folder the recordings stream to.
+    pub out: PathBuf,
 }
 
 /// Why the plant stopped.
@@ -57,6 +64,10 @@ pub enum PlantExit {
     PlantFailed,
     /// The controller ended the run (a swing-up out of time); its report says why.
     ControllerEnded,
+    /// A plant state or derivative went NaN or infinite; `failure` gives the time and state.
+    PlantDiverged,
+    /// The plant process died without its report (`hil run` says so from what reached disk).
+    PlantLost,
 }
 
 /// A plant to swap in at a sample boundary.
@@ -70,55 +81,30 @@ pub struct Swap {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SwapReport {
     /// The sample boundary of the swap.
+    #[serde(with = "hil_common::float")]
     pub at_s: f64,
     pub to: String,
     pub plant: String,
     /// Time to hand the state over (reset and re-initialize the new plant), µs.
+    #[serde(with = "hil_common::float")]
     pub handover_us: f64,
     pub misses_before: u64,
     /// Deadline misses in the period of the swap.
     pub misses_in_swap_period: u64,
 }
 
-/// Histograms of the run, ns.
-#[derive(Debug, Clone, Default)]
-pub struct Latencies {
-    /// Sample publication to command arrival, plant clock.
-    pub total: Latency,
-    /// As the controller measured it.
-    pub compute: Latency,
-    /// total − compute.
-    pub transport: Latency,
-    /// |actual − scheduled| publication time (real-time mode only).
-    pub jitter: Latency,
-}
-
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
-pub struct LatencySummary {
-    pub total: Percentiles,
-    pub compute: Percentiles,
-    pub transport: Percentiles,
-    pub jitter: Percentiles,
-}
-
-impl Latencies {
-    pub fn summary(&self) -> LatencySummary {
-        LatencySummary {
-            total: self.total.percentiles(),
-            compute: self.compute.percentiles(),
-            transport: self.transport.percentiles(),
-            jitter: self.jitter.percentiles(),
-        }
-    }
-}
+pub use crate::record::{Latencies, LatencySummary};
 
 /// What the plant process reports (`plant.json`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PlantReport {
     pub run_id: String,
     pub lockstep: bool,
+    #[serde(with = "hil_common::float")]
     pub period_s: f64,
+    #[serde(with = "hil_common::float")]
     pub inject_delay_s: f64,
+    #[serde(with = "hil_common::float")]
     pub planned_duration_s: f64,
     pub exit: PlantExit,
     /// Samples published.
@@ -137,6 +123,7 @@ pub struct PlantReport {
     /// Commands the controller marked as held (it rejected its input).
     pub held_by_controller: u64,
     /// Simulation time at which the controller was lost.
+    #[serde(with = "hil_common::float")]
     pub lost_at_s: Option<f64>,
     /// What failed, for `plant-failed`.
     pub failure: Option<String>,
@@ -144,14 +131,77 @@ pub struct PlantReport {
     pub plant: String,
     /// The live swap, if one happened.
     pub swap: Option<SwapReport>,
+    #[serde(with = "hil_common::float")]
     pub sim_time_s: f64,
+    #[serde(with = "hil_common::float")]
     pub wall_time_s: f64,
     pub state_names: Vec<String>,
+    #[serde(with = "hil_common::float")]
     pub final_state: Vec<f64>,
     pub latency_ns: LatencySummary,
+    /// Rows that reached trajectory.csv.
+    #[serde(default)]
+    pub rows_written: u64,
+    /// Rows lost because the writer fell 16 s behind (the ring was full); 0 in a sound run.
+    #[serde(default)]
+    pub rows_dropped: u64,
 }
 
-/// A recorded run, row-major.
+/// What a run was asked to be, before any sample.
+#[derive(Debug, Clone)]
+pub struct Planned {
+    pub run_id: String,
+    pub lockstep: bool,
+    pub period_s: f64,
+    pub inject_delay_s: f64,
+    pub duration_s: f64,
+}
+
+impl PlantOptions {
+    pub fn planned(&self) -> Planned {
+        Planned {
+            run_id: self.run_id.clone(),
+            lockstep: self.lockstep,
+            period_s: self.period_s,
+            inject_delay_s: self.inject_delay_s,
+            duration_s: self.duration_s,
+        }
+    }
+}
+
+impl PlantReport {
+    /// The report of a run that has not started yet (exit `completed` until it ends otherwise).
+    pub fn new(planned: Planned, plant: String, state_names: Vec<String>) -> Self {
+        Self {
+            run_id: planned.run_id,
+            lockstep: planned.lockstep,
+            period_s: planned.period_s,
+            inject_delay_s: planned.inject_delay_s,
+            planned_duration_s: planned.duration_s,
+            exit: PlantExit::Completed,
+            samples: 0,
+            answered: 0,
+            deadline_misses: 0,
+            misses_published_late: 0,
+            late_commands: 0,
+            rejected_commands: 0,
+            held_by_controller: 0,
+            lost_at_s: None,
+            failure: None,
+            plant,
+            swap: None,
+            sim_time_s: 0.0,
+            wall_time_s: 0.0,
+            final_state: Vec::with_capacity(state_names.len()),
+            state_names,
+            latency_ns: Latencies::default().summary(),
+            rows_written: 0,
+            rows_dropped: 0,
+        }
+    }
+}
+
+/// A recorded run, row-major (the open-loop run's, held in memory: it is short by design).
 #[derive(Debug, Clone, Default)]
 pub struct Recording {
     pub columns: Vec<String>,
@@ -175,13 +225,7 @@ impl Recording {
     }
 }
 
-/// Failures of the plant process.
-#[derive(Debug, thiserror::Error)]
-pub enum PlantError {
-    #[error(transparent)]
-    Link(#[from] LinkError),
-}
-
+/// Sleeps until shortly before `target`, then spins to it.
 fn wait_until(target: Instant) {
     let now = Instant::now();
     let spin = Duration::from_micros(200);
@@ -193,227 +237,449 @@ fn wait_until(target: Instant) {
     }
 }
 
-/// Runs the plant side of a HIL run until the duration, a loss or a signal.
+/// Failures of the plant process.
+#[derive(Debug, thiserror::Error)]
+pub enum PlantError {
+    #[error(transparent)]
+    Link(#[from] LinkError),
+    #[error(transparent)]
+    Record(#[from] RecordError),
+}
+
+type SampleService =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, PlantSample, ()>;
+type CommandService =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, Command, ()>;
+
+/// The plant's end of one run's link.
+struct PlantLink {
+    _node: Node<ipc::Service>,
+    samples: SampleService,
+    commands: CommandService,
+    publisher: Publisher<ipc::Service, PlantSample, ()>,
+    subscriber: Subscriber<ipc::Service, Command, ()>,
+    notifier: Option<Notifier<ipc::Service>>,
+    controller_node: String,
+}
+
+impl PlantLink {
+    fn open(options: &PlantOptions) -> Result<Self, LinkError> {
+        let services = Services::new(&options.run_id);
+        let node = link::node(&services.plant_node())?;
+        let samples = link::sample_service(&node, &services)?;
+        let commands = link::command_service(&node, &services)?;
+        let publisher = samples
+            .publisher_builder()
+            .create()
+            .map_err(link::ipc("create sample publisher"))?;
+        let subscriber = commands
+            .subscriber_builder()
+            .create()
+            .map_err(link::ipc("create command subscriber"))?;
+        let notifier = match options.notify {
+            true => Some(
+                link::wake_service(&node, &services)?
+                    .notifier_builder()
+                    .create()
+                    .map_err(link::ipc("create wake notifier"))?,
+            ),
+            false => None,
+        };
+        Ok(Self {
+            _node: node,
+            samples,
+            commands,
+            publisher,
+            subscriber,
+            notifier,
+            controller_node: services.controller_node(),
+        })
+    }
+
+    /// Waits for both of the controller's ports (no history is kept), a signal or the timeout.
+    fn wait_for_controller(&self, timeout: Duration) -> Option<PlantExit> {
+        let since = Instant::now();
+        loop {
+            if signals::stop_requested() {
+                return Some(PlantExit::Interrupted);
+            }
+            let subscribed = self.samples.dynamic_config().number_of_subscribers() >= 1;
+            let publishing = self.commands.dynamic_config().number_of_publishers() >= 1;
+            if subscribed && publishing {
+                return None;
+            }
+            if since.elapsed() >= timeout {
+                return Some(PlantExit::ControllerNeverStarted);
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    fn send(&self, payload: PlantSample) -> Result<(), LinkError> {
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(link::ipc("loan sample"))?;
+        sample
+            .write_payload(payload)
+            .send()
+            .map_err(link::ipc("send sample"))?;
+        if let Some(notifier) = &self.notifier {
+            notifier.notify().map_err(link::ipc("notify controller"))?;
+        }
+        Ok(())
+    }
+}
+
+/// trajectory.csv's columns: t, the states, their references, then per sample: the input
+/// applied and commanded, the answer's latency and compute time, whether it missed, the
+/// publication jitter, late and rejected commands, a controller hold, and a sample the host sent
+/// late; the [sensor]'s reading last.
+pub fn columns(names: &[String], reference: bool, measured: Option<usize>) -> Vec<String> {
+    let mut columns = vec!["t".to_owned()];
+    columns.extend(names.iter().cloned());
+    if reference {
+        columns.extend(names.iter().map(|s| format!("{s}_ref")));
+    }
+    columns.extend(BOOKKEEPING.map(String::from));
+    if let Some(i) = measured {
+        columns.push(format!("{}_measured", names[i]));
+    }
+    columns
+}
+
+/// The per-sample columns after the states and references.
+pub const BOOKKEEPING: [&str; 10] = [
+    "u_applied",
+    "u_command",
+    "latency_ns",
+    "compute_ns",
+    "missed",
+    "jitter_ns",
+    "late",
+    "rejected",
+    "held",
+    "published_late",
+];
+
+/// What one period's wait for the command found.
+#[derive(Debug, Clone, Copy, Default)]
+struct Answer {
+    /// The command that arrived in time.
+    command: Option<Command>,
+    /// Its (or a late one's) latency: publication to arrival, and the controller's compute.
+    latency_ns: Option<(u64, u64)>,
+    arrival: Option<Instant>,
+    late: u64,
+}
+
+/// The per-sample loop's state, kept apart from the plant so the swap can change the plant.
+struct Loop<'a> {
+    options: &'a PlantOptions,
+    link: PlantLink,
+    report: PlantReport,
+    latencies: Latencies,
+    sink: RowSink,
+    sensor: Option<Sensor>,
+    delay: DelayLine,
+    origin: Instant,
+    silent_since: Option<Instant>,
+    last_check: Instant,
+    n: usize,
+}
+
+/// Runs the plant side of a HIL run until the duration, a loss, a divergence or a signal. The
+/// recordings stream to `options.out` as the run goes.
 pub fn run(
     first: &mut dyn Stepper,
     mut swap: Option<Swap>,
     options: &PlantOptions,
-) -> Result<(PlantReport, Recording, Latencies), PlantError> {
-    let mut swapped = false;
-    let plant: &mut dyn Stepper = first;
-    let n = plant.states();
-    let services = Services::new(&options.run_id);
-    let node = link::node(&services.plant_node())?;
-    let sample_service = link::sample_service(&node, &services)?;
-    let command_service = link::command_service(&node, &services)?;
-    let publisher = sample_service
-        .publisher_builder()
-        .create()
-        .map_err(link::ipc("create sample publisher"))?;
-    let subscriber = command_service
-        .subscriber_builder()
-        .create()
-        .map_err(link::ipc("create command subscriber"))?;
-    let notifier = if options.notify {
-        Some(
-            link::wake_service(&node, &services)?
-                .notifier_builder()
-                .create()
-                .map_err(link::ipc("create wake notifier"))?,
-        )
-    } else {
-        None
-    };
-    let controller_node = services.controller_node();
-
-    let names: Vec<String> = plant.state_names();
-    let mut columns = vec!["t".to_owned()];
-    columns.extend(names.iter().cloned());
-    if options.reference.is_some() {
-        columns.extend(names.iter().map(|s| format!("{s}_ref")));
-    }
-    columns.extend(
-        [
-            "u_applied",
-            "u_command",
-            "latency_ns",
-            "compute_ns",
-            "missed",
-        ]
-        .map(String::from),
+) -> Result<(PlantReport, Latencies), PlantError> {
+    let link = PlantLink::open(options)?;
+    let names = first.state_names();
+    let sensor = options.sensor.as_ref().map(Sensor::new);
+    let columns = columns(
+        &names,
+        options.reference.is_some(),
+        sensor.as_ref().map(Sensor::state),
     );
-    let mut sensor = options.sensor.as_ref().map(Sensor::new);
-    if let Some(s) = &sensor {
-        columns.push(format!("{}_measured", names[s.state()]));
-    }
+    let (recorder, sink) =
+        Recorder::start(&options.out, &options.run_id, &columns, options.lockstep)?;
     let h = options.period_s;
-    let steps = (options.duration_s / h).round() as u64;
-    let mut values = Vec::with_capacity((steps as usize + 1) * columns.len());
-    let mut latencies = Latencies::default();
-    let mut report = PlantReport {
-        run_id: options.run_id.clone(),
-        lockstep: options.lockstep,
-        period_s: h,
-        inject_delay_s: options.inject_delay_s,
-        planned_duration_s: options.duration_s,
-        exit: PlantExit::Completed,
-        samples: 0,
-        answered: 0,
-        deadline_misses: 0,
-        misses_published_late: 0,
-        late_commands: 0,
-        rejected_commands: 0,
-        held_by_controller: 0,
-        lost_at_s: None,
-        failure: None,
-        plant: plant.describe(),
-        swap: None,
-        sim_time_s: 0.0,
-        wall_time_s: 0.0,
-        state_names: names,
-        final_state: Vec::new(),
-        latency_ns: latencies.summary(),
-    };
-
-    // Wait for both of the controller's ports before the first sample: no history is kept.
-    let waiting_since = Instant::now();
-    loop {
-        if signals::stop_requested() {
-            report.exit = PlantExit::Interrupted;
-            return Ok((report, Recording { columns, values }, latencies));
-        }
-        let subscribed = sample_service.dynamic_config().number_of_subscribers() >= 1;
-        let publishing = command_service.dynamic_config().number_of_publishers() >= 1;
-        if subscribed && publishing {
-            break;
-        }
-        if waiting_since.elapsed() >= options.startup_timeout {
-            report.exit = PlantExit::ControllerNeverStarted;
-            return Ok((report, Recording { columns, values }, latencies));
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
-
-    let mut x = [0.0; MAX_STATES];
-    let mut xdot = [0.0; MAX_STATES];
-    let (mut x_sent, mut xdot_sent) = ([0.0; MAX_STATES], [0.0; MAX_STATES]);
-    // The state of the last recorded row (copied, not allocated, per sample).
-    let mut last_recorded: Option<[f64; MAX_STATES]> = None;
-    let (mut x_ref, mut xdot_ref) = ([0.0; MAX_STATES], [0.0; MAX_STATES]);
     let slack = if options.lockstep { 0.0 } else { 1.0 };
-    let mut delay = DelayLine::new(options.inject_delay_s + slack * h, h, 0.0);
-    let period = Duration::from_secs_f64(h);
-    let origin = Instant::now();
-    let mut silent_since: Option<Instant> = None;
-    let mut last_check = origin;
-    let mut k = 0u64;
-    loop {
-        let t = k as f64 * h;
-        let scheduled = origin + period * k as u32;
-        if !options.lockstep {
-            wait_until(scheduled);
+    let mut state = Loop {
+        options,
+        report: PlantReport::new(options.planned(), first.describe(), names),
+        link,
+        latencies: Latencies::default(),
+        sink,
+        sensor,
+        delay: DelayLine::new(options.inject_delay_s + slack * h, h, 0.0),
+        origin: Instant::now(),
+        silent_since: None,
+        last_check: Instant::now(),
+        n: first.states(),
+    };
+    let looped = match state.link.wait_for_controller(options.startup_timeout) {
+        Some(exit) => {
+            state.report.exit = exit;
+            Ok(())
         }
-        if signals::stop_requested() {
-            report.exit = PlantExit::Interrupted;
-            break;
-        }
-        if let Some(s) = swap.as_mut().filter(|s| !swapped && t >= s.at_s - 0.5 * h) {
-            // Live swap at this sample boundary: hand the current state to the new plant.
-            let started = Instant::now();
-            let misses_before = report.deadline_misses;
-            let handed = plant
-                .read_state(&mut x[..n])
-                .and_then(|()| s.to.restart(t, &x[..n]));
-            if let Err(e) = handed {
-                report.exit = PlantExit::PlantFailed;
-                report.failure = Some(format!("swap to {}: {e}", s.label));
+        None => state.periods(first, &mut swap),
+    };
+    let Loop {
+        mut report,
+        latencies,
+        sink,
+        origin,
+        ..
+    } = state;
+    report.rows_dropped = sink.dropped();
+    let rows = recorder.finish(sink)?;
+    looped?;
+    report.rows_written = rows;
+    report.wall_time_s = origin.elapsed().as_secs_f64();
+    report.latency_ns = latencies.summary();
+    Ok((report, latencies))
+}
+
+impl Loop<'_> {
+    /// Every period until the end: swap, read, publish, wait, record, integrate.
+    fn periods(
+        &mut self,
+        first: &mut dyn Stepper,
+        swap: &mut Option<Swap>,
+    ) -> Result<(), PlantError> {
+        let h = self.options.period_s;
+        let steps = (self.options.duration_s / h).round() as u64;
+        self.origin = Instant::now();
+        self.last_check = self.origin;
+        let mut swapped = false;
+        let mut x = [0.0; MAX_STATES];
+        let mut xdot = [0.0; MAX_STATES];
+        for k in 0..=steps {
+            let t = k as f64 * h;
+            let scheduled = self.origin + Duration::from_secs_f64(t);
+            if !self.options.lockstep {
+                wait_until(scheduled);
+            }
+            if signals::stop_requested() {
+                self.report.exit = PlantExit::Interrupted;
                 break;
             }
-            swapped = true;
-            report.swap = Some(SwapReport {
-                at_s: t,
-                to: s.label.clone(),
-                plant: s.to.describe(),
-                handover_us: started.elapsed().as_secs_f64() * 1e6,
-                misses_before,
-                misses_in_swap_period: 0,
-            });
+            if let Some(s) = swap.as_mut().filter(|s| !swapped && t >= s.at_s - 0.5 * h) {
+                swapped = true;
+                if let Err(e) = self.swap(&mut *first, s, t, &mut x) {
+                    self.end_early(k, PlantExit::PlantFailed, e)?;
+                    break;
+                }
+            }
+            let plant: &mut dyn Stepper = match (swap.as_mut(), swapped) {
+                (Some(s), true) => s.to.as_mut(),
+                _ => &mut *first,
+            };
+            let applied = self.delay.applied();
+            let read = plant
+                .read_state(&mut x[..self.n])
+                .and_then(|()| plant.read_derivatives(t, applied, &mut xdot[..self.n]));
+            if let Err(e) = read {
+                self.end_early(k, PlantExit::PlantFailed, e.to_string())?;
+                break;
+            }
+            if let Some(message) = non_finite(t, &x[..self.n], &xdot[..self.n]) {
+                self.report.sim_time_s = t;
+                self.report.final_state.clear();
+                self.report.final_state.extend_from_slice(&x[..self.n]);
+                self.end_early(k, PlantExit::PlantDiverged, message)?;
+                break;
+            }
+            let last = k == steps;
+            let splits = plant.splits_periods();
+            self.sample(k, t, scheduled, &x, &xdot, applied, last, splits)?;
+            if self.report.exit != PlantExit::Completed || last {
+                break;
+            }
+            if signals::stop_requested() {
+                self.report.exit = PlantExit::Interrupted;
+                break;
+            }
+            let stepped = self
+                .delay
+                .advance_with(t, t + h, |from, dt, u| plant.step(from, dt, u));
+            if let Err(e) = stepped {
+                self.end_early(k + 1, PlantExit::PlantFailed, e.to_string())?;
+                break;
+            }
         }
-        let plant: &mut dyn Stepper = match (&mut swap, swapped) {
-            (Some(s), true) => s.to.as_mut(),
-            _ => &mut *plant,
+        Ok(())
+    }
+
+    /// Live swap at this sample boundary: hands the current state to the new plant.
+    fn swap(
+        &mut self,
+        old: &mut dyn Stepper,
+        s: &mut Swap,
+        t: f64,
+        x: &mut [f64; MAX_STATES],
+    ) -> Result<(), String> {
+        let started = Instant::now();
+        old.read_state(&mut x[..self.n])
+            .and_then(|()| s.to.restart(t, &x[..self.n]))
+            .map_err(|e| format!("swap to {}: {e}", s.label))?;
+        self.report.swap = Some(SwapReport {
+            at_s: t,
+            to: s.label.clone(),
+            plant: s.to.describe(),
+            handover_us: started.elapsed().as_secs_f64() * 1e6,
+            misses_before: self.report.deadline_misses,
+            misses_in_swap_period: 0,
+        });
+        Ok(())
+    }
+
+    /// Ends the run before its time: says why, and tells the controller with an end sample.
+    fn end_early(&mut self, k: u64, exit: PlantExit, failure: String) -> Result<(), PlantError> {
+        self.report.exit = exit;
+        self.report.failure = Some(failure);
+        let end = PlantSample {
+            seq: k,
+            sent_ns: self.origin.elapsed().as_nanos() as u64,
+            sim_time: k as f64 * self.options.period_s,
+            states: self.n as u32,
+            inputs: 1,
+            flags: FLAG_END,
+            ..PlantSample::default()
         };
-        let applied = delay.applied();
-        let read = plant
-            .read_state(&mut x[..n])
-            .and_then(|()| plant.read_derivatives(t, applied, &mut xdot[..n]));
-        if let Err(e) = read {
-            report.exit = PlantExit::PlantFailed;
-            report.failure = Some(e.to_string());
-            break;
-        }
-        if let Some(r) = &options.reference {
-            r.at(t, &mut x_ref[..n], &mut xdot_ref[..n]);
-        }
-        let last = k == steps;
-        let sample = publisher.loan_uninit().map_err(link::ipc("loan sample"))?;
-        let sent = Instant::now();
+        self.link.send(end)?;
+        Ok(())
+    }
+}
+
+impl Loop<'_> {
+    /// Publishes sample `k`, waits for its command, applies it and records the row.
+    #[allow(clippy::too_many_arguments)]
+    fn sample(
+        &mut self,
+        k: u64,
+        t: f64,
+        scheduled: Instant,
+        x: &[f64; MAX_STATES],
+        xdot: &[f64; MAX_STATES],
+        applied: f64,
+        last: bool,
+        splits: bool,
+    ) -> Result<(), PlantError> {
+        let (n, options) = (self.n, self.options);
         let mut payload = PlantSample {
             seq: k,
-            sent_ns: (sent - origin).as_nanos() as u64,
             sim_time: t,
             states: n as u32,
             inputs: 1,
             flags: if last { FLAG_END } else { 0 },
             ..PlantSample::default()
         };
-        match &mut sensor {
-            Some(s) => s.measure(&x[..n], &mut x_sent[..n], &mut xdot_sent[..n]),
+        if let Some(r) = &options.reference {
+            r.at(t, &mut payload.x_ref[..n], &mut payload.xdot_ref[..n]);
+        }
+        match &mut self.sensor {
+            Some(s) => s.measure(&x[..n], &mut payload.x[..n], &mut payload.xdot[..n]),
             None => {
-                x_sent[..n].copy_from_slice(&x[..n]);
-                xdot_sent[..n].copy_from_slice(&xdot[..n]);
+                payload.x[..n].copy_from_slice(&x[..n]);
+                payload.xdot[..n].copy_from_slice(&xdot[..n]);
             }
         }
-        payload.x[..n].copy_from_slice(&x_sent[..n]);
-        payload.xdot[..n].copy_from_slice(&xdot_sent[..n]);
         payload.u_applied[0] = applied;
-        payload.x_ref[..n].copy_from_slice(&x_ref[..n]);
-        payload.xdot_ref[..n].copy_from_slice(&xdot_ref[..n]);
-        sample
-            .write_payload(payload)
-            .send()
-            .map_err(link::ipc("send sample"))?;
-        if let Some(notifier) = &notifier {
-            notifier.notify().map_err(link::ipc("notify controller"))?;
+        let sent = Instant::now();
+        payload.sent_ns = (sent - self.origin).as_nanos() as u64;
+        self.link.send(payload)?;
+        self.report.samples += 1;
+        let period = Duration::from_secs_f64(options.period_s);
+        let realtime = !options.lockstep;
+        let jitter_ns =
+            realtime.then(|| sent.saturating_duration_since(scheduled).as_nanos() as u64);
+        let deadline =
+            realtime.then(|| scheduled + period - options.deadline_guard.min(period / 2));
+        let answer = self.wait(k, t, sent, deadline)?;
+        let published_late = deadline.is_some_and(|d| sent >= d);
+        let (command, rejected, held) = self.apply(&answer, t, sent, splits, published_late);
+        let latency = SampleLatency {
+            answer_ns: answer.latency_ns,
+            jitter_ns,
+        };
+        self.latencies.record(&latency);
+        let mut values = [0.0; MAX_COLUMNS];
+        let mut at = 0;
+        let mut put = |v: &[f64]| {
+            values[at..at + v.len()].copy_from_slice(v);
+            at += v.len();
+        };
+        put(&[t]);
+        put(&x[..n]);
+        if options.reference.is_some() {
+            put(&payload.x_ref[..n]);
         }
-        report.samples += 1;
-        if !options.lockstep {
-            latencies
-                .jitter
-                .record(sent.saturating_duration_since(scheduled).as_nanos() as u64);
+        let (latency_ns, compute_ns) = answer
+            .latency_ns
+            .map_or((f64::NAN, f64::NAN), |(l, c)| (l as f64, c as f64));
+        let flag = |b: bool| f64::from(u8::from(b));
+        put(&[
+            applied,
+            command,
+            latency_ns,
+            compute_ns,
+            flag(answer.command.is_none()),
+            jitter_ns.map_or(f64::NAN, |j| j as f64),
+            answer.late as f64,
+            flag(rejected),
+            flag(held),
+            flag(published_late && answer.command.is_none()),
+        ]);
+        if let Some(s) = &self.sensor {
+            put(&[payload.x[s.state()]]);
         }
+        self.sink.push(Row::new(&values[..at], latency));
+        self.report.sim_time_s = t;
+        self.report.final_state.clear();
+        self.report.final_state.extend_from_slice(&x[..n]);
+        let misses = self.report.deadline_misses;
+        if let Some(sw) = self.report.swap.as_mut().filter(|sw| sw.at_s == t) {
+            sw.misses_in_swap_period = misses - sw.misses_before;
+        }
+        Ok(())
+    }
 
-        let deadline = (!options.lockstep)
-            .then(|| scheduled + period - options.deadline_guard.min(period / 2));
+    /// Spins until sample `k`'s command arrives, the deadline passes, a signal comes, or the
+    /// controller is found lost.
+    fn wait(
+        &mut self,
+        k: u64,
+        t: f64,
+        sent: Instant,
+        deadline: Option<Instant>,
+    ) -> Result<Answer, PlantError> {
+        let mut answer = Answer::default();
         let mut spins = 0u32;
-        let command: Option<Command> = loop {
-            if let Some(c) = subscriber.receive().map_err(link::ipc("receive command"))? {
+        loop {
+            let received = self
+                .link
+                .subscriber
+                .receive()
+                .map_err(link::ipc("receive command"))?;
+            if let Some(c) = received {
                 if c.seq != k {
-                    report.late_commands += 1;
+                    answer.late += 1;
                     continue;
                 }
-                if deadline.is_some_and(|d| Instant::now() > d) {
+                let now = Instant::now();
+                answer.latency_ns = Some(((now - sent).as_nanos() as u64, c.compute_ns));
+                if deadline.is_some_and(|d| now > d) {
                     // Answered, but too late to act on: measured, counted, not applied.
-                    let total = sent.elapsed().as_nanos() as u64;
-                    latencies.total.record(total);
-                    latencies.compute.record(c.compute_ns);
-                    latencies
-                        .transport
-                        .record(total.saturating_sub(c.compute_ns));
-                    report.late_commands += 1;
-                    break None;
+                    answer.late += 1;
+                } else {
+                    answer.command = Some(*c);
+                    answer.arrival = Some(now);
                 }
-                break Some(*c);
+                return Ok(answer);
             }
             std::hint::spin_loop();
             spins = spins.wrapping_add(1);
@@ -426,141 +692,112 @@ pub fn run(
             }
             let now = Instant::now();
             if deadline.is_some_and(|d| now >= d) || signals::stop_requested() {
-                break None;
+                return Ok(answer);
             }
-            // Silent controller: ask iceoryx2 whether its node is still alive (fault path only).
-            let since = silent_since.unwrap_or(sent);
-            if now - since >= options.loss_check_after
-                && now - last_check >= Duration::from_millis(10)
-            {
-                last_check = now;
-                match link::peer_state(&controller_node) {
-                    Peer::Dead | Peer::Absent => report.exit = PlantExit::ControllerLost,
-                    Peer::Alive if now - since >= options.unresponsive_after => {
-                        report.exit = PlantExit::ControllerUnresponsive
-                    }
-                    Peer::Alive => continue,
-                }
-                report.lost_at_s = Some(t);
-                break None;
+            if let Some(exit) = self.controller_lost(now, sent) {
+                self.report.exit = exit;
+                self.report.lost_at_s = Some(t);
+                return Ok(answer);
             }
+        }
+    }
+
+    /// A silent controller: asks iceoryx2 whether its node is still alive (fault path only).
+    fn controller_lost(&mut self, now: Instant, sent: Instant) -> Option<PlantExit> {
+        let since = self.silent_since.unwrap_or(sent);
+        let options = self.options;
+        if now - since < options.loss_check_after
+            || now - self.last_check < Duration::from_millis(10)
+        {
+            return None;
+        }
+        self.last_check = now;
+        match link::peer_state(&self.link.controller_node) {
+            Peer::Dead | Peer::Absent => Some(PlantExit::ControllerLost),
+            Peer::Alive if now - since >= options.unresponsive_after => {
+                Some(PlantExit::ControllerUnresponsive)
+            }
+            Peer::Alive => None,
+        }
+    }
+
+    /// Queues an in-time command on the delay line, or counts the miss; returns the row's
+    /// command (NaN if none or rejected), whether it was rejected and whether the controller
+    /// held.
+    fn apply(
+        &mut self,
+        answer: &Answer,
+        t: f64,
+        sent: Instant,
+        splits: bool,
+        published_late: bool,
+    ) -> (f64, bool, bool) {
+        let report = &mut self.report;
+        report.late_commands += answer.late;
+        let (Some(c), Some(arrival)) = (answer.command, answer.arrival) else {
+            if report.exit == PlantExit::Completed && !signals::stop_requested() {
+                report.deadline_misses += 1;
+                report.misses_published_late += u64::from(published_late);
+            }
+            self.silent_since.get_or_insert(sent);
+            return (f64::NAN, false, false);
         };
-        let arrival = Instant::now();
-        let mut row_command = f64::NAN;
-        let (mut row_latency, mut row_compute) = (f64::NAN, f64::NAN);
-        match command {
-            Some(c) => {
-                silent_since = None;
-                report.answered += 1;
-                let total = (arrival - sent).as_nanos() as u64;
-                latencies.total.record(total);
-                latencies.compute.record(c.compute_ns);
-                latencies
-                    .transport
-                    .record(total.saturating_sub(c.compute_ns));
-                row_latency = total as f64;
-                row_compute = c.compute_ns as f64;
-                if c.status == STATUS_HELD {
-                    report.held_by_controller += 1;
-                }
-                if c.status == STATUS_ABORT {
-                    report.exit = PlantExit::ControllerEnded;
-                    report.failure =
-                        Some("the controller ended the run (see controller.json)".into());
-                }
-                if c.u[0].is_finite() {
-                    row_command = c.u[0];
-                    let acts_after = if options.lockstep {
-                        0.0
-                    } else {
-                        (arrival - sent).as_secs_f64()
-                    };
-                    // A fixed-step FMU takes the command from the next sample on.
-                    let acts_after = if plant.splits_periods() || acts_after == 0.0 {
-                        acts_after
-                    } else {
-                        h
-                    };
-                    delay.push(t + acts_after + options.inject_delay_s, c.u[0]);
-                } else {
-                    report.rejected_commands += 1;
-                }
-            }
-            None => {
-                if report.exit == PlantExit::Completed && !signals::stop_requested() {
-                    report.deadline_misses += 1;
-                    if deadline.is_some_and(|d| sent >= d) {
-                        report.misses_published_late += 1;
-                    }
-                }
-                silent_since.get_or_insert(sent);
-            }
+        self.silent_since = None;
+        report.answered += 1;
+        let held = c.status == STATUS_HELD;
+        report.held_by_controller += u64::from(held);
+        if c.status == STATUS_ABORT {
+            report.exit = PlantExit::ControllerEnded;
+            report.failure = Some("the controller ended the run (see controller.json)".into());
         }
-        values.push(t);
-        values.extend_from_slice(&x[..n]);
-        if options.reference.is_some() {
-            values.extend_from_slice(&x_ref[..n]);
+        if !c.u[0].is_finite() {
+            report.rejected_commands += 1;
+            return (f64::NAN, true, held);
         }
-        values.extend_from_slice(&[
-            applied,
-            row_command,
-            row_latency,
-            row_compute,
-            if command.is_none() { 1.0 } else { 0.0 },
-        ]);
-        if let Some(s) = &sensor {
-            values.push(x_sent[s.state()]);
-        }
-        report.sim_time_s = t;
-        last_recorded = Some(x);
-        if let Some(sw) = report.swap.as_mut().filter(|sw| sw.at_s == t) {
-            sw.misses_in_swap_period = report.deadline_misses - sw.misses_before;
-        }
-        if report.exit != PlantExit::Completed || last {
-            break;
-        }
-        if signals::stop_requested() {
-            report.exit = PlantExit::Interrupted;
-            break;
-        }
-        if let Err(e) = delay.advance_with(t, t + h, |from, dt, u| plant.step(from, dt, u)) {
-            report.exit = PlantExit::PlantFailed;
-            report.failure = Some(e.to_string());
-            break;
-        }
-        k += 1;
+        let options = self.options;
+        let h = options.period_s;
+        let acts_after = match options.lockstep {
+            true => 0.0,
+            false => (arrival - sent).as_secs_f64(),
+        };
+        // A fixed-step FMU takes the command from the next sample on.
+        let acts_after = if splits || acts_after == 0.0 {
+            acts_after
+        } else {
+            h
+        };
+        self.delay
+            .push(t + acts_after + options.inject_delay_s, c.u[0]);
+        (c.u[0], false, held)
     }
-    if let Some(x) = last_recorded {
-        report.final_state = x[..n].to_vec();
-    }
-    report.wall_time_s = origin.elapsed().as_secs_f64();
-    report.latency_ns = latencies.summary();
-    Ok((report, Recording { columns, values }, latencies))
 }
 
-/// Writes trajectory.csv, one `.hgrm` per latency and plant.json into `dir`.
+/// Why a state or derivative that went NaN or infinite ends the run, or None if all are finite.
+fn non_finite(t: f64, x: &[f64], xdot: &[f64]) -> Option<String> {
+    let bad = |v: &[f64]| v.iter().any(|v| !v.is_finite());
+    if bad(x) {
+        Some(format!(
+            "the plant state went non-finite at t = {t} s: x = {x:?}"
+        ))
+    } else if bad(xdot) {
+        Some(format!(
+            "the plant's derivatives went non-finite at t = {t} s: x = {x:?}, ẋ = {xdot:?}"
+        ))
+    } else {
+        None
+    }
+}
+
+/// Writes the final histograms and plant.json into `dir` (each atomically). trajectory.csv has
+/// streamed there during the run.
 pub fn write_outputs(
     dir: &Path,
     report: &PlantReport,
-    recording: &Recording,
     latencies: &Latencies,
 ) -> std::io::Result<()> {
-    std::fs::create_dir_all(dir)?;
-    recording.write_csv(&dir.join("trajectory.csv"))?;
-    latencies
-        .total
-        .write_hgrm(&dir.join("latency_total.hgrm"))?;
-    latencies
-        .compute
-        .write_hgrm(&dir.join("latency_compute.hgrm"))?;
-    latencies
-        .transport
-        .write_hgrm(&dir.join("latency_transport.hgrm"))?;
-    latencies
-        .jitter
-        .write_hgrm(&dir.join("latency_jitter.hgrm"))?;
+    latencies.write_hgrm(dir, &report.run_id)?;
     let text = serde_json::to_string_pretty(report).expect("report serializes");
-    std::fs::write(dir.join("plant.json"), text + "\n")
+    files::write_atomic(&dir.join("plant.json"), (text + "\n").as_bytes())
 }
 
 /// An open-loop run: no controller, the input follows `signal`; every sample records the states

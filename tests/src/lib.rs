@@ -121,3 +121,34 @@ pub fn run_lockstep(scenario: &str, out: &std::path::Path) -> std::process::Outp
         out.to_str().expect("UTF-8 path"),
     ])
 }
+
+/// The lines of a HIL run's trajectory.csv past its run-id tag line: the header, then the rows.
+pub fn hil_csv_lines(path: &std::path::Path) -> Vec<String> {
+    let text = std::fs::read_to_string(path).expect("trajectory.csv");
+    let mut lines = text.lines();
+    let tag = lines.next().expect("a tag line");
+    assert!(
+        tag.starts_with(plant_sim::record::CSV_TAG),
+        "{} starts with {tag}, not its run-id tag",
+        path.display()
+    );
+    lines.map(String::from).collect()
+}
+
+/// The header of a HIL run's trajectory.csv.
+pub fn hil_header(path: &std::path::Path) -> String {
+    hil_csv_lines(path).swap_remove(0)
+}
+
+/// The rows of a HIL run's trajectory.csv, as numbers (`NaN` and `inf` included).
+pub fn hil_rows(path: &std::path::Path) -> Vec<Vec<f64>> {
+    hil_csv_lines(path)
+        .iter()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse().unwrap_or_else(|_| panic!("`{v}` in {l}")))
+                .collect()
+        })
+        .collect()
+}

@@ -92,11 +92,9 @@ fn the_fmu_plant_matches_the_native_plant_in_lockstep() {
         );
     }
     let read = |d: &Path| -> Vec<Vec<f64>> {
-        std::fs::read_to_string(d.join("trajectory.csv"))
-            .unwrap()
-            .lines()
-            .skip(1)
-            .map(|l| l.split(',').take(3).map(|v| v.parse().unwrap()).collect())
+        hil_tests::hil_rows(&d.join("trajectory.csv"))
+            .into_iter()
+            .map(|r| r[..3].to_vec())
             .collect()
     };
     let (native, fmu) = (read(&a), read(&b));
@@ -348,21 +346,13 @@ fn failing_do_step_mid_run_ends_cleanly_with_recordings() {
         plant["failure"].as_str().unwrap().contains("fmi2DoStep"),
         "{plant}"
     );
-    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let rows = hil_tests::hil_rows(&out.join("trajectory.csv"));
     assert_eq!(
-        csv.lines().count() - 1,
+        rows.len(),
         501,
         "every sample up to the failing step (t = 0 to 0.5 s) is recorded"
     );
-    let last_t: f64 = csv
-        .lines()
-        .last()
-        .unwrap()
-        .split(',')
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap();
+    let last_t = rows.last().unwrap()[0];
     assert!((last_t - 0.5).abs() < 1e-9);
 }
 
@@ -397,11 +387,9 @@ fn live_swap_hands_the_state_over_exactly() {
     assert_eq!(r["swap"]["misses_in_swap_period"], 0);
     // The FMU runs the same model: the swapped run follows the unswapped one.
     let read = |d: &Path| -> Vec<Vec<f64>> {
-        std::fs::read_to_string(d.join("trajectory.csv"))
-            .unwrap()
-            .lines()
-            .skip(1)
-            .map(|l| l.split(',').take(3).map(|v| v.parse().unwrap()).collect())
+        hil_tests::hil_rows(&d.join("trajectory.csv"))
+            .into_iter()
+            .map(|r| r[..3].to_vec())
             .collect()
     };
     for (a, b) in read(&plain).iter().zip(read(&swapped).iter()) {

@@ -17,16 +17,7 @@ fn read_json(path: &Path) -> Value {
 }
 
 fn csv_rows(path: &Path) -> Vec<Vec<f64>> {
-    std::fs::read_to_string(path)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| {
-            l.split(',')
-                .map(|v| v.parse().unwrap_or(f64::NAN))
-                .collect()
-        })
-        .collect()
+    hil_tests::hil_rows(path)
 }
 
 fn kill(pid: u32, signal: i32) {

@@ -40,8 +40,7 @@ fn lockstep_rig_run_swings_up_and_holds_on_the_native_plant() {
     assert_caught_and_held(&report);
     assert!(report["plant"].as_str().unwrap().contains("native"));
     // The plant recorded what the encoder gave the controller beside the true θ.
-    let header = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
-    let header = header.lines().next().unwrap();
+    let header = hil_tests::hil_header(&out.join("trajectory.csv"));
     assert!(header.contains("theta_measured"), "{header}");
     assert!(out.join("trajectory.png").is_file() || out.join("trajectory.svg").is_file());
 }

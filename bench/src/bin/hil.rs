@@ -25,6 +25,61 @@ struct Cli {
     command: Command,
 }
 
+/// `hil run`'s flags.
+#[derive(clap::Args)]
+struct RunArgs {
+    #[arg(default_value = "pendulum")]
+    scenario: String,
+    /// Wait for each command instead of pacing in real time (deterministic, for CI).
+    #[arg(long)]
+    lockstep: bool,
+    /// Run length, seconds (default: the scenario's; at least two periods, at most 1e7).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Sampling period, seconds (default: the scenario's; in [1e-5, 1)).
+    #[arg(long)]
+    period: Option<f64>,
+    /// Extra delay on every command at the plant, seconds (the thesis's "Integer Delay"; in
+    /// [0, min(10, duration)]).
+    #[arg(long, default_value_t = 0.0)]
+    inject_delay: f64,
+    /// Controller wake-up: spin (lowest latency) or event (no busy core).
+    #[arg(long, value_enum, default_value_t = Wake::Spin)]
+    wake: Wake,
+    /// Output folder (default: runs/<scenario>-<UTC time>); it must be empty or new.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Empty a non-empty --out folder first instead of refusing it.
+    #[arg(long)]
+    overwrite: bool,
+    /// Fail when the consumed delay exceeds this fraction of the allowed delay.
+    #[arg(long, default_value_t = 1.0)]
+    max_fraction: f64,
+    /// Fail when there are more deadline misses than this.
+    #[arg(long)]
+    max_misses: Option<u64>,
+    /// Replace the plant live at this time (s, inside the run), handing the state over at a
+    /// sample boundary.
+    #[arg(long, requires = "swap_to")]
+    swap_at: Option<f64>,
+    /// What to swap to: a scenario (name or TOML) or, for an FMU scenario, a .fmu file.
+    #[arg(long, requires = "swap_at")]
+    swap_to: Option<String>,
+    /// No controller: drive the plant with the scenario's [open_loop] input and record every
+    /// mapped state and derivative (check an FMU before wiring it into a loop).
+    #[arg(long)]
+    open_loop: bool,
+    /// Print report.json instead of the human report.
+    #[arg(long)]
+    json: bool,
+}
+
+const RUN_EXIT_CODES: &str = "Exit codes: 0 pass; 1 the run failed its check (budget, misses, \
+outcome) or the plant diverged; 2 bad input (scenario, flags, an --out folder in use or not \
+empty, files of another run); 3 IPC or recordings could not be written; 4 the plant or the \
+controller died, stopped answering or never started (report.json from what reached disk); 130 \
+interrupted (report.json marked interrupted).";
+
 #[derive(Subcommand)]
 enum Command {
     /// Run the closed loop offline in one process, with an optional transport delay on u.
@@ -51,48 +106,8 @@ enum Command {
     },
     /// Two-process HIL run over iceoryx2: plant-sim and controller as OS processes, every sample's
     /// delay measured and held against the loop's delay budget.
-    #[command(after_help = EXIT_CODES)]
-    Run {
-        #[arg(default_value = "pendulum")]
-        scenario: String,
-        /// Wait for each command instead of pacing in real time (deterministic, for CI).
-        #[arg(long)]
-        lockstep: bool,
-        /// Run length, seconds (default: the scenario's).
-        #[arg(long)]
-        duration: Option<f64>,
-        /// Sampling period, seconds (default: the scenario's).
-        #[arg(long)]
-        period: Option<f64>,
-        /// Extra delay on every command at the plant, seconds (the thesis's "Integer Delay").
-        #[arg(long, default_value_t = 0.0)]
-        inject_delay: f64,
-        /// Controller wake-up: spin (lowest latency) or event (no busy core).
-        #[arg(long, value_enum, default_value_t = Wake::Spin)]
-        wake: Wake,
-        /// Output folder (default: runs/<UTC time>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Fail when the consumed delay exceeds this fraction of the allowed delay.
-        #[arg(long, default_value_t = 1.0)]
-        max_fraction: f64,
-        /// Fail when there are more deadline misses than this.
-        #[arg(long)]
-        max_misses: Option<u64>,
-        /// Replace the plant live at this time (s), handing the state over at a sample boundary.
-        #[arg(long, requires = "swap_to")]
-        swap_at: Option<f64>,
-        /// What to swap to: a scenario (name or TOML) or, for an FMU scenario, a .fmu file.
-        #[arg(long, requires = "swap_at")]
-        swap_to: Option<String>,
-        /// No controller: drive the plant with the scenario's [open_loop] input and record every
-        /// mapped state and derivative (check an FMU before wiring it into a loop).
-        #[arg(long)]
-        open_loop: bool,
-        /// Print report.json instead of the human report.
-        #[arg(long)]
-        json: bool,
-    },
+    #[command(after_help = RUN_EXIT_CODES)]
+    Run(RunArgs),
     /// CI delay-margin gate on a report.json: exit 0 on pass, 1 on a violation, 2 on bad input.
     #[command(after_help = EXIT_CODES)]
     Check {
@@ -134,6 +149,9 @@ enum Command {
         /// offline scan's edge and at the thesis's 14, 19 and 20 ms.
         #[arg(long)]
         two_stage: bool,
+        /// Empty a non-empty --out folder first instead of refusing it.
+        #[arg(long)]
+        overwrite: bool,
     },
     /// Identify the initial FNN model as the scenario says (the rig's step experiment or a sine
     /// excitation) and print each rule's least-squares fit and residuals beside Table 3-2.
@@ -197,84 +215,7 @@ fn main() -> ExitCode {
     hil_common::link::init_logging();
     let cli = Cli::parse();
     match cli.command {
-        Command::Run {
-            scenario,
-            lockstep,
-            duration,
-            period,
-            inject_delay,
-            wake,
-            out,
-            max_fraction,
-            max_misses,
-            swap_at,
-            swap_to,
-            open_loop,
-            json,
-        } => {
-            if open_loop {
-                return run_open_loop(&scenario, duration, period, out, json);
-            }
-            let valid = inject_delay >= 0.0
-                && inject_delay.is_finite()
-                && duration.is_none_or(|d| d > 0.0)
-                && period.is_none_or(|p| p > 0.0 && p < 1.0);
-            if !valid {
-                return bad_input(
-                    "--inject-delay must be ≥ 0, --duration positive and --period in (0, 1) s",
-                );
-            }
-            if max_fraction.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
-                return bad_input(format!(
-                    "--max-fraction must be positive, got {max_fraction}"
-                ));
-            }
-            let bench = match Bench::load(&scenario) {
-                Ok(b) => b,
-                Err(e) => return bad_input(e),
-            };
-            let budget = match live::budget_for(&bench, period) {
-                Ok(b) => b,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return ExitCode::from(e.exit_code());
-                }
-            };
-            let options = RunOptions {
-                lockstep,
-                duration_s: duration,
-                period_s: period,
-                inject_delay_s: inject_delay,
-                initial_state: None,
-                wake,
-                out: out.unwrap_or_else(|| offline::default_out_dir(&bench.scenario.name)),
-                limits: Limits {
-                    max_fraction,
-                    max_misses,
-                },
-                plots: true,
-                quiet: false,
-                swap: swap_at.zip(swap_to),
-                ideal_sensor: false,
-            };
-            match live::run(&bench, &budget, &options) {
-                Ok(report) => {
-                    if json {
-                        println!(
-                            "{}",
-                            serde_json::to_string_pretty(&report).expect("report serializes")
-                        );
-                    } else {
-                        live::print(&report);
-                    }
-                    ExitCode::from(run_exit_code(&report))
-                }
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::from(e.exit_code())
-                }
-            }
-        }
+        Command::Run(args) => run(args),
         Command::Fmu {
             action: FmuAction::Build { out },
         } => {
@@ -309,9 +250,11 @@ fn main() -> ExitCode {
             out,
             json,
             two_stage,
+            overwrite,
         } => sweep(
             &scenario,
             out,
+            overwrite,
             json,
             hil::sweep::SweepOptions {
                 lockstep,
@@ -331,8 +274,9 @@ fn main() -> ExitCode {
             json,
             step_weighting,
         } => {
-            if delay.is_nan() || delay < 0.0 || delay.is_infinite() {
-                return bad_input(format!("--delay must be a finite number ≥ 0, got {delay}"));
+            let delay_max = hil_common::bounds::DELAY_MAX_S;
+            if let Err(e) = hil_common::bounds::within("--delay", delay, 0.0, delay_max) {
+                return bad_input(e);
             }
             let bench = match load_bench(&scenario, step_weighting) {
                 Ok(b) => b,
@@ -340,10 +284,20 @@ fn main() -> ExitCode {
             };
             let mut options = LoopOptions::from_bench(&bench, delay);
             if let Some(d) = duration {
-                if d.is_nan() || d <= 0.0 || d.is_infinite() {
-                    return bad_input(format!("--duration must be positive, got {d}"));
-                }
                 options.duration_s = d;
+            }
+            let timing = hil_common::bounds::Timing {
+                period_s: bench.scenario.run.period_s,
+                duration_s: options.duration_s,
+                inject_delay_s: delay,
+                swap_at_s: None,
+            };
+            let flags = hil_common::bounds::TimingFlags {
+                inject_delay: "--delay",
+                ..hil_common::bounds::TimingFlags::CLI
+            };
+            if let Err(e) = timing.check(&flags) {
+                return bad_input(e);
             }
             let out = out.unwrap_or_else(|| {
                 offline::default_out_dir(&format!("simulate-{}", bench.scenario.name))
@@ -548,10 +502,80 @@ fn run_exit_code(report: &live::Report) -> u8 {
         PlantExit::PlantFailed => exit::BAD_INPUT,
         PlantExit::ControllerLost
         | PlantExit::ControllerUnresponsive
-        | PlantExit::ControllerNeverStarted => exit::PEER_LOST,
+        | PlantExit::ControllerNeverStarted
+        | PlantExit::PlantLost => exit::PEER_LOST,
         PlantExit::Completed if report.pass => exit::OK,
-        PlantExit::Completed | PlantExit::ControllerEnded => exit::CHECK_FAILED,
+        PlantExit::Completed | PlantExit::ControllerEnded | PlantExit::PlantDiverged => {
+            exit::CHECK_FAILED
+        }
     }
+}
+
+/// `hil run`: validate, claim the folder, compute the budget, run, report.
+fn run(args: RunArgs) -> ExitCode {
+    if args.open_loop {
+        return run_open_loop(
+            &args.scenario,
+            args.duration,
+            args.period,
+            args.out,
+            args.json,
+        );
+    }
+    let bench = match Bench::load(&args.scenario) {
+        Ok(b) => b,
+        Err(e) => return bad_input(e),
+    };
+    let options = RunOptions {
+        lockstep: args.lockstep,
+        duration_s: args.duration,
+        period_s: args.period,
+        inject_delay_s: args.inject_delay,
+        initial_state: None,
+        wake: args.wake,
+        out: args
+            .out
+            .unwrap_or_else(|| offline::default_out_dir(&bench.scenario.name)),
+        overwrite: args.overwrite,
+        limits: Limits {
+            max_fraction: args.max_fraction,
+            max_misses: args.max_misses,
+        },
+        plots: true,
+        quiet: false,
+        swap: args.swap_at.zip(args.swap_to),
+        ideal_sensor: false,
+    };
+    let claimed = match live::validate(&bench, &options).and_then(|()| live::claim(&options)) {
+        Ok(c) => c,
+        Err(e) => return failed(&e),
+    };
+    let result = match live::budget_for(&bench, options.period_s) {
+        Ok(budget) if !signals::stop_requested() => live::run(&bench, &budget, &options, &claimed),
+        Ok(_) | Err(live::RunError::Budget(hil::margin::BudgetError::Interrupted)) => {
+            live::interrupted_before_start(&bench, &options, &claimed)
+        }
+        Err(e) => Err(e),
+    };
+    match result {
+        Ok(report) => {
+            if args.json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&report).expect("report serializes")
+                );
+            } else {
+                live::print(&report);
+            }
+            ExitCode::from(run_exit_code(&report))
+        }
+        Err(e) => failed(&e),
+    }
+}
+
+fn failed(e: &live::RunError) -> ExitCode {
+    eprintln!("error: {e}");
+    ExitCode::from(e.exit_code())
 }
 
 fn check(
@@ -575,8 +599,17 @@ fn check(
         Ok(r) => r,
         Err(e) => return bad_input(format!("{} is not a hil run report: {e}", path.display())),
     };
-    if max_fraction.is_some_and(|f| f.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)) {
-        return bad_input("--max-fraction must be positive");
+    if let Some(f) = max_fraction {
+        if let Err(e) = hil_common::bounds::within("--max-fraction", f, f64::MIN_POSITIVE, f64::MAX)
+        {
+            return bad_input(e);
+        }
+    }
+    if let Err(e) = same_run(path, &report.run_id) {
+        return bad_input(e);
+    }
+    if let Err(e) = live::check_consistency(&report) {
+        return bad_input(format!("{}: {e}", path.display()));
     }
     let limits = Limits {
         max_fraction: max_fraction.unwrap_or(report.limits.max_fraction),
@@ -609,15 +642,42 @@ fn check(
     }
 }
 
+/// The plant.json and trajectory.csv beside a report, where present, are of the report's run.
+fn same_run(report: &std::path::Path, run_id: &str) -> Result<(), String> {
+    let dir = report.parent().unwrap_or(std::path::Path::new("."));
+    let plant = dir.join("plant.json");
+    if let Ok(text) = std::fs::read_to_string(&plant) {
+        let found = serde_json::from_str::<serde_json::Value>(&text)
+            .ok()
+            .and_then(|v| v.get("run_id")?.as_str().map(String::from));
+        if found.as_deref() != Some(run_id) {
+            return Err(format!(
+                "{} is of run {}, the report of run {run_id}: files from another run",
+                plant.display(),
+                found.unwrap_or_else(|| "unknown".into())
+            ));
+        }
+    }
+    let csv = dir.join("trajectory.csv");
+    if csv.is_file() {
+        hil::recorded::read_trajectory(&csv, run_id).map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
 fn sweep(
     scenario: &str,
     out: Option<PathBuf>,
+    overwrite: bool,
     json: bool,
     mut options: hil::sweep::SweepOptions,
 ) -> ExitCode {
     let (horizon, tolerance) = (options.horizon_s, options.tolerance_s);
-    if horizon.is_nan() || horizon <= 0.0 || tolerance.is_nan() || tolerance <= 0.0 {
-        return bad_input("--horizon and --tolerance must be positive");
+    use hil_common::bounds::{positive_up_to, within, DELAY_MAX_S, HORIZON_MAX_S, TOLERANCE_MIN_S};
+    let checked = positive_up_to("--horizon", horizon, HORIZON_MAX_S)
+        .and_then(|_| within("--tolerance", tolerance, TOLERANCE_MIN_S, DELAY_MAX_S));
+    if let Err(e) = checked {
+        return bad_input(e);
     }
     let bench = match Bench::load(scenario) {
         Ok(b) => b,
@@ -625,11 +685,24 @@ fn sweep(
     };
     options.out =
         out.unwrap_or_else(|| offline::default_out_dir(&format!("sweep-{}", bench.scenario.name)));
+    let _owned = match hil_common::files::RunDir::claim(
+        &options.out,
+        &format!("sweep-delay of {scenario}"),
+        overwrite,
+    ) {
+        Ok(dir) => dir,
+        Err(e) if e.is_io() => {
+            eprintln!("error: {e}");
+            return ExitCode::from(exit::IO);
+        }
+        Err(e) => return bad_input(e),
+    };
     match hil::sweep::sweep(&bench, &options) {
         Ok(report) => {
             let path = options.out.join("sweep.json");
             let text = serde_json::to_string_pretty(&report).expect("sweep report serializes");
-            if let Err(e) = std::fs::write(&path, text.clone() + "\n") {
+            if let Err(e) = hil_common::files::write_atomic(&path, (text.clone() + "\n").as_bytes())
+            {
                 eprintln!("error: cannot write {}: {e}", path.display());
                 return ExitCode::from(exit::IO);
             }

@@ -1,0 +1,235 @@
+//! Files a run writes: atomic replacement, and the run folder a run owns.
+//!
+//! Every file a reader might catch half-written (report.json, plant.json, controller.json, the
+//! plots, the streamed histograms) is written to a temporary name in the same folder, synced and
+//! renamed over the target, so a reader sees the old file or the new one, and a full disk gives an
+//! error, never a zero-byte file.
+
+use std::fs::{File, OpenOptions};
+use std::io::{Read, Seek, Write};
+use std::os::fd::AsRawFd;
+use std::path::{Path, PathBuf};
+
+/// The lock file inside a run folder; the run holding it owns the folder.
+pub const LOCK_FILE: &str = ".hil-run.lock";
+
+/// The temporary name `path` is written under before the rename: hidden, and with the same
+/// extension (plot backends choose the format by it).
+pub fn temporary_name(path: &Path) -> PathBuf {
+    let name = path.file_name().map_or_else(Default::default, |n| {
+        let mut s = std::ffi::OsString::from(format!(".{}.tmp.", std::process::id()));
+        s.push(n);
+        s
+    });
+    path.with_file_name(name)
+}
+
+/// Writes `bytes` to `path` atomically: temporary file, fsync, rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = temporary_name(path);
+    let written = (|| {
+        let mut file = File::create(&tmp)?;
+        file.write_all(bytes)?;
+        file.sync_all()
+    })();
+    match written.and_then(|()| std::fs::rename(&tmp, path)) {
+        Ok(()) => Ok(()),
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
+}
+
+/// Renders into the temporary name with `render`, then renames it to `path` (for writers that
+/// take a path, such as plot backends).
+pub fn render_atomic<E>(
+    path: &Path,
+    render: impl FnOnce(&Path) -> Result<(), E>,
+) -> Result<(), RenderError<E>> {
+    let tmp = temporary_name(path);
+    if let Err(e) = render(&tmp) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(RenderError::Render(e));
+    }
+    let synced = File::open(&tmp).and_then(|f| f.sync_all());
+    match synced.and_then(|()| std::fs::rename(&tmp, path)) {
+        Ok(()) => Ok(()),
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(RenderError::Io(e))
+        }
+    }
+}
+
+/// Why [`render_atomic`] failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError<E> {
+    #[error("{0}")]
+    Render(E),
+    #[error("{0}")]
+    Io(std::io::Error),
+}
+
+/// Why a run folder cannot be taken.
+#[derive(Debug, thiserror::Error)]
+pub enum ClaimError {
+    #[error("{dir} is in use by another run ({holder}); wait for it or choose another --out")]
+    InUse { dir: String, holder: String },
+    #[error(
+        "{dir} is not empty ({first} and {more} more): a run owns its folder; choose an empty \
+         --out or pass --overwrite to empty it first"
+    )]
+    NotEmpty {
+        dir: String,
+        first: String,
+        more: usize,
+    },
+    #[error("{dir} exists and is not a folder")]
+    NotADirectory { dir: String },
+    #[error("{what} {dir}: {source}")]
+    Io {
+        what: &'static str,
+        dir: String,
+        source: std::io::Error,
+    },
+}
+
+impl ClaimError {
+    /// True when the folder could not be read or written (exit 3), false for refusals (exit 2).
+    pub fn is_io(&self) -> bool {
+        matches!(self, ClaimError::Io { .. })
+    }
+}
+
+/// A run folder this process owns until it drops: an exclusive `flock` on [`LOCK_FILE`], whose
+/// text names the owner (run id and pid) for anyone refused.
+#[derive(Debug)]
+pub struct RunDir {
+    path: PathBuf,
+    _lock: File,
+}
+
+impl RunDir {
+    /// Takes `dir` for run `run_id`: created if missing; refused if another run holds it, or if
+    /// it holds anything unless `overwrite`, which empties it first.
+    pub fn claim(dir: &Path, run_id: &str, overwrite: bool) -> Result<Self, ClaimError> {
+        let shown = dir.display().to_string();
+        let io = |what| {
+            let dir = shown.clone();
+            move |source| ClaimError::Io { what, dir, source }
+        };
+        if dir.exists() && !dir.is_dir() {
+            return Err(ClaimError::NotADirectory { dir: shown });
+        }
+        std::fs::create_dir_all(dir).map_err(io("create"))?;
+        let mut lock = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(dir.join(LOCK_FILE))
+            .map_err(io("open the lock of"))?;
+        // SAFETY: flock(2) on a descriptor this function owns.
+        let locked = unsafe { libc::flock(lock.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0;
+        if !locked {
+            let mut holder = String::new();
+            let _ = lock.read_to_string(&mut holder);
+            let holder = holder.lines().next().unwrap_or("unknown").to_owned();
+            return Err(ClaimError::InUse { dir: shown, holder });
+        }
+        let others = entries_besides_lock(dir).map_err(io("list"))?;
+        if let Some(first) = others.first() {
+            if !overwrite {
+                return Err(ClaimError::NotEmpty {
+                    dir: shown,
+                    first: first.display().to_string(),
+                    more: others.len() - 1,
+                });
+            }
+            remove_all(&others).map_err(io("empty"))?;
+        }
+        let owner = format!("run {run_id}, pid {}\n", std::process::id());
+        lock.set_len(0).map_err(io("write the lock of"))?;
+        lock.rewind().map_err(io("write the lock of"))?;
+        lock.write_all(owner.as_bytes())
+            .map_err(io("write the lock of"))?;
+        Ok(Self {
+            path: dir.to_path_buf(),
+            _lock: lock,
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Removes everything this run wrote (a run refused before it started leaves nothing).
+    pub fn clear(&self) -> std::io::Result<()> {
+        remove_all(&entries_besides_lock(&self.path)?)
+    }
+}
+
+fn remove_all(entries: &[PathBuf]) -> std::io::Result<()> {
+    for entry in entries {
+        if entry.is_dir() && !entry.is_symlink() {
+            std::fs::remove_dir_all(entry)?;
+        } else {
+            std::fs::remove_file(entry)?;
+        }
+    }
+    Ok(())
+}
+
+fn entries_besides_lock(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+    let mut entries = Vec::new();
+    for entry in std::fs::read_dir(dir)? {
+        let entry = entry?;
+        if entry.file_name() != LOCK_FILE {
+            entries.push(entry.path());
+        }
+    }
+    entries.sort();
+    Ok(entries)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(label: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("hil-files-{label}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        dir
+    }
+
+    #[test]
+    fn a_folder_is_owned_by_one_run_and_refused_when_not_empty() {
+        let dir = scratch("claim");
+        let first = RunDir::claim(&dir, "run-a", false).unwrap();
+        let err = RunDir::claim(&dir, "run-b", true).unwrap_err().to_string();
+        assert!(err.contains("in use") && err.contains("run run-a"), "{err}");
+        std::fs::write(dir.join("report.json"), "{}").unwrap();
+        drop(first);
+        let err = RunDir::claim(&dir, "run-b", false).unwrap_err();
+        assert!(
+            !err.is_io() && err.to_string().contains("report.json"),
+            "{err}"
+        );
+        let _second = RunDir::claim(&dir, "run-b", true).unwrap();
+        assert!(!dir.join("report.json").exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn atomic_writes_replace_whole_files_and_leave_no_temporaries() {
+        let dir = scratch("atomic");
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("report.json");
+        write_atomic(&path, b"one").unwrap();
+        write_atomic(&path, b"two").unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "two");
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

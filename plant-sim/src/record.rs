@@ -1,0 +1,303 @@
+//! Streamed recordings of a HIL run. The plant loop hands each sample's row to a writer thread
+//! through a wait-free single-producer ring ([`rtrb`]): no I/O, lock or allocation on the hot
+//! path, and a full ring is counted, not waited on. The thread appends the rows to
+//! trajectory.csv and replaces the `.hgrm` histograms on disk every [`FLUSH_EVERY`], so a plant
+//! killed mid-run leaves everything up to at most that long before the kill. Memory is flat in
+//! the run's length.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use hil_common::files;
+use hil_common::latency::{Latency, Percentiles};
+use serde::{Deserialize, Serialize};
+
+/// How often the writer makes what it has durable.
+pub const FLUSH_EVERY: Duration = Duration::from_millis(100);
+/// Most columns a row can hold (t, 8 states, 8 references and the per-sample bookkeeping).
+pub const MAX_COLUMNS: usize = 40;
+/// Rows the ring holds: 16 s at 1 kHz, 0.16 s at the shortest period; the writer drains it
+/// every 10 ms.
+pub const RING_ROWS: usize = 16_384;
+/// The first line of trajectory.csv: what it is and which run wrote it.
+pub const CSV_TAG: &str = "# fnn-hil trajectory v1, run_id=";
+
+/// Histograms of the run, ns.
+#[derive(Debug, Clone, Default)]
+pub struct Latencies {
+    /// Sample publication to command arrival, plant clock.
+    pub total: Latency,
+    /// As the controller measured it.
+    pub compute: Latency,
+    /// total − compute.
+    pub transport: Latency,
+    /// |actual − scheduled| publication time (real-time mode only).
+    pub jitter: Latency,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct LatencySummary {
+    pub total: Percentiles,
+    pub compute: Percentiles,
+    pub transport: Percentiles,
+    pub jitter: Percentiles,
+}
+
+/// One sample's latencies: the answer's (publication to arrival, and the controller's own
+/// compute time) when one came, and the publication jitter in real time.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SampleLatency {
+    pub answer_ns: Option<(u64, u64)>,
+    pub jitter_ns: Option<u64>,
+}
+
+impl Latencies {
+    /// Records one sample (allocation-free).
+    pub fn record(&mut self, sample: &SampleLatency) {
+        if let Some((total, compute)) = sample.answer_ns {
+            self.total.record(total);
+            self.compute.record(compute);
+            self.transport.record(total.saturating_sub(compute));
+        }
+        if let Some(j) = sample.jitter_ns {
+            self.jitter.record(j);
+        }
+    }
+
+    pub fn summary(&self) -> LatencySummary {
+        LatencySummary {
+            total: self.total.percentiles(),
+            compute: self.compute.percentiles(),
+            transport: self.transport.percentiles(),
+            jitter: self.jitter.percentiles(),
+        }
+    }
+
+    /// Writes `latency_{total,compute,transport,jitter}.hgrm` into `dir`, each atomically.
+    pub fn write_hgrm(&self, dir: &Path, run_id: &str) -> std::io::Result<()> {
+        for (name, h) in [
+            ("total", &self.total),
+            ("compute", &self.compute),
+            ("transport", &self.transport),
+            ("jitter", &self.jitter),
+        ] {
+            let mut text = Vec::new();
+            h.write_hgrm_to(&mut text, run_id)?;
+            files::write_atomic(&dir.join(format!("latency_{name}.hgrm")), &text)?;
+        }
+        Ok(())
+    }
+}
+
+/// One recorded sample.
+#[derive(Debug, Clone, Copy)]
+pub struct Row {
+    len: usize,
+    values: [f64; MAX_COLUMNS],
+    latency: SampleLatency,
+}
+
+impl Row {
+    /// A row of `values` (at most [`MAX_COLUMNS`]) with the sample's latencies.
+    pub fn new(values: &[f64], latency: SampleLatency) -> Self {
+        let len = values.len().min(MAX_COLUMNS);
+        let mut row = Self {
+            len,
+            values: [0.0; MAX_COLUMNS],
+            latency,
+        };
+        row.values[..len].copy_from_slice(&values[..len]);
+        row
+    }
+
+    pub fn values(&self) -> &[f64] {
+        &self.values[..self.len]
+    }
+}
+
+/// The plant loop's end of the ring.
+pub struct RowSink {
+    producer: rtrb::Producer<Row>,
+    dropped: u64,
+    wait_when_full: bool,
+}
+
+impl RowSink {
+    /// Hands a row to the writer. In real time a full ring drops the row and counts it (never
+    /// waits); in lock-step, which has no deadline to keep, it waits for room instead.
+    pub fn push(&mut self, row: Row) {
+        let mut row = row;
+        loop {
+            match self.producer.push(row) {
+                Ok(()) => return,
+                Err(rtrb::PushError::Full(back)) => {
+                    if !self.wait_when_full || self.producer.is_abandoned() {
+                        self.dropped += 1;
+                        return;
+                    }
+                    row = back;
+                    std::thread::yield_now();
+                }
+            }
+        }
+    }
+
+    /// Rows lost to a full ring.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+}
+
+/// The writer thread; [`Recorder::finish`] waits for it to drain and flush.
+pub struct Recorder {
+    thread: JoinHandle<std::io::Result<u64>>,
+}
+
+/// Why the recordings could not be started or finished.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("cannot create {path}: {source}")]
+    Create {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{0} columns, above the {MAX_COLUMNS} a row holds")]
+    TooManyColumns(usize),
+    #[error("writing the recordings failed: {0}")]
+    Write(std::io::Error),
+    #[error("the recording thread panicked")]
+    Panicked,
+}
+
+impl Recorder {
+    /// Creates `dir/trajectory.csv` (tag line, then the header) and starts the writer; the
+    /// sink waits for room when the ring is full if `wait_when_full` (lock-step runs).
+    pub fn start(
+        dir: &Path,
+        run_id: &str,
+        columns: &[String],
+        wait_when_full: bool,
+    ) -> Result<(Self, RowSink), RecordError> {
+        if columns.len() > MAX_COLUMNS {
+            return Err(RecordError::TooManyColumns(columns.len()));
+        }
+        let path = dir.join("trajectory.csv");
+        let create = |source| RecordError::Create {
+            path: path.display().to_string(),
+            source,
+        };
+        let mut csv = BufWriter::new(File::create(&path).map_err(create)?);
+        writeln!(csv, "{CSV_TAG}{run_id}").map_err(create)?;
+        writeln!(csv, "{}", columns.join(",")).map_err(create)?;
+        csv.flush().map_err(create)?;
+        let (producer, consumer) = rtrb::RingBuffer::new(RING_ROWS);
+        let writer = Writer {
+            csv,
+            dir: dir.to_path_buf(),
+            run_id: run_id.to_owned(),
+            latencies: Latencies::default(),
+        };
+        let thread = std::thread::Builder::new()
+            .name("recorder".into())
+            .spawn(move || writer.run(consumer))
+            .map_err(create)?;
+        Ok((
+            Self { thread },
+            RowSink {
+                producer,
+                dropped: 0,
+                wait_when_full,
+            },
+        ))
+    }
+
+    /// Closes the ring and waits until every row is on disk; returns the rows written.
+    pub fn finish(self, sink: RowSink) -> Result<u64, RecordError> {
+        drop(sink);
+        match self.thread.join() {
+            Ok(result) => result.map_err(RecordError::Write),
+            Err(_) => Err(RecordError::Panicked),
+        }
+    }
+}
+
+struct Writer {
+    csv: BufWriter<File>,
+    dir: PathBuf,
+    run_id: String,
+    latencies: Latencies,
+}
+
+impl Writer {
+    fn run(mut self, mut rows: rtrb::Consumer<Row>) -> std::io::Result<u64> {
+        let mut written = 0u64;
+        let mut last_flush = Instant::now();
+        let mut unflushed = false;
+        loop {
+            let closed = rows.is_abandoned();
+            let mut drained = 0;
+            while let Ok(row) = rows.pop() {
+                drained += 1;
+                self.write_row(&row)?;
+                written += 1;
+                unflushed = true;
+            }
+            if closed {
+                self.csv.flush()?;
+                return Ok(written);
+            }
+            if unflushed && last_flush.elapsed() >= FLUSH_EVERY {
+                self.csv.flush()?;
+                self.latencies.write_hgrm(&self.dir, &self.run_id)?;
+                last_flush = Instant::now();
+                unflushed = false;
+            }
+            if drained < RING_ROWS / 2 {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+    }
+
+    fn write_row(&mut self, row: &Row) -> std::io::Result<()> {
+        for (i, v) in row.values().iter().enumerate() {
+            if i > 0 {
+                self.csv.write_all(b",")?;
+            }
+            write!(self.csv, "{v}")?;
+        }
+        self.csv.write_all(b"\n")?;
+        self.latencies.record(&row.latency);
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_reach_the_file_in_order_and_the_histograms_count_them() {
+        let dir = std::env::temp_dir().join(format!("hil-record-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let columns: Vec<String> = ["t", "x", "latency_ns"].map(String::from).to_vec();
+        let (recorder, mut sink) = Recorder::start(&dir, "run-1", &columns, true).unwrap();
+        for k in 0..(3 * RING_ROWS as u64) {
+            let latency = SampleLatency {
+                answer_ns: Some((2000 + k, 300)),
+                jitter_ns: None,
+            };
+            sink.push(Row::new(&[k as f64, f64::NAN, 2000.0 + k as f64], latency));
+        }
+        assert_eq!(recorder.finish(sink).unwrap(), 3 * RING_ROWS as u64);
+        let text = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], "# fnn-hil trajectory v1, run_id=run-1");
+        assert_eq!(lines[1], "t,x,latency_ns");
+        assert_eq!(lines[2], "0,NaN,2000");
+        assert_eq!(lines.len(), 2 + 3 * RING_ROWS);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
