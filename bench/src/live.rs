@@ -318,6 +318,11 @@ pub enum RunError {
     Recorded(#[from] RecordedError),
     #[error("the plant process rejected its input (see its message above)")]
     PlantRejectedInput,
+    #[error(
+        "the plant process could not write its recordings or open the link (see its message \
+         above); no report"
+    )]
+    PlantIo,
 }
 
 impl RunError {
@@ -330,7 +335,7 @@ impl RunError {
             RunError::Claim(_) => exit::BAD_INPUT,
             RunError::Recorded(RecordedError::Io { .. }) => exit::IO,
             RunError::Recorded(_) => exit::BAD_INPUT,
-            RunError::Io { .. } => exit::IO,
+            RunError::Io { .. } | RunError::PlantIo => exit::IO,
         }
     }
 }
@@ -893,6 +898,7 @@ fn plant_side(
         Err(_) if status.code() == Some(i32::from(exit::BAD_INPUT)) && !csv.exists() => {
             Err(RunError::PlantRejectedInput)
         }
+        Err(_) if status.code() == Some(i32::from(exit::IO)) => Err(RunError::PlantIo),
         Err(_) => {
             let recorded = match recorded::read_trajectory(&csv, &run.run_id) {
                 Ok(r) => r,

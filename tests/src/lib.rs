@@ -24,14 +24,50 @@ impl Rng {
     }
 }
 
+/// A scratch folder under the system temp dir: removed when the test passes, kept (and its
+/// path printed) when it fails, so the evidence stays.
+#[derive(Debug)]
+pub struct Scratch {
+    path: PathBuf,
+}
+
+impl std::ops::Deref for Scratch {
+    type Target = std::path::Path;
+    fn deref(&self) -> &std::path::Path {
+        &self.path
+    }
+}
+
+impl AsRef<std::path::Path> for Scratch {
+    fn as_ref(&self) -> &std::path::Path {
+        &self.path
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for Scratch {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.path.as_os_str()
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("test failed: its files are kept in {}", self.path.display());
+        } else {
+            let _ = std::fs::remove_dir_all(&self.path);
+        }
+    }
+}
+
 /// A fresh empty folder under the system temp dir, unique per call.
-pub fn scratch_dir(label: &str) -> PathBuf {
+pub fn scratch_dir(label: &str) -> Scratch {
     static COUNTER: AtomicU32 = AtomicU32::new(0);
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
     let dir = std::env::temp_dir().join(format!("hil-test-{label}-{}-{n}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("temp dir");
-    dir
+    Scratch { path: dir }
 }
 
 /// A workspace binary of the same build profile as the running test.
@@ -67,11 +103,43 @@ pub fn run_hil(args: &[&str]) -> std::process::Output {
 /// `hil run ARGS` in real time for a functional test: the budget gate is opened wide
 /// (`--max-fraction 1e6`). A noisy host can push the p99.9 latency past the budget and fail the
 /// gate; that is measured (`make run`, benchmarks) and the gate itself is tested on its own.
+///
+/// A run that fails where its report puts misses on the host (samples the plant itself sent
+/// after their deadline) runs once more, into the same folder, and says so on stderr. It never
+/// skips: the second result is what the test judges.
 pub fn run_real_time(args: &[&str]) -> std::process::Output {
     assert_eq!(args.first(), Some(&"run"));
     let mut all = args.to_vec();
     all.extend(["--max-fraction", "1e6"]);
+    let first = run_hil(&all);
+    if first.status.code() == Some(0) {
+        return first;
+    }
+    let Some(late) = host_late_misses(args, &first) else {
+        return first;
+    };
+    eprintln!(
+        "run_real_time: `hil {}` failed (exit {:?}) with {late} deadline misses the host caused \
+         (samples sent after their own deadline); running it once more",
+        args.join(" "),
+        first.status.code()
+    );
+    all.push("--overwrite");
     run_hil(&all)
+}
+
+/// The report's `misses_published_late` when it is above zero.
+fn host_late_misses(args: &[&str], result: &std::process::Output) -> Option<u64> {
+    let report: serde_json::Value = match args.iter().position(|a| *a == "--out") {
+        Some(i) => {
+            let path = std::path::Path::new(args[i + 1]).join("report.json");
+            serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()?
+        }
+        None => serde_json::from_slice(&result.stdout).ok()?,
+    };
+    report["misses_published_late"]
+        .as_u64()
+        .filter(|late| *late > 0)
 }
 
 /// Asserts a command exited 0 (showing its stderr otherwise) and parses its stdout as JSON.
