@@ -6,7 +6,7 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 HIL := target/release/hil
 VENV := .venv
 
-.PHONY: deps run test lint bench clean-runs
+.PHONY: deps run test lint bench soak fuzz clean-runs
 
 deps:
 	@missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
@@ -38,7 +38,17 @@ lint:
 bench: deps
 	@command -v fmi-sim >/dev/null 2>&1 || $(CARGO) install --locked fmi-sim
 	$(CARGO) build --release --workspace
-	$(CARGO) bench -p hil-bench
+	$(CARGO) bench -p hil-bench --bench controller_step --bench offline --bench link --bench fmu
+
+# One hour of real time (SOAK_S overrides): the plant's and controller's RSS stay flat.
+soak: deps
+	$(CARGO) build --release --workspace
+	$(CARGO) bench -p hil-bench --bench soak
+
+# cargo-fuzz targets (nightly): scenario, report, trajectory_csv, model_description, 10^6 runs each.
+fuzz: deps
+	@command -v cargo-fuzz >/dev/null 2>&1 || $(CARGO) install --locked cargo-fuzz
+	tests/fuzz/run.sh
 
 clean-runs:
 	rm -rf runs

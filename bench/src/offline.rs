@@ -16,20 +16,29 @@ pub struct Summary {
     pub scenario: String,
     /// What ran: the native model, or the FMU (loaded in-process) of an FMU scenario.
     pub plant: String,
+    #[serde(with = "hil_common::float")]
     pub delay_s: f64,
+    #[serde(with = "hil_common::float")]
     pub period_s: f64,
+    #[serde(with = "hil_common::float")]
     pub duration_s: f64,
     pub samples: u64,
     pub diverged: bool,
     pub state_names: Vec<String>,
+    #[serde(with = "hil_common::float")]
     pub initial_state: Vec<f64>,
+    #[serde(with = "hil_common::float")]
     pub final_state: Vec<f64>,
     /// max |x_j| over the last second of the run.
+    #[serde(with = "hil_common::float")]
     pub last_second_max_abs: Vec<f64>,
     /// Earliest time after which |x_j| stays below 1e-3 for every state (regulation only).
+    #[serde(with = "hil_common::float")]
     pub settled_1e3_s: Option<f64>,
     /// RMS position-tracking error over the scenario's window (tracking only).
+    #[serde(with = "hil_common::float")]
     pub tracking_rms_error: Option<f64>,
+    #[serde(with = "hil_common::float")]
     pub tracking_window_s: Option<[f64; 2]>,
     /// How each training step was shared among the rules (`uniform` or `membership`).
     pub step_weighting: controller::train::StepWeighting,
@@ -37,10 +46,12 @@ pub struct Summary {
     pub placements: u64,
     pub placement_failures: u64,
     pub held_commands: u64,
+    #[serde(with = "hil_common::float")]
     pub final_gain: Vec<f64>,
     pub initial_w: Vec<Vec<Vec<f64>>>,
     pub final_w: Vec<Vec<Vec<f64>>>,
     /// Two-stage runs: the instant stage 2 took over, and the whole stage timeline.
+    #[serde(with = "hil_common::float")]
     pub handover_s: Option<f64>,
     pub stages: Option<StageTimeline>,
     /// Why the run ended early (stage 1 out of time), if it did.

@@ -34,11 +34,36 @@ pub fn state_panels(names: &[String], tracking: bool) -> Vec<Panel<'_>> {
         .collect()
 }
 
+/// Buckets a long series is drawn in: each keeps its smallest and largest point.
+const PLOT_BUCKETS: usize = 4000;
+
 fn series(traj: &Trajectory, column: &str) -> Vec<(f64, f64)> {
-    match (traj.column("t"), traj.column(column)) {
+    let points: Vec<(f64, f64)> = match (traj.column("t"), traj.column(column)) {
         (Some(t), Some(v)) => t.zip(v).filter(|(_, v)| v.is_finite()).collect(),
         _ => Vec::new(),
+    };
+    envelope(points, PLOT_BUCKETS)
+}
+
+/// A series of more than 2·`buckets` points cut to each bucket's minimum and maximum, in time
+/// order: an hour-long run plots in the same size as a short one, and no peak is lost.
+fn envelope(points: Vec<(f64, f64)>, buckets: usize) -> Vec<(f64, f64)> {
+    if points.len() <= 2 * buckets {
+        return points;
     }
+    let size = points.len().div_ceil(buckets);
+    let mut kept = Vec::with_capacity(2 * buckets);
+    for bucket in points.chunks(size) {
+        let by_value = |a: &&(f64, f64), b: &&(f64, f64)| a.1.total_cmp(&b.1);
+        let lo = bucket.iter().min_by(by_value).expect("non-empty bucket");
+        let hi = bucket.iter().max_by(by_value).expect("non-empty bucket");
+        let (first, second) = if lo.0 <= hi.0 { (lo, hi) } else { (hi, lo) };
+        kept.push(*first);
+        if second != first {
+            kept.push(*second);
+        }
+    }
+    kept
 }
 
 fn draw<DB: DrawingBackend>(
@@ -430,4 +455,20 @@ fn seconds_label(s: f64) -> String {
     };
     let rounded = (value * 1e3).round() / 1e3;
     format!("{rounded} {unit}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_long_series_keeps_every_peak_in_fewer_points() {
+        let points: Vec<(f64, f64)> = (0..100_000)
+            .map(|k| (k as f64, if k == 54_321 { 9.0 } else { (k % 7) as f64 }))
+            .collect();
+        let kept = envelope(points, 1000);
+        assert!(kept.len() <= 2000);
+        assert!(kept.contains(&(54_321.0, 9.0)));
+        assert!(kept.windows(2).all(|w| w[0].0 < w[1].0));
+    }
 }

@@ -55,12 +55,16 @@ pub fn read_csv(path: &Path) -> Result<Recorded, RecordedError> {
         path: shown.clone(),
         source,
     })?;
+    parse_csv(BufReader::new(file), &shown)
+}
+
+/// [`read_csv`] on any reader; `shown` names it in errors.
+pub fn parse_csv(mut reader: impl BufRead, shown: &str) -> Result<Recorded, RecordedError> {
     let malformed = |line: usize, problem: String| RecordedError::Malformed {
-        path: shown.clone(),
+        path: shown.to_owned(),
         line,
         problem,
     };
-    let mut reader = BufReader::new(file);
     let mut number = 0usize;
     // The next line and whether it ended in a newline (every line the plant finished does).
     let mut next = || -> Result<Option<(usize, String, bool)>, RecordedError> {
