@@ -46,6 +46,8 @@ pub struct RunOptions {
     pub swap: Option<(f64, String)>,
     /// Keep the [sensor]'s single measured state but drop its quantization and noise.
     pub ideal_sensor: bool,
+    /// SCHED_FIFO priority for both processes (None: the default policy).
+    pub rt_priority: Option<u8>,
 }
 
 /// The CI gate's limits.
@@ -294,6 +296,9 @@ pub struct Report {
     /// Rows the plant's writer lost to a full ring (0 in a sound run).
     #[serde(default)]
     pub rows_dropped: u64,
+    /// The SCHED_FIFO priority asked for both processes (`--rt-priority`).
+    #[serde(default)]
+    pub rt_priority: Option<u8>,
     pub limits: Limits,
     pub pass: bool,
     pub reasons: Vec<String>,
@@ -1089,6 +1094,7 @@ fn assemble(
         stages,
         failure,
         rows_dropped: plant.rows_dropped,
+        rt_priority: options.rt_priority,
         limits: options.limits,
         pass: false,
         reasons: Vec::new(),

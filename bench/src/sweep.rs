@@ -132,6 +132,7 @@ fn sweep_run(options: &SweepOptions, out: PathBuf, delay_s: f64) -> RunOptions {
         quiet: true,
         swap: None,
         ideal_sensor: false,
+        rt_priority: None,
     }
 }
 

@@ -7,6 +7,7 @@ pub mod float;
 pub mod latency;
 pub mod link;
 pub mod scenario;
+pub mod sched;
 pub mod signals;
 
 pub use scenario::{Scenario, ScenarioError};

@@ -30,6 +30,10 @@ struct Args {
     /// Write the exit report here (JSON).
     #[arg(long)]
     report: Option<PathBuf>,
+    /// Run under SCHED_FIFO at this priority (1-99); refused without root or CAP_SYS_NICE, with a
+    /// warning.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
+    rt_priority: Option<u8>,
     /// Seconds to wait for the plant to appear.
     #[arg(long, default_value_t = 10.0)]
     startup_timeout: f64,
@@ -62,6 +66,9 @@ fn main() -> ExitCode {
             return ExitCode::from(exit::BAD_INPUT);
         }
     };
+    if let Some(Err(e)) = args.rt_priority.map(hil_common::sched::set_fifo) {
+        eprintln!("controller: warning: {e}");
+    }
     let options = NodeOptions {
         run_id: args.run_id,
         wake: args.wake,

@@ -57,6 +57,10 @@ struct Args {
     /// Seconds a live controller may stay silent before the run is given up.
     #[arg(long, default_value_t = 1.0)]
     unresponsive_after: f64,
+    /// Run under SCHED_FIFO at this priority (1-99); refused without root or CAP_SYS_NICE, with a
+    /// warning.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
+    rt_priority: Option<u8>,
     /// Keep the scenario's [sensor] (one measured state) but without quantization and noise:
     /// the small-signal delay search needs a noise-free reading.
     #[arg(long)]
@@ -205,6 +209,9 @@ fn main() -> ExitCode {
         }),
         out: args.out.clone(),
     };
+    if let Some(Err(e)) = args.rt_priority.map(hil_common::sched::set_fifo) {
+        eprintln!("plant-sim: warning: {e}");
+    }
     if let Err(e) = std::fs::create_dir_all(&args.out) {
         eprintln!(
             "plant-sim: error: cannot create {}: {e}",

@@ -104,13 +104,21 @@ pub fn run_hil(args: &[&str]) -> std::process::Output {
 /// (`--max-fraction 1e6`). A noisy host can push the p99.9 latency past the budget and fail the
 /// gate; that is measured (`make run`, benchmarks) and the gate itself is tested on its own.
 ///
+/// The loop runs as it should on a busy machine: event wake-ups (unless ARGS choose) and
+/// SCHED_FIFO (`--rt-priority 10`). Measured while a release build loaded both cores: spin at
+/// the default policy missed 3204 of 5001 periods and the pendulum fell; event wake-ups at
+/// SCHED_FIFO missed 8.
+///
 /// A run that fails where its report puts misses on the host (samples the plant itself sent
 /// after their deadline) runs once more, into the same folder, and says so on stderr. It never
 /// skips: the second result is what the test judges.
 pub fn run_real_time(args: &[&str]) -> std::process::Output {
     assert_eq!(args.first(), Some(&"run"));
     let mut all = args.to_vec();
-    all.extend(["--max-fraction", "1e6"]);
+    all.extend(["--max-fraction", "1e6", "--rt-priority", "10"]);
+    if !args.contains(&"--wake") {
+        all.extend(["--wake", "event"]);
+    }
     let first = run_hil(&all);
     if first.status.code() == Some(0) {
         return first;

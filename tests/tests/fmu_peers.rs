@@ -79,7 +79,8 @@ fn assert_matches_native(tool: &str, rows: &[[f64; 3]], theta0: f64, amplitude: 
 
 #[test]
 fn fmpy_validates_the_fmi2_fmu() {
-    let fmu = build_fmus(&scratch_dir("fmu-validate"));
+    let dir = scratch_dir("fmu-validate");
+    let fmu = build_fmus(&dir);
     let fmpy = python().with_file_name("fmpy");
     let out = Command::new(fmpy)
         .arg("validate")

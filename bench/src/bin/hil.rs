@@ -69,6 +69,10 @@ struct RunArgs {
     /// mapped state and derivative (check an FMU before wiring it into a loop).
     #[arg(long)]
     open_loop: bool,
+    /// Run plant and controller under SCHED_FIFO at this priority (1-99; needs root or
+    /// CAP_SYS_NICE). Use it with --wake event: a spinning loop is throttled by the kernel.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
+    rt_priority: Option<u8>,
     /// Print report.json instead of the human report.
     #[arg(long)]
     json: bool,
@@ -545,7 +549,15 @@ fn run(args: RunArgs) -> ExitCode {
         quiet: false,
         swap: args.swap_at.zip(args.swap_to),
         ideal_sensor: false,
+        rt_priority: args.rt_priority,
     };
+    if options.rt_priority.is_some() && options.wake == Wake::Spin {
+        eprintln!(
+            "warning: --rt-priority with --wake spin: the kernel's RT throttling \
+             (sched_rt_runtime_us) takes the CPU from a spinning SCHED_FIFO loop for tens of ms \
+             every second; --wake event avoids it"
+        );
+    }
     let claimed = match live::validate(&bench, &options).and_then(|()| live::claim(&options)) {
         Ok(c) => c,
         Err(e) => return failed(&e),
