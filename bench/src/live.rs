@@ -896,8 +896,8 @@ fn plant_side(
             let report: PlantReport = serde_json::from_str(&text)
                 .map_err(|e| RunError::BadInput(format!("{}: {e}", plant_json.display())))?;
             of_this_run(&plant_json, &report.run_id, run)?;
-            let recorded = recorded::read_trajectory(&csv, &run.run_id)?;
-            recorded::cross_check(&report, &recorded::bookkeeping(&recorded.trajectory))?;
+            let (recorded, rows) = recorded::read_run(&csv, &run.run_id, &keep(bench))?;
+            recorded::cross_check(&report, &rows)?;
             Ok((report, recorded))
         }
         Err(_) if status.code() == Some(i32::from(exit::BAD_INPUT)) && !csv.exists() => {
@@ -905,12 +905,15 @@ fn plant_side(
         }
         Err(_) if status.code() == Some(i32::from(exit::IO)) => Err(RunError::PlantIo),
         Err(_) => {
-            let recorded = match recorded::read_trajectory(&csv, &run.run_id) {
-                Ok(r) => r,
-                Err(RecordedError::Io { .. }) => empty_recording(bench),
+            let (recorded, rows) = match recorded::read_run(&csv, &run.run_id, &keep(bench)) {
+                Ok(read) => read,
+                Err(RecordedError::Io { .. }) => {
+                    let empty = empty_recording(bench);
+                    let rows = recorded::bookkeeping(&empty.trajectory);
+                    (empty, rows)
+                }
                 Err(e) => return Err(e.into()),
             };
-            let rows = recorded::bookkeeping(&recorded.trajectory);
             let how = format!(
                 "the plant process died ({}) without its report",
                 ended(status)
@@ -923,6 +926,21 @@ fn plant_side(
                 .map_err(io("write the recovered histograms"))?;
             Ok((report, recorded))
         }
+    }
+}
+
+/// Rows `hil run` holds in memory at most; a longer run keeps its judged windows whole and an
+/// even sample of the rest (plots draw at most 8000 points a series anyway).
+pub const ROWS_IN_MEMORY: usize = 1_000_000;
+
+/// What of the trajectory the outcome and the plots need: the settle or hold window at the end,
+/// the tracking window.
+fn keep(bench: &Bench) -> recorded::Keep {
+    let s = &bench.scenario;
+    recorded::Keep {
+        max_rows: ROWS_IN_MEMORY,
+        tail_s: s.run.settle_window_s.max(crate::swing_up::HOLD_S) + s.run.period_s,
+        window: s.reference.as_ref().and_then(|r| r.error_window_s),
     }
 }
 

@@ -2,7 +2,7 @@
 //! plant's bookkeeping re-derived from its rows, both to cross-check plant.json and to report a
 //! plant that died before writing it.
 
-use std::io::{BufRead, BufReader};
+use std::io::{BufRead, BufReader, Read};
 
 use std::path::Path;
 
@@ -59,79 +59,169 @@ pub fn read_csv(path: &Path) -> Result<Recorded, RecordedError> {
 }
 
 /// [`read_csv`] on any reader; `shown` names it in errors.
-pub fn parse_csv(mut reader: impl BufRead, shown: &str) -> Result<Recorded, RecordedError> {
+pub fn parse_csv(reader: impl BufRead, shown: &str) -> Result<Recorded, RecordedError> {
+    let mut values = Vec::new();
+    let header = visit_csv(reader, shown, |_, row| values.extend_from_slice(row))?;
+    Ok(Recorded {
+        trajectory: Trajectory {
+            columns: header.columns,
+            values,
+        },
+        run_id: header.run_id,
+        truncated_tail: header.truncated_tail,
+    })
+}
+
+/// What a CSV's first lines and its end said.
+#[derive(Debug, Clone)]
+pub struct Header {
+    pub columns: Vec<String>,
+    pub run_id: Option<String>,
+    pub truncated_tail: bool,
+}
+
+/// Reads the CSV row by row, handing each whole row (with the header's columns) to `on_row`;
+/// memory is one line.
+pub fn visit_csv(
+    mut reader: impl BufRead,
+    shown: &str,
+    mut on_row: impl FnMut(&[String], &[f64]),
+) -> Result<Header, RecordedError> {
     let malformed = |line: usize, problem: String| RecordedError::Malformed {
         path: shown.to_owned(),
         line,
         problem,
     };
     let mut number = 0usize;
+    let mut text = String::new();
     // The next line and whether it ended in a newline (every line the plant finished does).
-    let mut next = || -> Result<Option<(usize, String, bool)>, RecordedError> {
-        let mut text = String::new();
+    let mut next = |text: &mut String| -> Result<Option<(usize, bool)>, RecordedError> {
+        text.clear();
         number += 1;
-        match reader.read_line(&mut text) {
+        match reader.read_line(text) {
             Ok(0) => Ok(None),
             Ok(_) => {
                 let whole = text.ends_with('\n');
-                let trimmed = text.trim_end_matches(['\n', '\r']).to_owned();
-                Ok(Some((number, trimmed, whole)))
+                let len = text.trim_end_matches(['\n', '\r']).len();
+                text.truncate(len);
+                Ok(Some((number, whole)))
             }
             Err(e) => Err(malformed(number, e.to_string())),
         }
     };
-    let mut first = next()?.ok_or_else(|| malformed(1, "empty file".into()))?;
-    let run_id = match first.1.strip_prefix(CSV_TAG) {
+    next(&mut text)?.ok_or_else(|| malformed(1, "empty file".into()))?;
+    let run_id = match text.strip_prefix(CSV_TAG) {
         Some(id) => {
             let id = id.trim().to_owned();
-            first = next()?.ok_or_else(|| malformed(2, "no header".into()))?;
+            next(&mut text)?.ok_or_else(|| malformed(2, "no header".into()))?;
             Some(id)
         }
         None => None,
     };
-    let columns: Vec<String> = first.1.split(',').map(String::from).collect();
+    let columns: Vec<String> = text.split(',').map(String::from).collect();
     let width = columns.len();
-    let mut values = Vec::new();
+    let mut row = Vec::with_capacity(width);
     let mut truncated_tail = false;
-    while let Some((line, text, whole)) = next()? {
+    while let Some((line, whole)) = next(&mut text)? {
         if !whole {
             // A kill mid-write cut the last row short.
             truncated_tail = true;
             break;
         }
-        let cells: Vec<&str> = text.split(',').collect();
-        if cells.len() != width {
-            return Err(malformed(
-                line,
-                format!("{} cells, the header has {width}", cells.len()),
-            ));
-        }
-        for (c, cell) in cells.iter().enumerate() {
+        row.clear();
+        for (c, cell) in text.split(',').enumerate() {
             let v = cell.parse::<f64>().map_err(|_| {
+                let column = columns.get(c).map_or("beyond the header", String::as_str);
                 malformed(
                     line,
-                    format!(
-                        "column {}: `{}` is not a number",
-                        columns[c],
-                        one_line(cell)
-                    ),
+                    format!("column {column}: `{}` is not a number", one_line(cell)),
                 )
             })?;
-            values.push(v);
+            row.push(v);
         }
+        if row.len() != width {
+            return Err(malformed(
+                line,
+                format!("{} cells, the header has {width}", row.len()),
+            ));
+        }
+        on_row(&columns, &row);
     }
-    Ok(Recorded {
-        trajectory: Trajectory { columns, values },
+    Ok(Header {
+        columns,
         run_id,
         truncated_tail,
     })
 }
 
-/// Reads the trajectory `run_id` wrote, refusing one another run wrote.
-pub fn read_trajectory(path: &Path, run_id: &str) -> Result<Recorded, RecordedError> {
-    let recorded = read_csv(path)?;
-    match &recorded.run_id {
-        Some(found) if found == run_id => Ok(recorded),
+/// What of a long trajectory `hil run` keeps in memory: every row of a run up to `max_rows`;
+/// beyond that every row from `tail_s` before the end and inside `window`, and an even sample
+/// of the rest (for the plots).
+#[derive(Debug, Clone, Copy)]
+pub struct Keep {
+    pub max_rows: usize,
+    pub tail_s: f64,
+    pub window: Option<[f64; 2]>,
+}
+
+/// Reads `run_id`'s trajectory in bounded memory (two passes for a long one): the counts and
+/// histograms from every row, the rows as `keep` says.
+pub fn read_run(
+    path: &Path,
+    run_id: &str,
+    keep: &Keep,
+) -> Result<(Recorded, RowBookkeeping), RecordedError> {
+    let shown = path.display().to_string();
+    let open = || {
+        std::fs::File::open(path)
+            .map(BufReader::new)
+            .map_err(|source| RecordedError::Io {
+                path: shown.clone(),
+                source,
+            })
+    };
+    let mut counter: Option<RowCounter> = None;
+    let header = visit_csv(open()?, &shown, |columns, row| {
+        counter
+            .get_or_insert_with(|| RowCounter::new(columns))
+            .add(row)
+    })?;
+    of_run(path, &header, run_id)?;
+    let rows = counter.map_or_else(
+        || RowCounter::new(&header.columns).finish(),
+        RowCounter::finish,
+    );
+    let total = rows.samples as usize;
+    let end = rows.last_t.unwrap_or(0.0);
+    let stride = total.div_ceil(keep.max_rows.max(1)).max(1);
+    let mut values = Vec::new();
+    let mut index = 0usize;
+    let kept = |i: usize, t: f64| {
+        stride == 1
+            || i.is_multiple_of(stride)
+            || t >= end - keep.tail_s
+            || keep.window.is_some_and(|[a, b]| t >= a && t <= b)
+    };
+    visit_csv(open()?, &shown, |_, row| {
+        if kept(index, row[0]) {
+            values.extend_from_slice(row);
+        }
+        index += 1;
+    })?;
+    let recorded = Recorded {
+        trajectory: Trajectory {
+            columns: header.columns,
+            values,
+        },
+        run_id: header.run_id,
+        truncated_tail: header.truncated_tail,
+    };
+    Ok((recorded, rows))
+}
+
+fn of_run(path: &Path, header: &Header, run_id: &str) -> Result<(), RecordedError> {
+    match &header.run_id {
+        Some(found) if found == run_id => Ok(()),
         found => Err(RecordedError::OtherRun {
             path: path.display().to_string(),
             found: found
@@ -140,6 +230,34 @@ pub fn read_trajectory(path: &Path, run_id: &str) -> Result<Recorded, RecordedEr
             expected: run_id.to_owned(),
         }),
     }
+}
+
+/// Checks the tag line alone: the file is `run_id`'s trajectory.
+pub fn check_run_id(path: &Path, run_id: &str) -> Result<(), RecordedError> {
+    let file = std::fs::File::open(path).map_err(|source| RecordedError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    let mut first = String::new();
+    let _ = BufReader::new(file).take(4096).read_line(&mut first);
+    let header = Header {
+        columns: Vec::new(),
+        run_id: first.strip_prefix(CSV_TAG).map(|id| id.trim().to_owned()),
+        truncated_tail: false,
+    };
+    of_run(path, &header, run_id)
+}
+
+/// Reads the trajectory `run_id` wrote, refusing one another run wrote.
+pub fn read_trajectory(path: &Path, run_id: &str) -> Result<Recorded, RecordedError> {
+    let recorded = read_csv(path)?;
+    let header = Header {
+        columns: Vec::new(),
+        run_id: recorded.run_id.clone(),
+        truncated_tail: recorded.truncated_tail,
+    };
+    of_run(path, &header, run_id)?;
+    Ok(recorded)
 }
 
 /// The plant's counters and histograms as its rows give them.
@@ -156,42 +274,68 @@ pub struct RowBookkeeping {
     pub last_t: Option<f64>,
 }
 
-/// Counts a plant trajectory's rows: each sample's miss, late, rejected and held flags and its
-/// latencies.
-pub fn bookkeeping(traj: &Trajectory) -> RowBookkeeping {
-    let column = |name: &str| -> Vec<f64> {
-        traj.column(name)
-            .map(Iterator::collect)
-            .unwrap_or_else(|| vec![0.0; traj.rows()])
-    };
-    let sum = |name: &str| column(name).iter().filter(|v| v.is_finite()).sum::<f64>() as u64;
-    let missed = column("missed");
-    let (latency, compute, jitter) = (
-        column("latency_ns"),
-        column("compute_ns"),
-        column("jitter_ns"),
-    );
-    let mut latencies = Latencies::default();
-    for i in 0..traj.rows() {
-        let as_ns = |v: f64| (v.is_finite() && v >= 0.0).then_some(v as u64);
-        latencies.record(&SampleLatency {
-            answer_ns: as_ns(latency[i]).zip(as_ns(compute[i])),
-            jitter_ns: as_ns(jitter[i]),
+/// Counts a plant trajectory's rows one at a time: each sample's miss, late, rejected and held
+/// flags and its latencies.
+pub struct RowCounter {
+    at: [Option<usize>; 9],
+    rows: RowBookkeeping,
+}
+
+const COUNTED: [&str; 9] = [
+    "t",
+    "missed",
+    "latency_ns",
+    "compute_ns",
+    "jitter_ns",
+    "published_late",
+    "late",
+    "rejected",
+    "held",
+];
+
+impl RowCounter {
+    pub fn new(columns: &[String]) -> Self {
+        let mut at = COUNTED.map(|name| columns.iter().position(|c| c == name));
+        at[0] = at[0].or(Some(0));
+        Self {
+            at,
+            rows: RowBookkeeping::default(),
+        }
+    }
+
+    pub fn add(&mut self, row: &[f64]) {
+        let at = self.at;
+        let get = |i: usize| at[i].and_then(|c| row.get(c).copied());
+        let as_ns = |v: Option<f64>| v.filter(|v| v.is_finite() && *v >= 0.0).map(|v| v as u64);
+        let flag = |v: Option<f64>| v.filter(|v| v.is_finite()).map_or(0, |v| v as u64);
+        let r = &mut self.rows;
+        r.samples += 1;
+        r.last_t = get(0);
+        let missed = get(1).is_some_and(|m| m != 0.0);
+        r.deadline_misses += u64::from(missed);
+        r.answered += u64::from(!missed);
+        r.latencies.record(&SampleLatency {
+            answer_ns: as_ns(get(2)).zip(as_ns(get(3))),
+            jitter_ns: as_ns(get(4)),
         });
+        r.misses_published_late += flag(get(5));
+        r.late_commands += flag(get(6));
+        r.rejected_commands += flag(get(7));
+        r.held_by_controller += flag(get(8));
     }
-    let samples = traj.rows() as u64;
-    let deadline_misses = missed.iter().filter(|m| **m != 0.0).count() as u64;
-    RowBookkeeping {
-        samples,
-        answered: samples - deadline_misses,
-        deadline_misses,
-        misses_published_late: sum("published_late"),
-        late_commands: sum("late"),
-        rejected_commands: sum("rejected"),
-        held_by_controller: sum("held"),
-        latencies,
-        last_t: traj.column("t").and_then(Iterator::last),
+
+    pub fn finish(self) -> RowBookkeeping {
+        self.rows
     }
+}
+
+/// Counts every row of a trajectory (see [`RowCounter`]).
+pub fn bookkeeping(traj: &Trajectory) -> RowBookkeeping {
+    let mut counter = RowCounter::new(&traj.columns);
+    for row in traj.values.chunks(traj.columns.len().max(1)) {
+        counter.add(row);
+    }
+    counter.finish()
 }
 
 /// Checks plant.json against the rows that reached disk.
@@ -303,6 +447,39 @@ mod tests {
         let path = write("t,x\n0,1\n0.001,abc\n0.002,3\n");
         let err = read_csv(&path).unwrap_err().to_string();
         assert!(err.contains("line 3") && err.contains("column x"), "{err}");
+        std::fs::remove_file(path).unwrap();
+    }
+
+    #[test]
+    fn a_long_run_keeps_its_judged_windows_whole_and_counts_every_row() {
+        let mut text = String::from("# fnn-hil trajectory v1, run_id=r\nt,x,missed\n");
+        for k in 0..1000 {
+            text.push_str(&format!(
+                "{},{},{}\n",
+                k as f64 * 0.01,
+                k,
+                u8::from(k % 10 == 0)
+            ));
+        }
+        let path = write(&text);
+        let keep = Keep {
+            max_rows: 100,
+            tail_s: 1.0,
+            window: Some([2.0, 3.0]),
+        };
+        let (recorded, rows) = read_run(&path, "r", &keep).unwrap();
+        assert_eq!((rows.samples, rows.deadline_misses), (1000, 100));
+        let t: Vec<f64> = recorded.trajectory.column("t").unwrap().collect();
+        let within = |a: f64, b: f64| {
+            t.iter()
+                .filter(|t| **t >= a - 1e-9 && **t <= b + 1e-9)
+                .count()
+        };
+        assert_eq!(within(8.99, 9.99), 101, "the last second whole");
+        assert_eq!(within(2.0, 3.0), 101, "the tracking window whole");
+        assert!(t.len() < 320, "{} rows kept", t.len());
+        check_run_id(&path, "r").unwrap();
+        assert!(check_run_id(&path, "other").is_err());
         std::fs::remove_file(path).unwrap();
     }
 

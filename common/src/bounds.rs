@@ -17,6 +17,9 @@ pub const TIMEOUT_MAX_S: f64 = 3600.0;
 pub const UNRESPONSIVE_MIN_S: f64 = 0.05;
 /// Longest small-signal or sweep probe, s.
 pub const HORIZON_MAX_S: f64 = 1e4;
+/// Most periods an in-memory (offline) run may take: `hil simulate` and each small-signal probe
+/// of the margin search hold or compute that many samples (1e7 × 13 columns ≈ 1 GB).
+pub const OFFLINE_SAMPLES_MAX: f64 = 1e7;
 /// Finest delay-search tolerance, s (well above float resolution at the largest bound).
 pub const TOLERANCE_MIN_S: f64 = 1e-9;
 /// Longest run id (it names iceoryx2 services and nodes).

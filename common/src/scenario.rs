@@ -655,10 +655,19 @@ impl Scenario {
     /// `margin`: horizon, search bound and a tolerance the bisection can reach.
     fn validate_margin(&self, m: &MarginSpec) -> Result<(), ScenarioError> {
         use crate::bounds::{self, DELAY_MAX_S, HORIZON_MAX_S, TOLERANCE_MIN_S};
+
         let fail = |e| self.bounds(e);
         bounds::positive_up_to("margin.horizon_s", m.horizon_s, HORIZON_MAX_S).map_err(fail)?;
-        if m.horizon_s < 8.0 * self.run.period_s {
-            return Err(self.invalid("margin.horizon_s", "at least eight periods"));
+        let periods = m.horizon_s / self.run.period_s;
+        if !(8.0..=bounds::OFFLINE_SAMPLES_MAX).contains(&periods) {
+            return Err(self.invalid(
+                "margin.horizon_s",
+                format!(
+                    "8 to {} periods of run.period_s, got {}",
+                    bounds::num(bounds::OFFLINE_SAMPLES_MAX),
+                    bounds::num(periods)
+                ),
+            ));
         }
         bounds::positive_up_to("margin.search_max_s", m.search_max_s, DELAY_MAX_S).map_err(fail)?;
         bounds::within(

@@ -303,6 +303,15 @@ fn main() -> ExitCode {
             if let Err(e) = timing.check(&flags) {
                 return bad_input(e);
             }
+            let samples_max = hil_common::bounds::OFFLINE_SAMPLES_MAX;
+            if options.duration_s / bench.scenario.run.period_s > samples_max {
+                return bad_input(format!(
+                    "--duration: hil simulate keeps its trajectory in memory, at most {} periods \
+                     ({} s at this period); `hil run --lockstep` streams longer runs to disk",
+                    hil_common::bounds::num(samples_max),
+                    hil_common::bounds::num(samples_max * bench.scenario.run.period_s)
+                ));
+            }
             let out = out.unwrap_or_else(|| {
                 offline::default_out_dir(&format!("simulate-{}", bench.scenario.name))
             });
@@ -672,7 +681,7 @@ fn same_run(report: &std::path::Path, run_id: &str) -> Result<(), String> {
     }
     let csv = dir.join("trajectory.csv");
     if csv.is_file() {
-        hil::recorded::read_trajectory(&csv, run_id).map_err(|e| e.to_string())?;
+        hil::recorded::check_run_id(&csv, run_id).map_err(|e| e.to_string())?;
     }
     Ok(())
 }
