@@ -20,13 +20,19 @@ fuzz_target!(|data: &[u8]| {
         if let Ok(md) = fmi_schema::deserialize::<Fmi2ModelDescription>(xml) {
             let names = md.model_variables.variables.iter().map(|v| v.name.len());
             let _ = names.sum::<usize>();
-            let _ = md.co_simulation.as_ref().map(|cs| cs.model_identifier.len());
+            let _ = md
+                .co_simulation
+                .as_ref()
+                .map(|cs| cs.model_identifier.len());
             let _ = md.start_time();
         }
     } else if peek.fmi_version.starts_with("3.") {
         if let Ok(md) = fmi_schema::deserialize::<Fmi3ModelDescription>(xml) {
             let _ = md.model_variables.float64().len();
-            let _ = md.co_simulation.as_ref().map(|cs| cs.model_identifier.len());
+            let _ = md
+                .co_simulation
+                .as_ref()
+                .map(|cs| cs.model_identifier.len());
             let _ = md.start_time();
         }
     }
