@@ -23,7 +23,7 @@ deps:
 run: deps
 	$(CARGO) build --release --workspace
 	$(HIL) fmu build
-	$(HIL) run pendulum
+	$(HIL) run pendulum --wake event --rt-priority 10
 
 # The CLI tests call the binaries (and pack the FMU library) of the same profile: build them first.
 test: deps

@@ -1180,8 +1180,8 @@ fn draw(bench: &Bench, out: &Path, traj: &Trajectory, report: &Report) -> Vec<St
         dashed: None,
     });
     let title = format!(
-        "{} HIL ({}), injected delay {:.4} s",
-        report.scenario, report.mode, report.inject_delay_s
+        "{} HIL ({}), injected delay {:.4} s, run {}",
+        report.scenario, report.mode, report.inject_delay_s, report.run_id
     );
     let mut files = Vec::new();
     for drawn in [

@@ -265,8 +265,8 @@ pub fn latency(
         ),
     ];
     let title = format!(
-        "{} ({}) latency distribution, {} samples",
-        report.scenario, report.mode, report.samples
+        "{} ({}) latency distribution, {} samples, run {}",
+        report.scenario, report.mode, report.samples, report.run_id
     );
     let svg = dir.join(format!("{stem}.svg"));
     let png = dir.join(format!("{stem}.png"));

@@ -4,7 +4,7 @@ use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 
 /// Largest state and input counts a sample carries.
-pub const MAX_STATES: usize = 8;
+pub use plant_models::MAX_STATES;
 pub const MAX_INPUTS: usize = 4;
 
 /// Sample flag: the plant ends the run after this sample; the controller should exit.

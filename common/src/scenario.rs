@@ -724,8 +724,11 @@ impl Scenario {
             }
         }
         if let PlantSpec::Fmu(f) = &self.plant {
-            if f.states.is_empty() || f.states.len() > 8 {
-                return Err(self.invalid("plant.states", "1 to 8 FMU output variable names"));
+            if f.states.is_empty() || f.states.len() > crate::link::MAX_STATES {
+                return Err(self.invalid(
+                    "plant.states",
+                    format!("1 to {} FMU output variable names", crate::link::MAX_STATES),
+                ));
             }
             if f.derivatives.len() != f.states.len() {
                 return Err(self.invalid(

@@ -27,5 +27,6 @@ pub use model::{Fnn, LocalModel};
 pub use place::{DesiredPoles, PlaceError, Placer};
 pub use train::{StepWeighting, TrainConfig};
 
-/// Largest state dimension the runtime dispatch in [`adapt::build`] supports.
-pub const MAX_STATES: usize = 8;
+/// Largest state dimension the runtime dispatch in [`adapt::build`] supports (the bench's one
+/// bound).
+pub use hil_common::link::MAX_STATES;

@@ -1,5 +1,5 @@
 //! The planetary inverted pendulum (eq. 22 with the rig-like friction and saturation terms) as a
-//! Co-Simulation FMU. The model is `plant_sim::Pendulum` integrated by `plant_sim::Rk4`, so the
+//! Co-Simulation FMU. The model is `plant_models::Pendulum` integrated by `plant_models::Rk4`, so the
 //! FMU and the native plant agree to rounding. One shared library exports the FMI 2.0 (`fmi2*`)
 //! and FMI 3.0 (`fmi3*`) C ABIs; the modelDescription.xml of each is generated from
 //! [`VARIABLES`], the table the code reads and writes through.

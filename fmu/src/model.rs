@@ -1,6 +1,6 @@
 //! The variable table and the instance state both ABIs wrap.
 
-use plant_sim::{Pendulum, Plant, Rk4};
+use plant_models::{Pendulum, Plant, Rk4};
 
 /// Causality of a variable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
