@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::Context;
+use clap::builder::TypedValueParser as _;
 use clap::Parser;
 use controller::node::{self, Exit, NodeOptions, Wake};
 use controller::ControllerConfig;
@@ -25,7 +26,7 @@ struct Args {
     #[arg(long)]
     run_id: String,
     /// Wake-up mode.
-    #[arg(long, value_enum, default_value_t = Wake::Spin)]
+    #[arg(long, default_value = "spin", value_parser = clap::builder::PossibleValuesParser::new(Wake::NAMES).try_map(|s| s.parse::<Wake>()))]
     wake: Wake,
     /// Write the exit report here (JSON).
     #[arg(long)]

@@ -15,7 +15,7 @@ use crate::adapt::{self, BuildError, ControllerConfig, ControllerStats, Observat
 use crate::swing_up::StageReport;
 
 /// How the controller waits for the next sample.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Wake {
     /// Busy-poll the subscriber.
@@ -26,11 +26,25 @@ pub enum Wake {
 }
 
 impl Wake {
+    /// The names `--wake` takes.
+    pub const NAMES: [&'static str; 2] = ["spin", "event"];
+
     /// The name `--wake` takes and reports print.
     pub fn name(self) -> &'static str {
         match self {
             Wake::Spin => "spin",
             Wake::Event => "event",
+        }
+    }
+}
+
+impl std::str::FromStr for Wake {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "spin" => Ok(Wake::Spin),
+            "event" => Ok(Wake::Event),
+            other => Err(format!("no wake-up mode `{other}` (spin or event)")),
         }
     }
 }

@@ -6,17 +6,7 @@ use crate::identify::Kinematic;
 use crate::model::Fnn;
 
 /// How one training step is shared among the rules.
-#[derive(
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-    Eq,
-    Default,
-    serde::Serialize,
-    serde::Deserialize,
-    clap::ValueEnum,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum StepWeighting {
     /// The thesis: every W_i takes the same step, eq. (20).
@@ -24,6 +14,24 @@ pub enum StepWeighting {
     Uniform,
     /// Each W_i steps along its own gradient ∂J/∂W_i = μ_i R E/(mn).
     Membership,
+}
+
+impl StepWeighting {
+    /// The names the weightings go by in scenarios and on command lines.
+    pub const NAMES: [&'static str; 2] = ["uniform", "membership"];
+}
+
+impl std::str::FromStr for StepWeighting {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "uniform" => Ok(Self::Uniform),
+            "membership" => Ok(Self::Membership),
+            other => Err(format!(
+                "no step weighting `{other}` (uniform or membership)"
+            )),
+        }
+    }
 }
 
 /// Stopping rule and variant of the training.

@@ -44,7 +44,7 @@ struct RunArgs {
     #[arg(long, default_value_t = 0.0)]
     inject_delay: f64,
     /// Controller wake-up: spin (lowest latency) or event (no busy core).
-    #[arg(long, value_enum, default_value_t = Wake::Spin)]
+    #[arg(long, default_value = "spin", value_parser = parser::<Wake>(Wake::NAMES))]
     wake: Wake,
     /// Output folder (default: runs/<scenario>-<UTC time>); it must be empty or new.
     #[arg(long)]
@@ -105,7 +105,7 @@ enum Command {
         #[arg(long)]
         json: bool,
         /// Override the scenario's training step: uniform (eq. 20) or membership (∂J/∂W_i).
-        #[arg(long, value_enum)]
+        #[arg(long, value_parser = parser::<StepWeighting>(StepWeighting::NAMES))]
         step_weighting: Option<StepWeighting>,
     },
     /// Two-process HIL run over iceoryx2: plant-sim and controller as OS processes, every sample's
@@ -136,7 +136,7 @@ enum Command {
         /// Probe in lock-step instead of real time (fast; then transport does not act on the loop).
         #[arg(long)]
         lockstep: bool,
-        #[arg(long, value_enum, default_value_t = Wake::Spin)]
+        #[arg(long, default_value = "spin", value_parser = parser::<Wake>(Wake::NAMES))]
         wake: Wake,
         /// Seconds of each probe.
         #[arg(long, default_value_t = 40.0)]
@@ -180,9 +180,19 @@ enum Command {
         #[arg(long)]
         json: bool,
         /// Override the scenario's training step: uniform (eq. 20) or membership (∂J/∂W_i).
-        #[arg(long, value_enum)]
+        #[arg(long, value_parser = parser::<StepWeighting>(StepWeighting::NAMES))]
         step_weighting: Option<StepWeighting>,
     },
+}
+
+/// A clap parser for a library enum that lists its names (the libraries know no clap).
+fn parser<T>(names: [&'static str; 2]) -> impl clap::builder::TypedValueParser<Value = T>
+where
+    T: std::str::FromStr + Clone + Send + Sync + 'static,
+{
+    use clap::builder::TypedValueParser as _;
+    clap::builder::PossibleValuesParser::new(names)
+        .try_map(|s: String| s.parse::<T>().map_err(|_| "not one of the listed names"))
 }
 
 /// Loads a scenario, with the training step overridden if asked.
