@@ -216,7 +216,7 @@ enum FmuAction {
 
 fn bad_input(message: impl std::fmt::Display) -> ExitCode {
     eprintln!("error: {message}");
-    ExitCode::from(2)
+    ExitCode::from(exit::BAD_INPUT)
 }
 
 fn main() -> ExitCode {
@@ -287,95 +287,107 @@ fn main() -> ExitCode {
             out,
             json,
             step_weighting,
-        } => {
-            let delay_max = hil_common::bounds::DELAY_MAX_S;
-            if let Err(e) = hil_common::bounds::within("--delay", delay, 0.0, delay_max) {
-                return bad_input(e);
-            }
-            let bench = match load_bench(&scenario, step_weighting) {
-                Ok(b) => b,
-                Err(e) => return bad_input(e),
-            };
-            let mut options = LoopOptions::from_bench(&bench, delay);
-            if let Some(d) = duration {
-                options.duration_s = d;
-            }
-            let timing = hil_common::bounds::Timing {
-                period_s: bench.scenario.run.period_s,
-                duration_s: options.duration_s,
-                inject_delay_s: delay,
-                swap_at_s: None,
-            };
-            let flags = hil_common::bounds::TimingFlags {
-                inject_delay: "--delay",
-                ..hil_common::bounds::TimingFlags::CLI
-            };
-            if let Err(e) = timing.check(&flags) {
-                return bad_input(e);
-            }
-            let samples_max = hil_common::bounds::OFFLINE_SAMPLES_MAX;
-            if options.duration_s / bench.scenario.run.period_s > samples_max {
-                return bad_input(format!(
-                    "--duration: hil simulate keeps its trajectory in memory, at most {} periods \
-                     ({} s at this period); `hil run --lockstep` streams longer runs to disk",
-                    hil_common::bounds::num(samples_max),
-                    hil_common::bounds::num(samples_max * bench.scenario.run.period_s)
-                ));
-            }
-            let out = out.unwrap_or_else(|| {
-                offline::default_out_dir(&format!("simulate-{}", bench.scenario.name))
-            });
-            let (summary, warnings) = match offline::simulate(&bench, &options, &out) {
-                Ok(r) => r,
-                Err(e @ offline::OutputError::Plant(_)) => return bad_input(e),
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return ExitCode::from(3);
-                }
-            };
-            for w in warnings {
-                eprintln!("warning: {w}");
-            }
-            if json {
-                println!(
-                    "{}",
-                    serde_json::to_string_pretty(&summary).expect("summary serializes")
-                );
-            } else {
-                print_summary(&summary);
-            }
-            if summary.diverged || summary.failure.is_some() {
-                ExitCode::from(1)
-            } else {
-                ExitCode::SUCCESS
-            }
-        }
+        } => simulate(&scenario, delay, duration, out, json, step_weighting),
         Command::Margin {
             scenario,
             json,
             step_weighting,
-        } => {
-            let bench = match load_bench(&scenario, step_weighting) {
-                Ok(b) => b,
-                Err(e) => return bad_input(e),
-            };
-            match margin::budget(&bench) {
-                Ok(budget) => {
-                    if json {
-                        println!(
-                            "{}",
-                            serde_json::to_string_pretty(&budget).expect("budget serializes")
-                        );
-                    } else {
-                        print_budget(&budget);
-                    }
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::from(1)
-                }
+        } => margin_command(&scenario, json, step_weighting),
+    }
+}
+
+/// `hil simulate`: one offline closed-loop run.
+fn simulate(
+    scenario: &str,
+    delay: f64,
+    duration: Option<f64>,
+    out: Option<PathBuf>,
+    json: bool,
+    step_weighting: Option<StepWeighting>,
+) -> ExitCode {
+    let delay_max = hil_common::bounds::DELAY_MAX_S;
+    if let Err(e) = hil_common::bounds::within("--delay", delay, 0.0, delay_max) {
+        return bad_input(e);
+    }
+    let bench = match load_bench(scenario, step_weighting) {
+        Ok(b) => b,
+        Err(e) => return bad_input(e),
+    };
+    let mut options = LoopOptions::from_bench(&bench, delay);
+    if let Some(d) = duration {
+        options.duration_s = d;
+    }
+    let timing = hil_common::bounds::Timing {
+        period_s: bench.scenario.run.period_s,
+        duration_s: options.duration_s,
+        inject_delay_s: delay,
+        swap_at_s: None,
+    };
+    let flags = hil_common::bounds::TimingFlags {
+        inject_delay: "--delay",
+        ..hil_common::bounds::TimingFlags::CLI
+    };
+    if let Err(e) = timing.check(&flags) {
+        return bad_input(e);
+    }
+    let samples_max = hil_common::bounds::OFFLINE_SAMPLES_MAX;
+    if options.duration_s / bench.scenario.run.period_s > samples_max {
+        return bad_input(format!(
+            "--duration: hil simulate keeps its trajectory in memory, at most {} periods \
+             ({} s at this period); `hil run --lockstep` streams longer runs to disk",
+            hil_common::bounds::num(samples_max),
+            hil_common::bounds::num(samples_max * bench.scenario.run.period_s)
+        ));
+    }
+    let out = out
+        .unwrap_or_else(|| offline::default_out_dir(&format!("simulate-{}", bench.scenario.name)));
+    let (summary, warnings) = match offline::simulate(&bench, &options, &out) {
+        Ok(r) => r,
+        Err(e @ offline::OutputError::Plant(_)) => return bad_input(e),
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(exit::IO);
+        }
+    };
+    for w in warnings {
+        eprintln!("warning: {w}");
+    }
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&summary).expect("summary serializes")
+        );
+    } else {
+        print_summary(&summary);
+    }
+    if summary.diverged || summary.failure.is_some() {
+        ExitCode::from(exit::CHECK_FAILED)
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
+/// `hil margin`: the delay budget.
+fn margin_command(scenario: &str, json: bool, step_weighting: Option<StepWeighting>) -> ExitCode {
+    let bench = match load_bench(scenario, step_weighting) {
+        Ok(b) => b,
+        Err(e) => return bad_input(e),
+    };
+    match margin::budget(&bench) {
+        Ok(budget) => {
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&budget).expect("budget serializes")
+                );
+            } else {
+                print_budget(&budget);
             }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(exit::CHECK_FAILED)
         }
     }
 }
