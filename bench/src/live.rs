@@ -323,6 +323,8 @@ pub enum RunError {
     Recorded(#[from] RecordedError),
     #[error("the plant process rejected its input (see its message above)")]
     PlantRejectedInput,
+    #[error("the controller process rejected its configuration (see its message above)")]
+    ControllerRejectedInput,
     #[error(
         "the plant process could not write its recordings or open the link (see its message \
          above); no report"
@@ -333,7 +335,9 @@ pub enum RunError {
 impl RunError {
     pub fn exit_code(&self) -> u8 {
         match self {
-            RunError::BadInput(_) | RunError::PlantRejectedInput => exit::BAD_INPUT,
+            RunError::BadInput(_)
+            | RunError::PlantRejectedInput
+            | RunError::ControllerRejectedInput => exit::BAD_INPUT,
             RunError::Budget(margin::BudgetError::Interrupted) => exit::INTERRUPTED,
             RunError::Budget(_) => exit::CHECK_FAILED,
             RunError::Claim(e) if e.is_io() => exit::IO,
@@ -847,6 +851,7 @@ fn supervise(children: Children) -> Result<(ExitStatus, Option<ExitStatus>), Run
         }
     };
     let mut forwarded = false;
+    let mut controller_early: Option<ExitStatus> = None;
     let plant_status = loop {
         if let Ok(Some(status)) = plant.try_wait() {
             break status;
@@ -856,8 +861,18 @@ fn supervise(children: Children) -> Result<(ExitStatus, Option<ExitStatus>), Run
             interrupt(&controller);
             forwarded = true;
         }
+        if controller_early.is_none() {
+            controller_early = controller.try_wait().ok().flatten();
+            if controller_early.is_some_and(|s| s.code() == Some(i32::from(exit::BAD_INPUT))) {
+                // The controller refused its configuration: no run can follow, stop waiting.
+                interrupt(&plant);
+            }
+        }
         std::thread::sleep(Duration::from_millis(5));
     };
+    if controller_early.is_some_and(|s| s.code() == Some(i32::from(exit::BAD_INPUT))) {
+        return Err(RunError::ControllerRejectedInput);
+    }
     let controller_status = match wait_child(&mut controller, Duration::from_secs(3)) {
         Some(s) => Some(s),
         None => {
@@ -1009,7 +1024,14 @@ pub fn run(
     link::remove_stale_nodes();
     let scenario_arg = write_inputs(bench, run)?;
     let commands = children(options, run, &scenario_arg)?;
-    let (plant_status, controller_status) = supervise(commands)?;
+    let (plant_status, controller_status) = match supervise(commands) {
+        Err(e @ RunError::ControllerRejectedInput) => {
+            // Nothing ran: the folder is left empty for the corrected run.
+            let _ = run.dir.clear();
+            return Err(e);
+        }
+        other => other?,
+    };
     let (plant_report, recorded) = match plant_side(bench, options, run, &plant_status) {
         Err(RunError::PlantRejectedInput) => {
             // Nothing ran: the folder is left empty for the corrected run.
