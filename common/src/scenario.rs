@@ -222,6 +222,23 @@ fn default_g() -> f64 {
     9.8
 }
 
+impl PhysicalSpec {
+    /// The eq. (21) parameters, e = −r2/r1 unless given.
+    pub fn parameters(&self) -> plant_models::PhysicalParameters {
+        plant_models::PhysicalParameters {
+            m0: self.m0,
+            m1: self.m1,
+            r1: self.r1,
+            r2: self.r2,
+            l: self.l,
+            i1: self.i1,
+            i2: self.i2,
+            e: self.e.unwrap_or(-self.r2 / self.r1),
+            g: self.g,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MsdSpec {
@@ -592,6 +609,41 @@ impl Scenario {
         self.invalid(e.key, format!("{}, got {}", e.expected, e.got))
     }
 
+    /// The pendulum's gains: b (k_v) non-zero, friction ≥ 0, and eq. (21)'s parameters positive
+    /// with a finite (a, b).
+    fn validate_pendulum(&self, p: &PendulumSpec) -> Result<(), ScenarioError> {
+        if p.b == Some(0.0) {
+            return Err(self.invalid("plant.b", "a non-zero input gain (the plant has no input)"));
+        }
+        if p.friction < 0.0 {
+            return Err(self.invalid("plant.friction", "a friction c ≥ 0"));
+        }
+        let Some(ph) = &p.physical else {
+            return Ok(());
+        };
+        for (key, v) in [
+            ("plant.physical.m0", ph.m0),
+            ("plant.physical.m1", ph.m1),
+            ("plant.physical.r1", ph.r1),
+            ("plant.physical.r2", ph.r2),
+            ("plant.physical.l", ph.l),
+            ("plant.physical.i1", ph.i1),
+            ("plant.physical.i2", ph.i2),
+        ] {
+            if !is_positive(v) {
+                return Err(self.invalid(key, format!("a positive number, got {v}")));
+            }
+        }
+        let (a, b) = ph.parameters().reduce();
+        if !(a.is_finite() && b.is_finite() && b != 0.0) {
+            return Err(self.invalid(
+                "plant.physical",
+                format!("parameters that give a finite a and a non-zero b, got a = {a}, b = {b}"),
+            ));
+        }
+        Ok(())
+    }
+
     /// `run`: period, duration (at least two periods), sub-steps and the settle criterion.
     fn validate_run(&self) -> Result<(), ScenarioError> {
         use crate::bounds::{self, Timing, TimingFlags};
@@ -722,6 +774,7 @@ impl Scenario {
             if p.u_max.is_some_and(|u| !is_positive(u)) {
                 return Err(self.invalid("plant.u_max", "a positive number"));
             }
+            self.validate_pendulum(p)?;
         }
         if let PlantSpec::Fmu(f) = &self.plant {
             if f.states.is_empty() || f.states.len() > crate::link::MAX_STATES {
@@ -990,6 +1043,21 @@ mod tests {
             err.contains("controller.poles") && err.contains("2 poles"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn physical_parameters_are_positive_and_reduce_to_a_finite_plant() {
+        let physical = "[plant.physical]\nm0 = 0.08\nm1 = 0.08\nr1 = 0.013\nr2 = 0.013\nl = 0.12\ni1 = 6.76e-6\ni2 = 6.76e-6\n";
+        let text = BUILTINS[0].1.replace(
+            "a = 149.3003   # s^-2, eq. (22)\nb = 2214.3     # (N m s^2)^-1, eq. (22)\n",
+            "",
+        );
+        let with = |ph: &str| text.replace("[controller]", &format!("{ph}\n[controller]"));
+        Scenario::parse(&with(physical), "ok.toml").unwrap();
+        let err = Scenario::parse(&with(&physical.replace("l = 0.12", "l = 0.0")), "x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("plant.physical.l"), "{err}");
     }
 
     #[test]

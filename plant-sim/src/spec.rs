@@ -3,26 +3,14 @@
 use hil_common::scenario::{FmuSpec, PlantSpec, ReferenceSpec, Scenario};
 
 use crate::fmu::{self, FmuError};
-use crate::{
-    MassSpringDamper, Native, Pendulum, PhysicalParameters, Plant, SineReference, Stepper,
-};
+use crate::{MassSpringDamper, Native, Pendulum, Plant, SineReference, Stepper};
 
 /// Builds the scenario's native plant (`None` for an FMU, which [`crate::fmu`] opens).
 pub fn native(spec: &PlantSpec) -> Option<Box<dyn Plant>> {
     Some(match spec {
         PlantSpec::Pendulum(p) => {
             let base = match (&p.physical, p.a, p.b) {
-                (Some(ph), _, _) => Pendulum::from_physical(&PhysicalParameters {
-                    m0: ph.m0,
-                    m1: ph.m1,
-                    r1: ph.r1,
-                    r2: ph.r2,
-                    l: ph.l,
-                    i1: ph.i1,
-                    i2: ph.i2,
-                    e: ph.e.unwrap_or(-ph.r2 / ph.r1),
-                    g: ph.g,
-                }),
+                (Some(ph), _, _) => Pendulum::from_physical(&ph.parameters()),
                 (None, Some(a), Some(b)) => Pendulum {
                     a,
                     b,

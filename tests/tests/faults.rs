@@ -309,6 +309,7 @@ fn bad_scenario_numbers_exit_2_naming_the_key_at_once() {
             "controller.max_iterations",
         ),
         ("substeps = 1", "substeps = 0", "run.substeps"),
+        ("b = 2214.3", "b = 0.0", "plant.b"),
     ];
     for (from, to, key) in pendulum {
         let file = edited(&dir, "pendulum", from, to);
