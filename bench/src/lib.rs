@@ -9,6 +9,7 @@ pub mod offline;
 pub mod open_loop;
 pub mod plot;
 pub mod recorded;
+pub mod report;
 pub mod setup;
 pub mod simulate;
 pub mod sweep;

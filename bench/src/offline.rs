@@ -329,7 +329,7 @@ pub fn simulate(
     let mut warnings = Vec::new();
     let names = bench.state_names();
     let mut panels = if summary.stages.is_some() {
-        crate::swing_up::stage_panels()
+        crate::plot::stage_panels()
     } else {
         Vec::new()
     };

@@ -34,6 +34,23 @@ pub fn state_panels(names: &[String], tracking: bool) -> Vec<Panel<'_>> {
         .collect()
 }
 
+/// The panels of a two-stage (rig) run, first: θ(t) in degrees from upright (thesis Fig. 3-18,
+/// 3-22 to 3-24) and the stage.
+pub fn stage_panels() -> Vec<Panel<'static>> {
+    vec![
+        Panel {
+            title: "theta (deg from upright): Fig. 3-18, 3-22 to 3-24".into(),
+            solid: "angle_deg",
+            dashed: None,
+        },
+        Panel {
+            title: "stage (0 swing-up, 1 FNN controller)".into(),
+            solid: "stage",
+            dashed: None,
+        },
+    ]
+}
+
 /// Buckets a long series is drawn in: each keeps its smallest and largest point.
 const PLOT_BUCKETS: usize = 4000;
 
@@ -244,7 +261,7 @@ where
 pub fn latency(
     dir: &Path,
     stem: &str,
-    report: &crate::live::Report,
+    report: &crate::report::Report,
 ) -> Result<Vec<String>, PlotError> {
     let curves = vec![
         ("total", hgrm_points(&dir.join("latency_total.hgrm")), BLUE),
@@ -295,7 +312,7 @@ type Bar = (String, f64, RGBColor);
 pub fn budget(
     dir: &Path,
     stem: &str,
-    report: &crate::live::Report,
+    report: &crate::report::Report,
 ) -> Result<Vec<String>, PlotError> {
     let s = |ns: u64| ns as f64 * 1e-9;
     let l = &report.latency_ns;

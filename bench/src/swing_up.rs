@@ -4,7 +4,6 @@
 use controller::swing_up::{wrap_angle, Stage, StageReport};
 use serde::{Deserialize, Serialize};
 
-use crate::plot::Panel;
 use crate::simulate::Trajectory;
 
 /// Stage 2 must hold |θ| below this band (degrees) over the run's last `HOLD_S` seconds.
@@ -142,22 +141,6 @@ pub fn with_stage_columns(traj: &Trajectory, angle: &str, handover_s: Option<f64
         out = out.with_column("stage", &stage);
     }
     out
-}
-
-/// θ(t) in degrees from upright (thesis Fig. 3-18, 3-22 to 3-24) and the stage, first.
-pub fn stage_panels() -> Vec<Panel<'static>> {
-    vec![
-        Panel {
-            title: "theta (deg from upright): Fig. 3-18, 3-22 to 3-24".into(),
-            solid: "angle_deg",
-            dashed: None,
-        },
-        Panel {
-            title: "stage (0 swing-up, 1 FNN controller)".into(),
-            solid: "stage",
-            dashed: None,
-        },
-    ]
 }
 
 /// The timeline as the human reports print it.

@@ -1,0 +1,649 @@
+//! `report.json` and its verdict: the report's types, the outcome judged from the trajectory,
+//! and the verdict re-derived from the raw figures ([`derive`], [`check_consistency`], [`judge`])
+//! that both `hil run` and `hil check` apply; and the human report ([`print`]).
+
+use std::path::Path;
+
+use hil_common::latency::Percentiles;
+use plant_sim::node::{LatencySummary, PlantExit};
+use serde::{Deserialize, Serialize};
+
+use crate::margin::Budget;
+use crate::recorded;
+use crate::simulate::Trajectory;
+use crate::swing_up::StageTimeline;
+use crate::Bench;
+
+/// The CI gate's limits.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Limits {
+    /// consumed_delay_s / allowed_delay_s must not exceed this.
+    #[serde(with = "hil_common::float")]
+    pub max_fraction: f64,
+    /// Deadline misses allowed (None: any).
+    pub max_misses: Option<u64>,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self {
+            max_fraction: 1.0,
+            max_misses: None,
+        }
+    }
+}
+
+/// Per-latency percentiles in the report.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct LatencyFigures {
+    pub count: u64,
+    #[serde(with = "hil_common::float")]
+    pub mean: f64,
+    pub p50: u64,
+    pub p90: u64,
+    pub p99: u64,
+    pub p999: u64,
+    pub p9999: u64,
+    pub max: u64,
+}
+
+impl From<Percentiles> for LatencyFigures {
+    fn from(p: Percentiles) -> Self {
+        Self {
+            count: p.count,
+            mean: p.mean,
+            p50: p.p50,
+            p90: p.p90,
+            p99: p.p99,
+            p999: p.p999,
+            p9999: p.p9999,
+            max: p.max,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct LatencyReport {
+    pub total: LatencyFigures,
+    pub compute: LatencyFigures,
+    pub transport: LatencyFigures,
+    pub jitter: LatencyFigures,
+}
+
+impl From<LatencySummary> for LatencyReport {
+    fn from(s: LatencySummary) -> Self {
+        Self {
+            total: s.total.into(),
+            compute: s.compute.into(),
+            transport: s.transport.into(),
+            jitter: s.jitter.into(),
+        }
+    }
+}
+
+/// The loop's delay budget as the report states it.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct BudgetReport {
+    #[serde(with = "hil_common::float")]
+    pub analytic_delay_margin_s: Option<f64>,
+    #[serde(with = "hil_common::float")]
+    pub simulated_max_delay_s: f64,
+    /// min(analytic margin, simulated maximum + h/2): the total delay, sampling included, the
+    /// loop tolerates.
+    #[serde(with = "hil_common::float")]
+    pub allowed_delay_s: f64,
+    #[serde(with = "hil_common::float")]
+    pub crossover_rad_s: Option<f64>,
+    #[serde(with = "hil_common::float")]
+    pub phase_margin_rad: Option<f64>,
+    /// Two-stage scenarios: the whole experiment's scanned maximum (swing-up, catch, hold). The
+    /// allowed delay is then capped by it + h/2 too, since that is what such a run does.
+    #[serde(default, with = "hil_common::float")]
+    pub two_stage_max_delay_s: Option<f64>,
+}
+
+impl BudgetReport {
+    pub fn from_budget(b: &Budget) -> Self {
+        let mut report = Self {
+            analytic_delay_margin_s: b.analytic_delay_margin_s,
+            simulated_max_delay_s: b.simulated_max_delay_s,
+            allowed_delay_s: f64::NAN,
+            crossover_rad_s: b.crossover_rad_s,
+            phase_margin_rad: b.phase_margin_rad,
+            two_stage_max_delay_s: b.two_stage.as_ref().map(|c| c.max_delay_s),
+        };
+        report.allowed_delay_s = report.allowed(b.sampling_delay_s);
+        report
+    }
+
+    /// No budget (the run was interrupted before it was computed): every figure NaN.
+    pub fn unknown() -> Self {
+        Self {
+            analytic_delay_margin_s: None,
+            simulated_max_delay_s: f64::NAN,
+            allowed_delay_s: f64::NAN,
+            crossover_rad_s: None,
+            phase_margin_rad: None,
+            two_stage_max_delay_s: None,
+        }
+    }
+
+    /// min(analytic margin, simulated maximum + h/2, two-stage maximum + h/2).
+    pub fn allowed(&self, sampling_delay_s: f64) -> f64 {
+        let simulated = self.simulated_max_delay_s + sampling_delay_s;
+        let allowed = self
+            .analytic_delay_margin_s
+            .map_or(simulated, |dm| dm.min(simulated));
+        self.two_stage_max_delay_s
+            .map_or(allowed, |d| allowed.min(d + sampling_delay_s))
+    }
+}
+
+/// Which criterion an outcome is judged by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OutcomeKind {
+    /// Every max |x_j| over the settle window divided by `scale[j]` is below `tolerance`.
+    Regulation,
+    /// The RMS position error (`measure[0]`) is at most `tolerance`.
+    Tracking,
+    /// Hand-over in time, then max |θ| over the hold window (`measure[0]`, degrees) below
+    /// `tolerance`.
+    TwoStage,
+}
+
+/// Whether the plant ended where it should.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Outcome {
+    pub stabilized: bool,
+    pub kind: OutcomeKind,
+    pub criterion: String,
+    #[serde(with = "hil_common::float")]
+    pub final_state: Vec<f64>,
+    /// Regulation: max |x_j| over the settle window (NaN when the window holds no row or a
+    /// state went NaN). Tracking: RMS position error. Two-stage: max |θ| in the hold window.
+    #[serde(with = "hil_common::float")]
+    pub measure: Vec<f64>,
+    /// Regulation: each state's largest operating point (the measure's unit).
+    #[serde(with = "hil_common::float")]
+    pub scale: Vec<f64>,
+    #[serde(with = "hil_common::float")]
+    pub tolerance: f64,
+}
+
+impl Outcome {
+    /// The criterion applied to `measure`, for a run that completed.
+    pub fn holds(&self, completed: bool, stages: Option<&StageTimeline>) -> bool {
+        let tol = self.tolerance;
+        let met = match self.kind {
+            OutcomeKind::Regulation => {
+                self.measure.len() == self.scale.len()
+                    && !self.measure.is_empty()
+                    && self
+                        .measure
+                        .iter()
+                        .zip(&self.scale)
+                        .all(|(m, s)| m / s < tol)
+            }
+            OutcomeKind::Tracking => self.measure.first().is_some_and(|m| *m <= tol),
+            OutcomeKind::TwoStage => stages.is_some_and(|s| {
+                let in_time = s.handover_s.is_some_and(|h| h <= s.stage1_time_limit_s);
+                let balanced = s.stage == controller::swing_up::Stage::Balance;
+                in_time && balanced && self.measure.first().is_some_and(|m| *m < tol)
+            }),
+        };
+        completed && met
+    }
+}
+
+/// `report.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Report {
+    pub scenario: String,
+    pub run_id: String,
+    pub mode: String,
+    pub wake: String,
+    #[serde(with = "hil_common::float")]
+    pub period_s: f64,
+    #[serde(with = "hil_common::float")]
+    pub duration_s: f64,
+    #[serde(with = "hil_common::float")]
+    pub inject_delay_s: f64,
+    pub samples: u64,
+    pub answered: u64,
+    pub deadline_misses: u64,
+    /// Misses whose sample the plant itself sent after the deadline (host scheduling).
+    #[serde(default)]
+    pub misses_published_late: u64,
+    pub late_commands: u64,
+    pub rejected_commands: u64,
+    pub held_by_controller: u64,
+    pub plant_exit: PlantExit,
+    /// What the plant was (native model or FMU).
+    pub plant: String,
+    /// The live swap, if any: when, to what, the hand-over time and deadlines it cost.
+    pub swap: Option<plant_sim::node::SwapReport>,
+    pub controller_exit_code: Option<i32>,
+    /// The plant process's exit code (None: killed by a signal, or never started).
+    #[serde(default)]
+    pub plant_exit_code: Option<i32>,
+    #[serde(with = "hil_common::float")]
+    pub lost_at_s: Option<f64>,
+    pub latency_ns: LatencyReport,
+    /// Zero-order hold: h/2.
+    #[serde(with = "hil_common::float")]
+    pub sampling_delay_s: f64,
+    /// The sample-to-command latency counted against the budget (its p99.9).
+    #[serde(with = "hil_common::float")]
+    pub transport_delay_s: f64,
+    /// sampling + injected + p99.9 sample-to-command latency.
+    #[serde(with = "hil_common::float")]
+    pub consumed_delay_s: f64,
+    pub budget: BudgetReport,
+    #[serde(with = "hil_common::float")]
+    pub consumed_fraction: f64,
+    /// allowed − consumed.
+    #[serde(with = "hil_common::float")]
+    pub remaining_margin_s: f64,
+    /// The same with the worst latency instead of p99.9.
+    #[serde(with = "hil_common::float")]
+    pub consumed_fraction_worst: f64,
+    pub outcome: Outcome,
+    /// Two-stage runs: the instant stage 2 took over, and the whole stage timeline.
+    #[serde(default, with = "hil_common::float")]
+    pub handover_s: Option<f64>,
+    #[serde(default)]
+    pub stages: Option<StageTimeline>,
+    /// Why the run ended early, if the controller or plant said.
+    #[serde(default)]
+    pub failure: Option<String>,
+    /// Rows the plant's writer lost to a full ring (0 in a sound run).
+    #[serde(default)]
+    pub rows_dropped: u64,
+    /// The SCHED_FIFO priority asked for both processes (`--rt-priority`).
+    #[serde(default)]
+    pub rt_priority: Option<u8>,
+    pub limits: Limits,
+    pub pass: bool,
+    pub reasons: Vec<String>,
+    pub files: Vec<String>,
+}
+
+/// Judges the recorded trajectory: regulation settles, tracking tracks. A window without rows,
+/// or a state that went NaN, gives a NaN measure, which never holds.
+pub fn outcome(bench: &Bench, traj: &Trajectory, completed: bool) -> Outcome {
+    let names = bench.state_names();
+    let t: Vec<f64> = traj.column("t").map(Iterator::collect).unwrap_or_default();
+    let end = t.last().copied().unwrap_or(0.0);
+    let column =
+        |name: &str| -> Vec<f64> { traj.column(name).map(Iterator::collect).unwrap_or_default() };
+    let final_state: Vec<f64> = names
+        .iter()
+        .map(|n| column(n).last().copied().unwrap_or(f64::NAN))
+        .collect();
+    let s = &bench.scenario;
+    let mut outcome = match &s.reference {
+        None => {
+            let from = end - s.run.settle_window_s;
+            let in_window = t.iter().filter(|t| **t >= from).count();
+            let measure: Vec<f64> = names
+                .iter()
+                .map(|n| {
+                    let values = column(n);
+                    let windowed = values.iter().zip(&t).filter(|(_, t)| **t >= from);
+                    match in_window {
+                        0 => f64::NAN,
+                        _ => recorded::max_abs(windowed.map(|(v, _)| *v)),
+                    }
+                })
+                .collect();
+            Outcome {
+                stabilized: false,
+                kind: OutcomeKind::Regulation,
+                criterion: format!(
+                    "regulation: over the last {} s every |x_j| / (largest operating point) < {}",
+                    s.run.settle_window_s, s.run.settle_tolerance
+                ),
+                final_state,
+                measure,
+                scale: bench.state_scale(),
+                tolerance: s.run.settle_tolerance,
+            }
+        }
+        Some(r) => {
+            let name = &names[r.position_state];
+            let pos = column(name);
+            let reference = column(&format!("{name}_ref"));
+            let [from, to] = r.error_window_s.unwrap_or([0.0, end]);
+            let (sum, count) = pos
+                .iter()
+                .zip(&reference)
+                .zip(&t)
+                .filter(|(_, t)| **t >= from && **t <= to)
+                .fold((0.0, 0usize), |(a, c), ((p, q), _)| {
+                    (a + (p - q).powi(2), c + 1)
+                });
+            let rms = match count {
+                0 => f64::NAN,
+                _ => (sum / count as f64).sqrt(),
+            };
+            Outcome {
+                stabilized: false,
+                kind: OutcomeKind::Tracking,
+                criterion: format!(
+                    "tracking: RMS position error over [{from}, {to}] s ≤ {}",
+                    r.tolerance
+                ),
+                final_state,
+                measure: vec![rms],
+                scale: Vec::new(),
+                tolerance: r.tolerance,
+            }
+        }
+    };
+    outcome.stabilized = outcome.holds(completed, None);
+    outcome
+}
+
+/// The outcome of a two-stage run: swing-up within its limit, then |θ| held in the band.
+pub fn two_stage_outcome(
+    timeline: &StageTimeline,
+    final_state: Vec<f64>,
+    completed: bool,
+) -> Outcome {
+    let mut outcome = Outcome {
+        stabilized: false,
+        kind: OutcomeKind::TwoStage,
+        criterion: format!(
+            "two-stage: hand-over (|θ| < {}°) within {} s, then |θ| < {}° over the last {} s",
+            timeline.handover_window_deg,
+            timeline.stage1_time_limit_s,
+            timeline.hold_band_deg,
+            crate::swing_up::HOLD_S
+        ),
+        final_state,
+        measure: vec![timeline.hold_max_abs_deg],
+        scale: Vec::new(),
+        tolerance: timeline.hold_band_deg,
+    };
+    outcome.stabilized = outcome.holds(completed, Some(timeline));
+    outcome
+}
+
+/// The figures a verdict rests on, re-derived from the raw ones: the period, the injected delay,
+/// the latency percentiles, the budget's parts and the outcome's measure.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Derived {
+    pub sampling_delay_s: f64,
+    pub transport_delay_s: f64,
+    pub consumed_delay_s: f64,
+    pub allowed_delay_s: f64,
+    pub consumed_fraction: f64,
+    pub consumed_fraction_worst: f64,
+    pub remaining_margin_s: f64,
+    pub stabilized: bool,
+}
+
+/// Derives the verdict's figures from the report's raw ones.
+pub fn derive(report: &Report) -> Derived {
+    let sampling = report.period_s / 2.0;
+    let transport = report.latency_ns.total.p999 as f64 * 1e-9;
+    let worst = report.latency_ns.total.max as f64 * 1e-9;
+    let consumed = sampling + report.inject_delay_s + transport;
+    let allowed = report.budget.allowed(sampling);
+    let completed = report.plant_exit == PlantExit::Completed;
+    Derived {
+        sampling_delay_s: sampling,
+        transport_delay_s: transport,
+        consumed_delay_s: consumed,
+        allowed_delay_s: allowed,
+        consumed_fraction: consumed / allowed,
+        consumed_fraction_worst: (sampling + report.inject_delay_s + worst) / allowed,
+        remaining_margin_s: allowed - consumed,
+        stabilized: report.outcome.holds(completed, report.stages.as_ref()),
+    }
+}
+
+/// Err naming every stored figure that disagrees with what the raw ones give.
+pub fn check_consistency(report: &Report) -> Result<(), String> {
+    let d = derive(report);
+    let same = |a: f64, b: f64| {
+        (a.is_nan() && b.is_nan()) || a == b || (a - b).abs() <= 1e-9 * a.abs().max(b.abs())
+    };
+    let mut problems = Vec::new();
+    for (name, stored, derived, how) in [
+        (
+            "sampling_delay_s",
+            report.sampling_delay_s,
+            d.sampling_delay_s,
+            "period_s / 2",
+        ),
+        (
+            "transport_delay_s",
+            report.transport_delay_s,
+            d.transport_delay_s,
+            "latency_ns.total.p999",
+        ),
+        (
+            "consumed_delay_s",
+            report.consumed_delay_s,
+            d.consumed_delay_s,
+            "sampling + injected + transport",
+        ),
+        (
+            "budget.allowed_delay_s",
+            report.budget.allowed_delay_s,
+            d.allowed_delay_s,
+            "min(analytic margin, simulated maximum + h/2)",
+        ),
+        (
+            "consumed_fraction",
+            report.consumed_fraction,
+            d.consumed_fraction,
+            "consumed / allowed",
+        ),
+        (
+            "consumed_fraction_worst",
+            report.consumed_fraction_worst,
+            d.consumed_fraction_worst,
+            "worst sample / allowed",
+        ),
+        (
+            "remaining_margin_s",
+            report.remaining_margin_s,
+            d.remaining_margin_s,
+            "allowed − consumed",
+        ),
+    ] {
+        if !same(stored, derived) {
+            problems.push(format!("{name} is {stored} but {how} gives {derived}"));
+        }
+    }
+    if report.outcome.stabilized != d.stabilized {
+        problems.push(format!(
+            "outcome.stabilized is {} but the measure {:?} against tolerance {} gives {}",
+            report.outcome.stabilized,
+            report.outcome.measure,
+            report.outcome.tolerance,
+            d.stabilized
+        ));
+    }
+    if report.answered + report.deadline_misses != report.samples {
+        problems.push(format!(
+            "answered {} + deadline_misses {} is not samples {}",
+            report.answered, report.deadline_misses, report.samples
+        ));
+    }
+    match problems.is_empty() {
+        true => Ok(()),
+        false => Err(format!("inconsistent report: {}", problems.join("; "))),
+    }
+}
+
+/// Applies the limits to the re-derived figures: pass iff the plant completed, the loop met its
+/// outcome, the consumed fraction is within `max_fraction` and misses within `max_misses`.
+pub fn judge(report: &mut Report, limits: Limits) {
+    let d = derive(report);
+    report.sampling_delay_s = d.sampling_delay_s;
+    report.transport_delay_s = d.transport_delay_s;
+    report.consumed_delay_s = d.consumed_delay_s;
+    report.budget.allowed_delay_s = d.allowed_delay_s;
+    report.consumed_fraction = d.consumed_fraction;
+    report.consumed_fraction_worst = d.consumed_fraction_worst;
+    report.remaining_margin_s = d.remaining_margin_s;
+    report.outcome.stabilized = d.stabilized;
+    report.limits = limits;
+    let mut reasons = Vec::new();
+    if report.plant_exit != PlantExit::Completed {
+        reasons.push(match &report.failure {
+            Some(f) => format!("the run did not complete: {:?}: {f}", report.plant_exit),
+            None => format!("the run did not complete: {:?}", report.plant_exit),
+        });
+    }
+    if !d.stabilized {
+        reasons.push(format!(
+            "the loop did not meet its outcome ({})",
+            report.outcome.criterion
+        ));
+    }
+    let fraction = d.consumed_fraction;
+    if fraction.is_nan() || fraction > limits.max_fraction {
+        reasons.push(format!(
+            "consumed delay {:.6} s is {:.4} of the allowed {:.6} s, above --max-fraction {}",
+            d.consumed_delay_s, fraction, d.allowed_delay_s, limits.max_fraction
+        ));
+    }
+    if let Some(max) = limits.max_misses {
+        if report.deadline_misses > max {
+            reasons.push(format!(
+                "{} deadline misses, above --max-misses {max} ({} of them sent after their own \
+                 deadline: the host ran the plant late)",
+                report.deadline_misses, report.misses_published_late
+            ));
+        }
+    }
+    if report.rows_dropped > 0 {
+        reasons.push(format!(
+            "{} recorded rows were lost (the writer fell behind): the run's data is incomplete",
+            report.rows_dropped
+        ));
+    }
+    report.pass = reasons.is_empty();
+    report.reasons = reasons;
+}
+
+/// The human report.
+pub fn print(report: &Report) {
+    let us = |ns: u64| ns as f64 / 1000.0;
+    println!(
+        "HIL run {} ({}, wake {}), period {} s, {} samples, injected delay {} s",
+        report.scenario,
+        report.mode,
+        report.wake,
+        report.period_s,
+        report.samples,
+        report.inject_delay_s
+    );
+    let host_share = if report.misses_published_late > 0 {
+        format!(
+            " ({} sent after their own deadline: the host ran the plant late)",
+            report.misses_published_late
+        )
+    } else {
+        String::new()
+    };
+    println!(
+        "  plant exit: {:?}; deadline misses {}{host_share}, late {}, rejected {}",
+        report.plant_exit, report.deadline_misses, report.late_commands, report.rejected_commands
+    );
+    println!("  plant: {}", report.plant);
+    if let Some(s) = &report.swap {
+        println!(
+            "  swap at t = {:.3} s to {} ({}): hand-over {:.1} µs, {} deadline miss(es) in that period",
+            s.at_s, s.to, s.plant, s.handover_us, s.misses_in_swap_period
+        );
+    }
+    println!("  latency (µs)        p50      p90      p99    p99.9   p99.99      max");
+    let l = &report.latency_ns;
+    for (name, f) in [
+        ("total", l.total),
+        ("compute", l.compute),
+        ("transport", l.transport),
+        ("period jitter", l.jitter),
+    ] {
+        println!(
+            "    {name:<14} {:>8.2} {:>8.2} {:>8.2} {:>8.2} {:>8.2} {:>8.2}",
+            us(f.p50),
+            us(f.p90),
+            us(f.p99),
+            us(f.p999),
+            us(f.p9999),
+            us(f.max)
+        );
+    }
+    let b = &report.budget;
+    println!("  delay budget");
+    println!(
+        "    analytic delay margin        {:>10.6} s",
+        b.analytic_delay_margin_s.unwrap_or(f64::INFINITY)
+    );
+    println!(
+        "    simulated maximum delay      {:>10.6} s (+ h/2 = {:.6} s)",
+        b.simulated_max_delay_s,
+        b.simulated_max_delay_s + report.sampling_delay_s
+    );
+    if let Some(d) = b.two_stage_max_delay_s {
+        println!(
+            "    whole two-stage experiment   {:>10.6} s (+ h/2 = {:.6} s; swing-up, catch, hold)",
+            d,
+            d + report.sampling_delay_s
+        );
+    }
+    println!(
+        "    allowed                      {:>10.6} s",
+        b.allowed_delay_s
+    );
+    println!("  consumed");
+    println!(
+        "    sampling (ZOH, h/2)          {:>10.6} s",
+        report.sampling_delay_s
+    );
+    println!(
+        "    injected                     {:>10.6} s",
+        report.inject_delay_s
+    );
+    println!(
+        "    sample→command (p99.9)       {:>10.6} s",
+        report.transport_delay_s
+    );
+    println!(
+        "    total                        {:>10.6} s = {:.2}% of the budget (worst sample {:.2}%), {:.6} s left",
+        report.consumed_delay_s,
+        100.0 * report.consumed_fraction,
+        100.0 * report.consumed_fraction_worst,
+        report.remaining_margin_s
+    );
+    if let Some(s) = &report.stages {
+        crate::swing_up::print_timeline(s);
+    }
+    println!(
+        "  outcome: {} ({}; measure {:?})",
+        if report.outcome.stabilized {
+            "stabilized"
+        } else {
+            "NOT stabilized"
+        },
+        report.outcome.criterion,
+        report.outcome.measure
+    );
+    if report.pass {
+        println!("  PASS");
+    } else {
+        for r in &report.reasons {
+            println!("  FAIL: {r}");
+        }
+    }
+    if let Some(dir) = report.files.last().and_then(|f| Path::new(f).parent()) {
+        println!("  recordings in {}", dir.display());
+    }
+}
