@@ -640,7 +640,19 @@ fn check(
     };
     let mut report: live::Report = match serde_json::from_str(&text) {
         Ok(r) => r,
-        Err(e) => return bad_input(format!("{} is not a hil run report: {e}", path.display())),
+        Err(e) => {
+            let hint = match e.to_string().contains("missing field") {
+                true => {
+                    " (a report without the figures its verdict is re-derived from, such as \
+                         outcome.kind and outcome.tolerance, cannot be re-judged: run it again)"
+                }
+                false => "",
+            };
+            return bad_input(format!(
+                "{} is not a hil run report: {e}{hint}",
+                path.display()
+            ));
+        }
     };
     if let Some(f) = max_fraction {
         if let Err(e) = hil_common::bounds::within("--max-fraction", f, f64::MIN_POSITIVE, f64::MAX)
