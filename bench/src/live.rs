@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 use controller::node::Wake;
 use hil_common::files::{self, RunDir};
 use hil_common::{exit, link, signals};
+use plant_sim::config::{RunConfig, SwapConfig};
 use plant_sim::node::{PlantExit, PlantReport};
 
 use crate::margin::{self, Budget};
@@ -247,42 +248,16 @@ fn children(options: &RunOptions, run: &Claimed, scenario_arg: &str) -> Result<C
         .args(["--run-id", &run.run_id, "--wake", options.wake.name()])
         .arg("--report")
         .arg(out.join("controller.json"));
+    if let Some(p) = options.rt_priority {
+        controller.arg("--rt-priority").arg(p.to_string());
+    }
+    let config_path = out.join("plant-config.json");
+    let config = plant_config(options, run, scenario_arg);
+    let text = serde_json::to_string_pretty(&config).expect("run config serializes");
+    files::write_atomic(&config_path, text.as_bytes())
+        .map_err(io(format!("write {}", config_path.display())))?;
     let mut plant = Command::new(sibling("plant-sim")?);
-    plant
-        .arg(scenario_arg)
-        .args(["--run-id", &run.run_id])
-        .arg("--out")
-        .arg(out)
-        .arg("--inject-delay")
-        .arg(options.inject_delay_s.to_string());
-    for (on, flag) in [
-        (options.lockstep, "--lockstep"),
-        (options.ideal_sensor, "--ideal-sensor"),
-        (options.wake == Wake::Event, "--notify"),
-    ] {
-        if on {
-            plant.arg(flag);
-        }
-    }
-    for (flag, value) in [
-        ("--duration", options.duration_s),
-        ("--period", options.period_s),
-    ] {
-        if let Some(v) = value {
-            plant.arg(flag).arg(v.to_string());
-        }
-    }
-    if let Some(x0) = &options.initial_state {
-        let joined: Vec<String> = x0.iter().map(f64::to_string).collect();
-        plant.arg(format!("--initial-state={}", joined.join(",")));
-    }
-    if let Some((at, to)) = &options.swap {
-        plant
-            .arg("--swap-at")
-            .arg(at.to_string())
-            .arg("--swap-to")
-            .arg(to);
-    }
+    plant.arg("--config").arg(&config_path);
     for c in [&mut controller, &mut plant] {
         die_with_parent(c)
             .stdin(Stdio::null())
@@ -290,6 +265,29 @@ fn children(options: &RunOptions, run: &Claimed, scenario_arg: &str) -> Result<C
             .stderr(stderr());
     }
     Ok(Children { controller, plant })
+}
+
+/// The plant's run configuration (`plant-config.json`) for these options.
+fn plant_config(options: &RunOptions, run: &Claimed, scenario_arg: &str) -> RunConfig {
+    RunConfig {
+        lockstep: options.lockstep,
+        duration_s: options.duration_s,
+        period_s: options.period_s,
+        inject_delay_s: options.inject_delay_s,
+        initial_state: options.initial_state.clone(),
+        notify: options.wake == Wake::Event,
+        swap: options.swap.as_ref().map(|(at_s, to)| SwapConfig {
+            at_s: *at_s,
+            to: to.clone(),
+        }),
+        ideal_sensor: options.ideal_sensor,
+        rt_priority: options.rt_priority,
+        ..RunConfig::new(
+            scenario_arg,
+            run.run_id.clone(),
+            run.dir.path().to_path_buf(),
+        )
+    }
 }
 
 /// Writes the controller's configuration and, for a built-in, a copy of the scenario; returns

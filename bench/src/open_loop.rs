@@ -34,16 +34,22 @@ pub fn run(
         source,
     })?;
     let plant_bin = live::sibling("plant-sim")?;
+    let config = plant_sim::config::RunConfig {
+        duration_s,
+        period_s,
+        open_loop: true,
+        ..plant_sim::config::RunConfig::new(scenario_arg, "open-loop", out.to_path_buf())
+    };
+    let config_path = out.join("plant-config.json");
+    let text = serde_json::to_string_pretty(&config).expect("run config serializes");
+    hil_common::files::write_atomic(&config_path, text.as_bytes()).map_err(|source| {
+        RunError::Io {
+            what: format!("write {}", config_path.display()),
+            source,
+        }
+    })?;
     let mut cmd = Command::new(&plant_bin);
-    cmd.arg(scenario_arg)
-        .args(["--open-loop", "--run-id", "open-loop", "--out"])
-        .arg(out);
-    if let Some(d) = duration_s {
-        cmd.arg("--duration").arg(d.to_string());
-    }
-    if let Some(p) = period_s {
-        cmd.arg("--period").arg(p.to_string());
-    }
+    cmd.arg("--config").arg(&config_path);
     let status = cmd
         .stdin(Stdio::null())
         .status()

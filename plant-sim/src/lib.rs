@@ -3,6 +3,7 @@
 //! Plants are written as ẋ = f(t, x, u) over slices so that native models and (later) FMUs sit
 //! behind one trait. Nothing on the stepping path allocates.
 
+pub mod config;
 pub mod fmu;
 pub mod node;
 pub mod record;

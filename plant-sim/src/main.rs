@@ -7,6 +7,7 @@ use std::time::Duration;
 use clap::Parser;
 use hil_common::scenario::PlantSpec;
 use hil_common::{bounds, exit, signals, Scenario};
+use plant_sim::config::{self, RunConfig, SwapConfig};
 use plant_sim::node::{self, PlantExit, PlantOptions};
 
 /// Plant process: owns the clock, publishes a sample every period, applies the controller's commands.
@@ -17,14 +18,19 @@ use plant_sim::node::{self, PlantExit, PlantOptions};
 recordings flushed) or the plant diverged (a state went non-finite; recordings flushed); 2 bad input; 3 IPC or write failure; 4 the controller died, stopped answering or never started (recordings flushed); 130 interrupted (recordings flushed)."
 )]
 struct Args {
+    /// The whole run as a JSON run configuration (what `hil run` writes to plant-config.json);
+    /// the other arguments are then not given.
+    #[arg(long, conflicts_with_all = ["scenario", "run_id", "out"])]
+    config: Option<PathBuf>,
     /// Built-in scenario name or TOML file.
-    scenario: String,
+    #[arg(required_unless_present = "config")]
+    scenario: Option<String>,
     /// Run id shared with the controller process.
-    #[arg(long)]
-    run_id: String,
+    #[arg(long, required_unless_present = "config")]
+    run_id: Option<String>,
     /// Output folder for trajectory.csv, latency_*.hgrm and plant.json.
-    #[arg(long)]
-    out: PathBuf,
+    #[arg(long, required_unless_present = "config")]
+    out: Option<PathBuf>,
     /// Wait for each command instead of pacing in real time.
     #[arg(long)]
     lockstep: bool,
@@ -42,7 +48,7 @@ struct Args {
     #[arg(long)]
     notify: bool,
     /// Seconds to wait for the controller's ports.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = config::default_startup_timeout())]
     startup_timeout: f64,
     /// Replace the plant live at the sample boundary nearest this time, handing the state over.
     #[arg(long)]
@@ -55,7 +61,7 @@ struct Args {
     #[arg(long)]
     open_loop: bool,
     /// Seconds a live controller may stay silent before the run is given up.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = config::default_unresponsive_after())]
     unresponsive_after: f64,
     /// Run under SCHED_FIFO at this priority (1-99); refused without root or CAP_SYS_NICE, with a
     /// warning.
@@ -72,30 +78,111 @@ fn bad_input(message: impl std::fmt::Display) -> ExitCode {
     ExitCode::from(exit::BAD_INPUT)
 }
 
+/// The plant to swap to, opened before the run: a scenario, or a bare .fmu mapped like the running
+/// FMU scenario.
+fn swap_target(
+    scenario: &Scenario,
+    swap: &SwapConfig,
+    initial_state: &[f64],
+) -> Result<node::Swap, String> {
+    let to = &swap.to;
+    let target = if to.ends_with(".fmu") {
+        let PlantSpec::Fmu(f) = &scenario.plant else {
+            return Err(
+                "--swap-to a bare .fmu needs an FMU scenario for its variable mapping; \
+                        give a scenario instead"
+                    .into(),
+            );
+        };
+        let spec = hil_common::scenario::FmuSpec {
+            path: to.clone(),
+            ..f.clone()
+        };
+        plant_sim::spec::open_fmu(&spec, "", initial_state)
+    } else {
+        let s = Scenario::load(to).map_err(|e| e.to_string())?;
+        if s.states() != scenario.states() {
+            return Err(format!(
+                "--swap-to {to} has {} states, the running plant {}",
+                s.states(),
+                scenario.states()
+            ));
+        }
+        plant_sim::spec::stepper(&s, initial_state)
+    };
+    Ok(node::Swap {
+        at_s: swap.at_s,
+        to: target.map_err(|e| e.to_string())?,
+        label: to.clone(),
+    })
+}
+
+/// The run configuration: from `--config`, or from the flags.
+fn run_config(args: Args) -> Result<RunConfig, String> {
+    if let Some(path) = &args.config {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        return serde_json::from_str(&text)
+            .map_err(|e| format!("{} is not a plant run configuration: {e}", path.display()));
+    }
+    let swap = match (args.swap_at, args.swap_to) {
+        (None, None) => None,
+        (Some(at_s), Some(to)) => Some(SwapConfig { at_s, to }),
+        _ => return Err("--swap-at and --swap-to go together".into()),
+    };
+    let missing = "given unless --config (clap checks)";
+    Ok(RunConfig {
+        scenario: args.scenario.expect(missing),
+        run_id: args.run_id.expect(missing),
+        out: args.out.expect(missing),
+        lockstep: args.lockstep,
+        duration_s: args.duration,
+        period_s: args.period,
+        inject_delay_s: args.inject_delay,
+        initial_state: args.initial_state,
+        notify: args.notify,
+        startup_timeout_s: args.startup_timeout,
+        unresponsive_after_s: args.unresponsive_after,
+        swap,
+        open_loop: args.open_loop,
+        ideal_sensor: args.ideal_sensor,
+        rt_priority: args.rt_priority,
+    })
+}
+
 fn main() -> ExitCode {
     signals::install();
     hil_common::link::init_logging();
-    let args = Args::parse();
+    let args = match run_config(Args::parse()) {
+        Ok(config) => config,
+        Err(e) => return bad_input(e),
+    };
+    if args
+        .rt_priority
+        .is_some_and(|p| !hil_common::sched::PRIORITY_RANGE.contains(&p))
+    {
+        return bad_input("rt_priority: expected 1 to 99");
+    }
     let scenario = match Scenario::load(&args.scenario) {
         Ok(s) => s,
         Err(e) => return bad_input(e),
     };
-    let period_s = args.period.unwrap_or(scenario.run.period_s);
-    let duration_s = args.duration.unwrap_or(scenario.run.duration_s);
+    let period_s = args.period_s.unwrap_or(scenario.run.period_s);
+    let duration_s = args.duration_s.unwrap_or(scenario.run.duration_s);
     let timing = bounds::Timing {
         period_s,
         duration_s,
-        inject_delay_s: args.inject_delay,
-        swap_at_s: args.swap_at,
+        inject_delay_s: args.inject_delay_s,
+        swap_at_s: args.swap.as_ref().map(|s| s.at_s),
     };
     let checked = timing
         .check(&bounds::TimingFlags::CLI)
         .and_then(|()| bounds::run_id("--run-id", &args.run_id))
-        .and_then(|()| bounds::timeout("--startup-timeout", args.startup_timeout, 0.1))
+        .and_then(|()| bounds::timeout("--startup-timeout", args.startup_timeout_s, 0.1))
         .and_then(|startup| {
             let silent = bounds::timeout(
                 "--unresponsive-after",
-                args.unresponsive_after,
+                args.unresponsive_after_s,
                 bounds::UNRESPONSIVE_MIN_S,
             )?;
             Ok((startup, silent))
@@ -106,6 +193,7 @@ fn main() -> ExitCode {
     };
     let initial_state = args
         .initial_state
+        .clone()
         .unwrap_or_else(|| scenario.run.initial_state.clone());
     if initial_state.len() != scenario.states() {
         return bad_input(format!(
@@ -151,49 +239,21 @@ fn main() -> ExitCode {
             "the plant has no input (plant.input is empty): it can only run --open-loop",
         );
     }
-    let swap = match (&args.swap_to, args.swap_at) {
-        (None, None) => None,
-        (Some(to), Some(at_s)) => {
-            let target = if to.ends_with(".fmu") {
-                match &scenario.plant {
-                    PlantSpec::Fmu(f) => {
-                        let spec = hil_common::scenario::FmuSpec { path: to.clone(), ..f.clone() };
-                        plant_sim::spec::open_fmu(&spec, "", &initial_state)
-                    }
-                    _ => return bad_input("--swap-to a bare .fmu needs an FMU scenario for its variable mapping; give a scenario instead"),
-                }
-            } else {
-                match Scenario::load(to) {
-                    Ok(s) if s.states() == scenario.states() => {
-                        plant_sim::spec::stepper(&s, &initial_state)
-                    }
-                    Ok(s) => {
-                        return bad_input(format!(
-                            "--swap-to {to} has {} states, the running plant {}",
-                            s.states(),
-                            scenario.states()
-                        ))
-                    }
-                    Err(e) => return bad_input(e),
-                }
-            };
-            match target {
-                Ok(p) => Some(node::Swap {
-                    at_s,
-                    to: p,
-                    label: to.clone(),
-                }),
-                Err(e) => return bad_input(e),
-            }
-        }
-        _ => return bad_input("--swap-at and --swap-to go together"),
+    let swap = match args
+        .swap
+        .as_ref()
+        .map(|sw| swap_target(&scenario, sw, &initial_state))
+    {
+        None => None,
+        Some(Ok(target)) => Some(target),
+        Some(Err(e)) => return bad_input(e),
     };
     let options = PlantOptions {
         run_id: args.run_id,
         lockstep: args.lockstep,
         period_s,
         duration_s,
-        inject_delay_s: args.inject_delay,
+        inject_delay_s: args.inject_delay_s,
         notify: args.notify,
         reference: plant_sim::spec::reference(scenario.reference.as_ref()),
         startup_timeout,

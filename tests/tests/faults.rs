@@ -604,3 +604,40 @@ fn a_full_disk_gives_exit_3_and_never_a_zero_byte_report() {
         "no report.json at all, got {report_size:?}"
     );
 }
+
+/// Field `n` (1-based, as proc(5) counts) of /proc/PID/stat.
+fn stat_field(pid: u32, n: usize) -> Option<i64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let after_comm = &stat[stat.rfind(')')? + 2..];
+    after_comm.split_whitespace().nth(n - 3)?.parse().ok()
+}
+
+#[test]
+fn rt_priority_puts_both_processes_under_sched_fifo() {
+    let dir = scratch_dir("rt-priority");
+    let out = dir.join("run");
+    let args = [
+        "run",
+        "pendulum",
+        "--duration",
+        "3",
+        "--wake",
+        "event",
+        "--rt-priority",
+        "7",
+    ];
+    let mut child = spawn_hil(&[&args[..], &["--out", out.to_str().unwrap()]].concat());
+    let plant = wait_for_child(child.id(), "plant-sim", Duration::from_secs(20));
+    let controller = wait_for_child(child.id(), "controller", Duration::from_secs(5));
+    // The children set their policy first thing; give them a moment to start.
+    std::thread::sleep(Duration::from_millis(300));
+    for pid in [plant, controller] {
+        // proc(5): field 40 rt_priority, field 41 policy (1 = SCHED_FIFO).
+        assert_eq!(stat_field(pid, 41), Some(1), "policy of {pid}");
+        assert_eq!(stat_field(pid, 40), Some(7), "priority of {pid}");
+    }
+    child.wait().unwrap();
+    let config = read_json(&out.join("plant-config.json"));
+    assert_eq!(config["rt_priority"], 7);
+    assert_eq!(read_json(&out.join("report.json"))["rt_priority"], 7);
+}
