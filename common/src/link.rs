@@ -74,6 +74,49 @@ pub struct Command {
     pub status: u32,
 }
 
+/// A command's status, the typed view of [`Command::status`]: the wire keeps a plain integer,
+/// so a foreign writer can send any value; one the bench does not know is `Unknown`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    Ok,
+    /// See [`STATUS_HELD`].
+    Held,
+    /// See [`STATUS_ABORT`].
+    Abort,
+    Unknown(u32),
+}
+
+impl Status {
+    /// The integer on the wire.
+    pub fn code(self) -> u32 {
+        match self {
+            Status::Ok => STATUS_OK,
+            Status::Held => STATUS_HELD,
+            Status::Abort => STATUS_ABORT,
+            Status::Unknown(v) => v,
+        }
+    }
+}
+
+impl Command {
+    /// The typed status.
+    pub fn status(&self) -> Status {
+        match self.status {
+            STATUS_OK => Status::Ok,
+            STATUS_HELD => Status::Held,
+            STATUS_ABORT => Status::Abort,
+            other => Status::Unknown(other),
+        }
+    }
+}
+
+impl PlantSample {
+    /// The plant ends the run after this sample.
+    pub fn is_end(&self) -> bool {
+        self.flags & FLAG_END != 0
+    }
+}
+
 /// Service names of one run: two runs with different ids never see each other.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Services {
@@ -229,4 +272,31 @@ pub fn wake_service(
         .event()
         .open_or_create()
         .map_err(ipc("open wake service"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_status_integer_reads_back_as_itself() {
+        for (code, status) in [
+            (0, Status::Ok),
+            (1, Status::Held),
+            (2, Status::Abort),
+            (7, Status::Unknown(7)),
+        ] {
+            let command = Command {
+                status: code,
+                ..Command::default()
+            };
+            assert_eq!(command.status(), status);
+            assert_eq!(status.code(), code);
+        }
+        let end = PlantSample {
+            flags: FLAG_END | 4,
+            ..PlantSample::default()
+        };
+        assert!(end.is_end() && !PlantSample::default().is_end());
+    }
 }

@@ -4,10 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-use hil_common::link::{
-    self, Command, LinkError, Peer, PlantSample, Services, FLAG_END, MAX_INPUTS, STATUS_ABORT,
-    STATUS_HELD, STATUS_OK,
-};
+use hil_common::link::{self, Command, LinkError, Peer, PlantSample, Services, Status, MAX_INPUTS};
 use hil_common::signals;
 use serde::{Deserialize, Serialize};
 
@@ -181,12 +178,12 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
             xdot_ref: &s.xdot_ref[..n],
         };
         let (u, mut status) = match controller.step(&obs) {
-            Ok(u) => (u, STATUS_OK),
-            Err(_) => (controller.last_command(), STATUS_HELD),
+            Ok(u) => (u, Status::Ok),
+            Err(_) => (controller.last_command(), Status::Held),
         };
         let aborted = controller.aborted().is_some();
         if aborted {
-            status = STATUS_ABORT;
+            status = Status::Abort;
         }
         let compute_ns = start.elapsed().as_nanos() as u64;
         let mut command = Command {
@@ -194,10 +191,10 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
             compute_ns,
             u: [0.0; MAX_INPUTS],
             inputs: 1,
-            status,
+            status: status.code(),
         };
         command.u[0] = u;
-        let end = s.flags & FLAG_END != 0;
+        let end = s.is_end();
         drop(sample);
         publisher
             .send_copy(command)

@@ -10,9 +10,7 @@ use std::time::{Duration, Instant};
 use std::path::PathBuf;
 
 use hil_common::files;
-use hil_common::link::{
-    self, Command, LinkError, Peer, PlantSample, Services, FLAG_END, STATUS_ABORT, STATUS_HELD,
-};
+use hil_common::link::{self, Command, LinkError, Peer, PlantSample, Services, Status, FLAG_END};
 use hil_common::scenario::SensorSpec;
 use hil_common::signals;
 use iceoryx2::port::{notifier::Notifier, publisher::Publisher, subscriber::Subscriber};
@@ -744,9 +742,9 @@ impl Loop<'_> {
         };
         self.silent_since = None;
         report.answered += 1;
-        let held = c.status == STATUS_HELD;
+        let held = c.status() == Status::Held;
         report.held_by_controller += u64::from(held);
-        if c.status == STATUS_ABORT {
+        if c.status() == Status::Abort {
             report.exit = PlantExit::ControllerEnded;
             report.failure = Some("the controller ended the run (see controller.json)".into());
         }
