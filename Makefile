@@ -1,7 +1,7 @@
 # One-command entry points. `make run` runs the main job, `make test` the test suite; both install
 # what is missing first (Debian packages for bindgen and plot fonts).
 CARGO ?= cargo
-APT_PACKAGES := libclang-dev pkg-config libfontconfig1-dev fonts-dejavu-core
+APT_PACKAGES := libclang-dev pkg-config fonts-dejavu-core
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 HIL := target/release/hil
 VENV := .venv

@@ -149,11 +149,33 @@ where
     root.present().map_err(|e| e.to_string())
 }
 
+/// The font the PNG plots draw their text in (`fonts-dejavu-core`, which `make deps` installs).
+pub const FONT_PATH: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
+
+/// Registers [`FONT_PATH`] as plotters' "sans-serif" once. plotters' font-kit backend clips
+/// every glyph left of its origin, so a "j" came out as a comma; ab_glyph draws it whole.
+fn register_font() -> Result<(), String> {
+    static REGISTERED: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    REGISTERED
+        .get_or_init(|| {
+            let bytes = std::fs::read(FONT_PATH)
+                .map_err(|e| format!("cannot read the plot font {FONT_PATH}: {e} (make deps installs fonts-dejavu-core)"))?;
+            let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+            plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+                .map_err(|_| format!("{FONT_PATH} is not a font plotters can read"))
+        })
+        .clone()
+}
+
 /// Renders into a temporary name and renames it to `path`, so a plot is whole or absent.
 fn atomically(
     path: &Path,
     render: impl FnOnce(&Path) -> Result<(), String>,
 ) -> Result<(), PlotError> {
+    register_font().map_err(|message| PlotError {
+        path: path.display().to_string(),
+        message,
+    })?;
     hil_common::files::render_atomic(path, render).map_err(|e| PlotError {
         path: path.display().to_string(),
         message: e.to_string(),
