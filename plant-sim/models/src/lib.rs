@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! The bench's plant models, dependency-free (the exported FMU builds on this crate alone):
 //!
 //! | module | what |
@@ -6,7 +7,7 @@
 //! | [`msd`] | the mass-spring-damper of Example 1 |
 //! | [`rk4`] | fixed-step RK4 with sub-steps |
 //! | [`delay`] | the zero-order hold with a transport delay, a period integrated in parts |
-//! | [`reference`] | the sine reference of the tracking task |
+//! | [`reference`](mod@reference) | the sine reference of the tracking task |
 //!
 //! Plants are written as ẋ = f(t, x, u) over slices, behind one trait ([`Plant`]). Nothing on
 //! the stepping path allocates.
@@ -29,8 +30,11 @@ pub const MAX_STATES: usize = 8;
 
 /// A continuous-time plant ẋ = f(t, x, u).
 pub trait Plant: Send {
+    /// State dimension n.
     fn states(&self) -> usize;
+    /// Input dimension m.
     fn inputs(&self) -> usize;
+    /// The states' names, in order (they name trajectory columns).
     fn state_names(&self) -> &[&'static str];
     /// Writes f(t, x, u) into `dx`.
     fn derivatives(&self, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]);

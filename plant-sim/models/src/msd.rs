@@ -5,8 +5,11 @@ use crate::Plant;
 /// ẍ = −c3·ẋ³ − k1·x − k3·x³ + u, state [ẋ, x] (velocity first).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MassSpringDamper {
+    /// c3, the cubic damping.
     pub damping_cubic: f64,
+    /// k1, the linear stiffness.
     pub stiffness: f64,
+    /// k3, the cubic stiffness.
     pub stiffness_cubic: f64,
 }
 

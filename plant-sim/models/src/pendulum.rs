@@ -8,9 +8,13 @@ use crate::Plant;
 /// friction c and a voltage gain b = k_v with |V| ≤ u_max.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pendulum {
+    /// Gravity term a (s⁻²).
     pub a: f64,
+    /// Input gain b (k_v on the rig-like plant).
     pub b: f64,
+    /// Viscous friction c (s⁻¹).
     pub c: f64,
+    /// Input saturation |u| ≤ u_max.
     pub u_max: Option<f64>,
 }
 
@@ -21,16 +25,19 @@ pub struct PhysicalParameters {
     pub m0: f64,
     /// Planetary gear mass m1 (kg).
     pub m1: f64,
-    /// Planetary and fixed-star gear radii r1, r2 (m).
+    /// Planetary gear radius r1 (m).
     pub r1: f64,
+    /// Fixed-star gear radius r2 (m).
     pub r2: f64,
     /// Pendulum length l (m).
     pub l: f64,
-    /// Gear inertias I1, I2 (kg·m²).
+    /// Planetary gear inertia I1 (kg·m²).
     pub i1: f64,
+    /// Fixed-star gear inertia I2 (kg·m²).
     pub i2: f64,
     /// Gear ratio e; the thesis sets e = −r2/r1.
     pub e: f64,
+    /// Gravity (m/s²).
     pub g: f64,
 }
 

@@ -3,9 +3,13 @@
 /// x_r(t) = A sin(ωt) on `position`, A ω cos(ωt) on `velocity`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SineReference {
+    /// A.
     pub amplitude: f64,
+    /// ω (rad/s).
     pub omega: f64,
+    /// Index of the state that follows A sin(ωt).
     pub position: usize,
+    /// Index of the state that follows A ω cos(ωt).
     pub velocity: usize,
 }
 

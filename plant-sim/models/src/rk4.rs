@@ -11,6 +11,7 @@ pub struct Rk4 {
 }
 
 impl Rk4 {
+    /// An integrator taking `substeps` RK4 steps per call (at least one).
     pub fn new(substeps: u32) -> Self {
         Self {
             substeps: substeps.max(1),
@@ -19,6 +20,7 @@ impl Rk4 {
         }
     }
 
+    /// RK4 steps per call.
     pub fn substeps(&self) -> u32 {
         self.substeps
     }
