@@ -13,8 +13,8 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use controller::adapt::{AdaptiveController, Observation};
-use controller::LoopController;
+use fnn::LoopController;
+use fnn::{AdaptiveController, Observation};
 use hil::simulate::{record, LoopOptions};
 use hil::Bench;
 use nalgebra::SVector;

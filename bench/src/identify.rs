@@ -1,8 +1,8 @@
 //! The rig's step experiment (thesis 3.4, step (2)): ±V steps as the falling pendulum passes
 //! 10°, 15° and 20°, θ̇ and θ̈ from the measured angle, least squares into the 4-rule grid.
 
-use controller::identify::{self, IdentifyError, Kinematic, RuleFitRows};
-use controller::FuzzyGrid;
+use fnn::identify::{self, IdentifyError, Kinematic, RuleFitRows};
+use fnn::FuzzyGrid;
 use hil_common::scenario::{SensorSpec, StepSpec};
 use plant_sim::{Plant, Rk4, Sensor};
 use serde::Serialize;
@@ -139,11 +139,11 @@ pub fn acceleration_model(
     w: &[Vec<Vec<f64>>],
     angle: usize,
     rate: usize,
-) -> controller::sense::AccelerationModel {
+) -> fnn::sense::AccelerationModel {
     let count = w.len().max(1) as f64;
     let (gravity, gain) = gravity_and_gain_rows(w, angle, rate);
     let friction = w.iter().map(|w| w[rate][rate]).sum::<f64>() / count;
-    controller::sense::AccelerationModel {
+    fnn::sense::AccelerationModel {
         gravity,
         friction,
         gain,

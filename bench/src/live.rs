@@ -12,6 +12,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use controller::node::Wake;
+use controller::run_config::{ProcessConfig, RunConfig as ControllerRunConfig};
 use hil_common::files::{self, RunDir};
 use hil_common::{exit, link, signals};
 use plant_sim::config::{RunConfig, SwapConfig};
@@ -235,29 +236,25 @@ struct Children {
     plant: Command,
 }
 
-fn children(options: &RunOptions, run: &Claimed, scenario_arg: &str) -> Result<Children, RunError> {
+fn children(
+    options: &RunOptions,
+    run: &Claimed,
+    bench: &Bench,
+    scenario_arg: &str,
+) -> Result<Children, RunError> {
     let out = run.dir.path();
     let stderr = || match options.quiet {
         true => Stdio::null(),
         false => Stdio::inherit(),
     };
+    let controller_path = out.join("controller-config.json");
+    write_config(&controller_path, &controller_config(options, run, bench))?;
     let mut controller = Command::new(sibling("controller")?);
-    controller
-        .arg("--config")
-        .arg(out.join("controller-config.json"))
-        .args(["--run-id", &run.run_id, "--wake", options.wake.name()])
-        .arg("--report")
-        .arg(out.join("controller.json"));
-    if let Some(p) = options.rt_priority {
-        controller.arg("--rt-priority").arg(p.to_string());
-    }
-    let config_path = out.join("plant-config.json");
-    let config = plant_config(options, run, scenario_arg);
-    let text = serde_json::to_string_pretty(&config).expect("run config serializes");
-    files::write_atomic(&config_path, text.as_bytes())
-        .map_err(io(format!("write {}", config_path.display())))?;
+    controller.arg("--config").arg(&controller_path);
+    let plant_path = out.join("plant-config.json");
+    write_config(&plant_path, &plant_config(options, run, scenario_arg))?;
     let mut plant = Command::new(sibling("plant-sim")?);
-    plant.arg("--config").arg(&config_path);
+    plant.arg("--config").arg(&plant_path);
     for c in [&mut controller, &mut plant] {
         die_with_parent(c)
             .stdin(Stdio::null())
@@ -265,6 +262,24 @@ fn children(options: &RunOptions, run: &Claimed, scenario_arg: &str) -> Result<C
             .stderr(stderr());
     }
     Ok(Children { controller, plant })
+}
+
+fn write_config(path: &Path, config: &impl serde::Serialize) -> Result<(), RunError> {
+    let text = serde_json::to_string_pretty(config).expect("run config serializes");
+    files::write_atomic(path, text.as_bytes()).map_err(io(format!("write {}", path.display())))
+}
+
+/// The controller's run configuration (`controller-config.json`) for these options.
+fn controller_config(options: &RunOptions, run: &Claimed, bench: &Bench) -> ControllerRunConfig {
+    ControllerRunConfig {
+        controller: bench.config.clone(),
+        process: Some(ProcessConfig {
+            wake: options.wake,
+            report: Some(run.dir.path().join("controller.json")),
+            rt_priority: options.rt_priority,
+            ..ProcessConfig::new(run.run_id.clone())
+        }),
+    }
 }
 
 /// The plant's run configuration (`plant-config.json`) for these options.
@@ -290,14 +305,9 @@ fn plant_config(options: &RunOptions, run: &Claimed, scenario_arg: &str) -> RunC
     }
 }
 
-/// Writes the controller's configuration and, for a built-in, a copy of the scenario; returns
-/// the scenario argument for the plant.
+/// For a built-in, writes a copy of the scenario; returns the scenario argument for the plant.
 fn write_inputs(bench: &Bench, run: &Claimed) -> Result<String, RunError> {
     let out = run.dir.path();
-    let config_path = out.join("controller-config.json");
-    let text = serde_json::to_string_pretty(&bench.config).expect("config serializes");
-    files::write_atomic(&config_path, text.as_bytes())
-        .map_err(io(format!("write {}", config_path.display())))?;
     if Path::new(&bench.scenario.source).is_file() {
         return Ok(bench.scenario.source.clone());
     }
@@ -505,7 +515,7 @@ pub fn run(
 ) -> Result<Report, RunError> {
     link::remove_stale_nodes();
     let scenario_arg = write_inputs(bench, run)?;
-    let commands = children(options, run, &scenario_arg)?;
+    let commands = children(options, run, bench, &scenario_arg)?;
     let (plant_status, controller_status) = match supervise(commands) {
         Err(e @ RunError::ControllerRejectedInput) => {
             // Nothing ran: the folder is left empty for the corrected run.

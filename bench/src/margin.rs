@@ -1,8 +1,8 @@
 //! The delay budget: the analytic delay margin of the design loop and the largest delay the
 //! full nonlinear adaptive loop survives, found by bisection on a small-signal growth rate.
 
-use controller::margin::{delay_margin, DelayMargin, MarginError};
-use controller::place::{place_rows, PlaceError};
+use fnn::margin::{delay_margin, DelayMargin, MarginError};
+use fnn::place::{place_rows, PlaceError};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
@@ -72,7 +72,7 @@ fn placed_loop(bench: &Bench, a: Vec<f64>, b: Vec<f64>) -> Result<DesignLoop, Bu
 /// (A_f, B_f of eq. 2) and the K placed for it; its margin is the identified model's.
 pub fn identified_loop(bench: &Bench) -> Result<DesignLoop, BudgetError> {
     let n = bench.states();
-    let grid = controller::FuzzyGrid::new(bench.config.operating_points.clone())
+    let grid = fnn::FuzzyGrid::new(bench.config.operating_points.clone())
         .expect("grid checked in Bench::new");
     let mut mu = vec![0.0; grid.rules()];
     grid.firing_strengths(&vec![0.0; n], &mut mu);
@@ -315,7 +315,7 @@ pub struct Budget {
     pub sampling_delay_s: f64,
     pub criterion: &'static str,
     /// How each training step was shared among the rules in the simulated loop.
-    pub step_weighting: controller::train::StepWeighting,
+    pub step_weighting: fnn::train::StepWeighting,
     pub window_s: f64,
     pub horizon_s: f64,
     pub thesis_stable_s: Option<f64>,

@@ -41,7 +41,7 @@ pub struct Summary {
     #[serde(with = "hil_common::float")]
     pub tracking_window_s: Option<[f64; 2]>,
     /// How each training step was shared among the rules (`uniform` or `membership`).
-    pub step_weighting: controller::train::StepWeighting,
+    pub step_weighting: fnn::train::StepWeighting,
     pub trainings: u64,
     pub placements: u64,
     pub placement_failures: u64,
@@ -87,7 +87,7 @@ pub fn identification(bench: &Bench) -> Option<Identification> {
         crate::setup::InitialSource::LeastSquares { fits, samples } => (fits, *samples, Vec::new()),
         crate::setup::InitialSource::Table => return None,
     };
-    let grid = controller::FuzzyGrid::new(bench.config.operating_points.clone()).ok()?;
+    let grid = fnn::FuzzyGrid::new(bench.config.operating_points.clone()).ok()?;
     let (gravity, gain) = crate::identify::gravity_and_gain_rows(&bench.config.initial_w, 1, 0);
     Some(Identification {
         samples,

@@ -188,7 +188,7 @@ impl Outcome {
             OutcomeKind::Tracking => self.measure.first().is_some_and(|m| *m <= tol),
             OutcomeKind::TwoStage => stages.is_some_and(|s| {
                 let in_time = s.handover_s.is_some_and(|h| h <= s.stage1_time_limit_s);
-                let balanced = s.stage == controller::swing_up::Stage::Balance;
+                let balanced = s.stage == fnn::swing_up::Stage::Balance;
                 in_time && balanced && self.measure.first().is_some_and(|m| *m < tol)
             }),
         };

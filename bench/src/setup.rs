@@ -1,12 +1,12 @@
 //! Turns a [`Scenario`] into a plant, the controller's initial model and its configuration.
 
-use controller::adapt::{ControlLaw, ControllerConfig, TrainInput};
-use controller::identify::{self, IdentifyError, Kinematic, RuleFitRows};
-use controller::place::DesiredPoles;
-use controller::sense::EstimatorConfig;
-use controller::swing_up::SwingUpConfig;
-use controller::train::{StepWeighting, TrainConfig};
-use controller::FuzzyGrid;
+use fnn::identify::{self, IdentifyError, Kinematic, RuleFitRows};
+use fnn::place::DesiredPoles;
+use fnn::sense::EstimatorConfig;
+use fnn::swing_up::SwingUpConfig;
+use fnn::train::{StepWeighting, TrainConfig};
+use fnn::FuzzyGrid;
+use fnn::{ControlLaw, ControllerConfig, TrainInput};
 use hil_common::scenario::{
     ExcitationSpec, InitialSpec, PlantSpec, Scenario, StepWeightingSpec, TrainInputSpec,
 };
@@ -25,7 +25,7 @@ pub enum SetupError {
     #[error("{scenario}: bad operating points: {source}")]
     Grid {
         scenario: String,
-        source: controller::fuzzy::GridError,
+        source: fnn::fuzzy::GridError,
     },
     #[error("{scenario}: key `plant.twin`: expected a native scenario, `{twin}` is not one")]
     Twin { scenario: String, twin: String },
@@ -37,7 +37,7 @@ pub enum SetupError {
     #[error("{scenario}: controller: {source}")]
     Controller {
         scenario: String,
-        source: controller::adapt::BuildError,
+        source: fnn::BuildError,
     },
 }
 
@@ -249,7 +249,7 @@ impl Bench {
             estimator,
             swing_up,
         };
-        controller::adapt::build(&config).map_err(|source| SetupError::Controller {
+        fnn::build(&config).map_err(|source| SetupError::Controller {
             scenario: scenario.source.clone(),
             source,
         })?;
@@ -274,8 +274,8 @@ impl Bench {
     }
 
     /// A fresh controller in its initial state.
-    pub fn controller(&self) -> Box<dyn controller::LoopController> {
-        controller::adapt::build(&self.config).expect("configuration was checked in Bench::new")
+    pub fn controller(&self) -> Box<dyn fnn::LoopController> {
+        fnn::build(&self.config).expect("configuration was checked in Bench::new")
     }
 
     pub fn states(&self) -> usize {

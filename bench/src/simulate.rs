@@ -1,11 +1,12 @@
 //! The offline closed loop: plant, zero-order hold at period h, a transport delay on u and the
 //! adaptive controller, all in one process.
 
-use controller::adapt::Observation;
-use controller::swing_up::SwingUpFailure;
-use controller::LoopController;
+use fnn::swing_up::SwingUpFailure;
+use fnn::LoopController;
+use fnn::Observation;
 use hil_common::scenario::SensorSpec;
-use plant_sim::{DelayLine, Native, Plant, Sensor, StepError, Stepper, MAX_STATES};
+use plant_sim::sampling::{self, Answer, End, PathOptions, PlantPath, Plants, Seam};
+use plant_sim::{Native, Plant, Sensor, StepError, Stepper};
 
 use crate::Bench;
 
@@ -50,6 +51,8 @@ pub struct Sample<'a> {
     pub t: f64,
     pub x: &'a [f64],
     pub x_ref: &'a [f64],
+    /// t, the states and (when tracking) the references: the head of the sample's row.
+    pub head: &'a [f64],
     pub command: f64,
     pub applied: f64,
     pub controller: &'a dyn LoopController,
@@ -80,96 +83,123 @@ pub fn run_loop(
         .expect("a native plant does not fail a step")
 }
 
+/// The in-process seam: the controller is a call, the clock is the sample count.
+struct InProcess<'c, F> {
+    controller: &'c mut dyn LoopController,
+    observe: F,
+    last_good: f64,
+    held_commands: u64,
+    keep_going: bool,
+    aborted: Option<SwingUpFailure>,
+}
+
+impl<F: FnMut(&Sample<'_>) -> bool> Seam for InProcess<'_, F> {
+    type Error = std::convert::Infallible;
+
+    fn due(&mut self, _k: u64, _t: f64) -> Result<bool, Self::Error> {
+        Ok(true)
+    }
+
+    /// Steps the controller; a refused sample holds the last good command.
+    fn exchange(&mut self, s: &sampling::Sample<'_>) -> Result<Answer, Self::Error> {
+        let obs = Observation {
+            t: s.t,
+            x: s.x_seen,
+            xdot: s.xdot_seen,
+            u_applied: s.applied,
+            x_ref: s.x_ref,
+            xdot_ref: s.xdot_ref,
+        };
+        let command = match self.controller.step(&obs) {
+            Ok(u) => {
+                self.last_good = u;
+                u
+            }
+            Err(_) => {
+                self.held_commands += 1;
+                self.last_good
+            }
+        };
+        Ok(Answer {
+            command: Some((command, 0.0)),
+            stop: false,
+        })
+    }
+
+    fn record(
+        &mut self,
+        s: &sampling::Sample<'_>,
+        answer: &Answer,
+        head: &[f64],
+    ) -> Result<(), Self::Error> {
+        self.keep_going = (self.observe)(&Sample {
+            t: s.t,
+            x: s.x,
+            x_ref: s.x_ref,
+            head,
+            command: answer.command.map_or(f64::NAN, |(u, _)| u),
+            applied: s.applied,
+            controller: &*self.controller,
+        });
+        if let Some(failure) = self.controller.aborted() {
+            self.aborted = Some(failure);
+            self.keep_going = false;
+        }
+        Ok(())
+    }
+
+    fn stop_requested(&mut self) -> bool {
+        !self.keep_going
+    }
+}
+
 /// The same loop over any [`Stepper`] (an FMU loaded in this process, for `hil simulate` of an
 /// FMU scenario), already in `options.initial_state`. A command acts from its sample on, as in a
-/// lock-step HIL run.
+/// lock-step HIL run: the per-sample path is the HIL run's own ([`sampling::run`]).
 pub fn run_stepper_loop(
     plant: &mut dyn Stepper,
     controller: &mut dyn LoopController,
     options: &LoopOptions,
-    mut observe: impl FnMut(&Sample<'_>) -> bool,
+    observe: impl FnMut(&Sample<'_>) -> bool,
 ) -> Result<LoopOutcome, StepError> {
-    let n = plant.states();
     let h = options.period_s;
     let steps = (options.duration_s / h).round() as u64;
-    let mut x = [0.0; MAX_STATES];
-    let mut xdot = [0.0; MAX_STATES];
-    let (mut x_ref, mut xdot_ref) = ([0.0; MAX_STATES], [0.0; MAX_STATES]);
-    let mut delay_line = DelayLine::new(options.delay_s, h, 0.0);
-    let mut held_commands = 0;
-    let mut last_good = 0.0;
-    let mut diverged = false;
-    let mut aborted = None;
-    let mut sensor = options.sensor.as_ref().map(Sensor::new);
-    let (mut x_seen, mut xdot_seen) = ([0.0; MAX_STATES], [0.0; MAX_STATES]);
-    let mut k = 0;
-    while k <= steps {
-        let t = k as f64 * h;
-        let applied = delay_line.applied();
-        plant.read_state(&mut x[..n])?;
-        if k > 0
-            && x[..n]
-                .iter()
-                .any(|v| !v.is_finite() || v.abs() > options.divergence_bound)
-        {
-            diverged = true;
-            k -= 1;
-            break;
+    let mut path = PlantPath::new(PathOptions {
+        period_s: h,
+        delay_s: options.delay_s,
+        max_wait_s: options.delay_s,
+        divergence_bound: options.divergence_bound,
+        reference: options.reference,
+        sensor: options.sensor.as_ref().map(Sensor::new),
+    });
+    let mut seam = InProcess {
+        controller,
+        observe,
+        last_good: 0.0,
+        held_commands: 0,
+        keep_going: true,
+        aborted: None,
+    };
+    let Ok(end) = sampling::run(&mut Plants::new(plant, None), &mut path, &mut seam, steps);
+    let (samples, diverged) = match end {
+        End::Ran { last } => (last + 1, false),
+        End::Stopped { k } => (k, false),
+        End::Diverged { k, .. } => (k, true),
+        End::PlantFailed { error, .. } => return Err(error),
+        End::SwapFailed { k, message } => {
+            return Err(StepError::Fmu {
+                call: "swap",
+                t: k as f64 * h,
+                detail: message,
+            })
         }
-        plant.read_derivatives(t, applied, &mut xdot[..n])?;
-        if let Some(r) = &options.reference {
-            r.at(t, &mut x_ref[..n], &mut xdot_ref[..n]);
-        }
-        let (x_obs, xdot_obs) = match &mut sensor {
-            Some(s) => {
-                s.measure(&x[..n], &mut x_seen[..n], &mut xdot_seen[..n]);
-                (&x_seen[..n], &xdot_seen[..n])
-            }
-            None => (&x[..n], &xdot[..n]),
-        };
-        let obs = Observation {
-            t,
-            x: x_obs,
-            xdot: xdot_obs,
-            u_applied: applied,
-            x_ref: &x_ref[..n],
-            xdot_ref: &xdot_ref[..n],
-        };
-        let command = match controller.step(&obs) {
-            Ok(u) => {
-                last_good = u;
-                u
-            }
-            Err(_) => {
-                held_commands += 1;
-                last_good
-            }
-        };
-        let keep_going = observe(&Sample {
-            t,
-            x: &x[..n],
-            x_ref: &x_ref[..n],
-            command,
-            applied,
-            controller: &*controller,
-        });
-        if let Some(failure) = controller.aborted() {
-            aborted = Some(failure);
-            break;
-        }
-        if !keep_going || k == steps {
-            break;
-        }
-        delay_line.push(t + options.delay_s, command);
-        delay_line.advance_with(t, (k + 1) as f64 * h, |from, dt, u| plant.step(from, dt, u))?;
-        k += 1;
-    }
+    };
     Ok(LoopOutcome {
-        samples: k + 1,
+        samples,
         diverged,
-        held_commands,
-        final_time: k as f64 * h,
-        aborted,
+        held_commands: seam.held_commands,
+        final_time: samples.saturating_sub(1) as f64 * h,
+        aborted: seam.aborted,
     })
 }
 
@@ -269,13 +299,8 @@ pub fn record_on(
     }
     let rows = (options.duration_s / options.period_s).round() as usize + 1;
     let mut values = Vec::with_capacity(rows * columns.len());
-    let tracking = options.reference.is_some();
     let outcome = run_stepper_loop(plant, controller.as_mut(), options, |s| {
-        values.push(s.t);
-        values.extend_from_slice(s.x);
-        if tracking {
-            values.extend_from_slice(s.x_ref);
-        }
+        values.extend_from_slice(s.head);
         values.push(s.command);
         values.push(s.applied);
         values.extend_from_slice(s.controller.mu());
@@ -291,8 +316,8 @@ pub fn record_on(
         }
         if swing.is_some() {
             values.push(match s.controller.stages().map(|r| r.stage) {
-                Some(controller::swing_up::Stage::Balance) => 1.0,
-                Some(controller::swing_up::Stage::Failed) => 2.0,
+                Some(fnn::swing_up::Stage::Balance) => 1.0,
+                Some(fnn::swing_up::Stage::Failed) => 2.0,
                 _ => 0.0,
             });
         }

@@ -1,7 +1,7 @@
 //! The stage timeline of a two-stage rig run (thesis 3.2, 3.4): swing-up, hand-over, settle,
 //! hold. The same figures for an offline run and a HIL run.
 
-use controller::swing_up::{wrap_angle, Stage, StageReport};
+use fnn::swing_up::{wrap_angle, Stage, StageReport};
 use serde::{Deserialize, Serialize};
 
 use crate::simulate::Trajectory;

@@ -3,13 +3,13 @@
 
 pub mod bounds;
 pub mod files;
-pub mod float;
 pub mod latency;
 pub mod link;
 pub mod scenario;
 pub mod sched;
 pub mod signals;
 
+pub use hil_core::float;
 pub use scenario::{Scenario, ScenarioError};
 
 /// Exit codes shared by `hil`, `plant-sim` and `controller`.

@@ -4,8 +4,7 @@ use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 
 /// Largest state and input counts a sample carries.
-pub use plant_models::MAX_STATES;
-pub const MAX_INPUTS: usize = 4;
+pub use hil_core::{MAX_INPUTS, MAX_STATES};
 
 /// Sample flag: the plant ends the run after this sample; the controller should exit.
 pub const FLAG_END: u32 = 1;

@@ -1,14 +1,14 @@
 //! `controller`: the controller process of a HIL run. Thin: the loop is `controller::node`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::Context;
 use clap::builder::TypedValueParser as _;
 use clap::Parser;
-use controller::node::{self, Exit, NodeOptions, Wake};
-use controller::ControllerConfig;
+use controller::node::{self, Exit, NodeOptions, NodeReport, Wake};
+use controller::run_config::{ProcessConfig, RunConfig};
 use hil_common::{exit, signals};
 
 /// Adaptive TS-type FNN controller process: answers each plant sample with a command over iceoryx2.
@@ -19,15 +19,16 @@ use hil_common::{exit, signals};
 time); 2 bad input; 3 IPC failure; 4 the plant died or never started; 130 interrupted."
 )]
 struct Args {
-    /// Controller configuration (JSON, as `hil run` writes it to controller-config.json).
+    /// Controller configuration (JSON, as `hil run` writes it to controller-config.json). Its
+    /// `process` table, when present, gives the settings below; a flag overrides it.
     #[arg(long)]
     config: PathBuf,
-    /// Run id shared with the plant process.
+    /// Run id shared with the plant process (required unless the configuration gives it).
     #[arg(long)]
-    run_id: String,
-    /// Wake-up mode.
-    #[arg(long, default_value = "spin", value_parser = clap::builder::PossibleValuesParser::new(Wake::NAMES).try_map(|s| s.parse::<Wake>()))]
-    wake: Wake,
+    run_id: Option<String>,
+    /// Wake-up mode [default: spin].
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(Wake::NAMES).try_map(|s| s.parse::<Wake>()))]
+    wake: Option<Wake>,
     /// Write the exit report here (JSON).
     #[arg(long)]
     report: Option<PathBuf>,
@@ -35,46 +36,58 @@ struct Args {
     /// warning.
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
     rt_priority: Option<u8>,
-    /// Seconds to wait for the plant to appear.
-    #[arg(long, default_value_t = 10.0)]
-    startup_timeout: f64,
+    /// Seconds to wait for the plant to appear [default: 10].
+    #[arg(long)]
+    startup_timeout: Option<f64>,
 }
 
-fn load(path: &PathBuf) -> anyhow::Result<ControllerConfig> {
+fn load(path: &Path) -> anyhow::Result<RunConfig> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     serde_json::from_str(&text)
         .with_context(|| format!("{} is not a controller configuration", path.display()))
 }
 
+/// The file's process settings with the flags laid over them, checked.
+fn settle(args: Args, file: Option<ProcessConfig>) -> anyhow::Result<ProcessConfig> {
+    let run_id = args.run_id.or(file.as_ref().map(|p| p.run_id.clone()));
+    let run_id =
+        run_id.context("--run-id is required (the configuration has no process.run_id)")?;
+    let mut process = file.unwrap_or_else(|| ProcessConfig::new(run_id.clone()));
+    process.run_id = run_id;
+    process.wake = args.wake.unwrap_or(process.wake);
+    process.report = args.report.or(process.report);
+    process.rt_priority = args.rt_priority.or(process.rt_priority);
+    process.startup_timeout_s = args.startup_timeout.unwrap_or(process.startup_timeout_s);
+    hil_common::bounds::run_id("--run-id", &process.run_id)?;
+    hil_common::bounds::timeout("--startup-timeout", process.startup_timeout_s, 0.1)?;
+    if let Some(p) = process.rt_priority.filter(|p| !(1..=99).contains(p)) {
+        anyhow::bail!("process.rt_priority: expected 1 to 99, got {p}");
+    }
+    Ok(process)
+}
+
 fn main() -> ExitCode {
     signals::install();
     hil_common::link::init_logging();
     let args = Args::parse();
-    let config = match load(&args.config) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("controller: error: {e:#}");
-            return ExitCode::from(exit::BAD_INPUT);
-        }
-    };
-    let startup_timeout = hil_common::bounds::run_id("--run-id", &args.run_id)
-        .and_then(|()| hil_common::bounds::timeout("--startup-timeout", args.startup_timeout, 0.1));
-    let startup_timeout = match startup_timeout {
-        Ok(t) => t,
-        Err(e) => {
-            eprintln!("controller: error: {e}");
-            return ExitCode::from(exit::BAD_INPUT);
-        }
-    };
-    if let Some(Err(e)) = args.rt_priority.map(hil_common::sched::set_fifo) {
+    let config_path = args.config.clone();
+    let (config, process) =
+        match load(&config_path).and_then(|c| Ok((c.controller, settle(args, c.process)?))) {
+            Ok(c) => c,
+            Err(e) => {
+                eprintln!("controller: error: {e:#}");
+                return ExitCode::from(exit::BAD_INPUT);
+            }
+        };
+    if let Some(Err(e)) = process.rt_priority.map(hil_common::sched::set_fifo) {
         eprintln!("controller: warning: {e}");
     }
     let options = NodeOptions {
-        run_id: args.run_id,
-        wake: args.wake,
+        run_id: process.run_id.clone(),
+        wake: process.wake,
         idle_check: Duration::from_millis(100),
-        startup_timeout,
+        startup_timeout: Duration::from_secs_f64(process.startup_timeout_s),
     };
     let report = match node::run(&config, &options) {
         Ok(r) => r,
@@ -87,13 +100,18 @@ fn main() -> ExitCode {
             return ExitCode::from(exit::IO);
         }
     };
-    if let Some(path) = &args.report {
+    if let Some(path) = &process.report {
         let text = serde_json::to_string_pretty(&report).expect("report serializes");
         if let Err(e) = hil_common::files::write_atomic(path, (text + "\n").as_bytes()) {
             eprintln!("controller: error: cannot write {}: {e}", path.display());
             return ExitCode::from(exit::IO);
         }
     }
+    exit_for(&report, &process)
+}
+
+/// The exit code and last words for how the run ended.
+fn exit_for(report: &NodeReport, process: &ProcessConfig) -> ExitCode {
     match report.exit {
         Exit::PlantEnded => ExitCode::from(exit::OK),
         Exit::PlantLost => {
@@ -103,7 +121,7 @@ fn main() -> ExitCode {
         Exit::PlantNeverStarted => {
             eprintln!(
                 "controller: no plant appeared for run {} within {} s",
-                options.run_id, args.startup_timeout
+                process.run_id, process.startup_timeout_s
             );
             ExitCode::from(exit::PEER_LOST)
         }

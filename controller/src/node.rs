@@ -8,8 +8,8 @@ use hil_common::link::{self, Command, LinkError, Peer, PlantSample, Services, St
 use hil_common::signals;
 use serde::{Deserialize, Serialize};
 
-use crate::adapt::{self, BuildError, ControllerConfig, ControllerStats, Observation};
-use crate::swing_up::StageReport;
+use fnn::stage::StageReport;
+use fnn::{BuildError, ControllerConfig, ControllerStats, Observation};
 
 /// How the controller waits for the next sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -49,7 +49,9 @@ impl std::str::FromStr for Wake {
 /// Process settings.
 #[derive(Debug, Clone)]
 pub struct NodeOptions {
+    /// Run id shared with the plant (it names the services).
     pub run_id: String,
+    /// How to wait for the next sample.
     pub wake: Wake,
     /// Without samples for this long, ask iceoryx2 whether the plant is still alive.
     pub idle_check: Duration,
@@ -76,33 +78,48 @@ pub enum Exit {
 /// What the controller process reports at exit.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct NodeReport {
+    /// The run this report belongs to.
     pub run_id: String,
+    /// The wake-up mode the controller ran in.
     pub wake: Wake,
+    /// Why it stopped.
     pub exit: Exit,
+    /// Samples answered.
     pub samples: u64,
+    /// The controller's counters at exit.
     pub stats: ControllerStats,
+    /// The state-feedback gain K at exit.
     #[serde(with = "hil_common::float")]
     pub final_gain: Vec<f64>,
     /// Two-stage runs: the stage timeline as the controller saw it.
     pub stages: Option<StageReport>,
+    /// Why the controller ended the run, when it did.
     pub failure: Option<String>,
 }
 
 /// Failures of the controller process.
 #[derive(Debug, thiserror::Error)]
 pub enum NodeError {
+    /// The iceoryx2 link failed.
     #[error(transparent)]
     Link(#[from] LinkError),
+    /// The configuration does not build a controller.
     #[error("controller configuration: {0}")]
     Build(#[from] BuildError),
+    /// The plant's samples carry another state count than the controller's.
     #[error("the plant sends {given} states but the controller has {expected}")]
-    Dimension { given: usize, expected: usize },
+    Dimension {
+        /// States in the sample.
+        given: usize,
+        /// States of the controller.
+        expected: usize,
+    },
 }
 
 /// Runs the controller until the plant ends, dies, or a signal arrives.
 pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeReport, NodeError> {
     let services = Services::new(&options.run_id);
-    let mut controller = adapt::build(config)?;
+    let mut controller = fnn::build(config)?;
     let n = controller.states();
     let node = link::node(&services.controller_node())?;
     let subscriber = link::sample_service(&node, &services)?

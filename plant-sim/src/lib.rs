@@ -7,6 +7,7 @@ pub mod config;
 pub mod fmu;
 pub mod node;
 pub mod record;
+pub mod sampling;
 pub mod sensor;
 pub mod spec;
 pub mod stepper;

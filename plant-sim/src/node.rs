@@ -18,8 +18,8 @@ use iceoryx2::prelude::{ipc, Node, PortFactory};
 use serde::{Deserialize, Serialize};
 
 use crate::record::{RecordError, Recorder, Row, RowSink, SampleLatency, MAX_COLUMNS};
-
-use crate::{DelayLine, Sensor, SineReference, Stepper, MAX_STATES};
+use crate::sampling::{self, Answer, End, PathOptions, PlantPath, Plants, Sample, Seam};
+use crate::{Sensor, SineReference, Stepper, MAX_STATES};
 
 /// How to run the plant.
 #[derive(Debug, Clone)]
@@ -68,12 +68,7 @@ pub enum PlantExit {
     PlantLost,
 }
 
-/// A plant to swap in at a sample boundary.
-pub struct Swap {
-    pub at_s: f64,
-    pub to: Box<dyn Stepper>,
-    pub label: String,
-}
+pub use crate::sampling::Swap;
 
 /// What the swap did.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -362,7 +357,7 @@ pub const BOOKKEEPING: [&str; 10] = [
 
 /// What one period's wait for the command found.
 #[derive(Debug, Clone, Copy, Default)]
-struct Answer {
+struct Arrival {
     /// The command that arrived in time.
     command: Option<Command>,
     /// Its (or a late one's) latency: publication to arrival, and the controller's compute.
@@ -371,67 +366,75 @@ struct Answer {
     late: u64,
 }
 
-/// The per-sample loop's state, kept apart from the plant so the swap can change the plant.
-struct Loop<'a> {
+/// What one sample's exchange found, kept for its row.
+#[derive(Debug, Clone, Copy, Default)]
+struct Exchanged {
+    arrival: Arrival,
+    jitter_ns: Option<u64>,
+    published_late: bool,
+    /// The row's command: NaN if none arrived in time or it was rejected.
+    command: f64,
+    rejected: bool,
+    held: bool,
+}
+
+/// The link seam: the controller is another process, the clock is the plant's (real time) or
+/// the command's arrival (lock-step).
+struct Live<'a> {
     options: &'a PlantOptions,
     link: PlantLink,
     report: PlantReport,
     latencies: Latencies,
     sink: RowSink,
-    sensor: Option<Sensor>,
-    delay: DelayLine,
     origin: Instant,
     silent_since: Option<Instant>,
     last_check: Instant,
     n: usize,
+    scheduled: Instant,
+    current: Exchanged,
 }
 
 /// Runs the plant side of a HIL run until the duration, a loss, a divergence or a signal. The
 /// recordings stream to `options.out` as the run goes.
 pub fn run(
     first: &mut dyn Stepper,
-    mut swap: Option<Swap>,
+    swap: Option<Swap>,
     options: &PlantOptions,
 ) -> Result<(PlantReport, Latencies), PlantError> {
     let link = PlantLink::open(options)?;
     let names = first.state_names();
-    let sensor = options.sensor.as_ref().map(Sensor::new);
-    let columns = columns(
-        &names,
-        options.reference.is_some(),
-        sensor.as_ref().map(Sensor::state),
-    );
+    let mut path = plant_path(options);
+    let columns = columns(&names, path.tracking(), path.measured());
     let (recorder, sink) =
         Recorder::start(&options.out, &options.run_id, &columns, options.lockstep)?;
-    let h = options.period_s;
-    let slack = if options.lockstep { 0.0 } else { 1.0 };
-    let mut state = Loop {
+    let now = Instant::now();
+    let mut live = Live {
         options,
         report: PlantReport::new(options.planned(), first.describe(), names),
         link,
         latencies: Latencies::default(),
         sink,
-        sensor,
-        delay: DelayLine::new(options.inject_delay_s + slack * h, h, 0.0),
-        origin: Instant::now(),
+        origin: now,
         silent_since: None,
-        last_check: Instant::now(),
+        last_check: now,
         n: first.states(),
+        scheduled: now,
+        current: Exchanged::default(),
     };
-    let looped = match state.link.wait_for_controller(options.startup_timeout) {
+    let looped = match live.link.wait_for_controller(options.startup_timeout) {
         Some(exit) => {
-            state.report.exit = exit;
+            live.report.exit = exit;
             Ok(())
         }
-        None => state.periods(first, &mut swap),
+        None => live.periods(first, swap, &mut path),
     };
-    let Loop {
+    let Live {
         mut report,
         latencies,
         sink,
         origin,
         ..
-    } = state;
+    } = live;
     report.rows_dropped = sink.dropped();
     let rows = recorder.finish(sink)?;
     looped?;
@@ -441,98 +444,47 @@ pub fn run(
     Ok((report, latencies))
 }
 
-impl Loop<'_> {
-    /// Every period until the end: swap, read, publish, wait, record, integrate.
+/// The plant side's per-sample path for these options. In real time a command may arrive up to
+/// a period after its sample, so the delay line holds one period more.
+fn plant_path(options: &PlantOptions) -> PlantPath {
+    let slack = if options.lockstep { 0.0 } else { 1.0 };
+    PlantPath::new(PathOptions {
+        period_s: options.period_s,
+        delay_s: options.inject_delay_s,
+        max_wait_s: options.inject_delay_s + slack * options.period_s,
+        divergence_bound: f64::INFINITY,
+        reference: options.reference,
+        sensor: options.sensor.as_ref().map(Sensor::new),
+    })
+}
+
+impl Live<'_> {
+    /// Every period until the end (the shared [`sampling::run`]), then how it ended.
     fn periods(
         &mut self,
         first: &mut dyn Stepper,
-        swap: &mut Option<Swap>,
+        mut swap: Option<Swap>,
+        path: &mut PlantPath,
     ) -> Result<(), PlantError> {
-        let h = self.options.period_s;
-        let steps = (self.options.duration_s / h).round() as u64;
+        let steps = (self.options.duration_s / self.options.period_s).round() as u64;
         self.origin = Instant::now();
         self.last_check = self.origin;
-        let mut swapped = false;
-        let mut x = [0.0; MAX_STATES];
-        let mut xdot = [0.0; MAX_STATES];
-        for k in 0..=steps {
-            let t = k as f64 * h;
-            let scheduled = self.origin + Duration::from_secs_f64(t);
-            if !self.options.lockstep {
-                wait_until(scheduled);
-            }
-            if signals::stop_requested() {
-                self.report.exit = PlantExit::Interrupted;
-                break;
-            }
-            if let Some(s) = swap.as_mut().filter(|s| !swapped && t >= s.at_s - 0.5 * h) {
-                swapped = true;
-                if let Err(e) = self.swap(&mut *first, s, t, &mut x) {
-                    self.end_early(k, PlantExit::PlantFailed, e)?;
-                    break;
-                }
-            }
-            let plant: &mut dyn Stepper = match (swap.as_mut(), swapped) {
-                (Some(s), true) => s.to.as_mut(),
-                _ => &mut *first,
-            };
-            let applied = self.delay.applied();
-            let read = plant
-                .read_state(&mut x[..self.n])
-                .and_then(|()| plant.read_derivatives(t, applied, &mut xdot[..self.n]));
-            if let Err(e) = read {
-                self.end_early(k, PlantExit::PlantFailed, e.to_string())?;
-                break;
-            }
-            if let Some(message) = non_finite(t, &x[..self.n], &xdot[..self.n]) {
-                self.report.sim_time_s = t;
+        let mut plants = Plants::new(first, swap.as_mut());
+        match sampling::run(&mut plants, path, self, steps)? {
+            End::Ran { .. } | End::Stopped { .. } => Ok(()),
+            End::Diverged { k, message } => {
+                self.report.sim_time_s = k as f64 * self.options.period_s;
                 self.report.final_state.clear();
-                self.report.final_state.extend_from_slice(&x[..self.n]);
-                self.end_early(k, PlantExit::PlantDiverged, message)?;
-                break;
+                self.report
+                    .final_state
+                    .extend_from_slice(path.state(self.n));
+                self.end_early(k, PlantExit::PlantDiverged, message)
             }
-            let last = k == steps;
-            let splits = plant.splits_periods();
-            self.sample(k, t, scheduled, &x, &xdot, applied, last, splits)?;
-            if self.report.exit != PlantExit::Completed || last {
-                break;
+            End::PlantFailed { k, error } => {
+                self.end_early(k, PlantExit::PlantFailed, error.to_string())
             }
-            if signals::stop_requested() {
-                self.report.exit = PlantExit::Interrupted;
-                break;
-            }
-            let stepped = self
-                .delay
-                .advance_with(t, t + h, |from, dt, u| plant.step(from, dt, u));
-            if let Err(e) = stepped {
-                self.end_early(k + 1, PlantExit::PlantFailed, e.to_string())?;
-                break;
-            }
+            End::SwapFailed { k, message } => self.end_early(k, PlantExit::PlantFailed, message),
         }
-        Ok(())
-    }
-
-    /// Live swap at this sample boundary: hands the current state to the new plant.
-    fn swap(
-        &mut self,
-        old: &mut dyn Stepper,
-        s: &mut Swap,
-        t: f64,
-        x: &mut [f64; MAX_STATES],
-    ) -> Result<(), String> {
-        let started = Instant::now();
-        old.read_state(&mut x[..self.n])
-            .and_then(|()| s.to.restart(t, &x[..self.n]))
-            .map_err(|e| format!("swap to {}: {e}", s.label))?;
-        self.report.swap = Some(SwapReport {
-            at_s: t,
-            to: s.label.clone(),
-            plant: s.to.describe(),
-            handover_us: started.elapsed().as_secs_f64() * 1e6,
-            misses_before: self.report.deadline_misses,
-            misses_in_swap_period: 0,
-        });
-        Ok(())
     }
 
     /// Ends the run before its time: says why, and tells the controller with an end sample.
@@ -551,101 +503,141 @@ impl Loop<'_> {
         self.link.send(end)?;
         Ok(())
     }
-}
 
-impl Loop<'_> {
-    /// Publishes sample `k`, waits for its command, applies it and records the row.
-    #[allow(clippy::too_many_arguments)]
-    fn sample(
-        &mut self,
-        k: u64,
-        t: f64,
-        scheduled: Instant,
-        x: &[f64; MAX_STATES],
-        xdot: &[f64; MAX_STATES],
-        applied: f64,
-        last: bool,
-        splits: bool,
-    ) -> Result<(), PlantError> {
-        let (n, options) = (self.n, self.options);
+    /// The link's payload for a sample: what the controller receives.
+    fn payload(&self, s: &Sample<'_>) -> PlantSample {
+        let n = self.n;
         let mut payload = PlantSample {
-            seq: k,
-            sim_time: t,
+            seq: s.k,
+            sim_time: s.t,
             states: n as u32,
             inputs: 1,
-            flags: if last { FLAG_END } else { 0 },
+            flags: if s.last { FLAG_END } else { 0 },
             ..PlantSample::default()
         };
-        if let Some(r) = &options.reference {
-            r.at(t, &mut payload.x_ref[..n], &mut payload.xdot_ref[..n]);
+        payload.x_ref[..n].copy_from_slice(s.x_ref);
+        payload.xdot_ref[..n].copy_from_slice(s.xdot_ref);
+        payload.x[..n].copy_from_slice(s.x_seen);
+        payload.xdot[..n].copy_from_slice(s.xdot_seen);
+        payload.u_applied[0] = s.applied;
+        payload
+    }
+}
+
+impl Seam for Live<'_> {
+    type Error = PlantError;
+
+    fn due(&mut self, _k: u64, t: f64) -> Result<bool, PlantError> {
+        self.scheduled = self.origin + Duration::from_secs_f64(t);
+        if !self.options.lockstep {
+            wait_until(self.scheduled);
         }
-        match &mut self.sensor {
-            Some(s) => s.measure(&x[..n], &mut payload.x[..n], &mut payload.xdot[..n]),
-            None => {
-                payload.x[..n].copy_from_slice(&x[..n]);
-                payload.xdot[..n].copy_from_slice(&xdot[..n]);
-            }
-        }
-        payload.u_applied[0] = applied;
+        Ok(!self.stop_requested())
+    }
+
+    /// Publishes the sample, waits for its command until the deadline, and counts the outcome.
+    fn exchange(&mut self, s: &Sample<'_>) -> Result<Answer, PlantError> {
+        let options = self.options;
+        let mut payload = self.payload(s);
         let sent = Instant::now();
         payload.sent_ns = (sent - self.origin).as_nanos() as u64;
         self.link.send(payload)?;
         self.report.samples += 1;
         let period = Duration::from_secs_f64(options.period_s);
         let realtime = !options.lockstep;
+        let scheduled = self.scheduled;
         let jitter_ns =
             realtime.then(|| sent.saturating_duration_since(scheduled).as_nanos() as u64);
         let deadline =
             realtime.then(|| scheduled + period - options.deadline_guard.min(period / 2));
-        let answer = self.wait(k, t, sent, deadline)?;
+        let arrival = self.wait(s.k, s.t, sent, deadline)?;
         let published_late = deadline.is_some_and(|d| sent >= d);
-        let (command, rejected, held) = self.apply(&answer, t, sent, splits, published_late);
-        let latency = SampleLatency {
-            answer_ns: answer.latency_ns,
+        let (command, rejected, held, queued) = self.apply(&arrival, sent, published_late);
+        self.current = Exchanged {
+            arrival,
             jitter_ns,
+            published_late,
+            command,
+            rejected,
+            held,
+        };
+        Ok(Answer {
+            command: queued,
+            stop: self.report.exit != PlantExit::Completed,
+        })
+    }
+
+    /// Streams the row (the head, then [`BOOKKEEPING`], then the sensor's reading).
+    fn record(&mut self, s: &Sample<'_>, _: &Answer, head: &[f64]) -> Result<(), PlantError> {
+        let c = self.current;
+        let latency = SampleLatency {
+            answer_ns: c.arrival.latency_ns,
+            jitter_ns: c.jitter_ns,
         };
         self.latencies.record(&latency);
         let mut values = [0.0; MAX_COLUMNS];
-        let mut at = 0;
-        let mut put = |v: &[f64]| {
-            values[at..at + v.len()].copy_from_slice(v);
-            at += v.len();
-        };
-        put(&[t]);
-        put(&x[..n]);
-        if options.reference.is_some() {
-            put(&payload.x_ref[..n]);
-        }
-        let (latency_ns, compute_ns) = answer
+        values[..head.len()].copy_from_slice(head);
+        let (latency_ns, compute_ns) = c
+            .arrival
             .latency_ns
             .map_or((f64::NAN, f64::NAN), |(l, c)| (l as f64, c as f64));
         let flag = |b: bool| f64::from(u8::from(b));
-        put(&[
-            applied,
-            command,
+        let missed = c.arrival.command.is_none();
+        let tail = [
+            s.applied,
+            c.command,
             latency_ns,
             compute_ns,
-            flag(answer.command.is_none()),
-            jitter_ns.map_or(f64::NAN, |j| j as f64),
-            answer.late as f64,
-            flag(rejected),
-            flag(held),
-            flag(published_late && answer.command.is_none()),
-        ]);
-        if let Some(s) = &self.sensor {
-            put(&[payload.x[s.state()]]);
+            flag(missed),
+            c.jitter_ns.map_or(f64::NAN, |j| j as f64),
+            c.arrival.late as f64,
+            flag(c.rejected),
+            flag(c.held),
+            flag(c.published_late && missed),
+        ];
+        let mut at = head.len();
+        values[at..at + tail.len()].copy_from_slice(&tail);
+        at += tail.len();
+        if let Some(i) = s.measured {
+            values[at] = s.x_seen[i];
+            at += 1;
         }
         self.sink.push(Row::new(&values[..at], latency));
-        self.report.sim_time_s = t;
+        self.report.sim_time_s = s.t;
         self.report.final_state.clear();
-        self.report.final_state.extend_from_slice(&x[..n]);
+        self.report.final_state.extend_from_slice(s.x);
         let misses = self.report.deadline_misses;
-        if let Some(sw) = self.report.swap.as_mut().filter(|sw| sw.at_s == t) {
+        if let Some(sw) = self.report.swap.as_mut().filter(|sw| sw.at_s == s.t) {
             sw.misses_in_swap_period = misses - sw.misses_before;
         }
         Ok(())
     }
 
+    fn period_end(&self, _k: u64, t: f64, h: f64) -> f64 {
+        t + h
+    }
+
+    fn stop_requested(&mut self) -> bool {
+        let stop = signals::stop_requested();
+        if stop {
+            self.report.exit = PlantExit::Interrupted;
+        }
+        stop
+    }
+
+    fn swapped(&mut self, t: f64, swap: &Swap, handover: Duration) {
+        self.report.swap = Some(SwapReport {
+            at_s: t,
+            to: swap.label.clone(),
+            plant: swap.to.describe(),
+            handover_us: handover.as_secs_f64() * 1e6,
+            misses_before: self.report.deadline_misses,
+            misses_in_swap_period: 0,
+        });
+    }
+}
+
+impl Live<'_> {
     /// Spins until sample `k`'s command arrives, the deadline passes, a signal comes, or the
     /// controller is found lost.
     fn wait(
@@ -654,8 +646,8 @@ impl Loop<'_> {
         t: f64,
         sent: Instant,
         deadline: Option<Instant>,
-    ) -> Result<Answer, PlantError> {
-        let mut answer = Answer::default();
+    ) -> Result<Arrival, PlantError> {
+        let mut answer = Arrival::default();
         let mut spins = 0u32;
         loop {
             let received = self
@@ -719,17 +711,15 @@ impl Loop<'_> {
         }
     }
 
-    /// Queues an in-time command on the delay line, or counts the miss; returns the row's
-    /// command (NaN if none or rejected), whether it was rejected and whether the controller
-    /// held.
+    /// Counts the answer: a miss, a late or rejected command, a hold, an abort. Returns the row's
+    /// command (NaN if none or rejected), whether it was rejected, whether the controller held,
+    /// and what to queue (the command and its arrival after the sample, 0 in lock-step).
     fn apply(
         &mut self,
-        answer: &Answer,
-        t: f64,
+        answer: &Arrival,
         sent: Instant,
-        splits: bool,
         published_late: bool,
-    ) -> (f64, bool, bool) {
+    ) -> (f64, bool, bool, Option<(f64, f64)>) {
         let report = &mut self.report;
         report.late_commands += answer.late;
         let (Some(c), Some(arrival)) = (answer.command, answer.arrival) else {
@@ -738,7 +728,7 @@ impl Loop<'_> {
                 report.misses_published_late += u64::from(published_late);
             }
             self.silent_since.get_or_insert(sent);
-            return (f64::NAN, false, false);
+            return (f64::NAN, false, false, None);
         };
         self.silent_since = None;
         report.answered += 1;
@@ -750,39 +740,13 @@ impl Loop<'_> {
         }
         if !c.u[0].is_finite() {
             report.rejected_commands += 1;
-            return (f64::NAN, true, held);
+            return (f64::NAN, true, held, None);
         }
-        let options = self.options;
-        let h = options.period_s;
-        let acts_after = match options.lockstep {
+        let arrived_after = match self.options.lockstep {
             true => 0.0,
             false => (arrival - sent).as_secs_f64(),
         };
-        // A fixed-step FMU takes the command from the next sample on.
-        let acts_after = if splits || acts_after == 0.0 {
-            acts_after
-        } else {
-            h
-        };
-        self.delay
-            .push(t + acts_after + options.inject_delay_s, c.u[0]);
-        (c.u[0], false, held)
-    }
-}
-
-/// Why a state or derivative that went NaN or infinite ends the run, or None if all are finite.
-fn non_finite(t: f64, x: &[f64], xdot: &[f64]) -> Option<String> {
-    let bad = |v: &[f64]| v.iter().any(|v| !v.is_finite());
-    if bad(x) {
-        Some(format!(
-            "the plant state went non-finite at t = {t} s: x = {x:?}"
-        ))
-    } else if bad(xdot) {
-        Some(format!(
-            "the plant's derivatives went non-finite at t = {t} s: x = {x:?}, ẋ = {xdot:?}"
-        ))
-    } else {
-        None
+        (c.u[0], false, held, Some((c.u[0], arrived_after)))
     }
 }
 

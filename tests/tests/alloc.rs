@@ -4,7 +4,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use controller::adapt::Observation;
+use fnn::Observation;
 use hil::simulate::{run_loop, LoopOptions};
 use hil::Bench;
 

@@ -1,6 +1,7 @@
 //! Crate boundaries, from `cargo tree`: the exported FMU and the plant models build on nothing
-//! of the bench (no iceoryx2, fmi, bindgen, clap, hdrhistogram or hil-common), so the FMU builds
-//! on a machine without libclang.
+//! of the bench but its capacities (no iceoryx2, fmi, bindgen, clap, hdrhistogram or
+//! hil-common), so the FMU builds on a machine without libclang; the controller's algorithms
+//! (`fnn`) build without clap, iceoryx2 and the bench's process layer.
 
 use std::process::Command;
 
@@ -47,7 +48,11 @@ const BENCH_ONLY: [&str; 8] = [
 #[test]
 fn the_exported_fmu_depends_on_the_plant_models_alone() {
     let deps = dependencies("pendulum-fmu");
-    assert_eq!(deps, ["pendulum-fmu", "plant-models"], "{deps:?}");
+    assert_eq!(
+        deps,
+        ["pendulum-fmu", "plant-models", "hil-core"],
+        "{deps:?}"
+    );
     for forbidden in BENCH_ONLY {
         assert!(
             !deps.iter().any(|d| d == forbidden),
@@ -57,6 +62,33 @@ fn the_exported_fmu_depends_on_the_plant_models_alone() {
 }
 
 #[test]
-fn the_plant_models_depend_on_nothing() {
-    assert_eq!(dependencies("plant-models"), ["plant-models"]);
+fn the_plant_models_depend_on_the_capacities_alone() {
+    assert_eq!(dependencies("plant-models"), ["plant-models", "hil-core"]);
+}
+
+#[test]
+fn the_controller_algorithms_build_without_the_process_layer() {
+    let deps = dependencies("fnn");
+    assert!(deps.iter().any(|d| d == "nalgebra"), "{deps:?}");
+    for forbidden in BENCH_ONLY
+        .iter()
+        .chain(&["controller", "anyhow", "serde_json", "rtrb"])
+    {
+        assert!(
+            !deps.iter().any(|d| d == forbidden),
+            "{forbidden} in {deps:?}"
+        );
+    }
+}
+
+#[test]
+fn the_controller_process_is_a_layer_over_the_algorithms() {
+    let deps = dependencies("controller");
+    for needed in ["fnn", "hil-common", "iceoryx2", "clap"] {
+        assert!(deps.iter().any(|d| d == needed), "{needed} not in {deps:?}");
+    }
+    assert!(
+        !deps.iter().any(|d| d == "plant-sim" || d == "fmi"),
+        "{deps:?}"
+    );
 }

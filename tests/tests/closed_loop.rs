@@ -1,7 +1,7 @@
 //! The adaptive loop on the native plants: balance, tracking and the training-input choice.
 
-use controller::adapt::TrainInput;
-use controller::train::StepWeighting;
+use fnn::adapt::TrainInput;
+use fnn::train::StepWeighting;
 use hil::simulate::{record, LoopOptions};
 use hil::Bench;
 

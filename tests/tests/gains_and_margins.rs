@@ -1,7 +1,7 @@
 //! Pole placement and the analytic delay margin against SPEC.md section 4.
 
-use controller::margin::{delay_margin, loop_gain};
-use controller::place::{place_rows, DesiredPoles};
+use fnn::margin::{delay_margin, loop_gain};
+use fnn::place::{place_rows, DesiredPoles};
 use hil::margin::design_loop;
 use hil::Bench;
 use hil_tests::Rng;

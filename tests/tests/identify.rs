@@ -1,7 +1,7 @@
 //! Least-squares initialization, eq. (5)-(7), and Table 3-1's structure.
 
-use controller::fuzzy::FuzzyGrid;
-use controller::identify::{least_squares, IdentifyError, Kinematic, Measurement};
+use fnn::fuzzy::FuzzyGrid;
+use fnn::identify::{least_squares, IdentifyError, Kinematic, Measurement};
 use hil::setup::InitialSource;
 use hil::Bench;
 use hil_tests::Rng;

@@ -36,7 +36,7 @@ fn steps_recover_kv_within_10_percent_and_a_within_15_percent_near_upright() {
         panic!("rig identifies W(0) from steps");
     };
     // Table 3-2 structure: 4 rules at [±2, ±0.2], θ̇ varying slowest.
-    let grid = controller::FuzzyGrid::new(bench.config.operating_points.clone()).unwrap();
+    let grid = fnn::FuzzyGrid::new(bench.config.operating_points.clone()).unwrap();
     let points: Vec<Vec<f64>> = (0..grid.rules()).map(|i| grid.operating_point(i)).collect();
     let table_points: Vec<Vec<f64>> = hil::identify::TABLE_3_2
         .iter()
@@ -161,7 +161,7 @@ fn a_swing_up_too_weak_to_reach_the_window_fails_with_that_reason() {
     let bench = rig_with(&[("v_max = 3.0     # volts", "v_max = 1.0     # volts")]);
     let summary = simulate(&bench, "rig-weak");
     let s = summary.stages.as_ref().unwrap();
-    assert_eq!(s.stage, controller::swing_up::Stage::Failed);
+    assert_eq!(s.stage, fnn::swing_up::Stage::Failed);
     let failure = summary.failure.as_deref().expect("a failure reason");
     assert!(
         failure.contains("swing-up did not reach |θ| < 10.0° within 20 s")

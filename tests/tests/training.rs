@@ -1,8 +1,8 @@
 //! Dynamic optimal training, eq. (13)-(20).
 
-use controller::fuzzy::FuzzyGrid;
-use controller::model::{Fnn, LocalModel};
-use controller::train::{self, cost_change_coefficients, optimal_rate, StepWeighting, TrainConfig};
+use fnn::fuzzy::FuzzyGrid;
+use fnn::model::{Fnn, LocalModel};
+use fnn::train::{self, cost_change_coefficients, optimal_rate, StepWeighting, TrainConfig};
 use hil_tests::Rng;
 use nalgebra::{SMatrix, SVector};
 

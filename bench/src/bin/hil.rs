@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use controller::node::Wake;
-use controller::train::StepWeighting;
+use fnn::train::StepWeighting;
 use hil::live::{self, Limits, RunOptions};
 use hil::margin::{self, Budget};
 use hil::offline;

@@ -24,9 +24,8 @@ pub use pendulum::{Pendulum, PhysicalParameters};
 pub use reference::SineReference;
 pub use rk4::Rk4;
 
-/// Largest state dimension of the bench: a plant's, the controller's and the link's (defined
-/// here alone; `hil_common::link` and `controller` re-export it).
-pub const MAX_STATES: usize = 8;
+/// Largest state dimension of the bench (defined in `hil-core`).
+pub use hil_core::MAX_STATES;
 
 /// A continuous-time plant ẋ = f(t, x, u).
 pub trait Plant: Send {

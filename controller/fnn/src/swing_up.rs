@@ -3,8 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::adapt::{ControllerStats, LoopController, Observation, StepError};
+use crate::law::{ControllerStats, LoopController, Observation, StepError};
 use crate::sense::{Estimator, EstimatorConfig};
+pub use crate::stage::{Stage, StageReport, SwingUpFailure};
 use crate::MAX_STATES;
 
 /// Swing-up settings, with the gravity term and voltage gain as identified (not the plant's).
@@ -61,63 +62,6 @@ pub fn wrap_angle(theta: f64) -> f64 {
     } else {
         w
     }
-}
-
-/// Where a two-stage run is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Stage {
-    SwingUp,
-    Balance,
-    /// Stage 1 ran out of time: the run ends.
-    Failed,
-}
-
-/// Why stage 1 failed.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, thiserror::Error)]
-#[error(
-    "swing-up did not reach |θ| < {handover_deg:.1}° within {time_limit_s} s: closest |θ| {closest_deg:.1}°, \
-peak energy {peak_energy:.1} of the {target_energy:.1} needed (hanging is {hanging_energy:.1}); authority k̂_v·V_max = \
-{authority_rad_s2:.1} rad/s² against friction losses — more volts or a larger gain are needed"
-)]
-pub struct SwingUpFailure {
-    pub handover_deg: f64,
-    pub time_limit_s: f64,
-    pub closest_deg: f64,
-    pub peak_energy: f64,
-    /// E* the pump aimed for (0 unless `arrive_deg` is set).
-    #[serde(default)]
-    pub target_energy: f64,
-    pub hanging_energy: f64,
-    pub authority_rad_s2: f64,
-}
-
-/// The stage timeline of a two-stage run.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct StageReport {
-    pub stage: Stage,
-    /// Instant stage 2 took over (run time, s).
-    #[serde(with = "hil_common::float")]
-    pub handover_s: Option<f64>,
-    /// [θ̇, θ] (wrapped) as stage 2 saw them at the hand-over.
-    #[serde(with = "hil_common::float")]
-    pub handover_state: Option<[f64; 2]>,
-    #[serde(with = "hil_common::float")]
-    pub handover_rad: f64,
-    /// Half-swings of stage 1 (sign changes of θ̇).
-    pub swings: u32,
-    #[serde(with = "hil_common::float")]
-    pub peak_energy: f64,
-    /// Largest |u| stage 2 asked for before the limit, and the limit's authority k̂_v·u_limit.
-    #[serde(with = "hil_common::float")]
-    pub stage2_peak_demand: f64,
-    pub stage2_saturated_samples: u64,
-    #[serde(with = "hil_common::float")]
-    pub authority_rad_s2: f64,
-    /// First instant after the hand-over with |θ| > 90° (stage 2 lost the pendulum).
-    #[serde(with = "hil_common::float")]
-    pub fell_at_s: Option<f64>,
-    pub failure: Option<SwingUpFailure>,
 }
 
 /// The rig's controller: estimator on the encoder angle, swing-up, then the FNN controller.
@@ -331,10 +275,6 @@ impl LoopController for Staged {
     fn stages(&self) -> Option<StageReport> {
         self.swing.map(|_| self.report)
     }
-
-    fn aborted(&self) -> Option<SwingUpFailure> {
-        self.report.failure
-    }
 }
 
 #[cfg(test)]
@@ -343,7 +283,7 @@ mod tests {
 
     #[test]
     fn a_non_finite_reading_is_refused_and_counted_in_either_stage() {
-        use crate::adapt::ControllerConfig;
+        use crate::config::ControllerConfig;
         use crate::identify::Kinematic;
         use crate::place::DesiredPoles;
         let w = vec![vec![-0.5, 1.0], vec![149.3, 0.0], vec![8.0, 0.0]];
@@ -378,7 +318,7 @@ mod tests {
                 gain: 8.0,
             }),
         };
-        let mut c = crate::adapt::build(&config).unwrap();
+        let mut c = crate::config::build(&config).unwrap();
         let zeros = [0.0; 2];
         let step = |c: &mut Box<dyn LoopController>, t: f64, theta: f64| {
             c.step(&Observation {
@@ -395,7 +335,7 @@ mod tests {
         assert!(step(&mut c, 0.001, f64::NAN).is_err());
         assert_eq!(c.stats().rejected_samples, 1);
         // Near upright: stage 2; the same holds there.
-        let mut c = crate::adapt::build(&config).unwrap();
+        let mut c = crate::config::build(&config).unwrap();
         assert!(step(&mut c, 0.0, 0.01).is_ok());
         assert_eq!(c.stages().unwrap().stage, Stage::Balance);
         assert!(step(&mut c, 0.001, f64::INFINITY).is_err());

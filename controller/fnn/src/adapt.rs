@@ -2,12 +2,12 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::fuzzy::{FuzzyGrid, GridError};
+use crate::config::{BuildError, ControllerConfig};
+use crate::fuzzy::FuzzyGrid;
 use crate::identify::Kinematic;
-use crate::model::{Fnn, LocalModel, ModelError};
-use crate::place::{DesiredPoles, PlaceError, Placer};
-use crate::sense::EstimatorConfig;
-use crate::swing_up::{StageReport, Staged, SwingUpConfig, SwingUpFailure};
+use crate::law::{ControllerStats, LoopController, Observation, StepError};
+use crate::model::{Fnn, LocalModel};
+use crate::place::Placer;
 use crate::train::{self, TrainConfig};
 
 /// Which input the training pairs with the measured ẋ as eq. (8)'s u.
@@ -29,132 +29,6 @@ pub enum ControlLaw {
     Regulation,
     /// u = u_s − K (x − x_r), u_s = B_f⁺ (ẋ_r − A_f x_r).
     Tracking,
-}
-
-/// Everything the controller needs, independent of the state dimension.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct ControllerConfig {
-    /// Nominal operating points per state (premise variables are the states).
-    pub operating_points: Vec<Vec<f64>>,
-    /// W_i(0) per rule, row by row as in Table 3-1.
-    pub initial_w: Vec<Vec<Vec<f64>>>,
-    pub kinematic: Vec<Kinematic>,
-    pub poles: DesiredPoles,
-    pub train: TrainConfig,
-    /// Retrain only when ‖ε‖ exceeds this.
-    pub threshold: f64,
-    /// Dead zone on the regressor: retrain only when ‖R‖ = ‖[x; u]‖ exceeds this. Eq. (19)'s
-    /// rate mn/(RᵀR) makes one update ε/‖R‖ large, so with noisy measurements a tiny R near
-    /// the equilibrium turns noise into big jumps of W. 0 (default) is the thesis's rule.
-    #[serde(default)]
-    pub min_regressor_norm: f64,
-    /// Retraining period in samples (the thesis's pulse generator).
-    pub train_every: u32,
-    /// False freezes the model at W(0) (no training, one placement).
-    pub adapt: bool,
-    pub train_input: TrainInput,
-    pub law: ControlLaw,
-    /// Symmetric command limit |u| ≤ u_limit.
-    pub u_limit: Option<f64>,
-    /// Estimate the unmeasured states from one measured angle (the rig's encoder).
-    #[serde(default)]
-    pub estimator: Option<EstimatorConfig>,
-    /// Stage 1: swing up from hanging before this controller takes over.
-    #[serde(default)]
-    pub swing_up: Option<SwingUpConfig>,
-}
-
-/// Why a controller cannot be built.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum BuildError {
-    #[error(transparent)]
-    Grid(#[from] GridError),
-    #[error(transparent)]
-    Model(#[from] ModelError),
-    #[error(transparent)]
-    Place(#[from] PlaceError),
-    #[error(
-        "rule {rule}: W(0) must have {rows} rows of {cols} values (n rows of Aᵀ then one of Bᵀ)"
-    )]
-    WeightShape {
-        rule: usize,
-        rows: usize,
-        cols: usize,
-    },
-    #[error("{states} states: the controller supports 1 to {max}")]
-    StateCount { states: usize, max: usize },
-    #[error("kinematic row {row} -> state {state} is outside the {states} states")]
-    Kinematic {
-        row: usize,
-        state: usize,
-        states: usize,
-    },
-    #[error("train_every must be at least 1")]
-    TrainPeriod,
-}
-
-/// Why a step produced no command; the caller holds the last good one.
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-pub enum StepError {
-    #[error("non-finite {field} in the sample")]
-    NonFiniteInput { field: &'static str },
-    #[error("sample has {given} states, controller expects {expected}")]
-    Dimension { given: usize, expected: usize },
-    #[error("the control law produced a non-finite command")]
-    NonFiniteCommand,
-}
-
-/// One sample as the controller sees it.
-#[derive(Debug, Clone, Copy)]
-pub struct Observation<'a> {
-    /// Run time of the sample, s.
-    pub t: f64,
-    pub x: &'a [f64],
-    pub xdot: &'a [f64],
-    /// The input the plant applied over the last period.
-    pub u_applied: f64,
-    /// Reference state and its derivative (zeros for regulation).
-    pub x_ref: &'a [f64],
-    pub xdot_ref: &'a [f64],
-}
-
-/// Counters a run reports.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-pub struct ControllerStats {
-    pub samples: u64,
-    pub trainings: u64,
-    pub placements: u64,
-    pub placement_failures: u64,
-    pub rejected_samples: u64,
-    pub rejected_commands: u64,
-}
-
-/// The controller behind a state-dimension-free interface, for runtime dispatch.
-pub trait LoopController: Send {
-    /// One sample in, one command out. Allocation-free.
-    fn step(&mut self, obs: &Observation<'_>) -> Result<f64, StepError>;
-    fn states(&self) -> usize;
-    fn rules(&self) -> usize;
-    fn mu(&self) -> &[f64];
-    fn gain(&self) -> &[f64];
-    /// ‖ε‖ = ‖ẋ_f − ẋ‖ at the last sample.
-    fn model_error(&self) -> f64;
-    fn stats(&self) -> ControllerStats;
-    fn last_command(&self) -> f64;
-    /// W_i of every rule, row by row (Table 3-1 layout).
-    fn weights(&self) -> Vec<Vec<Vec<f64>>>;
-    /// The state the control law last used, where it differs from the sample (estimated).
-    fn estimate(&self) -> &[f64] {
-        &[]
-    }
-    /// The stage timeline of a two-stage (swing-up) run.
-    fn stages(&self) -> Option<StageReport> {
-        None
-    }
-    /// Set once the controller has ended the run (stage 1 out of time).
-    fn aborted(&self) -> Option<SwingUpFailure> {
-        None
-    }
 }
 
 /// The adaptive FNN controller for N states and one input.
@@ -365,72 +239,11 @@ impl<const N: usize> LoopController for AdaptiveController<N> {
     }
 }
 
-/// Calls `$body` with `N` bound to the runtime state count `$n` (1 to [`crate::MAX_STATES`]).
-#[macro_export]
-macro_rules! with_states {
-    ($n:expr, $N:ident => $body:expr, else $fallback:expr) => {
-        match $n {
-            1 => {
-                const $N: usize = 1;
-                $body
-            }
-            2 => {
-                const $N: usize = 2;
-                $body
-            }
-            3 => {
-                const $N: usize = 3;
-                $body
-            }
-            4 => {
-                const $N: usize = 4;
-                $body
-            }
-            5 => {
-                const $N: usize = 5;
-                $body
-            }
-            6 => {
-                const $N: usize = 6;
-                $body
-            }
-            7 => {
-                const $N: usize = 7;
-                $body
-            }
-            8 => {
-                const $N: usize = 8;
-                $body
-            }
-            _ => $fallback,
-        }
-    };
-}
-
-/// Builds the controller for the state count the configuration implies.
-pub fn build(config: &ControllerConfig) -> Result<Box<dyn LoopController>, BuildError> {
-    if config.estimator.is_some() || config.swing_up.is_some() {
-        let inner = ControllerConfig {
-            estimator: None,
-            swing_up: None,
-            u_limit: None,
-            ..config.clone()
-        };
-        return Ok(Box::new(Staged::new(
-            build(&inner)?,
-            config.estimator,
-            config.swing_up,
-            config.u_limit,
-        )));
-    }
-    let states = config.operating_points.len();
-    with_states!(states, N => Ok(Box::new(AdaptiveController::<N>::new(config)?)),
-        else Err(BuildError::StateCount { states, max: crate::MAX_STATES }))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::build;
+    use crate::place::DesiredPoles;
 
     fn pendulum_config() -> ControllerConfig {
         let w = vec![vec![0.0, 1.0], vec![149.3, 0.0], vec![2214.3, 0.0]];

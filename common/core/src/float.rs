@@ -1,7 +1,7 @@
 //! Non-finite numbers in the bench's JSON files, written so that the bench reads them back.
 //!
 //! JSON has no NaN or infinity, and serde_json writes both as `null`, which then fails to parse
-//! as a number. Fields marked `#[serde(with = "hil_common::float")]` write a finite value as a
+//! as a number. Fields marked `#[serde(with = "hil_core::float")]` write a finite value as a
 //! number and a non-finite one as the string `"NaN"`, `"Infinity"` or `"-Infinity"` (the
 //! spelling of the protobuf JSON mapping and Json.NET). Reading accepts a number or one of those
 //! strings. The same attribute works on `f64`, `Option<f64>`, `Vec<f64>`, `[f64; N]` and
@@ -10,7 +10,7 @@
 //! ```
 //! #[derive(serde::Serialize, serde::Deserialize)]
 //! struct Figure {
-//!     #[serde(with = "hil_common::float")]
+//!     #[serde(with = "hil_core::float")]
 //!     value: f64,
 //! }
 //! let text = serde_json::to_string(&Figure { value: f64::INFINITY }).unwrap();
@@ -66,7 +66,9 @@ impl From<Wire> for f64 {
 
 /// A value made of `f64`s that the bench's JSON keeps exactly, non-finite ones included.
 pub trait Lossless: Sized {
+    /// Writes the value, a non-finite number as its name.
     fn write<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error>;
+    /// Reads a number or the name of a non-finite one.
     fn read<'de, D: Deserializer<'de>>(d: D) -> Result<Self, D::Error>;
 }
 
@@ -139,12 +141,12 @@ impl<T: Lossless> Serialize for Lossy<'_, T> {
     }
 }
 
-/// `#[serde(with = "hil_common::float")]`: the writing half.
+/// `#[serde(with = "hil_core::float")]`: the writing half.
 pub fn serialize<T: Lossless, S: Serializer>(value: &T, s: S) -> Result<S::Ok, S::Error> {
     value.write(s)
 }
 
-/// `#[serde(with = "hil_common::float")]`: the reading half.
+/// `#[serde(with = "hil_core::float")]`: the reading half.
 pub fn deserialize<'de, T: Lossless, D: Deserializer<'de>>(d: D) -> Result<T, D::Error> {
     T::read(d)
 }

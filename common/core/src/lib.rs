@@ -1,0 +1,19 @@
+//! What every layer of the bench shares, with no dependencies of its own:
+//!
+//! - the capacities ([`MAX_STATES`], [`MAX_INPUTS`]), defined here alone;
+//! - [`float`] (feature `serde`, on by default): the JSON spelling of NaN and ±∞ the bench's
+//!   files use.
+//!
+//! ```
+//! assert!(hil_core::MAX_STATES >= 4 && hil_core::MAX_INPUTS >= 1);
+//! ```
+#![warn(missing_docs)]
+
+#[cfg(feature = "serde")]
+pub mod float;
+
+/// Largest state dimension of the bench: a plant's, the controller's and the link's.
+pub const MAX_STATES: usize = 8;
+
+/// Largest input count a command carries.
+pub const MAX_INPUTS: usize = 4;

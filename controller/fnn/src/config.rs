@@ -1,0 +1,137 @@
+//! What a controller is built from ([`ControllerConfig`], as `controller-config.json` holds it)
+//! and the factory [`build`], which picks the implementation and the state dimension.
+
+use crate::adapt::{AdaptiveController, ControlLaw, TrainInput};
+use crate::fuzzy::GridError;
+use crate::identify::Kinematic;
+use crate::law::LoopController;
+use crate::model::ModelError;
+use crate::place::{DesiredPoles, PlaceError};
+use crate::sense::EstimatorConfig;
+use crate::swing_up::{Staged, SwingUpConfig};
+use crate::train::TrainConfig;
+
+/// Everything the controller needs, independent of the state dimension.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ControllerConfig {
+    /// Nominal operating points per state (premise variables are the states).
+    pub operating_points: Vec<Vec<f64>>,
+    /// W_i(0) per rule, row by row as in Table 3-1.
+    pub initial_w: Vec<Vec<Vec<f64>>>,
+    pub kinematic: Vec<Kinematic>,
+    pub poles: DesiredPoles,
+    pub train: TrainConfig,
+    /// Retrain only when ‖ε‖ exceeds this.
+    pub threshold: f64,
+    /// Dead zone on the regressor: retrain only when ‖R‖ = ‖[x; u]‖ exceeds this. Eq. (19)'s
+    /// rate mn/(RᵀR) makes one update ε/‖R‖ large, so with noisy measurements a tiny R near
+    /// the equilibrium turns noise into big jumps of W. 0 (default) is the thesis's rule.
+    #[serde(default)]
+    pub min_regressor_norm: f64,
+    /// Retraining period in samples (the thesis's pulse generator).
+    pub train_every: u32,
+    /// False freezes the model at W(0) (no training, one placement).
+    pub adapt: bool,
+    pub train_input: TrainInput,
+    pub law: ControlLaw,
+    /// Symmetric command limit |u| ≤ u_limit.
+    pub u_limit: Option<f64>,
+    /// Estimate the unmeasured states from one measured angle (the rig's encoder).
+    #[serde(default)]
+    pub estimator: Option<EstimatorConfig>,
+    /// Stage 1: swing up from hanging before this controller takes over.
+    #[serde(default)]
+    pub swing_up: Option<SwingUpConfig>,
+}
+
+/// Why a controller cannot be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BuildError {
+    #[error(transparent)]
+    Grid(#[from] GridError),
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error(transparent)]
+    Place(#[from] PlaceError),
+    #[error(
+        "rule {rule}: W(0) must have {rows} rows of {cols} values (n rows of Aᵀ then one of Bᵀ)"
+    )]
+    WeightShape {
+        rule: usize,
+        rows: usize,
+        cols: usize,
+    },
+    #[error("{states} states: the controller supports 1 to {max}")]
+    StateCount { states: usize, max: usize },
+    #[error("kinematic row {row} -> state {state} is outside the {states} states")]
+    Kinematic {
+        row: usize,
+        state: usize,
+        states: usize,
+    },
+    #[error("train_every must be at least 1")]
+    TrainPeriod,
+}
+
+/// Calls `$body` with `N` bound to the runtime state count `$n` (1 to [`crate::MAX_STATES`]).
+#[macro_export]
+macro_rules! with_states {
+    ($n:expr, $N:ident => $body:expr, else $fallback:expr) => {
+        match $n {
+            1 => {
+                const $N: usize = 1;
+                $body
+            }
+            2 => {
+                const $N: usize = 2;
+                $body
+            }
+            3 => {
+                const $N: usize = 3;
+                $body
+            }
+            4 => {
+                const $N: usize = 4;
+                $body
+            }
+            5 => {
+                const $N: usize = 5;
+                $body
+            }
+            6 => {
+                const $N: usize = 6;
+                $body
+            }
+            7 => {
+                const $N: usize = 7;
+                $body
+            }
+            8 => {
+                const $N: usize = 8;
+                $body
+            }
+            _ => $fallback,
+        }
+    };
+}
+
+/// Builds the controller for the state count the configuration implies.
+pub fn build(config: &ControllerConfig) -> Result<Box<dyn LoopController>, BuildError> {
+    if config.estimator.is_some() || config.swing_up.is_some() {
+        let inner = ControllerConfig {
+            estimator: None,
+            swing_up: None,
+            u_limit: None,
+            ..config.clone()
+        };
+        return Ok(Box::new(Staged::new(
+            build(&inner)?,
+            config.estimator,
+            config.swing_up,
+            config.u_limit,
+        )));
+    }
+    let states = config.operating_points.len();
+    with_states!(states, N => Ok(Box::new(AdaptiveController::<N>::new(config)?)),
+        else Err(BuildError::StateCount { states, max: crate::MAX_STATES }))
+}

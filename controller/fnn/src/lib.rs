@@ -1,0 +1,55 @@
+//! On-line adaptive TS-type fuzzy neural network (FNN) controller: the algorithms, with no IPC
+//! and no CLI (the `controller` crate is the process around them).
+//!
+//! Module names follow the thesis:
+//!
+//! | module | what | thesis |
+//! |---|---|---|
+//! | [`fuzzy`] | membership grid μ_i(x) | eq. 1-3 |
+//! | [`model`] | rule models and inference A_f, B_f | eq. 2, 11, 12 |
+//! | [`identify`] | least-squares W(0) | eq. 5-7 |
+//! | [`train`] | dynamic optimal training | eq. 13-20 |
+//! | [`place`] | pole placement K | section 2.3 |
+//! | [`adapt`] | the adaptive rule: train, place, command | section 2.3 |
+//! | [`margin`] | analytic delay margin | future work of chapter 4 |
+//! | [`sense`] | the rig's state estimator from its encoder | SPEC 3 |
+//! | [`swing_up`] | stage 1 of the rig experiment | section 3.2 |
+//! | [`law`] | the interface the loop drives ([`LoopController`]) | — |
+//! | [`stage`] | a staged run's timeline | — |
+//! | [`config`] | [`ControllerConfig`] and the factory [`config::build`] | — |
+//!
+//! The per-sample path ([`LoopController::step`]) allocates nothing.
+//!
+//! ```
+//! use fnn::FuzzyGrid;
+//! // Two operating points per state of a 2-state plant: 4 rules.
+//! let grid = FuzzyGrid::new(vec![vec![-1.0, 1.0], vec![-1.0, 1.0]]).unwrap();
+//! assert_eq!(grid.rules(), 4);
+//! ```
+
+pub mod adapt;
+pub mod config;
+pub mod fuzzy;
+pub mod identify;
+pub mod law;
+pub mod margin;
+pub mod model;
+pub mod place;
+pub mod sense;
+pub mod stage;
+pub mod swing_up;
+pub mod train;
+
+pub use adapt::{AdaptiveController, ControlLaw, TrainInput};
+pub use config::{build, BuildError, ControllerConfig};
+pub use fuzzy::FuzzyGrid;
+pub use identify::{IdentifyError, Kinematic, Measurement};
+pub use law::{ControllerStats, LoopController, Observation, StepError};
+pub use margin::{delay_margin, DelayMargin};
+pub use model::{Fnn, LocalModel};
+pub use place::{DesiredPoles, PlaceError, Placer};
+pub use train::{StepWeighting, TrainConfig};
+
+/// Largest state dimension the runtime dispatch in [`config::build`] supports (the bench's one
+/// bound, from `hil-core`).
+pub use hil_core::MAX_STATES;

@@ -1,0 +1,68 @@
+//! What one controller process is told: the algorithm's [`ControllerConfig`] and, beside it, the
+//! process's own settings. `hil run` writes both to `controller-config.json` and starts
+//! `controller --config controller-config.json`; a file written by hand may leave `process`
+//! out, and the command-line flags then give it (a flag also overrides the file).
+//!
+//! ```
+//! use controller::run_config::ProcessConfig;
+//! let process: ProcessConfig = serde_json::from_str(r#"{"run_id": "r1", "wake": "event"}"#).unwrap();
+//! assert_eq!((process.wake.name(), process.startup_timeout_s), ("event", 10.0));
+//! ```
+
+use std::path::PathBuf;
+
+use fnn::ControllerConfig;
+use serde::{Deserialize, Serialize};
+
+use crate::node::Wake;
+
+/// One controller run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunConfig {
+    /// The controller's algorithm configuration (its fields sit at the top level of the file).
+    #[serde(flatten)]
+    pub controller: ControllerConfig,
+    /// The process's settings; absent from a file written by hand.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub process: Option<ProcessConfig>,
+}
+
+/// The process's settings, the ones the `controller` flags also give.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProcessConfig {
+    /// Run id shared with the plant process.
+    pub run_id: String,
+    /// How the controller waits for the next sample.
+    #[serde(default)]
+    pub wake: Wake,
+    /// Write the exit report here (JSON).
+    #[serde(default)]
+    pub report: Option<PathBuf>,
+    /// SCHED_FIFO priority (1-99).
+    #[serde(default)]
+    pub rt_priority: Option<u8>,
+    /// Seconds to wait for the plant to appear.
+    #[serde(default = "default_startup_timeout", with = "hil_common::float")]
+    pub startup_timeout_s: f64,
+}
+
+/// Default of [`ProcessConfig::startup_timeout_s`] and of `--startup-timeout`, s.
+pub const DEFAULT_STARTUP_TIMEOUT_S: f64 = 10.0;
+
+fn default_startup_timeout() -> f64 {
+    DEFAULT_STARTUP_TIMEOUT_S
+}
+
+impl ProcessConfig {
+    /// Settings for `run_id` with every other field at its default.
+    pub fn new(run_id: impl Into<String>) -> Self {
+        Self {
+            run_id: run_id.into(),
+            wake: Wake::default(),
+            report: None,
+            rt_priority: None,
+            startup_timeout_s: DEFAULT_STARTUP_TIMEOUT_S,
+        }
+    }
+}
