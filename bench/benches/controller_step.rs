@@ -16,7 +16,7 @@ use std::time::Instant;
 use fnn::LoopController;
 use fnn::{AdaptiveController, Observation};
 use hil::simulate::{record, LoopOptions};
-use hil::Bench;
+use hil::ResolvedScenario;
 use nalgebra::SVector;
 
 fn percentile(sorted: &[u64], p: f64) -> u64 {
@@ -38,16 +38,16 @@ fn report(label: &str, mut ns: Vec<u64>) -> u64 {
 }
 
 fn main() {
-    let bench = Bench::load("pendulum").expect("pendulum scenario");
+    let resolved = ResolvedScenario::load("pendulum").expect("pendulum scenario");
     let options = LoopOptions {
         duration_s: 10.0,
-        ..LoopOptions::from_bench(&bench, 0.0)
+        ..LoopOptions::from_bench(&resolved, 0.0)
     };
-    let (traj, _, _) = record(&bench, &options);
+    let (traj, _, _) = record(&resolved, &options);
     let t: Vec<f64> = traj.column("theta").unwrap().collect();
     let v: Vec<f64> = traj.column("theta_dot").unwrap().collect();
     let u: Vec<f64> = traj.column("u_applied").unwrap().collect();
-    let plant = bench.plant.as_ref();
+    let plant = resolved.plant.as_ref();
     let samples: Vec<([f64; 2], [f64; 2], f64)> = (0..t.len())
         .map(|k| {
             let mut xdot = [0.0; 2];
@@ -58,7 +58,7 @@ fn main() {
     let rounds = 5;
 
     let mut inference = Vec::with_capacity(samples.len() * rounds);
-    let mut typed = AdaptiveController::<2>::new(&bench.config).unwrap();
+    let mut typed = AdaptiveController::<2>::new(&resolved.config).unwrap();
     for _ in 0..rounds {
         for (x, _, _) in &samples {
             let x = SVector::<f64, 2>::from_column_slice(x);
@@ -71,7 +71,7 @@ fn main() {
 
     let mut steps = Vec::with_capacity(samples.len() * rounds);
     for _ in 0..rounds {
-        let mut controller = bench.controller();
+        let mut controller = resolved.controller();
         for (x, xdot, u) in &samples {
             steps.push(timed_step(controller.as_mut(), 0.0, x, xdot, *u));
         }
@@ -116,16 +116,16 @@ fn timed_step(
 
 /// Step times of the rig's two-stage controller over its recorded run.
 fn rig_steps() -> Vec<u64> {
-    let bench = Bench::load("rig").expect("rig scenario");
-    let options = LoopOptions::from_bench(&bench, 0.0);
-    let (traj, _, _) = record(&bench, &options);
+    let resolved = ResolvedScenario::load("rig").expect("rig scenario");
+    let options = LoopOptions::from_bench(&resolved, 0.0);
+    let (traj, _, _) = record(&resolved, &options);
     let theta: Vec<f64> = traj.column("theta").unwrap().collect();
     let applied: Vec<f64> = traj.column("u_applied").unwrap().collect();
     let dt = options.period_s;
     let mut steps = Vec::with_capacity(theta.len() * 3);
     for _ in 0..3 {
-        let mut sensor = plant_sim::Sensor::new(bench.scenario.sensor.as_ref().unwrap());
-        let mut controller = bench.controller();
+        let mut sensor = plant_sim::Sensor::new(resolved.scenario.sensor.as_ref().unwrap());
+        let mut controller = resolved.controller();
         for (k, (th, u)) in theta.iter().zip(&applied).enumerate() {
             let x = [f64::NAN, sensor.read(*th)];
             steps.push(timed_step(

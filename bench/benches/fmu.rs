@@ -15,7 +15,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-use plant_sim::fmu::{FmuPlant, Mapping};
+use plant_sim::fmu_import::{FmuPlant, Mapping};
 use plant_sim::{Native, Pendulum, Plant, Stepper};
 
 fn median(mut v: Vec<f64>) -> f64 {

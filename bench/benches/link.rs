@@ -203,7 +203,7 @@ fn bench_link(wake: &str) -> Figures {
     let config = dir.join("controller-config.json");
     std::fs::write(
         &config,
-        serde_json::to_string(&hil::Bench::load("pendulum").unwrap().config).unwrap(),
+        serde_json::to_string(&hil::ResolvedScenario::load("pendulum").unwrap().config).unwrap(),
     )
     .unwrap();
     let exe = std::env::current_exe().unwrap();

@@ -11,7 +11,7 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use hil::simulate::{run_loop, LoopOptions};
-use hil::Bench;
+use hil::ResolvedScenario;
 use plant_sim::Rk4;
 
 fn median(mut d: Vec<Duration>) -> Duration {
@@ -20,10 +20,10 @@ fn median(mut d: Vec<Duration>) -> Duration {
 }
 
 fn main() {
-    let bench = Bench::load("pendulum").expect("pendulum scenario");
+    let resolved = ResolvedScenario::load("pendulum").expect("pendulum scenario");
     let options = LoopOptions {
         duration_s: 10.0,
-        ..LoopOptions::from_bench(&bench, 0.0)
+        ..LoopOptions::from_bench(&resolved, 0.0)
     };
     let plant_only = median(
         (0..20)
@@ -32,7 +32,13 @@ fn main() {
                 let mut x = [options.initial_state[0], options.initial_state[1]];
                 let start = Instant::now();
                 for k in 0..10_000 {
-                    rk.advance(bench.plant.as_ref(), k as f64 * 1e-3, &mut x, &[0.0], 1e-3);
+                    rk.advance(
+                        resolved.plant.as_ref(),
+                        k as f64 * 1e-3,
+                        &mut x,
+                        &[0.0],
+                        1e-3,
+                    );
                     black_box(&x);
                 }
                 start.elapsed()
@@ -42,10 +48,10 @@ fn main() {
     let full = median(
         (0..20)
             .map(|_| {
-                let mut controller = bench.controller();
+                let mut controller = resolved.controller();
                 let start = Instant::now();
                 black_box(run_loop(
-                    bench.plant.as_ref(),
+                    resolved.plant.as_ref(),
                     controller.as_mut(),
                     &options,
                     |_| true,
@@ -71,9 +77,9 @@ fn main() {
         full.as_secs_f64() / plant_only.as_secs_f64()
     );
     for scenario in ["pendulum", "msd"] {
-        let bench = Bench::load(scenario).expect("scenario");
+        let resolved = ResolvedScenario::load(scenario).expect("scenario");
         let start = Instant::now();
-        let budget = hil::margin::budget(&bench).expect("budget");
+        let budget = hil::budget::establish(&resolved).expect("budget");
         println!(
             "  hil margin {scenario:<9} wall {:>7.3} s  ({} small-signal runs of {} s; simulated max {:.6} s)",
             start.elapsed().as_secs_f64(),

@@ -26,7 +26,7 @@ pub fn library_path() -> PathBuf {
 
 /// `<target>/fmu`, beside the profile folders.
 pub fn default_dir() -> PathBuf {
-    plant_sim::fmu::default_fmu_dir()
+    plant_sim::fmu_import::default_fmu_dir()
 }
 
 /// FMI version of a packed FMU.

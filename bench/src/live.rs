@@ -18,11 +18,11 @@ use hil_common::{exit, link, signals};
 use plant_sim::config::{RunConfig, SwapConfig};
 use plant_sim::node::{PlantExit, PlantReport};
 
-use crate::margin::{self, Budget};
+use crate::budget::{self, Budget};
 use crate::plot::{self, Panel};
 use crate::recorded::{self, Recorded, RecordedError};
 use crate::simulate::Trajectory;
-use crate::Bench;
+use crate::ResolvedScenario;
 
 pub use crate::report::{
     check_consistency, derive, judge, outcome, print, two_stage_outcome, BudgetReport, Derived,
@@ -65,7 +65,7 @@ pub enum RunError {
         source: std::io::Error,
     },
     #[error(transparent)]
-    Budget(#[from] margin::BudgetError),
+    Budget(#[from] budget::BudgetError),
     #[error(transparent)]
     Claim(#[from] files::ClaimError),
     #[error(transparent)]
@@ -87,7 +87,7 @@ impl RunError {
             RunError::BadInput(_)
             | RunError::PlantRejectedInput
             | RunError::ControllerRejectedInput => exit::BAD_INPUT,
-            RunError::Budget(margin::BudgetError::Interrupted) => exit::INTERRUPTED,
+            RunError::Budget(budget::BudgetError::Interrupted) => exit::INTERRUPTED,
             RunError::Budget(_) => exit::CHECK_FAILED,
             RunError::Claim(e) if e.is_io() => exit::IO,
             RunError::Claim(_) => exit::BAD_INPUT,
@@ -119,19 +119,19 @@ pub fn sibling(name: &str) -> Result<PathBuf, RunError> {
 }
 
 /// The budget at the run's period; for a two-stage scenario with the whole experiment's scan.
-pub fn budget_for(bench: &Bench, period_s: Option<f64>) -> Result<Budget, RunError> {
+pub fn budget_for(resolved: &ResolvedScenario, period_s: Option<f64>) -> Result<Budget, RunError> {
     let rebuilt = match period_s {
-        Some(p) if (p - bench.scenario.run.period_s).abs() > 1e-15 => {
-            let mut scenario = bench.scenario.clone();
+        Some(p) if (p - resolved.scenario.run.period_s).abs() > 1e-15 => {
+            let mut scenario = resolved.scenario.clone();
             scenario.run.period_s = p;
-            Some(Bench {
+            Some(ResolvedScenario {
                 scenario,
-                ..bench.fork()
+                ..resolved.fork()
             })
         }
         _ => None,
     };
-    Ok(margin::budget(rebuilt.as_ref().unwrap_or(bench))?)
+    Ok(budget::establish(rebuilt.as_ref().unwrap_or(resolved))?)
 }
 
 /// A run's id and the folder it owns for its whole life.
@@ -150,8 +150,8 @@ pub fn claim(options: &RunOptions) -> Result<Claimed, RunError> {
 }
 
 /// Checks the run's timing against the scenario and the documented ranges (exit 2).
-pub fn validate(bench: &Bench, options: &RunOptions) -> Result<(), RunError> {
-    let s = &bench.scenario;
+pub fn validate(resolved: &ResolvedScenario, options: &RunOptions) -> Result<(), RunError> {
+    let s = &resolved.scenario;
     let duration = options.duration_s.unwrap_or(s.run.duration_s);
     let timing = hil_common::bounds::Timing {
         period_s: options.period_s.unwrap_or(s.run.period_s),
@@ -239,7 +239,7 @@ struct Children {
 fn children(
     options: &RunOptions,
     run: &Claimed,
-    bench: &Bench,
+    resolved: &ResolvedScenario,
     scenario_arg: &str,
 ) -> Result<Children, RunError> {
     let out = run.dir.path();
@@ -248,7 +248,7 @@ fn children(
         false => Stdio::inherit(),
     };
     let controller_path = out.join("controller-config.json");
-    write_config(&controller_path, &controller_config(options, run, bench))?;
+    write_config(&controller_path, &controller_config(options, run, resolved))?;
     let mut controller = Command::new(sibling("controller")?);
     controller.arg("--config").arg(&controller_path);
     let plant_path = out.join("plant-config.json");
@@ -270,9 +270,13 @@ fn write_config(path: &Path, config: &impl serde::Serialize) -> Result<(), RunEr
 }
 
 /// The controller's run configuration (`controller-config.json`) for these options.
-fn controller_config(options: &RunOptions, run: &Claimed, bench: &Bench) -> ControllerRunConfig {
+fn controller_config(
+    options: &RunOptions,
+    run: &Claimed,
+    resolved: &ResolvedScenario,
+) -> ControllerRunConfig {
     ControllerRunConfig {
-        controller: bench.config.clone(),
+        controller: resolved.config.clone(),
         process: Some(ProcessConfig {
             wake: options.wake,
             report: Some(run.dir.path().join("controller.json")),
@@ -306,14 +310,14 @@ fn plant_config(options: &RunOptions, run: &Claimed, scenario_arg: &str) -> RunC
 }
 
 /// For a built-in, writes a copy of the scenario; returns the scenario argument for the plant.
-fn write_inputs(bench: &Bench, run: &Claimed) -> Result<String, RunError> {
+fn write_inputs(resolved: &ResolvedScenario, run: &Claimed) -> Result<String, RunError> {
     let out = run.dir.path();
-    if Path::new(&bench.scenario.source).is_file() {
-        return Ok(bench.scenario.source.clone());
+    if Path::new(&resolved.scenario.source).is_file() {
+        return Ok(resolved.scenario.source.clone());
     }
     let builtin = hil_common::scenario::BUILTINS
         .iter()
-        .find(|(n, _)| *n == bench.scenario.name);
+        .find(|(n, _)| *n == resolved.scenario.name);
     match builtin {
         Some((_, text)) => {
             let path = out.join("scenario.toml");
@@ -321,7 +325,7 @@ fn write_inputs(bench: &Bench, run: &Claimed) -> Result<String, RunError> {
             files::write_atomic(&path, tagged.as_bytes()).map_err(io("write scenario copy"))?;
             Ok(path.display().to_string())
         }
-        None => Ok(bench.scenario.name.clone()),
+        None => Ok(resolved.scenario.name.clone()),
     }
 }
 
@@ -390,7 +394,7 @@ fn ended(status: &ExitStatus) -> String {
 
 /// The plant's report: its plant.json, or, when it died without one, what its rows give.
 fn plant_side(
-    bench: &Bench,
+    resolved: &ResolvedScenario,
     options: &RunOptions,
     run: &Claimed,
     status: &ExitStatus,
@@ -403,7 +407,7 @@ fn plant_side(
             let report: PlantReport = serde_json::from_str(&text)
                 .map_err(|e| RunError::BadInput(format!("{}: {e}", plant_json.display())))?;
             of_this_run(&plant_json, &report.run_id, run)?;
-            let (recorded, rows) = recorded::read_run(&csv, &run.run_id, &keep(bench))?;
+            let (recorded, rows) = recorded::read_run(&csv, &run.run_id, &keep(resolved))?;
             recorded::cross_check(&report, &rows)?;
             Ok((report, recorded))
         }
@@ -412,10 +416,10 @@ fn plant_side(
         }
         Err(_) if status.code() == Some(i32::from(exit::IO)) => Err(RunError::PlantIo),
         Err(_) => {
-            let (recorded, rows) = match recorded::read_run(&csv, &run.run_id, &keep(bench)) {
+            let (recorded, rows) = match recorded::read_run(&csv, &run.run_id, &keep(resolved)) {
                 Ok(read) => read,
                 Err(RecordedError::Io { .. }) => {
-                    let empty = empty_recording(bench);
+                    let empty = empty_recording(resolved);
                     let rows = recorded::bookkeeping(&empty.trajectory);
                     (empty, rows)
                 }
@@ -425,7 +429,7 @@ fn plant_side(
                 "the plant process died ({}) without its report",
                 ended(status)
             );
-            let template = planned_plant_report(bench, options, run);
+            let template = planned_plant_report(resolved, options, run);
             let (report, latencies) =
                 recorded::lost_plant_report(template, &recorded.trajectory, rows, how);
             latencies
@@ -442,18 +446,18 @@ pub const ROWS_IN_MEMORY: usize = 1_000_000;
 
 /// What of the trajectory the outcome and the plots need: the settle or hold window at the end,
 /// the tracking window.
-fn keep(bench: &Bench) -> recorded::Keep {
-    let s = &bench.scenario;
+fn keep(resolved: &ResolvedScenario) -> recorded::Keep {
+    let s = &resolved.scenario;
     recorded::Keep {
         max_rows: ROWS_IN_MEMORY,
-        tail_s: s.run.settle_window_s.max(crate::swing_up::HOLD_S) + s.run.period_s,
+        tail_s: s.run.settle_window_s.max(crate::timeline::HOLD_S) + s.run.period_s,
         window: s.reference.as_ref().and_then(|r| r.error_window_s),
     }
 }
 
 /// An empty trajectory with the plant's columns, for a plant that wrote nothing.
-fn empty_recording(bench: &Bench) -> Recorded {
-    let columns = plant_sim::node::columns(&bench.state_names(), false, None);
+fn empty_recording(resolved: &ResolvedScenario) -> Recorded {
+    let columns = plant_sim::node::columns(&resolved.state_names(), false, None);
     Recorded {
         trajectory: Trajectory {
             columns,
@@ -465,8 +469,12 @@ fn empty_recording(bench: &Bench) -> Recorded {
 }
 
 /// The plant report as planned before any sample: what a lost or never-started run starts from.
-fn planned_plant_report(bench: &Bench, options: &RunOptions, run: &Claimed) -> PlantReport {
-    let s = &bench.scenario;
+fn planned_plant_report(
+    resolved: &ResolvedScenario,
+    options: &RunOptions,
+    run: &Claimed,
+) -> PlantReport {
+    let s = &resolved.scenario;
     let planned = plant_sim::node::Planned {
         run_id: run.run_id.clone(),
         lockstep: options.lockstep,
@@ -474,7 +482,7 @@ fn planned_plant_report(bench: &Bench, options: &RunOptions, run: &Claimed) -> P
         inject_delay_s: options.inject_delay_s,
         duration_s: options.duration_s.unwrap_or(s.run.duration_s),
     };
-    let mut report = PlantReport::new(planned, s.name.clone(), bench.state_names());
+    let mut report = PlantReport::new(planned, s.name.clone(), resolved.state_names());
     report.exit = PlantExit::Interrupted;
     report
 }
@@ -508,14 +516,14 @@ fn of_this_run(path: &Path, found: &str, run: &Claimed) -> Result<(), RunError> 
 /// Runs the two processes in the claimed folder and writes report.json, plots and the plant's
 /// recordings there.
 pub fn run(
-    bench: &Bench,
+    resolved: &ResolvedScenario,
     budget: &Budget,
     options: &RunOptions,
     run: &Claimed,
 ) -> Result<Report, RunError> {
     link::remove_stale_nodes();
-    let scenario_arg = write_inputs(bench, run)?;
-    let commands = children(options, run, bench, &scenario_arg)?;
+    let scenario_arg = write_inputs(resolved, run)?;
+    let commands = children(options, run, resolved, &scenario_arg)?;
     let (plant_status, controller_status) = match supervise(commands) {
         Err(e @ RunError::ControllerRejectedInput) => {
             // Nothing ran: the folder is left empty for the corrected run.
@@ -524,7 +532,7 @@ pub fn run(
         }
         other => other?,
     };
-    let (plant_report, recorded) = match plant_side(bench, options, run, &plant_status) {
+    let (plant_report, recorded) = match plant_side(resolved, options, run, &plant_status) {
         Err(RunError::PlantRejectedInput) => {
             // Nothing ran: the folder is left empty for the corrected run.
             let _ = run.dir.clear();
@@ -534,7 +542,7 @@ pub fn run(
     };
     let controller_report = controller_side(run)?;
     let mut report = assemble(
-        bench,
+        resolved,
         BudgetReport::from_budget(budget),
         options,
         plant_report,
@@ -544,34 +552,45 @@ pub fn run(
     report.controller_exit_code = controller_status.and_then(|s| s.code());
     report.plant_exit_code = plant_status.code();
     judge(&mut report, options.limits);
-    finish(bench, options, run, &recorded.trajectory, report)
+    finish(resolved, options, run, &recorded.trajectory, report)
 }
 
 /// Validates, claims `options.out` and runs (what a sweep's probes do).
-pub fn run_in(bench: &Bench, budget: &Budget, options: &RunOptions) -> Result<Report, RunError> {
-    validate(bench, options)?;
+pub fn run_in(
+    resolved: &ResolvedScenario,
+    budget: &Budget,
+    options: &RunOptions,
+) -> Result<Report, RunError> {
+    validate(resolved, options)?;
     let claimed = claim(options)?;
-    run(bench, budget, options, &claimed)
+    run(resolved, budget, options, &claimed)
 }
 
 /// The report of a run stopped before its processes started (Ctrl-C while the budget was
 /// computed): interrupted, nothing measured, never a pass.
 pub fn interrupted_before_start(
-    bench: &Bench,
+    resolved: &ResolvedScenario,
     options: &RunOptions,
     run: &Claimed,
 ) -> Result<Report, RunError> {
-    let mut plant = planned_plant_report(bench, options, run);
+    let mut plant = planned_plant_report(resolved, options, run);
     plant.failure = Some("interrupted before the run started".into());
-    let traj = empty_recording(bench).trajectory;
-    let mut report = assemble(bench, BudgetReport::unknown(), options, plant, &traj, None);
+    let traj = empty_recording(resolved).trajectory;
+    let mut report = assemble(
+        resolved,
+        BudgetReport::unknown(),
+        options,
+        plant,
+        &traj,
+        None,
+    );
     judge(&mut report, options.limits);
-    finish(bench, options, run, &traj, report)
+    finish(resolved, options, run, &traj, report)
 }
 
 /// The report from the plant's and controller's reports and the recorded trajectory.
 fn assemble(
-    bench: &Bench,
+    resolved: &ResolvedScenario,
     budget: BudgetReport,
     options: &RunOptions,
     plant: PlantReport,
@@ -579,10 +598,10 @@ fn assemble(
     controller: Option<&controller::node::NodeReport>,
 ) -> Report {
     let completed = plant.exit == PlantExit::Completed;
-    let mut outcome = outcome(bench, traj, completed);
+    let mut outcome = outcome(resolved, traj, completed);
     let stages = controller
         .and_then(|r| r.stages)
-        .and_then(|report| crate::swing_up::timeline_of(bench, traj, &report));
+        .and_then(|report| crate::timeline::timeline_of(resolved, traj, &report));
     if let Some(timeline) = &stages {
         outcome = two_stage_outcome(timeline, outcome.final_state, completed);
     }
@@ -590,7 +609,7 @@ fn assemble(
         .and_then(|r| r.failure.clone())
         .or_else(|| plant.failure.clone());
     Report {
-        scenario: bench.scenario.name.clone(),
+        scenario: resolved.scenario.name.clone(),
         run_id: plant.run_id,
         mode: match plant.lockstep {
             true => "lockstep".into(),
@@ -636,7 +655,7 @@ fn assemble(
 
 /// Lists the recordings, draws the plots and writes report.json (atomically).
 fn finish(
-    bench: &Bench,
+    resolved: &ResolvedScenario,
     options: &RunOptions,
     run: &Claimed,
     traj: &Trajectory,
@@ -657,7 +676,7 @@ fn finish(
         }
     }
     if options.plots && traj.rows() > 0 {
-        let files = draw(bench, out, traj, &report);
+        let files = draw(resolved, out, traj, &report);
         report.files.extend(files);
     }
     let path = out.join("report.json");
@@ -669,8 +688,13 @@ fn finish(
 }
 
 /// The trajectory, latency and budget plots; a plot that fails is a warning.
-fn draw(bench: &Bench, out: &Path, traj: &Trajectory, report: &Report) -> Vec<String> {
-    let names = bench.state_names();
+fn draw(
+    resolved: &ResolvedScenario,
+    out: &Path,
+    traj: &Trajectory,
+    report: &Report,
+) -> Vec<String> {
+    let names = resolved.state_names();
     let mut panels = if report.stages.is_some() {
         crate::plot::stage_panels()
     } else {
@@ -678,12 +702,12 @@ fn draw(bench: &Bench, out: &Path, traj: &Trajectory, report: &Report) -> Vec<St
     };
     panels.extend(plot::state_panels(
         &names,
-        bench.scenario.reference.is_some(),
+        resolved.scenario.reference.is_some(),
     ));
     let staged;
-    let traj = match (&report.stages, bench.config.swing_up) {
+    let traj = match (&report.stages, resolved.config.swing_up) {
         (Some(_), Some(sw)) => {
-            staged = crate::swing_up::with_stage_columns(traj, &names[sw.angle], report.handover_s);
+            staged = crate::timeline::with_stage_columns(traj, &names[sw.angle], report.handover_s);
             &staged
         }
         _ => traj,

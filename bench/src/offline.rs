@@ -6,8 +6,8 @@ use serde::Serialize;
 
 use crate::plot::{self, Panel};
 use crate::simulate::{record, record_on, LoopOptions, Trajectory};
-use crate::swing_up::StageTimeline;
-use crate::Bench;
+use crate::timeline::StageTimeline;
+use crate::ResolvedScenario;
 use hil_common::scenario::PlantSpec;
 
 /// What a run achieved, as `summary.json` and `--json` give it.
@@ -65,7 +65,7 @@ pub struct Summary {
 #[derive(Debug, Clone, Serialize)]
 pub struct Identification {
     pub samples: usize,
-    pub steps: Vec<crate::identify::StepRecord>,
+    pub steps: Vec<crate::step_experiment::StepRecord>,
     pub rules: Vec<IdentifiedRule>,
     /// Means over the rules of the θ̈ row's θ coefficient and input gain (used by the swing-up).
     pub gravity: f64,
@@ -80,15 +80,16 @@ pub struct IdentifiedRule {
     pub thesis_w: Option<[[f64; 2]; 3]>,
 }
 
-/// The identification a bench was set up with, if W(0) came from least squares.
-pub fn identification(bench: &Bench) -> Option<Identification> {
-    let (fits, samples, steps) = match &bench.initial {
+/// The identification a scenario was resolved with, if W(0) came from least squares.
+pub fn identification(resolved: &ResolvedScenario) -> Option<Identification> {
+    let (fits, samples, steps) = match &resolved.initial {
         crate::setup::InitialSource::Steps(fit) => (&fit.fits, fit.samples, fit.records.clone()),
         crate::setup::InitialSource::LeastSquares { fits, samples } => (fits, *samples, Vec::new()),
         crate::setup::InitialSource::Table => return None,
     };
-    let grid = fnn::FuzzyGrid::new(bench.config.operating_points.clone()).ok()?;
-    let (gravity, gain) = crate::identify::gravity_and_gain_rows(&bench.config.initial_w, 1, 0);
+    let grid = fnn::FuzzyGrid::new(resolved.config.operating_points.clone()).ok()?;
+    let (gravity, gain) =
+        crate::step_experiment::gravity_and_gain_rows(&resolved.config.initial_w, 1, 0);
     Some(Identification {
         samples,
         steps,
@@ -98,7 +99,7 @@ pub fn identification(bench: &Bench) -> Option<Identification> {
             .map(|(i, f)| {
                 let point = grid.operating_point(i);
                 IdentifiedRule {
-                    thesis_w: crate::identify::TABLE_3_2
+                    thesis_w: crate::step_experiment::TABLE_3_2
                         .iter()
                         .find(|(p, _)| p.as_slice() == point.as_slice())
                         .map(|(_, w)| *w),
@@ -166,8 +167,8 @@ pub fn print_identification(scenario: &str, id: &Identification) {
 }
 
 /// Computes the summary of a recorded run.
-pub fn summarize(bench: &Bench, options: &LoopOptions, traj: &Trajectory) -> Summary {
-    let names: Vec<String> = bench
+pub fn summarize(resolved: &ResolvedScenario, options: &LoopOptions, traj: &Trajectory) -> Summary {
+    let names: Vec<String> = resolved
         .plant
         .state_names()
         .iter()
@@ -188,7 +189,7 @@ pub fn summarize(bench: &Bench, options: &LoopOptions, traj: &Trajectory) -> Sum
         })
         .collect();
     // A two-stage run is judged by its stage timeline (its sensor noise keeps |x| near 1e-3).
-    let settled_1e3_s = if options.reference.is_none() && bench.config.swing_up.is_none() {
+    let settled_1e3_s = if options.reference.is_none() && resolved.config.swing_up.is_none() {
         let last_out = (0..t.len())
             .rev()
             .find(|&i| states.iter().any(|v| v[i].abs() >= 1e-3));
@@ -200,7 +201,7 @@ pub fn summarize(bench: &Bench, options: &LoopOptions, traj: &Trajectory) -> Sum
     } else {
         None
     };
-    let window = bench
+    let window = resolved
         .scenario
         .reference
         .as_ref()
@@ -224,7 +225,7 @@ pub fn summarize(bench: &Bench, options: &LoopOptions, traj: &Trajectory) -> Sum
         .map(|v| v.last().copied().unwrap_or(f64::NAN))
         .collect();
     Summary {
-        scenario: bench.scenario.name.clone(),
+        scenario: resolved.scenario.name.clone(),
         plant: String::new(),
         delay_s: options.delay_s,
         period_s: options.period_s,
@@ -238,18 +239,18 @@ pub fn summarize(bench: &Bench, options: &LoopOptions, traj: &Trajectory) -> Sum
         settled_1e3_s,
         tracking_rms_error,
         tracking_window_s: options.reference.map(|_| window.unwrap_or([0.0, end])),
-        step_weighting: bench.config.train.weighting,
+        step_weighting: resolved.config.train.weighting,
         trainings: 0,
         placements: 0,
         placement_failures: 0,
         held_commands: 0,
         final_gain: Vec::new(),
-        initial_w: bench.config.initial_w.clone(),
+        initial_w: resolved.config.initial_w.clone(),
         final_w: Vec::new(),
         handover_s: None,
         stages: None,
         failure: None,
-        identification: identification(bench),
+        identification: identification(resolved),
         files: Vec::new(),
     }
 }
@@ -276,26 +277,26 @@ fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
 /// Runs the scenario offline and writes trajectory.csv, trajectory.svg/.png and summary.json.
 /// A plot that cannot be drawn (e.g. no fonts) is reported in `warnings`, not fatal.
 pub fn simulate(
-    bench: &Bench,
+    resolved: &ResolvedScenario,
     options: &LoopOptions,
     out: &Path,
 ) -> Result<(Summary, Vec<String>), OutputError> {
     std::fs::create_dir_all(out).map_err(io_error(out))?;
     // An FMU scenario runs its FMU, loaded in this process through the FMI ABI.
-    let (traj, outcome, controller, plant) = match &bench.scenario.plant {
+    let (traj, outcome, controller, plant) = match &resolved.scenario.plant {
         PlantSpec::Fmu(_) => {
-            let mut fmu = plant_sim::spec::stepper(&bench.scenario, &options.initial_state)
+            let mut fmu = plant_sim::spec::stepper(&resolved.scenario, &options.initial_state)
                 .map_err(|e| OutputError::Plant(e.to_string()))?;
-            let (traj, outcome, controller) = record_on(bench, fmu.as_mut(), options)
+            let (traj, outcome, controller) = record_on(resolved, fmu.as_mut(), options)
                 .map_err(|e| OutputError::Plant(e.to_string()))?;
             (traj, outcome, controller, fmu.describe())
         }
         _ => {
-            let (traj, outcome, controller) = record(bench, options);
+            let (traj, outcome, controller) = record(resolved, options);
             (traj, outcome, controller, "native model".to_owned())
         }
     };
-    let mut summary = summarize(bench, options, &traj);
+    let mut summary = summarize(resolved, options, &traj);
     summary.plant = plant;
     let stats = controller.stats();
     summary.diverged = outcome.diverged;
@@ -307,16 +308,16 @@ pub fn simulate(
     summary.final_w = controller.weights();
     let timeline = controller
         .stages()
-        .and_then(|report| crate::swing_up::timeline_of(bench, &traj, &report));
+        .and_then(|report| crate::timeline::timeline_of(resolved, &traj, &report));
     if let Some(timeline) = timeline {
         summary.handover_s = timeline.handover_s;
         summary.failure = timeline.failure.clone();
         summary.stages = Some(timeline);
     }
-    let traj = match bench.config.swing_up {
-        Some(sw) => crate::swing_up::with_stage_columns(
+    let traj = match resolved.config.swing_up {
+        Some(sw) => crate::timeline::with_stage_columns(
             &traj,
-            &bench.state_names()[sw.angle],
+            &resolved.state_names()[sw.angle],
             summary.handover_s,
         ),
         None => traj,
@@ -327,7 +328,7 @@ pub fn simulate(
     std::io::Write::flush(&mut file).map_err(io_error(&csv))?;
     summary.files.push(csv.display().to_string());
     let mut warnings = Vec::new();
-    let names = bench.state_names();
+    let names = resolved.state_names();
     let mut panels = if summary.stages.is_some() {
         crate::plot::stage_panels()
     } else {
@@ -339,7 +340,7 @@ pub fn simulate(
         solid: "u",
         dashed: Some("u_applied".into()),
     });
-    let title = format!("{}: delay {:.4} s", bench.scenario.name, options.delay_s);
+    let title = format!("{}: delay {:.4} s", resolved.scenario.name, options.delay_s);
     match plot::trajectory(out, "trajectory", &title, &traj, &panels) {
         Ok(files) => summary.files.extend(files),
         Err(e) => warnings.push(e.to_string()),

@@ -8,11 +8,11 @@ use hil_common::latency::Percentiles;
 use plant_sim::node::{LatencySummary, PlantExit};
 use serde::{Deserialize, Serialize};
 
-use crate::margin::Budget;
+use crate::budget::Budget;
 use crate::recorded;
 use crate::simulate::Trajectory;
-use crate::swing_up::StageTimeline;
-use crate::Bench;
+use crate::timeline::StageTimeline;
+use crate::ResolvedScenario;
 
 /// The CI gate's limits.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -271,8 +271,8 @@ pub struct Report {
 
 /// Judges the recorded trajectory: regulation settles, tracking tracks. A window without rows,
 /// or a state that went NaN, gives a NaN measure, which never holds.
-pub fn outcome(bench: &Bench, traj: &Trajectory, completed: bool) -> Outcome {
-    let names = bench.state_names();
+pub fn outcome(resolved: &ResolvedScenario, traj: &Trajectory, completed: bool) -> Outcome {
+    let names = resolved.state_names();
     let t: Vec<f64> = traj.column("t").map(Iterator::collect).unwrap_or_default();
     let end = t.last().copied().unwrap_or(0.0);
     let column =
@@ -281,7 +281,7 @@ pub fn outcome(bench: &Bench, traj: &Trajectory, completed: bool) -> Outcome {
         .iter()
         .map(|n| column(n).last().copied().unwrap_or(f64::NAN))
         .collect();
-    let s = &bench.scenario;
+    let s = &resolved.scenario;
     let mut outcome = match &s.reference {
         None => {
             let from = end - s.run.settle_window_s;
@@ -306,7 +306,7 @@ pub fn outcome(bench: &Bench, traj: &Trajectory, completed: bool) -> Outcome {
                 ),
                 final_state,
                 measure,
-                scale: bench.state_scale(),
+                scale: resolved.state_scale(),
                 tolerance: s.run.settle_tolerance,
             }
         }
@@ -359,7 +359,7 @@ pub fn two_stage_outcome(
             timeline.handover_window_deg,
             timeline.stage1_time_limit_s,
             timeline.hold_band_deg,
-            crate::swing_up::HOLD_S
+            crate::timeline::HOLD_S
         ),
         final_state,
         measure: vec![timeline.hold_max_abs_deg],
@@ -624,7 +624,7 @@ pub fn print(report: &Report) {
         report.remaining_margin_s
     );
     if let Some(s) = &report.stages {
-        crate::swing_up::print_timeline(s);
+        crate::timeline::print_timeline(s);
     }
     println!(
         "  outcome: {} ({}; measure {:?})",

@@ -51,11 +51,11 @@ pub enum InitialSource {
         samples: usize,
     },
     /// Least squares from the rig's step experiment.
-    Steps(crate::identify::StepFit),
+    Steps(crate::step_experiment::StepFit),
 }
 
 /// A scenario made concrete: plant, W(0), controller configuration.
-pub struct Bench {
+pub struct ResolvedScenario {
     pub scenario: Scenario,
     /// The scenario's margin-search settings.
     pub margin: hil_common::scenario::MarginSpec,
@@ -112,7 +112,7 @@ pub fn excite(
     data
 }
 
-impl Bench {
+impl ResolvedScenario {
     pub fn load(name_or_path: &str) -> Result<Self, SetupError> {
         Self::new(Scenario::load(name_or_path)?)
     }
@@ -145,7 +145,7 @@ impl Bench {
             InitialSpec::Table(table) => (table.clone(), InitialSource::Table),
             InitialSpec::Steps(st) => {
                 let grid = grid_of(&scenario)?;
-                let fit = crate::identify::identify_steps(
+                let fit = crate::step_experiment::identify_steps(
                     plant.as_ref(),
                     scenario.sensor.as_ref(),
                     st,
@@ -195,7 +195,7 @@ impl Bench {
                 velocity,
                 bandwidth_rad_s: e.bandwidth_rad_s,
                 period_s: scenario.run.period_s,
-                model: Some(crate::identify::acceleration_model(
+                model: Some(crate::step_experiment::acceleration_model(
                     &initial_w,
                     sensor.state,
                     velocity,
@@ -203,8 +203,11 @@ impl Bench {
             })
         });
         let swing_up = scenario.swing_up.as_ref().map(|sw| {
-            let (gravity, gain) =
-                crate::identify::gravity_and_gain_rows(&initial_w, sw.angle_state, sw.rate_state);
+            let (gravity, gain) = crate::step_experiment::gravity_and_gain_rows(
+                &initial_w,
+                sw.angle_state,
+                sw.rate_state,
+            );
             SwingUpConfig {
                 angle: sw.angle_state,
                 rate: sw.rate_state,
@@ -267,7 +270,7 @@ impl Bench {
         Self {
             scenario: self.scenario.clone(),
             margin: self.margin.clone(),
-            plant: design_plant(&self.scenario).expect("the twin loaded in Bench::new"),
+            plant: design_plant(&self.scenario).expect("the twin loaded in ResolvedScenario::new"),
             config: self.config.clone(),
             initial: self.initial.clone(),
         }
@@ -275,7 +278,7 @@ impl Bench {
 
     /// A fresh controller in its initial state.
     pub fn controller(&self) -> Box<dyn fnn::LoopController> {
-        fnn::build(&self.config).expect("configuration was checked in Bench::new")
+        fnn::build(&self.config).expect("configuration was checked in ResolvedScenario::new")
     }
 
     pub fn states(&self) -> usize {

@@ -8,7 +8,7 @@ use hil_common::scenario::SensorSpec;
 use plant_sim::sampling::{self, Answer, End, PathOptions, PlantPath, Plants, Seam};
 use plant_sim::{Native, Plant, Sensor, StepError, Stepper};
 
-use crate::Bench;
+use crate::ResolvedScenario;
 
 pub use plant_sim::SineReference as Reference;
 
@@ -30,8 +30,8 @@ pub struct LoopOptions {
 
 impl LoopOptions {
     /// The scenario's own run settings with the given delay.
-    pub fn from_bench(bench: &Bench, delay_s: f64) -> Self {
-        let s = &bench.scenario;
+    pub fn from_bench(resolved: &ResolvedScenario, delay_s: f64) -> Self {
+        let s = &resolved.scenario;
         Self {
             period_s: s.run.period_s,
             duration_s: s.run.duration_s,
@@ -260,25 +260,25 @@ impl Trajectory {
 /// Runs the scenario's loop on its native (design) plant and records time, states, reference,
 /// u, applied u, μ_i, K and ‖ε‖.
 pub fn record(
-    bench: &Bench,
+    resolved: &ResolvedScenario,
     options: &LoopOptions,
 ) -> (Trajectory, LoopOutcome, Box<dyn LoopController>) {
     let mut native = Native::new(
-        bench.plant.as_ref(),
+        resolved.plant.as_ref(),
         options.substeps,
         &options.initial_state,
     );
-    record_on(bench, &mut native, options).expect("a native plant does not fail a step")
+    record_on(resolved, &mut native, options).expect("a native plant does not fail a step")
 }
 
 /// [`record`] on the given plant (an FMU scenario's FMU for `hil simulate`).
 pub fn record_on(
-    bench: &Bench,
+    resolved: &ResolvedScenario,
     plant: &mut dyn Stepper,
     options: &LoopOptions,
 ) -> Result<(Trajectory, LoopOutcome, Box<dyn LoopController>), StepError> {
-    let mut controller = bench.controller();
-    let names = bench.state_names();
+    let mut controller = resolved.controller();
+    let names = resolved.state_names();
     let mut columns = vec!["t".to_owned()];
     columns.extend(names.iter().map(|s| s.to_string()));
     if options.reference.is_some() {
@@ -289,8 +289,8 @@ pub fn record_on(
     columns.extend((1..=controller.rules()).map(|i| format!("mu_{i}")));
     columns.extend((1..=controller.states()).map(|j| format!("k_{j}")));
     columns.push("model_error".into());
-    let swing = bench.config.swing_up;
-    let estimating = bench.config.estimator.is_some();
+    let swing = resolved.config.swing_up;
+    let estimating = resolved.config.estimator.is_some();
     if estimating {
         columns.extend(names.iter().map(|s| format!("{s}_est")));
     }

@@ -9,9 +9,9 @@ use controller::node::Wake;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
+use crate::budget::{self, Budget, EnvelopeTracker, Verdict};
 use crate::live::{self, Limits, RunError, RunOptions};
-use crate::margin::{self, Budget, EnvelopeTracker, Verdict};
-use crate::Bench;
+use crate::ResolvedScenario;
 
 /// Sweep settings.
 #[derive(Debug, Clone)]
@@ -79,7 +79,7 @@ pub struct SweepReport {
 #[derive(Debug, Clone, Serialize)]
 pub struct LiveCatch {
     #[serde(flatten)]
-    pub run: crate::swing_up::CatchRun,
+    pub run: crate::timeline::CatchRun,
     pub deadline_misses: u64,
     /// The offline scan's verdict at this delay (None off its grid or range).
     pub offline_held: Option<bool>,
@@ -138,7 +138,7 @@ fn sweep_run(options: &SweepOptions, out: PathBuf, delay_s: f64) -> RunOptions {
 
 /// One live run at `delay_s` from the margin perturbation, judged by its envelope.
 fn probe(
-    bench: &Bench,
+    resolved: &ResolvedScenario,
     budget: &Budget,
     options: &SweepOptions,
     delay_s: f64,
@@ -147,11 +147,11 @@ fn probe(
     let dir = options.out.join(format!("probe-{index:02}-{delay_s:.6}"));
     let run = RunOptions {
         duration_s: Some(options.horizon_s),
-        initial_state: Some(bench.margin.perturbation.clone()),
+        initial_state: Some(resolved.margin.perturbation.clone()),
         ideal_sensor: true,
         ..sweep_run(options, dir.clone(), delay_s)
     };
-    let report = live::run_in(bench, budget, &run)?;
+    let report = live::run_in(resolved, budget, &run)?;
     if report.plant_exit != plant_sim::node::PlantExit::Completed {
         return Err(RunError::BadInput(format!(
             "probe at {delay_s} s ended early: {:?} (see {})",
@@ -160,15 +160,15 @@ fn probe(
         )));
     }
     let traj = live::read_csv(&dir.join("trajectory.csv"))?;
-    let names = bench.state_names();
+    let names = resolved.state_names();
     let columns: Vec<Vec<f64>> = names
         .iter()
         .map(|n| traj.column(n).map(Iterator::collect).unwrap_or_default())
         .collect();
     let t: Vec<f64> = traj.column("t").map(Iterator::collect).unwrap_or_default();
     let mut tracker = EnvelopeTracker::new(
-        bench,
-        &bench.margin.perturbation,
+        resolved,
+        &resolved.margin.perturbation,
         options.horizon_s,
         budget.window_s,
     );
@@ -192,21 +192,21 @@ fn probe(
 }
 
 /// Bisection on the injected delay around the simulated maximum.
-pub fn sweep(bench: &Bench, options: &SweepOptions) -> Result<SweepReport, RunError> {
-    if options.two_stage && bench.config.swing_up.is_none() {
+pub fn sweep(resolved: &ResolvedScenario, options: &SweepOptions) -> Result<SweepReport, RunError> {
+    if options.two_stage && resolved.config.swing_up.is_none() {
         return Err(RunError::BadInput(format!(
             "--two-stage needs a scenario with a [swing_up] stage; {} has none",
-            bench.scenario.name
+            resolved.scenario.name
         )));
     }
-    let budget = margin::budget(bench)?;
-    if options.horizon_s < margin::MIN_WINDOWS * budget.window_s {
+    let budget = budget::establish(resolved)?;
+    if options.horizon_s < budget::MIN_WINDOWS * budget.window_s {
         return Err(RunError::BadInput(format!(
             "--horizon {} s is too short: the growth-rate fit needs {} envelope windows of {:.3} s, i.e. at least {:.1} s",
             options.horizon_s,
-            margin::MIN_WINDOWS,
+            budget::MIN_WINDOWS,
             budget.window_s,
-            margin::MIN_WINDOWS * budget.window_s
+            budget::MIN_WINDOWS * budget.window_s
         )));
     }
     let sim = budget.simulated_max_delay_s;
@@ -223,7 +223,7 @@ pub fn sweep(bench: &Bench, options: &SweepOptions) -> Result<SweepReport, RunEr
     let mut probes: Vec<Probe> = Vec::new();
     let run_probe = |delay: f64, probes: &mut Vec<Probe>| -> Result<bool, RunError> {
         bar.set_message(format!("injected delay {delay:.6} s"));
-        let p = probe(bench, &budget, options, delay, probes.len())?;
+        let p = probe(resolved, &budget, options, delay, probes.len())?;
         bar.inc(1);
         let stable = p.verdict.stable;
         bar.println(format!(
@@ -264,11 +264,11 @@ pub fn sweep(bench: &Bench, options: &SweepOptions) -> Result<SweepReport, RunEr
     bar.finish_and_clear();
     let scan = budget.two_stage.as_ref();
     let two_stage_live = match (scan, options.two_stage) {
-        (Some(scan), true) => live_catches(bench, &budget, options, scan)?,
+        (Some(scan), true) => live_catches(resolved, &budget, options, scan)?,
         _ => Vec::new(),
     };
     Ok(SweepReport {
-        scenario: bench.scenario.name.clone(),
+        scenario: resolved.scenario.name.clone(),
         mode: if options.lockstep {
             "lockstep".into()
         } else {
@@ -282,7 +282,7 @@ pub fn sweep(bench: &Bench, options: &SweepOptions) -> Result<SweepReport, RunEr
             .initial_is_identified
             .then_some(budget.identified_delay_margin_s)
             .flatten(),
-        thesis: bench.scenario.swing_up.is_some().then_some(THESIS_RIG),
+        thesis: resolved.scenario.swing_up.is_some().then_some(THESIS_RIG),
         two_stage_max_delay_s: scan.map(|c| c.max_delay_s),
         indirect_computational_delay_s: sim - lo,
         measured_latency_p50_s: median(probes.iter().map(|p| p.latency_p50_s).collect()),
@@ -290,7 +290,7 @@ pub fn sweep(bench: &Bench, options: &SweepOptions) -> Result<SweepReport, RunEr
         sampling_delay_s: h / 2.0,
         tolerance_s: options.tolerance_s,
         horizon_s: options.horizon_s,
-        criterion: margin::CRITERION,
+        criterion: budget::CRITERION,
         probes,
         two_stage_live,
     })
@@ -299,10 +299,10 @@ pub fn sweep(bench: &Bench, options: &SweepOptions) -> Result<SweepReport, RunEr
 /// Runs the whole experiment live at the scan's edge (last held, first failing) and at the
 /// thesis's trial delays.
 fn live_catches(
-    bench: &Bench,
+    resolved: &ResolvedScenario,
     budget: &Budget,
     options: &SweepOptions,
-    scan: &crate::swing_up::CatchSearch,
+    scan: &crate::timeline::CatchSearch,
 ) -> Result<Vec<LiveCatch>, RunError> {
     let mut delays: Vec<f64> = std::iter::once(scan.max_delay_s)
         .chain(scan.first_failing_s)
@@ -313,7 +313,7 @@ fn live_catches(
     let mut out = Vec::with_capacity(delays.len());
     for (i, &delay_s) in delays.iter().enumerate() {
         let dir = options.out.join(format!("two-stage-{i:02}-{delay_s:.6}"));
-        let report = live::run_in(bench, budget, &sweep_run(options, dir.clone(), delay_s))?;
+        let report = live::run_in(resolved, budget, &sweep_run(options, dir.clone(), delay_s))?;
         let offline_held = scan
             .evaluations
             .iter()
@@ -324,7 +324,7 @@ fn live_catches(
             .find(|(d, _)| (d - delay_s).abs() < 1e-12)
             .map(|(_, held)| *held);
         let entry = LiveCatch {
-            run: crate::swing_up::CatchRun::from_timeline(delay_s, report.stages.as_ref()),
+            run: crate::timeline::CatchRun::from_timeline(delay_s, report.stages.as_ref()),
             deadline_misses: report.deadline_misses,
             offline_held,
             thesis_held,
@@ -366,7 +366,7 @@ pub fn print(r: &SweepReport) {
             "  {:<44} {:>10.6} s (offline scan, step {} s)",
             "two-stage run (swing-up, catch, hold)",
             d,
-            crate::swing_up::CATCH_STEP_S
+            crate::timeline::CATCH_STEP_S
         );
     }
     if let Some(dm) = r.identified_delay_margin_s {
@@ -410,7 +410,7 @@ pub fn print(r: &SweepReport) {
                 "    {:.6} s: {:<8} (max |θ| over the last {} s {:.3}°{}; offline {}, thesis {})",
                 c.run.delay_s,
                 verdict(Some(c.run.held)),
-                crate::swing_up::HOLD_S,
+                crate::timeline::HOLD_S,
                 c.run.hold_max_abs_deg,
                 c.run
                     .fell_at_s

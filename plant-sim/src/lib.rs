@@ -4,7 +4,7 @@
 //! behind one trait. Nothing on the stepping path allocates.
 
 pub mod config;
-pub mod fmu;
+pub mod fmu_import;
 pub mod node;
 pub mod record;
 pub mod sampling;

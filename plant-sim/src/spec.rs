@@ -2,7 +2,7 @@
 
 use hil_common::scenario::{FmuSpec, PlantSpec, ReferenceSpec, Scenario};
 
-use crate::fmu::{self, FmuError};
+use crate::fmu_import::{self, FmuError};
 use crate::{MassSpringDamper, Native, Pendulum, Plant, SineReference, Stepper};
 
 /// Builds the scenario's native plant (`None` for an FMU, which [`crate::fmu`] opens).
@@ -50,10 +50,10 @@ pub fn open_fmu(
     scenario_source: &str,
     initial_state: &[f64],
 ) -> Result<Box<dyn Stepper>, FmuError> {
-    let path = fmu::resolve_path(&f.path, scenario_source);
+    let path = fmu_import::resolve_path(&f.path, scenario_source);
     let parameters: Vec<(String, f64)> =
         f.parameters.iter().map(|(k, v)| (k.clone(), *v)).collect();
-    let mapping = fmu::Mapping {
+    let mapping = fmu_import::Mapping {
         states: &f.states,
         derivatives: &f.derivatives,
         input: &f.input,
@@ -61,7 +61,7 @@ pub fn open_fmu(
         initial_state,
         parameters: &parameters,
     };
-    Ok(Box::new(fmu::FmuPlant::open(&path, &mapping)?))
+    Ok(Box::new(fmu_import::FmuPlant::open(&path, &mapping)?))
 }
 
 /// The scenario's plant, ready to step from `initial_state`.

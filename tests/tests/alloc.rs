@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use fnn::Observation;
 use hil::simulate::{run_loop, LoopOptions};
-use hil::Bench;
+use hil::ResolvedScenario;
 
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
@@ -50,8 +50,8 @@ fn count(f: impl FnOnce()) -> usize {
 #[test]
 fn controller_step_allocates_nothing() {
     for scenario in ["pendulum", "msd"] {
-        let bench = Bench::load(scenario).unwrap();
-        let mut controller = bench.controller();
+        let resolved = ResolvedScenario::load(scenario).unwrap();
+        let mut controller = resolved.controller();
         let zeros = [0.0; 2];
         let mut x = [0.3, 0.1];
         let allocations = count(|| {
@@ -76,18 +76,21 @@ fn controller_step_allocates_nothing() {
 
 #[test]
 fn closed_loop_allocates_only_its_delay_line_once() {
-    let bench = Bench::load("pendulum").unwrap();
+    let resolved = ResolvedScenario::load("pendulum").unwrap();
     let mut totals = Vec::new();
     for duration in [1.0, 10.0] {
         let options = LoopOptions {
             duration_s: duration,
-            ..LoopOptions::from_bench(&bench, 0.0123)
+            ..LoopOptions::from_bench(&resolved, 0.0123)
         };
-        let mut controller = bench.controller();
+        let mut controller = resolved.controller();
         totals.push(count(|| {
-            run_loop(bench.plant.as_ref(), controller.as_mut(), &options, |_| {
-                true
-            });
+            run_loop(
+                resolved.plant.as_ref(),
+                controller.as_mut(),
+                &options,
+                |_| true,
+            );
         }));
     }
     assert_eq!(
@@ -100,18 +103,21 @@ fn closed_loop_allocates_only_its_delay_line_once() {
 #[test]
 fn rig_loop_with_sensor_estimator_and_swing_up_allocates_nothing_per_sample() {
     // Encoder noise, the estimator, stage 1 and the hand-over to stage 2 all run per sample.
-    let bench = Bench::load("rig").unwrap();
+    let resolved = ResolvedScenario::load("rig").unwrap();
     let mut totals = Vec::new();
     for duration in [4.0, 12.0] {
         let options = LoopOptions {
             duration_s: duration,
-            ..LoopOptions::from_bench(&bench, 0.0)
+            ..LoopOptions::from_bench(&resolved, 0.0)
         };
-        let mut controller = bench.controller();
+        let mut controller = resolved.controller();
         totals.push(count(|| {
-            run_loop(bench.plant.as_ref(), controller.as_mut(), &options, |_| {
-                true
-            });
+            run_loop(
+                resolved.plant.as_ref(),
+                controller.as_mut(),
+                &options,
+                |_| true,
+            );
         }));
         assert!(
             controller.stages().unwrap().handover_s.is_some(),

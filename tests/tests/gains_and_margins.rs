@@ -2,8 +2,8 @@
 
 use fnn::margin::{delay_margin, loop_gain};
 use fnn::place::{place_rows, DesiredPoles};
-use hil::margin::design_loop;
-use hil::Bench;
+use hil::budget::design_loop;
+use hil::ResolvedScenario;
 use hil_tests::Rng;
 use nalgebra::{Complex, DMatrix, DVector};
 
@@ -13,7 +13,7 @@ fn rel(x: f64, reference: f64) -> f64 {
 
 #[test]
 fn pendulum_gain_for_poles_minus_2_and_minus_1_5() {
-    let design = design_loop(&Bench::load("pendulum").unwrap()).unwrap();
+    let design = design_loop(&ResolvedScenario::load("pendulum").unwrap()).unwrap();
     assert!(
         rel(design.gain[0], 0.0015806) < 5e-5,
         "k_theta_dot = {}",
@@ -28,7 +28,7 @@ fn pendulum_gain_for_poles_minus_2_and_minus_1_5() {
 
 #[test]
 fn msd_gain_for_poles_minus_2_and_minus_1_5() {
-    let design = design_loop(&Bench::load("msd").unwrap()).unwrap();
+    let design = design_loop(&ResolvedScenario::load("msd").unwrap()).unwrap();
     assert!(
         (design.gain[0] - 3.5).abs() < 1e-9 && (design.gain[1] - 2.98).abs() < 1e-9,
         "{:?}",
@@ -96,8 +96,8 @@ fn complex_pole_pairs_are_placed() {
 }
 
 /// At τ = DM the characteristic equation 1 + L(jω) e^{−jωτ} = 0 holds at the crossover.
-fn assert_is_a_root(bench: &str) {
-    let design = design_loop(&Bench::load(bench).unwrap()).unwrap();
+fn assert_is_a_root(resolved: &str) {
+    let design = design_loop(&ResolvedScenario::load(resolved).unwrap()).unwrap();
     let c = design.margin.critical.unwrap();
     let n = design.gain.len();
     let l = loop_gain(
@@ -111,14 +111,14 @@ fn assert_is_a_root(bench: &str) {
         Complex::new(1.0, 0.0) + l * Complex::from_polar(1.0, -c.omega_rad_s * c.delay_margin_s);
     assert!(
         residual.norm() < 1e-9,
-        "{bench}: |1 + L e^(-jwt)| = {}",
+        "{resolved}: |1 + L e^(-jwt)| = {}",
         residual.norm()
     );
 }
 
 #[test]
 fn pendulum_delay_margin() {
-    let design = design_loop(&Bench::load("pendulum").unwrap()).unwrap();
+    let design = design_loop(&ResolvedScenario::load("pendulum").unwrap()).unwrap();
     let c = design.margin.critical.expect("a gain crossover");
     assert!(design.margin.closed_loop_stable);
     assert!(
@@ -141,7 +141,7 @@ fn pendulum_delay_margin() {
 
 #[test]
 fn msd_delay_margin() {
-    let design = design_loop(&Bench::load("msd").unwrap()).unwrap();
+    let design = design_loop(&ResolvedScenario::load("msd").unwrap()).unwrap();
     let c = design.margin.critical.expect("a gain crossover");
     assert!(
         rel(c.delay_margin_s, 0.37165) < 1e-4,

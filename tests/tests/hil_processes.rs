@@ -28,9 +28,9 @@ fn kill(pid: u32, signal: i32) {
 }
 
 fn controller_config(dir: &Path) -> std::path::PathBuf {
-    let bench = hil::Bench::load("pendulum").unwrap();
+    let resolved = hil::ResolvedScenario::load("pendulum").unwrap();
     let path = dir.join("controller-config.json");
-    std::fs::write(&path, serde_json::to_string(&bench.config).unwrap()).unwrap();
+    std::fs::write(&path, serde_json::to_string(&resolved.config).unwrap()).unwrap();
     path
 }
 

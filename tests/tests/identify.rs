@@ -3,7 +3,7 @@
 use fnn::fuzzy::FuzzyGrid;
 use fnn::identify::{least_squares, IdentifyError, Kinematic, Measurement};
 use hil::setup::InitialSource;
-use hil::Bench;
+use hil::ResolvedScenario;
 use hil_tests::Rng;
 use nalgebra::{SMatrix, SVector};
 
@@ -88,13 +88,13 @@ fn a_rule_without_samples_is_an_error() {
 
 #[test]
 fn pendulum_least_squares_has_table_3_1_structure() {
-    let bench = Bench::load("pendulum-ls").unwrap();
-    let InitialSource::LeastSquares { fits, samples } = &bench.initial else {
+    let resolved = ResolvedScenario::load("pendulum-ls").unwrap();
+    let InitialSource::LeastSquares { fits, samples } = &resolved.initial else {
         panic!("pendulum-ls identifies W(0)")
     };
     assert!(*samples >= 3, "at least n + m samples");
     assert_eq!(fits.len(), 4, "four rules as in Table 3-1");
-    let grid = FuzzyGrid::new(bench.config.operating_points.clone()).unwrap();
+    let grid = FuzzyGrid::new(resolved.config.operating_points.clone()).unwrap();
     let points: Vec<Vec<f64>> = (0..4).map(|i| grid.operating_point(i)).collect();
     assert_eq!(
         points,

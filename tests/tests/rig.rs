@@ -4,41 +4,41 @@
 use hil::offline::{self, Summary};
 use hil::setup::InitialSource;
 use hil::simulate::LoopOptions;
-use hil::Bench;
+use hil::ResolvedScenario;
 use hil_common::scenario::{PlantSpec, Scenario};
 use hil_tests::{builtin_text, scratch_dir};
 
-fn rig_with(edits: &[(&str, &str)]) -> Bench {
+fn rig_with(edits: &[(&str, &str)]) -> ResolvedScenario {
     let mut source = builtin_text("rig");
     for (from, to) in edits {
         assert!(source.contains(from), "{from}");
         source = source.replacen(from, to, 1);
     }
     let scenario = Scenario::parse(&source, "rig (edited)").unwrap_or_else(|e| panic!("{e}"));
-    Bench::new(scenario).unwrap_or_else(|e| panic!("{e}"))
+    ResolvedScenario::new(scenario).unwrap_or_else(|e| panic!("{e}"))
 }
 
-fn simulate(bench: &Bench, label: &str) -> Summary {
-    let options = LoopOptions::from_bench(bench, 0.0);
-    offline::simulate(bench, &options, &scratch_dir(label))
+fn simulate(resolved: &ResolvedScenario, label: &str) -> Summary {
+    let options = LoopOptions::from_bench(resolved, 0.0);
+    offline::simulate(resolved, &options, &scratch_dir(label))
         .unwrap()
         .0
 }
 
 #[test]
 fn steps_recover_kv_within_10_percent_and_a_within_15_percent_near_upright() {
-    let bench = Bench::load("rig").unwrap();
-    let PlantSpec::Pendulum(plant) = &bench.scenario.plant else {
+    let resolved = ResolvedScenario::load("rig").unwrap();
+    let PlantSpec::Pendulum(plant) = &resolved.scenario.plant else {
         panic!("rig is a native pendulum");
     };
     let (a, k_v) = (plant.a.unwrap(), plant.b.unwrap());
-    let InitialSource::Steps(fit) = &bench.initial else {
+    let InitialSource::Steps(fit) = &resolved.initial else {
         panic!("rig identifies W(0) from steps");
     };
     // Table 3-2 structure: 4 rules at [±2, ±0.2], θ̇ varying slowest.
-    let grid = fnn::FuzzyGrid::new(bench.config.operating_points.clone()).unwrap();
+    let grid = fnn::FuzzyGrid::new(resolved.config.operating_points.clone()).unwrap();
     let points: Vec<Vec<f64>> = (0..grid.rules()).map(|i| grid.operating_point(i)).collect();
-    let table_points: Vec<Vec<f64>> = hil::identify::TABLE_3_2
+    let table_points: Vec<Vec<f64>> = hil::step_experiment::TABLE_3_2
         .iter()
         .map(|(p, _)| p.to_vec())
         .collect();
@@ -64,7 +64,7 @@ fn steps_recover_kv_within_10_percent_and_a_within_15_percent_near_upright() {
         );
     }
     // The swing-up and the estimator use the identified figures, not the plant's.
-    let sw = bench.config.swing_up.unwrap();
+    let sw = resolved.config.swing_up.unwrap();
     let mean_a = fit.fits.iter().map(|f| f.w[1][0]).sum::<f64>() / fit.fits.len() as f64;
     assert_eq!(sw.gravity, mean_a);
     assert_ne!(sw.gravity, a);
@@ -72,8 +72,8 @@ fn steps_recover_kv_within_10_percent_and_a_within_15_percent_near_upright() {
 
 #[test]
 fn the_same_seed_identifies_the_same_model_and_another_seed_another() {
-    let first = Bench::load("rig").unwrap().config.initial_w;
-    let again = Bench::load("rig").unwrap().config.initial_w;
+    let first = ResolvedScenario::load("rig").unwrap().config.initial_w;
+    let again = ResolvedScenario::load("rig").unwrap().config.initial_w;
     let other = rig_with(&[("seed = 1", "seed = 2")]).config.initial_w;
     assert_eq!(first, again);
     assert_ne!(first, other);
@@ -83,7 +83,7 @@ fn the_same_seed_identifies_the_same_model_and_another_seed_another() {
 fn too_little_step_data_is_a_clear_error_not_a_bad_model() {
     let source = builtin_text("rig").replace("window_s = 0.3", "window_s = 0.005");
     let scenario = Scenario::parse(&source, "short-steps.toml").unwrap();
-    let err = Bench::new(scenario)
+    let err = ResolvedScenario::new(scenario)
         .err()
         .expect("setup must fail")
         .to_string();
@@ -124,9 +124,9 @@ fn assert_two_stage(summary: &Summary, window_deg: f64) {
 
 #[test]
 fn swing_up_from_hanging_hands_over_at_10_degrees_and_the_fnn_holds() {
-    let bench = Bench::load("rig").unwrap();
-    assert_eq!(bench.scenario.run.initial_state[1], std::f64::consts::PI);
-    let summary = simulate(&bench, "rig10");
+    let resolved = ResolvedScenario::load("rig").unwrap();
+    assert_eq!(resolved.scenario.run.initial_state[1], std::f64::consts::PI);
+    let summary = simulate(&resolved, "rig10");
     assert_two_stage(&summary, 10.0);
     assert_eq!(summary.stages.unwrap().handover_window_deg, 10.0);
 }
@@ -134,10 +134,10 @@ fn swing_up_from_hanging_hands_over_at_10_degrees_and_the_fnn_holds() {
 #[test]
 fn offline_on_the_fmu_the_rig_run_is_the_native_one() {
     // `hil simulate rig-fmu` loads the FMU in-process through the FMI ABI.
-    let fmu = simulate(&Bench::load("rig-fmu").unwrap(), "rig-fmu");
+    let fmu = simulate(&ResolvedScenario::load("rig-fmu").unwrap(), "rig-fmu");
     assert!(fmu.plant.contains("FMI 2.0"), "{}", fmu.plant);
     assert_two_stage(&fmu, 10.0);
-    let native = simulate(&Bench::load("rig").unwrap(), "rig-native");
+    let native = simulate(&ResolvedScenario::load("rig").unwrap(), "rig-native");
     assert_eq!(fmu.handover_s, native.handover_s);
     for (a, b) in fmu.final_state.iter().zip(&native.final_state) {
         assert!((a - b).abs() < 1e-9, "{a} vs {b}");
@@ -146,8 +146,8 @@ fn offline_on_the_fmu_the_rig_run_is_the_native_one() {
 
 #[test]
 fn hand_over_at_15_degrees_also_holds_as_in_fig_3_24() {
-    let bench = rig_with(&[("handover_deg = 10.0", "handover_deg = 15.0")]);
-    let summary = simulate(&bench, "rig15");
+    let resolved = rig_with(&[("handover_deg = 10.0", "handover_deg = 15.0")]);
+    let summary = simulate(&resolved, "rig15");
     assert_two_stage(&summary, 15.0);
     let s = summary.stages.unwrap();
     assert!(
@@ -158,8 +158,8 @@ fn hand_over_at_15_degrees_also_holds_as_in_fig_3_24() {
 
 #[test]
 fn a_swing_up_too_weak_to_reach_the_window_fails_with_that_reason() {
-    let bench = rig_with(&[("v_max = 3.0     # volts", "v_max = 1.0     # volts")]);
-    let summary = simulate(&bench, "rig-weak");
+    let resolved = rig_with(&[("v_max = 3.0     # volts", "v_max = 1.0     # volts")]);
+    let summary = simulate(&resolved, "rig-weak");
     let s = summary.stages.as_ref().unwrap();
     assert_eq!(s.stage, fnn::swing_up::Stage::Failed);
     let failure = summary.failure.as_deref().expect("a failure reason");
@@ -220,8 +220,8 @@ fn the_whole_experiment_tolerates_less_delay_than_balancing_alone() {
 #[test]
 fn the_experiment_holds_for_other_noise_seeds_too() {
     for seed in 2..=6 {
-        let bench = rig_with(&[("seed = 1", &format!("seed = {seed}"))]);
-        let summary = simulate(&bench, "rig-seed");
+        let resolved = rig_with(&[("seed = 1", &format!("seed = {seed}"))]);
+        let summary = simulate(&resolved, "rig-seed");
         assert_two_stage(&summary, 10.0);
     }
 }
@@ -252,11 +252,11 @@ fn a_gentler_arrival_lets_the_whole_experiment_take_more_delay() {
         rate(&fast)
     );
     let up_to = 0.0235;
-    let step = hil::swing_up::CATCH_STEP_S;
-    let spec_max = hil::swing_up::catch_search(&spec, step, up_to)
+    let step = hil::timeline::CATCH_STEP_S;
+    let spec_max = hil::timeline::catch_search(&spec, step, up_to)
         .unwrap()
         .max_delay_s;
-    let gentle_max = hil::swing_up::catch_search(&gentle, step, up_to)
+    let gentle_max = hil::timeline::catch_search(&gentle, step, up_to)
         .unwrap()
         .max_delay_s;
     assert!(

@@ -1,12 +1,12 @@
 //! The simulated maximum delay of the full nonlinear adaptive loop against the thesis's trials.
 
-use hil::margin::{budget, design_loop, judge, window_for};
-use hil::Bench;
+use hil::budget::{design_loop, establish, judge, window_for};
+use hil::ResolvedScenario;
 
 #[test]
 fn pendulum_simulated_maximum_lies_in_the_thesis_bracket() {
-    let bench = Bench::load("pendulum").unwrap();
-    let b = budget(&bench).unwrap();
+    let resolved = ResolvedScenario::load("pendulum").unwrap();
+    let b = establish(&resolved).unwrap();
     assert!(
         (0.022..0.023).contains(&b.simulated_max_delay_s),
         "pendulum: {}",
@@ -25,8 +25,8 @@ fn pendulum_simulated_maximum_lies_in_the_thesis_bracket() {
 
 #[test]
 fn msd_simulated_maximum_lies_in_the_thesis_bracket() {
-    let bench = Bench::load("msd").unwrap();
-    let b = budget(&bench).unwrap();
+    let resolved = ResolvedScenario::load("msd").unwrap();
+    let b = establish(&resolved).unwrap();
     assert!(
         (0.37..0.39).contains(&b.simulated_max_delay_s),
         "msd: {}",
@@ -38,16 +38,16 @@ fn msd_simulated_maximum_lies_in_the_thesis_bracket() {
 #[test]
 fn verdicts_on_both_sides_of_the_edge() {
     // Near the margin a short or bounded-means-stable test misjudges: these must come out right.
-    let bench = Bench::load("pendulum").unwrap();
-    let window = window_for(&design_loop(&bench).unwrap(), bench.margin.horizon_s);
-    let stable = judge(&bench, 0.022, window);
-    let unstable = judge(&bench, 0.023, window);
+    let resolved = ResolvedScenario::load("pendulum").unwrap();
+    let window = window_for(&design_loop(&resolved).unwrap(), resolved.margin.horizon_s);
+    let stable = judge(&resolved, 0.022, window);
+    let unstable = judge(&resolved, 0.023, window);
     assert!(
         stable.stable && stable.growth_rate_per_s < 0.0,
         "{stable:?}"
     );
     assert!(!unstable.stable, "{unstable:?}");
-    let limit_cycle = judge(&bench, 0.024, window);
+    let limit_cycle = judge(&resolved, 0.024, window);
     assert!(
         !limit_cycle.stable,
         "0.024 s settles into a limit cycle, which is not stability: {limit_cycle:?}"

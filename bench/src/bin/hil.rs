@@ -7,11 +7,11 @@ use clap::{Parser, Subcommand};
 
 use controller::node::Wake;
 use fnn::train::StepWeighting;
+use hil::budget::{self, Budget};
 use hil::live::{self, Limits, RunOptions};
-use hil::margin::{self, Budget};
 use hil::offline;
 use hil::simulate::LoopOptions;
-use hil::Bench;
+use hil::ResolvedScenario;
 use hil_common::{exit, signals};
 
 const EXIT_CODES: &str =
@@ -196,12 +196,15 @@ where
 }
 
 /// Loads a scenario, with the training step overridden if asked.
-fn load_bench(scenario: &str, weighting: Option<StepWeighting>) -> Result<Bench, String> {
-    let mut bench = Bench::load(scenario).map_err(|e| e.to_string())?;
+fn load_bench(
+    scenario: &str,
+    weighting: Option<StepWeighting>,
+) -> Result<ResolvedScenario, String> {
+    let mut resolved = ResolvedScenario::load(scenario).map_err(|e| e.to_string())?;
     if let Some(w) = weighting {
-        bench.config.train.weighting = w;
+        resolved.config.train.weighting = w;
     }
-    Ok(bench)
+    Ok(resolved)
 }
 
 #[derive(Subcommand)]
@@ -309,16 +312,16 @@ fn simulate(
     if let Err(e) = hil_common::bounds::within("--delay", delay, 0.0, delay_max) {
         return bad_input(e);
     }
-    let bench = match load_bench(scenario, step_weighting) {
+    let resolved = match load_bench(scenario, step_weighting) {
         Ok(b) => b,
         Err(e) => return bad_input(e),
     };
-    let mut options = LoopOptions::from_bench(&bench, delay);
+    let mut options = LoopOptions::from_bench(&resolved, delay);
     if let Some(d) = duration {
         options.duration_s = d;
     }
     let timing = hil_common::bounds::Timing {
-        period_s: bench.scenario.run.period_s,
+        period_s: resolved.scenario.run.period_s,
         duration_s: options.duration_s,
         inject_delay_s: delay,
         swap_at_s: None,
@@ -331,17 +334,18 @@ fn simulate(
         return bad_input(e);
     }
     let samples_max = hil_common::bounds::OFFLINE_SAMPLES_MAX;
-    if options.duration_s / bench.scenario.run.period_s > samples_max {
+    if options.duration_s / resolved.scenario.run.period_s > samples_max {
         return bad_input(format!(
             "--duration: hil simulate keeps its trajectory in memory, at most {} periods \
              ({} s at this period); `hil run --lockstep` streams longer runs to disk",
             hil_common::bounds::num(samples_max),
-            hil_common::bounds::num(samples_max * bench.scenario.run.period_s)
+            hil_common::bounds::num(samples_max * resolved.scenario.run.period_s)
         ));
     }
-    let out = out
-        .unwrap_or_else(|| offline::default_out_dir(&format!("simulate-{}", bench.scenario.name)));
-    let (summary, warnings) = match offline::simulate(&bench, &options, &out) {
+    let out = out.unwrap_or_else(|| {
+        offline::default_out_dir(&format!("simulate-{}", resolved.scenario.name))
+    });
+    let (summary, warnings) = match offline::simulate(&resolved, &options, &out) {
         Ok(r) => r,
         Err(e @ offline::OutputError::Plant(_)) => return bad_input(e),
         Err(e) => {
@@ -369,11 +373,11 @@ fn simulate(
 
 /// `hil margin`: the delay budget.
 fn margin_command(scenario: &str, json: bool, step_weighting: Option<StepWeighting>) -> ExitCode {
-    let bench = match load_bench(scenario, step_weighting) {
+    let resolved = match load_bench(scenario, step_weighting) {
         Ok(b) => b,
         Err(e) => return bad_input(e),
     };
-    match margin::budget(&bench) {
+    match budget::establish(&resolved) {
         Ok(budget) => {
             if json {
                 println!(
@@ -425,7 +429,7 @@ fn print_summary(s: &offline::Summary) {
     );
     println!("  final K = {:?}", s.final_gain);
     if let Some(st) = &s.stages {
-        hil::swing_up::print_timeline(st);
+        hil::timeline::print_timeline(st);
     }
     for f in &s.files {
         println!("  wrote {f}");
@@ -508,15 +512,15 @@ fn print_budget(b: &Budget) {
 }
 
 fn identify(scenario: &str, json: bool) -> ExitCode {
-    let bench = match Bench::load(scenario) {
+    let resolved = match ResolvedScenario::load(scenario) {
         Ok(b) => b,
         Err(e) => return bad_input(e),
     };
-    let Some(identification) = offline::identification(&bench) else {
+    let Some(identification) = offline::identification(&resolved) else {
         return bad_input(format!(
             "scenario {} takes W(0) from a table: nothing to identify (use controller.initial.steps \
              or controller.initial.least-squares)",
-            bench.scenario.name
+            resolved.scenario.name
         ));
     };
     if json {
@@ -525,7 +529,7 @@ fn identify(scenario: &str, json: bool) -> ExitCode {
             serde_json::to_string_pretty(&identification).expect("identification serializes")
         );
     } else {
-        offline::print_identification(&bench.scenario.name, &identification);
+        offline::print_identification(&resolved.scenario.name, &identification);
     }
     ExitCode::SUCCESS
 }
@@ -557,7 +561,7 @@ fn run(args: RunArgs) -> ExitCode {
             args.json,
         );
     }
-    let bench = match Bench::load(&args.scenario) {
+    let resolved = match ResolvedScenario::load(&args.scenario) {
         Ok(b) => b,
         Err(e) => return bad_input(e),
     };
@@ -570,7 +574,7 @@ fn run(args: RunArgs) -> ExitCode {
         wake: args.wake,
         out: args
             .out
-            .unwrap_or_else(|| offline::default_out_dir(&bench.scenario.name)),
+            .unwrap_or_else(|| offline::default_out_dir(&resolved.scenario.name)),
         overwrite: args.overwrite,
         limits: Limits {
             max_fraction: args.max_fraction,
@@ -589,14 +593,16 @@ fn run(args: RunArgs) -> ExitCode {
              every second; --wake event avoids it"
         );
     }
-    let claimed = match live::validate(&bench, &options).and_then(|()| live::claim(&options)) {
+    let claimed = match live::validate(&resolved, &options).and_then(|()| live::claim(&options)) {
         Ok(c) => c,
         Err(e) => return failed(&e),
     };
-    let result = match live::budget_for(&bench, options.period_s) {
-        Ok(budget) if !signals::stop_requested() => live::run(&bench, &budget, &options, &claimed),
-        Ok(_) | Err(live::RunError::Budget(hil::margin::BudgetError::Interrupted)) => {
-            live::interrupted_before_start(&bench, &options, &claimed)
+    let result = match live::budget_for(&resolved, options.period_s) {
+        Ok(budget) if !signals::stop_requested() => {
+            live::run(&resolved, &budget, &options, &claimed)
+        }
+        Ok(_) | Err(live::RunError::Budget(hil::budget::BudgetError::Interrupted)) => {
+            live::interrupted_before_start(&resolved, &options, &claimed)
         }
         Err(e) => Err(e),
     };
@@ -734,12 +740,12 @@ fn sweep(
     if let Err(e) = checked {
         return bad_input(e);
     }
-    let bench = match Bench::load(scenario) {
+    let resolved = match ResolvedScenario::load(scenario) {
         Ok(b) => b,
         Err(e) => return bad_input(e),
     };
-    options.out =
-        out.unwrap_or_else(|| offline::default_out_dir(&format!("sweep-{}", bench.scenario.name)));
+    options.out = out
+        .unwrap_or_else(|| offline::default_out_dir(&format!("sweep-{}", resolved.scenario.name)));
     let _owned = match hil_common::files::RunDir::claim(
         &options.out,
         &format!("sweep-delay of {scenario}"),
@@ -752,7 +758,7 @@ fn sweep(
         }
         Err(e) => return bad_input(e),
     };
-    match hil::sweep::sweep(&bench, &options) {
+    match hil::sweep::sweep(&resolved, &options) {
         Ok(report) => {
             let path = options.out.join("sweep.json");
             let text = serde_json::to_string_pretty(&report).expect("sweep report serializes");

@@ -101,16 +101,16 @@ pub fn timeline(
     }
 }
 
-/// The timeline of a recorded two-stage run of `bench` (offline or HIL): its angle column and
+/// The timeline of a recorded two-stage run of `resolved` (offline or HIL): its angle column and
 /// the controller's stage report. `None` for a scenario without a swing-up.
 pub fn timeline_of(
-    bench: &crate::Bench,
+    resolved: &crate::ResolvedScenario,
     traj: &Trajectory,
     report: &StageReport,
 ) -> Option<StageTimeline> {
-    let sw = bench.config.swing_up?;
+    let sw = resolved.config.swing_up?;
     let t: Vec<f64> = traj.column("t")?.collect();
-    let theta: Vec<f64> = traj.column(&bench.state_names()[sw.angle])?.collect();
+    let theta: Vec<f64> = traj.column(&resolved.state_names()[sw.angle])?.collect();
     Some(timeline(&t, &theta, report, sw.time_limit_s))
 }
 
@@ -221,32 +221,39 @@ impl CatchRun {
 pub const CATCH_STEP_S: f64 = 5e-4;
 
 /// One offline two-stage run at `delay_s`.
-pub fn catch_run(bench: &crate::Bench, delay_s: f64) -> Option<CatchRun> {
-    bench.config.swing_up?;
-    let options = crate::LoopOptions::from_bench(bench, delay_s);
-    let (traj, _, controller) = crate::simulate::record(bench, &options);
-    let s = timeline_of(bench, &traj, &controller.stages()?)?;
+pub fn catch_run(resolved: &crate::ResolvedScenario, delay_s: f64) -> Option<CatchRun> {
+    resolved.config.swing_up?;
+    let options = crate::LoopOptions::from_bench(resolved, delay_s);
+    let (traj, _, controller) = crate::simulate::record(resolved, &options);
+    let s = timeline_of(resolved, &traj, &controller.stages()?)?;
     Some(CatchRun::from_timeline(delay_s, Some(&s)))
 }
 
 /// Scans delays 0, step, 2·step, … up to `up_to_s` (two threads). `None` for a scenario without
 /// a swing-up.
-pub fn catch_search(bench: &crate::Bench, step_s: f64, up_to_s: f64) -> Option<CatchSearch> {
-    bench.config.swing_up?;
+pub fn catch_search(
+    resolved: &crate::ResolvedScenario,
+    step_s: f64,
+    up_to_s: f64,
+) -> Option<CatchSearch> {
+    resolved.config.swing_up?;
     let count = (up_to_s / step_s).floor() as usize + 1;
     let delays: Vec<f64> = (0..count).map(|i| i as f64 * step_s).collect();
     let (even, odd): (Vec<f64>, Vec<f64>) = (
         delays.iter().copied().step_by(2).collect(),
         delays.iter().copied().skip(1).step_by(2).collect(),
     );
-    let fork = bench.fork();
+    let fork = resolved.fork();
     let (mut runs, other) = std::thread::scope(|scope| {
         let handle = scope.spawn(move || {
             odd.iter()
                 .filter_map(|&d| catch_run(&fork, d))
                 .collect::<Vec<_>>()
         });
-        let mine: Vec<CatchRun> = even.iter().filter_map(|&d| catch_run(bench, d)).collect();
+        let mine: Vec<CatchRun> = even
+            .iter()
+            .filter_map(|&d| catch_run(resolved, d))
+            .collect();
         (mine, handle.join().expect("catch worker panicked"))
     });
     runs.extend(other);

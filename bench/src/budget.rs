@@ -7,7 +7,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
 use crate::simulate::{run_loop, LoopOptions};
-use crate::Bench;
+use crate::ResolvedScenario;
 
 /// The stability criterion, as printed in reports.
 pub const CRITERION: &str = "small-signal envelope growth: perturb the equilibrium by margin.perturbation, \
@@ -50,16 +50,20 @@ pub struct DesignLoop {
 }
 
 /// Analytic delay margin of u = −K x on the plant linearized at x = 0, u = 0.
-pub fn design_loop(bench: &Bench) -> Result<DesignLoop, BudgetError> {
-    let n = bench.states();
-    let (a, b) = bench.plant.linearize(&vec![0.0; n], &[0.0]);
-    placed_loop(bench, a, b)
+pub fn design_loop(resolved: &ResolvedScenario) -> Result<DesignLoop, BudgetError> {
+    let n = resolved.states();
+    let (a, b) = resolved.plant.linearize(&vec![0.0; n], &[0.0]);
+    placed_loop(resolved, a, b)
 }
 
 /// K placed for (A, B) and the delay margin of u = −K x on that model.
-fn placed_loop(bench: &Bench, a: Vec<f64>, b: Vec<f64>) -> Result<DesignLoop, BudgetError> {
-    let n = bench.states();
-    let gain = place_rows(&a, &b, &bench.config.poles)?;
+fn placed_loop(
+    resolved: &ResolvedScenario,
+    a: Vec<f64>,
+    b: Vec<f64>,
+) -> Result<DesignLoop, BudgetError> {
+    let n = resolved.states();
+    let gain = place_rows(&a, &b, &resolved.config.poles)?;
     let margin = delay_margin(
         &DMatrix::from_row_slice(n, n, &a),
         &DVector::from_column_slice(&b),
@@ -70,14 +74,14 @@ fn placed_loop(bench: &Bench, a: Vec<f64>, b: Vec<f64>) -> Result<DesignLoop, Bu
 
 /// The loop as the controller designs it at the start: the FNN's W(0) inferred at x = 0
 /// (A_f, B_f of eq. 2) and the K placed for it; its margin is the identified model's.
-pub fn identified_loop(bench: &Bench) -> Result<DesignLoop, BudgetError> {
-    let n = bench.states();
-    let grid = fnn::FuzzyGrid::new(bench.config.operating_points.clone())
-        .expect("grid checked in Bench::new");
+pub fn identified_loop(resolved: &ResolvedScenario) -> Result<DesignLoop, BudgetError> {
+    let n = resolved.states();
+    let grid = fnn::FuzzyGrid::new(resolved.config.operating_points.clone())
+        .expect("grid checked in ResolvedScenario::new");
     let mut mu = vec![0.0; grid.rules()];
     grid.firing_strengths(&vec![0.0; n], &mut mu);
     let (mut a, mut b) = (vec![0.0; n * n], vec![0.0; n]);
-    for (w, m) in bench.config.initial_w.iter().zip(&mu) {
+    for (w, m) in resolved.config.initial_w.iter().zip(&mu) {
         for i in 0..n {
             for j in 0..n {
                 a[i * n + j] += m * w[j][i];
@@ -85,7 +89,7 @@ pub fn identified_loop(bench: &Bench) -> Result<DesignLoop, BudgetError> {
             b[i] += m * w[n][i];
         }
     }
-    placed_loop(bench, a, b)
+    placed_loop(resolved, a, b)
 }
 
 /// One small-signal run at a given delay.
@@ -171,8 +175,13 @@ pub struct EnvelopeTracker {
 }
 
 impl EnvelopeTracker {
-    pub fn new(bench: &Bench, initial_state: &[f64], horizon_s: f64, window_s: f64) -> Self {
-        let scale = bench.state_scale();
+    pub fn new(
+        resolved: &ResolvedScenario,
+        initial_state: &[f64],
+        horizon_s: f64,
+        window_s: f64,
+    ) -> Self {
+        let scale = resolved.state_scale();
         let windows = (horizon_s / window_s).floor().max(1.0) as usize;
         let mut tracker = Self {
             scale,
@@ -220,7 +229,7 @@ impl EnvelopeTracker {
 
 /// Runs the regulation loop from `initial_state` and tracks its envelope.
 pub fn envelope(
-    bench: &Bench,
+    resolved: &ResolvedScenario,
     delay_s: f64,
     initial_state: &[f64],
     horizon_s: f64,
@@ -231,14 +240,17 @@ pub fn envelope(
         initial_state: initial_state.to_vec(),
         reference: None,
         // Small-signal: the sensor's single reading stays, its noise floor would hide the decay.
-        sensor: bench.scenario.sensor.as_ref().map(|s| s.ideal()),
-        ..LoopOptions::from_bench(bench, delay_s)
+        sensor: resolved.scenario.sensor.as_ref().map(|s| s.ideal()),
+        ..LoopOptions::from_bench(resolved, delay_s)
     };
-    let mut tracker = EnvelopeTracker::new(bench, initial_state, horizon_s, window_s);
-    let mut controller = bench.controller();
-    let outcome = run_loop(bench.plant.as_ref(), controller.as_mut(), &options, |s| {
-        tracker.observe(s.t, s.x)
-    });
+    let mut tracker = EnvelopeTracker::new(resolved, initial_state, horizon_s, window_s);
+    let mut controller = resolved.controller();
+    let outcome = run_loop(
+        resolved.plant.as_ref(),
+        controller.as_mut(),
+        &options,
+        |s| tracker.observe(s.t, s.x),
+    );
     let mut env = tracker.envelope;
     env.exploded |= outcome.diverged;
     env
@@ -269,21 +281,21 @@ impl Envelope {
 }
 
 /// Small-signal verdict at `delay_s`.
-pub fn judge(bench: &Bench, delay_s: f64, window_s: f64) -> Verdict {
-    let m = &bench.margin;
-    envelope(bench, delay_s, &m.perturbation, m.horizon_s, window_s).verdict(delay_s)
+pub fn judge(resolved: &ResolvedScenario, delay_s: f64, window_s: f64) -> Verdict {
+    let m = &resolved.margin;
+    envelope(resolved, delay_s, &m.perturbation, m.horizon_s, window_s).verdict(delay_s)
 }
 
 /// Judges several delays at once, one thread each.
-pub fn judge_all(bench: &Bench, delays: &[f64], window_s: f64) -> Vec<Verdict> {
-    let forks: Vec<Bench> = delays.iter().skip(1).map(|_| bench.fork()).collect();
+pub fn judge_all(resolved: &ResolvedScenario, delays: &[f64], window_s: f64) -> Vec<Verdict> {
+    let forks: Vec<ResolvedScenario> = delays.iter().skip(1).map(|_| resolved.fork()).collect();
     std::thread::scope(|scope| {
         let handles: Vec<_> = forks
             .into_iter()
             .zip(delays.iter().skip(1))
             .map(|(fork, &delay)| scope.spawn(move || judge(&fork, delay, window_s)))
             .collect();
-        let mut verdicts = vec![judge(bench, delays[0], window_s)];
+        let mut verdicts = vec![judge(resolved, delays[0], window_s)];
         verdicts.extend(
             handles
                 .into_iter()
@@ -325,7 +337,7 @@ pub struct Budget {
     pub evaluations: Vec<Verdict>,
     /// Two-stage scenarios: the whole experiment's large-signal scan (none otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub two_stage: Option<crate::swing_up::CatchSearch>,
+    pub two_stage: Option<crate::timeline::CatchSearch>,
 }
 
 /// The window of the envelope: two periods of the design loop's crossover oscillation.
@@ -336,14 +348,14 @@ pub fn window_for(design: &DesignLoop, horizon_s: f64) -> f64 {
 
 /// Analytic margin plus bisection of the simulated maximum delay to `margin.tolerance_s`, and for
 /// a two-stage scenario the scan of the whole experiment up to the first unstable delay.
-pub fn budget(bench: &Bench) -> Result<Budget, BudgetError> {
-    let design = design_loop(bench)?;
-    let identified = identified_loop(bench);
-    let m = &bench.margin;
+pub fn establish(resolved: &ResolvedScenario) -> Result<Budget, BudgetError> {
+    let design = design_loop(resolved)?;
+    let identified = identified_loop(resolved);
+    let m = &resolved.margin;
     let window = window_for(&design, m.horizon_s);
     let mut evaluations = Vec::new();
     let (mut lo, mut hi) = (0.0, m.search_max_s);
-    let first = judge_all(bench, &[lo, hi], window);
+    let first = judge_all(resolved, &[lo, hi], window);
     not_interrupted()?;
     evaluations.extend_from_slice(&first);
     if !first[0].stable {
@@ -359,7 +371,7 @@ pub fn budget(bench: &Bench) -> Result<Budget, BudgetError> {
         if hi > 64.0 * m.search_max_s {
             return Err(BudgetError::NoInstability { delay: lo });
         }
-        let v = judge(bench, hi, window);
+        let v = judge(resolved, hi, window);
         evaluations.push(v);
         hi_stable = v.stable;
     }
@@ -372,7 +384,7 @@ pub fn budget(bench: &Bench) -> Result<Budget, BudgetError> {
         let delays: Vec<f64> = (1..=probes)
             .map(|i| lo + (hi - lo) * i as f64 / (probes + 1) as f64)
             .collect();
-        let verdicts = judge_all(bench, &delays, window);
+        let verdicts = judge_all(resolved, &delays, window);
         evaluations.extend_from_slice(&verdicts);
         let (mut new_lo, mut new_hi) = (lo, hi);
         for v in &verdicts {
@@ -399,7 +411,7 @@ pub fn budget(bench: &Bench) -> Result<Budget, BudgetError> {
         _ => None,
     };
     Ok(Budget {
-        scenario: bench.scenario.name.clone(),
+        scenario: resolved.scenario.name.clone(),
         analytic_delay_margin_s: critical.map(|c| c.delay_margin_s),
         crossover_rad_s: critical.map(|c| c.omega_rad_s),
         phase_margin_rad: critical.map(|c| c.phase_margin_rad),
@@ -410,19 +422,19 @@ pub fn budget(bench: &Bench) -> Result<Budget, BudgetError> {
             .and_then(|d| d.margin.critical)
             .map(|c| c.delay_margin_s),
         identified_gain: identified.map(|d| d.gain).unwrap_or_default(),
-        initial_is_identified: !matches!(bench.initial, crate::setup::InitialSource::Table),
+        initial_is_identified: !matches!(resolved.initial, crate::setup::InitialSource::Table),
         simulated_max_delay_s: lo,
         simulated_first_unstable_s: hi,
-        period_s: bench.scenario.run.period_s,
-        sampling_delay_s: bench.scenario.run.period_s / 2.0,
+        period_s: resolved.scenario.run.period_s,
+        sampling_delay_s: resolved.scenario.run.period_s / 2.0,
         criterion: CRITERION,
-        step_weighting: bench.config.train.weighting,
+        step_weighting: resolved.config.train.weighting,
         window_s: window,
         horizon_s: m.horizon_s,
         thesis_stable_s: m.thesis_stable_s,
         thesis_unstable_s: m.thesis_unstable_s,
         within_thesis_bracket: within,
         evaluations,
-        two_stage: crate::swing_up::catch_search(bench, crate::swing_up::CATCH_STEP_S, hi),
+        two_stage: crate::timeline::catch_search(resolved, crate::timeline::CATCH_STEP_S, hi),
     })
 }
