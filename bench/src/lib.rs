@@ -1,5 +1,21 @@
-//! The `hil` tool's library: scenario set-up, the offline closed loop, the delay-margin search
-//! and the recordings (CSV, plots, JSON summaries).
+//! The `hil` tool's library. `hil` (src/bin/hil.rs) is a thin main over it.
+//!
+//! | module | what | `hil` command |
+//! |---|---|---|
+//! | [`setup`] | a scenario made concrete: plant, W(0), controller ([`ResolvedScenario`]) | all |
+//! | [`simulate`] | the offline closed loop: the in-process seam of the plant path | `simulate`, `margin` |
+//! | [`offline`] | an offline run's recording, summary and plots | `simulate` |
+//! | [`budget`] | the delay budget: analytic margin, simulated maximum delay (growth-rate bisection) | `margin` |
+//! | [`step_experiment`] | the rig's step experiment and its least-squares fit beside Table 3-2 | `identify` |
+//! | [`timeline`] | the stage timeline of a two-stage rig run | `simulate`, `run` |
+//! | [`live`] | a two-process HIL run: claim the folder, spawn, supervise, collect | `run` |
+//! | [`recorded`] | reading a run's own files back, bounded in memory | `run`, `check` |
+//! | [`report`] | report.json: derive, check, judge, print | `run`, `check` |
+//! | [`sweep`] | the live maximum delay by bisection | `sweep-delay` |
+//! | [`open_loop`] | an FMU driven by the scenario's input signal | `fmu open-loop` |
+//! | [`fmu_build`] | packing the project's own FMUs | `fmu build` |
+//! | [`plot`] | the budget, latency and trajectory figures (SVG, PNG) | all that record |
+#![warn(missing_docs)]
 
 pub mod budget;
 pub mod fmu_build;

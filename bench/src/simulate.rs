@@ -156,8 +156,8 @@ impl<F: FnMut(&Sample<'_>) -> bool> Seam for InProcess<'_, F> {
 /// The same loop over any [`Stepper`] (an FMU loaded in this process, for `hil simulate` of an
 /// FMU scenario), already in `options.initial_state`. A command acts from its sample on, as in a
 /// lock-step HIL run: the per-sample path is the HIL run's own ([`sampling::run`]).
-pub fn run_stepper_loop(
-    plant: &mut dyn Stepper,
+pub fn run_stepper_loop<P: Stepper + ?Sized>(
+    plant: &mut P,
     controller: &mut dyn LoopController,
     options: &LoopOptions,
     observe: impl FnMut(&Sample<'_>) -> bool,
@@ -272,9 +272,9 @@ pub fn record(
 }
 
 /// [`record`] on the given plant (an FMU scenario's FMU for `hil simulate`).
-pub fn record_on(
+pub fn record_on<P: Stepper + ?Sized>(
     resolved: &ResolvedScenario,
-    plant: &mut dyn Stepper,
+    plant: &mut P,
     options: &LoopOptions,
 ) -> Result<(Trajectory, LoopOutcome, Box<dyn LoopController>), StepError> {
     let mut controller = resolved.controller();

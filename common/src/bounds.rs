@@ -29,12 +29,16 @@ pub const RUN_ID_MAX_LEN: usize = 64;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{key}: expected {expected}, got {got}")]
 pub struct BoundsError {
+    /// The key or flag, as the messages name it.
     pub key: String,
+    /// The documented range.
     pub expected: String,
+    /// The value as given.
     pub got: String,
 }
 
 impl BoundsError {
+    /// The refusal of `got` for `key`.
     pub fn new(key: impl Into<String>, expected: impl Into<String>, got: impl ToString) -> Self {
         Self {
             key: key.into(),
@@ -92,9 +96,13 @@ pub fn positive_up_to(key: &str, value: f64, hi: f64) -> Result<f64, BoundsError
 /// The timing of one run, checked together (each against the others).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Timing {
+    /// Sample period h, s.
     pub period_s: f64,
+    /// Run length, s.
     pub duration_s: f64,
+    /// Injected delay on every command, s.
     pub inject_delay_s: f64,
+    /// Time of the live swap, s.
     pub swap_at_s: Option<f64>,
 }
 
@@ -145,12 +153,16 @@ impl Timing {
 /// The names the timing's values came in under, for messages.
 #[derive(Debug, Clone, Copy)]
 pub struct TimingFlags {
+    /// Name of the period.
     pub period: &'static str,
+    /// Name of the duration.
     pub duration: &'static str,
+    /// Name of the injected delay.
     pub inject_delay: &'static str,
 }
 
 impl TimingFlags {
+    /// The command-line flags' names.
     pub const CLI: Self = Self {
         period: "--period",
         duration: "--duration",

@@ -66,31 +66,51 @@ pub fn render_atomic<E>(
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError<E> {
     #[error("{0}")]
+    /// Rendering the contents failed.
     Render(E),
     #[error("{0}")]
+    /// Writing or renaming failed.
     Io(std::io::Error),
 }
 
 /// Why a run folder cannot be taken.
 #[derive(Debug, thiserror::Error)]
 pub enum ClaimError {
+    /// Another run holds the folder's lock.
     #[error("{dir} is in use by another run ({holder}); wait for it or choose another --out")]
-    InUse { dir: String, holder: String },
+    InUse {
+        /// The folder.
+        dir: String,
+        /// The holder's run id and pid.
+        holder: String,
+    },
     #[error(
         "{dir} is not empty ({first} and {more} more): a run owns its folder; choose an empty \
          --out or pass --overwrite to empty it first"
     )]
+    /// The folder holds files and `--overwrite` was not given.
     NotEmpty {
+        /// The folder.
         dir: String,
+        /// Its first entry.
         first: String,
+        /// How many more.
         more: usize,
     },
+    /// The path is a file.
     #[error("{dir} exists and is not a folder")]
-    NotADirectory { dir: String },
-    #[error("{what} {dir}: {source}")]
-    Io {
-        what: &'static str,
+    NotADirectory {
+        /// The path.
         dir: String,
+    },
+    #[error("{what} {dir}: {source}")]
+    /// A file-system call failed.
+    Io {
+        /// What was being done.
+        what: &'static str,
+        /// The folder.
+        dir: String,
+        /// The OS error.
         source: std::io::Error,
     },
 }
@@ -160,6 +180,7 @@ impl RunDir {
         })
     }
 
+    /// The claimed folder.
     pub fn path(&self) -> &Path {
         &self.path
     }

@@ -8,15 +8,24 @@ use serde::{Deserialize, Serialize};
 /// Percentiles of one histogram, ns.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Percentiles {
+    /// Values recorded.
     pub count: u64,
     #[serde(with = "crate::float")]
+    /// Mean, ns.
     pub mean: f64,
+    /// Median, ns.
     pub p50: u64,
+    /// 90th percentile, ns.
     pub p90: u64,
+    /// 99th percentile, ns.
     pub p99: u64,
+    /// 99.9th percentile, ns.
     pub p999: u64,
+    /// 99.99th percentile, ns.
     pub p9999: u64,
+    /// Largest value, ns.
     pub max: u64,
+    /// Smallest value, ns.
     pub min: u64,
 }
 
@@ -33,6 +42,7 @@ impl Default for Latency {
 }
 
 impl Latency {
+    /// An empty histogram (1 ns to 10 s, 3 significant digits).
     pub fn new() -> Self {
         Self {
             histogram: Histogram::new_with_bounds(1, 60_000_000_000, 3)
@@ -45,10 +55,12 @@ impl Latency {
         self.histogram.saturating_record(ns.max(1));
     }
 
+    /// Values recorded.
     pub fn count(&self) -> u64 {
         self.histogram.len()
     }
 
+    /// The percentiles the reports print.
     pub fn percentiles(&self) -> Percentiles {
         let h = &self.histogram;
         if h.is_empty() {
@@ -67,6 +79,7 @@ impl Latency {
         }
     }
 
+    /// The HDR histogram itself.
     pub fn histogram(&self) -> &Histogram<u64> {
         &self.histogram
     }

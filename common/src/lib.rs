@@ -1,5 +1,17 @@
-//! What the controller and plant processes share: the scenario format, the sample types and
-//! service names of the link, latency histograms and signal handling.
+//! What the controller and plant processes and `hil` share:
+//!
+//! | module | what |
+//! |---|---|
+//! | [`scenario`] | the scenario format (TOML), checked key by key |
+//! | [`link`] | the link's `#[repr(C)]` payloads, status codes and per-run service names |
+//! | [`latency`] | the HDR histograms of compute, transport and sampling delay |
+//! | [`bounds`] | every numeric input's documented range |
+//! | [`files`] | atomic writes and the run folder's lock |
+//! | [`sched`] | SCHED_FIFO for the loop's processes |
+//! | [`signals`] | SIGINT/SIGTERM as a stop request |
+//! | [`float`] | NaN and ±∞ in the bench's JSON (from `hil-core`) |
+//! | [`exit`] | the exit codes all three binaries share |
+#![warn(missing_docs)]
 
 pub mod bounds;
 pub mod files;

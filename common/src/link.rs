@@ -13,21 +13,29 @@ pub const FLAG_END: u32 = 1;
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 pub struct PlantSample {
+    /// Sample index k; the command that answers it echoes it.
     pub seq: u64,
     /// Plant monotonic clock at publication, ns since the plant's start.
     pub sent_ns: u64,
     /// Simulation time of the sample, s.
     pub sim_time: f64,
+    /// States n in `x`, `xdot`, `x_ref`, `xdot_ref` (the rest is padding).
     pub states: u32,
+    /// Inputs m in `u_applied`.
     pub inputs: u32,
+    /// Flags: [`FLAG_END`] on the run's last sample.
     pub flags: u32,
+    /// Zero; keeps the arrays 8-byte aligned.
     pub reserved: u32,
+    /// The measured state (NaN where a sensor leaves a state unmeasured).
     pub x: [f64; MAX_STATES],
+    /// Its derivative ẋ (NaN where unmeasured).
     pub xdot: [f64; MAX_STATES],
     /// The input the plant applied over the last period (used for training, SPEC 4.1).
     pub u_applied: [f64; MAX_INPUTS],
     /// Reference state and derivative at `sim_time` (zeros for regulation).
     pub x_ref: [f64; MAX_STATES],
+    /// ẋ_r at `sim_time`.
     pub xdot_ref: [f64; MAX_STATES],
 }
 
@@ -68,8 +76,11 @@ pub struct Command {
     pub seq: u64,
     /// Controller compute time for this sample, ns (its own clock: a duration, not a timestamp).
     pub compute_ns: u64,
+    /// The command, `inputs` of them.
     pub u: [f64; MAX_INPUTS],
+    /// Inputs m in `u`.
     pub inputs: u32,
+    /// Status code: [`STATUS_OK`], [`STATUS_HELD`] or [`STATUS_ABORT`].
     pub status: u32,
 }
 
@@ -77,11 +88,13 @@ pub struct Command {
 /// so a foreign writer can send any value; one the bench does not know is `Unknown`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Status {
+    /// See [`STATUS_OK`].
     Ok,
     /// See [`STATUS_HELD`].
     Held,
     /// See [`STATUS_ABORT`].
     Abort,
+    /// A code the bench does not know.
     Unknown(u32),
 }
 
@@ -119,14 +132,18 @@ impl PlantSample {
 /// Service names of one run: two runs with different ids never see each other.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Services {
+    /// The run id.
     pub run_id: String,
+    /// Publish-subscribe service of the plant's samples.
     pub sample: String,
+    /// Publish-subscribe service of the controller's commands.
     pub command: String,
     /// Event service the plant notifies after each sample (controller's event wake-up mode).
     pub wake: String,
 }
 
 impl Services {
+    /// The service names of run `run_id`.
     pub fn new(run_id: &str) -> Self {
         Self {
             run_id: run_id.to_owned(),
@@ -136,10 +153,12 @@ impl Services {
         }
     }
 
+    /// The plant process's iceoryx2 node name.
     pub fn plant_node(&self) -> String {
         format!("plant/{}", self.run_id)
     }
 
+    /// The controller process's iceoryx2 node name.
     pub fn controller_node(&self) -> String {
         format!("controller/{}", self.run_id)
     }
@@ -156,8 +175,14 @@ pub fn new_run_id() -> String {
 /// Link failures, named by what was being done.
 #[derive(Debug, thiserror::Error)]
 pub enum LinkError {
+    /// An iceoryx2 call failed.
     #[error("iceoryx2: {what}: {detail}")]
-    Ipc { what: &'static str, detail: String },
+    Ipc {
+        /// What was being done.
+        what: &'static str,
+        /// iceoryx2's error.
+        detail: String,
+    },
 }
 
 /// Wraps an iceoryx2 error with what was being attempted.
@@ -200,8 +225,11 @@ pub fn remove_stale_nodes() -> usize {
 /// Liveness of the node called `name`, by iceoryx2's dead-node detection.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Peer {
+    /// The node is registered and its process runs.
     Alive,
+    /// The node's process died (stale node).
     Dead,
+    /// No such node.
     Absent,
 }
 
@@ -244,6 +272,7 @@ pub fn sample_service(
         .map_err(ipc("open sample service"))
 }
 
+/// Opens (or creates) the command service with the QoS both sides must use.
 pub fn command_service(
     node: &Node<ipc::Service>,
     services: &Services,
@@ -262,6 +291,7 @@ pub fn command_service(
         .map_err(ipc("open command service"))
 }
 
+/// Opens (or creates) the event service the plant notifies after each sample.
 pub fn wake_service(
     node: &Node<ipc::Service>,
     services: &Services,

@@ -36,33 +36,53 @@ pub const BUILTINS: &[(&str, &str)] = &[
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     #[error("scenario `{name}` is neither a built-in ({builtins}) nor a readable file: {source}")]
+    /// Neither a built-in name nor a readable file.
     NotFound {
+        /// The name or path given.
         name: String,
+        /// The built-in names.
         builtins: String,
+        /// Why the file could not be read.
         source: std::io::Error,
     },
+    /// Not valid TOML for a scenario.
     #[error("{file}: {message}")]
-    Parse { file: String, message: String },
-    #[error("{file}: key `{key}`: expected {expected}")]
-    Invalid {
+    Parse {
+        /// The file (or built-in name).
         file: String,
+        /// The TOML parser's message, naming the key.
+        message: String,
+    },
+    #[error("{file}: key `{key}`: expected {expected}")]
+    /// A key's value is outside its documented range, or keys disagree.
+    Invalid {
+        /// The file (or built-in name).
+        file: String,
+        /// The dotted key, e.g. `plant.b`.
         key: String,
+        /// What was expected, and what was given.
         expected: String,
     },
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// One scenario file: plant, controller, run settings, and what is checked.
 pub struct Scenario {
+    /// The name reports and run folders carry.
     pub name: String,
     #[serde(default)]
+    /// One line for reports.
     pub description: String,
+    /// The plant `[plant]`.
     pub plant: PlantSpec,
     /// The closed loop; absent for a plant checked open loop only.
     #[serde(default)]
     pub controller: Option<ControllerSpec>,
+    /// Period, duration, initial state `[run]`.
     pub run: RunSpec,
     #[serde(default)]
+    /// The tracking reference `[reference]` (none: regulation).
     pub reference: Option<ReferenceSpec>,
     /// The delay-margin search (needed for the delay budget of closed-loop runs).
     #[serde(default)]
@@ -83,6 +103,7 @@ pub struct Scenario {
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(tag = "model", rename_all = "kebab-case")]
+/// The plant a scenario runs, by `model`.
 pub enum PlantSpec {
     /// θ̈ = a sin θ − c θ̇ + b sat(u), eq. (21)-(22).
     Pendulum(PendulumSpec),
@@ -120,6 +141,7 @@ pub struct FmuSpec {
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// The planetary inverted pendulum, `model = "pendulum"`.
 pub struct PendulumSpec {
     /// Gravity term a (s⁻²) of eq. (22); give a and b, or `physical`.
     pub a: Option<f64>,
@@ -189,6 +211,7 @@ pub struct SwingUpSpec {
     #[serde(default = "one_usize")]
     pub angle_state: usize,
     #[serde(default)]
+    /// Index of the angular rate.
     pub rate_state: usize,
 }
 
@@ -204,17 +227,26 @@ fn one_usize() -> usize {
 
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// Eq. (21)'s physical parameters, `[plant.physical]`.
 pub struct PhysicalSpec {
+    /// Pendulum mass m0 (kg).
     pub m0: f64,
+    /// Planetary gear mass m1 (kg).
     pub m1: f64,
+    /// Planetary gear radius r1 (m).
     pub r1: f64,
+    /// Fixed-star gear radius r2 (m).
     pub r2: f64,
+    /// Pendulum length l (m).
     pub l: f64,
+    /// Planetary gear inertia I1 (kg·m²).
     pub i1: f64,
+    /// Fixed-star gear inertia I2 (kg·m²).
     pub i2: f64,
     /// Defaults to −r2/r1.
     pub e: Option<f64>,
     #[serde(default = "default_g")]
+    /// Gravity (m/s²), 9.8 by default.
     pub g: f64,
 }
 
@@ -241,12 +273,16 @@ impl PhysicalSpec {
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// The mass-spring-damper of Example 1, `model = "msd"`.
 pub struct MsdSpec {
     #[serde(default = "msd_c3")]
+    /// c3 of −c3 ẋ³.
     pub damping_cubic: f64,
     #[serde(default = "msd_k1")]
+    /// k1 of −k1 x.
     pub stiffness: f64,
     #[serde(default = "msd_k3")]
+    /// k3 of −k3 x³.
     pub stiffness_cubic: f64,
 }
 
@@ -262,6 +298,7 @@ fn msd_k3() -> f64 {
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// The controller `[controller]`: poles, operating points, W(0) and training.
 pub struct ControllerSpec {
     /// Desired real closed-loop poles.
     pub poles: Vec<f64>,
@@ -273,6 +310,7 @@ pub struct ControllerSpec {
     /// Known derivative-chain rows as [row, state]: ẋ_row = x_state exactly.
     #[serde(default)]
     pub kinematic: Vec<[usize; 2]>,
+    /// Where W(0) comes from.
     pub initial: InitialSpec,
     /// Retrain when ‖ε‖ exceeds this.
     #[serde(default)]
@@ -287,10 +325,13 @@ pub struct ControllerSpec {
     #[serde(default = "default_e2")]
     pub e2: f64,
     #[serde(default = "default_iterations")]
+    /// Training iterations per sample at most.
     pub max_iterations: usize,
     #[serde(default)]
+    /// The training step: uniform (eq. 20) or membership-weighted.
     pub step_weighting: StepWeightingSpec,
     #[serde(default)]
+    /// Which input the training pairs with ẋ.
     pub train_input: TrainInputSpec,
     /// False freezes W(0).
     #[serde(default = "yes")]
@@ -325,22 +366,29 @@ fn default_iterations() -> usize {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
 #[serde(rename_all = "kebab-case")]
+/// `controller.step_weighting`.
 pub enum StepWeightingSpec {
     #[default]
+    /// Eq. (20)'s one step for every rule.
     Uniform,
+    /// Each rule's step weighted by its membership (∂J/∂W_i).
     Membership,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
 #[serde(rename_all = "kebab-case")]
+/// `controller.train_input`.
 pub enum TrainInputSpec {
     #[default]
+    /// The input the plant reports it applied.
     Applied,
+    /// The controller's own last command.
     Commanded,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(rename_all = "kebab-case", deny_unknown_fields)]
+/// `controller.initial`: a table, or least squares from an experiment.
 pub enum InitialSpec {
     /// W_i(0) per rule, rows as in Table 3-1 (n rows of Aᵀ, then Bᵀ).
     Table(Vec<Vec<Vec<f64>>>),
@@ -366,6 +414,7 @@ pub struct StepSpec {
     /// Seconds recorded after each step (the record also ends when |θ| > `bound_deg`).
     pub window_s: f64,
     #[serde(default = "default_step_bound")]
+    /// A step record also ends when |θ| exceeds this, degrees.
     pub bound_deg: f64,
     /// Half-width (samples) of the local quadratic fit that differentiates the measured angle.
     #[serde(default = "default_half_width")]
@@ -387,12 +436,16 @@ fn default_half_width() -> usize {
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// The sine excitation of `initial.least-squares`.
 pub struct ExcitationSpec {
     /// u(t) = amplitude · sin(omega t).
     pub amplitude: f64,
     #[serde(default = "unit_omega")]
+    /// omega, rad/s.
     pub omega_rad_s: f64,
+    /// Seconds of excitation.
     pub duration_s: f64,
+    /// The plant's state at the start of the excitation.
     pub initial_state: Vec<f64>,
     /// Stop collecting once any |x_j| exceeds this bound (an unstable plant leaves the region).
     #[serde(default)]
@@ -405,10 +458,14 @@ fn unit_omega() -> f64 {
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// `[run]`: the loop's timing and start.
 pub struct RunSpec {
     #[serde(default = "default_period")]
+    /// Sample period h, s.
     pub period_s: f64,
+    /// Run length, s.
     pub duration_s: f64,
+    /// x(0).
     pub initial_state: Vec<f64>,
     /// RK4 sub-steps per period.
     #[serde(default = "one")]
@@ -418,6 +475,7 @@ pub struct RunSpec {
     #[serde(default = "default_settle_tolerance")]
     pub settle_tolerance: f64,
     #[serde(default = "default_settle_window")]
+    /// The window the settling check looks at, s.
     pub settle_window_s: f64,
 }
 
@@ -438,23 +496,32 @@ fn default_period() -> f64 {
 #[serde(deny_unknown_fields)]
 pub struct OpenLoopSpec {
     #[serde(default)]
+    /// Hold, step or sine.
     pub signal: OpenLoopSignal,
     #[serde(default)]
+    /// The held value.
     pub offset: f64,
     #[serde(default)]
+    /// The step's height, or the sine's amplitude.
     pub amplitude: f64,
     #[serde(default)]
+    /// The step's time, s.
     pub at_s: f64,
     #[serde(default = "unit_omega")]
+    /// The sine's omega, rad/s.
     pub omega_rad_s: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
 #[serde(rename_all = "kebab-case")]
+/// `open_loop.signal`.
 pub enum OpenLoopSignal {
     #[default]
+    /// u = offset.
     Hold,
+    /// u = offset, plus amplitude from `at_s` on.
     Step,
+    /// u = offset + amplitude · sin(omega t).
     Sine,
 }
 
@@ -474,10 +541,14 @@ impl OpenLoopSpec {
 #[serde(deny_unknown_fields)]
 pub struct ReferenceSpec {
     #[serde(default = "unit")]
+    /// Amplitude of r(t).
     pub amplitude: f64,
     #[serde(default = "unit_omega")]
+    /// omega, rad/s.
     pub omega_rad_s: f64,
+    /// The state that follows r.
     pub position_state: usize,
+    /// The state that follows ṙ.
     pub velocity_state: usize,
     /// RMS tracking error window [from, to] in seconds for the summary.
     #[serde(default)]
@@ -497,6 +568,7 @@ fn unit() -> f64 {
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// `[margin]`: the delay-margin search.
 pub struct MarginSpec {
     /// Small state the equilibrium is perturbed by for the small-signal stability test.
     pub perturbation: Vec<f64>,
@@ -510,6 +582,7 @@ pub struct MarginSpec {
     pub search_max_s: f64,
     /// The thesis's last stable and first unstable delays (simulation).
     pub thesis_stable_s: Option<f64>,
+    /// See `thesis_stable_s`.
     pub thesis_unstable_s: Option<f64>,
 }
 

@@ -11,7 +11,9 @@ pub const PRIORITY_RANGE: std::ops::RangeInclusive<u8> = 1..=99;
 #[derive(Debug, thiserror::Error)]
 #[error("SCHED_FIFO priority {priority} refused: {source} (needs root or CAP_SYS_NICE); running with the default policy")]
 pub struct SchedError {
+    /// The priority asked for.
     pub priority: u8,
+    /// The OS error.
     pub source: std::io::Error,
 }
 

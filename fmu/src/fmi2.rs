@@ -8,11 +8,17 @@ use crate::model::{Instance, Phase, Snapshot};
 use crate::snapshot;
 use crate::xml;
 
+/// `fmi2Component`: the instance handle the importer holds.
 pub type Component = *mut c_void;
+/// `fmi2Status`.
 pub type Status = c_int;
+/// `fmi2OK`.
 pub const OK: Status = 0;
+/// `fmi2Warning`.
 pub const WARNING: Status = 1;
+/// `fmi2Discard`.
 pub const DISCARD: Status = 2;
+/// `fmi2Error`.
 pub const ERROR: Status = 3;
 
 type Logger = Option<
@@ -20,16 +26,23 @@ type Logger = Option<
 >;
 
 #[repr(C)]
+/// `fmi2CallbackFunctions`, as the importer passes them to `fmi2Instantiate`.
 pub struct CallbackFunctions {
+    /// Logs the FMU's messages.
     pub logger: Logger,
+    /// Unused: this FMU allocates with Rust's allocator.
     pub allocate_memory: Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>,
+    /// Unused, as `allocate_memory`.
     pub free_memory: Option<unsafe extern "C" fn(*mut c_void)>,
+    /// Unused: steps are synchronous.
     pub step_finished: Option<unsafe extern "C" fn(*mut c_void, Status)>,
+    /// Passed back to the logger.
     pub component_environment: *mut c_void,
 }
 
 /// An instance with the environment's logger.
 pub struct Fmi2 {
+    /// The model behind the handle.
     pub instance: Instance,
     logger: Logger,
     environment: *mut c_void,
@@ -71,16 +84,19 @@ macro_rules! with_component {
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2GetTypesPlatform`: "default".
 pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
     c"default".as_ptr()
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2GetVersion`: "2.0".
 pub extern "C" fn fmi2GetVersion() -> *const c_char {
     c"2.0".as_ptr()
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2SetDebugLogging`: accepted, nothing to filter.
 pub unsafe extern "C" fn fmi2SetDebugLogging(
     c: Component,
     _on: c_int,
@@ -91,6 +107,7 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2Instantiate`: a Co-Simulation instance, after checking the GUID.
 pub unsafe extern "C" fn fmi2Instantiate(
     name: *const c_char,
     kind: c_int,
@@ -140,6 +157,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2FreeInstance`.
 pub unsafe extern "C" fn fmi2FreeInstance(c: Component) {
     if !c.is_null() {
         // SAFETY: created by Box::into_raw in fmi2Instantiate.
@@ -148,6 +166,7 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: Component) {
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2SetupExperiment`: the start time.
 pub unsafe extern "C" fn fmi2SetupExperiment(
     c: Component,
     _tol_defined: c_int,
@@ -163,6 +182,7 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2EnterInitializationMode`.
 pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Component) -> Status {
     with_component!(c, f => {
         let t = f.instance.time;
@@ -172,6 +192,7 @@ pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Component) -> Status {
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2ExitInitializationMode`: the start values become the state.
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Component) -> Status {
     with_component!(c, f => {
         f.instance.exit_initialization();
@@ -180,6 +201,7 @@ pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Component) -> Status {
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2Terminate`.
 pub unsafe extern "C" fn fmi2Terminate(c: Component) -> Status {
     with_component!(c, f => {
         f.instance.phase = Phase::Terminated;
@@ -188,6 +210,7 @@ pub unsafe extern "C" fn fmi2Terminate(c: Component) -> Status {
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2Reset`: back to the instantiated state and the start values.
 pub unsafe extern "C" fn fmi2Reset(c: Component) -> Status {
     with_component!(c, f => {
         f.instance.reset();
@@ -196,6 +219,7 @@ pub unsafe extern "C" fn fmi2Reset(c: Component) -> Status {
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2GetReal`, by value reference.
 pub unsafe extern "C" fn fmi2GetReal(
     c: Component,
     vr: *const c_uint,
@@ -219,6 +243,7 @@ pub unsafe extern "C" fn fmi2GetReal(
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2SetReal`: inputs and parameters, refused where the causality forbids it.
 pub unsafe extern "C" fn fmi2SetReal(
     c: Component,
     vr: *const c_uint,
@@ -245,6 +270,7 @@ pub unsafe extern "C" fn fmi2SetReal(
 macro_rules! no_variables_of_this_type {
     ($($name:ident($($arg:ty),*)),* $(,)?) => {$(
         #[no_mangle]
+        #[doc = concat!("FMI 2.0 `", stringify!($name), "`: this FMU has no variables of this type; refused unless empty.")]
         pub unsafe extern "C" fn $name(c: Component, _vr: *const c_uint, n: usize, $(_: $arg),*) -> Status {
             with_component!(c, f => {
                 if n == 0 {
@@ -268,16 +294,19 @@ no_variables_of_this_type!(
 );
 
 #[no_mangle]
+/// FMI 2.0 `fmi2GetFMUstate`: a snapshot of the instance.
 pub unsafe extern "C" fn fmi2GetFMUstate(c: Component, state: *mut *mut c_void) -> Status {
     with_component!(c, f => if unsafe { snapshot::get(&f.instance, state) } { OK } else { ERROR })
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2SetFMUstate`: restores a snapshot.
 pub unsafe extern "C" fn fmi2SetFMUstate(c: Component, state: *mut c_void) -> Status {
     with_component!(c, f => if unsafe { snapshot::set(&mut f.instance, state) } { OK } else { ERROR })
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2FreeFMUstate`.
 pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut *mut c_void) -> Status {
     with_component!(c, _f => {
         unsafe { snapshot::free(state) };
@@ -286,6 +315,7 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut *mut c_void)
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2SerializedFMUstateSize`.
 pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
     c: Component,
     _state: *mut c_void,
@@ -301,6 +331,7 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2SerializeFMUstate`.
 pub unsafe extern "C" fn fmi2SerializeFMUstate(
     c: Component,
     state: *mut c_void,
@@ -311,6 +342,7 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2DeSerializeFMUstate`: refuses bytes of another size or version.
 pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     c: Component,
     bytes: *const c_char,
@@ -326,6 +358,7 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2GetDirectionalDerivative`: not provided (the capability flag says so).
 pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     c: Component,
     _u: *const c_uint,
@@ -342,6 +375,7 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2SetRealInputDerivatives`: not provided.
 pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     c: Component,
     _vr: *const c_uint,
@@ -356,6 +390,7 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2GetRealOutputDerivatives`: not provided.
 pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     c: Component,
     _vr: *const c_uint,
@@ -370,6 +405,7 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2DoStep`: RK4 over the communication step.
 pub unsafe extern "C" fn fmi2DoStep(
     c: Component,
     current: f64,
@@ -386,6 +422,7 @@ pub unsafe extern "C" fn fmi2DoStep(
 }
 
 #[no_mangle]
+/// FMI 2.0 `fmi2CancelStep`: steps are synchronous, nothing to cancel.
 pub unsafe extern "C" fn fmi2CancelStep(c: Component) -> Status {
     with_component!(c, _f => ERROR)
 }
@@ -393,6 +430,7 @@ pub unsafe extern "C" fn fmi2CancelStep(c: Component) -> Status {
 macro_rules! no_async_status {
     ($($name:ident($out:ty)),* $(,)?) => {$(
         #[no_mangle]
+        #[doc = concat!("FMI 2.0 `", stringify!($name), "`: steps are synchronous, no status to report.")]
         pub unsafe extern "C" fn $name(c: Component, _kind: c_int, _value: *mut $out) -> Status {
             with_component!(c, _f => DISCARD)
         }

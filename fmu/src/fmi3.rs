@@ -8,15 +8,20 @@ use crate::model::{Instance, Phase, Snapshot};
 use crate::snapshot;
 use crate::xml;
 
+/// `fmi3Status`.
 pub type Status = c_int;
+/// `fmi3OK`.
 pub const OK: Status = 0;
+/// `fmi3Discard`.
 pub const DISCARD: Status = 2;
+/// `fmi3Error`.
 pub const ERROR: Status = 3;
 
 type Log = Option<unsafe extern "C" fn(*mut c_void, Status, *const c_char, *const c_char)>;
 
 /// An instance with the environment's logger.
 pub struct Fmi3 {
+    /// The model behind the handle.
     pub instance: Instance,
     log: Log,
     environment: *mut c_void,
@@ -54,11 +59,13 @@ macro_rules! with_instance {
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3GetVersion`: "3.0".
 pub extern "C" fn fmi3GetVersion() -> *const c_char {
     c"3.0".as_ptr()
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3SetDebugLogging`: accepted, nothing to filter.
 pub unsafe extern "C" fn fmi3SetDebugLogging(
     c: *mut c_void,
     _on: bool,
@@ -69,6 +76,7 @@ pub unsafe extern "C" fn fmi3SetDebugLogging(
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3InstantiateCoSimulation`, after checking the instantiation token.
 pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
     name: *const c_char,
     token: *const c_char,
@@ -120,6 +128,7 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3FreeInstance`.
 pub unsafe extern "C" fn fmi3FreeInstance(c: *mut c_void) {
     if !c.is_null() {
         // SAFETY: created by Box::into_raw above.
@@ -128,6 +137,7 @@ pub unsafe extern "C" fn fmi3FreeInstance(c: *mut c_void) {
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3EnterInitializationMode`: the start time.
 pub unsafe extern "C" fn fmi3EnterInitializationMode(
     c: *mut c_void,
     _tol_defined: bool,
@@ -143,6 +153,7 @@ pub unsafe extern "C" fn fmi3EnterInitializationMode(
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3ExitInitializationMode`: the start values become the state.
 pub unsafe extern "C" fn fmi3ExitInitializationMode(c: *mut c_void) -> Status {
     with_instance!(c, f => {
         f.instance.exit_initialization();
@@ -151,11 +162,13 @@ pub unsafe extern "C" fn fmi3ExitInitializationMode(c: *mut c_void) -> Status {
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3EnterStepMode`.
 pub unsafe extern "C" fn fmi3EnterStepMode(c: *mut c_void) -> Status {
     with_instance!(c, _f => OK)
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3EnterEventMode`: this FMU has no events.
 pub unsafe extern "C" fn fmi3EnterEventMode(c: *mut c_void) -> Status {
     with_instance!(c, f => {
         f.log(ERROR, "this FMU has no event mode");
@@ -164,6 +177,7 @@ pub unsafe extern "C" fn fmi3EnterEventMode(c: *mut c_void) -> Status {
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3Terminate`.
 pub unsafe extern "C" fn fmi3Terminate(c: *mut c_void) -> Status {
     with_instance!(c, f => {
         f.instance.phase = Phase::Terminated;
@@ -172,6 +186,7 @@ pub unsafe extern "C" fn fmi3Terminate(c: *mut c_void) -> Status {
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3Reset`.
 pub unsafe extern "C" fn fmi3Reset(c: *mut c_void) -> Status {
     with_instance!(c, f => {
         f.instance.reset();
@@ -180,6 +195,7 @@ pub unsafe extern "C" fn fmi3Reset(c: *mut c_void) -> Status {
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3GetFloat64`, by value reference.
 pub unsafe extern "C" fn fmi3GetFloat64(
     c: *mut c_void,
     vr: *const u32,
@@ -207,6 +223,7 @@ pub unsafe extern "C" fn fmi3GetFloat64(
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3SetFloat64`: inputs and parameters.
 pub unsafe extern "C" fn fmi3SetFloat64(
     c: *mut c_void,
     vr: *const u32,
@@ -234,6 +251,7 @@ pub unsafe extern "C" fn fmi3SetFloat64(
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3DoStep`: RK4 over the communication step.
 pub unsafe extern "C" fn fmi3DoStep(
     c: *mut c_void,
     current: f64,
@@ -268,16 +286,19 @@ pub unsafe extern "C" fn fmi3DoStep(
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3GetFMUState`.
 pub unsafe extern "C" fn fmi3GetFMUState(c: *mut c_void, state: *mut *mut c_void) -> Status {
     with_instance!(c, f => if unsafe { snapshot::get(&f.instance, state) } { OK } else { ERROR })
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3SetFMUState`.
 pub unsafe extern "C" fn fmi3SetFMUState(c: *mut c_void, state: *mut c_void) -> Status {
     with_instance!(c, f => if unsafe { snapshot::set(&mut f.instance, state) } { OK } else { ERROR })
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3FreeFMUState`.
 pub unsafe extern "C" fn fmi3FreeFMUState(c: *mut c_void, state: *mut *mut c_void) -> Status {
     with_instance!(c, _f => {
         unsafe { snapshot::free(state) };
@@ -286,6 +307,7 @@ pub unsafe extern "C" fn fmi3FreeFMUState(c: *mut c_void, state: *mut *mut c_voi
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3SerializedFMUStateSize`.
 pub unsafe extern "C" fn fmi3SerializedFMUStateSize(
     c: *mut c_void,
     _state: *mut c_void,
@@ -301,6 +323,7 @@ pub unsafe extern "C" fn fmi3SerializedFMUStateSize(
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3SerializeFMUState`.
 pub unsafe extern "C" fn fmi3SerializeFMUState(
     c: *mut c_void,
     state: *mut c_void,
@@ -311,6 +334,7 @@ pub unsafe extern "C" fn fmi3SerializeFMUState(
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3DeserializeFMUState`.
 pub unsafe extern "C" fn fmi3DeserializeFMUState(
     c: *mut c_void,
     bytes: *const u8,
@@ -329,6 +353,7 @@ pub unsafe extern "C" fn fmi3DeserializeFMUState(
 macro_rules! no_variables_of_this_type {
     ($($name:ident),* $(,)?) => {$(
         #[no_mangle]
+        #[doc = concat!("FMI 3.0 `", stringify!($name), "`: this FMU has no variables of this type; refused unless empty.")]
         pub unsafe extern "C" fn $name(c: *mut c_void, _vr: *const u32, nvr: usize) -> Status {
             with_instance!(c, f => {
                 if nvr == 0 {
@@ -376,6 +401,7 @@ no_variables_of_this_type!(
 macro_rules! not_supported {
     ($($name:ident),* $(,)?) => {$(
         #[no_mangle]
+        #[doc = concat!("FMI 3.0 `", stringify!($name), "`: not supported by this Co-Simulation FMU.")]
         pub unsafe extern "C" fn $name(c: *mut c_void) -> Status {
             with_instance!(c, f => {
                 f.log(ERROR, concat!(stringify!($name), " is not supported by this Co-Simulation FMU"));
@@ -417,11 +443,13 @@ not_supported!(
 );
 
 #[no_mangle]
+/// FMI 3.0 `fmi3InstantiateModelExchange`: not this FMU's interface (null).
 pub extern "C" fn fmi3InstantiateModelExchange() -> *mut c_void {
     ptr::null_mut()
 }
 
 #[no_mangle]
+/// FMI 3.0 `fmi3InstantiateScheduledExecution`: not this FMU's interface (null).
 pub extern "C" fn fmi3InstantiateScheduledExecution() -> *mut c_void {
     ptr::null_mut()
 }

@@ -3,6 +3,15 @@
 //! FMU and the native plant agree to rounding. One shared library exports the FMI 2.0 (`fmi2*`)
 //! and FMI 3.0 (`fmi3*`) C ABIs; the modelDescription.xml of each is generated from
 //! [`VARIABLES`], the table the code reads and writes through.
+//!
+//! | module | what |
+//! |---|---|
+//! | [`model`] | the instance: parameters, state, RK4 steps ([`Instance`]), the variable table |
+//! | [`fmi2`] | the FMI 2.0 Co-Simulation C ABI |
+//! | [`fmi3`] | the FMI 3.0 Co-Simulation C ABI |
+//! | [`snapshot`] | FMU state get/set/serialize |
+//! | [`xml`] | modelDescription.xml for both versions |
+#![warn(missing_docs)]
 
 pub mod fmi2;
 pub mod fmi3;

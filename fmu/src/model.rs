@@ -5,35 +5,58 @@ use plant_models::{Pendulum, Plant, Rk4};
 /// Causality of a variable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Causality {
+    /// The simulation time.
     Independent,
+    /// Set before initialization.
     Parameter,
+    /// Set between steps.
     Input,
+    /// Read after each step.
     Output,
 }
 
 /// One model variable: the single source of the modelDescription and of get/set.
 #[derive(Debug, Clone, Copy)]
 pub struct Variable {
+    /// Name in modelDescription.xml.
     pub name: &'static str,
+    /// Value reference.
     pub value_reference: u32,
+    /// What the variable is to the importer.
     pub causality: Causality,
+    /// Start value, if any.
     pub start: Option<f64>,
+    /// SI unit.
     pub unit: &'static str,
+    /// One line for modelDescription.xml.
     pub description: &'static str,
 }
 
+/// θ, rad.
 pub const THETA: u32 = 0;
+/// θ̇, rad/s.
 pub const THETA_DOT: u32 = 1;
+/// θ̈, rad/s².
 pub const THETA_DDOT: u32 = 2;
+/// The input u.
 pub const U: u32 = 3;
+/// Gravity term a of eq. (22).
 pub const A: u32 = 4;
+/// Input gain b of eq. (22).
 pub const B: u32 = 5;
+/// Viscous friction c.
 pub const C: u32 = 6;
+/// Input saturation |u| ≤ u_max (0: none).
 pub const U_MAX: u32 = 7;
+/// θ(0).
 pub const THETA_START: u32 = 8;
+/// θ̇(0).
 pub const THETA_DOT_START: u32 = 9;
+/// Largest RK4 step inside a communication step, s.
 pub const STEP: u32 = 10;
+/// The simulation time, s.
 pub const TIME: u32 = 11;
+/// Fault injection: `doStep` fails from this time on (0: never).
 pub const FAIL_AT: u32 = 12;
 
 const fn var(
@@ -165,30 +188,41 @@ pub const VARIABLES: [Variable; 13] = [
 /// Life-cycle state (FMI 2.0 and 3.0 share it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Phase {
+    /// Created, not yet initialized.
     Instantiated,
+    /// Between enter and exit initialization mode.
     Initialization,
+    /// Stepping.
     Stepping,
+    /// Terminated.
     Terminated,
 }
 
 /// What an FMU state snapshot holds.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Snapshot {
+    /// Every variable's value, by value reference.
     pub values: [f64; 13],
+    /// Simulation time, s.
     pub time: f64,
+    /// [θ̇, θ], as in the instance.
     pub x: [f64; 2],
+    /// Where in the FMI state machine.
     pub phase: Phase,
 }
 
 /// One FMU instance.
 #[derive(Debug, Clone)]
 pub struct Instance {
+    /// The instance name the importer gave.
     pub name: String,
     /// Parameter and input values by value reference (outputs are computed).
     pub values: [f64; 13],
+    /// Simulation time, s.
     pub time: f64,
     /// [θ̇, θ], plant-sim's state order.
     pub x: [f64; 2],
+    /// Where in the FMI state machine.
     pub phase: Phase,
     rk: Rk4,
 }
@@ -196,9 +230,13 @@ pub struct Instance {
 /// Why a call is refused.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Refusal {
+    /// No variable has this value reference.
     UnknownReference(u32),
+    /// The variable may not be set now (its causality or the phase).
     NotSettable(&'static str),
+    /// A communication step the FMU refuses.
     BadStep(String),
+    /// A non-finite value for this variable.
     NotFinite(&'static str),
 }
 
@@ -214,6 +252,7 @@ impl std::fmt::Display for Refusal {
 }
 
 impl Instance {
+    /// An instance named `name`, at the start values.
     pub fn new(name: &str) -> Self {
         let mut values = [0.0; 13];
         for v in &VARIABLES {
@@ -229,6 +268,7 @@ impl Instance {
         }
     }
 
+    /// The pendulum the parameters describe.
     pub fn pendulum(&self) -> Pendulum {
         let u_max = self.values[U_MAX as usize];
         Pendulum {
@@ -249,6 +289,7 @@ impl Instance {
         self.phase = Phase::Initialization;
     }
 
+    /// Leaves initialization mode: the start values become the state.
     pub fn exit_initialization(&mut self) {
         self.x = [
             self.values[THETA_DOT_START as usize],
@@ -257,6 +298,7 @@ impl Instance {
         self.phase = Phase::Stepping;
     }
 
+    /// The value of `vr`.
     pub fn get(&self, vr: u32) -> Result<f64, Refusal> {
         match vr {
             THETA => Ok(self.x[1]),
@@ -280,6 +322,7 @@ impl Instance {
         }
     }
 
+    /// Sets `vr`, if its causality and the phase allow.
     pub fn set(&mut self, vr: u32, value: f64) -> Result<(), Refusal> {
         let variable = VARIABLES
             .get(vr as usize)
@@ -355,6 +398,7 @@ impl Instance {
         Ok(())
     }
 
+    /// The instance's state, for FMU-state get.
     pub fn snapshot(&self) -> Snapshot {
         Snapshot {
             values: self.values,
@@ -364,6 +408,7 @@ impl Instance {
         }
     }
 
+    /// Restores a snapshot.
     pub fn restore(&mut self, s: &Snapshot) {
         self.values = s.values;
         self.time = s.time;
@@ -371,14 +416,17 @@ impl Instance {
         self.phase = s.phase;
     }
 
+    /// Back to the start values (fmi2Reset, fmi3Reset).
     pub fn reset(&mut self) {
         *self = Self::new(&self.name);
     }
 }
 
 impl Snapshot {
+    /// Length of the serialized form: 16 values, then the phase byte.
     pub const BYTES: usize = 8 * (13 + 1 + 2) + 1;
 
+    /// The serialized form.
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut out = Vec::with_capacity(Self::BYTES);
         for v in self
@@ -393,6 +441,7 @@ impl Snapshot {
         out
     }
 
+    /// A snapshot from its serialized form; None for bytes of another length or phase.
     pub fn from_bytes(bytes: &[u8]) -> Option<Self> {
         if bytes.len() != Self::BYTES {
             return None;

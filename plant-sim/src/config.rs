@@ -23,6 +23,7 @@ pub struct RunConfig {
     #[serde(default, with = "hil_common::float")]
     pub duration_s: Option<f64>,
     #[serde(default, with = "hil_common::float")]
+    /// Sample period, s (default: the scenario's).
     pub period_s: Option<f64>,
     /// Extra delay on every command, s.
     #[serde(default, with = "hil_common::float")]
@@ -58,15 +59,18 @@ pub struct RunConfig {
 #[serde(deny_unknown_fields)]
 pub struct SwapConfig {
     #[serde(with = "hil_common::float")]
+    /// Run time of the swap, s.
     pub at_s: f64,
     /// A scenario (name or file) or, for an FMU scenario, a .fmu path.
     pub to: String,
 }
 
+/// Default of `startup_timeout_s`, s.
 pub fn default_startup_timeout() -> f64 {
     10.0
 }
 
+/// Default of `unresponsive_after_s`, s.
 pub fn default_unresponsive_after() -> f64 {
     1.0
 }

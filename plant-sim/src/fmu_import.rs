@@ -16,24 +16,54 @@ use crate::MAX_STATES;
 /// Why an FMU cannot serve as a plant.
 #[derive(Debug, thiserror::Error)]
 pub enum FmuError {
+    /// The archive or its modelDescription.xml could not be read.
     #[error("cannot open FMU {path}: {detail}")]
-    Open { path: String, detail: String },
-    #[error("FMU {path} is FMI {version}; plant-sim loads FMI 2.0 and 3.0 Co-Simulation FMUs")]
-    Version { path: String, version: String },
-    #[error("FMU {path} has no Co-Simulation interface (Model Exchange only)")]
-    NotCoSimulation { path: String },
-    #[error("FMU {path} has no binary for this platform: {detail}")]
-    NoBinary { path: String, detail: String },
-    #[error("FMU {path}: variable `{name}` {problem}")]
-    Variable {
+    Open {
+        /// The FMU.
         path: String,
+        /// Why.
+        detail: String,
+    },
+    /// Neither FMI 2.0 nor 3.0.
+    #[error("FMU {path} is FMI {version}; plant-sim loads FMI 2.0 and 3.0 Co-Simulation FMUs")]
+    Version {
+        /// The FMU.
+        path: String,
+        /// The FMI version it declares.
+        version: String,
+    },
+    /// No Co-Simulation interface.
+    #[error("FMU {path} has no Co-Simulation interface (Model Exchange only)")]
+    NotCoSimulation {
+        /// The FMU.
+        path: String,
+    },
+    /// No shared library for this platform.
+    #[error("FMU {path} has no binary for this platform: {detail}")]
+    NoBinary {
+        /// The FMU.
+        path: String,
+        /// What was looked for.
+        detail: String,
+    },
+    #[error("FMU {path}: variable `{name}` {problem}")]
+    /// A mapped variable is missing or unusable.
+    Variable {
+        /// The FMU.
+        path: String,
+        /// The variable.
         name: String,
+        /// What is wrong with it.
         problem: String,
     },
     #[error("FMU {path}: {call} failed: {detail}")]
+    /// An FMI call failed.
     Call {
+        /// The FMU.
         path: String,
+        /// The FMI function.
         call: &'static str,
+        /// Its status and message.
         detail: String,
     },
 }
@@ -41,12 +71,17 @@ pub enum FmuError {
 /// The variable mapping an FMU plant needs.
 #[derive(Debug, Clone)]
 pub struct Mapping<'a> {
+    /// The FMU's variables that are the loop's states, in the loop's order.
     pub states: &'a [String],
+    /// Their derivatives ("" where the FMU gives none: estimated).
     pub derivatives: &'a [String],
     /// "" for an FMU without inputs (open loop only).
     pub input: &'a str,
+    /// The parameters that set the initial state.
     pub initial_state_vars: &'a [String],
+    /// The initial state, one value per `initial_state_vars`.
     pub initial_state: &'a [f64],
+    /// Parameters to set before initialization.
     pub parameters: &'a [(String, f64)],
 }
 

@@ -1,11 +1,26 @@
-//! Plant models and a fixed-step RK4 integrator with sub-steps.
+//! The plant process of a HIL run and what it steps, above the dependency-free models of
+//! `plant-models` (re-exported here):
 //!
-//! Plants are written as ẋ = f(t, x, u) over slices so that native models and (later) FMUs sit
-//! behind one trait. Nothing on the stepping path allocates.
+//! | module | what |
+//! |---|---|
+//! | [`stepper`] | [`Stepper`]: a plant the loop advances, native ([`Native`]) or an FMU |
+//! | [`fmu_import`] | the FMI 2/3 Co-Simulation importer (FMUs of other tools, and the project's own) |
+//! | [`spec`] | a scenario's plant and reference made concrete |
+//! | [`sensor`] | the rig's encoder with seeded noise (thesis 3.4) |
+//! | [`sampling`] | the one per-sample plant path, generic over the [`sampling::Seam`] (offline call or link) |
+//! | [`node`] | the link seam: publish, wait for the command, count, record; the plant's report |
+//! | [`record`] | the wait-free hand-off of rows to the writer thread; trajectory.csv and the histograms |
+//! | [`process`] | the process around the loop: configuration checked, plant opened, run, recordings written |
+//! | [`config`] | [`config::RunConfig`], what one plant process is told (plant-config.json) |
+//!
+//! Plants are written as ẋ = f(t, x, u) over slices, so native models and FMUs sit behind one
+//! trait. Nothing on the per-sample path allocates, locks or does I/O.
+#![warn(missing_docs)]
 
 pub mod config;
 pub mod fmu_import;
 pub mod node;
+pub mod process;
 pub mod record;
 pub mod sampling;
 pub mod sensor;

@@ -1,14 +1,13 @@
 //! `plant-sim`: the plant process of a HIL run. Thin: the loop is `plant_sim::node`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Duration;
 
 use clap::Parser;
-use hil_common::scenario::PlantSpec;
-use hil_common::{bounds, exit, signals, Scenario};
+use hil_common::{exit, signals};
 use plant_sim::config::{self, RunConfig, SwapConfig};
-use plant_sim::node::{self, PlantExit, PlantOptions};
+use plant_sim::node::{PlantExit, PlantReport};
+use plant_sim::process::{self, Finished};
 
 /// Plant process: owns the clock, publishes a sample every period, applies the controller's commands.
 #[derive(Parser)]
@@ -73,50 +72,6 @@ struct Args {
     ideal_sensor: bool,
 }
 
-fn bad_input(message: impl std::fmt::Display) -> ExitCode {
-    eprintln!("plant-sim: error: {message}");
-    ExitCode::from(exit::BAD_INPUT)
-}
-
-/// The plant to swap to, opened before the run: a scenario, or a bare .fmu mapped like the running
-/// FMU scenario.
-fn swap_target(
-    scenario: &Scenario,
-    swap: &SwapConfig,
-    initial_state: &[f64],
-) -> Result<node::Swap, String> {
-    let to = &swap.to;
-    let target = if to.ends_with(".fmu") {
-        let PlantSpec::Fmu(f) = &scenario.plant else {
-            return Err(
-                "--swap-to a bare .fmu needs an FMU scenario for its variable mapping; \
-                        give a scenario instead"
-                    .into(),
-            );
-        };
-        let spec = hil_common::scenario::FmuSpec {
-            path: to.clone(),
-            ..f.clone()
-        };
-        plant_sim::spec::open_fmu(&spec, "", initial_state)
-    } else {
-        let s = Scenario::load(to).map_err(|e| e.to_string())?;
-        if s.states() != scenario.states() {
-            return Err(format!(
-                "--swap-to {to} has {} states, the running plant {}",
-                s.states(),
-                scenario.states()
-            ));
-        }
-        plant_sim::spec::stepper(&s, initial_state)
-    };
-    Ok(node::Swap {
-        at_s: swap.at_s,
-        to: target.map_err(|e| e.to_string())?,
-        label: to.clone(),
-    })
-}
-
 /// The run configuration: from `--config`, or from the flags.
 fn run_config(args: Args) -> Result<RunConfig, String> {
     if let Some(path) = &args.config {
@@ -153,184 +108,63 @@ fn run_config(args: Args) -> Result<RunConfig, String> {
 fn main() -> ExitCode {
     signals::install();
     hil_common::link::init_logging();
-    let args = match run_config(Args::parse()) {
+    let config = match run_config(Args::parse()) {
         Ok(config) => config,
-        Err(e) => return bad_input(e),
-    };
-    if args
-        .rt_priority
-        .is_some_and(|p| !hil_common::sched::PRIORITY_RANGE.contains(&p))
-    {
-        return bad_input("rt_priority: expected 1 to 99");
-    }
-    let scenario = match Scenario::load(&args.scenario) {
-        Ok(s) => s,
-        Err(e) => return bad_input(e),
-    };
-    let period_s = args.period_s.unwrap_or(scenario.run.period_s);
-    let duration_s = args.duration_s.unwrap_or(scenario.run.duration_s);
-    let timing = bounds::Timing {
-        period_s,
-        duration_s,
-        inject_delay_s: args.inject_delay_s,
-        swap_at_s: args.swap.as_ref().map(|s| s.at_s),
-    };
-    let checked = timing
-        .check(&bounds::TimingFlags::CLI)
-        .and_then(|()| bounds::run_id("--run-id", &args.run_id))
-        .and_then(|()| bounds::timeout("--startup-timeout", args.startup_timeout_s, 0.1))
-        .and_then(|startup| {
-            let silent = bounds::timeout(
-                "--unresponsive-after",
-                args.unresponsive_after_s,
-                bounds::UNRESPONSIVE_MIN_S,
-            )?;
-            Ok((startup, silent))
-        });
-    let (startup_timeout, unresponsive_after) = match checked {
-        Ok(t) => t,
-        Err(e) => return bad_input(e),
-    };
-    let initial_state = args
-        .initial_state
-        .clone()
-        .unwrap_or_else(|| scenario.run.initial_state.clone());
-    if initial_state.len() != scenario.states() {
-        return bad_input(format!(
-            "initial state has {} values, the plant has {} states",
-            initial_state.len(),
-            scenario.states()
-        ));
-    }
-    let mut plant = match plant_sim::spec::stepper(&scenario, &initial_state) {
-        Ok(p) => p,
-        Err(e) => return bad_input(e),
-    };
-    if args.open_loop {
-        let spec = scenario.open_loop.clone();
-        let signal = move |t: f64| spec.as_ref().map_or(0.0, |s| s.at(t));
-        return match node::open_loop(plant.as_mut(), &signal, period_s, duration_s) {
-            Ok(recording) => {
-                let written = std::fs::create_dir_all(&args.out)
-                    .and_then(|()| recording.write_csv(&args.out.join("trajectory.csv")));
-                match written {
-                    Ok(()) => {
-                        eprintln!(
-                            "plant-sim: open loop, {} samples of {}",
-                            recording.values.len() / recording.columns.len(),
-                            plant.describe()
-                        );
-                        ExitCode::from(exit::OK)
-                    }
-                    Err(e) => {
-                        eprintln!("plant-sim: error: cannot write {}: {e}", args.out.display());
-                        ExitCode::from(exit::IO)
-                    }
-                }
-            }
-            Err(e) => {
-                eprintln!("plant-sim: the plant failed in the open-loop run: {e}");
-                ExitCode::from(exit::BAD_INPUT)
-            }
-        };
-    }
-    if !plant.has_input() {
-        return bad_input(
-            "the plant has no input (plant.input is empty): it can only run --open-loop",
-        );
-    }
-    let swap = match args
-        .swap
-        .as_ref()
-        .map(|sw| swap_target(&scenario, sw, &initial_state))
-    {
-        None => None,
-        Some(Ok(target)) => Some(target),
-        Some(Err(e)) => return bad_input(e),
-    };
-    let options = PlantOptions {
-        run_id: args.run_id,
-        lockstep: args.lockstep,
-        period_s,
-        duration_s,
-        inject_delay_s: args.inject_delay_s,
-        notify: args.notify,
-        reference: plant_sim::spec::reference(scenario.reference.as_ref()),
-        startup_timeout,
-        loss_check_after: Duration::from_millis(20),
-        unresponsive_after,
-        deadline_guard: Duration::from_micros(50),
-        sensor: scenario.sensor.as_ref().map(|s| {
-            if args.ideal_sensor {
-                s.ideal()
-            } else {
-                s.clone()
-            }
-        }),
-        out: args.out.clone(),
-    };
-    if let Some(Err(e)) = args.rt_priority.map(hil_common::sched::set_fifo) {
-        eprintln!("plant-sim: warning: {e}");
-    }
-    if let Err(e) = std::fs::create_dir_all(&args.out) {
-        eprintln!(
-            "plant-sim: error: cannot create {}: {e}",
-            args.out.display()
-        );
-        return ExitCode::from(exit::IO);
-    }
-    let (report, latencies) = match node::run(plant.as_mut(), swap, &options) {
-        Ok(r) => r,
         Err(e) => {
             eprintln!("plant-sim: error: {e}");
-            return ExitCode::from(exit::IO);
+            return ExitCode::from(exit::BAD_INPUT);
         }
     };
-    if let Err(e) = node::write_outputs(&args.out, &report, &latencies) {
-        eprintln!(
-            "plant-sim: error: cannot write recordings to {}: {e}",
-            args.out.display()
-        );
-        return ExitCode::from(exit::IO);
+    match process::run(&config) {
+        Ok(Finished::Closed(report)) => exit_for(&report, &config.out),
+        Ok(Finished::OpenLoop { samples, plant }) => {
+            eprintln!("plant-sim: open loop, {samples} samples of {plant}");
+            ExitCode::from(exit::OK)
+        }
+        Err(e) => {
+            eprintln!("plant-sim: error: {e}");
+            ExitCode::from(e.exit_code())
+        }
     }
+}
+
+/// The exit code and last words for how the closed-loop run ended.
+fn exit_for(report: &PlantReport, out: &Path) -> ExitCode {
+    let out = out.display();
     match report.exit {
         PlantExit::Completed => ExitCode::from(exit::OK),
         PlantExit::PlantFailed => {
             eprintln!(
-                "plant-sim: the plant failed at t = {:.3} s: {}; recordings flushed to {}",
+                "plant-sim: the plant failed at t = {:.3} s: {}; recordings flushed to {out}",
                 report.sim_time_s,
                 report.failure.as_deref().unwrap_or("unknown"),
-                args.out.display()
             );
             ExitCode::from(exit::BAD_INPUT)
         }
         PlantExit::PlantDiverged => {
             eprintln!(
-                "plant-sim: {}; recordings flushed to {}",
+                "plant-sim: {}; recordings flushed to {out}",
                 report.failure.as_deref().unwrap_or("the plant diverged"),
-                args.out.display()
             );
             ExitCode::from(exit::CHECK_FAILED)
         }
         PlantExit::ControllerEnded => {
             eprintln!(
-                "plant-sim: the controller ended the run at t = {:.3} s (see controller.json); recordings flushed to {}",
+                "plant-sim: the controller ended the run at t = {:.3} s (see controller.json); recordings flushed to {out}",
                 report.sim_time_s,
-                args.out.display()
             );
             ExitCode::from(exit::CHECK_FAILED)
         }
         PlantExit::Interrupted => {
             eprintln!(
-                "plant-sim: interrupted at t = {:.3} s; recordings flushed to {}",
+                "plant-sim: interrupted at t = {:.3} s; recordings flushed to {out}",
                 report.sim_time_s,
-                args.out.display()
             );
             ExitCode::from(exit::INTERRUPTED)
         }
         lost => {
             eprintln!(
-                "plant-sim: {} at t = {:.3} s after {} deadline misses; output held, recordings flushed to {}",
+                "plant-sim: {} at t = {:.3} s after {} deadline misses; output held, recordings flushed to {out}",
                 match lost {
                     PlantExit::ControllerLost => "controller process lost",
                     PlantExit::ControllerUnresponsive => "controller stopped answering",
@@ -338,7 +172,6 @@ fn main() -> ExitCode {
                 },
                 report.lost_at_s.unwrap_or(report.sim_time_s),
                 report.deadline_misses,
-                args.out.display()
             );
             ExitCode::from(exit::PEER_LOST)
         }

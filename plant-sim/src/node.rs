@@ -24,16 +24,21 @@ use crate::{Sensor, SineReference, Stepper, MAX_STATES};
 /// How to run the plant.
 #[derive(Debug, Clone)]
 pub struct PlantOptions {
+    /// Run id shared with the controller (it names the services).
     pub run_id: String,
     /// Wait for each command and do not pace (deterministic, for CI).
     pub lockstep: bool,
+    /// Sample period h, s.
     pub period_s: f64,
+    /// Run length, s.
     pub duration_s: f64,
     /// Extra transport delay on the command, emulating the thesis's "Integer Delay".
     pub inject_delay_s: f64,
     /// Notify the controller's wake event after each sample (its event mode).
     pub notify: bool,
+    /// The tracking reference the samples carry.
     pub reference: Option<SineReference>,
+    /// Give up if the controller's ports do not appear within this.
     pub startup_timeout: Duration,
     /// Missing commands for this long trigger an iceoryx2 liveness check of the controller.
     pub loss_check_after: Duration,
@@ -51,12 +56,15 @@ pub struct PlantOptions {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum PlantExit {
+    /// The duration ran out.
     Completed,
     /// The controller process died (iceoryx2 dead-node detection) or vanished.
     ControllerLost,
     /// The controller is alive but stopped answering.
     ControllerUnresponsive,
+    /// The controller's ports never appeared.
     ControllerNeverStarted,
+    /// SIGINT or SIGTERM.
     Interrupted,
     /// The plant itself failed (an FMU refused a step); see `failure`.
     PlantFailed,
@@ -76,11 +84,14 @@ pub struct SwapReport {
     /// The sample boundary of the swap.
     #[serde(with = "hil_common::float")]
     pub at_s: f64,
+    /// The scenario or FMU swapped to.
     pub to: String,
+    /// What it is (native model or FMU).
     pub plant: String,
     /// Time to hand the state over (reset and re-initialize the new plant), µs.
     #[serde(with = "hil_common::float")]
     pub handover_us: f64,
+    /// Deadline misses before the swap.
     pub misses_before: u64,
     /// Deadline misses in the period of the swap.
     pub misses_in_swap_period: u64,
@@ -91,19 +102,26 @@ pub use crate::record::{Latencies, LatencySummary};
 /// What the plant process reports (`plant.json`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PlantReport {
+    /// The run this report belongs to.
     pub run_id: String,
+    /// Lock-step (true) or real time.
     pub lockstep: bool,
     #[serde(with = "hil_common::float")]
+    /// Sample period h, s.
     pub period_s: f64,
     #[serde(with = "hil_common::float")]
+    /// Delay injected on every command, s.
     pub inject_delay_s: f64,
     #[serde(with = "hil_common::float")]
+    /// The run length asked for, s.
     pub planned_duration_s: f64,
+    /// How the run ended.
     pub exit: PlantExit,
     /// Samples published.
     pub samples: u64,
     /// Samples answered in time.
     pub answered: u64,
+    /// Samples whose command did not arrive by its deadline.
     pub deadline_misses: u64,
     /// Of those, samples that went out at or after their own deadline: the host ran the plant
     /// late, so no command could have made it.
@@ -125,12 +143,17 @@ pub struct PlantReport {
     /// The live swap, if one happened.
     pub swap: Option<SwapReport>,
     #[serde(with = "hil_common::float")]
+    /// Simulation time of the last sample, s.
     pub sim_time_s: f64,
     #[serde(with = "hil_common::float")]
+    /// Wall time from the first sample to the end, s.
     pub wall_time_s: f64,
+    /// The plant's state names, in the link's order.
     pub state_names: Vec<String>,
     #[serde(with = "hil_common::float")]
+    /// The state at the last sample.
     pub final_state: Vec<f64>,
+    /// Percentiles of the four delays, ns.
     pub latency_ns: LatencySummary,
     /// Rows that reached trajectory.csv.
     #[serde(default)]
@@ -143,14 +166,20 @@ pub struct PlantReport {
 /// What a run was asked to be, before any sample.
 #[derive(Debug, Clone)]
 pub struct Planned {
+    /// Run id.
     pub run_id: String,
+    /// Lock-step or real time.
     pub lockstep: bool,
+    /// Sample period, s.
     pub period_s: f64,
+    /// Injected delay, s.
     pub inject_delay_s: f64,
+    /// Run length, s.
     pub duration_s: f64,
 }
 
 impl PlantOptions {
+    /// What this run was asked to be.
     pub fn planned(&self) -> Planned {
         Planned {
             run_id: self.run_id.clone(),
@@ -197,11 +226,14 @@ impl PlantReport {
 /// A recorded run, row-major (the open-loop run's, held in memory: it is short by design).
 #[derive(Debug, Clone, Default)]
 pub struct Recording {
+    /// Column names.
     pub columns: Vec<String>,
+    /// Values, `columns.len()` per row.
     pub values: Vec<f64>,
 }
 
 impl Recording {
+    /// Writes the CSV (header, then a line per sample).
     pub fn write_csv(&self, path: &Path) -> std::io::Result<()> {
         let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
         writeln!(out, "{}", self.columns.join(","))?;
@@ -234,8 +266,10 @@ fn wait_until(target: Instant) {
 #[derive(Debug, thiserror::Error)]
 pub enum PlantError {
     #[error(transparent)]
+    /// The link failed.
     Link(#[from] LinkError),
     #[error(transparent)]
+    /// The recordings failed.
     Record(#[from] RecordError),
 }
 

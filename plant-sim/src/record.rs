@@ -39,10 +39,15 @@ pub struct Latencies {
 }
 
 #[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+/// Percentiles of the four delays of a run.
 pub struct LatencySummary {
+    /// Publication to command arrival.
     pub total: Percentiles,
+    /// The controller's compute, as it reports it.
     pub compute: Percentiles,
+    /// Total minus compute: the link's share.
     pub transport: Percentiles,
+    /// Lateness of each publication against its schedule (real time).
     pub jitter: Percentiles,
 }
 
@@ -50,7 +55,9 @@ pub struct LatencySummary {
 /// compute time) when one came, and the publication jitter in real time.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct SampleLatency {
+    /// Total and compute of the answer, if one came (ns).
     pub answer_ns: Option<(u64, u64)>,
+    /// Publication lateness, real time only (ns).
     pub jitter_ns: Option<u64>,
 }
 
@@ -67,6 +74,7 @@ impl Latencies {
         }
     }
 
+    /// Percentiles of every histogram.
     pub fn summary(&self) -> LatencySummary {
         LatencySummary {
             total: self.total.percentiles(),
@@ -113,6 +121,7 @@ impl Row {
         row
     }
 
+    /// The row's values.
     pub fn values(&self) -> &[f64] {
         &self.values[..self.len]
     }
@@ -160,15 +169,21 @@ pub struct Recorder {
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
     #[error("cannot create {path}: {source}")]
+    /// A recording file could not be created.
     Create {
+        /// The file.
         path: String,
+        /// The OS error.
         source: std::io::Error,
     },
     #[error("{0} columns, above the {MAX_COLUMNS} a row holds")]
+    /// The row is wider than a ring row holds.
     TooManyColumns(usize),
     #[error("writing the recordings failed: {0}")]
+    /// Writing failed (disk full, I/O error).
     Write(std::io::Error),
     #[error("the recording thread panicked")]
+    /// The writer thread panicked.
     Panicked,
 }
 

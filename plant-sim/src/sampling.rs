@@ -204,7 +204,14 @@ impl PlantPath {
     }
 
     /// Reads sample `k`: state, derivative under the applied input, reference and sensor.
-    fn read(&mut self, plant: &mut dyn Stepper, k: u64, t: f64, n: usize) -> Result<f64, End> {
+    #[inline]
+    fn read<P: Stepper + ?Sized>(
+        &mut self,
+        plant: &mut P,
+        k: u64,
+        t: f64,
+        n: usize,
+    ) -> Result<f64, End> {
         let applied = self.delay.applied();
         let failed = |error| End::PlantFailed { k, error };
         plant.read_state(&mut self.x[..n]).map_err(failed)?;
@@ -224,16 +231,12 @@ impl PlantPath {
         if let Some(r) = &self.reference {
             r.at(t, &mut self.x_ref[..n], &mut self.xdot_ref[..n]);
         }
-        match &mut self.sensor {
-            Some(s) => s.measure(
+        if let Some(s) = &mut self.sensor {
+            s.measure(
                 &self.x[..n],
                 &mut self.x_seen[..n],
                 &mut self.xdot_seen[..n],
-            ),
-            None => {
-                self.x_seen[..n].copy_from_slice(&self.x[..n]);
-                self.xdot_seen[..n].copy_from_slice(&self.xdot[..n]);
-            }
+            );
         }
         Ok(applied)
     }
@@ -257,13 +260,18 @@ impl PlantPath {
 
     /// The sample just read.
     fn sample(&self, k: u64, t: f64, n: usize, applied: f64, last: bool) -> Sample<'_> {
+        // Without a sensor the controller sees the true state.
+        let (x_seen, xdot_seen) = match self.sensor {
+            Some(_) => (&self.x_seen[..n], &self.xdot_seen[..n]),
+            None => (&self.x[..n], &self.xdot[..n]),
+        };
         Sample {
             k,
             t,
             x: &self.x[..n],
             xdot: &self.xdot[..n],
-            x_seen: &self.x_seen[..n],
-            xdot_seen: &self.xdot_seen[..n],
+            x_seen,
+            xdot_seen,
             x_ref: &self.x_ref[..n],
             xdot_ref: &self.xdot_ref[..n],
             applied,
@@ -298,18 +306,19 @@ impl PlantPath {
     }
 }
 
-/// The plants of a run: the first, and one to swap in.
-pub struct Plants<'a> {
+/// The plants of a run: the first (of a static type where the caller knows it, so the offline
+/// loop's calls into a native plant are direct), and one to swap in.
+pub struct Plants<'a, P: Stepper + ?Sized = dyn Stepper> {
     /// The plant the run starts with.
-    pub first: &'a mut dyn Stepper,
+    pub first: &'a mut P,
     /// A live swap, if asked for.
     pub swap: Option<&'a mut Swap>,
     swapped: bool,
 }
 
-impl<'a> Plants<'a> {
+impl<'a, P: Stepper + ?Sized> Plants<'a, P> {
     /// The run's plants.
-    pub fn new(first: &'a mut dyn Stepper, swap: Option<&'a mut Swap>) -> Self {
+    pub fn new(first: &'a mut P, swap: Option<&'a mut Swap>) -> Self {
         Self {
             first,
             swap,
@@ -317,28 +326,29 @@ impl<'a> Plants<'a> {
         }
     }
 
-    /// The plant in the loop now.
-    fn current(&mut self) -> &mut dyn Stepper {
+    /// The swapped-in plant, once it is in the loop.
+    fn swapped_in(&mut self) -> Option<&mut dyn Stepper> {
         match (&mut self.swap, self.swapped) {
-            (Some(s), true) => s.to.as_mut(),
-            _ => &mut *self.first,
+            (Some(s), true) => Some(s.to.as_mut()),
+            _ => None,
         }
     }
 
-    /// Swaps at this sample boundary if due: hands the current state to the new plant.
+    /// Swaps at this sample boundary if due: hands the current state to the new plant. True if
+    /// it swapped.
     fn swap_if_due<S: Seam>(
         &mut self,
         seam: &mut S,
         t: f64,
         h: f64,
         n: usize,
-    ) -> Result<(), String> {
+    ) -> Result<bool, String> {
         let Some(s) = self
             .swap
             .as_deref_mut()
             .filter(|s| !self.swapped && t >= s.at_s - 0.5 * h)
         else {
-            return Ok(());
+            return Ok(false);
         };
         self.swapped = true;
         let started = Instant::now();
@@ -348,51 +358,97 @@ impl<'a> Plants<'a> {
             .and_then(|()| s.to.restart(t, &x[..n]))
             .map_err(|e| format!("swap to {}: {e}", s.label))?;
         seam.swapped(t, s, started.elapsed());
-        Ok(())
+        Ok(true)
     }
 }
 
+/// Where in the run a period is.
+#[derive(Debug, Clone, Copy)]
+struct At {
+    k: u64,
+    t: f64,
+    h: f64,
+    n: usize,
+    last: bool,
+    splits: bool,
+}
+
 /// Runs samples 0 to `steps` (or until the seam stops the run, or the plant fails or diverges).
-pub fn run<S: Seam>(
-    plants: &mut Plants<'_>,
+pub fn run<P: Stepper + ?Sized, S: Seam>(
+    plants: &mut Plants<'_, P>,
     path: &mut PlantPath,
     seam: &mut S,
     steps: u64,
 ) -> Result<End, S::Error> {
     let h = path.period_s;
     let n = plants.first.states();
+    let mut splits = plants.first.splits_periods();
     for k in 0..=steps {
         let t = k as f64 * h;
         if !seam.due(k, t)? {
             return Ok(End::Stopped { k });
         }
-        if let Err(message) = plants.swap_if_due(seam, t, h, n) {
-            return Ok(End::SwapFailed { k, message });
+        match plants.swap_if_due(seam, t, h, n) {
+            Ok(true) => splits = plants.swapped_in().is_some_and(|p| p.splits_periods()),
+            Ok(false) => {}
+            Err(message) => return Ok(End::SwapFailed { k, message }),
         }
-        let plant = plants.current();
-        let applied = match path.read(plant, k, t, n) {
-            Ok(applied) => applied,
-            Err(end) => return Ok(end),
-        };
         let last = k == steps;
-        let answer = seam.exchange(&path.sample(k, t, n, applied, last))?;
-        path.queue(&answer, t, plant.splits_periods());
-        let width = path.head(t, n);
-        seam.record(
-            &path.sample(k, t, n, applied, last),
-            &answer,
-            &path.head[..width],
-        )?;
-        if answer.stop || last || seam.stop_requested() {
-            return Ok(End::Ran { last: k });
-        }
-        let end = seam.period_end(k, t, h);
-        let stepped = path
-            .delay
-            .advance_with(t, end, |from, dt, u| plant.step(from, dt, u));
-        if let Err(error) = stepped {
-            return Ok(End::PlantFailed { k: k + 1, error });
+        let at = At {
+            k,
+            t,
+            h,
+            n,
+            last,
+            splits,
+        };
+        let ended = match plants.swapped_in() {
+            Some(plant) => period(plant, path, seam, at)?,
+            None => period(&mut *plants.first, path, seam, at)?,
+        };
+        if let Some(end) = ended {
+            return Ok(end);
         }
     }
     Ok(End::Ran { last: steps })
+}
+
+/// One period: read, hand over, queue, record, integrate. `Some` ends the run.
+#[inline]
+fn period<P: Stepper + ?Sized, S: Seam>(
+    plant: &mut P,
+    path: &mut PlantPath,
+    seam: &mut S,
+    at: At,
+) -> Result<Option<End>, S::Error> {
+    let At {
+        k,
+        t,
+        h,
+        n,
+        last,
+        splits,
+    } = at;
+    let applied = match path.read(plant, k, t, n) {
+        Ok(applied) => applied,
+        Err(end) => return Ok(Some(end)),
+    };
+    let answer = seam.exchange(&path.sample(k, t, n, applied, last))?;
+    path.queue(&answer, t, splits);
+    let width = path.head(t, n);
+    seam.record(
+        &path.sample(k, t, n, applied, last),
+        &answer,
+        &path.head[..width],
+    )?;
+    if answer.stop || last || seam.stop_requested() {
+        return Ok(Some(End::Ran { last: k }));
+    }
+    let end = seam.period_end(k, t, h);
+    let stepped = path
+        .delay
+        .advance_with(t, end, |from, dt, u| plant.step(from, dt, u));
+    Ok(stepped
+        .err()
+        .map(|error| End::PlantFailed { k: k + 1, error }))
 }

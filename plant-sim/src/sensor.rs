@@ -16,6 +16,7 @@ pub struct Sensor {
 }
 
 impl Sensor {
+    /// The sensor a scenario's `[sensor]` describes.
     pub fn new(spec: &SensorSpec) -> Self {
         Self {
             state: spec.state,

@@ -8,16 +8,22 @@ use crate::{Plant, Rk4, MAX_STATES};
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StepError {
     #[error("the FMU refused {call} at t = {t} s: {detail}")]
+    /// An FMU refused a call.
     Fmu {
+        /// The FMI function.
         call: &'static str,
+        /// Simulation time of the call, s.
         t: f64,
+        /// The FMU's status and message.
         detail: String,
     },
 }
 
 /// A plant advanced in time by the HIL loop, input held over each call.
 pub trait Stepper {
+    /// State dimension n.
     fn states(&self) -> usize;
+    /// State names, in the loop's order.
     fn state_names(&self) -> Vec<String>;
     /// The current state.
     fn read_state(&mut self, x: &mut [f64]) -> Result<(), StepError>;
@@ -49,6 +55,7 @@ pub struct Native<P: Deref<Target = dyn Plant> = Box<dyn Plant>> {
 }
 
 impl<P: Deref<Target = dyn Plant>> Native<P> {
+    /// A native plant at `initial_state`, `substeps` RK4 steps per call.
     pub fn new(plant: P, substeps: u32, initial_state: &[f64]) -> Self {
         let mut x = [0.0; MAX_STATES];
         x[..initial_state.len()].copy_from_slice(initial_state);

@@ -52,6 +52,7 @@ pub struct AdaptiveController<const N: usize> {
 }
 
 impl<const N: usize> AdaptiveController<N> {
+    /// The controller of `config`, for N states; fails as [`crate::build`] does.
     pub fn new(config: &ControllerConfig) -> Result<Self, BuildError> {
         let grid = FuzzyGrid::new(config.operating_points.clone())?;
         let mut rules = Vec::with_capacity(config.initial_w.len());
@@ -92,6 +93,7 @@ impl<const N: usize> AdaptiveController<N> {
         })
     }
 
+    /// The FNN model as trained so far.
     pub fn fnn(&self) -> &Fnn<N, 1> {
         &self.fnn
     }
@@ -102,6 +104,7 @@ impl<const N: usize> AdaptiveController<N> {
         self.fnn.inferred()
     }
 
+    /// The state-feedback gain K last placed.
     pub fn gain_matrix(&self) -> &SMatrix<f64, 1, N> {
         self.placer.gain()
     }

@@ -18,8 +18,11 @@ pub struct ControllerConfig {
     pub operating_points: Vec<Vec<f64>>,
     /// W_i(0) per rule, row by row as in Table 3-1.
     pub initial_w: Vec<Vec<Vec<f64>>>,
+    /// Rows of A known exactly (ẋ_row = x_state); training leaves them.
     pub kinematic: Vec<Kinematic>,
+    /// The desired closed-loop poles.
     pub poles: DesiredPoles,
+    /// The training iteration (eq. 13-20).
     pub train: TrainConfig,
     /// Retrain only when ‖ε‖ exceeds this.
     pub threshold: f64,
@@ -32,7 +35,9 @@ pub struct ControllerConfig {
     pub train_every: u32,
     /// False freezes the model at W(0) (no training, one placement).
     pub adapt: bool,
+    /// Which input the training pairs with ẋ.
     pub train_input: TrainInput,
+    /// Regulation or tracking.
     pub law: ControlLaw,
     /// Symmetric command limit |u| ≤ u_limit.
     pub u_limit: Option<f64>,
@@ -48,28 +53,46 @@ pub struct ControllerConfig {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BuildError {
     #[error(transparent)]
+    /// The operating points make no grid.
     Grid(#[from] GridError),
     #[error(transparent)]
+    /// W(0) does not fit the grid.
     Model(#[from] ModelError),
     #[error(transparent)]
+    /// The poles cannot be placed.
     Place(#[from] PlaceError),
     #[error(
         "rule {rule}: W(0) must have {rows} rows of {cols} values (n rows of Aᵀ then one of Bᵀ)"
     )]
+    /// A rule's W(0) has the wrong shape.
     WeightShape {
+        /// The rule, from 1.
         rule: usize,
+        /// Rows expected (n + 1).
         rows: usize,
+        /// Values per row expected (n).
         cols: usize,
     },
     #[error("{states} states: the controller supports 1 to {max}")]
-    StateCount { states: usize, max: usize },
+    /// No dispatch for this many states.
+    StateCount {
+        /// States asked for.
+        states: usize,
+        /// The largest supported.
+        max: usize,
+    },
     #[error("kinematic row {row} -> state {state} is outside the {states} states")]
+    /// A kinematic row names a state outside the plant.
     Kinematic {
+        /// The row.
         row: usize,
+        /// The state.
         state: usize,
+        /// The state count.
         states: usize,
     },
     #[error("train_every must be at least 1")]
+    /// `train_every` is 0.
     TrainPeriod,
 }
 

@@ -12,14 +12,26 @@ pub struct FuzzyGrid {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GridError {
     #[error("premise variable {axis} has no operating points")]
-    EmptyAxis { axis: usize },
+    /// A premise variable without operating points.
+    EmptyAxis {
+        /// The premise variable.
+        axis: usize,
+    },
     #[error("operating points of premise variable {axis} must be finite and strictly increasing, got {points:?}")]
-    NotIncreasing { axis: usize, points: Vec<f64> },
+    /// Operating points out of order.
+    NotIncreasing {
+        /// The premise variable.
+        axis: usize,
+        /// Its points.
+        points: Vec<f64>,
+    },
     #[error("the grid needs at least one premise variable")]
+    /// No premise variables at all.
     NoAxes,
 }
 
 impl FuzzyGrid {
+    /// The grid over these operating points, one increasing list per premise variable.
     pub fn new(axes: Vec<Vec<f64>>) -> Result<Self, GridError> {
         if axes.is_empty() {
             return Err(GridError::NoAxes);
@@ -41,14 +53,17 @@ impl FuzzyGrid {
         Ok(Self { axes, rules })
     }
 
+    /// Rules: the product of the axes' point counts.
     pub fn rules(&self) -> usize {
         self.rules
     }
 
+    /// Premise variables.
     pub fn premises(&self) -> usize {
         self.axes.len()
     }
 
+    /// The operating points, per premise variable.
     pub fn axes(&self) -> &[Vec<f64>] {
         &self.axes
     }

@@ -8,7 +8,9 @@ use crate::model::LocalModel;
 /// A known derivative-chain row: ẋ_row = x_state exactly (Tables 3-1 and 3-2 show 1 and 0 there).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Kinematic {
+    /// The row of A (the derivative ẋ_row).
     pub row: usize,
+    /// The state it equals.
     pub state: usize,
 }
 
@@ -27,8 +29,11 @@ impl Kinematic {
 /// One excitation sample (x_k, u_k, ẋ_k): a row of Θ and of Y, eq. (6)-(7).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measurement<const N: usize, const M: usize> {
+    /// The state x.
     pub x: SVector<f64, N>,
+    /// The input u.
     pub u: SVector<f64, M>,
+    /// The measured derivative ẋ.
     pub xdot: SVector<f64, N>,
 }
 
@@ -40,24 +45,46 @@ pub enum IdentifyError {
          the weighted regressor has rank {rank} of {needed}; excite the plant near this operating point or \
          remove the point"
     )]
+    /// A rule's weighted regressor is rank-deficient.
     InsufficientExcitation {
+        /// The rule, from 1.
         rule: usize,
+        /// Its operating point.
         point: Vec<f64>,
+        /// Samples that fire it.
         samples: usize,
+        /// Their total membership weight.
         weight: f64,
+        /// The weighted regressor's rank.
         rank: usize,
+        /// The rank a fit needs (n + m).
         needed: usize,
     },
     #[error("the excitation data hold no samples")]
+    /// No samples.
     NoData,
     #[error("sample {index} is not finite")]
-    NotFinite { index: usize },
+    /// A sample holds NaN or infinity.
+    NotFinite {
+        /// The sample.
+        index: usize,
+    },
     #[error("the grid has {premises} premise variables but the states are {states}")]
-    PremiseCount { premises: usize, states: usize },
+    /// The grid's premise count is not the state count.
+    PremiseCount {
+        /// Premise variables of the grid.
+        premises: usize,
+        /// States of the data.
+        states: usize,
+    },
     #[error("kinematic row {row} -> state {state} is outside the {states} states")]
+    /// A kinematic row names a state outside the plant.
     KinematicOutOfRange {
+        /// The row.
         row: usize,
+        /// The state.
         state: usize,
+        /// The state count.
         states: usize,
     },
 }
@@ -65,10 +92,13 @@ pub enum IdentifyError {
 /// The fit of one rule, with its residual.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RuleFit<const N: usize, const M: usize> {
+    /// The fitted (A_i, B_i).
     pub model: LocalModel<N, M>,
     /// μ-weighted RMS of Θ W_i − Y over the samples, per state derivative.
     pub residual_rms: SVector<f64, N>,
+    /// Samples that fire the rule.
     pub samples: usize,
+    /// Their total membership weight.
     pub weight: f64,
 }
 
@@ -196,8 +226,11 @@ pub fn least_squares<const N: usize, const M: usize>(
 pub struct RuleFitRows {
     /// W_i(0) row by row (Table 3-1 layout).
     pub w: Vec<Vec<f64>>,
+    /// μ-weighted RMS residual per state derivative.
     pub residual_rms: Vec<f64>,
+    /// Samples that fire the rule.
     pub samples: usize,
+    /// Their total membership weight.
     pub weight: f64,
 }
 

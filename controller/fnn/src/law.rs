@@ -8,10 +8,21 @@ use crate::stage::{StageReport, SwingUpFailure};
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum StepError {
     #[error("non-finite {field} in the sample")]
-    NonFiniteInput { field: &'static str },
+    /// The sample holds NaN or infinity where the law needs a number.
+    NonFiniteInput {
+        /// Which field.
+        field: &'static str,
+    },
     #[error("sample has {given} states, controller expects {expected}")]
-    Dimension { given: usize, expected: usize },
+    /// The sample's state count is not the controller's.
+    Dimension {
+        /// States in the sample.
+        given: usize,
+        /// States of the controller.
+        expected: usize,
+    },
     #[error("the control law produced a non-finite command")]
+    /// The law's command is NaN or infinite.
     NonFiniteCommand,
 }
 
@@ -20,23 +31,32 @@ pub enum StepError {
 pub struct Observation<'a> {
     /// Run time of the sample, s.
     pub t: f64,
+    /// The state as measured (NaN where a sensor leaves it unmeasured).
     pub x: &'a [f64],
+    /// Its derivative ẋ.
     pub xdot: &'a [f64],
     /// The input the plant applied over the last period.
     pub u_applied: f64,
     /// Reference state and its derivative (zeros for regulation).
     pub x_ref: &'a [f64],
+    /// ẋ_r.
     pub xdot_ref: &'a [f64],
 }
 
 /// Counters a run reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub struct ControllerStats {
+    /// Samples stepped.
     pub samples: u64,
+    /// Training passes (eq. 13-20).
     pub trainings: u64,
+    /// Pole placements.
     pub placements: u64,
+    /// Placements refused (uncontrollable or ill-conditioned model).
     pub placement_failures: u64,
+    /// Samples refused (non-finite or wrong dimension).
     pub rejected_samples: u64,
+    /// Commands refused (non-finite); the last good one was held.
     pub rejected_commands: u64,
 }
 
@@ -44,13 +64,19 @@ pub struct ControllerStats {
 pub trait LoopController: Send {
     /// One sample in, one command out. Allocation-free.
     fn step(&mut self, obs: &Observation<'_>) -> Result<f64, StepError>;
+    /// State dimension n.
     fn states(&self) -> usize;
+    /// Rule count.
     fn rules(&self) -> usize;
+    /// Firing strengths μ_i at the last sample.
     fn mu(&self) -> &[f64];
+    /// The gain K, row-major.
     fn gain(&self) -> &[f64];
     /// ‖ε‖ = ‖ẋ_f − ẋ‖ at the last sample.
     fn model_error(&self) -> f64;
+    /// The counters so far.
     fn stats(&self) -> ControllerStats;
+    /// The last command given (held when a step fails).
     fn last_command(&self) -> f64;
     /// W_i of every rule, row by row (Table 3-1 layout).
     fn weights(&self) -> Vec<Vec<Vec<f64>>>;

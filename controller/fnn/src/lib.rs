@@ -27,6 +27,8 @@
 //! assert_eq!(grid.rules(), 4);
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod adapt;
 pub mod config;
 pub mod fuzzy;

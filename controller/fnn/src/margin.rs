@@ -5,6 +5,7 @@ use nalgebra::{Complex, DMatrix, DVector};
 /// One gain crossover |L(jω)| = 1 of L(s) = K (sI − A)⁻¹ B.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Crossing {
+    /// Crossover frequency ω, rad/s.
     pub omega_rad_s: f64,
     /// π + ∠L(jω), wrapped to [0, 2π).
     pub phase_margin_rad: f64,
@@ -18,12 +19,14 @@ pub struct DelayMargin {
     /// The smallest over all crossings; `None` when |L| never crosses 1 (no finite delay
     /// destabilizes through the loop gain).
     pub critical: Option<Crossing>,
+    /// Every crossing, by frequency.
     pub crossings: Vec<Crossing>,
     /// Whether A − BK is Hurwitz (the margin means something only then).
     pub closed_loop_stable: bool,
 }
 
 impl DelayMargin {
+    /// The delay margin, s: the critical crossing's.
     pub fn delay_margin_s(&self) -> Option<f64> {
         self.critical.map(|c| c.delay_margin_s)
     }
@@ -33,14 +36,23 @@ impl DelayMargin {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MarginError {
     #[error("A is {rows}x{cols}, B has {b} rows and K has {k} columns: dimensions disagree")]
+    /// The matrices' dimensions disagree.
     Dimension {
+        /// Rows of A.
         rows: usize,
+        /// Columns of A.
         cols: usize,
+        /// Rows of B.
         b: usize,
+        /// Columns of K.
         k: usize,
     },
     #[error("the loop has a pole on the imaginary axis at ω = {omega} rad/s")]
-    PoleOnAxis { omega: f64 },
+    /// The open loop has a pole on the imaginary axis.
+    PoleOnAxis {
+        /// Where, rad/s.
+        omega: f64,
+    },
 }
 
 const OMEGA_MIN: f64 = 1e-6;

@@ -7,7 +7,9 @@ use crate::fuzzy::FuzzyGrid;
 /// One rule's consequent, ẋ = A_i x + B_i u. Its weighting matrix is W_i = [A_iᵀ; B_iᵀ], eq. (11).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LocalModel<const N: usize, const M: usize> {
+    /// A_i.
     pub a: SMatrix<f64, N, N>,
+    /// B_i.
     pub b: SMatrix<f64, N, M>,
 }
 
@@ -54,12 +56,25 @@ pub struct Fnn<const N: usize, const M: usize> {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ModelError {
     #[error("the grid has {premises} premise variables but the model has {states} states (premise variables are the states)")]
-    PremiseCount { premises: usize, states: usize },
+    /// The grid's premise count is not the state count.
+    PremiseCount {
+        /// Premise variables of the grid.
+        premises: usize,
+        /// States of the models.
+        states: usize,
+    },
     #[error("the grid has {grid} rules but {given} local models were given")]
-    RuleCount { grid: usize, given: usize },
+    /// One local model per grid rule is needed.
+    RuleCount {
+        /// Rules of the grid.
+        grid: usize,
+        /// Models given.
+        given: usize,
+    },
 }
 
 impl<const N: usize, const M: usize> Fnn<N, M> {
+    /// The FNN of one local model per grid rule.
     pub fn new(grid: FuzzyGrid, rules: Vec<LocalModel<N, M>>) -> Result<Self, ModelError> {
         if grid.premises() != N {
             return Err(ModelError::PremiseCount {
@@ -77,10 +92,12 @@ impl<const N: usize, const M: usize> Fnn<N, M> {
         Ok(Self { grid, rules, mu })
     }
 
+    /// The membership grid.
     pub fn grid(&self) -> &FuzzyGrid {
         &self.grid
     }
 
+    /// The rules' local models.
     pub fn rules(&self) -> &[LocalModel<N, M>] {
         &self.rules
     }

@@ -5,11 +5,14 @@ use nalgebra::{SMatrix, SVector};
 /// Desired closed-loop poles: real poles plus complex-conjugate pairs (re, im).
 #[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct DesiredPoles {
+    /// Real poles.
     pub real: Vec<f64>,
+    /// Complex-conjugate pairs (re, im), each two poles.
     pub pairs: Vec<(f64, f64)>,
 }
 
 impl DesiredPoles {
+    /// Real poles only.
     pub fn real(poles: &[f64]) -> Self {
         Self {
             real: poles.to_vec(),
@@ -17,6 +20,7 @@ impl DesiredPoles {
         }
     }
 
+    /// How many poles (a pair counts two).
     pub fn count(&self) -> usize {
         self.real.len() + 2 * self.pairs.len()
     }
@@ -55,12 +59,24 @@ impl DesiredPoles {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PlaceError {
     #[error("{given} desired poles for {states} states")]
-    PoleCount { given: usize, states: usize },
+    /// The pole count is not the state count.
+    PoleCount {
+        /// Poles given.
+        given: usize,
+        /// States.
+        states: usize,
+    },
     #[error("(A, B) is uncontrollable: the controllability matrix is singular")]
+    /// The controllability matrix is singular.
     Uncontrollable,
     #[error("(A, B) is ill-conditioned: controllability matrix condition ≈ {condition:.3e}")]
-    IllConditioned { condition: f64 },
+    /// The controllability matrix is too ill-conditioned to invert.
+    IllConditioned {
+        /// Its condition number.
+        condition: f64,
+    },
     #[error("(A, B) has non-finite entries")]
+    /// (A, B) has non-finite entries.
     NotFinite,
 }
 
@@ -113,6 +129,7 @@ pub struct Placer<const N: usize> {
 }
 
 impl<const N: usize> Placer<N> {
+    /// A placer for these poles (N of them).
     pub fn new(poles: &DesiredPoles) -> Result<Self, PlaceError> {
         Ok(Self {
             characteristic: poles.characteristic::<N>()?,
@@ -143,10 +160,12 @@ impl<const N: usize> Placer<N> {
         }
     }
 
+    /// The gain last placed.
     pub fn gain(&self) -> &SMatrix<f64, 1, N> {
         &self.gain
     }
 
+    /// Whether any placement succeeded yet.
     pub fn has_gain(&self) -> bool {
         self.has_gain
     }
@@ -156,6 +175,7 @@ impl<const N: usize> Placer<N> {
         self.failures
     }
 
+    /// Placements made so far.
     pub fn placements(&self) -> u64 {
         self.placements
     }

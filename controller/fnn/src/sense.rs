@@ -13,8 +13,11 @@ use serde::{Deserialize, Serialize};
 pub struct EstimatorConfig {
     /// The measured state (an angle) and the state that is its rate.
     pub position: usize,
+    /// The state that is its rate.
     pub velocity: usize,
+    /// The filter's bandwidth, rad/s.
     pub bandwidth_rad_s: f64,
+    /// Sample period, s.
     pub period_s: f64,
     /// The identified model the prediction uses (none: constant acceleration).
     #[serde(default)]
@@ -24,8 +27,11 @@ pub struct EstimatorConfig {
 /// θ̈ = gravity·sin θ + friction·θ̇ + gain·u, with identified coefficients.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AccelerationModel {
+    /// â, s⁻².
     pub gravity: f64,
+    /// Friction coefficient, 1/s (negative: damping).
     pub friction: f64,
+    /// k̂_v, rad/s² per unit input.
     pub gain: f64,
 }
 

@@ -13,6 +13,7 @@ use crate::MAX_STATES;
 pub struct SwingUpConfig {
     /// Index of the angle θ (from upright) and of its rate θ̇.
     pub angle: usize,
+    /// Index of θ̇.
     pub rate: usize,
     /// Pump amplitude V_max.
     pub v_max: f64,
@@ -22,9 +23,11 @@ pub struct SwingUpConfig {
     /// energy (SPEC 3); a few degrees under `handover_rad` arrive slower, a gentler catch.
     #[serde(default)]
     pub arrive_rad: f64,
+    /// Stage 1's time limit, s.
     pub time_limit_s: f64,
     /// Identified â (s⁻²) and k̂_v (rad/s² per volt).
     pub gravity: f64,
+    /// k̂_v, rad/s² per volt.
     pub gain: f64,
 }
 

@@ -39,7 +39,9 @@ impl std::str::FromStr for StepWeighting {
 pub struct TrainConfig {
     /// Relative change of W_i below which iteration stops (the thesis's e2).
     pub e2: f64,
+    /// Iterations per training pass at most.
     pub max_iterations: usize,
+    /// Uniform (eq. 20) or membership-weighted steps.
     pub weighting: StepWeighting,
 }
 
@@ -56,8 +58,11 @@ impl Default for TrainConfig {
 /// What one call of [`train`] did.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TrainOutcome {
+    /// Iterations run.
     pub iterations: usize,
+    /// J before, eq. (13).
     pub cost_before: f64,
+    /// J after.
     pub cost_after: f64,
 }
 

@@ -1,0 +1,202 @@
+//! The plant process around [`crate::node::run`]: one [`RunConfig`] in, checked against the
+//! scenario, the plant (and any swap target) opened, the run made, its recordings written. The
+//! `plant-sim` binary is a thin main over [`run`].
+
+use std::time::Duration;
+
+use hil_common::scenario::PlantSpec;
+use hil_common::{bounds, exit, Scenario};
+
+use crate::config::{RunConfig, SwapConfig};
+use crate::node::{self, PlantOptions, PlantReport, Swap};
+use crate::Stepper;
+
+/// Why the process could not run, each with its exit code ([`ProcessError::exit_code`]).
+#[derive(Debug, thiserror::Error)]
+pub enum ProcessError {
+    /// The configuration, scenario or plant is unusable (exit 2).
+    #[error("{0}")]
+    BadInput(String),
+    /// The run folder or the link failed (exit 3).
+    #[error("{0}")]
+    Io(String),
+}
+
+impl ProcessError {
+    /// The documented exit code.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            ProcessError::BadInput(_) => exit::BAD_INPUT,
+            ProcessError::Io(_) => exit::IO,
+        }
+    }
+}
+
+/// What a process run did.
+#[derive(Debug)]
+pub enum Finished {
+    /// The closed-loop run, ended as its report says (recordings written).
+    Closed(Box<PlantReport>),
+    /// The open-loop run: this many samples of this plant (trajectory.csv written).
+    OpenLoop {
+        /// Samples recorded.
+        samples: usize,
+        /// What ran.
+        plant: String,
+    },
+}
+
+fn bad(message: impl std::fmt::Display) -> ProcessError {
+    ProcessError::BadInput(message.to_string())
+}
+
+/// Runs the plant process this configuration describes.
+pub fn run(config: &RunConfig) -> Result<Finished, ProcessError> {
+    let scenario = Scenario::load(&config.scenario).map_err(bad)?;
+    let options = options(config, &scenario)?;
+    let initial_state = config
+        .initial_state
+        .clone()
+        .unwrap_or_else(|| scenario.run.initial_state.clone());
+    if initial_state.len() != scenario.states() {
+        return Err(bad(format!(
+            "initial state has {} values, the plant has {} states",
+            initial_state.len(),
+            scenario.states()
+        )));
+    }
+    let mut plant = crate::spec::stepper(&scenario, &initial_state).map_err(bad)?;
+    if config.open_loop {
+        return open_loop(config, &scenario, plant.as_mut(), &options);
+    }
+    if !plant.has_input() {
+        return Err(bad(
+            "the plant has no input (plant.input is empty): it can only run --open-loop",
+        ));
+    }
+    let swap = config
+        .swap
+        .as_ref()
+        .map(|sw| swap_target(&scenario, sw, &initial_state))
+        .transpose()
+        .map_err(bad)?;
+    if let Some(Err(e)) = config.rt_priority.map(hil_common::sched::set_fifo) {
+        eprintln!("plant-sim: warning: {e}");
+    }
+    let out = &config.out;
+    std::fs::create_dir_all(out)
+        .map_err(|e| ProcessError::Io(format!("cannot create {}: {e}", out.display())))?;
+    let (report, latencies) =
+        node::run(plant.as_mut(), swap, &options).map_err(|e| ProcessError::Io(e.to_string()))?;
+    node::write_outputs(out, &report, &latencies).map_err(|e| {
+        ProcessError::Io(format!("cannot write recordings to {}: {e}", out.display()))
+    })?;
+    Ok(Finished::Closed(Box::new(report)))
+}
+
+/// The plant loop's options: the configuration's timing checked against its documented ranges,
+/// the scenario's reference and sensor.
+fn options(config: &RunConfig, scenario: &Scenario) -> Result<PlantOptions, ProcessError> {
+    if config
+        .rt_priority
+        .is_some_and(|p| !hil_common::sched::PRIORITY_RANGE.contains(&p))
+    {
+        return Err(bad("rt_priority: expected 1 to 99"));
+    }
+    let period_s = config.period_s.unwrap_or(scenario.run.period_s);
+    let duration_s = config.duration_s.unwrap_or(scenario.run.duration_s);
+    let timing = bounds::Timing {
+        period_s,
+        duration_s,
+        inject_delay_s: config.inject_delay_s,
+        swap_at_s: config.swap.as_ref().map(|s| s.at_s),
+    };
+    timing.check(&bounds::TimingFlags::CLI).map_err(bad)?;
+    bounds::run_id("--run-id", &config.run_id).map_err(bad)?;
+    let startup_timeout =
+        bounds::timeout("--startup-timeout", config.startup_timeout_s, 0.1).map_err(bad)?;
+    let unresponsive_after = bounds::timeout(
+        "--unresponsive-after",
+        config.unresponsive_after_s,
+        bounds::UNRESPONSIVE_MIN_S,
+    )
+    .map_err(bad)?;
+    Ok(PlantOptions {
+        run_id: config.run_id.clone(),
+        lockstep: config.lockstep,
+        period_s,
+        duration_s,
+        inject_delay_s: config.inject_delay_s,
+        notify: config.notify,
+        reference: crate::spec::reference(scenario.reference.as_ref()),
+        startup_timeout,
+        loss_check_after: Duration::from_millis(20),
+        unresponsive_after,
+        deadline_guard: Duration::from_micros(50),
+        sensor: scenario.sensor.as_ref().map(|s| match config.ideal_sensor {
+            true => s.ideal(),
+            false => s.clone(),
+        }),
+        out: config.out.clone(),
+    })
+}
+
+/// The open-loop run: the scenario's [open_loop] input drives the plant; trajectory.csv only.
+fn open_loop(
+    config: &RunConfig,
+    scenario: &Scenario,
+    plant: &mut dyn Stepper,
+    options: &PlantOptions,
+) -> Result<Finished, ProcessError> {
+    let spec = scenario.open_loop.clone();
+    let signal = move |t: f64| spec.as_ref().map_or(0.0, |s| s.at(t));
+    let recording = node::open_loop(plant, &signal, options.period_s, options.duration_s)
+        .map_err(|e| bad(format!("the plant failed in the open-loop run: {e}")))?;
+    let out = &config.out;
+    std::fs::create_dir_all(out)
+        .and_then(|()| recording.write_csv(&out.join("trajectory.csv")))
+        .map_err(|e| ProcessError::Io(format!("cannot write {}: {e}", out.display())))?;
+    Ok(Finished::OpenLoop {
+        samples: recording.values.len() / recording.columns.len(),
+        plant: plant.describe(),
+    })
+}
+
+/// The plant to swap to, opened before the run: a scenario, or a bare .fmu mapped like the running
+/// FMU scenario.
+fn swap_target(
+    scenario: &Scenario,
+    swap: &SwapConfig,
+    initial_state: &[f64],
+) -> Result<Swap, String> {
+    let to = &swap.to;
+    let target = if to.ends_with(".fmu") {
+        let PlantSpec::Fmu(f) = &scenario.plant else {
+            return Err(
+                "--swap-to a bare .fmu needs an FMU scenario for its variable mapping; \
+                        give a scenario instead"
+                    .into(),
+            );
+        };
+        let spec = hil_common::scenario::FmuSpec {
+            path: to.clone(),
+            ..f.clone()
+        };
+        crate::spec::open_fmu(&spec, "", initial_state)
+    } else {
+        let s = Scenario::load(to).map_err(|e| e.to_string())?;
+        if s.states() != scenario.states() {
+            return Err(format!(
+                "--swap-to {to} has {} states, the running plant {}",
+                s.states(),
+                scenario.states()
+            ));
+        }
+        crate::spec::stepper(&s, initial_state)
+    };
+    Ok(Swap {
+        at_s: swap.at_s,
+        to: target.map_err(|e| e.to_string())?,
+        label: to.clone(),
+    })
+}
