@@ -34,6 +34,7 @@ test: deps
 lint:
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --profile ci --all-targets -- -D warnings
+	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --no-deps --workspace --profile ci
 
 bench: deps
 	@command -v fmi-sim >/dev/null 2>&1 || $(CARGO) install --locked fmi-sim

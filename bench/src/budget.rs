@@ -19,14 +19,25 @@ fitted growth rate is < 0";
 #[derive(Debug, thiserror::Error)]
 pub enum BudgetError {
     #[error("pole placement on the linearized plant failed: {0}")]
+    /// Pole placement on the linearized plant failed.
     Place(#[from] PlaceError),
     #[error(transparent)]
+    /// The analytic margin could not be computed.
     Margin(#[from] MarginError),
     #[error("the loop is unstable even without delay (growth rate {growth:.3e} /s); no delay budget exists")]
-    UnstableWithoutDelay { growth: f64 },
+    /// Unstable without any delay.
+    UnstableWithoutDelay {
+        /// The growth rate at zero delay, 1/s.
+        growth: f64,
+    },
     #[error("the loop stayed stable up to {delay} s; no finite maximum delay found")]
-    NoInstability { delay: f64 },
+    /// Stable up to the search's end.
+    NoInstability {
+        /// The largest delay tried, s.
+        delay: f64,
+    },
     #[error("interrupted while the delay budget was computed")]
+    /// SIGINT or SIGTERM between probes.
     Interrupted,
 }
 
@@ -43,9 +54,12 @@ fn not_interrupted() -> Result<(), BudgetError> {
 pub struct DesignLoop {
     /// Row-major A.
     pub a: Vec<f64>,
+    /// B, a column.
     pub b: Vec<f64>,
+    /// The gain K placed for (A, B).
     pub gain: Vec<f64>,
     #[serde(skip)]
+    /// The analytic delay margin of this loop.
     pub margin: DelayMargin,
 }
 
@@ -95,10 +109,13 @@ pub fn identified_loop(resolved: &ResolvedScenario) -> Result<DesignLoop, Budget
 /// One small-signal run at a given delay.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Verdict {
+    /// The delay of this run, s.
     pub delay_s: f64,
     /// Fitted growth rate of the envelope (1/s); +inf when the run blew up.
     pub growth_rate_per_s: f64,
+    /// Judged stable (the envelope decayed).
     pub stable: bool,
+    /// What the run did.
     pub outcome: Outcome,
 }
 
@@ -121,9 +138,13 @@ pub enum Outcome {
 /// Peak normalized |x| per window, and the fitted exponential growth rate.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Envelope {
+    /// Window length, s.
     pub window_s: f64,
+    /// Peak normalized |x| in each window.
     pub peaks: Vec<f64>,
+    /// The response left the small-signal region or diverged.
     pub exploded: bool,
+    /// The response decayed to numerical zero.
     pub vanished: bool,
 }
 
@@ -171,10 +192,12 @@ pub struct EnvelopeTracker {
     start: f64,
     current: f64,
     window_end: f64,
+    /// The envelope so far.
     pub envelope: Envelope,
 }
 
 impl EnvelopeTracker {
+    /// A tracker for a run from `initial_state`, windows of `window_s`, normalized by the scenario's operating points.
     pub fn new(
         resolved: &ResolvedScenario,
         initial_state: &[f64],
@@ -206,6 +229,7 @@ impl EnvelopeTracker {
             .sqrt()
     }
 
+    /// Takes the sample at `t`; false once the run can stop (blown up or vanished).
     pub fn observe(&mut self, t: f64, x: &[f64]) -> bool {
         let r = self.norm(x);
         let env = &mut self.envelope;
@@ -308,13 +332,19 @@ pub fn judge_all(resolved: &ResolvedScenario, delays: &[f64], window_s: f64) -> 
 /// Everything `hil margin` reports.
 #[derive(Debug, Clone, Serialize)]
 pub struct Budget {
+    /// The scenario.
     pub scenario: String,
+    /// The analytic delay margin of the design loop, s.
     pub analytic_delay_margin_s: Option<f64>,
+    /// Its gain-crossover frequency, rad/s.
     pub crossover_rad_s: Option<f64>,
+    /// Its phase margin, rad.
     pub phase_margin_rad: Option<f64>,
+    /// The design loop's K.
     pub design_gain: Vec<f64>,
     /// The same for the controller's initial model (W(0) at x = 0, e.g. identified from steps).
     pub identified_delay_margin_s: Option<f64>,
+    /// K placed for the initial model.
     pub identified_gain: Vec<f64>,
     /// W(0) came from least squares (not a table typed in).
     pub initial_is_identified: bool,
@@ -322,18 +352,25 @@ pub struct Budget {
     pub simulated_max_delay_s: f64,
     /// Smallest delay judged unstable (upper end of the final bracket).
     pub simulated_first_unstable_s: f64,
+    /// Sample period h, s.
     pub period_s: f64,
     /// Zero-order-hold share, h/2.
     pub sampling_delay_s: f64,
+    /// The stability criterion, in words.
     pub criterion: &'static str,
     /// How each training step was shared among the rules in the simulated loop.
     pub step_weighting: fnn::train::StepWeighting,
+    /// Envelope window, s.
     pub window_s: f64,
+    /// Simulated seconds of each small-signal run.
     pub horizon_s: f64,
+    /// The thesis's last stable delay (simulation), s.
     pub thesis_stable_s: Option<f64>,
+    /// The thesis's first unstable delay, s.
     pub thesis_unstable_s: Option<f64>,
     /// Whether the simulated maximum lies in the thesis's [stable, unstable) bracket.
     pub within_thesis_bracket: Option<bool>,
+    /// Every small-signal run of the bisection.
     pub evaluations: Vec<Verdict>,
     /// Two-stage scenarios: the whole experiment's large-signal scan (none otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]

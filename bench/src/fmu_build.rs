@@ -10,9 +10,19 @@ use zip::write::SimpleFileOptions;
 #[derive(Debug, thiserror::Error)]
 pub enum FmuBuildError {
     #[error("{path} is missing: build the workspace first (cargo build --release --workspace)")]
-    MissingLibrary { path: String },
+    /// The FMU's shared library is not built.
+    MissingLibrary {
+        /// Where it was looked for.
+        path: String,
+    },
     #[error("cannot write {path}: {message}")]
-    Write { path: String, message: String },
+    /// The .fmu could not be written.
+    Write {
+        /// The .fmu.
+        path: String,
+        /// Why.
+        message: String,
+    },
 }
 
 /// The shared library next to the running executable.
@@ -32,7 +42,9 @@ pub fn default_dir() -> PathBuf {
 /// FMI version of a packed FMU.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Fmi {
+    /// FMI 2.0.
     V2,
+    /// FMI 3.0.
     V3,
 }
 

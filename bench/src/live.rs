@@ -3,7 +3,7 @@
 //!
 //! A run owns its folder ([`RunDir`]): every file in it carries the run id, and the report is
 //! built only from the files this run wrote. A plant that dies still gets a report, from the rows
-//! that reached disk; a verdict is re-derived from the raw figures ([`derive`]), also by
+//! that reached disk; a verdict is re-derived from the raw figures ([`derive()`]), also by
 //! `hil check`.
 
 use std::os::unix::process::CommandExt;
@@ -32,15 +32,23 @@ pub use crate::report::{
 /// How to run.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
+    /// Wait for each command instead of pacing in real time.
     pub lockstep: bool,
+    /// Run length, s (default: the scenario's).
     pub duration_s: Option<f64>,
+    /// Sample period, s (default: the scenario's).
     pub period_s: Option<f64>,
+    /// Delay injected on every command, s.
     pub inject_delay_s: f64,
+    /// Start state (default: the scenario's).
     pub initial_state: Option<Vec<f64>>,
+    /// The controller's wake-up mode.
     pub wake: Wake,
+    /// The run folder.
     pub out: PathBuf,
     /// Empty a non-empty `out` first instead of refusing it.
     pub overwrite: bool,
+    /// The CI gate's limits.
     pub limits: Limits,
     /// Skip plots (sweeps run many times).
     pub plots: bool,
@@ -48,7 +56,7 @@ pub struct RunOptions {
     pub quiet: bool,
     /// Swap the plant live at this time to this scenario or FMU.
     pub swap: Option<(f64, String)>,
-    /// Keep the [sensor]'s single measured state but drop its quantization and noise.
+    /// Keep the `[sensor]`'s single measured state but drop its quantization and noise.
     pub ideal_sensor: bool,
     /// SCHED_FIFO priority for both processes (None: the default policy).
     pub rt_priority: Option<u8>,
@@ -58,30 +66,41 @@ pub struct RunOptions {
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
     #[error("{0}")]
+    /// A flag, scenario or file is unusable.
     BadInput(String),
     #[error("{what}: {source}")]
+    /// A file could not be read or written.
     Io {
+        /// What was being done.
         what: String,
+        /// The OS error.
         source: std::io::Error,
     },
     #[error(transparent)]
+    /// The delay budget could not be established.
     Budget(#[from] budget::BudgetError),
     #[error(transparent)]
+    /// The run folder could not be claimed.
     Claim(#[from] files::ClaimError),
     #[error(transparent)]
+    /// The run's files are unreadable or not this run's.
     Recorded(#[from] RecordedError),
     #[error("the plant process rejected its input (see its message above)")]
+    /// The plant refused its configuration (it said why).
     PlantRejectedInput,
     #[error("the controller process rejected its configuration (see its message above)")]
+    /// The controller refused its configuration (it said why).
     ControllerRejectedInput,
     #[error(
         "the plant process could not write its recordings or open the link (see its message \
          above); no report"
     )]
+    /// The plant could not write or open the link.
     PlantIo,
 }
 
 impl RunError {
+    /// The documented exit code.
     pub fn exit_code(&self) -> u8 {
         match self {
             RunError::BadInput(_)
@@ -137,7 +156,9 @@ pub fn budget_for(resolved: &ResolvedScenario, period_s: Option<f64>) -> Result<
 /// A run's id and the folder it owns for its whole life.
 #[derive(Debug)]
 pub struct Claimed {
+    /// The run id both processes share.
     pub run_id: String,
+    /// The folder, locked for the run's life.
     pub dir: RunDir,
 }
 

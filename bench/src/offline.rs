@@ -13,21 +13,30 @@ use hil_common::scenario::PlantSpec;
 /// What a run achieved, as `summary.json` and `--json` give it.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
+    /// The scenario.
     pub scenario: String,
     /// What ran: the native model, or the FMU (loaded in-process) of an FMU scenario.
     pub plant: String,
     #[serde(with = "hil_common::float")]
+    /// Injected delay, s.
     pub delay_s: f64,
     #[serde(with = "hil_common::float")]
+    /// Sample period, s.
     pub period_s: f64,
     #[serde(with = "hil_common::float")]
+    /// Run length, s.
     pub duration_s: f64,
+    /// Samples run.
     pub samples: u64,
+    /// The loop diverged.
     pub diverged: bool,
+    /// State names.
     pub state_names: Vec<String>,
     #[serde(with = "hil_common::float")]
+    /// x(0).
     pub initial_state: Vec<f64>,
     #[serde(with = "hil_common::float")]
+    /// The last sample's state.
     pub final_state: Vec<f64>,
     /// max |x_j| over the last second of the run.
     #[serde(with = "hil_common::float")]
@@ -39,44 +48,63 @@ pub struct Summary {
     #[serde(with = "hil_common::float")]
     pub tracking_rms_error: Option<f64>,
     #[serde(with = "hil_common::float")]
+    /// The window of `tracking_rms_error`, s.
     pub tracking_window_s: Option<[f64; 2]>,
     /// How each training step was shared among the rules (`uniform` or `membership`).
     pub step_weighting: fnn::train::StepWeighting,
+    /// Training passes.
     pub trainings: u64,
+    /// Pole placements.
     pub placements: u64,
+    /// Placements refused.
     pub placement_failures: u64,
+    /// Samples whose command was held.
     pub held_commands: u64,
     #[serde(with = "hil_common::float")]
+    /// K at the end.
     pub final_gain: Vec<f64>,
+    /// W(0), per rule (Table 3-1 layout).
     pub initial_w: Vec<Vec<Vec<f64>>>,
+    /// W at the end.
     pub final_w: Vec<Vec<Vec<f64>>>,
     /// Two-stage runs: the instant stage 2 took over, and the whole stage timeline.
     #[serde(with = "hil_common::float")]
     pub handover_s: Option<f64>,
+    /// The stage timeline.
     pub stages: Option<StageTimeline>,
     /// Why the run ended early (stage 1 out of time), if it did.
     pub failure: Option<String>,
     /// Step-experiment identification (initial = steps): per-rule fits beside Table 3-2.
     pub identification: Option<Identification>,
+    /// The files written.
     pub files: Vec<String>,
 }
 
 /// The least-squares fit from the step experiment, as reports carry it.
 #[derive(Debug, Clone, Serialize)]
 pub struct Identification {
+    /// Samples the fit used.
     pub samples: usize,
+    /// The step records.
     pub steps: Vec<crate::step_experiment::StepRecord>,
+    /// Each rule's fit.
     pub rules: Vec<IdentifiedRule>,
     /// Means over the rules of the θ̈ row's θ coefficient and input gain (used by the swing-up).
     pub gravity: f64,
+    /// See `gravity`.
     pub gain: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
+/// One rule's least-squares fit beside Table 3-2.
 pub struct IdentifiedRule {
+    /// The rule's operating point.
     pub point: Vec<f64>,
+    /// Its W(0), row by row.
     pub w: Vec<Vec<f64>>,
+    /// μ-weighted RMS residual per state derivative.
     pub residual_rms: Vec<f64>,
+    /// Table 3-2's W for the rule, where the thesis gives one.
     pub thesis_w: Option<[[f64; 2]; 3]>,
 }
 
@@ -259,10 +287,14 @@ pub fn summarize(resolved: &ResolvedScenario, options: &LoopOptions, traj: &Traj
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
     #[error("the plant failed: {0}")]
+    /// The FMU refused a step.
     Plant(String),
     #[error("cannot write {path}: {source}")]
+    /// A file could not be written.
     Io {
+        /// The file.
         path: String,
+        /// The OS error.
         source: std::io::Error,
     },
 }

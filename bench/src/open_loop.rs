@@ -13,11 +13,17 @@ use crate::plot::{self, Panel};
 /// `report.json` of an open-loop run.
 #[derive(Debug, Clone, Serialize)]
 pub struct OpenLoopReport {
+    /// The scenario.
     pub scenario: String,
+    /// "open-loop".
     pub mode: &'static str,
+    /// Samples recorded.
     pub samples: usize,
+    /// The CSV's columns.
     pub columns: Vec<String>,
+    /// The last row.
     pub final_values: Vec<f64>,
+    /// The files written.
     pub files: Vec<String>,
 }
 

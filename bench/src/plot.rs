@@ -11,14 +11,19 @@ use crate::simulate::Trajectory;
 #[derive(Debug, thiserror::Error)]
 #[error("plot {path}: {message}")]
 pub struct PlotError {
+    /// The plot file.
     pub path: String,
+    /// The plotting library's message.
     pub message: String,
 }
 
 /// One panel: a title and the columns drawn in it (solid first, dashed after).
 pub struct Panel<'a> {
+    /// Panel title.
     pub title: String,
+    /// The column drawn solid.
     pub solid: &'a str,
+    /// The column drawn dashed beside it.
     pub dashed: Option<String>,
 }
 

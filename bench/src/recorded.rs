@@ -16,29 +16,42 @@ use crate::simulate::Trajectory;
 #[derive(Debug, thiserror::Error)]
 pub enum RecordedError {
     #[error("cannot read {path}: {source}")]
+    /// The file cannot be read.
     Io {
+        /// The file.
         path: String,
+        /// The OS error.
         source: std::io::Error,
     },
     #[error("{path} line {line}: {problem}")]
+    /// A line is not what the format says (unparsable cell, wrong width).
     Malformed {
+        /// The file.
         path: String,
+        /// The line, from 1.
         line: usize,
+        /// What is wrong.
         problem: String,
     },
     #[error("{path} was written by run {found}, not by this run ({expected})")]
+    /// The file carries another run's id.
     OtherRun {
+        /// The file.
         path: String,
+        /// The id it carries.
         found: String,
+        /// This run's id.
         expected: String,
     },
     #[error("inconsistent run files: {0}")]
+    /// The files disagree with each other.
     Inconsistent(String),
 }
 
 /// A trajectory and what reading it found.
 #[derive(Debug, Clone)]
 pub struct Recorded {
+    /// The rows kept.
     pub trajectory: Trajectory,
     /// The run id on the tag line (None for an untagged CSV, e.g. an open-loop run's).
     pub run_id: Option<String>,
@@ -75,8 +88,11 @@ pub fn parse_csv(reader: impl BufRead, shown: &str) -> Result<Recorded, Recorded
 /// What a CSV's first lines and its end said.
 #[derive(Debug, Clone)]
 pub struct Header {
+    /// Column names.
     pub columns: Vec<String>,
+    /// The tag line's run id.
     pub run_id: Option<String>,
+    /// The last line was cut short (a killed writer); it is left out.
     pub truncated_tail: bool,
 }
 
@@ -159,8 +175,11 @@ pub fn visit_csv(
 /// of the rest (for the plots).
 #[derive(Debug, Clone, Copy)]
 pub struct Keep {
+    /// Rows kept in memory at most.
     pub max_rows: usize,
+    /// Every row this long before the end is kept, s.
     pub tail_s: f64,
+    /// Every row in this window is kept, s.
     pub window: Option<[f64; 2]>,
 }
 
@@ -263,14 +282,23 @@ pub fn read_trajectory(path: &Path, run_id: &str) -> Result<Recorded, RecordedEr
 /// The plant's counters and histograms as its rows give them.
 #[derive(Debug, Clone, Default)]
 pub struct RowBookkeeping {
+    /// Rows.
     pub samples: u64,
+    /// Rows answered in time.
     pub answered: u64,
+    /// Rows marked missed.
     pub deadline_misses: u64,
+    /// Of those, sent at or after their own deadline.
     pub misses_published_late: u64,
+    /// Late commands.
     pub late_commands: u64,
+    /// Rejected commands.
     pub rejected_commands: u64,
+    /// Commands the controller held.
     pub held_by_controller: u64,
+    /// The histograms rebuilt from the rows.
     pub latencies: Latencies,
+    /// The last row's time.
     pub last_t: Option<f64>,
 }
 
@@ -294,6 +322,7 @@ const COUNTED: [&str; 9] = [
 ];
 
 impl RowCounter {
+    /// A counter for rows of these columns (the plant's trajectory.csv).
     pub fn new(columns: &[String]) -> Self {
         let mut at = COUNTED.map(|name| columns.iter().position(|c| c == name));
         at[0] = at[0].or(Some(0));
@@ -303,6 +332,7 @@ impl RowCounter {
         }
     }
 
+    /// Counts one row.
     pub fn add(&mut self, row: &[f64]) {
         let at = self.at;
         let get = |i: usize| at[i].and_then(|c| row.get(c).copied());
@@ -324,6 +354,7 @@ impl RowCounter {
         r.held_by_controller += flag(get(8));
     }
 
+    /// The counts.
     pub fn finish(self) -> RowBookkeeping {
         self.rows
     }

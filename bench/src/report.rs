@@ -1,6 +1,6 @@
 //! `report.json` and its verdict: the report's types, the outcome judged from the trajectory,
-//! and the verdict re-derived from the raw figures ([`derive`], [`check_consistency`], [`judge`])
-//! that both `hil run` and `hil check` apply; and the human report ([`print`]).
+//! and the verdict re-derived from the raw figures ([`derive()`], [`check_consistency`], [`judge`])
+//! that both `hil run` and `hil check` apply; and the human report ([`print()`]).
 
 use std::path::Path;
 
@@ -36,14 +36,22 @@ impl Default for Limits {
 /// Per-latency percentiles in the report.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct LatencyFigures {
+    /// Values recorded.
     pub count: u64,
     #[serde(with = "hil_common::float")]
+    /// Mean, ns.
     pub mean: f64,
+    /// Median, ns.
     pub p50: u64,
+    /// 90th percentile, ns.
     pub p90: u64,
+    /// 99th percentile, ns.
     pub p99: u64,
+    /// 99.9th percentile, ns.
     pub p999: u64,
+    /// 99.99th percentile, ns.
     pub p9999: u64,
+    /// Largest, ns.
     pub max: u64,
 }
 
@@ -63,10 +71,15 @@ impl From<Percentiles> for LatencyFigures {
 }
 
 #[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+/// The four delays' percentiles (`latency_ns`).
 pub struct LatencyReport {
+    /// Publication to command arrival.
     pub total: LatencyFigures,
+    /// The controller's compute.
     pub compute: LatencyFigures,
+    /// Total minus compute.
     pub transport: LatencyFigures,
+    /// Publication lateness against the schedule.
     pub jitter: LatencyFigures,
 }
 
@@ -85,16 +98,20 @@ impl From<LatencySummary> for LatencyReport {
 #[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct BudgetReport {
     #[serde(with = "hil_common::float")]
+    /// The design loop's analytic delay margin, s.
     pub analytic_delay_margin_s: Option<f64>,
     #[serde(with = "hil_common::float")]
+    /// The adaptive loop's simulated maximum delay, s.
     pub simulated_max_delay_s: f64,
     /// min(analytic margin, simulated maximum + h/2): the total delay, sampling included, the
     /// loop tolerates.
     #[serde(with = "hil_common::float")]
     pub allowed_delay_s: f64,
     #[serde(with = "hil_common::float")]
+    /// Gain-crossover frequency, rad/s.
     pub crossover_rad_s: Option<f64>,
     #[serde(with = "hil_common::float")]
+    /// Phase margin, rad.
     pub phase_margin_rad: Option<f64>,
     /// Two-stage scenarios: the whole experiment's scanned maximum (swing-up, catch, hold). The
     /// allowed delay is then capped by it + h/2 too, since that is what such a run does.
@@ -103,6 +120,7 @@ pub struct BudgetReport {
 }
 
 impl BudgetReport {
+    /// The budget `hil margin` established.
     pub fn from_budget(b: &Budget) -> Self {
         let mut report = Self {
             analytic_delay_margin_s: b.analytic_delay_margin_s,
@@ -155,10 +173,14 @@ pub enum OutcomeKind {
 /// Whether the plant ended where it should.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Outcome {
+    /// The criterion held.
     pub stabilized: bool,
+    /// Regulation, tracking or two-stage.
     pub kind: OutcomeKind,
+    /// The criterion, in words.
     pub criterion: String,
     #[serde(with = "hil_common::float")]
+    /// The state at the last row.
     pub final_state: Vec<f64>,
     /// Regulation: max |x_j| over the settle window (NaN when the window holds no row or a
     /// state went NaN). Tracking: RMS position error. Two-stage: max |θ| in the hold window.
@@ -168,6 +190,7 @@ pub struct Outcome {
     #[serde(with = "hil_common::float")]
     pub scale: Vec<f64>,
     #[serde(with = "hil_common::float")]
+    /// The bound the measure is held to.
     pub tolerance: f64,
 }
 
@@ -199,36 +222,53 @@ impl Outcome {
 /// `report.json`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Report {
+    /// The scenario.
     pub scenario: String,
+    /// The run id every file carries.
     pub run_id: String,
+    /// "lockstep" or "real-time".
     pub mode: String,
+    /// The controller's wake-up mode.
     pub wake: String,
     #[serde(with = "hil_common::float")]
+    /// Sample period h, s.
     pub period_s: f64,
     #[serde(with = "hil_common::float")]
+    /// Run length, s.
     pub duration_s: f64,
     #[serde(with = "hil_common::float")]
+    /// Delay injected on every command, s.
     pub inject_delay_s: f64,
+    /// Samples published.
     pub samples: u64,
+    /// Samples answered in time.
     pub answered: u64,
+    /// Samples whose command missed its deadline.
     pub deadline_misses: u64,
     /// Misses whose sample the plant itself sent after the deadline (host scheduling).
     #[serde(default)]
     pub misses_published_late: u64,
+    /// Commands that arrived after their deadline.
     pub late_commands: u64,
+    /// Non-finite commands (rejected).
     pub rejected_commands: u64,
+    /// Commands the controller marked held.
     pub held_by_controller: u64,
+    /// How the plant's run ended.
     pub plant_exit: PlantExit,
     /// What the plant was (native model or FMU).
     pub plant: String,
     /// The live swap, if any: when, to what, the hand-over time and deadlines it cost.
     pub swap: Option<plant_sim::node::SwapReport>,
+    /// The controller process's exit code.
     pub controller_exit_code: Option<i32>,
     /// The plant process's exit code (None: killed by a signal, or never started).
     #[serde(default)]
     pub plant_exit_code: Option<i32>,
     #[serde(with = "hil_common::float")]
+    /// When the controller was lost, s.
     pub lost_at_s: Option<f64>,
+    /// The four delays' percentiles, ns.
     pub latency_ns: LatencyReport,
     /// Zero-order hold: h/2.
     #[serde(with = "hil_common::float")]
@@ -239,8 +279,10 @@ pub struct Report {
     /// sampling + injected + p99.9 sample-to-command latency.
     #[serde(with = "hil_common::float")]
     pub consumed_delay_s: f64,
+    /// The delay budget.
     pub budget: BudgetReport,
     #[serde(with = "hil_common::float")]
+    /// consumed / allowed.
     pub consumed_fraction: f64,
     /// allowed − consumed.
     #[serde(with = "hil_common::float")]
@@ -248,11 +290,13 @@ pub struct Report {
     /// The same with the worst latency instead of p99.9.
     #[serde(with = "hil_common::float")]
     pub consumed_fraction_worst: f64,
+    /// Whether the plant ended where it should.
     pub outcome: Outcome,
     /// Two-stage runs: the instant stage 2 took over, and the whole stage timeline.
     #[serde(default, with = "hil_common::float")]
     pub handover_s: Option<f64>,
     #[serde(default)]
+    /// The stage timeline.
     pub stages: Option<StageTimeline>,
     /// Why the run ended early, if the controller or plant said.
     #[serde(default)]
@@ -263,9 +307,13 @@ pub struct Report {
     /// The SCHED_FIFO priority asked for both processes (`--rt-priority`).
     #[serde(default)]
     pub rt_priority: Option<u8>,
+    /// The gate's limits.
     pub limits: Limits,
+    /// The verdict.
     pub pass: bool,
+    /// Why it failed, one line each.
     pub reasons: Vec<String>,
+    /// The files the report was built from.
     pub files: Vec<String>,
 }
 
@@ -374,13 +422,21 @@ pub fn two_stage_outcome(
 /// the latency percentiles, the budget's parts and the outcome's measure.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Derived {
+    /// h/2, s.
     pub sampling_delay_s: f64,
+    /// p99.9 sample-to-command latency, s.
     pub transport_delay_s: f64,
+    /// sampling + injected + transport, s.
     pub consumed_delay_s: f64,
+    /// min(analytic, simulated + h/2), s.
     pub allowed_delay_s: f64,
+    /// consumed / allowed.
     pub consumed_fraction: f64,
+    /// The same with the worst latency.
     pub consumed_fraction_worst: f64,
+    /// allowed − consumed, s.
     pub remaining_margin_s: f64,
+    /// The outcome's criterion held.
     pub stabilized: bool,
 }
 

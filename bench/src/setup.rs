@@ -16,27 +16,46 @@ use plant_sim::Plant;
 #[derive(Debug, thiserror::Error)]
 pub enum SetupError {
     #[error(transparent)]
+    /// The scenario file is unusable.
     Scenario(#[from] hil_common::ScenarioError),
     #[error("{scenario}: least-squares initialization failed: {source}")]
+    /// Least squares could not fit W(0).
     Identify {
+        /// The scenario.
         scenario: String,
+        /// Why.
         source: IdentifyError,
     },
     #[error("{scenario}: bad operating points: {source}")]
+    /// The operating points make no grid.
     Grid {
+        /// The scenario.
         scenario: String,
+        /// Why.
         source: fnn::fuzzy::GridError,
     },
     #[error("{scenario}: key `plant.twin`: expected a native scenario, `{twin}` is not one")]
-    Twin { scenario: String, twin: String },
-    #[error("{scenario}: a closed-loop run needs a [{section}] section (the scenario has only an open-loop plant)")]
-    Missing {
+    /// `plant.twin` names no native scenario.
+    Twin {
+        /// The scenario.
         scenario: String,
+        /// The twin named.
+        twin: String,
+    },
+    #[error("{scenario}: a closed-loop run needs a [{section}] section (the scenario has only an open-loop plant)")]
+    /// A closed-loop run lacks a section.
+    Missing {
+        /// The scenario.
+        scenario: String,
+        /// The section.
         section: &'static str,
     },
     #[error("{scenario}: controller: {source}")]
+    /// The controller configuration does not build.
     Controller {
+        /// The scenario.
         scenario: String,
+        /// Why.
         source: fnn::BuildError,
     },
 }
@@ -44,10 +63,13 @@ pub enum SetupError {
 /// Where W(0) came from.
 #[derive(Debug, Clone, PartialEq)]
 pub enum InitialSource {
+    /// Typed in as `initial.table`.
     Table,
     /// Least squares, with each rule's fit and the number of excitation samples used.
     LeastSquares {
+        /// Each rule's fit.
         fits: Vec<RuleFitRows>,
+        /// Excitation samples used.
         samples: usize,
     },
     /// Least squares from the rig's step experiment.
@@ -56,11 +78,15 @@ pub enum InitialSource {
 
 /// A scenario made concrete: plant, W(0), controller configuration.
 pub struct ResolvedScenario {
+    /// The scenario as parsed.
     pub scenario: Scenario,
     /// The scenario's margin-search settings.
     pub margin: hil_common::scenario::MarginSpec,
+    /// The native plant (an FMU scenario's design twin).
     pub plant: Box<dyn Plant>,
+    /// The controller's configuration.
     pub config: ControllerConfig,
+    /// Where W(0) came from.
     pub initial: InitialSource,
 }
 
@@ -113,10 +139,12 @@ pub fn excite(
 }
 
 impl ResolvedScenario {
+    /// Loads a built-in scenario or a TOML file and resolves it.
     pub fn load(name_or_path: &str) -> Result<Self, SetupError> {
         Self::new(Scenario::load(name_or_path)?)
     }
 
+    /// Resolves a parsed scenario: the plant, W(0) (fitted if asked), the controller.
     pub fn new(scenario: Scenario) -> Result<Self, SetupError> {
         let plant = design_plant(&scenario)?;
         let c = scenario
@@ -281,6 +309,7 @@ impl ResolvedScenario {
         fnn::build(&self.config).expect("configuration was checked in ResolvedScenario::new")
     }
 
+    /// State dimension n.
     pub fn states(&self) -> usize {
         self.plant.states()
     }

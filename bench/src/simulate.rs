@@ -15,12 +15,17 @@ pub use plant_sim::SineReference as Reference;
 /// How to run the loop.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LoopOptions {
+    /// Sample period h, s.
     pub period_s: f64,
+    /// Run length, s.
     pub duration_s: f64,
+    /// x(0).
     pub initial_state: Vec<f64>,
     /// Transport delay on the command (the thesis's "Transport Delay" block).
     pub delay_s: f64,
+    /// The tracking reference.
     pub reference: Option<Reference>,
+    /// RK4 sub-steps per period.
     pub substeps: u32,
     /// |x_j| beyond this ends the run as diverged.
     pub divergence_bound: f64,
@@ -48,23 +53,32 @@ impl LoopOptions {
 /// One sample of the loop as an observer sees it.
 #[derive(Clone, Copy)]
 pub struct Sample<'a> {
+    /// Run time, s.
     pub t: f64,
+    /// The true state.
     pub x: &'a [f64],
+    /// The reference state.
     pub x_ref: &'a [f64],
     /// t, the states and (when tracking) the references: the head of the sample's row.
     pub head: &'a [f64],
+    /// The command given (held when the controller refused the sample).
     pub command: f64,
+    /// The input that acted over the last period.
     pub applied: f64,
+    /// The controller, for its internals (μ, K, ε).
     pub controller: &'a dyn LoopController,
 }
 
 /// How the run ended.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LoopOutcome {
+    /// Samples run.
     pub samples: u64,
+    /// The state went non-finite or beyond the bound.
     pub diverged: bool,
     /// Samples whose command was rejected (held the last good one).
     pub held_commands: u64,
+    /// Time of the last sample, s.
     pub final_time: f64,
     /// The controller ended the run (stage 1 out of time).
     pub aborted: Option<SwingUpFailure>,
@@ -206,12 +220,14 @@ pub fn run_stepper_loop<P: Stepper + ?Sized>(
 /// A recorded run: one row per sample.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Trajectory {
+    /// Column names.
     pub columns: Vec<String>,
     /// Row-major values, `columns.len()` per row.
     pub values: Vec<f64>,
 }
 
 impl Trajectory {
+    /// Rows.
     pub fn rows(&self) -> usize {
         if self.columns.is_empty() {
             0
@@ -220,6 +236,7 @@ impl Trajectory {
         }
     }
 
+    /// The values of column `name`, row by row.
     pub fn column(&self, name: &str) -> Option<impl Iterator<Item = f64> + '_> {
         let width = self.columns.len();
         let index = self.columns.iter().position(|c| c == name)?;

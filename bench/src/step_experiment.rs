@@ -24,12 +24,17 @@ pub const TABLE_3_2: [([f64; 2], [[f64; 2]; 3]); 4] = [
 /// One step record: where it was triggered and what it measured.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StepRecord {
+    /// The trigger angle, degrees.
     pub trigger_deg: f64,
+    /// +1 or −1: which side of upright.
     pub side: f64,
+    /// The step, volts (signed).
     pub volts: f64,
     /// Samples kept for the fit (those with a full differentiation window, away from the step).
     pub samples: usize,
+    /// Largest |θ| in the record, degrees.
     pub max_abs_theta_deg: f64,
+    /// Largest |θ̇| in the record, rad/s.
     pub max_abs_rate: f64,
 }
 
@@ -38,14 +43,18 @@ pub struct StepRecord {
 pub struct StepData {
     /// (x, u, ẋ) with x = [θ̇, θ] and ẋ = [θ̈, θ̇] as estimated from the readings.
     pub rows: Vec<(Vec<f64>, f64, Vec<f64>)>,
+    /// The step records.
     pub records: Vec<StepRecord>,
 }
 
 /// The identified model: per-rule fits, the step records and the samples used.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StepFit {
+    /// Each rule's fit.
     pub fits: Vec<RuleFitRows>,
+    /// The step records.
     pub records: Vec<StepRecord>,
+    /// Samples the fit used.
     pub samples: usize,
 }
 

@@ -16,13 +16,17 @@ use crate::ResolvedScenario;
 /// Sweep settings.
 #[derive(Debug, Clone)]
 pub struct SweepOptions {
+    /// Lock-step probes instead of real time.
     pub lockstep: bool,
+    /// The controller's wake-up mode.
     pub wake: Wake,
     /// Seconds of each live probe.
     pub horizon_s: f64,
     /// Bisection stops at this bracket width.
     pub tolerance_s: f64,
+    /// The sweep folder (a run folder per probe).
     pub out: PathBuf,
+    /// Show a progress bar.
     pub progress: bool,
     /// Two-stage scenarios: also run the whole experiment live at the offline scan's edge and at
     /// the thesis's Fig. 3-26 to 3-28 delays.
@@ -33,24 +37,34 @@ pub struct SweepOptions {
 #[derive(Debug, Clone, Serialize)]
 pub struct Probe {
     #[serde(flatten)]
+    /// The probe's small-signal verdict.
     pub verdict: Verdict,
+    /// Samples published.
     pub samples: u64,
+    /// Deadline misses.
     pub deadline_misses: u64,
     /// Median and p99.9 sample-to-command latency of the probe, s.
     pub latency_p50_s: f64,
+    /// See `latency_p50_s`.
     pub latency_p999_s: f64,
+    /// The probe's run folder.
     pub dir: String,
 }
 
 /// What `hil sweep-delay` reports.
 #[derive(Debug, Clone, Serialize)]
 pub struct SweepReport {
+    /// The scenario.
     pub scenario: String,
+    /// "lockstep" or "real-time".
     pub mode: String,
     /// Largest injected delay the live loop survived (lower end of the final bracket).
     pub hil_max_delay_s: f64,
+    /// Smallest injected delay the live loop did not survive.
     pub hil_first_unstable_s: f64,
+    /// The offline loop's maximum, s.
     pub simulated_max_delay_s: f64,
+    /// The design loop's analytic margin, s.
     pub analytic_delay_margin_s: Option<f64>,
     /// The analytic margin of the controller's initial (identified) model, W(0) at x = 0.
     pub identified_delay_margin_s: Option<f64>,
@@ -63,11 +77,17 @@ pub struct SweepReport {
     /// Directly measured sample-to-command latency (median over probes of each probe's p50 and
     /// p99.9) and the zero-order-hold share h/2.
     pub measured_latency_p50_s: f64,
+    /// See `measured_latency_p50_s`.
     pub measured_latency_p999_s: f64,
+    /// h/2, s.
     pub sampling_delay_s: f64,
+    /// Bisection bracket width, s.
     pub tolerance_s: f64,
+    /// Seconds of each probe.
     pub horizon_s: f64,
+    /// The stability criterion, in words.
     pub criterion: &'static str,
+    /// Every live probe.
     pub probes: Vec<Probe>,
     /// With `--two-stage`: the whole experiment (swing-up, catch, hold) run live, per delay.
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -79,12 +99,15 @@ pub struct SweepReport {
 #[derive(Debug, Clone, Serialize)]
 pub struct LiveCatch {
     #[serde(flatten)]
+    /// The run's outcome.
     pub run: crate::timeline::CatchRun,
+    /// Deadline misses.
     pub deadline_misses: u64,
     /// The offline scan's verdict at this delay (None off its grid or range).
     pub offline_held: Option<bool>,
     /// Fig. 3-26 to 3-28: held at 0.014 s and 0.019 s, not at 0.020 s.
     pub thesis_held: Option<bool>,
+    /// The run folder.
     pub dir: String,
 }
 
@@ -94,9 +117,13 @@ pub const THESIS_RIG_TRIALS: [(f64, bool); 3] = [(0.014, true), (0.019, true), (
 /// Thesis 3.4 and Ch. 4: simulation maximum, rig maximum (DS1104) and their difference.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct ThesisDelays {
+    /// The thesis's simulated maximum, s.
     pub simulated_max_delay_s: f64,
+    /// The rig's largest delay that held, s.
     pub rig_max_delay_s: f64,
+    /// The rig's first delay that failed, s.
     pub rig_first_unstable_s: f64,
+    /// Simulated minus rig maximum, s.
     pub indirect_computational_delay_s: f64,
 }
 

@@ -8,6 +8,7 @@ use crate::simulate::Trajectory;
 
 /// Stage 2 must hold |θ| below this band (degrees) over the run's last `HOLD_S` seconds.
 pub const HOLD_BAND_DEG: f64 = 2.0;
+/// The hold window: the run's last this many seconds.
 pub const HOLD_S: f64 = 10.0;
 
 /// Swing-up time, hand-over instant, settle time and how well stage 2 holds.
@@ -25,30 +26,37 @@ pub struct StageTimeline {
     #[serde(with = "hil_common::float")]
     pub handover_rate_rad_s: Option<f64>,
     #[serde(with = "hil_common::float")]
+    /// See `handover_rate_rad_s`.
     pub handover_angle_deg: Option<f64>,
     /// Half-swings of stage 1.
     pub swings: u32,
     #[serde(with = "hil_common::float")]
+    /// Stage 1's time limit, s.
     pub stage1_time_limit_s: f64,
     /// First instant after the hand-over from which |θ| < `hold_band_deg` until the end.
     #[serde(with = "hil_common::float")]
     pub settle_s: Option<f64>,
     #[serde(with = "hil_common::float")]
+    /// See `settle_s`.
     pub hold_band_deg: f64,
     /// The run's last `HOLD_S` seconds, and max |θ| over them (degrees).
     #[serde(with = "hil_common::float")]
     pub hold_window_s: [f64; 2],
     #[serde(with = "hil_common::float")]
+    /// See `hold_window_s`.
     pub hold_max_abs_deg: f64,
     /// Hand-over within the stage-1 limit, and |θ| inside the band over the whole hold window.
     pub held: bool,
     #[serde(with = "hil_common::float")]
+    /// First instant after the hand-over with |θ| > 90° (stage 2 lost the pendulum).
     pub fell_at_s: Option<f64>,
     /// k̂_v·V_max (rad/s²) and stage 2's largest command demand (volts) against the limit.
     #[serde(with = "hil_common::float")]
     pub authority_rad_s2: f64,
     #[serde(with = "hil_common::float")]
+    /// See `authority_rad_s2`.
     pub stage2_peak_demand: f64,
+    /// Samples stage 2's command was clipped.
     pub stage2_saturated_samples: u64,
     /// Why the run ended early, when it did.
     pub failure: Option<String>,
@@ -186,20 +194,30 @@ pub fn print_timeline(s: &StageTimeline) {
 pub struct CatchSearch {
     /// Every grid delay up to this one held; the next grid delay did not.
     pub max_delay_s: f64,
+    /// The first grid delay that failed.
     pub first_failing_s: Option<f64>,
+    /// Grid step, s.
     pub step_s: f64,
     /// Grid delays above the first failure that held again (the edge is ragged).
     pub held_above_first_failure_s: Vec<f64>,
+    /// The criterion, in words.
     pub criterion: String,
+    /// Every grid delay's run.
     pub evaluations: Vec<CatchRun>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// One whole-experiment run at a delay.
 pub struct CatchRun {
+    /// The injected delay, s.
     pub delay_s: f64,
+    /// The hand-over came in time and stage 2 held.
     pub held: bool,
+    /// Instant of the hand-over, s.
     pub handover_s: Option<f64>,
+    /// Instant stage 2 lost the pendulum, s.
     pub fell_at_s: Option<f64>,
+    /// Largest |θ| over the hold window, degrees.
     pub hold_max_abs_deg: f64,
 }
 

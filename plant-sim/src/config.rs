@@ -43,10 +43,10 @@ pub struct RunConfig {
     /// Replace the plant live at this time with this scenario or FMU.
     #[serde(default)]
     pub swap: Option<SwapConfig>,
-    /// No controller: the scenario's [open_loop] input drives the plant.
+    /// No controller: the scenario's `[open_loop]` input drives the plant.
     #[serde(default)]
     pub open_loop: bool,
-    /// Keep the [sensor]'s single measured state, without quantization and noise.
+    /// Keep the `[sensor]`'s single measured state, without quantization and noise.
     #[serde(default)]
     pub ideal_sensor: bool,
     /// SCHED_FIFO priority (1-99).

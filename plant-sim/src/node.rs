@@ -361,7 +361,7 @@ impl PlantLink {
 /// trajectory.csv's columns: t, the states, their references, then per sample: the input
 /// applied and commanded, the answer's latency and compute time, whether it missed, the
 /// publication jitter, late and rejected commands, a controller hold, and a sample the host sent
-/// late; the [sensor]'s reading last.
+/// late; the `[sensor]`'s reading last.
 pub fn columns(names: &[String], reference: bool, measured: Option<usize>) -> Vec<String> {
     let mut columns = vec!["t".to_owned()];
     columns.extend(names.iter().cloned());

@@ -5,7 +5,7 @@ use hil_common::scenario::{FmuSpec, PlantSpec, ReferenceSpec, Scenario};
 use crate::fmu_import::{self, FmuError};
 use crate::{MassSpringDamper, Native, Pendulum, Plant, SineReference, Stepper};
 
-/// Builds the scenario's native plant (`None` for an FMU, which [`crate::fmu`] opens).
+/// Builds the scenario's native plant (`None` for an FMU, which [`crate::fmu_import`] opens).
 pub fn native(spec: &PlantSpec) -> Option<Box<dyn Plant>> {
     Some(match spec {
         PlantSpec::Pendulum(p) => {
