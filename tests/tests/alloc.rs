@@ -130,3 +130,68 @@ fn rig_loop_with_sensor_estimator_and_swing_up_allocates_nothing_per_sample() {
     );
     assert!(totals[0] <= 1, "{totals:?}");
 }
+
+/// The HIL run's plant loop (the link seam of the same per-sample path) in lock-step against
+/// a controller thread. Only the plant's thread counts, and the controller's ports exist before
+/// the plant starts, so set-up and tear-down allocate the same at any length. Per sample the
+/// bench's code allocates nothing; iceoryx2 0.10's `Publisher::loan_uninit` allocates one small
+/// block (its `ChunkMutSharedState` behind an `Rc`) per published sample. The test pins that:
+/// one allocation per sample, so any allocation the bench adds fails it, and so does an
+/// iceoryx2 that stops allocating (then expect none).
+#[test]
+fn lockstep_plant_loop_allocates_only_iceoryx2s_loan_per_sample() {
+    use std::time::Duration;
+    let scenario = hil_common::Scenario::load("pendulum").unwrap();
+    let resolved = ResolvedScenario::load("pendulum").unwrap();
+    let mut totals = Vec::new();
+    let mut samples = Vec::new();
+    for duration_s in [0.5, 2.0] {
+        let dir = hil_tests::scratch_dir("alloc-lockstep");
+        let run_id = hil_common::link::new_run_id();
+        let config = resolved.config.clone();
+        let node = controller::node::NodeOptions {
+            run_id: run_id.clone(),
+            wake: controller::node::Wake::Spin,
+            idle_check: Duration::from_millis(100),
+            startup_timeout: Duration::from_secs(10),
+        };
+        let controller = std::thread::spawn(move || controller::node::run(&config, &node));
+        // The plant's wait for the controller's ports is a poll loop whose length depends on
+        // start-up timing: let the ports exist first, so it ends at once.
+        std::thread::sleep(Duration::from_millis(300));
+        let options = plant_sim::node::PlantOptions {
+            run_id,
+            lockstep: true,
+            period_s: 1e-3,
+            duration_s,
+            inject_delay_s: 0.0,
+            notify: false,
+            reference: None,
+            startup_timeout: Duration::from_secs(10),
+            loss_check_after: Duration::from_millis(20),
+            unresponsive_after: Duration::from_secs(1),
+            deadline_guard: Duration::from_micros(50),
+            sensor: None,
+            out: dir.to_path_buf(),
+        };
+        let mut plant = plant_sim::spec::stepper(&scenario, &scenario.run.initial_state).unwrap();
+        let mut report = None;
+        totals.push(count(|| {
+            report = Some(plant_sim::node::run(plant.as_mut(), None, &options).unwrap());
+        }));
+        let (report, _) = report.unwrap();
+        assert_eq!(report.exit, plant_sim::node::PlantExit::Completed);
+        assert_eq!(report.answered, report.samples, "every sample answered");
+        assert_eq!(report.samples, (duration_s * 1e3).round() as u64 + 1);
+        samples.push(report.samples as usize);
+        controller.join().unwrap().unwrap();
+    }
+    // Set-up formats iceoryx2's port state with Debug: a handful of allocations that vary with
+    // the ids in it. One allocation more per sample would add 1500.
+    let growth = totals[1] as i64 - totals[0] as i64;
+    let loans = (samples[1] - samples[0]) as i64;
+    assert!(
+        (growth - loans).abs() <= 16,
+        "allocations {totals:?} for {samples:?} samples: not one (iceoryx2's loan) per sample"
+    );
+}
