@@ -92,3 +92,81 @@ fn the_controller_process_is_a_layer_over_the_algorithms() {
         "{deps:?}"
     );
 }
+
+/// Module `name`'s `crate::` references outside comments and its test module.
+fn references(dir: &std::path::Path, name: &str, modules: &[String]) -> Vec<String> {
+    let text = std::fs::read_to_string(dir.join(format!("{name}.rs"))).unwrap();
+    let code = text.split("#[cfg(test)]").next().unwrap_or("");
+    let mut found = Vec::new();
+    for line in code.lines().filter(|l| !l.trim_start().starts_with("//")) {
+        for (i, _) in line.match_indices("crate::") {
+            let rest = &line[i + "crate::".len()..];
+            let module: String = rest
+                .chars()
+                .take_while(|c| c.is_ascii_lowercase() || *c == '_')
+                .collect();
+            if module != name && modules.contains(&module) && !found.contains(&module) {
+                found.push(module);
+            }
+        }
+    }
+    found
+}
+
+/// A cycle among the modules of the crate in `src`, if there is one.
+fn import_cycle(src: &str) -> Option<Vec<String>> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(src);
+    let mut modules: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| {
+            let name = e.unwrap().file_name().into_string().unwrap();
+            let module = name.strip_suffix(".rs")?.to_owned();
+            (module != "lib" && module != "main").then_some(module)
+        })
+        .collect();
+    modules.sort();
+    let graph: Vec<(String, Vec<String>)> = modules
+        .iter()
+        .map(|m| (m.clone(), references(&dir, m, &modules)))
+        .collect();
+    let edges = |m: &str| graph.iter().find(|(n, _)| n == m).map(|(_, e)| e.clone());
+    fn walk(
+        path: &mut Vec<String>,
+        edges: &dyn Fn(&str) -> Option<Vec<String>>,
+    ) -> Option<Vec<String>> {
+        let last = path.last().unwrap().clone();
+        for next in edges(&last).unwrap_or_default() {
+            if let Some(at) = path.iter().position(|p| *p == next) {
+                let mut cycle = path[at..].to_vec();
+                cycle.push(next);
+                return Some(cycle);
+            }
+            path.push(next);
+            if let Some(c) = walk(path, edges) {
+                return Some(c);
+            }
+            path.pop();
+        }
+        None
+    }
+    modules
+        .iter()
+        .find_map(|m| walk(&mut vec![m.clone()], &edges))
+}
+
+#[test]
+fn no_crate_has_an_import_cycle_among_its_modules() {
+    for src in [
+        "controller/fnn/src",
+        "controller/src",
+        "bench/src",
+        "plant-sim/src",
+        "plant-sim/models/src",
+        "common/src",
+        "fmu/src",
+    ] {
+        assert_eq!(import_cycle(src), None, "{src}");
+    }
+}

@@ -235,22 +235,7 @@ fn main() -> ExitCode {
         Command::Run(args) => run(args),
         Command::Fmu {
             action: FmuAction::Build { out },
-        } => {
-            let dir = out.unwrap_or_else(hil::fmu_build::default_dir);
-            match hil::fmu_build::build(&dir) {
-                Ok(paths) => {
-                    for p in paths {
-                        println!("wrote {}", p.display());
-                    }
-                    ExitCode::SUCCESS
-                }
-                Err(e @ hil::fmu_build::FmuBuildError::MissingLibrary { .. }) => bad_input(e),
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::from(exit::IO)
-                }
-            }
-        }
+        } => fmu_build(out),
         Command::Identify { scenario, json } => identify(&scenario, json),
         Command::Check {
             report,
@@ -296,6 +281,24 @@ fn main() -> ExitCode {
             json,
             step_weighting,
         } => margin_command(&scenario, json, step_weighting),
+    }
+}
+
+/// `hil fmu build`: packs the project's FMUs.
+fn fmu_build(out: Option<PathBuf>) -> ExitCode {
+    let dir = out.unwrap_or_else(hil::fmu_build::default_dir);
+    match hil::fmu_build::build(&dir) {
+        Ok(paths) => {
+            for p in paths {
+                println!("wrote {}", p.display());
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e @ hil::fmu_build::FmuBuildError::MissingLibrary { .. }) => bad_input(e),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(exit::IO)
+        }
     }
 }
 

@@ -10,26 +10,7 @@ use crate::model::{Fnn, LocalModel};
 use crate::place::Placer;
 use crate::train::{self, TrainConfig};
 
-/// Which input the training pairs with the measured ẋ as eq. (8)'s u.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-pub enum TrainInput {
-    /// The input the plant reports it applied over the last period (default; does not drift
-    /// under delay).
-    #[default]
-    Applied,
-    /// The controller's own last command (drifts under delay; kept for comparison).
-    Commanded,
-}
-
-/// Control law.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-pub enum ControlLaw {
-    /// u = −K x.
-    #[default]
-    Regulation,
-    /// u = u_s − K (x − x_r), u_s = B_f⁺ (ẋ_r − A_f x_r).
-    Tracking,
-}
+pub use crate::config::{ControlLaw, TrainInput};
 
 /// The adaptive FNN controller for N states and one input.
 #[derive(Debug, Clone)]
@@ -245,7 +226,7 @@ impl<const N: usize> LoopController for AdaptiveController<N> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::build;
+    use crate::dispatch::build;
     use crate::place::DesiredPoles;
 
     fn pendulum_config() -> ControllerConfig {

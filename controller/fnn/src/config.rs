@@ -1,15 +1,34 @@
-//! What a controller is built from ([`ControllerConfig`], as `controller-config.json` holds it)
-//! and the factory [`build`], which picks the implementation and the state dimension.
+//! What a controller is built from ([`ControllerConfig`], as `controller-config.json` holds it),
+//! and why a configuration builds none ([`BuildError`]).
 
-use crate::adapt::{AdaptiveController, ControlLaw, TrainInput};
 use crate::fuzzy::GridError;
 use crate::identify::Kinematic;
-use crate::law::LoopController;
 use crate::model::ModelError;
 use crate::place::{DesiredPoles, PlaceError};
 use crate::sense::EstimatorConfig;
-use crate::swing_up::{Staged, SwingUpConfig};
+use crate::swing_up::SwingUpConfig;
 use crate::train::TrainConfig;
+
+/// Which input the training pairs with the measured ẋ as eq. (8)'s u.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum TrainInput {
+    /// The input the plant reports it applied over the last period (default; does not drift
+    /// under delay).
+    #[default]
+    Applied,
+    /// The controller's own last command (drifts under delay; kept for comparison).
+    Commanded,
+}
+
+/// Control law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum ControlLaw {
+    /// u = −K x.
+    #[default]
+    Regulation,
+    /// u = u_s − K (x − x_r), u_s = B_f⁺ (ẋ_r − A_f x_r).
+    Tracking,
+}
 
 /// Everything the controller needs, independent of the state dimension.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -94,67 +113,4 @@ pub enum BuildError {
     #[error("train_every must be at least 1")]
     /// `train_every` is 0.
     TrainPeriod,
-}
-
-/// Calls `$body` with `N` bound to the runtime state count `$n` (1 to [`crate::MAX_STATES`]).
-#[macro_export]
-macro_rules! with_states {
-    ($n:expr, $N:ident => $body:expr, else $fallback:expr) => {
-        match $n {
-            1 => {
-                const $N: usize = 1;
-                $body
-            }
-            2 => {
-                const $N: usize = 2;
-                $body
-            }
-            3 => {
-                const $N: usize = 3;
-                $body
-            }
-            4 => {
-                const $N: usize = 4;
-                $body
-            }
-            5 => {
-                const $N: usize = 5;
-                $body
-            }
-            6 => {
-                const $N: usize = 6;
-                $body
-            }
-            7 => {
-                const $N: usize = 7;
-                $body
-            }
-            8 => {
-                const $N: usize = 8;
-                $body
-            }
-            _ => $fallback,
-        }
-    };
-}
-
-/// Builds the controller for the state count the configuration implies.
-pub fn build(config: &ControllerConfig) -> Result<Box<dyn LoopController>, BuildError> {
-    if config.estimator.is_some() || config.swing_up.is_some() {
-        let inner = ControllerConfig {
-            estimator: None,
-            swing_up: None,
-            u_limit: None,
-            ..config.clone()
-        };
-        return Ok(Box::new(Staged::new(
-            build(&inner)?,
-            config.estimator,
-            config.swing_up,
-            config.u_limit,
-        )));
-    }
-    let states = config.operating_points.len();
-    with_states!(states, N => Ok(Box::new(AdaptiveController::<N>::new(config)?)),
-        else Err(BuildError::StateCount { states, max: crate::MAX_STATES }))
 }

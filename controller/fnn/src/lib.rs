@@ -16,7 +16,8 @@
 //! | [`swing_up`] | stage 1 of the rig experiment | section 3.2 |
 //! | [`law`] | the interface the loop drives ([`LoopController`]) | — |
 //! | [`stage`] | a staged run's timeline | — |
-//! | [`config`] | [`ControllerConfig`] and the factory [`config::build`] | — |
+//! | [`config`] | [`ControllerConfig`]: what a controller is built from | — |
+//! | [`dispatch`] | [`build`]: the state count picks the monomorphized controller | — |
 //!
 //! The per-sample path ([`LoopController::step`]) allocates nothing.
 //!
@@ -31,6 +32,7 @@
 
 pub mod adapt;
 pub mod config;
+pub mod dispatch;
 pub mod fuzzy;
 pub mod identify;
 pub mod law;
@@ -43,7 +45,8 @@ pub mod swing_up;
 pub mod train;
 
 pub use adapt::{AdaptiveController, ControlLaw, TrainInput};
-pub use config::{build, BuildError, ControllerConfig};
+pub use config::{BuildError, ControllerConfig};
+pub use dispatch::build;
 pub use fuzzy::FuzzyGrid;
 pub use identify::{IdentifyError, Kinematic, Measurement};
 pub use law::{ControllerStats, LoopController, Observation, StepError};
@@ -52,6 +55,6 @@ pub use model::{Fnn, LocalModel};
 pub use place::{DesiredPoles, PlaceError, Placer};
 pub use train::{StepWeighting, TrainConfig};
 
-/// Largest state dimension the runtime dispatch in [`config::build`] supports (the bench's one
+/// Largest state dimension the runtime dispatch in [`build`] supports (the bench's one
 /// bound, from `hil-core`).
 pub use hil_core::MAX_STATES;

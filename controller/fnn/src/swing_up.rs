@@ -321,7 +321,7 @@ mod tests {
                 gain: 8.0,
             }),
         };
-        let mut c = crate::config::build(&config).unwrap();
+        let mut c = crate::dispatch::build(&config).unwrap();
         let zeros = [0.0; 2];
         let step = |c: &mut Box<dyn LoopController>, t: f64, theta: f64| {
             c.step(&Observation {
@@ -338,7 +338,7 @@ mod tests {
         assert!(step(&mut c, 0.001, f64::NAN).is_err());
         assert_eq!(c.stats().rejected_samples, 1);
         // Near upright: stage 2; the same holds there.
-        let mut c = crate::config::build(&config).unwrap();
+        let mut c = crate::dispatch::build(&config).unwrap();
         assert!(step(&mut c, 0.0, 0.01).is_ok());
         assert_eq!(c.stages().unwrap().stage, Stage::Balance);
         assert!(step(&mut c, 0.001, f64::INFINITY).is_err());
