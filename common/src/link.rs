@@ -1,17 +1,30 @@
-//! The plant–controller link: fixed-capacity `#[repr(C)]` payloads and per-run service names.
+//! The plant–controller link, wire ABI v1 (docs/wire.md): fixed-capacity `#[repr(C)]` payloads
+//! with explicit, versioned iceoryx2 type names, and per-run service names.
 
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
+use iceoryx2::service::attribute::{AttributeKey, AttributeSpecifier, AttributeValue};
 
 /// Largest state and input counts a sample carries.
 pub use hil_core::{MAX_INPUTS, MAX_STATES};
 
+/// The wire ABI's version. The payloads' iceoryx2 type names carry it ([`SAMPLE_TYPE_NAME`],
+/// [`COMMAND_TYPE_NAME`]), and the plant states it in its run information (docs/wire.md).
+pub const ABI_VERSION: u32 = 1;
+
+/// iceoryx2 type name of [`PlantSample`]: what a foreign client's payload type must be called.
+pub const SAMPLE_TYPE_NAME: &str = "fnn_hil::PlantSample.v1";
+
+/// iceoryx2 type name of [`Command`].
+pub const COMMAND_TYPE_NAME: &str = "fnn_hil::Command.v1";
+
 /// Sample flag: the plant ends the run after this sample; the controller should exit.
 pub const FLAG_END: u32 = 1;
 
-/// One period's measurement, published by the plant (which owns the clock).
+/// One period's measurement, published by the plant (which owns the clock). 328 bytes.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("fnn_hil::PlantSample.v1")]
 pub struct PlantSample {
     /// Sample index k; the command that answers it echoes it.
     pub seq: u64,
@@ -68,9 +81,10 @@ pub const STATUS_HELD: u32 = 1;
 /// time); its report says why.
 pub const STATUS_ABORT: u32 = 2;
 
-/// The controller's answer to one sample.
+/// The controller's answer to one sample. 56 bytes.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("fnn_hil::Command.v1")]
 pub struct Command {
     /// Sequence number of the sample this answers.
     pub seq: u64,
@@ -140,6 +154,10 @@ pub struct Services {
     pub command: String,
     /// Event service the plant notifies after each sample (controller's event wake-up mode).
     pub wake: String,
+    /// Event service whose attributes carry the plant's [`RunInfo`].
+    pub info: String,
+    /// Event service whose attributes carry the controller's ABI declaration.
+    pub controller_info: String,
 }
 
 impl Services {
@@ -150,6 +168,8 @@ impl Services {
             sample: format!("fnn-hil/{run_id}/sample"),
             command: format!("fnn-hil/{run_id}/command"),
             wake: format!("fnn-hil/{run_id}/wake"),
+            info: format!("fnn-hil/{run_id}/info"),
+            controller_info: format!("fnn-hil/{run_id}/controller-info"),
         }
     }
 
@@ -301,6 +321,178 @@ pub fn wake_service(
         .event()
         .open_or_create()
         .map_err(ipc("open wake service"))
+}
+
+/// What the plant tells any controller about its run before the first sample: the attributes
+/// of the `fnn-hil/RUN/info` event service, which the plant alone creates (docs/wire.md).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunInfo {
+    /// The plant's wire ABI ([`ABI_VERSION`]).
+    pub abi_version: u32,
+    /// The scenario's name.
+    pub scenario: String,
+    /// State names, in the order of `x`.
+    pub states: Vec<String>,
+    /// Input names, in the order of `u`.
+    pub inputs: Vec<String>,
+    /// Sample period h, s.
+    pub period_s: f64,
+    /// Lock-step (the plant waits for each command) or real time.
+    pub lockstep: bool,
+    /// The plant notifies the wake event after each sample.
+    pub notify: bool,
+    /// The one state a sensor measures (the others arrive as NaN), if the scenario has one.
+    pub measured_state: Option<usize>,
+}
+
+/// An empty value on the wire (iceoryx2 refuses empty attribute values).
+const NONE: &str = "-";
+
+const INFO_KEYS: [&str; 8] = [
+    "abi_version",
+    "scenario",
+    "states",
+    "inputs",
+    "period_s",
+    "mode",
+    "notify",
+    "measured_state",
+];
+
+impl RunInfo {
+    /// The attribute values, in the order of their keys.
+    fn values(&self) -> [String; 8] {
+        [
+            self.abi_version.to_string(),
+            self.scenario.clone(),
+            self.states.join(","),
+            self.inputs.join(","),
+            format!("{:e}", self.period_s),
+            (if self.lockstep {
+                "lockstep"
+            } else {
+                "real-time"
+            })
+            .to_owned(),
+            self.notify.to_string(),
+            self.measured_state.map_or(String::new(), |i| i.to_string()),
+        ]
+        .map(|v| if v.is_empty() { NONE.to_owned() } else { v })
+    }
+
+    /// Reads the attributes back; `None` for a key that is missing or malformed.
+    fn from_attributes(get: impl Fn(&str) -> Option<String>) -> Option<Self> {
+        let get = |key: &str| get(key).filter(|v| v != NONE);
+        let list = |v: String| -> Vec<String> {
+            v.split(',')
+                .filter(|s| !s.is_empty())
+                .map(String::from)
+                .collect()
+        };
+        Some(Self {
+            abi_version: get("abi_version")?.parse().ok()?,
+            scenario: get("scenario").unwrap_or_default(),
+            states: list(get("states").unwrap_or_default()),
+            inputs: list(get("inputs").unwrap_or_default()),
+            period_s: get("period_s")?.parse().ok()?,
+            lockstep: get("mode")? == "lockstep",
+            notify: get("notify")? == "true",
+            measured_state: get("measured_state").and_then(|v| v.parse().ok()),
+        })
+    }
+}
+
+/// An iceoryx2 node of the link (either process's).
+pub type IpcNode = Node<ipc::Service>;
+
+/// The event service that carries a [`RunInfo`] or a controller's declaration.
+pub type InfoService = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+
+/// Creates `fnn-hil/RUN/info` with the run's information (the plant, once, before its data
+/// services). Values longer than iceoryx2's 256 bytes are cut.
+pub fn publish_run_info(
+    node: &Node<ipc::Service>,
+    services: &Services,
+    info: &RunInfo,
+) -> Result<InfoService, LinkError> {
+    let mut attributes = AttributeSpecifier::new();
+    for (key, value) in INFO_KEYS.iter().zip(info.values()) {
+        let key = AttributeKey::try_from(*key).map_err(ipc("run info key"))?;
+        let value =
+            AttributeValue::try_from(truncated(&value, 255)).map_err(ipc("run info value"))?;
+        attributes = attributes.define(&key, &value).map_err(ipc("run info"))?;
+    }
+    let name = ServiceName::new(&services.info).map_err(ipc("info service name"))?;
+    node.service_builder(&name)
+        .event()
+        .create_with_attributes(&attributes)
+        .map_err(ipc("create run info service"))
+}
+
+/// The plant's [`RunInfo`], once its info service exists (`Ok(None)` before).
+pub fn read_run_info(
+    node: &Node<ipc::Service>,
+    services: &Services,
+) -> Result<Option<RunInfo>, LinkError> {
+    let Some(factory) = open_info(node, &services.info)? else {
+        return Ok(None);
+    };
+    let attributes = factory.attributes();
+    let get = |key: &str| {
+        let key = AttributeKey::try_from(key).ok()?;
+        attributes.key_value(&key, 0).map(|v| v.to_string())
+    };
+    RunInfo::from_attributes(get)
+        .map(Some)
+        .ok_or_else(|| LinkError::Ipc {
+            what: "read run info",
+            detail: "the info service lacks abi_version, period_s, mode or notify".into(),
+        })
+}
+
+/// Creates `fnn-hil/RUN/controller-info`, declaring the controller's wire ABI to the plant.
+pub fn declare_controller(
+    node: &Node<ipc::Service>,
+    services: &Services,
+    abi_version: u32,
+) -> Result<InfoService, LinkError> {
+    let key = AttributeKey::try_from("abi_version").map_err(ipc("declaration key"))?;
+    let value = AttributeValue::try_from(abi_version.to_string().as_str())
+        .map_err(ipc("declaration value"))?;
+    let attributes = AttributeSpecifier::new()
+        .define(&key, &value)
+        .map_err(ipc("declaration"))?;
+    let name = ServiceName::new(&services.controller_info).map_err(ipc("declaration name"))?;
+    node.service_builder(&name)
+        .event()
+        .create_with_attributes(&attributes)
+        .map_err(ipc("create controller declaration"))
+}
+
+/// The ABI version a controller declared, if it declared one (a foreign controller need not).
+pub fn controller_abi(node: &Node<ipc::Service>, services: &Services) -> Option<u32> {
+    let factory = open_info(node, &services.controller_info).ok()??;
+    let key = AttributeKey::try_from("abi_version").ok()?;
+    let value = factory.attributes().key_value(&key, 0)?.to_string();
+    value.parse().ok()
+}
+
+/// `s` cut to at most `max` bytes, at a character boundary.
+fn truncated(s: &str, max: usize) -> &str {
+    let mut end = s.len().min(max);
+    while !s.is_char_boundary(end) {
+        end -= 1;
+    }
+    &s[..end]
+}
+
+fn open_info(node: &Node<ipc::Service>, service: &str) -> Result<Option<InfoService>, LinkError> {
+    let name = ServiceName::new(service).map_err(ipc("info service name"))?;
+    match node.service_builder(&name).event().open() {
+        Ok(factory) => Ok(Some(factory)),
+        Err(iceoryx2::service::builder::event::EventOpenError::DoesNotExist) => Ok(None),
+        Err(e) => Err(ipc("open info service")(e)),
+    }
 }
 
 #[cfg(test)]

@@ -91,7 +91,7 @@ fn main() -> ExitCode {
     };
     let report = match node::run(&config, &options) {
         Ok(r) => r,
-        Err(node::NodeError::Build(e)) => {
+        Err(e @ (node::NodeError::Build(_) | node::NodeError::Abi { .. })) => {
             eprintln!("controller: error: {e}");
             return ExitCode::from(exit::BAD_INPUT);
         }

@@ -106,6 +106,15 @@ pub enum NodeError {
     /// The configuration does not build a controller.
     #[error("controller configuration: {0}")]
     Build(#[from] BuildError),
+    /// The plant speaks another wire ABI version.
+    #[error(
+        "the plant speaks wire ABI v{plant}, this controller v{}",
+        link::ABI_VERSION
+    )]
+    Abi {
+        /// The plant's version.
+        plant: u32,
+    },
     /// The plant's samples carry another state count than the controller's.
     #[error("the plant sends {given} states but the controller has {expected}")]
     Dimension {
@@ -122,6 +131,22 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
     let mut controller = fnn::build(config)?;
     let n = controller.states();
     let node = link::node(&services.controller_node())?;
+    let _declared = link::declare_controller(&node, &services, link::ABI_VERSION)?;
+    let info = match wait_for_plant(&node, &services, options)? {
+        Ok(info) => info,
+        Err(exit) => return Ok(report(options, exit, 0, controller.as_ref())),
+    };
+    if info.abi_version != link::ABI_VERSION {
+        return Err(NodeError::Abi {
+            plant: info.abi_version,
+        });
+    }
+    if info.states.len() != n {
+        return Err(NodeError::Dimension {
+            given: info.states.len(),
+            expected: n,
+        });
+    }
     let subscriber = link::sample_service(&node, &services)?
         .subscriber_builder()
         .create()
@@ -225,7 +250,38 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
             break Exit::PlantEnded;
         }
     };
-    Ok(NodeReport {
+    Ok(report(options, exit, samples, controller.as_ref()))
+}
+
+/// Waits for the plant's run information (docs/wire.md), a signal or the start-up timeout.
+fn wait_for_plant(
+    node: &link::IpcNode,
+    services: &Services,
+    options: &NodeOptions,
+) -> Result<Result<link::RunInfo, Exit>, NodeError> {
+    let started = Instant::now();
+    loop {
+        if signals::stop_requested() {
+            return Ok(Err(Exit::Interrupted));
+        }
+        if let Some(info) = link::read_run_info(node, services)? {
+            return Ok(Ok(info));
+        }
+        if started.elapsed() >= options.startup_timeout {
+            return Ok(Err(Exit::PlantNeverStarted));
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// The exit report.
+fn report(
+    options: &NodeOptions,
+    exit: Exit,
+    samples: u64,
+    controller: &dyn fnn::LoopController,
+) -> NodeReport {
+    NodeReport {
         run_id: options.run_id.clone(),
         wake: options.wake,
         exit,
@@ -234,5 +290,5 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
         final_gain: controller.gain().to_vec(),
         stages: controller.stages(),
         failure: controller.aborted().map(|f| f.to_string()),
-    })
+    }
 }

@@ -141,6 +141,13 @@ fn exit_for(report: &PlantReport, out: &Path) -> ExitCode {
             );
             ExitCode::from(exit::BAD_INPUT)
         }
+        PlantExit::AbiMismatch => {
+            eprintln!(
+                "plant-sim: {}; no sample was sent",
+                report.failure.as_deref().unwrap_or("wire ABI mismatch")
+            );
+            ExitCode::from(exit::BAD_INPUT)
+        }
         PlantExit::PlantDiverged => {
             eprintln!(
                 "plant-sim: {}; recordings flushed to {out}",

@@ -10,7 +10,9 @@ use std::time::{Duration, Instant};
 use std::path::PathBuf;
 
 use hil_common::files;
-use hil_common::link::{self, Command, LinkError, Peer, PlantSample, Services, Status, FLAG_END};
+use hil_common::link::{
+    self, Command, LinkError, Peer, PlantSample, RunInfo, Services, Status, ABI_VERSION, FLAG_END,
+};
 use hil_common::scenario::SensorSpec;
 use hil_common::signals;
 use iceoryx2::port::{notifier::Notifier, publisher::Publisher, subscriber::Subscriber};
@@ -26,6 +28,8 @@ use crate::{Sensor, SineReference, Stepper, MAX_STATES};
 pub struct PlantOptions {
     /// Run id shared with the controller (it names the services).
     pub run_id: String,
+    /// The scenario's name, as the run information tells the controller.
+    pub scenario: String,
     /// Wait for each command and do not pace (deterministic, for CI).
     pub lockstep: bool,
     /// Sample period h, s.
@@ -74,6 +78,8 @@ pub enum PlantExit {
     PlantDiverged,
     /// The plant process died without its report (`hil run` says so from what reached disk).
     PlantLost,
+    /// The controller declared another wire ABI version; `failure` names both.
+    AbiMismatch,
 }
 
 pub use crate::sampling::Swap;
@@ -271,6 +277,14 @@ pub enum PlantError {
     #[error(transparent)]
     /// The recordings failed.
     Record(#[from] RecordError),
+    /// The controller declared another wire ABI version (before any port was opened).
+    #[error("the controller speaks wire ABI v{controller}, this plant v{plant}")]
+    Abi {
+        /// The controller's version.
+        controller: u32,
+        /// This plant's ([`link::ABI_VERSION`]).
+        plant: u32,
+    },
 }
 
 type SampleService =
@@ -281,6 +295,8 @@ type CommandService =
 /// The plant's end of one run's link.
 struct PlantLink {
     _node: Node<ipc::Service>,
+    _info: link::InfoService,
+    services: Services,
     samples: SampleService,
     commands: CommandService,
     publisher: Publisher<ipc::Service, PlantSample, ()>,
@@ -290,9 +306,16 @@ struct PlantLink {
 }
 
 impl PlantLink {
-    fn open(options: &PlantOptions) -> Result<Self, LinkError> {
+    fn open(options: &PlantOptions, info: &RunInfo) -> Result<Self, PlantError> {
         let services = Services::new(&options.run_id);
         let node = link::node(&services.plant_node())?;
+        let info = link::publish_run_info(&node, &services, info)?;
+        if let Some(controller) = other_abi(&node, &services) {
+            return Err(PlantError::Abi {
+                controller,
+                plant: ABI_VERSION,
+            });
+        }
         let samples = link::sample_service(&node, &services)?;
         let commands = link::command_service(&node, &services)?;
         let publisher = samples
@@ -314,21 +337,27 @@ impl PlantLink {
         };
         Ok(Self {
             _node: node,
+            _info: info,
+            controller_node: services.controller_node(),
+            services,
             samples,
             commands,
             publisher,
             subscriber,
             notifier,
-            controller_node: services.controller_node(),
         })
     }
 
-    /// Waits for both of the controller's ports (no history is kept), a signal or the timeout.
-    fn wait_for_controller(&self, timeout: Duration) -> Option<PlantExit> {
+    /// Waits for both of the controller's ports (no history is kept), a signal, the timeout, or
+    /// a controller that declares another wire ABI (its version is returned).
+    fn wait_for_controller(&self, timeout: Duration) -> Option<(PlantExit, Option<u32>)> {
         let since = Instant::now();
         loop {
             if signals::stop_requested() {
-                return Some(PlantExit::Interrupted);
+                return Some((PlantExit::Interrupted, None));
+            }
+            if let Some(v) = other_abi(&self._node, &self.services) {
+                return Some((PlantExit::AbiMismatch, Some(v)));
             }
             let subscribed = self.samples.dynamic_config().number_of_subscribers() >= 1;
             let publishing = self.commands.dynamic_config().number_of_publishers() >= 1;
@@ -336,7 +365,7 @@ impl PlantLink {
                 return None;
             }
             if since.elapsed() >= timeout {
-                return Some(PlantExit::ControllerNeverStarted);
+                return Some((PlantExit::ControllerNeverStarted, None));
             }
             std::thread::sleep(Duration::from_millis(1));
         }
@@ -408,6 +437,8 @@ struct Exchanged {
     published_late: bool,
     /// The row's command: NaN if none arrived in time or it was rejected.
     command: f64,
+    /// Counted as a deadline miss (not when a signal or a lost controller ended the wait).
+    missed: bool,
     rejected: bool,
     held: bool,
 }
@@ -435,8 +466,18 @@ pub fn run(
     swap: Option<Swap>,
     options: &PlantOptions,
 ) -> Result<(PlantReport, Latencies), PlantError> {
-    let link = PlantLink::open(options)?;
     let names = first.state_names();
+    let info = RunInfo {
+        abi_version: ABI_VERSION,
+        scenario: options.scenario.clone(),
+        states: names.clone(),
+        inputs: vec!["u".into()],
+        period_s: options.period_s,
+        lockstep: options.lockstep,
+        notify: options.notify,
+        measured_state: options.sensor.as_ref().map(|s| s.state),
+    };
+    let link = PlantLink::open(options, &info)?;
     let mut path = plant_path(options);
     let columns = columns(&names, path.tracking(), path.measured());
     let (recorder, sink) =
@@ -456,8 +497,10 @@ pub fn run(
         current: Exchanged::default(),
     };
     let looped = match live.link.wait_for_controller(options.startup_timeout) {
-        Some(exit) => {
+        Some((exit, abi)) => {
             live.report.exit = exit;
+            live.report.failure = abi
+                .map(|v| format!("the controller speaks wire ABI v{v}, this plant v{ABI_VERSION}"));
             Ok(())
         }
         None => live.periods(first, swap, &mut path),
@@ -476,6 +519,11 @@ pub fn run(
     report.wall_time_s = origin.elapsed().as_secs_f64();
     report.latency_ns = latencies.summary();
     Ok((report, latencies))
+}
+
+/// The ABI version a controller declared, when it is not this plant's.
+fn other_abi(node: &Node<ipc::Service>, services: &Services) -> Option<u32> {
+    link::controller_abi(node, services).filter(|v| *v != ABI_VERSION)
 }
 
 /// The plant side's per-sample path for these options. In real time a command may arrive up to
@@ -586,8 +634,10 @@ impl Seam for Live<'_> {
             realtime.then(|| scheduled + period - options.deadline_guard.min(period / 2));
         let arrival = self.wait(s.k, s.t, sent, deadline)?;
         let published_late = deadline.is_some_and(|d| sent >= d);
+        let misses = self.report.deadline_misses;
         let (command, rejected, held, queued) = self.apply(&arrival, sent, published_late);
         self.current = Exchanged {
+            missed: self.report.deadline_misses > misses,
             arrival,
             jitter_ns,
             published_late,
@@ -616,7 +666,7 @@ impl Seam for Live<'_> {
             .latency_ns
             .map_or((f64::NAN, f64::NAN), |(l, c)| (l as f64, c as f64));
         let flag = |b: bool| f64::from(u8::from(b));
-        let missed = c.arrival.command.is_none();
+        let missed = c.missed;
         let tail = [
             s.applied,
             c.command,

@@ -86,8 +86,10 @@ pub fn run(config: &RunConfig) -> Result<Finished, ProcessError> {
     let out = &config.out;
     std::fs::create_dir_all(out)
         .map_err(|e| ProcessError::Io(format!("cannot create {}: {e}", out.display())))?;
-    let (report, latencies) =
-        node::run(plant.as_mut(), swap, &options).map_err(|e| ProcessError::Io(e.to_string()))?;
+    let (report, latencies) = node::run(plant.as_mut(), swap, &options).map_err(|e| match e {
+        e @ node::PlantError::Abi { .. } => ProcessError::BadInput(e.to_string()),
+        e => ProcessError::Io(e.to_string()),
+    })?;
     node::write_outputs(out, &report, &latencies).map_err(|e| {
         ProcessError::Io(format!("cannot write recordings to {}: {e}", out.display()))
     })?;
@@ -123,6 +125,7 @@ fn options(config: &RunConfig, scenario: &Scenario) -> Result<PlantOptions, Proc
     .map_err(bad)?;
     Ok(PlantOptions {
         run_id: config.run_id.clone(),
+        scenario: scenario.name.clone(),
         lockstep: config.lockstep,
         period_s,
         duration_s,

@@ -208,7 +208,12 @@ pub fn hil_csv_lines(path: &std::path::Path) -> Vec<String> {
         "{} starts with {tag}, not its run-id tag",
         path.display()
     );
-    lines.map(String::from).collect()
+    let mut lines: Vec<String> = lines.map(String::from).collect();
+    // A writer killed mid-line leaves its last line cut short: it is no row.
+    if !text.ends_with('\n') {
+        lines.pop();
+    }
+    lines
 }
 
 /// The header of a HIL run's trajectory.csv.

@@ -11,14 +11,35 @@ use hil::ResolvedScenario;
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
+/// Allocations made inside the per-sample path (`plant_sim::sampling::run`), and of those the ones
+/// in iceoryx2's `Publisher::loan_uninit`, while [`ATTRIBUTING`] is set.
+static IN_PATH: AtomicUsize = AtomicUsize::new(0);
+static IN_LOAN: AtomicUsize = AtomicUsize::new(0);
+
 thread_local! {
     /// Only the measuring thread counts (the test harness allocates on its own threads).
     static WATCHED: Cell<bool> = const { Cell::new(false) };
+    /// Attribute each allocation by its backtrace (slow: for the live loop's test only).
+    static ATTRIBUTING: Cell<bool> = const { Cell::new(false) };
+    /// Inside the attribution itself (whose backtrace allocates).
+    static TRACING: Cell<bool> = const { Cell::new(false) };
 }
 
 fn note() {
-    if WATCHED.with(Cell::get) {
+    if WATCHED.with(Cell::get) && !TRACING.with(Cell::get) {
         ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        if ATTRIBUTING.with(Cell::get) {
+            TRACING.with(|t| t.set(true));
+            let trace = std::backtrace::Backtrace::force_capture().to_string();
+            let in_path = ["plant_sim::sampling::run", "plant_sim::sampling::period"];
+            if in_path.iter().any(|f| trace.contains(f)) {
+                IN_PATH.fetch_add(1, Ordering::SeqCst);
+                if trace.contains("loan_uninit") {
+                    IN_LOAN.fetch_add(1, Ordering::SeqCst);
+                }
+            }
+            TRACING.with(|t| t.set(false));
+        }
     }
 }
 
@@ -132,66 +153,60 @@ fn rig_loop_with_sensor_estimator_and_swing_up_allocates_nothing_per_sample() {
 }
 
 /// The HIL run's plant loop (the link seam of the same per-sample path) in lock-step against
-/// a controller thread. Only the plant's thread counts, and the controller's ports exist before
-/// the plant starts, so set-up and tear-down allocate the same at any length. Per sample the
-/// bench's code allocates nothing; iceoryx2 0.10's `Publisher::loan_uninit` allocates one small
-/// block (its `ChunkMutSharedState` behind an `Rc`) per published sample. The test pins that:
-/// one allocation per sample, so any allocation the bench adds fails it, and so does an
-/// iceoryx2 that stops allocating (then expect none).
+/// a controller thread. Each allocation on the plant's thread is attributed by its backtrace:
+/// those under `plant_sim::sampling::run` are the per-sample path's, whatever set-up and
+/// tear-down do around it. The bench's code makes none there; iceoryx2 0.10's `Publisher::loan_uninit`
+/// makes one per published sample (its `ChunkMutSharedState` behind an `Rc`). The test pins
+/// that: any allocation the bench adds fails it, and so does an iceoryx2 that stops allocating
+/// (then expect none), or an inlining that hid the path from the backtraces (then none is seen).
 #[test]
 fn lockstep_plant_loop_allocates_only_iceoryx2s_loan_per_sample() {
     use std::time::Duration;
     let scenario = hil_common::Scenario::load("pendulum").unwrap();
     let resolved = ResolvedScenario::load("pendulum").unwrap();
-    let mut totals = Vec::new();
-    let mut samples = Vec::new();
-    for duration_s in [0.5, 2.0] {
-        let dir = hil_tests::scratch_dir("alloc-lockstep");
-        let run_id = hil_common::link::new_run_id();
-        let config = resolved.config.clone();
-        let node = controller::node::NodeOptions {
-            run_id: run_id.clone(),
-            wake: controller::node::Wake::Spin,
-            idle_check: Duration::from_millis(100),
-            startup_timeout: Duration::from_secs(10),
-        };
-        let controller = std::thread::spawn(move || controller::node::run(&config, &node));
-        // The plant's wait for the controller's ports is a poll loop whose length depends on
-        // start-up timing: let the ports exist first, so it ends at once.
-        std::thread::sleep(Duration::from_millis(300));
-        let options = plant_sim::node::PlantOptions {
-            run_id,
-            lockstep: true,
-            period_s: 1e-3,
-            duration_s,
-            inject_delay_s: 0.0,
-            notify: false,
-            reference: None,
-            startup_timeout: Duration::from_secs(10),
-            loss_check_after: Duration::from_millis(20),
-            unresponsive_after: Duration::from_secs(1),
-            deadline_guard: Duration::from_micros(50),
-            sensor: None,
-            out: dir.to_path_buf(),
-        };
-        let mut plant = plant_sim::spec::stepper(&scenario, &scenario.run.initial_state).unwrap();
-        let mut report = None;
-        totals.push(count(|| {
-            report = Some(plant_sim::node::run(plant.as_mut(), None, &options).unwrap());
-        }));
-        let (report, _) = report.unwrap();
-        assert_eq!(report.exit, plant_sim::node::PlantExit::Completed);
-        assert_eq!(report.answered, report.samples, "every sample answered");
-        assert_eq!(report.samples, (duration_s * 1e3).round() as u64 + 1);
-        samples.push(report.samples as usize);
-        controller.join().unwrap().unwrap();
-    }
-    // Set-up formats iceoryx2's port state with Debug: a handful of allocations that vary with
-    // the ids in it. One allocation more per sample would add 1500.
-    let growth = totals[1] as i64 - totals[0] as i64;
-    let loans = (samples[1] - samples[0]) as i64;
-    assert!(
-        (growth - loans).abs() <= 16,
-        "allocations {totals:?} for {samples:?} samples: not one (iceoryx2's loan) per sample"
+    let dir = hil_tests::scratch_dir("alloc-lockstep");
+    let run_id = hil_common::link::new_run_id();
+    let config = resolved.config.clone();
+    let node = controller::node::NodeOptions {
+        run_id: run_id.clone(),
+        wake: controller::node::Wake::Spin,
+        idle_check: Duration::from_millis(100),
+        startup_timeout: Duration::from_secs(20),
+    };
+    let controller = std::thread::spawn(move || controller::node::run(&config, &node));
+    let options = plant_sim::node::PlantOptions {
+        run_id,
+        scenario: "pendulum".into(),
+        lockstep: true,
+        period_s: 1e-3,
+        duration_s: 1.0,
+        inject_delay_s: 0.0,
+        notify: false,
+        reference: None,
+        startup_timeout: Duration::from_secs(20),
+        loss_check_after: Duration::from_millis(20),
+        unresponsive_after: Duration::from_secs(5),
+        deadline_guard: Duration::from_micros(50),
+        sensor: None,
+        out: dir.to_path_buf(),
+    };
+    let mut plant = plant_sim::spec::stepper(&scenario, &scenario.run.initial_state).unwrap();
+    let mut report = None;
+    ATTRIBUTING.with(|a| a.set(true));
+    count(|| report = Some(plant_sim::node::run(plant.as_mut(), None, &options).unwrap()));
+    ATTRIBUTING.with(|a| a.set(false));
+    let (report, _) = report.unwrap();
+    controller.join().unwrap().unwrap();
+    assert_eq!(report.exit, plant_sim::node::PlantExit::Completed);
+    assert_eq!(report.answered, report.samples, "every sample answered");
+    let (in_path, in_loan) = (
+        IN_PATH.load(Ordering::SeqCst),
+        IN_LOAN.load(Ordering::SeqCst),
+    );
+    assert_eq!(
+        (in_path, in_loan),
+        (report.samples as usize, report.samples as usize),
+        "allocations in the per-sample path, and of them in iceoryx2's loan, over {} samples",
+        report.samples
     );
 }

@@ -541,7 +541,7 @@ fn run_exit_code(report: &live::Report) -> u8 {
     use plant_sim::node::PlantExit;
     match report.plant_exit {
         PlantExit::Interrupted => exit::INTERRUPTED,
-        PlantExit::PlantFailed => exit::BAD_INPUT,
+        PlantExit::PlantFailed | PlantExit::AbiMismatch => exit::BAD_INPUT,
         PlantExit::ControllerLost
         | PlantExit::ControllerUnresponsive
         | PlantExit::ControllerNeverStarted

@@ -1,0 +1,195 @@
+//! Wire ABI v1 against its document: every row of docs/wire.md's layout tables is the Rust
+//! layout (offset and size per field, and each payload's size), and the type names carry the
+//! version.
+
+use std::mem::{offset_of, size_of, size_of_val};
+
+use hil_common::link::{self, Command, PlantSample};
+use iceoryx2::prelude::ZeroCopySend;
+
+/// The rows (field, offset, size) of the table under the heading that starts with `heading`.
+fn table(heading: &str) -> Vec<(String, usize, usize)> {
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/wire.md"))
+        .expect("docs/wire.md");
+    let section = doc
+        .split("\n## ")
+        .find(|s| s.starts_with(heading))
+        .unwrap_or_else(|| panic!("no section {heading}"));
+    section
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| field") && !l.starts_with("|---"))
+        .map(|l| {
+            let cells: Vec<&str> = l.split('|').map(str::trim).collect();
+            (
+                cells[1].to_owned(),
+                cells[2].parse().expect("offset"),
+                cells[3].parse().expect("size"),
+            )
+        })
+        .collect()
+}
+
+macro_rules! layout {
+    ($t:ty, $value:expr, $name:expr, [$($field:ident),*]) => {
+        match $name {
+            $(stringify!($field) => (offset_of!($t, $field), size_of_val(&$value.$field)),)*
+            other => panic!("docs/wire.md names a field {} has not: {other}", stringify!($t)),
+        }
+    };
+}
+
+#[test]
+fn plant_sample_is_laid_out_as_documented() {
+    let rows = table("PlantSample");
+    let sample = PlantSample::default();
+    for (name, offset, size) in &rows {
+        let actual = layout!(
+            PlantSample,
+            sample,
+            name.as_str(),
+            [
+                seq, sent_ns, sim_time, states, inputs, flags, reserved, x, xdot, u_applied, x_ref,
+                xdot_ref
+            ]
+        );
+        assert_eq!(actual, (*offset, *size), "PlantSample.{name}");
+    }
+    assert_eq!(rows.len(), 12, "every field documented");
+    let (_, last_offset, last_size) = rows.last().unwrap();
+    assert_eq!(size_of::<PlantSample>(), last_offset + last_size);
+    assert_eq!(size_of::<PlantSample>(), 328);
+}
+
+#[test]
+fn command_is_laid_out_as_documented() {
+    let rows = table("Command");
+    let command = Command::default();
+    for (name, offset, size) in &rows {
+        let actual = layout!(
+            Command,
+            command,
+            name.as_str(),
+            [seq, compute_ns, u, inputs, status]
+        );
+        assert_eq!(actual, (*offset, *size), "Command.{name}");
+    }
+    assert_eq!(rows.len(), 5, "every field documented");
+    assert_eq!(size_of::<Command>(), 56);
+}
+
+#[test]
+fn type_names_carry_the_abi_version() {
+    // SAFETY: type_name only returns the derive's string.
+    let (sample, command) = unsafe { (PlantSample::type_name(), Command::type_name()) };
+    assert_eq!(sample, link::SAMPLE_TYPE_NAME);
+    assert_eq!(command, link::COMMAND_TYPE_NAME);
+    let version = format!(".v{}", link::ABI_VERSION);
+    assert!(sample.ends_with(&version) && command.ends_with(&version));
+    let doc =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/wire.md")).unwrap();
+    assert!(
+        doc.contains(sample) && doc.contains(command),
+        "docs/wire.md names both types"
+    );
+}
+
+fn pendulum_info(abi_version: u32) -> link::RunInfo {
+    link::RunInfo {
+        abi_version,
+        scenario: "pendulum".into(),
+        states: vec!["theta_dot".into(), "theta".into()],
+        inputs: vec!["u".into()],
+        period_s: 1e-3,
+        lockstep: true,
+        notify: false,
+        measured_state: None,
+    }
+}
+
+/// Waits up to 10 s for `child`; its exit code and stderr.
+fn finish(mut child: std::process::Child) -> (Option<i32>, String) {
+    let started = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        assert!(
+            started.elapsed() < std::time::Duration::from_secs(10),
+            "the process hangs"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let out = child.wait_with_output().unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn the_run_information_a_plant_publishes_reads_back_whole() {
+    let services = link::Services::new(&link::new_run_id());
+    let plant = link::node(&services.plant_node()).unwrap();
+    let info = link::RunInfo {
+        measured_state: Some(1),
+        notify: true,
+        lockstep: false,
+        ..pendulum_info(link::ABI_VERSION)
+    };
+    let _service = link::publish_run_info(&plant, &services, &info).unwrap();
+    let reader = link::node(&services.controller_node()).unwrap();
+    assert_eq!(link::read_run_info(&reader, &services).unwrap(), Some(info));
+    let other = link::Services::new(&link::new_run_id());
+    assert_eq!(link::read_run_info(&reader, &other).unwrap(), None);
+}
+
+#[test]
+fn a_controller_refuses_a_plant_of_another_abi_naming_both_versions() {
+    let run_id = link::new_run_id();
+    let services = link::Services::new(&run_id);
+    let plant = link::node(&services.plant_node()).unwrap();
+    let _service = link::publish_run_info(&plant, &services, &pendulum_info(2)).unwrap();
+    let dir = hil_tests::scratch_dir("abi-controller");
+    let config = dir.join("controller-config.json");
+    let resolved = hil::ResolvedScenario::load("pendulum").unwrap();
+    std::fs::write(&config, serde_json::to_string(&resolved.config).unwrap()).unwrap();
+    let child = std::process::Command::new(hil_tests::bin("controller"))
+        .arg("--config")
+        .arg(&config)
+        .args(["--run-id", &run_id])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (code, stderr) = finish(child);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("the plant speaks wire ABI v2, this controller v1"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn a_plant_refuses_a_controller_of_another_abi_naming_both_versions() {
+    let run_id = link::new_run_id();
+    let services = link::Services::new(&run_id);
+    let controller = link::node(&services.controller_node()).unwrap();
+    let _declared = link::declare_controller(&controller, &services, 3).unwrap();
+    let dir = hil_tests::scratch_dir("abi-plant");
+    let child = std::process::Command::new(hil_tests::bin("plant-sim"))
+        .args([
+            "pendulum",
+            "--lockstep",
+            "--duration",
+            "1",
+            "--run-id",
+            &run_id,
+        ])
+        .arg("--out")
+        .arg(&*dir)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (code, stderr) = finish(child);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("the controller speaks wire ABI v3, this plant v1"),
+        "{stderr}"
+    );
+}
