@@ -29,52 +29,43 @@ fn table(heading: &str) -> Vec<(String, usize, usize)> {
         .collect()
 }
 
-macro_rules! layout {
-    ($t:ty, $value:expr, $name:expr, [$($field:ident),*]) => {
-        match $name {
-            $(stringify!($field) => (offset_of!($t, $field), size_of_val(&$value.$field)),)*
-            other => panic!("docs/wire.md names a field {} has not: {other}", stringify!($t)),
+/// Checks every row of the `$heading` table against `$t`'s layout, every field of `$t` being
+/// documented, and the payload's size.
+macro_rules! check_layout {
+    ($t:ty, $heading:expr, $size:expr, [$($field:ident),*]) => {{
+        let rows = table($heading);
+        let value = <$t>::default();
+        for (name, offset, size) in &rows {
+            let actual = match name.as_str() {
+                $(stringify!($field) => (offset_of!($t, $field), size_of_val(&value.$field)),)*
+                other => panic!("docs/wire.md names a field {} has not: {other}", $heading),
+            };
+            assert_eq!(actual, (*offset, *size), "{}.{name}", $heading);
         }
-    };
+        let fields = [$(stringify!($field)),*];
+        assert_eq!(rows.len(), fields.len(), "every field of {} documented", $heading);
+        let (_, last_offset, last_size) = rows.last().unwrap();
+        assert_eq!(size_of::<$t>(), last_offset + last_size, "{} has no tail padding", $heading);
+        assert_eq!(size_of::<$t>(), $size);
+    }};
 }
 
 #[test]
 fn plant_sample_is_laid_out_as_documented() {
-    let rows = table("PlantSample");
-    let sample = PlantSample::default();
-    for (name, offset, size) in &rows {
-        let actual = layout!(
-            PlantSample,
-            sample,
-            name.as_str(),
-            [
-                seq, sent_ns, sim_time, states, inputs, flags, reserved, x, xdot, u_applied, x_ref,
-                xdot_ref
-            ]
-        );
-        assert_eq!(actual, (*offset, *size), "PlantSample.{name}");
-    }
-    assert_eq!(rows.len(), 12, "every field documented");
-    let (_, last_offset, last_size) = rows.last().unwrap();
-    assert_eq!(size_of::<PlantSample>(), last_offset + last_size);
-    assert_eq!(size_of::<PlantSample>(), 328);
+    check_layout!(
+        PlantSample,
+        "PlantSample",
+        328,
+        [
+            seq, sent_ns, sim_time, states, inputs, flags, reserved, x, xdot, u_applied, x_ref,
+            xdot_ref
+        ]
+    );
 }
 
 #[test]
 fn command_is_laid_out_as_documented() {
-    let rows = table("Command");
-    let command = Command::default();
-    for (name, offset, size) in &rows {
-        let actual = layout!(
-            Command,
-            command,
-            name.as_str(),
-            [seq, compute_ns, u, inputs, status]
-        );
-        assert_eq!(actual, (*offset, *size), "Command.{name}");
-    }
-    assert_eq!(rows.len(), 5, "every field documented");
-    assert_eq!(size_of::<Command>(), 56);
+    check_layout!(Command, "Command", 56, [seq, compute_ns, u, inputs, status]);
 }
 
 #[test]
