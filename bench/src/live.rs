@@ -60,6 +60,9 @@ pub struct RunOptions {
     pub ideal_sensor: bool,
     /// SCHED_FIFO priority for both processes (None: the default policy).
     pub rt_priority: Option<u8>,
+    /// Run this shell command as the controller instead of the built-in one (wire ABI v1,
+    /// docs/wire.md); its output goes to controller.log.
+    pub controller_cmd: Option<String>,
 }
 
 /// Why a run could not be done or judged.
@@ -229,6 +232,14 @@ fn interrupt(child: &Child) {
     }
 }
 
+/// SIGINT to the process group a foreign controller leads (it and what it started).
+fn interrupt_group(child: &Child) {
+    // SAFETY: kill(2) on the group our own child leads (spawned with process_group(0)).
+    unsafe {
+        libc::kill(-(child.id() as libc::pid_t), libc::SIGINT);
+    }
+}
+
 /// The child gets SIGTERM when `hil` dies (PR_SET_PDEATHSIG), so no child outlives its run.
 fn die_with_parent(command: &mut Command) -> &mut Command {
     let parent = std::process::id() as libc::pid_t;
@@ -255,6 +266,8 @@ pub fn read_csv(path: &Path) -> Result<Trajectory, RunError> {
 struct Children {
     controller: Command,
     plant: Command,
+    /// The controller is the user's command, leading its own process group.
+    foreign: bool,
 }
 
 fn children(
@@ -268,26 +281,119 @@ fn children(
         true => Stdio::null(),
         false => Stdio::inherit(),
     };
-    let controller_path = out.join("controller-config.json");
-    write_config(&controller_path, &controller_config(options, run, resolved))?;
-    let mut controller = Command::new(sibling("controller")?);
-    controller.arg("--config").arg(&controller_path);
+    let mut controller = match &options.controller_cmd {
+        Some(cmd) => foreign_controller(cmd, options, run, resolved)?,
+        None => {
+            let controller_path = out.join("controller-config.json");
+            write_config(&controller_path, &controller_config(options, run, resolved))?;
+            let mut controller = Command::new(sibling("controller")?);
+            controller.arg("--config").arg(&controller_path);
+            controller
+        }
+    };
     let plant_path = out.join("plant-config.json");
     write_config(&plant_path, &plant_config(options, run, scenario_arg))?;
     let mut plant = Command::new(sibling("plant-sim")?);
     plant.arg("--config").arg(&plant_path);
-    for c in [&mut controller, &mut plant] {
-        die_with_parent(c)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(stderr());
+    die_with_parent(&mut plant)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(stderr());
+    die_with_parent(&mut controller).stdin(Stdio::null());
+    if options.controller_cmd.is_none() {
+        controller.stdout(Stdio::null()).stderr(stderr());
     }
-    Ok(Children { controller, plant })
+    Ok(Children {
+        controller,
+        plant,
+        foreign: options.controller_cmd.is_some(),
+    })
 }
 
 fn write_config(path: &Path, config: &impl serde::Serialize) -> Result<(), RunError> {
     let text = serde_json::to_string_pretty(config).expect("run config serializes");
     files::write_atomic(path, text.as_bytes()).map_err(io(format!("write {}", path.display())))
+}
+
+/// The user's controller: `sh -c CMD` in a process group of its own (a stop is sent to the
+/// group), told the run through its environment, its stdout and stderr in controller.log.
+fn foreign_controller(
+    cmd: &str,
+    options: &RunOptions,
+    run: &Claimed,
+    resolved: &ResolvedScenario,
+) -> Result<Command, RunError> {
+    let log_path = run.dir.path().join("controller.log");
+    let log =
+        std::fs::File::create(&log_path).map_err(io(format!("create {}", log_path.display())))?;
+    let log_err = log.try_clone().map_err(io("duplicate controller.log"))?;
+    let services = link::Services::new(&run.run_id);
+    let period_s = options.period_s.unwrap_or(resolved.scenario.run.period_s);
+    let mut command = Command::new("sh");
+    command
+        .arg("-c")
+        .arg(cmd)
+        // Its own process group, so a stop reaches every process the command starts.
+        .process_group(0)
+        .env("HIL_RUN_ID", &run.run_id)
+        .env("HIL_ABI_VERSION", link::ABI_VERSION.to_string())
+        .env("HIL_SAMPLE_SERVICE", &services.sample)
+        .env("HIL_COMMAND_SERVICE", &services.command)
+        .env("HIL_WAKE_SERVICE", &services.wake)
+        .env("HIL_INFO_SERVICE", &services.info)
+        .env("HIL_WAKE", options.wake.name())
+        .env(
+            "HIL_MODE",
+            if options.lockstep {
+                "lockstep"
+            } else {
+                "real-time"
+            },
+        )
+        .env("HIL_PERIOD_S", format!("{period_s:e}"))
+        .env("HIL_STATES", resolved.state_names().join(","))
+        .env("HIL_RUN_DIR", run.dir.path())
+        .stdout(log)
+        .stderr(log_err);
+    Ok(command)
+}
+
+/// The last `lines` lines of a foreign controller's log, for a failure message.
+fn log_tail(run: &Claimed, lines: usize) -> Option<String> {
+    let text = std::fs::read_to_string(run.dir.path().join("controller.log")).ok()?;
+    let tail: Vec<&str> = text.lines().rev().take(lines).collect();
+    let tail: Vec<&str> = tail.into_iter().rev().collect();
+    (!tail.is_empty()).then(|| tail.join(" | "))
+}
+
+/// The delay budget of a foreign controller: the stated delay, else the analytic margin of the
+/// scenario's `[external] gain`; refused without either.
+pub fn foreign_budget(
+    resolved: &ResolvedScenario,
+    allowed_delay_s: Option<f64>,
+) -> Result<BudgetReport, RunError> {
+    if let Some(d) = allowed_delay_s {
+        hil_common::bounds::positive_up_to("--allowed-delay", d, hil_common::bounds::DELAY_MAX_S)
+            .map_err(|e| RunError::BadInput(e.to_string()))?;
+        return Ok(BudgetReport::stated(d));
+    }
+    let Some(external) = &resolved.scenario.external else {
+        return Err(RunError::BadInput(
+            "a controller from --controller-cmd needs a delay budget the bench can trust: give \
+             --allowed-delay S, or an [external] gain = [...] in the scenario (its analytic \
+             delay margin)"
+                .into(),
+        ));
+    };
+    let design = budget::design_loop(resolved)?;
+    let n = resolved.states();
+    let margin = fnn::delay_margin(
+        &nalgebra::DMatrix::from_row_slice(n, n, &design.a),
+        &nalgebra::DVector::from_column_slice(&design.b),
+        &nalgebra::DVector::from_column_slice(&external.gain),
+    )
+    .map_err(budget::BudgetError::from)?;
+    Ok(BudgetReport::external_gain(&margin))
 }
 
 /// The controller's run configuration (`controller-config.json`) for these options.
@@ -355,7 +461,9 @@ fn supervise(children: Children) -> Result<(ExitStatus, Option<ExitStatus>), Run
     let Children {
         controller: mut controller_cmd,
         plant: mut plant_cmd,
+        foreign,
     } = children;
+    let stop_controller = if foreign { interrupt_group } else { interrupt };
     let mut controller = controller_cmd
         .spawn()
         .map_err(io(format!("start {:?}", controller_cmd.get_program())))?;
@@ -375,7 +483,7 @@ fn supervise(children: Children) -> Result<(ExitStatus, Option<ExitStatus>), Run
         }
         if signals::stop_requested() && !forwarded {
             interrupt(&plant);
-            interrupt(&controller);
+            stop_controller(&controller);
             forwarded = true;
         }
         if controller_early.is_none() {
@@ -393,7 +501,7 @@ fn supervise(children: Children) -> Result<(ExitStatus, Option<ExitStatus>), Run
     let controller_status = match wait_child(&mut controller, Duration::from_secs(3)) {
         Some(s) => Some(s),
         None => {
-            interrupt(&controller);
+            stop_controller(&controller);
             wait_child(&mut controller, Duration::from_secs(2)).or_else(|| {
                 let _ = controller.kill();
                 controller.wait().ok()
@@ -538,7 +646,7 @@ fn of_this_run(path: &Path, found: &str, run: &Claimed) -> Result<(), RunError> 
 /// recordings there.
 pub fn run(
     resolved: &ResolvedScenario,
-    budget: &Budget,
+    budget: &BudgetReport,
     options: &RunOptions,
     run: &Claimed,
 ) -> Result<Report, RunError> {
@@ -564,7 +672,7 @@ pub fn run(
     let controller_report = controller_side(run)?;
     let mut report = assemble(
         resolved,
-        BudgetReport::from_budget(budget),
+        *budget,
         options,
         plant_report,
         &recorded.trajectory,
@@ -572,6 +680,12 @@ pub fn run(
     );
     report.controller_exit_code = controller_status.and_then(|s| s.code());
     report.plant_exit_code = plant_status.code();
+    if options.controller_cmd.is_some() && report.plant_exit != PlantExit::Completed {
+        if let Some(tail) = log_tail(run, 5) {
+            let said = report.failure.take().map_or(String::new(), |f| f + "; ");
+            report.failure = Some(format!("{said}the controller's log ends: {tail}"));
+        }
+    }
     judge(&mut report, options.limits);
     finish(resolved, options, run, &recorded.trajectory, report)
 }
@@ -579,7 +693,7 @@ pub fn run(
 /// Validates, claims `options.out` and runs (what a sweep's probes do).
 pub fn run_in(
     resolved: &ResolvedScenario,
-    budget: &Budget,
+    budget: &BudgetReport,
     options: &RunOptions,
 ) -> Result<Report, RunError> {
     validate(resolved, options)?;

@@ -117,9 +117,53 @@ pub struct BudgetReport {
     /// allowed delay is then capped by it + h/2 too, since that is what such a run does.
     #[serde(default, with = "hil_common::float")]
     pub two_stage_max_delay_s: Option<f64>,
+    /// Where the allowed delay comes from.
+    #[serde(default)]
+    pub source: BudgetSource,
+    /// `stated`: the delay the user gave (`--allowed-delay`), s.
+    #[serde(default, with = "hil_common::float")]
+    pub stated_delay_s: Option<f64>,
+}
+
+/// Where a run's allowed delay comes from (docs/report.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BudgetSource {
+    /// The built-in FNN controller: its design loop's analytic margin and the adaptive loop's
+    /// simulated maximum delay (`hil margin`).
+    #[default]
+    FnnDesign,
+    /// A foreign controller with a stated linear gain (`[external] gain`): the analytic delay
+    /// margin of u = −K x on the scenario's linearized plant.
+    ExternalGain,
+    /// A foreign controller: the delay the user stated (`--allowed-delay`).
+    Stated,
 }
 
 impl BudgetReport {
+    /// The allowed delay `delay_s` the user stated.
+    pub fn stated(delay_s: f64) -> Self {
+        Self {
+            source: BudgetSource::Stated,
+            stated_delay_s: Some(delay_s),
+            allowed_delay_s: delay_s,
+            ..Self::unknown()
+        }
+    }
+
+    /// The analytic margin of a foreign controller's stated gain.
+    pub fn external_gain(margin: &fnn::DelayMargin) -> Self {
+        let critical = margin.critical;
+        Self {
+            source: BudgetSource::ExternalGain,
+            analytic_delay_margin_s: margin.delay_margin_s(),
+            crossover_rad_s: critical.map(|c| c.omega_rad_s),
+            phase_margin_rad: critical.map(|c| c.phase_margin_rad),
+            allowed_delay_s: margin.delay_margin_s().unwrap_or(f64::NAN),
+            ..Self::unknown()
+        }
+    }
+
     /// The budget `hil margin` established.
     pub fn from_budget(b: &Budget) -> Self {
         let mut report = Self {
@@ -129,6 +173,8 @@ impl BudgetReport {
             crossover_rad_s: b.crossover_rad_s,
             phase_margin_rad: b.phase_margin_rad,
             two_stage_max_delay_s: b.two_stage.as_ref().map(|c| c.max_delay_s),
+            source: BudgetSource::FnnDesign,
+            stated_delay_s: None,
         };
         report.allowed_delay_s = report.allowed(b.sampling_delay_s);
         report
@@ -143,11 +189,20 @@ impl BudgetReport {
             crossover_rad_s: None,
             phase_margin_rad: None,
             two_stage_max_delay_s: None,
+            source: BudgetSource::FnnDesign,
+            stated_delay_s: None,
         }
     }
 
-    /// min(analytic margin, simulated maximum + h/2, two-stage maximum + h/2).
+    /// The allowed delay from the raw figures: for the FNN, min(analytic margin, simulated
+    /// maximum + h/2, two-stage maximum + h/2); for a stated gain its analytic margin; else the
+    /// stated delay.
     pub fn allowed(&self, sampling_delay_s: f64) -> f64 {
+        match self.source {
+            BudgetSource::FnnDesign => {}
+            BudgetSource::ExternalGain => return self.analytic_delay_margin_s.unwrap_or(f64::NAN),
+            BudgetSource::Stated => return self.stated_delay_s.unwrap_or(f64::NAN),
+        }
         let simulated = self.simulated_max_delay_s + sampling_delay_s;
         let allowed = self
             .analytic_delay_margin_s
@@ -638,16 +693,24 @@ pub fn print(report: &Report) {
         );
     }
     let b = &report.budget;
-    println!("  delay budget");
-    println!(
-        "    analytic delay margin        {:>10.6} s",
-        b.analytic_delay_margin_s.unwrap_or(f64::INFINITY)
-    );
-    println!(
-        "    simulated maximum delay      {:>10.6} s (+ h/2 = {:.6} s)",
-        b.simulated_max_delay_s,
-        b.simulated_max_delay_s + report.sampling_delay_s
-    );
+    match b.source {
+        BudgetSource::FnnDesign => println!("  delay budget"),
+        BudgetSource::ExternalGain => println!("  delay budget (the scenario's [external] gain)"),
+        BudgetSource::Stated => println!("  delay budget (stated: --allowed-delay)"),
+    }
+    if b.source != BudgetSource::Stated {
+        println!(
+            "    analytic delay margin        {:>10.6} s",
+            b.analytic_delay_margin_s.unwrap_or(f64::INFINITY)
+        );
+    }
+    if b.source == BudgetSource::FnnDesign {
+        println!(
+            "    simulated maximum delay      {:>10.6} s (+ h/2 = {:.6} s)",
+            b.simulated_max_delay_s,
+            b.simulated_max_delay_s + report.sampling_delay_s
+        );
+    }
     if let Some(d) = b.two_stage_max_delay_s {
         println!(
             "    whole two-stage experiment   {:>10.6} s (+ h/2 = {:.6} s; swing-up, catch, hold)",

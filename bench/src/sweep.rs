@@ -11,6 +11,7 @@ use serde::Serialize;
 
 use crate::budget::{self, Budget, EnvelopeTracker, Verdict};
 use crate::live::{self, Limits, RunError, RunOptions};
+use crate::report::BudgetReport;
 use crate::ResolvedScenario;
 
 /// Sweep settings.
@@ -160,6 +161,7 @@ fn sweep_run(options: &SweepOptions, out: PathBuf, delay_s: f64) -> RunOptions {
         swap: None,
         ideal_sensor: false,
         rt_priority: None,
+        controller_cmd: None,
     }
 }
 
@@ -178,7 +180,7 @@ fn probe(
         ideal_sensor: true,
         ..sweep_run(options, dir.clone(), delay_s)
     };
-    let report = live::run_in(resolved, budget, &run)?;
+    let report = live::run_in(resolved, &BudgetReport::from_budget(budget), &run)?;
     if report.plant_exit != plant_sim::node::PlantExit::Completed {
         return Err(RunError::BadInput(format!(
             "probe at {delay_s} s ended early: {:?} (see {})",
@@ -340,7 +342,8 @@ fn live_catches(
     let mut out = Vec::with_capacity(delays.len());
     for (i, &delay_s) in delays.iter().enumerate() {
         let dir = options.out.join(format!("two-stage-{i:02}-{delay_s:.6}"));
-        let report = live::run_in(resolved, budget, &sweep_run(options, dir.clone(), delay_s))?;
+        let run = sweep_run(options, dir.clone(), delay_s);
+        let report = live::run_in(resolved, &BudgetReport::from_budget(budget), &run)?;
         let offline_held = scan
             .evaluations
             .iter()

@@ -96,9 +96,21 @@ pub struct Scenario {
     /// Stage 1 of the rig experiment (thesis 3.2): energy-pumping swing-up from hanging.
     #[serde(default)]
     pub swing_up: Option<SwingUpSpec>,
+    /// A controller from outside the project, linear state feedback u = −K x: its gain, for the
+    /// analytic delay margin of `hil run --controller-cmd` (docs/wire.md).
+    #[serde(default)]
+    pub external: Option<ExternalSpec>,
     /// Where the scenario came from, for messages.
     #[serde(skip)]
     pub source: String,
+}
+
+/// `[external]`: what the bench knows of a foreign controller.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExternalSpec {
+    /// The state-feedback gain K of u = −K x, one entry per state, in the state order.
+    pub gain: Vec<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -834,6 +846,14 @@ impl Scenario {
 
     fn validate(&self) -> Result<(), ScenarioError> {
         let n = self.states();
+        if let Some(e) = &self.external {
+            if e.gain.len() != n || e.gain.iter().any(|k| !k.is_finite()) {
+                return Err(self.invalid(
+                    "external.gain",
+                    format!("{n} finite numbers, one per state (got {:?})", e.gain),
+                ));
+            }
+        }
         if let PlantSpec::Pendulum(p) = &self.plant {
             match (p.a, p.b, &p.physical) {
                 (Some(_), Some(_), None) | (None, None, Some(_)) => {}

@@ -170,3 +170,15 @@ fn no_crate_has_an_import_cycle_among_its_modules() {
         assert_eq!(import_cycle(src), None, "{src}");
     }
 }
+
+#[test]
+fn the_example_client_needs_the_link_types_alone() {
+    let deps = dependencies("hil-example-client");
+    assert!(deps.iter().any(|d| d == "hil-common"), "{deps:?}");
+    for forbidden in ["controller", "fnn", "plant-sim", "hil-bench", "clap", "fmi"] {
+        assert!(
+            !deps.iter().any(|d| d == forbidden),
+            "{forbidden} in {deps:?}"
+        );
+    }
+}

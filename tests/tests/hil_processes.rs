@@ -316,11 +316,11 @@ fn killed_controller_is_detected_and_the_plant_flushes() {
     let status = plant.wait().unwrap();
     let elapsed = killed.elapsed();
     assert_eq!(status.code(), Some(4), "plant exit code");
-    // iceoryx2's dead-node detection, not the 1 s silence limit: well under it even on a host
-    // busy with two test suites (148 ms seen there; 2 periods + ~20 ms on a quiet one).
+    // iceoryx2's dead-node detection, before the 1 s silence limit would call it unresponsive
+    // (2 periods + ~20 ms on a quiet host; 150-650 ms seen with two test suites beside it).
     assert!(
-        elapsed <= Duration::from_millis(500),
-        "plant took {elapsed:?} to give up (500 ms allowed, the silence limit is 1 s)"
+        elapsed < Duration::from_secs(1),
+        "plant took {elapsed:?} to give up (the silence limit is 1 s)"
     );
     let report = read_json(&out.join("plant.json"));
     assert_eq!(report["exit"], "controller-lost");

@@ -10,6 +10,7 @@ use fnn::train::StepWeighting;
 use hil::budget::{self, Budget};
 use hil::live::{self, Limits, RunOptions};
 use hil::offline;
+use hil::report::BudgetReport;
 use hil::simulate::LoopOptions;
 use hil::ResolvedScenario;
 use hil_common::{exit, signals};
@@ -73,6 +74,14 @@ struct RunArgs {
     /// CAP_SYS_NICE). Use it with --wake event: a spinning loop is throttled by the kernel.
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
     rt_priority: Option<u8>,
+    /// Run this command as the controller instead of the built-in one (through `sh -c`; wire
+    /// ABI v1, docs/wire.md). It is told the run in HIL_* environment variables; its output
+    /// goes to controller.log. Needs a delay budget: --allowed-delay or `[external] gain`.
+    #[arg(long, value_name = "CMD")]
+    controller_cmd: Option<String>,
+    /// The delay budget of a --controller-cmd controller, seconds, as the user states it.
+    #[arg(long, value_name = "S", requires = "controller_cmd")]
+    allowed_delay: Option<f64>,
     /// Print report.json instead of the human report.
     #[arg(long)]
     json: bool,
@@ -588,6 +597,7 @@ fn run(args: RunArgs) -> ExitCode {
         swap: args.swap_at.zip(args.swap_to),
         ideal_sensor: false,
         rt_priority: args.rt_priority,
+        controller_cmd: args.controller_cmd.clone(),
     };
     if options.rt_priority.is_some() && options.wake == Wake::Spin {
         eprintln!(
@@ -596,11 +606,25 @@ fn run(args: RunArgs) -> ExitCode {
              every second; --wake event avoids it"
         );
     }
+    // A foreign controller's budget is checked before anything is claimed or run.
+    let foreign = match &options.controller_cmd {
+        Some(_) => match live::foreign_budget(&resolved, args.allowed_delay) {
+            Ok(b) => Some(b),
+            Err(e) => return failed(&e),
+        },
+        None => None,
+    };
     let claimed = match live::validate(&resolved, &options).and_then(|()| live::claim(&options)) {
         Ok(c) => c,
         Err(e) => return failed(&e),
     };
-    let result = match live::budget_for(&resolved, options.period_s) {
+    let budget = match foreign {
+        Some(b) => Ok(b),
+        None => {
+            live::budget_for(&resolved, options.period_s).map(|b| BudgetReport::from_budget(&b))
+        }
+    };
+    let result = match budget {
         Ok(budget) if !signals::stop_requested() => {
             live::run(&resolved, &budget, &options, &claimed)
         }

@@ -1,0 +1,193 @@
+//! A controller from outside the bench, run by `hil run --controller-cmd`: the Rust client of
+//! controller/example-client balances the pendulum over wire ABI v1, its budget comes from the
+//! source the user gives (stated, or the analytic margin of its gain), a run without one is
+//! refused, a controller that dies is reported with its log, and a slow one fails the gate.
+
+use std::path::Path;
+
+use hil_tests::{bin, run_hil, scratch_dir};
+use serde_json::Value;
+
+/// θ̈ = a θ + b u of the pendulum scenario, and the example's poles.
+const A: f64 = 149.3003;
+const B: f64 = 2214.3;
+
+fn client(extra: &str) -> String {
+    format!(
+        "{} --a {A} --b {B} --poles -10,-10 {extra}",
+        bin("example-client").display()
+    )
+}
+
+/// K the client places: b k₁ = −(p₁ + p₂), b k₂ = p₁ p₂ + a.
+fn gain() -> [f64; 2] {
+    [20.0 / B, (100.0 + A) / B]
+}
+
+fn read_json(path: &Path) -> Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+fn run(args: &[&str]) -> (Option<i32>, String) {
+    let out = run_hil(args);
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    (out.status.code(), text)
+}
+
+#[test]
+fn the_rust_client_balances_the_pendulum_in_lockstep_on_a_stated_budget() {
+    let dir = scratch_dir("foreign-stated");
+    let cmd = client("");
+    let (code, text) = run(&[
+        "run",
+        "pendulum",
+        "--lockstep",
+        "--allowed-delay",
+        "0.02",
+        "--controller-cmd",
+        &cmd,
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(0), "{text}");
+    let report = read_json(&dir.join("report.json"));
+    assert_eq!(report["pass"], true);
+    assert_eq!(report["budget"]["source"], "stated");
+    assert_eq!(report["budget"]["allowed_delay_s"], 0.02);
+    assert_eq!(report["answered"], report["samples"]);
+    assert_eq!(report["outcome"]["stabilized"], true);
+    // Its own compute, as it timed it, is in the histograms.
+    assert!(report["latency_ns"]["compute"]["count"].as_u64() == report["samples"].as_u64());
+    let log = std::fs::read_to_string(dir.join("controller.log")).unwrap();
+    assert!(log.contains("answered 10001 samples"), "{log}");
+    // hil check re-judges the foreign run from its own files.
+    let (code, text) = run(&["check", dir.join("report.json").to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{text}");
+}
+
+/// The closed-form delay margin of u = −K x on θ̈ = a θ + b u: L(jω) = (b k₁ jω + b k₂)/(−ω² − a)
+/// crosses |L| = 1 where w = ω² solves w² + (2a − b²k₁²) w + a² − b²k₂² = 0.
+fn closed_form_margin(k: [f64; 2]) -> f64 {
+    let (p, q) = (B * k[0], B * k[1]);
+    let (lin, c) = (2.0 * A - p * p, A * A - q * q);
+    let w = (-lin + (lin * lin - 4.0 * c).sqrt()) / 2.0;
+    let omega = w.sqrt();
+    let phase_margin = (p * omega).atan2(q);
+    phase_margin / omega
+}
+
+#[test]
+fn an_external_gain_gives_the_analytic_margin_of_that_gain() {
+    let dir = scratch_dir("foreign-gain");
+    let scenario = dir.join("pendulum-external.toml");
+    let base = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenarios/pendulum.toml"
+    ))
+    .unwrap();
+    let [k1, k2] = gain();
+    std::fs::write(
+        &scenario,
+        format!("{base}\n[external]\ngain = [{k1:?}, {k2:?}]\n"),
+    )
+    .unwrap();
+    let out = dir.join("run");
+    let cmd = client("");
+    let (code, text) = run(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--lockstep",
+        "--controller-cmd",
+        &cmd,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(0), "{text}");
+    let report = read_json(&out.join("report.json"));
+    assert_eq!(report["budget"]["source"], "external-gain");
+    let margin = report["budget"]["analytic_delay_margin_s"]
+        .as_f64()
+        .unwrap();
+    let expected = closed_form_margin(gain());
+    assert!(
+        (margin - expected).abs() < 1e-9 * expected,
+        "{margin} vs {expected}"
+    );
+    assert!((margin - 0.056774).abs() < 1e-6, "{margin}");
+    assert_eq!(report["budget"]["allowed_delay_s"].as_f64(), Some(margin));
+}
+
+#[test]
+fn a_foreign_controller_without_a_budget_is_refused_naming_the_sources() {
+    let dir = scratch_dir("foreign-nobudget");
+    let cmd = client("");
+    let (code, text) = run(&[
+        "run",
+        "pendulum",
+        "--lockstep",
+        "--controller-cmd",
+        &cmd,
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(
+        text.contains("--allowed-delay") && text.contains("[external] gain"),
+        "{text}"
+    );
+    assert!(!dir.join("report.json").exists());
+}
+
+#[test]
+fn a_controller_that_dies_at_once_ends_the_run_with_exit_4_and_its_last_words() {
+    let dir = scratch_dir("foreign-dies");
+    let (code, text) = run(&[
+        "run",
+        "pendulum",
+        "--lockstep",
+        "--allowed-delay",
+        "0.02",
+        "--controller-cmd",
+        "echo cannot load my model >&2; exit 7",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(4), "{text}");
+    let report = read_json(&dir.join("report.json"));
+    assert_eq!(report["pass"], false);
+    assert_eq!(report["plant_exit"], "controller-never-started");
+    assert_eq!(report["controller_exit_code"], 7);
+    let failure = report["failure"].as_str().unwrap_or_default();
+    assert!(failure.contains("cannot load my model"), "{failure}");
+}
+
+#[test]
+fn a_controller_that_got_too_slow_fails_the_budget_gate() {
+    // 3 ms of compute a step against a stated 2 ms: what a CI job should catch.
+    let dir = scratch_dir("foreign-slow");
+    let cmd = client("--slow-us 3000");
+    let (code, text) = run(&[
+        "run",
+        "pendulum",
+        "--lockstep",
+        "--duration",
+        "1.2",
+        "--allowed-delay",
+        "0.002",
+        "--controller-cmd",
+        &cmd,
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(1), "{text}");
+    let report = read_json(&dir.join("report.json"));
+    assert_eq!(report["pass"], false);
+    assert!(
+        report["consumed_fraction"].as_f64().unwrap() > 1.5,
+        "{}",
+        report["consumed_fraction"]
+    );
+    assert!(report["latency_ns"]["compute"]["p50"].as_u64().unwrap() >= 3_000_000);
+}
