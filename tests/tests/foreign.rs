@@ -36,21 +36,19 @@ fn run(args: &[&str]) -> (Option<i32>, String) {
     (out.status.code(), text)
 }
 
+/// `hil run SCENARIO --lockstep FLAGS --controller-cmd CMD --out OUT`.
+fn run_lockstep(scenario: &str, flags: &[&str], cmd: &str, out: &Path) -> (Option<i32>, String) {
+    let mut args = vec!["run", scenario, "--lockstep"];
+    args.extend_from_slice(flags);
+    args.extend(["--controller-cmd", cmd, "--out", out.to_str().unwrap()]);
+    run(&args)
+}
+
 #[test]
 fn the_rust_client_balances_the_pendulum_in_lockstep_on_a_stated_budget() {
     let dir = scratch_dir("foreign-stated");
     let cmd = client("");
-    let (code, text) = run(&[
-        "run",
-        "pendulum",
-        "--lockstep",
-        "--allowed-delay",
-        "0.02",
-        "--controller-cmd",
-        &cmd,
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
+    let (code, text) = run_lockstep("pendulum", &["--allowed-delay", "0.02"], &cmd, &dir);
     assert_eq!(code, Some(0), "{text}");
     let report = read_json(&dir.join("report.json"));
     assert_eq!(report["pass"], true);
@@ -95,15 +93,7 @@ fn an_external_gain_gives_the_analytic_margin_of_that_gain() {
     .unwrap();
     let out = dir.join("run");
     let cmd = client("");
-    let (code, text) = run(&[
-        "run",
-        scenario.to_str().unwrap(),
-        "--lockstep",
-        "--controller-cmd",
-        &cmd,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (code, text) = run_lockstep(scenario.to_str().unwrap(), &[], &cmd, &out);
     assert_eq!(code, Some(0), "{text}");
     let report = read_json(&out.join("report.json"));
     assert_eq!(report["budget"]["source"], "external-gain");
@@ -123,15 +113,7 @@ fn an_external_gain_gives_the_analytic_margin_of_that_gain() {
 fn a_foreign_controller_without_a_budget_is_refused_naming_the_sources() {
     let dir = scratch_dir("foreign-nobudget");
     let cmd = client("");
-    let (code, text) = run(&[
-        "run",
-        "pendulum",
-        "--lockstep",
-        "--controller-cmd",
-        &cmd,
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
+    let (code, text) = run_lockstep("pendulum", &[], &cmd, &dir);
     assert_eq!(code, Some(2), "{text}");
     assert!(
         text.contains("--allowed-delay") && text.contains("[external] gain"),
@@ -143,17 +125,8 @@ fn a_foreign_controller_without_a_budget_is_refused_naming_the_sources() {
 #[test]
 fn a_controller_that_dies_at_once_ends_the_run_with_exit_4_and_its_last_words() {
     let dir = scratch_dir("foreign-dies");
-    let (code, text) = run(&[
-        "run",
-        "pendulum",
-        "--lockstep",
-        "--allowed-delay",
-        "0.02",
-        "--controller-cmd",
-        "echo cannot load my model >&2; exit 7",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
+    let dies = "echo cannot load my model >&2; exit 7";
+    let (code, text) = run_lockstep("pendulum", &["--allowed-delay", "0.02"], dies, &dir);
     assert_eq!(code, Some(4), "{text}");
     let report = read_json(&dir.join("report.json"));
     assert_eq!(report["pass"], false);
@@ -168,19 +141,8 @@ fn a_controller_that_got_too_slow_fails_the_budget_gate() {
     // 3 ms of compute a step against a stated 2 ms: what a CI job should catch.
     let dir = scratch_dir("foreign-slow");
     let cmd = client("--slow-us 3000");
-    let (code, text) = run(&[
-        "run",
-        "pendulum",
-        "--lockstep",
-        "--duration",
-        "1.2",
-        "--allowed-delay",
-        "0.002",
-        "--controller-cmd",
-        &cmd,
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
+    let flags = ["--duration", "1.2", "--allowed-delay", "0.002"];
+    let (code, text) = run_lockstep("pendulum", &flags, &cmd, &dir);
     assert_eq!(code, Some(1), "{text}");
     let report = read_json(&dir.join("report.json"));
     assert_eq!(report["pass"], false);
