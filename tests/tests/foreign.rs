@@ -76,9 +76,8 @@ fn closed_form_margin(k: [f64; 2]) -> f64 {
     phase_margin / omega
 }
 
-#[test]
-fn an_external_gain_gives_the_analytic_margin_of_that_gain() {
-    let dir = scratch_dir("foreign-gain");
+/// The pendulum scenario with the client's gain as its `[external] gain`, in `dir`.
+fn external_scenario(dir: &Path) -> std::path::PathBuf {
     let scenario = dir.join("pendulum-external.toml");
     let base = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -91,6 +90,13 @@ fn an_external_gain_gives_the_analytic_margin_of_that_gain() {
         format!("{base}\n[external]\ngain = [{k1:?}, {k2:?}]\n"),
     )
     .unwrap();
+    scenario
+}
+
+#[test]
+fn an_external_gain_gives_the_analytic_margin_of_that_gain() {
+    let dir = scratch_dir("foreign-gain");
+    let scenario = external_scenario(&dir);
     let out = dir.join("run");
     let cmd = client("");
     let (code, text) = run_lockstep(scenario.to_str().unwrap(), &[], &cmd, &out);
@@ -107,6 +113,35 @@ fn an_external_gain_gives_the_analytic_margin_of_that_gain() {
     );
     assert!((margin - 0.056774).abs() < 1e-6, "{margin}");
     assert_eq!(report["budget"]["allowed_delay_s"].as_f64(), Some(margin));
+}
+
+#[test]
+fn the_rust_client_balances_the_pendulum_in_real_time() {
+    let dir = scratch_dir("foreign-real-time");
+    let scenario = external_scenario(&dir);
+    let out = dir.join("run");
+    let cmd = client("");
+    let result = hil_tests::run_real_time(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--duration",
+        "5",
+        "--controller-cmd",
+        &cmd,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&result.stdout).into_owned()
+        + &String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(0), "{text}");
+    let report = read_json(&out.join("report.json"));
+    assert_eq!(report["mode"], "real-time");
+    assert_eq!(report["outcome"]["stabilized"], true);
+    assert_eq!(report["budget"]["source"], "external-gain");
+    // The client's own compute is a small share of what the loop consumed.
+    let compute = report["latency_ns"]["compute"]["p50"].as_u64().unwrap();
+    let total = report["latency_ns"]["total"]["p50"].as_u64().unwrap();
+    assert!(compute < total, "compute {compute} ns, total {total} ns");
 }
 
 #[test]
