@@ -488,14 +488,17 @@ fn supervise(children: Children) -> Result<(ExitStatus, Option<ExitStatus>), Run
         }
         if controller_early.is_none() {
             controller_early = controller.try_wait().ok().flatten();
-            if controller_early.is_some_and(|s| s.code() == Some(i32::from(exit::BAD_INPUT))) {
+            let refused =
+                controller_early.is_some_and(|s| s.code() == Some(i32::from(exit::BAD_INPUT)));
+            if refused && !foreign {
                 // The controller refused its configuration: no run can follow, stop waiting.
                 interrupt(&plant);
             }
         }
         std::thread::sleep(Duration::from_millis(5));
     };
-    if controller_early.is_some_and(|s| s.code() == Some(i32::from(exit::BAD_INPUT))) {
+    // A foreign command's exit codes are its own: its run is reported, with its log.
+    if !foreign && controller_early.is_some_and(|s| s.code() == Some(i32::from(exit::BAD_INPUT))) {
         return Err(RunError::ControllerRejectedInput);
     }
     let controller_status = match wait_child(&mut controller, Duration::from_secs(3)) {

@@ -1,0 +1,32 @@
+"""Pole placement for θ̈ = a θ + b u, x = [θ̇, θ]: u = −K x with K for two real poles,
+s² + b k₁ s + (b k₂ − a) = (s − p₁)(s − p₂). `--slow-ms N` sleeps N ms a step (a controller
+that got too slow). Run it with hil run --controller-cmd (docs/wire.md)."""
+
+import argparse
+import sys
+import time
+
+from fnn_hil_client import Link
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--a", type=float, required=True)
+    p.add_argument("--b", type=float, required=True)
+    p.add_argument("--poles", type=lambda v: [float(x) for x in v.split(",")], required=True)
+    p.add_argument("--slow-ms", type=float, default=0.0)
+    args = p.parse_args()
+    p1, p2 = args.poles
+    k = [-(p1 + p2) / args.b, (p1 * p2 + args.a) / args.b]
+
+    def step(x, xdot, x_ref, xdot_ref, t):
+        if args.slow_ms:
+            time.sleep(args.slow_ms / 1e3)
+        return [-(k[0] * x[0] + k[1] * x[1])]
+
+    answered = Link.from_env().serve(step)
+    print(f"pole_placement.py: answered {answered} samples with K = {k}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()

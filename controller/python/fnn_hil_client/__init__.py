@@ -1,0 +1,173 @@
+"""A controller for the fnn-hil bench in Python, over wire ABI v1 (docs/wire.md).
+
+    from fnn_hil_client import Link
+
+    def step(x, xdot, x_ref, xdot_ref, t):      # the user's controller
+        return [-(0.009 * x[0] + 0.113 * x[1])]
+
+    Link.from_env().serve(step)                 # until the plant's last sample
+
+`hil run SCENARIO --controller-cmd 'python my_controller.py' --allowed-delay S` starts it with
+HIL_RUN_ID set. `serve` waits for the plant's run information, refuses another ABI version,
+answers every sample with its `seq`, times the step into `compute_ns`, and returns after the
+sample marked FLAG_END.
+"""
+
+import ctypes
+import os
+import time
+
+import iceoryx2 as iox2
+
+ABI_VERSION = 1
+MAX_STATES = 8
+MAX_INPUTS = 4
+FLAG_END = 1
+STATUS_OK, STATUS_HELD, STATUS_ABORT = 0, 1, 2
+
+
+class PlantSample(ctypes.Structure):
+    """`fnn_hil::PlantSample.v1`, 328 bytes (docs/wire.md)."""
+
+    _fields_ = [
+        ("seq", ctypes.c_uint64),
+        ("sent_ns", ctypes.c_uint64),
+        ("sim_time", ctypes.c_double),
+        ("states", ctypes.c_uint32),
+        ("inputs", ctypes.c_uint32),
+        ("flags", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
+        ("x", ctypes.c_double * MAX_STATES),
+        ("xdot", ctypes.c_double * MAX_STATES),
+        ("u_applied", ctypes.c_double * MAX_INPUTS),
+        ("x_ref", ctypes.c_double * MAX_STATES),
+        ("xdot_ref", ctypes.c_double * MAX_STATES),
+    ]
+
+    @staticmethod
+    def type_name():
+        return "fnn_hil::PlantSample.v1"
+
+
+class Command(ctypes.Structure):
+    """`fnn_hil::Command.v1`, 56 bytes (docs/wire.md)."""
+
+    _fields_ = [
+        ("seq", ctypes.c_uint64),
+        ("compute_ns", ctypes.c_uint64),
+        ("u", ctypes.c_double * MAX_INPUTS),
+        ("inputs", ctypes.c_uint32),
+        ("status", ctypes.c_uint32),
+    ]
+
+    @staticmethod
+    def type_name():
+        return "fnn_hil::Command.v1"
+
+
+def layout():
+    """Every field's (name, offset, size) of both payloads, for the layout test."""
+    out = {}
+    for struct in (PlantSample, Command):
+        out[struct.__name__] = [
+            (name, getattr(struct, name).offset, getattr(struct, name).size)
+            for name, _ in struct._fields_
+        ]
+        out[struct.__name__ + ".size"] = ctypes.sizeof(struct)
+    return out
+
+
+class AbiMismatch(RuntimeError):
+    """The plant speaks another wire ABI version."""
+
+
+class Link:
+    """One run's link, on the controller's side."""
+
+    def __init__(self, run_id, timeout_s=10.0):
+        iox2.set_log_level_from_env_or(iox2.LogLevel.Warn)
+        self.run_id = run_id
+        name = iox2.NodeName.new(f"controller/{run_id}")
+        self.node = iox2.NodeBuilder.new().name(name).create(iox2.ServiceType.Ipc)
+        self._declared = self._declare()
+        self.info = self._wait_for_info(timeout_s)
+        if int(self.info.get("abi_version", "0")) != ABI_VERSION:
+            raise AbiMismatch(
+                f"the plant speaks wire ABI v{self.info.get('abi_version')}, "
+                f"this client v{ABI_VERSION}"
+            )
+        self.states = [s for s in self.info.get("states", "").split(",") if s and s != "-"]
+        self.subscriber = self._service("sample", PlantSample).subscriber_builder().create()
+        self.publisher = self._service("command", Command).publisher_builder().create()
+
+    @classmethod
+    def from_env(cls):
+        """The link of the run `hil run --controller-cmd` started this process for."""
+        return cls(os.environ["HIL_RUN_ID"])
+
+    def _name(self, what):
+        return iox2.ServiceName.new(f"fnn-hil/{self.run_id}/{what}")
+
+    def _declare(self):
+        spec = iox2.AttributeSpecifier.new().define(
+            iox2.AttributeKey.new("abi_version"), iox2.AttributeValue.new(str(ABI_VERSION))
+        )
+        return self.node.service_builder(self._name("controller-info")).event().create_with_attributes(spec)
+
+    def _wait_for_info(self, timeout_s):
+        started = time.monotonic()
+        while True:
+            try:
+                service = self.node.service_builder(self._name("info")).event().open()
+                return {a.key.to_string(): a.value.to_string() for a in service.attributes.values}
+            except iox2.EventOpenError:
+                pass
+            if time.monotonic() - started > timeout_s:
+                raise TimeoutError(f"no plant published run {self.run_id} within {timeout_s} s")
+            time.sleep(0.001)
+
+    def _service(self, what, payload):
+        return (
+            self.node.service_builder(self._name(what))
+            .publish_subscribe(payload)
+            .max_publishers(1)
+            .max_subscribers(2)
+            .history_size(0)
+            .subscriber_max_buffer_size(4)
+            .open_or_create()
+        )
+
+    def receive(self):
+        """The next sample (a ctypes PlantSample copy), or None if none waits."""
+        sample = self.subscriber.receive()
+        if sample is None:
+            return None
+        value = PlantSample.from_buffer_copy(sample.payload().contents)
+        sample.delete()
+        return value
+
+    def send(self, seq, u, compute_ns, status=STATUS_OK):
+        """Answers sample `seq` with the command `u` (a sequence of inputs)."""
+        command = Command(seq=seq, compute_ns=compute_ns, inputs=len(u), status=status)
+        for i, v in enumerate(u):
+            command.u[i] = v
+        self.publisher.send_copy(command)
+
+    def serve(self, step, idle_timeout_s=5.0):
+        """Answers every sample with `step(x, xdot, x_ref, xdot_ref, t)` until the last one;
+        returns the number answered. The step's own time goes into `compute_ns`."""
+        answered, last = 0, time.monotonic()
+        while True:
+            s = self.receive()
+            if s is None:
+                if time.monotonic() - last > idle_timeout_s:
+                    raise TimeoutError(f"no sample for {idle_timeout_s} s: the plant is gone")
+                continue
+            last = time.monotonic()
+            n = s.states
+            started = time.perf_counter_ns()
+            u = step(list(s.x[:n]), list(s.xdot[:n]), list(s.x_ref[:n]), list(s.xdot_ref[:n]), s.sim_time)
+            self.send(s.seq, u, time.perf_counter_ns() - started)
+            answered += 1
+            if s.flags & FLAG_END:
+                return answered
