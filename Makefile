@@ -42,7 +42,7 @@ lint:
 bench: deps
 	@command -v fmi-sim >/dev/null 2>&1 || $(CARGO) install --locked fmi-sim
 	$(CARGO) build --release --workspace
-	$(CARGO) bench -p hil-bench --bench controller_step --bench offline --bench link --bench fmu
+	$(CARGO) bench -p hil-bench --bench controller_step --bench offline --bench link --bench fmu --bench foreign
 
 # One hour of real time (SOAK_S overrides): the plant's and controller's RSS stay flat.
 soak: deps

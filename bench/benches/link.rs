@@ -187,6 +187,18 @@ fn bench_link(wake: &str) -> Figures {
     let run_id = link::new_run_id();
     let services = Services::new(&run_id);
     let node = link::node(&services.plant_node()).unwrap();
+    // What a plant tells its controller before the first sample (docs/wire.md).
+    let info = link::RunInfo {
+        abi_version: link::ABI_VERSION,
+        scenario: "pendulum".into(),
+        states: vec!["theta_dot".into(), "theta".into()],
+        inputs: vec!["u".into()],
+        period_s: 1e-3,
+        lockstep: true,
+        notify: wake == "event",
+        measured_state: None,
+    };
+    let _info = link::publish_run_info(&node, &services, &info).unwrap();
     let samples = link::sample_service(&node, &services).unwrap();
     let commands = link::command_service(&node, &services).unwrap();
     let publisher = samples.publisher_builder().create().unwrap();

@@ -233,3 +233,16 @@ pub fn hil_rows(path: &std::path::Path) -> Vec<Vec<f64>> {
         })
         .collect()
 }
+
+/// A report.json whose controller was `compute_ms` slow a step against a budget it cannot meet:
+/// failed, with the consumed delay well over the allowed one and the compute where it was put.
+pub fn assert_too_slow_for_its_budget(report: &serde_json::Value, compute_ms: u64) {
+    assert_eq!(report["pass"], false);
+    let fraction = report["consumed_fraction"].as_f64().unwrap();
+    assert!(fraction > 1.5, "consumed {fraction} of the budget");
+    let compute = report["latency_ns"]["compute"]["p50"].as_u64().unwrap();
+    assert!(
+        compute >= compute_ms * 1_000_000,
+        "compute p50 {compute} ns"
+    );
+}

@@ -180,11 +180,5 @@ fn a_controller_that_got_too_slow_fails_the_budget_gate() {
     let (code, text) = run_lockstep("pendulum", &flags, &cmd, &dir);
     assert_eq!(code, Some(1), "{text}");
     let report = read_json(&dir.join("report.json"));
-    assert_eq!(report["pass"], false);
-    assert!(
-        report["consumed_fraction"].as_f64().unwrap() > 1.5,
-        "{}",
-        report["consumed_fraction"]
-    );
-    assert!(report["latency_ns"]["compute"]["p50"].as_u64().unwrap() >= 3_000_000);
+    hil_tests::assert_too_slow_for_its_budget(&report, 3);
 }

@@ -100,3 +100,101 @@ fn the_python_pole_placement_example_balances_the_pendulum_in_lockstep() {
     let log = std::fs::read_to_string(dir.join("controller.log")).unwrap();
     assert!(log.contains("answered 3001 samples"), "{log}");
 }
+
+/// `hil run pendulum FLAGS --controller-cmd 'PYTHON SCRIPT ARGS' --out DIR`: exit code, report.
+fn run_python(
+    dir: &std::path::Path,
+    flags: &[&str],
+    script: &str,
+    args: &str,
+) -> (Option<i32>, serde_json::Value, String) {
+    let cmd = format!("{} {script} {args}", venv_python().display());
+    let out_dir = dir.join("run");
+    let mut all = vec!["run", "pendulum"];
+    all.extend_from_slice(flags);
+    all.extend(["--controller-cmd", &cmd, "--out", out_dir.to_str().unwrap()]);
+    let out = run_hil(&all);
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    let report = std::fs::read_to_string(out_dir.join("report.json"))
+        .map(|t| serde_json::from_str(&t).unwrap())
+        .unwrap_or(serde_json::Value::Null);
+    (out.status.code(), report, text)
+}
+
+#[test]
+fn a_python_controller_made_slow_fails_the_budget_gate() {
+    // 3 ms of sleep a step against a stated 2 ms: the CI job catches the slower controller.
+    let dir = scratch_dir("python-slow");
+    let example = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../controller/python/examples/pole_placement.py"
+    );
+    let flags = [
+        "--lockstep",
+        "--duration",
+        "1.2",
+        "--allowed-delay",
+        "0.002",
+    ];
+    let (code, report, text) = run_python(
+        &dir,
+        &flags,
+        example,
+        "--a 149.3003 --b 2214.3 --poles=-10,-10 --slow-ms 3",
+    );
+    assert_eq!(code, Some(1), "{text}");
+    hil_tests::assert_too_slow_for_its_budget(&report, 3);
+}
+
+#[test]
+fn commands_with_the_wrong_sequence_number_are_counted_late_and_never_applied() {
+    // A client that answers sample k as k + 1000: in real time every command is late.
+    let dir = scratch_dir("python-wrong-seq");
+    let script = dir.join("wrong_seq.py");
+    std::fs::write(
+        &script,
+        "import sys\n\
+         from fnn_hil_client import Link, FLAG_END\n\
+         link, sent = Link.from_env(), 0\n\
+         try:\n\
+         \x20   while True:\n\
+         \x20       s = link.receive()\n\
+         \x20       if s is None:\n\
+         \x20           continue\n\
+         \x20       link.send(s.seq + 1000, [0.0], 1)\n\
+         \x20       sent += 1\n\
+         \x20       if s.flags & FLAG_END:\n\
+         \x20           break\n\
+         finally:\n\
+         \x20   print(f'sent {sent}', file=sys.stderr)\n",
+    )
+    .unwrap();
+    let flags = ["--duration", "1.5", "--allowed-delay", "0.02"];
+    let (code, report, text) = run_python(&dir, &flags, script.to_str().unwrap(), "");
+    // Never answered in time: the run fails its gate (exit 1), or, once 1 s has passed without
+    // a good command, the plant gives the controller up as unresponsive (exit 4).
+    assert!(matches!(code, Some(1) | Some(4)), "{text}");
+    assert_eq!(report["pass"], false);
+    let samples = report["samples"].as_u64().unwrap();
+    assert_eq!(report["answered"], 0, "{text}");
+    let misses = report["deadline_misses"].as_u64().unwrap();
+    assert!(
+        misses + 1 >= samples,
+        "{misses} misses of {samples} samples"
+    );
+    // Every command the client sent reached the plant and was counted late, but for the few
+    // still in flight when the run ended (the client lags by up to the 4 samples its
+    // subscriber buffers).
+    let log = std::fs::read_to_string(dir.join("run/controller.log")).unwrap();
+    let sent: u64 = log
+        .lines()
+        .find_map(|l| l.strip_prefix("sent "))
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no count in {log}"));
+    let late = report["late_commands"].as_u64().unwrap();
+    assert!(
+        sent > 100 && (sent - 5..=sent).contains(&late),
+        "{late} late of {sent} sent"
+    );
+}
