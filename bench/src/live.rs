@@ -26,7 +26,7 @@ use crate::ResolvedScenario;
 
 pub use crate::report::{
     check_consistency, derive, judge, outcome, print, two_stage_outcome, BudgetReport, Derived,
-    LatencyFigures, LatencyReport, Limits, Outcome, OutcomeKind, Report,
+    Limits, Outcome, OutcomeKind, Report,
 };
 
 /// How to run.
@@ -770,7 +770,7 @@ fn assemble(
         controller_exit_code: None,
         plant_exit_code: None,
         lost_at_s: plant.lost_at_s,
-        latency_ns: plant.latency_ns.into(),
+        latency_ns: plant.latency_ns,
         sampling_delay_s: f64::NAN,
         transport_delay_s: f64::NAN,
         consumed_delay_s: f64::NAN,

@@ -4,7 +4,6 @@
 
 use std::path::Path;
 
-use hil_common::latency::Percentiles;
 use plant_sim::node::{LatencySummary, PlantExit};
 use serde::{Deserialize, Serialize};
 
@@ -29,67 +28,6 @@ impl Default for Limits {
         Self {
             max_fraction: 1.0,
             max_misses: None,
-        }
-    }
-}
-
-/// Per-latency percentiles in the report.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
-pub struct LatencyFigures {
-    /// Values recorded.
-    pub count: u64,
-    #[serde(with = "hil_common::float")]
-    /// Mean, ns.
-    pub mean: f64,
-    /// Median, ns.
-    pub p50: u64,
-    /// 90th percentile, ns.
-    pub p90: u64,
-    /// 99th percentile, ns.
-    pub p99: u64,
-    /// 99.9th percentile, ns.
-    pub p999: u64,
-    /// 99.99th percentile, ns.
-    pub p9999: u64,
-    /// Largest, ns.
-    pub max: u64,
-}
-
-impl From<Percentiles> for LatencyFigures {
-    fn from(p: Percentiles) -> Self {
-        Self {
-            count: p.count,
-            mean: p.mean,
-            p50: p.p50,
-            p90: p.p90,
-            p99: p.p99,
-            p999: p.p999,
-            p9999: p.p9999,
-            max: p.max,
-        }
-    }
-}
-
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
-/// The four delays' percentiles (`latency_ns`).
-pub struct LatencyReport {
-    /// Publication to command arrival.
-    pub total: LatencyFigures,
-    /// The controller's compute.
-    pub compute: LatencyFigures,
-    /// Total minus compute.
-    pub transport: LatencyFigures,
-    /// Publication lateness against the schedule.
-    pub jitter: LatencyFigures,
-}
-
-impl From<LatencySummary> for LatencyReport {
-    fn from(s: LatencySummary) -> Self {
-        Self {
-            total: s.total.into(),
-            compute: s.compute.into(),
-            transport: s.transport.into(),
-            jitter: s.jitter.into(),
         }
     }
 }
@@ -324,7 +262,7 @@ pub struct Report {
     /// When the controller was lost, s.
     pub lost_at_s: Option<f64>,
     /// The four delays' percentiles, ns.
-    pub latency_ns: LatencyReport,
+    pub latency_ns: LatencySummary,
     /// Zero-order hold: h/2.
     #[serde(with = "hil_common::float")]
     pub sampling_delay_s: f64,

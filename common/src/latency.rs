@@ -25,7 +25,8 @@ pub struct Percentiles {
     pub p9999: u64,
     /// Largest value, ns.
     pub max: u64,
-    /// Smallest value, ns.
+    /// Smallest value, ns (absent from report.json files written before it was carried).
+    #[serde(default)]
     pub min: u64,
 }
 

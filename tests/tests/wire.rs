@@ -97,8 +97,12 @@ fn pendulum_info(abi_version: u32) -> link::RunInfo {
     }
 }
 
-/// Waits up to 10 s for `child`; its exit code and stderr.
-fn finish(mut child: std::process::Child) -> (Option<i32>, String) {
+/// Runs `command` (10 s at most) and asserts it exits 2 saying `message` on stderr.
+fn assert_refused(command: &mut std::process::Command, message: &str) {
+    let mut child = command
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
     let started = std::time::Instant::now();
     while child.try_wait().unwrap().is_none() {
         assert!(
@@ -108,10 +112,9 @@ fn finish(mut child: std::process::Child) -> (Option<i32>, String) {
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
     let out = child.wait_with_output().unwrap();
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains(message), "{stderr}");
 }
 
 #[test]
@@ -141,18 +144,12 @@ fn a_controller_refuses_a_plant_of_another_abi_naming_both_versions() {
     let config = dir.join("controller-config.json");
     let resolved = hil::ResolvedScenario::load("pendulum").unwrap();
     std::fs::write(&config, serde_json::to_string(&resolved.config).unwrap()).unwrap();
-    let child = std::process::Command::new(hil_tests::bin("controller"))
-        .arg("--config")
-        .arg(&config)
-        .args(["--run-id", &run_id])
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let (code, stderr) = finish(child);
-    assert_eq!(code, Some(2), "{stderr}");
-    assert!(
-        stderr.contains("the plant speaks wire ABI v2, this controller v1"),
-        "{stderr}"
+    assert_refused(
+        std::process::Command::new(hil_tests::bin("controller"))
+            .arg("--config")
+            .arg(&config)
+            .args(["--run-id", &run_id]),
+        "the plant speaks wire ABI v2, this controller v1",
     );
 }
 
@@ -163,24 +160,18 @@ fn a_plant_refuses_a_controller_of_another_abi_naming_both_versions() {
     let controller = link::node(&services.controller_node()).unwrap();
     let _declared = link::declare_controller(&controller, &services, 3).unwrap();
     let dir = hil_tests::scratch_dir("abi-plant");
-    let child = std::process::Command::new(hil_tests::bin("plant-sim"))
-        .args([
-            "pendulum",
-            "--lockstep",
-            "--duration",
-            "1",
-            "--run-id",
-            &run_id,
-        ])
-        .arg("--out")
-        .arg(&*dir)
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let (code, stderr) = finish(child);
-    assert_eq!(code, Some(2), "{stderr}");
-    assert!(
-        stderr.contains("the controller speaks wire ABI v3, this plant v1"),
-        "{stderr}"
+    assert_refused(
+        std::process::Command::new(hil_tests::bin("plant-sim"))
+            .args([
+                "pendulum",
+                "--lockstep",
+                "--duration",
+                "1",
+                "--run-id",
+                &run_id,
+            ])
+            .arg("--out")
+            .arg(&*dir),
+        "the controller speaks wire ABI v3, this plant v1",
     );
 }
