@@ -379,8 +379,12 @@ pub struct Budget {
 
 /// The window of the envelope: two periods of the design loop's crossover oscillation.
 pub fn window_for(design: &DesignLoop, horizon_s: f64) -> f64 {
-    let omega = design.margin.critical.map_or(1.0, |c| c.omega_rad_s);
-    (4.0 * std::f64::consts::PI / omega).clamp(0.5, horizon_s / 8.0)
+    window_for_crossover(design.margin.critical.map(|c| c.omega_rad_s), horizon_s)
+}
+
+/// The same for a loop whose gain-crossover frequency is `omega_rad_s` (1 rad/s if none).
+pub fn window_for_crossover(omega_rad_s: Option<f64>, horizon_s: f64) -> f64 {
+    (4.0 * std::f64::consts::PI / omega_rad_s.unwrap_or(1.0)).clamp(0.5, horizon_s / 8.0)
 }
 
 /// Analytic margin plus bisection of the simulated maximum delay to `margin.tolerance_s`, and for

@@ -12,12 +12,14 @@
 //! | [`recorded`] | reading a run's own files back, bounded in memory | `run`, `check` |
 //! | [`report`] | report.json: derive, check, judge, print | `run`, `check` |
 //! | [`sweep`] | the live maximum delay by bisection | `sweep-delay` |
+//! | [`budget_file`] | a lock-step sweep's budget, tied to its scenario and controller | `sweep-delay`, `run --budget` |
 //! | [`open_loop`] | an FMU driven by the scenario's input signal | `fmu open-loop` |
 //! | [`fmu_build`] | packing the project's own FMUs | `fmu build` |
 //! | [`plot`] | the budget, latency and trajectory figures (SVG, PNG) | all that record |
 #![warn(missing_docs)]
 
 pub mod budget;
+pub mod budget_file;
 pub mod fmu_build;
 pub mod live;
 pub mod offline;

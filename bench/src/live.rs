@@ -379,9 +379,9 @@ pub fn foreign_budget(
     }
     let Some(external) = &resolved.scenario.external else {
         return Err(RunError::BadInput(
-            "a controller from --controller-cmd needs a delay budget the bench can trust: give \
-             --allowed-delay S, or an [external] gain = [...] in the scenario (its analytic \
-             delay margin)"
+            "a controller from --controller-cmd needs a delay budget the bench can trust: an \
+             [external] gain = [...] in the scenario (its analytic delay margin), --budget FILE \
+             (from hil sweep-delay --lockstep --controller-cmd ...), or --allowed-delay S"
                 .into(),
         ));
     };
@@ -394,6 +394,28 @@ pub fn foreign_budget(
     )
     .map_err(budget::BudgetError::from)?;
     Ok(BudgetReport::external_gain(&margin))
+}
+
+/// The budget of a `hil sweep-delay --lockstep` budget file (or a sweep folder holding one),
+/// refused unless it was measured for this scenario, period and controller.
+pub fn file_budget(
+    resolved: &ResolvedScenario,
+    options: &RunOptions,
+    path: &Path,
+) -> Result<BudgetReport, RunError> {
+    let path = match path.is_dir() {
+        true => path.join("budget.json"),
+        false => path.to_path_buf(),
+    };
+    let bad = |e: crate::budget_file::BudgetFileError| RunError::BadInput(e.to_string());
+    let file = crate::budget_file::BudgetFile::load(&path).map_err(bad)?;
+    let identity = crate::budget_file::RunIdentity {
+        resolved,
+        period_s: options.period_s.unwrap_or(resolved.scenario.run.period_s),
+        controller_cmd: options.controller_cmd.as_deref(),
+    };
+    file.matches(&path, &identity).map_err(bad)?;
+    Ok(BudgetReport::swept(&file, &path))
 }
 
 /// The controller's run configuration (`controller-config.json`) for these options.
@@ -675,7 +697,7 @@ pub fn run(
     let controller_report = controller_side(run)?;
     let mut report = assemble(
         resolved,
-        *budget,
+        budget.clone(),
         options,
         plant_report,
         &recorded.trajectory,

@@ -33,7 +33,7 @@ impl Default for Limits {
 }
 
 /// The loop's delay budget as the report states it.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct BudgetReport {
     #[serde(with = "hil_common::float")]
     /// The design loop's analytic delay margin, s.
@@ -61,6 +61,12 @@ pub struct BudgetReport {
     /// `stated`: the delay the user gave (`--allowed-delay`), s.
     #[serde(default, with = "hil_common::float")]
     pub stated_delay_s: Option<f64>,
+    /// `sweep-delay`: the lock-step live maximum delay of the budget file, s.
+    #[serde(default, with = "hil_common::float")]
+    pub swept_max_delay_s: Option<f64>,
+    /// `sweep-delay`: the budget file (`hil run --budget FILE`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub budget_file: Option<String>,
 }
 
 /// Where a run's allowed delay comes from (docs/report.md).
@@ -76,6 +82,9 @@ pub enum BudgetSource {
     ExternalGain,
     /// A foreign controller: the delay the user stated (`--allowed-delay`).
     Stated,
+    /// The lock-step live maximum delay of `hil sweep-delay`'s budget file (`--budget FILE`),
+    /// plus h/2.
+    SweepDelay,
 }
 
 impl BudgetReport {
@@ -85,6 +94,18 @@ impl BudgetReport {
             source: BudgetSource::Stated,
             stated_delay_s: Some(delay_s),
             allowed_delay_s: delay_s,
+            ..Self::unknown()
+        }
+    }
+
+    /// The budget of a `hil sweep-delay --lockstep` budget file, read from `path`.
+    pub fn swept(file: &crate::budget_file::BudgetFile, path: &std::path::Path) -> Self {
+        Self {
+            source: BudgetSource::SweepDelay,
+            swept_max_delay_s: Some(file.swept_max_delay_s),
+            analytic_delay_margin_s: file.analytic_delay_margin_s,
+            budget_file: Some(path.display().to_string()),
+            allowed_delay_s: file.allowed_delay(),
             ..Self::unknown()
         }
     }
@@ -113,6 +134,8 @@ impl BudgetReport {
             two_stage_max_delay_s: b.two_stage.as_ref().map(|c| c.max_delay_s),
             source: BudgetSource::FnnDesign,
             stated_delay_s: None,
+            swept_max_delay_s: None,
+            budget_file: None,
         };
         report.allowed_delay_s = report.allowed(b.sampling_delay_s);
         report
@@ -129,6 +152,8 @@ impl BudgetReport {
             two_stage_max_delay_s: None,
             source: BudgetSource::FnnDesign,
             stated_delay_s: None,
+            swept_max_delay_s: None,
+            budget_file: None,
         }
     }
 
@@ -140,6 +165,9 @@ impl BudgetReport {
             BudgetSource::FnnDesign => {}
             BudgetSource::ExternalGain => return self.analytic_delay_margin_s.unwrap_or(f64::NAN),
             BudgetSource::Stated => return self.stated_delay_s.unwrap_or(f64::NAN),
+            BudgetSource::SweepDelay => {
+                return self.swept_max_delay_s.unwrap_or(f64::NAN) + sampling_delay_s
+            }
         }
         let simulated = self.simulated_max_delay_s + sampling_delay_s;
         let allowed = self
@@ -635,8 +663,21 @@ pub fn print(report: &Report) {
         BudgetSource::FnnDesign => println!("  delay budget"),
         BudgetSource::ExternalGain => println!("  delay budget (the scenario's [external] gain)"),
         BudgetSource::Stated => println!("  delay budget (stated: --allowed-delay)"),
+        BudgetSource::SweepDelay => println!(
+            "  delay budget (lock-step sweep-delay: {})",
+            b.budget_file.as_deref().unwrap_or("?")
+        ),
     }
-    if b.source != BudgetSource::Stated {
+    if let Some(d) = b.swept_max_delay_s {
+        println!(
+            "    live maximum delay, lockstep {:>10.6} s (+ h/2 = {:.6} s)",
+            d,
+            d + report.sampling_delay_s
+        );
+    }
+    let analytic_known =
+        b.source != BudgetSource::SweepDelay || b.analytic_delay_margin_s.is_some();
+    if b.source != BudgetSource::Stated && analytic_known {
         println!(
             "    analytic delay margin        {:>10.6} s",
             b.analytic_delay_margin_s.unwrap_or(f64::INFINITY)

@@ -10,6 +10,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use crate::budget::{self, Budget, EnvelopeTracker, Verdict};
+use crate::budget_file::{self, BudgetFile};
 use crate::live::{self, Limits, RunError, RunOptions};
 use crate::report::BudgetReport;
 use crate::ResolvedScenario;
@@ -32,6 +33,8 @@ pub struct SweepOptions {
     /// Two-stage scenarios: also run the whole experiment live at the offline scan's edge and at
     /// the thesis's Fig. 3-26 to 3-28 delays.
     pub two_stage: bool,
+    /// Sweep this foreign controller (`--controller-cmd`) instead of the built-in one.
+    pub controller_cmd: Option<String>,
 }
 
 /// One live probe.
@@ -57,15 +60,18 @@ pub struct Probe {
 pub struct SweepReport {
     /// The scenario.
     pub scenario: String,
+    /// The foreign controller swept (`--controller-cmd`); none for the built-in one.
+    pub controller_cmd: Option<String>,
     /// "lockstep" or "real-time".
     pub mode: String,
     /// Largest injected delay the live loop survived (lower end of the final bracket).
     pub hil_max_delay_s: f64,
     /// Smallest injected delay the live loop did not survive.
     pub hil_first_unstable_s: f64,
-    /// The offline loop's maximum, s.
+    /// The offline loop's maximum, s (null for a foreign controller: it cannot run offline).
     pub simulated_max_delay_s: f64,
-    /// The design loop's analytic margin, s.
+    /// The design loop's analytic margin, s; for a foreign controller that of its
+    /// `[external] gain`.
     pub analytic_delay_margin_s: Option<f64>,
     /// The analytic margin of the controller's initial (identified) model, W(0) at x = 0.
     pub identified_delay_margin_s: Option<f64>,
@@ -73,7 +79,7 @@ pub struct SweepReport {
     pub two_stage_max_delay_s: Option<f64>,
     /// The thesis's own figures for the rig experiment (Fig. 3-26 to 3-28, Ch. 4), beside ours.
     pub thesis: Option<ThesisDelays>,
-    /// Thesis Ch. 4: simulated maximum − live maximum.
+    /// Thesis Ch. 4: simulated maximum − live maximum (null for a foreign controller).
     pub indirect_computational_delay_s: f64,
     /// Directly measured sample-to-command latency (median over probes of each probe's p50 and
     /// p99.9) and the zero-order-hold share h/2.
@@ -93,6 +99,39 @@ pub struct SweepReport {
     /// With `--two-stage`: the whole experiment (swing-up, catch, hold) run live, per delay.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub two_stage_live: Vec<LiveCatch>,
+}
+
+impl SweepReport {
+    /// The budget of a lock-step sweep; None for a real-time one.
+    pub fn budget_file(
+        &self,
+        resolved: &ResolvedScenario,
+        sweep_run: &std::path::Path,
+    ) -> Result<Option<BudgetFile>, std::io::Error> {
+        let report = self;
+        if report.mode != "lockstep" {
+            return Ok(None);
+        }
+        let period_s = 2.0 * report.sampling_delay_s;
+        Ok(Some(BudgetFile {
+            kind: budget_file::KIND.into(),
+            version: budget_file::VERSION,
+            scenario: resolved.scenario.name.clone(),
+            scenario_sha256: resolved.scenario.sha256.clone(),
+            plant_sha256: budget_file::plant_sha256(resolved)?,
+            period_s,
+            controller_cmd: report.controller_cmd.clone(),
+            mode: report.mode.clone(),
+            swept_max_delay_s: report.hil_max_delay_s,
+            first_unstable_s: report.hil_first_unstable_s,
+            tolerance_s: report.tolerance_s,
+            sampling_delay_s: report.sampling_delay_s,
+            allowed_delay_s: report.hil_max_delay_s + report.sampling_delay_s,
+            analytic_delay_margin_s: report.analytic_delay_margin_s,
+            probes: report.probes.len(),
+            sweep_run: sweep_run.display().to_string(),
+        }))
+    }
 }
 
 /// One live run of the whole two-stage experiment at an injected delay, beside the offline
@@ -161,14 +200,70 @@ fn sweep_run(options: &SweepOptions, out: PathBuf, delay_s: f64) -> RunOptions {
         swap: None,
         ideal_sensor: false,
         rt_priority: None,
-        controller_cmd: None,
+        controller_cmd: options.controller_cmd.clone(),
+    }
+}
+
+/// What a sweep starts from and reports beside the live maximum.
+struct Prior {
+    /// The built-in controller's budget (none for a foreign controller).
+    fnn: Option<Budget>,
+    /// The budget the probes' reports carry.
+    report: BudgetReport,
+    /// Envelope window, s.
+    window_s: f64,
+    /// Sample period h, s.
+    period_s: f64,
+    /// Where the live maximum is expected: the simulated maximum, else the analytic margin
+    /// − h/2; none for a foreign controller with no `[external] gain`.
+    expected_s: Option<f64>,
+}
+
+impl Prior {
+    fn of(resolved: &ResolvedScenario, options: &SweepOptions) -> Result<Self, RunError> {
+        if options.controller_cmd.is_none() {
+            let budget = budget::establish(resolved)?;
+            return Ok(Self {
+                report: BudgetReport::from_budget(&budget),
+                window_s: budget.window_s,
+                period_s: budget.period_s,
+                expected_s: Some(budget.simulated_max_delay_s),
+                fnn: Some(budget),
+            });
+        }
+        let period_s = resolved.scenario.run.period_s;
+        let gain = match resolved.scenario.external {
+            Some(_) => Some(live::foreign_budget(resolved, None)?),
+            None => None,
+        };
+        let omega = match &gain {
+            Some(g) => g.crossover_rad_s,
+            None => budget::design_loop(resolved)?
+                .margin
+                .critical
+                .map(|c| c.omega_rad_s),
+        };
+        let expected_s = gain
+            .as_ref()
+            .and_then(|g| g.analytic_delay_margin_s)
+            .map(|dm| (dm - period_s / 2.0).max(0.0));
+        Ok(Self {
+            fnn: None,
+            window_s: budget::window_for_crossover(omega, resolved.margin.horizon_s),
+            period_s,
+            expected_s,
+            report: gain.unwrap_or_else(|| BudgetReport {
+                source: crate::report::BudgetSource::SweepDelay,
+                ..BudgetReport::unknown()
+            }),
+        })
     }
 }
 
 /// One live run at `delay_s` from the margin perturbation, judged by its envelope.
 fn probe(
     resolved: &ResolvedScenario,
-    budget: &Budget,
+    prior: &Prior,
     options: &SweepOptions,
     delay_s: f64,
     index: usize,
@@ -180,11 +275,15 @@ fn probe(
         ideal_sensor: true,
         ..sweep_run(options, dir.clone(), delay_s)
     };
-    let report = live::run_in(resolved, &BudgetReport::from_budget(budget), &run)?;
+    let report = live::run_in(resolved, &prior.report, &run)?;
     if report.plant_exit != plant_sim::node::PlantExit::Completed {
         return Err(RunError::BadInput(format!(
-            "probe at {delay_s} s ended early: {:?} (see {})",
+            "probe at {delay_s} s ended early: {:?}{} (see {})",
             report.plant_exit,
+            report
+                .failure
+                .as_ref()
+                .map_or(String::new(), |f| format!(": {f}")),
             dir.display()
         )));
     }
@@ -199,7 +298,7 @@ fn probe(
         resolved,
         &resolved.margin.perturbation,
         options.horizon_s,
-        budget.window_s,
+        prior.window_s,
     );
     let mut x = vec![0.0; names.len()];
     for (k, &tk) in t.iter().enumerate() {
@@ -220,26 +319,102 @@ fn probe(
     })
 }
 
-/// Bisection on the injected delay around the simulated maximum.
-pub fn sweep(resolved: &ResolvedScenario, options: &SweepOptions) -> Result<SweepReport, RunError> {
+/// Err for flag combinations a sweep cannot do, and for a horizon too short for the criterion.
+fn check_options(
+    resolved: &ResolvedScenario,
+    options: &SweepOptions,
+    window_s: f64,
+) -> Result<(), RunError> {
     if options.two_stage && resolved.config.swing_up.is_none() {
         return Err(RunError::BadInput(format!(
             "--two-stage needs a scenario with a [swing_up] stage; {} has none",
             resolved.scenario.name
         )));
     }
-    let budget = budget::establish(resolved)?;
-    if options.horizon_s < budget::MIN_WINDOWS * budget.window_s {
+    if options.two_stage && options.controller_cmd.is_some() {
+        return Err(RunError::BadInput(
+            "--two-stage judges the built-in controller's stages; it cannot go with \
+             --controller-cmd"
+                .into(),
+        ));
+    }
+    if options.horizon_s < budget::MIN_WINDOWS * window_s {
         return Err(RunError::BadInput(format!(
             "--horizon {} s is too short: the growth-rate fit needs {} envelope windows of {:.3} s, i.e. at least {:.1} s",
             options.horizon_s,
             budget::MIN_WINDOWS,
-            budget.window_s,
-            budget::MIN_WINDOWS * budget.window_s
+            window_s,
+            budget::MIN_WINDOWS * window_s
         )));
     }
-    let sim = budget.simulated_max_delay_s;
-    let h = budget.period_s;
+    Ok(())
+}
+
+/// The bisection's bracket: [lo, hi] with lo stable and hi not, within `tolerance_s`.
+struct Bracket {
+    lo: f64,
+    hi: f64,
+}
+
+/// Brackets the live maximum and bisects it; `stable(delay)` runs one probe.
+fn bisect(
+    prior: &Prior,
+    options: &SweepOptions,
+    max_delay_s: f64,
+    mut stable: impl FnMut(f64) -> Result<bool, RunError>,
+    mut planned: impl FnMut(u64),
+) -> Result<Bracket, RunError> {
+    let h = prior.period_s;
+    // Around the expected maximum, widened by 8h until it holds; with no expectation from
+    // 8h upwards, doubling.
+    let (mut lo, mut hi) = match prior.expected_s {
+        Some(e) => ((e - 4.0 * h).max(0.0), e + 2.0 * h),
+        None => (0.0, 8.0 * h),
+    };
+    while !stable(lo)? {
+        if lo == 0.0 {
+            return Err(RunError::BadInput(
+                "the live loop is unstable even without injected delay".into(),
+            ));
+        }
+        hi = lo;
+        lo = (lo - 8.0 * h).max(0.0);
+    }
+    while hi <= max_delay_s && stable(hi)? {
+        lo = hi;
+        hi = if prior.expected_s.is_some() {
+            hi + 8.0 * h
+        } else {
+            2.0 * hi
+        };
+    }
+    if hi > max_delay_s {
+        return Err(RunError::BadInput(format!(
+            "the live loop survived every injected delay up to {lo:.6} s; a probe of {} s \
+             cannot bound it (raise --horizon)",
+            options.horizon_s
+        )));
+    }
+    planned(((hi - lo) / options.tolerance_s).log2().ceil().max(0.0) as u64);
+    while hi - lo > options.tolerance_s {
+        let mid = 0.5 * (lo + hi);
+        if stable(mid)? {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Ok(Bracket { lo, hi })
+}
+
+/// Bisection on the injected delay around the expected maximum.
+pub fn sweep(resolved: &ResolvedScenario, options: &SweepOptions) -> Result<SweepReport, RunError> {
+    if options.two_stage && options.controller_cmd.is_some() {
+        check_options(resolved, options, 0.0)?;
+    }
+    let prior = Prior::of(resolved, options)?;
+    check_options(resolved, options, prior.window_s)?;
+    let h = prior.period_s;
     let bar = if options.progress {
         ProgressBar::new(12)
     } else {
@@ -249,10 +424,11 @@ pub fn sweep(resolved: &ResolvedScenario, options: &SweepOptions) -> Result<Swee
         ProgressStyle::with_template("{spinner} [{elapsed_precise}] probe {pos}/{len} {msg}")
             .expect("static template"),
     );
-    let mut probes: Vec<Probe> = Vec::new();
-    let run_probe = |delay: f64, probes: &mut Vec<Probe>| -> Result<bool, RunError> {
+    let probes = std::cell::RefCell::new(Vec::<Probe>::new());
+    let run_probe = |delay: f64| -> Result<bool, RunError> {
         bar.set_message(format!("injected delay {delay:.6} s"));
-        let p = probe(resolved, &budget, options, delay, probes.len())?;
+        let index = probes.borrow().len();
+        let p = probe(resolved, &prior, options, delay, index)?;
         bar.inc(1);
         let stable = p.verdict.stable;
         bar.println(format!(
@@ -261,43 +437,26 @@ pub fn sweep(resolved: &ResolvedScenario, options: &SweepOptions) -> Result<Swee
             p.verdict.growth_rate_per_s,
             p.deadline_misses
         ));
-        probes.push(p);
+        probes.borrow_mut().push(p);
         Ok(stable)
     };
-    // Start from a bracket around the simulated maximum; widen it until it holds.
-    let (mut lo, mut hi) = ((sim - 4.0 * h).max(0.0), sim + 2.0 * h);
-    while !run_probe(lo, &mut probes)? {
-        if lo == 0.0 {
-            bar.finish_and_clear();
-            return Err(RunError::BadInput(
-                "the live loop is unstable even without injected delay".into(),
-            ));
-        }
-        hi = lo;
-        lo = (lo - 8.0 * h).max(0.0);
-    }
-    while run_probe(hi, &mut probes)? {
-        lo = hi;
-        hi += 8.0 * h;
-    }
-    let rounds = ((hi - lo) / options.tolerance_s).log2().ceil().max(0.0) as u64;
-    bar.set_length(probes.len() as u64 + rounds);
-    while hi - lo > options.tolerance_s {
-        let mid = 0.5 * (lo + hi);
-        if run_probe(mid, &mut probes)? {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
+    // A probe's delay must leave most of its horizon to judge.
+    let max_delay_s = (options.horizon_s / 2.0).min(hil_common::bounds::DELAY_MAX_S);
+    let planned = |rounds: u64| bar.set_length(probes.borrow().len() as u64 + rounds);
+    let bracket = bisect(&prior, options, max_delay_s, run_probe, planned);
     bar.finish_and_clear();
-    let scan = budget.two_stage.as_ref();
+    let Bracket { lo, hi } = bracket?;
+    let probes = probes.into_inner();
+    let scan = prior.fnn.as_ref().and_then(|b| b.two_stage.as_ref());
     let two_stage_live = match (scan, options.two_stage) {
-        (Some(scan), true) => live_catches(resolved, &budget, options, scan)?,
+        (Some(scan), true) => live_catches(resolved, &prior.report, options, scan)?,
         _ => Vec::new(),
     };
+    let fnn = prior.fnn.as_ref();
+    let sim = fnn.map_or(f64::NAN, |b| b.simulated_max_delay_s);
     Ok(SweepReport {
         scenario: resolved.scenario.name.clone(),
+        controller_cmd: options.controller_cmd.clone(),
         mode: if options.lockstep {
             "lockstep".into()
         } else {
@@ -306,12 +465,11 @@ pub fn sweep(resolved: &ResolvedScenario, options: &SweepOptions) -> Result<Swee
         hil_max_delay_s: lo,
         hil_first_unstable_s: hi,
         simulated_max_delay_s: sim,
-        analytic_delay_margin_s: budget.analytic_delay_margin_s,
-        identified_delay_margin_s: budget
-            .initial_is_identified
-            .then_some(budget.identified_delay_margin_s)
-            .flatten(),
-        thesis: resolved.scenario.swing_up.is_some().then_some(THESIS_RIG),
+        analytic_delay_margin_s: prior.report.analytic_delay_margin_s,
+        identified_delay_margin_s: fnn
+            .filter(|b| b.initial_is_identified)
+            .and_then(|b| b.identified_delay_margin_s),
+        thesis: (fnn.is_some() && resolved.scenario.swing_up.is_some()).then_some(THESIS_RIG),
         two_stage_max_delay_s: scan.map(|c| c.max_delay_s),
         indirect_computational_delay_s: sim - lo,
         measured_latency_p50_s: median(probes.iter().map(|p| p.latency_p50_s).collect()),
@@ -329,7 +487,7 @@ pub fn sweep(resolved: &ResolvedScenario, options: &SweepOptions) -> Result<Swee
 /// thesis's trial delays.
 fn live_catches(
     resolved: &ResolvedScenario,
-    budget: &Budget,
+    budget: &BudgetReport,
     options: &SweepOptions,
     scan: &crate::timeline::CatchSearch,
 ) -> Result<Vec<LiveCatch>, RunError> {
@@ -343,7 +501,7 @@ fn live_catches(
     for (i, &delay_s) in delays.iter().enumerate() {
         let dir = options.out.join(format!("two-stage-{i:02}-{delay_s:.6}"));
         let run = sweep_run(options, dir.clone(), delay_s);
-        let report = live::run_in(resolved, &BudgetReport::from_budget(budget), &run)?;
+        let report = live::run_in(resolved, budget, &run)?;
         let offline_held = scan
             .evaluations
             .iter()
@@ -384,12 +542,24 @@ pub fn print(r: &SweepReport) {
         "  {:<44} {:>10.6} s (first unstable {:.6} s, tolerance {} s)",
         "live HIL maximum injected delay", r.hil_max_delay_s, r.hil_first_unstable_s, r.tolerance_s
     );
-    println!(
-        "  {:<44} {:>10.6} s",
-        "simulated maximum delay", r.simulated_max_delay_s
-    );
+    if let Some(cmd) = &r.controller_cmd {
+        println!("  controller: {cmd}");
+    }
+    if r.simulated_max_delay_s.is_finite() {
+        println!(
+            "  {:<44} {:>10.6} s",
+            "simulated maximum delay", r.simulated_max_delay_s
+        );
+    }
     if let Some(dm) = r.analytic_delay_margin_s {
-        println!("  {:<44} {:>10.6} s", "analytic delay margin", dm);
+        let what = match r.controller_cmd {
+            Some(_) => "analytic delay margin of [external] gain",
+            None => "analytic delay margin",
+        };
+        println!(
+            "  {what:<44} {dm:>10.6} s (− h/2 = {:.6} s)",
+            dm - r.sampling_delay_s
+        );
     }
     if let Some(d) = r.two_stage_max_delay_s {
         println!(
@@ -405,10 +575,12 @@ pub fn print(r: &SweepReport) {
             "analytic delay margin, identified model", dm
         );
     }
-    println!(
-        "  {:<44} {:>10.6} s",
-        "indirect estimate (simulated − live, Ch. 4)", r.indirect_computational_delay_s
-    );
+    if r.indirect_computational_delay_s.is_finite() {
+        println!(
+            "  {:<44} {:>10.6} s",
+            "indirect estimate (simulated − live, Ch. 4)", r.indirect_computational_delay_s
+        );
+    }
     println!(
         "  {:<44} {:>10.6} s p50, {:.6} s p99.9",
         "direct: measured sample→command latency",

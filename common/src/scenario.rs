@@ -103,6 +103,9 @@ pub struct Scenario {
     /// Where the scenario came from, for messages.
     #[serde(skip)]
     pub source: String,
+    /// SHA-256 of the scenario's text, hex: what a budget file is tied to.
+    #[serde(skip)]
+    pub sha256: String,
 }
 
 /// `[external]`: what the bench knows of a foreign controller.
@@ -629,6 +632,15 @@ fn non_finite_in(value: &toml::Value, key: String) -> Option<(String, f64)> {
     }
 }
 
+/// SHA-256 of `bytes`, lower-case hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    sha2::Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
 /// True for a number > 0 (false for NaN).
 fn is_positive(v: f64) -> bool {
     v > 0.0
@@ -678,6 +690,7 @@ impl Scenario {
         }
         let mut scenario: Scenario = toml::from_str(text).map_err(parse_error)?;
         scenario.source = file.to_owned();
+        scenario.sha256 = sha256_hex(text.as_bytes());
         scenario.validate()?;
         Ok(scenario)
     }

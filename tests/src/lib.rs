@@ -246,3 +246,45 @@ pub fn assert_too_slow_for_its_budget(report: &serde_json::Value, compute_ms: u6
         "compute p50 {compute} ns"
     );
 }
+
+/// The "CPU C s of W s" a client of controller/ prints at its end, from its log.
+pub fn cpu_and_wall(log: &std::path::Path) -> (f64, f64) {
+    let text = std::fs::read_to_string(log).unwrap_or_else(|e| panic!("{}: {e}", log.display()));
+    let figures = text.lines().find_map(|l| {
+        let rest = l.split("CPU ").nth(1)?;
+        let mut words = rest.split_whitespace();
+        let cpu = words.next()?.parse().ok()?;
+        let wall = words.nth(2)?.parse().ok()?;
+        Some((cpu, wall))
+    });
+    figures.unwrap_or_else(|| panic!("no CPU figures in {text}"))
+}
+
+/// θ̈ = a θ + b u of the pendulum scenario near the top, as the example clients take it.
+pub const PENDULUM_A: f64 = 149.3003;
+/// See [`PENDULUM_A`].
+pub const PENDULUM_B: f64 = 2214.3;
+
+/// `PYTHON controller/python/examples/pole_placement.py --a A --b B --poles=P,P ARGS`: the Python
+/// pole-placement example with the double pole `pole`.
+pub fn python_pole_placement(pole: f64, args: &str) -> String {
+    let example = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../controller/python/examples/pole_placement.py"
+    );
+    format!(
+        "{} {example} --a {PENDULUM_A} --b {PENDULUM_B} --poles={pole},{pole} {args}",
+        venv_python().display()
+    )
+}
+
+/// The closed-form delay margin of u = −K x on θ̈ = a θ + b u: L(jω) = (b k₁ jω + b k₂)/(−ω² − a)
+/// crosses |L| = 1 where w = ω² solves w² + (2a − b²k₁²) w + a² − b²k₂² = 0; the phase margin
+/// there is atan2(b k₁ ω, b k₂), and the delay margin PM / ω.
+pub fn closed_form_margin(a: f64, b: f64, k: [f64; 2]) -> f64 {
+    let (p, q) = (b * k[0], b * k[1]);
+    let (lin, c) = (2.0 * a - p * p, a * a - q * q);
+    let w = (-lin + (lin * lin - 4.0 * c).sqrt()) / 2.0;
+    let omega = w.sqrt();
+    (p * omega).atan2(q) / omega
+}

@@ -65,17 +65,6 @@ fn the_rust_client_balances_the_pendulum_in_lockstep_on_a_stated_budget() {
     assert_eq!(code, Some(0), "{text}");
 }
 
-/// The closed-form delay margin of u = −K x on θ̈ = a θ + b u: L(jω) = (b k₁ jω + b k₂)/(−ω² − a)
-/// crosses |L| = 1 where w = ω² solves w² + (2a − b²k₁²) w + a² − b²k₂² = 0.
-fn closed_form_margin(k: [f64; 2]) -> f64 {
-    let (p, q) = (B * k[0], B * k[1]);
-    let (lin, c) = (2.0 * A - p * p, A * A - q * q);
-    let w = (-lin + (lin * lin - 4.0 * c).sqrt()) / 2.0;
-    let omega = w.sqrt();
-    let phase_margin = (p * omega).atan2(q);
-    phase_margin / omega
-}
-
 /// The pendulum scenario with the client's gain as its `[external] gain`, in `dir`.
 fn external_scenario(dir: &Path) -> std::path::PathBuf {
     let scenario = dir.join("pendulum-external.toml");
@@ -106,7 +95,7 @@ fn an_external_gain_gives_the_analytic_margin_of_that_gain() {
     let margin = report["budget"]["analytic_delay_margin_s"]
         .as_f64()
         .unwrap();
-    let expected = closed_form_margin(gain());
+    let expected = hil_tests::closed_form_margin(A, B, gain());
     assert!(
         (margin - expected).abs() < 1e-9 * expected,
         "{margin} vs {expected}"
@@ -142,6 +131,10 @@ fn the_rust_client_balances_the_pendulum_in_real_time() {
     let compute = report["latency_ns"]["compute"]["p50"].as_u64().unwrap();
     let total = report["latency_ns"]["total"]["p50"].as_u64().unwrap();
     assert!(compute < total, "compute {compute} ns, total {total} ns");
+    // With event wake-ups (run_real_time's default) it sleeps between samples, not spins.
+    assert_eq!(report["wake"], "event");
+    let (cpu, wall) = hil_tests::cpu_and_wall(&out.join("controller.log"));
+    assert!(cpu < 0.5 * wall, "the client spun: CPU {cpu} s of {wall} s");
 }
 
 #[test]

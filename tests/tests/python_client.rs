@@ -66,14 +66,7 @@ fn the_python_payloads_are_the_rust_layout() {
 #[test]
 fn the_python_pole_placement_example_balances_the_pendulum_in_lockstep() {
     let dir = scratch_dir("python-client");
-    let example = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../controller/python/examples/pole_placement.py"
-    );
-    let cmd = format!(
-        "{} {example} --a 149.3003 --b 2214.3 --poles=-10,-10",
-        venv_python().display()
-    );
+    let cmd = hil_tests::python_pole_placement(-10.0, "");
     let out = run_hil(&[
         "run",
         "pendulum",
@@ -101,18 +94,48 @@ fn the_python_pole_placement_example_balances_the_pendulum_in_lockstep() {
     assert!(log.contains("answered 3001 samples"), "{log}");
 }
 
-/// `hil run pendulum FLAGS --controller-cmd 'PYTHON SCRIPT ARGS' --out DIR`: exit code, report.
+#[test]
+fn the_python_pole_placement_example_balances_the_pendulum_in_real_time_asleep_between_samples() {
+    let dir = scratch_dir("python-real-time");
+    let cmd = hil_tests::python_pole_placement(-10.0, "");
+    let out_dir = dir.join("run");
+    // run_real_time: event wake-ups, so the client sleeps on the plant's wake event.
+    let out = hil_tests::run_real_time(&[
+        "run",
+        "pendulum",
+        "--duration",
+        "4",
+        "--allowed-delay",
+        "0.02",
+        "--controller-cmd",
+        &cmd,
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{text}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("report.json")).unwrap())
+            .unwrap();
+    assert_eq!(report["mode"], "real-time");
+    assert_eq!(report["wake"], "event");
+    assert_eq!(report["outcome"]["stabilized"], true);
+    assert!(report["latency_ns"]["compute"]["p50"].as_u64().unwrap() > 0);
+    let (cpu, wall) = hil_tests::cpu_and_wall(&out_dir.join("controller.log"));
+    assert!(cpu < 0.5 * wall, "the client spun: CPU {cpu} s of {wall} s");
+}
+
+/// `hil run pendulum FLAGS --controller-cmd CMD --out DIR/run`: exit code, report, output.
 fn run_python(
     dir: &std::path::Path,
     flags: &[&str],
-    script: &str,
-    args: &str,
+    cmd: &str,
 ) -> (Option<i32>, serde_json::Value, String) {
-    let cmd = format!("{} {script} {args}", venv_python().display());
     let out_dir = dir.join("run");
     let mut all = vec!["run", "pendulum"];
     all.extend_from_slice(flags);
-    all.extend(["--controller-cmd", &cmd, "--out", out_dir.to_str().unwrap()]);
+    all.extend(["--controller-cmd", cmd, "--out", out_dir.to_str().unwrap()]);
     let out = run_hil(&all);
     let text =
         String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
@@ -126,10 +149,6 @@ fn run_python(
 fn a_python_controller_made_slow_fails_the_budget_gate() {
     // 3 ms of sleep a step against a stated 2 ms: the CI job catches the slower controller.
     let dir = scratch_dir("python-slow");
-    let example = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../controller/python/examples/pole_placement.py"
-    );
     let flags = [
         "--lockstep",
         "--duration",
@@ -137,12 +156,8 @@ fn a_python_controller_made_slow_fails_the_budget_gate() {
         "--allowed-delay",
         "0.002",
     ];
-    let (code, report, text) = run_python(
-        &dir,
-        &flags,
-        example,
-        "--a 149.3003 --b 2214.3 --poles=-10,-10 --slow-ms 3",
-    );
+    let cmd = hil_tests::python_pole_placement(-10.0, "--slow-ms 3");
+    let (code, report, text) = run_python(&dir, &flags, &cmd);
     assert_eq!(code, Some(1), "{text}");
     hil_tests::assert_too_slow_for_its_budget(&report, 3);
 }
@@ -154,24 +169,29 @@ fn commands_with_the_wrong_sequence_number_are_counted_late_and_never_applied() 
     let script = dir.join("wrong_seq.py");
     std::fs::write(
         &script,
+        // In a function: CPython 3.11 skips a module-level `finally` when SIGINT lands on the
+        // loop's `continue` (the run's end interrupts a client still waiting).
         "import sys\n\
          from fnn_hil_client import Link, FLAG_END\n\
-         link, sent = Link.from_env(), 0\n\
-         try:\n\
-         \x20   while True:\n\
-         \x20       s = link.receive()\n\
-         \x20       if s is None:\n\
-         \x20           continue\n\
-         \x20       link.send(s.seq + 1000, [0.0], 1)\n\
-         \x20       sent += 1\n\
-         \x20       if s.flags & FLAG_END:\n\
-         \x20           break\n\
-         finally:\n\
-         \x20   print(f'sent {sent}', file=sys.stderr)\n",
+         def main():\n\
+         \x20   link, sent = Link.from_env(), 0\n\
+         \x20   try:\n\
+         \x20       while True:\n\
+         \x20           s = link.receive()\n\
+         \x20           if s is None:\n\
+         \x20               continue\n\
+         \x20           link.send(s.seq + 1000, [0.0], 1)\n\
+         \x20           sent += 1\n\
+         \x20           if s.flags & FLAG_END:\n\
+         \x20               break\n\
+         \x20   finally:\n\
+         \x20       print(f'sent {sent}', file=sys.stderr)\n\
+         main()\n",
     )
     .unwrap();
     let flags = ["--duration", "1.5", "--allowed-delay", "0.02"];
-    let (code, report, text) = run_python(&dir, &flags, script.to_str().unwrap(), "");
+    let cmd = format!("{} {}", venv_python().display(), script.display());
+    let (code, report, text) = run_python(&dir, &flags, &cmd);
     // Never answered in time: the run fails its gate (exit 1), or, once 1 s has passed without
     // a good command, the plant gives the controller up as unresponsive (exit 4).
     assert!(matches!(code, Some(1) | Some(4)), "{text}");

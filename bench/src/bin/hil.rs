@@ -80,8 +80,17 @@ struct RunArgs {
     #[arg(long, value_name = "CMD")]
     controller_cmd: Option<String>,
     /// The delay budget of a --controller-cmd controller, seconds, as the user states it.
-    #[arg(long, value_name = "S", requires = "controller_cmd")]
+    #[arg(
+        long,
+        value_name = "S",
+        requires = "controller_cmd",
+        conflicts_with = "budget"
+    )]
     allowed_delay: Option<f64>,
+    /// The delay budget measured by `hil sweep-delay --lockstep` (its budget.json, or the sweep's
+    /// folder) for this scenario, period and controller.
+    #[arg(long, value_name = "FILE")]
+    budget: Option<PathBuf>,
     /// Print report.json instead of the human report.
     #[arg(long)]
     json: bool,
@@ -165,6 +174,10 @@ enum Command {
         /// Empty a non-empty --out folder first instead of refusing it.
         #[arg(long)]
         overwrite: bool,
+        /// Sweep this command as the controller instead of the built-in one (as `hil run
+        /// --controller-cmd`). A lock-step sweep writes budget.json for `hil run --budget`.
+        #[arg(long, value_name = "CMD")]
+        controller_cmd: Option<String>,
     },
     /// Identify the initial FNN model as the scenario says (the rig's step experiment or a sine
     /// excitation) and print each rule's least-squares fit and residuals beside Table 3-2.
@@ -262,6 +275,7 @@ fn main() -> ExitCode {
             json,
             two_stage,
             overwrite,
+            controller_cmd,
         } => sweep(
             &scenario,
             out,
@@ -275,6 +289,7 @@ fn main() -> ExitCode {
                 out: PathBuf::new(),
                 progress: !json,
                 two_stage,
+                controller_cmd,
             },
         ),
         Command::Simulate {
@@ -606,13 +621,17 @@ fn run(args: RunArgs) -> ExitCode {
              every second; --wake event avoids it"
         );
     }
-    // A foreign controller's budget is checked before anything is claimed or run.
-    let foreign = match &options.controller_cmd {
-        Some(_) => match live::foreign_budget(&resolved, args.allowed_delay) {
+    // A budget file's or a foreign controller's budget is checked before anything is claimed.
+    let foreign = match (&args.budget, &options.controller_cmd) {
+        (Some(file), _) => match live::file_budget(&resolved, &options, file) {
             Ok(b) => Some(b),
             Err(e) => return failed(&e),
         },
-        None => None,
+        (None, Some(_)) => match live::foreign_budget(&resolved, args.allowed_delay) {
+            Ok(b) => Some(b),
+            Err(e) => return failed(&e),
+        },
+        (None, None) => None,
     };
     let claimed = match live::validate(&resolved, &options).and_then(|()| live::claim(&options)) {
         Ok(c) => c,
@@ -794,11 +813,25 @@ fn sweep(
                 eprintln!("error: cannot write {}: {e}", path.display());
                 return ExitCode::from(exit::IO);
             }
+            let budget = match write_budget_file(&resolved, &report, &path) {
+                Ok(b) => b,
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    return ExitCode::from(exit::IO);
+                }
+            };
             if json {
                 println!("{text}");
             } else {
                 hil::sweep::print(&report);
                 println!("  wrote {}", path.display());
+                match budget {
+                    Some(b) => println!("  wrote {} (for hil run --budget)", b.display()),
+                    None => println!(
+                        "  no budget.json: a budget comes from a --lockstep sweep (in real time \
+                         the live maximum already has the transport taken out)"
+                    ),
+                }
             }
             ExitCode::SUCCESS
         }
@@ -807,6 +840,26 @@ fn sweep(
             ExitCode::from(e.exit_code())
         }
     }
+}
+
+/// A lock-step sweep's budget.json beside its sweep.json; None for a real-time sweep.
+fn write_budget_file(
+    resolved: &ResolvedScenario,
+    report: &hil::sweep::SweepReport,
+    sweep_json: &std::path::Path,
+) -> anyhow::Result<Option<PathBuf>> {
+    use anyhow::Context;
+    let Some(file) = report
+        .budget_file(resolved, sweep_json)
+        .context("cannot read the FMU to fingerprint it")?
+    else {
+        return Ok(None);
+    };
+    let path = sweep_json.with_file_name("budget.json");
+    let text = serde_json::to_string_pretty(&file).expect("budget file serializes") + "\n";
+    hil_common::files::write_atomic(&path, text.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(Some(path))
 }
 
 fn run_open_loop(

@@ -5,7 +5,9 @@
 //! `hil run pendulum --controller-cmd 'example-client --a 149.3003 --b 2214.3 --poles -10,-10'`
 //! starts it with `HIL_RUN_ID` set; it waits for the plant's run information, answers every
 //! sample with the same `seq`, times its own step into `compute_ns`, and exits after the sample
-//! marked `FLAG_END`. `--slow-us N` spins N µs per step (a controller that got too slow).
+//! marked `FLAG_END`. With `--wake event` (the run information's `notify`) it sleeps on the
+//! plant's wake event between samples. `--slow-us N` spins N µs per step (a controller that got
+//! too slow).
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -64,11 +66,14 @@ fn main() -> ExitCode {
         eprintln!("example-client: HIL_RUN_ID is not set (hil run --controller-cmd sets it)");
         return ExitCode::from(2);
     };
+    let started = Instant::now();
     match serve(&run_id, &args) {
         Ok(samples) => {
             eprintln!(
-                "example-client: answered {samples} samples with K = {:?}",
-                gain(&args)
+                "example-client: answered {samples} samples with K = {:?}; CPU {:.3} s of {:.3} s",
+                gain(&args),
+                cpu_time_s().unwrap_or(f64::NAN),
+                started.elapsed().as_secs_f64()
             );
             ExitCode::SUCCESS
         }
@@ -103,6 +108,17 @@ fn serve(run_id: &str, args: &Args) -> Result<u64, String> {
         .publisher_builder()
         .create()
         .map_err(|e| format!("{e:?}"))?;
+    // Event mode: sleep on the plant's wake event between samples instead of spinning.
+    let listener = match info.notify {
+        true => Some(
+            link::wake_service(&node, &services)
+                .map_err(|e| e.to_string())?
+                .listener_builder()
+                .create()
+                .map_err(|e| format!("{e:?}"))?,
+        ),
+        false => None,
+    };
     let k = gain(args);
     let mut answered = 0;
     let mut last_seen = Instant::now();
@@ -111,7 +127,13 @@ fn serve(run_id: &str, args: &Args) -> Result<u64, String> {
             if last_seen.elapsed() > Duration::from_secs(5) {
                 return Err("no sample for 5 s: the plant is gone".into());
             }
-            std::hint::spin_loop();
+            match &listener {
+                Some(l) => {
+                    l.timed_wait(|_| {}, Duration::from_millis(10))
+                        .map_err(|e| format!("{e:?}"))?;
+                }
+                None => std::hint::spin_loop(),
+            }
             continue;
         };
         last_seen = Instant::now();
@@ -137,6 +159,13 @@ fn serve(run_id: &str, args: &Args) -> Result<u64, String> {
             return Ok(answered);
         }
     }
+}
+
+/// CPU time of this process so far, s (Linux's /proc/self/schedstat, in ns).
+fn cpu_time_s() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/self/schedstat").ok()?;
+    let ns: u64 = text.split_whitespace().next()?.parse().ok()?;
+    Some(ns as f64 * 1e-9)
 }
 
 /// The plant's run information, once it has published it (10 s at most).

@@ -24,8 +24,13 @@ def main():
             time.sleep(args.slow_ms / 1e3)
         return [-(k[0] * x[0] + k[1] * x[1])]
 
+    wall = time.monotonic()
     answered = Link.from_env().serve(step)
-    print(f"pole_placement.py: answered {answered} samples with K = {k}", file=sys.stderr)
+    print(
+        f"pole_placement.py: answered {answered} samples with K = {k}; "
+        f"CPU {time.process_time():.3f} s of {time.monotonic() - wall:.3f} s",
+        file=sys.stderr,
+    )
 
 
 if __name__ == "__main__":

@@ -99,6 +99,12 @@ class Link:
         self.states = [s for s in self.info.get("states", "").split(",") if s and s != "-"]
         self.subscriber = self._service("sample", PlantSample).subscriber_builder().create()
         self.publisher = self._service("command", Command).publisher_builder().create()
+        # Event mode (the plant notifies after each sample): sleep on the wake event between
+        # samples instead of spinning.
+        self.listener = None
+        if self.info.get("notify") == "true":
+            wake = self.node.service_builder(self._name("wake")).event().open_or_create()
+            self.listener = wake.listener_builder().create()
 
     @classmethod
     def from_env(cls):
@@ -153,6 +159,12 @@ class Link:
             command.u[i] = v
         self.publisher.send_copy(command)
 
+    def wait(self, timeout_s=0.01):
+        """In event mode, sleeps until the plant's next notification or `timeout_s`; in spin
+        mode returns at once."""
+        if self.listener is not None:
+            self.listener.timed_wait(iox2.Duration.from_secs_f64(timeout_s))
+
     def serve(self, step, idle_timeout_s=5.0):
         """Answers every sample with `step(x, xdot, x_ref, xdot_ref, t)` until the last one;
         returns the number answered. The step's own time goes into `compute_ns`."""
@@ -162,6 +174,7 @@ class Link:
             if s is None:
                 if time.monotonic() - last > idle_timeout_s:
                     raise TimeoutError(f"no sample for {idle_timeout_s} s: the plant is gone")
+                self.wait()
                 continue
             last = time.monotonic()
             n = s.states
