@@ -288,3 +288,22 @@ pub fn closed_form_margin(a: f64, b: f64, k: [f64; 2]) -> f64 {
     let omega = w.sqrt();
     (p * omega).atan2(q) / omega
 }
+
+/// Packs the project's FMU into target/fmu (where `${fmu_dir}` points) and returns it.
+pub fn built_fmu() -> PathBuf {
+    let out = std::process::Command::new(hil_bin())
+        .args(["fmu", "build"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let line = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .next()
+        .unwrap()
+        .to_owned();
+    PathBuf::from(line.trim_start_matches("wrote "))
+}

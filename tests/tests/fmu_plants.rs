@@ -4,28 +4,11 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use hil_tests::{bin, hil_bin, ok_json, run_hil as hil, run_real_time, scratch_dir, venv_python};
+use hil_tests::{
+    bin, built_fmu, hil_bin, ok_json, run_hil as hil, run_real_time, scratch_dir, venv_python,
+};
 use serde_json::Value;
 use zip::write::SimpleFileOptions;
-
-/// Packs the project's FMU into target/fmu (where `${fmu_dir}` points) and returns it.
-fn built_fmu() -> PathBuf {
-    let out = Command::new(hil_bin())
-        .args(["fmu", "build"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let line = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .next()
-        .unwrap()
-        .to_owned();
-    PathBuf::from(line.trim_start_matches("wrote "))
-}
 
 #[test]
 fn the_same_controller_balances_native_fmu_and_heavy_plants() {

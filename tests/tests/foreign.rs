@@ -175,3 +175,40 @@ fn a_controller_that_got_too_slow_fails_the_budget_gate() {
     let report = read_json(&dir.join("report.json"));
     hil_tests::assert_too_slow_for_its_budget(&report, 3);
 }
+
+#[test]
+fn a_foreign_controller_runs_with_injected_delay_through_a_live_swap() {
+    // Lock-step is deterministic: swapping the native pendulum for the FMU of the same model
+    // at 2 s leaves the trajectory as it was, with 10 ms injected on every command.
+    hil_tests::built_fmu();
+    let dir = scratch_dir("foreign-swap");
+    let cmd = client("");
+    let flags = [
+        "--inject-delay",
+        "0.01",
+        "--duration",
+        "4",
+        "--allowed-delay",
+        "0.05",
+    ];
+    let (plain, swapped) = (dir.join("plain"), dir.join("swapped"));
+    let (code, text) = run_lockstep("pendulum", &flags, &cmd, &plain);
+    assert_eq!(code, Some(0), "{text}");
+    let swap = [&flags[..], &["--swap-at", "2", "--swap-to", "pendulum-fmu"]].concat();
+    let (code, text) = run_lockstep("pendulum", &swap, &cmd, &swapped);
+    assert_eq!(code, Some(0), "{text}");
+    let report = read_json(&swapped.join("report.json"));
+    assert_eq!(report["inject_delay_s"], 0.01);
+    assert_eq!(report["swap"]["to"], "pendulum-fmu");
+    assert_eq!(report["swap"]["misses_in_swap_period"], 0);
+    assert_eq!(report["answered"], report["samples"]);
+    let rows = |d: &Path| hil_tests::hil_rows(&d.join("trajectory.csv"));
+    let (a, b) = (rows(&plain), rows(&swapped));
+    assert_eq!(a.len(), b.len());
+    for (a, b) in a.iter().zip(&b) {
+        assert!(
+            (a[1] - b[1]).abs() <= 1e-9 && (a[2] - b[2]).abs() <= 1e-9,
+            "{a:?} vs {b:?}"
+        );
+    }
+}

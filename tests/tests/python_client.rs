@@ -218,3 +218,45 @@ fn commands_with_the_wrong_sequence_number_are_counted_late_and_never_applied() 
         "{late} late of {sent} sent"
     );
 }
+
+#[test]
+fn a_python_controller_sending_nan_has_those_commands_rejected_and_the_last_good_one_held() {
+    let dir = scratch_dir("python-nan");
+    let script = dir.join("nan.py");
+    std::fs::write(
+        &script,
+        "import math, sys\n\
+         from fnn_hil_client import Link\n\
+         bad = 0\n\
+         def step(x, xdot, x_ref, xdot_ref, t):\n\
+         \x20   global bad\n\
+         \x20   if round(t * 1000) % 3 == 0:\n\
+         \x20       bad += 1\n\
+         \x20       return [math.nan]\n\
+         \x20   return [-(0.009032 * x[0] + 0.112587 * x[1])]\n\
+         Link.from_env().serve(step)\n\
+         print(f'nan {bad}', file=sys.stderr)\n",
+    )
+    .unwrap();
+    let cmd = format!("{} {}", venv_python().display(), script.display());
+    let flags = ["--lockstep", "--duration", "2", "--allowed-delay", "0.02"];
+    let (code, report, text) = run_python(&dir, &flags, &cmd);
+    let log = std::fs::read_to_string(dir.join("run/controller.log")).unwrap();
+    let bad: u64 = log
+        .lines()
+        .find_map(|l| l.strip_prefix("nan "))
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no count in {log}"));
+    assert_eq!(bad, 667, "{log}");
+    assert_eq!(report["rejected_commands"], bad, "{text}");
+    // The plant held the last good command: every applied input is finite and the pendulum
+    // still balances on two good commands in three.
+    assert_eq!(code, Some(0), "{text}");
+    assert_eq!(report["outcome"]["stabilized"], true);
+    for row in hil_tests::hil_rows(&dir.join("run/trajectory.csv")) {
+        assert!(
+            row[3].is_finite(),
+            "applied input must stay finite: {row:?}"
+        );
+    }
+}
