@@ -291,10 +291,17 @@ pub fn closed_form_margin(a: f64, b: f64, k: [f64; 2]) -> f64 {
 
 /// Packs the project's FMU into target/fmu (where `${fmu_dir}` points) and returns it.
 pub fn built_fmu() -> PathBuf {
-    let out = std::process::Command::new(hil_bin())
-        .args(["fmu", "build"])
-        .output()
-        .unwrap();
+    build_fmus(None)
+}
+
+/// `hil fmu build [--out DIR]`: the project's FMUs; the FMI 2.0 one's path.
+pub fn build_fmus(dir: Option<&std::path::Path>) -> PathBuf {
+    let mut command = std::process::Command::new(hil_bin());
+    command.args(["fmu", "build"]);
+    if let Some(dir) = dir {
+        command.arg("--out").arg(dir);
+    }
+    let out = command.output().unwrap();
     assert!(
         out.status.success(),
         "{}",

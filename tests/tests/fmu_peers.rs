@@ -1,25 +1,11 @@
 //! The exported pendulum FMU checked by real peer tools from PyPI: FMPy (validate, simulate) and
 //! libcosimpy (a co-simulation master), against plant-sim's native model at the same step.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
-use hil_tests::{hil_bin, scratch_dir, venv_python as python};
+use hil_tests::{scratch_dir, venv_python as python};
 use plant_sim::{Pendulum, Rk4};
-
-fn build_fmus(dir: &Path) -> PathBuf {
-    let out = Command::new(hil_bin())
-        .args(["fmu", "build", "--out"])
-        .arg(dir)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    dir.join("pendulum-fmi2.fmu")
-}
 
 fn run_peer(tool: &str, fmu: &Path, out: &Path, theta0: f64, amplitude: f64) -> Vec<[f64; 3]> {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("peers/run_fmu.py");
@@ -80,7 +66,7 @@ fn assert_matches_native(tool: &str, rows: &[[f64; 3]], theta0: f64, amplitude: 
 #[test]
 fn fmpy_validates_the_fmi2_fmu() {
     let dir = scratch_dir("fmu-validate");
-    let fmu = build_fmus(&dir);
+    let fmu = hil_tests::build_fmus(Some(&dir));
     let fmpy = python().with_file_name("fmpy");
     let out = Command::new(fmpy)
         .arg("validate")
@@ -98,7 +84,7 @@ fn fmpy_validates_the_fmi2_fmu() {
 #[test]
 fn fmpy_cosimulation_matches_the_native_model() {
     let dir = scratch_dir("fmu-fmpy");
-    let fmu = build_fmus(&dir);
+    let fmu = hil_tests::build_fmus(Some(&dir));
     for (theta0, amplitude) in [(0.1, 0.001), (-0.05, 0.0)] {
         let rows = run_peer("fmpy", &fmu, &dir.join("fmpy.csv"), theta0, amplitude);
         assert_matches_native("FMPy", &rows, theta0, amplitude);
@@ -108,7 +94,7 @@ fn fmpy_cosimulation_matches_the_native_model() {
 #[test]
 fn libcosim_cosimulation_matches_the_native_model() {
     let dir = scratch_dir("fmu-cosim");
-    let fmu = build_fmus(&dir);
+    let fmu = hil_tests::build_fmus(Some(&dir));
     let rows = run_peer("cosim", &fmu, &dir.join("cosim.csv"), 0.1, 0.001);
     assert_matches_native("libcosim", &rows, 0.1, 0.001);
 }

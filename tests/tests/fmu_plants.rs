@@ -4,9 +4,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use hil_tests::{
-    bin, built_fmu, hil_bin, ok_json, run_hil as hil, run_real_time, scratch_dir, venv_python,
-};
+use hil_tests::{bin, built_fmu, ok_json, run_hil as hil, run_real_time, scratch_dir, venv_python};
 use serde_json::Value;
 use zip::write::SimpleFileOptions;
 
