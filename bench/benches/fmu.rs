@@ -9,7 +9,9 @@
 //! difference giving its marginal steps per second (start-up excluded; fmi-sim writes every step
 //! to its CSV, which it cannot switch off). Medians of 3 runs. Targets: ≥ 20× FMPy, ≥ 1× fmi-sim.
 //! Then (5) the live-swap hand-over, `FmuPlant::restart`, timed 10,000 times one by one, as a
-//! multiple of one doStep and a share of the 1 ms period.
+//! multiple of one doStep and a share of the 1 ms period. (6) Opening the FMU: plant-sim's
+//! importer (tolerant modelDescription layer, then the fmi crate's binary interface) against the
+//! fmi crate's own `import::from_path` + `instantiate_cs`, medians of 50.
 
 use std::path::Path;
 use std::process::Command;
@@ -176,5 +178,36 @@ fn main() {
         at(0.5) * 1e-6 * fmu_rate,
         at(0.5) / 10.0
     );
+    open_times(&fmu, &mapping);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// (6): median wall time to open (unpack, read the description, load, instantiate), ms.
+fn open_times(fmu: &Path, mapping: &Mapping<'_>) {
+    let time = |f: &mut dyn FnMut()| {
+        median(
+            (0..50)
+                .map(|_| {
+                    let start = Instant::now();
+                    f();
+                    start.elapsed().as_secs_f64() * 1e3
+                })
+                .collect(),
+        )
+    };
+    let ours = time(&mut || drop(FmuPlant::open(fmu, mapping).expect("open FMU")));
+    let theirs = time(&mut || {
+        let import: fmi::fmi2::import::Fmi2Import = fmi::import::from_path(fmu).expect("import");
+        drop(
+            import
+                .instantiate_cs("plant", false, false)
+                .expect("instantiate"),
+        );
+    });
+    println!(
+        "  {:<48} {ours:.2} ms; baseline fmi::import::from_path + instantiate {theirs:.2} ms \
+         ({:.2}x)",
+        "opening the FMU (plant-sim's importer)",
+        ours / theirs
+    );
 }

@@ -866,8 +866,10 @@ pub fn open_loop(
     for k in 0..=steps {
         let t = k as f64 * period_s;
         let u = signal(t);
-        plant.read_state(&mut x[..n])?;
+        // u(t) first: an output with direct feedthrough, and a finite difference over it, are
+        // read with the row's input applied, the state column from the same reading.
         plant.read_derivatives(t, u, &mut xdot[..n])?;
+        plant.read_state(&mut x[..n])?;
         values.push(t);
         values.extend_from_slice(&x[..n]);
         values.extend_from_slice(&xdot[..n]);

@@ -77,7 +77,7 @@ pub fn run(config: &RunConfig) -> Result<Finished, ProcessError> {
     let swap = config
         .swap
         .as_ref()
-        .map(|sw| swap_target(&scenario, sw, &initial_state))
+        .map(|sw| swap_target(&scenario, sw))
         .transpose()
         .map_err(bad)?;
     if let Some(Err(e)) = config.rt_priority.map(hil_common::sched::set_fifo) {
@@ -167,11 +167,7 @@ fn open_loop(
 
 /// The plant to swap to, opened before the run: a scenario, or a bare .fmu mapped like the running
 /// FMU scenario.
-fn swap_target(
-    scenario: &Scenario,
-    swap: &SwapConfig,
-    initial_state: &[f64],
-) -> Result<Swap, String> {
+fn swap_target(scenario: &Scenario, swap: &SwapConfig) -> Result<Swap, String> {
     let to = &swap.to;
     let target = if to.ends_with(".fmu") {
         let PlantSpec::Fmu(f) = &scenario.plant else {
@@ -185,7 +181,8 @@ fn swap_target(
             path: to.clone(),
             ..f.clone()
         };
-        crate::spec::open_fmu(&spec, "", initial_state)
+        // Opened at its own start: the swap hands it the state.
+        crate::spec::open_fmu(&spec, "", &[])
     } else {
         let s = Scenario::load(to).map_err(|e| e.to_string())?;
         if s.states() != scenario.states() {
@@ -195,11 +192,23 @@ fn swap_target(
                 scenario.states()
             ));
         }
-        crate::spec::stepper(&s, initial_state)
+        crate::spec::stepper(&s, &[])
     };
+    let target = target.map_err(|e| e.to_string())?;
+    if !target.takes_state() {
+        return Err(format!(
+            "--swap-to {to} maps no plant.initial_state variables: the state cannot be handed \
+             over at the swap"
+        ));
+    }
+    if !target.has_input() {
+        return Err(format!(
+            "--swap-to {to} has no input: after the swap the controller's commands would go nowhere"
+        ));
+    }
     Ok(Swap {
         at_s: swap.at_s,
-        to: target.map_err(|e| e.to_string())?,
+        to: target,
         label: to.clone(),
     })
 }

@@ -45,6 +45,11 @@ pub trait Stepper {
     fn splits_periods(&self) -> bool {
         true
     }
+    /// Whether [`Stepper::restart`] can take a state (an FMU needs `plant.initial_state`
+    /// variables to set it through).
+    fn takes_state(&self) -> bool {
+        true
+    }
 }
 
 /// A native [`Plant`] integrated by [`Rk4`], owning the plant (`Box`) or borrowing it (`&dyn`).

@@ -1,5 +1,7 @@
 //! Helpers for the end-to-end tests: a seeded RNG, scratch folders and the `hil` binary.
 
+pub mod fmu;
+
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU32, Ordering};
 

@@ -1,12 +1,11 @@
 //! FMU plants in plant-sim: the swap matrix as two-process runs, and every bad-FMU case.
 
-use std::io::Write;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Command;
 
+use hil_tests::fmu::{fmu_parts, repack, scenario_with};
 use hil_tests::{bin, built_fmu, ok_json, run_hil as hil, run_real_time, scratch_dir, venv_python};
 use serde_json::Value;
-use zip::write::SimpleFileOptions;
 
 #[test]
 fn the_same_controller_balances_native_fmu_and_heavy_plants() {
@@ -102,199 +101,6 @@ fn real_time_fmu_run_stabilizes() {
     ]);
     let r = ok_json(&result);
     assert_eq!(r["outcome"]["stabilized"], true);
-}
-
-/// A scenario file for `pendulum-fmu` with its FMU path and extra lines changed.
-fn scenario_with(dir: &Path, fmu: &Path, edit: impl Fn(String) -> String) -> PathBuf {
-    let base = hil_common::scenario::BUILTINS
-        .iter()
-        .find(|(n, _)| *n == "pendulum-fmu")
-        .unwrap()
-        .1;
-    let text = edit(base.replace("${fmu_dir}/pendulum-fmi2.fmu", &fmu.display().to_string()));
-    let path = dir.join("scenario.toml");
-    std::fs::write(&path, text).unwrap();
-    path
-}
-
-fn plant_sim(scenario: &Path, out: &Path) -> Output {
-    Command::new(bin("plant-sim"))
-        .arg(scenario)
-        .args(["--run-id", "bad-fmu", "--startup-timeout", "0.2", "--out"])
-        .arg(out)
-        .output()
-        .unwrap()
-}
-
-fn assert_bad_fmu(scenario: &Path, dir: &Path, needles: &[&str]) {
-    let result = plant_sim(scenario, &dir.join("out"));
-    let stderr = String::from_utf8_lossy(&result.stderr);
-    assert_eq!(result.status.code(), Some(2), "{stderr}");
-    for needle in needles {
-        assert!(stderr.contains(needle), "{needle:?} not in {stderr}");
-    }
-    assert!(!stderr.contains("panicked"), "{stderr}");
-}
-
-/// Repacks the real FMU with `entries` (name, bytes) in place of its own.
-fn repack(path: &Path, entries: &[(&str, Vec<u8>)]) {
-    let mut zip = zip::ZipWriter::new(std::fs::File::create(path).unwrap());
-    for (name, bytes) in entries {
-        zip.start_file(*name, SimpleFileOptions::default()).unwrap();
-        zip.write_all(bytes).unwrap();
-    }
-    zip.finish().unwrap();
-}
-
-fn fmu_parts() -> (String, Vec<u8>) {
-    let fmu = built_fmu();
-    let mut archive = zip::ZipArchive::new(std::fs::File::open(fmu).unwrap()).unwrap();
-    let mut xml = String::new();
-    std::io::Read::read_to_string(
-        &mut archive.by_name("modelDescription.xml").unwrap(),
-        &mut xml,
-    )
-    .unwrap();
-    let mut lib = Vec::new();
-    std::io::Read::read_to_end(
-        &mut archive.by_name("binaries/linux64/pendulum_fmu.so").unwrap(),
-        &mut lib,
-    )
-    .unwrap();
-    (xml, lib)
-}
-
-#[test]
-fn corrupt_zip() {
-    let dir = scratch_dir("corrupt");
-    let fmu = dir.join("corrupt.fmu");
-    std::fs::write(&fmu, b"PK\x03\x04 this is not a zip archive").unwrap();
-    assert_bad_fmu(
-        &scenario_with(&dir, &fmu, |t| t),
-        &dir,
-        &["cannot open FMU", "corrupt.fmu"],
-    );
-}
-
-#[test]
-fn zip_slip_entry_is_refused_and_nothing_escapes() {
-    let dir = scratch_dir("zip-slip");
-    let (xml, lib) = fmu_parts();
-    let fmu = dir.join("slip.fmu");
-    repack(
-        &fmu,
-        &[
-            ("modelDescription.xml", xml.into_bytes()),
-            ("binaries/linux64/pendulum_fmu.so", lib),
-            (
-                "../../../../../../tmp/hil-zip-slip-escaped",
-                b"gotcha".to_vec(),
-            ),
-        ],
-    );
-    let _ = std::fs::remove_file("/tmp/hil-zip-slip-escaped");
-    assert_bad_fmu(
-        &scenario_with(&dir, &fmu, |t| t),
-        &dir,
-        &["cannot open FMU"],
-    );
-    assert!(
-        !Path::new("/tmp/hil-zip-slip-escaped").exists(),
-        "an entry escaped the extraction folder"
-    );
-}
-
-#[test]
-fn no_binary_for_this_platform() {
-    let dir = scratch_dir("no-binary");
-    let (xml, lib) = fmu_parts();
-    let fmu = dir.join("win.fmu");
-    repack(
-        &fmu,
-        &[
-            ("modelDescription.xml", xml.into_bytes()),
-            ("binaries/win64/pendulum_fmu.dll", lib),
-        ],
-    );
-    assert_bad_fmu(
-        &scenario_with(&dir, &fmu, |t| t),
-        &dir,
-        &["no binary for this platform", "linux64"],
-    );
-}
-
-#[test]
-fn model_exchange_only() {
-    let dir = scratch_dir("me-only");
-    let (xml, lib) = fmu_parts();
-    let me = xml
-        .lines()
-        .map(|l| {
-            if l.trim_start().starts_with("<CoSimulation") {
-                r#"  <ModelExchange modelIdentifier="pendulum_fmu"/>"#.to_owned()
-            } else {
-                l.to_owned()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("\n");
-    let fmu = dir.join("me.fmu");
-    repack(
-        &fmu,
-        &[
-            ("modelDescription.xml", me.into_bytes()),
-            ("binaries/linux64/pendulum_fmu.so", lib),
-        ],
-    );
-    assert_bad_fmu(
-        &scenario_with(&dir, &fmu, |t| t),
-        &dir,
-        &["no Co-Simulation interface"],
-    );
-}
-
-#[test]
-fn missing_or_wrong_causality_variables() {
-    let dir = scratch_dir("variables");
-    let fmu = built_fmu();
-    let missing = scenario_with(&dir, &fmu, |t| {
-        t.replace(
-            r#"states = ["theta_dot", "theta"]"#,
-            r#"states = ["theta_dot", "phi"]"#,
-        )
-    });
-    assert_bad_fmu(&missing, &dir, &["variable `phi` does not exist"]);
-    let wrong = scenario_with(&dir, &fmu, |t| {
-        t.replace(r#"input = "u""#, r#"input = "theta""#)
-    });
-    assert_bad_fmu(
-        &wrong,
-        &dir,
-        &["variable `theta`", "causality Output", "the input"],
-    );
-}
-
-#[test]
-fn failing_instantiate() {
-    let dir = scratch_dir("instantiate");
-    let (xml, lib) = fmu_parts();
-    let token = pendulum_fmu::xml::token();
-    let fmu = dir.join("guid.fmu");
-    repack(
-        &fmu,
-        &[
-            (
-                "modelDescription.xml",
-                xml.replace(&token, "{not-this-binary}").into_bytes(),
-            ),
-            ("binaries/linux64/pendulum_fmu.so", lib),
-        ],
-    );
-    assert_bad_fmu(
-        &scenario_with(&dir, &fmu, |t| t),
-        &dir,
-        &["fmi2Instantiate failed"],
-    );
 }
 
 #[test]
@@ -446,6 +252,43 @@ fn bad_swap_requests_exit_2() {
     assert!(String::from_utf8_lossy(&bare.stderr).contains("needs an FMU scenario"));
     let half = hil(&["run", "pendulum", "--swap-at", "1"]);
     assert_eq!(half.status.code(), Some(2), "--swap-at needs --swap-to");
+}
+
+#[test]
+fn swap_targets_that_cannot_take_the_state_or_the_commands_are_refused_before_the_run() {
+    let fmu = built_fmu();
+    let dir = scratch_dir("swap-targets");
+    let no_state = scenario_with(&dir, &fmu, |t| {
+        t.replace(
+            "initial_state = [\"theta_dot_start\", \"theta_start\"]\n",
+            "",
+        )
+    });
+    let no_state =
+        std::fs::rename(&no_state, dir.join("no-state.toml")).map(|()| dir.join("no-state.toml"));
+    let no_input = scenario_with(&dir, &fmu, |t| t.replace("input = \"u\"", "input = \"\""));
+    for (target, said) in [
+        (no_state.unwrap(), "maps no plant.initial_state variables"),
+        (no_input, "has no input"),
+    ] {
+        let out = dir.join("run");
+        let result = hil(&[
+            "run",
+            "pendulum-fmu",
+            "--lockstep",
+            "--swap-at",
+            "1",
+            "--swap-to",
+            target.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--overwrite",
+        ]);
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(2), "{stderr}");
+        assert!(stderr.contains(said), "{said:?} not in {stderr}");
+        assert!(!out.join("trajectory.csv").exists(), "the run started");
+    }
 }
 
 #[test]

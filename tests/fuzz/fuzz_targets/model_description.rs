@@ -1,39 +1,34 @@
-//! The FMU importer's reading of modelDescription.xml: the version peek, then the FMI 2.0 or 3.0
-//! schema (the same fmi-schema calls the fmi crate's import makes), then the variable listing
-//! `plant-sim` maps the scenario's names against.
+//! The FMU importer's reading of modelDescription.xml: the tolerant parser plant-sim maps the
+//! scenario's names against, then the minimal description it hands the fmi crate, which that
+//! crate's schema must accept whenever the parser did.
 #![no_main]
 
 use fmi_schema::fmi2::Fmi2ModelDescription;
 use fmi_schema::fmi3::Fmi3ModelDescription;
-use fmi_schema::minimal::MinModelDescription;
-use fmi_schema::traits::DefaultExperiment as _;
 use libfuzzer_sys::fuzz_target;
+use plant_sim::fmu_import::model_description::{FmiVersion, ModelDescription};
 
 fuzz_target!(|data: &[u8]| {
     let Ok(xml) = std::str::from_utf8(data) else {
         return;
     };
-    let Ok(peek) = fmi_schema::deserialize::<MinModelDescription>(xml) else {
+    let Ok(md) = ModelDescription::parse(xml) else {
         return;
     };
-    if peek.fmi_version.starts_with("2.") {
-        if let Ok(md) = fmi_schema::deserialize::<Fmi2ModelDescription>(xml) {
-            let names = md.model_variables.variables.iter().map(|v| v.name.len());
-            let _ = names.sum::<usize>();
-            let _ = md
-                .co_simulation
-                .as_ref()
-                .map(|cs| cs.model_identifier.len());
-            let _ = md.start_time();
+    for v in &md.variables {
+        let _ = md.variable(&v.name);
+    }
+    let minimal = md.for_fmi_crate();
+    match md.version {
+        FmiVersion::Fmi2 => {
+            let parsed = fmi_schema::deserialize::<Fmi2ModelDescription>(&minimal)
+                .expect("the fmi crate accepts the minimal FMI 2 description");
+            assert_eq!(parsed.guid, md.token);
         }
-    } else if peek.fmi_version.starts_with("3.") {
-        if let Ok(md) = fmi_schema::deserialize::<Fmi3ModelDescription>(xml) {
-            let _ = md.model_variables.float64().len();
-            let _ = md
-                .co_simulation
-                .as_ref()
-                .map(|cs| cs.model_identifier.len());
-            let _ = md.start_time();
+        FmiVersion::Fmi3 => {
+            let parsed = fmi_schema::deserialize::<Fmi3ModelDescription>(&minimal)
+                .expect("the fmi crate accepts the minimal FMI 3 description");
+            assert_eq!(parsed.instantiation_token, md.token);
         }
     }
 });

@@ -1,4 +1,6 @@
-//! FMI 2.0 and 3.0 Co-Simulation FMUs as HIL plants, loaded through the `fmi` crate.
+//! FMI 2.0 and 3.0 Co-Simulation FMUs as HIL plants. The `fmi` crate drives the binary
+//! interface; [`model_description`] reads the XML tolerantly (fmi 0.8's schema refuses valid
+//! FMUs), [`archive`] unpacks, [`fmu_log`] keeps what the FMU logs for the messages.
 
 use std::path::{Path, PathBuf};
 
@@ -7,8 +9,13 @@ use fmi::fmi2::instance::{CoSimulation as _, Common as Common2, InstanceCS as In
 use fmi::fmi3::import::Fmi3Import;
 use fmi::fmi3::instance::InstanceCS as Instance3;
 use fmi::fmi3::{CoSimulation as _, Common as Common3, Fmi3Model as _, GetSet as _};
-use fmi::schema::fmi3::AbstractVariableTrait as _;
 use fmi::traits::FmiImport;
+
+pub mod archive;
+pub mod fmu_log;
+pub mod model_description;
+
+use model_description::{Causality, FmiVersion, ModelDescription, VariableType};
 
 use crate::stepper::{StepError, Stepper};
 use crate::MAX_STATES;
@@ -33,10 +40,14 @@ pub enum FmuError {
         version: String,
     },
     /// No Co-Simulation interface.
-    #[error("FMU {path} has no Co-Simulation interface (Model Exchange only)")]
+    #[error(
+        "FMU {path} has no Co-Simulation interface ({has}); plant-sim imports Co-Simulation FMUs"
+    )]
     NotCoSimulation {
         /// The FMU.
         path: String,
+        /// The interfaces it has, by their names in the standard.
+        has: String,
     },
     /// No shared library for this platform.
     #[error("FMU {path} has no binary for this platform: {detail}")]
@@ -55,6 +66,20 @@ pub enum FmuError {
         name: String,
         /// What is wrong with it.
         problem: String,
+    },
+    /// run.initial_state cannot be set and is not where the FMU starts by itself.
+    #[error(
+        "FMU {path} starts in {has:?} by its own start values, not in run.initial_state \
+         {wanted:?}, and plant.initial_state names no variables to set it: name them, or make \
+         run.initial_state the FMU's start"
+    )]
+    StartState {
+        /// The FMU.
+        path: String,
+        /// Its start state.
+        has: Vec<f64>,
+        /// run.initial_state.
+        wanted: Vec<f64>,
     },
     #[error("FMU {path}: {call} failed: {detail}")]
     /// An FMI call failed.
@@ -95,8 +120,17 @@ enum Kind {
     Other,
 }
 
-/// (name, value reference, causality) of every Real/Float64 variable.
-type VariableTable = Vec<(String, u32, Kind)>;
+impl From<Causality> for Kind {
+    fn from(c: Causality) -> Self {
+        match c {
+            Causality::Parameter | Causality::StructuralParameter => Self::Parameter,
+            Causality::Input => Self::Input,
+            Causality::Output => Self::Output,
+            Causality::Local => Self::Local,
+            Causality::CalculatedParameter | Causality::Independent => Self::Other,
+        }
+    }
+}
 
 /// The FMI-version-specific calls.
 trait Backend {
@@ -217,6 +251,10 @@ pub struct FmuPlant {
     parameter_values: Vec<f64>,
     previous: Option<(f64, [f64; MAX_STATES])>,
     variable_steps: bool,
+    /// Each state's unit, as the FMU declares it.
+    units: Vec<Option<String>>,
+    /// The time of the last call that had one, for messages of calls that have none.
+    last_t: f64,
 }
 
 /// The library an import would load, checked to exist in the archive.
@@ -239,138 +277,159 @@ fn check_binary(
     }
 }
 
+/// " (the project's FMUs are packed by `hil fmu build` ...)" for a missing project FMU.
+fn missing_hint(path: &Path) -> &'static str {
+    if !path.exists() && path.starts_with(default_fmu_dir()) {
+        " (the project's FMUs are packed by `hil fmu build`; `make run` and `make test` do it)"
+    } else {
+        ""
+    }
+}
+
+/// The interfaces an FMU has, named as the standard names them.
+fn interfaces(md: &ModelDescription) -> String {
+    let has: Vec<&str> = [
+        (md.model_exchange.is_some(), "Model Exchange only"),
+        (md.scheduled_execution.is_some(), "Scheduled Execution only"),
+    ]
+    .iter()
+    .filter(|(present, _)| *present)
+    .map(|(_, name)| *name)
+    .collect();
+    match has.len() {
+        0 => "no interface at all".into(),
+        1 => has[0].into(),
+        _ => "Model Exchange and Scheduled Execution only".into(),
+    }
+}
+
+/// The variable `name`, checked to be a scalar Real/Float64 of a causality in `wanted`.
+fn lookup(
+    md: &ModelDescription,
+    path: &str,
+    name: &str,
+    wanted: &[Kind],
+    role: &str,
+) -> Result<u32, FmuError> {
+    let refuse = |problem: String| FmuError::Variable {
+        path: path.to_owned(),
+        name: name.to_owned(),
+        problem,
+    };
+    let v = md
+        .variable(name)
+        .ok_or_else(|| refuse("does not exist".into()))?;
+    let real = VariableType::Float64.name(md.version);
+    if v.array {
+        return Err(refuse(format!(
+            "is an array ({}); as {role} map a scalar {real} variable",
+            v.kind.name(md.version)
+        )));
+    }
+    if v.kind != VariableType::Float64 {
+        let kind = v.kind.name(md.version);
+        let article = if kind.starts_with(['A', 'E', 'I', 'O', 'U']) {
+            "an"
+        } else {
+            "a"
+        };
+        return Err(refuse(format!(
+            "is {article} {kind} variable; as {role} it must be a {real}{}",
+            if v.kind == VariableType::Float32 {
+                " (Float32 is not mapped yet)"
+            } else {
+                ""
+            }
+        )));
+    }
+    let is_state = role == "a state" || role == "a derivative";
+    if is_state && !v.continuous {
+        return Err(refuse(format!(
+            "is not continuous; as {role} it must be a continuous {real}"
+        )));
+    }
+    let kind = Kind::from(v.causality);
+    if !wanted.contains(&kind) {
+        return Err(refuse(format!(
+            "has causality {kind:?}, but as {role} it must be one of {wanted:?}"
+        )));
+    }
+    Ok(v.value_reference)
+}
+
+/// The `fmi` crate's import and instance of the unpacked FMU's Co-Simulation interface.
+fn instantiate(
+    path: &str,
+    unpacked: archive::Unpacked,
+    model_identifier: &str,
+) -> Result<Box<dyn Backend>, FmuError> {
+    let version = unpacked.description.version;
+    let xml = unpacked.description.for_fmi_crate();
+    let open_err = |e: fmi::Error| FmuError::Open {
+        path: path.to_owned(),
+        detail: e.to_string(),
+    };
+    let call_err = |call: &'static str| {
+        move |e: fmi::Error| FmuError::Call {
+            path: path.to_owned(),
+            call,
+            detail: fmu_log::with_fmu_log(e.to_string()),
+        }
+    };
+    match version {
+        FmiVersion::Fmi2 => {
+            let import = Fmi2Import::new(unpacked.dir, &xml).map_err(open_err)?;
+            check_binary(
+                path,
+                import.archive_path(),
+                import.shared_lib_path(model_identifier),
+            )?;
+            let instance = import
+                .instantiate_cs("plant", false, false)
+                .map_err(call_err("fmi2Instantiate"))?;
+            Ok(Box::new(Fmi2 {
+                instance,
+                _import: import,
+            }))
+        }
+        FmiVersion::Fmi3 => {
+            let import = Fmi3Import::new(unpacked.dir, &xml).map_err(open_err)?;
+            check_binary(
+                path,
+                import.archive_path(),
+                import.shared_lib_path(model_identifier),
+            )?;
+            let instance = import
+                .instantiate_cs("plant", false, false, false, false, &[])
+                .map_err(call_err("fmi3InstantiateCoSimulation"))?;
+            Ok(Box::new(Fmi3 {
+                instance,
+                _import: import,
+            }))
+        }
+    }
+}
+
 impl FmuPlant {
     /// Opens, maps, instantiates and initializes the FMU at t = 0.
     pub fn open(path: &Path, mapping: &Mapping<'_>) -> Result<Self, FmuError> {
+        fmu_log::install();
         let shown = path.display().to_string();
-        // The project's own FMUs are packed by `hil fmu build`: say so when one is missing.
-        let hint = if !path.exists() && path.starts_with(default_fmu_dir()) {
-            " (the project's FMUs are packed by `hil fmu build`; `make run` and `make test` do it)"
-        } else {
-            ""
-        };
-        let open_err = |e: fmi::Error| FmuError::Open {
+        let unpacked = archive::unpack(path).map_err(|e| FmuError::Open {
             path: shown.clone(),
-            detail: format!("{e}{hint}"),
-        };
-        let peek = fmi::import::peek_descr_path(path).map_err(open_err)?;
-        let variable_steps;
-        let (backend, variables): (Box<dyn Backend>, VariableTable) =
-            if peek.fmi_version.starts_with("2.") {
-                let import: Fmi2Import = fmi::import::from_path(path).map_err(open_err)?;
-                let md = import.model_description();
-                let cs = md.co_simulation.as_ref().ok_or(FmuError::NotCoSimulation {
-                    path: shown.clone(),
-                })?;
-                check_binary(
-                    &shown,
-                    import.archive_path(),
-                    import.shared_lib_path(&cs.model_identifier),
-                )?;
-                variable_steps = cs
-                    .can_handle_variable_communication_step_size
-                    .unwrap_or(false);
-                use fmi::schema::fmi2::Causality as C;
-                let variables = md
-                    .model_variables
-                    .variables
-                    .iter()
-                    .map(|v| {
-                        let kind = match v.causality {
-                            C::Parameter => Kind::Parameter,
-                            C::Input => Kind::Input,
-                            C::Output => Kind::Output,
-                            C::Local => Kind::Local,
-                            _ => Kind::Other,
-                        };
-                        (v.name.clone(), v.value_reference, kind)
-                    })
-                    .collect();
-                let instance =
-                    import
-                        .instantiate_cs("plant", false, false)
-                        .map_err(|e| FmuError::Call {
-                            path: shown.clone(),
-                            call: "fmi2Instantiate",
-                            detail: e.to_string(),
-                        })?;
-                (
-                    Box::new(Fmi2 {
-                        instance,
-                        _import: import,
-                    }),
-                    variables,
-                )
-            } else if peek.fmi_version.starts_with("3.") {
-                let import: Fmi3Import = fmi::import::from_path(path).map_err(open_err)?;
-                let md = import.model_description();
-                let cs = md.co_simulation.as_ref().ok_or(FmuError::NotCoSimulation {
-                    path: shown.clone(),
-                })?;
-                check_binary(
-                    &shown,
-                    import.archive_path(),
-                    import.shared_lib_path(&cs.model_identifier),
-                )?;
-                variable_steps = cs
-                    .can_handle_variable_communication_step_size
-                    .unwrap_or(false);
-                use fmi::schema::fmi3::Causality as C;
-                let variables = md
-                    .model_variables
-                    .float64()
-                    .iter()
-                    .map(|v| {
-                        let kind = match v.causality() {
-                            C::Parameter => Kind::Parameter,
-                            C::Input => Kind::Input,
-                            C::Output => Kind::Output,
-                            C::Local => Kind::Local,
-                            _ => Kind::Other,
-                        };
-                        (v.name().to_owned(), v.value_reference(), kind)
-                    })
-                    .collect();
-                let instance = import
-                    .instantiate_cs("plant", false, false, false, false, &[])
-                    .map_err(|e| FmuError::Call {
-                        path: shown.clone(),
-                        call: "fmi3InstantiateCoSimulation",
-                        detail: e.to_string(),
-                    })?;
-                (
-                    Box::new(Fmi3 {
-                        instance,
-                        _import: import,
-                    }),
-                    variables,
-                )
-            } else {
-                return Err(FmuError::Version {
-                    path: shown,
-                    version: peek.fmi_version,
-                });
-            };
-        let lookup = |name: &str, wanted: &[Kind], role: &str| -> Result<u32, FmuError> {
-            let (_, vr, kind) = variables
-                .iter()
-                .find(|(n, _, _)| n == name)
-                .ok_or_else(|| FmuError::Variable {
-                    path: shown.clone(),
-                    name: name.to_owned(),
-                    problem: "does not exist (as a Real/Float64 variable)".into(),
-                })?;
-            if !wanted.contains(kind) {
-                return Err(FmuError::Variable {
-                    path: shown.clone(),
-                    name: name.to_owned(),
-                    problem: format!(
-                        "has causality {kind:?}, but as {role} it must be one of {wanted:?}"
-                    ),
-                });
-            }
-            Ok(*vr)
-        };
+            detail: format!("{e}{}", missing_hint(path)),
+        })?;
+        let md = unpacked.description.clone();
+        let cs = md
+            .co_simulation
+            .clone()
+            .ok_or_else(|| FmuError::NotCoSimulation {
+                path: shown.clone(),
+                has: interfaces(&md),
+            })?;
+        let backend = instantiate(&shown, unpacked, &cs.model_identifier)?;
+        let lookup =
+            |name: &str, wanted: &[Kind], role: &str| lookup(&md, &shown, name, wanted, role);
         let readable = [Kind::Output, Kind::Local];
         let settable = [Kind::Parameter, Kind::Input, Kind::Local, Kind::Output];
         let state_refs = mapping
@@ -415,7 +474,13 @@ impl FmuPlant {
             parameter_refs,
             parameter_values: mapping.parameters.iter().map(|(_, v)| *v).collect(),
             previous: None,
-            variable_steps,
+            variable_steps: cs.variable_step,
+            units: mapping
+                .states
+                .iter()
+                .map(|n| md.variable(n).and_then(|v| v.unit.clone()))
+                .collect(),
+            last_t: 0.0,
         };
         plant
             .initialize(0.0, mapping.initial_state)
@@ -424,7 +489,33 @@ impl FmuPlant {
                 call: "initialization",
                 detail: e.to_string(),
             })?;
+        if plant.initial_refs.is_empty() && !mapping.initial_state.is_empty() {
+            plant.check_start(mapping.initial_state)?;
+        }
         Ok(plant)
+    }
+
+    /// Err unless an FMU whose start state cannot be set starts in `wanted` by itself.
+    fn check_start(&mut self, wanted: &[f64]) -> Result<(), FmuError> {
+        let mut x = [0.0; MAX_STATES];
+        self.read_state(&mut x).map_err(|e| FmuError::Call {
+            path: self.path.clone(),
+            call: "get states",
+            detail: e.to_string(),
+        })?;
+        let has = &x[..wanted.len()];
+        let same = has
+            .iter()
+            .zip(wanted)
+            .all(|(a, b)| (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1.0));
+        if same {
+            return Ok(());
+        }
+        Err(FmuError::StartState {
+            path: self.path.clone(),
+            has: has.to_vec(),
+            wanted: wanted.to_vec(),
+        })
     }
 
     fn set_input(&mut self, t: f64, u: f64) -> Result<(), StepError> {
@@ -443,14 +534,21 @@ impl FmuPlant {
 
     /// Parameters, initial state, then initialization mode at time `t`.
     fn initialize(&mut self, t: f64, x0: &[f64]) -> Result<(), StepError> {
-        let fail = |call: &'static str| move |detail: String| StepError::Fmu { call, t, detail };
+        self.last_t = t;
+        let fail = |call: &'static str| {
+            move |detail: String| StepError::Fmu {
+                call,
+                t,
+                detail: fmu_log::with_fmu_log(detail),
+            }
+        };
         self.backend.begin(t).map_err(fail("setup"))?;
         if !self.parameter_refs.is_empty() {
             self.backend
                 .set(&self.parameter_refs, &self.parameter_values)
                 .map_err(fail("set parameters"))?;
         }
-        if !self.initial_refs.is_empty() {
+        if !self.initial_refs.is_empty() && !x0.is_empty() {
             self.backend
                 .set(&self.initial_refs, x0)
                 .map_err(fail("set initial state"))?;
@@ -474,17 +572,24 @@ impl Stepper for FmuPlant {
 
     fn read_state(&mut self, x: &mut [f64]) -> Result<(), StepError> {
         let n = self.state_refs.len();
+        let t = self.last_t;
+        let names = &self.names;
         self.backend
             .get(&self.state_refs, &mut x[..n])
             .map_err(|detail| StepError::Fmu {
                 call: "get states",
-                t: f64::NAN,
-                detail,
+                t,
+                detail: fmu_log::with_fmu_log(format!(
+                    "reading {} ({}): {detail}",
+                    names.join(", "),
+                    self.backend.version()
+                )),
             })
     }
 
     fn read_derivatives(&mut self, t: f64, u: f64, xdot: &mut [f64]) -> Result<(), StepError> {
         let n = self.state_refs.len();
+        self.last_t = t;
         self.set_input(t, u)?;
         let mut x = [0.0; MAX_STATES];
         self.read_state(&mut x)?;
@@ -518,9 +623,14 @@ impl Stepper for FmuPlant {
             "fmi3DoStep"
         };
         self.set_input(t, u)?;
-        self.backend
-            .step(t, dt)
-            .map_err(|detail| StepError::Fmu { call, t, detail })
+        self.last_t = t;
+        self.backend.step(t, dt).map_err(|detail| StepError::Fmu {
+            call,
+            t,
+            detail: fmu_log::with_fmu_log(detail),
+        })?;
+        self.last_t = t + dt;
+        Ok(())
     }
 
     fn restart(&mut self, t: f64, x0: &[f64]) -> Result<(), StepError> {
@@ -545,6 +655,10 @@ impl Stepper for FmuPlant {
         self.input_ref.is_some()
     }
 
+    fn takes_state(&self) -> bool {
+        !self.initial_refs.is_empty()
+    }
+
     fn splits_periods(&self) -> bool {
         self.variable_steps
     }
@@ -557,7 +671,21 @@ impl Stepper for FmuPlant {
             .filter(|(d, _)| d.is_none())
             .map(|(_, n)| n.as_str())
             .collect();
-        let mut base = format!("{} Co-Simulation FMU {}", self.backend.version(), self.path);
+        let states: Vec<String> = self
+            .names
+            .iter()
+            .zip(&self.units)
+            .map(|(n, u)| match u {
+                Some(u) => format!("{n} [{u}]"),
+                None => n.clone(),
+            })
+            .collect();
+        let mut base = format!(
+            "{} Co-Simulation FMU {}, states {}",
+            self.backend.version(),
+            self.path,
+            states.join(", ")
+        );
         if !self.variable_steps {
             base.push_str(" (fixed communication step: commands act from the next sample, period splitting disabled)");
         }
