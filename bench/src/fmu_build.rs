@@ -4,6 +4,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use pendulum_fmu::xml::Flavor;
 use zip::write::SimpleFileOptions;
 
 /// Why the FMU could not be packed.
@@ -25,13 +26,18 @@ pub enum FmuBuildError {
     },
 }
 
-/// The shared library next to the running executable.
+/// The public FMU's shared library next to the running executable.
 pub fn library_path() -> PathBuf {
+    library_of(&pendulum_fmu::xml::PUBLIC)
+}
+
+/// A flavor's shared library next to the running executable.
+fn library_of(flavor: &Flavor) -> PathBuf {
     let exe = std::env::current_exe().unwrap_or_default();
     exe.parent()
         .map(Path::to_path_buf)
         .unwrap_or_default()
-        .join("libpendulum_fmu.so")
+        .join(format!("lib{}.so", flavor.model_identifier))
 }
 
 /// `<target>/fmu`, beside the profile folders.
@@ -50,7 +56,7 @@ pub enum Fmi {
 
 /// Writes a Co-Simulation FMU: the generated modelDescription.xml and the library, which
 /// exports both the FMI 2.0 and the FMI 3.0 functions.
-fn pack(library: &[u8], fmi: Fmi, path: &Path) -> Result<(), FmuBuildError> {
+fn pack(flavor: &Flavor, library: &[u8], fmi: Fmi, path: &Path) -> Result<(), FmuBuildError> {
     let err = |e: &dyn std::fmt::Display| FmuBuildError::Write {
         path: path.display().to_string(),
         message: e.to_string(),
@@ -59,17 +65,14 @@ fn pack(library: &[u8], fmi: Fmi, path: &Path) -> Result<(), FmuBuildError> {
     let mut zip = zip::ZipWriter::new(file);
     let options = SimpleFileOptions::default().unix_permissions(0o755);
     let (xml, platform) = match fmi {
-        Fmi::V2 => (pendulum_fmu::xml::fmi2(), "linux64"),
-        Fmi::V3 => (pendulum_fmu::xml::fmi3(), "x86_64-linux"),
+        Fmi::V2 => (pendulum_fmu::xml::fmi2_of(flavor), "linux64"),
+        Fmi::V3 => (pendulum_fmu::xml::fmi3_of(flavor), "x86_64-linux"),
     };
     zip.start_file("modelDescription.xml", options)
         .map_err(|e| err(&e))?;
     zip.write_all(xml.as_bytes()).map_err(|e| err(&e))?;
     zip.start_file(
-        format!(
-            "binaries/{platform}/{}.so",
-            pendulum_fmu::xml::MODEL_IDENTIFIER
-        ),
+        format!("binaries/{platform}/{}.so", flavor.model_identifier),
         options,
     )
     .map_err(|e| err(&e))?;
@@ -80,7 +83,17 @@ fn pack(library: &[u8], fmi: Fmi, path: &Path) -> Result<(), FmuBuildError> {
 
 /// Packs `pendulum-fmi2.fmu` and `pendulum-fmi3.fmu` into `dir`; returns the written paths.
 pub fn build(dir: &Path) -> Result<Vec<PathBuf>, FmuBuildError> {
-    let lib = library_path();
+    build_flavor(&pendulum_fmu::xml::PUBLIC, "pendulum", dir)
+}
+
+/// Packs the test-only FMUs of `fmu/faulty` (`fail_at` fault injection) into `dir` as
+/// `pendulum-faulty-fmi2.fmu` and `pendulum-faulty-fmi3.fmu`.
+pub fn build_test_fmus(dir: &Path) -> Result<Vec<PathBuf>, FmuBuildError> {
+    build_flavor(&pendulum_fmu::xml::FAULTY, "pendulum-faulty", dir)
+}
+
+fn build_flavor(flavor: &Flavor, stem: &str, dir: &Path) -> Result<Vec<PathBuf>, FmuBuildError> {
+    let lib = library_of(flavor);
     let library = std::fs::read(&lib).map_err(|_| FmuBuildError::MissingLibrary {
         path: lib.display().to_string(),
     })?;
@@ -89,12 +102,9 @@ pub fn build(dir: &Path) -> Result<Vec<PathBuf>, FmuBuildError> {
         message: e.to_string(),
     })?;
     let mut written = Vec::new();
-    for (fmi, name) in [
-        (Fmi::V2, "pendulum-fmi2.fmu"),
-        (Fmi::V3, "pendulum-fmi3.fmu"),
-    ] {
-        let path = dir.join(name);
-        pack(&library, fmi, &path)?;
+    for (fmi, version) in [(Fmi::V2, "fmi2"), (Fmi::V3, "fmi3")] {
+        let path = dir.join(format!("{stem}-{version}.fmu"));
+        pack(flavor, &library, fmi, &path)?;
         written.push(path);
     }
     Ok(written)

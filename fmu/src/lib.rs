@@ -2,7 +2,8 @@
 //! Co-Simulation FMU. The model is `plant_models::Pendulum` integrated by `plant_models::Rk4`, so the
 //! FMU and the native plant agree to rounding. One shared library exports the FMI 2.0 (`fmi2*`)
 //! and FMI 3.0 (`fmi3*`) C ABIs; the modelDescription.xml of each is generated from
-//! [`VARIABLES`], the table the code reads and writes through.
+//! [`variables`], the table the code reads and writes through. The test-only twin in
+//! `fmu/faulty` compiles these sources with `cfg(fault_injection)`: it also publishes `fail_at`.
 //!
 //! | module | what |
 //! |---|---|
@@ -19,4 +20,4 @@ pub mod model;
 pub mod snapshot;
 pub mod xml;
 
-pub use model::{Instance, Variable, VARIABLES};
+pub use model::{variables, Instance, Variable, VARIABLES};

@@ -56,8 +56,25 @@ pub const THETA_DOT_START: u32 = 9;
 pub const STEP: u32 = 10;
 /// The simulation time, s.
 pub const TIME: u32 = 11;
-/// Fault injection: `doStep` fails from this time on (0: never).
+/// Fault injection: `doStep` fails from this time on (0: never). Only the test-only FMU
+/// (`fmu/faulty`, built with `cfg(fault_injection)`) publishes and reads it.
 pub const FAIL_AT: u32 = 12;
+
+/// How many of [`VARIABLES`] the public FMU publishes: all but `fail_at`.
+pub const PUBLIC_COUNT: usize = 12;
+
+/// How many of [`VARIABLES`] this build publishes.
+pub const PUBLISHED: usize = if cfg!(fault_injection) {
+    VARIABLES.len()
+} else {
+    PUBLIC_COUNT
+};
+
+/// The variables this build publishes, in value-reference order: the modelDescription's, and
+/// the only ones get and set accept.
+pub fn variables() -> &'static [Variable] {
+    &VARIABLES[..PUBLISHED]
+}
 
 const fn var(
     name: &'static str,
@@ -77,7 +94,7 @@ const fn var(
     }
 }
 
-/// Every variable, in value-reference order.
+/// Every variable, in value-reference order; [`variables`] is what a build publishes.
 pub const VARIABLES: [Variable; 13] = [
     var(
         "theta",
@@ -108,8 +125,8 @@ pub const VARIABLES: [Variable; 13] = [
         U,
         Causality::Input,
         Some(0.0),
-        "",
-        "input: motor torque (eq. 22) or volts (rig-like)",
+        "N.m",
+        "input: motor torque (eq. 22); volts for a rig-like b = k_v",
     ),
     var(
         "a",
@@ -124,7 +141,7 @@ pub const VARIABLES: [Variable; 13] = [
         B,
         Causality::Parameter,
         Some(2214.3),
-        "",
+        "rad/(N.m.s2)",
         "input gain of eq. (22) (k_v for volts)",
     ),
     var(
@@ -140,7 +157,7 @@ pub const VARIABLES: [Variable; 13] = [
         U_MAX,
         Causality::Parameter,
         Some(0.0),
-        "",
+        "N.m",
         "input saturation |u| <= u_max (0: none)",
     ),
     var(
@@ -314,17 +331,16 @@ impl Instance {
                 );
                 Ok(dx[0])
             }
-            _ => self
-                .values
+            _ => variables()
                 .get(vr as usize)
-                .copied()
+                .map(|_| self.values[vr as usize])
                 .ok_or(Refusal::UnknownReference(vr)),
         }
     }
 
     /// Sets `vr`, if its causality and the phase allow.
     pub fn set(&mut self, vr: u32, value: f64) -> Result<(), Refusal> {
-        let variable = VARIABLES
+        let variable = variables()
             .get(vr as usize)
             .ok_or(Refusal::UnknownReference(vr))?;
         let allowed = match variable.causality {
@@ -377,7 +393,7 @@ impl Instance {
             )));
         }
         let fail_at = self.values[FAIL_AT as usize];
-        if fail_at > 0.0 && current + h > fail_at + 1e-12 {
+        if cfg!(fault_injection) && fail_at > 0.0 && current + h > fail_at + 1e-12 {
             return Err(Refusal::BadStep(format!(
                 "fault injected by fail_at = {fail_at} s"
             )));

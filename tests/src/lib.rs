@@ -296,6 +296,26 @@ pub fn built_fmu() -> PathBuf {
     build_fmus(None)
 }
 
+/// The test-only FMI 2.0 FMU of `fmu/faulty` (`fail_at` fault injection), packed by
+/// `hil fmu build --test-fmus` beside the public ones.
+pub fn faulty_fmu() -> PathBuf {
+    let out = std::process::Command::new(hil_bin())
+        .args(["fmu", "build", "--test-fmus"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let line = text
+        .lines()
+        .find(|l| l.ends_with("pendulum-faulty-fmi2.fmu"))
+        .unwrap_or_else(|| panic!("no faulty FMU in {text}"));
+    PathBuf::from(line.trim_start_matches("wrote "))
+}
+
 /// `hil fmu build [--out DIR]`: the project's FMUs; the FMI 2.0 one's path.
 pub fn build_fmus(dir: Option<&std::path::Path>) -> PathBuf {
     let mut command = std::process::Command::new(hil_bin());

@@ -47,17 +47,16 @@ const BENCH_ONLY: [&str; 8] = [
 
 #[test]
 fn the_exported_fmu_depends_on_the_plant_models_alone() {
-    let deps = dependencies("pendulum-fmu");
-    assert_eq!(
-        deps,
-        ["pendulum-fmu", "plant-models", "hil-core"],
-        "{deps:?}"
-    );
-    for forbidden in BENCH_ONLY {
-        assert!(
-            !deps.iter().any(|d| d == forbidden),
-            "{forbidden} in {deps:?}"
-        );
+    // The public FMU, and its test-only twin (the same sources with fault injection).
+    for fmu in ["pendulum-fmu", "pendulum-fmu-faulty"] {
+        let deps = dependencies(fmu);
+        assert_eq!(deps, [fmu, "plant-models", "hil-core"], "{deps:?}");
+        for forbidden in BENCH_ONLY {
+            assert!(
+                !deps.iter().any(|d| d == forbidden),
+                "{forbidden} in {deps:?}"
+            );
+        }
     }
 }
 

@@ -156,26 +156,29 @@ fn insert_before(xml: &str, before: &str, what: &str) -> String {
     xml.replacen(before, &format!("{what}{before}"), 1)
 }
 
-/// The optional root attributes, and the unit, type and log-category sections before
-/// `<DefaultExperiment>` (the same in both XSDs but for the type definitions' form).
-fn zoo_header(xml: &str, type_definitions: &str) -> String {
+/// The optional root attributes, a display unit, and log categories before
+/// `<DefaultExperiment>` (the same in both XSDs).
+fn zoo_header(xml: &str) -> String {
     let xml = xml.replacen(
         "<fmiModelDescription ",
         "<fmiModelDescription author=\"a zoo\" copyright=\"none\" license=\"MIT\" version=\"1.2\" \
          generationDateAndTime=\"2026-12-15T12:00:00Z\" ",
         1,
     );
-    let sections = format!(
-        "  <UnitDefinitions><Unit name=\"rad\"><BaseUnit rad=\"1\"/>\
-         <DisplayUnit name=\"deg\" factor=\"57.29577951308232\"/></Unit>\
-         <Unit name=\"rad/s\"><BaseUnit s=\"-1\" rad=\"1\"/></Unit></UnitDefinitions>\n\
-         \x20 <TypeDefinitions>{type_definitions}</TypeDefinitions>\n\
-         \x20 <LogCategories><Category name=\"logAll\" description=\"everything\"/></LogCategories>\n"
+    let xml = with_attributes(
+        &xml,
+        "<Unit name=\"rad\"><BaseUnit rad=\"1\"/>",
+        "",
+        "<DisplayUnit name=\"deg\" factor=\"57.29577951308232\"/>",
     );
-    insert_before(&xml, "  <DefaultExperiment", &sections)
+    insert_before(
+        &xml,
+        "  <DefaultExperiment",
+        "  <LogCategories><Category name=\"logAll\" description=\"everything\"/></LogCategories>\n",
+    )
 }
 
-/// `xml` with the variable element starting `start` given `attributes` after `after`.
+/// `xml` with the text starting `start` given `attributes` in place of `after`.
 fn with_attributes(xml: &str, start: &str, after: &str, attributes: &str) -> String {
     let from = format!("{start}{after}");
     assert!(xml.contains(&from), "no {from} in the description");
@@ -186,9 +189,13 @@ const OUTPUT: &str = "causality=\"output\" variability=\"continuous\" initial=\"
 
 /// Every optional attribute and element the FMI 2.0 XSD allows, in the XSD's order.
 fn fmi2_zoo(xml: &str) -> String {
-    let angle = "<SimpleType name=\"Angle\" description=\"an angle\"><Real quantity=\"Angle\" \
-                 unit=\"rad\" displayUnit=\"deg\"/></SimpleType>";
-    let xml = zoo_header(xml, angle);
+    let xml = zoo_header(xml);
+    let xml = with_attributes(
+        &xml,
+        "<SimpleType name=\"Angle\"",
+        "><Real unit=\"rad\"/>",
+        " description=\"an angle\"><Real quantity=\"Angle\" unit=\"rad\" displayUnit=\"deg\"/>",
+    );
     let xml = insert_before(
         &xml,
         "  <ModelVariables>",
@@ -198,51 +205,40 @@ fn fmi2_zoo(xml: &str) -> String {
     let xml = with_attributes(
         &xml,
         theta,
-        &format!("{OUTPUT}><Real/>"),
+        &format!("{OUTPUT}><Real declaredType=\"Angle\"/>"),
         &format!(
             "{OUTPUT}><Real declaredType=\"Angle\" unit=\"rad\" nominal=\"0.5\" \
              relativeQuantity=\"false\" unbounded=\"false\"/><Annotations><Tool name=\"zoo\"/></Annotations>"
         ),
     );
-    let xml = with_attributes(
+    with_attributes(
         &xml,
         "<ScalarVariable name=\"u\" valueReference=\"3\"",
         "",
         " canHandleMultipleSetPerTimeInstant=\"true\"",
-    );
-    let theta_dot =
-        "<ScalarVariable name=\"theta_dot\" valueReference=\"1\" description=\"angular velocity\" ";
-    with_attributes(
-        &xml,
-        theta_dot,
-        &format!("{OUTPUT}><Real/>"),
-        &format!("{OUTPUT}><Real unit=\"rad/s\"/>"),
     )
 }
 
 /// Every optional attribute and element the FMI 3.0 XSD allows, in the XSD's order.
 fn fmi3_zoo(xml: &str) -> String {
-    let angle = "<Float64Type name=\"Angle\" quantity=\"Angle\" unit=\"rad\" displayUnit=\"deg\"/>";
-    let xml = zoo_header(xml, angle);
+    let xml = zoo_header(xml);
+    let xml = insert_before(
+        &xml,
+        "  <LogCategories>",
+        "  <TypeDefinitions><Float64Type name=\"Angle\" quantity=\"Angle\" unit=\"rad\" \
+         displayUnit=\"deg\"/></TypeDefinitions>\n",
+    );
     let theta =
         "<Float64 name=\"theta\" valueReference=\"0\" description=\"pendulum angle from upright\" ";
     let xml = with_attributes(
         &xml,
         theta,
-        &format!("{OUTPUT}/>"),
+        &format!("{OUTPUT} unit=\"rad\"/>"),
         &format!(
-            "{OUTPUT} declaredType=\"Angle\" quantity=\"Angle\" unit=\"rad\" displayUnit=\"deg\" \
+            "{OUTPUT} unit=\"rad\" declaredType=\"Angle\" quantity=\"Angle\" displayUnit=\"deg\" \
              relativeQuantity=\"false\" unbounded=\"false\" nominal=\"0.5\"><Annotations>\
              <Annotation type=\"zoo\"/></Annotations></Float64>"
         ),
-    );
-    let theta_dot =
-        "<Float64 name=\"theta_dot\" valueReference=\"1\" description=\"angular velocity\" ";
-    let xml = with_attributes(
-        &xml,
-        theta_dot,
-        &format!("{OUTPUT}/>"),
-        &format!("{OUTPUT} unit=\"rad/s\"/>"),
     );
     insert_before(
         &xml,

@@ -64,21 +64,106 @@ fn assert_matches_native(tool: &str, rows: &[[f64; 3]], theta0: f64, amplitude: 
 }
 
 #[test]
-fn fmpy_validates_the_fmi2_fmu() {
+fn fmpy_validates_every_fmu_the_project_packs() {
     let dir = scratch_dir("fmu-validate");
-    let fmu = hil_tests::build_fmus(Some(&dir));
+    hil_tests::build_fmus(Some(&dir));
+    let faulty = hil_tests::faulty_fmu();
     let fmpy = python().with_file_name("fmpy");
-    let out = Command::new(fmpy)
-        .arg("validate")
-        .arg(&fmu)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success() && text.contains("No problems found"),
-        "{text}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let packed = ["pendulum-fmi2.fmu", "pendulum-fmi3.fmu"].map(|n| dir.join(n));
+    let test_only = [
+        faulty.clone(),
+        faulty.with_file_name("pendulum-faulty-fmi3.fmu"),
+    ];
+    for fmu in packed.iter().chain(&test_only) {
+        let out = Command::new(&fmpy)
+            .arg("validate")
+            .arg(fmu)
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success() && text.contains("No problems found"),
+            "{}: {text}{}",
+            fmu.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
+/// FMPy's reading of an FMU: units, output and derivative dependencies, variable names.
+const DECLARED: &str = r#"
+import json, sys
+from fmpy import read_model_description
+md = read_model_description(sys.argv[1])
+names = lambda vs: [v.name for v in vs]
+print(json.dumps({
+    "variables": [v.name for v in md.modelVariables],
+    "units": {v.name: v.unit or (v.declaredType.unit if v.declaredType else None)
+              for v in md.modelVariables},
+    "outputs": {o.variable.name: names(o.dependencies) for o in md.outputs},
+    "derivatives": {d.variable.name: names(d.dependencies) for d in md.derivatives},
+    "initial": {u.variable.name: names(u.dependencies) for u in md.initialUnknowns},
+}))
+"#;
+
+#[test]
+fn the_exported_fmu_declares_its_units_and_dependencies_and_no_test_hook() {
+    let dir = scratch_dir("fmu-declared");
+    hil_tests::build_fmus(Some(&dir));
+    for version in ["fmi2", "fmi3"] {
+        let fmu = dir.join(format!("pendulum-{version}.fmu"));
+        let out = Command::new(python())
+            .args(["-c", DECLARED])
+            .arg(&fmu)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let md: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let names: Vec<&str> = md["variables"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_str().unwrap())
+            .collect();
+        assert!(!names.contains(&"fail_at"), "{version}: {names:?}");
+        for (variable, unit) in [
+            ("theta", "rad"),
+            ("theta_dot", "rad/s"),
+            ("theta_ddot", "rad/s2"),
+            ("u", "N.m"),
+        ] {
+            assert_eq!(md["units"][variable], unit, "{version} {variable}");
+        }
+        // θ and θ̇ do not depend on u directly (no algebraic loop through them); θ̈ does.
+        let deps = |section: &str, v: &str| md[section][v].clone();
+        assert_eq!(
+            deps("outputs", "theta"),
+            serde_json::json!(["theta"]),
+            "{version}"
+        );
+        assert_eq!(
+            deps("outputs", "theta_dot"),
+            serde_json::json!(["theta_dot"]),
+            "{version}"
+        );
+        let accel = serde_json::json!(["theta", "theta_dot", "u"]);
+        assert_eq!(deps("outputs", "theta_ddot"), accel, "{version}");
+        assert_eq!(deps("derivatives", "theta_ddot"), accel, "{version}");
+        assert_eq!(
+            deps("derivatives", "theta_dot"),
+            serde_json::json!(["theta_dot"]),
+            "{version}"
+        );
+        assert_eq!(
+            deps("initial", "theta"),
+            serde_json::json!(["theta_start"]),
+            "{version}"
+        );
+    }
 }
 
 #[test]
@@ -102,7 +187,7 @@ fn libcosim_cosimulation_matches_the_native_model() {
 #[test]
 fn fmi3_model_description_comes_from_the_same_table() {
     let xml = pendulum_fmu::xml::fmi3();
-    for v in &pendulum_fmu::VARIABLES {
+    for v in pendulum_fmu::variables() {
         assert!(
             xml.contains(&format!(
                 r#"<Float64 name="{}" valueReference="{}""#,
@@ -118,7 +203,7 @@ fn fmi3_model_description_comes_from_the_same_table() {
 #[test]
 fn model_description_comes_from_the_variable_table() {
     let xml = pendulum_fmu::xml::fmi2();
-    for v in pendulum_fmu::VARIABLES
+    for v in pendulum_fmu::variables()
         .iter()
         .filter(|v| v.causality != pendulum_fmu::model::Causality::Independent)
     {

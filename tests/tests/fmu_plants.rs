@@ -106,7 +106,8 @@ fn real_time_fmu_run_stabilizes() {
 #[test]
 fn failing_do_step_mid_run_ends_cleanly_with_recordings() {
     let dir = scratch_dir("dostep");
-    let fmu = built_fmu();
+    // The public FMU has no fault injection: the test-only twin of fmu/faulty does.
+    let fmu = hil_tests::faulty_fmu();
     let scenario = scenario_with(&dir, &fmu, |t| {
         t.replace("b = 2214.3\n", "b = 2214.3\nfail_at = 0.5\n")
     });

@@ -169,8 +169,8 @@ fn commands_with_the_wrong_sequence_number_are_counted_late_and_never_applied() 
     let script = dir.join("wrong_seq.py");
     std::fs::write(
         &script,
-        // In a function: CPython 3.11 skips a module-level `finally` when SIGINT lands on the
-        // loop's `continue` (the run's end interrupts a client still waiting).
+        // No `continue` in the loop: CPython 3.11 skips the `finally` when SIGINT (the run's
+        // end) lands on a `continue` (reproduced with a bare loop), and the count is lost.
         "import sys\n\
          from fnn_hil_client import Link, FLAG_END\n\
          def main():\n\
@@ -178,12 +178,11 @@ fn commands_with_the_wrong_sequence_number_are_counted_late_and_never_applied() 
          \x20   try:\n\
          \x20       while True:\n\
          \x20           s = link.receive()\n\
-         \x20           if s is None:\n\
-         \x20               continue\n\
-         \x20           link.send(s.seq + 1000, [0.0], 1)\n\
-         \x20           sent += 1\n\
-         \x20           if s.flags & FLAG_END:\n\
-         \x20               break\n\
+         \x20           if s is not None:\n\
+         \x20               link.send(s.seq + 1000, [0.0], 1)\n\
+         \x20               sent += 1\n\
+         \x20               if s.flags & FLAG_END:\n\
+         \x20                   break\n\
          \x20   finally:\n\
          \x20       print(f'sent {sent}', file=sys.stderr)\n\
          main()\n",

@@ -236,6 +236,10 @@ enum FmuAction {
     Build {
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Also pack the test-only FMUs (pendulum-faulty-fmi2/3.fmu: `fail_at` fault injection),
+        /// which the public ones do not have.
+        #[arg(long)]
+        test_fmus: bool,
     },
 }
 
@@ -256,8 +260,8 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Run(args) => run(args),
         Command::Fmu {
-            action: FmuAction::Build { out },
-        } => fmu_build(out),
+            action: FmuAction::Build { out, test_fmus },
+        } => fmu_build(out, test_fmus),
         Command::Identify { scenario, json } => identify(&scenario, json),
         Command::Check {
             report,
@@ -309,9 +313,15 @@ fn main() -> ExitCode {
 }
 
 /// `hil fmu build`: packs the project's FMUs.
-fn fmu_build(out: Option<PathBuf>) -> ExitCode {
+fn fmu_build(out: Option<PathBuf>, test_fmus: bool) -> ExitCode {
     let dir = out.unwrap_or_else(hil::fmu_build::default_dir);
-    match hil::fmu_build::build(&dir) {
+    let built = hil::fmu_build::build(&dir).and_then(|mut paths| {
+        if test_fmus {
+            paths.extend(hil::fmu_build::build_test_fmus(&dir)?);
+        }
+        Ok(paths)
+    });
+    match built {
         Ok(paths) => {
             for p in paths {
                 println!("wrote {}", p.display());
