@@ -296,19 +296,24 @@ pub fn built_fmu() -> PathBuf {
     build_fmus(None)
 }
 
+/// Runs `command` to its end; its stdout, after asserting it succeeded (else its stderr).
+pub fn stdout_of(command: &mut std::process::Command) -> String {
+    let out = command
+        .output()
+        .unwrap_or_else(|e| panic!("{command:?}: {e}"));
+    assert!(
+        out.status.success(),
+        "{command:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
 /// The test-only FMI 2.0 FMU of `fmu/faulty` (`fail_at` fault injection), packed by
 /// `hil fmu build --test-fmus` beside the public ones.
 pub fn faulty_fmu() -> PathBuf {
-    let out = std::process::Command::new(hil_bin())
-        .args(["fmu", "build", "--test-fmus"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let text =
+        stdout_of(std::process::Command::new(hil_bin()).args(["fmu", "build", "--test-fmus"]));
     let line = text
         .lines()
         .find(|l| l.ends_with("pendulum-faulty-fmi2.fmu"))

@@ -249,20 +249,9 @@ fn fmi3_zoo(xml: &str) -> String {
 
 /// FMPy's `validate_fmu`: its problems, one per line (none: valid).
 fn fmpy_problems(fmu: &Path) -> Vec<String> {
-    let out = std::process::Command::new(hil_tests::venv_python())
-        .args([
-            "-c",
-            "import sys, fmpy.validation as v; print('\\n'.join(v.validate_fmu(sys.argv[1])))",
-        ])
-        .arg(fmu)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout)
+    let script = "import sys, fmpy.validation as v; print('\\n'.join(v.validate_fmu(sys.argv[1])))";
+    let mut python = std::process::Command::new(hil_tests::venv_python());
+    hil_tests::stdout_of(python.args(["-c", script]).arg(fmu))
         .lines()
         .filter(|l| !l.trim().is_empty())
         .map(String::from)

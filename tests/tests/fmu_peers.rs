@@ -112,17 +112,8 @@ fn the_exported_fmu_declares_its_units_and_dependencies_and_no_test_hook() {
     hil_tests::build_fmus(Some(&dir));
     for version in ["fmi2", "fmi3"] {
         let fmu = dir.join(format!("pendulum-{version}.fmu"));
-        let out = Command::new(python())
-            .args(["-c", DECLARED])
-            .arg(&fmu)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let md: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let text = hil_tests::stdout_of(Command::new(python()).args(["-c", DECLARED]).arg(&fmu));
+        let md: serde_json::Value = serde_json::from_str(&text).unwrap();
         let names: Vec<&str> = md["variables"]
             .as_array()
             .unwrap()
