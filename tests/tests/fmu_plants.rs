@@ -130,10 +130,16 @@ fn failing_do_step_mid_run_ends_cleanly_with_recordings() {
     assert_eq!(r["plant_exit"], "plant-failed");
     let plant: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("plant.json")).unwrap()).unwrap();
-    assert!(
-        plant["failure"].as_str().unwrap().contains("fmi2DoStep"),
-        "{plant}"
-    );
+    // The call, the FMU, the time and what the FMU itself logged about it.
+    let failure = plant["failure"].as_str().unwrap();
+    for needle in [
+        "fmi2DoStep at t = 0.5 s",
+        "pendulum-faulty-fmi2.fmu",
+        "the FMU logged",
+        "fault injected by fail_at = 0.5 s",
+    ] {
+        assert!(failure.contains(needle), "{needle:?} not in {failure}");
+    }
     let rows = hil_tests::hil_rows(&out.join("trajectory.csv"));
     assert_eq!(
         rows.len(),

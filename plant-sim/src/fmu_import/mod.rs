@@ -253,6 +253,9 @@ pub struct FmuPlant {
     variable_steps: bool,
     /// Each state's unit, as the FMU declares it.
     units: Vec<Option<String>>,
+    /// The mapped input's and derivatives' names, for messages.
+    input_name: String,
+    derivative_names: Vec<String>,
     /// The time of the last call that had one, for messages of calls that have none.
     last_t: f64,
 }
@@ -274,6 +277,16 @@ fn check_binary(
             path: path.to_owned(),
             detail: format!("{} is not in the archive", relative.display()),
         })
+    }
+}
+
+/// An FMU's refusal of `call` at `t`, naming the FMU and `what` was touched, with what the FMU
+/// logged.
+fn refusal(path: &str, call: &'static str, t: f64, what: &str, detail: String) -> StepError {
+    StepError::Fmu {
+        call,
+        t,
+        detail: fmu_log::with_fmu_log(format!("FMU {path}, {what}: {detail}")),
     }
 }
 
@@ -481,6 +494,8 @@ impl FmuPlant {
                 .map(|n| md.variable(n).and_then(|v| v.unit.clone()))
                 .collect(),
             last_t: 0.0,
+            input_name: mapping.input.to_owned(),
+            derivative_names: mapping.derivatives.to_vec(),
         };
         plant
             .initialize(0.0, mapping.initial_state)
@@ -520,14 +535,10 @@ impl FmuPlant {
 
     fn set_input(&mut self, t: f64, u: f64) -> Result<(), StepError> {
         match self.input_ref {
-            Some(vr) => self
-                .backend
-                .set(&[vr], &[u])
-                .map_err(|detail| StepError::Fmu {
-                    call: "set input",
-                    t,
-                    detail,
-                }),
+            Some(vr) => self.backend.set(&[vr], &[u]).map_err(|detail| {
+                let what = format!("input {} = {u}", self.input_name);
+                refusal(&self.path, "set input", t, &what, detail)
+            }),
             None => Ok(()),
         }
     }
@@ -535,12 +546,10 @@ impl FmuPlant {
     /// Parameters, initial state, then initialization mode at time `t`.
     fn initialize(&mut self, t: f64, x0: &[f64]) -> Result<(), StepError> {
         self.last_t = t;
+        let path = self.path.clone();
         let fail = |call: &'static str| {
-            move |detail: String| StepError::Fmu {
-                call,
-                t,
-                detail: fmu_log::with_fmu_log(detail),
-            }
+            let path = path.clone();
+            move |detail: String| refusal(&path, call, t, "initialization", detail)
         };
         self.backend.begin(t).map_err(fail("setup"))?;
         if !self.parameter_refs.is_empty() {
@@ -576,14 +585,9 @@ impl Stepper for FmuPlant {
         let names = &self.names;
         self.backend
             .get(&self.state_refs, &mut x[..n])
-            .map_err(|detail| StepError::Fmu {
-                call: "get states",
-                t,
-                detail: fmu_log::with_fmu_log(format!(
-                    "reading {} ({}): {detail}",
-                    names.join(", "),
-                    self.backend.version()
-                )),
+            .map_err(|detail| {
+                let what = format!("states {} ({})", names.join(", "), self.backend.version());
+                refusal(&self.path, "get states", t, &what, detail)
             })
     }
 
@@ -597,13 +601,10 @@ impl Stepper for FmuPlant {
             xdot[j] = match self.derivative_refs[j] {
                 Some(vr) => {
                     let mut v = [0.0];
-                    self.backend
-                        .get(&[vr], &mut v)
-                        .map_err(|detail| StepError::Fmu {
-                            call: "get derivative",
-                            t,
-                            detail,
-                        })?;
+                    self.backend.get(&[vr], &mut v).map_err(|detail| {
+                        let what = format!("derivative {}", self.derivative_names[j]);
+                        refusal(&self.path, "get derivative", t, &what, detail)
+                    })?;
                     v[0]
                 }
                 None => match &self.previous {
@@ -624,11 +625,9 @@ impl Stepper for FmuPlant {
         };
         self.set_input(t, u)?;
         self.last_t = t;
-        self.backend.step(t, dt).map_err(|detail| StepError::Fmu {
-            call,
-            t,
-            detail: fmu_log::with_fmu_log(detail),
-        })?;
+        self.backend
+            .step(t, dt)
+            .map_err(|detail| refusal(&self.path, call, t, &format!("a step of {dt} s"), detail))?;
         self.last_t = t + dt;
         Ok(())
     }
@@ -643,11 +642,9 @@ impl Stepper for FmuPlant {
                         .into(),
             });
         }
-        self.backend.reset().map_err(|detail| StepError::Fmu {
-            call: "reset",
-            t,
-            detail,
-        })?;
+        self.backend
+            .reset()
+            .map_err(|detail| refusal(&self.path, "reset", t, "the swap's restart", detail))?;
         self.initialize(t, x0)
     }
 
