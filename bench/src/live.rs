@@ -209,6 +209,15 @@ pub fn validate(resolved: &ResolvedScenario, options: &RunOptions) -> Result<(),
             return Err(too_short("the end of reference.error_window_s", to));
         }
     }
+    // The swap target opened as the plant will open it, before any budget or process: it must
+    // take the state and the commands.
+    if let Some((at_s, to)) = &options.swap {
+        let swap = plant_sim::config::SwapConfig {
+            at_s: *at_s,
+            to: to.clone(),
+        };
+        plant_sim::process::swap_target(s, &swap).map_err(RunError::BadInput)?;
+    }
     Ok(())
 }
 

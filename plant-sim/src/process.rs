@@ -167,7 +167,7 @@ fn open_loop(
 
 /// The plant to swap to, opened before the run: a scenario, or a bare .fmu mapped like the running
 /// FMU scenario.
-fn swap_target(scenario: &Scenario, swap: &SwapConfig) -> Result<Swap, String> {
+pub fn swap_target(scenario: &Scenario, swap: &SwapConfig) -> Result<Swap, String> {
     let to = &swap.to;
     let target = if to.ends_with(".fmu") {
         let PlantSpec::Fmu(f) = &scenario.plant else {
