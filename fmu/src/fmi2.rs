@@ -1,4 +1,5 @@
-//! The FMI 2.0 Co-Simulation C ABI over [`Instance`].
+//! The FMI 2.0 C ABI over [`Instance`]: the common and Co-Simulation functions (Model Exchange's
+//! are in [`crate::fmi2_me`]).
 #![allow(non_snake_case, clippy::missing_safety_doc)]
 
 use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
@@ -69,11 +70,12 @@ impl Fmi2 {
     }
 }
 
-unsafe fn component<'a>(c: Component) -> Option<&'a mut Fmi2> {
+pub(crate) unsafe fn component<'a>(c: Component) -> Option<&'a mut Fmi2> {
     // SAFETY: `c` is null or a pointer fmi2Instantiate returned.
     unsafe { (c as *mut Fmi2).as_mut() }
 }
 
+/// Runs `$body` with the instance behind `$c`, or returns fmi2Error for a null handle.
 macro_rules! with_component {
     ($c:expr, $f:ident => $body:expr) => {
         match unsafe { component($c) } {
@@ -82,6 +84,7 @@ macro_rules! with_component {
         }
     };
 }
+pub(crate) use with_component;
 
 #[no_mangle]
 /// FMI 2.0 `fmi2GetTypesPlatform`: "default".
@@ -107,7 +110,8 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
 }
 
 #[no_mangle]
-/// FMI 2.0 `fmi2Instantiate`: a Co-Simulation instance, after checking the GUID.
+/// FMI 2.0 `fmi2Instantiate`: a Model Exchange or Co-Simulation instance, after checking the
+/// GUID.
 pub unsafe extern "C" fn fmi2Instantiate(
     name: *const c_char,
     kind: c_int,
@@ -134,8 +138,9 @@ pub unsafe extern "C" fn fmi2Instantiate(
         environment,
         name: CString::new(name).unwrap_or_default(),
     };
-    if kind != 1 {
-        fmu.log(ERROR, "this FMU supports Co-Simulation only");
+    // fmi2ModelExchange = 0, fmi2CoSimulation = 1.
+    if kind != 0 && kind != 1 {
+        fmu.log(ERROR, &format!("unknown fmi2Type {kind}"));
         return ptr::null_mut();
     }
     let expected = xml::token();

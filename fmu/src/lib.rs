@@ -8,13 +8,15 @@
 //! | module | what |
 //! |---|---|
 //! | [`model`] | the instance: parameters, state, RK4 steps ([`Instance`]), the variable table |
-//! | [`fmi2`] | the FMI 2.0 Co-Simulation C ABI |
+//! | [`fmi2`] | the FMI 2.0 C ABI: common and Co-Simulation functions |
+//! | [`fmi2_me`] | the FMI 2.0 Model Exchange functions |
 //! | [`fmi3`] | the FMI 3.0 Co-Simulation C ABI |
 //! | [`snapshot`] | FMU state get/set/serialize |
 //! | [`xml`] | modelDescription.xml for both versions |
 #![warn(missing_docs)]
 
 pub mod fmi2;
+pub mod fmi2_me;
 pub mod fmi3;
 pub mod model;
 pub mod snapshot;

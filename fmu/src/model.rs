@@ -376,6 +376,29 @@ impl Instance {
         Ok(())
     }
 
+    /// Model Exchange: the continuous states in the FMU's order, [θ, θ̇] (the ModelStructure's
+    /// derivatives θ̇, θ̈ are theirs).
+    pub fn continuous_states(&self) -> [f64; 2] {
+        [self.x[1], self.x[0]]
+    }
+
+    /// Model Exchange: sets [θ, θ̇].
+    pub fn set_continuous_states(&mut self, x: [f64; 2]) -> Result<(), Refusal> {
+        if !x.iter().all(|v| v.is_finite()) {
+            return Err(Refusal::NotFinite("a continuous state"));
+        }
+        self.x = [x[1], x[0]];
+        Ok(())
+    }
+
+    /// Model Exchange: [θ̇, θ̈] at the current time, state and input, eq. (22).
+    pub fn state_derivatives(&self) -> [f64; 2] {
+        let mut dx = [0.0; 2];
+        self.pendulum()
+            .derivatives(self.time, &self.x, &[self.values[U as usize]], &mut dx);
+        [dx[1], dx[0]]
+    }
+
     /// Advances from `time` by `h` with the input held, in RK4 steps no longer than `step`.
     pub fn do_step(&mut self, current: f64, h: f64) -> Result<(), Refusal> {
         if self.phase != Phase::Stepping {

@@ -165,6 +165,11 @@ pub fn fmi2_of(flavor: &Flavor) -> String {
     );
     let _ = writeln!(
         x,
+        r#"  <ModelExchange modelIdentifier="{}" completedIntegratorStepNotNeeded="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true" providesDirectionalDerivative="false"/>"#,
+        flavor.model_identifier
+    );
+    let _ = writeln!(
+        x,
         r#"  <CoSimulation modelIdentifier="{}" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" canInterpolateInputs="false" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" providesDirectionalDerivative="false"/>"#,
         flavor.model_identifier
     );

@@ -1,7 +1,9 @@
 """Runs an FMU in a peer tool and writes t, theta, theta_dot as CSV.
 
-usage: run_fmu.py fmpy|cosim FMU OUT.csv STEP STOP THETA0 AMPLITUDE
-The input is u(t_k) = AMPLITUDE * sin(t_k), held over each communication step.
+usage: run_fmu.py fmpy|fmpy-me|cosim FMU OUT.csv STEP STOP THETA0 AMPLITUDE
+The input is u(t_k) = AMPLITUDE * sin(t_k), held over each communication step. fmpy-me runs the
+FMU's Model Exchange interface under FMPy's CVode at a relative tolerance of 1e-12, with the
+input held at 0 (AMPLITUDE must be 0).
 """
 import math
 import sys
@@ -56,9 +58,27 @@ def with_cosim(fmu, step, stop, theta0, amplitude):
     return rows
 
 
+def with_fmpy_me(fmu, step, stop, theta0, amplitude):
+    from fmpy import simulate_fmu
+
+    assert amplitude == 0.0, "fmpy-me holds u = 0"
+    result = simulate_fmu(
+        fmu,
+        fmi_type="ModelExchange",
+        solver="CVode",
+        relative_tolerance=1e-12,
+        start_time=0.0,
+        stop_time=stop,
+        output_interval=step,
+        start_values={"theta_start": theta0},
+        output=["theta", "theta_dot"],
+    )
+    return [(row["time"], row["theta"], row["theta_dot"]) for row in result]
+
+
 def main():
     tool, fmu, out, step, stop, theta0, amplitude = sys.argv[1:8]
-    run = {"fmpy": with_fmpy, "cosim": with_cosim}[tool]
+    run = {"fmpy": with_fmpy, "fmpy-me": with_fmpy_me, "cosim": with_cosim}[tool]
     rows = run(fmu, float(step), float(stop), float(theta0), float(amplitude))
     with open(out, "w") as f:
         f.write("t,theta,theta_dot\n")

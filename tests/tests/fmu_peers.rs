@@ -167,6 +167,52 @@ fn fmpy_cosimulation_matches_the_native_model() {
     }
 }
 
+/// The native pendulum from θ0 with u = 0, RK4 at `h` for 0.3 s: θ at every 0.01 s.
+fn native_theta(theta0: f64, h: f64) -> Vec<f64> {
+    let plant = Pendulum::thesis();
+    let mut rk = Rk4::new(1);
+    let mut x = [0.0, theta0];
+    let per_output = (0.01 / h).round() as usize;
+    let mut out = vec![theta0];
+    for k in 0..30 * per_output {
+        rk.advance(&plant, k as f64 * h, &mut x, &[0.0], h);
+        if (k + 1) % per_output == 0 {
+            out.push(x[1]);
+        }
+    }
+    out
+}
+
+#[test]
+fn fmpy_model_exchange_of_the_exported_fmu_matches_the_native_model() {
+    // FMPy integrates the FMU's Model Exchange interface with CVode (relative tolerance 1e-12);
+    // the native RK4's own error is bounded by comparing h and h/2 (Richardson: the h/2
+    // result is off by about a fifteenth of their difference).
+    let dir = scratch_dir("fmu-me");
+    let fmu = hil_tests::build_fmus(Some(&dir));
+    let rows = run_peer("fmpy-me", &fmu, &dir.join("me.csv"), 0.1, 0.0);
+    let (coarse, fine) = (native_theta(0.1, 1e-4), native_theta(0.1, 5e-5));
+    // run_peer samples every 1 ms to 1 s: compare at every 10 ms to 0.3 s.
+    let sampled: Vec<&[f64; 3]> = rows.iter().step_by(10).take(fine.len()).collect();
+    assert_eq!(sampled.len(), fine.len());
+    let mut worst = 0.0f64;
+    for (k, row) in sampled.into_iter().enumerate() {
+        assert!((row[0] - k as f64 * 0.01).abs() < 1e-9, "{row:?}");
+        let rk4_error = (coarse[k] - fine[k]).abs() / 15.0;
+        let bound = 10.0 * rk4_error + 1e-9 * fine[k].abs().max(1.0);
+        let diff = (row[1] - fine[k]).abs();
+        worst = worst.max(diff / bound);
+        assert!(
+            diff <= bound,
+            "t = {}: FMPy ME {} vs native {} (bound {bound:e})",
+            row[0],
+            row[1],
+            fine[k]
+        );
+    }
+    eprintln!("FMPy ME vs native: worst {worst:.3} of the bound");
+}
+
 #[test]
 fn libcosim_cosimulation_matches_the_native_model() {
     let dir = scratch_dir("fmu-cosim");

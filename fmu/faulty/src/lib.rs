@@ -6,6 +6,8 @@
 
 #[path = "../../src/fmi2.rs"]
 pub mod fmi2;
+#[path = "../../src/fmi2_me.rs"]
+pub mod fmi2_me;
 #[path = "../../src/fmi3.rs"]
 pub mod fmi3;
 #[path = "../../src/model.rs"]
