@@ -51,6 +51,8 @@ fn main() {
         initial_state_vars: &start_vars,
         initial_state: &[0.0, 0.0],
         parameters: &[],
+        interface: hil_common::scenario::FmuInterface::CoSimulation,
+        substeps: 1,
     };
     let steps = 1_000_000;
     let fmu_rate = median(

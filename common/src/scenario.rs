@@ -108,6 +108,19 @@ pub struct Scenario {
     pub sha256: String,
 }
 
+/// `plant.interface` of an FMU plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FmuInterface {
+    /// Co-Simulation if the FMU has it, else Model Exchange.
+    #[default]
+    Auto,
+    /// The FMU's own solver, one doStep per period part.
+    CoSimulation,
+    /// The FMU's derivatives, integrated by plant-sim's RK4.
+    ModelExchange,
+}
+
 /// `[external]`: what the bench knows of a foreign controller.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -143,6 +156,10 @@ pub struct FmuSpec {
     /// The input variable the command drives ("" for an FMU without inputs, open loop only).
     #[serde(default)]
     pub input: String,
+    /// Which interface to run: `co-simulation`, `model-exchange` (plant-sim's RK4 with
+    /// `run.substeps`), or `auto` (Co-Simulation if the FMU has it).
+    #[serde(default)]
+    pub interface: FmuInterface,
     /// Variables (parameters or start values) that take `run.initial_state`, one per state.
     #[serde(default)]
     pub initial_state: Vec<String>,

@@ -182,7 +182,7 @@ pub fn swap_target(scenario: &Scenario, swap: &SwapConfig) -> Result<Swap, Strin
             ..f.clone()
         };
         // Opened at its own start: the swap hands it the state.
-        crate::spec::open_fmu(&spec, "", &[])
+        crate::spec::open_fmu(&spec, "", &[], scenario.run.substeps)
     } else {
         let s = Scenario::load(to).map_err(|e| e.to_string())?;
         if s.states() != scenario.states() {

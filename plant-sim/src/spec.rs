@@ -49,6 +49,7 @@ pub fn open_fmu(
     f: &FmuSpec,
     scenario_source: &str,
     initial_state: &[f64],
+    substeps: u32,
 ) -> Result<Box<dyn Stepper>, FmuError> {
     let path = fmu_import::resolve_path(&f.path, scenario_source);
     let parameters: Vec<(String, f64)> =
@@ -60,6 +61,8 @@ pub fn open_fmu(
         initial_state_vars: &f.initial_state,
         initial_state,
         parameters: &parameters,
+        interface: f.interface,
+        substeps,
     };
     Ok(Box::new(fmu_import::FmuPlant::open(&path, &mapping)?))
 }
@@ -67,7 +70,7 @@ pub fn open_fmu(
 /// The scenario's plant, ready to step from `initial_state`.
 pub fn stepper(scenario: &Scenario, initial_state: &[f64]) -> Result<Box<dyn Stepper>, FmuError> {
     match &scenario.plant {
-        PlantSpec::Fmu(f) => open_fmu(f, &scenario.source, initial_state),
+        PlantSpec::Fmu(f) => open_fmu(f, &scenario.source, initial_state, scenario.run.substeps),
         spec => Ok(Box::new(Native::new(
             native(spec).expect("native plant spec"),
             scenario.run.substeps,

@@ -67,32 +67,27 @@ fn no_binary_for_this_platform() {
 }
 
 #[test]
-fn model_exchange_only() {
+fn a_model_exchange_only_fmu_runs_through_model_exchange_by_default() {
     let dir = scratch_dir("me-only");
     let (xml, lib) = fmu_parts();
-    let me = xml
+    let me_only: String = xml
         .lines()
-        .map(|l| {
-            if l.trim_start().starts_with("<CoSimulation") {
-                r#"  <ModelExchange modelIdentifier="pendulum_fmu"/>"#.to_owned()
-            } else {
-                l.to_owned()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("\n");
+        .filter(|l| !l.trim_start().starts_with("<CoSimulation"))
+        .map(|l| format!("{l}\n"))
+        .collect();
     let fmu = dir.join("me.fmu");
     repack(
         &fmu,
         &[
-            ("modelDescription.xml", me.into_bytes()),
+            ("modelDescription.xml", me_only.into_bytes()),
             ("binaries/linux64/pendulum_fmu.so", lib),
         ],
     );
-    assert_bad_fmu(
-        &scenario_with(&dir, &fmu, |t| t),
-        &dir,
-        &["no Co-Simulation interface (Model Exchange only)"],
+    lockstep_rows(&scenario_with(&dir, &fmu, |t| t), &dir.join("run"));
+    let report = std::fs::read_to_string(dir.join("run/report.json")).unwrap();
+    assert!(
+        report.contains("FMI 2.0 Model Exchange (plant-sim RK4"),
+        "{report}"
     );
 }
 
@@ -549,4 +544,83 @@ fn open_loop_rows_read_a_feedthrough_output_with_their_own_input_applied() {
             w[0]
         );
     }
+}
+
+/// `hil run SCENARIO --lockstep --duration 3`: the (t, θ̇, θ, u) rows of its trajectory.
+fn lockstep_rows(scenario: &Path, out: &Path) -> Vec<Vec<f64>> {
+    let result = hil_tests::run_hil(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--lockstep",
+        "--duration",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    // 3 s is too short to settle (exit 1), but the run completes.
+    assert_eq!(
+        result.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    hil_tests::hil_rows(&out.join("trajectory.csv"))
+        .into_iter()
+        .map(|r| r[..4].to_vec())
+        .collect()
+}
+
+#[test]
+fn a_model_exchange_fmu_integrated_by_plant_sim_matches_the_native_plant_bit_for_bit() {
+    built_fmu();
+    let dir = scratch_dir("model-exchange");
+    for substeps in [1, 3] {
+        let at = |t: String| t.replace("substeps = 1", &format!("substeps = {substeps}"));
+        let me = scenario_with(&dir, &built_fmu(), |t| {
+            at(t).replace(
+                "input = \"u\"",
+                "input = \"u\"\ninterface = \"model-exchange\"",
+            )
+        });
+        let me_rows = lockstep_rows(&me, &dir.join(format!("me-{substeps}")));
+        let native = dir.join("native.toml");
+        std::fs::write(&native, at(hil_tests::builtin_text("pendulum"))).unwrap();
+        let native_rows = lockstep_rows(&native, &dir.join(format!("native-{substeps}")));
+        assert_eq!(me_rows.len(), 3001);
+        assert_eq!(me_rows, native_rows, "{substeps} sub-step(s)");
+    }
+    let plant = std::fs::read_to_string(dir.join("me-3/report.json")).unwrap();
+    assert!(
+        plant.contains("Model Exchange (plant-sim RK4, 3 sub-step(s) per period)"),
+        "{plant}"
+    );
+}
+
+#[test]
+fn model_exchange_fmus_the_importer_cannot_integrate_are_refused() {
+    let dir = scratch_dir("model-exchange-refused");
+    let me = |t: String| {
+        t.replace(
+            "input = \"u\"",
+            "input = \"u\"\ninterface = \"model-exchange\"",
+        )
+    };
+    let events = edited(
+        &dir,
+        "fmi2",
+        |x| {
+            x.replace(
+                "numberOfEventIndicators=\"0\"",
+                "numberOfEventIndicators=\"1\"",
+            )
+        },
+        me,
+    );
+    assert_bad_fmu(
+        &events,
+        &dir,
+        &["1 event indicator(s)", "state events is not built yet"],
+    );
+    let fmi3 = edited(&dir, "fmi3", |x| x.to_owned(), me);
+    assert_bad_fmu(&fmi3, &dir, &["has no Model Exchange interface"]);
 }

@@ -14,7 +14,9 @@ use fmi::traits::FmiImport;
 pub mod archive;
 pub mod fmu_log;
 pub mod model_description;
+mod model_exchange;
 
+use hil_common::scenario::FmuInterface;
 use model_description::{Causality, FmiVersion, ModelDescription, VariableType};
 
 use crate::stepper::{StepError, Stepper};
@@ -108,6 +110,10 @@ pub struct Mapping<'a> {
     pub initial_state: &'a [f64],
     /// Parameters to set before initialization.
     pub parameters: &'a [(String, f64)],
+    /// Which interface to run.
+    pub interface: hil_common::scenario::FmuInterface,
+    /// Model Exchange: RK4 sub-steps per period.
+    pub substeps: u32,
 }
 
 /// What a mapping needs to know of a variable's causality.
@@ -133,7 +139,7 @@ impl From<Causality> for Kind {
 }
 
 /// The FMI-version-specific calls.
-trait Backend {
+pub(crate) trait Backend {
     fn version(&self) -> &'static str;
     fn set(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String>;
     fn get(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String>;
@@ -156,7 +162,7 @@ struct Fmi3 {
     _import: Fmi3Import,
 }
 
-fn text<E: std::fmt::Debug>(e: E) -> String {
+pub(crate) fn text<E: std::fmt::Debug>(e: E) -> String {
     format!("{e:?}")
 }
 
@@ -253,6 +259,8 @@ pub struct FmuPlant {
     variable_steps: bool,
     /// Each state's unit, as the FMU declares it.
     units: Vec<Option<String>>,
+    /// "Co-Simulation", or "Model Exchange (...)".
+    interface: String,
     /// The mapped input's and derivatives' names, for messages.
     input_name: String,
     derivative_names: Vec<String>,
@@ -370,6 +378,78 @@ fn lookup(
     Ok(v.value_reference)
 }
 
+/// The interface an FMU plant runs.
+enum Chosen {
+    CoSimulation(model_description::Interface),
+    ModelExchange(model_description::Interface),
+}
+
+/// The interface `wanted` names, or for `auto` Co-Simulation if the FMU has it, else Model
+/// Exchange; refused if the FMU lacks it or has what the importer cannot integrate.
+fn chosen(md: &ModelDescription, path: &str, wanted: FmuInterface) -> Result<Chosen, FmuError> {
+    let refuse = |detail: String| FmuError::Open {
+        path: path.to_owned(),
+        detail,
+    };
+    let (cs, me) = (md.co_simulation.clone(), md.model_exchange.clone());
+    match (wanted, cs, me) {
+        (FmuInterface::CoSimulation | FmuInterface::Auto, Some(cs), _) => {
+            Ok(Chosen::CoSimulation(cs))
+        }
+        (FmuInterface::ModelExchange | FmuInterface::Auto, _, Some(me)) => {
+            if md.version != FmiVersion::Fmi2 {
+                return Err(refuse("FMI 3.0 Model Exchange is not imported yet".into()));
+            }
+            if md.event_indicators > 0 {
+                return Err(refuse(format!(
+                    "its Model Exchange interface has {} event indicator(s); locating state \
+                     events is not built yet",
+                    md.event_indicators
+                )));
+            }
+            Ok(Chosen::ModelExchange(me))
+        }
+        (FmuInterface::ModelExchange, _, None) => Err(refuse(
+            "plant.interface = \"model-exchange\", but the FMU has no Model Exchange interface"
+                .into(),
+        )),
+        _ => Err(FmuError::NotCoSimulation {
+            path: path.to_owned(),
+            has: interfaces(md),
+        }),
+    }
+}
+
+/// The `fmi` crate's import and ME instance, integrated by plant-sim.
+fn instantiate_me(
+    path: &str,
+    unpacked: archive::Unpacked,
+    model_identifier: &str,
+    substeps: u32,
+) -> Result<Box<dyn Backend>, FmuError> {
+    let nx = unpacked.description.continuous_states;
+    let xml = unpacked.description.for_fmi_crate();
+    let open_err = |detail: String| FmuError::Open {
+        path: path.to_owned(),
+        detail,
+    };
+    let import = Fmi2Import::new(unpacked.dir, &xml).map_err(|e| open_err(e.to_string()))?;
+    check_binary(
+        path,
+        import.archive_path(),
+        import.shared_lib_path(model_identifier),
+    )?;
+    let instance = import
+        .instantiate_me("plant", false, false)
+        .map_err(|e| FmuError::Call {
+            path: path.to_owned(),
+            call: "fmi2Instantiate",
+            detail: fmu_log::with_fmu_log(e.to_string()),
+        })?;
+    let me = model_exchange::Fmi2Me::new(import, instance, nx, substeps).map_err(open_err)?;
+    Ok(Box::new(me))
+}
+
 /// The `fmi` crate's import and instance of the unpacked FMU's Co-Simulation interface.
 fn instantiate(
     path: &str,
@@ -433,14 +513,21 @@ impl FmuPlant {
             detail: format!("{e}{}", missing_hint(path)),
         })?;
         let md = unpacked.description.clone();
-        let cs = md
-            .co_simulation
-            .clone()
-            .ok_or_else(|| FmuError::NotCoSimulation {
-                path: shown.clone(),
-                has: interfaces(&md),
-            })?;
-        let backend = instantiate(&shown, unpacked, &cs.model_identifier)?;
+        let (backend, variable_steps, interface) = match chosen(&md, &shown, mapping.interface)? {
+            Chosen::CoSimulation(cs) => (
+                instantiate(&shown, unpacked, &cs.model_identifier)?,
+                cs.variable_step,
+                "Co-Simulation".to_owned(),
+            ),
+            Chosen::ModelExchange(me) => (
+                instantiate_me(&shown, unpacked, &me.model_identifier, mapping.substeps)?,
+                true,
+                format!(
+                    "Model Exchange (plant-sim RK4, {} sub-step(s) per period)",
+                    mapping.substeps.max(1)
+                ),
+            ),
+        };
         let lookup =
             |name: &str, wanted: &[Kind], role: &str| lookup(&md, &shown, name, wanted, role);
         let readable = [Kind::Output, Kind::Local];
@@ -487,7 +574,8 @@ impl FmuPlant {
             parameter_refs,
             parameter_values: mapping.parameters.iter().map(|(_, v)| *v).collect(),
             previous: None,
-            variable_steps: cs.variable_step,
+            variable_steps,
+            interface,
             units: mapping
                 .states
                 .iter()
@@ -618,10 +706,10 @@ impl Stepper for FmuPlant {
     }
 
     fn step(&mut self, t: f64, dt: f64, u: f64) -> Result<(), StepError> {
-        let call = if self.backend.version() == "FMI 2.0" {
-            "fmi2DoStep"
-        } else {
-            "fmi3DoStep"
+        let call = match (self.backend.version(), self.interface.starts_with("Model")) {
+            (_, true) => "the Model Exchange integration",
+            ("FMI 2.0", false) => "fmi2DoStep",
+            _ => "fmi3DoStep",
         };
         self.set_input(t, u)?;
         self.last_t = t;
@@ -678,8 +766,9 @@ impl Stepper for FmuPlant {
             })
             .collect();
         let mut base = format!(
-            "{} Co-Simulation FMU {}, states {}",
+            "{} {} FMU {}, states {}",
             self.backend.version(),
+            self.interface,
             self.path,
             states.join(", ")
         );

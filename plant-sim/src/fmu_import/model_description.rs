@@ -138,6 +138,11 @@ pub struct ModelDescription {
     pub scheduled_execution: Option<Interface>,
     /// Every model variable, in document order.
     pub variables: Vec<Variable>,
+    /// Continuous states: the ModelStructure's `Derivatives` (FMI 2) or
+    /// `ContinuousStateDerivative`s (FMI 3).
+    pub continuous_states: usize,
+    /// Event indicators: `numberOfEventIndicators` (FMI 2) or `EventIndicator`s (FMI 3).
+    pub event_indicators: usize,
 }
 
 /// Why a modelDescription.xml is unusable.
@@ -232,8 +237,26 @@ impl ModelDescription {
                 }
             }
         }
+        let structure = children(&root, "ModelStructure").next();
+        let count = |tag: &str| structure.as_ref().map_or(0, |m| children(m, tag).count());
+        let (continuous_states, event_indicators) = match version {
+            FmiVersion::Fmi2 => (
+                structure
+                    .as_ref()
+                    .and_then(|m| children(m, "Derivatives").next())
+                    .map_or(0, |d| children(&d, "Unknown").count()),
+                root.attribute("numberOfEventIndicators")
+                    .map_or(Ok(0), |n| n.trim().parse())
+                    .map_err(|_| {
+                        invalid(&root, "has a numberOfEventIndicators that is not a count")
+                    })?,
+            ),
+            FmiVersion::Fmi3 => (count("ContinuousStateDerivative"), count("EventIndicator")),
+        };
         Ok(Self {
             version,
+            continuous_states,
+            event_indicators,
             model_name: required(&root, "modelName")?.to_owned(),
             token: token.to_owned(),
             co_simulation: interface("CoSimulation")?,
@@ -250,7 +273,7 @@ impl ModelDescription {
     }
 
     /// The minimal modelDescription the `fmi` crate needs for its binary interface: version,
-    /// name, GUID or instantiation token, and the Co-Simulation interface's identifier.
+    /// name, GUID or instantiation token, and the interfaces' identifiers.
     pub fn for_fmi_crate(&self) -> String {
         let escape = |s: &str| {
             s.replace('&', "&amp;")
@@ -269,6 +292,12 @@ impl ModelDescription {
             escape(&self.model_name),
             escape(&self.token)
         );
+        if let Some(me) = &self.model_exchange {
+            xml.push_str(&format!(
+                "  <ModelExchange modelIdentifier=\"{}\"/>\n",
+                escape(&me.model_identifier)
+            ));
+        }
         if let Some(cs) = &self.co_simulation {
             xml.push_str(&format!(
                 "  <CoSimulation modelIdentifier=\"{}\"/>\n",
