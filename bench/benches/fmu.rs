@@ -11,7 +11,10 @@
 //! Then (5) the live-swap hand-over, `FmuPlant::restart`, timed 10,000 times one by one, as a
 //! multiple of one doStep and a share of the 1 ms period. (6) Opening the FMU: plant-sim's
 //! importer (tolerant modelDescription layer, then the fmi crate's binary interface) against the
-//! fmi crate's own `import::from_path` + `instantiate_cs`, medians of 50.
+//! fmi crate's own `import::from_path` + `instantiate_cs`, medians of 50. (7) Model Exchange:
+//! plant-sim's FmuPlant integrating the same FMU's ME interface with its RK4 (1 sub-step: four
+//! derivative evaluations and one completedIntegratorStep per step), against FMPy driving the
+//! same RK4 over the same ME calls (`tests/peers/fmpy_steps.py me`), medians of 3.
 
 use std::path::Path;
 use std::process::Command;
@@ -80,27 +83,7 @@ fn main() {
             .collect(),
     );
     let python = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/peers/fmpy_steps.py");
-    let runs: Vec<f64> = (0..3)
-        .filter_map(|_| {
-            let out = Command::new(&python)
-                .arg(&script)
-                .arg(&fmu)
-                .arg("200000")
-                .output()
-                .ok()?;
-            String::from_utf8_lossy(&out.stdout)
-                .trim()
-                .parse::<f64>()
-                .ok()
-        })
-        .collect();
-    // FMPy missing (no .venv): NaN rather than failing the other figures.
-    let fmpy_rate = if runs.is_empty() {
-        f64::NAN
-    } else {
-        median(runs)
-    };
+    let fmpy_rate = fmpy_rate(&python, &fmu, "cs", 200_000);
     let fmi_sim = |stop: &str| -> Option<f64> {
         let csv = dir.join("fmi-sim.csv");
         let start = Instant::now();
@@ -180,8 +163,71 @@ fn main() {
         at(0.5) * 1e-6 * fmu_rate,
         at(0.5) / 10.0
     );
+    model_exchange(&fmu, &mapping, fmu_rate, native_rate, &python);
     open_times(&fmu, &mapping);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// FMPy's steps per second on `fmu` (`tests/peers/fmpy_steps.py MODE`), median of 3; NaN when
+/// FMPy is missing (no .venv) rather than failing the other figures.
+fn fmpy_rate(python: &Path, fmu: &Path, mode: &str, steps: u32) -> f64 {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/peers/fmpy_steps.py");
+    let runs: Vec<f64> = (0..3)
+        .filter_map(|_| {
+            let out = Command::new(python)
+                .arg(&script)
+                .arg(mode)
+                .arg(fmu)
+                .arg(steps.to_string())
+                .output()
+                .ok()?;
+            String::from_utf8_lossy(&out.stdout)
+                .trim()
+                .parse::<f64>()
+                .ok()
+        })
+        .collect();
+    if runs.is_empty() {
+        f64::NAN
+    } else {
+        median(runs)
+    }
+}
+
+/// (7): ME steps per second beside CS and native, and FMPy's ME loop.
+fn model_exchange(
+    fmu: &Path,
+    mapping: &Mapping<'_>,
+    cs_rate: f64,
+    native_rate: f64,
+    python: &Path,
+) {
+    let me = Mapping {
+        interface: hil_common::scenario::FmuInterface::ModelExchange,
+        ..mapping.clone()
+    };
+    let steps = 200_000;
+    let me_rate = median(
+        (0..3)
+            .map(|_| steps_per_second(&mut FmuPlant::open(fmu, &me).expect("open ME"), steps))
+            .collect(),
+    );
+    let fmpy_me = fmpy_rate(python, fmu, "me", 20_000);
+    println!("  Model Exchange, RK4 with 1 sub-step (4 derivative evaluations per step)");
+    println!(
+        "    {:<46} {me_rate:>12.0} steps/s",
+        "plant-sim FmuPlant, ME interface"
+    );
+    println!(
+        "    {:<46} {fmpy_me:>12.0} steps/s",
+        "baseline: FMPy ME loop, same RK4"
+    );
+    println!(
+        "    ratio ME / FMPy ME: {:.1}x; ME / CS: {:.2}x; native / ME: {:.1}x",
+        me_rate / fmpy_me,
+        me_rate / cs_rate,
+        native_rate / me_rate
+    );
 }
 
 /// (6): median wall time to open (unpack, read the description, load, instantiate), ms.

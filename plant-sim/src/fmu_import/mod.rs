@@ -261,6 +261,8 @@ pub struct FmuPlant {
     units: Vec<Option<String>>,
     /// "Co-Simulation", or "Model Exchange (...)".
     interface: String,
+    /// What a step calls, for messages: fmi2DoStep, fmi3DoStep or the ME integration.
+    step_call: &'static str,
     /// The mapped input's and derivatives' names, for messages.
     input_name: String,
     derivative_names: Vec<String>,
@@ -290,6 +292,8 @@ fn check_binary(
 
 /// An FMU's refusal of `call` at `t`, naming the FMU and `what` was touched, with what the FMU
 /// logged.
+#[cold]
+#[inline(never)]
 fn refusal(path: &str, call: &'static str, t: f64, what: &str, detail: String) -> StepError {
     StepError::Fmu {
         call,
@@ -575,6 +579,11 @@ impl FmuPlant {
             parameter_values: mapping.parameters.iter().map(|(_, v)| *v).collect(),
             previous: None,
             variable_steps,
+            step_call: match (md.version, interface.starts_with("Model")) {
+                (_, true) => "the Model Exchange integration",
+                (FmiVersion::Fmi2, false) => "fmi2DoStep",
+                (FmiVersion::Fmi3, false) => "fmi3DoStep",
+            },
             interface,
             units: mapping
                 .states
@@ -706,11 +715,7 @@ impl Stepper for FmuPlant {
     }
 
     fn step(&mut self, t: f64, dt: f64, u: f64) -> Result<(), StepError> {
-        let call = match (self.backend.version(), self.interface.starts_with("Model")) {
-            (_, true) => "the Model Exchange integration",
-            ("FMI 2.0", false) => "fmi2DoStep",
-            _ => "fmi3DoStep",
-        };
+        let call = self.step_call;
         self.set_input(t, u)?;
         self.last_t = t;
         self.backend
