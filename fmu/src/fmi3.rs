@@ -1,4 +1,5 @@
-//! The FMI 3.0 Co-Simulation C ABI over [`Instance`] (no event mode, Float64 variables only).
+//! The FMI 3.0 C ABI over [`Instance`]: common and Co-Simulation functions (no event mode,
+//! Float64 variables only); Model Exchange's are in [`crate::fmi3_me`].
 #![allow(non_snake_case, clippy::missing_safety_doc)]
 
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
@@ -17,7 +18,9 @@ pub const DISCARD: Status = 2;
 /// `fmi3Error`.
 pub const ERROR: Status = 3;
 
-type Log = Option<unsafe extern "C" fn(*mut c_void, Status, *const c_char, *const c_char)>;
+/// `fmi3LogMessageCallback`.
+pub(crate) type Log =
+    Option<unsafe extern "C" fn(*mut c_void, Status, *const c_char, *const c_char)>;
 
 /// An instance with the environment's logger.
 pub struct Fmi3 {
@@ -44,11 +47,12 @@ impl Fmi3 {
     }
 }
 
-unsafe fn instance<'a>(c: *mut c_void) -> Option<&'a mut Fmi3> {
-    // SAFETY: null or a pointer fmi3InstantiateCoSimulation returned.
+pub(crate) unsafe fn instance<'a>(c: *mut c_void) -> Option<&'a mut Fmi3> {
+    // SAFETY: null or a pointer fmi3InstantiateCoSimulation/ModelExchange returned.
     unsafe { (c as *mut Fmi3).as_mut() }
 }
 
+/// Runs `$body` with the instance behind `$c`, or returns fmi3Error for a null handle.
 macro_rules! with_instance {
     ($c:expr, $f:ident => $body:expr) => {
         match unsafe { instance($c) } {
@@ -57,6 +61,7 @@ macro_rules! with_instance {
         }
     };
 }
+pub(crate) use with_instance;
 
 #[no_mangle]
 /// FMI 3.0 `fmi3GetVersion`: "3.0".
@@ -91,25 +96,40 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
     log: Log,
     _intermediate: *mut c_void,
 ) -> *mut c_void {
-    let name = if name.is_null() {
-        "pendulum".to_owned()
-    } else {
-        unsafe { CStr::from_ptr(name) }
-            .to_string_lossy()
-            .into_owned()
+    let Some(fmu) = (unsafe { checked(name, token, environment, log) }) else {
+        return ptr::null_mut();
+    };
+    if event_mode_used {
+        fmu.log(
+            ERROR,
+            "this FMU has no event mode in Co-Simulation (hasEventMode=false)",
+        );
+        return ptr::null_mut();
+    }
+    Box::into_raw(Box::new(fmu)) as *mut c_void
+}
+
+/// A new instance named `name`, if `token` is this binary's (else logged and None).
+pub(crate) unsafe fn checked(
+    name: *const c_char,
+    token: *const c_char,
+    environment: *mut c_void,
+    log: Log,
+) -> Option<Fmi3> {
+    let text = |p: *const c_char, default: &str| {
+        if p.is_null() {
+            default.to_owned()
+        } else {
+            // SAFETY: the importer passes NUL-terminated strings.
+            unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
+        }
     };
     let fmu = Fmi3 {
-        instance: Instance::new(&name),
+        instance: Instance::new(&text(name, "pendulum")),
         log,
         environment,
     };
-    let given = if token.is_null() {
-        String::new()
-    } else {
-        unsafe { CStr::from_ptr(token) }
-            .to_string_lossy()
-            .into_owned()
-    };
+    let given = text(token, "");
     if given != xml::token() {
         fmu.log(
             ERROR,
@@ -118,13 +138,9 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
                 xml::token()
             ),
         );
-        return ptr::null_mut();
+        return None;
     }
-    if event_mode_used {
-        fmu.log(ERROR, "this FMU has no event mode (hasEventMode=false)");
-        return ptr::null_mut();
-    }
-    Box::into_raw(Box::new(fmu)) as *mut c_void
+    Some(fmu)
 }
 
 #[no_mangle]
@@ -168,12 +184,10 @@ pub unsafe extern "C" fn fmi3EnterStepMode(c: *mut c_void) -> Status {
 }
 
 #[no_mangle]
-/// FMI 3.0 `fmi3EnterEventMode`: this FMU has no events.
+/// FMI 3.0 `fmi3EnterEventMode`: the model has no events; Model Exchange's event iteration ends
+/// at once ([`crate::fmi3_me`]).
 pub unsafe extern "C" fn fmi3EnterEventMode(c: *mut c_void) -> Status {
-    with_instance!(c, f => {
-        f.log(ERROR, "this FMU has no event mode");
-        ERROR
-    })
+    with_instance!(c, _f => OK)
 }
 
 #[no_mangle]
@@ -396,7 +410,7 @@ no_variables_of_this_type!(
     fmi3SetClock,
 );
 
-/// Model Exchange, Scheduled Execution, clocks, configuration mode and derivatives: not offered
+/// Scheduled Execution, clocks, configuration mode and derivatives: not offered
 /// (the modelDescription says so); the symbols exist because importers load them all.
 macro_rules! not_supported {
     ($($name:ident),* $(,)?) => {$(
@@ -413,40 +427,23 @@ macro_rules! not_supported {
 
 not_supported!(
     fmi3ActivateModelPartition,
-    fmi3CompletedIntegratorStep,
     fmi3EnterConfigurationMode,
-    fmi3EnterContinuousTimeMode,
     fmi3EvaluateDiscreteStates,
     fmi3ExitConfigurationMode,
     fmi3GetAdjointDerivative,
-    fmi3GetContinuousStateDerivatives,
-    fmi3GetContinuousStates,
     fmi3GetDirectionalDerivative,
-    fmi3GetEventIndicators,
     fmi3GetIntervalDecimal,
     fmi3GetIntervalFraction,
-    fmi3GetNominalsOfContinuousStates,
-    fmi3GetNumberOfContinuousStates,
-    fmi3GetNumberOfEventIndicators,
     fmi3GetNumberOfVariableDependencies,
     fmi3GetOutputDerivatives,
     fmi3GetShiftDecimal,
     fmi3GetShiftFraction,
     fmi3GetVariableDependencies,
-    fmi3SetContinuousStates,
     fmi3SetIntervalDecimal,
     fmi3SetIntervalFraction,
     fmi3SetShiftDecimal,
     fmi3SetShiftFraction,
-    fmi3SetTime,
-    fmi3UpdateDiscreteStates,
 );
-
-#[no_mangle]
-/// FMI 3.0 `fmi3InstantiateModelExchange`: not this FMU's interface (null).
-pub extern "C" fn fmi3InstantiateModelExchange() -> *mut c_void {
-    ptr::null_mut()
-}
 
 #[no_mangle]
 /// FMI 3.0 `fmi3InstantiateScheduledExecution`: not this FMU's interface (null).

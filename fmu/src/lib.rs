@@ -10,7 +10,8 @@
 //! | [`model`] | the instance: parameters, state, RK4 steps ([`Instance`]), the variable table |
 //! | [`fmi2`] | the FMI 2.0 C ABI: common and Co-Simulation functions |
 //! | [`fmi2_me`] | the FMI 2.0 Model Exchange functions |
-//! | [`fmi3`] | the FMI 3.0 Co-Simulation C ABI |
+//! | [`fmi3`] | the FMI 3.0 C ABI: common and Co-Simulation functions |
+//! | [`fmi3_me`] | the FMI 3.0 Model Exchange functions |
 //! | [`snapshot`] | FMU state get/set/serialize |
 //! | [`xml`] | modelDescription.xml for both versions |
 #![warn(missing_docs)]
@@ -18,6 +19,7 @@
 pub mod fmi2;
 pub mod fmi2_me;
 pub mod fmi3;
+pub mod fmi3_me;
 pub mod model;
 pub mod snapshot;
 pub mod xml;

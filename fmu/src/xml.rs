@@ -220,6 +220,11 @@ pub fn fmi3_of(flavor: &Flavor) -> String {
     );
     let _ = writeln!(
         x,
+        r#"  <ModelExchange modelIdentifier="{}" canGetAndSetFMUState="true" canSerializeFMUState="true" needsCompletedIntegratorStep="false"/>"#,
+        flavor.model_identifier
+    );
+    let _ = writeln!(
+        x,
         r#"  <CoSimulation modelIdentifier="{}" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="true" canSerializeFMUState="true" providesIntermediateUpdate="false" canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false"/>"#,
         flavor.model_identifier
     );

@@ -374,6 +374,7 @@ fn a_scheduled_execution_fmu_is_refused_by_its_name() {
     let dir = scratch_dir("scheduled");
     let scheduled = |x: &str| {
         x.lines()
+            .filter(|l| !l.trim_start().starts_with("<ModelExchange"))
             .map(|l| match l.trim_start().starts_with("<CoSimulation") {
                 true => r#"  <ScheduledExecution modelIdentifier="pendulum_fmu"/>"#.to_owned(),
                 false => l.to_owned(),
@@ -571,29 +572,34 @@ fn lockstep_rows(scenario: &Path, out: &Path) -> Vec<Vec<f64>> {
 }
 
 #[test]
-fn a_model_exchange_fmu_integrated_by_plant_sim_matches_the_native_plant_bit_for_bit() {
+fn model_exchange_fmus_integrated_by_plant_sim_match_the_native_plant_bit_for_bit() {
     built_fmu();
     let dir = scratch_dir("model-exchange");
-    for substeps in [1, 3] {
+    for (version, substeps) in [("fmi2", 1), ("fmi2", 3), ("fmi3", 1), ("fmi3", 3)] {
         let at = |t: String| t.replace("substeps = 1", &format!("substeps = {substeps}"));
-        let me = scenario_with(&dir, &built_fmu(), |t| {
-            at(t).replace(
-                "input = \"u\"",
-                "input = \"u\"\ninterface = \"model-exchange\"",
-            )
+        let fmu = built_fmu().with_file_name(format!("pendulum-{version}.fmu"));
+        let me = scenario_with(&dir, &fmu, |t| {
+            let model_exchange = "input = \"u\"\ninterface = \"model-exchange\"";
+            at(t).replace("input = \"u\"", model_exchange)
         });
-        let me_rows = lockstep_rows(&me, &dir.join(format!("me-{substeps}")));
+        let run = dir.join(format!("me-{version}-{substeps}"));
+        let me_rows = lockstep_rows(&me, &run);
         let native = dir.join("native.toml");
         std::fs::write(&native, at(hil_tests::builtin_text("pendulum"))).unwrap();
-        let native_rows = lockstep_rows(&native, &dir.join(format!("native-{substeps}")));
+        let native_run = dir.join(format!("native-{version}-{substeps}"));
+        let native_rows = lockstep_rows(&native, &native_run);
         assert_eq!(me_rows.len(), 3001);
-        assert_eq!(me_rows, native_rows, "{substeps} sub-step(s)");
+        assert_eq!(me_rows, native_rows, "{version}, {substeps} sub-step(s)");
+        let report = std::fs::read_to_string(run.join("report.json")).unwrap();
+        let fmi = if version == "fmi2" {
+            "FMI 2.0"
+        } else {
+            "FMI 3.0"
+        };
+        let said =
+            format!("{fmi} Model Exchange (plant-sim RK4, {substeps} sub-step(s) per period)");
+        assert!(report.contains(&said), "{report}");
     }
-    let plant = std::fs::read_to_string(dir.join("me-3/report.json")).unwrap();
-    assert!(
-        plant.contains("Model Exchange (plant-sim RK4, 3 sub-step(s) per period)"),
-        "{plant}"
-    );
 }
 
 #[test]
@@ -621,6 +627,12 @@ fn model_exchange_fmus_the_importer_cannot_integrate_are_refused() {
         &dir,
         &["1 event indicator(s)", "state events is not built yet"],
     );
-    let fmi3 = edited(&dir, "fmi3", |x| x.to_owned(), me);
+    let cs_only = |x: &str| {
+        x.lines()
+            .filter(|l| !l.trim_start().starts_with("<ModelExchange"))
+            .map(|l| format!("{l}\n"))
+            .collect::<String>()
+    };
+    let fmi3 = edited(&dir, "fmi3", cs_only, me);
     assert_bad_fmu(&fmi3, &dir, &["has no Model Exchange interface"]);
 }

@@ -189,8 +189,17 @@ fn fmpy_model_exchange_of_the_exported_fmu_matches_the_native_model() {
     // the native RK4's own error is bounded by comparing h and h/2 (Richardson: the h/2
     // result is off by about a fifteenth of their difference).
     let dir = scratch_dir("fmu-me");
-    let fmu = hil_tests::build_fmus(Some(&dir));
-    let rows = run_peer("fmpy-me", &fmu, &dir.join("me.csv"), 0.1, 0.0);
+    hil_tests::build_fmus(Some(&dir));
+    for version in ["fmi2", "fmi3"] {
+        let fmu = dir.join(format!("pendulum-{version}.fmu"));
+        let rows = run_peer("fmpy-me", &fmu, &dir.join("me.csv"), 0.1, 0.0);
+        let worst = within_rk4_error(&rows);
+        eprintln!("FMPy ME ({version}) vs native: worst {worst:.3} of the bound");
+    }
+}
+
+/// The largest |FMPy − native| / bound over 0.3 s; panics past the bound.
+fn within_rk4_error(rows: &[[f64; 3]]) -> f64 {
     let (coarse, fine) = (native_theta(0.1, 1e-4), native_theta(0.1, 5e-5));
     // run_peer samples every 1 ms to 1 s: compare at every 10 ms to 0.3 s.
     let sampled: Vec<&[f64; 3]> = rows.iter().step_by(10).take(fine.len()).collect();
@@ -210,7 +219,7 @@ fn fmpy_model_exchange_of_the_exported_fmu_matches_the_native_model() {
             fine[k]
         );
     }
-    eprintln!("FMPy ME vs native: worst {worst:.3} of the bound");
+    worst
 }
 
 #[test]

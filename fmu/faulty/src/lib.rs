@@ -10,6 +10,8 @@ pub mod fmi2;
 pub mod fmi2_me;
 #[path = "../../src/fmi3.rs"]
 pub mod fmi3;
+#[path = "../../src/fmi3_me.rs"]
+pub mod fmi3_me;
 #[path = "../../src/model.rs"]
 pub mod model;
 #[path = "../../src/snapshot.rs"]

@@ -401,9 +401,6 @@ fn chosen(md: &ModelDescription, path: &str, wanted: FmuInterface) -> Result<Cho
             Ok(Chosen::CoSimulation(cs))
         }
         (FmuInterface::ModelExchange | FmuInterface::Auto, _, Some(me)) => {
-            if md.version != FmiVersion::Fmi2 {
-                return Err(refuse("FMI 3.0 Model Exchange is not imported yet".into()));
-            }
             if md.event_indicators > 0 {
                 return Err(refuse(format!(
                     "its Model Exchange interface has {} event indicator(s); locating state \
@@ -432,26 +429,49 @@ fn instantiate_me(
     substeps: u32,
 ) -> Result<Box<dyn Backend>, FmuError> {
     let nx = unpacked.description.continuous_states;
+    let version = unpacked.description.version;
     let xml = unpacked.description.for_fmi_crate();
     let open_err = |detail: String| FmuError::Open {
         path: path.to_owned(),
         detail,
     };
-    let import = Fmi2Import::new(unpacked.dir, &xml).map_err(|e| open_err(e.to_string()))?;
-    check_binary(
-        path,
-        import.archive_path(),
-        import.shared_lib_path(model_identifier),
-    )?;
-    let instance = import
-        .instantiate_me("plant", false, false)
-        .map_err(|e| FmuError::Call {
+    let call_err = |call: &'static str| {
+        move |e: fmi::Error| FmuError::Call {
             path: path.to_owned(),
-            call: "fmi2Instantiate",
+            call,
             detail: fmu_log::with_fmu_log(e.to_string()),
-        })?;
-    let me = model_exchange::Fmi2Me::new(import, instance, nx, substeps).map_err(open_err)?;
-    Ok(Box::new(me))
+        }
+    };
+    match version {
+        FmiVersion::Fmi2 => {
+            let import =
+                Fmi2Import::new(unpacked.dir, &xml).map_err(|e| open_err(e.to_string()))?;
+            check_binary(
+                path,
+                import.archive_path(),
+                import.shared_lib_path(model_identifier),
+            )?;
+            let instance = import
+                .instantiate_me("plant", false, false)
+                .map_err(call_err("fmi2Instantiate"))?;
+            let me = model_exchange::Me::new(import, instance, nx, substeps).map_err(open_err)?;
+            Ok(Box::new(me))
+        }
+        FmiVersion::Fmi3 => {
+            let import =
+                Fmi3Import::new(unpacked.dir, &xml).map_err(|e| open_err(e.to_string()))?;
+            check_binary(
+                path,
+                import.archive_path(),
+                import.shared_lib_path(model_identifier),
+            )?;
+            let instance = import
+                .instantiate_me("plant", false, false)
+                .map_err(call_err("fmi3InstantiateModelExchange"))?;
+            let me = model_exchange::Me::new(import, instance, nx, substeps).map_err(open_err)?;
+            Ok(Box::new(me))
+        }
+    }
 }
 
 /// The `fmi` crate's import and instance of the unpacked FMU's Co-Simulation interface.

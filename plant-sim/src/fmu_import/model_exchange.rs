@@ -1,4 +1,4 @@
-//! FMI 2.0 Model Exchange FMUs, integrated by plant-sim's own RK4 (`run.substeps` sub-steps per
+//! FMI 2.0 and 3.0 Model Exchange FMUs, integrated by plant-sim's own RK4 (`run.substeps` sub-steps per
 //! period, the same [`Rk4`] the native plants use, so an ME FMU of a native model matches it bit
 //! for bit). After each sub-step `fmi2CompletedIntegratorStep`; a step event runs the event
 //! iteration. FMUs with event indicators (state events) or time events are refused at load:
@@ -6,17 +6,177 @@
 
 use std::cell::RefCell;
 
-use fmi::fmi2::import::Fmi2Import;
-use fmi::fmi2::instance::{Common as _, InstanceME, ModelExchange as _};
 use fmi::EventFlags;
 use plant_models::{Plant, Rk4};
 
 use super::{text, Backend};
 use crate::MAX_STATES;
 
-/// An FMI 2.0 ME instance and the integrator over its continuous states.
-pub(super) struct Fmi2Me {
-    instance: RefCell<InstanceME>,
+/// The calls the integrator makes, for the FMI 2.0 and 3.0 ME instances of the fmi crate.
+pub(super) trait MeInstance {
+    /// "FMI 2.0" or "FMI 3.0".
+    const VERSION: &'static str;
+    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String>;
+    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String>;
+    /// Before parameters are set (FMI 2: fmi2SetupExperiment).
+    fn begin(&mut self, t: f64) -> Result<(), String>;
+    /// Enter and exit initialization mode at `t`.
+    fn initialize(&mut self, t: f64) -> Result<(), String>;
+    fn reset(&mut self) -> Result<(), String>;
+    fn new_discrete_states(&mut self, flags: &mut EventFlags) -> Result<(), String>;
+    fn enter_event_mode(&mut self) -> Result<(), String>;
+    fn enter_continuous_time_mode(&mut self) -> Result<(), String>;
+    fn set_time(&mut self, t: f64) -> Result<(), String>;
+    fn set_states(&mut self, x: &[f64]) -> Result<(), String>;
+    fn get_states(&mut self, x: &mut [f64]) -> Result<(), String>;
+    fn derivatives(&mut self, dx: &mut [f64]) -> Result<(), String>;
+    /// (enter event mode, terminate).
+    fn completed_step(&mut self) -> Result<(bool, bool), String>;
+}
+
+impl MeInstance for fmi::fmi2::instance::InstanceME {
+    const VERSION: &'static str = "FMI 2.0";
+    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
+        use fmi::fmi2::instance::Common;
+        Common::set_real(self, vrs, values).map(drop).map_err(text)
+    }
+    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String> {
+        use fmi::fmi2::instance::Common;
+        Common::get_real(self, vrs, values).map(drop).map_err(text)
+    }
+    fn begin(&mut self, t: f64) -> Result<(), String> {
+        use fmi::fmi2::instance::Common;
+        self.setup_experiment(None, t, None).map(drop).map_err(text)
+    }
+    fn initialize(&mut self, _t: f64) -> Result<(), String> {
+        use fmi::fmi2::instance::Common;
+        self.enter_initialization_mode().map_err(text)?;
+        self.exit_initialization_mode().map(drop).map_err(text)
+    }
+    fn reset(&mut self) -> Result<(), String> {
+        use fmi::fmi2::instance::Common;
+        Common::reset(self).map(drop).map_err(text)
+    }
+    fn new_discrete_states(&mut self, flags: &mut EventFlags) -> Result<(), String> {
+        use fmi::fmi2::instance::ModelExchange;
+        ModelExchange::new_discrete_states(self, flags)
+            .map(drop)
+            .map_err(text)
+    }
+    fn enter_event_mode(&mut self) -> Result<(), String> {
+        use fmi::fmi2::instance::ModelExchange;
+        ModelExchange::enter_event_mode(self)
+            .map(drop)
+            .map_err(text)
+    }
+    fn enter_continuous_time_mode(&mut self) -> Result<(), String> {
+        use fmi::fmi2::instance::ModelExchange;
+        ModelExchange::enter_continuous_time_mode(self)
+            .map(drop)
+            .map_err(text)
+    }
+    fn set_time(&mut self, t: f64) -> Result<(), String> {
+        use fmi::fmi2::instance::ModelExchange;
+        ModelExchange::set_time(self, t).map(drop).map_err(text)
+    }
+    fn set_states(&mut self, x: &[f64]) -> Result<(), String> {
+        use fmi::fmi2::instance::ModelExchange;
+        ModelExchange::set_continuous_states(self, x)
+            .map(drop)
+            .map_err(text)
+    }
+    fn get_states(&mut self, x: &mut [f64]) -> Result<(), String> {
+        use fmi::fmi2::instance::ModelExchange;
+        ModelExchange::get_continuous_states(self, x)
+            .map(drop)
+            .map_err(text)
+    }
+    fn derivatives(&mut self, dx: &mut [f64]) -> Result<(), String> {
+        use fmi::fmi2::instance::ModelExchange;
+        ModelExchange::get_derivatives(self, dx)
+            .map(drop)
+            .map_err(text)
+    }
+    fn completed_step(&mut self) -> Result<(bool, bool), String> {
+        use fmi::fmi2::instance::ModelExchange;
+        let (mut event, mut terminate) = (false, false);
+        ModelExchange::completed_integrator_step(self, true, &mut event, &mut terminate)
+            .map_err(text)?;
+        Ok((event, terminate))
+    }
+}
+
+impl MeInstance for fmi::fmi3::instance::InstanceME {
+    const VERSION: &'static str = "FMI 3.0";
+    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
+        use fmi::fmi3::GetSet;
+        self.set_float64(vrs, values).map(drop).map_err(text)
+    }
+    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String> {
+        use fmi::fmi3::GetSet;
+        self.get_float64(vrs, values).map(drop).map_err(text)
+    }
+    fn begin(&mut self, _t: f64) -> Result<(), String> {
+        Ok(())
+    }
+    fn initialize(&mut self, t: f64) -> Result<(), String> {
+        use fmi::fmi3::Common;
+        self.enter_initialization_mode(None, t, None)
+            .map_err(text)?;
+        self.exit_initialization_mode().map(drop).map_err(text)
+    }
+    fn reset(&mut self) -> Result<(), String> {
+        use fmi::fmi3::Common;
+        Common::reset(self).map(drop).map_err(text)
+    }
+    fn new_discrete_states(&mut self, flags: &mut EventFlags) -> Result<(), String> {
+        use fmi::fmi3::Common;
+        self.update_discrete_states(flags).map(drop).map_err(text)
+    }
+    fn enter_event_mode(&mut self) -> Result<(), String> {
+        use fmi::fmi3::Common;
+        Common::enter_event_mode(self).map(drop).map_err(text)
+    }
+    fn enter_continuous_time_mode(&mut self) -> Result<(), String> {
+        use fmi::fmi3::ModelExchange;
+        ModelExchange::enter_continuous_time_mode(self)
+            .map(drop)
+            .map_err(text)
+    }
+    fn set_time(&mut self, t: f64) -> Result<(), String> {
+        use fmi::fmi3::ModelExchange;
+        ModelExchange::set_time(self, t).map(drop).map_err(text)
+    }
+    fn set_states(&mut self, x: &[f64]) -> Result<(), String> {
+        use fmi::fmi3::ModelExchange;
+        ModelExchange::set_continuous_states(self, x)
+            .map(drop)
+            .map_err(text)
+    }
+    fn get_states(&mut self, x: &mut [f64]) -> Result<(), String> {
+        use fmi::fmi3::ModelExchange;
+        ModelExchange::get_continuous_states(self, x)
+            .map(drop)
+            .map_err(text)
+    }
+    fn derivatives(&mut self, dx: &mut [f64]) -> Result<(), String> {
+        use fmi::fmi3::ModelExchange;
+        self.get_continuous_state_derivatives(dx)
+            .map(drop)
+            .map_err(text)
+    }
+    fn completed_step(&mut self) -> Result<(bool, bool), String> {
+        use fmi::fmi3::ModelExchange;
+        let (mut event, mut terminate) = (false, false);
+        ModelExchange::completed_integrator_step(self, true, &mut event, &mut terminate)
+            .map_err(text)?;
+        Ok((event, terminate))
+    }
+}
+
+/// An ME instance and the integrator over its continuous states.
+pub(super) struct Me<I: MeInstance, Imp> {
+    instance: RefCell<I>,
     rk: Rk4,
     substeps: u32,
     /// Continuous states (the ModelStructure's derivatives).
@@ -25,17 +185,12 @@ pub(super) struct Fmi2Me {
     /// The first error an FMU call inside the integrator returned.
     failed: RefCell<Option<String>>,
     // Drops after the instance: it deletes the unpacked files.
-    _import: Fmi2Import,
+    _import: Imp,
 }
 
-impl Fmi2Me {
+impl<I: MeInstance, Imp> Me<I, Imp> {
     /// An instance of `import` with `nx` continuous states, `substeps` RK4 steps per period.
-    pub(super) fn new(
-        import: Fmi2Import,
-        instance: InstanceME,
-        nx: usize,
-        substeps: u32,
-    ) -> Result<Self, String> {
+    pub(super) fn new(import: Imp, instance: I, nx: usize, substeps: u32) -> Result<Self, String> {
         if nx > MAX_STATES {
             return Err(format!(
                 "{nx} continuous states, more than the {MAX_STATES} plant-sim integrates"
@@ -58,7 +213,7 @@ impl Fmi2Me {
         let mut flags = EventFlags::default();
         for _ in 0..100 {
             flags.reset();
-            instance.new_discrete_states(&mut flags).map_err(text)?;
+            instance.new_discrete_states(&mut flags)?;
             if flags.terminate_simulation {
                 return Err("the FMU asked to terminate".into());
             }
@@ -69,7 +224,7 @@ impl Fmi2Me {
                          not handled yet"
                     ));
                 }
-                instance.enter_continuous_time_mode().map_err(text)?;
+                instance.enter_continuous_time_mode()?;
                 return Ok(());
             }
         }
@@ -78,17 +233,17 @@ impl Fmi2Me {
 }
 
 /// The FMU's derivative function as a [`Plant`], for [`Rk4`].
-struct Derivatives<'a> {
-    fmu: &'a Fmi2Me,
+struct Derivatives<'a, I: MeInstance, Imp> {
+    fmu: &'a Me<I, Imp>,
 }
 
 // SAFETY: a `Derivatives` lives on the stack of one `Fmi2Me::step` call, and `Rk4::advance`
 // calls it on that thread only; `Plant`'s Send + Sync bound is for models shared across sweeps,
 // which this never is.
-unsafe impl Send for Derivatives<'_> {}
-unsafe impl Sync for Derivatives<'_> {}
+unsafe impl<I: MeInstance, Imp> Send for Derivatives<'_, I, Imp> {}
+unsafe impl<I: MeInstance, Imp> Sync for Derivatives<'_, I, Imp> {}
 
-impl Plant for Derivatives<'_> {
+impl<I: MeInstance, Imp> Plant for Derivatives<'_, I, Imp> {
     fn states(&self) -> usize {
         self.fmu.nx
     }
@@ -102,54 +257,37 @@ impl Plant for Derivatives<'_> {
         let mut instance = self.fmu.instance.borrow_mut();
         let result = instance
             .set_time(t)
-            .and_then(|_| instance.set_continuous_states(x))
-            .and_then(|_| instance.get_derivatives(dx));
+            .and_then(|()| instance.set_states(x))
+            .and_then(|()| instance.derivatives(dx));
         if let Err(e) = result {
-            self.fmu.failed.borrow_mut().get_or_insert(text(e));
+            self.fmu.failed.borrow_mut().get_or_insert(e);
             dx.fill(f64::NAN);
         }
     }
 }
 
-impl Backend for Fmi2Me {
+impl<I: MeInstance, Imp> Backend for Me<I, Imp> {
     fn version(&self) -> &'static str {
-        "FMI 2.0"
+        I::VERSION
     }
     fn set(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
-        self.instance
-            .get_mut()
-            .set_real(vrs, values)
-            .map(drop)
-            .map_err(text)
+        self.instance.get_mut().set_real(vrs, values)
     }
     fn get(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String> {
-        self.instance
-            .get_mut()
-            .get_real(vrs, values)
-            .map(drop)
-            .map_err(text)
+        self.instance.get_mut().get_real(vrs, values)
     }
     fn begin(&mut self, t: f64) -> Result<(), String> {
-        self.instance
-            .get_mut()
-            .setup_experiment(None, t, None)
-            .map(drop)
-            .map_err(text)
+        self.instance.get_mut().begin(t)
     }
     fn initialize(&mut self, t: f64) -> Result<(), String> {
-        let instance = self.instance.get_mut();
-        instance.enter_initialization_mode().map_err(text)?;
-        instance.exit_initialization_mode().map_err(text)?;
+        self.instance.get_mut().initialize(t)?;
         self.event_iteration()?;
         let instance = self.instance.get_mut();
-        instance.set_time(t).map_err(text)?;
-        instance
-            .get_continuous_states(&mut self.x[..self.nx])
-            .map(drop)
-            .map_err(text)
+        instance.set_time(t)?;
+        instance.get_states(&mut self.x[..self.nx])
     }
     fn reset(&mut self) -> Result<(), String> {
-        self.instance.get_mut().reset().map(drop).map_err(text)
+        self.instance.get_mut().reset()
     }
     fn step(&mut self, t: f64, dt: f64) -> Result<(), String> {
         let h = dt / f64::from(self.substeps);
@@ -163,24 +301,16 @@ impl Backend for Fmi2Me {
                 return Err(e);
             }
             let instance = self.instance.get_mut();
-            instance.set_time(t0 + h).map_err(text)?;
-            instance
-                .set_continuous_states(&x[..self.nx])
-                .map_err(text)?;
-            let (mut event, mut terminate) = (false, false);
-            instance
-                .completed_integrator_step(true, &mut event, &mut terminate)
-                .map_err(text)?;
+            instance.set_time(t0 + h)?;
+            instance.set_states(&x[..self.nx])?;
+            let (event, terminate) = instance.completed_step()?;
             if terminate {
                 return Err("the FMU asked to terminate".into());
             }
             if event {
-                instance.enter_event_mode().map_err(text)?;
+                instance.enter_event_mode()?;
                 self.event_iteration()?;
-                self.instance
-                    .get_mut()
-                    .get_continuous_states(&mut x[..self.nx])
-                    .map_err(text)?;
+                self.instance.get_mut().get_states(&mut x[..self.nx])?;
             }
         }
         self.x = x;

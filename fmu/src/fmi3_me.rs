@@ -1,0 +1,176 @@
+//! The FMI 3.0 Model Exchange C ABI over [`crate::Instance`]: the importer integrates the
+//! continuous states [θ, θ̇] with its own solver. The model has no events: no event indicators,
+//! no time events, and every event iteration ends at once.
+#![allow(non_snake_case, clippy::missing_safety_doc)]
+
+use std::ffi::{c_char, c_void};
+use std::ptr;
+
+use crate::fmi3::{checked, instance, with_instance, Log, Status, ERROR, OK};
+
+/// Continuous states (θ, θ̇).
+const NX: usize = 2;
+
+/// Copies `values` to the importer's array `out` of `n` entries (fmi3Error unless n = 2).
+unsafe fn write_states(out: *mut f64, n: usize, values: [f64; NX]) -> Status {
+    if out.is_null() || n != NX {
+        return ERROR;
+    }
+    // SAFETY: the importer passes room for n = 2 values.
+    unsafe { ptr::copy_nonoverlapping(values.as_ptr(), out, NX) };
+    OK
+}
+
+/// Writes `value` through the importer's pointer, if it is not null.
+unsafe fn put<T>(out: *mut T, value: T) {
+    // SAFETY: null or a pointer to the importer's variable.
+    if let Some(out) = unsafe { out.as_mut() } {
+        *out = value;
+    }
+}
+
+#[no_mangle]
+/// FMI 3.0 `fmi3InstantiateModelExchange`, after checking the instantiation token.
+pub unsafe extern "C" fn fmi3InstantiateModelExchange(
+    name: *const c_char,
+    token: *const c_char,
+    _resources: *const c_char,
+    _visible: bool,
+    _logging: bool,
+    environment: *mut c_void,
+    log: Log,
+) -> *mut c_void {
+    match unsafe { checked(name, token, environment, log) } {
+        Some(fmu) => Box::into_raw(Box::new(fmu)) as *mut c_void,
+        None => ptr::null_mut(),
+    }
+}
+
+#[no_mangle]
+/// FMI 3.0 `fmi3SetTime`.
+pub unsafe extern "C" fn fmi3SetTime(c: *mut c_void, time: f64) -> Status {
+    with_instance!(c, f => {
+        if !time.is_finite() {
+            return ERROR;
+        }
+        f.instance.time = time;
+        OK
+    })
+}
+
+#[no_mangle]
+/// FMI 3.0 `fmi3SetContinuousStates`: [θ, θ̇].
+pub unsafe extern "C" fn fmi3SetContinuousStates(
+    c: *mut c_void,
+    x: *const f64,
+    nx: usize,
+) -> Status {
+    with_instance!(c, f => {
+        if x.is_null() || nx != NX {
+            return ERROR;
+        }
+        // SAFETY: the importer passes nx = 2 values.
+        let x = unsafe { [*x, *x.add(1)] };
+        match f.instance.set_continuous_states(x) {
+            Ok(()) => OK,
+            Err(_) => ERROR,
+        }
+    })
+}
+
+#[no_mangle]
+/// FMI 3.0 `fmi3GetContinuousStates`: [θ, θ̇].
+pub unsafe extern "C" fn fmi3GetContinuousStates(c: *mut c_void, x: *mut f64, nx: usize) -> Status {
+    with_instance!(c, f => unsafe { write_states(x, nx, f.instance.continuous_states()) })
+}
+
+#[no_mangle]
+/// FMI 3.0 `fmi3GetContinuousStateDerivatives`: [θ̇, θ̈].
+pub unsafe extern "C" fn fmi3GetContinuousStateDerivatives(
+    c: *mut c_void,
+    dx: *mut f64,
+    nx: usize,
+) -> Status {
+    with_instance!(c, f => unsafe { write_states(dx, nx, f.instance.state_derivatives()) })
+}
+
+#[no_mangle]
+/// FMI 3.0 `fmi3GetNominalsOfContinuousStates`: 1 for both.
+pub unsafe extern "C" fn fmi3GetNominalsOfContinuousStates(
+    c: *mut c_void,
+    nominals: *mut f64,
+    nx: usize,
+) -> Status {
+    with_instance!(c, _f => unsafe { write_states(nominals, nx, [1.0; NX]) })
+}
+
+#[no_mangle]
+/// FMI 3.0 `fmi3GetNumberOfContinuousStates`: 2.
+pub unsafe extern "C" fn fmi3GetNumberOfContinuousStates(c: *mut c_void, n: *mut usize) -> Status {
+    with_instance!(c, _f => {
+        unsafe { put(n, NX) };
+        OK
+    })
+}
+
+#[no_mangle]
+/// FMI 3.0 `fmi3GetNumberOfEventIndicators`: none.
+pub unsafe extern "C" fn fmi3GetNumberOfEventIndicators(c: *mut c_void, n: *mut usize) -> Status {
+    with_instance!(c, _f => {
+        unsafe { put(n, 0) };
+        OK
+    })
+}
+
+#[no_mangle]
+/// FMI 3.0 `fmi3GetEventIndicators`: the model has none.
+pub unsafe extern "C" fn fmi3GetEventIndicators(c: *mut c_void, _z: *mut f64, n: usize) -> Status {
+    with_instance!(c, _f => if n == 0 { OK } else { ERROR })
+}
+
+#[no_mangle]
+/// FMI 3.0 `fmi3UpdateDiscreteStates`: nothing discrete; the iteration ends, no time event.
+pub unsafe extern "C" fn fmi3UpdateDiscreteStates(
+    c: *mut c_void,
+    update_needed: *mut bool,
+    terminate: *mut bool,
+    nominals_changed: *mut bool,
+    values_changed: *mut bool,
+    next_time_defined: *mut bool,
+    next_time: *mut f64,
+) -> Status {
+    with_instance!(c, _f => {
+        unsafe {
+            put(update_needed, false);
+            put(terminate, false);
+            put(nominals_changed, false);
+            put(values_changed, false);
+            put(next_time_defined, false);
+            put(next_time, 0.0);
+        }
+        OK
+    })
+}
+
+#[no_mangle]
+/// FMI 3.0 `fmi3EnterContinuousTimeMode`.
+pub unsafe extern "C" fn fmi3EnterContinuousTimeMode(c: *mut c_void) -> Status {
+    with_instance!(c, _f => OK)
+}
+
+#[no_mangle]
+/// FMI 3.0 `fmi3CompletedIntegratorStep`: no step event, no request to end.
+pub unsafe extern "C" fn fmi3CompletedIntegratorStep(
+    c: *mut c_void,
+    _no_set_prior: bool,
+    enter_event_mode: *mut bool,
+    terminate: *mut bool,
+) -> Status {
+    with_instance!(c, _f => {
+        unsafe {
+            put(enter_event_mode, false);
+            put(terminate, false);
+        }
+        OK
+    })
+}
