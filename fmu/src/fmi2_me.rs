@@ -6,9 +6,7 @@
 use std::ffi::c_int;
 
 use crate::fmi2::{component, with_component, Component, Status, ERROR, OK};
-
-/// Continuous states (θ, θ̇).
-const NX: usize = 2;
+use crate::state_arrays::{self, NX};
 
 /// `fmi2EventInfo`.
 #[repr(C)]
@@ -27,19 +25,13 @@ pub struct EventInfo {
     pub next_event_time: f64,
 }
 
-/// `nx` must be the model's state count; `ptr` not null.
-fn dimension_ok<T>(ptr: *const T, n: usize, expected: usize) -> bool {
-    !ptr.is_null() && n == expected
-}
-
-/// Copies `values` to the importer's array `out` of `n` entries (fmi2Error unless n = 2).
-unsafe fn write_states(out: *mut f64, n: usize, values: [f64; NX]) -> Status {
-    if !dimension_ok(out, n, NX) {
-        return ERROR;
+/// `status` of a state-array copy: OK, or Error for a wrong size or null array.
+fn copied(ok: bool) -> Status {
+    if ok {
+        OK
+    } else {
+        ERROR
     }
-    // SAFETY: the importer passes room for n = 2 values.
-    unsafe { std::ptr::copy_nonoverlapping(values.as_ptr(), out, NX) };
-    OK
 }
 
 #[no_mangle]
@@ -58,11 +50,9 @@ pub unsafe extern "C" fn fmi2SetTime(c: Component, time: f64) -> Status {
 /// FMI 2.0 `fmi2SetContinuousStates`: [θ, θ̇].
 pub unsafe extern "C" fn fmi2SetContinuousStates(c: Component, x: *const f64, nx: usize) -> Status {
     with_component!(c, f => {
-        if !dimension_ok(x, nx, NX) {
+        let Some(x) = (unsafe { state_arrays::read(x, nx) }) else {
             return ERROR;
-        }
-        // SAFETY: the importer passes nx = 2 values.
-        let x = unsafe { [*x, *x.add(1)] };
+        };
         match f.instance.set_continuous_states(x) {
             Ok(()) => OK,
             Err(_) => ERROR,
@@ -73,13 +63,13 @@ pub unsafe extern "C" fn fmi2SetContinuousStates(c: Component, x: *const f64, nx
 #[no_mangle]
 /// FMI 2.0 `fmi2GetContinuousStates`: [θ, θ̇].
 pub unsafe extern "C" fn fmi2GetContinuousStates(c: Component, x: *mut f64, nx: usize) -> Status {
-    with_component!(c, f => unsafe { write_states(x, nx, f.instance.continuous_states()) })
+    with_component!(c, f => copied(unsafe { state_arrays::write(x, nx, f.instance.continuous_states()) }))
 }
 
 #[no_mangle]
 /// FMI 2.0 `fmi2GetDerivatives`: [θ̇, θ̈].
 pub unsafe extern "C" fn fmi2GetDerivatives(c: Component, dx: *mut f64, nx: usize) -> Status {
-    with_component!(c, f => unsafe { write_states(dx, nx, f.instance.state_derivatives()) })
+    with_component!(c, f => copied(unsafe { state_arrays::write(dx, nx, f.instance.state_derivatives()) }))
 }
 
 #[no_mangle]
@@ -89,7 +79,7 @@ pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
     nominals: *mut f64,
     nx: usize,
 ) -> Status {
-    with_component!(c, _f => unsafe { write_states(nominals, nx, [1.0; NX]) })
+    with_component!(c, _f => copied(unsafe { state_arrays::write(nominals, nx, [1.0; NX]) }))
 }
 
 #[no_mangle]

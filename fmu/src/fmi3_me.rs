@@ -7,18 +7,15 @@ use std::ffi::{c_char, c_void};
 use std::ptr;
 
 use crate::fmi3::{checked, instance, with_instance, Log, Status, ERROR, OK};
+use crate::state_arrays::{self, NX};
 
-/// Continuous states (θ, θ̇).
-const NX: usize = 2;
-
-/// Copies `values` to the importer's array `out` of `n` entries (fmi3Error unless n = 2).
-unsafe fn write_states(out: *mut f64, n: usize, values: [f64; NX]) -> Status {
-    if out.is_null() || n != NX {
-        return ERROR;
+/// `status` of a state-array copy: OK, or Error for a wrong size or null array.
+fn copied(ok: bool) -> Status {
+    if ok {
+        OK
+    } else {
+        ERROR
     }
-    // SAFETY: the importer passes room for n = 2 values.
-    unsafe { ptr::copy_nonoverlapping(values.as_ptr(), out, NX) };
-    OK
 }
 
 /// Writes `value` through the importer's pointer, if it is not null.
@@ -66,11 +63,9 @@ pub unsafe extern "C" fn fmi3SetContinuousStates(
     nx: usize,
 ) -> Status {
     with_instance!(c, f => {
-        if x.is_null() || nx != NX {
+        let Some(x) = (unsafe { state_arrays::read(x, nx) }) else {
             return ERROR;
-        }
-        // SAFETY: the importer passes nx = 2 values.
-        let x = unsafe { [*x, *x.add(1)] };
+        };
         match f.instance.set_continuous_states(x) {
             Ok(()) => OK,
             Err(_) => ERROR,
@@ -81,7 +76,7 @@ pub unsafe extern "C" fn fmi3SetContinuousStates(
 #[no_mangle]
 /// FMI 3.0 `fmi3GetContinuousStates`: [θ, θ̇].
 pub unsafe extern "C" fn fmi3GetContinuousStates(c: *mut c_void, x: *mut f64, nx: usize) -> Status {
-    with_instance!(c, f => unsafe { write_states(x, nx, f.instance.continuous_states()) })
+    with_instance!(c, f => copied(unsafe { state_arrays::write(x, nx, f.instance.continuous_states()) }))
 }
 
 #[no_mangle]
@@ -91,7 +86,7 @@ pub unsafe extern "C" fn fmi3GetContinuousStateDerivatives(
     dx: *mut f64,
     nx: usize,
 ) -> Status {
-    with_instance!(c, f => unsafe { write_states(dx, nx, f.instance.state_derivatives()) })
+    with_instance!(c, f => copied(unsafe { state_arrays::write(dx, nx, f.instance.state_derivatives()) }))
 }
 
 #[no_mangle]
@@ -101,7 +96,7 @@ pub unsafe extern "C" fn fmi3GetNominalsOfContinuousStates(
     nominals: *mut f64,
     nx: usize,
 ) -> Status {
-    with_instance!(c, _f => unsafe { write_states(nominals, nx, [1.0; NX]) })
+    with_instance!(c, _f => copied(unsafe { state_arrays::write(nominals, nx, [1.0; NX]) }))
 }
 
 #[no_mangle]

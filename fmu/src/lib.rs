@@ -13,6 +13,7 @@
 //! | [`fmi3`] | the FMI 3.0 C ABI: common and Co-Simulation functions |
 //! | [`fmi3_me`] | the FMI 3.0 Model Exchange functions |
 //! | [`snapshot`] | FMU state get/set/serialize |
+//! | [`state_arrays`] | the importer's continuous-state arrays, for both ME ABIs |
 //! | [`xml`] | modelDescription.xml for both versions |
 #![warn(missing_docs)]
 
@@ -22,6 +23,7 @@ pub mod fmi3;
 pub mod fmi3_me;
 pub mod model;
 pub mod snapshot;
+pub mod state_arrays;
 pub mod xml;
 
 pub use model::{variables, Instance, Variable, VARIABLES};

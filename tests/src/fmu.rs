@@ -76,3 +76,27 @@ pub fn fmu_parts_of(fmu: &Path) -> (String, Vec<u8>) {
     std::io::Read::read_to_end(&mut archive.by_name(entry).unwrap(), &mut lib).unwrap();
     (xml, lib)
 }
+
+/// `hil run SCENARIO --lockstep --duration 3`: the (t, θ̇, θ, u) rows of its trajectory.
+pub fn lockstep_rows(scenario: &Path, out: &Path) -> Vec<Vec<f64>> {
+    let result = crate::run_hil(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--lockstep",
+        "--duration",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    // 3 s is too short to settle (exit 1), but the run completes.
+    assert_eq!(
+        result.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    crate::hil_rows(&out.join("trajectory.csv"))
+        .into_iter()
+        .map(|r| r[..4].to_vec())
+        .collect()
+}

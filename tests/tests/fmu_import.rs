@@ -83,7 +83,7 @@ fn a_model_exchange_only_fmu_runs_through_model_exchange_by_default() {
             ("binaries/linux64/pendulum_fmu.so", lib),
         ],
     );
-    lockstep_rows(&scenario_with(&dir, &fmu, |t| t), &dir.join("run"));
+    hil_tests::fmu::lockstep_rows(&scenario_with(&dir, &fmu, |t| t), &dir.join("run"));
     let report = std::fs::read_to_string(dir.join("run/report.json")).unwrap();
     assert!(
         report.contains("FMI 2.0 Model Exchange (plant-sim RK4"),
@@ -547,30 +547,6 @@ fn open_loop_rows_read_a_feedthrough_output_with_their_own_input_applied() {
     }
 }
 
-/// `hil run SCENARIO --lockstep --duration 3`: the (t, θ̇, θ, u) rows of its trajectory.
-fn lockstep_rows(scenario: &Path, out: &Path) -> Vec<Vec<f64>> {
-    let result = hil_tests::run_hil(&[
-        "run",
-        scenario.to_str().unwrap(),
-        "--lockstep",
-        "--duration",
-        "3",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    // 3 s is too short to settle (exit 1), but the run completes.
-    assert_eq!(
-        result.status.code(),
-        Some(1),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-    hil_tests::hil_rows(&out.join("trajectory.csv"))
-        .into_iter()
-        .map(|r| r[..4].to_vec())
-        .collect()
-}
-
 #[test]
 fn model_exchange_fmus_integrated_by_plant_sim_match_the_native_plant_bit_for_bit() {
     built_fmu();
@@ -583,11 +559,11 @@ fn model_exchange_fmus_integrated_by_plant_sim_match_the_native_plant_bit_for_bi
             at(t).replace("input = \"u\"", model_exchange)
         });
         let run = dir.join(format!("me-{version}-{substeps}"));
-        let me_rows = lockstep_rows(&me, &run);
+        let me_rows = hil_tests::fmu::lockstep_rows(&me, &run);
         let native = dir.join("native.toml");
         std::fs::write(&native, at(hil_tests::builtin_text("pendulum"))).unwrap();
         let native_run = dir.join(format!("native-{version}-{substeps}"));
-        let native_rows = lockstep_rows(&native, &native_run);
+        let native_rows = hil_tests::fmu::lockstep_rows(&native, &native_run);
         assert_eq!(me_rows.len(), 3001);
         assert_eq!(me_rows, native_rows, "{version}, {substeps} sub-step(s)");
         let report = std::fs::read_to_string(run.join("report.json")).unwrap();

@@ -54,33 +54,15 @@ fn the_same_controller_balances_native_fmu_and_heavy_plants() {
 fn the_fmu_plant_matches_the_native_plant_in_lockstep() {
     built_fmu();
     let (a, b) = (scratch_dir("native"), scratch_dir("fmu"));
-    for (scenario, dir) in [("pendulum", &a), ("pendulum-fmu", &b)] {
-        assert_eq!(
-            hil(&[
-                "run",
-                scenario,
-                "--lockstep",
-                "--duration",
-                "3",
-                "--out",
-                dir.to_str().unwrap()
-            ])
-            .status
-            .code(),
-            Some(1),
-            "3 s is too short to settle: exit 1, but both run"
-        );
-    }
-    let read = |d: &Path| -> Vec<Vec<f64>> {
-        hil_tests::hil_rows(&d.join("trajectory.csv"))
-            .into_iter()
-            .map(|r| r[..3].to_vec())
-            .collect()
+    let rows = |scenario: &str, dir: &Path| {
+        let path = dir.join(format!("{scenario}.toml"));
+        std::fs::write(&path, hil_tests::builtin_text(scenario)).unwrap();
+        hil_tests::fmu::lockstep_rows(&path, &dir.join("run"))
     };
-    let (native, fmu) = (read(&a), read(&b));
+    let (native, fmu) = (rows("pendulum", &a), rows("pendulum-fmu", &b));
     assert_eq!(native.len(), fmu.len());
     for (n, f) in native.iter().zip(&fmu) {
-        for (x, y) in n.iter().zip(f) {
+        for (x, y) in n[..3].iter().zip(&f[..3]) {
             assert!((x - y).abs() <= 1e-9, "native {n:?} vs FMU {f:?}");
         }
     }

@@ -16,6 +16,8 @@ pub mod fmi3_me;
 pub mod model;
 #[path = "../../src/snapshot.rs"]
 pub mod snapshot;
+#[path = "../../src/state_arrays.rs"]
+pub mod state_arrays;
 #[path = "../../src/xml.rs"]
 pub mod xml;
 

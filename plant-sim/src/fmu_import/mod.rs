@@ -421,71 +421,35 @@ fn chosen(md: &ModelDescription, path: &str, wanted: FmuInterface) -> Result<Cho
     }
 }
 
-/// The `fmi` crate's import and ME instance, integrated by plant-sim.
-fn instantiate_me(
+/// The unpacked FMU's import by the `fmi` crate, its library checked to be there.
+fn imported<Imp: FmiImport>(
     path: &str,
     unpacked: archive::Unpacked,
     model_identifier: &str,
-    substeps: u32,
-) -> Result<Box<dyn Backend>, FmuError> {
-    let nx = unpacked.description.continuous_states;
-    let version = unpacked.description.version;
+) -> Result<Imp, FmuError> {
     let xml = unpacked.description.for_fmi_crate();
-    let open_err = |detail: String| FmuError::Open {
+    let import = Imp::new(unpacked.dir, &xml).map_err(|e| FmuError::Open {
         path: path.to_owned(),
-        detail,
-    };
-    let call_err = |call: &'static str| {
-        move |e: fmi::Error| FmuError::Call {
-            path: path.to_owned(),
-            call,
-            detail: fmu_log::with_fmu_log(e.to_string()),
-        }
-    };
-    match version {
-        FmiVersion::Fmi2 => {
-            let import =
-                Fmi2Import::new(unpacked.dir, &xml).map_err(|e| open_err(e.to_string()))?;
-            check_binary(
-                path,
-                import.archive_path(),
-                import.shared_lib_path(model_identifier),
-            )?;
-            let instance = import
-                .instantiate_me("plant", false, false)
-                .map_err(call_err("fmi2Instantiate"))?;
-            let me = model_exchange::Me::new(import, instance, nx, substeps).map_err(open_err)?;
-            Ok(Box::new(me))
-        }
-        FmiVersion::Fmi3 => {
-            let import =
-                Fmi3Import::new(unpacked.dir, &xml).map_err(|e| open_err(e.to_string()))?;
-            check_binary(
-                path,
-                import.archive_path(),
-                import.shared_lib_path(model_identifier),
-            )?;
-            let instance = import
-                .instantiate_me("plant", false, false)
-                .map_err(call_err("fmi3InstantiateModelExchange"))?;
-            let me = model_exchange::Me::new(import, instance, nx, substeps).map_err(open_err)?;
-            Ok(Box::new(me))
-        }
-    }
+        detail: e.to_string(),
+    })?;
+    check_binary(
+        path,
+        import.archive_path(),
+        import.shared_lib_path(model_identifier),
+    )?;
+    Ok(import)
 }
 
-/// The `fmi` crate's import and instance of the unpacked FMU's Co-Simulation interface.
+/// The `fmi` crate's instance of the chosen interface: Co-Simulation, or Model Exchange
+/// integrated by plant-sim with `substeps` RK4 steps per period.
 fn instantiate(
     path: &str,
     unpacked: archive::Unpacked,
-    model_identifier: &str,
+    chosen: &Chosen,
+    substeps: u32,
 ) -> Result<Box<dyn Backend>, FmuError> {
     let version = unpacked.description.version;
-    let xml = unpacked.description.for_fmi_crate();
-    let open_err = |e: fmi::Error| FmuError::Open {
-        path: path.to_owned(),
-        detail: e.to_string(),
-    };
+    let nx = unpacked.description.continuous_states;
     let call_err = |call: &'static str| {
         move |e: fmi::Error| FmuError::Call {
             path: path.to_owned(),
@@ -493,38 +457,46 @@ fn instantiate(
             detail: fmu_log::with_fmu_log(e.to_string()),
         }
     };
-    match version {
-        FmiVersion::Fmi2 => {
-            let import = Fmi2Import::new(unpacked.dir, &xml).map_err(open_err)?;
-            check_binary(
-                path,
-                import.archive_path(),
-                import.shared_lib_path(model_identifier),
-            )?;
+    let too_many = |detail: String| FmuError::Open {
+        path: path.to_owned(),
+        detail,
+    };
+    Ok(match (chosen, version) {
+        (Chosen::CoSimulation(cs), FmiVersion::Fmi2) => {
+            let import: Fmi2Import = imported(path, unpacked, &cs.model_identifier)?;
             let instance = import
                 .instantiate_cs("plant", false, false)
                 .map_err(call_err("fmi2Instantiate"))?;
-            Ok(Box::new(Fmi2 {
+            Box::new(Fmi2 {
                 instance,
                 _import: import,
-            }))
+            })
         }
-        FmiVersion::Fmi3 => {
-            let import = Fmi3Import::new(unpacked.dir, &xml).map_err(open_err)?;
-            check_binary(
-                path,
-                import.archive_path(),
-                import.shared_lib_path(model_identifier),
-            )?;
+        (Chosen::CoSimulation(cs), FmiVersion::Fmi3) => {
+            let import: Fmi3Import = imported(path, unpacked, &cs.model_identifier)?;
             let instance = import
                 .instantiate_cs("plant", false, false, false, false, &[])
                 .map_err(call_err("fmi3InstantiateCoSimulation"))?;
-            Ok(Box::new(Fmi3 {
+            Box::new(Fmi3 {
                 instance,
                 _import: import,
-            }))
+            })
         }
-    }
+        (Chosen::ModelExchange(me), FmiVersion::Fmi2) => {
+            let import: Fmi2Import = imported(path, unpacked, &me.model_identifier)?;
+            let instance = import
+                .instantiate_me("plant", false, false)
+                .map_err(call_err("fmi2Instantiate"))?;
+            Box::new(model_exchange::Me::new(import, instance, nx, substeps).map_err(too_many)?)
+        }
+        (Chosen::ModelExchange(me), FmiVersion::Fmi3) => {
+            let import: Fmi3Import = imported(path, unpacked, &me.model_identifier)?;
+            let instance = import
+                .instantiate_me("plant", false, false)
+                .map_err(call_err("fmi3InstantiateModelExchange"))?;
+            Box::new(model_exchange::Me::new(import, instance, nx, substeps).map_err(too_many)?)
+        }
+    })
 }
 
 impl FmuPlant {
@@ -537,14 +509,11 @@ impl FmuPlant {
             detail: format!("{e}{}", missing_hint(path)),
         })?;
         let md = unpacked.description.clone();
-        let (backend, variable_steps, interface) = match chosen(&md, &shown, mapping.interface)? {
-            Chosen::CoSimulation(cs) => (
-                instantiate(&shown, unpacked, &cs.model_identifier)?,
-                cs.variable_step,
-                "Co-Simulation".to_owned(),
-            ),
-            Chosen::ModelExchange(me) => (
-                instantiate_me(&shown, unpacked, &me.model_identifier, mapping.substeps)?,
+        let chosen = chosen(&md, &shown, mapping.interface)?;
+        let backend = instantiate(&shown, unpacked, &chosen, mapping.substeps)?;
+        let (variable_steps, interface) = match &chosen {
+            Chosen::CoSimulation(cs) => (cs.variable_step, "Co-Simulation".to_owned()),
+            Chosen::ModelExchange(_) => (
                 true,
                 format!(
                     "Model Exchange (plant-sim RK4, {} sub-step(s) per period)",

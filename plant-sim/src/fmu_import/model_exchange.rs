@@ -232,20 +232,23 @@ impl<I: MeInstance, Imp> Me<I, Imp> {
     }
 }
 
-/// The FMU's derivative function as a [`Plant`], for [`Rk4`].
-struct Derivatives<'a, I: MeInstance, Imp> {
-    fmu: &'a Me<I, Imp>,
+/// The FMU's derivative function as a [`Plant`], for [`Rk4`]: the instance, and where the
+/// first failed call goes.
+struct Derivatives<'a, I: MeInstance> {
+    instance: &'a RefCell<I>,
+    failed: &'a RefCell<Option<String>>,
+    nx: usize,
 }
 
-// SAFETY: a `Derivatives` lives on the stack of one `Fmi2Me::step` call, and `Rk4::advance`
-// calls it on that thread only; `Plant`'s Send + Sync bound is for models shared across sweeps,
-// which this never is.
-unsafe impl<I: MeInstance, Imp> Send for Derivatives<'_, I, Imp> {}
-unsafe impl<I: MeInstance, Imp> Sync for Derivatives<'_, I, Imp> {}
+// SAFETY: a `Derivatives` lives on the stack of one `Me::step` call, and `Rk4::advance` calls it
+// on that thread only; `Plant`'s Send + Sync bound is for models shared across sweeps, which
+// this never is.
+unsafe impl<I: MeInstance> Send for Derivatives<'_, I> {}
+unsafe impl<I: MeInstance> Sync for Derivatives<'_, I> {}
 
-impl<I: MeInstance, Imp> Plant for Derivatives<'_, I, Imp> {
+impl<I: MeInstance> Plant for Derivatives<'_, I> {
     fn states(&self) -> usize {
-        self.fmu.nx
+        self.nx
     }
     fn inputs(&self) -> usize {
         0
@@ -254,13 +257,13 @@ impl<I: MeInstance, Imp> Plant for Derivatives<'_, I, Imp> {
         &[]
     }
     fn derivatives(&self, t: f64, x: &[f64], _u: &[f64], dx: &mut [f64]) {
-        let mut instance = self.fmu.instance.borrow_mut();
+        let mut instance = self.instance.borrow_mut();
         let result = instance
             .set_time(t)
             .and_then(|()| instance.set_states(x))
             .and_then(|()| instance.derivatives(dx));
         if let Err(e) = result {
-            self.fmu.failed.borrow_mut().get_or_insert(e);
+            self.failed.borrow_mut().get_or_insert(e);
             dx.fill(f64::NAN);
         }
     }
@@ -294,9 +297,12 @@ impl<I: MeInstance, Imp> Backend for Me<I, Imp> {
         let mut x = self.x;
         for s in 0..self.substeps {
             let t0 = t + h * f64::from(s);
-            let mut rk = std::mem::replace(&mut self.rk, Rk4::new(1));
-            rk.advance(&Derivatives { fmu: self }, t0, &mut x[..self.nx], &[], h);
-            self.rk = rk;
+            let derivatives = Derivatives {
+                instance: &self.instance,
+                failed: &self.failed,
+                nx: self.nx,
+            };
+            self.rk.advance(&derivatives, t0, &mut x[..self.nx], &[], h);
             if let Some(e) = self.failed.get_mut().take() {
                 return Err(e);
             }
