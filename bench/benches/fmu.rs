@@ -56,6 +56,8 @@ fn main() {
         parameters: &[],
         interface: hil_common::scenario::FmuInterface::CoSimulation,
         substeps: 1,
+        solver: hil_common::scenario::MeSolver::Rk4,
+        event_tolerance_s: 1e-10,
     };
     let steps = 1_000_000;
     let fmu_rate = median(

@@ -814,6 +814,7 @@ fn assemble(
         stages,
         failure,
         rows_dropped: plant.rows_dropped,
+        fmu_events: plant.events.clone(),
         rt_priority: options.rt_priority,
         limits: options.limits,
         pass: false,

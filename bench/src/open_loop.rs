@@ -23,6 +23,8 @@ pub struct OpenLoopReport {
     pub columns: Vec<String>,
     /// The last row.
     pub final_values: Vec<f64>,
+    /// A Model Exchange FMU's events (null for other plants), as plant-sim wrote them.
+    pub events: Option<plant_sim::fmu_import::EventLog>,
     /// The files written.
     pub files: Vec<String>,
 }
@@ -46,6 +48,9 @@ pub fn run(
         open_loop: true,
         ..plant_sim::config::RunConfig::new(scenario_arg, "open-loop", out.to_path_buf())
     };
+    let events_path = out.join(plant_sim::process::EVENTS_FILE);
+    // This run's events only: plant-sim writes the file anew.
+    let _ = std::fs::remove_file(&events_path);
     let config_path = out.join("plant-config.json");
     let text = serde_json::to_string_pretty(&config).expect("run config serializes");
     hil_common::files::write_atomic(&config_path, text.as_bytes()).map_err(|source| {
@@ -92,6 +97,8 @@ pub fn run(
         Ok(f) => files.extend(f),
         Err(e) => eprintln!("warning: {e}"),
     }
+    let events = read_events(&events_path)?;
+    files.push(events_path.display().to_string());
     let rows = traj.rows();
     let width = traj.columns.len();
     let report = OpenLoopReport {
@@ -100,6 +107,7 @@ pub fn run(
         samples: rows,
         columns: traj.columns.clone(),
         final_values: traj.values[(rows.saturating_sub(1)) * width..].to_vec(),
+        events,
         files: {
             let path: PathBuf = out.join("report.json");
             files.push(path.display().to_string());
@@ -114,4 +122,19 @@ pub fn run(
         },
     )?;
     Ok(report)
+}
+
+/// The events plant-sim recorded in this run's events.json.
+fn read_events(path: &Path) -> Result<Option<plant_sim::fmu_import::EventLog>, RunError> {
+    #[derive(serde::Deserialize)]
+    struct File {
+        events: Option<plant_sim::fmu_import::EventLog>,
+    }
+    let text = std::fs::read_to_string(path).map_err(|source| RunError::Io {
+        what: format!("read {}", path.display()),
+        source,
+    })?;
+    serde_json::from_str::<File>(&text)
+        .map(|f| f.events)
+        .map_err(|e| RunError::BadInput(format!("{} is not plant-sim's: {e}", path.display())))
 }

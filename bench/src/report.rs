@@ -325,6 +325,9 @@ pub struct Report {
     /// Rows the plant's writer lost to a full ring (0 in a sound run).
     #[serde(default)]
     pub rows_dropped: u64,
+    /// A Model Exchange FMU plant's events (absent for other plants), from plant.json.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fmu_events: Option<plant_sim::fmu_import::EventLog>,
     /// The SCHED_FIFO priority asked for both processes (`--rt-priority`).
     #[serde(default)]
     pub rt_priority: Option<u8>,
@@ -634,6 +637,12 @@ pub fn print(report: &Report) {
         report.plant_exit, report.deadline_misses, report.late_commands, report.rejected_commands
     );
     println!("  plant: {}", report.plant);
+    if let Some(e) = &report.fmu_events {
+        println!(
+            "  FMU events: {} state, {} time, {} step, {} at an input change",
+            e.state_events, e.time_events, e.step_events, e.input_events
+        );
+    }
     if let Some(s) = &report.swap {
         println!(
             "  swap at t = {:.3} s to {} ({}): hand-over {:.1} µs, {} deadline miss(es) in that period",

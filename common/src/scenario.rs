@@ -121,6 +121,27 @@ pub enum FmuInterface {
     ModelExchange,
 }
 
+/// `plant.solver`: how plant-sim integrates a Model Exchange FMU.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MeSolver {
+    /// Classical RK4, the native plants' integrator.
+    #[default]
+    Rk4,
+    /// Forward Euler, x += h ẋ (FMPy's fixed-step solver, for comparisons).
+    Euler,
+}
+
+impl MeSolver {
+    /// Its scenario name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Rk4 => "RK4",
+            Self::Euler => "forward Euler",
+        }
+    }
+}
+
 /// `[external]`: what the bench knows of a foreign controller.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -139,6 +160,10 @@ pub enum PlantSpec {
     Msd(MsdSpec),
     /// An FMI 2.0 or 3.0 Co-Simulation FMU, loaded through the FMI ABI.
     Fmu(FmuSpec),
+}
+
+fn default_event_tolerance() -> f64 {
+    1e-10
 }
 
 /// An FMU plant and how the controller's signals map to its variables.
@@ -160,6 +185,13 @@ pub struct FmuSpec {
     /// `run.substeps`), or `auto` (Co-Simulation if the FMU has it).
     #[serde(default)]
     pub interface: FmuInterface,
+    /// Model Exchange: `rk4` (default) or `euler`, with `run.substeps` steps per period.
+    #[serde(default)]
+    pub solver: MeSolver,
+    /// Model Exchange: a state event is handled at most this long after its crossing, s, in
+    /// [1e-15, 1e-3]; default 1e-10.
+    #[serde(default = "default_event_tolerance")]
+    pub event_tolerance_s: f64,
     /// Variables (parameters or start values) that take `run.initial_state`, one per state.
     #[serde(default)]
     pub initial_state: Vec<String>,
@@ -920,6 +952,9 @@ impl Scenario {
                     "plant.initial_state",
                     format!("empty or {} variable names", f.states.len()),
                 ));
+            }
+            if !(1e-15..=1e-3).contains(&f.event_tolerance_s) {
+                return Err(self.invalid("plant.event_tolerance_s", "a time in [1e-15, 1e-3] s"));
             }
             if f.twin == self.name {
                 return Err(self.invalid("plant.twin", "a native scenario other than this one"));

@@ -200,8 +200,13 @@ pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Component) -> Status {
 /// FMI 2.0 `fmi2ExitInitializationMode`: the start values become the state.
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Component) -> Status {
     with_component!(c, f => {
-        f.instance.exit_initialization();
-        OK
+        match f.instance.exit_initialization() {
+            Ok(()) => OK,
+            Err(e) => {
+                f.log(ERROR, &e.to_string());
+                ERROR
+            }
+        }
     })
 }
 

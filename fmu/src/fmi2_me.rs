@@ -1,6 +1,6 @@
 //! The FMI 2.0 Model Exchange C ABI over [`crate::Instance`]: the importer integrates the
-//! continuous states [θ, θ̇] with its own solver. The model has no events: no event indicators,
-//! no time events, and every event iteration ends at once.
+//! continuous states [θ, θ̇] with its own solver. Events: three event indicators for the end
+//! stops (state events), and the test-only FMU's kick (a time event).
 #![allow(non_snake_case, clippy::missing_safety_doc)]
 
 use std::ffi::c_int;
@@ -83,9 +83,9 @@ pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
 }
 
 #[no_mangle]
-/// FMI 2.0 `fmi2GetEventIndicators`: the model has none.
-pub unsafe extern "C" fn fmi2GetEventIndicators(c: Component, _z: *mut f64, ni: usize) -> Status {
-    with_component!(c, _f => if ni == 0 { OK } else { ERROR })
+/// FMI 2.0 `fmi2GetEventIndicators`: the end stops' three.
+pub unsafe extern "C" fn fmi2GetEventIndicators(c: Component, z: *mut f64, ni: usize) -> Status {
+    with_component!(c, f => copied(unsafe { state_arrays::write(z, ni, f.instance.event_indicators()) }))
 }
 
 #[no_mangle]
@@ -95,24 +95,25 @@ pub unsafe extern "C" fn fmi2EnterEventMode(c: Component) -> Status {
 }
 
 #[no_mangle]
-/// FMI 2.0 `fmi2NewDiscreteStates`: nothing discrete; the iteration ends, no time event.
+/// FMI 2.0 `fmi2NewDiscreteStates`: the event at the current time and state (a rebound, a
+/// hold or release at a stop, the kick); one round always ends the iteration.
 pub unsafe extern "C" fn fmi2NewDiscreteStates(c: Component, info: *mut EventInfo) -> Status {
-    with_component!(c, _f => {
+    with_component!(c, f => {
         // SAFETY: the importer passes its fmi2EventInfo, or null.
-        match unsafe { info.as_mut() } {
-            Some(info) => {
-                *info = EventInfo {
-                    new_discrete_states_needed: 0,
-                    terminate_simulation: 0,
-                    nominals_of_continuous_states_changed: 0,
-                    values_of_continuous_states_changed: 0,
-                    next_event_time_defined: 0,
-                    next_event_time: 0.0,
-                };
-                OK
-            }
-            None => ERROR,
-        }
+        let Some(info) = (unsafe { info.as_mut() }) else {
+            return ERROR;
+        };
+        let changed = f.instance.update_discrete_states();
+        let next = f.instance.next_time_event();
+        *info = EventInfo {
+            new_discrete_states_needed: 0,
+            terminate_simulation: 0,
+            nominals_of_continuous_states_changed: 0,
+            values_of_continuous_states_changed: c_int::from(changed),
+            next_event_time_defined: c_int::from(next.is_some()),
+            next_event_time: next.unwrap_or(0.0),
+        };
+        OK
     })
 }
 

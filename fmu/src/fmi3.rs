@@ -172,8 +172,13 @@ pub unsafe extern "C" fn fmi3EnterInitializationMode(
 /// FMI 3.0 `fmi3ExitInitializationMode`: the start values become the state.
 pub unsafe extern "C" fn fmi3ExitInitializationMode(c: *mut c_void) -> Status {
     with_instance!(c, f => {
-        f.instance.exit_initialization();
-        OK
+        match f.instance.exit_initialization() {
+            Ok(()) => OK,
+            Err(e) => {
+                f.log(ERROR, &e.to_string());
+                ERROR
+            }
+        }
     })
 }
 

@@ -1,12 +1,13 @@
 //! The FMI 3.0 Model Exchange C ABI over [`crate::Instance`]: the importer integrates the
-//! continuous states [θ, θ̇] with its own solver. The model has no events: no event indicators,
-//! no time events, and every event iteration ends at once.
+//! continuous states [θ, θ̇] with its own solver. Events: three event indicators for the end
+//! stops (state events), and the test-only FMU's kick (a time event).
 #![allow(non_snake_case, clippy::missing_safety_doc)]
 
 use std::ffi::{c_char, c_void};
 use std::ptr;
 
 use crate::fmi3::{checked, instance, with_instance, Log, Status, ERROR, OK};
+use crate::model::INDICATORS;
 use crate::state_arrays::{self, NX};
 
 /// `status` of a state-array copy: OK, or Error for a wrong size or null array.
@@ -109,22 +110,23 @@ pub unsafe extern "C" fn fmi3GetNumberOfContinuousStates(c: *mut c_void, n: *mut
 }
 
 #[no_mangle]
-/// FMI 3.0 `fmi3GetNumberOfEventIndicators`: none.
+/// FMI 3.0 `fmi3GetNumberOfEventIndicators`: the end stops' three.
 pub unsafe extern "C" fn fmi3GetNumberOfEventIndicators(c: *mut c_void, n: *mut usize) -> Status {
     with_instance!(c, _f => {
-        unsafe { put(n, 0) };
+        unsafe { put(n, INDICATORS.len()) };
         OK
     })
 }
 
 #[no_mangle]
-/// FMI 3.0 `fmi3GetEventIndicators`: the model has none.
-pub unsafe extern "C" fn fmi3GetEventIndicators(c: *mut c_void, _z: *mut f64, n: usize) -> Status {
-    with_instance!(c, _f => if n == 0 { OK } else { ERROR })
+/// FMI 3.0 `fmi3GetEventIndicators`: the end stops' three.
+pub unsafe extern "C" fn fmi3GetEventIndicators(c: *mut c_void, z: *mut f64, n: usize) -> Status {
+    with_instance!(c, f => copied(unsafe { state_arrays::write(z, n, f.instance.event_indicators()) }))
 }
 
 #[no_mangle]
-/// FMI 3.0 `fmi3UpdateDiscreteStates`: nothing discrete; the iteration ends, no time event.
+/// FMI 3.0 `fmi3UpdateDiscreteStates`: the event at the current time and state (a rebound, a
+/// hold or release at a stop, the kick); one round always ends the iteration.
 pub unsafe extern "C" fn fmi3UpdateDiscreteStates(
     c: *mut c_void,
     update_needed: *mut bool,
@@ -134,14 +136,16 @@ pub unsafe extern "C" fn fmi3UpdateDiscreteStates(
     next_time_defined: *mut bool,
     next_time: *mut f64,
 ) -> Status {
-    with_instance!(c, _f => {
+    with_instance!(c, f => {
+        let changed = f.instance.update_discrete_states();
+        let next = f.instance.next_time_event();
         unsafe {
             put(update_needed, false);
             put(terminate, false);
             put(nominals_changed, false);
-            put(values_changed, false);
-            put(next_time_defined, false);
-            put(next_time, 0.0);
+            put(values_changed, changed);
+            put(next_time_defined, next.is_some());
+            put(next_time, next.unwrap_or(0.0));
         }
         OK
     })

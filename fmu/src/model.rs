@@ -1,5 +1,6 @@
 //! The variable table and the instance state both ABIs wrap.
 
+use plant_models::event::{crossed, locate, EVENT_TOLERANCE_S};
 use plant_models::{Pendulum, Plant, Rk4};
 
 /// Causality of a variable.
@@ -13,6 +14,8 @@ pub enum Causality {
     Input,
     /// Read after each step.
     Output,
+    /// Computed inside the model (the event indicators).
+    Local,
 }
 
 /// One model variable: the single source of the modelDescription and of get/set.
@@ -56,12 +59,36 @@ pub const THETA_DOT_START: u32 = 9;
 pub const STEP: u32 = 10;
 /// The simulation time, s.
 pub const TIME: u32 = 11;
+/// The end stops at ±θ_max, rad (0: none).
+pub const THETA_MAX: u32 = 12;
+/// Coefficient of restitution at the stops, 0 to 1.
+pub const RESTITUTION: u32 = 13;
+/// Event indicator θ_max − θ (the upper stop).
+pub const STOP_UPPER: u32 = 14;
+/// Event indicator θ + θ_max (the lower stop).
+pub const STOP_LOWER: u32 = 15;
+/// Event indicator of the release from a stop: the free θ̈ pointing into it.
+pub const STOP_RELEASE: u32 = 16;
 /// Fault injection: `doStep` fails from this time on (0: never). Only the test-only FMU
-/// (`fmu/faulty`, built with `cfg(fault_injection)`) publishes and reads it.
-pub const FAIL_AT: u32 = 12;
+/// (`fmu/faulty`, built with `cfg(fault_injection)`) publishes and reads it, and the two below.
+pub const FAIL_AT: u32 = 17;
+/// Test-only time event: at this time θ̇ jumps by [`KICK`] (0: never).
+pub const KICK_AT: u32 = 18;
+/// Test-only: the jump of θ̇ at [`KICK_AT`], rad/s.
+pub const KICK: u32 = 19;
 
-/// How many of [`VARIABLES`] the public FMU publishes: all but `fail_at`.
-pub const PUBLIC_COUNT: usize = 12;
+/// How many of [`VARIABLES`] the public FMU publishes: all but the test hooks.
+pub const PUBLIC_COUNT: usize = 17;
+
+/// Every variable's slot in [`Instance::values`].
+pub const COUNT: usize = VARIABLES.len();
+
+/// The event indicators, in their FMI order.
+pub const INDICATORS: [u32; 3] = [STOP_UPPER, STOP_LOWER, STOP_RELEASE];
+
+/// A rebound slower than this, rad/s, with the pendulum pushed into the stop, holds it there
+/// (no endless chatter of ever smaller bounces).
+pub const HOLD_SPEED: f64 = 1e-3;
 
 /// How many of [`VARIABLES`] this build publishes.
 pub const PUBLISHED: usize = if cfg!(fault_injection) {
@@ -95,7 +122,7 @@ const fn var(
 }
 
 /// Every variable, in value-reference order; [`variables`] is what a build publishes.
-pub const VARIABLES: [Variable; 13] = [
+pub const VARIABLES: [Variable; 20] = [
     var(
         "theta",
         THETA,
@@ -193,12 +220,68 @@ pub const VARIABLES: [Variable; 13] = [
         "simulation time",
     ),
     var(
+        "theta_max",
+        THETA_MAX,
+        Causality::Parameter,
+        Some(0.0),
+        "rad",
+        "end stops at +-theta_max, state events (0: none)",
+    ),
+    var(
+        "restitution",
+        RESTITUTION,
+        Causality::Parameter,
+        Some(0.5),
+        "1",
+        "coefficient of restitution at the end stops, 0 to 1",
+    ),
+    var(
+        "stop_upper",
+        STOP_UPPER,
+        Causality::Local,
+        None,
+        "rad",
+        "event indicator theta_max - theta",
+    ),
+    var(
+        "stop_lower",
+        STOP_LOWER,
+        Causality::Local,
+        None,
+        "rad",
+        "event indicator theta + theta_max",
+    ),
+    var(
+        "stop_release",
+        STOP_RELEASE,
+        Causality::Local,
+        None,
+        "rad/s2",
+        "event indicator of the release from a stop",
+    ),
+    var(
         "fail_at",
         FAIL_AT,
         Causality::Parameter,
         Some(0.0),
         "s",
         "fault injection: doStep fails from this time on (0: never)",
+    ),
+    var(
+        "kick_at",
+        KICK_AT,
+        Causality::Parameter,
+        Some(0.0),
+        "s",
+        "test-only time event: theta_dot jumps by kick at this time (0: never)",
+    ),
+    var(
+        "kick",
+        KICK,
+        Causality::Parameter,
+        Some(0.0),
+        "rad/s",
+        "test-only: the jump of theta_dot at kick_at",
     ),
 ];
 
@@ -219,11 +302,15 @@ pub enum Phase {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Snapshot {
     /// Every variable's value, by value reference.
-    pub values: [f64; 13],
+    pub values: [f64; COUNT],
     /// Simulation time, s.
     pub time: f64,
     /// [θ̇, θ], as in the instance.
     pub x: [f64; 2],
+    /// −1 held at the lower stop, +1 at the upper, 0 free.
+    pub held: i8,
+    /// The test-only time event has happened.
+    pub kicked: bool,
     /// Where in the FMI state machine.
     pub phase: Phase,
 }
@@ -234,11 +321,15 @@ pub struct Instance {
     /// The instance name the importer gave.
     pub name: String,
     /// Parameter and input values by value reference (outputs are computed).
-    pub values: [f64; 13],
+    pub values: [f64; COUNT],
     /// Simulation time, s.
     pub time: f64,
     /// [θ̇, θ], plant-sim's state order.
     pub x: [f64; 2],
+    /// −1 held at the lower stop, +1 at the upper, 0 free.
+    pub held: i8,
+    /// The test-only time event has happened.
+    pub kicked: bool,
     /// Where in the FMI state machine.
     pub phase: Phase,
     rk: Rk4,
@@ -255,6 +346,10 @@ pub enum Refusal {
     BadStep(String),
     /// A non-finite value for this variable.
     NotFinite(&'static str),
+    /// A value outside the variable's range (the variable, the range).
+    OutOfRange(&'static str, &'static str),
+    /// The start state lies beyond the end stops.
+    StartBeyondStop,
 }
 
 impl std::fmt::Display for Refusal {
@@ -264,6 +359,10 @@ impl std::fmt::Display for Refusal {
             Refusal::NotSettable(name) => write!(f, "variable {name} cannot be set now"),
             Refusal::BadStep(why) => write!(f, "doStep refused: {why}"),
             Refusal::NotFinite(name) => write!(f, "{name} is not finite"),
+            Refusal::OutOfRange(name, range) => write!(f, "{name} must be {range}"),
+            Refusal::StartBeyondStop => {
+                write!(f, "theta_start lies beyond the end stops at +-theta_max")
+            }
         }
     }
 }
@@ -271,7 +370,7 @@ impl std::fmt::Display for Refusal {
 impl Instance {
     /// An instance named `name`, at the start values.
     pub fn new(name: &str) -> Self {
-        let mut values = [0.0; 13];
+        let mut values = [0.0; COUNT];
         for v in &VARIABLES {
             values[v.value_reference as usize] = v.start.unwrap_or(0.0);
         }
@@ -280,6 +379,8 @@ impl Instance {
             values,
             time: 0.0,
             x: [0.0; 2],
+            held: 0,
+            kicked: false,
             phase: Phase::Instantiated,
             rk: Rk4::new(1),
         }
@@ -299,6 +400,8 @@ impl Instance {
     /// Initialization: the state takes its start parameters.
     pub fn enter_initialization(&mut self, start_time: f64) {
         self.time = start_time;
+        self.held = 0;
+        self.kicked = false;
         self.x = [
             self.values[THETA_DOT_START as usize],
             self.values[THETA_START as usize],
@@ -306,13 +409,19 @@ impl Instance {
         self.phase = Phase::Initialization;
     }
 
-    /// Leaves initialization mode: the start values become the state.
-    pub fn exit_initialization(&mut self) {
+    /// Leaves initialization mode: the start values become the state. Refused for a start
+    /// beyond the end stops.
+    pub fn exit_initialization(&mut self) -> Result<(), Refusal> {
         self.x = [
             self.values[THETA_DOT_START as usize],
             self.values[THETA_START as usize],
         ];
+        let stop = self.values[THETA_MAX as usize];
+        if stop > 0.0 && self.x[1].abs() > stop {
+            return Err(Refusal::StartBeyondStop);
+        }
         self.phase = Phase::Stepping;
+        Ok(())
     }
 
     /// The value of `vr`.
@@ -321,15 +430,9 @@ impl Instance {
             THETA => Ok(self.x[1]),
             THETA_DOT => Ok(self.x[0]),
             TIME => Ok(self.time),
-            THETA_DDOT => {
-                let mut dx = [0.0; 2];
-                self.pendulum().derivatives(
-                    self.time,
-                    &self.x,
-                    &[self.values[U as usize]],
-                    &mut dx,
-                );
-                Ok(dx[0])
+            THETA_DDOT => Ok(self.state_derivatives()[1]),
+            STOP_UPPER | STOP_LOWER | STOP_RELEASE => {
+                Ok(self.event_indicators()[(vr - STOP_UPPER) as usize])
             }
             _ => variables()
                 .get(vr as usize)
@@ -344,7 +447,7 @@ impl Instance {
             .get(vr as usize)
             .ok_or(Refusal::UnknownReference(vr))?;
         let allowed = match variable.causality {
-            Causality::Output | Causality::Independent => false,
+            Causality::Output | Causality::Independent | Causality::Local => false,
             Causality::Input => true,
             Causality::Parameter => {
                 matches!(self.phase, Phase::Instantiated | Phase::Initialization)
@@ -355,6 +458,13 @@ impl Instance {
         }
         if !value.is_finite() {
             return Err(Refusal::NotFinite(variable.name));
+        }
+        match vr {
+            THETA_MAX if value < 0.0 => return Err(Refusal::OutOfRange(variable.name, ">= 0")),
+            RESTITUTION if !(0.0..=1.0).contains(&value) => {
+                return Err(Refusal::OutOfRange(variable.name, "in [0, 1]"))
+            }
+            _ => {}
         }
         self.values[vr as usize] = value;
         Ok(())
@@ -391,12 +501,88 @@ impl Instance {
         Ok(())
     }
 
-    /// Model Exchange: [θ̇, θ̈] at the current time, state and input, eq. (22).
+    /// Model Exchange: [θ̇, θ̈] at the current time, state and input, eq. (22); 0 while held
+    /// at a stop.
     pub fn state_derivatives(&self) -> [f64; 2] {
         let mut dx = [0.0; 2];
-        self.pendulum()
+        self.stopped()
             .derivatives(self.time, &self.x, &[self.values[U as usize]], &mut dx);
         [dx[1], dx[0]]
+    }
+
+    /// The pendulum against its stops, as the integrator sees it.
+    fn stopped(&self) -> Stopped {
+        Stopped {
+            pendulum: self.pendulum(),
+            held: self.held != 0,
+        }
+    }
+
+    /// θ̈ of the free pendulum in state `x` ([θ̇, θ]) at the current input.
+    fn free_acceleration(&self, x: &[f64; 2]) -> f64 {
+        let mut dx = [0.0; 2];
+        self.pendulum()
+            .derivatives(self.time, x, &[self.values[U as usize]], &mut dx);
+        dx[0]
+    }
+
+    /// The event indicators in state `x` ([θ̇, θ]): θ_max − θ and θ + θ_max while free, the
+    /// free θ̈ pointing into the stop while held; 1 where inactive.
+    pub fn indicators_at(&self, x: &[f64; 2]) -> [f64; 3] {
+        let stop = self.values[THETA_MAX as usize];
+        match (stop > 0.0, self.held) {
+            (false, _) => [1.0; 3],
+            (true, 0) => [stop - x[1], x[1] + stop, 1.0],
+            (true, side) => [1.0, 1.0, f64::from(side) * self.free_acceleration(x)],
+        }
+    }
+
+    /// [`Instance::indicators_at`] the current state.
+    pub fn event_indicators(&self) -> [f64; 3] {
+        self.indicators_at(&self.x)
+    }
+
+    /// The test-only time event still to come, s.
+    pub fn next_time_event(&self) -> Option<f64> {
+        let at = self.values[KICK_AT as usize];
+        (cfg!(fault_injection) && at > 0.0 && !self.kicked).then_some(at)
+    }
+
+    /// The event at the current time and state: the kick when due, a release from a stop, a
+    /// rebound (θ̇ → −e θ̇) or a hold at a stop reached. True when the states changed.
+    pub fn update_discrete_states(&mut self) -> bool {
+        let mut changed = false;
+        if let Some(at) = self.next_time_event() {
+            if self.time >= at - EVENT_TOLERANCE_S {
+                self.x[0] += self.values[KICK as usize];
+                self.kicked = true;
+                changed = true;
+            }
+        }
+        let stop = self.values[THETA_MAX as usize];
+        if stop <= 0.0 {
+            return changed;
+        }
+        if self.held != 0 {
+            if f64::from(self.held) * self.free_acceleration(&self.x) <= 0.0 {
+                self.held = 0;
+            }
+            return changed;
+        }
+        let side: i8 = match (self.x[1], self.x[0]) {
+            (theta, speed) if theta >= stop && speed > 0.0 => 1,
+            (theta, speed) if theta <= -stop && speed < 0.0 => -1,
+            _ => return changed,
+        };
+        let rebound = -self.values[RESTITUTION as usize] * self.x[0];
+        // Just inside the stop, so the indicator is back above 0: leaving it is no new event.
+        self.x[1] = f64::from(side) * stop * (1.0 - 4.0 * f64::EPSILON);
+        self.x[0] = rebound;
+        if rebound.abs() < HOLD_SPEED && f64::from(side) * self.free_acceleration(&self.x) > 0.0 {
+            self.x[0] = 0.0;
+            self.held = side;
+        }
+        true
     }
 
     /// Advances from `time` by `h` with the input held, in RK4 steps no longer than `step`.
@@ -430,11 +616,60 @@ impl Instance {
         if self.rk.substeps() != substeps {
             self.rk = Rk4::new(substeps);
         }
-        let plant = self.pendulum();
-        let u = self.values[U as usize];
-        self.rk.advance(&plant, current, &mut self.x, &[u], h);
+        if self.values[THETA_MAX as usize] > 0.0 || self.next_time_event().is_some() {
+            self.advance_with_events(current, h, substeps);
+        } else {
+            let plant = self.pendulum();
+            let u = self.values[U as usize];
+            self.rk.advance(&plant, current, &mut self.x, &[u], h);
+        }
         self.time = current + h;
         Ok(())
+    }
+
+    /// Co-Simulation with events: each RK4 sub-step is cut at a time event and at a state
+    /// event, located by bisection to within [`EVENT_TOLERANCE_S`], and the event handled there.
+    fn advance_with_events(&mut self, t0: f64, h: f64, substeps: u32) {
+        self.update_discrete_states();
+        let step = h / f64::from(substeps);
+        let mut rk = Rk4::new(1);
+        let u = [self.values[U as usize]];
+        for s in 0..substeps {
+            let end = t0 + step * f64::from(s + 1);
+            let mut t = t0 + step * f64::from(s);
+            // Each round ends at `end` or at an event: a bounded number per sub-step, since a
+            // hold ends the bouncing.
+            for _ in 0..10_000 {
+                if t >= end {
+                    break;
+                }
+                let time_event = self.next_time_event().filter(|&at| at > t && at < end);
+                let (start, before, plant) = (self.x, self.event_indicators(), self.stopped());
+                let mut advanced = |len: f64| {
+                    let mut x = start;
+                    rk.advance(&plant, t, &mut x, &u, len);
+                    x
+                };
+                let mut len = time_event.unwrap_or(end) - t;
+                let mut x = advanced(len);
+                let state_event = crossed(&before, &self.indicators_at(&x));
+                if state_event {
+                    len = locate(len, EVENT_TOLERANCE_S, |l| {
+                        Ok::<_, ()>(crossed(&before, &self.indicators_at(&advanced(l))))
+                    })
+                    .unwrap_or(len);
+                    x = advanced(len);
+                }
+                self.x = x;
+                t = match (state_event, time_event) {
+                    (false, None) => end,
+                    (false, Some(at)) => at,
+                    (true, _) => t + len,
+                };
+                self.time = t;
+                self.update_discrete_states();
+            }
+        }
     }
 
     /// The instance's state, for FMU-state get.
@@ -443,6 +678,8 @@ impl Instance {
             values: self.values,
             time: self.time,
             x: self.x,
+            held: self.held,
+            kicked: self.kicked,
             phase: self.phase,
         }
     }
@@ -452,6 +689,8 @@ impl Instance {
         self.values = s.values;
         self.time = s.time;
         self.x = s.x;
+        self.held = s.held;
+        self.kicked = s.kicked;
         self.phase = s.phase;
     }
 
@@ -462,8 +701,9 @@ impl Instance {
 }
 
 impl Snapshot {
-    /// Length of the serialized form: 16 values, then the phase byte.
-    pub const BYTES: usize = 8 * (13 + 1 + 2) + 1;
+    /// Length of the serialized form: the values, time and state as f64, then the held,
+    /// kicked and phase bytes.
+    pub const BYTES: usize = 8 * (COUNT + 1 + 2) + 3;
 
     /// The serialized form.
     pub fn to_bytes(&self) -> Vec<u8> {
@@ -476,7 +716,7 @@ impl Snapshot {
         {
             out.extend_from_slice(&v.to_le_bytes());
         }
-        out.push(self.phase as u8);
+        out.extend_from_slice(&[self.held as u8, u8::from(self.kicked), self.phase as u8]);
         out
     }
 
@@ -486,10 +726,19 @@ impl Snapshot {
             return None;
         }
         let f = |i: usize| f64::from_le_bytes(bytes[8 * i..8 * i + 8].try_into().expect("8 bytes"));
-        let mut values = [0.0; 13];
+        let mut values = [0.0; COUNT];
         for (i, v) in values.iter_mut().enumerate() {
             *v = f(i);
         }
+        let held = match bytes[Self::BYTES - 3] as i8 {
+            h @ -1..=1 => h,
+            _ => return None,
+        };
+        let kicked = match bytes[Self::BYTES - 2] {
+            0 => false,
+            1 => true,
+            _ => return None,
+        };
         let phase = match bytes[Self::BYTES - 1] {
             0 => Phase::Instantiated,
             1 => Phase::Initialization,
@@ -499,9 +748,36 @@ impl Snapshot {
         };
         Some(Self {
             values,
-            time: f(12),
-            x: [f(13), f(14)],
+            time: f(COUNT),
+            x: [f(COUNT + 1), f(COUNT + 2)],
+            held,
+            kicked,
             phase,
         })
+    }
+}
+
+/// The pendulum against its end stops: held at one, it stays there (θ̇ = θ̈ = 0).
+struct Stopped {
+    pendulum: Pendulum,
+    held: bool,
+}
+
+impl Plant for Stopped {
+    fn states(&self) -> usize {
+        2
+    }
+    fn inputs(&self) -> usize {
+        1
+    }
+    fn state_names(&self) -> &[&'static str] {
+        self.pendulum.state_names()
+    }
+    fn derivatives(&self, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        if self.held {
+            dx.fill(0.0);
+        } else {
+            self.pendulum.derivatives(t, x, u, dx);
+        }
     }
 }

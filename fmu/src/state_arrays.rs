@@ -1,20 +1,21 @@
 //! The importer's continuous-state arrays, read and written by both Model Exchange ABIs
-//! ([`crate::fmi2_me`], [`crate::fmi3_me`]): [θ, θ̇] and their derivatives, two entries each.
+//! ([`crate::fmi2_me`], [`crate::fmi3_me`]): [θ, θ̇] and their derivatives, two entries each,
+//! and the three event indicators.
 
 /// Continuous states (θ, θ̇).
 pub const NX: usize = 2;
 
-/// Copies `values` to the importer's array `out` of `n` entries; false unless n = 2 and `out`
+/// Copies `values` to the importer's array `out` of `n` entries; false unless n = N and `out`
 /// is not null.
 ///
 /// # Safety
 /// A non-null `out` must point at `n` writable f64s (the FMI contract).
-pub unsafe fn write(out: *mut f64, n: usize, values: [f64; NX]) -> bool {
-    if out.is_null() || n != NX {
+pub unsafe fn write<const N: usize>(out: *mut f64, n: usize, values: [f64; N]) -> bool {
+    if out.is_null() || n != N {
         return false;
     }
-    // SAFETY: the importer passes room for n = 2 values.
-    unsafe { std::ptr::copy_nonoverlapping(values.as_ptr(), out, NX) };
+    // SAFETY: the importer passes room for n = N values.
+    unsafe { std::ptr::copy_nonoverlapping(values.as_ptr(), out, N) };
     true
 }
 

@@ -3,8 +3,8 @@
 use std::fmt::Write;
 
 use crate::model::{
-    Causality, Variable, A, B, C, PUBLIC_COUNT, THETA, THETA_DDOT, THETA_DOT, THETA_DOT_START,
-    THETA_START, U, U_MAX, VARIABLES,
+    Causality, Variable, A, B, C, INDICATORS, PUBLIC_COUNT, RESTITUTION, THETA, THETA_DDOT,
+    THETA_DOT, THETA_DOT_START, THETA_MAX, THETA_START, U, U_MAX, VARIABLES,
 };
 
 /// One FMU built from these sources: the variables it publishes and its library's name.
@@ -68,7 +68,7 @@ fn escape(s: &str) -> String {
 }
 
 /// Each unit the variables use: its FMI 2 type name and its SI base-unit exponents.
-const UNITS: [(&str, &str, &str); 8] = [
+const UNITS: [(&str, &str, &str); 9] = [
     ("rad", "Angle", r#"rad="1""#),
     ("rad/s", "AngularVelocity", r#"s="-1" rad="1""#),
     ("rad/s2", "AngularAcceleration", r#"s="-2" rad="1""#),
@@ -77,6 +77,7 @@ const UNITS: [(&str, &str, &str); 8] = [
     ("rad/(N.m.s2)", "InputGain", r#"kg="-1" m="-2" rad="1""#),
     ("1/s", "Friction", r#"s="-1""#),
     ("s", "Time", r#"s="1""#),
+    ("1", "Ratio", ""),
 ];
 
 /// The FMI 2 type name of `unit`.
@@ -104,12 +105,14 @@ fn unit_definitions(x: &mut String) {
 /// The continuous states: θ (its derivative θ̇) and θ̇ (its derivative θ̈).
 const STATES: [(u32, u32); 2] = [(THETA, THETA_DOT), (THETA_DOT, THETA_DDOT)];
 
-/// What each output and derivative depends on directly (states and inputs): θ and θ̇ on
-/// themselves alone, θ̈ = a sin θ − c θ̇ + b sat(u) on θ, θ̇ and u.
+/// What each output, derivative and event indicator depends on directly (states and inputs):
+/// θ and θ̇ on themselves alone, θ̈ = a sin θ − c θ̇ + b sat(u) on θ, θ̇ and u, the stops'
+/// indicators on θ, the release's on θ̈'s.
 fn dependencies(vr: u32) -> &'static [u32] {
     match vr {
         THETA => &[THETA],
         THETA_DOT => &[THETA_DOT],
+        vr if vr == INDICATORS[0] || vr == INDICATORS[1] => &[THETA],
         _ => &[THETA, THETA_DOT, U],
     }
 }
@@ -120,7 +123,17 @@ fn initial_dependencies(vr: u32) -> &'static [u32] {
     match vr {
         THETA => &[THETA_START],
         THETA_DOT => &[THETA_DOT_START],
-        _ => &[U, A, B, C, U_MAX, THETA_START, THETA_DOT_START],
+        _ => &[
+            U,
+            A,
+            B,
+            C,
+            U_MAX,
+            THETA_START,
+            THETA_DOT_START,
+            THETA_MAX,
+            RESTITUTION,
+        ],
     }
 }
 
@@ -136,6 +149,7 @@ fn attributes(v: &Variable) -> (&'static str, &'static str, &'static str, String
         Causality::Parameter => ("parameter", "fixed", r#" initial="exact""#),
         Causality::Input => ("input", "continuous", ""),
         Causality::Output => ("output", "continuous", r#" initial="calculated""#),
+        Causality::Local => ("local", "continuous", r#" initial="calculated""#),
     };
     let start = v
         .start
@@ -160,8 +174,9 @@ pub fn fmi2_of(flavor: &Flavor) -> String {
     let _ = writeln!(x, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
     let _ = writeln!(
         x,
-        r#"<fmiModelDescription fmiVersion="2.0" modelName="pendulum" guid="{}" description="Planetary inverted pendulum, thesis eq. (22), with viscous friction and input saturation" generationTool="fnn-hil" variableNamingConvention="flat" numberOfEventIndicators="0">"#,
-        token_of(flavor)
+        r#"<fmiModelDescription fmiVersion="2.0" modelName="pendulum" guid="{}" description="Planetary inverted pendulum, thesis eq. (22), with viscous friction and input saturation" generationTool="fnn-hil" variableNamingConvention="flat" numberOfEventIndicators="{}">"#,
+        token_of(flavor),
+        INDICATORS.len()
     );
     let _ = writeln!(
         x,
@@ -327,6 +342,9 @@ fn fmi3_model_structure(x: &mut String) {
     }
     for vr in outputs {
         fmi3_unknown(x, "InitialUnknown", vr, initial_dependencies(vr));
+    }
+    for vr in INDICATORS {
+        fmi3_unknown(x, "EventIndicator", vr, dependencies(vr));
     }
     let _ = writeln!(x, "  </ModelStructure>");
 }

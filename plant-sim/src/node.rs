@@ -167,6 +167,9 @@ pub struct PlantReport {
     /// Rows lost because the writer fell 16 s behind (the ring was full); 0 in a sound run.
     #[serde(default)]
     pub rows_dropped: u64,
+    /// The events a Model Exchange FMU that started the run handled (absent for other plants).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub events: Option<crate::fmu_import::EventLog>,
 }
 
 /// What a run was asked to be, before any sample.
@@ -225,6 +228,7 @@ impl PlantReport {
             latency_ns: Latencies::default().summary(),
             rows_written: 0,
             rows_dropped: 0,
+            events: None,
         }
     }
 }
@@ -516,6 +520,7 @@ pub fn run(
     let rows = recorder.finish(sink)?;
     looped?;
     report.rows_written = rows;
+    report.events = first.events();
     report.wall_time_s = origin.elapsed().as_secs_f64();
     report.latency_ns = latencies.summary();
     Ok((report, latencies))

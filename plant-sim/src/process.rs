@@ -5,7 +5,7 @@
 use std::time::Duration;
 
 use hil_common::scenario::PlantSpec;
-use hil_common::{bounds, exit, Scenario};
+use hil_common::{bounds, exit, files, Scenario};
 
 use crate::config::{RunConfig, SwapConfig};
 use crate::node::{self, PlantOptions, PlantReport, Swap};
@@ -144,7 +144,11 @@ fn options(config: &RunConfig, scenario: &Scenario) -> Result<PlantOptions, Proc
     })
 }
 
-/// The open-loop run: the scenario's [open_loop] input drives the plant; trajectory.csv only.
+/// What an open-loop run writes beside trajectory.csv: `{"events": EventLog or null}`.
+pub const EVENTS_FILE: &str = "events.json";
+
+/// The open-loop run: the scenario's [open_loop] input drives the plant; trajectory.csv and
+/// events.json.
 fn open_loop(
     config: &RunConfig,
     scenario: &Scenario,
@@ -156,8 +160,13 @@ fn open_loop(
     let recording = node::open_loop(plant, &signal, options.period_s, options.duration_s)
         .map_err(|e| bad(format!("the plant failed in the open-loop run: {e}")))?;
     let out = &config.out;
+    let events = serde_json::json!({ "events": plant.events() });
     std::fs::create_dir_all(out)
         .and_then(|()| recording.write_csv(&out.join("trajectory.csv")))
+        .and_then(|()| {
+            let text = serde_json::to_string_pretty(&events).expect("events serialize");
+            files::write_atomic(&out.join(EVENTS_FILE), (text + "\n").as_bytes())
+        })
         .map_err(|e| ProcessError::Io(format!("cannot write {}: {e}", out.display())))?;
     Ok(Finished::OpenLoop {
         samples: recording.values.len() / recording.columns.len(),

@@ -62,6 +62,8 @@ pub fn open_fmu(
         initial_state,
         parameters: &parameters,
         interface: f.interface,
+        solver: f.solver,
+        event_tolerance_s: f.event_tolerance_s,
         substeps,
     };
     Ok(Box::new(fmu_import::FmuPlant::open(&path, &mapping)?))

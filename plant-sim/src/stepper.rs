@@ -50,6 +50,10 @@ pub trait Stepper {
     fn takes_state(&self) -> bool {
         true
     }
+    /// The events a Model Exchange FMU handled so far (None for other plants).
+    fn events(&self) -> Option<crate::fmu_import::EventLog> {
+        None
+    }
 }
 
 /// A native [`Plant`] integrated by [`Rk4`], owning the plant (`Box`) or borrowing it (`&dyn`).

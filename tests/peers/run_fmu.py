@@ -1,9 +1,10 @@
 """Runs an FMU in a peer tool and writes t, theta, theta_dot as CSV.
 
-usage: run_fmu.py fmpy|fmpy-me|cosim FMU OUT.csv STEP STOP THETA0 AMPLITUDE
+usage: run_fmu.py fmpy|fmpy-me|fmpy-euler|cosim FMU OUT.csv STEP STOP THETA0 AMPLITUDE
 The input is u(t_k) = AMPLITUDE * sin(t_k), held over each communication step. fmpy-me runs the
-FMU's Model Exchange interface under FMPy's CVode at a relative tolerance of 1e-12, with the
-input held at 0 (AMPLITUDE must be 0).
+FMU's Model Exchange interface under FMPy's CVode at a relative tolerance of 1e-12, fmpy-euler
+under FMPy's fixed-step forward Euler with step STEP, both with the input held at 0 (AMPLITUDE
+must be 0).
 """
 import math
 import sys
@@ -58,27 +59,32 @@ def with_cosim(fmu, step, stop, theta0, amplitude):
     return rows
 
 
-def with_fmpy_me(fmu, step, stop, theta0, amplitude):
+def with_fmpy_me(fmu, step, stop, theta0, amplitude, solver="CVode"):
     from fmpy import simulate_fmu
 
-    assert amplitude == 0.0, "fmpy-me holds u = 0"
+    assert amplitude == 0.0, "the Model Exchange runs hold u = 0"
+    tolerance = {"relative_tolerance": 1e-12} if solver == "CVode" else {"step_size": step}
     result = simulate_fmu(
         fmu,
         fmi_type="ModelExchange",
-        solver="CVode",
-        relative_tolerance=1e-12,
+        solver=solver,
         start_time=0.0,
         stop_time=stop,
         output_interval=step,
         start_values={"theta_start": theta0},
         output=["theta", "theta_dot"],
+        **tolerance,
     )
     return [(row["time"], row["theta"], row["theta_dot"]) for row in result]
 
 
+def with_fmpy_euler(fmu, step, stop, theta0, amplitude):
+    return with_fmpy_me(fmu, step, stop, theta0, amplitude, solver="Euler")
+
+
 def main():
     tool, fmu, out, step, stop, theta0, amplitude = sys.argv[1:8]
-    run = {"fmpy": with_fmpy, "fmpy-me": with_fmpy_me, "cosim": with_cosim}[tool]
+    run = {"fmpy": with_fmpy, "fmpy-me": with_fmpy_me, "fmpy-euler": with_fmpy_euler, "cosim": with_cosim}[tool]
     rows = run(fmu, float(step), float(stop), float(theta0), float(amplitude))
     with open(out, "w") as f:
         f.write("t,theta,theta_dot\n")

@@ -1,5 +1,6 @@
 //! Helpers for the end-to-end tests: a seeded RNG, scratch folders and the `hil` binary.
 
+pub mod end_stop;
 pub mod fmu;
 
 use std::path::PathBuf;
@@ -152,6 +153,22 @@ fn host_late_misses(args: &[&str], result: &std::process::Output) -> Option<u64>
         .filter(|late| *late > 0)
 }
 
+/// `hil run SCENARIO MODE --json --out OUT` (MODE `--lockstep`, `--open-loop`...).
+pub fn run_json(
+    scenario: &std::path::Path,
+    mode: &str,
+    out: &std::path::Path,
+) -> std::process::Output {
+    run_hil(&[
+        "run",
+        scenario.to_str().expect("UTF-8 path"),
+        mode,
+        "--json",
+        "--out",
+        out.to_str().expect("UTF-8 path"),
+    ])
+}
+
 /// Asserts a command exited 0 (showing its stderr otherwise) and parses its stdout as JSON.
 pub fn ok_json(result: &std::process::Output) -> serde_json::Value {
     assert_eq!(
@@ -218,6 +235,19 @@ pub fn hil_csv_lines(path: &std::path::Path) -> Vec<String> {
     lines
 }
 
+/// The rows of a plain CSV with one header line (an open-loop trajectory.csv, a peer tool's).
+pub fn csv_rows(path: &std::path::Path) -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    text.lines().skip(1).map(numbers).collect()
+}
+
+/// A CSV line's numbers (`NaN` and `inf` included).
+fn numbers(line: &str) -> Vec<f64> {
+    line.split(',')
+        .map(|v| v.parse().unwrap_or_else(|_| panic!("`{v}` in {line}")))
+        .collect()
+}
+
 /// The header of a HIL run's trajectory.csv.
 pub fn hil_header(path: &std::path::Path) -> String {
     hil_csv_lines(path).swap_remove(0)
@@ -228,11 +258,7 @@ pub fn hil_rows(path: &std::path::Path) -> Vec<Vec<f64>> {
     hil_csv_lines(path)
         .iter()
         .skip(1)
-        .map(|l| {
-            l.split(',')
-                .map(|v| v.parse().unwrap_or_else(|_| panic!("`{v}` in {l}")))
-                .collect()
-        })
+        .map(|l| numbers(l))
         .collect()
 }
 

@@ -277,15 +277,7 @@ fn every_optional_attribute_and_element_is_accepted_and_units_are_shown() {
         assert_eq!(fmpy_problems(&fmu), Vec::<String>::new(), "{version}");
         let scenario = scenario_with(&dir, &fmu, |t| t);
         let out = dir.join("run");
-        let result = hil_tests::run_hil(&[
-            "run",
-            scenario.to_str().unwrap(),
-            "--lockstep",
-            "--json",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        let r = hil_tests::ok_json(&result);
+        let r = hil_tests::ok_json(&hil_tests::run_json(&scenario, "--lockstep", &out));
         assert_eq!(r["outcome"]["stabilized"], true, "{version}");
         let plant = r["plant"].as_str().unwrap();
         assert!(
@@ -572,8 +564,10 @@ fn model_exchange_fmus_integrated_by_plant_sim_match_the_native_plant_bit_for_bi
         } else {
             "FMI 3.0"
         };
-        let said =
-            format!("{fmi} Model Exchange (plant-sim RK4, {substeps} sub-step(s) per period)");
+        let said = format!(
+            "{fmi} Model Exchange (plant-sim RK4, {substeps} sub-step(s) per period, 3 event \
+             indicator(s))"
+        );
         assert!(report.contains(&said), "{report}");
     }
 }
@@ -592,8 +586,8 @@ fn model_exchange_fmus_the_importer_cannot_integrate_are_refused() {
         "fmi2",
         |x| {
             x.replace(
-                "numberOfEventIndicators=\"0\"",
-                "numberOfEventIndicators=\"1\"",
+                "numberOfEventIndicators=\"3\"",
+                "numberOfEventIndicators=\"17\"",
             )
         },
         me,
@@ -601,7 +595,7 @@ fn model_exchange_fmus_the_importer_cannot_integrate_are_refused() {
     assert_bad_fmu(
         &events,
         &dir,
-        &["1 event indicator(s)", "state events is not built yet"],
+        &["17 event indicators, more than the 16 plant-sim locates"],
     );
     let cs_only = |x: &str| {
         x.lines()

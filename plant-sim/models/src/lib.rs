@@ -6,6 +6,7 @@
 //! | [`pendulum`] | the planetary inverted pendulum, eq. (21) and (22), and the rig-like form |
 //! | [`msd`] | the mass-spring-damper of Example 1 |
 //! | [`rk4`] | fixed-step RK4 with sub-steps |
+//! | [`event`] | state events: zero crossings of event indicators, located by bisection |
 //! | [`delay`] | the zero-order hold with a transport delay, a period integrated in parts |
 //! | [`reference`](mod@reference) | the sine reference of the tracking task |
 //!
@@ -13,6 +14,7 @@
 //! the stepping path allocates.
 
 pub mod delay;
+pub mod event;
 pub mod msd;
 pub mod pendulum;
 pub mod reference;

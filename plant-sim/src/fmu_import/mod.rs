@@ -18,9 +18,11 @@ mod model_exchange;
 
 use hil_common::scenario::FmuInterface;
 use model_description::{Causality, FmiVersion, ModelDescription, VariableType};
+pub use model_exchange::{EventLog, KEPT_EVENT_TIMES};
 
 use crate::stepper::{StepError, Stepper};
 use crate::MAX_STATES;
+use plant_models::event::MAX_INDICATORS;
 
 /// Why an FMU cannot serve as a plant.
 #[derive(Debug, thiserror::Error)]
@@ -112,8 +114,12 @@ pub struct Mapping<'a> {
     pub parameters: &'a [(String, f64)],
     /// Which interface to run.
     pub interface: hil_common::scenario::FmuInterface,
-    /// Model Exchange: RK4 sub-steps per period.
+    /// Model Exchange: integrator sub-steps per period.
     pub substeps: u32,
+    /// Model Exchange: the integrator.
+    pub solver: hil_common::scenario::MeSolver,
+    /// Model Exchange: how late a state event may be handled, s.
+    pub event_tolerance_s: f64,
 }
 
 /// What a mapping needs to know of a variable's causality.
@@ -149,6 +155,10 @@ pub(crate) trait Backend {
     fn initialize(&mut self, t: f64) -> Result<(), String>;
     fn reset(&mut self) -> Result<(), String>;
     fn step(&mut self, t: f64, dt: f64) -> Result<(), String>;
+    /// The events handled so far (Model Exchange).
+    fn events(&self) -> Option<&EventLog> {
+        None
+    }
 }
 
 // Field order matters in both: the instance must drop before the import deletes its files.
@@ -401,11 +411,11 @@ fn chosen(md: &ModelDescription, path: &str, wanted: FmuInterface) -> Result<Cho
             Ok(Chosen::CoSimulation(cs))
         }
         (FmuInterface::ModelExchange | FmuInterface::Auto, _, Some(me)) => {
-            if md.event_indicators > 0 {
+            if md.event_indicators > MAX_INDICATORS {
                 return Err(refuse(format!(
-                    "its Model Exchange interface has {} event indicator(s); locating state \
-                     events is not built yet",
-                    md.event_indicators
+                    "its Model Exchange interface has {} event indicators, more than the {} \
+                     plant-sim locates",
+                    md.event_indicators, MAX_INDICATORS
                 )));
             }
             Ok(Chosen::ModelExchange(me))
@@ -446,10 +456,13 @@ fn instantiate(
     path: &str,
     unpacked: archive::Unpacked,
     chosen: &Chosen,
-    substeps: u32,
+    integration: model_exchange::Integration,
 ) -> Result<Box<dyn Backend>, FmuError> {
     let version = unpacked.description.version;
-    let nx = unpacked.description.continuous_states;
+    let sizes = (
+        unpacked.description.continuous_states,
+        unpacked.description.event_indicators,
+    );
     let call_err = |call: &'static str| {
         move |e: fmi::Error| FmuError::Call {
             path: path.to_owned(),
@@ -487,14 +500,18 @@ fn instantiate(
             let instance = import
                 .instantiate_me("plant", false, false)
                 .map_err(call_err("fmi2Instantiate"))?;
-            Box::new(model_exchange::Me::new(import, instance, nx, substeps).map_err(too_many)?)
+            Box::new(
+                model_exchange::Me::new(import, instance, sizes, integration).map_err(too_many)?,
+            )
         }
         (Chosen::ModelExchange(me), FmiVersion::Fmi3) => {
             let import: Fmi3Import = imported(path, unpacked, &me.model_identifier)?;
             let instance = import
                 .instantiate_me("plant", false, false)
                 .map_err(call_err("fmi3InstantiateModelExchange"))?;
-            Box::new(model_exchange::Me::new(import, instance, nx, substeps).map_err(too_many)?)
+            Box::new(
+                model_exchange::Me::new(import, instance, sizes, integration).map_err(too_many)?,
+            )
         }
     })
 }
@@ -510,14 +527,22 @@ impl FmuPlant {
         })?;
         let md = unpacked.description.clone();
         let chosen = chosen(&md, &shown, mapping.interface)?;
-        let backend = instantiate(&shown, unpacked, &chosen, mapping.substeps)?;
+        let integration = model_exchange::Integration {
+            solver: mapping.solver,
+            substeps: mapping.substeps,
+            event_tolerance_s: mapping.event_tolerance_s,
+        };
+        let backend = instantiate(&shown, unpacked, &chosen, integration)?;
         let (variable_steps, interface) = match &chosen {
             Chosen::CoSimulation(cs) => (cs.variable_step, "Co-Simulation".to_owned()),
             Chosen::ModelExchange(_) => (
                 true,
                 format!(
-                    "Model Exchange (plant-sim RK4, {} sub-step(s) per period)",
-                    mapping.substeps.max(1)
+                    "Model Exchange (plant-sim {}, {} sub-step(s) per period, {} event \
+                     indicator(s))",
+                    mapping.solver.name(),
+                    mapping.substeps.max(1),
+                    md.event_indicators
                 ),
             ),
         };
@@ -732,6 +757,10 @@ impl Stepper for FmuPlant {
 
     fn has_input(&self) -> bool {
         self.input_ref.is_some()
+    }
+
+    fn events(&self) -> Option<EventLog> {
+        self.backend.events().cloned()
     }
 
     fn takes_state(&self) -> bool {

@@ -1,16 +1,87 @@
-//! FMI 2.0 and 3.0 Model Exchange FMUs, integrated by plant-sim's own RK4 (`run.substeps` sub-steps per
-//! period, the same [`Rk4`] the native plants use, so an ME FMU of a native model matches it bit
-//! for bit). After each sub-step `fmi2CompletedIntegratorStep`; a step event runs the event
-//! iteration. FMUs with event indicators (state events) or time events are refused at load:
-//! locating them is not built yet.
+//! FMI 2.0 and 3.0 Model Exchange FMUs, integrated by plant-sim: `run.substeps` steps per period
+//! of RK4 (the same [`Rk4`] the native plants use, so an ME FMU of a native model matches it bit
+//! for bit) or forward Euler. Events, as the FMI standards lay them out:
+//! - time events: a step ends at the FMU's next event time;
+//! - state events: after each step the event indicators are read; a change of domain is located
+//!   by bisection on the step ([`plant_models::event`]) and handled at most the scenario's
+//!   `event_tolerance_s` after the crossing;
+//! - step events: `completedIntegratorStep` asks for one;
+//! - an input that moves an indicator across (checked at each period's start).
+//!
+//! Each event runs the event iteration and takes the states the FMU re-initialized.
 
 use std::cell::RefCell;
 
 use fmi::EventFlags;
+use hil_common::scenario::MeSolver;
+use plant_models::event::{crossed, locate, MAX_INDICATORS};
 use plant_models::{Plant, Rk4};
+use serde::{Deserialize, Serialize};
 
 use super::{text, Backend};
 use crate::MAX_STATES;
+
+/// Event times a run keeps, per kind; later ones are counted only.
+pub const KEPT_EVENT_TIMES: usize = 1000;
+
+/// The events of a Model Exchange run (`events` in plant.json and an open-loop report.json).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct EventLog {
+    /// State events (an event indicator changed domain).
+    pub state_events: u64,
+    /// Time events (the FMU's next event time reached).
+    pub time_events: u64,
+    /// Step events (asked for by completedIntegratorStep).
+    pub step_events: u64,
+    /// Events where an input set between periods moved an indicator across.
+    pub input_events: u64,
+    /// When the first [`KEPT_EVENT_TIMES`] state events were handled, s.
+    #[serde(with = "hil_common::float")]
+    pub state_event_times_s: Vec<f64>,
+    /// When the first [`KEPT_EVENT_TIMES`] time events were handled, s.
+    #[serde(with = "hil_common::float")]
+    pub time_event_times_s: Vec<f64>,
+}
+
+/// What caused an event.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Cause {
+    State,
+    Time,
+    Step,
+    Input,
+}
+
+impl EventLog {
+    fn with_room() -> Self {
+        Self {
+            state_event_times_s: Vec::with_capacity(KEPT_EVENT_TIMES),
+            time_event_times_s: Vec::with_capacity(KEPT_EVENT_TIMES),
+            ..Self::default()
+        }
+    }
+
+    /// Counts an event at `t`; no allocation (the time lists are pre-sized).
+    fn count(&mut self, cause: Cause, t: f64) {
+        let keep = |times: &mut Vec<f64>| {
+            if times.len() < times.capacity() {
+                times.push(t);
+            }
+        };
+        match cause {
+            Cause::State => {
+                self.state_events += 1;
+                keep(&mut self.state_event_times_s);
+            }
+            Cause::Time => {
+                self.time_events += 1;
+                keep(&mut self.time_event_times_s);
+            }
+            Cause::Step => self.step_events += 1,
+            Cause::Input => self.input_events += 1,
+        }
+    }
+}
 
 /// The calls the integrator makes, for the FMI 2.0 and 3.0 ME instances of the fmi crate.
 pub(super) trait MeInstance {
@@ -30,6 +101,7 @@ pub(super) trait MeInstance {
     fn set_states(&mut self, x: &[f64]) -> Result<(), String>;
     fn get_states(&mut self, x: &mut [f64]) -> Result<(), String>;
     fn derivatives(&mut self, dx: &mut [f64]) -> Result<(), String>;
+    fn event_indicators(&mut self, z: &mut [f64]) -> Result<(), String>;
     /// (enter event mode, terminate).
     fn completed_step(&mut self) -> Result<(bool, bool), String>;
 }
@@ -96,6 +168,13 @@ impl MeInstance for fmi::fmi2::instance::InstanceME {
         ModelExchange::get_derivatives(self, dx)
             .map(drop)
             .map_err(text)
+    }
+    fn event_indicators(&mut self, z: &mut [f64]) -> Result<(), String> {
+        use fmi::fmi2::instance::ModelExchange;
+        match ModelExchange::get_event_indicators(self, z).map_err(text)? {
+            true => Ok(()),
+            false => Err("fmi2GetEventIndicators discarded".into()),
+        }
     }
     fn completed_step(&mut self) -> Result<(bool, bool), String> {
         use fmi::fmi2::instance::ModelExchange;
@@ -165,6 +244,13 @@ impl MeInstance for fmi::fmi3::instance::InstanceME {
             .map(drop)
             .map_err(text)
     }
+    fn event_indicators(&mut self, z: &mut [f64]) -> Result<(), String> {
+        use fmi::fmi3::ModelExchange;
+        match ModelExchange::get_event_indicators(self, z).map_err(text)? {
+            true => Ok(()),
+            false => Err("fmi3GetEventIndicators discarded".into()),
+        }
+    }
     fn completed_step(&mut self) -> Result<(bool, bool), String> {
         use fmi::fmi3::ModelExchange;
         let (mut event, mut terminate) = (false, false);
@@ -174,40 +260,76 @@ impl MeInstance for fmi::fmi3::instance::InstanceME {
     }
 }
 
+/// How the integrator runs: the solver, its steps per period, the event tolerance.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Integration {
+    pub solver: MeSolver,
+    pub substeps: u32,
+    pub event_tolerance_s: f64,
+}
+
 /// An ME instance and the integrator over its continuous states.
 pub(super) struct Me<I: MeInstance, Imp> {
     instance: RefCell<I>,
     rk: Rk4,
-    substeps: u32,
+    integration: Integration,
     /// Continuous states (the ModelStructure's derivatives).
     nx: usize,
     x: [f64; MAX_STATES],
+    /// Event indicators, and their values after the last step or event.
+    nz: usize,
+    z: [f64; MAX_INDICATORS],
+    /// The FMU's next time event.
+    next_time_event: Option<f64>,
+    events: EventLog,
     /// The first error an FMU call inside the integrator returned.
     failed: RefCell<Option<String>>,
     // Drops after the instance: it deletes the unpacked files.
     _import: Imp,
 }
 
+/// Most events handled inside one integrator step before the run is refused (an FMU that
+/// keeps asking for events at the same time).
+const MAX_EVENTS_PER_STEP: u32 = 10_000;
+
 impl<I: MeInstance, Imp> Me<I, Imp> {
-    /// An instance of `import` with `nx` continuous states, `substeps` RK4 steps per period.
-    pub(super) fn new(import: Imp, instance: I, nx: usize, substeps: u32) -> Result<Self, String> {
+    /// An instance of `import` with `nx` continuous states and `nz` event indicators.
+    pub(super) fn new(
+        import: Imp,
+        instance: I,
+        (nx, nz): (usize, usize),
+        integration: Integration,
+    ) -> Result<Self, String> {
         if nx > MAX_STATES {
             return Err(format!(
                 "{nx} continuous states, more than the {MAX_STATES} plant-sim integrates"
             ));
         }
+        if nz > MAX_INDICATORS {
+            return Err(format!(
+                "{nz} event indicators, more than the {MAX_INDICATORS} plant-sim locates"
+            ));
+        }
         Ok(Self {
             instance: RefCell::new(instance),
             rk: Rk4::new(1),
-            substeps: substeps.max(1),
+            integration: Integration {
+                substeps: integration.substeps.max(1),
+                ..integration
+            },
             nx,
             x: [0.0; MAX_STATES],
+            nz,
+            z: [1.0; MAX_INDICATORS],
+            next_time_event: None,
+            events: EventLog::with_room(),
             failed: RefCell::new(None),
             _import: import,
         })
     }
 
-    /// The event iteration: new discrete states until none is needed, then continuous time.
+    /// The event iteration: new discrete states until none is needed, then continuous time;
+    /// keeps the next time event.
     fn event_iteration(&mut self) -> Result<(), String> {
         let instance = self.instance.get_mut();
         let mut flags = EventFlags::default();
@@ -218,17 +340,138 @@ impl<I: MeInstance, Imp> Me<I, Imp> {
                 return Err("the FMU asked to terminate".into());
             }
             if !flags.discrete_states_need_update {
-                if let Some(t) = flags.next_event_time {
-                    return Err(format!(
-                        "the FMU has a time event at t = {t} s; Model Exchange time events are \
-                         not handled yet"
-                    ));
-                }
+                self.next_time_event = flags.next_event_time;
                 instance.enter_continuous_time_mode()?;
                 return Ok(());
             }
         }
         Err("the event iteration did not end in 100 rounds".into())
+    }
+
+    /// Handles an event at `t`: event mode, the iteration, then the states and indicators the
+    /// FMU holds after it.
+    fn event(&mut self, cause: Cause, t: f64) -> Result<(), String> {
+        self.events.count(cause, t);
+        self.instance.get_mut().enter_event_mode()?;
+        self.event_iteration()?;
+        let instance = self.instance.get_mut();
+        instance.get_states(&mut self.x[..self.nx])?;
+        instance.event_indicators(&mut self.z[..self.nz])
+    }
+
+    /// The states `len` after `t0`, from `x0`, by one step of the solver.
+    fn integrate(
+        &mut self,
+        x0: &[f64; MAX_STATES],
+        t0: f64,
+        len: f64,
+    ) -> Result<[f64; MAX_STATES], String> {
+        let mut x = *x0;
+        let derivatives = Derivatives {
+            instance: &self.instance,
+            failed: &self.failed,
+            nx: self.nx,
+        };
+        match self.integration.solver {
+            MeSolver::Rk4 => self
+                .rk
+                .advance(&derivatives, t0, &mut x[..self.nx], &[], len),
+            MeSolver::Euler => {
+                let mut dx = [0.0; MAX_STATES];
+                derivatives.derivatives(t0, &x0[..self.nx], &[], &mut dx[..self.nx]);
+                for (xi, di) in x.iter_mut().zip(&dx).take(self.nx) {
+                    *xi += len * di;
+                }
+            }
+        }
+        match self.failed.get_mut().take() {
+            Some(e) => Err(e),
+            None => Ok(x),
+        }
+    }
+
+    /// The event indicators at (t, x), into `z`.
+    fn indicators(
+        &mut self,
+        t: f64,
+        x: &[f64; MAX_STATES],
+        z: &mut [f64; MAX_INDICATORS],
+    ) -> Result<(), String> {
+        let instance = self.instance.get_mut();
+        instance.set_time(t)?;
+        instance.set_states(&x[..self.nx])?;
+        instance.event_indicators(&mut z[..self.nz])
+    }
+
+    /// One solver step from (t0, x) over `len`, cut at the first state event inside it.
+    /// Returns the length integrated and whether it ended at a state event.
+    fn step_to_event(&mut self, t0: f64, len: f64) -> Result<(f64, bool), String> {
+        let x0 = self.x;
+        let mut x = self.integrate(&x0, t0, len)?;
+        let mut z = [1.0; MAX_INDICATORS];
+        if self.nz == 0 {
+            self.x = x;
+            return Ok((len, false));
+        }
+        self.indicators(t0 + len, &x, &mut z)?;
+        let before = self.z;
+        let nz = self.nz;
+        if !crossed(&before[..nz], &z[..nz]) {
+            (self.x, self.z) = (x, z);
+            return Ok((len, false));
+        }
+        let tol = self.integration.event_tolerance_s;
+        let hit = locate(len, tol, |l| {
+            let x = self.integrate(&x0, t0, l)?;
+            self.indicators(t0 + l, &x, &mut z)?;
+            Ok::<_, String>(crossed(&before[..nz], &z[..nz]))
+        })?;
+        x = self.integrate(&x0, t0, hit)?;
+        self.indicators(t0 + hit, &x, &mut z)?;
+        (self.x, self.z) = (x, z);
+        Ok((hit, true))
+    }
+
+    /// One sub-step from `t0` to `end` (`whole` of length `h`), cut at events.
+    fn sub_step(&mut self, mut t0: f64, end: f64, h: f64) -> Result<(), String> {
+        let mut whole = true;
+        for _ in 0..MAX_EVENTS_PER_STEP {
+            let time_event = self.next_time_event.filter(|&te| te < end);
+            let len = match time_event {
+                None if whole => h,
+                None => end - t0,
+                Some(te) => (te - t0).max(0.0),
+            };
+            let (done, state_event) = self.step_to_event(t0, len)?;
+            whole = false;
+            t0 = match (state_event, time_event) {
+                (false, None) => end,
+                (false, Some(te)) => te.max(t0),
+                (true, _) => t0 + done,
+            };
+            let instance = self.instance.get_mut();
+            instance.set_time(t0)?;
+            instance.set_states(&self.x[..self.nx])?;
+            let (step_event, terminate) = instance.completed_step()?;
+            if terminate {
+                return Err("the FMU asked to terminate".into());
+            }
+            let cause = match (state_event, time_event, step_event) {
+                (true, _, _) => Some(Cause::State),
+                (false, Some(_), _) => Some(Cause::Time),
+                (false, None, true) => Some(Cause::Step),
+                _ => None,
+            };
+            if let Some(cause) = cause {
+                self.event(cause, t0)?;
+            }
+            if t0 >= end {
+                return Ok(());
+            }
+        }
+        Err(format!(
+            "more than {MAX_EVENTS_PER_STEP} events inside one step at t = {t0} s"
+        ))
     }
 }
 
@@ -287,39 +530,37 @@ impl<I: MeInstance, Imp> Backend for Me<I, Imp> {
         self.event_iteration()?;
         let instance = self.instance.get_mut();
         instance.set_time(t)?;
-        instance.get_states(&mut self.x[..self.nx])
+        instance.get_states(&mut self.x[..self.nx])?;
+        instance.event_indicators(&mut self.z[..self.nz])
     }
     fn reset(&mut self) -> Result<(), String> {
+        self.next_time_event = None;
         self.instance.get_mut().reset()
     }
     fn step(&mut self, t: f64, dt: f64) -> Result<(), String> {
-        let h = dt / f64::from(self.substeps);
-        let mut x = self.x;
-        for s in 0..self.substeps {
-            let t0 = t + h * f64::from(s);
-            let derivatives = Derivatives {
-                instance: &self.instance,
-                failed: &self.failed,
-                nx: self.nx,
-            };
-            self.rk.advance(&derivatives, t0, &mut x[..self.nx], &[], h);
-            if let Some(e) = self.failed.get_mut().take() {
-                return Err(e);
-            }
-            let instance = self.instance.get_mut();
-            instance.set_time(t0 + h)?;
-            instance.set_states(&x[..self.nx])?;
-            let (event, terminate) = instance.completed_step()?;
-            if terminate {
-                return Err("the FMU asked to terminate".into());
-            }
-            if event {
-                instance.enter_event_mode()?;
-                self.event_iteration()?;
-                self.instance.get_mut().get_states(&mut x[..self.nx])?;
+        if self.nz > 0 {
+            let mut z = [1.0; MAX_INDICATORS];
+            self.instance
+                .get_mut()
+                .event_indicators(&mut z[..self.nz])?;
+            if crossed(&self.z[..self.nz], &z[..self.nz]) {
+                self.event(Cause::Input, t)?;
             }
         }
-        self.x = x;
+        let substeps = self.integration.substeps;
+        let h = dt / f64::from(substeps);
+        for s in 0..substeps {
+            let t0 = t + h * f64::from(s);
+            let end = if s + 1 == substeps {
+                t + dt
+            } else {
+                t + h * f64::from(s + 1)
+            };
+            self.sub_step(t0, end, h)?;
+        }
         Ok(())
+    }
+    fn events(&self) -> Option<&EventLog> {
+        Some(&self.events)
     }
 }
