@@ -63,6 +63,14 @@ pub struct RunOptions {
     /// Run this shell command as the controller instead of the built-in one (wire ABI v1,
     /// docs/wire.md); its output goes to controller.log.
     pub controller_cmd: Option<String>,
+    /// zenoh instead of iceoryx2: the plant's session (the built-in controller connects to
+    /// what it listens on).
+    pub net: Option<hil_net::NetOptions>,
+    /// Network faults injected at the plant on the arriving commands.
+    pub faults: plant_sim::link_faults::LinkFaults,
+    /// Start the built-in controller through this command prefix (`ip netns exec B`, `ssh B`);
+    /// its files must land in the run folder at the same path.
+    pub controller_via: Option<String>,
 }
 
 /// Why a run could not be done or judged.
@@ -275,8 +283,10 @@ pub fn read_csv(path: &Path) -> Result<Trajectory, RunError> {
 struct Children {
     controller: Command,
     plant: Command,
-    /// The controller is the user's command, leading its own process group.
+    /// The controller is the user's command.
     foreign: bool,
+    /// The controller leads its own process group (a command line run through `sh -c`).
+    group: bool,
 }
 
 fn children(
@@ -290,11 +300,21 @@ fn children(
         true => Stdio::null(),
         false => Stdio::inherit(),
     };
-    let mut controller = match &options.controller_cmd {
-        Some(cmd) => foreign_controller(cmd, options, run, resolved)?,
-        None => {
-            let controller_path = out.join("controller-config.json");
-            write_config(&controller_path, &controller_config(options, run, resolved))?;
+    let controller_path = out.join("controller-config.json");
+    write_config(&controller_path, &controller_config(options, run, resolved))?;
+    let mut controller = match (&options.controller_cmd, &options.controller_via) {
+        (Some(cmd), _) => foreign_controller(cmd, options, run, resolved)?,
+        (None, Some(prefix)) => {
+            let line = format!(
+                "{prefix} {} --config {}",
+                shell_quoted(&sibling("controller")?.display().to_string()),
+                shell_quoted(&controller_path.display().to_string())
+            );
+            let mut controller = Command::new("sh");
+            controller.arg("-c").arg(line).process_group(0);
+            controller
+        }
+        (None, None) => {
             let mut controller = Command::new(sibling("controller")?);
             controller.arg("--config").arg(&controller_path);
             controller
@@ -316,7 +336,27 @@ fn children(
         controller,
         plant,
         foreign: options.controller_cmd.is_some(),
+        group: options.controller_cmd.is_some() || options.controller_via.is_some(),
     })
+}
+
+/// The report's warning for a zenoh link off this host that no credential guards.
+fn unauthenticated_warning(t: &plant_sim::node::TransportReport) -> Option<String> {
+    let local = |e: &String| {
+        let host = e.split_once('/').map_or("", |(_, rest)| rest);
+        host.starts_with("127.") || host.starts_with("[::1]") || host.starts_with("localhost")
+    };
+    let off_host = t.endpoints.iter().any(|e| !local(e));
+    (off_host && !t.authenticated).then(|| {
+        "the zenoh link crosses hosts without authentication: any peer that reaches the \
+         endpoints can publish commands; use --tls-cert/--tls-key/--tls-ca or --user/--password"
+            .to_owned()
+    })
+}
+
+/// `s` in single quotes for `sh -c`.
+fn shell_quoted(s: &str) -> String {
+    format!("'{}'", s.replace('\'', r"'\''"))
 }
 
 fn write_config(path: &Path, config: &impl serde::Serialize) -> Result<(), RunError> {
@@ -362,6 +402,25 @@ fn foreign_controller(
         .env("HIL_PERIOD_S", format!("{period_s:e}"))
         .env("HIL_STATES", resolved.state_names().join(","))
         .env("HIL_RUN_DIR", run.dir.path())
+        .env(
+            "HIL_CONTROLLER_CONFIG",
+            run.dir.path().join("controller-config.json"),
+        )
+        .env(
+            "HIL_TRANSPORT",
+            match options.net {
+                Some(_) => "zenoh",
+                None => "iceoryx2",
+            },
+        )
+        .env(
+            "HIL_ZENOH_CONNECT",
+            options
+                .net
+                .as_ref()
+                .map(|n| controller_session(n).connect.join(","))
+                .unwrap_or_default(),
+        )
         .stdout(log)
         .stderr(log_err);
     Ok(command)
@@ -427,6 +486,23 @@ pub fn file_budget(
     Ok(BudgetReport::swept(&file, &path))
 }
 
+/// The session of a controller beside the plant: connected to each endpoint the plant listens
+/// on (a wildcard address through loopback), with the plant's credentials.
+pub fn controller_session(plant: &hil_net::NetOptions) -> hil_net::NetOptions {
+    hil_net::NetOptions {
+        listen: Vec::new(),
+        connect: plant
+            .listen
+            .iter()
+            .map(|e| {
+                e.replace("/0.0.0.0:", "/127.0.0.1:")
+                    .replace("/[::]:", "/[::1]:")
+            })
+            .collect(),
+        ..plant.clone()
+    }
+}
+
 /// The controller's run configuration (`controller-config.json`) for these options.
 fn controller_config(
     options: &RunOptions,
@@ -439,6 +515,7 @@ fn controller_config(
             wake: options.wake,
             report: Some(run.dir.path().join("controller.json")),
             rt_priority: options.rt_priority,
+            net: options.net.as_ref().map(controller_session),
             ..ProcessConfig::new(run.run_id.clone())
         }),
     }
@@ -459,6 +536,8 @@ fn plant_config(options: &RunOptions, run: &Claimed, scenario_arg: &str) -> RunC
         }),
         ideal_sensor: options.ideal_sensor,
         rt_priority: options.rt_priority,
+        net: options.net.clone(),
+        faults: options.faults.clone(),
         ..RunConfig::new(
             scenario_arg,
             run.run_id.clone(),
@@ -493,8 +572,9 @@ fn supervise(children: Children) -> Result<(ExitStatus, Option<ExitStatus>), Run
         controller: mut controller_cmd,
         plant: mut plant_cmd,
         foreign,
+        group,
     } = children;
-    let stop_controller = if foreign { interrupt_group } else { interrupt };
+    let stop_controller = if group { interrupt_group } else { interrupt };
     let mut controller = controller_cmd
         .spawn()
         .map_err(io(format!("start {:?}", controller_cmd.get_program())))?;
@@ -815,6 +895,9 @@ fn assemble(
         failure,
         rows_dropped: plant.rows_dropped,
         fmu_events: plant.events.clone(),
+        transport_warning: unauthenticated_warning(&plant.transport),
+        transport: plant.transport.clone(),
+        link_faults: plant.link_faults.clone(),
         rt_priority: options.rt_priority,
         limits: options.limits,
         pass: false,

@@ -325,6 +325,15 @@ pub struct Report {
     /// Rows the plant's writer lost to a full ring (0 in a sound run).
     #[serde(default)]
     pub rows_dropped: u64,
+    /// The link that ran (iceoryx2, or zenoh with its endpoints), from plant.json.
+    #[serde(default)]
+    pub transport: plant_sim::node::TransportReport,
+    /// A zenoh link across hosts without authentication: said in the report.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub transport_warning: Option<String>,
+    /// Network faults injected and what they did, from plant.json.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link_faults: Option<plant_sim::link_faults::FaultCounts>,
     /// A Model Exchange FMU plant's events (absent for other plants), from plant.json.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fmu_events: Option<plant_sim::fmu_import::EventLog>,
@@ -637,6 +646,29 @@ pub fn print(report: &Report) {
         report.plant_exit, report.deadline_misses, report.late_commands, report.rejected_commands
     );
     println!("  plant: {}", report.plant);
+    let t = &report.transport;
+    match t.endpoints.is_empty() {
+        true => println!("  link: {}", t.kind.name()),
+        false => println!(
+            "  link: {} ({}{})",
+            t.kind.name(),
+            t.endpoints.join(", "),
+            if t.authenticated {
+                ", authenticated"
+            } else {
+                ""
+            }
+        ),
+    }
+    if let Some(w) = &report.transport_warning {
+        println!("  warning: {w}");
+    }
+    if let Some(f) = &report.link_faults {
+        println!(
+            "  injected link faults: {} dropped, {} lost in outages, {} delayed",
+            f.dropped, f.lost_in_outage, f.delayed
+        );
+    }
     if let Some(e) = &report.fmu_events {
         println!(
             "  FMU events: {} state, {} time, {} step, {} at an input change",

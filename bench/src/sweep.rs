@@ -35,6 +35,8 @@ pub struct SweepOptions {
     pub two_stage: bool,
     /// Sweep this foreign controller (`--controller-cmd`) instead of the built-in one.
     pub controller_cmd: Option<String>,
+    /// zenoh instead of iceoryx2: the plant's session.
+    pub net: Option<hil_net::NetOptions>,
 }
 
 /// One live probe.
@@ -201,6 +203,9 @@ fn sweep_run(options: &SweepOptions, out: PathBuf, delay_s: f64) -> RunOptions {
         ideal_sensor: false,
         rt_priority: None,
         controller_cmd: options.controller_cmd.clone(),
+        net: options.net.clone(),
+        faults: Default::default(),
+        controller_via: None,
     }
 }
 

@@ -143,6 +143,45 @@ impl PlantSample {
     }
 }
 
+/// Wire ABI v1 as bytes: the `#[repr(C)]` layout, native (little-endian) byte order, what
+/// crosses shared memory and, over zenoh, the network (docs/wire.md).
+pub trait WireBytes: Copy + Default {
+    /// Bytes on the wire.
+    const SIZE: usize;
+
+    /// The payload's bytes.
+    fn as_wire(&self) -> &[u8] {
+        // SAFETY: Self is a #[repr(C)] struct of u64, u32 and f64 fields without padding (the
+        // size tests below pin it), so all SIZE bytes are initialized.
+        unsafe { std::slice::from_raw_parts((self as *const Self).cast::<u8>(), Self::SIZE) }
+    }
+
+    /// The payload these bytes carry; None unless exactly [`WireBytes::SIZE`] long.
+    fn from_wire(bytes: &[u8]) -> Option<Self> {
+        if bytes.len() != Self::SIZE {
+            return None;
+        }
+        let mut value = Self::default();
+        // SAFETY: as above; every bit pattern is a valid u64, u32 or f64.
+        unsafe {
+            std::ptr::copy_nonoverlapping(
+                bytes.as_ptr(),
+                (&mut value as *mut Self).cast::<u8>(),
+                Self::SIZE,
+            )
+        };
+        Some(value)
+    }
+}
+
+impl WireBytes for PlantSample {
+    const SIZE: usize = std::mem::size_of::<PlantSample>();
+}
+
+impl WireBytes for Command {
+    const SIZE: usize = std::mem::size_of::<Command>();
+}
+
 /// Service names of one run: two runs with different ids never see each other.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Services {
@@ -348,7 +387,8 @@ pub struct RunInfo {
 /// An empty value on the wire (iceoryx2 refuses empty attribute values).
 const NONE: &str = "-";
 
-const INFO_KEYS: [&str; 8] = [
+/// The keys of a [`RunInfo`], in the order of [`RunInfo::values`].
+pub const INFO_KEYS: [&str; 8] = [
     "abi_version",
     "scenario",
     "states",
@@ -360,8 +400,8 @@ const INFO_KEYS: [&str; 8] = [
 ];
 
 impl RunInfo {
-    /// The attribute values, in the order of their keys.
-    fn values(&self) -> [String; 8] {
+    /// The attribute values, in the order of [`INFO_KEYS`] ("-" for an empty one).
+    pub fn values(&self) -> [String; 8] {
         [
             self.abi_version.to_string(),
             self.scenario.clone(),
@@ -381,7 +421,7 @@ impl RunInfo {
     }
 
     /// Reads the attributes back; `None` for a key that is missing or malformed.
-    fn from_attributes(get: impl Fn(&str) -> Option<String>) -> Option<Self> {
+    pub fn from_attributes(get: impl Fn(&str) -> Option<String>) -> Option<Self> {
         let get = |key: &str| get(key).filter(|v| v != NONE);
         let list = |v: String| -> Vec<String> {
             v.split(',')
@@ -498,6 +538,24 @@ fn open_info(node: &Node<ipc::Service>, service: &str) -> Result<Option<InfoServ
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn payloads_cross_as_their_documented_bytes() {
+        assert_eq!((PlantSample::SIZE, Command::SIZE), (328, 56));
+        let mut sample = PlantSample {
+            seq: 7,
+            sim_time: 0.25,
+            states: 2,
+            ..PlantSample::default()
+        };
+        sample.x[1] = -1.5;
+        let bytes = sample.as_wire();
+        assert_eq!(&bytes[..8], &7u64.to_le_bytes());
+        assert_eq!(&bytes[16..24], &0.25f64.to_le_bytes());
+        let back = PlantSample::from_wire(bytes).unwrap();
+        assert_eq!((back.seq, back.x[1], back.states), (7, -1.5, 2));
+        assert!(Command::from_wire(&bytes[..55]).is_none());
+    }
 
     #[test]
     fn every_status_integer_reads_back_as_itself() {

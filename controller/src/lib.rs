@@ -3,10 +3,12 @@
 //! - [`node`]: subscribe to the plant's samples, step the controller, publish each command with
 //!   its measured compute time; the exit report;
 //! - [`run_config`]: what one controller process is told ([`run_config::RunConfig`]), as `hil
-//!   run` writes it to controller-config.json.
+//!   run` writes it to controller-config.json;
+//! - [`transport`]: the link, iceoryx2 on one host or zenoh across hosts.
 //!
 //! The binary (`controller`) is a thin main over this.
 #![warn(missing_docs)]
 
 pub mod node;
 pub mod run_config;
+pub mod transport;

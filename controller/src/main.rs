@@ -39,6 +39,8 @@ struct Args {
     /// Seconds to wait for the plant to appear [default: 10].
     #[arg(long)]
     startup_timeout: Option<f64>,
+    #[command(flatten)]
+    net: hil_net::NetArgs,
 }
 
 fn load(path: &Path) -> anyhow::Result<RunConfig> {
@@ -50,6 +52,7 @@ fn load(path: &Path) -> anyhow::Result<RunConfig> {
 
 /// The file's process settings with the flags laid over them, checked.
 fn settle(args: Args, file: Option<ProcessConfig>) -> anyhow::Result<ProcessConfig> {
+    let net = args.net.options()?;
     let run_id = args.run_id.or(file.as_ref().map(|p| p.run_id.clone()));
     let run_id =
         run_id.context("--run-id is required (the configuration has no process.run_id)")?;
@@ -59,6 +62,7 @@ fn settle(args: Args, file: Option<ProcessConfig>) -> anyhow::Result<ProcessConf
     process.report = args.report.or(process.report);
     process.rt_priority = args.rt_priority.or(process.rt_priority);
     process.startup_timeout_s = args.startup_timeout.unwrap_or(process.startup_timeout_s);
+    process.net = net.or(process.net);
     hil_common::bounds::run_id("--run-id", &process.run_id)?;
     hil_common::bounds::timeout("--startup-timeout", process.startup_timeout_s, 0.1)?;
     if let Some(p) = process.rt_priority.filter(|p| !(1..=99).contains(p)) {
@@ -88,6 +92,7 @@ fn main() -> ExitCode {
         wake: process.wake,
         idle_check: Duration::from_millis(100),
         startup_timeout: Duration::from_secs_f64(process.startup_timeout_s),
+        net: process.net.clone(),
     };
     let report = match node::run(&config, &options) {
         Ok(r) => r,
@@ -115,7 +120,7 @@ fn exit_for(report: &NodeReport, process: &ProcessConfig) -> ExitCode {
     match report.exit {
         Exit::PlantEnded => ExitCode::from(exit::OK),
         Exit::PlantLost => {
-            eprintln!("controller: the plant process is gone (iceoryx2 dead-node detection); exiting after {} samples", report.samples);
+            eprintln!("controller: the plant process is gone (iceoryx2 dead-node detection, or its zenoh liveliness token); exiting after {} samples", report.samples);
             ExitCode::from(exit::PEER_LOST)
         }
         Exit::PlantNeverStarted => {

@@ -4,47 +4,16 @@
 
 use std::time::{Duration, Instant};
 
-use hil_common::link::{self, Command, LinkError, Peer, PlantSample, Services, Status, MAX_INPUTS};
+use hil_common::link::{self, Command, LinkError, Peer, Status, MAX_INPUTS};
 use hil_common::signals;
 use serde::{Deserialize, Serialize};
 
 use fnn::stage::StageReport;
 use fnn::{BuildError, ControllerConfig, ControllerStats, Observation};
 
-/// How the controller waits for the next sample.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Wake {
-    /// Busy-poll the subscriber.
-    #[default]
-    Spin,
-    /// Block on the plant's wake event between samples.
-    Event,
-}
+use crate::transport::{ControllerLink, Waited, Waiting};
 
-impl Wake {
-    /// The names `--wake` takes.
-    pub const NAMES: [&'static str; 2] = ["spin", "event"];
-
-    /// The name `--wake` takes and reports print.
-    pub fn name(self) -> &'static str {
-        match self {
-            Wake::Spin => "spin",
-            Wake::Event => "event",
-        }
-    }
-}
-
-impl std::str::FromStr for Wake {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "spin" => Ok(Wake::Spin),
-            "event" => Ok(Wake::Event),
-            other => Err(format!("no wake-up mode `{other}` (spin or event)")),
-        }
-    }
-}
+pub use crate::transport::Wake;
 
 /// Process settings.
 #[derive(Debug, Clone)]
@@ -57,6 +26,8 @@ pub struct NodeOptions {
     pub idle_check: Duration,
     /// Give up if the plant never appears within this time.
     pub startup_timeout: Duration,
+    /// zenoh instead of iceoryx2: the session's endpoints and credentials.
+    pub net: Option<hil_net::NetOptions>,
 }
 
 /// Why the controller stopped.
@@ -103,6 +74,9 @@ pub enum NodeError {
     /// The iceoryx2 link failed.
     #[error(transparent)]
     Link(#[from] LinkError),
+    /// The zenoh link failed.
+    #[error(transparent)]
+    Net(#[from] hil_net::NetError),
     /// The configuration does not build a controller.
     #[error("controller configuration: {0}")]
     Build(#[from] BuildError),
@@ -125,16 +99,37 @@ pub enum NodeError {
     },
 }
 
+impl From<crate::transport::TransportError> for NodeError {
+    fn from(e: crate::transport::TransportError) -> Self {
+        match e {
+            crate::transport::TransportError::Link(e) => NodeError::Link(e),
+            crate::transport::TransportError::Net(e) => NodeError::Net(e),
+        }
+    }
+}
+
 /// Runs the controller until the plant ends, dies, or a signal arrives.
 pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeReport, NodeError> {
-    let services = Services::new(&options.run_id);
     let mut controller = fnn::build(config)?;
     let n = controller.states();
-    let node = link::node(&services.controller_node())?;
-    let _declared = link::declare_controller(&node, &services, link::ABI_VERSION)?;
-    let info = match wait_for_plant(&node, &services, options)? {
-        Ok(info) => info,
-        Err(exit) => return Ok(report(options, exit, 0, controller.as_ref())),
+    let waiting = Waiting {
+        run_id: &options.run_id,
+        wake: options.wake,
+        startup_timeout: options.startup_timeout,
+    };
+    let (mut link, info) = match ControllerLink::open(options.net.as_ref(), &waiting)? {
+        Ok(opened) => opened,
+        Err(Waited::Interrupted) => {
+            return Ok(report(options, Exit::Interrupted, 0, controller.as_ref()))
+        }
+        Err(Waited::NeverStarted) => {
+            return Ok(report(
+                options,
+                Exit::PlantNeverStarted,
+                0,
+                controller.as_ref(),
+            ))
+        }
     };
     if info.abi_version != link::ABI_VERSION {
         return Err(NodeError::Abi {
@@ -147,24 +142,6 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
             expected: n,
         });
     }
-    let subscriber = link::sample_service(&node, &services)?
-        .subscriber_builder()
-        .create()
-        .map_err(link::ipc("create sample subscriber"))?;
-    let publisher = link::command_service(&node, &services)?
-        .publisher_builder()
-        .create()
-        .map_err(link::ipc("create command publisher"))?;
-    let listener = match options.wake {
-        Wake::Event => Some(
-            link::wake_service(&node, &services)?
-                .listener_builder()
-                .create()
-                .map_err(link::ipc("create wake listener"))?,
-        ),
-        Wake::Spin => None,
-    };
-    let plant_node = services.plant_node();
     let started = Instant::now();
     let mut last_sample = Instant::now();
     let mut seen_plant = false;
@@ -174,13 +151,8 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
         if signals::stop_requested() {
             break Exit::Interrupted;
         }
-        let received = subscriber.receive().map_err(link::ipc("receive sample"))?;
-        let Some(sample) = received else {
-            if let Some(listener) = &listener {
-                listener
-                    .timed_wait(|_| {}, Duration::from_millis(5))
-                    .map_err(link::ipc("wait for wake event"))?;
-            } else {
+        let Some(s) = link.next(options.wake)? else {
+            if options.wake == Wake::Spin {
                 std::hint::spin_loop();
                 spins = spins.wrapping_add(1);
                 if spins.is_multiple_of(256) {
@@ -193,7 +165,7 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
             }
             let idle = last_sample.elapsed();
             if seen_plant && idle >= options.idle_check {
-                match link::peer_state(&plant_node) {
+                match link.plant() {
                     Peer::Alive => last_sample = Instant::now(),
                     Peer::Dead | Peer::Absent => break Exit::PlantLost,
                 }
@@ -202,7 +174,6 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
             }
             continue;
         };
-        let s: &PlantSample = &sample;
         if s.states as usize != n {
             return Err(NodeError::Dimension {
                 given: s.states as usize,
@@ -237,10 +208,7 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
         };
         command.u[0] = u;
         let end = s.is_end();
-        drop(sample);
-        publisher
-            .send_copy(command)
-            .map_err(link::ipc("send command"))?;
+        link.send(command)?;
         samples += 1;
         last_sample = Instant::now();
         if aborted {
@@ -251,27 +219,6 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
         }
     };
     Ok(report(options, exit, samples, controller.as_ref()))
-}
-
-/// Waits for the plant's run information (docs/wire.md), a signal or the start-up timeout.
-fn wait_for_plant(
-    node: &link::IpcNode,
-    services: &Services,
-    options: &NodeOptions,
-) -> Result<Result<link::RunInfo, Exit>, NodeError> {
-    let started = Instant::now();
-    loop {
-        if signals::stop_requested() {
-            return Ok(Err(Exit::Interrupted));
-        }
-        if let Some(info) = link::read_run_info(node, services)? {
-            return Ok(Ok(info));
-        }
-        if started.elapsed() >= options.startup_timeout {
-            return Ok(Err(Exit::PlantNeverStarted));
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
 }
 
 /// The exit report.

@@ -45,6 +45,9 @@ pub struct ProcessConfig {
     /// Seconds to wait for the plant to appear.
     #[serde(default = "default_startup_timeout", with = "hil_common::float")]
     pub startup_timeout_s: f64,
+    /// zenoh instead of iceoryx2: endpoints and credentials (absent: iceoryx2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub net: Option<hil_net::NetOptions>,
 }
 
 /// Default of [`ProcessConfig::startup_timeout_s`] and of `--startup-timeout`, s.
@@ -63,6 +66,7 @@ impl ProcessConfig {
             report: None,
             rt_priority: None,
             startup_timeout_s: DEFAULT_STARTUP_TIMEOUT_S,
+            net: None,
         }
     }
 }

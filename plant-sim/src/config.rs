@@ -52,6 +52,12 @@ pub struct RunConfig {
     /// SCHED_FIFO priority (1-99).
     #[serde(default)]
     pub rt_priority: Option<u8>,
+    /// zenoh instead of iceoryx2: endpoints and credentials (absent: iceoryx2).
+    #[serde(default)]
+    pub net: Option<hil_net::NetOptions>,
+    /// Network faults injected on the arriving commands.
+    #[serde(default)]
+    pub faults: crate::link_faults::LinkFaults,
 }
 
 /// A live swap.
@@ -94,6 +100,8 @@ impl RunConfig {
             open_loop: false,
             ideal_sensor: false,
             rt_priority: None,
+            net: None,
+            faults: Default::default(),
         }
     }
 }

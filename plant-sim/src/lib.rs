@@ -19,6 +19,7 @@
 
 pub mod config;
 pub mod fmu_import;
+pub mod link_faults;
 pub mod node;
 pub mod process;
 pub mod record;

@@ -70,6 +70,10 @@ struct Args {
     /// the small-signal delay search needs a noise-free reading.
     #[arg(long)]
     ideal_sensor: bool,
+    #[command(flatten)]
+    net: hil_net::NetArgs,
+    #[command(flatten)]
+    faults: plant_sim::link_faults::FaultArgs,
 }
 
 /// The run configuration: from `--config`, or from the flags.
@@ -102,6 +106,8 @@ fn run_config(args: Args) -> Result<RunConfig, String> {
         open_loop: args.open_loop,
         ideal_sensor: args.ideal_sensor,
         rt_priority: args.rt_priority,
+        net: args.net.options().map_err(|e| e.to_string())?,
+        faults: args.faults.faults(),
     })
 }
 

@@ -19,6 +19,7 @@ use iceoryx2::port::{notifier::Notifier, publisher::Publisher, subscriber::Subsc
 use iceoryx2::prelude::{ipc, Node, PortFactory};
 use serde::{Deserialize, Serialize};
 
+use crate::link_faults::{Fate, FaultCounts, Injector, LinkFaults};
 use crate::record::{RecordError, Recorder, Row, RowSink, SampleLatency, MAX_COLUMNS};
 use crate::sampling::{self, Answer, End, PathOptions, PlantPath, Plants, Sample, Seam};
 use crate::{Sensor, SineReference, Stepper, MAX_STATES};
@@ -54,6 +55,10 @@ pub struct PlantOptions {
     pub sensor: Option<SensorSpec>,
     /// The run folder the recordings stream to.
     pub out: PathBuf,
+    /// zenoh instead of iceoryx2: the session's endpoints and credentials.
+    pub net: Option<hil_net::NetOptions>,
+    /// Network faults injected on the arriving commands.
+    pub faults: LinkFaults,
 }
 
 /// Why the plant stopped.
@@ -167,9 +172,42 @@ pub struct PlantReport {
     /// Rows lost because the writer fell 16 s behind (the ring was full); 0 in a sound run.
     #[serde(default)]
     pub rows_dropped: u64,
+    /// The link: `iceoryx2`, or `zenoh` with its endpoints.
+    #[serde(default)]
+    pub transport: TransportReport,
+    /// The network faults injected and what they did (absent when none were asked for).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link_faults: Option<FaultCounts>,
     /// The events a Model Exchange FMU that started the run handled (absent for other plants).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub events: Option<crate::fmu_import::EventLog>,
+}
+
+/// Which link a run used.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TransportReport {
+    /// `iceoryx2` or `zenoh`.
+    pub kind: hil_net::Transport,
+    /// zenoh: the endpoints (`listen tcp/...`, `connect tcp/...`).
+    #[serde(default)]
+    pub endpoints: Vec<String>,
+    /// zenoh: whether the peer had to authenticate (mutual TLS or user/password).
+    #[serde(default)]
+    pub authenticated: bool,
+}
+
+impl TransportReport {
+    /// The report of a link opened with `net` (None: iceoryx2).
+    pub fn of(net: Option<&hil_net::NetOptions>) -> Self {
+        match net {
+            None => Self::default(),
+            Some(n) => Self {
+                kind: hil_net::Transport::Zenoh,
+                endpoints: n.endpoints(),
+                authenticated: n.authenticated(),
+            },
+        }
+    }
 }
 
 /// What a run was asked to be, before any sample.
@@ -228,6 +266,8 @@ impl PlantReport {
             latency_ns: Latencies::default().summary(),
             rows_written: 0,
             rows_dropped: 0,
+            transport: TransportReport::default(),
+            link_faults: None,
             events: None,
         }
     }
@@ -279,6 +319,9 @@ pub enum PlantError {
     /// The link failed.
     Link(#[from] LinkError),
     #[error(transparent)]
+    /// The zenoh link failed.
+    Net(#[from] hil_net::NetError),
+    #[error(transparent)]
     /// The recordings failed.
     Record(#[from] RecordError),
     /// The controller declared another wire ABI version (before any port was opened).
@@ -296,8 +339,83 @@ type SampleService =
 type CommandService =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, Command, ()>;
 
-/// The plant's end of one run's link.
-struct PlantLink {
+/// The plant's end of one run's link: iceoryx2 shared memory, or a zenoh session.
+enum PlantLink {
+    Ipc(Box<IpcLink>),
+    Net(Box<hil_net::PlantNet>),
+}
+
+impl PlantLink {
+    fn open(options: &PlantOptions, info: &RunInfo) -> Result<Self, PlantError> {
+        match &options.net {
+            None => IpcLink::open(options, info).map(|l| Self::Ipc(Box::new(l))),
+            Some(net) => Ok(Self::Net(Box::new(hil_net::PlantNet::open(
+                net,
+                &options.run_id,
+                info,
+            )?))),
+        }
+    }
+
+    /// Waits for the controller (see [`IpcLink::wait_for_controller`]); over zenoh, for its
+    /// liveliness token and its subscription to the samples.
+    fn wait_for_controller(&mut self, timeout: Duration) -> Option<(PlantExit, Option<u32>)> {
+        let net = match self {
+            Self::Ipc(link) => return link.wait_for_controller(timeout),
+            Self::Net(net) => net,
+        };
+        let since = Instant::now();
+        loop {
+            if signals::stop_requested() {
+                return Some((PlantExit::Interrupted, None));
+            }
+            match net.controller() {
+                hil_net::Presence::Alive(Some(v)) if v != ABI_VERSION => {
+                    return Some((PlantExit::AbiMismatch, Some(v)))
+                }
+                hil_net::Presence::Alive(_) if net.subscribed() => return None,
+                _ => {}
+            }
+            if since.elapsed() >= timeout {
+                return Some((PlantExit::ControllerNeverStarted, None));
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    fn send(&mut self, payload: PlantSample) -> Result<(), PlantError> {
+        match self {
+            Self::Ipc(link) => link.send(payload).map_err(PlantError::from),
+            Self::Net(net) => net.send(&payload).map_err(PlantError::from),
+        }
+    }
+
+    fn receive(&mut self) -> Result<Option<Command>, PlantError> {
+        match self {
+            Self::Ipc(link) => Ok(link
+                .subscriber
+                .receive()
+                .map_err(link::ipc("receive command"))?
+                .map(|c| *c)),
+            Self::Net(net) => net.receive().map_err(PlantError::from),
+        }
+    }
+
+    /// The controller's liveness: iceoryx2's dead-node detection, or its zenoh token.
+    fn controller(&mut self) -> Peer {
+        match self {
+            Self::Ipc(link) => link::peer_state(&link.controller_node),
+            Self::Net(net) => match net.controller() {
+                hil_net::Presence::Alive(_) => Peer::Alive,
+                hil_net::Presence::Gone => Peer::Dead,
+                hil_net::Presence::Absent => Peer::Absent,
+            },
+        }
+    }
+}
+
+/// The plant's end of one run's iceoryx2 link.
+struct IpcLink {
     _node: Node<ipc::Service>,
     _info: link::InfoService,
     services: Services,
@@ -309,7 +427,7 @@ struct PlantLink {
     controller_node: String,
 }
 
-impl PlantLink {
+impl IpcLink {
     fn open(options: &PlantOptions, info: &RunInfo) -> Result<Self, PlantError> {
         let services = Services::new(&options.run_id);
         let node = link::node(&services.plant_node())?;
@@ -461,6 +579,7 @@ struct Live<'a> {
     n: usize,
     scheduled: Instant,
     current: Exchanged,
+    faults: Option<Injector>,
 }
 
 /// Runs the plant side of a HIL run until the duration, a loss, a divergence or a signal. The
@@ -499,7 +618,9 @@ pub fn run(
         n: first.states(),
         scheduled: now,
         current: Exchanged::default(),
+        faults: options.faults.any().then(|| Injector::new(&options.faults)),
     };
+    live.report.transport = TransportReport::of(options.net.as_ref());
     let looped = match live.link.wait_for_controller(options.startup_timeout) {
         Some((exit, abi)) => {
             live.report.exit = exit;
@@ -514,8 +635,10 @@ pub fn run(
         latencies,
         sink,
         origin,
+        faults,
         ..
     } = live;
+    report.link_faults = faults.map(|f| f.counts);
     report.rows_dropped = sink.dropped();
     let rows = recorder.finish(sink)?;
     looped?;
@@ -587,8 +710,7 @@ impl Live<'_> {
             flags: FLAG_END,
             ..PlantSample::default()
         };
-        self.link.send(end)?;
-        Ok(())
+        self.link.send(end)
     }
 
     /// The link's payload for a sample: what the controller receives.
@@ -739,23 +861,20 @@ impl Live<'_> {
         let mut answer = Arrival::default();
         let mut spins = 0u32;
         loop {
-            let received = self
-                .link
-                .subscriber
-                .receive()
-                .map_err(link::ipc("receive command"))?;
-            if let Some(c) = received {
+            if let Some(c) = self.link.receive()? {
                 if c.seq != k {
                     answer.late += 1;
                     continue;
                 }
-                let now = Instant::now();
+                let Some(now) = self.injected(t, deadline) else {
+                    return Ok(answer);
+                };
                 answer.latency_ns = Some(((now - sent).as_nanos() as u64, c.compute_ns));
                 if deadline.is_some_and(|d| now > d) {
                     // Answered, but too late to act on: measured, counted, not applied.
                     answer.late += 1;
                 } else {
-                    answer.command = Some(*c);
+                    answer.command = Some(c);
                     answer.arrival = Some(now);
                 }
                 return Ok(answer);
@@ -781,7 +900,24 @@ impl Live<'_> {
         }
     }
 
-    /// A silent controller: asks iceoryx2 whether its node is still alive (fault path only).
+    /// When the command that just arrived for the sample at `t` counts as arrived: now, later
+    /// by an injected jitter delay (waited out unless past the deadline), or never (lost).
+    fn injected(&mut self, t: f64, deadline: Option<Instant>) -> Option<Instant> {
+        let now = Instant::now();
+        match self.faults.as_mut().map_or(Fate::Pass, |f| f.fate(t)) {
+            Fate::Pass => Some(now),
+            Fate::Lost => None,
+            Fate::Delayed(extra) => {
+                let release = now + Duration::from_secs_f64(extra);
+                if deadline.is_none_or(|d| release <= d) {
+                    wait_until(release);
+                }
+                Some(release)
+            }
+        }
+    }
+
+    /// A silent controller: asks the link whether it is still alive (fault path only).
     fn controller_lost(&mut self, now: Instant, sent: Instant) -> Option<PlantExit> {
         let since = self.silent_since.unwrap_or(sent);
         let options = self.options;
@@ -791,7 +927,7 @@ impl Live<'_> {
             return None;
         }
         self.last_check = now;
-        match link::peer_state(&self.link.controller_node) {
+        match self.link.controller() {
             Peer::Dead | Peer::Absent => Some(PlantExit::ControllerLost),
             Peer::Alive if now - since >= options.unresponsive_after => {
                 Some(PlantExit::ControllerUnresponsive)

@@ -114,6 +114,10 @@ fn options(config: &RunConfig, scenario: &Scenario) -> Result<PlantOptions, Proc
         swap_at_s: config.swap.as_ref().map(|s| s.at_s),
     };
     timing.check(&bounds::TimingFlags::CLI).map_err(bad)?;
+    config.faults.check().map_err(bad)?;
+    if let Some(net) = &config.net {
+        net.check().map_err(bad)?;
+    }
     bounds::run_id("--run-id", &config.run_id).map_err(bad)?;
     let startup_timeout =
         bounds::timeout("--startup-timeout", config.startup_timeout_s, 0.1).map_err(bad)?;
@@ -141,6 +145,8 @@ fn options(config: &RunConfig, scenario: &Scenario) -> Result<PlantOptions, Proc
             false => s.clone(),
         }),
         out: config.out.clone(),
+        net: config.net.clone(),
+        faults: config.faults.clone(),
     })
 }
 

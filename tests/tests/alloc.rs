@@ -168,6 +168,7 @@ fn lockstep_plant_loop_allocates_only_iceoryx2s_loan_per_sample() {
     let run_id = hil_common::link::new_run_id();
     let config = resolved.config.clone();
     let node = controller::node::NodeOptions {
+        net: None,
         run_id: run_id.clone(),
         wake: controller::node::Wake::Spin,
         idle_check: Duration::from_millis(100),
@@ -175,6 +176,8 @@ fn lockstep_plant_loop_allocates_only_iceoryx2s_loan_per_sample() {
     };
     let controller = std::thread::spawn(move || controller::node::run(&config, &node));
     let options = plant_sim::node::PlantOptions {
+        net: None,
+        faults: Default::default(),
         run_id,
         scenario: "pendulum".into(),
         lockstep: true,

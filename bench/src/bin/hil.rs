@@ -94,6 +94,27 @@ struct RunArgs {
     /// Print report.json instead of the human report.
     #[arg(long)]
     json: bool,
+    /// Start the built-in controller through this command prefix, e.g. `ip netns exec B` or
+    /// `ssh B` (with --transport zenoh; the run folder must be the same path there).
+    #[arg(long, value_name = "PREFIX", conflicts_with = "controller_cmd")]
+    controller_via: Option<String>,
+    #[command(flatten)]
+    net: hil_net::NetArgs,
+    #[command(flatten)]
+    faults: plant_sim::link_faults::FaultArgs,
+}
+
+/// The plant's zenoh session from the flags: a loopback port of its own when zenoh is asked
+/// for without endpoints.
+fn plant_net(args: &hil_net::NetArgs) -> Result<Option<hil_net::NetOptions>, String> {
+    let mut args = args.clone();
+    if args.transport == hil_net::Transport::Zenoh
+        && args.listen.is_empty()
+        && args.connect.is_empty()
+    {
+        args.listen = vec![hil_net::loopback_endpoint().map_err(|e| e.to_string())?];
+    }
+    args.options().map_err(|e| e.to_string())
 }
 
 const RUN_EXIT_CODES: &str = "Exit codes: 0 pass; 1 the run failed its check (budget, misses, \
@@ -129,7 +150,7 @@ enum Command {
     /// Two-process HIL run over iceoryx2: plant-sim and controller as OS processes, every sample's
     /// delay measured and held against the loop's delay budget.
     #[command(after_help = RUN_EXIT_CODES)]
-    Run(RunArgs),
+    Run(Box<RunArgs>),
     /// CI delay-margin gate on a report.json: exit 0 on pass, 1 on a violation, 2 on bad input.
     #[command(after_help = EXIT_CODES)]
     Check {
@@ -178,6 +199,8 @@ enum Command {
         /// --controller-cmd`). A lock-step sweep writes budget.json for `hil run --budget`.
         #[arg(long, value_name = "CMD")]
         controller_cmd: Option<String>,
+        #[command(flatten)]
+        net: Box<hil_net::NetArgs>,
     },
     /// Identify the initial FNN model as the scenario says (the rig's step experiment or a sine
     /// excitation) and print each rule's least-squares fit and residuals beside Table 3-2.
@@ -258,7 +281,7 @@ fn main() -> ExitCode {
     hil_common::link::init_logging();
     let cli = Cli::parse();
     match cli.command {
-        Command::Run(args) => run(args),
+        Command::Run(args) => run(*args),
         Command::Fmu {
             action: FmuAction::Build { out, test_fmus },
         } => fmu_build(out, test_fmus),
@@ -280,6 +303,7 @@ fn main() -> ExitCode {
             two_stage,
             overwrite,
             controller_cmd,
+            net,
         } => sweep(
             &scenario,
             out,
@@ -294,6 +318,10 @@ fn main() -> ExitCode {
                 progress: !json,
                 two_stage,
                 controller_cmd,
+                net: match plant_net(&net) {
+                    Ok(net) => net,
+                    Err(e) => return bad_input(e),
+                },
             },
         ),
         Command::Simulate {
@@ -623,7 +651,16 @@ fn run(args: RunArgs) -> ExitCode {
         ideal_sensor: false,
         rt_priority: args.rt_priority,
         controller_cmd: args.controller_cmd.clone(),
+        net: match plant_net(&args.net) {
+            Ok(net) => net,
+            Err(e) => return bad_input(e),
+        },
+        faults: args.faults.faults(),
+        controller_via: args.controller_via.clone(),
     };
+    if let Err(e) = options.faults.check() {
+        return bad_input(e);
+    }
     if options.rt_priority.is_some() && options.wake == Wake::Spin {
         eprintln!(
             "warning: --rt-priority with --wake spin: the kernel's RT throttling \

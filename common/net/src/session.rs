@@ -1,0 +1,216 @@
+//! A zenoh peer session from the bench's options: explicit endpoints, multicast scouting off (a
+//! run never meets a stranger's), optional mutual TLS and user/password authentication.
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+use zenoh::Wait;
+
+use crate::NetError;
+
+/// Mutual TLS: this side's certificate and key, and the CA both sides' certificates are signed
+/// by. Endpoints are then `tls/HOST:PORT`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Tls {
+    /// This side's certificate (PEM).
+    pub cert: PathBuf,
+    /// Its private key (PEM).
+    pub key: PathBuf,
+    /// The CA certificate that signed both sides' (PEM).
+    pub ca: PathBuf,
+}
+
+/// zenoh's user/password authentication: this side's credentials, and on the listening side
+/// the file of accepted `user:password` lines.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct UserPassword {
+    /// This side's user name.
+    pub user: String,
+    /// This side's password.
+    pub password: String,
+    /// The accepted credentials, one `user:password` a line (the listening side).
+    #[serde(default)]
+    pub dictionary: Option<PathBuf>,
+}
+
+/// How a process joins the link over zenoh.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct NetOptions {
+    /// Endpoints to listen on, e.g. `tcp/0.0.0.0:7447`.
+    #[serde(default)]
+    pub listen: Vec<String>,
+    /// Endpoints to connect to, e.g. `tcp/10.0.0.1:7447`.
+    #[serde(default)]
+    pub connect: Vec<String>,
+    /// Mutual TLS.
+    #[serde(default)]
+    pub tls: Option<Tls>,
+    /// User/password authentication.
+    #[serde(default)]
+    pub user_password: Option<UserPassword>,
+}
+
+impl NetOptions {
+    /// Whether the peer must prove who it is (mutual TLS or user/password).
+    pub fn authenticated(&self) -> bool {
+        self.tls.is_some() || self.user_password.is_some()
+    }
+
+    /// Every endpoint, listened on and connected to, for reports.
+    pub fn endpoints(&self) -> Vec<String> {
+        self.listen
+            .iter()
+            .map(|e| format!("listen {e}"))
+            .chain(self.connect.iter().map(|e| format!("connect {e}")))
+            .collect()
+    }
+
+    /// Checks the endpoints' form and that each file exists.
+    pub fn check(&self) -> Result<(), NetError> {
+        if self.listen.is_empty() && self.connect.is_empty() {
+            return Err(NetError::Options(
+                "zenoh needs --listen or --connect endpoints (e.g. tcp/127.0.0.1:7447)".into(),
+            ));
+        }
+        for e in self.listen.iter().chain(&self.connect) {
+            let proto = e.split('/').next().unwrap_or_default();
+            if !matches!(proto, "tcp" | "udp" | "tls") || !e.contains(':') {
+                return Err(NetError::Options(format!(
+                    "endpoint `{e}`: expected tcp/HOST:PORT, udp/HOST:PORT or tls/HOST:PORT"
+                )));
+            }
+            if proto == "tls" && self.tls.is_none() {
+                return Err(NetError::Options(format!(
+                    "endpoint `{e}` needs --tls-cert, --tls-key and --tls-ca"
+                )));
+            }
+        }
+        let files = self.tls.iter().flat_map(|t| [&t.cert, &t.key, &t.ca]);
+        let dictionary = self.user_password.iter().flat_map(|u| u.dictionary.iter());
+        for path in files.chain(dictionary) {
+            if !path.is_file() {
+                return Err(NetError::Options(format!(
+                    "{} does not exist",
+                    path.display()
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The zenoh configuration: peer mode, these endpoints, scouting off, the credentials.
+    pub fn config(&self) -> Result<zenoh::Config, NetError> {
+        self.check()?;
+        let mut c = zenoh::Config::default();
+        let json = |v: &dyn erased::Json| v.json();
+        let mut set = |key: &str, value: String| {
+            c.insert_json5(key, &value)
+                .map_err(|e| NetError::Options(format!("zenoh config {key}: {e}")))
+        };
+        set("mode", json(&"peer"))?;
+        set("listen/endpoints", json(&self.listen))?;
+        set("connect/endpoints", json(&self.connect))?;
+        set("scouting/multicast/enabled", "false".into())?;
+        set("scouting/gossip/enabled", "false".into())?;
+        // Keep trying a listener that is not up yet (the other host may start later).
+        set("connect/timeout_ms", "-1".into())?;
+        set("connect/exit_on_failure", "false".into())?;
+        // A peer cut off is dropped after 1 s of silence (zenoh's default is 10 s).
+        set("transport/link/tx/lease", "1000".into())?;
+        set("transport/link/tx/keep_alive", "4".into())?;
+        if let Some(t) = &self.tls {
+            let path = |p: &PathBuf| json(&p.display().to_string());
+            set("transport/link/tls/root_ca_certificate", path(&t.ca))?;
+            set("transport/link/tls/listen_certificate", path(&t.cert))?;
+            set("transport/link/tls/listen_private_key", path(&t.key))?;
+            set("transport/link/tls/connect_certificate", path(&t.cert))?;
+            set("transport/link/tls/connect_private_key", path(&t.key))?;
+            set("transport/link/tls/enable_mtls", "true".into())?;
+            set("transport/link/tls/verify_name_on_connect", "false".into())?;
+        }
+        if let Some(u) = &self.user_password {
+            set("transport/auth/usrpwd/user", json(&u.user))?;
+            set("transport/auth/usrpwd/password", json(&u.password))?;
+            if let Some(d) = &u.dictionary {
+                set(
+                    "transport/auth/usrpwd/dictionary_file",
+                    json(&d.display().to_string()),
+                )?;
+            }
+        }
+        Ok(c)
+    }
+
+    /// Opens the peer session.
+    pub fn open(&self) -> Result<zenoh::Session, NetError> {
+        let config = self.config()?;
+        zenoh::open(config)
+            .wait()
+            .map_err(|e| NetError::zenoh("open the zenoh session")(e))
+    }
+}
+
+mod erased {
+    /// A value as JSON text, for `insert_json5`.
+    pub trait Json {
+        fn json(&self) -> String;
+    }
+    impl<T: serde::Serialize> Json for T {
+        fn json(&self) -> String {
+            serde_json::to_string(self).expect("plain values serialize")
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn endpoints_and_files_are_checked_before_zenoh_sees_them() {
+        let none = NetOptions::default();
+        assert!(none
+            .check()
+            .unwrap_err()
+            .to_string()
+            .contains("--listen or --connect"));
+        let bad = NetOptions {
+            listen: vec!["http://x".into()],
+            ..NetOptions::default()
+        };
+        assert!(bad
+            .check()
+            .unwrap_err()
+            .to_string()
+            .contains("tcp/HOST:PORT"));
+        let tls_without = NetOptions {
+            connect: vec!["tls/10.0.0.1:7447".into()],
+            ..NetOptions::default()
+        };
+        assert!(tls_without
+            .check()
+            .unwrap_err()
+            .to_string()
+            .contains("--tls-cert"));
+        let missing = NetOptions {
+            connect: vec!["tls/10.0.0.1:7447".into()],
+            tls: Some(Tls {
+                cert: "/nonexistent/c.pem".into(),
+                key: "/nonexistent/k.pem".into(),
+                ca: "/nonexistent/ca.pem".into(),
+            }),
+            ..NetOptions::default()
+        };
+        assert!(missing
+            .check()
+            .unwrap_err()
+            .to_string()
+            .contains("does not exist"));
+        let good = NetOptions {
+            listen: vec!["tcp/127.0.0.1:7447".into()],
+            ..NetOptions::default()
+        };
+        assert!(good.config().is_ok());
+        assert_eq!(good.endpoints(), vec!["listen tcp/127.0.0.1:7447"]);
+    }
+}
