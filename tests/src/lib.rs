@@ -2,6 +2,7 @@
 
 pub mod end_stop;
 pub mod fmu;
+pub mod netns;
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -366,4 +367,20 @@ pub fn build_fmus(dir: Option<&std::path::Path>) -> PathBuf {
         .unwrap()
         .to_owned();
     PathBuf::from(line.trim_start_matches("wrote "))
+}
+
+/// The pid of the `controller` process whose configuration lies in `out`.
+pub fn controller_pid(out: &std::path::Path) -> Option<i32> {
+    let config = out.join("controller-config.json").display().to_string();
+    for entry in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let cmdline = std::fs::read(entry.path().join("cmdline")).unwrap_or_default();
+        let text = String::from_utf8_lossy(&cmdline).replace('\0', " ");
+        if text.contains("controller --config") && text.contains(&config) {
+            return Some(pid);
+        }
+    }
+    None
 }

@@ -1,0 +1,177 @@
+//! The loop over zenoh (issue 13) on one host: lock-step and real time through loopback TCP,
+//! the injected network faults on both transports, and a killed controller.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use hil_tests::{hil_bin, ok_json, run_hil, scratch_dir};
+
+fn run(args: &[&str], out: &Path) -> std::process::Output {
+    let mut all = vec!["run"];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--json", "--out", out.to_str().unwrap()]);
+    run_hil(&all)
+}
+
+#[test]
+fn the_pendulum_balances_over_zenoh_in_lockstep_and_the_report_names_the_link() {
+    let dir = scratch_dir("zenoh-lockstep");
+    let out = dir.join("run");
+    let r = ok_json(&run(
+        &["pendulum", "--lockstep", "--transport", "zenoh"],
+        &out,
+    ));
+    assert_eq!(r["pass"], true, "{r}");
+    assert_eq!(r["outcome"]["stabilized"], true);
+    assert_eq!(r["transport"]["kind"], "zenoh");
+    let endpoint = r["transport"]["endpoints"][0].as_str().unwrap();
+    assert!(endpoint.starts_with("listen tcp/127.0.0.1:"), "{endpoint}");
+    assert!(
+        r["transport_warning"].is_null(),
+        "loopback needs no credentials"
+    );
+    assert_eq!(r["deadline_misses"], 0);
+    // The same run over iceoryx2, bit for bit: the transport changes no sample.
+    let ipc = dir.join("ipc");
+    let ri = ok_json(&run(&["pendulum", "--lockstep"], &ipc));
+    assert_eq!(ri["transport"]["kind"], "iceoryx2");
+    let states = |d: &Path| -> Vec<Vec<f64>> {
+        hil_tests::hil_rows(&d.join("trajectory.csv"))
+            .iter()
+            .map(|r| r[..3].to_vec())
+            .collect()
+    };
+    assert_eq!(states(&out), states(&ipc));
+}
+
+#[test]
+fn a_real_time_run_over_zenoh_passes_and_counts_the_networks_share() {
+    let dir = scratch_dir("zenoh-realtime");
+    let out = dir.join("run");
+    let result = run(
+        &["pendulum", "--transport", "zenoh", "--duration", "10"],
+        &out,
+    );
+    let r: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    assert_eq!(r["outcome"]["stabilized"], true, "{r}");
+    // The transport share is everything but the controller's compute: the network is in it.
+    let total = r["latency_ns"]["total"]["p50"].as_f64().unwrap();
+    let transport = r["latency_ns"]["transport"]["p50"].as_f64().unwrap();
+    let compute = r["latency_ns"]["compute"]["p50"].as_f64().unwrap();
+    assert!(
+        transport > 0.9 * total && compute < 0.1 * total,
+        "{total} {transport} {compute}"
+    );
+    assert!(r["consumed_fraction"].as_f64().unwrap() < 1.0);
+}
+
+#[test]
+fn dropped_commands_are_the_misses_exactly_and_the_loop_still_balances() {
+    let dir = scratch_dir("zenoh-drop");
+    for transport in ["zenoh", "iceoryx2"] {
+        let out = dir.join(transport);
+        let args = [
+            "pendulum",
+            "--lockstep",
+            "--transport",
+            transport,
+            "--drop",
+            "0.05",
+            "--fault-seed",
+            "7",
+        ];
+        let r = ok_json(&run(&args, &out));
+        let dropped = r["link_faults"]["dropped"].as_u64().unwrap();
+        assert_eq!(
+            r["deadline_misses"].as_u64().unwrap(),
+            dropped,
+            "{transport}"
+        );
+        // 5 % of 10 001 samples, seeded: the same count on both transports.
+        assert!((400..600).contains(&dropped), "{transport}: {dropped}");
+        assert_eq!(r["outcome"]["stabilized"], true, "{transport}: {r}");
+        let allowed = r["budget"]["allowed_delay_s"].as_f64().unwrap();
+        assert!(
+            (allowed - 0.022968).abs() < 1e-6,
+            "the budget is shown: {allowed}"
+        );
+    }
+    let count = |t: &str| {
+        let text = std::fs::read_to_string(dir.join(t).join("report.json")).unwrap();
+        let r: serde_json::Value = serde_json::from_str(&text).unwrap();
+        r["link_faults"]["dropped"].as_u64().unwrap()
+    };
+    assert_eq!(count("zenoh"), count("iceoryx2"));
+}
+
+#[test]
+fn an_outage_shorter_than_the_unresponsive_limit_is_counted_as_misses_and_the_run_goes_on() {
+    let dir = scratch_dir("zenoh-outage");
+    let out = dir.join("run");
+    let args = [
+        "pendulum",
+        "--transport",
+        "zenoh",
+        "--duration",
+        "6",
+        "--outage",
+        "3.0:0.05",
+    ];
+    let result = run(&args, &out);
+    let r: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    assert_eq!(r["plant_exit"], "completed", "{r}");
+    assert_eq!(r["link_faults"]["lost_in_outage"], 50);
+    assert!(r["deadline_misses"].as_u64().unwrap() >= 50);
+    assert_eq!(r["outcome"]["stabilized"], true, "{r}");
+}
+
+#[test]
+fn a_killed_zenoh_controller_is_detected_and_the_recordings_are_flushed() {
+    let dir = scratch_dir("zenoh-kill");
+    let out = dir.join("run");
+    let endpoint = hil_net::loopback_endpoint().unwrap();
+    let mut hil = Command::new(hil_bin())
+        .args([
+            "run",
+            "pendulum",
+            "--transport",
+            "zenoh",
+            "--listen",
+            &endpoint,
+        ])
+        .args(["--duration", "30", "--json", "--out", out.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for the controller process of this run, then SIGKILL it.
+    let started = Instant::now();
+    let pid = loop {
+        let found = hil_tests::controller_pid(&out);
+        if let Some(pid) = found {
+            break pid;
+        }
+        assert!(started.elapsed() < Duration::from_secs(10), "no controller");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    // Let it run a second of samples, then SIGKILL it.
+    let csv = out.join("trajectory.csv");
+    while std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count()) < 1000 {
+        assert!(started.elapsed() < Duration::from_secs(20), "no samples");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // SAFETY: kill(2) on the controller's pid.
+    unsafe { libc::kill(pid, libc::SIGKILL) };
+    let output = hil.wait_with_output().unwrap();
+    assert_eq!(
+        output.status.code(),
+        Some(4),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(r["plant_exit"], "controller-lost", "{r}");
+    let rows = hil_tests::hil_rows(&out.join("trajectory.csv")).len();
+    assert!(rows >= 998, "{rows} rows flushed");
+}
