@@ -131,7 +131,7 @@ fn a_killed_zenoh_controller_is_detected_and_the_recordings_are_flushed() {
     let dir = scratch_dir("zenoh-kill");
     let out = dir.join("run");
     let endpoint = hil_net::loopback_endpoint().unwrap();
-    let mut hil = Command::new(hil_bin())
+    let hil = Command::new(hil_bin())
         .args([
             "run",
             "pendulum",
