@@ -1,5 +1,6 @@
 //! Helpers for the end-to-end tests: a seeded RNG, scratch folders and the `hil` binary.
 
+pub mod certs;
 pub mod end_stop;
 pub mod fmu;
 pub mod netns;

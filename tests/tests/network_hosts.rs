@@ -102,3 +102,90 @@ fn wait_rows(out: &Path, rows: usize) {
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+#[test]
+fn a_third_party_with_the_wrong_certificate_cannot_reach_a_mutual_tls_split() {
+    let ns = Namespaces::new("tls");
+    let dir = scratch_dir("netns-tls");
+    let certs = dir.join("certs");
+    std::fs::create_dir_all(&certs).unwrap();
+    let ca = hil_tests::certs::authority(&certs, "bench-ca");
+    let (plant_cert, plant_key) = hil_tests::certs::signed(&certs, "bench-ca", "plant", &ns.a_ip);
+    let rogue_ca = hil_tests::certs::authority(&certs, "rogue-ca");
+    let (rogue_cert, rogue_key) = hil_tests::certs::signed(&certs, "rogue-ca", "rogue", &ns.a_ip_c);
+    let path = |p: &std::path::PathBuf| p.display().to_string();
+    let out = dir.join("run");
+    let mut c = Command::new("ip");
+    c.args(["netns", "exec", &ns.a])
+        .arg(hil_bin())
+        .args(["run", "pendulum", "--transport", "zenoh", "--duration", "8"])
+        .args(["--listen", &format!("tls/{}:7448", ns.a_ip)])
+        .args(["--listen", &format!("tls/{}:7448", ns.a_ip_c)])
+        .args([
+            "--tls-cert",
+            &path(&plant_cert),
+            "--tls-key",
+            &path(&plant_key),
+        ])
+        .args(["--tls-ca", &path(&ca)])
+        .args(["--controller-via", &Namespaces::exec(&ns.b)])
+        .args(["--json", "--out", out.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    let child = c.spawn().unwrap();
+    wait_rows(&out, 1000);
+    // The third party: a controller of the same run, in namespace c, with a certificate of
+    // another CA, trying to publish commands into the plant.
+    let rogue = Command::new("ip")
+        .args(["netns", "exec", &ns.c])
+        .arg(hil_tests::bin("controller"))
+        .args([
+            "--config",
+            out.join("controller-config.json").to_str().unwrap(),
+        ])
+        .args([
+            "--transport",
+            "zenoh",
+            "--connect",
+            &format!("tls/{}:7448", ns.a_ip_c),
+        ])
+        .args([
+            "--tls-cert",
+            &path(&rogue_cert),
+            "--tls-key",
+            &path(&rogue_key),
+        ])
+        .args(["--tls-ca", &path(&rogue_ca), "--startup-timeout", "4"])
+        .args(["--report", dir.join("rogue.json").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let output = child.wait_with_output().unwrap();
+    let r = report(&output);
+    assert_eq!(r["pass"], true, "{r}");
+    assert_eq!(r["transport"]["authenticated"], true);
+    assert!(r["transport_warning"].is_null());
+    // The rogue never got a session: it saw no plant, and no command of its reached the plant:
+    // each sample was answered once or missed, and every late command is the controller's own
+    // late answer to a missed sample.
+    assert_eq!(
+        rogue.status.code(),
+        Some(4),
+        "{}",
+        String::from_utf8_lossy(&rogue.stderr)
+    );
+    let rogue_report = std::fs::read_to_string(dir.join("rogue.json")).unwrap();
+    assert!(
+        rogue_report.contains("\"plant-never-started\""),
+        "{rogue_report}"
+    );
+    let count = |k: &str| r[k].as_u64().unwrap();
+    assert_eq!(
+        count("answered") + count("deadline_misses"),
+        count("samples")
+    );
+    assert!(count("late_commands") <= count("deadline_misses"), "{r}");
+    let plant_log = String::from_utf8_lossy(&output.stderr);
+    let refused =
+        plant_log.contains("fatal alert") || plant_log.contains("invalid peer certificate");
+    assert!(refused, "each refused attempt is logged: {plant_log}");
+}

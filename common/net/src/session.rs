@@ -141,13 +141,34 @@ impl NetOptions {
         Ok(c)
     }
 
-    /// Opens the peer session.
+    /// Opens the peer session, zenoh's own log on stderr (see [`init_logging`]).
     pub fn open(&self) -> Result<zenoh::Session, NetError> {
+        init_logging();
         let config = self.config()?;
         zenoh::open(config)
             .wait()
             .map_err(|e| NetError::zenoh("open the zenoh session")(e))
     }
+}
+
+/// zenoh's log filter: warnings, without the two every peer session without gossip prints.
+pub const LOG_FILTER: &str = "warn,zenoh::net::runtime::orchestrator=error,\
+                              zenoh::net::routing::hat=error,zenoh_link_tls::utils=error";
+
+/// zenoh's own log on stderr ([`LOG_FILTER`]; `RUST_LOG` overrides it), once per process:
+/// refused connections (a wrong certificate, a failed handshake) show there, and the run goes
+/// on.
+pub fn init_logging() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+            .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(LOG_FILTER));
+        let _ = tracing_subscriber::fmt()
+            .with_env_filter(filter)
+            .with_writer(std::io::stderr)
+            .with_ansi(false)
+            .try_init();
+    });
 }
 
 mod erased {
