@@ -175,3 +175,33 @@ fn a_killed_zenoh_controller_is_detected_and_the_recordings_are_flushed() {
     let rows = hil_tests::hil_rows(&out.join("trajectory.csv")).len();
     assert!(rows >= 998, "{rows} rows flushed");
 }
+
+#[test]
+fn a_python_controller_over_zenoh_balances_the_pendulum() {
+    let dir = scratch_dir("zenoh-python");
+    let out = dir.join("run");
+    let python = hil_tests::venv_python();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../controller/python/examples/pole_placement.py");
+    let cmd = format!(
+        "{} {} --a 149.3003 --b 2214.3 --poles=-10,-10",
+        python.display(),
+        script.display()
+    );
+    let args = [
+        "pendulum",
+        "--lockstep",
+        "--transport",
+        "zenoh",
+        "--controller-cmd",
+        &cmd,
+        "--allowed-delay",
+        "0.05",
+    ];
+    let r = ok_json(&run(&args, &out));
+    assert_eq!(r["pass"], true, "{r}");
+    assert_eq!(r["transport"]["kind"], "zenoh");
+    assert_eq!(r["answered"], r["samples"]);
+    let log = std::fs::read_to_string(out.join("controller.log")).unwrap();
+    assert!(log.contains("answered 10001 samples"), "{log}");
+}

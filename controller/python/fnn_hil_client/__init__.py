@@ -11,9 +11,15 @@
 HIL_RUN_ID set. `serve` waits for the plant's run information, refuses another ABI version,
 answers every sample with its `seq`, times the step into `compute_ns`, and returns after the
 sample marked FLAG_END.
+
+Over the network (`hil run ... --transport zenoh`, HIL_TRANSPORT=zenoh) `Link.from_env()` is a
+`ZenohLink`: the same bytes over a zenoh peer session connected to HIL_ZENOH_CONNECT (install
+the `zenoh` extra: `pip install fnn-hil-client[zenoh]`). `ZenohLink(run_id, connect=[...])`
+opens one by hand on another host.
 """
 
 import ctypes
+import json
 import os
 import time
 
@@ -81,8 +87,47 @@ class AbiMismatch(RuntimeError):
     """The plant speaks another wire ABI version."""
 
 
-class Link:
-    """One run's link, on the controller's side."""
+class Serving:
+    """What both links share: the serve loop over receive, send and wait."""
+
+    def serve(self, step, idle_timeout_s=5.0):
+        """Answers every sample with `step(x, xdot, x_ref, xdot_ref, t)` until the last one;
+        returns the number answered. The step's own time goes into `compute_ns`."""
+        answered, last = 0, time.monotonic()
+        while True:
+            s = self.receive()
+            if s is None:
+                if time.monotonic() - last > idle_timeout_s:
+                    raise TimeoutError(f"no sample for {idle_timeout_s} s: the plant is gone")
+                self.wait()
+                continue
+            last = time.monotonic()
+            n = s.states
+            started = time.perf_counter_ns()
+            u = step(list(s.x[:n]), list(s.xdot[:n]), list(s.x_ref[:n]), list(s.xdot_ref[:n]), s.sim_time)
+            self.send(s.seq, u, time.perf_counter_ns() - started)
+            answered += 1
+            if s.flags & FLAG_END:
+                return answered
+
+    def _check_abi(self):
+        if int(self.info.get("abi_version", "0")) != ABI_VERSION:
+            raise AbiMismatch(
+                f"the plant speaks wire ABI v{self.info.get('abi_version')}, "
+                f"this client v{ABI_VERSION}"
+            )
+        self.states = [s for s in self.info.get("states", "").split(",") if s and s != "-"]
+
+
+def _command(seq, u, compute_ns, status):
+    command = Command(seq=seq, compute_ns=compute_ns, inputs=len(u), status=status)
+    for i, v in enumerate(u):
+        command.u[i] = v
+    return command
+
+
+class Link(Serving):
+    """One run's link over iceoryx2, on the controller's side."""
 
     def __init__(self, run_id, timeout_s=10.0):
         iox2.set_log_level_from_env_or(iox2.LogLevel.Warn)
@@ -91,12 +136,7 @@ class Link:
         self.node = iox2.NodeBuilder.new().name(name).create(iox2.ServiceType.Ipc)
         self._declared = self._declare()
         self.info = self._wait_for_info(timeout_s)
-        if int(self.info.get("abi_version", "0")) != ABI_VERSION:
-            raise AbiMismatch(
-                f"the plant speaks wire ABI v{self.info.get('abi_version')}, "
-                f"this client v{ABI_VERSION}"
-            )
-        self.states = [s for s in self.info.get("states", "").split(",") if s and s != "-"]
+        self._check_abi()
         self.subscriber = self._service("sample", PlantSample).subscriber_builder().create()
         self.publisher = self._service("command", Command).publisher_builder().create()
         # Event mode (the plant notifies after each sample): sleep on the wake event between
@@ -108,8 +148,13 @@ class Link:
 
     @classmethod
     def from_env(cls):
-        """The link of the run `hil run --controller-cmd` started this process for."""
-        return cls(os.environ["HIL_RUN_ID"])
+        """The link of the run `hil run --controller-cmd` started this process for: iceoryx2, or
+        a ZenohLink when HIL_TRANSPORT is zenoh."""
+        run_id = os.environ["HIL_RUN_ID"]
+        if os.environ.get("HIL_TRANSPORT") == "zenoh":
+            connect = [e for e in os.environ.get("HIL_ZENOH_CONNECT", "").split(",") if e]
+            return ZenohLink(run_id, connect=connect)
+        return cls(run_id)
 
     def _name(self, what):
         return iox2.ServiceName.new(f"fnn-hil/{self.run_id}/{what}")
@@ -154,10 +199,7 @@ class Link:
 
     def send(self, seq, u, compute_ns, status=STATUS_OK):
         """Answers sample `seq` with the command `u` (a sequence of inputs)."""
-        command = Command(seq=seq, compute_ns=compute_ns, inputs=len(u), status=status)
-        for i, v in enumerate(u):
-            command.u[i] = v
-        self.publisher.send_copy(command)
+        self.publisher.send_copy(_command(seq, u, compute_ns, status))
 
     def wait(self, timeout_s=0.01):
         """In event mode, sleeps until the plant's next notification or `timeout_s`; in spin
@@ -165,22 +207,57 @@ class Link:
         if self.listener is not None:
             self.listener.timed_wait(iox2.Duration.from_secs_f64(timeout_s))
 
-    def serve(self, step, idle_timeout_s=5.0):
-        """Answers every sample with `step(x, xdot, x_ref, xdot_ref, t)` until the last one;
-        returns the number answered. The step's own time goes into `compute_ns`."""
-        answered, last = 0, time.monotonic()
+
+class ZenohLink(Serving):
+    """One run's link over a zenoh peer session (docs/network.md): the same 328- and 56-byte
+    payloads on `fnn-hil/RUN/sample` and `fnn-hil/RUN/command`, the run information from the
+    plant's queryable `fnn-hil/RUN/info`, and a liveliness token declaring this ABI."""
+
+    def __init__(self, run_id, connect=(), listen=(), timeout_s=10.0):
+        import zenoh
+
+        self.run_id = run_id
+        config = zenoh.Config()
+        config.insert_json5("mode", '"peer"')
+        config.insert_json5("connect/endpoints", json.dumps(list(connect)))
+        config.insert_json5("listen/endpoints", json.dumps(list(listen)))
+        config.insert_json5("scouting/multicast/enabled", "false")
+        config.insert_json5("scouting/gossip/enabled", "false")
+        self.session = zenoh.open(config)
+        base = f"fnn-hil/{run_id}"
+        self.subscriber = self.session.declare_subscriber(f"{base}/sample")
+        self.publisher = self.session.declare_publisher(f"{base}/command", express=True)
+        self.token = self.session.liveliness().declare_token(
+            f"{base}/alive/controller/abi-{ABI_VERSION}"
+        )
+        self.info = self._wait_for_info(f"{base}/info", timeout_s)
+        self._check_abi()
+        self.event = self.info.get("notify") == "true"
+
+    def _wait_for_info(self, key, timeout_s):
+        started = time.monotonic()
+        while time.monotonic() - started < timeout_s:
+            for reply in self.session.get(key, timeout=0.2):
+                if reply.ok is not None:
+                    return json.loads(reply.ok.payload.to_bytes())
+            time.sleep(0.01)
+        raise TimeoutError(f"no plant answered for run {self.run_id} within {timeout_s} s")
+
+    def receive(self):
+        """The next sample (a ctypes PlantSample), or None if none waits."""
         while True:
-            s = self.receive()
-            if s is None:
-                if time.monotonic() - last > idle_timeout_s:
-                    raise TimeoutError(f"no sample for {idle_timeout_s} s: the plant is gone")
-                self.wait()
-                continue
-            last = time.monotonic()
-            n = s.states
-            started = time.perf_counter_ns()
-            u = step(list(s.x[:n]), list(s.xdot[:n]), list(s.x_ref[:n]), list(s.xdot_ref[:n]), s.sim_time)
-            self.send(s.seq, u, time.perf_counter_ns() - started)
-            answered += 1
-            if s.flags & FLAG_END:
-                return answered
+            sample = self.subscriber.try_recv()
+            if sample is None:
+                return None
+            data = sample.payload.to_bytes()
+            if len(data) == ctypes.sizeof(PlantSample):
+                return PlantSample.from_buffer_copy(data)
+
+    def send(self, seq, u, compute_ns, status=STATUS_OK):
+        """Answers sample `seq` with the command `u` (a sequence of inputs)."""
+        self.publisher.put(bytes(_command(seq, u, compute_ns, status)))
+
+    def wait(self, timeout_s=0.0002):
+        """Between samples: a short sleep in event mode, none in spin mode."""
+        if self.event:
+            time.sleep(timeout_s)
