@@ -11,7 +11,14 @@
 //!   copy of this benchmark that spins.
 //! - **UDS**: a Unix datagram socket pair, echoed by a child that spins on non-blocking receive.
 //!
-//! Ratios printed: link / raw iceoryx2 (target ≤ 1.2) and UDS / link (target ≥ 2).
+//! - **zenoh**: the bench's link over a zenoh peer session (`hil_net`, issue 13) answered by the
+//!   real `controller` binary, on loopback TCP and across a veth pair into a network namespace
+//!   (root only; the row says why when it cannot), 3 runs of 20,000 trips after 2,000.
+//! - **zenoh split at 1 kHz**: the share of the pendulum's delay budget a 10 s real-time `hil run
+//!   --transport zenoh` consumes, beside the same run over iceoryx2.
+//!
+//! Ratios printed: link / raw iceoryx2 (target ≤ 1.2), UDS / link (target ≥ 2), zenoh / raw
+//! iceoryx2 and zenoh / UDS.
 
 use std::os::unix::net::UnixDatagram;
 use std::process::{Child, Command as Process, Stdio};
@@ -56,16 +63,21 @@ fn median_of(runs: Vec<Figures>) -> Figures {
 
 /// Times `RUNS` × `TRIPS` round trips after `WARMUP`; `trip(seq)` does one and returns the ns
 /// to subtract (the controller's compute time, or 0).
-fn time_trips(mut trip: impl FnMut(u64) -> u64) -> Figures {
+fn time_trips(trip: impl FnMut(u64) -> u64) -> Figures {
+    time_n_trips(TRIPS, WARMUP, trip)
+}
+
+/// [`time_trips`] with `trips` timed after `warmup`.
+fn time_n_trips(trips: usize, warmup: usize, mut trip: impl FnMut(u64) -> u64) -> Figures {
     let mut runs = Vec::new();
     let mut seq = 0;
     for _ in 0..RUNS {
-        let mut ns = Vec::with_capacity(TRIPS);
-        for i in 0..WARMUP + TRIPS {
+        let mut ns = Vec::with_capacity(trips);
+        for i in 0..warmup + trips {
             seq += 1;
             let start = Instant::now();
             let subtract = trip(seq);
-            if i >= WARMUP {
+            if i >= warmup {
                 ns.push((start.elapsed().as_nanos() as u64).saturating_sub(subtract));
             }
         }
@@ -318,6 +330,171 @@ fn uds() -> Figures {
     figures
 }
 
+/// The `controller` binary beside this benchmark's profile folder.
+fn controller_bin() -> std::path::PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let bin = exe
+        .parent()
+        .and_then(|d| d.parent())
+        .unwrap()
+        .join("controller");
+    assert!(
+        bin.is_file(),
+        "{} missing: cargo build --release --workspace --bins",
+        bin.display()
+    );
+    bin
+}
+
+/// A network namespace joined to this one by a veth pair (10.79.X.1 here, .2 there).
+struct Veth {
+    ns: String,
+    here: String,
+}
+
+impl Veth {
+    fn new() -> Result<Self, String> {
+        let x = std::process::id() % 200 + 20;
+        let ns = format!("hil-bench-{}", std::process::id());
+        let (a, b) = (format!("hbr{x}"), format!("hbn{x}"));
+        let here = format!("10.79.{x}.1");
+        let ip = |args: &[&str]| -> Result<(), String> {
+            let out = Process::new("ip")
+                .args(args)
+                .output()
+                .map_err(|e| e.to_string())?;
+            match out.status.success() {
+                true => Ok(()),
+                false => Err(String::from_utf8_lossy(&out.stderr).trim().to_owned()),
+            }
+        };
+        ip(&["netns", "add", &ns])?;
+        let veth = Self {
+            ns: ns.clone(),
+            here: here.clone(),
+        };
+        ip(&["link", "add", &a, "type", "veth", "peer", "name", &b])?;
+        ip(&["link", "set", &b, "netns", &ns])?;
+        ip(&["addr", "add", &format!("{here}/24"), "dev", &a])?;
+        ip(&["link", "set", &a, "up"])?;
+        ip(&[
+            "-n",
+            &ns,
+            "addr",
+            "add",
+            &format!("10.79.{x}.2/24"),
+            "dev",
+            &b,
+        ])?;
+        ip(&["-n", &ns, "link", "set", &b, "up"])?;
+        ip(&["-n", &ns, "link", "set", "lo", "up"])?;
+        Ok(veth)
+    }
+}
+
+impl Drop for Veth {
+    fn drop(&mut self) {
+        let _ = Process::new("ip").args(["netns", "del", &self.ns]).output();
+    }
+}
+
+/// The bench's link over zenoh: this process the plant (listening on `host`), the real
+/// controller the other end (in `veth`'s namespace when given); compute subtracted.
+fn zenoh_link(wake: &str, host: &str, veth: Option<&Veth>) -> Figures {
+    let run_id = link::new_run_id();
+    let port = std::net::TcpListener::bind(format!("{host}:0"))
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let endpoint = format!("tcp/{host}:{port}");
+    let plant_side = hil_net::NetOptions {
+        listen: vec![endpoint.clone()],
+        ..hil_net::NetOptions::default()
+    };
+    let info = link::RunInfo {
+        abi_version: link::ABI_VERSION,
+        scenario: "pendulum".into(),
+        states: vec!["theta_dot".into(), "theta".into()],
+        inputs: vec!["u".into()],
+        period_s: 1e-3,
+        lockstep: true,
+        notify: wake == "event",
+        measured_state: None,
+    };
+    let mut plant = hil_net::PlantNet::open(&plant_side, &run_id, &info).unwrap();
+    let dir = std::env::temp_dir().join(format!("hil-zenoh-bench-{run_id}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("controller-config.json");
+    let controller = hil::ResolvedScenario::load("pendulum").unwrap().config;
+    std::fs::write(&config, serde_json::to_string(&controller).unwrap()).unwrap();
+    let mut command = match veth {
+        Some(v) => {
+            let mut c = Process::new("ip");
+            c.args(["netns", "exec", &v.ns]).arg(controller_bin());
+            c
+        }
+        None => Process::new(controller_bin()),
+    };
+    let mut child = command
+        .arg("--config")
+        .arg(&config)
+        .args(["--run-id", &run_id, "--wake", wake, "--transport", "zenoh"])
+        .args(["--connect", &endpoint])
+        .spawn()
+        .unwrap();
+    while !(matches!(plant.controller(), hil_net::Presence::Alive(_)) && plant.subscribed()) {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    let figures = time_n_trips(20_000, 2_000, |seq| {
+        plant.send(&sample(seq)).unwrap();
+        loop {
+            if let Some(c) = plant.receive().unwrap() {
+                if c.seq == seq {
+                    return c.compute_ns;
+                }
+            }
+        }
+    });
+    plant
+        .send(&PlantSample {
+            flags: FLAG_END,
+            ..sample(u64::MAX)
+        })
+        .unwrap();
+    let _ = child.wait();
+    let _ = std::fs::remove_dir_all(&dir);
+    figures
+}
+
+/// The consumed share of the pendulum's budget over a 10 s real-time `hil run` on `transport`.
+fn budget_share(transport: &str) -> Option<(f64, f64)> {
+    let hil = controller_bin().with_file_name("hil");
+    let out = std::env::temp_dir().join(format!("hil-zenoh-share-{}", link::new_run_id()));
+    let output = Process::new(hil)
+        .args([
+            "run",
+            "pendulum",
+            "--duration",
+            "10",
+            "--transport",
+            transport,
+            "--json",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .stderr(Stdio::null())
+        .output()
+        .ok()?;
+    let _ = std::fs::remove_dir_all(&out);
+    let r: serde_json::Value = serde_json::from_slice(&output.stdout).ok()?;
+    Some((
+        r["consumed_fraction"].as_f64()?,
+        r["latency_ns"]["total"]["p999"].as_f64()? / 1e3,
+    ))
+}
+
 fn main() {
     link::init_logging();
     if let Ok(role) = std::env::var("HIL_LINK_BENCH_ROLE") {
@@ -363,5 +540,39 @@ fn main() {
     println!(
         "  ratio link(event) / link(spin) at p50: {:.1}x",
         event.p50 / spin.p50
+    );
+    let zenoh = zenoh_link("spin", "127.0.0.1", None);
+    let zenoh_event = zenoh_link("event", "127.0.0.1", None);
+    line("zenoh link, loopback TCP, spin", zenoh);
+    line("zenoh link, loopback TCP, event", zenoh_event);
+    match Veth::new() {
+        Ok(veth) => {
+            let across = zenoh_link("spin", &veth.here.clone(), Some(&veth));
+            line("zenoh link, across a veth pair, spin", across);
+            println!(
+                "  ratio zenoh(veth) / zenoh(loopback) at p50: {:.2}x",
+                across.p50 / zenoh.p50
+            );
+        }
+        Err(e) => println!("  zenoh link across a veth pair: not measured ({e}; needs root)"),
+    }
+    println!(
+        "  ratio zenoh(loopback, spin) / raw iceoryx2 at p50: {:.0}x; / UDS: {:.1}x",
+        zenoh.p50 / raw.p50,
+        zenoh.p50 / unix.p50
+    );
+    for transport in ["iceoryx2", "zenoh"] {
+        match budget_share(transport) {
+            Some((share, p999)) => println!(
+                "  pendulum at 1 kHz, 10 s real time over {transport}: {:.2}% of the budget \
+                 (sample→command p99.9 {p999:.1} µs)",
+                share * 100.0
+            ),
+            None => println!("  pendulum at 1 kHz over {transport}: the run gave no report"),
+        }
+    }
+    println!(
+        "  reference: zenoh's Python binding on this machine (FACTS.md) p50 225 µs loopback, 247 µs \
+         across a veth pair; copper-rs publishes p50 50-70 µs for its zenoh bridge"
     );
 }

@@ -71,6 +71,9 @@ pub struct RunOptions {
     /// Start the built-in controller through this command prefix (`ip netns exec B`, `ssh B`);
     /// its files must land in the run folder at the same path.
     pub controller_via: Option<String>,
+    /// zenoh: the endpoints the controller connects to (default: what the plant listens on, a
+    /// wildcard address through loopback).
+    pub controller_connect: Vec<String>,
 }
 
 /// Why a run could not be done or judged.
@@ -418,7 +421,11 @@ fn foreign_controller(
             options
                 .net
                 .as_ref()
-                .map(|n| controller_session(n).connect.join(","))
+                .map(|n| {
+                    controller_session(n, &options.controller_connect)
+                        .connect
+                        .join(",")
+                })
                 .unwrap_or_default(),
         )
         .stdout(log)
@@ -486,19 +493,19 @@ pub fn file_budget(
     Ok(BudgetReport::swept(&file, &path))
 }
 
-/// The session of a controller beside the plant: connected to each endpoint the plant listens
-/// on (a wildcard address through loopback), with the plant's credentials.
-pub fn controller_session(plant: &hil_net::NetOptions) -> hil_net::NetOptions {
+/// The controller's session: connected to `connect`, or else to each endpoint the plant
+/// listens on (a wildcard address through loopback), with the plant's credentials.
+pub fn controller_session(plant: &hil_net::NetOptions, connect: &[String]) -> hil_net::NetOptions {
+    let listened = plant.listen.iter().map(|e| {
+        e.replace("/0.0.0.0:", "/127.0.0.1:")
+            .replace("/[::]:", "/[::1]:")
+    });
     hil_net::NetOptions {
         listen: Vec::new(),
-        connect: plant
-            .listen
-            .iter()
-            .map(|e| {
-                e.replace("/0.0.0.0:", "/127.0.0.1:")
-                    .replace("/[::]:", "/[::1]:")
-            })
-            .collect(),
+        connect: match connect.is_empty() {
+            true => listened.collect(),
+            false => connect.to_vec(),
+        },
         ..plant.clone()
     }
 }
@@ -515,7 +522,10 @@ fn controller_config(
             wake: options.wake,
             report: Some(run.dir.path().join("controller.json")),
             rt_priority: options.rt_priority,
-            net: options.net.as_ref().map(controller_session),
+            net: options
+                .net
+                .as_ref()
+                .map(|n| controller_session(n, &options.controller_connect)),
             ..ProcessConfig::new(run.run_id.clone())
         }),
     }

@@ -206,6 +206,7 @@ fn sweep_run(options: &SweepOptions, out: PathBuf, delay_s: f64) -> RunOptions {
         net: options.net.clone(),
         faults: Default::default(),
         controller_via: None,
+        controller_connect: Vec::new(),
     }
 }
 

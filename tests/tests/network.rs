@@ -205,3 +205,78 @@ fn a_python_controller_over_zenoh_balances_the_pendulum() {
     let log = std::fs::read_to_string(out.join("controller.log")).unwrap();
     assert!(log.contains("answered 10001 samples"), "{log}");
 }
+
+#[test]
+fn user_password_authentication_lets_the_right_peer_in_and_no_other() {
+    let dir = scratch_dir("zenoh-usrpwd");
+    let dictionary = dir.join("users.txt");
+    std::fs::write(&dictionary, "bench:secret\n").unwrap();
+    let dict = dictionary.to_str().unwrap();
+    let out = dir.join("run");
+    let creds = [
+        "--user",
+        "bench",
+        "--password",
+        "secret",
+        "--user-dictionary",
+        dict,
+    ];
+    let mut args = vec!["pendulum", "--lockstep", "--transport", "zenoh"];
+    args.extend_from_slice(&creds);
+    let r = ok_json(&run(&args, &out));
+    assert_eq!(r["pass"], true, "{r}");
+    assert_eq!(r["transport"]["authenticated"], true);
+    // A plant waiting for its controller, and a peer with the wrong password: it never gets a
+    // session, so the plant sees no controller.
+    let endpoint = hil_net::loopback_endpoint().unwrap();
+    let plant_out = dir.join("plant");
+    let plant = Command::new(hil_tests::bin("plant-sim"))
+        .args([
+            "pendulum",
+            "--run-id",
+            "usrpwd-1",
+            "--lockstep",
+            "--startup-timeout",
+            "3",
+        ])
+        .args(["--out", plant_out.to_str().unwrap(), "--transport", "zenoh"])
+        .args(["--listen", &endpoint])
+        .args(creds)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let rogue = Command::new(hil_tests::bin("controller"))
+        .args([
+            "--config",
+            out.join("controller-config.json").to_str().unwrap(),
+        ])
+        .args([
+            "--run-id",
+            "usrpwd-1",
+            "--startup-timeout",
+            "2",
+            "--transport",
+            "zenoh",
+        ])
+        .args([
+            "--connect",
+            &endpoint,
+            "--user",
+            "bench",
+            "--password",
+            "guess",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(
+        rogue.status.code(),
+        Some(4),
+        "{}",
+        String::from_utf8_lossy(&rogue.stderr)
+    );
+    let plant = plant.wait_with_output().unwrap();
+    assert_eq!(plant.status.code(), Some(4), "the plant saw no controller");
+    let stderr = String::from_utf8_lossy(&plant.stderr);
+    assert!(stderr.contains("never started"), "{stderr}");
+}

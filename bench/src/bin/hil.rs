@@ -98,6 +98,10 @@ struct RunArgs {
     /// `ssh B` (with --transport zenoh; the run folder must be the same path there).
     #[arg(long, value_name = "PREFIX", conflicts_with = "controller_cmd")]
     controller_via: Option<String>,
+    /// zenoh: the endpoint the controller connects to, e.g. tcp/10.0.0.1:7447 when the plant
+    /// listens on tcp/0.0.0.0:7447 (default: the plant's --listen endpoints); repeatable.
+    #[arg(long, value_name = "ENDPOINT")]
+    controller_connect: Vec<String>,
     #[command(flatten)]
     net: hil_net::NetArgs,
     #[command(flatten)]
@@ -657,6 +661,7 @@ fn run(args: RunArgs) -> ExitCode {
         },
         faults: args.faults.faults(),
         controller_via: args.controller_via.clone(),
+        controller_connect: args.controller_connect.clone(),
     };
     if let Err(e) = options.faults.check() {
         return bad_input(e);
