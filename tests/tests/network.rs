@@ -121,7 +121,20 @@ fn an_outage_shorter_than_the_unresponsive_limit_is_counted_as_misses_and_the_ru
     let result = run(&args, &out);
     let r: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
     assert_eq!(r["plant_exit"], "completed", "{r}");
-    assert_eq!(r["link_faults"]["lost_in_outage"], 50);
+    // Every one of the 50 samples in [3.0, 3.05) s is a miss: lost by the outage when its
+    // command came, missed anyway when the host held it back.
+    let rows = hil_tests::hil_rows(&out.join("trajectory.csv"));
+    let in_window: Vec<&Vec<f64>> = rows
+        .iter()
+        .filter(|r| r[0] >= 3.0 && r[0] < 3.05 - 1e-9)
+        .collect();
+    assert_eq!(in_window.len(), 50);
+    assert!(
+        in_window.iter().all(|r| r[7] == 1.0),
+        "a sample in the outage was answered"
+    );
+    let lost = r["link_faults"]["lost_in_outage"].as_u64().unwrap();
+    assert!((40..=50).contains(&lost), "{lost} lost in the outage");
     assert!(r["deadline_misses"].as_u64().unwrap() >= 50);
     assert_eq!(r["outcome"]["stabilized"], true, "{r}");
 }
