@@ -74,7 +74,12 @@ pub struct RunOptions {
     /// zenoh: the endpoints the controller connects to (default: what the plant listens on, a
     /// wildcard address through loopback).
     pub controller_connect: Vec<String>,
+    /// Start no controller: wait up to [`REMOTE_STARTUP_S`] for one started by hand.
+    pub remote_controller: bool,
 }
+
+/// How long the plant waits for a controller started by hand (`--controller remote`), s.
+pub const REMOTE_STARTUP_S: f64 = 300.0;
 
 /// Why a run could not be done or judged.
 #[derive(Debug, thiserror::Error)]
@@ -306,6 +311,7 @@ fn children(
     let controller_path = out.join("controller-config.json");
     write_config(&controller_path, &controller_config(options, run, resolved))?;
     let mut controller = match (&options.controller_cmd, &options.controller_via) {
+        _ if options.remote_controller => remote_controller(options, run, &controller_path),
         (Some(cmd), _) => foreign_controller(cmd, options, run, resolved)?,
         (None, Some(prefix)) => {
             let line = format!(
@@ -339,7 +345,9 @@ fn children(
         controller,
         plant,
         foreign: options.controller_cmd.is_some(),
-        group: options.controller_cmd.is_some() || options.controller_via.is_some(),
+        group: options.controller_cmd.is_some()
+            || options.controller_via.is_some()
+            || options.remote_controller,
     })
 }
 
@@ -355,6 +363,39 @@ fn unauthenticated_warning(t: &plant_sim::node::TransportReport) -> Option<Strin
          endpoints can publish commands; use --tls-cert/--tls-key/--tls-ca or --user/--password"
             .to_owned()
     })
+}
+
+/// `--controller remote`: no controller process, only a stand-in that says what to start on
+/// the controller's host and waits (it ends with the run).
+fn remote_controller(options: &RunOptions, run: &Claimed, config: &Path) -> Command {
+    let connect = options
+        .net
+        .as_ref()
+        .map(|n| controller_session(n, &options.controller_connect).connect)
+        .unwrap_or_default();
+    let transport = match connect.is_empty() {
+        true => String::new(),
+        false => format!(
+            " --transport zenoh --connect {}",
+            connect.join(" --connect ")
+        ),
+    };
+    let message = format!(
+        "hil: waiting up to {REMOTE_STARTUP_S} s for the controller; on its host run: \
+         controller --config {} --run-id {} --report {}{transport}",
+        config.display(),
+        run.run_id,
+        run.dir.path().join("controller.json").display()
+    );
+    let mut stand_in = Command::new("sh");
+    stand_in
+        .arg("-c")
+        .arg(format!(
+            "echo {} >&2; trap 'exit 0' INT TERM; while :; do sleep 1; done",
+            shell_quoted(&message)
+        ))
+        .process_group(0);
+    stand_in
 }
 
 /// `s` in single quotes for `sh -c`.
@@ -548,6 +589,10 @@ fn plant_config(options: &RunOptions, run: &Claimed, scenario_arg: &str) -> RunC
         rt_priority: options.rt_priority,
         net: options.net.clone(),
         faults: options.faults.clone(),
+        startup_timeout_s: match options.remote_controller {
+            true => REMOTE_STARTUP_S,
+            false => plant_sim::config::default_startup_timeout(),
+        },
         ..RunConfig::new(
             scenario_arg,
             run.run_id.clone(),

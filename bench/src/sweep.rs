@@ -207,6 +207,7 @@ fn sweep_run(options: &SweepOptions, out: PathBuf, delay_s: f64) -> RunOptions {
         faults: Default::default(),
         controller_via: None,
         controller_connect: Vec::new(),
+        remote_controller: false,
     }
 }
 

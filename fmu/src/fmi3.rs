@@ -368,6 +368,79 @@ pub unsafe extern "C" fn fmi3DeserializeFMUState(
     })
 }
 
+/// The Float32 calls: the public FMU has no Float32 variables (refused unless empty); the
+/// test-only FMU (`cfg(fault_injection)`) answers for any of its variables, converted, so a test
+/// can declare some of them Float32 in its modelDescription.
+fn float32_allowed(f: &Fmi3, call: &str, nvr: usize, n_values: usize) -> bool {
+    if cfg!(fault_injection) && n_values >= nvr {
+        return true;
+    }
+    f.log(
+        ERROR,
+        &format!("{call}: the FMU has no variables of this type"),
+    );
+    false
+}
+
+#[no_mangle]
+/// FMI 3.0 `fmi3GetFloat32` (see [`float32_allowed`]).
+pub unsafe extern "C" fn fmi3GetFloat32(
+    c: *mut c_void,
+    vr: *const u32,
+    nvr: usize,
+    values: *mut f32,
+    n_values: usize,
+) -> Status {
+    with_instance!(c, f => {
+        if nvr == 0 {
+            return OK;
+        }
+        if !float32_allowed(f, "fmi3GetFloat32", nvr, n_values) {
+            return ERROR;
+        }
+        // SAFETY: arrays of the given lengths.
+        let (vr, values) = unsafe { (std::slice::from_raw_parts(vr, nvr), std::slice::from_raw_parts_mut(values, nvr)) };
+        for (vr, value) in vr.iter().zip(values.iter_mut()) {
+            match f.instance.get(*vr) {
+                Ok(v) => *value = v as f32,
+                Err(e) => {
+                    f.log(ERROR, &e.to_string());
+                    return ERROR;
+                }
+            }
+        }
+        OK
+    })
+}
+
+#[no_mangle]
+/// FMI 3.0 `fmi3SetFloat32` (see [`float32_allowed`]).
+pub unsafe extern "C" fn fmi3SetFloat32(
+    c: *mut c_void,
+    vr: *const u32,
+    nvr: usize,
+    values: *const f32,
+    n_values: usize,
+) -> Status {
+    with_instance!(c, f => {
+        if nvr == 0 {
+            return OK;
+        }
+        if !float32_allowed(f, "fmi3SetFloat32", nvr, n_values) {
+            return ERROR;
+        }
+        // SAFETY: arrays of the given lengths.
+        let (vr, values) = unsafe { (std::slice::from_raw_parts(vr, nvr), std::slice::from_raw_parts(values, nvr)) };
+        for (vr, value) in vr.iter().zip(values) {
+            if let Err(e) = f.instance.set(*vr, f64::from(*value)) {
+                f.log(ERROR, &e.to_string());
+                return ERROR;
+            }
+        }
+        OK
+    })
+}
+
 /// This FMU has Float64 variables only: the other types exist for no value reference.
 macro_rules! no_variables_of_this_type {
     ($($name:ident),* $(,)?) => {$(
@@ -387,7 +460,6 @@ macro_rules! no_variables_of_this_type {
 }
 
 no_variables_of_this_type!(
-    fmi3GetFloat32,
     fmi3GetInt8,
     fmi3GetUInt8,
     fmi3GetInt16,
@@ -400,7 +472,6 @@ no_variables_of_this_type!(
     fmi3GetString,
     fmi3GetBinary,
     fmi3GetClock,
-    fmi3SetFloat32,
     fmi3SetInt8,
     fmi3SetUInt8,
     fmi3SetInt16,

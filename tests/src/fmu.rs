@@ -100,3 +100,28 @@ pub fn lockstep_rows(scenario: &Path, out: &Path) -> Vec<Vec<f64>> {
         .map(|r| r[..4].to_vec())
         .collect()
 }
+
+/// A copy of the FMU at `src` at `dst`, every entry kept but its modelDescription.xml passed
+/// through `edit`.
+pub fn with_description(src: &Path, dst: &Path, edit: impl Fn(&str) -> String) {
+    let mut archive = zip::ZipArchive::new(std::fs::File::open(src).unwrap()).unwrap();
+    let mut entries: Vec<(String, Vec<u8>)> = Vec::new();
+    for i in 0..archive.len() {
+        let mut entry = archive.by_index(i).unwrap();
+        if entry.is_dir() {
+            continue;
+        }
+        let mut bytes = Vec::new();
+        std::io::Read::read_to_end(&mut entry, &mut bytes).unwrap();
+        let name = entry.name().to_owned();
+        if name == "modelDescription.xml" {
+            bytes = edit(&String::from_utf8(bytes).unwrap()).into_bytes();
+        }
+        entries.push((name, bytes));
+    }
+    let borrowed: Vec<(&str, Vec<u8>)> = entries
+        .iter()
+        .map(|(n, b)| (n.as_str(), b.clone()))
+        .collect();
+    repack(dst, &borrowed);
+}

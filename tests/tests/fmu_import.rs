@@ -606,3 +606,48 @@ fn model_exchange_fmus_the_importer_cannot_integrate_are_refused() {
     let fmi3 = edited(&dir, "fmi3", cs_only, me);
     assert_bad_fmu(&fmi3, &dir, &["has no Model Exchange interface"]);
 }
+
+#[test]
+fn fmi3_float32_states_derivatives_and_input_are_converted_and_balance_the_pendulum() {
+    // The test-only FMU answers fmi3Get/SetFloat32 for its variables; its description here
+    // declares the mapped states, derivative and input Float32.
+    let faulty = hil_tests::faulty_fmu().with_file_name("pendulum-faulty-fmi3.fmu");
+    let dir = scratch_dir("float32");
+    let fmu = dir.join("float32.fmu");
+    let as_float32 = |xml: &str| {
+        ["theta", "theta_dot", "theta_ddot", "u"]
+            .iter()
+            .fold(xml.to_owned(), |x, name| {
+                x.replace(
+                    &format!(r#"<Float64 name="{name}" "#),
+                    &format!(r#"<Float32 name="{name}" "#),
+                )
+            })
+    };
+    hil_tests::fmu::with_description(&faulty, &fmu, as_float32);
+    let run = |fmu: &Path, out: &str| {
+        let scenario = scenario_with(&dir, fmu, |t| t);
+        let r = hil_tests::ok_json(&hil_tests::run_json(
+            &scenario,
+            "--lockstep",
+            &dir.join(out),
+        ));
+        let rows = hil_tests::hil_rows(&dir.join(out).join("trajectory.csv"));
+        (r, rows)
+    };
+    let (r32, rows32) = run(&fmu, "float32");
+    assert_eq!(r32["outcome"]["stabilized"], true, "{r32}");
+    let (_, rows64) = run(&faulty, "float64");
+    assert_eq!(rows32.len(), rows64.len());
+    // θ read as f32: the same loop to f32's precision, not bit for bit.
+    let worst = rows32
+        .iter()
+        .zip(&rows64)
+        .map(|(a, b)| (a[2] - b[2]).abs())
+        .fold(0.0, f64::max);
+    assert!(worst > 0.0 && worst < 1e-5, "θ apart by {worst:e}");
+    assert!(
+        rows32.iter().all(|r| r[2] == f64::from(r[2] as f32)),
+        "θ came as an f32"
+    );
+}

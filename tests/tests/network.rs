@@ -293,3 +293,52 @@ fn user_password_authentication_lets_the_right_peer_in_and_no_other() {
     let stderr = String::from_utf8_lossy(&plant.stderr);
     assert!(stderr.contains("never started"), "{stderr}");
 }
+
+#[test]
+fn hil_run_waits_for_a_controller_started_by_hand() {
+    let dir = scratch_dir("zenoh-remote");
+    let out = dir.join("run");
+    let endpoint = hil_net::loopback_endpoint().unwrap();
+    let hil = Command::new(hil_bin())
+        .args(["run", "pendulum", "--lockstep", "--transport", "zenoh"])
+        .args(["--listen", &endpoint, "--controller", "remote"])
+        .args(["--json", "--out", out.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let config = out.join("controller-config.json");
+    let started = Instant::now();
+    while !config.is_file() {
+        assert!(
+            started.elapsed() < Duration::from_secs(10),
+            "no configuration"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    let text = std::fs::read_to_string(&config).unwrap();
+    let process: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let run_id = process["process"]["run_id"].as_str().unwrap().to_owned();
+    // By hand, as the printed line says.
+    let controller = Command::new(hil_tests::bin("controller"))
+        .args(["--config", config.to_str().unwrap(), "--run-id", &run_id])
+        .args(["--report", out.join("controller.json").to_str().unwrap()])
+        .args(["--transport", "zenoh", "--connect", &endpoint])
+        .output()
+        .unwrap();
+    assert!(
+        controller.status.success(),
+        "{}",
+        String::from_utf8_lossy(&controller.stderr)
+    );
+    let output = hil.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("on its host run: controller --config"),
+        "{stderr}"
+    );
+    let r: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(r["pass"], true, "{r}");
+    assert_eq!(r["outcome"]["stabilized"], true);
+}

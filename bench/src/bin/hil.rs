@@ -98,6 +98,11 @@ struct RunArgs {
     /// `ssh B` (with --transport zenoh; the run folder must be the same path there).
     #[arg(long, value_name = "PREFIX", conflicts_with = "controller_cmd")]
     controller_via: Option<String>,
+    /// `remote`: start no controller; the plant waits up to 300 s for one started by hand (the
+    /// command to run is printed). `built-in` (the default) starts the project's.
+    #[arg(long, value_parser = ["built-in", "remote"], default_value = "built-in",
+          conflicts_with_all = ["controller_cmd", "controller_via"])]
+    controller: String,
     /// zenoh: the endpoint the controller connects to, e.g. tcp/10.0.0.1:7447 when the plant
     /// listens on tcp/0.0.0.0:7447 (default: the plant's --listen endpoints); repeatable.
     #[arg(long, value_name = "ENDPOINT")]
@@ -662,6 +667,7 @@ fn run(args: RunArgs) -> ExitCode {
         faults: args.faults.faults(),
         controller_via: args.controller_via.clone(),
         controller_connect: args.controller_connect.clone(),
+        remote_controller: args.controller == "remote",
     };
     if let Err(e) = options.faults.check() {
         return bad_input(e);

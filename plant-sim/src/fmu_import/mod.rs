@@ -12,6 +12,7 @@ use fmi::fmi3::{CoSimulation as _, Common as Common3, Fmi3Model as _, GetSet as 
 use fmi::traits::FmiImport;
 
 pub mod archive;
+mod float32;
 pub mod fmu_log;
 pub mod model_description;
 mod model_exchange;
@@ -169,6 +170,7 @@ struct Fmi2 {
 
 struct Fmi3 {
     instance: Instance3,
+    float32: float32::Float32Refs,
     _import: Fmi3Import,
 }
 
@@ -211,16 +213,46 @@ impl Backend for Fmi3 {
         "FMI 3.0"
     }
     fn set(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
-        self.instance
-            .set_float64(vrs, values)
-            .map(drop)
-            .map_err(text)
+        let instance = std::cell::RefCell::new(&mut self.instance);
+        self.float32.set(
+            vrs,
+            values,
+            |v, x| {
+                instance
+                    .borrow_mut()
+                    .set_float64(v, x)
+                    .map(drop)
+                    .map_err(text)
+            },
+            |v, x| {
+                instance
+                    .borrow_mut()
+                    .set_float32(v, x)
+                    .map(drop)
+                    .map_err(text)
+            },
+        )
     }
     fn get(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String> {
-        self.instance
-            .get_float64(vrs, values)
-            .map(drop)
-            .map_err(text)
+        let instance = std::cell::RefCell::new(&mut self.instance);
+        self.float32.get(
+            vrs,
+            values,
+            |v, x| {
+                instance
+                    .borrow_mut()
+                    .get_float64(v, x)
+                    .map(drop)
+                    .map_err(text)
+            },
+            |v, x| {
+                instance
+                    .borrow_mut()
+                    .get_float32(v, x)
+                    .map(drop)
+                    .map_err(text)
+            },
+        )
     }
     fn begin(&mut self, _t: f64) -> Result<(), String> {
         Ok(())
@@ -338,7 +370,8 @@ fn interfaces(md: &ModelDescription) -> String {
     }
 }
 
-/// The variable `name`, checked to be a scalar Real/Float64 of a causality in `wanted`.
+/// The variable `name`, checked to be a scalar Real/Float64 (or FMI 3 Float32, converted) of a
+/// causality in `wanted`.
 fn lookup(
     md: &ModelDescription,
     path: &str,
@@ -361,7 +394,7 @@ fn lookup(
             v.kind.name(md.version)
         )));
     }
-    if v.kind != VariableType::Float64 {
+    if !matches!(v.kind, VariableType::Float64 | VariableType::Float32) {
         let kind = v.kind.name(md.version);
         let article = if kind.starts_with(['A', 'E', 'I', 'O', 'U']) {
             "an"
@@ -369,12 +402,7 @@ fn lookup(
             "a"
         };
         return Err(refuse(format!(
-            "is {article} {kind} variable; as {role} it must be a {real}{}",
-            if v.kind == VariableType::Float32 {
-                " (Float32 is not mapped yet)"
-            } else {
-                ""
-            }
+            "is {article} {kind} variable; as {role} it must be a {real}"
         )));
     }
     let is_state = role == "a state" || role == "a derivative";
@@ -459,6 +487,7 @@ fn instantiate(
     integration: model_exchange::Integration,
 ) -> Result<Box<dyn Backend>, FmuError> {
     let version = unpacked.description.version;
+    let float32 = float32::Float32Refs::of(&unpacked.description);
     let sizes = (
         unpacked.description.continuous_states,
         unpacked.description.event_indicators,
@@ -492,6 +521,7 @@ fn instantiate(
                 .map_err(call_err("fmi3InstantiateCoSimulation"))?;
             Box::new(Fmi3 {
                 instance,
+                float32: float32.clone(),
                 _import: import,
             })
         }
@@ -509,9 +539,8 @@ fn instantiate(
             let instance = import
                 .instantiate_me("plant", false, false)
                 .map_err(call_err("fmi3InstantiateModelExchange"))?;
-            Box::new(
-                model_exchange::Me::new(import, instance, sizes, integration).map_err(too_many)?,
-            )
+            let me = model_exchange::Me::new(import, instance, sizes, integration);
+            Box::new(me.map_err(too_many)?.with_float32(float32))
         }
     })
 }

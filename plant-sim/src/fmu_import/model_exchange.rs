@@ -89,6 +89,14 @@ pub(super) trait MeInstance {
     const VERSION: &'static str;
     fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String>;
     fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String>;
+    /// FMI 3.0 Float32 (FMI 2.0 has none).
+    fn set_f32(&mut self, _vrs: &[u32], _values: &[f32]) -> Result<(), String> {
+        Err("FMI 2.0 has no Float32 variables".into())
+    }
+    /// See [`MeInstance::set_f32`].
+    fn get_f32(&mut self, _vrs: &[u32], _values: &mut [f32]) -> Result<(), String> {
+        Err("FMI 2.0 has no Float32 variables".into())
+    }
     /// Before parameters are set (FMI 2: fmi2SetupExperiment).
     fn begin(&mut self, t: f64) -> Result<(), String>;
     /// Enter and exit initialization mode at `t`.
@@ -195,6 +203,14 @@ impl MeInstance for fmi::fmi3::instance::InstanceME {
         use fmi::fmi3::GetSet;
         self.get_float64(vrs, values).map(drop).map_err(text)
     }
+    fn set_f32(&mut self, vrs: &[u32], values: &[f32]) -> Result<(), String> {
+        use fmi::fmi3::GetSet;
+        self.set_float32(vrs, values).map(drop).map_err(text)
+    }
+    fn get_f32(&mut self, vrs: &[u32], values: &mut [f32]) -> Result<(), String> {
+        use fmi::fmi3::GetSet;
+        self.get_float32(vrs, values).map(drop).map_err(text)
+    }
     fn begin(&mut self, _t: f64) -> Result<(), String> {
         Ok(())
     }
@@ -282,6 +298,8 @@ pub(super) struct Me<I: MeInstance, Imp> {
     /// The FMU's next time event.
     next_time_event: Option<f64>,
     events: EventLog,
+    /// Its Float32 variables, converted.
+    float32: super::float32::Float32Refs,
     /// The first error an FMU call inside the integrator returned.
     failed: RefCell<Option<String>>,
     // Drops after the instance: it deletes the unpacked files.
@@ -323,9 +341,15 @@ impl<I: MeInstance, Imp> Me<I, Imp> {
             z: [1.0; MAX_INDICATORS],
             next_time_event: None,
             events: EventLog::with_room(),
+            float32: Default::default(),
             failed: RefCell::new(None),
             _import: import,
         })
+    }
+
+    /// The same, reading and writing `float32`'s variables through fmi3Get/SetFloat32.
+    pub(super) fn with_float32(self, float32: super::float32::Float32Refs) -> Self {
+        Self { float32, ..self }
     }
 
     /// The event iteration: new discrete states until none is needed, then continuous time;
@@ -517,10 +541,22 @@ impl<I: MeInstance, Imp> Backend for Me<I, Imp> {
         I::VERSION
     }
     fn set(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
-        self.instance.get_mut().set_real(vrs, values)
+        let instance = &self.instance;
+        self.float32.set(
+            vrs,
+            values,
+            |v, x| instance.borrow_mut().set_real(v, x),
+            |v, x| instance.borrow_mut().set_f32(v, x),
+        )
     }
     fn get(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String> {
-        self.instance.get_mut().get_real(vrs, values)
+        let instance = &self.instance;
+        self.float32.get(
+            vrs,
+            values,
+            |v, x| instance.borrow_mut().get_real(v, x),
+            |v, x| instance.borrow_mut().get_f32(v, x),
+        )
     }
     fn begin(&mut self, t: f64) -> Result<(), String> {
         self.instance.get_mut().begin(t)
