@@ -284,6 +284,19 @@ where
     root.present().map_err(|e| e.to_string())
 }
 
+/// The link in a plot title: `iceoryx2`, or `zenoh tcp/10.0.0.1:7447`.
+fn link_label(t: &plant_sim::node::TransportReport) -> String {
+    let endpoints: Vec<&str> = t
+        .endpoints
+        .iter()
+        .map(|e| e.split_once(' ').map_or(e.as_str(), |(_, at)| at))
+        .collect();
+    match endpoints.is_empty() {
+        true => t.kind.name().to_owned(),
+        false => format!("{} {}", t.kind.name(), endpoints.join(", ")),
+    }
+}
+
 /// Latency percentile distributions of a HIL run (from its `.hgrm` files), SVG and PNG.
 pub fn latency(
     dir: &Path,
@@ -309,8 +322,12 @@ pub fn latency(
         ),
     ];
     let title = format!(
-        "{} ({}) latency distribution, {} samples, run {}",
-        report.scenario, report.mode, report.samples, report.run_id
+        "{} ({}, {}) latency distribution, {} samples, run {}",
+        report.scenario,
+        report.mode,
+        link_label(&report.transport),
+        report.samples,
+        report.run_id
     );
     let svg = dir.join(format!("{stem}.svg"));
     let png = dir.join(format!("{stem}.png"));
@@ -391,9 +408,10 @@ pub fn budget(
         BLACK,
     ));
     let title = format!(
-        "{} ({}) delay budget: {:.2}% of the allowed {:.6} s consumed",
+        "{} ({}, {}) delay budget: {:.2}% of the allowed {:.6} s consumed",
         report.scenario,
         report.mode,
+        link_label(&report.transport),
         100.0 * report.consumed_fraction,
         b.allowed_delay_s
     );

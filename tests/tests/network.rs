@@ -342,3 +342,55 @@ fn hil_run_waits_for_a_controller_started_by_hand() {
     assert_eq!(r["pass"], true, "{r}");
     assert_eq!(r["outcome"]["stabilized"], true);
 }
+
+#[test]
+fn a_jitter_delay_holds_each_command_back() {
+    let dir = scratch_dir("zenoh-jitter");
+    let out = dir.join("jitter");
+    // 2 s is too short to settle (exit 1); the latencies are what matter here.
+    let args = [
+        "pendulum",
+        "--lockstep",
+        "--transport",
+        "zenoh",
+        "--duration",
+        "2",
+        "--jitter-delay",
+        "0.002",
+    ];
+    let r: serde_json::Value = serde_json::from_slice(&run(&args, &out).stdout).unwrap();
+    assert_eq!(r["link_faults"]["delayed"], r["samples"], "{r}");
+    // Each command is held back by a draw from [0, 2 ms] (seeded): half of them by over 1 ms,
+    // one in a hundred by over 1.98 ms. A delay only adds, so these bounds hold on a busy host.
+    let total = |q: &str| r["latency_ns"]["total"][q].as_f64().unwrap() * 1e-9;
+    assert!(total("p50") >= 0.0009, "p50 {} s", total("p50"));
+    assert!(total("p99") >= 0.0019, "p99 {} s", total("p99"));
+    assert_eq!(r["deadline_misses"], 0, "lock-step waits for each");
+}
+
+#[test]
+fn sweep_delay_over_zenoh_brackets_the_thesis_margin() {
+    let dir = scratch_dir("zenoh-sweep");
+    let sweep = run_hil(&[
+        "sweep-delay",
+        "pendulum",
+        "--lockstep",
+        "--transport",
+        "zenoh",
+        "--horizon",
+        "30",
+        "--tolerance",
+        "2e-3",
+        "--json",
+        "--out",
+        dir.join("sweep").to_str().unwrap(),
+    ]);
+    let s = ok_json(&sweep);
+    let stable = s["hil_max_delay_s"].as_f64().unwrap();
+    let unstable = s["hil_first_unstable_s"].as_f64().unwrap();
+    // The thesis: stable at 0.022 s, unstable at 0.023 s.
+    assert!(
+        stable >= 0.020 && stable < 0.023 && unstable > stable && unstable <= 0.0245,
+        "{s}"
+    );
+}
