@@ -383,7 +383,7 @@ fn float32_allowed(f: &Fmi3, call: &str, nvr: usize, n_values: usize) -> bool {
 }
 
 #[no_mangle]
-/// FMI 3.0 `fmi3GetFloat32` (see [`float32_allowed`]).
+/// FMI 3.0 `fmi3GetFloat32`: refused unless empty in the public FMU; the test-only one converts.
 pub unsafe extern "C" fn fmi3GetFloat32(
     c: *mut c_void,
     vr: *const u32,
@@ -414,7 +414,7 @@ pub unsafe extern "C" fn fmi3GetFloat32(
 }
 
 #[no_mangle]
-/// FMI 3.0 `fmi3SetFloat32` (see [`float32_allowed`]).
+/// FMI 3.0 `fmi3SetFloat32`: refused unless empty in the public FMU; the test-only one converts.
 pub unsafe extern "C" fn fmi3SetFloat32(
     c: *mut c_void,
     vr: *const u32,

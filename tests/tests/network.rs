@@ -390,7 +390,7 @@ fn sweep_delay_over_zenoh_brackets_the_thesis_margin() {
     let unstable = s["hil_first_unstable_s"].as_f64().unwrap();
     // The thesis: stable at 0.022 s, unstable at 0.023 s.
     assert!(
-        stable >= 0.020 && stable < 0.023 && unstable > stable && unstable <= 0.0245,
+        (0.020..0.023).contains(&stable) && unstable > stable && unstable <= 0.0245,
         "{s}"
     );
 }
