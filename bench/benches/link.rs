@@ -572,7 +572,8 @@ fn main() {
         }
     }
     println!(
-        "  reference: zenoh's Python binding on this machine (FACTS.md) p50 225 µs loopback, 247 µs \
-         across a veth pair; copper-rs publishes p50 50-70 µs for its zenoh bridge"
+        "  reference: zenoh publishes a round trip under 20 µs peer to peer (zenoh-pico, 2025, \
+         Xeon E3-1275) and 35 µs in backlogged scenarios (zenoh blog, 2021); its Python binding \
+         measured p50 225 µs loopback, 247 µs across a veth pair here (FACTS.md)"
     );
 }

@@ -394,3 +394,51 @@ fn sweep_delay_over_zenoh_brackets_the_thesis_margin() {
         "{s}"
     );
 }
+
+#[test]
+fn a_zenoh_controller_that_loses_its_plant_exits_4() {
+    let dir = scratch_dir("zenoh-plant-lost");
+    let out = dir.join("run");
+    // Any run's controller configuration will do.
+    let _ = run(
+        &["pendulum", "--lockstep", "--duration", "1"],
+        &dir.join("cfg"),
+    );
+    let config = dir.join("cfg").join("controller-config.json");
+    let endpoint = hil_net::loopback_endpoint().unwrap();
+    let mut plant = Command::new(hil_tests::bin("plant-sim"))
+        .args(["pendulum", "--run-id", "lost-1", "--duration", "60"])
+        .args(["--out", out.to_str().unwrap(), "--transport", "zenoh"])
+        .args(["--listen", &endpoint])
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let controller = Command::new(hil_tests::bin("controller"))
+        .args(["--config", config.to_str().unwrap(), "--run-id", "lost-1"])
+        .args(["--transport", "zenoh", "--connect", &endpoint])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let csv = out.join("trajectory.csv");
+    let started = Instant::now();
+    while std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count()) < 500 {
+        assert!(started.elapsed() < Duration::from_secs(20), "no samples");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    plant.kill().unwrap();
+    let _ = plant.wait();
+    let killed = Instant::now();
+    let output = controller.wait_with_output().unwrap();
+    assert_eq!(
+        output.status.code(),
+        Some(4),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(String::from_utf8_lossy(&output.stderr).contains("the plant process is gone"));
+    assert!(
+        killed.elapsed() < Duration::from_secs(3),
+        "{:?}",
+        killed.elapsed()
+    );
+}
