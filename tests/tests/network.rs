@@ -292,6 +292,10 @@ fn user_password_authentication_lets_the_right_peer_in_and_no_other() {
     assert_eq!(plant.status.code(), Some(4), "the plant saw no controller");
     let stderr = String::from_utf8_lossy(&plant.stderr);
     assert!(stderr.contains("never started"), "{stderr}");
+    assert!(
+        stderr.contains("Invalid password"),
+        "each refused attempt is logged: {stderr}"
+    );
 }
 
 #[test]

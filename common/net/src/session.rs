@@ -151,9 +151,11 @@ impl NetOptions {
     }
 }
 
-/// zenoh's log filter: warnings, without the two every peer session without gossip prints.
+/// zenoh's log filter: warnings, without the two every peer session without gossip prints, and
+/// each session the listening side accepts or refuses (a wrong password: "Invalid password").
 pub const LOG_FILTER: &str = "warn,zenoh::net::runtime::orchestrator=error,\
-                              zenoh::net::routing::hat=error,zenoh_link_tls::utils=error";
+                              zenoh::net::routing::hat=error,zenoh_link_tls::utils=error,\
+                              zenoh_transport::unicast::establishment::accept=debug";
 
 /// zenoh's own log on stderr ([`LOG_FILTER`]; `RUST_LOG` overrides it), once per process:
 /// refused connections (a wrong certificate, a failed handshake) show there, and the run goes
