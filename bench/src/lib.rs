@@ -15,12 +15,14 @@
 //! | [`budget_file`] | a lock-step sweep's budget, tied to its scenario and controller | `sweep-delay`, `run --budget` |
 //! | [`open_loop`] | an FMU driven by the scenario's input signal | `fmu open-loop` |
 //! | [`fmu_build`] | packing the project's own FMUs | `fmu build` |
+//! | [`host_check`] | qualifying the machine for a loop period: wake-up latency per CPU, host setup | `host-check` |
 //! | [`plot`] | the budget, latency and trajectory figures (SVG, PNG) | all that record |
 #![warn(missing_docs)]
 
 pub mod budget;
 pub mod budget_file;
 pub mod fmu_build;
+pub mod host_check;
 pub mod live;
 pub mod offline;
 pub mod open_loop;

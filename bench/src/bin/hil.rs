@@ -211,6 +211,29 @@ enum Command {
         #[command(flatten)]
         net: Box<hil_net::NetArgs>,
     },
+    /// Qualify this machine for a loop period: wake-up latency per CPU on absolute timers
+    /// (cyclictest-style), the periods per hour the host alone would make late, and the host's
+    /// setup. Exit 0 if the period is servable within the miss budget, 1 if not.
+    #[command(name = "host-check", after_help = EXIT_CODES)]
+    HostCheck {
+        /// The loop period, seconds (in [1e-5, 1)).
+        #[arg(long, default_value_t = 1e-3)]
+        period: f64,
+        /// Seconds to measure on each CPU (two periods to 3600).
+        #[arg(long, default_value_t = hil::host_check::DEFAULT_DURATION_S)]
+        duration: f64,
+        /// CPUs to measure on, e.g. 0,1 (default: every online CPU).
+        #[arg(long, value_delimiter = ',')]
+        cpus: Vec<usize>,
+        /// sleep-spin (the plant's own wait) or sleep (cyclictest's clock_nanosleep).
+        #[arg(long, value_enum, default_value = "sleep-spin")]
+        method: hil::host_check::Method,
+        /// Late periods per hour allowed (default: one in 10 000 periods).
+        #[arg(long)]
+        miss_budget: Option<f64>,
+        #[arg(long)]
+        json: bool,
+    },
     /// Identify the initial FNN model as the scenario says (the rig's step experiment or a sine
     /// excitation) and print each rule's least-squares fit and residuals beside Table 3-2.
     #[command(after_help = EXIT_CODES)]
@@ -275,6 +298,26 @@ enum FmuAction {
     },
 }
 
+/// `hil host-check`: measure, print or emit JSON, exit by the verdict.
+fn host_check(options: hil::host_check::HostCheckOptions, json: bool) -> ExitCode {
+    if let Err(e) = hil::host_check::check(&options) {
+        return bad_input(e);
+    }
+    let check = hil::host_check::run(&options);
+    match json {
+        true => println!(
+            "{}",
+            serde_json::to_string_pretty(&check).expect("serializes")
+        ),
+        false => hil::host_check::print(&check),
+    }
+    ExitCode::from(if check.servable {
+        exit::OK
+    } else {
+        exit::CHECK_FAILED
+    })
+}
+
 fn bad_input(message: impl std::fmt::Display) -> ExitCode {
     eprintln!("error: {message}");
     ExitCode::from(exit::BAD_INPUT)
@@ -301,6 +344,24 @@ fn main() -> ExitCode {
             max_misses,
             full,
         } => check(&report, max_fraction, max_misses, full),
+        Command::HostCheck {
+            period,
+            duration,
+            cpus,
+            method,
+            miss_budget,
+            json,
+        } => host_check(
+            hil::host_check::HostCheckOptions {
+                period_s: period,
+                duration_s: duration,
+                cpus,
+                method,
+                miss_budget_per_hour: miss_budget
+                    .unwrap_or_else(|| hil::host_check::default_miss_budget(period)),
+            },
+            json,
+        ),
         Command::SweepDelay {
             scenario,
             lockstep,

@@ -1,0 +1,413 @@
+//! `hil host-check`: qualifies this machine for a loop period before a run trusts it (issue 14).
+//!
+//! On each CPU asked for, a thread pinned there wakes on absolute timers every period for the
+//! duration and records how late it woke, cyclictest-style. Two methods: `sleep-spin`, the
+//! plant's own (sleep to 200 µs before the target, then spin), and `sleep`, an absolute
+//! `clock_nanosleep` as cyclictest does. The verdict is the plant's: a wake-up later than the
+//! period's deadline (the period less min(50 µs, period/2), as plant-sim's guard) is a period the
+//! host alone would have made late; scaled to an hour, it is held against a miss budget.
+//!
+//! Beside it, the host's setup: isolated CPUs, `nohz_full`, RT throttling, frequency governors,
+//! SMT siblings, whether memory can be locked, the clock source.
+
+use std::time::Duration;
+
+use hil_common::latency::{Latency, Percentiles};
+use serde::Serialize;
+
+/// How the waiting thread sleeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// plant-sim's: sleep to 200 µs before the target, then spin.
+    SleepSpin,
+    /// cyclictest's: `clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)`.
+    Sleep,
+}
+
+/// What to measure.
+#[derive(Debug, Clone)]
+pub struct HostCheckOptions {
+    /// The loop period to qualify for, s.
+    pub period_s: f64,
+    /// How long to measure on each CPU, s.
+    pub duration_s: f64,
+    /// The CPUs to measure on (all online ones when empty).
+    pub cpus: Vec<usize>,
+    /// How the threads wait.
+    pub method: Method,
+    /// Late periods per hour the period may have and still be servable.
+    pub miss_budget_per_hour: f64,
+}
+
+/// One CPU's wake-up latencies.
+#[derive(Debug, Clone, Serialize)]
+pub struct CpuFigures {
+    /// The CPU.
+    pub cpu: usize,
+    /// Wake-ups measured.
+    pub wakeups: u64,
+    /// Wake-ups later than the period's deadline.
+    pub late: u64,
+    /// Percentiles of the lateness, ns.
+    pub latency_ns: Percentiles,
+    /// Whether the thread could be pinned there.
+    pub pinned: bool,
+}
+
+/// What the host is set up for.
+#[derive(Debug, Clone, Serialize)]
+pub struct HostSetup {
+    /// `/sys/devices/system/cpu/isolated` ("" when none).
+    pub isolated_cpus: String,
+    /// `/sys/devices/system/cpu/nohz_full` ("" or "(null)" when none).
+    pub nohz_full: String,
+    /// `sched_rt_runtime_us` of `sched_rt_period_us` (-1: no RT throttling).
+    pub rt_runtime_us: Option<i64>,
+    /// See `rt_runtime_us`.
+    pub rt_period_us: Option<i64>,
+    /// Each CPU's frequency governor ("unknown" where cpufreq is absent).
+    pub governors: Vec<String>,
+    /// SMT sibling groups (`thread_siblings_list` of each core, once).
+    pub smt_siblings: Vec<String>,
+    /// Whether `mlockall` succeeded (then undone).
+    pub memory_lockable: bool,
+    /// `RLIMIT_MEMLOCK`, bytes (None: unlimited).
+    pub memlock_limit_bytes: Option<u64>,
+    /// The clock source.
+    pub clock_source: String,
+}
+
+/// `hil host-check --json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct HostCheck {
+    /// The period qualified, s.
+    pub period_s: f64,
+    /// The deadline inside it a wake-up must meet, s.
+    pub deadline_s: f64,
+    /// Seconds measured per CPU.
+    pub duration_s: f64,
+    /// How the threads waited.
+    pub method: Method,
+    /// Each CPU's figures.
+    pub cpus: Vec<CpuFigures>,
+    /// Wake-ups later than the deadline over all wake-ups (all CPUs).
+    pub late_fraction: f64,
+    /// `late_fraction` scaled to an hour of periods: what the host alone would make late.
+    pub late_periods_per_hour: f64,
+    /// The miss budget it was held against, late periods per hour.
+    pub miss_budget_per_hour: f64,
+    /// `late_periods_per_hour ≤ miss_budget_per_hour`.
+    pub servable: bool,
+    /// The host's setup.
+    pub host: HostSetup,
+}
+
+/// plant-sim's deadline guard: a command must arrive this long before the next sample.
+const GUARD_S: f64 = 50e-6;
+
+/// The deadline inside a period of `period_s`, as plant-sim sets it.
+pub fn deadline_of(period_s: f64) -> f64 {
+    period_s - GUARD_S.min(period_s / 2.0)
+}
+
+/// Late periods per hour at `late` of `wakeups` late, and whether that is within `budget`.
+pub fn verdict(late: u64, wakeups: u64, period_s: f64, budget: f64) -> (f64, f64, bool) {
+    let fraction = match wakeups {
+        0 => 1.0,
+        n => late as f64 / n as f64,
+    };
+    let per_hour = fraction * 3600.0 / period_s;
+    (fraction, per_hour, wakeups > 0 && per_hour <= budget)
+}
+
+/// Measures on every CPU asked for (one after another, so they do not disturb each other) and
+/// judges the period.
+pub fn run(options: &HostCheckOptions) -> HostCheck {
+    let cpus = match options.cpus.is_empty() {
+        true => (0..online_cpus()).collect(),
+        false => options.cpus.clone(),
+    };
+    let deadline = deadline_of(options.period_s);
+    let figures: Vec<CpuFigures> = cpus
+        .iter()
+        .map(|&cpu| measure(cpu, options, deadline))
+        .collect();
+    let late: u64 = figures.iter().map(|f| f.late).sum();
+    let wakeups: u64 = figures.iter().map(|f| f.wakeups).sum();
+    let (late_fraction, late_periods_per_hour, servable) = verdict(
+        late,
+        wakeups,
+        options.period_s,
+        options.miss_budget_per_hour,
+    );
+    HostCheck {
+        period_s: options.period_s,
+        deadline_s: deadline,
+        duration_s: options.duration_s,
+        method: options.method,
+        cpus: figures,
+        late_fraction,
+        late_periods_per_hour,
+        miss_budget_per_hour: options.miss_budget_per_hour,
+        servable,
+        host: host_setup(),
+    }
+}
+
+fn online_cpus() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// Pins this thread to `cpu`; false when the kernel refuses.
+fn pin(cpu: usize) -> bool {
+    // SAFETY: a zeroed cpu_set_t with one bit set, passed by pointer with its size.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0
+    }
+}
+
+/// Nanoseconds of CLOCK_MONOTONIC.
+fn now_ns() -> i64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime into a valid timespec.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec * 1_000_000_000 + ts.tv_nsec
+}
+
+/// Waits until CLOCK_MONOTONIC reaches `target` ns by `method`.
+fn wait_until(target: i64, method: Method) {
+    let sleep_to = match method {
+        Method::Sleep => target,
+        Method::SleepSpin => target - 200_000,
+    };
+    let ts = libc::timespec {
+        tv_sec: sleep_to / 1_000_000_000,
+        tv_nsec: sleep_to % 1_000_000_000,
+    };
+    // SAFETY: an absolute sleep on CLOCK_MONOTONIC; an early return (signal) is fine, the spin
+    // or the next period covers it.
+    unsafe {
+        libc::clock_nanosleep(
+            libc::CLOCK_MONOTONIC,
+            libc::TIMER_ABSTIME,
+            &ts,
+            std::ptr::null_mut(),
+        )
+    };
+    if method == Method::SleepSpin {
+        while now_ns() < target {
+            std::hint::spin_loop();
+        }
+    }
+}
+
+/// One CPU: a pinned thread wakes every period for the duration.
+fn measure(cpu: usize, options: &HostCheckOptions, deadline_s: f64) -> CpuFigures {
+    let period_ns = (options.period_s * 1e9).round() as i64;
+    let wakeups = (options.duration_s / options.period_s).round() as u64;
+    let method = options.method;
+    let deadline_ns = (deadline_s * 1e9) as u64;
+    std::thread::scope(|scope| {
+        scope
+            .spawn(move || {
+                let pinned = pin(cpu);
+                let mut latency = Latency::default();
+                let mut late = 0;
+                let mut target = now_ns() + period_ns;
+                for _ in 0..wakeups {
+                    wait_until(target, method);
+                    let lateness = (now_ns() - target).max(0) as u64;
+                    latency.record(lateness);
+                    late += u64::from(lateness > deadline_ns);
+                    target += period_ns;
+                }
+                CpuFigures {
+                    cpu,
+                    wakeups,
+                    late,
+                    latency_ns: latency.percentiles(),
+                    pinned,
+                }
+            })
+            .join()
+            .expect("the measuring thread does not panic")
+    })
+}
+
+fn read(path: &str) -> Option<String> {
+    std::fs::read_to_string(path)
+        .ok()
+        .map(|s| s.trim().to_owned())
+}
+
+/// The host's setup, from /sys and /proc.
+pub fn host_setup() -> HostSetup {
+    let cpus = online_cpus();
+    let per_cpu = |leaf: &str| -> Vec<String> {
+        (0..cpus)
+            .map(|c| read(&format!("/sys/devices/system/cpu/cpu{c}/{leaf}")))
+            .map(|v| v.unwrap_or_else(|| "unknown".into()))
+            .collect()
+    };
+    let mut siblings = per_cpu("topology/thread_siblings_list");
+    siblings.dedup();
+    siblings.sort();
+    siblings.dedup();
+    let (memory_lockable, memlock_limit_bytes) = memory_lock();
+    HostSetup {
+        isolated_cpus: read("/sys/devices/system/cpu/isolated").unwrap_or_default(),
+        nohz_full: read("/sys/devices/system/cpu/nohz_full").unwrap_or_default(),
+        rt_runtime_us: read("/proc/sys/kernel/sched_rt_runtime_us").and_then(|v| v.parse().ok()),
+        rt_period_us: read("/proc/sys/kernel/sched_rt_period_us").and_then(|v| v.parse().ok()),
+        governors: per_cpu("cpufreq/scaling_governor"),
+        smt_siblings: siblings,
+        memory_lockable,
+        memlock_limit_bytes,
+        clock_source: read("/sys/devices/system/clocksource/clocksource0/current_clocksource")
+            .unwrap_or_else(|| "unknown".into()),
+    }
+}
+
+/// Whether `mlockall` works here (undone at once), and RLIMIT_MEMLOCK.
+fn memory_lock() -> (bool, Option<u64>) {
+    let mut limit = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit into a valid struct; mlockall/munlockall on this process.
+    unsafe {
+        let limit = match libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut limit) {
+            0 if limit.rlim_cur == libc::RLIM_INFINITY => None,
+            0 => Some(limit.rlim_cur),
+            _ => None,
+        };
+        let locked = libc::mlockall(libc::MCL_CURRENT) == 0;
+        if locked {
+            libc::munlockall();
+        }
+        (locked, limit)
+    }
+}
+
+/// The human report.
+pub fn print(c: &HostCheck) {
+    println!(
+        "host check for a {} s period ({}), {} s per CPU; deadline {:.1} µs into each period",
+        c.period_s,
+        match c.method {
+            Method::SleepSpin => "sleep-spin",
+            Method::Sleep => "sleep",
+        },
+        c.duration_s,
+        c.deadline_s * 1e6
+    );
+    println!("  cpu   wake-ups  late    p50 µs   p99 µs  p99.9 µs    max µs");
+    for f in &c.cpus {
+        let l = &f.latency_ns;
+        let us = |ns: u64| ns as f64 / 1e3;
+        println!(
+            "  {:>3} {:>10} {:>5} {:>9.1} {:>8.1} {:>9.1} {:>9.1}{}",
+            f.cpu,
+            f.wakeups,
+            f.late,
+            us(l.p50),
+            us(l.p99),
+            us(l.p999),
+            us(l.max),
+            if f.pinned { "" } else { "  (not pinned)" }
+        );
+    }
+    let h = &c.host;
+    println!(
+        "  host: isolated CPUs [{}], nohz_full [{}], RT throttling {}, governors {:?}, SMT {:?}, \
+         memory lockable {}, clock source {}",
+        h.isolated_cpus,
+        h.nohz_full,
+        match (h.rt_runtime_us, h.rt_period_us) {
+            (Some(-1), _) => "off".to_owned(),
+            (Some(r), Some(p)) => format!("{r} µs of every {p} µs"),
+            _ => "unknown".to_owned(),
+        },
+        h.governors,
+        h.smt_siblings,
+        h.memory_lockable,
+        h.clock_source
+    );
+    println!(
+        "  {}: {:.1} periods per hour late from the host alone ({:.4} % of wake-ups), budget {:.1}",
+        if c.servable {
+            "SERVABLE"
+        } else {
+            "NOT SERVABLE"
+        },
+        c.late_periods_per_hour,
+        100.0 * c.late_fraction,
+        c.miss_budget_per_hour
+    );
+}
+
+/// The default duration per CPU, s.
+pub const DEFAULT_DURATION_S: f64 = 10.0;
+
+/// The default miss budget: one period in 10 000 late, at 1 kHz 360 per hour.
+pub fn default_miss_budget(period_s: f64) -> f64 {
+    1e-4 * 3600.0 / period_s
+}
+
+/// Guards a sleep of the measuring threads against an absurd request.
+pub fn check(options: &HostCheckOptions) -> Result<(), String> {
+    let p = options.period_s;
+    if !(1e-5..1.0).contains(&p) {
+        return Err(format!(
+            "--period: expected a period in [1e-5, 1) s, got {p}"
+        ));
+    }
+    let d = options.duration_s;
+    if !(d.is_finite() && d >= 2.0 * p && d <= 3600.0) {
+        return Err(format!(
+            "--duration: expected two periods to 3600 s, got {d}"
+        ));
+    }
+    let online = online_cpus();
+    if let Some(c) = options.cpus.iter().find(|c| **c >= online) {
+        return Err(format!(
+            "--cpus: CPU {c} is not online (0 to {})",
+            online - 1
+        ));
+    }
+    let b = options.miss_budget_per_hour;
+    if !(b.is_finite() && b >= 0.0) {
+        return Err(format!(
+            "--miss-budget: expected late periods per hour ≥ 0, got {b}"
+        ));
+    }
+    let _ = Duration::from_secs_f64(d);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_verdict_scales_the_late_fraction_to_an_hour() {
+        // 3 late of 10 000 at 1 kHz: 3e-4 × 3.6e6 = 1080 per hour.
+        let (f, per_hour, ok) = verdict(3, 10_000, 1e-3, 360.0);
+        assert_eq!(f, 3e-4);
+        assert!((per_hour - 1080.0).abs() < 1e-9 && !ok);
+        assert!(
+            verdict(0, 10_000, 1e-3, 0.0).2,
+            "no late wake-up is servable on any budget"
+        );
+        assert!(!verdict(0, 0, 1e-3, 1e9).2, "no measurement is no verdict");
+        assert_eq!(deadline_of(1e-3), 950e-6);
+        assert_eq!(deadline_of(1e-4), 50e-6);
+        assert!((default_miss_budget(1e-3) - 360.0).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,89 @@
+//! `hil host-check` (issue 14): wake-up latency per CPU, the verdict re-derived from its own
+//! figures, the host's setup, and its input checks.
+
+use hil_tests::run_hil;
+
+#[test]
+fn host_check_measures_every_cpu_and_its_verdict_follows_from_its_figures() {
+    let result = run_hil(&[
+        "host-check",
+        "--period",
+        "0.001",
+        "--duration",
+        "0.5",
+        "--miss-budget",
+        "1e12",
+        "--json",
+    ]);
+    assert_eq!(
+        result.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    let cpus = r["cpus"].as_array().unwrap();
+    let online = std::thread::available_parallelism().unwrap().get();
+    assert_eq!(cpus.len(), online);
+    let (mut late, mut wakeups) = (0, 0);
+    for c in cpus {
+        assert_eq!(c["wakeups"], 500, "{c}");
+        assert_eq!(c["pinned"], true);
+        let p50 = c["latency_ns"]["p50"].as_u64().unwrap();
+        let max = c["latency_ns"]["max"].as_u64().unwrap();
+        assert!(p50 <= max);
+        late += c["late"].as_u64().unwrap();
+        wakeups += c["wakeups"].as_u64().unwrap();
+    }
+    // The verdict from the figures: late wake-ups over all, scaled to an hour of 1 ms periods.
+    let fraction = late as f64 / wakeups as f64;
+    assert_eq!(r["late_fraction"].as_f64().unwrap(), fraction);
+    let per_hour = r["late_periods_per_hour"].as_f64().unwrap();
+    assert!((per_hour - fraction * 3.6e6).abs() <= 1e-9 * per_hour.max(1.0));
+    assert_eq!(r["servable"], true);
+    assert_eq!(r["deadline_s"].as_f64().unwrap(), 950e-6);
+    let host = &r["host"];
+    assert!(host["clock_source"].as_str().is_some_and(|s| !s.is_empty()));
+    assert_eq!(host["governors"].as_array().unwrap().len(), online);
+    let runtime = std::fs::read_to_string("/proc/sys/kernel/sched_rt_runtime_us").unwrap();
+    assert_eq!(
+        host["rt_runtime_us"].as_i64().unwrap(),
+        runtime.trim().parse::<i64>().unwrap()
+    );
+}
+
+#[test]
+fn a_budget_of_zero_fails_a_host_that_made_any_period_late_and_bad_input_exits_2() {
+    let result = run_hil(&[
+        "host-check",
+        "--period",
+        "0.0001",
+        "--duration",
+        "0.2",
+        "--miss-budget",
+        "0",
+        "--json",
+    ]);
+    let r: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    let late: u64 = r["cpus"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["late"].as_u64().unwrap())
+        .sum();
+    let expected = if late == 0 { 0 } else { 1 };
+    assert_eq!(result.status.code(), Some(expected), "{late} late: {r}");
+    for bad in [
+        &["host-check", "--period", "2"][..],
+        &["host-check", "--duration", "0"],
+        &["host-check", "--cpus", "99"],
+        &["host-check", "--miss-budget=-1"],
+    ] {
+        let out = run_hil(bad);
+        assert_eq!(out.status.code(), Some(2), "{bad:?}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains("error: --"),
+            "{bad:?}"
+        );
+    }
+}
