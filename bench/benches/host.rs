@@ -1,0 +1,130 @@
+//! `hil host-check` against cyclictest (rt-tests), in the same run (issue 14).
+//!
+//! Method: on each CPU, one after the other, 10 s of wake-ups every 100 µs on absolute
+//! CLOCK_MONOTONIC timers, SCHED_OTHER, memory locked: `hil host-check --method sleep` (the same
+//! clock_nanosleep cyclictest uses), then `cyclictest -m -t1 -a CPU -i100 -D10 -q -h 100000`
+//! whose histogram gives its percentiles. Printed: each one's p50, p99, p99.9 and max, and the
+//! ratio at p99 (target: within 20 %). Then the plant's own method (`--method sleep-spin`) beside
+//! it. Needs cyclictest (`apt-get install rt-tests`); the row says so when it is missing.
+
+use std::process::Command;
+
+fn hil() -> std::path::PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let bin = exe.parent().and_then(|d| d.parent()).unwrap().join("hil");
+    assert!(
+        bin.is_file(),
+        "{} missing: cargo build --release --workspace --bins",
+        bin.display()
+    );
+    bin
+}
+
+/// (p50, p99, p99.9, max) of `hil host-check` on `cpu`, µs.
+fn host_check(cpu: usize, method: &str) -> [f64; 4] {
+    let out = Command::new(hil())
+        .args([
+            "host-check",
+            "--period",
+            "0.0001",
+            "--duration",
+            "10",
+            "--json",
+        ])
+        .args([
+            "--miss-budget",
+            "1e12",
+            "--method",
+            method,
+            "--cpus",
+            &cpu.to_string(),
+        ])
+        .output()
+        .unwrap();
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let l = &r["cpus"][0]["latency_ns"];
+    ["p50", "p99", "p999", "max"].map(|q| l[q].as_f64().unwrap() / 1e3)
+}
+
+/// (p50, p99, p99.9, max) of cyclictest on `cpu`, µs, from its 1 µs histogram.
+fn cyclictest(cpu: usize) -> Option<[f64; 4]> {
+    let out = Command::new("cyclictest")
+        .args([
+            "-m",
+            "-t1",
+            "-a",
+            &cpu.to_string(),
+            "-i100",
+            "-D10",
+            "-q",
+            "-h",
+            "100000",
+        ])
+        .output()
+        .ok()?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    let mut counts: Vec<(f64, u64)> = Vec::new();
+    let mut max = 0.0;
+    for line in text.lines() {
+        if let Some(m) = line.strip_prefix("# Max Latencies:") {
+            max = m.split_whitespace().next()?.parse().ok()?;
+        }
+        let mut parts = line.split_whitespace();
+        let (Some(us), Some(n)) = (parts.next(), parts.next()) else {
+            continue;
+        };
+        if let (Ok(us), Ok(n)) = (us.parse::<f64>(), n.parse::<u64>()) {
+            counts.push((us, n));
+        }
+    }
+    let total: u64 = counts.iter().map(|c| c.1).sum();
+    if total == 0 {
+        return None;
+    }
+    let at = |q: f64| {
+        let mut seen = 0;
+        for (us, n) in &counts {
+            seen += n;
+            if seen as f64 >= q * total as f64 {
+                return *us;
+            }
+        }
+        max
+    };
+    Some([at(0.5), at(0.99), at(0.999), max])
+}
+
+fn main() {
+    if std::env::args().any(|a| a == "--list") {
+        return;
+    }
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    println!("wake-up latency every 100 µs, 10 s per CPU, SCHED_OTHER (µs): p50 p99 p99.9 max");
+    let row = |name: &str, f: [f64; 4]| {
+        println!(
+            "  {name:<44} {:>7.1} {:>7.1} {:>8.1} {:>8.1}",
+            f[0], f[1], f[2], f[3]
+        )
+    };
+    for cpu in 0..cpus {
+        let ours = host_check(cpu, "sleep");
+        row(&format!("cpu {cpu}: hil host-check --method sleep"), ours);
+        match cyclictest(cpu) {
+            Some(theirs) => {
+                row(
+                    &format!("cpu {cpu}: baseline cyclictest -m -t1 -i100"),
+                    theirs,
+                );
+                println!(
+                    "  cpu {cpu}: ratio host-check / cyclictest at p99: {:.2} (target 0.8 to 1.2)",
+                    ours[1] / theirs[1]
+                );
+            }
+            None => println!("  cpu {cpu}: cyclictest not measured (apt-get install rt-tests)"),
+        }
+        row(
+            &format!("cpu {cpu}: hil host-check --method sleep-spin"),
+            host_check(cpu, "sleep-spin"),
+        );
+    }
+}
