@@ -21,7 +21,8 @@ use serde::Serialize;
 pub enum Method {
     /// plant-sim's: sleep to 200 µs before the target, then spin.
     SleepSpin,
-    /// cyclictest's: `clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)`.
+    /// cyclictest's: `clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)`, periods a stall ran
+    /// past skipped. (The plant's way keeps them: each is a period the plant serves late.)
     Sleep,
 }
 
@@ -213,19 +214,33 @@ fn measure(cpu: usize, options: &HostCheckOptions, deadline_s: f64) -> CpuFigure
     let wakeups = (options.duration_s / options.period_s).round() as u64;
     let method = options.method;
     let deadline_ns = (deadline_s * 1e9) as u64;
-    std::thread::scope(|scope| {
+    let figures = std::thread::scope(|scope| {
         scope
             .spawn(move || {
                 let pinned = pin(cpu);
+                // As cyclictest: no timer slack (the default lets the kernel delay a wake-up by
+                // up to 50 µs to batch it with others), and memory locked while measuring.
+                // SAFETY: prctl and mlockall on this thread and process.
+                unsafe {
+                    libc::prctl(libc::PR_SET_TIMERSLACK, 1);
+                    libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE);
+                }
                 let mut latency = Latency::default();
                 let mut late = 0;
                 let mut target = now_ns() + period_ns;
                 for _ in 0..wakeups {
                     wait_until(target, method);
-                    let lateness = (now_ns() - target).max(0) as u64;
+                    let now = now_ns();
+                    let lateness = (now - target).max(0) as u64;
                     latency.record(lateness);
                     late += u64::from(lateness > deadline_ns);
                     target += period_ns;
+                    if method == Method::Sleep {
+                        // cyclictest's rule: periods a stall ran past are skipped, not queued.
+                        while target <= now {
+                            target += period_ns;
+                        }
+                    }
                 }
                 CpuFigures {
                     cpu,
@@ -237,7 +252,10 @@ fn measure(cpu: usize, options: &HostCheckOptions, deadline_s: f64) -> CpuFigure
             })
             .join()
             .expect("the measuring thread does not panic")
-    })
+    });
+    // SAFETY: undoes the measuring thread's mlockall.
+    unsafe { libc::munlockall() };
+    figures
 }
 
 fn read(path: &str) -> Option<String> {
