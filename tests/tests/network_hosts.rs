@@ -9,6 +9,10 @@ use std::time::{Duration, Instant};
 use hil_tests::netns::Namespaces;
 use hil_tests::{hil_bin, scratch_dir};
 
+/// How the real-time runs here wait: event wake-up (zenoh's threads need the cores a spinning
+/// controller would take on 2 CPUs) under SCHED_FIFO, as the project's real-time tests run.
+const REAL_TIME: &[&str] = &["--wake", "event", "--rt-priority", "10"];
+
 /// `hil run pendulum` in namespace `a`, its controller through `ip netns exec b`.
 fn split_run(ns: &Namespaces, extra: &[&str], out: &Path) -> Command {
     let mut c = Command::new("ip");
@@ -31,9 +35,11 @@ fn report(output: &Output) -> serde_json::Value {
 fn the_pendulum_balances_with_plant_and_controller_in_two_network_namespaces() {
     let ns = Namespaces::new("split");
     let dir = scratch_dir("netns-split");
+    // Real time as the project's real-time tests run it: event wake-up, SCHED_FIFO.
+    let real_time = ["--duration", "10", "--wake", "event", "--rt-priority", "10"];
     for (mode, extra) in [
         ("lockstep", &["--lockstep"][..]),
-        ("real-time", &["--duration", "10"][..]),
+        ("real-time", &real_time[..]),
     ] {
         let out = dir.join(mode);
         let output = split_run(&ns, extra, &out).output().unwrap();
@@ -57,7 +63,7 @@ fn a_cut_link_is_counted_as_misses_and_a_killed_remote_controller_is_detected() 
     let ns = Namespaces::new("cut");
     let dir = scratch_dir("netns-cut");
     let out = dir.join("run");
-    let child = split_run(&ns, &["--duration", "8"], &out)
+    let child = split_run(&ns, &[REAL_TIME, &["--duration", "8"]].concat(), &out)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -73,7 +79,7 @@ fn a_cut_link_is_counted_as_misses_and_a_killed_remote_controller_is_detected() 
     assert_eq!(r["outcome"]["stabilized"], true, "{r}");
     // Now kill the remote controller mid-run.
     let out = dir.join("kill");
-    let child = split_run(&ns, &["--duration", "30"], &out)
+    let child = split_run(&ns, &[REAL_TIME, &["--duration", "30"]].concat(), &out)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -119,6 +125,7 @@ fn a_third_party_with_the_wrong_certificate_cannot_reach_a_mutual_tls_split() {
     c.args(["netns", "exec", &ns.a])
         .arg(hil_bin())
         .args(["run", "pendulum", "--transport", "zenoh", "--duration", "8"])
+        .args(REAL_TIME)
         .args(["--listen", &format!("tls/{}:7448", ns.a_ip)])
         .args(["--listen", &format!("tls/{}:7448", ns.a_ip_c)])
         .args([
