@@ -37,10 +37,15 @@ fn ip(args: &[&str]) -> Result<(), String> {
     }
 }
 
-/// A veth pair from `x` (address `xa`) to `y` (address `ya`), both up.
+/// A veth pair from `x` (address `addrs.0`) to `y` (`addrs.1`), both up, with static neighbour
+/// entries: a cut then measures the transport's recovery, not the kernel's ARP retry (a link
+/// going down flushes learnt entries, and a request lost in the cut is retried only after
+/// `retrans_time_ms`, 1 s, as long as the unresponsive limit).
 fn pair(x: &str, y: &str, devs: (&str, &str), addrs: (&str, &str)) -> Result<(), String> {
+    let macs = (mac(addrs.0), mac(addrs.1));
     ip(&[
-        "link", "add", devs.0, "type", "veth", "peer", "name", devs.1,
+        "link", "add", devs.0, "address", &macs.0, "type", "veth", "peer", "name", devs.1,
+        "address", &macs.1,
     ])?;
     ip(&["link", "set", devs.0, "netns", x])?;
     ip(&["link", "set", devs.1, "netns", y])?;
@@ -63,7 +68,30 @@ fn pair(x: &str, y: &str, devs: (&str, &str), addrs: (&str, &str)) -> Result<(),
         devs.1,
     ])?;
     ip(&["-n", x, "link", "set", devs.0, "up"])?;
-    ip(&["-n", y, "link", "set", devs.1, "up"])
+    ip(&["-n", y, "link", "set", devs.1, "up"])?;
+    for (ns, dev, peer, lladdr) in [(x, devs.0, addrs.1, &macs.1), (y, devs.1, addrs.0, &macs.0)] {
+        ip(&[
+            "-n",
+            ns,
+            "neigh",
+            "replace",
+            peer,
+            "lladdr",
+            lladdr,
+            "dev",
+            dev,
+            "nud",
+            "permanent",
+        ])?;
+    }
+    Ok(())
+}
+
+/// A locally administered MAC address derived from an IPv4 address.
+fn mac(ipv4: &str) -> String {
+    let octets: Vec<u8> = ipv4.split('.').filter_map(|o| o.parse().ok()).collect();
+    let hex: Vec<String> = octets.iter().map(|o| format!("{o:02x}")).collect();
+    format!("02:00:{}", hex.join(":"))
 }
 
 impl Namespaces {
@@ -111,10 +139,38 @@ impl Namespaces {
         format!("ip netns exec {ns}")
     }
 
-    /// Sets the a-b link down in `a` (true) or up again (false).
-    pub fn cut(&self, down: bool) -> Result<(), String> {
-        let state = if down { "down" } else { "up" };
-        ip(&["-n", &self.a, "link", "set", &self.a_dev, state])
+    /// Sets the a-b link down in `a` for `length`, then up again, returning how long the cut
+    /// took in all. The three steps run in one shell under SCHED_FIFO, so a loaded host does
+    /// not stretch the cut by delaying the `ip` that ends it.
+    pub fn cut_for(&self, length: std::time::Duration) -> Result<std::time::Duration, String> {
+        let link = |state: &str| format!("ip -n {} link set {} {state}", self.a, self.a_dev);
+        // `link set down` flushes even static neighbour entries (a pulled cable, a carrier
+        // loss, keeps them): put `a`'s back.
+        let neigh = format!(
+            "ip -n {} neigh replace {} lladdr {} dev {} nud permanent",
+            self.a,
+            self.b_ip,
+            mac(&self.b_ip),
+            self.a_dev
+        );
+        let script = format!(
+            "{} && sleep {} ; {} ; {neigh}",
+            link("down"),
+            length.as_secs_f64(),
+            link("up")
+        );
+        let started = std::time::Instant::now();
+        let out = Command::new("chrt")
+            .args(["-f", "20", "sh", "-c", &script])
+            .output()
+            .map_err(|e| format!("`chrt` could not run ({e}): util-linux is needed"))?;
+        match out.status.success() {
+            true => Ok(started.elapsed()),
+            false => Err(format!(
+                "`{script}` failed: {}",
+                String::from_utf8_lossy(&out.stderr).trim()
+            )),
+        }
     }
 }
 

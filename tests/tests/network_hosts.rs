@@ -69,13 +69,14 @@ fn a_cut_link_is_counted_as_misses_and_a_killed_remote_controller_is_detected() 
         .spawn()
         .unwrap();
     wait_rows(&out, 3000);
-    ns.cut(true).unwrap();
-    std::thread::sleep(Duration::from_millis(50));
-    ns.cut(false).unwrap();
+    let cut_for = ns.cut_for(Duration::from_millis(50)).unwrap();
     let r = report(&child.wait_with_output().unwrap());
-    assert_eq!(r["plant_exit"], "completed", "{r}");
+    assert_eq!(r["plant_exit"], "completed", "cut for {cut_for:?}: {r}");
     let misses = r["deadline_misses"].as_u64().unwrap();
-    assert!(misses >= 40, "a 50 ms cut at 1 kHz: {misses} misses");
+    assert!(
+        misses >= 40,
+        "a cut of {cut_for:?} at 1 kHz: {misses} misses"
+    );
     assert_eq!(r["outcome"]["stabilized"], true, "{r}");
     // Now kill the remote controller mid-run.
     let out = dir.join("kill");
