@@ -160,16 +160,6 @@ fn online_cpus() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
-/// Pins this thread to `cpu`; false when the kernel refuses.
-fn pin(cpu: usize) -> bool {
-    // SAFETY: a zeroed cpu_set_t with one bit set, passed by pointer with its size.
-    unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        libc::CPU_SET(cpu, &mut set);
-        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0
-    }
-}
-
 /// Nanoseconds of CLOCK_MONOTONIC.
 fn now_ns() -> i64 {
     let mut ts = libc::timespec {
@@ -210,52 +200,142 @@ fn wait_until(target: i64, method: Method) {
 
 /// One CPU: a pinned thread wakes every period for the duration.
 fn measure(cpu: usize, options: &HostCheckOptions, deadline_s: f64) -> CpuFigures {
-    let period_ns = (options.period_s * 1e9).round() as i64;
     let wakeups = (options.duration_s / options.period_s).round() as u64;
-    let method = options.method;
-    let deadline_ns = (deadline_s * 1e9) as u64;
-    let figures = std::thread::scope(|scope| {
-        scope
-            .spawn(move || {
-                let pinned = pin(cpu);
-                // As cyclictest: no timer slack (the default lets the kernel delay a wake-up by
-                // up to 50 µs to batch it with others), and memory locked while measuring.
-                // SAFETY: prctl and mlockall on this thread and process.
-                unsafe {
-                    libc::prctl(libc::PR_SET_TIMERSLACK, 1);
-                    libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE);
-                }
-                let mut latency = Latency::default();
-                let mut late = 0;
-                let mut target = now_ns() + period_ns;
-                for _ in 0..wakeups {
-                    wait_until(target, method);
-                    let now = now_ns();
-                    let lateness = (now - target).max(0) as u64;
-                    latency.record(lateness);
-                    late += u64::from(lateness > deadline_ns);
-                    target += period_ns;
-                    if method == Method::Sleep {
-                        // cyclictest's rule: periods a stall ran past are skipped, not queued.
-                        while target <= now {
-                            target += period_ns;
+    let how = Wakeups {
+        cpu: Some(cpu),
+        period_s: options.period_s,
+        wakeups,
+        method: options.method,
+        deadline_s,
+        rt_priority: None,
+    };
+    let (latency, late, pinned) = how.measure();
+    CpuFigures {
+        cpu,
+        wakeups,
+        late,
+        latency_ns: latency.percentiles(),
+        pinned,
+    }
+}
+
+/// How a measuring thread wakes.
+struct Wakeups {
+    /// Pinned here (None: wherever the scheduler puts it, as an unpinned plant runs).
+    cpu: Option<usize>,
+    period_s: f64,
+    wakeups: u64,
+    method: Method,
+    deadline_s: f64,
+    /// SCHED_FIFO for the measuring thread (as the plant's).
+    rt_priority: Option<u8>,
+}
+
+impl Wakeups {
+    /// The lateness histogram, the wake-ups later than the deadline, and whether the thread
+    /// was pinned as asked.
+    fn measure(&self) -> (Latency, u64, bool) {
+        let period_ns = (self.period_s * 1e9).round() as i64;
+        let deadline_ns = (self.deadline_s * 1e9) as u64;
+        let measured = std::thread::scope(|scope| {
+            scope
+                .spawn(move || {
+                    let pinned = self
+                        .cpu
+                        .is_none_or(|c| hil_common::realtime::pin_current_thread(c).is_ok());
+                    if let Some(p) = self.rt_priority {
+                        let _ = hil_common::sched::set_fifo(p);
+                    }
+                    // As cyclictest: no timer slack (the default lets the kernel delay a
+                    // wake-up by up to 50 µs to batch it with others), memory locked.
+                    // SAFETY: prctl and mlockall on this thread and process.
+                    unsafe {
+                        libc::prctl(libc::PR_SET_TIMERSLACK, 1);
+                        libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE);
+                    }
+                    let mut latency = Latency::default();
+                    let mut late = 0;
+                    let mut target = now_ns() + period_ns;
+                    for _ in 0..self.wakeups {
+                        wait_until(target, self.method);
+                        let now = now_ns();
+                        let lateness = (now - target).max(0) as u64;
+                        latency.record(lateness);
+                        late += u64::from(lateness > deadline_ns);
+                        target += period_ns;
+                        if self.method == Method::Sleep {
+                            // cyclictest's rule: periods a stall ran past are skipped.
+                            while target <= now {
+                                target += period_ns;
+                            }
                         }
                     }
-                }
-                CpuFigures {
-                    cpu,
-                    wakeups,
-                    late,
-                    latency_ns: latency.percentiles(),
-                    pinned,
-                }
-            })
-            .join()
-            .expect("the measuring thread does not panic")
-    });
-    // SAFETY: undoes the measuring thread's mlockall.
-    unsafe { libc::munlockall() };
-    figures
+                    (latency, late, pinned)
+                })
+                .join()
+                .expect("the measuring thread does not panic")
+        });
+        // SAFETY: undoes the measuring thread's mlockall.
+        unsafe { libc::munlockall() };
+        measured
+    }
+}
+
+/// The host baseline every real-time `hil run` takes just before its processes start: the
+/// plant's way of waiting (sleep-spin), at its period, CPU and priority (`host_baseline.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct HostBaseline {
+    /// Seconds measured.
+    pub duration_s: f64,
+    /// The run's period, s.
+    pub period_s: f64,
+    /// The deadline a wake-up had to meet, s into the period (the plant's).
+    pub deadline_s: f64,
+    /// The CPU measured on (None: unpinned, as the plant ran).
+    pub cpu: Option<usize>,
+    /// The SCHED_FIFO priority measured at (the plant's).
+    pub rt_priority: Option<u8>,
+    /// Wake-ups measured.
+    pub wakeups: u64,
+    /// Of those, later than the deadline.
+    pub late: u64,
+    /// `late / wakeups`.
+    pub late_fraction: f64,
+    /// Percentiles of the wake-up lateness, ns.
+    pub latency_ns: Percentiles,
+}
+
+/// The longest host baseline a run may ask for, s.
+pub const MAX_BASELINE_S: f64 = 60.0;
+
+/// Measures `duration_s` of the plant's wake-ups at `period_s` on `cpu` (None: unpinned).
+pub fn baseline(
+    period_s: f64,
+    duration_s: f64,
+    cpu: Option<usize>,
+    rt_priority: Option<u8>,
+) -> HostBaseline {
+    let deadline_s = deadline_of(period_s);
+    let how = Wakeups {
+        cpu,
+        period_s,
+        wakeups: ((duration_s / period_s).round() as u64).max(1),
+        method: Method::SleepSpin,
+        deadline_s,
+        rt_priority,
+    };
+    let (latency, late, _) = how.measure();
+    HostBaseline {
+        duration_s,
+        period_s,
+        deadline_s,
+        cpu,
+        rt_priority,
+        wakeups: how.wakeups,
+        late,
+        late_fraction: late as f64 / how.wakeups as f64,
+        latency_ns: latency.percentiles(),
+    }
 }
 
 fn read(path: &str) -> Option<String> {
@@ -292,25 +372,16 @@ pub fn host_setup() -> HostSetup {
     }
 }
 
-/// Whether `mlockall` works here (undone at once), and RLIMIT_MEMLOCK.
+/// Whether `mlockall` works here (undone at once), and RLIMIT_MEMLOCK (None: unlimited).
 fn memory_lock() -> (bool, Option<u64>) {
-    let mut limit = libc::rlimit {
-        rlim_cur: 0,
-        rlim_max: 0,
-    };
-    // SAFETY: getrlimit into a valid struct; mlockall/munlockall on this process.
-    unsafe {
-        let limit = match libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut limit) {
-            0 if limit.rlim_cur == libc::RLIM_INFINITY => None,
-            0 => Some(limit.rlim_cur),
-            _ => None,
-        };
-        let locked = libc::mlockall(libc::MCL_CURRENT) == 0;
-        if locked {
-            libc::munlockall();
-        }
-        (locked, limit)
+    let limit = hil_common::realtime::memlock_limit().filter(|&l| l != libc::RLIM_INFINITY);
+    // SAFETY: mlockall/munlockall on this process.
+    let locked = unsafe { libc::mlockall(libc::MCL_CURRENT) == 0 };
+    if locked {
+        // SAFETY: undoes the lock just taken.
+        unsafe { libc::munlockall() };
     }
+    (locked, limit)
 }
 
 /// The human report.

@@ -60,6 +60,13 @@ pub struct RunOptions {
     pub ideal_sensor: bool,
     /// SCHED_FIFO priority for both processes (None: the default policy).
     pub rt_priority: Option<u8>,
+    /// Pin the plant and the controller to these CPUs (`--cpus PLANT,CONTROLLER`); locks their
+    /// memory too.
+    pub cpus: Option<[usize; 2]>,
+    /// Lock and prefault both processes' memory (`--lock-memory`).
+    pub lock_memory: bool,
+    /// Seconds of host baseline before a real-time run (0: none).
+    pub host_baseline_s: f64,
     /// Run this shell command as the controller instead of the built-in one (wire ABI v1,
     /// docs/wire.md); its output goes to controller.log.
     pub controller_cmd: Option<String>,
@@ -76,6 +83,16 @@ pub struct RunOptions {
     pub controller_connect: Vec<String>,
     /// Start no controller: wait up to [`REMOTE_STARTUP_S`] for one started by hand.
     pub remote_controller: bool,
+}
+
+/// Default of [`RunOptions::host_baseline_s`], s.
+pub const DEFAULT_HOST_BASELINE_S: f64 = 1.0;
+
+impl RunOptions {
+    /// Whether the processes lock their memory: asked for, or implied by `--cpus`.
+    pub fn locks_memory(&self) -> bool {
+        self.lock_memory || self.cpus.is_some()
+    }
 }
 
 /// How long the plant waits for a controller started by hand (`--controller remote`), s.
@@ -210,6 +227,7 @@ pub fn validate(resolved: &ResolvedScenario, options: &RunOptions) -> Result<(),
         f64::MAX,
     )
     .map_err(bad)?;
+    check_host_options(options)?;
     let too_short = |key: &str, needs: f64| {
         RunError::BadInput(format!(
             "--duration {duration} s is shorter than {key} ({needs} s) of {}: the outcome would \
@@ -233,6 +251,25 @@ pub fn validate(resolved: &ResolvedScenario, options: &RunOptions) -> Result<(),
             to: to.clone(),
         };
         plant_sim::process::swap_target(s, &swap).map_err(RunError::BadInput)?;
+    }
+    Ok(())
+}
+
+/// `--cpus` names online CPUs, `--host-baseline` is in [0, 60] s.
+fn check_host_options(options: &RunOptions) -> Result<(), RunError> {
+    let online = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if let Some(cpu) = options.cpus.iter().flatten().find(|&&c| c >= online) {
+        return Err(RunError::BadInput(format!(
+            "--cpus: CPU {cpu} is not online (0 to {})",
+            online - 1
+        )));
+    }
+    let b = options.host_baseline_s;
+    if !(0.0..=crate::host_check::MAX_BASELINE_S).contains(&b) {
+        return Err(RunError::BadInput(format!(
+            "--host-baseline: expected 0 to {} s, got {b}",
+            crate::host_check::MAX_BASELINE_S
+        )));
     }
     Ok(())
 }
@@ -471,7 +508,23 @@ fn foreign_controller(
         )
         .stdout(log)
         .stderr(log_err);
+    if let Some([_, cpu]) = options.cpus {
+        command.env("HIL_CPU", cpu.to_string());
+        // SAFETY: between fork and exec only async-signal-safe calls: sched_setaffinity on a
+        // stack cpu_set_t, errno read by last_os_error; nothing allocates.
+        unsafe { command.pre_exec(move || hil_common::realtime::set_affinity(cpu)) };
+    }
     Ok(command)
+}
+
+/// A foreign controller's realtime entry: the CPU `hil` pinned it to (it set nothing else).
+fn foreign_realtime(options: &RunOptions) -> Option<hil_common::realtime::Applied> {
+    let cpu = options.cpus.filter(|_| options.controller_cmd.is_some())?[1];
+    Some(hil_common::realtime::Applied {
+        cpu: Some(cpu),
+        cpu_isolated: hil_common::realtime::isolated_cpus().contains(&cpu),
+        ..Default::default()
+    })
 }
 
 /// The last `lines` lines of a foreign controller's log, for a failure message.
@@ -563,6 +616,8 @@ fn controller_config(
             wake: options.wake,
             report: Some(run.dir.path().join("controller.json")),
             rt_priority: options.rt_priority,
+            cpu: options.cpus.map(|c| c[1]),
+            lock_memory: options.locks_memory(),
             net: options
                 .net
                 .as_ref()
@@ -587,6 +642,8 @@ fn plant_config(options: &RunOptions, run: &Claimed, scenario_arg: &str) -> RunC
         }),
         ideal_sensor: options.ideal_sensor,
         rt_priority: options.rt_priority,
+        cpu: options.cpus.map(|c| c[0]),
+        lock_memory: options.locks_memory(),
         net: options.net.clone(),
         faults: options.faults.clone(),
         startup_timeout_s: match options.remote_controller {
@@ -821,6 +878,7 @@ pub fn run(
 ) -> Result<Report, RunError> {
     link::remove_stale_nodes();
     let scenario_arg = write_inputs(resolved, run)?;
+    let baseline = host_baseline(resolved, options, run)?;
     let commands = children(options, run, resolved, &scenario_arg)?;
     let (plant_status, controller_status) = match supervise(commands) {
         Err(e @ RunError::ControllerRejectedInput) => {
@@ -847,6 +905,9 @@ pub fn run(
         &recorded.trajectory,
         controller_report.as_ref(),
     );
+    report.host_late_expected =
+        crate::report::host_late_expected(baseline.as_ref(), report.samples);
+    report.host_baseline = baseline;
     report.controller_exit_code = controller_status.and_then(|s| s.code());
     report.plant_exit_code = plant_status.code();
     if options.controller_cmd.is_some() && report.plant_exit != PlantExit::Completed {
@@ -857,6 +918,28 @@ pub fn run(
     }
     judge(&mut report, options.limits);
     finish(resolved, options, run, &recorded.trajectory, report)
+}
+
+/// A real-time run's host baseline, on the plant's CPU and priority, written to
+/// `host_baseline.json` (none for lock-step runs or `--host-baseline 0`).
+fn host_baseline(
+    resolved: &ResolvedScenario,
+    options: &RunOptions,
+    run: &Claimed,
+) -> Result<Option<crate::host_check::HostBaseline>, RunError> {
+    if options.lockstep || options.host_baseline_s <= 0.0 {
+        return Ok(None);
+    }
+    let period_s = options.period_s.unwrap_or(resolved.scenario.run.period_s);
+    let baseline = crate::host_check::baseline(
+        period_s,
+        options.host_baseline_s,
+        options.cpus.map(|c| c[0]),
+        options.rt_priority,
+    );
+    let path = run.dir.path().join("host_baseline.json");
+    write_config(&path, &baseline)?;
+    Ok(Some(baseline))
 }
 
 /// Validates, claims `options.out` and runs (what a sweep's probes do).
@@ -954,6 +1037,14 @@ fn assemble(
         transport: plant.transport.clone(),
         link_faults: plant.link_faults.clone(),
         rt_priority: options.rt_priority,
+        realtime: crate::report::RealtimeReport {
+            plant: plant.realtime.clone(),
+            controller: controller
+                .map(|c| c.realtime.clone())
+                .or_else(|| foreign_realtime(options)),
+        },
+        host_baseline: None,
+        host_late_expected: None,
         limits: options.limits,
         pass: false,
         reasons: Vec::new(),
@@ -978,6 +1069,7 @@ fn finish(
         "latency_jitter.hgrm",
         "plant.json",
         "controller.json",
+        "host_baseline.json",
     ] {
         if out.join(f).is_file() {
             report.files.push(out.join(f).display().to_string());

@@ -361,7 +361,7 @@ pub fn budget(
     let s = |ns: u64| ns as f64 * 1e-9;
     let l = &report.latency_ns;
     let h_half = report.sampling_delay_s;
-    let bars: Vec<Bar> = vec![
+    let mut bars: Vec<Bar> = vec![
         ("sampling, ZOH h/2".into(), h_half, RGBColor(120, 120, 120)),
         (
             "injected".into(),
@@ -381,6 +381,14 @@ pub fn budget(
             RGBColor(80, 80, 200),
         ),
     ];
+    if let Some(host) = &report.host_baseline {
+        // The host alone, before the run: what no loop could do better than.
+        bars.push((
+            "host wake-up p99.9 (baseline)".into(),
+            s(host.latency_ns.p999),
+            RGBColor(200, 120, 40),
+        ));
+    }
     let b = &report.budget;
     let mut marks: Vec<(String, f64, RGBColor)> = Vec::new();
     if let Some(dm) = b.analytic_delay_margin_s {

@@ -240,6 +240,23 @@ impl Outcome {
     }
 }
 
+/// What the plant and controller processes asked for against the host and got.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RealtimeReport {
+    /// The plant's (from plant.json).
+    pub plant: hil_common::realtime::Applied,
+    /// The controller's (from controller.json; absent for a foreign or lost controller).
+    pub controller: Option<hil_common::realtime::Applied>,
+}
+
+/// Misses the host alone would have made over `samples`: the baseline's late fraction scaled.
+pub fn host_late_expected(
+    baseline: Option<&crate::host_check::HostBaseline>,
+    samples: u64,
+) -> Option<f64> {
+    baseline.map(|b| b.late_fraction * samples as f64)
+}
+
 /// `report.json`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Report {
@@ -340,6 +357,18 @@ pub struct Report {
     /// The SCHED_FIFO priority asked for both processes (`--rt-priority`).
     #[serde(default)]
     pub rt_priority: Option<u8>,
+    /// What each process asked for against the host and got (`--cpus`, `--lock-memory`,
+    /// `--rt-priority`).
+    #[serde(default)]
+    pub realtime: RealtimeReport,
+    /// The host's own wake-up latency, measured just before a real-time run
+    /// (`host_baseline.json`; absent for lock-step runs and `--host-baseline 0`).
+    #[serde(default)]
+    pub host_baseline: Option<crate::host_check::HostBaseline>,
+    /// The deadline misses the host alone would have made: the baseline's late fraction times
+    /// the samples. Compare with `misses_published_late`.
+    #[serde(default, with = "hil_common::float")]
+    pub host_late_expected: Option<f64>,
     /// The gate's limits.
     pub limits: Limits,
     /// The verdict.
@@ -557,6 +586,18 @@ pub fn check_consistency(report: &Report) -> Result<(), String> {
             d.stabilized
         ));
     }
+    let expected = host_late_expected(report.host_baseline.as_ref(), report.samples);
+    let agrees = match (report.host_late_expected, expected) {
+        (Some(a), Some(b)) => same(a, b),
+        (a, b) => a.is_none() && b.is_none(),
+    };
+    if !agrees {
+        problems.push(format!(
+            "host_late_expected is {:?} but host_baseline.late_fraction × samples gives \
+             {expected:?}",
+            report.host_late_expected
+        ));
+    }
     if report.answered + report.deadline_misses != report.samples {
         problems.push(format!(
             "answered {} + deadline_misses {} is not samples {}",
@@ -621,6 +662,24 @@ pub fn judge(report: &mut Report, limits: Limits) {
     report.reasons = reasons;
 }
 
+/// The processes' pinning, priority and memory lock, and what was refused.
+fn print_realtime(r: &RealtimeReport) {
+    let sides = [
+        ("plant", Some(&r.plant)),
+        ("controller", r.controller.as_ref()),
+    ];
+    for (side, applied) in sides {
+        let Some(a) = applied else { continue };
+        println!("  {side} process: {}", a.summary());
+        for refused in &a.refused {
+            println!("    refused: {refused}");
+        }
+        for warning in &a.warnings {
+            println!("    warning: {warning}");
+        }
+    }
+}
+
 /// The human report.
 pub fn print(report: &Report) {
     let us = |ns: u64| ns as f64 / 1000.0;
@@ -645,6 +704,23 @@ pub fn print(report: &Report) {
         "  plant exit: {:?}; deadline misses {}{host_share}, late {}, rejected {}",
         report.plant_exit, report.deadline_misses, report.late_commands, report.rejected_commands
     );
+    if let (Some(b), Some(expected)) = (&report.host_baseline, report.host_late_expected) {
+        println!(
+            "  host baseline ({} s before the run{}): wake-up p99 {:.1} µs, p99.9 {:.1} µs, max \
+             {:.1} µs; {} of {} late, so {:.1} misses expected from the host alone against {} \
+             sent late",
+            b.duration_s,
+            b.cpu.map_or(String::new(), |c| format!(", CPU {c}")),
+            us(b.latency_ns.p99),
+            us(b.latency_ns.p999),
+            us(b.latency_ns.max),
+            b.late,
+            b.wakeups,
+            expected,
+            report.misses_published_late
+        );
+    }
+    print_realtime(&report.realtime);
     println!("  plant: {}", report.plant);
     let t = &report.transport;
     match t.endpoints.is_empty() {

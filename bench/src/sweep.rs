@@ -202,6 +202,10 @@ fn sweep_run(options: &SweepOptions, out: PathBuf, delay_s: f64) -> RunOptions {
         swap: None,
         ideal_sensor: false,
         rt_priority: None,
+        cpus: None,
+        lock_memory: false,
+        // A probe is judged by its envelope; a host baseline each would only lengthen it.
+        host_baseline_s: 0.0,
         controller_cmd: options.controller_cmd.clone(),
         net: options.net.clone(),
         faults: Default::default(),

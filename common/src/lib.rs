@@ -8,6 +8,7 @@
 //! | [`bounds`] | every numeric input's documented range |
 //! | [`files`] | atomic writes and the run folder's lock |
 //! | [`sched`] | SCHED_FIFO for the loop's processes |
+//! | [`realtime`] | pinning, SCHED_FIFO, locked memory: what each process asked for and got |
 //! | [`signals`] | SIGINT/SIGTERM as a stop request |
 //! | [`float`] | NaN and ±∞ in the bench's JSON (from `hil-core`) |
 //! | [`exit`] | the exit codes all three binaries share |
@@ -17,6 +18,7 @@ pub mod bounds;
 pub mod files;
 pub mod latency;
 pub mod link;
+pub mod realtime;
 pub mod scenario;
 pub mod sched;
 pub mod signals;

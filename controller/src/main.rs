@@ -36,6 +36,14 @@ struct Args {
     /// warning.
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
     rt_priority: Option<u8>,
+    /// Pin the process (all its threads) to this CPU; refused with a warning where the kernel
+    /// will not. Pinned alone on an isolated CPU, a spinning controller never yields.
+    #[arg(long, value_parser = clap::value_parser!(u16).range(0..=1023))]
+    cpu: Option<u16>,
+    /// mlockall and prefault the stack and heap before the first sample; refused with a warning
+    /// unless the memory-lock limit is unlimited or the process holds CAP_IPC_LOCK.
+    #[arg(long)]
+    lock_memory: bool,
     /// Seconds to wait for the plant to appear [default: 10].
     #[arg(long)]
     startup_timeout: Option<f64>,
@@ -61,12 +69,18 @@ fn settle(args: Args, file: Option<ProcessConfig>) -> anyhow::Result<ProcessConf
     process.wake = args.wake.unwrap_or(process.wake);
     process.report = args.report.or(process.report);
     process.rt_priority = args.rt_priority.or(process.rt_priority);
+    process.cpu = args.cpu.map(usize::from).or(process.cpu);
+    process.lock_memory |= args.lock_memory;
     process.startup_timeout_s = args.startup_timeout.unwrap_or(process.startup_timeout_s);
     process.net = net.or(process.net);
     hil_common::bounds::run_id("--run-id", &process.run_id)?;
     hil_common::bounds::timeout("--startup-timeout", process.startup_timeout_s, 0.1)?;
     if let Some(p) = process.rt_priority.filter(|p| !(1..=99).contains(p)) {
         anyhow::bail!("process.rt_priority: expected 1 to 99, got {p}");
+    }
+    let max_cpu = hil_common::realtime::MAX_CPU;
+    if let Some(cpu) = process.cpu.filter(|&c| c > max_cpu) {
+        anyhow::bail!("process.cpu: expected 0 to {max_cpu}, got {cpu}");
     }
     Ok(process)
 }
@@ -84,8 +98,9 @@ fn main() -> ExitCode {
                 return ExitCode::from(exit::BAD_INPUT);
             }
         };
-    if let Some(Err(e)) = process.rt_priority.map(hil_common::sched::set_fifo) {
-        eprintln!("controller: warning: {e}");
+    let realtime = process.defence().apply(process.wake == Wake::Spin);
+    for refused in &realtime.refused {
+        eprintln!("controller: warning: refused: {refused}");
     }
     let options = NodeOptions {
         run_id: process.run_id.clone(),
@@ -93,8 +108,9 @@ fn main() -> ExitCode {
         idle_check: Duration::from_millis(100),
         startup_timeout: Duration::from_secs_f64(process.startup_timeout_s),
         net: process.net.clone(),
+        yield_when_spinning: !realtime.owns_its_cpu(),
     };
-    let report = match node::run(&config, &options) {
+    let mut report = match node::run(&config, &options) {
         Ok(r) => r,
         Err(e @ (node::NodeError::Build(_) | node::NodeError::Abi { .. })) => {
             eprintln!("controller: error: {e}");
@@ -105,6 +121,7 @@ fn main() -> ExitCode {
             return ExitCode::from(exit::IO);
         }
     };
+    report.realtime = realtime;
     if let Some(path) = &process.report {
         let text = serde_json::to_string_pretty(&report).expect("report serializes");
         if let Err(e) = hil_common::files::write_atomic(path, (text + "\n").as_bytes()) {

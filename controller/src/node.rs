@@ -28,6 +28,9 @@ pub struct NodeOptions {
     pub startup_timeout: Duration,
     /// zenoh instead of iceoryx2: the session's endpoints and credentials.
     pub net: Option<hil_net::NetOptions>,
+    /// Spinning, yield the CPU every 256 empty polls (so a plant sharing the core runs). False
+    /// only for a process pinned alone on an isolated CPU.
+    pub yield_when_spinning: bool,
 }
 
 /// Why the controller stopped.
@@ -66,6 +69,9 @@ pub struct NodeReport {
     pub stages: Option<StageReport>,
     /// Why the controller ended the run, when it did.
     pub failure: Option<String>,
+    /// The pinning, SCHED_FIFO and memory lock the process asked for and got.
+    #[serde(default)]
+    pub realtime: hil_common::realtime::Applied,
 }
 
 /// Failures of the controller process.
@@ -155,7 +161,7 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
             if options.wake == Wake::Spin {
                 std::hint::spin_loop();
                 spins = spins.wrapping_add(1);
-                if spins.is_multiple_of(256) {
+                if options.yield_when_spinning && spins.is_multiple_of(256) {
                     // Lets the plant run when both share a core; returns at once otherwise.
                     std::thread::yield_now();
                 }
@@ -237,5 +243,6 @@ fn report(
         final_gain: controller.gain().to_vec(),
         stages: controller.stages(),
         failure: controller.aborted().map(|f| f.to_string()),
+        realtime: Default::default(),
     }
 }

@@ -42,6 +42,12 @@ pub struct ProcessConfig {
     /// SCHED_FIFO priority (1-99).
     #[serde(default)]
     pub rt_priority: Option<u8>,
+    /// Pin the process to this CPU.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu: Option<usize>,
+    /// Lock and prefault all memory before the first sample.
+    #[serde(default)]
+    pub lock_memory: bool,
     /// Seconds to wait for the plant to appear.
     #[serde(default = "default_startup_timeout", with = "hil_common::float")]
     pub startup_timeout_s: f64,
@@ -58,6 +64,15 @@ fn default_startup_timeout() -> f64 {
 }
 
 impl ProcessConfig {
+    /// What the process is asked to do against the host before its first sample.
+    pub fn defence(&self) -> hil_common::realtime::Defence {
+        hil_common::realtime::Defence {
+            cpu: self.cpu,
+            rt_priority: self.rt_priority,
+            lock_memory: self.lock_memory,
+        }
+    }
+
     /// Settings for `run_id` with every other field at its default.
     pub fn new(run_id: impl Into<String>) -> Self {
         Self {
@@ -65,6 +80,8 @@ impl ProcessConfig {
             wake: Wake::default(),
             report: None,
             rt_priority: None,
+            cpu: None,
+            lock_memory: false,
             startup_timeout_s: DEFAULT_STARTUP_TIMEOUT_S,
             net: None,
         }

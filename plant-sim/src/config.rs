@@ -52,6 +52,12 @@ pub struct RunConfig {
     /// SCHED_FIFO priority (1-99).
     #[serde(default)]
     pub rt_priority: Option<u8>,
+    /// Pin the process to this CPU.
+    #[serde(default)]
+    pub cpu: Option<usize>,
+    /// Lock and prefault all memory before the first sample.
+    #[serde(default)]
+    pub lock_memory: bool,
     /// zenoh instead of iceoryx2: endpoints and credentials (absent: iceoryx2).
     #[serde(default)]
     pub net: Option<hil_net::NetOptions>,
@@ -82,6 +88,15 @@ pub fn default_unresponsive_after() -> f64 {
 }
 
 impl RunConfig {
+    /// What the process is asked to do against the host before its first sample.
+    pub fn defence(&self) -> hil_common::realtime::Defence {
+        hil_common::realtime::Defence {
+            cpu: self.cpu,
+            rt_priority: self.rt_priority,
+            lock_memory: self.lock_memory,
+        }
+    }
+
     /// The configuration of a run of `scenario` with every option at its default.
     pub fn new(scenario: impl Into<String>, run_id: impl Into<String>, out: PathBuf) -> Self {
         Self {
@@ -100,6 +115,8 @@ impl RunConfig {
             open_loop: false,
             ideal_sensor: false,
             rt_priority: None,
+            cpu: None,
+            lock_memory: false,
             net: None,
             faults: Default::default(),
         }

@@ -66,6 +66,14 @@ struct Args {
     /// warning.
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
     rt_priority: Option<u8>,
+    /// Pin the process (all its threads) to this CPU; refused with a warning where the kernel
+    /// will not.
+    #[arg(long, value_parser = clap::value_parser!(u16).range(0..=1023))]
+    cpu: Option<u16>,
+    /// mlockall and prefault the stack and heap before the first sample; refused with a warning
+    /// unless the memory-lock limit is unlimited or the process holds CAP_IPC_LOCK.
+    #[arg(long)]
+    lock_memory: bool,
     /// Keep the scenario's [sensor] (one measured state) but without quantization and noise:
     /// the small-signal delay search needs a noise-free reading.
     #[arg(long)]
@@ -106,6 +114,8 @@ fn run_config(args: Args) -> Result<RunConfig, String> {
         open_loop: args.open_loop,
         ideal_sensor: args.ideal_sensor,
         rt_priority: args.rt_priority,
+        cpu: args.cpu.map(usize::from),
+        lock_memory: args.lock_memory,
         net: args.net.options().map_err(|e| e.to_string())?,
         faults: args.faults.faults(),
     })

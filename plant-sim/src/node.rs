@@ -181,6 +181,9 @@ pub struct PlantReport {
     /// The events a Model Exchange FMU that started the run handled (absent for other plants).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub events: Option<crate::fmu_import::EventLog>,
+    /// The pinning, SCHED_FIFO and memory lock the process asked for and got.
+    #[serde(default)]
+    pub realtime: hil_common::realtime::Applied,
 }
 
 /// Which link a run used.
@@ -269,6 +272,7 @@ impl PlantReport {
             transport: TransportReport::default(),
             link_faults: None,
             events: None,
+            realtime: Default::default(),
         }
     }
 }

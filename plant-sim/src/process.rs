@@ -80,16 +80,19 @@ pub fn run(config: &RunConfig) -> Result<Finished, ProcessError> {
         .map(|sw| swap_target(&scenario, sw))
         .transpose()
         .map_err(bad)?;
-    if let Some(Err(e)) = config.rt_priority.map(hil_common::sched::set_fifo) {
-        eprintln!("plant-sim: warning: {e}");
+    let realtime = config.defence().apply(false);
+    for refused in &realtime.refused {
+        eprintln!("plant-sim: warning: refused: {refused}");
     }
     let out = &config.out;
     std::fs::create_dir_all(out)
         .map_err(|e| ProcessError::Io(format!("cannot create {}: {e}", out.display())))?;
-    let (report, latencies) = node::run(plant.as_mut(), swap, &options).map_err(|e| match e {
-        e @ node::PlantError::Abi { .. } => ProcessError::BadInput(e.to_string()),
-        e => ProcessError::Io(e.to_string()),
-    })?;
+    let (mut report, latencies) =
+        node::run(plant.as_mut(), swap, &options).map_err(|e| match e {
+            e @ node::PlantError::Abi { .. } => ProcessError::BadInput(e.to_string()),
+            e => ProcessError::Io(e.to_string()),
+        })?;
+    report.realtime = realtime;
     node::write_outputs(out, &report, &latencies).map_err(|e| {
         ProcessError::Io(format!("cannot write recordings to {}: {e}", out.display()))
     })?;
@@ -104,6 +107,12 @@ fn options(config: &RunConfig, scenario: &Scenario) -> Result<PlantOptions, Proc
         .is_some_and(|p| !hil_common::sched::PRIORITY_RANGE.contains(&p))
     {
         return Err(bad("rt_priority: expected 1 to 99"));
+    }
+    if let Some(cpu) = config.cpu.filter(|&c| c > hil_common::realtime::MAX_CPU) {
+        return Err(bad(format!(
+            "cpu: expected 0 to {}, got {cpu}",
+            hil_common::realtime::MAX_CPU
+        )));
     }
     let period_s = config.period_s.unwrap_or(scenario.run.period_s);
     let duration_s = config.duration_s.unwrap_or(scenario.run.duration_s);

@@ -372,14 +372,24 @@ pub fn build_fmus(dir: Option<&std::path::Path>) -> PathBuf {
 
 /// The pid of the `controller` process whose configuration lies in `out`.
 pub fn controller_pid(out: &std::path::Path) -> Option<i32> {
-    let config = out.join("controller-config.json").display().to_string();
+    pid_of("controller", out)
+}
+
+/// The pid of the `controller` or `plant-sim` process whose configuration lies in `out`.
+pub fn pid_of(process: &str, out: &std::path::Path) -> Option<i32> {
+    let file = match process {
+        "controller" => "controller-config.json",
+        _ => "plant-config.json",
+    };
+    let config = out.join(file).display().to_string();
+    let started = format!("{process} --config");
     for entry in std::fs::read_dir("/proc").ok()?.flatten() {
         let Ok(pid) = entry.file_name().to_string_lossy().parse::<i32>() else {
             continue;
         };
         let cmdline = std::fs::read(entry.path().join("cmdline")).unwrap_or_default();
         let text = String::from_utf8_lossy(&cmdline).replace('\0', " ");
-        if text.contains("controller --config") && text.contains(&config) {
+        if text.contains(&started) && text.contains(&config) {
             return Some(pid);
         }
     }

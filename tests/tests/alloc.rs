@@ -173,6 +173,7 @@ fn lockstep_plant_loop_allocates_only_iceoryx2s_loan_per_sample() {
         wake: controller::node::Wake::Spin,
         idle_check: Duration::from_millis(100),
         startup_timeout: Duration::from_secs(20),
+        yield_when_spinning: true,
     };
     let controller = std::thread::spawn(move || controller::node::run(&config, &node));
     let options = plant_sim::node::PlantOptions {

@@ -495,6 +495,16 @@ fn check_rejudges_from_raw_figures_and_refuses_inconsistent_reports() {
         "{}",
         stderr(&result)
     );
+    // A host expectation no baseline backs (a lock-step run takes none).
+    let mut forged = report.clone();
+    forged["host_late_expected"] = 5.0.into();
+    let result = check(&forged);
+    assert_eq!(result.status.code(), Some(2));
+    assert!(
+        stderr(&result).contains("host_late_expected"),
+        "{}",
+        stderr(&result)
+    );
     // A consistent report whose raw latency eats the budget fails, whatever `pass` says.
     let mut slow = report.clone();
     let p999 = 30_000_000u64;

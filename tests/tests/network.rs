@@ -393,6 +393,10 @@ fn sweep_delay_over_zenoh_brackets_the_thesis_margin() {
         "--lockstep",
         "--transport",
         "zenoh",
+        // Event wake-ups: a spinning controller starves zenoh's threads on a loaded 2-core
+        // host (195 s against 15 s alone, measured with a release build running).
+        "--wake",
+        "event",
         "--horizon",
         "30",
         "--tolerance",

@@ -74,6 +74,20 @@ struct RunArgs {
     /// CAP_SYS_NICE). Use it with --wake event: a spinning loop is throttled by the kernel.
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
     rt_priority: Option<u8>,
+    /// Pin the plant and the controller to these two CPUs (`sched_setaffinity`), e.g. `0,1`;
+    /// implies --lock-memory. Pinned alone on an isolated CPU, a spinning controller never
+    /// yields. A --controller-cmd controller is pinned before its command starts.
+    #[arg(long, value_name = "PLANT,CONTROLLER", value_parser = parse_cpu_pair)]
+    cpus: Option<[usize; 2]>,
+    /// Lock (mlockall) and prefault both processes' stack and heap before the first sample;
+    /// refused, and said so, unless the memory-lock limit is unlimited or they hold
+    /// CAP_IPC_LOCK.
+    #[arg(long)]
+    lock_memory: bool,
+    /// Seconds of host baseline before a real-time run: the plant's wake-ups alone, at its
+    /// period, CPU and priority (host_baseline.json, `host_late_expected`); 0 for none; up to 60.
+    #[arg(long, value_name = "S", default_value_t = live::DEFAULT_HOST_BASELINE_S)]
+    host_baseline: f64,
     /// Run this command as the controller instead of the built-in one (through `sh -c`; wire
     /// ABI v1, docs/wire.md). It is told the run in HIL_* environment variables; its output
     /// goes to controller.log. Needs a delay budget: --allowed-delay or `[external] gain`.
@@ -111,6 +125,16 @@ struct RunArgs {
     net: hil_net::NetArgs,
     #[command(flatten)]
     faults: plant_sim::link_faults::FaultArgs,
+}
+
+/// `--cpus PLANT,CONTROLLER`: two CPU numbers.
+fn parse_cpu_pair(text: &str) -> Result<[usize; 2], String> {
+    match hil_common::realtime::parse_cpu_list(text)?[..] {
+        [plant, controller] if text.matches(',').count() == 1 => Ok([plant, controller]),
+        _ => Err(format!(
+            "expected two CPU numbers, the plant's and the controller's (e.g. 0,1), got `{text}`"
+        )),
+    }
 }
 
 /// The plant's zenoh session from the flags: a loopback port of its own when zenoh is asked
@@ -720,6 +744,9 @@ fn run(args: RunArgs) -> ExitCode {
         swap: args.swap_at.zip(args.swap_to),
         ideal_sensor: false,
         rt_priority: args.rt_priority,
+        cpus: args.cpus,
+        lock_memory: args.lock_memory,
+        host_baseline_s: args.host_baseline,
         controller_cmd: args.controller_cmd.clone(),
         net: match plant_net(&args.net) {
             Ok(net) => net,
@@ -733,12 +760,11 @@ fn run(args: RunArgs) -> ExitCode {
     if let Err(e) = options.faults.check() {
         return bad_input(e);
     }
-    if options.rt_priority.is_some() && options.wake == Wake::Spin {
-        eprintln!(
-            "warning: --rt-priority with --wake spin: the kernel's RT throttling \
-             (sched_rt_runtime_us) takes the CPU from a spinning SCHED_FIFO loop for tens of ms \
-             every second; --wake event avoids it"
-        );
+    if options.rt_priority.is_some() {
+        let spins = options.wake == Wake::Spin;
+        if let Some(w) = hil_common::realtime::throttling_warning(spins) {
+            eprintln!("warning: --rt-priority with --wake spin: {w}");
+        }
     }
     // A budget file's or a foreign controller's budget is checked before anything is claimed.
     let foreign = match (&args.budget, &options.controller_cmd) {
