@@ -6,6 +6,11 @@
 //! whose histogram gives its percentiles. Printed: each one's p50, p99, p99.9 and max, and the
 //! ratio at p99 (target: within 20 %). Then the plant's own method (`--method sleep-spin`) beside
 //! it. Needs cyclictest (`apt-get install rt-tests`); the row says so when it is missing.
+//!
+//! Then the loop beside its host baseline: `hil run pendulum` for 10 s at 1 kHz and 10 kHz
+//! (controller spinning, default policy), unpinned and with `--cpus 0,1` (pinned, memory locked).
+//! Printed: samples, deadline misses, those the plant sent late, the baseline's
+//! `host_late_expected`, and misses over expected (the goal at 10 kHz: at most 1.2).
 
 use std::process::Command;
 
@@ -94,10 +99,59 @@ fn cyclictest(cpu: usize) -> Option<[f64; 4]> {
     Some([at(0.5), at(0.99), at(0.999), max])
 }
 
+/// One 10 s pendulum run at `period_s` with `extra` flags: its report.
+fn loop_run(period_s: f64, extra: &[&str], index: usize) -> serde_json::Value {
+    let out = std::env::temp_dir().join(format!("hil-bench-host-{}-{index}", std::process::id()));
+    let period = period_s.to_string();
+    let result = Command::new(hil())
+        .args(["run", "pendulum", "--period", &period, "--duration", "10"])
+        .args(["--max-fraction", "1e6", "--json", "--overwrite", "--out"])
+        .arg(&out)
+        .args(extra)
+        .output()
+        .unwrap();
+    let report = serde_json::from_slice(&result.stdout).unwrap_or_else(|e| {
+        panic!("{e}: {}", String::from_utf8_lossy(&result.stderr));
+    });
+    let _ = std::fs::remove_dir_all(&out);
+    report
+}
+
+/// The loop's misses against what its host baseline predicts.
+fn loop_beside_baseline() {
+    println!("pendulum, 10 s, controller spinning: misses against the host baseline's expectation");
+    println!(
+        "  {:<28} {:>8} {:>8} {:>10} {:>10} {:>9}",
+        "run", "samples", "misses", "sent late", "expected", "ratio"
+    );
+    let mut index = 0;
+    for (rate, period_s) in [("1 kHz", 1e-3), ("10 kHz", 1e-4)] {
+        for (name, extra) in [
+            ("unpinned", &[][..]),
+            ("--cpus 0,1", &["--cpus", "0,1"][..]),
+        ] {
+            index += 1;
+            let r = loop_run(period_s, extra, index);
+            let misses = r["deadline_misses"].as_u64().unwrap();
+            let expected = r["host_late_expected"].as_f64().unwrap();
+            println!(
+                "  {:<28} {:>8} {:>8} {:>10} {:>10.1} {:>9.2}",
+                format!("{rate}, {name}"),
+                r["samples"],
+                misses,
+                r["misses_published_late"],
+                expected,
+                misses as f64 / expected.max(1.0)
+            );
+        }
+    }
+}
+
 fn main() {
     if std::env::args().any(|a| a == "--list") {
         return;
     }
+    loop_beside_baseline();
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!("wake-up latency every 100 µs, 10 s per CPU, SCHED_OTHER (µs): p50 p99 p99.9 max");
     let row = |name: &str, f: [f64; 4]| {
