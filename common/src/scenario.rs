@@ -1219,6 +1219,28 @@ mod tests {
     }
 
     #[test]
+    fn an_event_tolerance_outside_its_range_is_refused_by_name() {
+        let fmu = BUILTINS.iter().find(|b| b.0 == "pendulum-fmu").unwrap().1;
+        let with = |tol: &str| {
+            fmu.replace(
+                "[plant]\n",
+                &format!("[plant]\nevent_tolerance_s = {tol}\n"),
+            )
+        };
+        Scenario::parse(&with("1e-9"), "ok.toml").unwrap();
+        for bad in ["0.0", "1e-16", "2e-3", "nan", "inf", "-1e-10"] {
+            let err = Scenario::parse(&with(bad), "x.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.contains("plant.event_tolerance_s")
+                    && (err.contains("[1e-15, 1e-3]") || err.contains("a finite number")),
+                "{bad}: {err}"
+            );
+        }
+    }
+
+    #[test]
     fn missing_file_lists_builtins() {
         let err = Scenario::load("no-such-scenario").unwrap_err().to_string();
         assert!(err.contains("pendulum") && err.contains("msd"), "{err}");
