@@ -143,6 +143,18 @@ fn cpus_pin_both_processes_lock_their_memory_and_the_run_carries_its_host_baseli
         "{}",
         String::from_utf8_lossy(&check.stderr)
     );
+    // A baseline edited after the run, or gone, is not the run's.
+    let mut forged = file.clone();
+    forged["late"] = (late + 1).into();
+    let path = out.join("host_baseline.json");
+    std::fs::write(&path, forged.to_string()).unwrap();
+    let check = run_hil(&["check", o]);
+    assert_eq!(check.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&check.stderr).contains("host_baseline"));
+    std::fs::remove_file(&path).unwrap();
+    let check = run_hil(&["check", o]);
+    assert_eq!(check.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&check.stderr).contains("is missing"));
 }
 
 #[test]

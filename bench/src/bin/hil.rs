@@ -857,7 +857,7 @@ fn check(
             return bad_input(e);
         }
     }
-    if let Err(e) = same_run(path, &report.run_id) {
+    if let Err(e) = same_run(path, &report.run_id).and_then(|()| same_baseline(path, &report)) {
         return bad_input(e);
     }
     if let Err(e) = live::check_consistency(&report) {
@@ -915,6 +915,32 @@ fn same_run(report: &std::path::Path, run_id: &str) -> Result<(), String> {
         hil::recorded::check_run_id(&csv, run_id).map_err(|e| e.to_string())?;
     }
     Ok(())
+}
+
+/// The report's host baseline is the host_baseline.json beside it, and one is there iff the
+/// report has one.
+fn same_baseline(report_path: &std::path::Path, report: &live::Report) -> Result<(), String> {
+    let dir = report_path.parent().unwrap_or(std::path::Path::new("."));
+    let file = dir.join("host_baseline.json");
+    let on_disk = match std::fs::read_to_string(&file) {
+        Ok(text) => Some(
+            serde_json::from_str::<hil::host_check::HostBaseline>(&text)
+                .map_err(|e| format!("{}: {e}", file.display()))?,
+        ),
+        Err(_) => None,
+    };
+    match (&report.host_baseline, on_disk) {
+        (None, None) => Ok(()),
+        (Some(r), Some(f)) if *r == f => Ok(()),
+        (Some(_), None) => Err(format!(
+            "the report has a host baseline but {} is missing",
+            file.display()
+        )),
+        _ => Err(format!(
+            "the report's host_baseline is not the one in {}",
+            file.display()
+        )),
+    }
 }
 
 fn sweep(
