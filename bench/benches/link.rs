@@ -17,8 +17,11 @@
 //! - **zenoh split at 1 kHz**: the share of the pendulum's delay budget a 10 s real-time `hil run
 //!   --transport zenoh` consumes, beside the same run over iceoryx2.
 //!
-//! Ratios printed: link / raw iceoryx2 (target ≤ 1.2), UDS / link (target ≥ 2), zenoh / raw
-//! iceoryx2 and zenoh / UDS.
+//! - **pinned**: the raw pair and the spinning link again with this process on CPU 0 and the echo
+//!   or controller on CPU 1 (`controller --cpu 1 --plant-cpu 0`: pinned apart, it never yields).
+//!
+//! Ratios printed: link / raw iceoryx2 at p50 (target ≤ 1.2) and p99 (target ≤ 1.5), unpinned and
+//! pinned; UDS / link (target ≥ 2), zenoh / raw iceoryx2 and zenoh / UDS.
 
 use std::os::unix::net::UnixDatagram;
 use std::process::{Child, Command as Process, Stdio};
@@ -100,10 +103,15 @@ fn sample(seq: u64) -> PlantSample {
     s
 }
 
+/// The pinned rows' CPUs, if any: (this process, the echo or controller).
+static ECHO_CPU: std::sync::Mutex<Option<(usize, usize)>> = std::sync::Mutex::new(None);
+
 fn spawn_self(role: &str, arg: &str) -> Child {
+    let cpu = ECHO_CPU.lock().unwrap().map(|c| c.1.to_string());
     Process::new(std::env::current_exe().unwrap())
         .env("HIL_LINK_BENCH_ROLE", role)
         .env("HIL_LINK_BENCH_ARG", arg)
+        .env("HIL_LINK_BENCH_CPU", cpu.unwrap_or_default())
         .stdin(Stdio::null())
         .spawn()
         .expect("spawn echo child")
@@ -195,6 +203,32 @@ fn raw_iceoryx2() -> Figures {
     figures
 }
 
+/// This thread's CPUs before the pinned rows.
+static UNPINNED: std::sync::Mutex<Option<libc::cpu_set_t>> = std::sync::Mutex::new(None);
+
+/// Pins this thread to `plant` and the echoes and controllers started next to `echo`; `None`
+/// gives this thread the CPUs it had back and stops pinning the others.
+fn pin_rows(cpus: Option<(usize, usize)>) {
+    let size = std::mem::size_of::<libc::cpu_set_t>();
+    let mut unpinned = UNPINNED.lock().unwrap();
+    // SAFETY: cpu_set_t buffers of their own size, read and written by the kernel.
+    unsafe {
+        let set = match cpus {
+            Some((plant, _)) => {
+                let mut before: libc::cpu_set_t = std::mem::zeroed();
+                libc::sched_getaffinity(0, size, &mut before);
+                unpinned.get_or_insert(before);
+                let mut set: libc::cpu_set_t = std::mem::zeroed();
+                libc::CPU_SET(plant, &mut set);
+                set
+            }
+            None => unpinned.take().expect("pinned before"),
+        };
+        libc::sched_setaffinity(0, size, &set);
+    }
+    *ECHO_CPU.lock().unwrap() = cpus;
+}
+
 fn bench_link(wake: &str) -> Figures {
     let run_id = link::new_run_id();
     let services = Services::new(&run_id);
@@ -241,12 +275,15 @@ fn bench_link(wake: &str) -> Figures {
         "{} missing: cargo build --release --workspace --bins",
         controller_bin.display()
     );
-    let mut child = Process::new(controller_bin)
+    let mut controller = Process::new(controller_bin);
+    controller
         .arg("--config")
         .arg(&config)
-        .args(["--run-id", &run_id, "--wake", wake])
-        .spawn()
-        .unwrap();
+        .args(["--run-id", &run_id, "--wake", wake]);
+    if let Some((plant, cpu)) = *ECHO_CPU.lock().unwrap() {
+        controller.args(["--cpu", &cpu.to_string(), "--plant-cpu", &plant.to_string()]);
+    }
+    let mut child = controller.spawn().unwrap();
     while samples.dynamic_config().number_of_subscribers() == 0
         || commands.dynamic_config().number_of_publishers() == 0
     {
@@ -499,6 +536,12 @@ fn main() {
     link::init_logging();
     if let Ok(role) = std::env::var("HIL_LINK_BENCH_ROLE") {
         let arg = std::env::var("HIL_LINK_BENCH_ARG").unwrap_or_default();
+        if let Ok(cpu) = std::env::var("HIL_LINK_BENCH_CPU")
+            .unwrap_or_default()
+            .parse()
+        {
+            hil_common::realtime::pin_current_thread(cpu).unwrap();
+        }
         match role.as_str() {
             "raw" => raw_echo(&arg),
             "uds" => uds_echo(&arg),
@@ -519,6 +562,10 @@ fn main() {
     let spin = bench_link("spin");
     let event = bench_link("event");
     let unix = uds();
+    pin_rows(Some((0, 1)));
+    let raw_pinned = raw_iceoryx2();
+    let spin_pinned = bench_link("spin");
+    pin_rows(None);
     let line = |name: &str, f: Figures| {
         println!(
             "  {name:<42} p50 {:>7.2}  p99 {:>7.2}  p99.9 {:>8.2}",
@@ -529,6 +576,17 @@ fn main() {
     line("bench link, spin (compute subtracted)", spin);
     line("bench link, event wake-up (compute subtracted)", event);
     line("baseline: Unix datagram socket (spin)", unix);
+    line("baseline: raw iceoryx2, pinned 0 / 1", raw_pinned);
+    line("bench link, spin, pinned 0 / 1 (no yield)", spin_pinned);
+    for (name, link, raw) in [("unpinned", spin, raw), ("pinned", spin_pinned, raw_pinned)] {
+        println!(
+            "  ratio link(spin) / raw iceoryx2, {name}: p50 {:.2}x (target ≤ 1.2), p99 {:.2}x \
+             (target ≤ 1.5), p99.9 {:.2}x",
+            link.p50 / raw.p50,
+            link.p99 / raw.p99,
+            link.p999 / raw.p999
+        );
+    }
     println!(
         "  ratio link(spin) / raw iceoryx2 at p50: {:.2}x (target ≤ 1.2)",
         spin.p50 / raw.p50

@@ -618,6 +618,7 @@ fn controller_config(
             rt_priority: options.rt_priority,
             cpu: options.cpus.map(|c| c[1]),
             lock_memory: options.locks_memory(),
+            plant_cpu: options.cpus.map(|c| c[0]),
             net: options
                 .net
                 .as_ref()

@@ -44,6 +44,10 @@ struct Args {
     /// unless the memory-lock limit is unlimited or the process holds CAP_IPC_LOCK.
     #[arg(long)]
     lock_memory: bool,
+    /// The CPU the plant is pinned to: pinned to another one (--cpu), the controller stops
+    /// yielding its CPU while it spins, as there is no plant to yield to.
+    #[arg(long, value_parser = clap::value_parser!(u16).range(0..=1023))]
+    plant_cpu: Option<u16>,
     /// Seconds to wait for the plant to appear [default: 10].
     #[arg(long)]
     startup_timeout: Option<f64>,
@@ -71,6 +75,7 @@ fn settle(args: Args, file: Option<ProcessConfig>) -> anyhow::Result<ProcessConf
     process.rt_priority = args.rt_priority.or(process.rt_priority);
     process.cpu = args.cpu.map(usize::from).or(process.cpu);
     process.lock_memory |= args.lock_memory;
+    process.plant_cpu = args.plant_cpu.map(usize::from).or(process.plant_cpu);
     process.startup_timeout_s = args.startup_timeout.unwrap_or(process.startup_timeout_s);
     process.net = net.or(process.net);
     hil_common::bounds::run_id("--run-id", &process.run_id)?;
@@ -79,8 +84,10 @@ fn settle(args: Args, file: Option<ProcessConfig>) -> anyhow::Result<ProcessConf
         anyhow::bail!("process.rt_priority: expected 1 to 99, got {p}");
     }
     let max_cpu = hil_common::realtime::MAX_CPU;
-    if let Some(cpu) = process.cpu.filter(|&c| c > max_cpu) {
-        anyhow::bail!("process.cpu: expected 0 to {max_cpu}, got {cpu}");
+    for (key, cpu) in [("cpu", process.cpu), ("plant_cpu", process.plant_cpu)] {
+        if let Some(cpu) = cpu.filter(|&c| c > max_cpu) {
+            anyhow::bail!("process.{key}: expected 0 to {max_cpu}, got {cpu}");
+        }
     }
     Ok(process)
 }
@@ -108,7 +115,7 @@ fn main() -> ExitCode {
         idle_check: Duration::from_millis(100),
         startup_timeout: Duration::from_secs_f64(process.startup_timeout_s),
         net: process.net.clone(),
-        yield_when_spinning: !realtime.owns_its_cpu(),
+        yield_when_spinning: yields(&realtime, process.plant_cpu),
     };
     let mut report = match node::run(&config, &options) {
         Ok(r) => r,
@@ -130,6 +137,13 @@ fn main() -> ExitCode {
         }
     }
     exit_for(&report, &process)
+}
+
+/// Whether a spinning controller yields its CPU now and then: unless it owns an isolated CPU,
+/// or is pinned to a CPU other than the plant's (then there is no plant to yield to).
+fn yields(realtime: &hil_common::realtime::Applied, plant_cpu: Option<usize>) -> bool {
+    let apart = realtime.cpu.is_some() && plant_cpu.is_some() && realtime.cpu != plant_cpu;
+    !(realtime.owns_its_cpu() || apart)
 }
 
 /// The exit code and last words for how the run ended.
@@ -158,5 +172,32 @@ fn exit_for(report: &NodeReport, process: &ProcessConfig) -> ExitCode {
             eprintln!("controller: interrupted after {} samples", report.samples);
             ExitCode::from(exit::INTERRUPTED)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::yields;
+    use hil_common::realtime::Applied;
+
+    #[test]
+    fn a_spinner_yields_unless_it_owns_its_cpu_or_is_pinned_apart_from_the_plant() {
+        let pinned = |cpu, cpu_isolated| Applied {
+            cpu: Some(cpu),
+            cpu_isolated,
+            ..Applied::default()
+        };
+        assert!(yields(&Applied::default(), None), "unpinned");
+        assert!(
+            yields(&Applied::default(), Some(0)),
+            "unpinned, the plant pinned"
+        );
+        assert!(yields(&pinned(1, false), None), "the plant may be anywhere");
+        assert!(
+            yields(&pinned(1, false), Some(1)),
+            "sharing the plant's CPU"
+        );
+        assert!(!yields(&pinned(1, false), Some(0)), "pinned apart");
+        assert!(!yields(&pinned(1, true), None), "alone on an isolated CPU");
     }
 }

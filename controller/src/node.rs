@@ -29,7 +29,7 @@ pub struct NodeOptions {
     /// zenoh instead of iceoryx2: the session's endpoints and credentials.
     pub net: Option<hil_net::NetOptions>,
     /// Spinning, yield the CPU every 256 empty polls (so a plant sharing the core runs). False
-    /// only for a process pinned alone on an isolated CPU.
+    /// for a process pinned on an isolated CPU, or pinned to a CPU other than the plant's.
     pub yield_when_spinning: bool,
 }
 

@@ -48,6 +48,10 @@ pub struct ProcessConfig {
     /// Lock and prefault all memory before the first sample.
     #[serde(default)]
     pub lock_memory: bool,
+    /// The CPU the plant is pinned to, if any: a spinner pinned to another CPU has no plant to
+    /// yield to.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant_cpu: Option<usize>,
     /// Seconds to wait for the plant to appear.
     #[serde(default = "default_startup_timeout", with = "hil_common::float")]
     pub startup_timeout_s: f64,
@@ -82,6 +86,7 @@ impl ProcessConfig {
             rt_priority: None,
             cpu: None,
             lock_memory: false,
+            plant_cpu: None,
             startup_timeout_s: DEFAULT_STARTUP_TIMEOUT_S,
             net: None,
         }
