@@ -15,6 +15,7 @@
 //! | [`budget_file`] | a lock-step sweep's budget, tied to its scenario and controller | `sweep-delay`, `run --budget` |
 //! | [`open_loop`] | an FMU driven by the scenario's input signal | `fmu open-loop` |
 //! | [`fmu_build`] | packing the project's own FMUs | `fmu build` |
+//! | [`robustness`] | robustness maps: the scenario over a grid of its keys, each point measured | `sweep` |
 //! | [`host_check`] | qualifying the machine for a loop period: wake-up latency per CPU, host setup | `host-check` |
 //! | [`plot`] | the budget, latency and trajectory figures (SVG, PNG) | all that record |
 #![warn(missing_docs)]
@@ -29,6 +30,7 @@ pub mod open_loop;
 pub mod plot;
 pub mod recorded;
 pub mod report;
+pub mod robustness;
 pub mod setup;
 pub mod simulate;
 pub mod step_experiment;

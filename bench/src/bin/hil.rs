@@ -235,6 +235,33 @@ enum Command {
         #[command(flatten)]
         net: Box<hil_net::NetArgs>,
     },
+    /// Robustness map: the scenario at every point of a grid over its keys (`--vary KEY=SPEC`,
+    /// SPEC `lo:hi:n`, `lo:hi:n:log` or `v1,v2,...`; KEY a dotted scenario key or `delay`),
+    /// each judged by the measure; points in parallel, each appended to sweep.csv as it ends.
+    #[command(after_help = EXIT_CODES)]
+    Sweep {
+        scenario: String,
+        /// A key and its values, e.g. plant.a=100:200:11 (repeat it: two make a grid).
+        #[arg(long, required = true, value_name = "KEY=SPEC")]
+        vary: Vec<hil::robustness::Vary>,
+        /// max-delay (bisection, beside the point's analytic margin) or growth (at --at-delay).
+        #[arg(long, value_enum, default_value = "max-delay")]
+        measure: hil::robustness::Measure,
+        /// The delay `growth` is judged at, seconds.
+        #[arg(long, default_value_t = 0.0)]
+        at_delay: f64,
+        /// Worker threads (default: all cores).
+        #[arg(long, default_value_t = 0)]
+        jobs: usize,
+        /// Output folder (default: runs/robustness-<scenario>-<UTC time>); new or empty.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Empty a non-empty --out folder first instead of refusing it.
+        #[arg(long)]
+        overwrite: bool,
+        #[arg(long)]
+        json: bool,
+    },
     /// Qualify this machine for a loop period: wake-up latency per CPU on absolute timers
     /// (cyclictest-style), the periods per hour the host alone would make late, and the host's
     /// setup. Exit 0 if the period is servable within the miss budget, 1 if not.
@@ -384,6 +411,29 @@ fn main() -> ExitCode {
                 miss_budget_per_hour: miss_budget
                     .unwrap_or_else(|| hil::host_check::default_miss_budget(period)),
             },
+            json,
+        ),
+        Command::Sweep {
+            scenario,
+            vary,
+            measure,
+            at_delay,
+            jobs,
+            out,
+            overwrite,
+            json,
+        } => robustness(
+            hil::robustness::SweepOptions {
+                out: out.unwrap_or_else(|| {
+                    offline::default_out_dir(&format!("robustness-{}", scenario_stem(&scenario)))
+                }),
+                scenario,
+                vary,
+                measure,
+                at_delay_s: at_delay,
+                jobs,
+            },
+            overwrite,
             json,
         ),
         Command::SweepDelay {
@@ -915,6 +965,46 @@ fn same_run(report: &std::path::Path, run_id: &str) -> Result<(), String> {
         hil::recorded::check_run_id(&csv, run_id).map_err(|e| e.to_string())?;
     }
     Ok(())
+}
+
+/// A scenario's name for a folder: a built-in's name, or a file's stem.
+fn scenario_stem(scenario: &str) -> String {
+    std::path::Path::new(scenario)
+        .file_stem()
+        .map_or("scenario".into(), |s| s.to_string_lossy().into_owned())
+}
+
+/// `hil sweep`: the map, sweep.csv streamed, sweep.json at the end.
+fn robustness(options: hil::robustness::SweepOptions, overwrite: bool, json: bool) -> ExitCode {
+    use hil::robustness::SweepError;
+    let label = format!("sweep of {}", options.scenario);
+    let _owned = match hil_common::files::RunDir::claim(&options.out, &label, overwrite) {
+        Ok(dir) => dir,
+        Err(e) if e.is_io() => {
+            eprintln!("error: {e}");
+            return ExitCode::from(exit::IO);
+        }
+        Err(e) => return bad_input(e),
+    };
+    let report = match hil::robustness::sweep(&options) {
+        Ok(r) => r,
+        Err(e @ SweepError::Io { .. }) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(exit::IO);
+        }
+        Err(e) => return bad_input(e),
+    };
+    let text = serde_json::to_string_pretty(&report).expect("sweep report serializes");
+    let path = options.out.join("sweep.json");
+    if let Err(e) = hil_common::files::write_atomic(&path, (text.clone() + "\n").as_bytes()) {
+        eprintln!("error: cannot write {}: {e}", path.display());
+        return ExitCode::from(exit::IO);
+    }
+    match json {
+        true => println!("{text}"),
+        false => hil::robustness::print(&report, &options.out),
+    }
+    ExitCode::from(exit::OK)
 }
 
 /// The report's host baseline is the host_baseline.json beside it, and one is there iff the
