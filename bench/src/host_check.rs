@@ -212,7 +212,8 @@ fn measure(cpu: usize, options: &HostCheckOptions, deadline_s: f64) -> CpuFigure
     let (latency, late, pinned) = how.measure();
     CpuFigures {
         cpu,
-        wakeups,
+        // Fewer than asked when Ctrl-C stopped it.
+        wakeups: latency.percentiles().count,
         late,
         latency_ns: latency.percentiles(),
         pinned,
@@ -257,6 +258,10 @@ impl Wakeups {
                     let mut late = 0;
                     let mut target = now_ns() + period_ns;
                     for _ in 0..self.wakeups {
+                        if hil_common::signals::stop_requested() {
+                            // Ctrl-C: the figures so far, at once (up to an hour per CPU asked).
+                            break;
+                        }
                         wait_until(target, self.method);
                         let now = now_ns();
                         let lateness = (now - target).max(0) as u64;
@@ -325,15 +330,16 @@ pub fn baseline(
         rt_priority,
     };
     let (latency, late, _) = how.measure();
+    let measured = latency.percentiles().count;
     HostBaseline {
         duration_s,
         period_s,
         deadline_s,
         cpu,
         rt_priority,
-        wakeups: how.wakeups,
+        wakeups: measured,
         late,
-        late_fraction: late as f64 / how.wakeups as f64,
+        late_fraction: late as f64 / measured.max(1) as f64,
         latency_ns: latency.percentiles(),
     }
 }

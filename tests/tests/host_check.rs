@@ -87,3 +87,24 @@ fn a_budget_of_zero_fails_a_host_that_made_any_period_late_and_bad_input_exits_2
         );
     }
 }
+
+#[test]
+fn ctrl_c_stops_an_hour_long_check_at_once_with_the_figures_so_far() {
+    let child = std::process::Command::new(hil_tests::hil_bin())
+        .args(["host-check", "--duration", "3600", "--cpus", "0", "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let started = std::time::Instant::now();
+    // SAFETY: kill(2) on the child's pid.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let output = child.wait_with_output().unwrap();
+    assert!(started.elapsed() < std::time::Duration::from_secs(5));
+    assert_eq!(output.status.code(), Some(130));
+    let r: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let measured = r["cpus"][0]["wakeups"].as_u64().unwrap();
+    assert!(measured > 0 && measured < 3_600_000, "{measured} wake-ups");
+    assert_eq!(r["cpus"][0]["latency_ns"]["count"].as_u64(), Some(measured));
+}

@@ -164,19 +164,19 @@ fn a_foreign_controller_is_pinned_before_its_command_starts_and_the_report_print
     // The user's command shows the affinity it was started with, then runs the Python client.
     let python = hil_tests::python_pole_placement(-20.0, "");
     let cmd = format!("grep Cpus_allowed_list /proc/self/status; exec {python}");
-    let result = run_hil(&[
+    // As the project's real-time tests run (event wake-ups, SCHED_FIFO, once more if the host
+    // sent samples late): a loaded host starved the client otherwise.
+    let result = hil_tests::run_real_time(&[
         "run",
         "pendulum",
+        "--duration",
+        "4",
         "--cpus",
         "0,1",
         "--controller-cmd",
         &cmd,
         "--allowed-delay",
         "0.02",
-        "--max-fraction",
-        "1e6",
-        "--wake",
-        "event",
         "--out",
         out.to_str().unwrap(),
     ]);
@@ -184,7 +184,10 @@ fn a_foreign_controller_is_pinned_before_its_command_starts_and_the_report_print
     let log = std::fs::read_to_string(out.join("controller.log")).unwrap();
     assert!(log.contains("Cpus_allowed_list:\t1"), "{log}");
     assert!(stdout.contains("controller process: CPU 1"), "{stdout}");
-    assert!(stdout.contains("plant process: CPU 0"), "{stdout}");
+    assert!(
+        stdout.contains("plant process: CPU 0, SCHED_FIFO 10"),
+        "{stdout}"
+    );
     assert!(
         stdout.contains("host baseline (1 s before the run, CPU 0)"),
         "{stdout}"

@@ -362,6 +362,10 @@ fn host_check(options: hil::host_check::HostCheckOptions, json: bool) -> ExitCod
         ),
         false => hil::host_check::print(&check),
     }
+    if signals::stop_requested() {
+        eprintln!("interrupted: the figures cover only the wake-ups measured before the signal");
+        return ExitCode::from(exit::INTERRUPTED);
+    }
     ExitCode::from(if check.servable {
         exit::OK
     } else {
