@@ -57,6 +57,9 @@ pub enum SweepError {
         /// Why.
         message: String,
     },
+    /// SIGINT or SIGTERM: the points finished before it are in sweep.csv.
+    #[error("interrupted: the points finished before the signal are in sweep.csv")]
+    Interrupted,
     /// sweep.csv could not be written.
     #[error("{what}: {source}")]
     Io {
@@ -345,6 +348,9 @@ fn measure_point(
     index: usize,
     values: Vec<toml::Value>,
 ) -> Result<PointResult, SweepError> {
+    if hil_common::signals::stop_requested() {
+        return Err(SweepError::Interrupted);
+    }
     let (resolved, delay) = point_scenario(base, options, &values)?;
     let mut result = PointResult {
         index,
@@ -356,9 +362,12 @@ fn measure_point(
     };
     match options.measure {
         Measure::MaxDelay => {
-            let budget = crate::budget::establish(&resolved).map_err(|e| SweepError::Point {
-                point: label(&options.vary, &result.values),
-                message: e.to_string(),
+            let budget = crate::budget::establish(&resolved).map_err(|e| match e {
+                crate::budget::BudgetError::Interrupted => SweepError::Interrupted,
+                e => SweepError::Point {
+                    point: label(&options.vary, &result.values),
+                    message: e.to_string(),
+                },
             })?;
             result.analytic_delay_margin_s = budget.analytic_delay_margin_s;
             result.simulated_max_delay_s = Some(budget.simulated_max_delay_s);

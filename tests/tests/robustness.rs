@@ -138,3 +138,37 @@ fn bad_sweeps_exit_2_naming_what_is_wrong() {
         assert!(stderr.contains(says), "{flags:?}: {stderr}");
     }
 }
+
+#[test]
+fn ctrl_c_ends_a_long_sweep_at_once_keeping_the_finished_points() {
+    let dir = scratch_dir("robustness-ctrl-c");
+    let out = dir.join("long");
+    let child = std::process::Command::new(hil_tests::hil_bin())
+        .args([
+            "sweep",
+            "pendulum",
+            "--vary",
+            "plant.a=100:200:400",
+            "--out",
+        ])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let signalled = std::time::Instant::now();
+    // SAFETY: kill(2) on the child's pid.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let output = child.wait_with_output().unwrap();
+    assert!(signalled.elapsed() < std::time::Duration::from_secs(10));
+    assert_eq!(
+        output.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let (header, rows) = sorted_rows(&out);
+    assert!(header.starts_with("index,plant.a,"));
+    assert!(rows.len() < 400, "{} points after Ctrl-C", rows.len());
+}

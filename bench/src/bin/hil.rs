@@ -996,6 +996,10 @@ fn robustness(options: hil::robustness::SweepOptions, overwrite: bool, json: boo
             eprintln!("error: {e}");
             return ExitCode::from(exit::IO);
         }
+        Err(e @ SweepError::Interrupted) => {
+            eprintln!("{e}");
+            return ExitCode::from(exit::INTERRUPTED);
+        }
         Err(e) => return bad_input(e),
     };
     let text = serde_json::to_string_pretty(&report).expect("sweep report serializes");
