@@ -1,7 +1,7 @@
 # One-command entry points. `make run` runs the main job, `make test` the test suite; both install
 # what is missing first (Debian packages for bindgen and plot fonts).
 CARGO ?= cargo
-APT_PACKAGES := libclang-dev pkg-config fonts-dejavu-core
+APT_PACKAGES := libclang-dev pkg-config fonts-dejavu-core chromium
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 HIL := target/release/hil
 VENV := .venv
@@ -42,7 +42,7 @@ lint:
 bench: deps
 	@command -v fmi-sim >/dev/null 2>&1 || $(CARGO) install --locked fmi-sim
 	$(CARGO) build --release --workspace
-	$(CARGO) bench -p hil-bench --bench controller_step --bench offline --bench link --bench fmu --bench foreign
+	$(CARGO) bench -p hil-bench --bench controller_step --bench offline --bench link --bench fmu --bench foreign --bench sweep
 
 # One hour of real time (SOAK_S overrides): the plant's and controller's RSS stay flat.
 soak: deps

@@ -6,7 +6,7 @@ use fnn::place::{place_rows, PlaceError};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
-use crate::simulate::{run_loop, LoopOptions};
+use crate::simulate::{run_loop, run_stepper_loop, LoopOptions};
 use crate::ResolvedScenario;
 
 /// The stability criterion, as printed in reports.
@@ -39,6 +39,24 @@ pub enum BudgetError {
     #[error("interrupted while the delay budget was computed")]
     /// SIGINT or SIGTERM between probes.
     Interrupted,
+    #[error("the plant failed at delay {delay_s} s: {message}")]
+    /// The scenario's plant (an FMU) failed a small-signal run.
+    Plant {
+        /// The delay of the failed run, s.
+        delay_s: f64,
+        /// The plant's message.
+        message: String,
+    },
+}
+
+/// The plant the small-signal runs drive.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Subject {
+    /// The native model, an FMU scenario's design twin (`hil margin`).
+    #[default]
+    Native,
+    /// The scenario's own plant: for an FMU scenario its FMU, loaded in this process.
+    ScenarioPlant,
 }
 
 /// Err(Interrupted) once SIGINT or SIGTERM arrived (checked between probes).
@@ -259,6 +277,26 @@ pub fn envelope(
     horizon_s: f64,
     window_s: f64,
 ) -> Envelope {
+    envelope_on(
+        resolved,
+        Subject::Native,
+        delay_s,
+        initial_state,
+        horizon_s,
+        window_s,
+    )
+    .expect("a native plant does not fail a step")
+}
+
+/// [`envelope`] on the chosen plant; an FMU that fails a step gives `Plant`.
+pub fn envelope_on(
+    resolved: &ResolvedScenario,
+    subject: Subject,
+    delay_s: f64,
+    initial_state: &[f64],
+    horizon_s: f64,
+    window_s: f64,
+) -> Result<Envelope, BudgetError> {
     let options = LoopOptions {
         duration_s: horizon_s,
         initial_state: initial_state.to_vec(),
@@ -269,15 +307,25 @@ pub fn envelope(
     };
     let mut tracker = EnvelopeTracker::new(resolved, initial_state, horizon_s, window_s);
     let mut controller = resolved.controller();
-    let outcome = run_loop(
-        resolved.plant.as_ref(),
-        controller.as_mut(),
-        &options,
-        |s| tracker.observe(s.t, s.x),
-    );
+    let observe = |s: &crate::simulate::Sample<'_>| tracker.observe(s.t, s.x);
+    let plant_error = |message: String| BudgetError::Plant { delay_s, message };
+    let outcome = match (subject, &resolved.scenario.plant) {
+        (Subject::ScenarioPlant, hil_common::scenario::PlantSpec::Fmu(_)) => {
+            let mut fmu = plant_sim::spec::stepper(&resolved.scenario, initial_state)
+                .map_err(|e| plant_error(e.to_string()))?;
+            run_stepper_loop(fmu.as_mut(), controller.as_mut(), &options, observe)
+                .map_err(|e| plant_error(e.to_string()))?
+        }
+        _ => run_loop(
+            resolved.plant.as_ref(),
+            controller.as_mut(),
+            &options,
+            observe,
+        ),
+    };
     let mut env = tracker.envelope;
     env.exploded |= outcome.diverged;
-    env
+    Ok(env)
 }
 
 impl Envelope {
@@ -306,26 +354,52 @@ impl Envelope {
 
 /// Small-signal verdict at `delay_s`.
 pub fn judge(resolved: &ResolvedScenario, delay_s: f64, window_s: f64) -> Verdict {
+    judge_on(resolved, Subject::Native, delay_s, window_s).expect("a native plant does not fail")
+}
+
+/// [`judge`] on the chosen plant.
+pub fn judge_on(
+    resolved: &ResolvedScenario,
+    subject: Subject,
+    delay_s: f64,
+    window_s: f64,
+) -> Result<Verdict, BudgetError> {
     let m = &resolved.margin;
-    envelope(resolved, delay_s, &m.perturbation, m.horizon_s, window_s).verdict(delay_s)
+    let env = envelope_on(
+        resolved,
+        subject,
+        delay_s,
+        &m.perturbation,
+        m.horizon_s,
+        window_s,
+    )?;
+    Ok(env.verdict(delay_s))
 }
 
 /// Judges several delays at once, one thread each.
 pub fn judge_all(resolved: &ResolvedScenario, delays: &[f64], window_s: f64) -> Vec<Verdict> {
+    judge_all_on(resolved, Subject::Native, delays, window_s).expect("a native plant does not fail")
+}
+
+/// [`judge_all`] on the chosen plant.
+pub fn judge_all_on(
+    resolved: &ResolvedScenario,
+    subject: Subject,
+    delays: &[f64],
+    window_s: f64,
+) -> Result<Vec<Verdict>, BudgetError> {
     let forks: Vec<ResolvedScenario> = delays.iter().skip(1).map(|_| resolved.fork()).collect();
     std::thread::scope(|scope| {
         let handles: Vec<_> = forks
             .into_iter()
             .zip(delays.iter().skip(1))
-            .map(|(fork, &delay)| scope.spawn(move || judge(&fork, delay, window_s)))
+            .map(|(fork, &delay)| scope.spawn(move || judge_on(&fork, subject, delay, window_s)))
             .collect();
-        let mut verdicts = vec![judge(resolved, delays[0], window_s)];
-        verdicts.extend(
-            handles
-                .into_iter()
-                .map(|h| h.join().expect("margin worker panicked")),
-        );
-        verdicts
+        let mut verdicts = vec![judge_on(resolved, subject, delays[0], window_s)?];
+        for h in handles {
+            verdicts.push(h.join().expect("margin worker panicked")?);
+        }
+        Ok(verdicts)
     })
 }
 
@@ -390,13 +464,19 @@ pub fn window_for_crossover(omega_rad_s: Option<f64>, horizon_s: f64) -> f64 {
 /// Analytic margin plus bisection of the simulated maximum delay to `margin.tolerance_s`, and for
 /// a two-stage scenario the scan of the whole experiment up to the first unstable delay.
 pub fn establish(resolved: &ResolvedScenario) -> Result<Budget, BudgetError> {
+    establish_on(resolved, Subject::Native)
+}
+
+/// [`establish`] with the small-signal runs on the chosen plant (the analytic margin is always
+/// the design loop's).
+pub fn establish_on(resolved: &ResolvedScenario, subject: Subject) -> Result<Budget, BudgetError> {
     let design = design_loop(resolved)?;
     let identified = identified_loop(resolved);
     let m = &resolved.margin;
     let window = window_for(&design, m.horizon_s);
     let mut evaluations = Vec::new();
     let (mut lo, mut hi) = (0.0, m.search_max_s);
-    let first = judge_all(resolved, &[lo, hi], window);
+    let first = judge_all_on(resolved, subject, &[lo, hi], window)?;
     not_interrupted()?;
     evaluations.extend_from_slice(&first);
     if !first[0].stable {
@@ -412,7 +492,7 @@ pub fn establish(resolved: &ResolvedScenario) -> Result<Budget, BudgetError> {
         if hi > 64.0 * m.search_max_s {
             return Err(BudgetError::NoInstability { delay: lo });
         }
-        let v = judge(resolved, hi, window);
+        let v = judge_on(resolved, subject, hi, window)?;
         evaluations.push(v);
         hi_stable = v.stable;
     }
@@ -425,7 +505,7 @@ pub fn establish(resolved: &ResolvedScenario) -> Result<Budget, BudgetError> {
         let delays: Vec<f64> = (1..=probes)
             .map(|i| lo + (hi - lo) * i as f64 / (probes + 1) as f64)
             .collect();
-        let verdicts = judge_all(resolved, &delays, window);
+        let verdicts = judge_all_on(resolved, subject, &delays, window)?;
         evaluations.extend_from_slice(&verdicts);
         let (mut new_lo, mut new_hi) = (lo, hi);
         for v in &verdicts {

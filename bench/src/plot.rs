@@ -173,7 +173,7 @@ fn register_font() -> Result<(), String> {
 }
 
 /// Renders into a temporary name and renames it to `path`, so a plot is whole or absent.
-fn atomically(
+pub(crate) fn atomically(
     path: &Path,
     render: impl FnOnce(&Path) -> Result<(), String>,
 ) -> Result<(), PlotError> {

@@ -395,3 +395,21 @@ pub fn pid_of(process: &str, out: &std::path::Path) -> Option<i32> {
     }
     None
 }
+
+/// A PNG's pixels as RGB triples (an alpha channel dropped), e.g. a headless browser's screenshot.
+pub fn png_rgb(path: &std::path::Path) -> Vec<[u8; 3]> {
+    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut decoder = png::Decoder::new(std::io::BufReader::new(file));
+    decoder.set_transformations(png::Transformations::normalize_to_color8());
+    let mut reader = decoder.read_info().expect("a PNG");
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).expect("a PNG frame");
+    let step = info.color_type.samples();
+    buf[..info.buffer_size()]
+        .chunks(step)
+        .map(|p| match step {
+            1 | 2 => [p[0]; 3],
+            _ => [p[0], p[1], p[2]],
+        })
+        .collect()
+}

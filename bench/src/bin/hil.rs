@@ -150,6 +150,11 @@ fn plant_net(args: &hil_net::NetArgs) -> Result<Option<hil_net::NetOptions>, Str
     args.options().map_err(|e| e.to_string())
 }
 
+const SWEEP_EXIT_CODES: &str = "Exit codes: 0 done (points without a figure are listed in \
+sweep.csv's failure column); 2 bad input (flags, a point's scenario, an --out folder not empty, a \
+--resume folder or merge input of another sweep, an incomplete merge); 3 a file could not be \
+written; 130 interrupted (the finished points stay in sweep.csv: --resume DIR finishes it).";
+
 const RUN_EXIT_CODES: &str = "Exit codes: 0 pass; 1 the run failed its check (budget, misses, \
 outcome) or the plant diverged; 2 bad input (scenario, flags, an --out folder in use or not \
 empty, files of another run); 3 IPC or recordings could not be written; 4 the plant or the \
@@ -236,26 +241,61 @@ enum Command {
         net: Box<hil_net::NetArgs>,
     },
     /// Robustness map: the scenario at every point of a grid over its keys (`--vary KEY=SPEC`,
-    /// SPEC `lo:hi:n`, `lo:hi:n:log` or `v1,v2,...`; KEY a dotted scenario key or `delay`),
-    /// each judged by the measure; points in parallel, each appended to sweep.csv as it ends.
-    #[command(after_help = EXIT_CODES)]
+    /// SPEC `lo:hi:n`, `lo:hi:n:log` or `v1,v2,...`; KEY a dotted scenario key or `delay`), or
+    /// of Monte-Carlo draws (`--samples`), each judged by the measure; points in parallel, each
+    /// appended to sweep.csv as it ends; sweep.json, sweep.svg/png and sweep.html at the end.
+    #[command(after_help = SWEEP_EXIT_CODES)]
     Sweep {
-        scenario: String,
+        /// Built-in scenario name or a TOML file (with --resume: optional, must match).
+        #[arg(required_unless_present = "resume")]
+        scenario: Option<String>,
         /// A key and its values, e.g. plant.a=100:200:11 (repeat it: two make a grid).
-        #[arg(long, required = true, value_name = "KEY=SPEC")]
+        #[arg(long, required_unless_present = "resume", value_name = "KEY=SPEC")]
         vary: Vec<hil::robustness::Vary>,
-        /// max-delay (bisection, beside the point's analytic margin) or growth (at --at-delay).
+        /// max-delay (bisection, beside the point's analytic margin), growth or outcome (both
+        /// at --at-delay).
         #[arg(long, value_enum, default_value = "max-delay")]
         measure: hil::robustness::Measure,
-        /// The delay `growth` is judged at, seconds.
+        /// The delay `growth` and `outcome` are judged at, seconds.
         #[arg(long, default_value_t = 0.0)]
         at_delay: f64,
+        /// Draw N Monte-Carlo points from the keys' ranges (lo:hi, lo:hi:log) and lists instead
+        /// of the grid.
+        #[arg(long, value_name = "N")]
+        samples: Option<usize>,
+        /// The seed of the draws: point i depends on (seed, i) only.
+        #[arg(long, default_value_t = 0, requires = "samples")]
+        seed: u64,
+        /// Compute only the points whose index is K-1 modulo N (join the parts with hil
+        /// sweep-merge).
+        #[arg(long, value_name = "K/N")]
+        shard: Option<hil::robustness::Shard>,
+        /// Finish the interrupted sweep in DIR: its definition is read from there and its
+        /// finished points are kept.
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "overwrite"])]
+        resume: Option<PathBuf>,
         /// Worker threads (default: all cores).
         #[arg(long, default_value_t = 0)]
         jobs: usize,
         /// Output folder (default: runs/robustness-<scenario>-<UTC time>); new or empty.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Empty a non-empty --out folder first instead of refusing it.
+        #[arg(long)]
+        overwrite: bool,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Join the folders of one sweep's shards (or partial runs) into its whole map: every point
+    /// must be in one of them.
+    #[command(name = "sweep-merge", after_help = SWEEP_EXIT_CODES)]
+    SweepMerge {
+        /// The sweep folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output folder; new or empty.
+        #[arg(long)]
+        out: PathBuf,
         /// Empty a non-empty --out folder first instead of refusing it.
         #[arg(long)]
         overwrite: bool,
@@ -422,24 +462,34 @@ fn main() -> ExitCode {
             vary,
             measure,
             at_delay,
+            samples,
+            seed,
+            shard,
+            resume,
             jobs,
             out,
             overwrite,
             json,
-        } => robustness(
-            hil::robustness::SweepOptions {
-                out: out.unwrap_or_else(|| {
-                    offline::default_out_dir(&format!("robustness-{}", scenario_stem(&scenario)))
-                }),
+        } => {
+            let request = SweepRequest {
                 scenario,
                 vary,
                 measure,
-                at_delay_s: at_delay,
-                jobs,
-            },
+                at_delay,
+                samples: samples.map(|count| hil::robustness::Sampling { count, seed }),
+                shard,
+            };
+            match sweep_options(request, resume, out, jobs) {
+                Ok(options) => robustness(options, overwrite, json),
+                Err(e) => bad_input(e),
+            }
+        }
+        Command::SweepMerge {
+            dirs,
+            out,
             overwrite,
             json,
-        ),
+        } => sweep_merge(&dirs, &out, overwrite, json),
         Command::SweepDelay {
             scenario,
             lockstep,
@@ -978,11 +1028,88 @@ fn scenario_stem(scenario: &str) -> String {
         .map_or("scenario".into(), |s| s.to_string_lossy().into_owned())
 }
 
-/// `hil sweep`: the map, sweep.csv streamed, sweep.json at the end.
+/// `hil sweep`'s flags that define the sweep.
+struct SweepRequest {
+    scenario: Option<String>,
+    vary: Vec<hil::robustness::Vary>,
+    measure: hil::robustness::Measure,
+    at_delay: f64,
+    samples: Option<hil::robustness::Sampling>,
+    shard: Option<hil::robustness::Shard>,
+}
+
+/// The sweep to run: defined by the flags, or with --resume read from the folder (the flags
+/// given must then agree with it).
+fn sweep_options(
+    request: SweepRequest,
+    resume: Option<PathBuf>,
+    out: Option<PathBuf>,
+    jobs: usize,
+) -> Result<hil::robustness::SweepOptions, hil::robustness::SweepError> {
+    use hil::robustness::{read_definition, Definition, SweepError, SweepOptions};
+    let options = |definition, shard, out, resume| SweepOptions {
+        definition,
+        shard,
+        jobs,
+        out,
+        resume,
+        progress: true,
+    };
+    let Some(dir) = resume else {
+        let scenario = request.scenario.expect("clap requires it without --resume");
+        let out = out.unwrap_or_else(|| {
+            offline::default_out_dir(&format!("robustness-{}", scenario_stem(&scenario)))
+        });
+        let definition = Definition::new(
+            &scenario,
+            request.vary,
+            request.measure,
+            request.at_delay,
+            request.samples,
+        )?;
+        return Ok(options(definition, request.shard, out, false));
+    };
+    let stored = read_definition(&dir)?;
+    let d = &stored.definition;
+    let differs = request.scenario.as_ref().is_some_and(|s| *s != d.scenario)
+        || (!request.vary.is_empty() && request.vary != d.vary)
+        || request.shard.is_some_and(|s| Some(s) != stored.shard);
+    if differs {
+        return Err(SweepError::BadInput(format!(
+            "--resume {}: it holds the sweep of {} over {:?} (shard {:?}); the flags given \
+             define another",
+            dir.display(),
+            d.scenario,
+            d.keys(),
+            stored.shard.map(|s| s.to_string())
+        )));
+    }
+    Ok(options(stored.definition.clone(), stored.shard, dir, true))
+}
+
+/// `hil sweep`: the map, sweep.csv streamed, sweep.json, the pictures and sweep.html at the end.
 fn robustness(options: hil::robustness::SweepOptions, overwrite: bool, json: bool) -> ExitCode {
-    use hil::robustness::SweepError;
-    let label = format!("sweep of {}", options.scenario);
-    let _owned = match hil_common::files::RunDir::claim(&options.out, &label, overwrite) {
+    let label = format!("sweep of {}", options.definition.scenario);
+    let _owned = match options.resume {
+        true => None,
+        false => match hil_common::files::RunDir::claim(&options.out, &label, overwrite) {
+            Ok(dir) => Some(dir),
+            Err(e) if e.is_io() => {
+                eprintln!("error: {e}");
+                return ExitCode::from(exit::IO);
+            }
+            Err(e) => return bad_input(e),
+        },
+    };
+    match hil::robustness::sweep(&options) {
+        Ok(report) => publish_sweep(&report, &options.definition, &options.out, json),
+        Err(e) => sweep_failed(e),
+    }
+}
+
+/// `hil sweep-merge`: the shards joined, then published as one sweep.
+fn sweep_merge(dirs: &[PathBuf], out: &std::path::Path, overwrite: bool, json: bool) -> ExitCode {
+    let _owned = match hil_common::files::RunDir::claim(out, "sweep merge", overwrite) {
         Ok(dir) => dir,
         Err(e) if e.is_io() => {
             eprintln!("error: {e}");
@@ -990,27 +1117,51 @@ fn robustness(options: hil::robustness::SweepOptions, overwrite: bool, json: boo
         }
         Err(e) => return bad_input(e),
     };
-    let report = match hil::robustness::sweep(&options) {
-        Ok(r) => r,
-        Err(e @ SweepError::Io { .. }) => {
+    match hil::robustness::merge::merge(dirs, out) {
+        Ok((report, file)) => publish_sweep(&report, &file.definition, out, json),
+        Err(e) => sweep_failed(e),
+    }
+}
+
+/// Why a sweep has no report, and its exit code.
+fn sweep_failed(e: hil::robustness::SweepError) -> ExitCode {
+    use hil::robustness::SweepError;
+    match e {
+        SweepError::Io { .. } => {
+            eprintln!("error: {e}");
+            ExitCode::from(exit::IO)
+        }
+        SweepError::Interrupted => {
+            eprintln!("{e}");
+            ExitCode::from(exit::INTERRUPTED)
+        }
+        e => bad_input(e),
+    }
+}
+
+/// Writes the sweep's report files and prints it.
+fn publish_sweep(
+    report: &hil::robustness::SweepReport,
+    definition: &hil::robustness::Definition,
+    out: &std::path::Path,
+    json: bool,
+) -> ExitCode {
+    let files = match hil::robustness::publish(report, definition, out) {
+        Ok((files, warnings)) => {
+            warnings.iter().for_each(|w| eprintln!("warning: {w}"));
+            files
+        }
+        Err(e) => {
             eprintln!("error: {e}");
             return ExitCode::from(exit::IO);
         }
-        Err(e @ SweepError::Interrupted) => {
-            eprintln!("{e}");
-            return ExitCode::from(exit::INTERRUPTED);
-        }
-        Err(e) => return bad_input(e),
     };
-    let text = serde_json::to_string_pretty(&report).expect("sweep report serializes");
-    let path = options.out.join("sweep.json");
-    if let Err(e) = hil_common::files::write_atomic(&path, (text.clone() + "\n").as_bytes()) {
-        eprintln!("error: cannot write {}: {e}", path.display());
-        return ExitCode::from(exit::IO);
-    }
     match json {
-        true => println!("{text}"),
-        false => hil::robustness::print(&report, &options.out),
+        true => println!(
+            "{}",
+            serde_json::to_string_pretty(report).expect("sweep report serializes")
+        ),
+        false => hil::robustness::print(report, &files),
     }
     ExitCode::from(exit::OK)
 }

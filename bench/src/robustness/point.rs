@@ -1,0 +1,293 @@
+//! One point of a sweep: the scenario with the point's keys set, and its measure.
+
+use serde::{Deserialize, Serialize};
+
+use super::{Measure, SweepError};
+use crate::budget::{self, BudgetError, Subject};
+use crate::report::OutcomeKind;
+use crate::simulate::LoopOptions;
+use crate::ResolvedScenario;
+use hil_common::scenario::PlantSpec;
+
+/// One point's result. A figure the measure does not give is absent.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PointResult {
+    /// The point's index (the last key varies fastest in a grid).
+    pub index: usize,
+    /// The keys' values.
+    pub values: Vec<toml::Value>,
+    /// `max-delay`: the analytic delay margin of this point's design loop, s.
+    #[serde(with = "hil_common::float")]
+    pub analytic_delay_margin_s: Option<f64>,
+    /// `max-delay`: the largest delay the simulation judged stable, s.
+    #[serde(with = "hil_common::float")]
+    pub simulated_max_delay_s: Option<f64>,
+    /// `max-delay`: the smallest delay judged unstable, s.
+    #[serde(with = "hil_common::float")]
+    pub simulated_first_unstable_s: Option<f64>,
+    /// `max-delay` of a two-stage scenario: the whole experiment's largest delay that held, s.
+    #[serde(with = "hil_common::float")]
+    pub two_stage_max_delay_s: Option<f64>,
+    /// `growth`: the small-signal growth rate, 1/s.
+    #[serde(with = "hil_common::float")]
+    pub growth_rate_per_s: Option<f64>,
+    /// `growth`: whether the loop held (growth < 0).
+    pub stable: Option<bool>,
+    /// `outcome`: whether the run met the scenario's criterion (regulation, tracking, or the
+    /// whole two-stage experiment).
+    pub stabilized: Option<bool>,
+    /// `outcome`: which criterion.
+    pub outcome_kind: Option<OutcomeKind>,
+    /// `outcome`: the criterion's measure over its tolerance (< 1 holds).
+    #[serde(with = "hil_common::float")]
+    pub outcome_ratio: Option<f64>,
+    /// `outcome`: the state left its bound or went non-finite.
+    pub diverged: Option<bool>,
+    /// Why the point has no figure (its loop is unstable without delay, its FMU failed...).
+    pub failure: Option<String>,
+}
+
+impl PointResult {
+    pub(super) fn empty(index: usize, values: Vec<toml::Value>) -> Self {
+        Self {
+            index,
+            values,
+            analytic_delay_margin_s: None,
+            simulated_max_delay_s: None,
+            simulated_first_unstable_s: None,
+            two_stage_max_delay_s: None,
+            growth_rate_per_s: None,
+            stable: None,
+            stabilized: None,
+            outcome_kind: None,
+            outcome_ratio: None,
+            diverged: None,
+            failure: None,
+        }
+    }
+
+    /// Whether the loop holds at `at_delay_s`: growth < 0, the outcome met, or the simulated
+    /// maximum delay above it. None for a point without a figure.
+    pub fn holds(&self, at_delay_s: f64) -> Option<bool> {
+        let by_delay = match (self.simulated_max_delay_s, self.simulated_first_unstable_s) {
+            (Some(max), _) => Some(max >= at_delay_s),
+            (None, Some(unstable)) => Some(unstable > at_delay_s),
+            (None, None) => None,
+        };
+        self.stable.or(self.stabilized).or(by_delay)
+    }
+}
+
+/// Sets the dotted `key` of `table` to `value`, creating the tables on the way. A whole number
+/// replacing an integer stays an integer (`run.substeps=10,20`); `round` rounds a drawn one.
+pub fn set_key(
+    table: &mut toml::Table,
+    key: &str,
+    value: toml::Value,
+    round: bool,
+) -> Result<(), String> {
+    let mut parts: Vec<&str> = key.split('.').collect();
+    let leaf = parts.pop().expect("keys are checked non-empty");
+    let mut at = table;
+    for p in parts {
+        at = at
+            .entry(p)
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            .as_table_mut()
+            .ok_or_else(|| format!("{key}: `{p}` is a value, not a table"))?;
+    }
+    let value = match (at.get(leaf), &value) {
+        (Some(toml::Value::Integer(_)), toml::Value::Float(x)) if round || x.fract() == 0.0 => {
+            toml::Value::Integer(x.round() as i64)
+        }
+        _ => value,
+    };
+    at.insert(leaf.to_owned(), value);
+    Ok(())
+}
+
+/// A value as the CSV and the labels write it: a number in Rust's shortest round-trip form, a
+/// text as it is.
+pub fn value_text(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        toml::Value::Float(x) => format!("{x}"),
+        other => other.to_string(),
+    }
+}
+
+/// A point's label, `plant.a=120 plant.b=1800`.
+pub fn label(keys: &[String], values: &[toml::Value]) -> String {
+    keys.iter()
+        .zip(values)
+        .map(|(k, v)| format!("{k}={}", value_text(v)))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// What a point is measured with.
+pub struct Probe<'a> {
+    /// The scenario's TOML.
+    pub base: &'a toml::Table,
+    /// The scenario's name or path (for messages and relative paths).
+    pub source: &'a str,
+    /// The varied keys.
+    pub keys: &'a [String],
+    /// The measure.
+    pub measure: Measure,
+    /// The delay `growth` and `outcome` are judged at, unless a `delay` key sets it.
+    pub at_delay_s: f64,
+    /// Monte-Carlo draws: integer keys take the nearest whole number.
+    pub round_integers: bool,
+}
+
+impl Probe<'_> {
+    /// The scenario of one point, parsed and checked as a scenario file is, and the delay it
+    /// is judged at.
+    pub fn parsed(
+        &self,
+        values: &[toml::Value],
+    ) -> Result<(hil_common::Scenario, f64), SweepError> {
+        let point_error = |message: String| SweepError::Point {
+            point: label(self.keys, values),
+            message,
+        };
+        let mut table = self.base.clone();
+        let mut delay = self.at_delay_s;
+        for (key, x) in self.keys.iter().zip(values) {
+            match key.as_str() {
+                "delay" => {
+                    delay = x
+                        .as_float()
+                        .filter(|d| (0.0..=hil_common::bounds::DELAY_MAX_S).contains(d))
+                        .ok_or_else(|| {
+                            point_error(format!(
+                                "delay: expected a number in [0, {}] s",
+                                hil_common::bounds::DELAY_MAX_S
+                            ))
+                        })?
+                }
+                key => {
+                    set_key(&mut table, key, x.clone(), self.round_integers).map_err(point_error)?
+                }
+            }
+        }
+        let text = toml::to_string(&table).map_err(|e| point_error(e.to_string()))?;
+        let scenario = hil_common::Scenario::parse(&text, self.source)
+            .map_err(|e| point_error(e.to_string()))?;
+        Ok((scenario, delay))
+    }
+
+    /// The scenario of one point, resolved, and the delay it is judged at.
+    pub fn scenario(&self, values: &[toml::Value]) -> Result<(ResolvedScenario, f64), SweepError> {
+        let (scenario, delay) = self.parsed(values)?;
+        let resolved = ResolvedScenario::new(scenario).map_err(|e| SweepError::Point {
+            point: label(self.keys, values),
+            message: e.to_string(),
+        })?;
+        Ok((resolved, delay))
+    }
+
+    /// Measures one point. A loop without a figure (unstable without delay, an FMU that fails)
+    /// is a result with `failure`; a scenario the point makes invalid is an error.
+    pub fn measure(
+        &self,
+        index: usize,
+        values: Vec<toml::Value>,
+    ) -> Result<PointResult, SweepError> {
+        if hil_common::signals::stop_requested() {
+            return Err(SweepError::Interrupted);
+        }
+        let (resolved, delay) = self.scenario(&values)?;
+        let mut result = PointResult::empty(index, values);
+        let measured = match self.measure {
+            Measure::MaxDelay => max_delay(&resolved, &mut result),
+            Measure::Growth => growth(&resolved, delay, &mut result),
+            Measure::Outcome => outcome(&resolved, delay, &mut result),
+        };
+        match measured {
+            Ok(()) => {}
+            Err(BudgetError::Interrupted) => return Err(SweepError::Interrupted),
+            Err(e) => result.failure = Some(e.to_string()),
+        }
+        Ok(result)
+    }
+}
+
+/// `hil margin` at the point, the small-signal runs on the scenario's own plant.
+fn max_delay(resolved: &ResolvedScenario, r: &mut PointResult) -> Result<(), BudgetError> {
+    if let Ok(design) = budget::design_loop(resolved) {
+        r.analytic_delay_margin_s = design.margin.critical.map(|c| c.delay_margin_s);
+    }
+    let b = match budget::establish_on(resolved, Subject::ScenarioPlant) {
+        Err(e @ BudgetError::UnstableWithoutDelay { .. }) => {
+            r.simulated_first_unstable_s = Some(0.0);
+            return Err(e);
+        }
+        Err(e @ BudgetError::NoInstability { delay }) => {
+            r.simulated_max_delay_s = Some(delay);
+            return Err(e);
+        }
+        b => b?,
+    };
+    r.simulated_max_delay_s = Some(b.simulated_max_delay_s);
+    r.simulated_first_unstable_s = Some(b.simulated_first_unstable_s);
+    r.two_stage_max_delay_s = b.two_stage.map(|c| c.max_delay_s);
+    Ok(())
+}
+
+/// The small-signal growth rate at `delay_s`.
+fn growth(
+    resolved: &ResolvedScenario,
+    delay_s: f64,
+    r: &mut PointResult,
+) -> Result<(), BudgetError> {
+    let window = budget::design_loop(resolved)
+        .map(|d| budget::window_for(&d, resolved.margin.horizon_s))
+        .unwrap_or(resolved.margin.horizon_s / 8.0);
+    let verdict = budget::judge_on(resolved, Subject::ScenarioPlant, delay_s, window)?;
+    r.growth_rate_per_s = Some(verdict.growth_rate_per_s);
+    r.stable = Some(verdict.stable);
+    Ok(())
+}
+
+/// The whole run at `delay_s`, offline, judged as `hil run` judges it.
+fn outcome(
+    resolved: &ResolvedScenario,
+    delay_s: f64,
+    r: &mut PointResult,
+) -> Result<(), BudgetError> {
+    let options = LoopOptions::from_bench(resolved, delay_s);
+    let plant_error = |message: String| BudgetError::Plant { delay_s, message };
+    let (traj, ran, controller) = match &resolved.scenario.plant {
+        PlantSpec::Fmu(_) => {
+            let mut fmu = plant_sim::spec::stepper(&resolved.scenario, &options.initial_state)
+                .map_err(|e| plant_error(e.to_string()))?;
+            crate::simulate::record_on(resolved, fmu.as_mut(), &options)
+                .map_err(|e| plant_error(e.to_string()))?
+        }
+        _ => crate::simulate::record(resolved, &options),
+    };
+    let completed = !ran.diverged && ran.aborted.is_none();
+    let mut judged = crate::report::outcome(resolved, &traj, completed);
+    let timeline = controller
+        .stages()
+        .and_then(|report| crate::timeline::timeline_of(resolved, &traj, &report));
+    if let Some(timeline) = &timeline {
+        judged = crate::report::two_stage_outcome(timeline, judged.final_state, completed);
+    }
+    let ratio = match judged.kind {
+        OutcomeKind::Regulation => judged
+            .measure
+            .iter()
+            .zip(&judged.scale)
+            .map(|(m, s)| m / s)
+            .fold(f64::NEG_INFINITY, f64::max),
+        _ => judged.measure.first().copied().unwrap_or(f64::NAN),
+    } / judged.tolerance;
+    r.stabilized = Some(judged.stabilized);
+    r.outcome_kind = Some(judged.kind);
+    r.outcome_ratio = Some(ratio).filter(|x| x.is_finite());
+    r.diverged = Some(ran.diverged);
+    Ok(())
+}
