@@ -880,6 +880,9 @@ pub fn run(
     link::remove_stale_nodes();
     let scenario_arg = write_inputs(resolved, run)?;
     let baseline = host_baseline(resolved, options, run)?;
+    if hil_common::signals::stop_requested() {
+        return stopped_before_start(resolved, budget.clone(), options, run, baseline);
+    }
     let commands = children(options, run, resolved, &scenario_arg)?;
     let (plant_status, controller_status) = match supervise(commands) {
         Err(e @ RunError::ControllerRejectedInput) => {
@@ -961,17 +964,24 @@ pub fn interrupted_before_start(
     options: &RunOptions,
     run: &Claimed,
 ) -> Result<Report, RunError> {
+    stopped_before_start(resolved, BudgetReport::unknown(), options, run, None)
+}
+
+/// [`interrupted_before_start`] with what was measured before the stop: the budget, and the
+/// host baseline (Ctrl-C during it: the processes are never started).
+fn stopped_before_start(
+    resolved: &ResolvedScenario,
+    budget: BudgetReport,
+    options: &RunOptions,
+    run: &Claimed,
+    baseline: Option<crate::host_check::HostBaseline>,
+) -> Result<Report, RunError> {
     let mut plant = planned_plant_report(resolved, options, run);
     plant.failure = Some("interrupted before the run started".into());
     let traj = empty_recording(resolved).trajectory;
-    let mut report = assemble(
-        resolved,
-        BudgetReport::unknown(),
-        options,
-        plant,
-        &traj,
-        None,
-    );
+    let mut report = assemble(resolved, budget, options, plant, &traj, None);
+    report.host_late_expected = crate::report::host_late_expected(baseline.as_ref(), 0);
+    report.host_baseline = baseline;
     judge(&mut report, options.limits);
     finish(resolved, options, run, &traj, report)
 }

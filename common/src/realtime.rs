@@ -148,6 +148,20 @@ pub fn isolated_cpus() -> Vec<usize> {
 /// Largest CPU number a list may name (the kernel's `CPU_SETSIZE`).
 pub const MAX_CPU: usize = 1023;
 
+/// `key`'s CPU number, when one is given, is at most [`MAX_CPU`]; the message names `key`.
+///
+/// ```
+/// use hil_common::realtime::check_cpu;
+/// assert!(check_cpu("cpu", Some(3)).is_ok() && check_cpu("cpu", None).is_ok());
+/// assert_eq!(check_cpu("plant_cpu", Some(4096)).unwrap_err(), "plant_cpu: expected 0 to 1023, got 4096");
+/// ```
+pub fn check_cpu(key: &str, cpu: Option<usize>) -> Result<(), String> {
+    match cpu.filter(|&c| c > MAX_CPU) {
+        Some(c) => Err(format!("{key}: expected 0 to {MAX_CPU}, got {c}")),
+        None => Ok(()),
+    }
+}
+
 /// A kernel CPU list ("0-2,5"; "" is none) as CPU numbers, each at most [`MAX_CPU`].
 pub fn parse_cpu_list(text: &str) -> Result<Vec<usize>, String> {
     let mut cpus = Vec::new();

@@ -83,11 +83,11 @@ fn settle(args: Args, file: Option<ProcessConfig>) -> anyhow::Result<ProcessConf
     if let Some(p) = process.rt_priority.filter(|p| !(1..=99).contains(p)) {
         anyhow::bail!("process.rt_priority: expected 1 to 99, got {p}");
     }
-    let max_cpu = hil_common::realtime::MAX_CPU;
-    for (key, cpu) in [("cpu", process.cpu), ("plant_cpu", process.plant_cpu)] {
-        if let Some(cpu) = cpu.filter(|&c| c > max_cpu) {
-            anyhow::bail!("process.{key}: expected 0 to {max_cpu}, got {cpu}");
-        }
+    for (key, cpu) in [
+        ("process.cpu", process.cpu),
+        ("process.plant_cpu", process.plant_cpu),
+    ] {
+        hil_common::realtime::check_cpu(key, cpu).map_err(anyhow::Error::msg)?;
     }
     Ok(process)
 }

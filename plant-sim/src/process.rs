@@ -108,12 +108,7 @@ fn options(config: &RunConfig, scenario: &Scenario) -> Result<PlantOptions, Proc
     {
         return Err(bad("rt_priority: expected 1 to 99"));
     }
-    if let Some(cpu) = config.cpu.filter(|&c| c > hil_common::realtime::MAX_CPU) {
-        return Err(bad(format!(
-            "cpu: expected 0 to {}, got {cpu}",
-            hil_common::realtime::MAX_CPU
-        )));
-    }
+    hil_common::realtime::check_cpu("cpu", config.cpu).map_err(bad)?;
     let period_s = config.period_s.unwrap_or(scenario.run.period_s);
     let duration_s = config.duration_s.unwrap_or(scenario.run.duration_s);
     let timing = bounds::Timing {

@@ -548,6 +548,42 @@ fn ctrl_c_while_the_budget_is_computed_gives_an_interrupted_report() {
 }
 
 #[test]
+fn ctrl_c_during_the_host_baseline_starts_no_process_and_keeps_the_baseline() {
+    let dir = scratch_dir("baseline-ctrl-c");
+    let out = dir.join("run");
+    let child = spawn_hil(&[
+        "run",
+        "pendulum",
+        "--host-baseline",
+        "30",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    // The budget takes ~0.5 s (a few on a loaded host); then 30 s of baseline.
+    std::thread::sleep(Duration::from_secs(6));
+    let signalled = Instant::now();
+    signal(child.id(), libc::SIGINT);
+    let result = child.wait_with_output().unwrap();
+    assert!(signalled.elapsed() < Duration::from_secs(5));
+    assert_eq!(result.status.code(), Some(130), "{}", stderr(&result));
+    assert!(!out.join("plant.json").exists(), "the plant was started");
+    let report = read_json(&out.join("report.json"));
+    assert_eq!(report["plant_exit"], "interrupted");
+    assert_eq!(report["pass"], false);
+    let wakeups = report["host_baseline"]["wakeups"].as_u64().unwrap();
+    assert!(wakeups > 0 && wakeups < 30_000, "{wakeups} wake-ups");
+    assert_eq!(
+        report["budget"]["analytic_delay_margin_s"]
+            .as_f64()
+            .map(|m| (m * 1e6).round()),
+        Some(22968.0)
+    );
+    // The report agrees with the files beside it: `hil check` judges it, a fail, not a mismatch.
+    let checked = run_hil(&["check", out.to_str().unwrap()]);
+    assert_eq!(checked.status.code(), Some(1), "{}", stderr(&checked));
+}
+
+#[test]
 fn killing_hil_takes_its_children_with_it_and_the_next_run_starts_clean() {
     let dir = scratch_dir("hil-killed");
     let out = dir.join("run");

@@ -252,13 +252,13 @@ enum Command {
         /// A key and its values, e.g. plant.a=100:200:11 (repeat it: two make a grid).
         #[arg(long, required_unless_present = "resume", value_name = "KEY=SPEC")]
         vary: Vec<hil::robustness::Vary>,
-        /// max-delay (bisection, beside the point's analytic margin), growth or outcome (both
-        /// at --at-delay).
-        #[arg(long, value_enum, default_value = "max-delay")]
-        measure: hil::robustness::Measure,
-        /// The delay `growth` and `outcome` are judged at, seconds.
-        #[arg(long, default_value_t = 0.0)]
-        at_delay: f64,
+        /// max-delay (bisection, beside the point's analytic margin; the default), growth or
+        /// outcome (both at --at-delay).
+        #[arg(long, value_enum)]
+        measure: Option<hil::robustness::Measure>,
+        /// The delay `growth` and `outcome` are judged at, seconds (default 0).
+        #[arg(long)]
+        at_delay: Option<f64>,
         /// Draw N Monte-Carlo points from the keys' ranges (lo:hi, lo:hi:log) and lists instead
         /// of the grid.
         #[arg(long, value_name = "N")]
@@ -1032,8 +1032,8 @@ fn scenario_stem(scenario: &str) -> String {
 struct SweepRequest {
     scenario: Option<String>,
     vary: Vec<hil::robustness::Vary>,
-    measure: hil::robustness::Measure,
-    at_delay: f64,
+    measure: Option<hil::robustness::Measure>,
+    at_delay: Option<f64>,
     samples: Option<hil::robustness::Sampling>,
     shard: Option<hil::robustness::Shard>,
 }
@@ -1063,8 +1063,10 @@ fn sweep_options(
         let definition = Definition::new(
             &scenario,
             request.vary,
-            request.measure,
-            request.at_delay,
+            request
+                .measure
+                .unwrap_or(hil::robustness::Measure::MaxDelay),
+            request.at_delay.unwrap_or(0.0),
             request.samples,
         )?;
         return Ok(options(definition, request.shard, out, false));
@@ -1073,7 +1075,10 @@ fn sweep_options(
     let d = &stored.definition;
     let differs = request.scenario.as_ref().is_some_and(|s| *s != d.scenario)
         || (!request.vary.is_empty() && request.vary != d.vary)
-        || request.shard.is_some_and(|s| Some(s) != stored.shard);
+        || request.shard.is_some_and(|s| Some(s) != stored.shard)
+        || request.measure.is_some_and(|m| m != d.measure)
+        || request.at_delay.is_some_and(|a| a != d.at_delay_s)
+        || request.samples.is_some_and(|s| Some(s) != d.samples);
     if differs {
         return Err(SweepError::BadInput(format!(
             "--resume {}: it holds the sweep of {} over {:?} (shard {:?}); the flags given \
