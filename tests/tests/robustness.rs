@@ -459,3 +459,65 @@ fn the_html_report_opens_in_headless_chromium_with_its_heatmap() {
         count([227, 244, 225])
     );
 }
+
+#[test]
+fn array_keys_sweep_whole_arrays_and_single_entries() {
+    let dir = scratch_dir("robustness-arrays");
+    let out = dir.join("poles");
+    let r = sweep(
+        &[
+            "--vary",
+            "controller.poles=[-2.0, -1.5];[-4, -3];[-1.2, -1]",
+        ],
+        &out,
+    );
+    let margins: Vec<f64> = r["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["analytic_delay_margin_s"].as_f64().unwrap())
+        .collect();
+    // Table 3-1's poles give the thesis's margin; faster poles a larger one, slower a smaller.
+    assert!((margins[0] - 0.022968).abs() < 1e-6, "{margins:?}");
+    assert!(
+        margins[1] > margins[0] && margins[2] < margins[0],
+        "{margins:?}"
+    );
+    // The arrays, commas and all, survive sweep.csv: resuming the finished sweep changes nothing.
+    let resumed = ok_json(&run_hil(&[
+        "sweep",
+        "--resume",
+        out.to_str().unwrap(),
+        "--json",
+    ]));
+    assert_eq!(resumed["points"], r["points"]);
+    // One entry of an array: the first pole alone.
+    let entry = sweep(
+        &[
+            "--vary",
+            "controller.poles[0]=-4,-2",
+            "--measure",
+            "growth",
+            "--at-delay",
+            "0.03",
+        ],
+        &dir.join("entry"),
+    );
+    let stable: Vec<&Value> = entry["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| &p["stable"])
+        .collect();
+    assert_eq!(stable, [&Value::Bool(true), &Value::Bool(false)], "{entry}");
+    let beyond = run_hil(&[
+        "sweep",
+        "pendulum",
+        "--vary",
+        "controller.poles[2]=-1",
+        "--out",
+        dir.join("beyond").to_str().unwrap(),
+    ]);
+    assert_eq!(beyond.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&beyond.stderr).contains("beyond the array's 2 entries"));
+}

@@ -32,6 +32,9 @@ pub enum Spec {
 impl Spec {
     /// Parses `lo:hi:n[:log]`, `lo:hi[:log]` or `v1,v2,...`.
     pub fn parse(text: &str) -> Result<Self, SweepError> {
+        if text.trim_start().starts_with('[') {
+            return Self::arrays(text);
+        }
         let parts: Vec<&str> = text.split(':').collect();
         if (2..=4).contains(&parts.len()) {
             return Self::range(text, &parts);
@@ -50,6 +53,24 @@ impl Spec {
                 "`{text}`: an empty or non-finite value in the list"
             )));
         }
+        check_count(values.len(), text)?;
+        Ok(Self::List(values))
+    }
+
+    /// `[v1, v2];[v3, v4]`: whole arrays (`controller.poles`), as TOML writes them.
+    fn arrays(text: &str) -> Result<Self, SweepError> {
+        let values = text
+            .split(';')
+            .map(|item| {
+                let doc: Result<toml::Table, _> = toml::from_str(&format!("v = {item}"));
+                match doc.ok().and_then(|mut t| t.remove("v")) {
+                    Some(v @ toml::Value::Array(_)) => Ok(v),
+                    _ => Err(bad(format!(
+                        "`{item}`: expected a TOML array such as [-2.0, -1.5]"
+                    ))),
+                }
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         check_count(values.len(), text)?;
         Ok(Self::List(values))
     }
@@ -159,10 +180,9 @@ impl std::str::FromStr for Vary {
             .split_once('=')
             .ok_or_else(|| format!("`{text}`: expected KEY=SPEC, e.g. plant.a=100:200:5"))?;
         let key = key.trim();
-        let valid = |s: &str| !s.is_empty() && s.chars().all(|c| c.is_alphanumeric() || c == '_');
-        if !key.split('.').all(valid) {
+        if super::point::segments(key).is_none() {
             return Err(format!(
-                "`{key}`: expected a dotted scenario key such as plant.a"
+                "`{key}`: expected a dotted scenario key such as plant.a or controller.poles[0]"
             ));
         }
         Ok(Self {
@@ -347,6 +367,13 @@ mod tests {
         );
         assert!("plant.a".parse::<Vary>().unwrap_err().contains("KEY=SPEC"));
         assert!("pl ant=1".parse::<Vary>().unwrap_err().contains("dotted"));
+        for bad in ["a..b=1", "[0]=1", "a[x]=1", "a[0=1", "0.a=1", "a[0]b=1"] {
+            assert!(bad.parse::<Vary>().unwrap_err().contains("dotted"), "{bad}");
+        }
+        let poles = values("[-2.0, -1.5];[-3, -1]");
+        assert_eq!(poles.len(), 2);
+        assert_eq!(poles[1].as_array().unwrap()[0], toml::Value::Integer(-3));
+        assert!(err("[-2.0, -1.5];[x]").contains("TOML array"));
     }
 
     #[test]

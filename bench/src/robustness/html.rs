@@ -27,13 +27,8 @@ fn base_value(base: Option<&toml::Table>, key: &str) -> String {
     if key == "delay" {
         return "the run's --at-delay".into();
     }
-    let mut at: Option<&toml::Value> = None;
-    let mut table = base;
-    for part in key.split('.') {
-        at = table.and_then(|t| t.get(part));
-        table = at.and_then(toml::Value::as_table);
-    }
-    at.map_or("unset".into(), value_text)
+    base.and_then(|t| super::point::get_key(t, key))
+        .map_or("unset".into(), value_text)
 }
 
 /// Points the table lists; sweep.csv has them all.

@@ -78,31 +78,108 @@ impl PointResult {
     }
 }
 
-/// Sets the dotted `key` of `table` to `value`, creating the tables on the way. A whole number
-/// replacing an integer stays an integer (`run.substeps=10,20`); `round` rounds a drawn one.
+/// One step of a key's path: a table key, or an array index (`poles[0]`, or `poles.0`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Segment<'a> {
+    /// A key of a table.
+    Name(&'a str),
+    /// An entry of an array, from 0.
+    Index(usize),
+}
+
+/// The path of a dotted key, `controller.poles[1]` → controller, poles, 1; None if malformed.
+pub fn segments(key: &str) -> Option<Vec<Segment<'_>>> {
+    let mut out = Vec::new();
+    for part in key.split('.') {
+        let (name, mut rest) = part.split_at(part.find('[').unwrap_or(part.len()));
+        match name {
+            "" if out.is_empty() || rest.is_empty() => return None,
+            "" => {}
+            n if n.chars().all(|c| c.is_ascii_digit()) => out.push(Segment::Index(n.parse().ok()?)),
+            n if n.chars().all(|c| c.is_alphanumeric() || c == '_') => out.push(Segment::Name(n)),
+            _ => return None,
+        }
+        while let Some(inner) = rest.strip_prefix('[') {
+            let close = inner.find(']')?;
+            out.push(Segment::Index(inner[..close].parse().ok()?));
+            rest = &inner[close + 1..];
+        }
+        if !rest.is_empty() {
+            return None;
+        }
+    }
+    match out.first() {
+        Some(Segment::Name(_)) => Some(out),
+        _ => None,
+    }
+}
+
+/// The value at `key` in `table`, if there is one.
+pub fn get_key<'a>(table: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
+    let path = segments(key)?;
+    let (first, rest) = path.split_first()?;
+    let Segment::Name(n) = first else { return None };
+    rest.iter().try_fold(table.get(*n)?, |at, seg| match seg {
+        Segment::Name(n) => at.as_table()?.get(*n),
+        Segment::Index(i) => at.as_array()?.get(*i),
+    })
+}
+
+/// Sets the dotted `key` of `table` to `value`, creating the tables on the way; an index must
+/// name an existing array entry. A whole number replacing an integer stays an integer
+/// (`run.substeps=10,20`); `round` rounds a drawn one.
 pub fn set_key(
     table: &mut toml::Table,
     key: &str,
     value: toml::Value,
     round: bool,
 ) -> Result<(), String> {
-    let mut parts: Vec<&str> = key.split('.').collect();
-    let leaf = parts.pop().expect("keys are checked non-empty");
-    let mut at = table;
-    for p in parts {
-        at = at
-            .entry(p)
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-            .as_table_mut()
-            .ok_or_else(|| format!("{key}: `{p}` is a value, not a table"))?;
+    let path = segments(key).ok_or_else(|| format!("{key}: not a dotted scenario key"))?;
+    let mut root = toml::Value::Table(std::mem::take(table));
+    let result = set_path(&mut root, key, &path, value, round);
+    if let toml::Value::Table(t) = root {
+        *table = t;
     }
-    let value = match (at.get(leaf), &value) {
-        (Some(toml::Value::Integer(_)), toml::Value::Float(x)) if round || x.fract() == 0.0 => {
+    result
+}
+
+fn set_path(
+    root: &mut toml::Value,
+    key: &str,
+    path: &[Segment<'_>],
+    value: toml::Value,
+    round: bool,
+) -> Result<(), String> {
+    let mut at = root;
+    for seg in path {
+        at = match (seg, at) {
+            (Segment::Name(n), toml::Value::Table(t)) => t
+                .entry(*n)
+                .or_insert_with(|| toml::Value::Table(toml::Table::new())),
+            (Segment::Index(i), toml::Value::Array(a)) => {
+                let len = a.len();
+                a.get_mut(*i).ok_or_else(|| {
+                    format!("{key}: index {i} is beyond the array's {len} entries")
+                })?
+            }
+            (Segment::Name(n), _) => {
+                return Err(format!("{key}: `{n}` is inside a value, not a table"))
+            }
+            (Segment::Index(i), _) => {
+                return Err(format!("{key}: [{i}] indexes a value that is not an array"))
+            }
+        };
+    }
+    // `at` is the leaf: a table created on the way means the key was absent.
+    let absent = matches!(at, toml::Value::Table(t) if t.is_empty());
+    *at = match (&*at, value) {
+        (toml::Value::Integer(_), toml::Value::Float(x))
+            if !absent && (round || x.fract() == 0.0) =>
+        {
             toml::Value::Integer(x.round() as i64)
         }
-        _ => value,
+        (_, value) => value,
     };
-    at.insert(leaf.to_owned(), value);
     Ok(())
 }
 
@@ -111,6 +188,10 @@ pub fn set_key(
 pub fn value_text(v: &toml::Value) -> String {
     match v {
         toml::Value::String(s) => s.clone(),
+        toml::Value::Array(a) => format!(
+            "[{}]",
+            a.iter().map(value_text).collect::<Vec<_>>().join(", ")
+        ),
         toml::Value::Float(x) => format!("{x}"),
         other => other.to_string(),
     }
@@ -290,4 +371,36 @@ fn outcome(
     r.outcome_ratio = Some(ratio).filter(|x| x.is_finite());
     r.diverged = Some(ran.diverged);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_reach_into_tables_and_arrays() {
+        let mut t: toml::Table =
+            toml::from_str("[controller]\npoles = [-2.0, -1.5]\n[run]\nsubsteps = 1\n").unwrap();
+        set_key(&mut t, "controller.poles[1]", (-3.0).into(), false).unwrap();
+        set_key(&mut t, "controller.poles.0", (-4.0).into(), false).unwrap();
+        set_key(&mut t, "run.substeps", 10.0.into(), false).unwrap();
+        set_key(&mut t, "sensor.noise_std", 0.01.into(), false).unwrap();
+        assert_eq!(
+            get_key(&t, "controller.poles"),
+            Some(&toml::Value::Array(vec![(-4.0).into(), (-3.0).into()]))
+        );
+        assert_eq!(get_key(&t, "run.substeps"), Some(&toml::Value::Integer(10)));
+        assert_eq!(get_key(&t, "sensor.noise_std"), Some(&0.01.into()));
+        let beyond = set_key(&mut t, "controller.poles[2]", 1.0.into(), false).unwrap_err();
+        assert!(beyond.contains("beyond the array's 2 entries"), "{beyond}");
+        let scalar = set_key(&mut t, "run.substeps[0]", 1.0.into(), false).unwrap_err();
+        assert!(scalar.contains("not an array"), "{scalar}");
+        assert!(set_key(&mut t, "run.substeps.x", 1.0.into(), false)
+            .unwrap_err()
+            .contains("not a table"));
+        assert_eq!(
+            value_text(get_key(&t, "controller.poles").unwrap()),
+            "[-4, -3]"
+        );
+    }
 }
