@@ -232,62 +232,92 @@ struct Wakeups {
     rt_priority: Option<u8>,
 }
 
+/// What one measuring thread saw: its lateness histogram, its late wake-ups (one bit each, by
+/// period), and whether it was pinned as asked.
+struct Seen {
+    latency: Latency,
+    late: u64,
+    late_bits: Vec<u64>,
+    pinned: bool,
+}
+
 impl Wakeups {
     /// The lateness histogram, the wake-ups later than the deadline, and whether the thread
     /// was pinned as asked.
     fn measure(&self) -> (Latency, u64, bool) {
-        let period_ns = (self.period_s * 1e9).round() as i64;
-        let deadline_ns = (self.deadline_s * 1e9) as u64;
-        let measured = std::thread::scope(|scope| {
+        let seen = std::thread::scope(|scope| {
             scope
-                .spawn(move || {
-                    let pinned = self
-                        .cpu
-                        .is_none_or(|c| hil_common::realtime::pin_current_thread(c).is_ok());
-                    if let Some(p) = self.rt_priority {
-                        let _ = hil_common::sched::set_fifo(p);
-                    }
-                    // As cyclictest: no timer slack (the default lets the kernel delay a
-                    // wake-up by up to 50 µs to batch it with others), memory locked.
-                    // SAFETY: prctl and mlockall on this thread and process.
-                    unsafe {
-                        libc::prctl(libc::PR_SET_TIMERSLACK, 1);
-                        libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE);
-                    }
-                    let mut latency = Latency::default();
-                    let mut late = 0;
-                    let mut target = now_ns() + period_ns;
-                    for _ in 0..self.wakeups {
-                        if hil_common::signals::stop_requested() {
-                            // Ctrl-C: the figures so far, at once (up to an hour per CPU asked).
-                            break;
-                        }
-                        wait_until(target, self.method);
-                        let now = now_ns();
-                        let lateness = (now - target).max(0) as u64;
-                        latency.record(lateness);
-                        late += u64::from(lateness > deadline_ns);
-                        target += period_ns;
-                        if self.method == Method::Sleep {
-                            // cyclictest's rule: periods a stall ran past are skipped.
-                            while target <= now {
-                                target += period_ns;
-                            }
-                        }
-                    }
-                    (latency, late, pinned)
-                })
+                .spawn(move || self.wake(None))
                 .join()
                 .expect("the measuring thread does not panic")
         });
         // SAFETY: undoes the measuring thread's mlockall.
         unsafe { libc::munlockall() };
-        measured
+        (seen.latency, seen.late, seen.pinned)
+    }
+
+    /// The measuring thread's body: wakes every period from a period after its setup on, or
+    /// with `together`, from the instant the first of the threads sharing it set once all were
+    /// set up (absolute times: they wake for the same periods).
+    fn wake(&self, together: Option<(&std::sync::Barrier, &std::sync::OnceLock<i64>)>) -> Seen {
+        let period_ns = (self.period_s * 1e9).round() as i64;
+        let deadline_ns = (self.deadline_s * 1e9) as u64;
+        let pinned = self
+            .cpu
+            .is_none_or(|c| hil_common::realtime::pin_current_thread(c).is_ok());
+        if let Some(p) = self.rt_priority {
+            let _ = hil_common::sched::set_fifo(p);
+        }
+        // As cyclictest: no timer slack (the default lets the kernel delay a wake-up by up to
+        // 50 µs to batch it with others), memory locked.
+        // SAFETY: prctl and mlockall on this thread and process.
+        unsafe {
+            libc::prctl(libc::PR_SET_TIMERSLACK, 1);
+            libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE);
+        }
+        let mut seen = Seen {
+            latency: Latency::default(),
+            late: 0,
+            late_bits: vec![0; (self.wakeups as usize).div_ceil(64)],
+            pinned,
+        };
+        let first = || now_ns() + period_ns;
+        let mut target = match together {
+            Some((all_set, start)) => {
+                all_set.wait();
+                *start.get_or_init(first)
+            }
+            None => first(),
+        };
+        for k in 0..self.wakeups as usize {
+            if hil_common::signals::stop_requested() {
+                // Ctrl-C: the figures so far, at once (up to an hour per CPU asked).
+                break;
+            }
+            wait_until(target, self.method);
+            let now = now_ns();
+            let lateness = (now - target).max(0) as u64;
+            seen.latency.record(lateness);
+            if lateness > deadline_ns {
+                seen.late += 1;
+                seen.late_bits[k / 64] |= 1 << (k % 64);
+            }
+            target += period_ns;
+            if self.method == Method::Sleep {
+                // cyclictest's rule: periods a stall ran past are skipped.
+                while target <= now {
+                    target += period_ns;
+                }
+            }
+        }
+        seen
     }
 }
 
 /// The host baseline every real-time `hil run` takes just before its processes start: the
-/// plant's way of waiting (sleep-spin), at its period, CPU and priority (`host_baseline.json`).
+/// plant's way of waiting (sleep-spin), at its period and priority, on the plant's CPU and, at
+/// the same instants, on the controller's (`host_baseline.json`). A period counts as late from
+/// the host when either CPU woke past the deadline: either process late loses the sample.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct HostBaseline {
     /// Seconds measured.
@@ -296,16 +326,34 @@ pub struct HostBaseline {
     pub period_s: f64,
     /// The deadline a wake-up had to meet, s into the period (the plant's).
     pub deadline_s: f64,
-    /// The CPU measured on (None: unpinned, as the plant ran).
+    /// The plant's CPU, measured on (None: unpinned, as the plant ran).
     pub cpu: Option<usize>,
     /// The SCHED_FIFO priority measured at (the plant's).
     pub rt_priority: Option<u8>,
-    /// Wake-ups measured.
+    /// Periods measured.
     pub wakeups: u64,
-    /// Of those, later than the deadline.
+    /// Of those, the plant CPU's wake-ups later than the deadline.
     pub late: u64,
-    /// `late / wakeups`.
+    /// Periods late on either CPU, over `wakeups`: what `host_late_expected` scales.
     pub late_fraction: f64,
+    /// Percentiles of the plant CPU's wake-up lateness, ns.
+    pub latency_ns: Percentiles,
+    /// The controller's side, measured at the same instants (absent in baselines of earlier
+    /// versions, which measured the plant's CPU alone).
+    #[serde(default)]
+    pub controller: Option<SideBaseline>,
+    /// Periods late on either CPU.
+    #[serde(default)]
+    pub late_either: Option<u64>,
+}
+
+/// One side of the baseline: its CPU's wake-ups.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct SideBaseline {
+    /// The CPU (None: unpinned).
+    pub cpu: Option<usize>,
+    /// Wake-ups later than the deadline.
+    pub late: u64,
     /// Percentiles of the wake-up lateness, ns.
     pub latency_ns: Percentiles,
 }
@@ -313,15 +361,16 @@ pub struct HostBaseline {
 /// The longest host baseline a run may ask for, s.
 pub const MAX_BASELINE_S: f64 = 60.0;
 
-/// Measures `duration_s` of the plant's wake-ups at `period_s` on `cpu` (None: unpinned).
+/// Measures `duration_s` of wake-ups at `period_s` on the plant's and the controller's CPUs at
+/// once (`cpus`; None: unpinned).
 pub fn baseline(
     period_s: f64,
     duration_s: f64,
-    cpu: Option<usize>,
+    cpus: [Option<usize>; 2],
     rt_priority: Option<u8>,
 ) -> HostBaseline {
     let deadline_s = deadline_of(period_s);
-    let how = Wakeups {
+    let how = |cpu| Wakeups {
         cpu,
         period_s,
         wakeups: ((duration_s / period_s).round() as u64).max(1),
@@ -329,19 +378,59 @@ pub fn baseline(
         deadline_s,
         rt_priority,
     };
-    let (latency, late, _) = how.measure();
-    let measured = latency.percentiles().count;
+    let (plant, controller) = (how(cpus[0]), how(cpus[1]));
+    let (all_set, start) = (std::sync::Barrier::new(2), std::sync::OnceLock::new());
+    let together = Some((&all_set, &start));
+    let (p, c) = std::thread::scope(|scope| {
+        let other = scope.spawn(|| controller.wake(together));
+        let mine = scope.spawn(|| plant.wake(together));
+        let joined = |h: std::thread::ScopedJoinHandle<'_, Seen>| {
+            h.join().expect("the measuring thread does not panic")
+        };
+        (joined(mine), joined(other))
+    });
+    // SAFETY: undoes the measuring threads' mlockall.
+    unsafe { libc::munlockall() };
+    let measured = p
+        .latency
+        .percentiles()
+        .count
+        .min(c.latency.percentiles().count);
+    let either = late_either(&p.late_bits, &c.late_bits, measured as usize);
     HostBaseline {
         duration_s,
         period_s,
         deadline_s,
-        cpu,
+        cpu: cpus[0],
         rt_priority,
         wakeups: measured,
-        late,
-        late_fraction: late as f64 / measured.max(1) as f64,
-        latency_ns: latency.percentiles(),
+        late: p.late,
+        late_fraction: either as f64 / measured.max(1) as f64,
+        latency_ns: p.latency.percentiles(),
+        controller: Some(SideBaseline {
+            cpu: cpus[1],
+            late: c.late,
+            latency_ns: c.latency.percentiles(),
+        }),
+        late_either: Some(either),
     }
+}
+
+/// Periods below `periods` whose bit is set in either set.
+fn late_either(a: &[u64], b: &[u64], periods: usize) -> u64 {
+    let words = a.iter().zip(b).take(periods.div_ceil(64));
+    words
+        .enumerate()
+        .map(|(w, (x, y))| {
+            let kept = periods - 64 * w;
+            let mask = if kept >= 64 {
+                u64::MAX
+            } else {
+                (1u64 << kept) - 1
+            };
+            u64::from(((x | y) & mask).count_ones())
+        })
+        .sum()
 }
 
 fn read(path: &str) -> Option<String> {
@@ -489,6 +578,17 @@ pub fn check(options: &HostCheckOptions) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_period_late_on_either_cpu_counts_once() {
+        let a = [0b1011u64, u64::MAX];
+        let b = [0b0110u64, 1];
+        // Periods 0-3 late on one or both (4), then of the second word only the first 3 periods
+        // are measured.
+        assert_eq!(late_either(&a, &b, 67), 4 + 3);
+        assert_eq!(late_either(&a, &b, 64), 4);
+        assert_eq!(late_either(&a, &b, 2), 2);
+    }
 
     #[test]
     fn the_verdict_scales_the_late_fraction_to_an_hour() {

@@ -938,7 +938,7 @@ fn host_baseline(
     let baseline = crate::host_check::baseline(
         period_s,
         options.host_baseline_s,
-        options.cpus.map(|c| c[0]),
+        [options.cpus.map(|c| c[0]), options.cpus.map(|c| c[1])],
         options.rt_priority,
     );
     let path = run.dir.path().join("host_baseline.json");

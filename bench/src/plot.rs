@@ -382,10 +382,11 @@ pub fn budget(
         ),
     ];
     if let Some(host) = &report.host_baseline {
-        // The host alone, before the run: what no loop could do better than.
+        // The host alone, before the run: what no loop could do better than (the worse CPU).
+        let controller = host.controller.as_ref().map_or(0, |c| c.latency_ns.p999);
         bars.push((
             "host wake-up p99.9 (baseline)".into(),
-            s(host.latency_ns.p999),
+            s(host.latency_ns.p999.max(controller)),
             RGBColor(200, 120, 40),
         ));
     }

@@ -663,6 +663,34 @@ pub fn judge(report: &mut Report, limits: Limits) {
 }
 
 /// The processes' pinning, priority and memory lock, and what was refused.
+/// The host baseline's line: each side's wake-ups, and the misses the host alone would make.
+fn print_baseline(b: &crate::host_check::HostBaseline, expected: f64, report: &Report) {
+    let us = |ns: u64| ns as f64 / 1000.0;
+    let cpu = |c: Option<usize>| c.map_or(String::new(), |c| format!(" (CPU {c})"));
+    let side = |name: &str, cpu_text: String, p: &hil_common::latency::Percentiles| {
+        format!(
+            "{name}{cpu_text} wake-up p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs",
+            us(p.p99),
+            us(p.p999),
+            us(p.max)
+        )
+    };
+    let mut sides = vec![side("plant", cpu(b.cpu), &b.latency_ns)];
+    if let Some(c) = &b.controller {
+        sides.push(side("controller", cpu(c.cpu), &c.latency_ns));
+    }
+    let late = b.late_either.unwrap_or(b.late);
+    println!(
+        "  host baseline ({} s before the run): {}; {late} of {} periods late, so {expected:.1} \
+         misses expected from the host alone against {} ({} sent late)",
+        b.duration_s,
+        sides.join("; "),
+        b.wakeups,
+        report.deadline_misses,
+        report.misses_published_late
+    );
+}
+
 fn print_realtime(r: &RealtimeReport) {
     let sides = [
         ("plant", Some(&r.plant)),
@@ -705,20 +733,7 @@ pub fn print(report: &Report) {
         report.plant_exit, report.deadline_misses, report.late_commands, report.rejected_commands
     );
     if let (Some(b), Some(expected)) = (&report.host_baseline, report.host_late_expected) {
-        println!(
-            "  host baseline ({} s before the run{}): wake-up p99 {:.1} µs, p99.9 {:.1} µs, max \
-             {:.1} µs; {} of {} late, so {:.1} misses expected from the host alone against {} \
-             sent late",
-            b.duration_s,
-            b.cpu.map_or(String::new(), |c| format!(", CPU {c}")),
-            us(b.latency_ns.p99),
-            us(b.latency_ns.p999),
-            us(b.latency_ns.max),
-            b.late,
-            b.wakeups,
-            expected,
-            report.misses_published_late
-        );
+        print_baseline(b, expected, report);
     }
     print_realtime(&report.realtime);
     println!("  plant: {}", report.plant);

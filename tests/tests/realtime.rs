@@ -116,7 +116,15 @@ fn cpus_pin_both_processes_lock_their_memory_and_the_run_carries_its_host_baseli
     assert_eq!(b["cpu"], 1);
     assert_eq!(b["rt_priority"], 10);
     assert_eq!(b["deadline_s"].as_f64().unwrap(), 950e-6);
-    let late = b["late"].as_u64().unwrap();
+    // The controller's CPU at the same instants: a period late on either counts once.
+    let c = &b["controller"];
+    assert_eq!(c["cpu"], 0, "{b}");
+    let (plant_late, controller_late) = (b["late"].as_u64().unwrap(), c["late"].as_u64().unwrap());
+    let late = b["late_either"].as_u64().unwrap();
+    assert!(
+        late >= plant_late.max(controller_late) && late <= plant_late + controller_late,
+        "{b}"
+    );
     let fraction = b["late_fraction"].as_f64().unwrap();
     assert_eq!(fraction, late as f64 / 1000.0);
     let samples = r["samples"].as_u64().unwrap();
@@ -189,7 +197,8 @@ fn a_foreign_controller_is_pinned_before_its_command_starts_and_the_report_print
         "{stdout}"
     );
     assert!(
-        stdout.contains("host baseline (1 s before the run, CPU 0)"),
+        stdout.contains("host baseline (1 s before the run): plant (CPU 0)")
+            && stdout.contains("controller (CPU 1)"),
         "{stdout}"
     );
     assert!(
