@@ -25,8 +25,8 @@ use crate::simulate::Trajectory;
 use crate::ResolvedScenario;
 
 pub use crate::report::{
-    check_consistency, derive, judge, outcome, print, two_stage_outcome, BudgetReport, Derived,
-    Limits, Outcome, OutcomeKind, Report,
+    check_consistency, derive, judge, judged_outcome, outcome, print, two_stage_outcome,
+    BudgetReport, Derived, Limits, Outcome, OutcomeKind, Report,
 };
 
 /// How to run.
@@ -996,13 +996,8 @@ fn assemble(
     controller: Option<&controller::node::NodeReport>,
 ) -> Report {
     let completed = plant.exit == PlantExit::Completed;
-    let mut outcome = outcome(resolved, traj, completed);
-    let stages = controller
-        .and_then(|r| r.stages)
-        .and_then(|report| crate::timeline::timeline_of(resolved, traj, &report));
-    if let Some(timeline) = &stages {
-        outcome = two_stage_outcome(timeline, outcome.final_state, completed);
-    }
+    let staged = controller.and_then(|r| r.stages);
+    let (outcome, stages) = judged_outcome(resolved, traj, completed, staged.as_ref());
     let failure = controller
         .and_then(|r| r.failure.clone())
         .or_else(|| plant.failure.clone());

@@ -5,10 +5,9 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use crate::plot::{self, Panel};
-use crate::simulate::{record, record_on, LoopOptions, Trajectory};
+use crate::simulate::{LoopOptions, Trajectory};
 use crate::timeline::StageTimeline;
 use crate::ResolvedScenario;
-use hil_common::scenario::PlantSpec;
 
 /// What a run achieved, as `summary.json` and `--json` give it.
 #[derive(Debug, Clone, Serialize)]
@@ -315,19 +314,8 @@ pub fn simulate(
 ) -> Result<(Summary, Vec<String>), OutputError> {
     std::fs::create_dir_all(out).map_err(io_error(out))?;
     // An FMU scenario runs its FMU, loaded in this process through the FMI ABI.
-    let (traj, outcome, controller, plant) = match &resolved.scenario.plant {
-        PlantSpec::Fmu(_) => {
-            let mut fmu = plant_sim::spec::stepper(&resolved.scenario, &options.initial_state)
-                .map_err(|e| OutputError::Plant(e.to_string()))?;
-            let (traj, outcome, controller) = record_on(resolved, fmu.as_mut(), options)
-                .map_err(|e| OutputError::Plant(e.to_string()))?;
-            (traj, outcome, controller, fmu.describe())
-        }
-        _ => {
-            let (traj, outcome, controller) = record(resolved, options);
-            (traj, outcome, controller, "native model".to_owned())
-        }
-    };
+    let (traj, outcome, controller, plant) =
+        crate::simulate::record_scenario(resolved, options).map_err(OutputError::Plant)?;
     let mut summary = summarize(resolved, options, &traj);
     summary.plant = plant;
     let stats = controller.stats();

@@ -455,6 +455,25 @@ pub fn outcome(resolved: &ResolvedScenario, traj: &Trajectory, completed: bool) 
     outcome
 }
 
+/// The run's outcome as `hil run` judges it: [`outcome`], or for a staged controller the
+/// whole two-stage experiment ([`two_stage_outcome`]).
+pub fn judged_outcome(
+    resolved: &ResolvedScenario,
+    traj: &Trajectory,
+    completed: bool,
+    stages: Option<&fnn::swing_up::StageReport>,
+) -> (Outcome, Option<StageTimeline>) {
+    let judged = outcome(resolved, traj, completed);
+    let timeline = stages.and_then(|r| crate::timeline::timeline_of(resolved, traj, r));
+    match &timeline {
+        Some(t) => (
+            two_stage_outcome(t, judged.final_state, completed),
+            timeline,
+        ),
+        None => (judged, None),
+    }
+}
+
 /// The outcome of a two-stage run: swing-up within its limit, then |θ| held in the band.
 pub fn two_stage_outcome(
     timeline: &StageTimeline,

@@ -288,6 +288,31 @@ pub fn record(
     record_on(resolved, &mut native, options).expect("a native plant does not fail a step")
 }
 
+/// A recorded run, its outcome, the controller after it, and the plant that ran.
+pub type Recorded = (Trajectory, LoopOutcome, Box<dyn LoopController>, String);
+
+/// [`record`] on the scenario's own plant: an FMU scenario's FMU, loaded in this process
+/// through the FMI ABI, or the native model. An FMU that cannot open or fails a step gives
+/// its message.
+pub fn record_scenario(
+    resolved: &ResolvedScenario,
+    options: &LoopOptions,
+) -> Result<Recorded, String> {
+    match &resolved.scenario.plant {
+        hil_common::scenario::PlantSpec::Fmu(_) => {
+            let mut fmu = plant_sim::spec::stepper(&resolved.scenario, &options.initial_state)
+                .map_err(|e| e.to_string())?;
+            let (traj, outcome, controller) =
+                record_on(resolved, fmu.as_mut(), options).map_err(|e| e.to_string())?;
+            Ok((traj, outcome, controller, fmu.describe()))
+        }
+        _ => {
+            let (traj, outcome, controller) = record(resolved, options);
+            Ok((traj, outcome, controller, "native model".to_owned()))
+        }
+    }
+}
+
 /// [`record`] on the given plant (an FMU scenario's FMU for `hil simulate`).
 pub fn record_on<P: Stepper + ?Sized>(
     resolved: &ResolvedScenario,

@@ -7,7 +7,6 @@ use crate::budget::{self, BudgetError, Subject};
 use crate::report::OutcomeKind;
 use crate::simulate::LoopOptions;
 use crate::ResolvedScenario;
-use hil_common::scenario::PlantSpec;
 
 /// One point's result. A figure the measure does not give is absent.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -339,24 +338,11 @@ fn outcome(
     r: &mut PointResult,
 ) -> Result<(), BudgetError> {
     let options = LoopOptions::from_bench(resolved, delay_s);
-    let plant_error = |message: String| BudgetError::Plant { delay_s, message };
-    let (traj, ran, controller) = match &resolved.scenario.plant {
-        PlantSpec::Fmu(_) => {
-            let mut fmu = plant_sim::spec::stepper(&resolved.scenario, &options.initial_state)
-                .map_err(|e| plant_error(e.to_string()))?;
-            crate::simulate::record_on(resolved, fmu.as_mut(), &options)
-                .map_err(|e| plant_error(e.to_string()))?
-        }
-        _ => crate::simulate::record(resolved, &options),
-    };
+    let (traj, ran, controller, _) = crate::simulate::record_scenario(resolved, &options)
+        .map_err(|message| BudgetError::Plant { delay_s, message })?;
     let completed = !ran.diverged && ran.aborted.is_none();
-    let mut judged = crate::report::outcome(resolved, &traj, completed);
-    let timeline = controller
-        .stages()
-        .and_then(|report| crate::timeline::timeline_of(resolved, &traj, &report));
-    if let Some(timeline) = &timeline {
-        judged = crate::report::two_stage_outcome(timeline, judged.final_state, completed);
-    }
+    let stages = controller.stages();
+    let (judged, _) = crate::report::judged_outcome(resolved, &traj, completed, stages.as_ref());
     let ratio = match judged.kind {
         OutcomeKind::Regulation => judged
             .measure
