@@ -462,3 +462,98 @@ fn a_zenoh_controller_that_loses_its_plant_exits_4() {
         killed.elapsed()
     );
 }
+
+/// Both ends of a mutual-TLS link flood each other (samples one way, commands the other) for a
+/// few seconds, and the link never closes. zenoh-link-tls 1.10.2 let its RX and TX tasks touch
+/// one rustls stream at once (eclipse-zenoh/zenoh#2557): a write racing a read failed with
+/// "handshake not complete", the link closed, and each end saw the other's token gone. The
+/// workspace patches that crate (common/net/vendor/zenoh-link-tls); this test guards it.
+#[test]
+fn a_mutual_tls_link_flooded_both_ways_never_closes() {
+    use hil_common::link::{Command as Cmd, PlantSample, RunInfo};
+    use hil_net::{ControllerNet, NetOptions, PlantNet, Presence, Tls};
+    let dir = scratch_dir("zenoh-tls-flood");
+    let ca = hil_tests::certs::authority(&dir, "ca");
+    let (cert, key) = hil_tests::certs::signed(&dir, "ca", "peer", "127.0.0.1");
+    let endpoint = hil_net::loopback_endpoint()
+        .unwrap()
+        .replace("tcp/", "tls/");
+    let tls = Some(Tls { cert, key, ca });
+    let listen = NetOptions {
+        listen: vec![endpoint.clone()],
+        tls: tls.clone(),
+        ..NetOptions::default()
+    };
+    let connect = NetOptions {
+        connect: vec![endpoint],
+        tls,
+        ..NetOptions::default()
+    };
+    let info = RunInfo {
+        abi_version: 1,
+        scenario: "flood".into(),
+        states: vec!["x".into()],
+        inputs: vec!["u".into()],
+        period_s: 1e-3,
+        lockstep: false,
+        notify: true,
+        measured_state: None,
+    };
+    let mut plant = PlantNet::open(&listen, "flood", &info).unwrap();
+    let mut controller = ControllerNet::open(&connect, "flood", 1).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while plant.controller() != Presence::Alive(Some(1))
+        || controller.plant() != Presence::Alive(None)
+    {
+        assert!(Instant::now() < deadline, "the TLS session never opened");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let flood = Duration::from_secs(4);
+    let plant_side = std::thread::spawn(move || {
+        let (mut sent, mut got) = (0u64, 0u64);
+        let end = Instant::now() + flood;
+        while Instant::now() < end {
+            plant
+                .send(&PlantSample {
+                    seq: sent,
+                    ..PlantSample::default()
+                })
+                .unwrap();
+            sent += 1;
+            while plant.receive().unwrap().is_some() {
+                got += 1;
+            }
+            assert_eq!(
+                plant.controller(),
+                Presence::Alive(Some(1)),
+                "after {sent} samples"
+            );
+        }
+        (sent, got)
+    });
+    let (mut sent, mut got) = (0u64, 0u64);
+    let end = Instant::now() + flood;
+    while Instant::now() < end {
+        controller
+            .send(&Cmd {
+                seq: sent,
+                ..Cmd::default()
+            })
+            .unwrap();
+        sent += 1;
+        while controller.receive().unwrap().is_some() {
+            got += 1;
+        }
+        assert_eq!(
+            controller.plant(),
+            Presence::Alive(None),
+            "after {sent} commands"
+        );
+    }
+    let (samples_sent, commands_got) = plant_side.join().expect("the plant side held");
+    eprintln!("samples {samples_sent} sent, {got} received; commands {sent} sent, {commands_got} received");
+    assert!(
+        got > 10_000 && commands_got > 10_000,
+        "both directions carried the flood"
+    );
+}

@@ -169,7 +169,8 @@ fn a_third_party_with_the_wrong_certificate_cannot_reach_a_mutual_tls_split() {
         .unwrap();
     let output = child.wait_with_output().unwrap();
     let r = report(&output);
-    assert_eq!(r["pass"], true, "{r}");
+    let plant_log = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(r["pass"], true, "{r}\n{plant_log}");
     assert_eq!(r["transport"]["authenticated"], true);
     assert!(r["transport_warning"].is_null());
     // The rogue never got a session: it saw no plant, and no command of its reached the plant:
@@ -192,7 +193,6 @@ fn a_third_party_with_the_wrong_certificate_cannot_reach_a_mutual_tls_split() {
         count("samples")
     );
     assert!(count("late_commands") <= count("deadline_misses"), "{r}");
-    let plant_log = String::from_utf8_lossy(&output.stderr);
     let refused =
         plant_log.contains("fatal alert") || plant_log.contains("invalid peer certificate");
     assert!(refused, "each refused attempt is logged: {plant_log}");
