@@ -4,6 +4,11 @@
 //! trajectory.csv and replaces the `.hgrm` histograms on disk every [`FLUSH_EVERY`], so a plant
 //! killed mid-run leaves everything up to at most that long before the kill. Memory is flat in
 //! the run's length.
+//!
+//! In real time the thread shares a CPU with a loop that spins, so it works in short bursts
+//! ([`BURST_ROWS`] rows, one histogram file), each well inside a 10 kHz period's slack, and
+//! gives the CPU back between them ([`BURST_PAUSE`]). Draining 100 rows at once took about
+//! 170 µs, and writing the four histograms about 0.7 ms of CPU: each cost the loop samples.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -17,6 +22,14 @@ use serde::{Deserialize, Serialize};
 
 /// How often the writer makes what it has durable.
 pub const FLUSH_EVERY: Duration = Duration::from_millis(100);
+/// How often a real-time writer replaces the histograms (one file per burst).
+pub const SNAPSHOT_EVERY_REAL_TIME: Duration = Duration::from_secs(1);
+/// Rows a real-time writer formats in one burst (about 1.3 µs each).
+pub const BURST_ROWS: usize = 16;
+/// The pause between a real-time writer's bursts while rows wait.
+pub const BURST_PAUSE: Duration = Duration::from_micros(100);
+/// The writer's sleep once the ring is empty.
+const IDLE_PAUSE: Duration = Duration::from_millis(10);
 /// Most columns a row can hold (t, 8 states, 8 references and the per-sample bookkeeping).
 pub const MAX_COLUMNS: usize = 40;
 /// Rows the ring holds: 16 s at 1 kHz, 0.16 s at the shortest period; the writer drains it
@@ -84,19 +97,20 @@ impl Latencies {
         }
     }
 
+    /// The histograms by file name: `latency_{name}.hgrm`.
+    const FILES: [&'static str; 4] = ["total", "compute", "transport", "jitter"];
+
     /// Writes `latency_{total,compute,transport,jitter}.hgrm` into `dir`, each atomically.
     pub fn write_hgrm(&self, dir: &Path, run_id: &str) -> std::io::Result<()> {
-        for (name, h) in [
-            ("total", &self.total),
-            ("compute", &self.compute),
-            ("transport", &self.transport),
-            ("jitter", &self.jitter),
-        ] {
-            let mut text = Vec::new();
-            h.write_hgrm_to(&mut text, run_id)?;
-            files::write_atomic(&dir.join(format!("latency_{name}.hgrm")), &text)?;
-        }
-        Ok(())
+        (0..Self::FILES.len()).try_for_each(|i| self.write_one_hgrm(i, dir, run_id))
+    }
+
+    /// Writes the `i`-th of [`Self::write_hgrm`]'s files.
+    fn write_one_hgrm(&self, i: usize, dir: &Path, run_id: &str) -> std::io::Result<()> {
+        let h = [&self.total, &self.compute, &self.transport, &self.jitter][i];
+        let mut text = Vec::new();
+        h.write_hgrm_to(&mut text, run_id)?;
+        files::write_atomic(&dir.join(format!("latency_{}.hgrm", Self::FILES[i])), &text)
     }
 }
 
@@ -189,7 +203,8 @@ pub enum RecordError {
 
 impl Recorder {
     /// Creates `dir/trajectory.csv` (tag line, then the header) and starts the writer; the
-    /// sink waits for room when the ring is full if `wait_when_full` (lock-step runs).
+    /// sink waits for room when the ring is full if `wait_when_full` (lock-step runs), and the
+    /// writer works in short bursts otherwise (real time).
     pub fn start(
         dir: &Path,
         run_id: &str,
@@ -214,6 +229,7 @@ impl Recorder {
             dir: dir.to_path_buf(),
             run_id: run_id.to_owned(),
             latencies: Latencies::default(),
+            paced: !wait_when_full,
         };
         let thread = std::thread::Builder::new()
             .name("recorder".into())
@@ -244,36 +260,103 @@ struct Writer {
     dir: PathBuf,
     run_id: String,
     latencies: Latencies,
+    /// Real time: short bursts and pauses, histograms one file at a time.
+    paced: bool,
+}
+
+/// When the next flush and histogram files are due.
+struct Due {
+    flush: Instant,
+    snapshot: Instant,
+    /// Histogram files still to write in this snapshot.
+    files_left: usize,
+    /// Rows written since the last flush, and since the last snapshot began.
+    unflushed: bool,
+    unsnapshotted: bool,
 }
 
 impl Writer {
     fn run(mut self, mut rows: rtrb::Consumer<Row>) -> std::io::Result<u64> {
         let mut written = 0u64;
-        let mut last_flush = Instant::now();
-        let mut unflushed = false;
+        let start = Instant::now();
+        let mut due = Due {
+            flush: start + FLUSH_EVERY,
+            snapshot: start + self.snapshot_every(),
+            files_left: 0,
+            unflushed: false,
+            unsnapshotted: false,
+        };
         loop {
             let closed = rows.is_abandoned();
-            let mut drained = 0;
-            while let Ok(row) = rows.pop() {
-                drained += 1;
-                self.write_row(&row)?;
-                written += 1;
-                unflushed = true;
-            }
+            let behind = rows.slots() > RING_ROWS / 2;
+            let budget = if self.paced && !closed && !behind {
+                BURST_ROWS
+            } else {
+                usize::MAX
+            };
+            let drained = self.drain(&mut rows, budget)?;
+            written += drained as u64;
+            due.unflushed |= drained > 0;
+            due.unsnapshotted |= drained > 0;
             if closed {
                 self.csv.flush()?;
                 return Ok(written);
             }
-            if unflushed && last_flush.elapsed() >= FLUSH_EVERY {
-                self.csv.flush()?;
-                self.latencies.write_hgrm(&self.dir, &self.run_id)?;
-                last_flush = Instant::now();
-                unflushed = false;
-            }
-            if drained < RING_ROWS / 2 {
-                std::thread::sleep(Duration::from_millis(10));
-            }
+            let wrote_file = self.flush_when_due(&mut due)?;
+            let pause = if drained == budget || wrote_file {
+                BURST_PAUSE
+            } else if !self.paced && drained >= RING_ROWS / 2 {
+                Duration::ZERO
+            } else {
+                IDLE_PAUSE
+            };
+            std::thread::sleep(pause);
         }
+    }
+
+    fn snapshot_every(&self) -> Duration {
+        if self.paced {
+            SNAPSHOT_EVERY_REAL_TIME
+        } else {
+            FLUSH_EVERY
+        }
+    }
+
+    /// Writes up to `budget` rows; returns how many.
+    fn drain(&mut self, rows: &mut rtrb::Consumer<Row>, budget: usize) -> std::io::Result<usize> {
+        let mut drained = 0;
+        while drained < budget {
+            let Ok(row) = rows.pop() else { break };
+            self.write_row(&row)?;
+            drained += 1;
+        }
+        Ok(drained)
+    }
+
+    /// Flushes the CSV when due, and writes the histograms when due (all of them, or in real
+    /// time one file per call); returns whether a histogram file was written.
+    fn flush_when_due(&mut self, due: &mut Due) -> std::io::Result<bool> {
+        let now = Instant::now();
+        if due.unflushed && now >= due.flush {
+            self.csv.flush()?;
+            due.flush = now + FLUSH_EVERY;
+            due.unflushed = false;
+        }
+        if due.unsnapshotted && due.files_left == 0 && now >= due.snapshot {
+            due.files_left = Latencies::FILES.len();
+            due.snapshot = now + self.snapshot_every();
+            due.unsnapshotted = false;
+        }
+        if due.files_left == 0 {
+            return Ok(false);
+        }
+        let files = if self.paced { 1 } else { due.files_left };
+        for _ in 0..files {
+            let i = Latencies::FILES.len() - due.files_left;
+            self.latencies.write_one_hgrm(i, &self.dir, &self.run_id)?;
+            due.files_left -= 1;
+        }
+        Ok(true)
     }
 
     fn write_row(&mut self, row: &Row) -> std::io::Result<()> {
@@ -314,5 +397,59 @@ mod tests {
         assert_eq!(lines[2], "0,NaN,2000");
         assert_eq!(lines.len(), 2 + 3 * RING_ROWS);
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn writer(dir: &Path, paced: bool) -> Writer {
+        Writer {
+            csv: BufWriter::new(File::create(dir.join("trajectory.csv")).unwrap()),
+            dir: dir.to_path_buf(),
+            run_id: "run-2".into(),
+            latencies: Latencies::default(),
+            paced,
+        }
+    }
+
+    fn hgrm_files(dir: &Path) -> usize {
+        Latencies::FILES
+            .iter()
+            .filter(|n| dir.join(format!("latency_{n}.hgrm")).exists())
+            .count()
+    }
+
+    #[test]
+    fn a_real_time_writer_works_in_bursts_of_rows_and_of_single_histogram_files() {
+        for paced in [true, false] {
+            let dir = std::env::temp_dir()
+                .join(format!("hil-record-burst-{}-{paced}", std::process::id()));
+            std::fs::create_dir_all(&dir).unwrap();
+            let mut w = writer(&dir, paced);
+            let (mut producer, mut consumer) = rtrb::RingBuffer::new(64);
+            for k in 0..40 {
+                producer
+                    .push(Row::new(&[k as f64], SampleLatency::default()))
+                    .unwrap();
+            }
+            assert_eq!(w.drain(&mut consumer, BURST_ROWS).unwrap(), BURST_ROWS);
+            assert_eq!(consumer.slots(), 40 - BURST_ROWS);
+            let past = Instant::now() - Duration::from_secs(1);
+            let mut due = Due {
+                flush: past,
+                snapshot: past,
+                files_left: 0,
+                unflushed: true,
+                unsnapshotted: true,
+            };
+            // Real time: one histogram file per call, the rest on the next calls; lock-step:
+            // all four at once.
+            let per_call = if paced { 1 } else { 4 };
+            for call in 1..=4 / per_call {
+                assert!(w.flush_when_due(&mut due).unwrap());
+                assert_eq!(hgrm_files(&dir), call * per_call, "paced {paced}");
+            }
+            assert!(!w.flush_when_due(&mut due).unwrap(), "no snapshot left");
+            assert_eq!(due.files_left, 0);
+            assert_eq!(w.drain(&mut consumer, usize::MAX).unwrap(), 40 - BURST_ROWS);
+            std::fs::remove_dir_all(&dir).unwrap();
+        }
     }
 }
