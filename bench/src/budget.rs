@@ -403,6 +403,11 @@ pub fn judge_all_on(
     })
 }
 
+/// Probes per bisection round, each on its own thread: the bracket shrinks threefold a round.
+/// Fixed, not the machine's core count, so that every machine reports the same figures (one
+/// core runs the two threads in turn).
+pub const PROBES_PER_ROUND: usize = 2;
+
 /// Everything `hil margin` reports.
 #[derive(Debug, Clone, Serialize)]
 pub struct Budget {
@@ -496,14 +501,10 @@ pub fn establish_on(resolved: &ResolvedScenario, subject: Subject) -> Result<Bud
         evaluations.push(v);
         hi_stable = v.stable;
     }
-    // Two probes per round on two cores: the bracket shrinks threefold each round.
-    let probes = std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .clamp(1, 2);
     while hi - lo > m.tolerance_s {
         not_interrupted()?;
-        let delays: Vec<f64> = (1..=probes)
-            .map(|i| lo + (hi - lo) * i as f64 / (probes + 1) as f64)
+        let delays: Vec<f64> = (1..=PROBES_PER_ROUND)
+            .map(|i| lo + (hi - lo) * i as f64 / (PROBES_PER_ROUND + 1) as f64)
             .collect();
         let verdicts = judge_all_on(resolved, subject, &delays, window)?;
         evaluations.extend_from_slice(&verdicts);

@@ -59,6 +59,44 @@ fn margin_json_has_the_public_fields() {
     assert!(v["criterion"].as_str().unwrap().contains("growth"));
 }
 
+/// The bisection runs two probes a round whatever the cores: `hil margin` on one CPU
+/// (`taskset -c 0`, which `available_parallelism` follows) reports the figures it reports on
+/// all of them, every probe included. A one-core machine used to bisect instead and report
+/// 0.0224731 s for 0.0224737 s.
+#[test]
+fn margin_figures_do_not_depend_on_the_cores_the_machine_has() {
+    let margin = |taskset: Option<&str>| -> serde_json::Value {
+        let mut c = match taskset {
+            Some(cpu) => {
+                let mut c = Command::new("taskset");
+                c.args(["-c", cpu]).arg(hil_bin());
+                c
+            }
+            None => Command::new(hil_bin()),
+        };
+        let result = c.args(["margin", "pendulum", "--json"]).output().unwrap();
+        assert!(
+            result.status.success(),
+            "{}",
+            String::from_utf8_lossy(&result.stderr)
+        );
+        serde_json::from_slice(&result.stdout).unwrap()
+    };
+    let all = margin(None);
+    let one = margin(Some("0"));
+    assert_eq!(
+        all["simulated_max_delay_s"].as_f64(),
+        Some(0.022473708276177413)
+    );
+    for key in [
+        "simulated_max_delay_s",
+        "simulated_first_unstable_s",
+        "evaluations",
+    ] {
+        assert_eq!(one[key], all[key], "{key}");
+    }
+}
+
 #[test]
 fn step_weighting_can_be_overridden_from_the_command_line() {
     let out = scratch_dir("simulate-membership");
