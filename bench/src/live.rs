@@ -879,7 +879,7 @@ pub fn run(
 ) -> Result<Report, RunError> {
     link::remove_stale_nodes();
     let scenario_arg = write_inputs(resolved, run)?;
-    let baseline = host_baseline(resolved, options, run)?;
+    let baseline = host_baseline(resolved, options, run, "host_baseline.json")?;
     if hil_common::signals::stop_requested() {
         return stopped_before_start(resolved, budget.clone(), options, run, baseline);
     }
@@ -891,6 +891,10 @@ pub fn run(
             return Err(e);
         }
         other => other?,
+    };
+    let after = match baseline.is_some() && !hil_common::signals::stop_requested() {
+        true => host_baseline(resolved, options, run, "host_baseline_after.json")?,
+        false => None,
     };
     let (plant_report, recorded) = match plant_side(resolved, options, run, &plant_status) {
         Err(RunError::PlantRejectedInput) => {
@@ -910,8 +914,9 @@ pub fn run(
         controller_report.as_ref(),
     );
     report.host_late_expected =
-        crate::report::host_late_expected(baseline.as_ref(), report.samples);
+        crate::report::host_late_expected(baseline.as_ref(), after.as_ref(), report.samples);
     report.host_baseline = baseline;
+    report.host_baseline_after = after;
     report.controller_exit_code = controller_status.and_then(|s| s.code());
     report.plant_exit_code = plant_status.code();
     if options.controller_cmd.is_some() && report.plant_exit != PlantExit::Completed {
@@ -924,12 +929,13 @@ pub fn run(
     finish(resolved, options, run, &recorded.trajectory, report)
 }
 
-/// A real-time run's host baseline, on the plant's CPU and priority, written to
-/// `host_baseline.json` (none for lock-step runs or `--host-baseline 0`).
+/// A real-time run's host baseline, on the plant's and the controller's CPUs and priority,
+/// written to `file` in the run folder (none for lock-step runs or `--host-baseline 0`).
 fn host_baseline(
     resolved: &ResolvedScenario,
     options: &RunOptions,
     run: &Claimed,
+    file: &str,
 ) -> Result<Option<crate::host_check::HostBaseline>, RunError> {
     if options.lockstep || options.host_baseline_s <= 0.0 {
         return Ok(None);
@@ -941,8 +947,7 @@ fn host_baseline(
         [options.cpus.map(|c| c[0]), options.cpus.map(|c| c[1])],
         options.rt_priority,
     );
-    let path = run.dir.path().join("host_baseline.json");
-    write_config(&path, &baseline)?;
+    write_config(&run.dir.path().join(file), &baseline)?;
     Ok(Some(baseline))
 }
 
@@ -980,7 +985,7 @@ fn stopped_before_start(
     plant.failure = Some("interrupted before the run started".into());
     let traj = empty_recording(resolved).trajectory;
     let mut report = assemble(resolved, budget, options, plant, &traj, None);
-    report.host_late_expected = crate::report::host_late_expected(baseline.as_ref(), 0);
+    report.host_late_expected = crate::report::host_late_expected(baseline.as_ref(), None, 0);
     report.host_baseline = baseline;
     judge(&mut report, options.limits);
     finish(resolved, options, run, &traj, report)
@@ -1050,6 +1055,7 @@ fn assemble(
                 .or_else(|| foreign_realtime(options)),
         },
         host_baseline: None,
+        host_baseline_after: None,
         host_late_expected: None,
         limits: options.limits,
         pass: false,
@@ -1076,6 +1082,7 @@ fn finish(
         "plant.json",
         "controller.json",
         "host_baseline.json",
+        "host_baseline_after.json",
     ] {
         if out.join(f).is_file() {
             report.files.push(out.join(f).display().to_string());

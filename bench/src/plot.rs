@@ -382,11 +382,16 @@ pub fn budget(
         ),
     ];
     if let Some(host) = &report.host_baseline {
-        // The host alone, before the run: what no loop could do better than (the worse CPU).
-        let controller = host.controller.as_ref().map_or(0, |c| c.latency_ns.p999);
+        // The host alone, around the run: what no loop could do better than (the worse CPU,
+        // the worse baseline).
+        let p999 = |b: &crate::host_check::HostBaseline| {
+            let controller = b.controller.as_ref().map_or(0, |c| c.latency_ns.p999);
+            b.latency_ns.p999.max(controller)
+        };
+        let after = report.host_baseline_after.as_ref().map_or(0, p999);
         bars.push((
             "host wake-up p99.9 (baseline)".into(),
-            s(host.latency_ns.p999.max(controller)),
+            s(p999(host).max(after)),
             RGBColor(200, 120, 40),
         ));
     }

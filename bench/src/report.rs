@@ -249,12 +249,27 @@ pub struct RealtimeReport {
     pub controller: Option<hil_common::realtime::Applied>,
 }
 
-/// Misses the host alone would have made over `samples`: the baseline's late fraction scaled.
+/// Misses the host alone would have made over `samples`: the late fraction of the baseline
+/// before the run, pooled with the one after it when that was measured, scaled.
 pub fn host_late_expected(
-    baseline: Option<&crate::host_check::HostBaseline>,
+    before: Option<&crate::host_check::HostBaseline>,
+    after: Option<&crate::host_check::HostBaseline>,
     samples: u64,
 ) -> Option<f64> {
-    baseline.map(|b| b.late_fraction * samples as f64)
+    let b = before?;
+    let fraction = match after {
+        None => b.late_fraction,
+        Some(a) => {
+            let periods = (b.wakeups + a.wakeups) as f64;
+            let late = b.late_fraction * b.wakeups as f64 + a.late_fraction * a.wakeups as f64;
+            if periods > 0.0 {
+                late / periods
+            } else {
+                0.0
+            }
+        }
+    };
+    Some(fraction * samples as f64)
 }
 
 /// `report.json`.
@@ -365,8 +380,13 @@ pub struct Report {
     /// (`host_baseline.json`; absent for lock-step runs and `--host-baseline 0`).
     #[serde(default)]
     pub host_baseline: Option<crate::host_check::HostBaseline>,
-    /// The deadline misses the host alone would have made: the baseline's late fraction times
-    /// the samples. Compare with `misses_published_late`.
+    /// The same measurement just after the processes ended (`host_baseline_after.json`; absent
+    /// when the run was stopped, and in reports of earlier versions).
+    #[serde(default)]
+    pub host_baseline_after: Option<crate::host_check::HostBaseline>,
+    /// The deadline misses the host alone would have made: the late fraction of the baselines
+    /// before and after the run, pooled over their periods, times the samples. Compare with
+    /// `misses_published_late`.
     #[serde(default, with = "hil_common::float")]
     pub host_late_expected: Option<f64>,
     /// The gate's limits.
@@ -605,15 +625,19 @@ pub fn check_consistency(report: &Report) -> Result<(), String> {
             d.stabilized
         ));
     }
-    let expected = host_late_expected(report.host_baseline.as_ref(), report.samples);
+    let expected = host_late_expected(
+        report.host_baseline.as_ref(),
+        report.host_baseline_after.as_ref(),
+        report.samples,
+    );
     let agrees = match (report.host_late_expected, expected) {
         (Some(a), Some(b)) => same(a, b),
         (a, b) => a.is_none() && b.is_none(),
     };
     if !agrees {
         problems.push(format!(
-            "host_late_expected is {:?} but host_baseline.late_fraction × samples gives \
-             {expected:?}",
+            "host_late_expected is {:?} but the host baselines' late fraction × samples \
+             gives {expected:?}",
             report.host_late_expected
         ));
     }
@@ -683,7 +707,12 @@ pub fn judge(report: &mut Report, limits: Limits) {
 
 /// The processes' pinning, priority and memory lock, and what was refused.
 /// The host baseline's line: each side's wake-ups, and the misses the host alone would make.
-fn print_baseline(b: &crate::host_check::HostBaseline, expected: f64, report: &Report) {
+fn print_baseline(
+    b: &crate::host_check::HostBaseline,
+    after: Option<&crate::host_check::HostBaseline>,
+    expected: f64,
+    report: &Report,
+) {
     let us = |ns: u64| ns as f64 / 1000.0;
     let cpu = |c: Option<usize>| c.map_or(String::new(), |c| format!(" (CPU {c})"));
     let side = |name: &str, cpu_text: String, p: &hil_common::latency::Percentiles| {
@@ -698,12 +727,21 @@ fn print_baseline(b: &crate::host_check::HostBaseline, expected: f64, report: &R
     if let Some(c) = &b.controller {
         sides.push(side("controller", cpu(c.cpu), &c.latency_ns));
     }
-    let late = b.late_either.unwrap_or(b.late);
+    let late = |b: &crate::host_check::HostBaseline| b.late_either.unwrap_or(b.late);
+    let after_text = after.map_or(String::new(), |a| {
+        format!(
+            " ({} s after it: {} of {})",
+            a.duration_s,
+            late(a),
+            a.wakeups
+        )
+    });
     println!(
-        "  host baseline ({} s before the run): {}; {late} of {} periods late, so {expected:.1} \
-         misses expected from the host alone against {} ({} sent late)",
+        "  host baseline ({} s before the run): {}; {} of {} periods late{after_text}, so \
+         {expected:.1} misses expected from the host alone against {} ({} sent late)",
         b.duration_s,
         sides.join("; "),
+        late(b),
         b.wakeups,
         report.deadline_misses,
         report.misses_published_late
@@ -752,7 +790,7 @@ pub fn print(report: &Report) {
         report.plant_exit, report.deadline_misses, report.late_commands, report.rejected_commands
     );
     if let (Some(b), Some(expected)) = (&report.host_baseline, report.host_late_expected) {
-        print_baseline(b, expected, report);
+        print_baseline(b, report.host_baseline_after.as_ref(), expected, report);
     }
     print_realtime(&report.realtime);
     println!("  plant: {}", report.plant);

@@ -406,6 +406,10 @@ fn ctrl_c_flushes_all_recordings() {
     assert!(samples > 200 && samples < 30_000, "{samples} samples");
     assert_eq!(csv_rows(&out.join("trajectory.csv")).len() as u64, samples);
     assert!(out.join("latency_total.hgrm").is_file());
+    // The baseline before the run is kept; none is taken after a stopped run.
+    assert_eq!(report["host_baseline"]["wakeups"], 1000);
+    assert!(report["host_baseline_after"].is_null());
+    assert!(!out.join("host_baseline_after.json").exists());
 }
 
 #[test]

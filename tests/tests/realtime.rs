@@ -127,11 +127,21 @@ fn cpus_pin_both_processes_lock_their_memory_and_the_run_carries_its_host_baseli
     );
     let fraction = b["late_fraction"].as_f64().unwrap();
     assert_eq!(fraction, late as f64 / 1000.0);
+    // The same measurement just after the processes ended; the expectation pools both over
+    // their periods.
+    let a = &r["host_baseline_after"];
+    assert_eq!(a["wakeups"], 1000, "{a}");
+    assert_eq!(
+        (a["cpu"].clone(), a["controller"]["cpu"].clone()),
+        (1.into(), 0.into())
+    );
+    let late_after = a["late_either"].as_u64().unwrap();
     let samples = r["samples"].as_u64().unwrap();
     let expected = r["host_late_expected"].as_f64().unwrap();
+    let pooled = (late + late_after) as f64 / 2000.0 * samples as f64;
     assert!(
-        (expected - fraction * samples as f64).abs() < 1e-9,
-        "{expected}"
+        (expected - pooled).abs() < 1e-9 * samples as f64,
+        "{expected} {pooled}"
     );
     let p50 = b["latency_ns"]["p50"].as_u64().unwrap();
     assert!(p50 > 0 && p50 <= b["latency_ns"]["max"].as_u64().unwrap());
@@ -141,6 +151,11 @@ fn cpus_pin_both_processes_lock_their_memory_and_the_run_carries_its_host_baseli
             .unwrap();
     assert_eq!(&file, b);
     assert!(r["files"].to_string().contains("host_baseline.json"));
+    let after_path = out.join("host_baseline_after.json");
+    let after_file: Value =
+        serde_json::from_str(&std::fs::read_to_string(&after_path).unwrap()).unwrap();
+    assert_eq!(&after_file, a);
+    assert!(r["files"].to_string().contains("host_baseline_after.json"));
     // `hil check` re-derives the expectation from the baseline and finds the report consistent:
     // its verdict is the run's (a stall on a loaded host may fail the outcome, never the check).
     let check = run_hil(&["check", o]);
@@ -152,6 +167,13 @@ fn cpus_pin_both_processes_lock_their_memory_and_the_run_carries_its_host_baseli
         String::from_utf8_lossy(&check.stderr)
     );
     // A baseline edited after the run, or gone, is not the run's.
+    let mut forged_after = after_file.clone();
+    forged_after["wakeups"] = 999.into();
+    std::fs::write(&after_path, forged_after.to_string()).unwrap();
+    let check = run_hil(&["check", o]);
+    assert_eq!(check.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&check.stderr).contains("host_baseline_after.json"));
+    std::fs::write(&after_path, after_file.to_string()).unwrap();
     let mut forged = file.clone();
     forged["late"] = (late + 1).into();
     let path = out.join("host_baseline.json");
@@ -221,10 +243,12 @@ fn a_lockstep_run_takes_no_baseline_and_bad_host_options_exit_2() {
         &out,
     ));
     assert_eq!(r["host_baseline"], Value::Null);
+    assert_eq!(r["host_baseline_after"], Value::Null);
     assert_eq!(r["host_late_expected"], Value::Null);
     assert_eq!(r["realtime"]["plant"]["cpu"], Value::Null);
     assert_eq!(r["realtime"]["plant"]["memory_locked"], false);
     assert!(!out.join("host_baseline.json").exists());
+    assert!(!out.join("host_baseline_after.json").exists());
     let online = std::thread::available_parallelism().unwrap().get();
     let absent = online.to_string();
     let cases: [(&[&str], &str); 5] = [

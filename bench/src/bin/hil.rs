@@ -1171,19 +1171,30 @@ fn publish_sweep(
     ExitCode::from(exit::OK)
 }
 
-/// The report's host baseline is the host_baseline.json beside it, and one is there iff the
-/// report has one.
+/// The report's host baselines are the host_baseline.json and host_baseline_after.json beside
+/// it, and each file is there iff the report has that baseline.
 fn same_baseline(report_path: &std::path::Path, report: &live::Report) -> Result<(), String> {
     let dir = report_path.parent().unwrap_or(std::path::Path::new("."));
-    let file = dir.join("host_baseline.json");
-    let on_disk = match std::fs::read_to_string(&file) {
+    same_baseline_file(&dir.join("host_baseline.json"), &report.host_baseline)?;
+    same_baseline_file(
+        &dir.join("host_baseline_after.json"),
+        &report.host_baseline_after,
+    )
+}
+
+/// `file` holds `baseline`, or is absent when it is None.
+fn same_baseline_file(
+    file: &std::path::Path,
+    baseline: &Option<hil::host_check::HostBaseline>,
+) -> Result<(), String> {
+    let on_disk = match std::fs::read_to_string(file) {
         Ok(text) => Some(
             serde_json::from_str::<hil::host_check::HostBaseline>(&text)
                 .map_err(|e| format!("{}: {e}", file.display()))?,
         ),
         Err(_) => None,
     };
-    match (&report.host_baseline, on_disk) {
+    match (baseline, on_disk) {
         (None, None) => Ok(()),
         (Some(r), Some(f)) if *r == f => Ok(()),
         (Some(_), None) => Err(format!(
@@ -1191,7 +1202,7 @@ fn same_baseline(report_path: &std::path::Path, report: &live::Report) -> Result
             file.display()
         )),
         _ => Err(format!(
-            "the report's host_baseline is not the one in {}",
+            "the report's host baseline is not the one in {}",
             file.display()
         )),
     }
