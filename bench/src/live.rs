@@ -644,6 +644,7 @@ fn plant_config(options: &RunOptions, run: &Claimed, scenario_arg: &str) -> RunC
         ideal_sensor: options.ideal_sensor,
         rt_priority: options.rt_priority,
         cpu: options.cpus.map(|c| c[0]),
+        controller_cpu: options.cpus.map(|c| c[1]),
         lock_memory: options.locks_memory(),
         net: options.net.clone(),
         faults: options.faults.clone(),

@@ -145,6 +145,32 @@ pub fn isolated_cpus() -> Vec<usize> {
         .unwrap_or_default()
 }
 
+/// The CPUs `/sys/devices/system/cpu/online` lists (none when it cannot be read).
+pub fn online_cpus() -> Vec<usize> {
+    std::fs::read_to_string("/sys/devices/system/cpu/online")
+        .ok()
+        .and_then(|t| parse_cpu_list(t.trim()).ok())
+        .unwrap_or_default()
+}
+
+/// `pthread_setaffinity_np` of `thread` (alive, or not yet joined) to `cpus`; numbers above
+/// [`MAX_CPU`] are left out.
+pub fn set_thread_affinity(thread: libc::pthread_t, cpus: &[usize]) -> std::io::Result<()> {
+    // SAFETY: a zeroed cpu_set_t with bits below CPU_SETSIZE set, passed with its size, for a
+    // thread whose handle the caller holds.
+    let status = unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for &cpu in cpus.iter().filter(|&&c| c <= MAX_CPU) {
+            libc::CPU_SET(cpu, &mut set);
+        }
+        libc::pthread_setaffinity_np(thread, std::mem::size_of::<libc::cpu_set_t>(), &set)
+    };
+    match status {
+        0 => Ok(()),
+        e => Err(std::io::Error::from_raw_os_error(e)),
+    }
+}
+
 /// Largest CPU number a list may name (the kernel's `CPU_SETSIZE`).
 pub const MAX_CPU: usize = 1023;
 

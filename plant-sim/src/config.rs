@@ -55,6 +55,10 @@ pub struct RunConfig {
     /// Pin the process to this CPU.
     #[serde(default)]
     pub cpu: Option<usize>,
+    /// The controller's CPU (`hil run --cpus`): with `cpu`, what the recorder keeps off when
+    /// the host has other CPUs.
+    #[serde(default)]
+    pub controller_cpu: Option<usize>,
     /// Lock and prefault all memory before the first sample.
     #[serde(default)]
     pub lock_memory: bool,
@@ -116,6 +120,7 @@ impl RunConfig {
             ideal_sensor: false,
             rt_priority: None,
             cpu: None,
+            controller_cpu: None,
             lock_memory: false,
             net: None,
             faults: Default::default(),

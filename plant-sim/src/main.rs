@@ -70,6 +70,10 @@ struct Args {
     /// will not.
     #[arg(long, value_parser = clap::value_parser!(u16).range(0..=1023))]
     cpu: Option<u16>,
+    /// The CPU the controller is pinned to: with --cpu, the plant's recorder thread moves to
+    /// the host's other CPUs, if it has any (otherwise it stays on the plant's).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(0..=1023))]
+    controller_cpu: Option<u16>,
     /// mlockall and prefault the stack and heap before the first sample; refused with a warning
     /// unless the memory-lock limit is unlimited or the process holds CAP_IPC_LOCK.
     #[arg(long)]
@@ -115,6 +119,7 @@ fn run_config(args: Args) -> Result<RunConfig, String> {
         ideal_sensor: args.ideal_sensor,
         rt_priority: args.rt_priority,
         cpu: args.cpu.map(usize::from),
+        controller_cpu: args.controller_cpu.map(usize::from),
         lock_memory: args.lock_memory,
         net: args.net.options().map_err(|e| e.to_string())?,
         faults: args.faults.faults(),

@@ -55,6 +55,8 @@ pub struct PlantOptions {
     pub sensor: Option<SensorSpec>,
     /// The run folder the recordings stream to.
     pub out: PathBuf,
+    /// The CPUs the loops are pinned to: the recorder runs on the others, if the host has any.
+    pub loop_cpus: Vec<usize>,
     /// zenoh instead of iceoryx2: the session's endpoints and credentials.
     pub net: Option<hil_net::NetOptions>,
     /// Network faults injected on the arriving commands.
@@ -609,6 +611,7 @@ pub fn run(
     let columns = columns(&names, path.tracking(), path.measured());
     let (recorder, sink) =
         Recorder::start(&options.out, &options.run_id, &columns, options.lockstep)?;
+    recorder.keep_off(&options.loop_cpus);
     let now = Instant::now();
     let mut live = Live {
         options,

@@ -109,6 +109,7 @@ fn options(config: &RunConfig, scenario: &Scenario) -> Result<PlantOptions, Proc
         return Err(bad("rt_priority: expected 1 to 99"));
     }
     hil_common::realtime::check_cpu("cpu", config.cpu).map_err(bad)?;
+    hil_common::realtime::check_cpu("controller_cpu", config.controller_cpu).map_err(bad)?;
     let period_s = config.period_s.unwrap_or(scenario.run.period_s);
     let duration_s = config.duration_s.unwrap_or(scenario.run.duration_s);
     let timing = bounds::Timing {
@@ -149,6 +150,11 @@ fn options(config: &RunConfig, scenario: &Scenario) -> Result<PlantOptions, Proc
             false => s.clone(),
         }),
         out: config.out.clone(),
+        // Unpinned, the scheduler places the recorder; pinned, it keeps off the loops' CPUs.
+        loop_cpus: match config.cpu {
+            Some(cpu) => std::iter::once(cpu).chain(config.controller_cpu).collect(),
+            None => Vec::new(),
+        },
         net: config.net.clone(),
         faults: config.faults.clone(),
     })

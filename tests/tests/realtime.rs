@@ -39,6 +39,47 @@ fn status_while_running(process: &str, out: &Path, fields: &[&str]) -> Vec<Strin
     }
 }
 
+/// The plant's recorder thread's `Cpus_allowed_list` while the run in `out` records.
+fn recorder_cpus_while_running(out: &Path) -> String {
+    let started = Instant::now();
+    loop {
+        assert!(started.elapsed() < Duration::from_secs(30), "no recorder");
+        let rows =
+            std::fs::read_to_string(out.join("trajectory.csv")).map_or(0, |t| t.lines().count());
+        if let Some(pid) = hil_tests::pid_of("plant-sim", out).filter(|_| rows > 10) {
+            let tasks = std::fs::read_dir(format!("/proc/{pid}/task"))
+                .into_iter()
+                .flatten();
+            for task in tasks.flatten() {
+                let comm = std::fs::read_to_string(task.path().join("comm")).unwrap_or_default();
+                let tid = task
+                    .file_name()
+                    .to_string_lossy()
+                    .parse::<i32>()
+                    .unwrap_or(0);
+                if comm.trim() == "recorder" {
+                    if let Some(cpus) = status_field(tid, "Cpus_allowed_list") {
+                        return cpus;
+                    }
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The host's online CPUs but `busy`, as a kernel CPU list; `fallback` when none is left.
+fn others(busy: &[usize], fallback: &str) -> Vec<usize> {
+    let rest: Vec<usize> = hil_common::realtime::online_cpus()
+        .into_iter()
+        .filter(|c| !busy.contains(c))
+        .collect();
+    match rest.is_empty() {
+        true => hil_common::realtime::parse_cpu_list(fallback).unwrap(),
+        false => rest,
+    }
+}
+
 /// The kB of a status field such as `VmLck:   17000 kB`.
 fn kib(value: &str) -> u64 {
     value.trim_end_matches("kB").trim().parse().unwrap()
@@ -82,15 +123,19 @@ fn cpus_pin_both_processes_lock_their_memory_and_the_run_carries_its_host_baseli
         .spawn()
         .unwrap();
     let fields = ["Cpus_allowed_list", "VmLck"];
+    let recorder = recorder_cpus_while_running(&out);
     let plant = status_while_running("plant-sim", &out, &fields);
     let controller = status_while_running("controller", &out, &fields);
     let output = child.wait_with_output().unwrap();
     let r: Value = serde_json::from_slice(&output.stdout)
         .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&output.stderr)));
     assert_eq!(r["plant_exit"], "completed", "{r}");
-    // The kernel's own view while the loop ran.
+    // The kernel's own view while the loop ran. The recorder keeps off both loops' CPUs when
+    // the host has others, and stays on the plant's when not (a 2-CPU host).
     assert_eq!(plant[0], "1");
     assert_eq!(controller[0], "0");
+    let recorder = hil_common::realtime::parse_cpu_list(&recorder).unwrap();
+    assert_eq!(recorder, others(&[1, 0], "1"));
     let lock_allowed = hil_common::realtime::has_ipc_lock()
         || hil_common::realtime::memlock_limit() == Some(libc::RLIM_INFINITY);
     if lock_allowed {
@@ -185,6 +230,37 @@ fn cpus_pin_both_processes_lock_their_memory_and_the_run_carries_its_host_baseli
     let check = run_hil(&["check", o]);
     assert_eq!(check.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&check.stderr).contains("is missing"));
+}
+
+/// Both loops on CPU 0: the recorder moves to the host's other CPUs, away from them.
+#[test]
+fn the_recorder_keeps_off_the_loops_cpus_when_the_host_has_others() {
+    let dir = scratch_dir("realtime-recorder");
+    let out = dir.join("run");
+    let child = Command::new(hil_bin())
+        .args(["run", "pendulum", "--cpus", "0,0", "--duration", "3"])
+        .args([
+            "--max-fraction",
+            "1e6",
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let recorder = recorder_cpus_while_running(&out);
+    let plant = status_while_running("plant-sim", &out, &["Cpus_allowed_list"]);
+    let output = child.wait_with_output().unwrap();
+    let r: Value = serde_json::from_slice(&output.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&output.stderr)));
+    assert_eq!(r["plant_exit"], "completed", "{r}");
+    assert_eq!(plant[0], "0");
+    let recorder = hil_common::realtime::parse_cpu_list(&recorder).unwrap();
+    assert_eq!(recorder, others(&[0], "0"));
+    // Every row still reached the file.
+    assert_eq!(r["rows_dropped"], 0);
 }
 
 #[test]
