@@ -893,9 +893,10 @@ pub fn run(
         }
         other => other?,
     };
-    let after = match baseline.is_some() && !hil_common::signals::stop_requested() {
-        true => host_baseline(resolved, options, run, "host_baseline_after.json")?,
-        false => None,
+    let after = if baseline.is_some() && !hil_common::signals::stop_requested() {
+        host_baseline(resolved, options, run, "host_baseline_after.json")?
+    } else {
+        None
     };
     let (plant_report, recorded) = match plant_side(resolved, options, run, &plant_status) {
         Err(RunError::PlantRejectedInput) => {

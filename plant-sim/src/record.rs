@@ -247,23 +247,17 @@ impl Recorder {
     }
 
     /// Moves the writer thread off `cpus` (the loops' pinned CPUs) onto the host's other online
-    /// CPUs, when it has any; returns them. With none left, or `cpus` empty, it stays where it
-    /// was born (the plant loop's CPU when pinned), where its short bursts keep out of the way.
-    pub fn keep_off(&self, cpus: &[usize]) -> Option<Vec<usize>> {
-        if cpus.is_empty() {
-            return None;
-        }
+    /// CPUs, when it has any. With none left, or `cpus` empty, it stays where it was born (the
+    /// plant loop's CPU when pinned), where its short bursts keep out of the way; a refused
+    /// move leaves it there too.
+    pub fn keep_off(&self, cpus: &[usize]) {
         let others: Vec<usize> = hil_common::realtime::online_cpus()
             .into_iter()
             .filter(|c| !cpus.contains(c))
             .collect();
-        if others.is_empty() {
-            return None;
+        if !cpus.is_empty() && !others.is_empty() {
+            let _ = hil_common::realtime::set_thread_affinity(self.thread.as_pthread_t(), &others);
         }
-        let tid = self.thread.as_pthread_t();
-        hil_common::realtime::set_thread_affinity(tid, &others)
-            .ok()
-            .map(|()| others)
     }
 
     /// Closes the ring and waits until every row is on disk; returns the rows written.
