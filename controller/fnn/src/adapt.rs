@@ -133,14 +133,23 @@ impl<const N: usize> AdaptiveController<N> {
         });
         self.fnn.fire(&x);
         let mut model = self.fnn.inferred();
-        self.model_error = (model.a * x + model.b * u - xdot).norm();
+        let residual = model.a * x + model.b * u - xdot;
+        self.model_error = residual.norm();
         let due = self.adapt && self.stats.samples.is_multiple_of(self.train_every);
         self.stats.samples += 1;
         let excited =
             x.norm_squared() + u.norm_squared() > self.min_regressor_norm * self.min_regressor_norm;
         let retrain = due && self.model_error > self.threshold && excited;
         if retrain {
-            train::train(&mut self.fnn, &x, &u, &xdot, &self.train, &self.kinematic);
+            train::train_from_residual(
+                &mut self.fnn,
+                &x,
+                &u,
+                &xdot,
+                residual,
+                &self.train,
+                &self.kinematic,
+            );
             self.stats.trainings += 1;
             model = self.fnn.inferred();
         }

@@ -104,7 +104,20 @@ pub fn step<const N: usize, const M: usize>(
     weighting: StepWeighting,
     kinematic: &[Kinematic],
 ) -> f64 {
-    let mut error = fnn.output(x, u) - xdot;
+    let residual = fnn.output(x, u) - xdot;
+    step_from_residual(fnn, x, u, residual, beta, weighting, kinematic)
+}
+
+/// [`step`] from the residual ẋ_f − ẋ at the current weights, when the caller has it.
+fn step_from_residual<const N: usize, const M: usize>(
+    fnn: &mut Fnn<N, M>,
+    x: &SVector<f64, N>,
+    u: &SVector<f64, M>,
+    mut error: SVector<f64, N>,
+    beta: f64,
+    weighting: StepWeighting,
+    kinematic: &[Kinematic],
+) -> f64 {
     for k in kinematic {
         error[k.row] = 0.0;
     }
@@ -162,23 +175,41 @@ pub fn train<const N: usize, const M: usize>(
     config: &TrainConfig,
     kinematic: &[Kinematic],
 ) -> TrainOutcome {
-    let cost_before = fnn.cost(x, u, xdot);
+    let residual = fnn.output(x, u) - xdot;
+    let cost_before = residual.norm_squared() / (2.0 * (M * N) as f64);
+    let iterations = train_from_residual(fnn, x, u, xdot, residual, config, kinematic);
+    TrainOutcome {
+        iterations,
+        cost_before,
+        cost_after: fnn.cost(x, u, xdot),
+    }
+}
+
+/// [`train`] from the residual ẋ_f − ẋ at the current weights, without the cost figures: the
+/// per-sample path, which has the residual from the model error. Returns the iterations run.
+pub fn train_from_residual<const N: usize, const M: usize>(
+    fnn: &mut Fnn<N, M>,
+    x: &SVector<f64, N>,
+    u: &SVector<f64, M>,
+    xdot: &SVector<f64, N>,
+    residual: SVector<f64, N>,
+    config: &TrainConfig,
+    kinematic: &[Kinematic],
+) -> usize {
     let mut beta = optimal_rate(x, u);
     if config.weighting == StepWeighting::Membership {
         let sum_sq: f64 = fnn.mu().iter().map(|m| m * m).sum();
         beta = if sum_sq > 0.0 { beta / sum_sq } else { 0.0 };
     }
     let mut iterations = 0;
+    let mut residual = Some(residual);
     while iterations < config.max_iterations && beta > 0.0 {
         iterations += 1;
-        let change = step(fnn, x, u, xdot, beta, config.weighting, kinematic);
+        let error = residual.take().unwrap_or_else(|| fnn.output(x, u) - xdot);
+        let change = step_from_residual(fnn, x, u, error, beta, config.weighting, kinematic);
         if change < config.e2 {
             break;
         }
     }
-    TrainOutcome {
-        iterations,
-        cost_before,
-        cost_after: fnn.cost(x, u, xdot),
-    }
+    iterations
 }
