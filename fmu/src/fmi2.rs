@@ -51,6 +51,21 @@ pub struct Fmi2 {
 }
 
 impl Fmi2 {
+    /// Runs `call` on the model instance: OK, or `failed` with the error logged.
+    fn call<E: std::fmt::Display>(
+        &mut self,
+        failed: Status,
+        call: impl FnOnce(&mut Instance) -> Result<(), E>,
+    ) -> Status {
+        match call(&mut self.instance) {
+            Ok(()) => OK,
+            Err(e) => {
+                self.log(failed, &e.to_string());
+                failed
+            }
+        }
+    }
+
     fn log(&self, status: Status, message: &str) {
         if let Some(logger) = self.logger {
             let category = c"logStatusError";
@@ -200,13 +215,7 @@ pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Component) -> Status {
 /// FMI 2.0 `fmi2ExitInitializationMode`: the start values become the state.
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Component) -> Status {
     with_component!(c, f => {
-        match f.instance.exit_initialization() {
-            Ok(()) => OK,
-            Err(e) => {
-                f.log(ERROR, &e.to_string());
-                ERROR
-            }
-        }
+        f.call(ERROR, |i| i.exit_initialization())
     })
 }
 
@@ -242,13 +251,7 @@ pub unsafe extern "C" fn fmi2GetReal(
         }
         // SAFETY: the caller passes arrays of length n.
         let (vr, value) = unsafe { (std::slice::from_raw_parts(vr, n), std::slice::from_raw_parts_mut(value, n)) };
-        match f.instance.get_many(vr, value) {
-            Ok(()) => OK,
-            Err(e) => {
-                f.log(ERROR, &e.to_string());
-                ERROR
-            }
-        }
+        f.call(ERROR, |i| i.get_many(vr, value))
     })
 }
 
@@ -266,13 +269,7 @@ pub unsafe extern "C" fn fmi2SetReal(
         }
         // SAFETY: the caller passes arrays of length n.
         let (vr, value) = unsafe { (std::slice::from_raw_parts(vr, n), std::slice::from_raw_parts(value, n)) };
-        match f.instance.set_many(vr, value) {
-            Ok(()) => OK,
-            Err(e) => {
-                f.log(ERROR, &e.to_string());
-                ERROR
-            }
-        }
+        f.call(ERROR, |i| i.set_many(vr, value))
     })
 }
 
@@ -422,13 +419,7 @@ pub unsafe extern "C" fn fmi2DoStep(
     h: f64,
     _no_prior: c_int,
 ) -> Status {
-    with_component!(c, f => match f.instance.do_step(current, h) {
-        Ok(()) => OK,
-        Err(e) => {
-            f.log(DISCARD, &e.to_string());
-            DISCARD
-        }
-    })
+    with_component!(c, f => f.call(DISCARD, |i| i.do_step(current, h)))
 }
 
 #[no_mangle]

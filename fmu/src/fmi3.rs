@@ -31,6 +31,21 @@ pub struct Fmi3 {
 }
 
 impl Fmi3 {
+    /// Runs `call` on the model instance: OK, or `failed` with the error logged.
+    fn call<E: std::fmt::Display>(
+        &mut self,
+        failed: Status,
+        call: impl FnOnce(&mut Instance) -> Result<(), E>,
+    ) -> Status {
+        match call(&mut self.instance) {
+            Ok(()) => OK,
+            Err(e) => {
+                self.log(failed, &e.to_string());
+                failed
+            }
+        }
+    }
+
     fn log(&self, status: Status, message: &str) {
         if let Some(log) = self.log {
             let text = CString::new(message).unwrap_or_default();
@@ -172,13 +187,7 @@ pub unsafe extern "C" fn fmi3EnterInitializationMode(
 /// FMI 3.0 `fmi3ExitInitializationMode`: the start values become the state.
 pub unsafe extern "C" fn fmi3ExitInitializationMode(c: *mut c_void) -> Status {
     with_instance!(c, f => {
-        match f.instance.exit_initialization() {
-            Ok(()) => OK,
-            Err(e) => {
-                f.log(ERROR, &e.to_string());
-                ERROR
-            }
-        }
+        f.call(ERROR, |i| i.exit_initialization())
     })
 }
 
@@ -231,13 +240,7 @@ pub unsafe extern "C" fn fmi3GetFloat64(
         }
         // SAFETY: arrays of the given lengths.
         let (vr, values) = unsafe { (std::slice::from_raw_parts(vr, nvr), std::slice::from_raw_parts_mut(values, nvr)) };
-        match f.instance.get_many(vr, values) {
-            Ok(()) => OK,
-            Err(e) => {
-                f.log(ERROR, &e.to_string());
-                ERROR
-            }
-        }
+        f.call(ERROR, |i| i.get_many(vr, values))
     })
 }
 
@@ -259,13 +262,7 @@ pub unsafe extern "C" fn fmi3SetFloat64(
         }
         // SAFETY: arrays of the given lengths.
         let (vr, values) = unsafe { (std::slice::from_raw_parts(vr, nvr), std::slice::from_raw_parts(values, nvr)) };
-        match f.instance.set_many(vr, values) {
-            Ok(()) => OK,
-            Err(e) => {
-                f.log(ERROR, &e.to_string());
-                ERROR
-            }
-        }
+        f.call(ERROR, |i| i.set_many(vr, values))
     })
 }
 
@@ -282,13 +279,7 @@ pub unsafe extern "C" fn fmi3DoStep(
     last_successful_time: *mut f64,
 ) -> Status {
     with_instance!(c, f => {
-        let status = match f.instance.do_step(current, h) {
-            Ok(()) => OK,
-            Err(e) => {
-                f.log(DISCARD, &e.to_string());
-                DISCARD
-            }
-        };
+        let status = f.call(DISCARD, |i| i.do_step(current, h));
         // SAFETY: out-parameters from the importer, each null or valid.
         unsafe {
             for flag in [event_handling_needed, terminate, early_return] {
