@@ -1,7 +1,5 @@
 //! Triangular grid memberships with shoulders and normalized firing strengths, eq. (1)-(3).
 
-use hil_core::MAX_STATES;
-
 /// One axis of nominal operating points per premise variable; rules are the grid's corners,
 /// the last premise variable varying fastest (Table 3-1's order).
 #[derive(Debug, Clone, PartialEq)]
@@ -30,30 +28,6 @@ pub enum GridError {
     #[error("the grid needs at least one premise variable")]
     /// No premise variables at all.
     NoAxes,
-    #[error("{given} premise variables; at most {MAX_STATES} (premise variables are states)")]
-    /// More premise variables than a controller has states.
-    TooManyAxes {
-        /// Premise variables given.
-        given: usize,
-    },
-}
-
-/// The at most two points of one axis whose membership at z can be nonzero, `first` and
-/// `first + 1`, with their memberships; every other point's is 0.
-#[derive(Debug, Clone, Copy, Default)]
-struct AxisFiring {
-    first: usize,
-    values: [f64; 2],
-}
-
-impl AxisFiring {
-    fn membership(&self, k: usize) -> f64 {
-        match k.wrapping_sub(self.first) {
-            0 => self.values[0],
-            1 => self.values[1],
-            _ => 0.0,
-        }
-    }
 }
 
 impl FuzzyGrid {
@@ -61,9 +35,6 @@ impl FuzzyGrid {
     pub fn new(axes: Vec<Vec<f64>>) -> Result<Self, GridError> {
         if axes.is_empty() {
             return Err(GridError::NoAxes);
-        }
-        if axes.len() > MAX_STATES {
-            return Err(GridError::TooManyAxes { given: axes.len() });
         }
         for (axis, points) in axes.iter().enumerate() {
             if points.is_empty() {
@@ -110,7 +81,6 @@ impl FuzzyGrid {
 
     /// Membership F of point `k` on `axis` at `z`: a triangle over the neighbouring points,
     /// value 1 beyond the outermost points.
-    #[inline]
     pub fn membership(&self, axis: usize, k: usize, z: f64) -> f64 {
         let p = &self.axes[axis];
         let last = p.len() - 1;
@@ -126,52 +96,20 @@ impl FuzzyGrid {
         0.0
     }
 
-    /// The points of `axis` that can fire at `z`, each evaluated by [`FuzzyGrid::membership`]:
-    /// a point's triangle reaches only its neighbours, so they are the last point at or below
-    /// `z` and the next one (points 0 and 1 below the first point).
-    fn axis_firing(&self, axis: usize, z: f64) -> AxisFiring {
-        let points = self.axes[axis].len();
-        let first = self.axes[axis]
-            .partition_point(|&p| p <= z)
-            .saturating_sub(1);
-        let second = if first + 1 < points {
-            self.membership(axis, first + 1, z)
-        } else {
-            0.0
-        };
-        AxisFiring {
-            first,
-            values: [self.membership(axis, first, z), second],
-        }
-    }
-
     /// Normalized firing strengths μ_i = Π_j F_ij / Σ_i Π_j F_ij, eq. (3). Writes `rules()`
-    /// values into `mu`; allocation-free. Each axis's memberships are evaluated once, and the
-    /// rules' products are taken in the same order as rule by rule, so the values are the same.
+    /// values into `mu`; allocation-free.
     pub fn firing_strengths(&self, z: &[f64], mu: &mut [f64]) {
         debug_assert_eq!(z.len(), self.axes.len());
-        let axes = self.axes.len();
-        let mut firing = [AxisFiring::default(); MAX_STATES];
-        for (j, f) in firing.iter_mut().enumerate().take(axes) {
-            *f = self.axis_firing(j, z[j]);
-        }
-        // The rule's point on each axis, the last axis counting fastest.
-        let mut corner = [0usize; MAX_STATES];
         let mut total = 0.0;
-        for out in mu.iter_mut().take(self.rules) {
+        for (rule, out) in mu.iter_mut().enumerate().take(self.rules) {
+            let mut rest = rule;
             let mut product = 1.0;
-            for j in (0..axes).rev() {
-                product *= firing[j].membership(corner[j]);
+            for (j, axis) in self.axes.iter().enumerate().rev() {
+                product *= self.membership(j, rest % axis.len(), z[j]);
+                rest /= axis.len();
             }
             *out = product;
             total += product;
-            for j in (0..axes).rev() {
-                corner[j] += 1;
-                if corner[j] < self.axes[j].len() {
-                    break;
-                }
-                corner[j] = 0;
-            }
         }
         if total > 0.0 {
             mu.iter_mut().take(self.rules).for_each(|m| *m /= total);
@@ -209,58 +147,6 @@ mod tests {
         assert_eq!(grid.operating_point(2), vec![2.0, -0.17]);
     }
 
-    /// Eq. (3) rule by rule, as the thesis writes it: the reference for the fused evaluation.
-    fn strengths_rule_by_rule(grid: &FuzzyGrid, z: &[f64]) -> Vec<f64> {
-        let mut mu: Vec<f64> = (0..grid.rules())
-            .map(|rule| {
-                let mut rest = rule;
-                let mut product = 1.0;
-                for (j, axis) in grid.axes().iter().enumerate().rev() {
-                    product *= grid.membership(j, rest % axis.len(), z[j]);
-                    rest /= axis.len();
-                }
-                product
-            })
-            .collect();
-        let total: f64 = mu.iter().sum();
-        if total > 0.0 {
-            mu.iter_mut().for_each(|m| *m /= total);
-        }
-        mu
-    }
-
-    #[test]
-    fn fused_strengths_equal_the_rule_by_rule_formula_bit_for_bit() {
-        let grid =
-            FuzzyGrid::new(vec![vec![-1.0, 0.0, 0.3, 1.0], vec![0.5], vec![-2.0, 2.0]]).unwrap();
-        let mut mu = vec![0.0; grid.rules()];
-        let mut checked = 0;
-        for &a in &[
-            -3.0,
-            -1.0,
-            -0.999,
-            -0.5,
-            0.0,
-            0.1,
-            0.3,
-            0.7,
-            1.0,
-            1.0 + 1e-12,
-            4.0,
-        ] {
-            for &b in &[-1.0, 0.5, 9.0] {
-                for &c in &[-2.5, -2.0, -1.3, 0.0, 1.7, 2.0, 3.0] {
-                    grid.firing_strengths(&[a, b, c], &mut mu);
-                    let expected = strengths_rule_by_rule(&grid, &[a, b, c]);
-                    let bits = |v: &[f64]| v.iter().map(|m| m.to_bits()).collect::<Vec<_>>();
-                    assert_eq!(bits(&mu), bits(&expected), "at {a},{b},{c}");
-                    checked += 1;
-                }
-            }
-        }
-        assert_eq!(checked, 11 * 3 * 7);
-    }
-
     #[test]
     fn bad_axes_are_rejected() {
         assert!(matches!(
@@ -271,11 +157,5 @@ mod tests {
             FuzzyGrid::new(vec![vec![]]),
             Err(GridError::EmptyAxis { axis: 0 })
         ));
-        assert_eq!(
-            FuzzyGrid::new(vec![vec![0.0]; MAX_STATES + 1]),
-            Err(GridError::TooManyAxes {
-                given: MAX_STATES + 1
-            })
-        );
     }
 }
