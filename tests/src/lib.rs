@@ -171,15 +171,25 @@ pub fn run_json(
     ])
 }
 
-/// Asserts a command exited 0 (showing its stderr otherwise) and parses its stdout as JSON.
-pub fn ok_json(result: &std::process::Output) -> serde_json::Value {
+/// Asserts a command exited with `code`, showing its stderr otherwise.
+pub fn assert_exit(result: &std::process::Output, code: i32) {
     assert_eq!(
         result.status.code(),
-        Some(0),
+        Some(code),
         "{}",
         String::from_utf8_lossy(&result.stderr)
     );
+}
+
+/// Asserts a command exited with `code` and parses its stdout as JSON.
+pub fn json_exiting(result: &std::process::Output, code: i32) -> serde_json::Value {
+    assert_exit(result, code);
     serde_json::from_slice(&result.stdout).expect("JSON on stdout")
+}
+
+/// Asserts a command exited 0 (showing its stderr otherwise) and parses its stdout as JSON.
+pub fn ok_json(result: &std::process::Output) -> serde_json::Value {
+    json_exiting(result, 0)
 }
 
 /// The project's virtualenv Python with the FMI peer tools (`make deps` creates it), or

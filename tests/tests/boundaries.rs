@@ -23,11 +23,7 @@ fn dependencies(package: &str) -> Vec<String> {
         .args(["-p", package])
         .output()
         .expect("run cargo tree");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    hil_tests::assert_exit(&out, 0);
     String::from_utf8_lossy(&out.stdout)
         .lines()
         .filter_map(|l| l.split_whitespace().next().map(String::from))

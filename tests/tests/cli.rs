@@ -12,12 +12,7 @@ fn simulate_writes_csv_plots_and_summary() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-    let summary: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    let summary = hil_tests::ok_json(&result);
     assert_eq!(summary["scenario"], "pendulum");
     assert_eq!(summary["delay_s"], 0.01);
     assert!(summary["final_state"][1].as_f64().unwrap().abs() < 1e-3);
@@ -45,12 +40,7 @@ fn margin_json_has_the_public_fields() {
         .args(["margin", "pendulum", "--json"])
         .output()
         .unwrap();
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    let v = hil_tests::ok_json(&result);
     let dm = v["analytic_delay_margin_s"].as_f64().unwrap();
     let sim = v["simulated_max_delay_s"].as_f64().unwrap();
     assert!((dm / 0.022968 - 1.0).abs() < 1e-4);
@@ -75,12 +65,7 @@ fn margin_figures_do_not_depend_on_the_cores_the_machine_has() {
             None => Command::new(hil_bin()),
         };
         let result = c.args(["margin", "pendulum", "--json"]).output().unwrap();
-        assert!(
-            result.status.success(),
-            "{}",
-            String::from_utf8_lossy(&result.stderr)
-        );
-        serde_json::from_slice(&result.stdout).unwrap()
+        hil_tests::ok_json(&result)
     };
     let all = margin(None);
     let one = margin(Some("0"));
@@ -102,12 +87,7 @@ fn step_weighting_can_be_overridden_from_the_command_line() {
     let out = scratch_dir("simulate-membership");
     let run = |args: &[&str]| -> serde_json::Value {
         let result = Command::new(hil_bin()).args(args).output().unwrap();
-        assert!(
-            result.status.success(),
-            "{}",
-            String::from_utf8_lossy(&result.stderr)
-        );
-        serde_json::from_slice(&result.stdout).unwrap()
+        hil_tests::ok_json(&result)
     };
     let simulated = run(&[
         "simulate",

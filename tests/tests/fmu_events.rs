@@ -271,11 +271,7 @@ fn fmpy_fixed_step_model_exchange_matches_plant_sims_euler_within_1e_9() {
             .args([&PERIOD.to_string(), &stop.to_string(), "0.1", "0"])
             .output()
             .unwrap();
-        assert!(
-            peer.status.success(),
-            "{}",
-            String::from_utf8_lossy(&peer.stderr)
-        );
+        hil_tests::assert_exit(&peer, 0);
         // FMPy's rows: t, θ, θ̇.
         let fmpy: Vec<[f64; 2]> = hil_tests::csv_rows(&csv)
             .iter()

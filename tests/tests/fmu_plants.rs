@@ -102,13 +102,7 @@ fn failing_do_step_mid_run_ends_cleanly_with_recordings() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert_eq!(
-        result.status.code(),
-        Some(2),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-    let r: Value = serde_json::from_slice(&result.stdout).unwrap();
+    let r = hil_tests::json_exiting(&result, 2);
     assert_eq!(r["plant_exit"], "plant-failed");
     let plant: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("plant.json")).unwrap()).unwrap();
@@ -337,11 +331,7 @@ amplitude = 0.001
         .args(["0.001", "1.0", "0.1", "0.001"])
         .output()
         .unwrap();
-    assert!(
-        peer.status.success(),
-        "{}",
-        String::from_utf8_lossy(&peer.stderr)
-    );
+    hil_tests::assert_exit(&peer, 0);
     let parse = |p: &Path| -> Vec<Vec<f64>> {
         std::fs::read_to_string(p)
             .unwrap()
@@ -451,12 +441,7 @@ fn open_loop_accepts_an_fmu_without_inputs() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert_eq!(
-        result.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
+    hil_tests::assert_exit(&result, 0);
     // The unforced inverted pendulum falls: θ grows like cosh(√a t) from 0.01 rad (0.2 s keeps it small).
     let rows: Vec<Vec<f64>> = std::fs::read_to_string(out.join("trajectory.csv"))
         .unwrap()
@@ -489,11 +474,7 @@ fn open_loop_accepts_an_fmu_without_inputs() {
         .args(["0.001", "0.2", "0.01", "0.0"])
         .output()
         .unwrap();
-    assert!(
-        peer.status.success(),
-        "{}",
-        String::from_utf8_lossy(&peer.stderr)
-    );
+    hil_tests::assert_exit(&peer, 0);
     let theirs: Vec<Vec<f64>> = std::fs::read_to_string(&fmpy_csv)
         .unwrap()
         .lines()

@@ -217,12 +217,7 @@ fn check_gates_a_real_report() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert_eq!(
-        result.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
+    hil_tests::assert_exit(&result, 0);
     let report = out.join("report.json");
     let tight = run_hil(&["check", report.to_str().unwrap(), "--max-fraction", "0.001"]);
     assert_eq!(tight.status.code(), Some(1));
@@ -346,12 +341,7 @@ fn killed_controller_is_detected_and_the_plant_flushes() {
         "--out",
         out.join("next").to_str().unwrap(),
     ]);
-    assert_eq!(
-        next.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&next.stderr)
-    );
+    hil_tests::assert_exit(&next, 0);
 }
 
 #[test]
@@ -394,12 +384,7 @@ fn ctrl_c_flushes_all_recordings() {
         libc::kill(-(child.id() as libc::pid_t), libc::SIGINT);
     }
     let result = child.wait_with_output().unwrap();
-    assert_eq!(
-        result.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
+    hil_tests::assert_exit(&result, 130);
     let report = read_json(&out.join("report.json"));
     assert_eq!(report["plant_exit"], "interrupted");
     let samples = report["samples"].as_u64().unwrap();
@@ -440,13 +425,7 @@ fn two_runs_at_once_do_not_interfere() {
     );
     let mut ids = Vec::new();
     for result in [first, second] {
-        assert_eq!(
-            result.status.code(),
-            Some(0),
-            "{}",
-            String::from_utf8_lossy(&result.stderr)
-        );
-        let r: Value = serde_json::from_slice(&result.stdout).unwrap();
+        let r = hil_tests::json_exiting(&result, 0);
         assert_eq!(r["samples"], 8001);
         assert_eq!(r["answered"], 8001);
         assert_eq!(r["late_commands"], 0);

@@ -15,13 +15,7 @@ fn host_check_measures_every_cpu_and_its_verdict_follows_from_its_figures() {
         "1e12",
         "--json",
     ]);
-    assert_eq!(
-        result.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-    let r: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    let r = hil_tests::json_exiting(&result, 0);
     let cpus = r["cpus"].as_array().unwrap();
     let online = std::thread::available_parallelism().unwrap().get();
     assert_eq!(cpus.len(), online);

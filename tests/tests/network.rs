@@ -189,13 +189,7 @@ fn a_killed_zenoh_controller_is_detected_and_the_recordings_are_flushed() {
     // SAFETY: kill(2) on the controller's pid.
     unsafe { libc::kill(pid, libc::SIGKILL) };
     let output = hil.wait_with_output().unwrap();
-    assert_eq!(
-        output.status.code(),
-        Some(4),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    let r: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let r = hil_tests::json_exiting(&output, 4);
     assert_eq!(r["plant_exit"], "controller-lost", "{r}");
     let rows = hil_tests::hil_rows(&out.join("trajectory.csv")).len();
     assert!(rows >= 998, "{rows} rows flushed");
@@ -294,12 +288,7 @@ fn user_password_authentication_lets_the_right_peer_in_and_no_other() {
         ])
         .output()
         .unwrap();
-    assert_eq!(
-        rogue.status.code(),
-        Some(4),
-        "{}",
-        String::from_utf8_lossy(&rogue.stderr)
-    );
+    hil_tests::assert_exit(&rogue, 4);
     let plant = plant.wait_with_output().unwrap();
     assert_eq!(plant.status.code(), Some(4), "the plant saw no controller");
     let stderr = String::from_utf8_lossy(&plant.stderr);
@@ -343,11 +332,7 @@ fn hil_run_waits_for_a_controller_started_by_hand() {
         .args(["--transport", "zenoh", "--connect", &endpoint])
         .output()
         .unwrap();
-    assert!(
-        controller.status.success(),
-        "{}",
-        String::from_utf8_lossy(&controller.stderr)
-    );
+    hil_tests::assert_exit(&controller, 0);
     let output = hil.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(
@@ -449,12 +434,7 @@ fn a_zenoh_controller_that_loses_its_plant_exits_4() {
     let _ = plant.wait();
     let killed = Instant::now();
     let output = controller.wait_with_output().unwrap();
-    assert_eq!(
-        output.status.code(),
-        Some(4),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
+    hil_tests::assert_exit(&output, 4);
     assert!(String::from_utf8_lossy(&output.stderr).contains("the plant process is gone"));
     assert!(
         killed.elapsed() < Duration::from_secs(3),

@@ -176,12 +176,7 @@ fn a_third_party_with_the_wrong_certificate_cannot_reach_a_mutual_tls_split() {
     // The rogue never got a session: it saw no plant, and no command of its reached the plant:
     // each sample was answered once or missed, and every late command is the controller's own
     // late answer to a missed sample.
-    assert_eq!(
-        rogue.status.code(),
-        Some(4),
-        "{}",
-        String::from_utf8_lossy(&rogue.stderr)
-    );
+    hil_tests::assert_exit(&rogue, 4);
     let rogue_report = std::fs::read_to_string(dir.join("rogue.json")).unwrap();
     assert!(
         rogue_report.contains("\"plant-never-started\""),

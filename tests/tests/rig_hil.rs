@@ -61,13 +61,7 @@ fn a_weak_swing_up_ends_the_hil_run_with_its_reason() {
     std::fs::write(&path, text).unwrap();
     let out = dir.join("run");
     let result = run_lockstep(path.to_str().unwrap(), &out);
-    assert_eq!(
-        result.status.code(),
-        Some(1),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-    let report: Value = serde_json::from_slice(&result.stdout).unwrap();
+    let report = hil_tests::json_exiting(&result, 1);
     assert_eq!(report["plant_exit"], "controller-ended");
     let failure = report["failure"].as_str().unwrap();
     assert!(failure.contains("swing-up did not reach"), "{failure}");

@@ -165,12 +165,7 @@ fn ctrl_c_ends_a_long_sweep_at_once_keeping_the_finished_points() {
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
     let output = child.wait_with_output().unwrap();
     assert!(signalled.elapsed() < std::time::Duration::from_secs(10));
-    assert_eq!(
-        output.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
+    hil_tests::assert_exit(&output, 130);
     let (header, rows) = sorted_rows(&out);
     assert!(header.starts_with("index,plant.a,"));
     assert!(rows.len() < 400, "{} points after Ctrl-C", rows.len());
