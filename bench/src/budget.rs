@@ -111,7 +111,7 @@ pub fn identified_loop(resolved: &ResolvedScenario) -> Result<DesignLoop, Budget
     let grid = fnn::FuzzyGrid::new(resolved.config.operating_points.clone())
         .expect("grid checked in ResolvedScenario::new");
     let mut mu = vec![0.0; grid.rules()];
-    grid.firing_strengths(&vec![0.0; n], &mut mu);
+    grid.firing_strengths(&vec![0.0; n], &mut vec![0.0; grid.points()], &mut mu);
     let (mut a, mut b) = (vec![0.0; n * n], vec![0.0; n]);
     for (w, m) in resolved.config.initial_w.iter().zip(&mu) {
         for i in 0..n {

@@ -6,6 +6,9 @@
 pub struct FuzzyGrid {
     axes: Vec<Vec<f64>>,
     rules: usize,
+    /// Rule r's membership on axis j is `memberships[corners[r * axes + j]]`, the memberships
+    /// listed axis by axis.
+    corners: Vec<usize>,
 }
 
 /// Why a grid cannot be built.
@@ -50,7 +53,39 @@ impl FuzzyGrid {
             }
         }
         let rules = axes.iter().map(Vec::len).product();
-        Ok(Self { axes, rules })
+        let corners = Self::corners(&axes, rules);
+        Ok(Self {
+            axes,
+            rules,
+            corners,
+        })
+    }
+
+    /// Where each rule's point of each axis sits among the memberships, rule by rule.
+    fn corners(axes: &[Vec<f64>], rules: usize) -> Vec<usize> {
+        let offsets: Vec<usize> = axes
+            .iter()
+            .scan(0, |next, axis| {
+                let offset = *next;
+                *next += axis.len();
+                Some(offset)
+            })
+            .collect();
+        let mut corners = vec![0; rules * axes.len()];
+        for (rule, corner) in corners.chunks_exact_mut(axes.len()).enumerate() {
+            let mut rest = rule;
+            for (j, axis) in axes.iter().enumerate().rev() {
+                corner[j] = offsets[j] + rest % axis.len();
+                rest /= axis.len();
+            }
+        }
+        corners
+    }
+
+    /// Operating points of all axes together: the length of the `memberships` scratch of
+    /// [`FuzzyGrid::firing_strengths`].
+    pub fn points(&self) -> usize {
+        self.axes.iter().map(Vec::len).sum()
     }
 
     /// Rules: the product of the axes' point counts.
@@ -82,39 +117,65 @@ impl FuzzyGrid {
     /// Membership F of point `k` on `axis` at `z`: a triangle over the neighbouring points,
     /// value 1 beyond the outermost points.
     pub fn membership(&self, axis: usize, k: usize, z: f64) -> f64 {
-        let p = &self.axes[axis];
-        let last = p.len() - 1;
-        if (k == 0 && z <= p[0]) || (k == last && z >= p[last]) {
-            return 1.0;
-        }
-        if k > 0 && z > p[k - 1] && z <= p[k] {
-            return (z - p[k - 1]) / (p[k] - p[k - 1]);
-        }
-        if k < last && z >= p[k] && z < p[k + 1] {
-            return (p[k + 1] - z) / (p[k + 1] - p[k]);
-        }
-        0.0
+        triangle(&self.axes[axis], k, z)
     }
 
     /// Normalized firing strengths μ_i = Π_j F_ij / Σ_i Π_j F_ij, eq. (3). Writes `rules()`
-    /// values into `mu`; allocation-free.
-    pub fn firing_strengths(&self, z: &[f64], mu: &mut [f64]) {
+    /// values into `mu`, with every point's membership F_jk into `memberships` (length
+    /// [`FuzzyGrid::points`]) on the way, each evaluated once; allocation-free.
+    pub fn firing_strengths(&self, z: &[f64], memberships: &mut [f64], mu: &mut [f64]) {
         debug_assert_eq!(z.len(), self.axes.len());
-        let mut total = 0.0;
-        for (rule, out) in mu.iter_mut().enumerate().take(self.rules) {
-            let mut rest = rule;
-            let mut product = 1.0;
-            for (j, axis) in self.axes.iter().enumerate().rev() {
-                product *= self.membership(j, rest % axis.len(), z[j]);
-                rest /= axis.len();
+        let mut slot = 0;
+        for (points, &z) in self.axes.iter().zip(z) {
+            for k in 0..points.len() {
+                memberships[slot] = triangle(points, k, z);
+                slot += 1;
             }
-            *out = product;
-            total += product;
         }
+        let mu = &mut mu[..self.rules];
+        match self.axes.len() {
+            1 => self.products::<1>(memberships, mu),
+            2 => self.products::<2>(memberships, mu),
+            3 => self.products::<3>(memberships, mu),
+            4 => self.products::<4>(memberships, mu),
+            _ => self.products::<0>(memberships, mu),
+        }
+        let total = mu.iter().sum::<f64>();
         if total > 0.0 {
-            mu.iter_mut().take(self.rules).for_each(|m| *m /= total);
+            mu.iter_mut().for_each(|m| *m /= total);
         }
     }
+
+    /// Each rule's Π_j F_ij, the last premise variable first as rule by rule; `A` axes known
+    /// at compile time (unrolled), or any number for `A` = 0.
+    #[inline(always)]
+    fn products<const A: usize>(&self, memberships: &[f64], mu: &mut [f64]) {
+        let axes = if A == 0 { self.axes.len() } else { A };
+        for (out, corner) in mu.iter_mut().zip(self.corners.chunks_exact(axes)) {
+            *out = corner
+                .iter()
+                .rev()
+                .fold(1.0, |product, &c| product * memberships[c]);
+        }
+    }
+}
+
+/// The membership of point `k` of `points` at `z`: a triangle over its neighbours, 1 beyond
+/// the outermost points, eq. (1).
+#[inline]
+fn triangle(points: &[f64], k: usize, z: f64) -> f64 {
+    let p = points;
+    let last = p.len() - 1;
+    if (k == 0 && z <= p[0]) || (k == last && z >= p[last]) {
+        return 1.0;
+    }
+    if k > 0 && z > p[k - 1] && z <= p[k] {
+        return (z - p[k - 1]) / (p[k] - p[k - 1]);
+    }
+    if k < last && z >= p[k] && z < p[k + 1] {
+        return (p[k + 1] - z) / (p[k + 1] - p[k]);
+    }
+    0.0
 }
 
 #[cfg(test)]
@@ -125,9 +186,10 @@ mod tests {
     fn strengths_sum_to_one_everywhere() {
         let grid = FuzzyGrid::new(vec![vec![-1.0, 0.0, 1.0], vec![-2.0, 2.0]]).unwrap();
         let mut mu = vec![0.0; grid.rules()];
+        let mut memberships = vec![0.0; grid.points()];
         for &a in &[-5.0, -1.0, -0.3, 0.0, 0.7, 1.0, 9.0] {
             for &b in &[-7.0, -2.0, 0.1, 2.0, 3.0] {
-                grid.firing_strengths(&[a, b], &mut mu);
+                grid.firing_strengths(&[a, b], &mut memberships, &mut mu);
                 let sum: f64 = mu.iter().sum();
                 assert!((sum - 1.0).abs() < 1e-12, "sum {sum} at {a},{b}");
                 assert!(mu.iter().all(|&m| (0.0..=1.0).contains(&m)));
@@ -139,12 +201,65 @@ mod tests {
     fn rule_at_its_operating_point_fires_alone() {
         let grid = FuzzyGrid::new(vec![vec![-2.0, 2.0], vec![-0.17, 0.17]]).unwrap();
         let mut mu = vec![0.0; 4];
+        let mut memberships = vec![0.0; grid.points()];
         for rule in 0..4 {
-            grid.firing_strengths(&grid.operating_point(rule), &mut mu);
+            grid.firing_strengths(&grid.operating_point(rule), &mut memberships, &mut mu);
             assert_eq!(mu[rule], 1.0);
         }
         assert_eq!(grid.operating_point(1), vec![-2.0, 0.17]);
         assert_eq!(grid.operating_point(2), vec![2.0, -0.17]);
+    }
+
+    /// Eq. (3) rule by rule, as the thesis writes it: the reference for the evaluation that takes
+    /// each membership once.
+    fn strengths_rule_by_rule(grid: &FuzzyGrid, z: &[f64]) -> Vec<f64> {
+        let mut mu: Vec<f64> = (0..grid.rules())
+            .map(|rule| {
+                let mut rest = rule;
+                let mut product = 1.0;
+                for (j, axis) in grid.axes().iter().enumerate().rev() {
+                    product *= grid.membership(j, rest % axis.len(), z[j]);
+                    rest /= axis.len();
+                }
+                product
+            })
+            .collect();
+        let total: f64 = mu.iter().sum();
+        if total > 0.0 {
+            mu.iter_mut().for_each(|m| *m /= total);
+        }
+        mu
+    }
+
+    #[test]
+    fn strengths_equal_the_rule_by_rule_formula_bit_for_bit() {
+        let grid =
+            FuzzyGrid::new(vec![vec![-1.0, 0.0, 0.3, 1.0], vec![0.5], vec![-2.0, 2.0]]).unwrap();
+        assert_eq!((grid.rules(), grid.points()), (8, 7));
+        let mut mu = vec![0.0; grid.rules()];
+        let mut memberships = vec![0.0; grid.points()];
+        let bits = |v: &[f64]| v.iter().map(|m| m.to_bits()).collect::<Vec<_>>();
+        for &a in &[
+            -3.0,
+            -1.0,
+            -0.999,
+            -0.5,
+            0.0,
+            0.1,
+            0.3,
+            0.7,
+            1.0,
+            1.0 + 1e-12,
+            4.0,
+        ] {
+            for &b in &[-1.0, 0.5, 9.0] {
+                for &c in &[-2.5, -2.0, -1.3, 0.0, 1.7, 2.0, 3.0] {
+                    grid.firing_strengths(&[a, b, c], &mut memberships, &mut mu);
+                    let expected = strengths_rule_by_rule(&grid, &[a, b, c]);
+                    assert_eq!(bits(&mu), bits(&expected), "at {a},{b},{c}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -140,6 +140,7 @@ pub fn least_squares<const N: usize, const M: usize>(
     let p = N + M;
     let rules = grid.rules();
     let mut mu = vec![0.0; rules];
+    let mut memberships = vec![0.0; grid.points()];
     let mut normal = vec![DMatrix::<f64>::zeros(p, p); rules];
     let mut rhs = vec![DMatrix::<f64>::zeros(p, N); rules];
     let mut counts = vec![0usize; rules];
@@ -156,7 +157,7 @@ pub fn least_squares<const N: usize, const M: usize>(
         .map(|s| if s > 0.0 { s } else { 1.0 })
         .collect();
     for d in data {
-        grid.firing_strengths(d.x.as_slice(), &mut mu);
+        grid.firing_strengths(d.x.as_slice(), &mut memberships, &mut mu);
         let r = DMatrix::from_iterator(
             p,
             1,
@@ -209,7 +210,7 @@ pub fn least_squares<const N: usize, const M: usize>(
         });
     }
     for d in data {
-        grid.firing_strengths(d.x.as_slice(), &mut mu);
+        grid.firing_strengths(d.x.as_slice(), &mut memberships, &mut mu);
         for (fit, &m) in fits.iter_mut().zip(&mu) {
             let e = fit.model.a * d.x + fit.model.b * d.u - d.xdot;
             fit.residual_rms += e.component_mul(&e) * m;

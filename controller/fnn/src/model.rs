@@ -50,6 +50,8 @@ pub struct Fnn<const N: usize, const M: usize> {
     grid: FuzzyGrid,
     pub(crate) rules: Vec<LocalModel<N, M>>,
     pub(crate) mu: Vec<f64>,
+    /// Scratch of [`FuzzyGrid::firing_strengths`].
+    memberships: Vec<f64>,
 }
 
 /// Why an FNN cannot be assembled.
@@ -89,7 +91,13 @@ impl<const N: usize, const M: usize> Fnn<N, M> {
             });
         }
         let mu = vec![1.0 / rules.len() as f64; rules.len()];
-        Ok(Self { grid, rules, mu })
+        let memberships = vec![0.0; grid.points()];
+        Ok(Self {
+            grid,
+            rules,
+            mu,
+            memberships,
+        })
     }
 
     /// The membership grid.
@@ -109,7 +117,8 @@ impl<const N: usize, const M: usize> Fnn<N, M> {
 
     /// Evaluates μ_i(z) with z = x, eq. (3).
     pub fn fire(&mut self, x: &SVector<f64, N>) {
-        self.grid.firing_strengths(x.as_slice(), &mut self.mu);
+        self.grid
+            .firing_strengths(x.as_slice(), &mut self.memberships, &mut self.mu);
     }
 
     /// A_f = Σ μ_i A_i and B_f = Σ μ_i B_i at the last firing strengths, eq. (2).
