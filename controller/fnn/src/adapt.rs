@@ -141,7 +141,7 @@ impl<const N: usize> AdaptiveController<N> {
             x.norm_squared() + u.norm_squared() > self.min_regressor_norm * self.min_regressor_norm;
         let retrain = due && self.model_error > self.threshold && excited;
         if retrain {
-            train::train_from_residual(
+            let (_, trained) = train::train_from_residual(
                 &mut self.fnn,
                 &x,
                 &u,
@@ -151,7 +151,10 @@ impl<const N: usize> AdaptiveController<N> {
                 &self.kinematic,
             );
             self.stats.trainings += 1;
-            model = self.fnn.inferred();
+            // Untrained weights keep the inference already made.
+            if let Some(trained) = trained {
+                model = trained;
+            }
         }
         if retrain || !self.designed {
             // A refused placement keeps the last good K; the placer counts it.

@@ -33,6 +33,21 @@ impl<const N: usize, const M: usize> LocalModel<N, M> {
         rows
     }
 
+    /// The zero model, where an inference's sum starts.
+    pub fn zeros() -> Self {
+        Self {
+            a: SMatrix::zeros(),
+            b: SMatrix::zeros(),
+        }
+    }
+
+    /// Adds μ_i (A_i, B_i): one term of eq. (2).
+    #[inline]
+    pub fn add_weighted(&mut self, rule: &Self, mu: f64) {
+        self.a += rule.a * mu;
+        self.b += rule.b * mu;
+    }
+
     /// Frobenius norm of W_i.
     pub fn norm(&self) -> f64 {
         self.norm_squared().sqrt()
@@ -123,13 +138,9 @@ impl<const N: usize, const M: usize> Fnn<N, M> {
 
     /// A_f = Σ μ_i A_i and B_f = Σ μ_i B_i at the last firing strengths, eq. (2).
     pub fn inferred(&self) -> LocalModel<N, M> {
-        let mut f = LocalModel {
-            a: SMatrix::zeros(),
-            b: SMatrix::zeros(),
-        };
+        let mut f = LocalModel::zeros();
         for (rule, &mu) in self.rules.iter().zip(&self.mu) {
-            f.a += rule.a * mu;
-            f.b += rule.b * mu;
+            f.add_weighted(rule, mu);
         }
         f
     }

@@ -3,7 +3,7 @@
 use nalgebra::SVector;
 
 use crate::identify::Kinematic;
-use crate::model::Fnn;
+use crate::model::{Fnn, LocalModel};
 
 /// How one training step is shared among the rules.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -105,10 +105,11 @@ pub fn step<const N: usize, const M: usize>(
     kinematic: &[Kinematic],
 ) -> f64 {
     let residual = fnn.output(x, u) - xdot;
-    step_from_residual(fnn, x, u, residual, beta, weighting, kinematic)
+    step_from_residual(fnn, x, u, residual, beta, weighting, kinematic).0
 }
 
-/// [`step`] from the residual ẋ_f − ẋ at the current weights, when the caller has it.
+/// [`step`] from the residual ẋ_f − ẋ at the current weights, when the caller has it; also
+/// returns the inference (A_f, B_f) at the updated weights, summed as [`Fnn::inferred`] does.
 fn step_from_residual<const N: usize, const M: usize>(
     fnn: &mut Fnn<N, M>,
     x: &SVector<f64, N>,
@@ -117,7 +118,7 @@ fn step_from_residual<const N: usize, const M: usize>(
     beta: f64,
     weighting: StepWeighting,
     kinematic: &[Kinematic],
-) -> f64 {
+) -> (f64, LocalModel<N, M>) {
     for k in kinematic {
         error[k.row] = 0.0;
     }
@@ -126,12 +127,13 @@ fn step_from_residual<const N: usize, const M: usize>(
     let delta_b = error * u.transpose() * scale;
     let delta_norm = (delta_a.norm_squared() + delta_b.norm_squared()).sqrt();
     let Fnn { rules, mu, .. } = fnn;
+    let mut inferred = LocalModel::zeros();
     if weighting == StepWeighting::Uniform {
         // The same ΔW for every rule: max_i ‖ΔW‖/‖W_i‖ = ‖ΔW‖/√(min_i ‖W_i‖²), exactly
         // (sqrt and division are correctly rounded and monotone), with one sqrt per step.
         let mut smallest_sq = f64::INFINITY;
         let mut degenerate = false;
-        for rule in rules.iter_mut() {
+        for (rule, &mu_i) in rules.iter_mut().zip(mu.iter()) {
             let norm_sq = rule.norm_squared();
             if norm_sq > 0.0 {
                 smallest_sq = smallest_sq.min(norm_sq);
@@ -140,8 +142,9 @@ fn step_from_residual<const N: usize, const M: usize>(
             }
             rule.a -= delta_a;
             rule.b -= delta_b;
+            inferred.add_weighted(rule, mu_i);
         }
-        return if degenerate && delta_norm > 0.0 {
+        let change = if degenerate && delta_norm > 0.0 {
             f64::INFINITY
         } else if smallest_sq.is_finite() {
             // As f64::max below: a NaN ratio counts as no change.
@@ -149,12 +152,14 @@ fn step_from_residual<const N: usize, const M: usize>(
         } else {
             0.0
         };
+        return (change, inferred);
     }
     let mut largest = 0.0f64;
     for (rule, &mu_i) in rules.iter_mut().zip(mu.iter()) {
         let norm_before = rule.norm();
         rule.a -= delta_a * mu_i;
         rule.b -= delta_b * mu_i;
+        inferred.add_weighted(rule, mu_i);
         let change = mu_i * delta_norm;
         if norm_before > 0.0 {
             largest = largest.max(change / norm_before);
@@ -162,7 +167,7 @@ fn step_from_residual<const N: usize, const M: usize>(
             largest = f64::INFINITY;
         }
     }
-    largest
+    (largest, inferred)
 }
 
 /// Trains on one measurement (x, u, ẋ) at the optimal rate until the relative change of every
@@ -177,7 +182,7 @@ pub fn train<const N: usize, const M: usize>(
 ) -> TrainOutcome {
     let residual = fnn.output(x, u) - xdot;
     let cost_before = residual.norm_squared() / (2.0 * (M * N) as f64);
-    let iterations = train_from_residual(fnn, x, u, xdot, residual, config, kinematic);
+    let (iterations, _) = train_from_residual(fnn, x, u, xdot, residual, config, kinematic);
     TrainOutcome {
         iterations,
         cost_before,
@@ -186,7 +191,8 @@ pub fn train<const N: usize, const M: usize>(
 }
 
 /// [`train`] from the residual ẋ_f − ẋ at the current weights, without the cost figures: the
-/// per-sample path, which has the residual from the model error. Returns the iterations run.
+/// per-sample path, which has the residual from the model error. Returns the iterations run
+/// and, if any ran, the inference (A_f, B_f) at the trained weights ([`Fnn::inferred`]'s value).
 pub fn train_from_residual<const N: usize, const M: usize>(
     fnn: &mut Fnn<N, M>,
     x: &SVector<f64, N>,
@@ -195,21 +201,24 @@ pub fn train_from_residual<const N: usize, const M: usize>(
     residual: SVector<f64, N>,
     config: &TrainConfig,
     kinematic: &[Kinematic],
-) -> usize {
+) -> (usize, Option<LocalModel<N, M>>) {
     let mut beta = optimal_rate(x, u);
     if config.weighting == StepWeighting::Membership {
         let sum_sq: f64 = fnn.mu().iter().map(|m| m * m).sum();
         beta = if sum_sq > 0.0 { beta / sum_sq } else { 0.0 };
     }
     let mut iterations = 0;
-    let mut residual = Some(residual);
+    let mut trained: Option<LocalModel<N, M>> = None;
     while iterations < config.max_iterations && beta > 0.0 {
         iterations += 1;
-        let error = residual.take().unwrap_or_else(|| fnn.output(x, u) - xdot);
-        let change = step_from_residual(fnn, x, u, error, beta, config.weighting, kinematic);
+        // ẋ_f − ẋ as Fnn::output gives it, from the inference the last step returned.
+        let error = trained.map_or(residual, |f| f.a * x + f.b * u - xdot);
+        let (change, inferred) =
+            step_from_residual(fnn, x, u, error, beta, config.weighting, kinematic);
+        trained = Some(inferred);
         if change < config.e2 {
             break;
         }
     }
-    iterations
+    (iterations, trained)
 }
