@@ -22,6 +22,9 @@ pub struct AdaptiveController<const N: usize> {
     threshold: f64,
     min_regressor_norm: f64,
     train_every: u64,
+    /// Samples until the next one that may train (0: this one), counting down from
+    /// `train_every` − 1.
+    until_due: u64,
     adapt: bool,
     train_input: TrainInput,
     law: ControlLaw,
@@ -63,6 +66,7 @@ impl<const N: usize> AdaptiveController<N> {
             threshold: config.threshold,
             min_regressor_norm: config.min_regressor_norm,
             train_every: u64::from(config.train_every),
+            until_due: 0,
             adapt: config.adapt,
             train_input: config.train_input,
             law: config.law,
@@ -135,7 +139,12 @@ impl<const N: usize> AdaptiveController<N> {
         let mut model = self.fnn.inferred();
         let residual = model.a * x + model.b * u - xdot;
         self.model_error = residual.norm();
-        let due = self.adapt && self.stats.samples.is_multiple_of(self.train_every);
+        // Every train_every-th sample, the first included.
+        let due = self.adapt && self.until_due == 0;
+        self.until_due = match self.until_due {
+            0 => self.train_every - 1,
+            left => left - 1,
+        };
         self.stats.samples += 1;
         let excited =
             x.norm_squared() + u.norm_squared() > self.min_regressor_norm * self.min_regressor_norm;
