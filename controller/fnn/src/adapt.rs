@@ -137,7 +137,7 @@ impl<const N: usize> AdaptiveController<N> {
         });
         self.fnn.fire(&x);
         let mut model = self.fnn.inferred();
-        let residual = model.a * x + model.b * u - xdot;
+        let residual = model.output(&x, &u) - xdot;
         self.model_error = residual.norm();
         // Every train_every-th sample, the first included.
         let due = self.adapt && self.until_due == 0;

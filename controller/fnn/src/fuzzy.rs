@@ -122,7 +122,8 @@ impl FuzzyGrid {
 
     /// Normalized firing strengths μ_i = Π_j F_ij / Σ_i Π_j F_ij, eq. (3). Writes `rules()`
     /// values into `mu`, with every point's membership F_jk into `memberships` (length
-    /// [`FuzzyGrid::points`]) on the way, each evaluated once; allocation-free.
+    /// [`FuzzyGrid::points`]) on the way, each evaluated once; allocation-free. Panics if
+    /// `memberships` or `mu` is shorter than that.
     pub fn firing_strengths(&self, z: &[f64], memberships: &mut [f64], mu: &mut [f64]) {
         debug_assert_eq!(z.len(), self.axes.len());
         let mut slot = 0;
@@ -160,11 +161,10 @@ impl FuzzyGrid {
     }
 }
 
-/// The membership of point `k` of `points` at `z`: a triangle over its neighbours, 1 beyond
+/// The membership of point `k` of the points `p` at `z`: a triangle over its neighbours, 1 beyond
 /// the outermost points, eq. (1).
 #[inline]
-fn triangle(points: &[f64], k: usize, z: f64) -> f64 {
-    let p = points;
+fn triangle(p: &[f64], k: usize, z: f64) -> f64 {
     let last = p.len() - 1;
     if (k == 0 && z <= p[0]) || (k == last && z >= p[last]) {
         return 1.0;

@@ -48,6 +48,11 @@ impl<const N: usize, const M: usize> LocalModel<N, M> {
         self.b += rule.b * mu;
     }
 
+    /// ẋ = A x + B u, eq. (12) for an inferred model.
+    pub fn output(&self, x: &SVector<f64, N>, u: &SVector<f64, M>) -> SVector<f64, N> {
+        self.a * x + self.b * u
+    }
+
     /// Frobenius norm of W_i.
     pub fn norm(&self) -> f64 {
         self.norm_squared().sqrt()
@@ -147,12 +152,16 @@ impl<const N: usize, const M: usize> Fnn<N, M> {
 
     /// Model output ẋ_f = (Rᵀ W)ᵀ = A_f x + B_f u, eq. (12).
     pub fn output(&self, x: &SVector<f64, N>, u: &SVector<f64, M>) -> SVector<f64, N> {
-        let f = self.inferred();
-        f.a * x + f.b * u
+        self.inferred().output(x, u)
     }
 
     /// Squared error J = Tr(E Eᵀ)/(2mn) with E = Rᵀ W − D, eq. (13)-(15).
     pub fn cost(&self, x: &SVector<f64, N>, u: &SVector<f64, M>, xdot: &SVector<f64, N>) -> f64 {
-        (self.output(x, u) - xdot).norm_squared() / (2.0 * (M * N) as f64)
+        cost_of::<N, M>(&(self.output(x, u) - xdot))
     }
+}
+
+/// J = ‖E‖²/(2mn) of the residual E = ẋ_f − ẋ, eq. (13)-(15).
+pub fn cost_of<const N: usize, const M: usize>(residual: &SVector<f64, N>) -> f64 {
+    residual.norm_squared() / (2.0 * (M * N) as f64)
 }

@@ -3,7 +3,7 @@
 use nalgebra::SVector;
 
 use crate::identify::Kinematic;
-use crate::model::{Fnn, LocalModel};
+use crate::model::{cost_of, Fnn, LocalModel};
 
 /// How one training step is shared among the rules.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -181,12 +181,13 @@ pub fn train<const N: usize, const M: usize>(
     kinematic: &[Kinematic],
 ) -> TrainOutcome {
     let residual = fnn.output(x, u) - xdot;
-    let cost_before = residual.norm_squared() / (2.0 * (M * N) as f64);
-    let (iterations, _) = train_from_residual(fnn, x, u, xdot, residual, config, kinematic);
+    let (iterations, trained) = train_from_residual(fnn, x, u, xdot, residual, config, kinematic);
     TrainOutcome {
         iterations,
-        cost_before,
-        cost_after: fnn.cost(x, u, xdot),
+        cost_before: cost_of::<N, M>(&residual),
+        cost_after: trained.map_or(cost_of::<N, M>(&residual), |f| {
+            cost_of::<N, M>(&(f.output(x, u) - xdot))
+        }),
     }
 }
 
@@ -212,7 +213,7 @@ pub fn train_from_residual<const N: usize, const M: usize>(
     while iterations < config.max_iterations && beta > 0.0 {
         iterations += 1;
         // ẋ_f − ẋ as Fnn::output gives it, from the inference the last step returned.
-        let error = trained.map_or(residual, |f| f.a * x + f.b * u - xdot);
+        let error = trained.map_or(residual, |f| f.output(x, u) - xdot);
         let (change, inferred) =
             step_from_residual(fnn, x, u, error, beta, config.weighting, kinematic);
         trained = Some(inferred);
