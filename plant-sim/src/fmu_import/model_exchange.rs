@@ -12,6 +12,8 @@
 
 use std::cell::RefCell;
 
+use fmi::fmi2::instance::{Common as Common2, ModelExchange as Me2};
+use fmi::fmi3::{Common as Common3, GetSet as GetSet3, ModelExchange as Me3};
 use fmi::EventFlags;
 use hil_common::scenario::MeSolver;
 use plant_models::event::{crossed, locate, MAX_INDICATORS};
@@ -114,164 +116,88 @@ pub(super) trait MeInstance {
     fn completed_step(&mut self) -> Result<(bool, bool), String>;
 }
 
+/// `name(args) => Trait::call;` lines: MeInstance methods that call `Trait::call(self, args)`
+/// and keep only its error, as text.
+macro_rules! forward {
+    ($($name:ident($($arg:ident: $ty:ty),*) => $($call:ident)::+;)*) => {
+        $(fn $name(&mut self, $($arg: $ty),*) -> Result<(), String> {
+            $($call)::+(self, $($arg),*).map(drop).map_err(text)
+        })*
+    };
+}
+
 impl MeInstance for fmi::fmi2::instance::InstanceME {
     const VERSION: &'static str = "FMI 2.0";
-    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
-        use fmi::fmi2::instance::Common;
-        Common::set_real(self, vrs, values).map(drop).map_err(text)
-    }
-    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String> {
-        use fmi::fmi2::instance::Common;
-        Common::get_real(self, vrs, values).map(drop).map_err(text)
+    forward! {
+        set_real(vrs: &[u32], values: &[f64]) => Common2::set_real;
+        get_real(vrs: &[u32], values: &mut [f64]) => Common2::get_real;
+        reset() => Common2::reset;
+        new_discrete_states(flags: &mut EventFlags) => Me2::new_discrete_states;
+        enter_event_mode() => Me2::enter_event_mode;
+        enter_continuous_time_mode() => Me2::enter_continuous_time_mode;
+        set_time(t: f64) => Me2::set_time;
+        set_states(x: &[f64]) => Me2::set_continuous_states;
+        get_states(x: &mut [f64]) => Me2::get_continuous_states;
+        derivatives(dx: &mut [f64]) => Me2::get_derivatives;
     }
     fn begin(&mut self, t: f64) -> Result<(), String> {
-        use fmi::fmi2::instance::Common;
-        self.setup_experiment(None, t, None).map(drop).map_err(text)
+        Common2::setup_experiment(self, None, t, None)
+            .map(drop)
+            .map_err(text)
     }
     fn initialize(&mut self, _t: f64) -> Result<(), String> {
-        use fmi::fmi2::instance::Common;
-        self.enter_initialization_mode().map_err(text)?;
-        self.exit_initialization_mode().map(drop).map_err(text)
-    }
-    fn reset(&mut self) -> Result<(), String> {
-        use fmi::fmi2::instance::Common;
-        Common::reset(self).map(drop).map_err(text)
-    }
-    fn new_discrete_states(&mut self, flags: &mut EventFlags) -> Result<(), String> {
-        use fmi::fmi2::instance::ModelExchange;
-        ModelExchange::new_discrete_states(self, flags)
-            .map(drop)
-            .map_err(text)
-    }
-    fn enter_event_mode(&mut self) -> Result<(), String> {
-        use fmi::fmi2::instance::ModelExchange;
-        ModelExchange::enter_event_mode(self)
-            .map(drop)
-            .map_err(text)
-    }
-    fn enter_continuous_time_mode(&mut self) -> Result<(), String> {
-        use fmi::fmi2::instance::ModelExchange;
-        ModelExchange::enter_continuous_time_mode(self)
-            .map(drop)
-            .map_err(text)
-    }
-    fn set_time(&mut self, t: f64) -> Result<(), String> {
-        use fmi::fmi2::instance::ModelExchange;
-        ModelExchange::set_time(self, t).map(drop).map_err(text)
-    }
-    fn set_states(&mut self, x: &[f64]) -> Result<(), String> {
-        use fmi::fmi2::instance::ModelExchange;
-        ModelExchange::set_continuous_states(self, x)
-            .map(drop)
-            .map_err(text)
-    }
-    fn get_states(&mut self, x: &mut [f64]) -> Result<(), String> {
-        use fmi::fmi2::instance::ModelExchange;
-        ModelExchange::get_continuous_states(self, x)
-            .map(drop)
-            .map_err(text)
-    }
-    fn derivatives(&mut self, dx: &mut [f64]) -> Result<(), String> {
-        use fmi::fmi2::instance::ModelExchange;
-        ModelExchange::get_derivatives(self, dx)
+        Common2::enter_initialization_mode(self).map_err(text)?;
+        Common2::exit_initialization_mode(self)
             .map(drop)
             .map_err(text)
     }
     fn event_indicators(&mut self, z: &mut [f64]) -> Result<(), String> {
-        use fmi::fmi2::instance::ModelExchange;
-        match ModelExchange::get_event_indicators(self, z).map_err(text)? {
+        match Me2::get_event_indicators(self, z).map_err(text)? {
             true => Ok(()),
             false => Err("fmi2GetEventIndicators discarded".into()),
         }
     }
     fn completed_step(&mut self) -> Result<(bool, bool), String> {
-        use fmi::fmi2::instance::ModelExchange;
         let (mut event, mut terminate) = (false, false);
-        ModelExchange::completed_integrator_step(self, true, &mut event, &mut terminate)
-            .map_err(text)?;
+        Me2::completed_integrator_step(self, true, &mut event, &mut terminate).map_err(text)?;
         Ok((event, terminate))
     }
 }
 
 impl MeInstance for fmi::fmi3::instance::InstanceME {
     const VERSION: &'static str = "FMI 3.0";
-    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
-        use fmi::fmi3::GetSet;
-        self.set_float64(vrs, values).map(drop).map_err(text)
-    }
-    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String> {
-        use fmi::fmi3::GetSet;
-        self.get_float64(vrs, values).map(drop).map_err(text)
-    }
-    fn set_f32(&mut self, vrs: &[u32], values: &[f32]) -> Result<(), String> {
-        use fmi::fmi3::GetSet;
-        self.set_float32(vrs, values).map(drop).map_err(text)
-    }
-    fn get_f32(&mut self, vrs: &[u32], values: &mut [f32]) -> Result<(), String> {
-        use fmi::fmi3::GetSet;
-        self.get_float32(vrs, values).map(drop).map_err(text)
+    forward! {
+        set_real(vrs: &[u32], values: &[f64]) => GetSet3::set_float64;
+        get_real(vrs: &[u32], values: &mut [f64]) => GetSet3::get_float64;
+        set_f32(vrs: &[u32], values: &[f32]) => GetSet3::set_float32;
+        get_f32(vrs: &[u32], values: &mut [f32]) => GetSet3::get_float32;
+        reset() => Common3::reset;
+        new_discrete_states(flags: &mut EventFlags) => Common3::update_discrete_states;
+        enter_event_mode() => Common3::enter_event_mode;
+        enter_continuous_time_mode() => Me3::enter_continuous_time_mode;
+        set_time(t: f64) => Me3::set_time;
+        set_states(x: &[f64]) => Me3::set_continuous_states;
+        get_states(x: &mut [f64]) => Me3::get_continuous_states;
+        derivatives(dx: &mut [f64]) => Me3::get_continuous_state_derivatives;
     }
     fn begin(&mut self, _t: f64) -> Result<(), String> {
         Ok(())
     }
     fn initialize(&mut self, t: f64) -> Result<(), String> {
-        use fmi::fmi3::Common;
-        self.enter_initialization_mode(None, t, None)
-            .map_err(text)?;
-        self.exit_initialization_mode().map(drop).map_err(text)
-    }
-    fn reset(&mut self) -> Result<(), String> {
-        use fmi::fmi3::Common;
-        Common::reset(self).map(drop).map_err(text)
-    }
-    fn new_discrete_states(&mut self, flags: &mut EventFlags) -> Result<(), String> {
-        use fmi::fmi3::Common;
-        self.update_discrete_states(flags).map(drop).map_err(text)
-    }
-    fn enter_event_mode(&mut self) -> Result<(), String> {
-        use fmi::fmi3::Common;
-        Common::enter_event_mode(self).map(drop).map_err(text)
-    }
-    fn enter_continuous_time_mode(&mut self) -> Result<(), String> {
-        use fmi::fmi3::ModelExchange;
-        ModelExchange::enter_continuous_time_mode(self)
-            .map(drop)
-            .map_err(text)
-    }
-    fn set_time(&mut self, t: f64) -> Result<(), String> {
-        use fmi::fmi3::ModelExchange;
-        ModelExchange::set_time(self, t).map(drop).map_err(text)
-    }
-    fn set_states(&mut self, x: &[f64]) -> Result<(), String> {
-        use fmi::fmi3::ModelExchange;
-        ModelExchange::set_continuous_states(self, x)
-            .map(drop)
-            .map_err(text)
-    }
-    fn get_states(&mut self, x: &mut [f64]) -> Result<(), String> {
-        use fmi::fmi3::ModelExchange;
-        ModelExchange::get_continuous_states(self, x)
-            .map(drop)
-            .map_err(text)
-    }
-    fn derivatives(&mut self, dx: &mut [f64]) -> Result<(), String> {
-        use fmi::fmi3::ModelExchange;
-        self.get_continuous_state_derivatives(dx)
+        Common3::enter_initialization_mode(self, None, t, None).map_err(text)?;
+        Common3::exit_initialization_mode(self)
             .map(drop)
             .map_err(text)
     }
     fn event_indicators(&mut self, z: &mut [f64]) -> Result<(), String> {
-        use fmi::fmi3::ModelExchange;
-        match ModelExchange::get_event_indicators(self, z).map_err(text)? {
+        match Me3::get_event_indicators(self, z).map_err(text)? {
             true => Ok(()),
             false => Err("fmi3GetEventIndicators discarded".into()),
         }
     }
     fn completed_step(&mut self) -> Result<(bool, bool), String> {
-        use fmi::fmi3::ModelExchange;
         let (mut event, mut terminate) = (false, false);
-        ModelExchange::completed_integrator_step(self, true, &mut event, &mut terminate)
-            .map_err(text)?;
+        Me3::completed_integrator_step(self, true, &mut event, &mut terminate).map_err(text)?;
         Ok((event, terminate))
     }
 }
