@@ -115,6 +115,7 @@ impl Plant for Pendulum {
         &["theta_dot", "theta"]
     }
 
+    #[inline]
     fn derivatives(&self, _t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
         dx[0] = self.a * x[1].sin() - self.c * x[0] + self.b * self.input(u[0]);
         dx[1] = x[0];
