@@ -3,8 +3,8 @@
 //!
 //! Every period [`run`] waits for the sample's instant, swaps the plant if one is due, reads the
 //! state and its derivative under the applied input, stops on a non-finite or runaway state,
-//! takes the reference and the sensor's reading, hands the [`Sample`] over, queues the answer on
-//! the delay line (thesis Fig. 3-5's transport delay), records the row, and integrates to the
+//! takes the reference and the sensor's reading, hands the [`Sample`] over, records the row, queues
+//! the answer on the delay line (thesis Fig. 3-5's transport delay), and integrates to the
 //! next sample in parts split at the command's arrival.
 //!
 //! [`Seam`] is all that differs between the three: what the clock is, how the command arrives (an
@@ -413,7 +413,7 @@ pub fn run<P: Stepper + ?Sized, S: Seam>(
     Ok(End::Ran { last: steps })
 }
 
-/// One period: read, hand over, queue, record, integrate. `Some` ends the run.
+/// One period: read, hand over, record, queue, integrate. `Some` ends the run.
 #[inline]
 fn period<P: Stepper + ?Sized, S: Seam>(
     plant: &mut P,
@@ -433,14 +433,11 @@ fn period<P: Stepper + ?Sized, S: Seam>(
         Ok(applied) => applied,
         Err(end) => return Ok(Some(end)),
     };
-    let answer = seam.exchange(&path.sample(k, t, n, applied, last))?;
-    path.queue(&answer, t, splits);
     let width = path.head(t, n);
-    seam.record(
-        &path.sample(k, t, n, applied, last),
-        &answer,
-        &path.head[..width],
-    )?;
+    let sample = path.sample(k, t, n, applied, last);
+    let answer = seam.exchange(&sample)?;
+    seam.record(&sample, &answer, &path.head[..width])?;
+    path.queue(&answer, t, splits);
     if answer.stop || last || seam.stop_requested() {
         return Ok(Some(End::Ran { last: k }));
     }

@@ -59,6 +59,8 @@ pub trait Stepper {
 /// A native [`Plant`] integrated by [`Rk4`], owning the plant (`Box`) or borrowing it (`&dyn`).
 pub struct Native<P: Deref<Target = dyn Plant> = Box<dyn Plant>> {
     plant: P,
+    /// The plant's state count, asked once.
+    n: usize,
     rk: Rk4,
     x: [f64; MAX_STATES],
 }
@@ -69,6 +71,7 @@ impl<P: Deref<Target = dyn Plant>> Native<P> {
         let mut x = [0.0; MAX_STATES];
         x[..initial_state.len()].copy_from_slice(initial_state);
         Self {
+            n: plant.states(),
             plant,
             rk: Rk4::new(substeps),
             x,
@@ -78,7 +81,7 @@ impl<P: Deref<Target = dyn Plant>> Native<P> {
 
 impl<P: Deref<Target = dyn Plant>> Stepper for Native<P> {
     fn states(&self) -> usize {
-        self.plant.states()
+        self.n
     }
 
     fn state_names(&self) -> Vec<String> {
@@ -90,20 +93,20 @@ impl<P: Deref<Target = dyn Plant>> Stepper for Native<P> {
     }
 
     fn read_state(&mut self, x: &mut [f64]) -> Result<(), StepError> {
-        let n = self.plant.states();
+        let n = self.n;
         x[..n].copy_from_slice(&self.x[..n]);
         Ok(())
     }
 
     fn read_derivatives(&mut self, t: f64, u: f64, xdot: &mut [f64]) -> Result<(), StepError> {
-        let n = self.plant.states();
+        let n = self.n;
         self.plant
             .derivatives(t, &self.x[..n], &[u], &mut xdot[..n]);
         Ok(())
     }
 
     fn step(&mut self, t: f64, dt: f64, u: f64) -> Result<(), StepError> {
-        let n = self.plant.states();
+        let n = self.n;
         self.rk.advance(&*self.plant, t, &mut self.x[..n], &[u], dt);
         Ok(())
     }
