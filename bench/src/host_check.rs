@@ -12,6 +12,7 @@
 
 use std::time::Duration;
 
+use hil_common::bounds::num;
 use hil_common::latency::{Latency, Percentiles};
 use serde::Serialize;
 
@@ -549,13 +550,15 @@ pub fn check(options: &HostCheckOptions) -> Result<(), String> {
     let p = options.period_s;
     if !(1e-5..1.0).contains(&p) {
         return Err(format!(
-            "--period: expected a period in [1e-5, 1) s, got {p}"
+            "--period: expected a period in [1e-5, 1) s, got {}",
+            num(p)
         ));
     }
     let d = options.duration_s;
     if !(d.is_finite() && d >= 2.0 * p && d <= 3600.0) {
         return Err(format!(
-            "--duration: expected two periods to 3600 s, got {d}"
+            "--duration: expected two periods to 3600 s, got {}",
+            num(d)
         ));
     }
     let online = online_cpus();
@@ -568,7 +571,8 @@ pub fn check(options: &HostCheckOptions) -> Result<(), String> {
     let b = options.miss_budget_per_hour;
     if !(b.is_finite() && b >= 0.0) {
         return Err(format!(
-            "--miss-budget: expected late periods per hour ≥ 0, got {b}"
+            "--miss-budget: expected late periods per hour ≥ 0, got {}",
+            num(b)
         ));
     }
     let _ = Duration::from_secs_f64(d);

@@ -267,8 +267,9 @@ fn check_host_options(options: &RunOptions) -> Result<(), RunError> {
     let b = options.host_baseline_s;
     if !(0.0..=crate::host_check::MAX_BASELINE_S).contains(&b) {
         return Err(RunError::BadInput(format!(
-            "--host-baseline: expected 0 to {} s, got {b}",
-            crate::host_check::MAX_BASELINE_S
+            "--host-baseline: expected 0 to {} s, got {}",
+            crate::host_check::MAX_BASELINE_S,
+            hil_common::bounds::num(b)
         )));
     }
     Ok(())

@@ -778,7 +778,10 @@ impl Scenario {
             ("plant.physical.i2", ph.i2),
         ] {
             if !is_positive(v) {
-                return Err(self.invalid(key, format!("a positive number, got {v}")));
+                return Err(self.invalid(
+                    key,
+                    format!("a positive number, got {}", crate::bounds::num(v)),
+                ));
             }
         }
         let (a, b) = ph.parameters().reduce();

@@ -3,6 +3,7 @@
 //! delay up to `jitter_delay_s`, or lost inside an outage window of simulation time. Seeded, so
 //! a lock-step run gives the same faults every time.
 
+use hil_common::bounds::num;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
@@ -36,13 +37,13 @@ impl LinkFaults {
         if !(0.0..=1.0).contains(&self.drop) {
             return Err(format!(
                 "--drop: expected a probability in [0, 1], got {}",
-                self.drop
+                num(self.drop)
             ));
         }
         if !(0.0..=1.0).contains(&self.jitter_delay_s) {
             return Err(format!(
                 "--jitter-delay: expected 0 to 1 s, got {}",
-                self.jitter_delay_s
+                num(self.jitter_delay_s)
             ));
         }
         for [at, len] in &self.outages {

@@ -80,6 +80,11 @@ fn a_budget_of_zero_fails_a_host_that_made_any_period_late_and_bad_input_exits_2
             "{bad:?}"
         );
     }
+    // A huge value is quoted as the user would write it, not as 300 digits.
+    let out = run_hil(&["host-check", "--period", "1e300"]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.trim_end().ends_with("got 1e300"), "{stderr}");
 }
 
 #[test]
