@@ -41,8 +41,17 @@ pub trait Plant: Send {
     fn derivatives(&self, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]);
 
     /// One RK4 advance with this model's derivatives called statically (what
-    /// [`Rk4::advance`] dispatches to); models need not override it.
+    /// [`Rk4::advance`] dispatches to): up to 4 states in registers, more over the scratch
+    /// arrays, bit for bit the same. Models need not override it.
     fn rk4_advance(&self, rk: &mut Rk4, t: f64, x: &mut [f64], u: &[f64], dt: f64) {
+        macro_rules! fixed {
+            ($($n:literal),*) => {$(
+                if let Ok(x) = <&mut [f64; $n]>::try_from(&mut *x) {
+                    return rk.advance_fixed(self, t, x, u, dt);
+                }
+            )*};
+        }
+        fixed!(1, 2, 3, 4);
         rk.advance_static(self, t, x, u, dt);
     }
 

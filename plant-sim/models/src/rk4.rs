@@ -32,30 +32,9 @@ impl Rk4 {
         plant.rk4_advance(self, t, x, u, dt);
     }
 
-    /// [`Rk4::advance`] for a model known at compile time; up to 4 states, in registers
-    /// ([`Rk4::advance_fixed`]).
+    /// [`Rk4::advance`] for a model known at compile time, over the scratch arrays: any state
+    /// count up to [`MAX_STATES`] ([`Plant::rk4_advance`] takes [`Rk4::advance_fixed`] up to 4).
     pub fn advance_static<P: Plant + ?Sized>(
-        &mut self,
-        plant: &P,
-        t: f64,
-        x: &mut [f64],
-        u: &[f64],
-        dt: f64,
-    ) {
-        macro_rules! fixed {
-            ($($n:literal),*) => {$(
-                if let Ok(x) = <&mut [f64; $n]>::try_from(&mut *x) {
-                    return self.advance_fixed(plant, t, x, u, dt);
-                }
-            )*};
-        }
-        fixed!(1, 2, 3, 4);
-        self.advance_slices(plant, t, x, u, dt);
-    }
-
-    /// [`Rk4::advance_static`] over the scratch arrays, for any state count up to
-    /// [`MAX_STATES`].
-    fn advance_slices<P: Plant + ?Sized>(
         &mut self,
         plant: &P,
         t: f64,
@@ -89,7 +68,7 @@ impl Rk4 {
         }
     }
 
-    /// [`Rk4::advance_static`] for a model of `N` states known at compile time: the stages in
+    /// [`Rk4::advance_static`] for a model of `N` states: the stages in
     /// local arrays the compiler keeps in registers, the same arithmetic in the same order, so
     /// bit for bit the same.
     #[inline]
@@ -171,7 +150,7 @@ mod tests {
             for k in 0..200 {
                 let (t, u) = (k as f64 * 0.2, [(0.37 * k as f64).sin()]);
                 fixed.advance(&Ring(n), t, &mut x, &u, 0.2);
-                slices.advance_slices(&Ring(n), t, &mut y, &u, 0.2);
+                slices.advance_static(&Ring(n), t, &mut y, &u, 0.2);
             }
             let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&x), bits(&y), "{n} states");
