@@ -126,6 +126,11 @@ impl FuzzyGrid {
     /// `memberships` or `mu` is shorter than that.
     pub fn firing_strengths(&self, z: &[f64], memberships: &mut [f64], mu: &mut [f64]) {
         debug_assert_eq!(z.len(), self.axes.len());
+        if let ([p, q], [zp, zq]) = (&self.axes[..], z) {
+            if let (&[p0, p1], &[q0, q1]) = (&p[..], &q[..]) {
+                return Self::two_by_two([p0, p1], [q0, q1], [*zp, *zq], memberships, mu);
+            }
+        }
         let mut slot = 0;
         for (points, &z) in self.axes.iter().zip(z) {
             for k in 0..points.len() {
@@ -147,6 +152,21 @@ impl FuzzyGrid {
         }
     }
 
+    /// [`FuzzyGrid::firing_strengths`] of two premise variables of two points each: the same
+    /// memberships, products, sum and divisions, on scalars.
+    #[inline]
+    fn two_by_two(p: [f64; 2], q: [f64; 2], z: [f64; 2], memberships: &mut [f64], mu: &mut [f64]) {
+        let ([f0, f1], [f2, f3]) = (two_points(p, z[0]), two_points(q, z[1]));
+        let f = [f0, f1, f2, f3];
+        memberships[..4].copy_from_slice(&f);
+        let mut strengths = [f[2] * f[0], f[3] * f[0], f[2] * f[1], f[3] * f[1]];
+        let total = strengths.iter().sum::<f64>();
+        if total > 0.0 {
+            strengths.iter_mut().for_each(|m| *m /= total);
+        }
+        mu[..4].copy_from_slice(&strengths);
+    }
+
     /// Each rule's Π_j F_ij, the last premise variable first as rule by rule; `A` axes known
     /// at compile time (unrolled), or any number for `A` = 0.
     #[inline(always)]
@@ -158,6 +178,21 @@ impl FuzzyGrid {
                 .rev()
                 .fold(1.0, |product, &c| product * memberships[c]);
         }
+    }
+}
+
+/// [`triangle`] of both points of a two-point axis at `z`, in one pass over z's place.
+#[inline]
+fn two_points(p: [f64; 2], z: f64) -> [f64; 2] {
+    if z <= p[0] {
+        [1.0, 0.0]
+    } else if z >= p[1] {
+        [0.0, 1.0]
+    } else if z > p[0] && z < p[1] {
+        let width = p[1] - p[0];
+        [(p[1] - z) / width, (z - p[0]) / width]
+    } else {
+        [0.0, 0.0] // NaN
     }
 }
 
@@ -259,6 +294,43 @@ mod tests {
                     assert_eq!(bits(&mu), bits(&expected), "at {a},{b},{c}");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn two_premises_of_two_points_equal_the_rule_by_rule_formula_bit_for_bit() {
+        let grid = FuzzyGrid::new(vec![vec![-2.0, 2.0], vec![-0.17, 0.17]]).unwrap();
+        let mut mu = vec![0.0; 4];
+        let mut memberships = vec![0.0; 4];
+        let bits = |v: &[f64]| v.iter().map(|m| m.to_bits()).collect::<Vec<_>>();
+        let edges = [
+            -2.0,
+            2.0,
+            -0.17,
+            0.17,
+            2.0 - 1e-15,
+            -0.17 + 1e-17,
+            -0.0,
+            f64::NAN,
+        ];
+        // Inside the grid (scaled down), beyond it, and every pair of edges.
+        let values = crate::test_values(3, 2000);
+        let points: Vec<f64> = values
+            .iter()
+            .map(|v| v * 1e-2)
+            .chain(values.clone())
+            .collect();
+        let pairs = points.iter().zip(points.iter().rev());
+        for (a, b) in pairs.chain(edges.iter().flat_map(|a| edges.iter().map(move |b| (a, b)))) {
+            grid.firing_strengths(&[*a, *b], &mut memberships, &mut mu);
+            let expected = strengths_rule_by_rule(&grid, &[*a, *b]);
+            assert_eq!(bits(&mu), bits(&expected), "at {a},{b}");
+            let each = (0..4).map(|k| grid.membership(k / 2, k % 2, [*a, *b][k / 2]));
+            assert_eq!(
+                bits(&memberships),
+                bits(&each.collect::<Vec<_>>()),
+                "at {a},{b}"
+            );
         }
     }
 

@@ -58,3 +58,28 @@ pub use train::{StepWeighting, TrainConfig};
 /// Largest state dimension the runtime dispatch in [`build`] supports (the bench's one
 /// bound, from `hil-core`).
 pub use hil_core::MAX_STATES;
+
+/// Inputs for the bit-for-bit tests of the n = 2 paths against nalgebra's: mostly ordinary
+/// magnitudes from 1e-3 to 1e3 of either sign, one in eight an awkward value (signed zeros,
+/// ±1, a subnormal, huge), reproducibly from `seed`.
+#[cfg(test)]
+pub(crate) fn test_values(seed: u64, count: usize) -> Vec<f64> {
+    const AWKWARD: [f64; 8] = [0.0, -0.0, 1.0, -1.0, 1e-310, -1e300, 1e300, 2.5];
+    let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    (0..count)
+        .map(|_| {
+            let bits = next();
+            if bits % 8 == 0 {
+                return AWKWARD[(bits >> 8) as usize % AWKWARD.len()];
+            }
+            let unit = (bits >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            unit * 10f64.powi((bits >> 3) as i32 % 7 - 3)
+        })
+        .collect()
+}

@@ -48,8 +48,17 @@ impl<const N: usize, const M: usize> LocalModel<N, M> {
         self.b += rule.b * mu;
     }
 
-    /// ẋ = A x + B u, eq. (12) for an inferred model.
+    /// ẋ = A x + B u, eq. (12) for an inferred model. For n = 2, m = 1 on scalars, with
+    /// nalgebra's products and sums in its order.
+    #[inline]
     pub fn output(&self, x: &SVector<f64, N>, u: &SVector<f64, M>) -> SVector<f64, N> {
+        if N == 2 && M == 1 {
+            let (a, b, x, u) = (self.a.as_slice(), self.b.as_slice(), x.as_slice(), u[0]);
+            return SVector::from_column_slice(&[
+                a[0] * x[0] + a[2] * x[1] + b[0] * u,
+                a[1] * x[0] + a[3] * x[1] + b[1] * u,
+            ]);
+        }
         self.a * x + self.b * u
     }
 
@@ -58,8 +67,14 @@ impl<const N: usize, const M: usize> LocalModel<N, M> {
         self.norm_squared().sqrt()
     }
 
-    /// ‖W_i‖².
+    /// ‖W_i‖², column by column as nalgebra sums it.
+    #[inline]
     pub fn norm_squared(&self) -> f64 {
+        if N == 2 && M == 1 {
+            let (a, b) = (self.a.as_slice(), self.b.as_slice());
+            let columns = (a[0] * a[0] + a[1] * a[1]) + (a[2] * a[2] + a[3] * a[3]);
+            return columns + (b[0] * b[0] + b[1] * b[1]);
+        }
         self.a.norm_squared() + self.b.norm_squared()
     }
 }

@@ -88,8 +88,22 @@ fn norm1<const N: usize>(m: &SMatrix<f64, N, N>) -> f64 {
 }
 
 /// Ackermann's formula K = e_nᵀ C⁻¹ φ(A), C = [B, AB, …, A^(n−1)B]; eig(A − BK) are the roots
-/// of φ. Allocation-free.
+/// of φ. Allocation-free; for n = 2 in closed form ([`ackermann_2x2`]), bit for bit the same.
 pub fn ackermann<const N: usize>(
+    a: &SMatrix<f64, N, N>,
+    b: &SVector<f64, N>,
+    characteristic: &[f64; N],
+) -> Result<SMatrix<f64, 1, N>, PlaceError> {
+    if N == 2 {
+        let (a, b, c) = (a.as_slice(), b.as_slice(), characteristic.as_slice());
+        let k = ackermann_2x2([a[0], a[1], a[2], a[3]], [b[0], b[1]], [c[0], c[1]])?;
+        return Ok(SMatrix::from_column_slice(&k));
+    }
+    ackermann_matrices(a, b, characteristic)
+}
+
+/// [`ackermann`] with nalgebra's matrices, for any n: the reference of the closed form.
+fn ackermann_matrices<const N: usize>(
     a: &SMatrix<f64, N, N>,
     b: &SVector<f64, N>,
     characteristic: &[f64; N],
@@ -115,6 +129,54 @@ pub fn ackermann<const N: usize>(
         phi = phi * a + SMatrix::<f64, N, N>::identity() * characteristic[j];
     }
     Ok(last_row * phi)
+}
+
+/// Ackermann's formula for n = 2 on scalars, A column-major: C = [B, AB], its inverse by the
+/// adjugate, φ(A) = (A + c₁I)A + c₀I. Each product and sum is the one nalgebra makes in the
+/// matrix form, in the same order, zeros of the identity included (they fix the signs of
+/// zero), so K is the same bit for bit.
+pub fn ackermann_2x2(a: [f64; 4], b: [f64; 2], c: [f64; 2]) -> Result<[f64; 2], PlaceError> {
+    if !(a.iter().chain(&b).all(|v| v.is_finite())) {
+        return Err(PlaceError::NotFinite);
+    }
+    let ab = [a[0] * b[0] + a[2] * b[1], a[1] * b[0] + a[3] * b[1]];
+    let determinant = b[0] * ab[1] - b[1] * ab[0];
+    if determinant == 0.0 {
+        return Err(PlaceError::Uncontrollable);
+    }
+    // Column-major C⁻¹ = [ab₁, −b₁; −ab₀, b₀]/det.
+    let inverse = [
+        ab[1] / determinant,
+        -b[1] / determinant,
+        -ab[0] / determinant,
+        b[0] / determinant,
+    ];
+    let column_sum = |m: &[f64; 4], j: usize| (0.0 + m[2 * j].abs()) + m[2 * j + 1].abs();
+    let norm1 = |m: &[f64; 4]| 0.0f64.max(column_sum(m, 0)).max(column_sum(m, 1));
+    let ctrb = [b[0], b[1], ab[0], ab[1]];
+    let condition = norm1(&ctrb) * norm1(&inverse);
+    if !condition.is_finite() || condition > MAX_CONDITION {
+        return Err(PlaceError::IllConditioned { condition });
+    }
+    // Horner: φ = I·A + I·c₁, then φ·A + I·c₀; I's zeros multiply as nalgebra's do.
+    let times_a = |m: [f64; 4]| {
+        [
+            m[0] * a[0] + m[2] * a[1],
+            m[1] * a[0] + m[3] * a[1],
+            m[0] * a[2] + m[2] * a[3],
+            m[1] * a[2] + m[3] * a[3],
+        ]
+    };
+    let plus_identity = |m: [f64; 4], c: f64| [m[0] + c, m[1] + 0.0 * c, m[2] + 0.0 * c, m[3] + c];
+    let phi = plus_identity(
+        times_a(plus_identity(times_a([1.0, 0.0, 0.0, 1.0]), c[1])),
+        c[0],
+    );
+    let last_row = [inverse[1], inverse[3]];
+    Ok([
+        last_row[0] * phi[0] + last_row[1] * phi[1],
+        last_row[0] * phi[2] + last_row[1] * phi[3],
+    ])
 }
 
 /// Places poles each time the model changes; when a placement fails it keeps the last good K
@@ -194,6 +256,50 @@ pub fn place_rows(a: &[f64], b: &[f64], poles: &DesiredPoles) -> Result<Vec<f64>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Ok K's bits, or the error as it prints (the condition number to its last digit).
+    fn outcome(k: Result<[f64; 2], PlaceError>) -> Result<[u64; 2], String> {
+        k.map(|k| k.map(f64::to_bits)).map_err(|e| format!("{e:?}"))
+    }
+
+    #[test]
+    fn the_closed_form_equals_the_matrices_bit_for_bit() {
+        let c = DesiredPoles::real(&[-2.0, -1.5])
+            .characteristic::<2>()
+            .unwrap();
+        let mut cases: Vec<([f64; 4], [f64; 2])> = crate::test_values(7, 6 * 4000)
+            .chunks_exact(6)
+            .map(|v| ([v[0], v[1], v[2], v[3]], [v[4], v[5]]))
+            .collect();
+        cases.extend([
+            ([0.0, 1.0, 0.0, 0.0], [0.0, 1.0]),      // uncontrollable: AB ∥ B
+            ([-1.0, 0.0, 0.0, -2.0], [1.0, 0.0]),    // the same, diagonal A
+            ([0.0, 1.0, 87.3, 0.0], [2213.9, 0.0]),  // Table 3-1's rule 1
+            ([0.0, 1.0, 1e-9, 0.0], [1.0, 1e-9]),    // ill-conditioned
+            ([-0.0, 1.0, -0.0, -0.0], [1.0, -0.0]),  // signed zeros
+            ([f64::NAN, 1.0, 0.0, 0.0], [1.0, 0.0]), // not finite
+            ([0.0, 1.0, 0.0, 0.0], [f64::INFINITY, 0.0]),
+        ]);
+        let (mut placed, mut refused) = (0, 0);
+        for (a, b) in cases {
+            let closed = ackermann_2x2(a, b, c);
+            let matrices = ackermann_matrices(
+                &SMatrix::<f64, 2, 2>::from_column_slice(&a),
+                &SVector::<f64, 2>::from_column_slice(&b),
+                &c,
+            )
+            .map(|k| [k[0], k[1]]);
+            match closed {
+                Ok(_) => placed += 1,
+                Err(_) => refused += 1,
+            }
+            assert_eq!(outcome(closed), outcome(matrices), "A = {a:?}, B = {b:?}");
+        }
+        assert!(
+            placed > 3000 && refused > 100,
+            "{placed} placed, {refused} refused"
+        );
+    }
 
     #[test]
     fn uncontrollable_pair_keeps_last_gain() {

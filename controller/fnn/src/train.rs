@@ -1,6 +1,6 @@
 //! Dynamic optimal training of the weighting matrices, eq. (13)-(20).
 
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
 
 use crate::identify::Kinematic;
 use crate::model::{cost_of, Fnn, LocalModel};
@@ -114,14 +114,33 @@ fn step_from_residual<const N: usize, const M: usize>(
     fnn: &mut Fnn<N, M>,
     x: &SVector<f64, N>,
     u: &SVector<f64, M>,
-    mut error: SVector<f64, N>,
+    error: SVector<f64, N>,
     beta: f64,
     weighting: StepWeighting,
     kinematic: &[Kinematic],
 ) -> (f64, LocalModel<N, M>) {
-    for k in kinematic {
-        error[k.row] = 0.0;
+    // Rows fixed by kinematics carry no error. Selected row by row, not stored through the row
+    // index: a store to an unknown row made the loads after it replay (21 ns a step).
+    let error = SVector::<f64, N>::from_fn(|i, _| match kinematic.iter().any(|k| k.row == i) {
+        true => 0.0,
+        false => error[i],
+    });
+    if N == 2 && M == 1 {
+        return second_order_step(fnn, x.as_slice(), u[0], error.as_slice(), beta, weighting);
     }
+    matrices_step(fnn, x, u, &error, beta, weighting)
+}
+
+/// [`step_from_residual`] with nalgebra's matrices, for any n and m: the reference of
+/// [`second_order_step`].
+fn matrices_step<const N: usize, const M: usize>(
+    fnn: &mut Fnn<N, M>,
+    x: &SVector<f64, N>,
+    u: &SVector<f64, M>,
+    error: &SVector<f64, N>,
+    beta: f64,
+    weighting: StepWeighting,
+) -> (f64, LocalModel<N, M>) {
     let scale = beta / (M * N) as f64;
     let delta_a = error * x.transpose() * scale;
     let delta_b = error * u.transpose() * scale;
@@ -131,28 +150,16 @@ fn step_from_residual<const N: usize, const M: usize>(
     if weighting == StepWeighting::Uniform {
         // The same ΔW for every rule: max_i ‖ΔW‖/‖W_i‖ = ‖ΔW‖/√(min_i ‖W_i‖²), exactly
         // (sqrt and division are correctly rounded and monotone), with one sqrt per step.
-        let mut smallest_sq = f64::INFINITY;
-        let mut degenerate = false;
+        let (smallest_sq, degenerate) = smallest_norm_sq(rules);
         for (rule, &mu_i) in rules.iter_mut().zip(mu.iter()) {
-            let norm_sq = rule.norm_squared();
-            if norm_sq > 0.0 {
-                smallest_sq = smallest_sq.min(norm_sq);
-            } else {
-                degenerate = true;
-            }
             rule.a -= delta_a;
             rule.b -= delta_b;
             inferred.add_weighted(rule, mu_i);
         }
-        let change = if degenerate && delta_norm > 0.0 {
-            f64::INFINITY
-        } else if smallest_sq.is_finite() {
-            // As f64::max below: a NaN ratio counts as no change.
-            0.0f64.max(delta_norm / smallest_sq.sqrt())
-        } else {
-            0.0
-        };
-        return (change, inferred);
+        return (
+            uniform_change(degenerate, delta_norm, smallest_sq),
+            inferred,
+        );
     }
     let mut largest = 0.0f64;
     for (rule, &mu_i) in rules.iter_mut().zip(mu.iter()) {
@@ -160,14 +167,102 @@ fn step_from_residual<const N: usize, const M: usize>(
         rule.a -= delta_a * mu_i;
         rule.b -= delta_b * mu_i;
         inferred.add_weighted(rule, mu_i);
-        let change = mu_i * delta_norm;
-        if norm_before > 0.0 {
-            largest = largest.max(change / norm_before);
-        } else if change > 0.0 {
-            largest = f64::INFINITY;
-        }
+        largest = largest_change(largest, mu_i * delta_norm, norm_before);
     }
     (largest, inferred)
+}
+
+/// [`step_from_residual`] for n = 2, m = 1 on scalars, after the kinematic rows are zeroed:
+/// nalgebra's products and column-by-column norms in its order, so bit for bit the same.
+fn second_order_step<const N: usize, const M: usize>(
+    fnn: &mut Fnn<N, M>,
+    x: &[f64],
+    u: f64,
+    e: &[f64],
+    beta: f64,
+    weighting: StepWeighting,
+) -> (f64, LocalModel<N, M>) {
+    let scale = beta / 2.0;
+    let delta_a = [
+        e[0] * x[0] * scale,
+        e[1] * x[0] * scale,
+        e[0] * x[1] * scale,
+        e[1] * x[1] * scale,
+    ];
+    let delta_b = [e[0] * u * scale, e[1] * u * scale];
+    let columns_sq = (delta_a[0] * delta_a[0] + delta_a[1] * delta_a[1])
+        + (delta_a[2] * delta_a[2] + delta_a[3] * delta_a[3]);
+    let delta_norm = (columns_sq + (delta_b[0] * delta_b[0] + delta_b[1] * delta_b[1])).sqrt();
+    let Fnn { rules, mu, .. } = fnn;
+    let (mut inferred_a, mut inferred_b) = ([0.0; 4], [0.0; 2]);
+    let mut subtract = |rule: &mut LocalModel<N, M>, weight: Option<f64>, mu_i: f64| {
+        let (a, b) = (rule.a.as_mut_slice(), rule.b.as_mut_slice());
+        for i in 0..4 {
+            a[i] -= weight.map_or(delta_a[i], |w| delta_a[i] * w);
+            inferred_a[i] += a[i] * mu_i;
+        }
+        for i in 0..2 {
+            b[i] -= weight.map_or(delta_b[i], |w| delta_b[i] * w);
+            inferred_b[i] += b[i] * mu_i;
+        }
+    };
+    let change = if weighting == StepWeighting::Uniform {
+        let (smallest_sq, degenerate) = smallest_norm_sq(rules);
+        for (rule, &mu_i) in rules.iter_mut().zip(mu.iter()) {
+            subtract(rule, None, mu_i);
+        }
+        uniform_change(degenerate, delta_norm, smallest_sq)
+    } else {
+        let mut largest = 0.0f64;
+        for (rule, &mu_i) in rules.iter_mut().zip(mu.iter()) {
+            let norm_before = rule.norm();
+            subtract(rule, Some(mu_i), mu_i);
+            largest = largest_change(largest, mu_i * delta_norm, norm_before);
+        }
+        largest
+    };
+    let inferred = LocalModel {
+        a: SMatrix::from_column_slice(&inferred_a),
+        b: SMatrix::from_column_slice(&inferred_b),
+    };
+    (change, inferred)
+}
+
+/// min_i ‖W_i‖² over the non-zero W_i, and whether some W_i is zero.
+fn smallest_norm_sq<const N: usize, const M: usize>(rules: &[LocalModel<N, M>]) -> (f64, bool) {
+    rules
+        .iter()
+        .fold((f64::INFINITY, false), |(smallest, degenerate), rule| {
+            let norm_sq = rule.norm_squared();
+            match norm_sq > 0.0 {
+                true => (smallest.min(norm_sq), degenerate),
+                false => (smallest, true),
+            }
+        })
+}
+
+/// max_i ‖ΔW‖/‖W_i‖ of a uniform step from the smallest ‖W_i‖²: infinite for a zero W_i that
+/// moves, and a NaN ratio counts as no change (as `f64::max` does).
+fn uniform_change(degenerate: bool, delta_norm: f64, smallest_sq: f64) -> f64 {
+    if degenerate && delta_norm > 0.0 {
+        f64::INFINITY
+    } else if smallest_sq.is_finite() {
+        0.0f64.max(delta_norm / smallest_sq.sqrt())
+    } else {
+        0.0
+    }
+}
+
+/// The running max_i μ_i‖ΔW‖/‖W_i‖ of a membership-weighted step, with rule i's `change` and
+/// its norm before the step.
+fn largest_change(largest: f64, change: f64, norm_before: f64) -> f64 {
+    if norm_before > 0.0 {
+        largest.max(change / norm_before)
+    } else if change > 0.0 {
+        f64::INFINITY
+    } else {
+        largest
+    }
 }
 
 /// Trains on one measurement (x, u, ẋ) at the optimal rate until the relative change of every
@@ -222,4 +317,74 @@ pub fn train_from_residual<const N: usize, const M: usize>(
         }
     }
     (iterations, trained)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fuzzy::FuzzyGrid;
+
+    /// A 2×2-grid FNN of four rules with weights from `v` (six each).
+    fn fnn_of(v: &[f64]) -> Fnn<2, 1> {
+        let grid = FuzzyGrid::new(vec![vec![-2.0, 2.0], vec![-0.17, 0.17]]).unwrap();
+        let rules = v
+            .chunks_exact(6)
+            .map(|w| LocalModel {
+                a: SMatrix::from_column_slice(&w[..4]),
+                b: SMatrix::from_column_slice(&w[4..]),
+            })
+            .collect();
+        Fnn::new(grid, rules).unwrap()
+    }
+
+    fn bits(m: &LocalModel<2, 1>) -> Vec<u64> {
+        m.a.iter().chain(m.b.iter()).map(|v| v.to_bits()).collect()
+    }
+
+    #[test]
+    fn the_second_order_step_equals_the_matrices_bit_for_bit() {
+        let values = crate::test_values(11, 2000 * 31);
+        let mut moved = 0;
+        for (case, v) in values.chunks_exact(31).enumerate() {
+            let x = SVector::<f64, 2>::new(v[24] * 1e-2, v[25] * 1e-3);
+            let u = SVector::<f64, 1>::new(v[26] * 1e-3);
+            let error = SVector::<f64, 2>::new(v[27], v[28]);
+            let beta = optimal_rate(&x, &u).max(v[29].abs());
+            let weighting = [StepWeighting::Uniform, StepWeighting::Membership][case % 2];
+            let mut scalars = fnn_of(&v[..24]);
+            scalars.fire(&x);
+            let mut matrices = scalars.clone();
+            let (change, inferred) = second_order_step(
+                &mut scalars,
+                x.as_slice(),
+                u[0],
+                error.as_slice(),
+                beta,
+                weighting,
+            );
+            let (expected_change, expected) =
+                matrices_step(&mut matrices, &x, &u, &error, beta, weighting);
+            assert_eq!(change.to_bits(), expected_change.to_bits(), "case {case}");
+            moved += usize::from(change.is_finite() && change > 0.0);
+            assert_eq!(bits(&inferred), bits(&expected), "case {case}");
+            let rules = |f: &Fnn<2, 1>| f.rules().iter().flat_map(bits).collect::<Vec<_>>();
+            assert_eq!(rules(&scalars), rules(&matrices), "case {case}");
+            // The scalar output and norm are nalgebra's too.
+            let model = scalars.inferred();
+            let output = model.a * x + model.b * u;
+            let norm = model.a.norm_squared() + model.b.norm_squared();
+            let out_bits = |o: SVector<f64, 2>| o.map(f64::to_bits);
+            assert_eq!(
+                out_bits(model.output(&x, &u)),
+                out_bits(output),
+                "case {case}"
+            );
+            assert_eq!(
+                model.norm_squared().to_bits(),
+                norm.to_bits(),
+                "case {case}"
+            );
+        }
+        assert!(moved > 1000, "only {moved} of 2000 steps moved the weights");
+    }
 }
