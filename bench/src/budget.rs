@@ -5,7 +5,9 @@ use fnn::margin::{delay_margin, DelayMargin, MarginError};
 use fnn::place::{place_rows, PlaceError};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
+use std::sync::atomic::{AtomicBool, Ordering};
 
+use crate::bisection::{self, Bisection, Search};
 use crate::simulate::{run_loop, run_stepper_loop, LoopOptions};
 use crate::ResolvedScenario;
 
@@ -16,7 +18,7 @@ normalized |x| per window of 4π/ω_c, fit ln(peak) against time over the last t
 fitted growth rate is < 0";
 
 /// Why the budget cannot be computed.
-#[derive(Debug, thiserror::Error)]
+#[derive(Debug, Clone, thiserror::Error)]
 pub enum BudgetError {
     #[error("pole placement on the linearized plant failed: {0}")]
     /// Pole placement on the linearized plant failed.
@@ -60,7 +62,7 @@ pub enum Subject {
 }
 
 /// Err(Interrupted) once SIGINT or SIGTERM arrived (checked between probes).
-fn not_interrupted() -> Result<(), BudgetError> {
+pub(crate) fn not_interrupted() -> Result<(), BudgetError> {
     match hil_common::signals::stop_requested() {
         true => Err(BudgetError::Interrupted),
         false => Ok(()),
@@ -297,6 +299,36 @@ pub fn envelope_on(
     horizon_s: f64,
     window_s: f64,
 ) -> Result<Envelope, BudgetError> {
+    let run = SmallSignalRun {
+        delay_s,
+        initial_state,
+        horizon_s,
+        window_s,
+    };
+    envelope_until(resolved, subject, &run, &AtomicBool::new(false))
+}
+
+/// One small-signal run's settings.
+struct SmallSignalRun<'a> {
+    delay_s: f64,
+    initial_state: &'a [f64],
+    horizon_s: f64,
+    window_s: f64,
+}
+
+/// [`envelope_on`], stopping early once `cancel` is set (the envelope is then cut short).
+fn envelope_until(
+    resolved: &ResolvedScenario,
+    subject: Subject,
+    run: &SmallSignalRun<'_>,
+    cancel: &AtomicBool,
+) -> Result<Envelope, BudgetError> {
+    let SmallSignalRun {
+        delay_s,
+        initial_state,
+        horizon_s,
+        window_s,
+    } = *run;
     let options = LoopOptions {
         duration_s: horizon_s,
         initial_state: initial_state.to_vec(),
@@ -307,7 +339,9 @@ pub fn envelope_on(
     };
     let mut tracker = EnvelopeTracker::new(resolved, initial_state, horizon_s, window_s);
     let mut controller = resolved.controller();
-    let observe = |s: &crate::simulate::Sample<'_>| tracker.observe(s.t, s.x);
+    let observe = |s: &crate::simulate::Sample<'_>| {
+        tracker.observe(s.t, s.x) && !cancel.load(Ordering::Relaxed)
+    };
     let plant_error = |message: String| BudgetError::Plant { delay_s, message };
     let outcome = match (subject, &resolved.scenario.plant) {
         (Subject::ScenarioPlant, hil_common::scenario::PlantSpec::Fmu(_)) => {
@@ -364,16 +398,31 @@ pub fn judge_on(
     delay_s: f64,
     window_s: f64,
 ) -> Result<Verdict, BudgetError> {
-    let m = &resolved.margin;
-    let env = envelope_on(
+    judge_cancellable(
         resolved,
         subject,
         delay_s,
-        &m.perturbation,
-        m.horizon_s,
         window_s,
-    )?;
-    Ok(env.verdict(delay_s))
+        &AtomicBool::new(false),
+    )
+}
+
+/// [`judge_on`], given up once `cancel` is set (the verdict is then meaningless).
+pub(crate) fn judge_cancellable(
+    resolved: &ResolvedScenario,
+    subject: Subject,
+    delay_s: f64,
+    window_s: f64,
+    cancel: &AtomicBool,
+) -> Result<Verdict, BudgetError> {
+    let m = &resolved.margin;
+    let run = SmallSignalRun {
+        delay_s,
+        initial_state: &m.perturbation,
+        horizon_s: m.horizon_s,
+        window_s,
+    };
+    Ok(envelope_until(resolved, subject, &run, cancel)?.verdict(delay_s))
 }
 
 /// Judges several delays at once, one thread each.
@@ -407,6 +456,13 @@ pub fn judge_all_on(
 /// Fixed, not the machine's core count, so that every machine reports the same figures (one
 /// core runs the two threads in turn).
 pub const PROBES_PER_ROUND: usize = 2;
+
+/// Whether judging ahead of the bisection uses cores that would idle: not on one core, and not
+/// inside a rayon pool (a robustness map's points already fill the cores).
+fn speculation_pays() -> bool {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    cores >= PROBES_PER_ROUND && rayon::current_thread_index().is_none()
+}
 
 /// Everything `hil margin` reports.
 #[derive(Debug, Clone, Serialize)]
@@ -479,54 +535,15 @@ pub fn establish_on(resolved: &ResolvedScenario, subject: Subject) -> Result<Bud
     let identified = identified_loop(resolved);
     let m = &resolved.margin;
     let window = window_for(&design, m.horizon_s);
-    let mut evaluations = Vec::new();
-    let (mut lo, mut hi) = (0.0, m.search_max_s);
-    let first = judge_all_on(resolved, subject, &[lo, hi], window)?;
-    not_interrupted()?;
-    evaluations.extend_from_slice(&first);
-    if !first[0].stable {
-        return Err(BudgetError::UnstableWithoutDelay {
-            growth: first[0].growth_rate_per_s,
-        });
-    }
-    let mut hi_stable = first[1].stable;
-    while hi_stable {
-        not_interrupted()?;
-        lo = hi;
-        hi *= 2.0;
-        if hi > 64.0 * m.search_max_s {
-            return Err(BudgetError::NoInstability { delay: lo });
-        }
-        let v = judge_on(resolved, subject, hi, window)?;
-        evaluations.push(v);
-        hi_stable = v.stable;
-    }
-    while hi - lo > m.tolerance_s {
-        not_interrupted()?;
-        let delays: Vec<f64> = (1..=PROBES_PER_ROUND)
-            .map(|i| lo + (hi - lo) * i as f64 / (PROBES_PER_ROUND + 1) as f64)
-            .collect();
-        let verdicts = judge_all_on(resolved, subject, &delays, window)?;
-        evaluations.extend_from_slice(&verdicts);
-        let (mut new_lo, mut new_hi) = (lo, hi);
-        for v in &verdicts {
-            if v.stable {
-                new_lo = new_lo.max(v.delay_s);
-            } else {
-                new_hi = new_hi.min(v.delay_s);
-            }
-        }
-        if new_lo >= new_hi {
-            // Non-monotone verdicts: keep the lowest unstable probe as the edge.
-            new_lo = verdicts
-                .iter()
-                .filter(|v| v.stable && v.delay_s < new_hi)
-                .map(|v| v.delay_s)
-                .fold(lo, f64::max);
-        }
-        lo = new_lo;
-        hi = new_hi;
-    }
+    let first = Search::Start {
+        max: m.search_max_s,
+        tolerance: m.tolerance_s,
+    };
+    let Bisection {
+        evaluations,
+        lo,
+        hi,
+    } = bisection::bisect(resolved, subject, window, first, speculation_pays())?;
     let critical = design.margin.critical;
     let within = match (m.thesis_stable_s, m.thesis_unstable_s) {
         (Some(s), Some(u)) => Some(lo >= s && lo < u),

@@ -6,6 +6,7 @@
 //! | [`simulate`] | the offline closed loop: the in-process seam of the plant path | `simulate`, `margin` |
 //! | [`offline`] | an offline run's recording, summary and plots | `simulate` |
 //! | [`budget`] | the delay budget: analytic margin, simulated maximum delay (growth-rate bisection) | `margin` |
+//! | [`bisection`] | the search's rounds, and a pool of probe workers judging ahead of them | `margin` |
 //! | [`step_experiment`] | the rig's step experiment and its least-squares fit beside Table 3-2 | `identify` |
 //! | [`timeline`] | the stage timeline of a two-stage rig run | `simulate`, `run` |
 //! | [`live`] | a two-process HIL run: claim the folder, spawn, supervise, collect | `run` |
@@ -20,6 +21,7 @@
 //! | [`plot`] | the budget, latency and trajectory figures (SVG, PNG) | all that record |
 #![warn(missing_docs)]
 
+pub mod bisection;
 pub mod budget;
 pub mod budget_file;
 pub mod fmu_build;
