@@ -144,19 +144,26 @@ pub fn ackermann_2x2(a: [f64; 4], b: [f64; 2], c: [f64; 2]) -> Result<[f64; 2], 
     if determinant == 0.0 {
         return Err(PlaceError::Uncontrollable);
     }
-    // Column-major C⁻¹ = [ab₁, −b₁; −ab₀, b₀]/det.
-    let inverse = [
-        ab[1] / determinant,
-        -b[1] / determinant,
-        -ab[0] / determinant,
-        b[0] / determinant,
-    ];
+    // Column-major C⁻¹ = [ab₁, −b₁; −ab₀, b₀]/det; K needs only its last row.
+    let last_row = [-b[1] / determinant, b[0] / determinant];
     let column_sum = |m: &[f64; 4], j: usize| (0.0 + m[2 * j].abs()) + m[2 * j + 1].abs();
     let norm1 = |m: &[f64; 4]| 0.0f64.max(column_sum(m, 0)).max(column_sum(m, 1));
     let ctrb = [b[0], b[1], ab[0], ab[1]];
-    let condition = norm1(&ctrb) * norm1(&inverse);
-    if !condition.is_finite() || condition > MAX_CONDITION {
-        return Err(PlaceError::IllConditioned { condition });
+    if !clearly_conditioned(
+        norm1(&ctrb),
+        norm1(&[ab[1], b[1], ab[0], b[0]]),
+        determinant,
+    ) {
+        let inverse = [
+            ab[1] / determinant,
+            last_row[0],
+            -ab[0] / determinant,
+            last_row[1],
+        ];
+        let condition = norm1(&ctrb) * norm1(&inverse);
+        if !condition.is_finite() || condition > MAX_CONDITION {
+            return Err(PlaceError::IllConditioned { condition });
+        }
     }
     // Horner: φ = I·A + I·c₁, then φ·A + I·c₀; I's zeros multiply as nalgebra's do.
     let times_a = |m: [f64; 4]| {
@@ -172,11 +179,23 @@ pub fn ackermann_2x2(a: [f64; 4], b: [f64; 2], c: [f64; 2]) -> Result<[f64; 2], 
         times_a(plus_identity(times_a([1.0, 0.0, 0.0, 1.0]), c[1])),
         c[0],
     );
-    let last_row = [inverse[1], inverse[3]];
     Ok([
         last_row[0] * phi[0] + last_row[1] * phi[1],
         last_row[0] * phi[2] + last_row[1] * phi[3],
     ])
+}
+
+/// Whether ‖C‖₁‖C⁻¹‖₁ = `ctrb_norm` · `adjugate_norm` / |det| is surely at most
+/// [`MAX_CONDITION`] as [`ackermann_2x2`] rounds it, without its divisions: every operand is
+/// normal and far from overflow, and the product clears the bound by 1e-12, far beyond the few
+/// roundings (2⁻⁵³ each) either way of computing it. Otherwise the caller computes it exactly.
+fn clearly_conditioned(ctrb_norm: f64, adjugate_norm: f64, determinant: f64) -> bool {
+    let normal = |v: f64| (1e-150..1e150).contains(&v);
+    let det = determinant.abs();
+    normal(ctrb_norm)
+        && normal(adjugate_norm)
+        && normal(det)
+        && ctrb_norm * adjugate_norm <= MAX_CONDITION * (1.0 - 1e-12) * det
 }
 
 /// Places poles each time the model changes; when a placement fails it keeps the last good K
@@ -280,6 +299,14 @@ mod tests {
             ([f64::NAN, 1.0, 0.0, 0.0], [1.0, 0.0]), // not finite
             ([0.0, 1.0, 0.0, 0.0], [f64::INFINITY, 0.0]),
         ]);
+        // C = diag(1, s) has condition 1/s: the refusal bound 1e12 straddled ulp by ulp and
+        // beyond the 1e-12 margin of the check without divisions.
+        let near_bound = |k: i32| 1e-12 * (1.0 + f64::from(k) * f64::EPSILON);
+        let spread = |k: i32| 1e-12 * (1.0 + f64::from(k) * 1e-13);
+        for s in (-2000..=2000).flat_map(|k| [near_bound(k), spread(k)]) {
+            cases.push(([0.0, s, 0.0, 0.0], [1.0, 0.0]));
+            cases.push(([0.0, -1.0 / s, 0.0, 0.0], [-s, 0.0]));
+        }
         let (mut placed, mut refused) = (0, 0);
         for (a, b) in cases {
             let closed = ackermann_2x2(a, b, c);
@@ -296,7 +323,7 @@ mod tests {
             assert_eq!(outcome(closed), outcome(matrices), "A = {a:?}, B = {b:?}");
         }
         assert!(
-            placed > 3000 && refused > 100,
+            placed > 5000 && refused > 5000,
             "{placed} placed, {refused} refused"
         );
     }
