@@ -1,6 +1,6 @@
 //! Dynamic optimal training of the weighting matrices, eq. (13)-(20).
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SVector;
 
 use crate::identify::Kinematic;
 use crate::model::{cost_of, Fnn, LocalModel};
@@ -194,17 +194,16 @@ fn second_order_step<const N: usize, const M: usize>(
         + (delta_a[2] * delta_a[2] + delta_a[3] * delta_a[3]);
     let delta_norm = (columns_sq + (delta_b[0] * delta_b[0] + delta_b[1] * delta_b[1])).sqrt();
     let Fnn { rules, mu, .. } = fnn;
-    let (mut inferred_a, mut inferred_b) = ([0.0; 4], [0.0; 2]);
+    let mut inferred = LocalModel::zeros();
     let mut subtract = |rule: &mut LocalModel<N, M>, weight: Option<f64>, mu_i: f64| {
         let (a, b) = (rule.a.as_mut_slice(), rule.b.as_mut_slice());
         for i in 0..4 {
             a[i] -= weight.map_or(delta_a[i], |w| delta_a[i] * w);
-            inferred_a[i] += a[i] * mu_i;
         }
         for i in 0..2 {
             b[i] -= weight.map_or(delta_b[i], |w| delta_b[i] * w);
-            inferred_b[i] += b[i] * mu_i;
         }
+        inferred.add_weighted(rule, mu_i);
     };
     let change = if weighting == StepWeighting::Uniform {
         let (smallest_sq, degenerate) = smallest_norm_sq(rules);
@@ -220,10 +219,6 @@ fn second_order_step<const N: usize, const M: usize>(
             largest = largest_change(largest, mu_i * delta_norm, norm_before);
         }
         largest
-    };
-    let inferred = LocalModel {
-        a: SMatrix::from_column_slice(&inferred_a),
-        b: SMatrix::from_column_slice(&inferred_b),
     };
     (change, inferred)
 }
@@ -323,6 +318,7 @@ pub fn train_from_residual<const N: usize, const M: usize>(
 mod tests {
     use super::*;
     use crate::fuzzy::FuzzyGrid;
+    use nalgebra::SMatrix;
 
     /// A 2×2-grid FNN of four rules with weights from `v` (six each).
     fn fnn_of(v: &[f64]) -> Fnn<2, 1> {
