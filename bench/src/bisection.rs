@@ -1,7 +1,8 @@
 //! The search for the simulated maximum delay: its rounds as a state machine ([`Search`]), and a
 //! pool of probe workers ([`bisect`]) that judges ahead of the rounds.
 //!
-//! A probe's verdict is a pure function of its delay, so when and where it ran changes nothing:
+//! The pool knows a probe only as a function of its delay, through [`Judged`], and needs that
+//! function to be pure: then when and where a probe ran changes nothing, and
 //! the evaluations, the bracket and the errors are those of running the rounds one after the
 //! other. What the pool changes is only idle time:
 //! - a round moves on as soon as its verdicts so far decide the next bracket (a probe that
@@ -15,8 +16,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::Duration;
 
-use crate::budget::{self, BudgetError, Subject, Verdict, PROBES_PER_ROUND};
-use crate::ResolvedScenario;
+/// Probes per bisection round, each on its own worker: the bracket shrinks threefold a round.
+/// Fixed, not the machine's core count, so that every machine reports the same figures (one
+/// core runs the two workers in turn).
+pub const PROBES_PER_ROUND: usize = 2;
 
 /// The delays the search has reached, and what the next verdicts are for.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -176,18 +179,34 @@ const LOOKAHEAD: usize = 3;
 /// How often the waiting search checks for SIGINT and SIGTERM.
 const SIGNAL_POLL: Duration = Duration::from_millis(20);
 
+/// What the search needs of a probe's verdict.
+pub trait Judged: Copy + Send {
+    /// The loop held at this delay.
+    fn stable(&self) -> bool;
+}
+
+/// Why the search ended without a bracket.
+#[derive(Debug)]
+pub enum SearchError<V, E> {
+    /// The first listed probe that failed, in report order.
+    Probe(E),
+    /// The verdicts stopped the search; the verdicts listed up to there.
+    Stopped(Stop, Vec<V>),
+    /// SIGINT or SIGTERM arrived.
+    Interrupted,
+}
+
 /// A probe's result, by its delay's bits.
-type Results = HashMap<u64, Result<Verdict, BudgetError>>;
+type Results<V, E> = HashMap<u64, Result<V, E>>;
 
 /// What the search and the workers share.
-#[derive(Default)]
-struct Board {
+struct Board<V, E> {
     /// Delays to judge, most wanted first.
     wanted: Vec<f64>,
     /// Probes being judged, each with its cancel flag.
     running: HashMap<u64, Arc<AtomicBool>>,
     /// Probes judged (cancelled ones are dropped).
-    results: Results,
+    results: Results<V, E>,
     /// `wanted` was planned from the results as they are (a new result makes it stale: a worker
     /// waits for the plan it brings rather than take a probe the result refuted).
     fresh: bool,
@@ -197,7 +216,7 @@ struct Board {
     closed: bool,
 }
 
-impl Board {
+impl<V, E> Board<V, E> {
     /// The most wanted delay that is neither judged nor being judged.
     fn next_job(&self) -> Option<f64> {
         if !self.fresh {
@@ -218,46 +237,56 @@ impl Board {
     }
 }
 
-struct Pool {
-    board: Mutex<Board>,
+struct Pool<V, E> {
+    board: Mutex<Board<V, E>>,
     changed: Condvar,
 }
 
-impl Pool {
-    fn lock(&self) -> MutexGuard<'_, Board> {
+impl<V, E> Pool<V, E> {
+    fn lock(&self) -> MutexGuard<'_, Board<V, E>> {
         self.board.lock().unwrap_or_else(|e| e.into_inner())
     }
 }
 
-/// The bisection's outcome: every probe of the search in report order and the final step.
-pub struct Bisection {
+/// The bisection's outcome.
+#[derive(Debug)]
+pub struct Bisection<V> {
     /// The verdicts of every step's probes, in the order the steps judged them.
-    pub evaluations: Vec<Verdict>,
-    /// The final bracket.
+    pub evaluations: Vec<V>,
+    /// The final bracket: the largest delay judged stable.
     pub lo: f64,
-    /// Its upper end.
+    /// Its upper end: the smallest judged unstable.
     pub hi: f64,
 }
 
-/// Runs the search from `first` to its final bracket on [`PROBES_PER_ROUND`] workers, each with
-/// its own fork of `resolved`. With `speculate`, idle workers judge ahead on guesses; the result
-/// is the same either way.
-pub fn bisect(
-    resolved: &ResolvedScenario,
-    subject: Subject,
-    window_s: f64,
+/// Runs the search from `first` to its final bracket, one worker thread per judge (each judge a
+/// pure function of the delay; the flag asks it to give up early, its answer then unused). With
+/// `speculate`, idle workers judge ahead on guesses; the result is the same either way.
+pub fn bisect<V, E, J>(
+    judges: Vec<J>,
     first: Search,
     speculate: bool,
-) -> Result<Bisection, BudgetError> {
+) -> Result<Bisection<V>, SearchError<V, E>>
+where
+    V: Judged,
+    E: Clone + Send,
+    J: FnMut(f64, &AtomicBool) -> Result<V, E> + Send,
+{
     let pool = Pool {
-        board: Mutex::new(Board::default()),
+        board: Mutex::new(Board {
+            wanted: Vec::new(),
+            running: HashMap::new(),
+            results: HashMap::new(),
+            fresh: false,
+            panic: None,
+            closed: false,
+        }),
         changed: Condvar::new(),
     };
-    let forks: Vec<ResolvedScenario> = (0..PROBES_PER_ROUND).map(|_| resolved.fork()).collect();
     std::thread::scope(|scope| {
-        for fork in forks {
+        for judge in judges {
             let pool = &pool;
-            scope.spawn(move || work(pool, &fork, subject, window_s));
+            scope.spawn(move || work(pool, judge));
         }
         let _closing = Closing(&pool);
         drive(&pool, first, speculate)
@@ -266,9 +295,9 @@ pub fn bisect(
 
 /// Closes the board however the search leaves it (a result, an error, a re-raised panic), so
 /// that the workers stop and the scope can end.
-struct Closing<'p>(&'p Pool);
+struct Closing<'p, V, E>(&'p Pool<V, E>);
 
-impl Drop for Closing<'_> {
+impl<V, E> Drop for Closing<'_, V, E> {
     fn drop(&mut self) {
         let mut board = self.0.lock();
         board.closed = true;
@@ -279,7 +308,7 @@ impl Drop for Closing<'_> {
 }
 
 /// A worker: judges the most wanted probe until the search closes the board.
-fn work(pool: &Pool, resolved: &ResolvedScenario, subject: Subject, window_s: f64) {
+fn work<V, E>(pool: &Pool<V, E>, mut judge: impl FnMut(f64, &AtomicBool) -> Result<V, E>) {
     let mut board = pool.lock();
     while !board.closed {
         let Some(delay) = board.next_job() else {
@@ -289,22 +318,18 @@ fn work(pool: &Pool, resolved: &ResolvedScenario, subject: Subject, window_s: f6
         let cancel = Arc::new(AtomicBool::new(false));
         board.running.insert(delay.to_bits(), Arc::clone(&cancel));
         drop(board);
-        let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
-            budget::judge_cancellable(resolved, subject, delay, window_s, &cancel)
-        }));
+        let result = std::panic::catch_unwind(AssertUnwindSafe(|| judge(delay, &cancel)));
         board = pool.lock();
         board.running.remove(&delay.to_bits());
-        let result = match result {
-            Ok(result) => result,
+        match result {
+            Ok(_) if cancel.load(Ordering::Relaxed) => {}
+            Ok(result) => {
+                board.results.insert(delay.to_bits(), result);
+                board.fresh = false;
+            }
             Err(panic) => {
                 board.panic.get_or_insert(panic);
-                pool.changed.notify_all();
-                continue;
             }
-        };
-        if !cancel.load(Ordering::Relaxed) {
-            board.results.insert(delay.to_bits(), result);
-            board.fresh = false;
         }
         pool.changed.notify_all();
     }
@@ -315,22 +340,26 @@ enum Progress {
     /// The current step needs verdicts still running.
     Waiting,
     /// The search ended (a final bracket, or a stop).
-    Finished(Result<Search, Stop>),
-    /// A listed probe failed (an FMU's step).
+    Finished(Result<(f64, f64), Stop>),
+    /// A listed probe failed.
     Failed,
 }
 
 /// Moves `search` through every step the results decide, listing each step's probes.
-fn advance(search: &mut Search, listed: &mut Vec<f64>, results: &Results) -> Progress {
+fn advance<V: Judged, E>(
+    search: &mut Search,
+    listed: &mut Vec<f64>,
+    results: &Results<V, E>,
+) -> Progress {
     loop {
-        if let Search::Done { .. } = search {
-            return Progress::Finished(Ok(*search));
+        if let Search::Done { lo, hi } = *search {
+            return Progress::Finished(Ok((lo, hi)));
         }
         let probes = search.probes();
         let mut known = Vec::with_capacity(probes.len());
         for d in &probes {
             match results.get(&d.to_bits()) {
-                Some(Ok(v)) => known.push(Some(v.stable)),
+                Some(Ok(v)) => known.push(Some(v.stable())),
                 Some(Err(_)) => {
                     listed.extend(&probes);
                     return Progress::Failed;
@@ -351,7 +380,11 @@ fn advance(search: &mut Search, listed: &mut Vec<f64>, results: &Results) -> Pro
 
 /// The search's side: advances as verdicts come in, tells the workers what to judge, and once
 /// it ends waits for every listed probe.
-fn drive(pool: &Pool, mut search: Search, speculate: bool) -> Result<Bisection, BudgetError> {
+fn drive<V: Judged, E: Clone>(
+    pool: &Pool<V, E>,
+    mut search: Search,
+    speculate: bool,
+) -> Result<Bisection<V>, SearchError<V, E>> {
     let mut listed = Vec::new();
     let mut ended = None;
     let mut board = pool.lock();
@@ -359,8 +392,8 @@ fn drive(pool: &Pool, mut search: Search, speculate: bool) -> Result<Bisection, 
         if let Some(panic) = board.panic.take() {
             std::panic::resume_unwind(panic);
         }
-        if budget::not_interrupted().is_err() {
-            return Err(BudgetError::Interrupted);
+        if hil_common::signals::stop_requested() {
+            return Err(SearchError::Interrupted);
         }
         if ended.is_none() {
             match advance(&mut search, &mut listed, &board.results) {
@@ -384,27 +417,30 @@ fn drive(pool: &Pool, mut search: Search, speculate: bool) -> Result<Bisection, 
             Err(e) => e.into_inner().0,
         };
     }
-    assemble(
-        &listed,
-        &board.results,
-        ended.expect("the loop ends with the search"),
-    )
+    let ended = ended.expect("the loop ends with the search");
+    assemble(&listed, &board.results, ended)
 }
 
 /// The delays to judge, most wanted first: the current step's probes, the deciding probes of
 /// the next [`LOOKAHEAD`] steps on the guess that what runs holds (`speculate` only), the listed
 /// probes still running, then the guessed steps' probes that decide nothing.
-fn plan(search: Search, pending: &[f64], results: &Results, speculate: bool) -> Vec<f64> {
+fn plan<V: Judged, E>(
+    search: Search,
+    pending: &[f64],
+    results: &Results<V, E>,
+    speculate: bool,
+) -> Vec<f64> {
     let mut wanted = search.probes();
     let mut undeciding = Vec::new();
     let mut guess = search;
+    let verdict = |d: &f64| match results.get(&d.to_bits()) {
+        Some(Ok(v)) => Some(v.stable()),
+        _ => None,
+    };
     for _ in 0..LOOKAHEAD * usize::from(speculate) {
-        let probes = guess.probes();
-        let verdict = |d: &f64| match results.get(&d.to_bits()) {
-            Some(Ok(v)) => Some(v.stable),
-            _ => None,
-        };
-        let stable: Vec<bool> = probes.iter().map(|d| verdict(d).unwrap_or(true)).collect();
+        let stable: Vec<bool> = (guess.probes().iter())
+            .map(|d| verdict(d).unwrap_or(true))
+            .collect();
         match guess.next(&stable) {
             Ok(next @ (Search::Bisecting { .. } | Search::Doubling { .. })) => guess = next,
             _ => break,
@@ -421,35 +457,32 @@ fn plan(search: Search, pending: &[f64], results: &Results, speculate: bool) -> 
     wanted
 }
 
-/// The listed verdicts in order, or the first listed probe's failure, or the stop's error.
-fn assemble(listed: &[f64], results: &Results, ended: Progress) -> Result<Bisection, BudgetError> {
+/// The listed verdicts in order, or the first listed probe's failure, or the stop.
+fn assemble<V: Judged, E: Clone>(
+    listed: &[f64],
+    results: &Results<V, E>,
+    ended: Progress,
+) -> Result<Bisection<V>, SearchError<V, E>> {
     let mut evaluations = Vec::with_capacity(listed.len());
     for d in listed {
         match &results[&d.to_bits()] {
             Ok(v) => evaluations.push(*v),
-            Err(e) => return Err(e.clone()),
+            Err(e) => return Err(SearchError::Probe(e.clone())),
         }
     }
     match ended {
-        Progress::Finished(Ok(Search::Done { lo, hi })) => Ok(Bisection {
+        Progress::Finished(Ok((lo, hi))) => Ok(Bisection {
             evaluations,
             lo,
             hi,
         }),
-        Progress::Finished(Err(Stop::UnstableWithoutDelay)) => {
-            Err(BudgetError::UnstableWithoutDelay {
-                growth: evaluations[0].growth_rate_per_s,
-            })
-        }
-        Progress::Finished(Err(Stop::NoInstability { lo })) => {
-            Err(BudgetError::NoInstability { delay: lo })
-        }
-        _ => unreachable!("a failed search lists its failed probe"),
+        Progress::Finished(Err(stop)) => Err(SearchError::Stopped(stop, evaluations)),
+        Progress::Waiting | Progress::Failed => unreachable!("a failed search lists its failure"),
     }
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     const TOLERANCE: f64 = 1e-5;
@@ -529,47 +562,129 @@ mod tests {
         );
     }
 
-    /// The pool's answer does not depend on when probes ran: with and without judging ahead,
-    /// the pendulum's search lists the same verdicts, bit for bit, and the same bracket.
-    #[test]
-    fn judging_ahead_changes_nothing_in_the_search() {
-        let resolved = ResolvedScenario::load("pendulum").unwrap();
-        let design = budget::design_loop(&resolved).unwrap();
-        let window = budget::window_for(&design, resolved.margin.horizon_s);
-        let first = Search::Start {
-            max: resolved.margin.search_max_s,
-            tolerance: resolved.margin.tolerance_s,
-        };
-        let search =
-            |speculate| bisect(&resolved, Subject::Native, window, first, speculate).unwrap();
-        let (ahead, in_turn) = (search(true), search(false));
-        let bits = |b: &Bisection| {
-            let verdicts = b.evaluations.iter().map(|v| {
-                let figures = (v.delay_s.to_bits(), v.growth_rate_per_s.to_bits());
-                (figures, v.stable, v.outcome)
-            });
-            (verdicts.collect::<Vec<_>>(), b.lo.to_bits(), b.hi.to_bits())
-        };
-        assert_eq!(bits(&ahead), bits(&in_turn));
-        // The rounds run one after the other list these probes in this order.
-        let (mut step, mut listed) = (first, ahead.evaluations.iter());
-        while !matches!(step, Search::Done { .. }) {
-            let probes = step.probes();
-            let verdicts: Vec<&Verdict> = listed.by_ref().take(probes.len()).collect();
-            let delays: Vec<f64> = verdicts.iter().map(|v| v.delay_s).collect();
-            assert_eq!(delays, probes);
-            let stable: Vec<bool> = verdicts.iter().map(|v| v.stable).collect();
-            step = step.next(&stable).unwrap();
-        }
-        assert_eq!(listed.next(), None);
-        assert_eq!(
-            step,
-            Search::Done {
-                lo: ahead.lo,
-                hi: ahead.hi
+    /// The rounds one after the other, each probe judged by `stable`: the listed delays and the
+    /// final bracket.
+    pub(crate) fn in_turn(
+        first: Search,
+        stable: impl Fn(f64) -> bool,
+    ) -> Result<(Vec<f64>, f64, f64), Stop> {
+        let (mut step, mut listed) = (first, Vec::new());
+        loop {
+            if let Search::Done { lo, hi } = step {
+                return Ok((listed, lo, hi));
             }
-        );
-        assert_eq!(ahead.evaluations.len(), 18);
-        assert_eq!(ahead.lo, 0.022473708276177413);
+            let probes = step.probes();
+            let verdicts: Vec<bool> = probes.iter().map(|&d| stable(d)).collect();
+            listed.extend(probes);
+            step = step.next(&verdicts)?;
+        }
+    }
+
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    struct Synthetic {
+        delay: f64,
+        stable: bool,
+    }
+
+    impl Judged for Synthetic {
+        fn stable(&self) -> bool {
+            self.stable
+        }
+    }
+
+    /// Stability below `edge`, and inside `island` (to be non-monotone).
+    fn synthetic(edge: f64, island: (f64, f64)) -> impl Fn(f64) -> bool + Copy {
+        move |d| d < edge || (island.0..island.1).contains(&d)
+    }
+
+    /// Judges of `stable` that take a time varying with the delay, so that probes finish out of
+    /// order, give up when cancelled, and fail at `fail_at`.
+    fn judges(
+        stable: impl Fn(f64) -> bool + Copy + Send,
+        fail_at: Option<f64>,
+    ) -> Vec<impl FnMut(f64, &AtomicBool) -> Result<Synthetic, String> + Send> {
+        (0..PROBES_PER_ROUND)
+            .map(move |_| {
+                move |delay: f64, cancel: &AtomicBool| {
+                    let spins = (delay * 1e6) as u64 % 7 * 30;
+                    for _ in 0..spins {
+                        if cancel.load(Ordering::Relaxed) {
+                            break;
+                        }
+                        std::thread::sleep(Duration::from_micros(5));
+                    }
+                    match fail_at == Some(delay) {
+                        true => Err(format!("failed at {delay}")),
+                        false => Ok(Synthetic {
+                            delay,
+                            stable: stable(delay),
+                        }),
+                    }
+                }
+            })
+            .collect()
+    }
+
+    /// Whatever the order probes finish in, and with or without judging ahead, the pool lists
+    /// what the rounds in turn list, ends on their bracket, and stops where they stop.
+    #[test]
+    fn the_pool_answers_what_the_rounds_in_turn_answer() {
+        let first = Search::Start {
+            max: 0.05,
+            tolerance: TOLERANCE,
+        };
+        let cases = [
+            synthetic(0.0224, (0.0, 0.0)),
+            synthetic(0.0031, (0.0, 0.0)),
+            synthetic(0.049, (0.0, 0.0)),
+            synthetic(0.02, (0.03, 0.04)),
+            synthetic(0.3, (0.0, 0.0)),
+            synthetic(-1.0, (0.0, 0.0)),
+            synthetic(1e9, (0.0, 0.0)),
+        ];
+        for (case, stable) in cases.into_iter().enumerate() {
+            let expected = in_turn(first, stable);
+            for speculate in [true, false] {
+                let got = bisect(judges(stable, None), first, speculate);
+                let got = match got {
+                    Ok(b) => Ok((b.evaluations.iter().map(|v| v.delay).collect(), b.lo, b.hi)),
+                    Err(SearchError::Stopped(stop, _)) => Err(stop),
+                    Err(other) => panic!("case {case}: {other:?}"),
+                };
+                assert_eq!(got, expected, "case {case}, judging ahead {speculate}");
+            }
+        }
+        assert!(matches!(
+            in_turn(first, cases[5]),
+            Err(Stop::UnstableWithoutDelay)
+        ));
+        assert!(matches!(
+            in_turn(first, cases[6]),
+            Err(Stop::NoInstability { .. })
+        ));
+    }
+
+    /// A failing probe ends the search with its error (the first in report order), not a
+    /// bracket, even when the rounds could have gone on without its verdict.
+    #[test]
+    fn a_failed_probe_ends_the_search_with_its_error() {
+        let first = Search::Start {
+            max: 0.05,
+            tolerance: TOLERANCE,
+        };
+        let stable = synthetic(0.0224, (0.0, 0.0));
+        let Ok((listed, _, _)) = in_turn(first, stable) else {
+            panic!("the case brackets");
+        };
+        for fail_at in [listed[1], listed[5], listed[listed.len() - 1]] {
+            for speculate in [true, false] {
+                match bisect(judges(stable, Some(fail_at)), first, speculate) {
+                    Err(SearchError::Probe(message)) => {
+                        assert_eq!(message, format!("failed at {fail_at}"))
+                    }
+                    other => panic!("{fail_at}: {other:?}"),
+                }
+            }
+        }
     }
 }

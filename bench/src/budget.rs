@@ -7,7 +7,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use crate::bisection::{self, Bisection, Search};
+use crate::bisection::{self, Bisection, Search, SearchError, Stop};
 use crate::simulate::{run_loop, run_stepper_loop, LoopOptions};
 use crate::ResolvedScenario;
 
@@ -59,14 +59,6 @@ pub enum Subject {
     Native,
     /// The scenario's own plant: for an FMU scenario its FMU, loaded in this process.
     ScenarioPlant,
-}
-
-/// Err(Interrupted) once SIGINT or SIGTERM arrived (checked between probes).
-pub(crate) fn not_interrupted() -> Result<(), BudgetError> {
-    match hil_common::signals::stop_requested() {
-        true => Err(BudgetError::Interrupted),
-        false => Ok(()),
-    }
 }
 
 /// The design loop: the plant linearized at the equilibrium and the K placed for it.
@@ -452,10 +444,43 @@ pub fn judge_all_on(
     })
 }
 
-/// Probes per bisection round, each on its own thread: the bracket shrinks threefold a round.
-/// Fixed, not the machine's core count, so that every machine reports the same figures (one
-/// core runs the two threads in turn).
-pub const PROBES_PER_ROUND: usize = 2;
+pub use crate::bisection::PROBES_PER_ROUND;
+
+impl bisection::Judged for Verdict {
+    fn stable(&self) -> bool {
+        self.stable
+    }
+}
+
+/// The bisection of the simulated maximum delay from `first`, each worker judging on its own
+/// fork of the scenario.
+fn search(
+    resolved: &ResolvedScenario,
+    subject: Subject,
+    window_s: f64,
+    first: Search,
+) -> Result<Bisection<Verdict>, BudgetError> {
+    let judges: Vec<_> = (0..PROBES_PER_ROUND)
+        .map(|_| {
+            let fork = resolved.fork();
+            move |delay, cancel: &AtomicBool| {
+                judge_cancellable(&fork, subject, delay, window_s, cancel)
+            }
+        })
+        .collect();
+    bisection::bisect(judges, first, speculation_pays()).map_err(|e| match e {
+        SearchError::Probe(e) => e,
+        SearchError::Stopped(Stop::UnstableWithoutDelay, evaluations) => {
+            BudgetError::UnstableWithoutDelay {
+                growth: evaluations[0].growth_rate_per_s,
+            }
+        }
+        SearchError::Stopped(Stop::NoInstability { lo }, _) => {
+            BudgetError::NoInstability { delay: lo }
+        }
+        SearchError::Interrupted => BudgetError::Interrupted,
+    })
+}
 
 /// Whether judging ahead of the bisection uses cores that would idle: not on one core, and not
 /// inside a rayon pool (a robustness map's points already fill the cores).
@@ -543,7 +568,7 @@ pub fn establish_on(resolved: &ResolvedScenario, subject: Subject) -> Result<Bud
         evaluations,
         lo,
         hi,
-    } = bisection::bisect(resolved, subject, window, first, speculation_pays())?;
+    } = search(resolved, subject, window, first)?;
     let critical = design.margin.critical;
     let within = match (m.thesis_stable_s, m.thesis_unstable_s) {
         (Some(s), Some(u)) => Some(lo >= s && lo < u),
@@ -576,4 +601,48 @@ pub fn establish_on(resolved: &ResolvedScenario, subject: Subject) -> Result<Bud
         evaluations,
         two_stage: crate::timeline::catch_search(resolved, crate::timeline::CATCH_STEP_S, hi),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// With and without judging ahead, the pendulum's search lists the same verdicts, bit for
+    /// bit, in the order of the rounds run one after the other, and ends on the same bracket.
+    #[test]
+    fn judging_ahead_changes_nothing_in_the_pendulum_search() {
+        let resolved = ResolvedScenario::load("pendulum").unwrap();
+        let window = window_for(&design_loop(&resolved).unwrap(), resolved.margin.horizon_s);
+        let first = Search::Start {
+            max: resolved.margin.search_max_s,
+            tolerance: resolved.margin.tolerance_s,
+        };
+        let run = |speculate| {
+            let judges = (0..PROBES_PER_ROUND)
+                .map(|_| {
+                    let fork = resolved.fork();
+                    move |d, c: &AtomicBool| judge_cancellable(&fork, Subject::Native, d, window, c)
+                })
+                .collect();
+            bisection::bisect(judges, first, speculate).unwrap()
+        };
+        let (ahead, in_turn) = (run(true), run(false));
+        let bits = |b: &Bisection<Verdict>| {
+            let verdicts = b.evaluations.iter().map(|v| {
+                let figures = (v.delay_s.to_bits(), v.growth_rate_per_s.to_bits());
+                (figures, v.stable, v.outcome)
+            });
+            (verdicts.collect::<Vec<_>>(), b.lo.to_bits(), b.hi.to_bits())
+        };
+        assert_eq!(bits(&ahead), bits(&in_turn));
+        let delays: Vec<f64> = ahead.evaluations.iter().map(|v| v.delay_s).collect();
+        let stable: Vec<bool> = ahead.evaluations.iter().map(|v| v.stable).collect();
+        assert_eq!(
+            bisection::tests::in_turn(first, |d| stable
+                [delays.iter().position(|&x| x == d).unwrap()]),
+            Ok((delays.clone(), ahead.lo, ahead.hi))
+        );
+        assert_eq!(ahead.evaluations.len(), 18);
+        assert_eq!(ahead.lo, 0.022473708276177413);
+    }
 }
