@@ -1,10 +1,10 @@
 //! The search for the simulated maximum delay: its rounds as a state machine ([`Search`]), and a
 //! pool of probe workers ([`bisect`]) that judges ahead of the rounds.
 //!
-//! The pool knows a probe only as a function of its delay, through [`Judged`], and needs that
-//! function to be pure: then when and where a probe ran changes nothing, and
-//! the evaluations, the bracket and the errors are those of running the rounds one after the
-//! other. What the pool changes is only idle time:
+//! The pool knows a probe only as a function of its delay whose verdict is [`Judged`], and needs
+//! that function to be pure: then when and where a probe ran changes nothing, and the
+//! evaluations, the bracket and the errors are those of running the rounds one after the other.
+//! What the pool changes is only idle time:
 //! - a round moves on as soon as its verdicts so far decide the next bracket (a probe that
 //!   cannot change it is still judged, for the report, beside the next round);
 //! - a worker with nothing certain to do judges the next round on the guess that the probes
@@ -262,6 +262,25 @@ pub struct Bisection<V> {
 /// Runs the search from `first` to its final bracket, one worker thread per judge (each judge a
 /// pure function of the delay; the flag asks it to give up early, its answer then unused). With
 /// `speculate`, idle workers judge ahead on guesses; the result is the same either way.
+///
+/// ```
+/// use std::sync::atomic::AtomicBool;
+/// use hil::bisection::{bisect, Judged, Search};
+///
+/// #[derive(Debug, Clone, Copy)]
+/// struct Holds(bool);
+/// impl Judged for Holds {
+///     fn stable(&self) -> bool {
+///         self.0
+///     }
+/// }
+/// // A loop that holds up to 22.47 ms of delay, judged by two workers.
+/// let judge = |delay: f64, _cancel: &AtomicBool| Ok::<_, String>(Holds(delay <= 0.02247));
+/// let first = Search::Start { max: 0.05, tolerance: 1e-5 };
+/// let found = bisect(vec![judge; 2], first, true).unwrap();
+/// assert!(found.lo <= 0.02247 && 0.02247 < found.hi && found.hi - found.lo <= 1e-5);
+/// assert_eq!(found.evaluations.len(), 2 + 2 * 8);
+/// ```
 pub fn bisect<V, E, J>(
     judges: Vec<J>,
     first: Search,
