@@ -29,10 +29,12 @@ run: deps
 	$(HIL) run pendulum --wake event --rt-priority 10
 
 # The CLI tests call the binaries (and pack the FMU library) of the same profile: build them first.
+# nextest does not run doc tests: the rustdoc examples run after it.
 test: deps
 	$(CARGO) build --profile ci --workspace
 	target/ci/hil fmu build
 	$(CARGO) nextest run --cargo-profile ci --workspace --no-fail-fast
+	$(CARGO) test --profile ci --doc --workspace
 
 lint:
 	$(CARGO) fmt --all -- --check
