@@ -417,33 +417,6 @@ pub(crate) fn judge_cancellable(
     Ok(envelope_until(resolved, subject, &run, cancel)?.verdict(delay_s))
 }
 
-/// Judges several delays at once, one thread each.
-pub fn judge_all(resolved: &ResolvedScenario, delays: &[f64], window_s: f64) -> Vec<Verdict> {
-    judge_all_on(resolved, Subject::Native, delays, window_s).expect("a native plant does not fail")
-}
-
-/// [`judge_all`] on the chosen plant.
-pub fn judge_all_on(
-    resolved: &ResolvedScenario,
-    subject: Subject,
-    delays: &[f64],
-    window_s: f64,
-) -> Result<Vec<Verdict>, BudgetError> {
-    let forks: Vec<ResolvedScenario> = delays.iter().skip(1).map(|_| resolved.fork()).collect();
-    std::thread::scope(|scope| {
-        let handles: Vec<_> = forks
-            .into_iter()
-            .zip(delays.iter().skip(1))
-            .map(|(fork, &delay)| scope.spawn(move || judge_on(&fork, subject, delay, window_s)))
-            .collect();
-        let mut verdicts = vec![judge_on(resolved, subject, delays[0], window_s)?];
-        for h in handles {
-            verdicts.push(h.join().expect("margin worker panicked")?);
-        }
-        Ok(verdicts)
-    })
-}
-
 pub use crate::bisection::PROBES_PER_ROUND;
 
 impl bisection::Judged for Verdict {
@@ -453,12 +426,13 @@ impl bisection::Judged for Verdict {
 }
 
 /// The bisection of the simulated maximum delay from `first`, each worker judging on its own
-/// fork of the scenario.
+/// fork of the scenario, ahead of the rounds when `speculate`.
 fn search(
     resolved: &ResolvedScenario,
     subject: Subject,
     window_s: f64,
     first: Search,
+    speculate: bool,
 ) -> Result<Bisection<Verdict>, BudgetError> {
     let judges: Vec<_> = (0..PROBES_PER_ROUND)
         .map(|_| {
@@ -468,7 +442,7 @@ fn search(
             }
         })
         .collect();
-    bisection::bisect(judges, first, speculation_pays()).map_err(|e| match e {
+    bisection::bisect(judges, first, speculate).map_err(|e| match e {
         SearchError::Probe(e) => e,
         SearchError::Stopped(Stop::UnstableWithoutDelay, evaluations) => {
             BudgetError::UnstableWithoutDelay {
@@ -568,7 +542,7 @@ pub fn establish_on(resolved: &ResolvedScenario, subject: Subject) -> Result<Bud
         evaluations,
         lo,
         hi,
-    } = search(resolved, subject, window, first)?;
+    } = search(resolved, subject, window, first, speculation_pays())?;
     let critical = design.margin.critical;
     let within = match (m.thesis_stable_s, m.thesis_unstable_s) {
         (Some(s), Some(u)) => Some(lo >= s && lo < u),
@@ -617,15 +591,7 @@ mod tests {
             max: resolved.margin.search_max_s,
             tolerance: resolved.margin.tolerance_s,
         };
-        let run = |speculate| {
-            let judges = (0..PROBES_PER_ROUND)
-                .map(|_| {
-                    let fork = resolved.fork();
-                    move |d, c: &AtomicBool| judge_cancellable(&fork, Subject::Native, d, window, c)
-                })
-                .collect();
-            bisection::bisect(judges, first, speculate).unwrap()
-        };
+        let run = |speculate| search(&resolved, Subject::Native, window, first, speculate).unwrap();
         let (ahead, in_turn) = (run(true), run(false));
         let bits = |b: &Bisection<Verdict>| {
             let verdicts = b.evaluations.iter().map(|v| {
