@@ -205,3 +205,37 @@ fn insufficient_excitation_is_a_clear_error() {
         "{stderr}"
     );
 }
+
+/// SIGINT in the middle of the bisection ends `hil margin` with the documented 130 and a message,
+/// the probes still running cancelled (a search of 2,000 s horizons takes seconds).
+#[test]
+fn an_interrupted_margin_exits_130() {
+    let dir = scratch_dir("margin-interrupted");
+    std::fs::create_dir_all(&dir).unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let msd = std::fs::read_to_string(root.join("scenarios/msd.toml")).unwrap();
+    let long = msd.replace("horizon_s = 200.0", "horizon_s = 2000.0");
+    assert_ne!(long, msd);
+    let scenario = dir.join("msd-long.toml");
+    std::fs::write(&scenario, long).unwrap();
+    let child = Command::new(hil_bin())
+        .arg("margin")
+        .arg(&scenario)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let started = std::time::Instant::now();
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(130));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("interrupted"));
+    assert!(
+        started.elapsed() < std::time::Duration::from_secs(5),
+        "the probes were not cancelled"
+    );
+}

@@ -654,7 +654,10 @@ fn margin_command(scenario: &str, json: bool, step_weighting: Option<StepWeighti
         }
         Err(e) => {
             eprintln!("error: {e}");
-            ExitCode::from(exit::CHECK_FAILED)
+            match e {
+                budget::BudgetError::Interrupted => ExitCode::from(exit::INTERRUPTED),
+                _ => ExitCode::from(exit::CHECK_FAILED),
+            }
         }
     }
 }
