@@ -83,6 +83,8 @@ pub struct RunOptions {
     pub controller_connect: Vec<String>,
     /// Start no controller: wait up to [`REMOTE_STARTUP_S`] for one started by hand.
     pub remote_controller: bool,
+    /// Real time: warm-up periods the controller must answer in time, in a row, before t = 0.
+    pub warmup_periods: u64,
 }
 
 /// Default of [`RunOptions::host_baseline_s`], s.
@@ -649,6 +651,7 @@ fn plant_config(options: &RunOptions, run: &Claimed, scenario_arg: &str) -> RunC
         lock_memory: options.locks_memory(),
         net: options.net.clone(),
         faults: options.faults.clone(),
+        warmup_periods: options.warmup_periods,
         startup_timeout_s: match options.remote_controller {
             true => REMOTE_STARTUP_S,
             false => plant_sim::config::default_startup_timeout(),
@@ -765,7 +768,7 @@ fn plant_side(
             let report: PlantReport = serde_json::from_str(&text)
                 .map_err(|e| RunError::BadInput(format!("{}: {e}", plant_json.display())))?;
             of_this_run(&plant_json, &report.run_id, run)?;
-            let (recorded, rows) = recorded::read_run(&csv, &run.run_id, &keep(resolved))?;
+            let (recorded, rows) = recorded::read_run(&csv, &run.run_id, &keep(resolved, options))?;
             recorded::cross_check(&report, &rows)?;
             Ok((report, recorded))
         }
@@ -774,15 +777,19 @@ fn plant_side(
         }
         Err(_) if status.code() == Some(i32::from(exit::IO)) => Err(RunError::PlantIo),
         Err(_) => {
-            let (recorded, rows) = match recorded::read_run(&csv, &run.run_id, &keep(resolved)) {
-                Ok(read) => read,
-                Err(RecordedError::Io { .. }) => {
-                    let empty = empty_recording(resolved);
-                    let rows = recorded::bookkeeping(&empty.trajectory);
-                    (empty, rows)
-                }
-                Err(e) => return Err(e.into()),
-            };
+            let (recorded, rows) =
+                match recorded::read_run(&csv, &run.run_id, &keep(resolved, options)) {
+                    Ok(read) => read,
+                    Err(RecordedError::Io { .. }) => {
+                        let empty = empty_recording(resolved);
+                        let rows = recorded::bookkeeping(
+                            &empty.trajectory,
+                            options.period_s.unwrap_or(resolved.scenario.run.period_s),
+                        );
+                        (empty, rows)
+                    }
+                    Err(e) => return Err(e.into()),
+                };
             let how = format!(
                 "the plant process died ({}) without its report",
                 ended(status)
@@ -804,9 +811,10 @@ pub const ROWS_IN_MEMORY: usize = 1_000_000;
 
 /// What of the trajectory the outcome and the plots need: the settle or hold window at the end,
 /// the tracking window.
-fn keep(resolved: &ResolvedScenario) -> recorded::Keep {
+fn keep(resolved: &ResolvedScenario, options: &RunOptions) -> recorded::Keep {
     let s = &resolved.scenario;
     recorded::Keep {
+        period_s: options.period_s.unwrap_or(s.run.period_s),
         max_rows: ROWS_IN_MEMORY,
         tail_s: s.run.settle_window_s.max(crate::timeline::HOLD_S) + s.run.period_s,
         window: s.reference.as_ref().and_then(|r| r.error_window_s),
@@ -1027,6 +1035,10 @@ fn assemble(
         late_commands: plant.late_commands,
         rejected_commands: plant.rejected_commands,
         held_by_controller: plant.held_by_controller,
+        cut_short: plant.cut_short,
+        open_loop: plant.open_loop,
+        warmup: plant.warmup,
+        malformed_commands: plant.malformed_commands,
         plant_exit: plant.exit,
         plant: plant.plant,
         swap: plant.swap,
@@ -1036,6 +1048,7 @@ fn assemble(
         latency_ns: plant.latency_ns,
         sampling_delay_s: f64::NAN,
         transport_delay_s: f64::NAN,
+        answer_latency_p999_s: f64::NAN,
         consumed_delay_s: f64::NAN,
         budget,
         consumed_fraction: f64::NAN,
@@ -1061,6 +1074,7 @@ fn assemble(
         host_baseline_after: None,
         host_late_expected: None,
         limits: options.limits,
+        limits_loosened: Vec::new(),
         pass: false,
         reasons: Vec::new(),
         files: Vec::new(),
@@ -1082,6 +1096,8 @@ fn finish(
         "latency_compute.hgrm",
         "latency_transport.hgrm",
         "latency_jitter.hgrm",
+        "latency_applied.hgrm",
+        "warmup.csv",
         "plant.json",
         "controller.json",
         "host_baseline.json",

@@ -7,6 +7,8 @@ use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
 use hil_common::bounds::one_line;
+use plant_sim::command_age::{Answered, CommandAge};
+use plant_sim::node::OpenLoop;
 use plant_sim::node::{PlantExit, PlantReport};
 use plant_sim::record::{Latencies, SampleLatency, CSV_TAG};
 
@@ -181,6 +183,8 @@ pub struct Keep {
     pub tail_s: f64,
     /// Every row in this window is kept, s.
     pub window: Option<[f64; 2]>,
+    /// The run's sample period, s (each sample's delay is re-derived with it).
+    pub period_s: f64,
 }
 
 /// Reads `run_id`'s trajectory in bounded memory (two passes for a long one): the counts and
@@ -202,12 +206,12 @@ pub fn read_run(
     let mut counter: Option<RowCounter> = None;
     let header = visit_csv(open()?, &shown, |columns, row| {
         counter
-            .get_or_insert_with(|| RowCounter::new(columns))
+            .get_or_insert_with(|| RowCounter::new(columns, keep.period_s))
             .add(row)
     })?;
     of_run(path, &header, run_id)?;
     let rows = counter.map_or_else(
-        || RowCounter::new(&header.columns).finish(),
+        || RowCounter::new(&header.columns, keep.period_s).finish(),
         RowCounter::finish,
     );
     let total = rows.samples as usize;
@@ -296,6 +300,15 @@ pub struct RowBookkeeping {
     pub rejected_commands: u64,
     /// Commands the controller held.
     pub held_by_controller: u64,
+    /// Rows neither answered nor missed: the wait a loss or a signal cut short.
+    pub cut_short: u64,
+    /// The longest stretch without a fresh command, re-derived from the rows.
+    pub open_loop: OpenLoop,
+    /// Rows whose recorded `delay_ns` differs from the one their flags and latencies give,
+    /// and the first of them.
+    pub delay_mismatches: u64,
+    /// The first row (from 0) whose `delay_ns` disagrees.
+    pub first_delay_mismatch: Option<u64>,
     /// The histograms rebuilt from the rows.
     pub latencies: Latencies,
     /// The last row's time.
@@ -305,11 +318,13 @@ pub struct RowBookkeeping {
 /// Counts a plant trajectory's rows one at a time: each sample's miss, late, rejected and held
 /// flags and its latencies.
 pub struct RowCounter {
-    at: [Option<usize>; 9],
+    at: [Option<usize>; 10],
     rows: RowBookkeeping,
+    age: CommandAge,
+    period_s: f64,
 }
 
-const COUNTED: [&str; 9] = [
+const COUNTED: [&str; 10] = [
     "t",
     "missed",
     "latency_ns",
@@ -319,16 +334,20 @@ const COUNTED: [&str; 9] = [
     "late",
     "rejected",
     "held",
+    "delay_ns",
 ];
 
 impl RowCounter {
-    /// A counter for rows of these columns (the plant's trajectory.csv).
-    pub fn new(columns: &[String]) -> Self {
+    /// A counter for rows of these columns (the plant's trajectory.csv) of a run of period
+    /// `period_s`.
+    pub fn new(columns: &[String], period_s: f64) -> Self {
         let mut at = COUNTED.map(|name| columns.iter().position(|c| c == name));
         at[0] = at[0].or(Some(0));
         Self {
             at,
             rows: RowBookkeeping::default(),
+            age: CommandAge::new(period_s),
+            period_s,
         }
     }
 
@@ -339,14 +358,33 @@ impl RowCounter {
         let as_ns = |v: Option<f64>| v.filter(|v| v.is_finite() && *v >= 0.0).map(|v| v as u64);
         let flag = |v: Option<f64>| v.filter(|v| v.is_finite()).map_or(0, |v| v as u64);
         let r = &mut self.rows;
+        let k = r.samples;
         r.samples += 1;
         r.last_t = get(0);
         let missed = get(1).is_some_and(|m| m != 0.0);
+        let latency = as_ns(get(2));
+        let stale = flag(get(7)) > 0 || flag(get(8)) > 0;
+        let answered = match (missed, latency) {
+            (true, _) => Answered::Stale,
+            (false, None) => Answered::CutShort,
+            (false, Some(_)) if stale => Answered::Stale,
+            (false, Some(l)) => Answered::Fresh(l),
+        };
+        let cut = answered == Answered::CutShort;
         r.deadline_misses += u64::from(missed);
-        r.answered += u64::from(!missed);
+        r.cut_short += u64::from(cut);
+        r.answered += u64::from(!missed && !cut);
+        let delay = self.age.next(k, answered);
+        if let Some(recorded) = get(9) {
+            if recorded.to_bits() != delay.to_bits() {
+                r.delay_mismatches += 1;
+                r.first_delay_mismatch.get_or_insert(k);
+            }
+        }
         r.latencies.record(&SampleLatency {
-            answer_ns: as_ns(get(2)).zip(as_ns(get(3))),
+            answer_ns: latency.zip(as_ns(get(3))),
             jitter_ns: as_ns(get(4)),
+            applied_ns: Some(CommandAge::as_ns(delay)),
         });
         r.misses_published_late += flag(get(5));
         r.late_commands += flag(get(6));
@@ -355,14 +393,15 @@ impl RowCounter {
     }
 
     /// The counts.
-    pub fn finish(self) -> RowBookkeeping {
+    pub fn finish(mut self) -> RowBookkeeping {
+        self.rows.open_loop = OpenLoop::of(&self.age, self.period_s);
         self.rows
     }
 }
 
-/// Counts every row of a trajectory (see [`RowCounter`]).
-pub fn bookkeeping(traj: &Trajectory) -> RowBookkeeping {
-    let mut counter = RowCounter::new(&traj.columns);
+/// Counts every row of a trajectory of period `period_s` (see [`RowCounter`]).
+pub fn bookkeeping(traj: &Trajectory, period_s: f64) -> RowBookkeeping {
+    let mut counter = RowCounter::new(&traj.columns, period_s);
     for row in traj.values.chunks(traj.columns.len().max(1)) {
         counter.add(row);
     }
@@ -422,6 +461,8 @@ pub fn lost_plant_report(
         late_commands: rows.late_commands,
         rejected_commands: rows.rejected_commands,
         held_by_controller: rows.held_by_controller,
+        cut_short: rows.cut_short,
+        open_loop: rows.open_loop,
         lost_at_s: rows.last_t,
         failure: Some(format!(
             "{how}; this report is built from the {} rows that reached trajectory.csv",
@@ -497,6 +538,7 @@ mod tests {
             max_rows: 100,
             tail_s: 1.0,
             window: Some([2.0, 3.0]),
+            period_s: 0.01,
         };
         let (recorded, rows) = read_run(&path, "r", &keep).unwrap();
         assert_eq!((rows.samples, rows.deadline_misses), (1000, 100));

@@ -21,6 +21,13 @@ pub struct Limits {
     pub max_fraction: f64,
     /// Deadline misses allowed (None: any).
     pub max_misses: Option<u64>,
+    /// Rejected (non-finite) commands allowed (default 0).
+    #[serde(default)]
+    pub max_rejected: u64,
+    /// The longest stretch without a fresh command allowed, s (None: the budget's allowed
+    /// delay).
+    #[serde(default, with = "hil_common::float")]
+    pub max_open_loop_s: Option<f64>,
 }
 
 impl Default for Limits {
@@ -28,7 +35,43 @@ impl Default for Limits {
         Self {
             max_fraction: 1.0,
             max_misses: None,
+            max_rejected: 0,
+            max_open_loop_s: None,
         }
+    }
+}
+
+impl Limits {
+    /// The limits looser than their defaults, in words (the report lists them).
+    pub fn loosened(&self) -> Vec<String> {
+        let d = Self::default();
+        let mut said = Vec::new();
+        if self.max_fraction > d.max_fraction {
+            said.push(format!(
+                "--max-fraction {} (default {})",
+                self.max_fraction, d.max_fraction
+            ));
+        }
+        if self.max_rejected > d.max_rejected {
+            said.push(format!("--max-rejected {} (default 0)", self.max_rejected));
+        }
+        if let Some(s) = self.max_open_loop_s {
+            said.push(format!(
+                "--max-open-loop {s} s (default: the allowed delay)"
+            ));
+        }
+        said
+    }
+}
+
+/// The histograms' upper bound, ns: an infinite delay saturates there.
+pub const DELAY_BOUND_NS: u64 = 60_000_000_000;
+
+/// A recorded delay in seconds: infinite at the histograms' bound.
+fn delay_s(ns: u64) -> f64 {
+    match ns >= DELAY_BOUND_NS {
+        true => f64::INFINITY,
+        false => ns as f64 * 1e-9,
     }
 }
 
@@ -307,6 +350,18 @@ pub struct Report {
     pub rejected_commands: u64,
     /// Commands the controller marked held.
     pub held_by_controller: u64,
+    /// Samples a loss or a signal cut short (neither answered nor missed; at most 1).
+    #[serde(default)]
+    pub cut_short: u64,
+    /// The longest stretch of samples without a fresh command, from plant.json.
+    #[serde(default)]
+    pub open_loop: plant_sim::node::OpenLoop,
+    /// The warm-up before t = 0 (real time), from plant.json.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warmup: Option<plant_sim::node::Warmup>,
+    /// zenoh: wrong-size commands skipped, from plant.json.
+    #[serde(default)]
+    pub malformed_commands: u64,
     /// How the plant's run ended.
     pub plant_exit: PlantExit,
     /// What the plant was (native model or FMU).
@@ -326,10 +381,16 @@ pub struct Report {
     /// Zero-order hold: h/2.
     #[serde(with = "hil_common::float")]
     pub sampling_delay_s: f64,
-    /// The sample-to-command latency counted against the budget (its p99.9).
+    /// The delay counted against the budget beyond sampling and injection: the p99.9 of every
+    /// sample's delay (`latency_ns.applied`: its latency, or the age of the command applied in
+    /// its place; docs/concepts.md).
     #[serde(with = "hil_common::float")]
     pub transport_delay_s: f64,
-    /// sampling + injected + p99.9 sample-to-command latency.
+    /// The p99.9 of the answers that arrived (`latency_ns.total`), a second figure: what the
+    /// link and controller took when they answered at all.
+    #[serde(default, with = "hil_common::float")]
+    pub answer_latency_p999_s: f64,
+    /// sampling + injected + p99.9 of every sample's delay.
     #[serde(with = "hil_common::float")]
     pub consumed_delay_s: f64,
     /// The delay budget.
@@ -391,6 +452,9 @@ pub struct Report {
     pub host_late_expected: Option<f64>,
     /// The gate's limits.
     pub limits: Limits,
+    /// The limits looser than their defaults, in words.
+    #[serde(default)]
+    pub limits_loosened: Vec<String>,
     /// The verdict.
     pub pass: bool,
     /// Why it failed, one line each.
@@ -525,8 +589,10 @@ pub fn two_stage_outcome(
 pub struct Derived {
     /// h/2, s.
     pub sampling_delay_s: f64,
-    /// p99.9 sample-to-command latency, s.
+    /// p99.9 of every sample's delay, s (infinite when unanswered samples reach it).
     pub transport_delay_s: f64,
+    /// p99.9 of the answers that arrived, s.
+    pub answer_latency_p999_s: f64,
     /// sampling + injected + transport, s.
     pub consumed_delay_s: f64,
     /// min(analytic, simulated + h/2), s.
@@ -544,14 +610,19 @@ pub struct Derived {
 /// Derives the verdict's figures from the report's raw ones.
 pub fn derive(report: &Report) -> Derived {
     let sampling = report.period_s / 2.0;
-    let transport = report.latency_ns.total.p999 as f64 * 1e-9;
-    let worst = report.latency_ns.total.max as f64 * 1e-9;
+    let applied = &report.latency_ns.applied;
+    let transport = delay_s(applied.p999);
+    let worst = match report.open_loop.unbounded > 0 {
+        true => f64::INFINITY,
+        false => delay_s(applied.max),
+    };
     let consumed = sampling + report.inject_delay_s + transport;
     let allowed = report.budget.allowed(sampling);
     let completed = report.plant_exit == PlantExit::Completed;
     Derived {
         sampling_delay_s: sampling,
         transport_delay_s: transport,
+        answer_latency_p999_s: report.latency_ns.total.p999 as f64 * 1e-9,
         consumed_delay_s: consumed,
         allowed_delay_s: allowed,
         consumed_fraction: consumed / allowed,
@@ -579,6 +650,12 @@ pub fn check_consistency(report: &Report) -> Result<(), String> {
             "transport_delay_s",
             report.transport_delay_s,
             d.transport_delay_s,
+            "latency_ns.applied.p999",
+        ),
+        (
+            "answer_latency_p999_s",
+            report.answer_latency_p999_s,
+            d.answer_latency_p999_s,
             "latency_ns.total.p999",
         ),
         (
@@ -641,10 +718,17 @@ pub fn check_consistency(report: &Report) -> Result<(), String> {
             report.host_late_expected
         ));
     }
-    if report.answered + report.deadline_misses != report.samples {
+    if report.answered + report.deadline_misses + report.cut_short != report.samples {
         problems.push(format!(
-            "answered {} + deadline_misses {} is not samples {}",
-            report.answered, report.deadline_misses, report.samples
+            "answered {} + deadline_misses {} + cut_short {} is not samples {}",
+            report.answered, report.deadline_misses, report.cut_short, report.samples
+        ));
+    }
+    if report.samples > 0 && report.latency_ns.applied.count != report.samples {
+        problems.push(format!(
+            "latency_ns.applied counts {} samples of {}: every sample's delay is in the verdict \
+             (a report written before it was carried cannot be re-judged: run it again)",
+            report.latency_ns.applied.count, report.samples
         ));
     }
     match problems.is_empty() {
@@ -659,6 +743,7 @@ pub fn judge(report: &mut Report, limits: Limits) {
     let d = derive(report);
     report.sampling_delay_s = d.sampling_delay_s;
     report.transport_delay_s = d.transport_delay_s;
+    report.answer_latency_p999_s = d.answer_latency_p999_s;
     report.consumed_delay_s = d.consumed_delay_s;
     report.budget.allowed_delay_s = d.allowed_delay_s;
     report.consumed_fraction = d.consumed_fraction;
@@ -666,6 +751,7 @@ pub fn judge(report: &mut Report, limits: Limits) {
     report.remaining_margin_s = d.remaining_margin_s;
     report.outcome.stabilized = d.stabilized;
     report.limits = limits;
+    report.limits_loosened = limits.loosened();
     let mut reasons = Vec::new();
     if report.plant_exit != PlantExit::Completed {
         reasons.push(match &report.failure {
@@ -695,6 +781,7 @@ pub fn judge(report: &mut Report, limits: Limits) {
             ));
         }
     }
+    reasons.extend(open_loop_reasons(report, &d, limits));
     if report.rows_dropped > 0 {
         reasons.push(format!(
             "{} recorded rows were lost (the writer fell behind): the run's data is incomplete",
@@ -703,6 +790,34 @@ pub fn judge(report: &mut Report, limits: Limits) {
     }
     report.pass = reasons.is_empty();
     report.reasons = reasons;
+}
+
+/// The gates on samples the plant ran without a fresh command: rejected commands, and the
+/// longest stretch against the allowed delay (or `--max-open-loop`).
+fn open_loop_reasons(report: &Report, d: &Derived, limits: Limits) -> Vec<String> {
+    let mut reasons = Vec::new();
+    if report.rejected_commands > limits.max_rejected {
+        reasons.push(format!(
+            "{} rejected (non-finite) commands, above --max-rejected {}",
+            report.rejected_commands, limits.max_rejected
+        ));
+    }
+    let limit = limits.max_open_loop_s.unwrap_or(d.allowed_delay_s);
+    let open = &report.open_loop;
+    if !(open.longest_s <= limit) {
+        reasons.push(format!(
+            "{} samples ({:.6} s) from t = {:.4} s ran without a fresh command, longer than {} \
+             {limit:.6} s",
+            open.longest_samples,
+            open.longest_s,
+            open.from_s,
+            match limits.max_open_loop_s {
+                Some(_) => "--max-open-loop",
+                None => "the allowed delay",
+            }
+        ));
+    }
+    reasons
 }
 
 /// The processes' pinning, priority and memory lock, and what was refused.
@@ -765,6 +880,36 @@ fn print_realtime(r: &RealtimeReport) {
     }
 }
 
+/// The warm-up and the samples run without a fresh command.
+fn print_open_loop(report: &Report) {
+    if let Some(w) = &report.warmup {
+        println!(
+            "  warm-up: {} samples in {:.3} s before t = 0 ({} answered in time, {} in a row asked for)",
+            w.samples, w.wall_s, w.answered_in_time, w.required_periods
+        );
+    }
+    let o = &report.open_loop;
+    println!(
+        "  longest stretch without a fresh command: {} samples ({:.6} s) from t = {:.4} s{}",
+        o.longest_samples,
+        o.longest_s,
+        o.from_s,
+        match o.unbounded {
+            0 => String::new(),
+            n => format!("; {n} sample(s) with no command at all"),
+        }
+    );
+    if report.malformed_commands > 0 {
+        println!(
+            "  malformed commands skipped: {}",
+            report.malformed_commands
+        );
+    }
+    for l in &report.limits_loosened {
+        println!("  limit loosened: {l}");
+    }
+}
+
 /// The human report.
 pub fn print(report: &Report) {
     let us = |ns: u64| ns as f64 / 1000.0;
@@ -786,9 +931,14 @@ pub fn print(report: &Report) {
         String::new()
     };
     println!(
-        "  plant exit: {:?}; deadline misses {}{host_share}, late {}, rejected {}",
-        report.plant_exit, report.deadline_misses, report.late_commands, report.rejected_commands
+        "  plant exit: {:?}; deadline misses {}{host_share}, late {}, rejected {}, held {}",
+        report.plant_exit,
+        report.deadline_misses,
+        report.late_commands,
+        report.rejected_commands,
+        report.held_by_controller
     );
+    print_open_loop(report);
     if let (Some(b), Some(expected)) = (&report.host_baseline, report.host_late_expected) {
         print_baseline(b, report.host_baseline_after.as_ref(), expected, report);
     }
@@ -836,6 +986,7 @@ pub fn print(report: &Report) {
         ("compute", l.compute),
         ("transport", l.transport),
         ("period jitter", l.jitter),
+        ("every sample", l.applied),
     ] {
         println!(
             "    {name:<14} {:>8.2} {:>8.2} {:>8.2} {:>8.2} {:>8.2} {:>8.2}",
@@ -900,8 +1051,8 @@ pub fn print(report: &Report) {
         report.inject_delay_s
     );
     println!(
-        "    sample→command (p99.9)       {:>10.6} s",
-        report.transport_delay_s
+        "    every sample's delay (p99.9) {:>10.6} s (answers that arrived: {:.6} s)",
+        report.transport_delay_s, report.answer_latency_p999_s
     );
     println!(
         "    total                        {:>10.6} s = {:.2}% of the budget (worst sample {:.2}%), {:.6} s left",

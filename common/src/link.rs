@@ -21,6 +21,15 @@ pub const COMMAND_TYPE_NAME: &str = "fnn_hil::Command.v1";
 /// Sample flag: the plant ends the run after this sample; the controller should exit.
 pub const FLAG_END: u32 = 1;
 
+/// Sample flag: a warm-up sample before t = 0, outside the experiment (docs/wire.md). Answer it
+/// like any other; its command is never applied, and a controller that learns should not learn
+/// from it.
+pub const FLAG_WARMUP: u32 = 2;
+
+/// The `seq` bit of a warm-up sample: warm-up sample `w` has `seq = WARMUP_SEQ | w`, so its
+/// answers never match an experiment sample's.
+pub const WARMUP_SEQ: u64 = 1 << 63;
+
 /// One period's measurement, published by the plant (which owns the clock). 328 bytes.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
@@ -140,6 +149,11 @@ impl PlantSample {
     /// The plant ends the run after this sample.
     pub fn is_end(&self) -> bool {
         self.flags & FLAG_END != 0
+    }
+
+    /// A warm-up sample, before t = 0 ([`FLAG_WARMUP`]).
+    pub fn is_warmup(&self) -> bool {
+        self.flags & FLAG_WARMUP != 0
     }
 }
 

@@ -187,6 +187,12 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
             });
         }
         seen_plant = true;
+        if s.is_warmup() {
+            // Outside the experiment: answered at once, the adaptive state untouched.
+            link.send(warmup_answer(s.seq, controller.last_command()))?;
+            last_sample = Instant::now();
+            continue;
+        }
         let start = Instant::now();
         let obs = Observation {
             t: s.sim_time,
@@ -228,6 +234,17 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
 }
 
 /// The exit report.
+/// The answer to a warm-up sample: the command the controller would hold, status OK.
+fn warmup_answer(seq: u64, u: f64) -> Command {
+    let mut command = Command {
+        seq,
+        inputs: 1,
+        ..Command::default()
+    };
+    command.u[0] = u;
+    command
+}
+
 fn report(
     options: &NodeOptions,
     exit: Exit,

@@ -68,7 +68,19 @@ pub struct RunConfig {
     /// Network faults injected on the arriving commands.
     #[serde(default)]
     pub faults: crate::link_faults::LinkFaults,
+    /// Real time: consecutive warm-up periods the controller must answer in time before t = 0
+    /// (0 to [`MAX_WARMUP_PERIODS`]; 0 starts the clock on the controller's subscription).
+    #[serde(default = "default_warmup_periods")]
+    pub warmup_periods: u64,
 }
+
+/// Default of `warmup_periods`.
+pub fn default_warmup_periods() -> u64 {
+    100
+}
+
+/// The most warm-up periods a run may ask for.
+pub const MAX_WARMUP_PERIODS: u64 = 1_000_000;
 
 /// A live swap.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -123,6 +135,7 @@ impl RunConfig {
             controller_cpu: None,
             lock_memory: false,
             net: None,
+            warmup_periods: default_warmup_periods(),
             faults: Default::default(),
         }
     }

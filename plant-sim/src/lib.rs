@@ -9,6 +9,7 @@
 //! | [`sensor`] | the rig's encoder with seeded noise (thesis 3.4) |
 //! | [`sampling`] | the one per-sample plant path, generic over the [`sampling::Seam`] (offline call or link) |
 //! | [`node`] | the link seam: publish, wait for the command, count, record; the plant's report |
+//! | [`command_age`] | the delay each sample lived with: its latency, or the age of the command held in its place |
 //! | [`record`] | the wait-free hand-off of rows to the writer thread; trajectory.csv and the histograms |
 //! | [`process`] | the process around the loop: configuration checked, plant opened, run, recordings written |
 //! | [`config`] | [`config::RunConfig`], what one plant process is told (plant-config.json) |
@@ -17,6 +18,7 @@
 //! trait. Nothing on the per-sample path allocates, locks or does I/O.
 #![warn(missing_docs)]
 
+pub mod command_age;
 pub mod config;
 pub mod fmu_import;
 pub mod link_faults;

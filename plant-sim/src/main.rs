@@ -86,6 +86,11 @@ struct Args {
     net: hil_net::NetArgs,
     #[command(flatten)]
     faults: plant_sim::link_faults::FaultArgs,
+    /// Real time: periods the controller must answer in time, in a row, before t = 0 (0 to
+    /// 1000000; 0 starts the clock as soon as the controller subscribes).
+    #[arg(long, default_value_t = config::default_warmup_periods(),
+          value_parser = clap::value_parser!(u64).range(0..=config::MAX_WARMUP_PERIODS))]
+    warmup_periods: u64,
 }
 
 /// The run configuration: from `--config`, or from the flags.
@@ -123,6 +128,7 @@ fn run_config(args: Args) -> Result<RunConfig, String> {
         lock_memory: args.lock_memory,
         net: args.net.options().map_err(|e| e.to_string())?,
         faults: args.faults.faults(),
+        warmup_periods: args.warmup_periods,
     })
 }
 
@@ -189,6 +195,13 @@ fn exit_for(report: &PlantReport, out: &Path) -> ExitCode {
                 report.sim_time_s,
             );
             ExitCode::from(exit::INTERRUPTED)
+        }
+        PlantExit::ControllerNeverReady => {
+            eprintln!(
+                "plant-sim: controller-never-ready: {}; recordings flushed to {out}",
+                report.failure.as_deref().unwrap_or("the loop never closed"),
+            );
+            ExitCode::from(exit::PEER_LOST)
         }
         lost => {
             eprintln!(

@@ -12,6 +12,7 @@ use std::path::PathBuf;
 use hil_common::files;
 use hil_common::link::{
     self, Command, LinkError, Peer, PlantSample, RunInfo, Services, Status, ABI_VERSION, FLAG_END,
+    FLAG_WARMUP, WARMUP_SEQ,
 };
 use hil_common::scenario::SensorSpec;
 use hil_common::signals;
@@ -19,6 +20,7 @@ use iceoryx2::port::{notifier::Notifier, publisher::Publisher, subscriber::Subsc
 use iceoryx2::prelude::{ipc, Node, PortFactory};
 use serde::{Deserialize, Serialize};
 
+use crate::command_age::{Answered, CommandAge};
 use crate::link_faults::{Fate, FaultCounts, Injector, LinkFaults};
 use crate::record::{RecordError, Recorder, Row, RowSink, SampleLatency, MAX_COLUMNS};
 use crate::sampling::{self, Answer, End, PathOptions, PlantPath, Plants, Sample, Seam};
@@ -61,6 +63,8 @@ pub struct PlantOptions {
     pub net: Option<hil_net::NetOptions>,
     /// Network faults injected on the arriving commands.
     pub faults: LinkFaults,
+    /// Real time: warm-up periods the controller must answer in time, in a row, before t = 0.
+    pub warmup_periods: u64,
 }
 
 /// Why the plant stopped.
@@ -87,6 +91,9 @@ pub enum PlantExit {
     PlantLost,
     /// The controller declared another wire ABI version; `failure` names both.
     AbiMismatch,
+    /// The controller never answered the warm-up in time for the periods asked for, within the
+    /// startup timeout; `failure` says how far it got.
+    ControllerNeverReady,
 }
 
 pub use crate::sampling::Swap;
@@ -146,6 +153,19 @@ pub struct PlantReport {
     pub rejected_commands: u64,
     /// Commands the controller marked as held (it rejected its input).
     pub held_by_controller: u64,
+    /// Samples whose wait a lost controller or a signal cut short (neither answered nor
+    /// missed; at most 1): answered + deadline_misses + cut_short = samples.
+    #[serde(default)]
+    pub cut_short: u64,
+    /// The longest stretch of samples without a fresh command (missed, late, rejected, held).
+    #[serde(default)]
+    pub open_loop: OpenLoop,
+    /// The warm-up before t = 0 (absent in lock-step and with 0 warm-up periods).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warmup: Option<Warmup>,
+    /// zenoh: payloads of the wrong size on the command key, skipped.
+    #[serde(default)]
+    pub malformed_commands: u64,
     /// Simulation time at which the controller was lost.
     #[serde(with = "hil_common::float")]
     pub lost_at_s: Option<f64>,
@@ -186,6 +206,54 @@ pub struct PlantReport {
     /// The pinning, SCHED_FIFO and memory lock the process asked for and got.
     #[serde(default)]
     pub realtime: hil_common::realtime::Applied,
+}
+
+/// The longest stretch of samples the plant ran without a fresh command.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct OpenLoop {
+    /// Samples in the stretch.
+    pub longest_samples: u64,
+    /// The same in time: samples × h, s.
+    #[serde(with = "hil_common::float")]
+    pub longest_s: f64,
+    /// The time of its first sample, s.
+    #[serde(with = "hil_common::float")]
+    pub from_s: f64,
+    /// Samples whose delay was infinite (no command acted on them).
+    #[serde(default)]
+    pub unbounded: u64,
+}
+
+impl OpenLoop {
+    /// The stretch `age` found, in a run of period `period_s`.
+    pub fn of(age: &CommandAge, period_s: f64) -> Self {
+        let (samples, from) = age.longest;
+        Self {
+            longest_samples: samples,
+            longest_s: samples as f64 * period_s,
+            from_s: from as f64 * period_s,
+            unbounded: age.unbounded,
+        }
+    }
+}
+
+/// The warm-up before t = 0: samples outside the experiment's time until the controller has
+/// answered `required_periods` in a row in time (warmup.csv holds each one).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Warmup {
+    /// Periods in a row asked for.
+    pub required_periods: u64,
+    /// Warm-up samples sent.
+    pub samples: u64,
+    /// Of those, answered in time.
+    pub answered_in_time: u64,
+    /// The longest run of in-time answers.
+    pub best_streak: u64,
+    /// Wall time from the first warm-up sample to t = 0 (or to giving up), s.
+    #[serde(with = "hil_common::float")]
+    pub wall_s: f64,
+    /// The loop closed and the experiment started.
+    pub ready: bool,
 }
 
 /// Which link a run used.
@@ -260,6 +328,10 @@ impl PlantReport {
             late_commands: 0,
             rejected_commands: 0,
             held_by_controller: 0,
+            cut_short: 0,
+            open_loop: OpenLoop::default(),
+            warmup: None,
+            malformed_commands: 0,
             lost_at_s: None,
             failure: None,
             plant,
@@ -407,6 +479,15 @@ impl PlantLink {
         }
     }
 
+    /// zenoh: the wrong-size commands skipped so far (none over iceoryx2, whose types are
+    /// checked at connection).
+    fn malformed_commands(&self) -> u64 {
+        match self {
+            Self::Ipc(_) => 0,
+            Self::Net(net) => net.malformed,
+        }
+    }
+
     /// The controller's liveness: iceoryx2's dead-node detection, or its zenoh token.
     fn controller(&mut self) -> Peer {
         match self {
@@ -533,7 +614,7 @@ pub fn columns(names: &[String], reference: bool, measured: Option<usize>) -> Ve
 }
 
 /// The per-sample columns after the states and references.
-pub const BOOKKEEPING: [&str; 10] = [
+pub const BOOKKEEPING: [&str; 11] = [
     "u_applied",
     "u_command",
     "latency_ns",
@@ -544,6 +625,7 @@ pub const BOOKKEEPING: [&str; 10] = [
     "rejected",
     "held",
     "published_late",
+    "delay_ns",
 ];
 
 /// What one period's wait for the command found.
@@ -569,6 +651,8 @@ struct Exchanged {
     missed: bool,
     rejected: bool,
     held: bool,
+    /// The delay the plant lived with ([`crate::command_age`]), ns.
+    delay_ns: f64,
 }
 
 /// The link seam: the controller is another process, the clock is the plant's (real time) or
@@ -586,6 +670,8 @@ struct Live<'a> {
     scheduled: Instant,
     current: Exchanged,
     faults: Option<Injector>,
+    age: CommandAge,
+    warmup_rows: Vec<[f64; 3]>,
 }
 
 /// Runs the plant side of a HIL run until the duration, a loss, a divergence or a signal. The
@@ -626,6 +712,8 @@ pub fn run(
         scheduled: now,
         current: Exchanged::default(),
         faults: options.faults.any().then(|| Injector::new(&options.faults)),
+        age: CommandAge::new(options.period_s),
+        warmup_rows: Vec::new(),
     };
     live.report.transport = TransportReport::of(options.net.as_ref());
     let looped = match live.link.wait_for_controller(options.startup_timeout) {
@@ -635,17 +723,29 @@ pub fn run(
                 .map(|v| format!("the controller speaks wire ABI v{v}, this plant v{ABI_VERSION}"));
             Ok(())
         }
-        None => live.periods(first, swap, &mut path),
+        None => live.warm_up(first).and_then(|ready| match ready {
+            true => live.periods(first, swap, &mut path),
+            false => Ok(()),
+        }),
     };
+    live.end_for_given_up();
     let Live {
         mut report,
         latencies,
         sink,
         origin,
         faults,
+        age,
+        warmup_rows,
+        link,
         ..
     } = live;
     report.link_faults = faults.map(|f| f.counts);
+    report.open_loop = OpenLoop::of(&age, options.period_s);
+    report.malformed_commands = link.malformed_commands();
+    if report.warmup.is_some() {
+        write_warmup(&options.out, &options.run_id, &warmup_rows)?;
+    }
     report.rows_dropped = sink.dropped();
     let rows = recorder.finish(sink)?;
     looped?;
@@ -770,14 +870,22 @@ impl Seam for Live<'_> {
         let published_late = deadline.is_some_and(|d| sent >= d);
         let misses = self.report.deadline_misses;
         let (command, rejected, held, queued) = self.apply(&arrival, sent, published_late);
+        let missed = self.report.deadline_misses > misses;
+        let answered = match (queued.is_some() && !held, arrival.latency_ns) {
+            (true, Some((latency, _))) => Answered::Fresh(latency),
+            _ if !missed && arrival.command.is_none() => Answered::CutShort,
+            _ => Answered::Stale,
+        };
+        self.report.cut_short += u64::from(answered == Answered::CutShort);
         self.current = Exchanged {
-            missed: self.report.deadline_misses > misses,
+            missed,
             arrival,
             jitter_ns,
             published_late,
             command,
             rejected,
             held,
+            delay_ns: self.age.next(s.k, answered),
         };
         Ok(Answer {
             command: queued,
@@ -791,6 +899,7 @@ impl Seam for Live<'_> {
         let latency = SampleLatency {
             answer_ns: c.arrival.latency_ns,
             jitter_ns: c.jitter_ns,
+            applied_ns: Some(CommandAge::as_ns(c.delay_ns)),
         };
         self.latencies.record(&latency);
         let mut values = [0.0; MAX_COLUMNS];
@@ -812,6 +921,7 @@ impl Seam for Live<'_> {
             flag(c.rejected),
             flag(c.held),
             flag(c.published_late && missed),
+            c.delay_ns,
         ];
         let mut at = head.len();
         values[at..at + tail.len()].copy_from_slice(&tail);
@@ -870,7 +980,8 @@ impl Live<'_> {
         loop {
             if let Some(c) = self.link.receive()? {
                 if c.seq != k {
-                    answer.late += 1;
+                    // A warm-up answer that came after t = 0 is no experiment sample's.
+                    answer.late += u64::from(c.seq & WARMUP_SEQ == 0);
                     continue;
                 }
                 let Some(now) = self.injected(t, deadline) else {
@@ -981,6 +1092,170 @@ impl Live<'_> {
         (c.u[0], false, held, Some((c.u[0], arrived_after)))
     }
 }
+
+/// The warm-up: real-time samples before t = 0, outside the experiment.
+impl Live<'_> {
+    /// Sends warm-up samples of the initial state each period until the controller has answered
+    /// `warmup_periods` of them in a row in time, then starts the clock. Returns whether the
+    /// experiment may start (lock-step and 0 periods start at once: in lock-step every sample
+    /// waits for its answer, so the loop is closed from t = 0 by construction).
+    fn warm_up(&mut self, first: &mut dyn Stepper) -> Result<bool, PlantError> {
+        let need = self.options.warmup_periods;
+        if self.options.lockstep || need == 0 {
+            return Ok(true);
+        }
+        let mut payload = self.warmup_payload(first);
+        let h = self.options.period_s;
+        let period = Duration::from_secs_f64(h);
+        let guard = self.options.deadline_guard.min(period / 2);
+        let capacity = (self.options.startup_timeout.as_secs_f64() / h).min(1e6) as usize + 1;
+        self.warmup_rows.reserve(capacity);
+        let start = Instant::now();
+        let mut w = Warmup {
+            required_periods: need,
+            ..Warmup::default()
+        };
+        let mut streak = 0;
+        let end = loop {
+            let scheduled = start + Duration::from_secs_f64(w.samples as f64 * h);
+            wait_until(scheduled);
+            if signals::stop_requested() {
+                break Some(PlantExit::Interrupted);
+            }
+            payload.seq = WARMUP_SEQ | w.samples;
+            let sent = Instant::now();
+            payload.sent_ns = (sent - start).as_nanos() as u64;
+            self.link.send(payload)?;
+            let latency = self.warmup_answer(payload.seq, sent, scheduled + period - guard)?;
+            let in_time = latency.is_some();
+            let row = [
+                w.samples as f64,
+                latency.map_or(f64::NAN, |l| l as f64),
+                f64::from(u8::from(in_time)),
+            ];
+            if self.warmup_rows.len() < capacity {
+                self.warmup_rows.push(row);
+            }
+            w.samples += 1;
+            streak = if in_time { streak + 1 } else { 0 };
+            w.answered_in_time += u64::from(in_time);
+            w.best_streak = w.best_streak.max(streak);
+            if streak >= need {
+                break None;
+            }
+            if matches!(self.link.controller(), Peer::Dead) {
+                break Some(PlantExit::ControllerLost);
+            }
+            if start.elapsed() >= self.options.startup_timeout {
+                break Some(PlantExit::ControllerNeverReady);
+            }
+        };
+        w.wall_s = start.elapsed().as_secs_f64();
+        w.ready = end.is_none();
+        self.report.warmup = Some(w);
+        let Some(exit) = end else { return Ok(true) };
+        self.report.exit = exit;
+        if exit == PlantExit::ControllerNeverReady {
+            self.report.failure = Some(format!(
+                "the controller never closed the loop: {} of {} warm-up samples answered in time, \
+                 at best {} in a row of the {need} asked for, within the startup timeout of {:.1} s",
+                w.answered_in_time,
+                w.samples,
+                w.best_streak,
+                self.options.startup_timeout.as_secs_f64()
+            ));
+        }
+        Ok(false)
+    }
+
+    /// The warm-up sample: the initial state at t = 0 under u = 0, as the sensor would give it
+    /// (noise-free, so the experiment's noise sequence is untouched), with the reference at 0.
+    fn warmup_payload(&self, first: &mut dyn Stepper) -> PlantSample {
+        let n = self.n;
+        let mut payload = PlantSample {
+            states: n as u32,
+            inputs: 1,
+            flags: FLAG_WARMUP,
+            ..PlantSample::default()
+        };
+        let _ = first.read_state(&mut payload.x[..n]);
+        let _ = first.read_derivatives(0.0, 0.0, &mut payload.xdot[..n]);
+        if let Some(i) = self.options.sensor.as_ref().map(|s| s.state) {
+            for j in (0..n).filter(|j| *j != i) {
+                payload.x[j] = f64::NAN;
+            }
+            payload.xdot[..n].fill(f64::NAN);
+        }
+        if let Some(r) = &self.options.reference {
+            r.at(0.0, &mut payload.x_ref[..n], &mut payload.xdot_ref[..n]);
+        }
+        payload
+    }
+
+    /// Spins until the answer to warm-up sample `seq` arrives (its latency) or the deadline
+    /// passes (None); any other command is a straggler and is dropped.
+    fn warmup_answer(
+        &mut self,
+        seq: u64,
+        sent: Instant,
+        deadline: Instant,
+    ) -> Result<Option<u64>, PlantError> {
+        let mut spins = 0u32;
+        loop {
+            if let Some(c) = self.link.receive()? {
+                let now = Instant::now();
+                if c.seq == seq && now <= deadline {
+                    return Ok(Some((now - sent).as_nanos() as u64));
+                }
+                continue;
+            }
+            std::hint::spin_loop();
+            spins = spins.wrapping_add(1);
+            if spins.is_multiple_of(256) {
+                std::thread::yield_now();
+                if Instant::now() >= deadline || signals::stop_requested() {
+                    return Ok(None);
+                }
+            }
+        }
+    }
+
+    /// Sends the end-of-run sample to a controller the plant gave up on (lost, unresponsive,
+    /// never ready, interrupted), as wire.md says; best effort, since the peer may be gone.
+    fn end_for_given_up(&mut self) {
+        use PlantExit::*;
+        if !matches!(
+            self.report.exit,
+            ControllerLost | ControllerUnresponsive | ControllerNeverReady | Interrupted
+        ) {
+            return;
+        }
+        let end = PlantSample {
+            seq: self.report.samples,
+            sent_ns: self.origin.elapsed().as_nanos() as u64,
+            sim_time: self.report.sim_time_s,
+            states: self.n as u32,
+            inputs: 1,
+            flags: FLAG_END,
+            ..PlantSample::default()
+        };
+        let _ = self.link.send(end);
+    }
+}
+
+/// Writes warmup.csv: one row per warm-up sample (its index, its answer's latency or NaN, and
+/// whether that answer came in time), tagged with the run id like trajectory.csv.
+fn write_warmup(dir: &Path, run_id: &str, rows: &[[f64; 3]]) -> Result<(), PlantError> {
+    let mut text = format!("{WARMUP_TAG}{run_id}\nwarmup_sample,latency_ns,in_time\n");
+    for [w, latency, in_time] in rows {
+        text.push_str(&format!("{w},{latency},{in_time}\n"));
+    }
+    files::write_atomic(&dir.join("warmup.csv"), text.as_bytes())
+        .map_err(|e| PlantError::Record(RecordError::Write(e)))
+}
+
+/// The first line of warmup.csv.
+pub const WARMUP_TAG: &str = "# fnn-hil warm-up v1, run_id=";
 
 /// Writes the final histograms and plant.json into `dir` (each atomically). trajectory.csv has
 /// streamed there during the run.

@@ -157,6 +157,15 @@ fn options(config: &RunConfig, scenario: &Scenario) -> Result<PlantOptions, Proc
         },
         net: config.net.clone(),
         faults: config.faults.clone(),
+        warmup_periods: match config.warmup_periods {
+            n @ 0..=crate::config::MAX_WARMUP_PERIODS => n,
+            n => {
+                return Err(bad(format!(
+                    "warmup_periods: expected 0 to {}, got {n}",
+                    crate::config::MAX_WARMUP_PERIODS
+                )))
+            }
+        },
     })
 }
 

@@ -50,6 +50,9 @@ pub struct Latencies {
     pub transport: Latency,
     /// |actual − scheduled| publication time (real-time mode only).
     pub jitter: Latency,
+    /// The delay each sample lived with ([`crate::command_age`]); an infinite one saturates
+    /// at the histogram's 60 s bound.
+    pub applied: Latency,
 }
 
 #[derive(Debug, Clone, Copy, Serialize, Deserialize)]
@@ -63,6 +66,10 @@ pub struct LatencySummary {
     pub transport: Percentiles,
     /// Lateness of each publication against its schedule (real time).
     pub jitter: Percentiles,
+    /// Every sample's delay: its latency, or the age of the command applied in its place
+    /// (absent from reports written before it was carried).
+    #[serde(default)]
+    pub applied: Percentiles,
 }
 
 /// One sample's latencies: the answer's (publication to arrival, and the controller's own
@@ -73,6 +80,8 @@ pub struct SampleLatency {
     pub answer_ns: Option<(u64, u64)>,
     /// Publication lateness, real time only (ns).
     pub jitter_ns: Option<u64>,
+    /// The sample's delay ([`crate::command_age`]), ns; `u64::MAX` for an infinite one.
+    pub applied_ns: Option<u64>,
 }
 
 impl Latencies {
@@ -86,6 +95,9 @@ impl Latencies {
         if let Some(j) = sample.jitter_ns {
             self.jitter.record(j);
         }
+        if let Some(a) = sample.applied_ns {
+            self.applied.record(a);
+        }
     }
 
     /// Percentiles of every histogram.
@@ -95,11 +107,12 @@ impl Latencies {
             compute: self.compute.percentiles(),
             transport: self.transport.percentiles(),
             jitter: self.jitter.percentiles(),
+            applied: self.applied.percentiles(),
         }
     }
 
     /// The histograms by file name: `latency_{name}.hgrm`.
-    const FILES: [&'static str; 4] = ["total", "compute", "transport", "jitter"];
+    pub const FILES: [&'static str; 5] = ["total", "compute", "transport", "jitter", "applied"];
 
     /// Writes `latency_{total,compute,transport,jitter}.hgrm` into `dir`, each atomically.
     pub fn write_hgrm(&self, dir: &Path, run_id: &str) -> std::io::Result<()> {
@@ -108,7 +121,13 @@ impl Latencies {
 
     /// Writes the `i`-th of [`Self::write_hgrm`]'s files.
     fn write_one_hgrm(&self, i: usize, dir: &Path, run_id: &str) -> std::io::Result<()> {
-        let h = [&self.total, &self.compute, &self.transport, &self.jitter][i];
+        let h = [
+            &self.total,
+            &self.compute,
+            &self.transport,
+            &self.jitter,
+            &self.applied,
+        ][i];
         let mut text = Vec::new();
         h.write_hgrm_to(&mut text, run_id)?;
         files::write_atomic(&dir.join(format!("latency_{}.hgrm", Self::FILES[i])), &text)
@@ -379,7 +398,7 @@ impl Writer {
             if i > 0 {
                 self.csv.write_all(b",")?;
             }
-            write!(self.csv, "{v}")?;
+            write_compact(&mut self.csv, *v)?;
         }
         self.csv.write_all(b"\n")?;
         self.latencies.record(&row.latency);
@@ -387,9 +406,74 @@ impl Writer {
     }
 }
 
+/// Writes `v` in its shortest round-trip form, positional or with an exponent, whichever is
+/// shorter (positional on a tie): `0.001` is `1e-3`, `1.5e-300` stays short. Allocation-free.
+pub fn write_compact(out: &mut impl Write, v: f64) -> std::io::Result<()> {
+    let mut positional = [0u8; 400];
+    let mut exponent = [0u8; 40];
+    let p = formatted(&mut positional, format_args!("{v}"));
+    let e = formatted(&mut exponent, format_args!("{v:e}"));
+    match e.len() < p.len() {
+        true => out.write_all(e),
+        false => out.write_all(p),
+    }
+}
+
+/// `args` formatted into `buffer` (every f64 fits: at most 330 positional characters).
+fn formatted<'a>(buffer: &'a mut [u8], args: std::fmt::Arguments<'_>) -> &'a [u8] {
+    let capacity = buffer.len();
+    let mut cursor = &mut buffer[..];
+    let _ = cursor.write_fmt(args);
+    let left = cursor.len();
+    &buffer[..capacity - left]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn compact_floats_round_trip_and_stay_short() {
+        let cases = [
+            0.0,
+            -0.0,
+            1.0,
+            0.001,
+            2000.0,
+            123_456.0,
+            1.5e-300,
+            f64::MIN_POSITIVE,
+            5e-324,
+            f64::MAX,
+            -1.234_567_890_123_456_7e-17,
+            std::f64::consts::PI,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for v in cases {
+            let mut text = Vec::new();
+            write_compact(&mut text, v).unwrap();
+            let text = String::from_utf8(text).unwrap();
+            assert!(text.len() <= 25, "{v:e}: {text}");
+            let back: f64 = text.parse().unwrap();
+            assert!(
+                back.to_bits() == v.to_bits() || (v.is_nan() && back.is_nan()),
+                "{text}"
+            );
+        }
+        let short = |v: f64| {
+            let mut t = Vec::new();
+            write_compact(&mut t, v).unwrap();
+            String::from_utf8(t).unwrap()
+        };
+        assert_eq!(short(0.001), "1e-3");
+        assert_eq!(short(2000.0), "2e3");
+        assert_eq!(short(0.5), "0.5");
+        assert_eq!(short(123_456.0), "123456");
+        assert_eq!(short(f64::NAN), "NaN");
+        assert_eq!(short(f64::INFINITY), "inf");
+    }
 
     #[test]
     fn rows_reach_the_file_in_order_and_the_histograms_count_them() {
@@ -401,6 +485,7 @@ mod tests {
             let latency = SampleLatency {
                 answer_ns: Some((2000 + k, 300)),
                 jitter_ns: None,
+                applied_ns: None,
             };
             sink.push(Row::new(&[k as f64, f64::NAN, 2000.0 + k as f64], latency));
         }
@@ -409,7 +494,7 @@ mod tests {
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines[0], "# fnn-hil trajectory v1, run_id=run-1");
         assert_eq!(lines[1], "t,x,latency_ns");
-        assert_eq!(lines[2], "0,NaN,2000");
+        assert_eq!(lines[2], "0,NaN,2e3");
         assert_eq!(lines.len(), 2 + 3 * RING_ROWS);
         std::fs::remove_dir_all(&dir).unwrap();
     }

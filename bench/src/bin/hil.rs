@@ -59,6 +59,18 @@ struct RunArgs {
     /// Fail when there are more deadline misses than this.
     #[arg(long)]
     max_misses: Option<u64>,
+    /// Fail when more commands than this were rejected (non-finite; default 0).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    max_rejected: u64,
+    /// Fail when a stretch of samples without a fresh command (missed, late, rejected, held)
+    /// lasts longer than this, seconds (default: the budget's allowed delay; in (0, 1e7]).
+    #[arg(long, value_name = "S")]
+    max_open_loop: Option<f64>,
+    /// Real time: periods the controller must answer in time, in a row, before t = 0 (the
+    /// warm-up; 0 to 1000000, 0 starts the clock when the controller subscribes).
+    #[arg(long, value_name = "N", default_value_t = plant_sim::config::default_warmup_periods(),
+          value_parser = clap::value_parser!(u64).range(0..=plant_sim::config::MAX_WARMUP_PERIODS))]
+    warmup_periods: u64,
     /// Replace the plant live at this time (s, inside the run), handing the state over at a
     /// sample boundary.
     #[arg(long, requires = "swap_to")]
@@ -200,6 +212,12 @@ enum Command {
         /// Largest allowed number of deadline misses (default: the run's own limit).
         #[arg(long)]
         max_misses: Option<u64>,
+        /// Largest allowed number of rejected (non-finite) commands (default 0).
+        #[arg(long, value_name = "N", default_value_t = 0)]
+        max_rejected: u64,
+        /// Longest allowed stretch without a fresh command, seconds (default: the allowed delay).
+        #[arg(long, value_name = "S")]
+        max_open_loop: Option<f64>,
         /// Print the whole stored report, as `hil run` printed it, before the verdict.
         #[arg(long)]
         full: bool,
@@ -437,8 +455,19 @@ fn main() -> ExitCode {
             report,
             max_fraction,
             max_misses,
+            max_rejected,
+            max_open_loop,
             full,
-        } => check(&report, max_fraction, max_misses, full),
+        } => check(
+            &report,
+            max_fraction,
+            max_misses,
+            OpenLoopLimits {
+                max_rejected,
+                max_open_loop,
+            },
+            full,
+        ),
         Command::HostCheck {
             period,
             duration,
@@ -808,6 +837,7 @@ fn run_exit_code(report: &live::Report) -> u8 {
         PlantExit::ControllerLost
         | PlantExit::ControllerUnresponsive
         | PlantExit::ControllerNeverStarted
+        | PlantExit::ControllerNeverReady
         | PlantExit::PlantLost => exit::PEER_LOST,
         PlantExit::Completed if report.pass => exit::OK,
         PlantExit::Completed | PlantExit::ControllerEnded | PlantExit::PlantDiverged => {
@@ -845,6 +875,8 @@ fn run(args: RunArgs) -> ExitCode {
         limits: Limits {
             max_fraction: args.max_fraction,
             max_misses: args.max_misses,
+            max_rejected: args.max_rejected,
+            max_open_loop_s: args.max_open_loop,
         },
         plots: true,
         quiet: false,
@@ -863,7 +895,11 @@ fn run(args: RunArgs) -> ExitCode {
         controller_via: args.controller_via.clone(),
         controller_connect: args.controller_connect.clone(),
         remote_controller: args.controller == "remote",
+        warmup_periods: args.warmup_periods,
     };
+    if let Err(e) = open_loop_limit(args.max_open_loop) {
+        return bad_input(e);
+    }
     if let Err(e) = options.faults.check() {
         return bad_input(e);
     }
@@ -925,12 +961,31 @@ fn failed(e: &live::RunError) -> ExitCode {
     ExitCode::from(e.exit_code())
 }
 
+/// `--max-rejected` and `--max-open-loop`: the gates on samples run without a fresh command.
+struct OpenLoopLimits {
+    max_rejected: u64,
+    max_open_loop: Option<f64>,
+}
+
+/// `--max-open-loop S`: finite, in (0, 1e7].
+fn open_loop_limit(s: Option<f64>) -> Result<(), String> {
+    s.map_or(Ok(()), |s| {
+        hil_common::bounds::within("--max-open-loop", s, f64::MIN_POSITIVE, 1e7)
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    })
+}
+
 fn check(
     path: &std::path::Path,
     max_fraction: Option<f64>,
     max_misses: Option<u64>,
+    open_loop: OpenLoopLimits,
     full: bool,
 ) -> ExitCode {
+    if let Err(e) = open_loop_limit(open_loop.max_open_loop) {
+        return bad_input(e);
+    }
     let joined;
     let path = if path.is_dir() {
         joined = path.join("report.json");
@@ -973,6 +1028,8 @@ fn check(
     let limits = Limits {
         max_fraction: max_fraction.unwrap_or(report.limits.max_fraction),
         max_misses: max_misses.or(report.limits.max_misses),
+        max_rejected: open_loop.max_rejected,
+        max_open_loop_s: open_loop.max_open_loop,
     };
     live::judge(&mut report, limits);
     if full {
