@@ -12,9 +12,10 @@
 //! | [`live`] | a two-process HIL run: claim the folder, spawn, supervise, collect | `run` |
 //! | [`recorded`] | reading a run's own files back, bounded in memory | `run`, `check` |
 //! | [`report`] | report.json: derive, check, judge, print | `run`, `check` |
+//! | [`check`] | the report rebuilt from trajectory.csv's rows, every disagreement named | `check` |
 //! | [`sweep`] | the live maximum delay by bisection | `sweep-delay` |
 //! | [`budget_file`] | a lock-step sweep's budget, tied to its scenario and controller | `sweep-delay`, `run --budget` |
-//! | [`open_loop`] | an FMU driven by the scenario's input signal | `fmu open-loop` |
+//! | [`open_loop`] | an FMU driven by the scenario's input signal | `run --open-loop` |
 //! | [`fmu_build`] | packing the project's own FMUs | `fmu build` |
 //! | [`robustness`] | robustness maps: the scenario over a grid of its keys, each point measured | `sweep` |
 //! | [`host_check`] | qualifying the machine for a loop period: wake-up latency per CPU, host setup | `host-check` |
@@ -24,6 +25,7 @@
 pub mod bisection;
 pub mod budget;
 pub mod budget_file;
+pub mod check;
 pub mod fmu_build;
 pub mod host_check;
 pub mod live;

@@ -511,23 +511,51 @@ fn foreign_controller(
         )
         .stdout(log)
         .stderr(log_err);
-    if let Some([_, cpu]) = options.cpus {
+    let defence = foreign_defence(options);
+    if let Some(cpu) = defence.cpu {
         command.env("HIL_CPU", cpu.to_string());
+    }
+    if let Some(p) = defence.rt_priority {
+        command.env("HIL_RT_PRIORITY", p.to_string());
+    }
+    if defence.cpu.is_some() || defence.rt_priority.is_some() {
         // SAFETY: between fork and exec only async-signal-safe calls: sched_setaffinity on a
-        // stack cpu_set_t, errno read by last_os_error; nothing allocates.
-        unsafe { command.pre_exec(move || hil_common::realtime::set_affinity(cpu)) };
+        // stack cpu_set_t and sched_setscheduler on a stack parameter block; nothing allocates.
+        // A refusal is not fatal: the parent reads back what the process got.
+        unsafe {
+            command.pre_exec(move || {
+                if let Some(cpu) = defence.cpu {
+                    let _ = hil_common::realtime::set_affinity(cpu);
+                }
+                if let Some(p) = defence.rt_priority {
+                    let _ = hil_common::sched::set_fifo(p);
+                }
+                Ok(())
+            })
+        };
     }
     Ok(command)
 }
 
-/// A foreign controller's realtime entry: the CPU `hil` pinned it to (it set nothing else).
-fn foreign_realtime(options: &RunOptions) -> Option<hil_common::realtime::Applied> {
-    let cpu = options.cpus.filter(|_| options.controller_cmd.is_some())?[1];
-    Some(hil_common::realtime::Applied {
-        cpu: Some(cpu),
-        cpu_isolated: hil_common::realtime::isolated_cpus().contains(&cpu),
-        ..Default::default()
-    })
+/// What `--cpus` and `--rt-priority` ask of a `--controller-cmd` process group (its children
+/// inherit both).
+fn foreign_defence(options: &RunOptions) -> hil_common::realtime::Defence {
+    hil_common::realtime::Defence {
+        cpu: options.cpus.map(|c| c[1]),
+        rt_priority: options.rt_priority,
+        lock_memory: false,
+    }
+}
+
+/// A foreign controller's realtime entry: what the kernel says its process got of `--cpus`
+/// and `--rt-priority`, read just after it started.
+fn foreign_realtime(
+    options: &RunOptions,
+    pid: Option<u32>,
+) -> Option<hil_common::realtime::Applied> {
+    let pid = i32::try_from(pid?).ok()?;
+    options.controller_cmd.as_ref()?;
+    Some(foreign_defence(options).observed(pid))
 }
 
 /// The last `lines` lines of a foreign controller's log, for a failure message.
@@ -685,7 +713,15 @@ fn write_inputs(resolved: &ResolvedScenario, run: &Claimed) -> Result<String, Ru
 }
 
 /// Runs both children until the plant exits, passing a stop request on; returns both statuses.
-fn supervise(children: Children) -> Result<(ExitStatus, Option<ExitStatus>), RunError> {
+/// How the two processes ended, and what a foreign controller got of `--cpus` and
+/// `--rt-priority` (read back as it started).
+struct Supervised {
+    plant: ExitStatus,
+    controller: Option<ExitStatus>,
+    foreign_realtime: Option<hil_common::realtime::Applied>,
+}
+
+fn supervise(children: Children, options: &RunOptions) -> Result<Supervised, RunError> {
     let Children {
         controller: mut controller_cmd,
         plant: mut plant_cmd,
@@ -696,6 +732,7 @@ fn supervise(children: Children) -> Result<(ExitStatus, Option<ExitStatus>), Run
     let mut controller = controller_cmd
         .spawn()
         .map_err(io(format!("start {:?}", controller_cmd.get_program())))?;
+    let foreign_realtime = foreign_realtime(options, Some(controller.id()));
     let mut plant = match plant_cmd.spawn() {
         Ok(p) => p,
         Err(e) => {
@@ -740,7 +777,11 @@ fn supervise(children: Children) -> Result<(ExitStatus, Option<ExitStatus>), Run
             })
         }
     };
-    Ok((plant_status, controller_status))
+    Ok(Supervised {
+        plant: plant_status,
+        controller: controller_status,
+        foreign_realtime,
+    })
 }
 
 /// How a child ended, in words.
@@ -768,6 +809,14 @@ fn plant_side(
             let report: PlantReport = serde_json::from_str(&text)
                 .map_err(|e| RunError::BadInput(format!("{}: {e}", plant_json.display())))?;
             of_this_run(&plant_json, &report.run_id, run)?;
+            let large =
+                std::fs::metadata(&csv).is_ok_and(|m| m.len() > recorded::SPARSE_ABOVE_BYTES);
+            if large {
+                // The stop's time must not grow with the run: the plant's own totals, and
+                // the rows the outcome and plots need; `hil check` counts every row.
+                let recorded = recorded::read_sparse(&csv, &run.run_id, &keep(resolved, options))?;
+                return Ok((report, recorded));
+            }
             let (recorded, rows) = recorded::read_run(&csv, &run.run_id, &keep(resolved, options))?;
             recorded::cross_check(&report, &rows)?;
             Ok((report, recorded))
@@ -894,7 +943,7 @@ pub fn run(
         return stopped_before_start(resolved, budget.clone(), options, run, baseline);
     }
     let commands = children(options, run, resolved, &scenario_arg)?;
-    let (plant_status, controller_status) = match supervise(commands) {
+    let supervised = match supervise(commands, options) {
         Err(e @ RunError::ControllerRejectedInput) => {
             // Nothing ran: the folder is left empty for the corrected run.
             let _ = run.dir.clear();
@@ -907,6 +956,7 @@ pub fn run(
     } else {
         None
     };
+    let plant_status = supervised.plant;
     let (plant_report, recorded) = match plant_side(resolved, options, run, &plant_status) {
         Err(RunError::PlantRejectedInput) => {
             // Nothing ran: the folder is left empty for the corrected run.
@@ -928,7 +978,11 @@ pub fn run(
         crate::report::host_late_expected(baseline.as_ref(), after.as_ref(), report.samples);
     report.host_baseline = baseline;
     report.host_baseline_after = after;
-    report.controller_exit_code = controller_status.and_then(|s| s.code());
+    report.controller_exit_code = supervised.controller.and_then(|s| s.code());
+    report.controller_json = controller_report.is_some();
+    if supervised.foreign_realtime.is_some() {
+        report.realtime.controller = supervised.foreign_realtime;
+    }
     report.plant_exit_code = plant_status.code();
     if options.controller_cmd.is_some() && report.plant_exit != PlantExit::Completed {
         if let Some(tail) = log_tail(run, 5) {
@@ -1043,6 +1097,12 @@ fn assemble(
         plant: plant.plant,
         swap: plant.swap,
         controller_exit_code: None,
+        controller_json: false,
+        controller_started: match (&options.controller_cmd, options.remote_controller) {
+            (Some(_), _) => crate::report::ControllerStarted::Foreign,
+            (None, true) => crate::report::ControllerStarted::Remote,
+            (None, false) => crate::report::ControllerStarted::BuiltIn,
+        },
         plant_exit_code: None,
         lost_at_s: plant.lost_at_s,
         latency_ns: plant.latency_ns,
@@ -1068,7 +1128,7 @@ fn assemble(
             plant: plant.realtime.clone(),
             controller: controller
                 .map(|c| c.realtime.clone())
-                .or_else(|| foreign_realtime(options)),
+                .or_else(|| foreign_realtime(options, None)),
         },
         host_baseline: None,
         host_baseline_after: None,

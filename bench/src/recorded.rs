@@ -242,6 +242,253 @@ pub fn read_run(
     Ok((recorded, rows))
 }
 
+/// Bytes of trajectory.csv above which `hil run` reads it sparsely ([`read_sparse`]), so that
+/// the time from a stop to the report does not grow with the run.
+pub const SPARSE_ABOVE_BYTES: u64 = 16 << 20;
+
+/// Rows a sparse read samples evenly before the kept tail (the plots draw fewer).
+const SPARSE_SAMPLES: u64 = 10_000;
+
+/// Reads `run_id`'s trajectory without reading every row: every row of the last `keep.tail_s`
+/// and of `keep.window`, found by bisection on the rows' times, and an even sample of the
+/// rest, by seeking. Its time is bounded by what it keeps, not by the file's length. Counting
+/// every row is `hil check`'s ([`crate::check::against_rows`]).
+pub fn read_sparse(path: &Path, run_id: &str, keep: &Keep) -> Result<Recorded, RecordedError> {
+    let mut file = Rows::open(path)?;
+    let header = file.header()?;
+    of_run(path, &header, run_id)?;
+    let width = header.columns.len();
+    let size = file.size;
+    let Some((_, last)) = file.last_row(width)? else {
+        let empty = Trajectory {
+            columns: header.columns,
+            values: Vec::new(),
+        };
+        return Ok(Recorded {
+            trajectory: empty,
+            run_id: header.run_id,
+            truncated_tail: false,
+        });
+    };
+    let tail_from = file.first_at_or_after(last[0] - keep.tail_s, width)?;
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    let span = tail_from.saturating_sub(file.data_start);
+    for i in 0..SPARSE_SAMPLES.min(span / 64) {
+        let at = file.data_start + span * i / SPARSE_SAMPLES.min(span / 64).max(1);
+        if let Some((_, row)) = file.row_at(at, width)? {
+            rows.push(row);
+        }
+    }
+    if let Some([a, b]) = keep.window {
+        let from = file.first_at_or_after(a, width)?;
+        rows.extend(file.rows_from(from, width, |t| t <= b)?);
+    }
+    rows.extend(file.rows_from(tail_from, width, |_| true)?);
+    rows.sort_by(|x, y| x[0].total_cmp(&y[0]));
+    rows.dedup_by(|x, y| x[0].to_bits() == y[0].to_bits());
+    let truncated_tail = file.ends_cut(size)?;
+    Ok(Recorded {
+        trajectory: Trajectory {
+            columns: header.columns,
+            values: rows.concat(),
+        },
+        run_id: header.run_id,
+        truncated_tail,
+    })
+}
+
+/// trajectory.csv opened for seeks: whole rows at byte offsets.
+struct Rows {
+    file: BufReader<std::fs::File>,
+    shown: String,
+    size: u64,
+    data_start: u64,
+}
+
+impl Rows {
+    fn open(path: &Path) -> Result<Self, RecordedError> {
+        let shown = path.display().to_string();
+        let io = |source| RecordedError::Io {
+            path: shown.clone(),
+            source,
+        };
+        let file = std::fs::File::open(path).map_err(io)?;
+        let size = file.metadata().map_err(io)?.len();
+        Ok(Self {
+            // Rows are read one at a time at scattered offsets: a small buffer.
+            file: BufReader::with_capacity(1024, file),
+            shown,
+            size,
+            data_start: 0,
+        })
+    }
+
+    fn malformed(&self, problem: String) -> RecordedError {
+        RecordedError::Malformed {
+            path: self.shown.clone(),
+            line: 0,
+            problem,
+        }
+    }
+
+    /// The tag line and the header; the rows start after them.
+    fn header(&mut self) -> Result<Header, RecordedError> {
+        let mut head = Vec::new();
+        let mut line = String::new();
+        for _ in 0..2 {
+            line.clear();
+            let n = self
+                .file
+                .read_line(&mut line)
+                .map_err(|e| self.malformed(e.to_string()))?;
+            self.data_start += n as u64;
+            head.push(line.trim_end().to_owned());
+        }
+        let run_id = head[0].strip_prefix(CSV_TAG).map(|id| id.trim().to_owned());
+        let columns = match run_id {
+            Some(_) => head[1].split(',').map(String::from).collect(),
+            None => return Err(self.malformed("no tag line".into())),
+        };
+        Ok(Header {
+            columns,
+            run_id,
+            truncated_tail: false,
+        })
+    }
+
+    /// The first whole row starting at or after `at`, with its offset.
+    fn row_at(&mut self, at: u64, width: usize) -> Result<Option<(u64, Vec<f64>)>, RecordedError> {
+        use std::io::Seek;
+        let at = at.max(self.data_start);
+        let mut start = at;
+        self.file
+            .seek(std::io::SeekFrom::Start(at))
+            .map_err(|e| self.malformed(e.to_string()))?;
+        let mut line = String::new();
+        if at > self.data_start {
+            // Skip to the next row boundary unless `at` is one.
+            let mut prev = [0u8; 1];
+            self.file
+                .seek(std::io::SeekFrom::Start(at - 1))
+                .map_err(|e| self.malformed(e.to_string()))?;
+            self.file
+                .read_exact(&mut prev)
+                .map_err(|e| self.malformed(e.to_string()))?;
+            if prev[0] != b'\n' {
+                start += self
+                    .file
+                    .read_line(&mut line)
+                    .map_err(|e| self.malformed(e.to_string()))? as u64;
+            }
+        }
+        line.clear();
+        let n = self
+            .file
+            .read_line(&mut line)
+            .map_err(|e| self.malformed(e.to_string()))?;
+        if n == 0 || !line.ends_with('\n') {
+            return Ok(None);
+        }
+        let row = parse_row(line.trim_end(), width).map_err(|p| self.malformed(p))?;
+        Ok(Some((start, row)))
+    }
+
+    /// The last whole row, with its offset.
+    fn last_row(&mut self, width: usize) -> Result<Option<(u64, Vec<f64>)>, RecordedError> {
+        let mut back = 4096u64;
+        loop {
+            let from = self.size.saturating_sub(back).max(self.data_start);
+            let mut at = from;
+            let mut last = None;
+            while let Some((start, row)) = self.row_at(at, width)? {
+                at = start + 1;
+                last = Some((start, row));
+            }
+            if last.is_some() || from == self.data_start {
+                return Ok(last);
+            }
+            back *= 4;
+        }
+    }
+
+    /// The offset of the first row at or after time `t` (bisection on offsets: rows are in
+    /// time order), or the end.
+    fn first_at_or_after(&mut self, t: f64, width: usize) -> Result<u64, RecordedError> {
+        let (mut lo, mut hi) = (self.data_start, self.size);
+        while lo < hi {
+            let mid = lo + (hi - lo) / 2;
+            match self.row_at(mid, width)? {
+                Some((start, row)) if row[0] < t => lo = start + 1,
+                _ => hi = mid,
+            }
+        }
+        Ok(self
+            .row_at(lo, width)?
+            .map_or(self.size, |(start, _)| start))
+    }
+
+    /// Every whole row from `at` on while `more(t)`, read in sequence.
+    fn rows_from(
+        &mut self,
+        at: u64,
+        width: usize,
+        more: impl Fn(f64) -> bool,
+    ) -> Result<Vec<Vec<f64>>, RecordedError> {
+        let mut rows = Vec::new();
+        let Some((_, first)) = self.row_at(at, width)? else {
+            return Ok(rows);
+        };
+        let mut row = Some(first);
+        let mut line = String::new();
+        while let Some(r) = row.take() {
+            if !more(r[0]) {
+                break;
+            }
+            rows.push(r);
+            line.clear();
+            let n = self
+                .file
+                .read_line(&mut line)
+                .map_err(|e| self.malformed(e.to_string()))?;
+            if n > 0 && line.ends_with('\n') {
+                row = Some(parse_row(line.trim_end(), width).map_err(|p| self.malformed(p))?);
+            }
+        }
+        Ok(rows)
+    }
+
+    /// Whether the file ends in a row cut short (no final newline).
+    fn ends_cut(&mut self, size: u64) -> Result<bool, RecordedError> {
+        use std::io::Seek;
+        if size <= self.data_start {
+            return Ok(false);
+        }
+        let mut last = [0u8; 1];
+        self.file
+            .seek(std::io::SeekFrom::Start(size - 1))
+            .map_err(|e| self.malformed(e.to_string()))?;
+        self.file
+            .read_exact(&mut last)
+            .map_err(|e| self.malformed(e.to_string()))?;
+        Ok(last[0] != b'\n')
+    }
+}
+
+/// One row's cells, `width` of them.
+fn parse_row(line: &str, width: usize) -> Result<Vec<f64>, String> {
+    let row: Vec<f64> = line
+        .split(',')
+        .map(|c| {
+            c.parse::<f64>()
+                .map_err(|_| format!("`{}` is not a number", one_line(c)))
+        })
+        .collect::<Result<_, _>>()?;
+    match row.len() == width {
+        true => Ok(row),
+        false => Err(format!("{} cells, the header has {width}", row.len())),
+    }
+}
+
 fn of_run(path: &Path, header: &Header, run_id: &str) -> Result<(), RecordedError> {
     match &header.run_id {
         Some(found) if found == run_id => Ok(()),
@@ -553,6 +800,35 @@ mod tests {
         assert!(t.len() < 320, "{} rows kept", t.len());
         check_run_id(&path, "r").unwrap();
         assert!(check_run_id(&path, "other").is_err());
+        std::fs::remove_file(path).unwrap();
+    }
+
+    #[test]
+    fn a_sparse_read_keeps_the_tail_and_window_whole_and_samples_the_rest_in_order() {
+        let mut text = String::from("# fnn-hil trajectory v1, run_id=s\nt,x\n");
+        for k in 0..200_000u64 {
+            text.push_str(&format!("{},{}\n", k as f64 * 1e-3, k));
+        }
+        text.push_str("200,20");
+        let path = write(&text);
+        let keep = Keep {
+            max_rows: 1000,
+            tail_s: 1.0,
+            window: Some([50.0, 50.5]),
+            period_s: 1e-3,
+        };
+        let r = read_sparse(&path, "s", &keep).unwrap();
+        assert!(r.truncated_tail);
+        let t: Vec<f64> = r.trajectory.column("t").unwrap().collect();
+        let x: Vec<f64> = r.trajectory.column("x").unwrap().collect();
+        assert!(t.windows(2).all(|w| w[0] < w[1]), "in time order");
+        assert!(t.iter().zip(&x).all(|(t, x)| (t * 1e3 - x).abs() < 1e-6), "whole rows");
+        assert_eq!(*t.last().unwrap(), 199.999);
+        let within = |a: f64, b: f64| t.iter().filter(|t| **t >= a && **t <= b).count();
+        assert_eq!(within(199.0 - 1e-9, 200.0), 1000, "the last second whole");
+        assert_eq!(within(50.0 - 1e-9, 50.5 + 1e-9), 501, "the window whole");
+        assert!(t.len() > 5000 && t.len() < 13_000, "{} rows", t.len());
+        assert!(read_sparse(&path, "other", &keep).is_err());
         std::fs::remove_file(path).unwrap();
     }
 

@@ -64,6 +64,19 @@ impl Limits {
     }
 }
 
+/// Which controller a run started: the verdict asks each for what it can give.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerStarted {
+    /// The project's controller: it must exit 0 and write its controller.json.
+    #[default]
+    BuiltIn,
+    /// A `--controller-cmd` process: it must exit 0.
+    Foreign,
+    /// Started by hand elsewhere (`--controller remote`): nothing of it is seen on this host.
+    Remote,
+}
+
 /// The histograms' upper bound, ns: an infinite delay saturates there.
 pub const DELAY_BOUND_NS: u64 = 60_000_000_000;
 
@@ -370,6 +383,12 @@ pub struct Report {
     pub swap: Option<plant_sim::node::SwapReport>,
     /// The controller process's exit code.
     pub controller_exit_code: Option<i32>,
+    /// Which controller the run started.
+    #[serde(default)]
+    pub controller_started: ControllerStarted,
+    /// The built-in controller wrote its controller.json for this run.
+    #[serde(default)]
+    pub controller_json: bool,
     /// The plant process's exit code (None: killed by a signal, or never started).
     #[serde(default)]
     pub plant_exit_code: Option<i32>,
@@ -782,6 +801,7 @@ pub fn judge(report: &mut Report, limits: Limits) {
         }
     }
     reasons.extend(open_loop_reasons(report, &d, limits));
+    reasons.extend(controller_reasons(report));
     if report.rows_dropped > 0 {
         reasons.push(format!(
             "{} recorded rows were lost (the writer fell behind): the run's data is incomplete",
@@ -804,7 +824,7 @@ fn open_loop_reasons(report: &Report, d: &Derived, limits: Limits) -> Vec<String
     }
     let limit = limits.max_open_loop_s.unwrap_or(d.allowed_delay_s);
     let open = &report.open_loop;
-    if !(open.longest_s <= limit) {
+    if limit.is_nan() || open.longest_s > limit {
         reasons.push(format!(
             "{} samples ({:.6} s) from t = {:.4} s ran without a fresh command, longer than {} \
              {limit:.6} s",
@@ -816,6 +836,29 @@ fn open_loop_reasons(report: &Report, d: &Derived, limits: Limits) -> Vec<String
                 None => "the allowed delay",
             }
         ));
+    }
+    reasons
+}
+
+/// The controller the run started must have ended cleanly: exit 0, and for the built-in one
+/// its controller.json (an impostor that answered in its place leaves neither).
+fn controller_reasons(report: &Report) -> Vec<String> {
+    let mut reasons = Vec::new();
+    if report.controller_started == ControllerStarted::Remote {
+        return reasons;
+    }
+    if report.controller_exit_code != Some(0) {
+        reasons.push(format!(
+            "the controller the run started did not exit cleanly ({})",
+            report
+                .controller_exit_code
+                .map_or("killed by a signal or never reaped".into(), |c| format!(
+                    "exit code {c}"
+                ))
+        ));
+    }
+    if report.controller_started == ControllerStarted::BuiltIn && !report.controller_json {
+        reasons.push("the built-in controller wrote no controller.json for this run".into());
     }
     reasons
 }

@@ -88,6 +88,67 @@ impl Defence {
     }
 }
 
+impl Defence {
+    /// What another process (`pid`, a controller `hil` started with this asked of it) got,
+    /// read back from the kernel: its affinity and policy. Memory locking is its own to report.
+    pub fn observed(&self, pid: i32) -> Applied {
+        let mut applied = Applied::default();
+        if let Some(cpu) = self.cpu {
+            match affinity_of(pid) {
+                Some(cpus) if cpus == [cpu] => {
+                    applied.cpu = Some(cpu);
+                    applied.cpu_isolated = isolated_cpus().contains(&cpu);
+                }
+                got => applied.refused.push(format!(
+                    "pin to CPU {cpu}: the process runs on CPUs {got:?} (is the CPU online and in \
+                     its cpuset?)"
+                )),
+            }
+        }
+        if let Some(priority) = self.rt_priority {
+            match fifo_priority_of(pid) {
+                Some(p) if p == priority => applied.rt_priority = Some(p),
+                got => applied.refused.push(format!(
+                    "SCHED_FIFO priority {priority} refused (the process runs at {got:?}; needs \
+                     root or CAP_SYS_NICE); running with the default policy"
+                )),
+            }
+        }
+        applied
+    }
+}
+
+/// The CPUs process `pid` may run on.
+fn affinity_of(pid: i32) -> Option<Vec<usize>> {
+    // SAFETY: a zeroed cpu_set_t filled by sched_getaffinity, passed with its size.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(pid, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
+            return None;
+        }
+        Some(
+            (0..=MAX_CPU)
+                .filter(|c| libc::CPU_ISSET(*c, &set))
+                .collect(),
+        )
+    }
+}
+
+/// Process `pid`'s SCHED_FIFO priority, None under another policy.
+fn fifo_priority_of(pid: i32) -> Option<u8> {
+    // SAFETY: plain queries of another process's policy into a stack parameter block.
+    unsafe {
+        if libc::sched_getscheduler(pid) != libc::SCHED_FIFO {
+            return None;
+        }
+        let mut param: libc::sched_param = std::mem::zeroed();
+        if libc::sched_getparam(pid, &mut param) != 0 {
+            return None;
+        }
+        u8::try_from(param.sched_priority).ok()
+    }
+}
+
 impl Applied {
     /// Whether a polling loop may keep its CPU without ever yielding: pinned alone on an
     /// isolated CPU, where there is nothing to yield to.

@@ -1025,6 +1025,10 @@ fn check(
     if let Err(e) = live::check_consistency(&report) {
         return bad_input(format!("{}: {e}", path.display()));
     }
+    let dir = path.parent().unwrap_or(std::path::Path::new("."));
+    if let Err(e) = hil::check::against_rows(&report, dir) {
+        return bad_input(e);
+    }
     let limits = Limits {
         max_fraction: max_fraction.unwrap_or(report.limits.max_fraction),
         max_misses: max_misses.or(report.limits.max_misses),

@@ -1,0 +1,156 @@
+//! `hil check`'s reading of the raw data: the report's counters, delays and stretch rebuilt
+//! from trajectory.csv's rows, one pass in bounded memory, and every disagreement named.
+//! Without a secret this is consistency, not proof: a forger who rewrites every file
+//! consistently is caught only by a signature (docs/report.md says what is checked).
+
+use std::path::Path;
+
+use crate::recorded::{self, RowBookkeeping, RowCounter};
+use crate::report::Report;
+
+/// Rebuilds the bookkeeping from `dir`'s trajectory.csv and refuses a report that disagrees
+/// with it: rows = samples in sequence (row k at t = k·h, no gap, duplicate or reordering),
+/// the counters, the answers' and every sample's delay histograms, the longest stretch
+/// without a fresh command, and each row's recorded delay against its flags and latencies.
+pub fn against_rows(report: &Report, dir: &Path) -> Result<RowBookkeeping, String> {
+    let csv = dir.join("trajectory.csv");
+    let file = std::fs::File::open(&csv).map_err(|e| {
+        format!(
+            "{}: {e}: the raw data the verdict is re-derived from is missing",
+            csv.display()
+        )
+    })?;
+    let shown = csv.display().to_string();
+    let mut counter: Option<RowCounter> = None;
+    let mut out_of_sequence: Option<(u64, f64)> = None;
+    let mut k = 0u64;
+    let h = report.period_s;
+    let header = recorded::visit_csv(std::io::BufReader::new(file), &shown, |columns, row| {
+        if out_of_sequence.is_none() && row[0].to_bits() != (k as f64 * h).to_bits() {
+            out_of_sequence = Some((k, row[0]));
+        }
+        k += 1;
+        counter
+            .get_or_insert_with(|| RowCounter::new(columns, h))
+            .add(row);
+    })
+    .map_err(|e| e.to_string())?;
+    if header.run_id.as_deref() != Some(report.run_id.as_str()) {
+        return Err(format!("{shown} is not run {}'s trajectory", report.run_id));
+    }
+    let rows = counter.map_or_else(
+        || RowCounter::new(&header.columns, h).finish(),
+        RowCounter::finish,
+    );
+    let mut problems = Vec::new();
+    if let Some((k, t)) = out_of_sequence {
+        problems.push(format!(
+            "row {k} is at t = {t}, not k·h = {}: rows missing, duplicated or reordered",
+            k as f64 * h
+        ));
+    }
+    if header.truncated_tail {
+        problems.push("its last row is cut short".into());
+    }
+    problems.extend(counters_disagree(report, &rows));
+    problems.extend(delays_disagree(report, &rows));
+    match problems.is_empty() {
+        true => Ok(rows),
+        false => Err(format!(
+            "{shown} disagrees with the report: {}",
+            problems.join("; ")
+        )),
+    }
+}
+
+/// The report's counters against the rows' (all of them, unless rows were lost).
+fn counters_disagree(report: &Report, rows: &RowBookkeeping) -> Vec<String> {
+    if report.rows_dropped > 0 {
+        return match rows.samples + report.rows_dropped == report.samples {
+            true => Vec::new(),
+            false => vec![format!(
+                "{} rows + {} dropped is not samples {}",
+                rows.samples, report.rows_dropped, report.samples
+            )],
+        };
+    }
+    [
+        ("samples", report.samples, rows.samples),
+        ("answered", report.answered, rows.answered),
+        (
+            "deadline_misses",
+            report.deadline_misses,
+            rows.deadline_misses,
+        ),
+        (
+            "misses_published_late",
+            report.misses_published_late,
+            rows.misses_published_late,
+        ),
+        ("late_commands", report.late_commands, rows.late_commands),
+        (
+            "rejected_commands",
+            report.rejected_commands,
+            rows.rejected_commands,
+        ),
+        (
+            "held_by_controller",
+            report.held_by_controller,
+            rows.held_by_controller,
+        ),
+        ("cut_short", report.cut_short, rows.cut_short),
+    ]
+    .into_iter()
+    .filter(|(_, stored, counted)| stored != counted)
+    .map(|(name, stored, counted)| format!("{name} is {stored}, the rows count {counted}"))
+    .collect()
+}
+
+/// The delay histograms and the stretch against the rows'.
+fn delays_disagree(report: &Report, rows: &RowBookkeeping) -> Vec<String> {
+    let mut problems = Vec::new();
+    if report.rows_dropped > 0 {
+        // Lost rows shift every later row's index: nothing below can be re-derived.
+        return problems;
+    }
+    if rows.delay_mismatches > 0 {
+        problems.push(format!(
+            "{} rows' delay_ns differ from what their flags and latencies give (first: row {})",
+            rows.delay_mismatches,
+            rows.first_delay_mismatch.unwrap_or(0)
+        ));
+    }
+    let summary = rows.latencies.summary();
+    for (name, stored, rebuilt) in [
+        (
+            "latency_ns.applied",
+            report.latency_ns.applied,
+            summary.applied,
+        ),
+        ("latency_ns.total", report.latency_ns.total, summary.total),
+        (
+            "latency_ns.compute",
+            report.latency_ns.compute,
+            summary.compute,
+        ),
+    ] {
+        let key = |p: &hil_common::latency::Percentiles| (p.count, p.p50, p.p99, p.p999, p.max);
+        if key(&stored) != key(&rebuilt) {
+            problems.push(format!(
+                "{name} (count, p50, p99, p99.9, max) is {:?}, the rows give {:?}",
+                key(&stored),
+                key(&rebuilt)
+            ));
+        }
+    }
+    let (a, b) = (&report.open_loop, &rows.open_loop);
+    if (a.longest_samples, a.unbounded) != (b.longest_samples, b.unbounded)
+        || a.from_s.to_bits() != b.from_s.to_bits()
+    {
+        problems.push(format!(
+            "open_loop is {} samples from {} s ({} unbounded), the rows give {} from {} s ({})",
+            a.longest_samples, a.from_s, a.unbounded, b.longest_samples, b.from_s, b.unbounded
+        ));
+    }
+    problems
+}
