@@ -14,6 +14,10 @@ use crate::report::Report;
 /// without a fresh command, and each row's recorded delay against its flags and latencies.
 pub fn against_rows(report: &Report, dir: &Path) -> Result<RowBookkeeping, String> {
     let csv = dir.join("trajectory.csv");
+    if report.samples == 0 && !csv.exists() {
+        // Nothing ran (stopped before the processes started): no row to re-derive.
+        return Ok(RowBookkeeping::default());
+    }
     let file = std::fs::File::open(&csv).map_err(|e| {
         format!(
             "{}: {e}: the raw data the verdict is re-derived from is missing",

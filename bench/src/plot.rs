@@ -371,13 +371,13 @@ pub fn budget(
         ("compute p99.9".into(), s(l.compute.p999), RED),
         ("transport p99.9".into(), s(l.transport.p999), GREEN),
         (
-            "consumed (h/2 + injected + total p99.9)".into(),
+            "consumed (h/2 + injected + every sample's p99.9)".into(),
             report.consumed_delay_s,
             BLUE,
         ),
         (
-            "worst sample (h/2 + injected + total max)".into(),
-            h_half + report.inject_delay_s + s(l.total.max),
+            "worst sample (h/2 + injected + its delay)".into(),
+            report.consumed_fraction_worst * report.budget.allowed_delay_s,
             RGBColor(80, 80, 200),
         ),
     ];
@@ -421,6 +421,14 @@ pub fn budget(
         b.allowed_delay_s,
         BLACK,
     ));
+    // An infinite delay (a sample no command acted on) is drawn at the histograms' 60 s bound,
+    // and its label says so; a logarithmic axis has no place for infinity.
+    for (label, v, _) in bars.iter_mut().chain(marks.iter_mut()) {
+        if v.is_infinite() {
+            *v = crate::report::DELAY_BOUND_NS as f64 * 1e-9;
+            label.push_str(" (infinite)");
+        }
+    }
     let title = format!(
         "{} ({}, {}) delay budget: {:.2}% of the allowed {:.6} s consumed",
         report.scenario,

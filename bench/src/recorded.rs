@@ -822,7 +822,10 @@ mod tests {
         let t: Vec<f64> = r.trajectory.column("t").unwrap().collect();
         let x: Vec<f64> = r.trajectory.column("x").unwrap().collect();
         assert!(t.windows(2).all(|w| w[0] < w[1]), "in time order");
-        assert!(t.iter().zip(&x).all(|(t, x)| (t * 1e3 - x).abs() < 1e-6), "whole rows");
+        assert!(
+            t.iter().zip(&x).all(|(t, x)| (t * 1e3 - x).abs() < 1e-6),
+            "whole rows"
+        );
         assert_eq!(*t.last().unwrap(), 199.999);
         let within = |a: f64, b: f64| t.iter().filter(|t| **t >= a && **t <= b).count();
         assert_eq!(within(199.0 - 1e-9, 200.0), 1000, "the last second whole");

@@ -540,9 +540,10 @@ mod tests {
                 unsnapshotted: true,
             };
             // Real time: one histogram file per call, the rest on the next calls; lock-step:
-            // all four at once.
-            let per_call = if paced { 1 } else { 4 };
-            for call in 1..=4 / per_call {
+            // all of them at once.
+            let files = Latencies::FILES.len();
+            let per_call = if paced { 1 } else { files };
+            for call in 1..=files / per_call {
                 assert!(w.flush_when_due(&mut due).unwrap());
                 assert_eq!(hgrm_files(&dir), call * per_call, "paced {paced}");
             }

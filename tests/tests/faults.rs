@@ -505,11 +505,11 @@ fn check_rejudges_from_raw_figures_and_refuses_inconsistent_reports() {
         "{}",
         stderr(&result)
     );
-    // A consistent report whose raw latency eats the budget fails, whatever `pass` says.
+    // A report whose raw delay eats the budget fails, whatever `pass` says.
     let mut slow = report.clone();
     let p999 = 30_000_000u64;
-    slow["latency_ns"]["total"]["p999"] = p999.into();
-    slow["latency_ns"]["total"]["max"] = p999.into();
+    slow["latency_ns"]["applied"]["p999"] = p999.into();
+    slow["latency_ns"]["applied"]["max"] = p999.into();
     let sampling = slow["sampling_delay_s"].as_f64().unwrap();
     let allowed = slow["budget"]["allowed_delay_s"].as_f64().unwrap();
     let consumed = sampling + p999 as f64 * 1e-9;
@@ -518,8 +518,14 @@ fn check_rejudges_from_raw_figures_and_refuses_inconsistent_reports() {
     slow["consumed_fraction"] = (consumed / allowed).into();
     slow["consumed_fraction_worst"] = (consumed / allowed).into();
     slow["remaining_margin_s"] = (allowed - consumed).into();
+    // Consistent in itself, but not with the rows it claims to summarize: refused.
     let result = check(&slow);
-    assert_eq!(result.status.code(), Some(1), "{}", stderr(&result));
+    assert_eq!(result.status.code(), Some(2), "{}", stderr(&result));
+    assert!(
+        stderr(&result).contains("latency_ns.applied"),
+        "{}",
+        stderr(&result)
+    );
     // Files of another run beside the report are refused.
     let mut other = report.clone();
     other["run_id"] = "someone-else".into();

@@ -320,7 +320,8 @@ fn killed_controller_is_detected_and_the_plant_flushes() {
     let report = read_json(&out.join("plant.json"));
     assert_eq!(report["exit"], "controller-lost");
     let lost_at = report["lost_at_s"].as_f64().unwrap();
-    assert!((1.0..3.0).contains(&lost_at), "lost at {lost_at}");
+    // The start-up and the warm-up before t = 0 take some of the 1.5 s.
+    assert!((0.2..3.0).contains(&lost_at), "lost at {lost_at}");
     let rows = csv_rows(&out.join("trajectory.csv"));
     assert_eq!(rows.len() as u64, report["samples"].as_u64().unwrap());
     for (k, row) in rows.iter().enumerate() {

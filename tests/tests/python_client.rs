@@ -188,7 +188,15 @@ fn commands_with_the_wrong_sequence_number_are_counted_late_and_never_applied() 
          main()\n",
     )
     .unwrap();
-    let flags = ["--duration", "1.5", "--allowed-delay", "0.02"];
+    // Without the warm-up: a client that never answers in time would never start the clock.
+    let flags = [
+        "--duration",
+        "1.5",
+        "--allowed-delay",
+        "0.02",
+        "--warmup-periods",
+        "0",
+    ];
     let cmd = format!("{} {}", venv_python().display(), script.display());
     let (code, report, text) = run_python(&dir, &flags, &cmd);
     // Never answered in time: the run fails its gate (exit 1), or, once 1 s has passed without
@@ -238,7 +246,16 @@ fn a_python_controller_sending_nan_has_those_commands_rejected_and_the_last_good
     )
     .unwrap();
     let cmd = format!("{} {}", venv_python().display(), script.display());
-    let flags = ["--lockstep", "--duration", "2", "--allowed-delay", "0.02"];
+    // Rejected commands fail the gate by default; this test loosens it to judge the hold.
+    let flags = [
+        "--lockstep",
+        "--duration",
+        "2",
+        "--allowed-delay",
+        "0.02",
+        "--max-rejected",
+        "667",
+    ];
     let (code, report, text) = run_python(&dir, &flags, &cmd);
     let log = std::fs::read_to_string(dir.join("run/controller.log")).unwrap();
     let bad: u64 = log

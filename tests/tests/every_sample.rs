@@ -1,0 +1,329 @@
+//! Every sample counts (issue 26), through the real binaries: a late, rejected or missed sample
+//! carries the delay the plant lived with into the verdict, the clock starts on a closed loop,
+//! a loss report is judged, and the stop does not grow with the run.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use hil_tests::{run_hil, run_real_time, scratch_dir, venv_python};
+use serde_json::Value;
+
+fn read_json(path: &Path) -> Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+fn text_of(out: &std::process::Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr)
+}
+
+/// A Python pole-placement controller (the pendulum's K for poles −10, −10) whose step runs
+/// `body` first, with `k` the sample index and `t` its time.
+fn python(dir: &Path, name: &str, body: &str) -> String {
+    let script = dir.join(name);
+    std::fs::write(
+        &script,
+        format!(
+            "import math, sys, time\n\
+             from fnn_hil_client import Link\n\
+             calls = [0]\n\
+             def step(x, xdot, x_ref, xdot_ref, t):\n\
+             \x20   k = round(t * 1000)\n\
+             \x20   calls[0] += 1\n\
+             \x20   {body}\n\
+             \x20   return [-(0.009032 * x[0] + 0.112587 * x[1])]\n\
+             Link.from_env().serve(step)\n"
+        ),
+    )
+    .unwrap();
+    format!("{} {}", venv_python().display(), script.display())
+}
+
+fn check(dir: &Path) -> (Option<i32>, String) {
+    let out = run_hil(&["check", dir.to_str().unwrap()]);
+    (out.status.code(), text_of(&out))
+}
+
+#[test]
+fn a_controller_5_ms_late_every_100th_sample_carries_those_5_ms_into_the_verdict() {
+    let dir = scratch_dir("every-late");
+    let out = dir.join("run");
+    let cmd = python(
+        &dir,
+        "late.py",
+        "if k % 100 == 50 and calls[0] > 200: time.sleep(0.005)",
+    );
+    let result = run_real_time(&[
+        "run",
+        "pendulum",
+        "--duration",
+        "3",
+        "--allowed-delay",
+        "0.02",
+        "--controller-cmd",
+        &cmd,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let text = text_of(&result);
+    let report = read_json(&out.join("report.json"));
+    let counted = report["transport_delay_s"].as_f64().unwrap();
+    let answers = report["answer_latency_p999_s"].as_f64().unwrap();
+    // Every 100th sample sleeps 5 ms: the samples behind it live with a command ~5 ms old.
+    assert!(
+        counted >= 0.004,
+        "counted {counted} s, answers {answers} s: {text}"
+    );
+    assert!(answers < counted, "{text}");
+    assert!(report["deadline_misses"].as_u64().unwrap() >= 29, "{text}");
+    assert_eq!(
+        report["latency_ns"]["applied"]["count"], report["samples"],
+        "every sample's delay is in the histogram"
+    );
+    let consumed = report["consumed_delay_s"].as_f64().unwrap();
+    assert!((consumed - (0.0005 + counted)).abs() < 1e-12, "{consumed}");
+    let (code, text) = check(&out);
+    assert!(code == Some(0) || code == Some(1), "{text}");
+}
+
+#[test]
+fn nan_on_every_10th_sample_fails_the_gate_unless_loosened_and_the_report_says_so() {
+    let dir = scratch_dir("every-nan");
+    let cmd = python(&dir, "nan.py", "if k % 10 == 0: return [math.nan]");
+    let run = |out: &Path, extra: &[&str]| {
+        let mut args = vec!["run", "pendulum", "--lockstep", "--duration", "2"];
+        args.extend(["--allowed-delay", "0.02", "--controller-cmd", &cmd]);
+        args.extend(["--out", out.to_str().unwrap()]);
+        args.extend_from_slice(extra);
+        let result = run_hil(&args);
+        (
+            result.status.code(),
+            text_of(&result),
+            read_json(&out.join("report.json")),
+        )
+    };
+    let (code, text, report) = run(&dir.join("strict"), &[]);
+    assert_eq!(code, Some(1), "{text}");
+    assert_eq!(report["rejected_commands"], 201, "{text}");
+    let reasons = report["reasons"].to_string();
+    assert!(
+        reasons.contains("rejected") && reasons.contains("--max-rejected 0"),
+        "{reasons}"
+    );
+    // A rejected sample lives with the previous command: h plus its latency.
+    let applied = &report["latency_ns"]["applied"];
+    assert!(applied["max"].as_u64().unwrap() >= 1_000_000, "{applied}");
+    assert_eq!(report["open_loop"]["longest_samples"], 1);
+    let (code, text) = check(&dir.join("strict"));
+    assert_eq!(code, Some(1), "hil check judges it the same: {text}");
+
+    let (code, text, report) = run(&dir.join("loose"), &["--max-rejected", "201"]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(report["limits_loosened"]
+        .to_string()
+        .contains("--max-rejected 201"));
+    assert!(
+        text.contains("limit loosened: --max-rejected 201"),
+        "{text}"
+    );
+}
+
+#[test]
+fn a_controller_slow_to_start_is_warmed_up_before_t0_so_the_loop_is_closed_from_the_start() {
+    let dir = scratch_dir("every-warmup");
+    // The first answer takes 0.5 s (a controller still faulting its pages in).
+    let cmd = python(&dir, "slow.py", "if calls[0] == 1: time.sleep(0.5)");
+    let run = |out: &Path, warmup: &str| {
+        let result = run_real_time(&[
+            "run",
+            "pendulum",
+            "--duration",
+            "3",
+            "--allowed-delay",
+            "0.02",
+            "--warmup-periods",
+            warmup,
+            "--controller-cmd",
+            &cmd,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        (
+            result.status.code(),
+            text_of(&result),
+            read_json(&out.join("report.json")),
+        )
+    };
+    let (_, text, report) = run(&dir.join("warm"), "100");
+    let w = &report["warmup"];
+    assert_eq!(w["ready"], true, "{text}");
+    assert!(w["samples"].as_u64().unwrap() >= 100 + 400, "{w}");
+    assert!(w["wall_s"].as_f64().unwrap() >= 0.45, "{w}");
+    let rows = hil_tests::hil_rows(&dir.join("warm/trajectory.csv"));
+    assert_eq!(rows[0][7], 0.0, "sample 0 answered in time: {:?}", rows[0]);
+    assert!(
+        report["open_loop"]["longest_s"].as_f64().unwrap() < 0.02,
+        "{text}"
+    );
+    assert!(dir.join("warm/warmup.csv").is_file());
+
+    // Without the warm-up the first half second runs open: the gate says so.
+    let (code, text, report) = run(&dir.join("cold"), "0");
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        report["open_loop"]["longest_s"].as_f64().unwrap() >= 0.4,
+        "{text}"
+    );
+    assert!(
+        report["reasons"]
+            .to_string()
+            .contains("without a fresh command"),
+        "{text}"
+    );
+}
+
+#[test]
+fn a_controller_that_never_answers_in_time_ends_the_run_as_never_ready_naming_how_far_it_got() {
+    let dir = scratch_dir("every-never-ready");
+    let out = dir.join("run");
+    let cmd = python(&dir, "slow.py", "time.sleep(0.003)");
+    let started = Instant::now();
+    let result = run_hil(&[
+        "run",
+        "pendulum",
+        "--duration",
+        "2",
+        "--allowed-delay",
+        "0.02",
+        "--controller-cmd",
+        &cmd,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let text = text_of(&result);
+    assert_eq!(result.status.code(), Some(4), "{text}");
+    assert!(started.elapsed() < Duration::from_secs(40), "{text}");
+    let report = read_json(&out.join("report.json"));
+    assert_eq!(report["plant_exit"], "controller-never-ready", "{text}");
+    assert_eq!(report["samples"], 0);
+    let failure = report["failure"].as_str().unwrap();
+    assert!(
+        failure.contains("warm-up samples answered in time"),
+        "{failure}"
+    );
+    assert!(failure.contains("of the 100 asked for"), "{failure}");
+}
+
+#[test]
+fn a_sigkilled_controller_gives_a_loss_report_that_hil_check_judges_and_counts_whole() {
+    let dir = scratch_dir("every-loss");
+    let out = dir.join("run");
+    let mut hil = std::process::Command::new(hil_tests::hil_bin())
+        .args(["run", "pendulum", "--duration", "20", "--wake", "event"])
+        .args(["--rt-priority", "10", "--out", out.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let pid = loop {
+        if let Some(pid) = hil_tests::controller_pid(&out) {
+            let rows = std::fs::read_to_string(out.join("trajectory.csv"))
+                .map_or(0, |t| t.lines().count());
+            if rows > 1000 {
+                break pid;
+            }
+        }
+        assert!(Instant::now() < deadline, "the run never got going");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    // SAFETY: kill(2) on a pid read from /proc.
+    unsafe { libc::kill(pid, libc::SIGKILL) };
+    assert_eq!(hil.wait().unwrap().code(), Some(4));
+    let report = read_json(&out.join("report.json"));
+    assert_eq!(report["plant_exit"], "controller-lost");
+    let n = |k: &str| report[k].as_u64().unwrap();
+    assert_eq!(
+        n("answered") + n("deadline_misses") + n("cut_short"),
+        n("samples")
+    );
+    assert_eq!(
+        report["open_loop"]["unbounded"], 1,
+        "the cut-short sample has no command"
+    );
+    let (code, text) = check(&out);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("did not complete"), "{text}");
+}
+
+#[test]
+fn a_long_lockstep_run_stopped_by_sigterm_reports_in_under_2_s_with_compact_rows() {
+    let dir = scratch_dir("every-stop");
+    let out = dir.join("run");
+    let mut hil = std::process::Command::new(hil_tests::hil_bin())
+        .args(["run", "pendulum", "--lockstep", "--duration", "86400"])
+        .args(["--out", out.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let csv = out.join("trajectory.csv");
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while std::fs::metadata(&csv).map_or(0, |m| m.len()) < 40 << 20 {
+        assert!(Instant::now() < deadline, "40 MB never written");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // SAFETY: kill(2) on our own child.
+    unsafe { libc::kill(hil.id() as i32, libc::SIGTERM) };
+    let stop = Instant::now();
+    assert_eq!(hil.wait().unwrap().code(), Some(130));
+    let took = stop.elapsed();
+    assert!(took < Duration::from_secs(2), "the stop took {took:?}");
+    let report = read_json(&out.join("report.json"));
+    assert_eq!(report["plant_exit"], "interrupted");
+    let samples = report["samples"].as_u64().unwrap();
+    let bytes = std::fs::metadata(&csv).unwrap().len();
+    assert!(bytes / samples < 140, "{} B a row", bytes / samples);
+    let (code, text) = check(&out);
+    assert_eq!(code, Some(1), "every row re-read and judged: {text}");
+}
+
+#[test]
+fn rt_priority_and_cpus_reach_a_foreign_controller_and_the_report_says_what_it_got() {
+    let dir = scratch_dir("every-foreign-rt");
+    let out = dir.join("run");
+    let cmd = python(&dir, "pp.py", "pass");
+    let result = run_hil(&[
+        "run",
+        "pendulum",
+        "--duration",
+        "1",
+        "--allowed-delay",
+        "0.02",
+        "--max-fraction",
+        "1e6",
+        "--wake",
+        "event",
+        "--rt-priority",
+        "10",
+        "--cpus",
+        "0,1",
+        "--controller-cmd",
+        &cmd,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let text = text_of(&result);
+    let report = read_json(&out.join("report.json"));
+    let controller = &report["realtime"]["controller"];
+    let root = unsafe { libc::geteuid() } == 0;
+    if root {
+        assert_eq!(controller["rt_priority"], 10, "{text}");
+        assert_eq!(controller["cpu"], 1, "{text}");
+    } else {
+        assert!(
+            controller["refused"].to_string().contains("SCHED_FIFO"),
+            "{text}"
+        );
+    }
+}
