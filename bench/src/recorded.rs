@@ -337,11 +337,7 @@ impl Rows {
         let mut line = String::new();
         for _ in 0..2 {
             line.clear();
-            let n = self
-                .file
-                .read_line(&mut line)
-                .map_err(|e| self.malformed(e.to_string()))?;
-            self.data_start += n as u64;
+            self.data_start += self.read_line(&mut line)? as u64;
             head.push(line.trim_end().to_owned());
         }
         let run_id = head[0].strip_prefix(CSV_TAG).map(|id| id.trim().to_owned());
@@ -358,39 +354,50 @@ impl Rows {
 
     /// The first whole row starting at or after `at`, with its offset.
     fn row_at(&mut self, at: u64, width: usize) -> Result<Option<(u64, Vec<f64>)>, RecordedError> {
-        use std::io::Seek;
         let at = at.max(self.data_start);
         let mut start = at;
-        self.file
-            .seek(std::io::SeekFrom::Start(at))
-            .map_err(|e| self.malformed(e.to_string()))?;
         let mut line = String::new();
-        if at > self.data_start {
-            // Skip to the next row boundary unless `at` is one.
-            let mut prev = [0u8; 1];
-            self.file
-                .seek(std::io::SeekFrom::Start(at - 1))
-                .map_err(|e| self.malformed(e.to_string()))?;
-            self.file
-                .read_exact(&mut prev)
-                .map_err(|e| self.malformed(e.to_string()))?;
-            if prev[0] != b'\n' {
-                start += self
-                    .file
-                    .read_line(&mut line)
-                    .map_err(|e| self.malformed(e.to_string()))? as u64;
-            }
+        // Seek to `at`; unless a row starts there, skip to the next one.
+        let on_boundary = at == self.data_start || self.byte_at(at - 1)? == b'\n';
+        if at == self.data_start {
+            self.seek(at)?;
+        }
+        if !on_boundary {
+            start += self.read_line(&mut line)? as u64;
         }
         line.clear();
-        let n = self
-            .file
-            .read_line(&mut line)
-            .map_err(|e| self.malformed(e.to_string()))?;
+        let n = self.read_line(&mut line)?;
         if n == 0 || !line.ends_with('\n') {
             return Ok(None);
         }
         let row = parse_row(line.trim_end(), width).map_err(|p| self.malformed(p))?;
         Ok(Some((start, row)))
+    }
+
+    /// Positions the reader at byte `at`.
+    fn seek(&mut self, at: u64) -> Result<(), RecordedError> {
+        use std::io::Seek;
+        self.file
+            .seek(std::io::SeekFrom::Start(at))
+            .map(|_| ())
+            .map_err(|e| self.malformed(e.to_string()))
+    }
+
+    /// The byte at `at`; the reader is left just after it.
+    fn byte_at(&mut self, at: u64) -> Result<u8, RecordedError> {
+        self.seek(at)?;
+        let mut byte = [0u8; 1];
+        self.file
+            .read_exact(&mut byte)
+            .map_err(|e| self.malformed(e.to_string()))?;
+        Ok(byte[0])
+    }
+
+    /// The next line, newline included; its length in bytes.
+    fn read_line(&mut self, line: &mut String) -> Result<usize, RecordedError> {
+        self.file
+            .read_line(line)
+            .map_err(|e| self.malformed(e.to_string()))
     }
 
     /// The last whole row, with its offset.
@@ -446,10 +453,7 @@ impl Rows {
             }
             rows.push(r);
             line.clear();
-            let n = self
-                .file
-                .read_line(&mut line)
-                .map_err(|e| self.malformed(e.to_string()))?;
+            let n = self.read_line(&mut line)?;
             if n > 0 && line.ends_with('\n') {
                 row = Some(parse_row(line.trim_end(), width).map_err(|p| self.malformed(p))?);
             }
@@ -459,18 +463,7 @@ impl Rows {
 
     /// Whether the file ends in a row cut short (no final newline).
     fn ends_cut(&mut self, size: u64) -> Result<bool, RecordedError> {
-        use std::io::Seek;
-        if size <= self.data_start {
-            return Ok(false);
-        }
-        let mut last = [0u8; 1];
-        self.file
-            .seek(std::io::SeekFrom::Start(size - 1))
-            .map_err(|e| self.malformed(e.to_string()))?;
-        self.file
-            .read_exact(&mut last)
-            .map_err(|e| self.malformed(e.to_string()))?;
-        Ok(last[0] != b'\n')
+        Ok(size > self.data_start && self.byte_at(size - 1)? != b'\n')
     }
 }
 

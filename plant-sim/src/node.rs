@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use hil_common::files;
 use hil_common::link::{
     self, Command, LinkError, Peer, PlantSample, RunInfo, Services, Status, ABI_VERSION, FLAG_END,
-    FLAG_WARMUP, WARMUP_SEQ,
+    WARMUP_SEQ,
 };
 use hil_common::scenario::SensorSpec;
 use hil_common::signals;
@@ -118,6 +118,10 @@ pub struct SwapReport {
 }
 
 pub use crate::record::{Latencies, LatencySummary};
+
+mod warmup;
+use warmup::write_warmup;
+pub use warmup::WARMUP_TAG;
 
 /// What the plant process reports (`plant.json`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -808,16 +812,35 @@ impl Live<'_> {
     fn end_early(&mut self, k: u64, exit: PlantExit, failure: String) -> Result<(), PlantError> {
         self.report.exit = exit;
         self.report.failure = Some(failure);
-        let end = PlantSample {
+        let end = self.end_sample(k, k as f64 * self.options.period_s);
+        self.link.send(end)
+    }
+
+    /// The end-of-run sample: `FLAG_END` and zeros, at sample `k`, time `t`.
+    fn end_sample(&self, k: u64, t: f64) -> PlantSample {
+        PlantSample {
             seq: k,
             sent_ns: self.origin.elapsed().as_nanos() as u64,
-            sim_time: k as f64 * self.options.period_s,
+            sim_time: t,
             states: self.n as u32,
             inputs: 1,
             flags: FLAG_END,
             ..PlantSample::default()
-        };
-        self.link.send(end)
+        }
+    }
+
+    /// Sends the end-of-run sample to a controller the plant gave up on (lost, unresponsive,
+    /// never ready, interrupted), as wire.md says; best effort, since the peer may be gone.
+    fn end_for_given_up(&mut self) {
+        use PlantExit::*;
+        if !matches!(
+            self.report.exit,
+            ControllerLost | ControllerUnresponsive | ControllerNeverReady | Interrupted
+        ) {
+            return;
+        }
+        let end = self.end_sample(self.report.samples, self.report.sim_time_s);
+        let _ = self.link.send(end);
     }
 
     /// The link's payload for a sample: what the controller receives.
@@ -1092,170 +1115,6 @@ impl Live<'_> {
         (c.u[0], false, held, Some((c.u[0], arrived_after)))
     }
 }
-
-/// The warm-up: real-time samples before t = 0, outside the experiment.
-impl Live<'_> {
-    /// Sends warm-up samples of the initial state each period until the controller has answered
-    /// `warmup_periods` of them in a row in time, then starts the clock. Returns whether the
-    /// experiment may start (lock-step and 0 periods start at once: in lock-step every sample
-    /// waits for its answer, so the loop is closed from t = 0 by construction).
-    fn warm_up(&mut self, first: &mut dyn Stepper) -> Result<bool, PlantError> {
-        let need = self.options.warmup_periods;
-        if self.options.lockstep || need == 0 {
-            return Ok(true);
-        }
-        let mut payload = self.warmup_payload(first);
-        let h = self.options.period_s;
-        let period = Duration::from_secs_f64(h);
-        let guard = self.options.deadline_guard.min(period / 2);
-        let capacity = (self.options.startup_timeout.as_secs_f64() / h).min(1e6) as usize + 1;
-        self.warmup_rows.reserve(capacity);
-        let start = Instant::now();
-        let mut w = Warmup {
-            required_periods: need,
-            ..Warmup::default()
-        };
-        let mut streak = 0;
-        let end = loop {
-            let scheduled = start + Duration::from_secs_f64(w.samples as f64 * h);
-            wait_until(scheduled);
-            if signals::stop_requested() {
-                break Some(PlantExit::Interrupted);
-            }
-            payload.seq = WARMUP_SEQ | w.samples;
-            let sent = Instant::now();
-            payload.sent_ns = (sent - start).as_nanos() as u64;
-            self.link.send(payload)?;
-            let latency = self.warmup_answer(payload.seq, sent, scheduled + period - guard)?;
-            let in_time = latency.is_some();
-            let row = [
-                w.samples as f64,
-                latency.map_or(f64::NAN, |l| l as f64),
-                f64::from(u8::from(in_time)),
-            ];
-            if self.warmup_rows.len() < capacity {
-                self.warmup_rows.push(row);
-            }
-            w.samples += 1;
-            streak = if in_time { streak + 1 } else { 0 };
-            w.answered_in_time += u64::from(in_time);
-            w.best_streak = w.best_streak.max(streak);
-            if streak >= need {
-                break None;
-            }
-            if matches!(self.link.controller(), Peer::Dead) {
-                break Some(PlantExit::ControllerLost);
-            }
-            if start.elapsed() >= self.options.startup_timeout {
-                break Some(PlantExit::ControllerNeverReady);
-            }
-        };
-        w.wall_s = start.elapsed().as_secs_f64();
-        w.ready = end.is_none();
-        self.report.warmup = Some(w);
-        let Some(exit) = end else { return Ok(true) };
-        self.report.exit = exit;
-        if exit == PlantExit::ControllerNeverReady {
-            self.report.failure = Some(format!(
-                "the controller never closed the loop: {} of {} warm-up samples answered in time, \
-                 at best {} in a row of the {need} asked for, within the startup timeout of {:.1} s",
-                w.answered_in_time,
-                w.samples,
-                w.best_streak,
-                self.options.startup_timeout.as_secs_f64()
-            ));
-        }
-        Ok(false)
-    }
-
-    /// The warm-up sample: the initial state at t = 0 under u = 0, as the sensor would give it
-    /// (noise-free, so the experiment's noise sequence is untouched), with the reference at 0.
-    fn warmup_payload(&self, first: &mut dyn Stepper) -> PlantSample {
-        let n = self.n;
-        let mut payload = PlantSample {
-            states: n as u32,
-            inputs: 1,
-            flags: FLAG_WARMUP,
-            ..PlantSample::default()
-        };
-        let _ = first.read_state(&mut payload.x[..n]);
-        let _ = first.read_derivatives(0.0, 0.0, &mut payload.xdot[..n]);
-        if let Some(i) = self.options.sensor.as_ref().map(|s| s.state) {
-            for j in (0..n).filter(|j| *j != i) {
-                payload.x[j] = f64::NAN;
-            }
-            payload.xdot[..n].fill(f64::NAN);
-        }
-        if let Some(r) = &self.options.reference {
-            r.at(0.0, &mut payload.x_ref[..n], &mut payload.xdot_ref[..n]);
-        }
-        payload
-    }
-
-    /// Spins until the answer to warm-up sample `seq` arrives (its latency) or the deadline
-    /// passes (None); any other command is a straggler and is dropped.
-    fn warmup_answer(
-        &mut self,
-        seq: u64,
-        sent: Instant,
-        deadline: Instant,
-    ) -> Result<Option<u64>, PlantError> {
-        let mut spins = 0u32;
-        loop {
-            if let Some(c) = self.link.receive()? {
-                let now = Instant::now();
-                if c.seq == seq && now <= deadline {
-                    return Ok(Some((now - sent).as_nanos() as u64));
-                }
-                continue;
-            }
-            std::hint::spin_loop();
-            spins = spins.wrapping_add(1);
-            if spins.is_multiple_of(256) {
-                std::thread::yield_now();
-                if Instant::now() >= deadline || signals::stop_requested() {
-                    return Ok(None);
-                }
-            }
-        }
-    }
-
-    /// Sends the end-of-run sample to a controller the plant gave up on (lost, unresponsive,
-    /// never ready, interrupted), as wire.md says; best effort, since the peer may be gone.
-    fn end_for_given_up(&mut self) {
-        use PlantExit::*;
-        if !matches!(
-            self.report.exit,
-            ControllerLost | ControllerUnresponsive | ControllerNeverReady | Interrupted
-        ) {
-            return;
-        }
-        let end = PlantSample {
-            seq: self.report.samples,
-            sent_ns: self.origin.elapsed().as_nanos() as u64,
-            sim_time: self.report.sim_time_s,
-            states: self.n as u32,
-            inputs: 1,
-            flags: FLAG_END,
-            ..PlantSample::default()
-        };
-        let _ = self.link.send(end);
-    }
-}
-
-/// Writes warmup.csv: one row per warm-up sample (its index, its answer's latency or NaN, and
-/// whether that answer came in time), tagged with the run id like trajectory.csv.
-fn write_warmup(dir: &Path, run_id: &str, rows: &[[f64; 3]]) -> Result<(), PlantError> {
-    let mut text = format!("{WARMUP_TAG}{run_id}\nwarmup_sample,latency_ns,in_time\n");
-    for [w, latency, in_time] in rows {
-        text.push_str(&format!("{w},{latency},{in_time}\n"));
-    }
-    files::write_atomic(&dir.join("warmup.csv"), text.as_bytes())
-        .map_err(|e| PlantError::Record(RecordError::Write(e)))
-}
-
-/// The first line of warmup.csv.
-pub const WARMUP_TAG: &str = "# fnn-hil warm-up v1, run_id=";
 
 /// Writes the final histograms and plant.json into `dir` (each atomically). trajectory.csv has
 /// streamed there during the run.

@@ -39,6 +39,15 @@ fn python(dir: &Path, name: &str, body: &str) -> String {
     format!("{} {}", venv_python().display(), script.display())
 }
 
+/// `run pendulum FLAGS --allowed-delay 0.02 --controller-cmd CMD --out OUT`.
+fn foreign<'a>(flags: &[&'a str], cmd: &'a str, out: &'a Path) -> Vec<&'a str> {
+    let mut args = vec!["run", "pendulum"];
+    args.extend_from_slice(flags);
+    args.extend(["--allowed-delay", "0.02", "--controller-cmd", cmd]);
+    args.extend(["--out", out.to_str().unwrap()]);
+    args
+}
+
 fn check(dir: &Path) -> (Option<i32>, String) {
     let out = run_hil(&["check", dir.to_str().unwrap()]);
     (out.status.code(), text_of(&out))
@@ -53,18 +62,7 @@ fn a_controller_5_ms_late_every_100th_sample_carries_those_5_ms_into_the_verdict
         "late.py",
         "if k % 100 == 50 and calls[0] > 200: time.sleep(0.005)",
     );
-    let result = run_real_time(&[
-        "run",
-        "pendulum",
-        "--duration",
-        "3",
-        "--allowed-delay",
-        "0.02",
-        "--controller-cmd",
-        &cmd,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let result = run_real_time(&foreign(&["--duration", "3"], &cmd, &out));
     let text = text_of(&result);
     let report = read_json(&out.join("report.json"));
     let counted = report["transport_delay_s"].as_f64().unwrap();
@@ -91,9 +89,7 @@ fn nan_on_every_10th_sample_fails_the_gate_unless_loosened_and_the_report_says_s
     let dir = scratch_dir("every-nan");
     let cmd = python(&dir, "nan.py", "if k % 10 == 0: return [math.nan]");
     let run = |out: &Path, extra: &[&str]| {
-        let mut args = vec!["run", "pendulum", "--lockstep", "--duration", "2"];
-        args.extend(["--allowed-delay", "0.02", "--controller-cmd", &cmd]);
-        args.extend(["--out", out.to_str().unwrap()]);
+        let mut args = foreign(&["--lockstep", "--duration", "2"], &cmd, out);
         args.extend_from_slice(extra);
         let result = run_hil(&args);
         (
@@ -134,20 +130,8 @@ fn a_controller_slow_to_start_is_warmed_up_before_t0_so_the_loop_is_closed_from_
     // The first answer takes 0.5 s (a controller still faulting its pages in).
     let cmd = python(&dir, "slow.py", "if calls[0] == 1: time.sleep(0.5)");
     let run = |out: &Path, warmup: &str| {
-        let result = run_real_time(&[
-            "run",
-            "pendulum",
-            "--duration",
-            "3",
-            "--allowed-delay",
-            "0.02",
-            "--warmup-periods",
-            warmup,
-            "--controller-cmd",
-            &cmd,
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let flags = ["--duration", "3", "--warmup-periods", warmup];
+        let result = run_real_time(&foreign(&flags, &cmd, out));
         (
             result.status.code(),
             text_of(&result),
@@ -188,18 +172,7 @@ fn a_controller_that_never_answers_in_time_ends_the_run_as_never_ready_naming_ho
     let out = dir.join("run");
     let cmd = python(&dir, "slow.py", "time.sleep(0.003)");
     let started = Instant::now();
-    let result = run_hil(&[
-        "run",
-        "pendulum",
-        "--duration",
-        "2",
-        "--allowed-delay",
-        "0.02",
-        "--controller-cmd",
-        &cmd,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let result = run_hil(&foreign(&["--duration", "2"], &cmd, &out));
     let text = text_of(&result);
     assert_eq!(result.status.code(), Some(4), "{text}");
     assert!(started.elapsed() < Duration::from_secs(40), "{text}");
@@ -293,26 +266,17 @@ fn rt_priority_and_cpus_reach_a_foreign_controller_and_the_report_says_what_it_g
     let dir = scratch_dir("every-foreign-rt");
     let out = dir.join("run");
     let cmd = python(&dir, "pp.py", "pass");
-    let result = run_hil(&[
-        "run",
-        "pendulum",
+    let flags = [
         "--duration",
         "1",
-        "--allowed-delay",
-        "0.02",
         "--max-fraction",
         "1e6",
         "--wake",
         "event",
-        "--rt-priority",
-        "10",
-        "--cpus",
-        "0,1",
-        "--controller-cmd",
-        &cmd,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    ];
+    let mut args = foreign(&flags, &cmd, &out);
+    args.extend(["--rt-priority", "10", "--cpus", "0,1"]);
+    let result = run_hil(&args);
     let text = text_of(&result);
     let report = read_json(&out.join("report.json"));
     let controller = &report["realtime"]["controller"];
