@@ -719,9 +719,18 @@ struct Supervised {
     plant: ExitStatus,
     controller: Option<ExitStatus>,
     foreign_realtime: Option<hil_common::realtime::Applied>,
+    /// A foreign controller ended before the plant's first row: the plant was stopped.
+    exited_before_start: Option<ExitStatus>,
 }
 
-fn supervise(children: Children, options: &RunOptions) -> Result<Supervised, RunError> {
+/// How long a plant may go on waiting after a foreign controller ended before the first row.
+const EXITED_GRACE: Duration = Duration::from_millis(500);
+
+fn supervise(
+    children: Children,
+    options: &RunOptions,
+    run: &Claimed,
+) -> Result<Supervised, RunError> {
     let Children {
         controller: mut controller_cmd,
         plant: mut plant_cmd,
@@ -742,7 +751,8 @@ fn supervise(children: Children, options: &RunOptions) -> Result<Supervised, Run
         }
     };
     let mut forwarded = false;
-    let mut controller_early: Option<ExitStatus> = None;
+    let mut controller_early: Option<(ExitStatus, Instant)> = None;
+    let mut exited_before_start = None;
     let plant_status = loop {
         if let Ok(Some(status)) = plant.try_wait() {
             break status;
@@ -753,18 +763,32 @@ fn supervise(children: Children, options: &RunOptions) -> Result<Supervised, Run
             forwarded = true;
         }
         if controller_early.is_none() {
-            controller_early = controller.try_wait().ok().flatten();
+            controller_early = controller
+                .try_wait()
+                .ok()
+                .flatten()
+                .map(|s| (s, Instant::now()));
             let refused =
-                controller_early.is_some_and(|s| s.code() == Some(i32::from(exit::BAD_INPUT)));
+                controller_early.is_some_and(|(s, _)| s.code() == Some(i32::from(exit::BAD_INPUT)));
             if refused && !foreign {
                 // The controller refused its configuration: no run can follow, stop waiting.
                 interrupt(&plant);
             }
         }
+        if let Some((status, at)) = controller_early {
+            // A foreign controller that ended before the loop began (a refused handshake, a
+            // crash at start): the plant would wait its whole startup timeout for nothing.
+            let waiting = foreign && exited_before_start.is_none() && at.elapsed() >= EXITED_GRACE;
+            if waiting && !has_rows(&run.dir.path().join("trajectory.csv")) {
+                interrupt(&plant);
+                exited_before_start = Some(status);
+            }
+        }
         std::thread::sleep(Duration::from_millis(5));
     };
     // A foreign command's exit codes are its own: its run is reported, with its log.
-    if !foreign && controller_early.is_some_and(|s| s.code() == Some(i32::from(exit::BAD_INPUT))) {
+    let early = controller_early.map(|(s, _)| s);
+    if !foreign && early.is_some_and(|s| s.code() == Some(i32::from(exit::BAD_INPUT))) {
         return Err(RunError::ControllerRejectedInput);
     }
     let controller_status = match wait_child(&mut controller, Duration::from_secs(3)) {
@@ -781,7 +805,16 @@ fn supervise(children: Children, options: &RunOptions) -> Result<Supervised, Run
         plant: plant_status,
         controller: controller_status,
         foreign_realtime,
+        exited_before_start,
     })
+}
+
+/// Whether trajectory.csv holds a row after its tag line and header.
+fn has_rows(csv: &Path) -> bool {
+    use std::io::BufRead;
+    std::fs::File::open(csv)
+        .map(|f| std::io::BufReader::new(f).lines().take(3).count() == 3)
+        .unwrap_or(false)
 }
 
 /// How a child ended, in words.
@@ -943,7 +976,7 @@ pub fn run(
         return stopped_before_start(resolved, budget.clone(), options, run, baseline);
     }
     let commands = children(options, run, resolved, &scenario_arg)?;
-    let supervised = match supervise(commands, options) {
+    let supervised = match supervise(commands, options, run) {
         Err(e @ RunError::ControllerRejectedInput) => {
             // Nothing ran: the folder is left empty for the corrected run.
             let _ = run.dir.clear();
@@ -979,6 +1012,13 @@ pub fn run(
     report.host_baseline = baseline;
     report.host_baseline_after = after;
     report.controller_exit_code = supervised.controller.and_then(|s| s.code());
+    if let Some(status) = supervised.exited_before_start {
+        report.plant_exit = PlantExit::ControllerNeverStarted;
+        report.failure = Some(format!(
+            "the controller ended ({}) before the loop began",
+            ended(&status)
+        ));
+    }
     report.controller_json = controller_report.is_some();
     if supervised.foreign_realtime.is_some() {
         report.realtime.controller = supervised.foreign_realtime;

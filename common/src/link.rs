@@ -504,18 +504,42 @@ pub fn read_run_info(
         })
 }
 
-/// Creates `fnn-hil/RUN/controller-info`, declaring the controller's wire ABI to the plant.
+/// The keys a controller may declare in `fnn-hil/RUN/controller-info` (docs/wire.md): its ABI
+/// version, and its payloads' iceoryx2 type names and sizes.
+pub const DECLARATION_KEYS: [&str; 5] = [
+    "abi_version",
+    "sample_type_name",
+    "sample_size",
+    "command_type_name",
+    "command_size",
+];
+
+/// This side's values of [`DECLARATION_KEYS`] for ABI version `abi_version`.
+fn declaration(abi_version: u32) -> [String; 5] {
+    [
+        abi_version.to_string(),
+        SAMPLE_TYPE_NAME.into(),
+        std::mem::size_of::<PlantSample>().to_string(),
+        COMMAND_TYPE_NAME.into(),
+        std::mem::size_of::<Command>().to_string(),
+    ]
+}
+
+/// Creates `fnn-hil/RUN/controller-info`, declaring the controller's wire ABI, payload type
+/// names and sizes to the plant.
 pub fn declare_controller(
     node: &Node<ipc::Service>,
     services: &Services,
     abi_version: u32,
 ) -> Result<InfoService, LinkError> {
-    let key = AttributeKey::try_from("abi_version").map_err(ipc("declaration key"))?;
-    let value = AttributeValue::try_from(abi_version.to_string().as_str())
-        .map_err(ipc("declaration value"))?;
-    let attributes = AttributeSpecifier::new()
-        .define(&key, &value)
-        .map_err(ipc("declaration"))?;
+    let mut attributes = AttributeSpecifier::new();
+    for (key, value) in DECLARATION_KEYS.iter().zip(declaration(abi_version)) {
+        let key = AttributeKey::try_from(*key).map_err(ipc("declaration key"))?;
+        let value = AttributeValue::try_from(value.as_str()).map_err(ipc("declaration value"))?;
+        attributes = attributes
+            .define(&key, &value)
+            .map_err(ipc("declaration"))?;
+    }
     let name = ServiceName::new(&services.controller_info).map_err(ipc("declaration name"))?;
     node.service_builder(&name)
         .event()
@@ -523,12 +547,26 @@ pub fn declare_controller(
         .map_err(ipc("create controller declaration"))
 }
 
-/// The ABI version a controller declared, if it declared one (a foreign controller need not).
-pub fn controller_abi(node: &Node<ipc::Service>, services: &Services) -> Option<u32> {
+/// What a controller declared that differs from this side, each naming both values ("the
+/// controller declares command_size 64, this plant 56"); None when it declared nothing that
+/// differs (a foreign controller need declare nothing: then the type names alone hold it).
+pub fn declared_mismatch(node: &Node<ipc::Service>, services: &Services) -> Option<String> {
     let factory = open_info(node, &services.controller_info).ok()??;
-    let key = AttributeKey::try_from("abi_version").ok()?;
-    let value = factory.attributes().key_value(&key, 0)?.to_string();
-    value.parse().ok()
+    let attributes = factory.attributes();
+    let ours = declaration(ABI_VERSION);
+    let differ: Vec<String> = DECLARATION_KEYS
+        .iter()
+        .zip(&ours)
+        .filter_map(|(key, mine)| {
+            let k = AttributeKey::try_from(*key).ok()?;
+            let theirs = attributes.key_value(&k, 0)?.to_string();
+            (theirs != *mine).then(|| match *key {
+                "abi_version" => format!("speaks wire ABI v{theirs}, this plant v{mine}"),
+                _ => format!("declares {key} {theirs}, this plant {mine}"),
+            })
+        })
+        .collect();
+    (!differ.is_empty()).then(|| format!("the controller {}", differ.join("; ")))
 }
 
 /// `s` cut to at most `max` bytes, at a character boundary.

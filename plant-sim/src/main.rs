@@ -170,7 +170,7 @@ fn exit_for(report: &PlantReport, out: &Path) -> ExitCode {
         }
         PlantExit::AbiMismatch => {
             eprintln!(
-                "plant-sim: {}; no sample was sent",
+                "plant-sim: {}; no experiment sample was sent",
                 report.failure.as_deref().unwrap_or("wire ABI mismatch")
             );
             ExitCode::from(exit::BAD_INPUT)

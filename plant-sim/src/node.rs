@@ -406,14 +406,10 @@ pub enum PlantError {
     #[error(transparent)]
     /// The recordings failed.
     Record(#[from] RecordError),
-    /// The controller declared another wire ABI version (before any port was opened).
-    #[error("the controller speaks wire ABI v{controller}, this plant v{plant}")]
-    Abi {
-        /// The controller's version.
-        controller: u32,
-        /// This plant's ([`link::ABI_VERSION`]).
-        plant: u32,
-    },
+    /// The controller declared another wire ABI, payload type name or size (before any port
+    /// was opened); the message names both sides' values.
+    #[error("{0}")]
+    Handshake(String),
 }
 
 type SampleService =
@@ -441,7 +437,7 @@ impl PlantLink {
 
     /// Waits for the controller (see [`IpcLink::wait_for_controller`]); over zenoh, for its
     /// liveliness token and its subscription to the samples.
-    fn wait_for_controller(&mut self, timeout: Duration) -> Option<(PlantExit, Option<u32>)> {
+    fn wait_for_controller(&mut self, timeout: Duration) -> Option<(PlantExit, Option<String>)> {
         let net = match self {
             Self::Ipc(link) => return link.wait_for_controller(timeout),
             Self::Net(net) => net,
@@ -453,7 +449,9 @@ impl PlantLink {
             }
             match net.controller() {
                 hil_net::Presence::Alive(Some(v)) if v != ABI_VERSION => {
-                    return Some((PlantExit::AbiMismatch, Some(v)))
+                    let said =
+                        format!("the controller speaks wire ABI v{v}, this plant v{ABI_VERSION}");
+                    return Some((PlantExit::AbiMismatch, Some(said)));
                 }
                 hil_net::Presence::Alive(_) if net.subscribed() => return None,
                 _ => {}
@@ -488,7 +486,21 @@ impl PlantLink {
     fn malformed_commands(&self) -> u64 {
         match self {
             Self::Ipc(_) => 0,
-            Self::Net(net) => net.malformed,
+            Self::Net(net) => net.malformed.count,
+        }
+    }
+
+    /// zenoh: a command of the wrong size, named against this plant's (iceoryx2 refuses such a
+    /// connection itself, and a declared one is named at the handshake).
+    fn size_mismatch(&self) -> Option<String> {
+        match self {
+            Self::Net(net) if net.malformed.count > 0 => Some(format!(
+                "the controller sends {}-byte commands, this plant expects {} ({})",
+                net.malformed.last_len,
+                std::mem::size_of::<Command>(),
+                link::COMMAND_TYPE_NAME
+            )),
+            _ => None,
         }
     }
 
@@ -523,11 +535,8 @@ impl IpcLink {
         let services = Services::new(&options.run_id);
         let node = link::node(&services.plant_node())?;
         let info = link::publish_run_info(&node, &services, info)?;
-        if let Some(controller) = other_abi(&node, &services) {
-            return Err(PlantError::Abi {
-                controller,
-                plant: ABI_VERSION,
-            });
+        if let Some(mismatch) = link::declared_mismatch(&node, &services) {
+            return Err(PlantError::Handshake(mismatch));
         }
         let samples = link::sample_service(&node, &services)?;
         let commands = link::command_service(&node, &services)?;
@@ -563,14 +572,14 @@ impl IpcLink {
 
     /// Waits for both of the controller's ports (no history is kept), a signal, the timeout, or
     /// a controller that declares another wire ABI (its version is returned).
-    fn wait_for_controller(&self, timeout: Duration) -> Option<(PlantExit, Option<u32>)> {
+    fn wait_for_controller(&self, timeout: Duration) -> Option<(PlantExit, Option<String>)> {
         let since = Instant::now();
         loop {
             if signals::stop_requested() {
                 return Some((PlantExit::Interrupted, None));
             }
-            if let Some(v) = other_abi(&self._node, &self.services) {
-                return Some((PlantExit::AbiMismatch, Some(v)));
+            if let Some(mismatch) = link::declared_mismatch(&self._node, &self.services) {
+                return Some((PlantExit::AbiMismatch, Some(mismatch)));
             }
             let subscribed = self.samples.dynamic_config().number_of_subscribers() >= 1;
             let publishing = self.commands.dynamic_config().number_of_publishers() >= 1;
@@ -721,10 +730,9 @@ pub fn run(
     };
     live.report.transport = TransportReport::of(options.net.as_ref());
     let looped = match live.link.wait_for_controller(options.startup_timeout) {
-        Some((exit, abi)) => {
+        Some((exit, mismatch)) => {
             live.report.exit = exit;
-            live.report.failure = abi
-                .map(|v| format!("the controller speaks wire ABI v{v}, this plant v{ABI_VERSION}"));
+            live.report.failure = mismatch;
             Ok(())
         }
         None => live.warm_up(first).and_then(|ready| match ready {
@@ -758,11 +766,6 @@ pub fn run(
     report.wall_time_s = origin.elapsed().as_secs_f64();
     report.latency_ns = latencies.summary();
     Ok((report, latencies))
-}
-
-/// The ABI version a controller declared, when it is not this plant's.
-fn other_abi(node: &Node<ipc::Service>, services: &Services) -> Option<u32> {
-    link::controller_abi(node, services).filter(|v| *v != ABI_VERSION)
 }
 
 /// The plant side's per-sample path for these options. In real time a command may arrive up to

@@ -89,7 +89,7 @@ pub fn run(config: &RunConfig) -> Result<Finished, ProcessError> {
         .map_err(|e| ProcessError::Io(format!("cannot create {}: {e}", out.display())))?;
     let (mut report, latencies) =
         node::run(plant.as_mut(), swap, &options).map_err(|e| match e {
-            e @ node::PlantError::Abi { .. } => ProcessError::BadInput(e.to_string()),
+            e @ node::PlantError::Handshake(_) => ProcessError::BadInput(e.to_string()),
             e => ProcessError::Io(e.to_string()),
         })?;
     report.realtime = realtime;

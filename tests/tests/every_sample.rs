@@ -291,3 +291,89 @@ fn rt_priority_and_cpus_reach_a_foreign_controller_and_the_report_says_what_it_g
         );
     }
 }
+
+/// `hil run pendulum --lockstep` with a Python client that first runs `patch`: the run must
+/// fail at the handshake, well inside the startup timeout, naming both sides' values.
+fn refused_at_the_handshake(label: &str, patch: &str, names: &[&str]) {
+    let dir = scratch_dir(label);
+    let script = dir.join("client.py");
+    std::fs::write(
+        &script,
+        format!(
+            "import ctypes, fnn_hil_client\n\
+             from fnn_hil_client import Link\n\
+             {patch}\n\
+             Link.from_env().serve(lambda x, xdot, x_ref, xdot_ref, t: [0.0])\n"
+        ),
+    )
+    .unwrap();
+    let cmd = format!("{} {}", venv_python().display(), script.display());
+    let out = dir.join("run");
+    let started = Instant::now();
+    let result = run_hil(&foreign(&["--lockstep", "--duration", "1"], &cmd, &out));
+    let took = started.elapsed();
+    let text = text_of(&result);
+    assert_eq!(result.status.code(), Some(2), "{text}");
+    // The startup timeout is 10 s; the declaration is read as soon as it exists.
+    assert!(took < Duration::from_secs(5), "{took:?}: {text}");
+    for name in names {
+        assert!(text.contains(name), "{name} not in: {text}");
+    }
+}
+
+#[test]
+fn a_client_of_another_command_type_name_is_refused_at_once_naming_both() {
+    refused_at_the_handshake(
+        "every-type-name",
+        "fnn_hil_client.Command.type_name = staticmethod(lambda: 'fnn_hil::Command.v2')",
+        &[
+            "command_type_name fnn_hil::Command.v2",
+            "this plant fnn_hil::Command.v1",
+        ],
+    );
+}
+
+#[test]
+fn a_client_whose_payload_class_lacks_type_name_is_refused_naming_the_class_name() {
+    refused_at_the_handshake(
+        "every-no-type-name",
+        "del fnn_hil_client.PlantSample.type_name",
+        &[
+            "sample_type_name PlantSample",
+            "this plant fnn_hil::PlantSample.v1",
+        ],
+    );
+}
+
+#[test]
+fn a_client_of_another_payload_size_is_refused_naming_both_sizes() {
+    refused_at_the_handshake(
+        "every-size",
+        "class Command(ctypes.Structure):\n\
+         \x20   _fields_ = fnn_hil_client.Command._fields_ + [('extra', ctypes.c_uint64)]\n\
+         \x20   type_name = staticmethod(lambda: 'fnn_hil::Command.v1')\n\
+         fnn_hil_client.Command = Command",
+        &["command_size 64, this plant 56"],
+    );
+}
+
+#[test]
+fn a_foreign_controller_that_ends_before_the_loop_begins_fails_the_run_at_once() {
+    let dir = scratch_dir("every-ended-early");
+    let out = dir.join("run");
+    let started = Instant::now();
+    let cmd = "echo 'cannot open my device' >&2; exit 3";
+    let result = run_hil(&foreign(&["--duration", "1"], cmd, &out));
+    let took = started.elapsed();
+    let text = text_of(&result);
+    assert_eq!(result.status.code(), Some(4), "{text}");
+    assert!(took < Duration::from_secs(5), "{took:?}: {text}");
+    let report = read_json(&out.join("report.json"));
+    assert_eq!(report["plant_exit"], "controller-never-started");
+    let failure = report["failure"].as_str().unwrap();
+    assert!(
+        failure.contains("ended (exit code 3) before the loop began"),
+        "{failure}"
+    );
+    assert!(failure.contains("cannot open my device"), "{failure}");
+}

@@ -162,15 +162,28 @@ fn publisher(session: &zenoh::Session, key: &str) -> Result<Publisher<'static>, 
 /// The payload of the next queued sample, if it is a valid `T` (others are skipped, counted).
 fn next<T: WireBytes>(
     subscriber: &Subscriber<FifoChannelHandler<Sample>>,
-    malformed: &mut u64,
+    malformed: &mut Malformed,
 ) -> Result<Option<T>, NetError> {
     while let Some(sample) = subscriber.try_recv().map_err(NetError::zenoh("receive"))? {
-        match T::from_wire(&sample.payload().to_bytes()) {
+        let bytes = sample.payload().to_bytes();
+        match T::from_wire(&bytes) {
             Some(value) => return Ok(Some(value)),
-            None => *malformed += 1,
+            None => {
+                malformed.count += 1;
+                malformed.last_len = bytes.len();
+            }
         }
     }
     Ok(None)
+}
+
+/// Payloads of the wrong size skipped on a key: how many, and the last one's size.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Malformed {
+    /// Payloads skipped.
+    pub count: u64,
+    /// The last one's size, bytes.
+    pub last_len: usize,
 }
 
 /// The plant's end: publishes samples, takes commands, answers run-information queries, and
@@ -184,7 +197,7 @@ pub struct PlantNet {
     _token: zenoh::liveliness::LivelinessToken,
     session: zenoh::Session,
     /// Payloads of the wrong size on the command key, skipped.
-    pub malformed: u64,
+    pub malformed: Malformed,
 }
 
 impl PlantNet {
@@ -215,7 +228,7 @@ impl PlantNet {
             _info: queryable,
             _token: token,
             session,
-            malformed: 0,
+            malformed: Malformed::default(),
         })
     }
 
@@ -261,7 +274,7 @@ pub struct ControllerNet {
     session: zenoh::Session,
     keys: Keys,
     /// Payloads of the wrong size on the sample key, skipped.
-    pub malformed: u64,
+    pub malformed: Malformed,
 }
 
 impl ControllerNet {
@@ -283,7 +296,7 @@ impl ControllerNet {
             _token: token,
             session,
             keys,
-            malformed: 0,
+            malformed: Malformed::default(),
         })
     }
 
@@ -324,13 +337,17 @@ impl ControllerNet {
             .recv_timeout(timeout)
             .map_err(NetError::zenoh("wait for a sample"))?
         {
-            Some(sample) => match PlantSample::from_wire(&sample.payload().to_bytes()) {
-                Some(s) => Ok(Some(s)),
-                None => {
-                    self.malformed += 1;
-                    Ok(None)
+            Some(sample) => {
+                let bytes = sample.payload().to_bytes();
+                match PlantSample::from_wire(&bytes) {
+                    Some(s) => Ok(Some(s)),
+                    None => {
+                        self.malformed.count += 1;
+                        self.malformed.last_len = bytes.len();
+                        Ok(None)
+                    }
                 }
-            },
+            }
             None => Ok(None),
         }
     }

@@ -71,6 +71,11 @@ class Command(ctypes.Structure):
         return "fnn_hil::Command.v1"
 
 
+def _type_name(payload):
+    """The iceoryx2 type name the binding gives `payload`: its `type_name()`, else its class name."""
+    return payload.type_name() if hasattr(payload, "type_name") else payload.__name__
+
+
 def layout():
     """Every field's (name, offset, size) of both payloads, for the layout test."""
     out = {}
@@ -160,9 +165,18 @@ class Link(Serving):
         return iox2.ServiceName.new(f"fnn-hil/{self.run_id}/{what}")
 
     def _declare(self):
-        spec = iox2.AttributeSpecifier.new().define(
-            iox2.AttributeKey.new("abi_version"), iox2.AttributeValue.new(str(ABI_VERSION))
-        )
+        # What this client's payloads are, so that a plant of another ABI, type name or size
+        # names the difference at once (docs/wire.md, "Discovery and the handshake").
+        declared = {
+            "abi_version": str(ABI_VERSION),
+            "sample_type_name": _type_name(PlantSample),
+            "sample_size": str(ctypes.sizeof(PlantSample)),
+            "command_type_name": _type_name(Command),
+            "command_size": str(ctypes.sizeof(Command)),
+        }
+        spec = iox2.AttributeSpecifier.new()
+        for key, value in declared.items():
+            spec = spec.define(iox2.AttributeKey.new(key), iox2.AttributeValue.new(value))
         return self.node.service_builder(self._name("controller-info")).event().create_with_attributes(spec)
 
     def _wait_for_info(self, timeout_s):

@@ -68,6 +68,10 @@ impl Live<'_> {
             if check && matches!(self.link.controller(), Peer::Dead) {
                 break Some(PlantExit::ControllerLost);
             }
+            if let Some(mismatch) = self.link.size_mismatch() {
+                self.report.failure = Some(mismatch);
+                break Some(PlantExit::AbiMismatch);
+            }
             if start.elapsed() >= self.options.startup_timeout {
                 break Some(PlantExit::ControllerNeverReady);
             }
