@@ -25,8 +25,33 @@ pub struct OpenLoopReport {
     pub final_values: Vec<f64>,
     /// A Model Exchange FMU's events (null for other plants), as plant-sim wrote them.
     pub events: Option<plant_sim::fmu_import::EventLog>,
+    /// The first sample whose state or derivative is NaN or infinite, as the closed loop judges
+    /// a divergence: its time and column (null when every value stayed finite).
+    pub diverged: Option<Diverged>,
     /// The files written.
     pub files: Vec<String>,
+}
+
+/// Where an open-loop run's plant went non-finite.
+#[derive(Debug, Clone, Serialize)]
+pub struct Diverged {
+    /// The sample's time, s.
+    #[serde(with = "hil_common::float")]
+    pub t: f64,
+    /// The first column found non-finite there.
+    pub column: String,
+}
+
+/// The first row with a non-finite state or derivative (every column but `t` and `u`).
+fn first_divergence(traj: &crate::simulate::Trajectory) -> Option<Diverged> {
+    let width = traj.columns.len().max(1);
+    traj.values.chunks(width).find_map(|row| {
+        let bad = (1..width).find(|&c| traj.columns[c] != "u" && !row[c].is_finite())?;
+        Some(Diverged {
+            t: row[0],
+            column: traj.columns[bad].clone(),
+        })
+    })
 }
 
 /// Runs `plant-sim --open-loop` for the scenario and writes its CSV, plots and report.json.
@@ -108,6 +133,7 @@ pub fn run(
         columns: traj.columns.clone(),
         final_values: traj.values[(rows.saturating_sub(1)) * width..].to_vec(),
         events,
+        diverged: first_divergence(&traj),
         files: {
             let path: PathBuf = out.join("report.json");
             files.push(path.display().to_string());
@@ -137,4 +163,37 @@ fn read_events(path: &Path) -> Result<Option<plant_sim::fmu_import::EventLog>, R
     serde_json::from_str::<File>(&text)
         .map(|f| f.events)
         .map_err(|e| RunError::BadInput(format!("{} is not plant-sim's: {e}", path.display())))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_first_non_finite_state_or_derivative_is_the_divergence_and_u_is_not_judged() {
+        let traj = crate::simulate::Trajectory {
+            columns: ["t", "x", "d_x", "u"].map(String::from).to_vec(),
+            values: vec![
+                0.0,
+                1.0,
+                0.0,
+                f64::NAN, // u is the input, not judged
+                0.1,
+                2.0,
+                f64::INFINITY,
+                0.0, //
+                0.2,
+                f64::NAN,
+                f64::NAN,
+                0.0,
+            ],
+        };
+        let d = first_divergence(&traj).unwrap();
+        assert_eq!((d.t, d.column.as_str()), (0.1, "d_x"));
+        let fine = crate::simulate::Trajectory {
+            values: vec![0.0, 1.0, 0.0, f64::NAN],
+            ..traj
+        };
+        assert!(first_divergence(&fine).is_none());
+    }
 }

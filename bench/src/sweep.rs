@@ -421,11 +421,31 @@ fn bisect(
 
 /// Bisection on the injected delay around the expected maximum.
 pub fn sweep(resolved: &ResolvedScenario, options: &SweepOptions) -> Result<SweepReport, RunError> {
+    let prepared = prepare(resolved, options)?;
+    sweep_prepared(resolved, options, prepared)
+}
+
+/// A sweep's inputs checked and its prior budget computed, before any folder is touched.
+pub struct Prepared(Prior);
+
+/// Checks the sweep's flags against the scenario and computes what it starts from: every bad
+/// input is refused here, before `hil sweep-delay` claims (and with `--overwrite` empties) its
+/// folder.
+pub fn prepare(resolved: &ResolvedScenario, options: &SweepOptions) -> Result<Prepared, RunError> {
     if options.two_stage && options.controller_cmd.is_some() {
         check_options(resolved, options, 0.0)?;
     }
     let prior = Prior::of(resolved, options)?;
     check_options(resolved, options, prior.window_s)?;
+    Ok(Prepared(prior))
+}
+
+/// [`sweep`] from its [`prepare`]d inputs.
+pub fn sweep_prepared(
+    resolved: &ResolvedScenario,
+    options: &SweepOptions,
+    Prepared(prior): Prepared,
+) -> Result<SweepReport, RunError> {
     let h = prior.period_s;
     let bar = if options.progress {
         ProgressBar::new(12)

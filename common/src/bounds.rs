@@ -175,6 +175,19 @@ pub fn timeout(flag: &str, seconds: f64, lo: f64) -> Result<std::time::Duration,
     within(flag, seconds, lo, TIMEOUT_MAX_S).map(std::time::Duration::from_secs_f64)
 }
 
+/// The longest scenario name.
+pub const SCENARIO_NAME_MAX_LEN: usize = 64;
+
+/// Whether `name` is a scenario's name: 1 to [`SCENARIO_NAME_MAX_LEN`] ASCII letters, digits, '-', '_' or '.'
+/// (it names iceoryx2 attributes, run folders and plot titles).
+pub fn is_scenario_name(name: &str) -> bool {
+    !name.is_empty()
+        && name.len() <= SCENARIO_NAME_MAX_LEN
+        && name
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'-' | b'_' | b'.'))
+}
+
 /// Run ids name iceoryx2 services and files: 1-64 of `[A-Za-z0-9_-]`.
 pub fn run_id(flag: &str, id: &str) -> Result<(), BoundsError> {
     let ok = !id.is_empty()

@@ -97,6 +97,12 @@ pub enum ClaimError {
         /// How many more.
         more: usize,
     },
+    /// The path is a symbolic link to nothing.
+    #[error("{dir} is a symbolic link to nothing: give a folder, or remove the link")]
+    DanglingLink {
+        /// The path.
+        dir: String,
+    },
     /// The path is a file.
     #[error("{dir} exists and is not a folder")]
     NotADirectory {
@@ -139,16 +145,21 @@ impl RunDir {
             let dir = shown.clone();
             move |source| ClaimError::Io { what, dir, source }
         };
+        if dir.is_symlink() && !dir.exists() {
+            return Err(ClaimError::DanglingLink { dir: shown });
+        }
         if dir.exists() && !dir.is_dir() {
             return Err(ClaimError::NotADirectory { dir: shown });
         }
         std::fs::create_dir_all(dir).map_err(io("create"))?;
+        let lock_path = dir.join(LOCK_FILE);
+        let lock_was_there = lock_path.exists();
         let mut lock = OpenOptions::new()
             .read(true)
             .write(true)
             .create(true)
             .truncate(false)
-            .open(dir.join(LOCK_FILE))
+            .open(&lock_path)
             .map_err(io("open the lock of"))?;
         // SAFETY: flock(2) on a descriptor this function owns.
         let locked = unsafe { libc::flock(lock.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0;
@@ -161,6 +172,10 @@ impl RunDir {
         let others = entries_besides_lock(dir).map_err(io("list"))?;
         if let Some(first) = others.first() {
             if !overwrite {
+                // A refused run leaves nothing behind, not even its lock.
+                if !lock_was_there {
+                    let _ = std::fs::remove_file(&lock_path);
+                }
                 return Err(ClaimError::NotEmpty {
                     dir: shown,
                     first: first.display().to_string(),
@@ -239,6 +254,28 @@ mod tests {
         );
         let _second = RunDir::claim(&dir, "run-b", true).unwrap();
         assert!(!dir.join("report.json").exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_refused_folder_keeps_no_lock_and_a_dangling_link_is_refused() {
+        let dir = scratch("refused");
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("mine.txt"), "user's file").unwrap();
+        let err = RunDir::claim(&dir, "run-c", false).unwrap_err();
+        assert!(!err.is_io(), "{err}");
+        assert!(!dir.join(LOCK_FILE).exists(), "the refusal left its lock");
+        assert_eq!(
+            std::fs::read_to_string(dir.join("mine.txt")).unwrap(),
+            "user's file"
+        );
+        let link = dir.join("link");
+        std::os::unix::fs::symlink(dir.join("nowhere"), &link).unwrap();
+        let err = RunDir::claim(&link, "run-d", false).unwrap_err();
+        assert!(
+            !err.is_io() && err.to_string().contains("symbolic link"),
+            "{err}"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

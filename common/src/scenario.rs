@@ -911,6 +911,17 @@ impl Scenario {
 
     fn validate(&self) -> Result<(), ScenarioError> {
         let n = self.states();
+        if !crate::bounds::is_scenario_name(&self.name) {
+            return Err(self.invalid(
+                "name",
+                format!(
+                    "1 to {} letters, digits, '-', '_' or '.' (it names services, folders and \
+                     plots; got {})",
+                    crate::bounds::SCENARIO_NAME_MAX_LEN,
+                    crate::bounds::one_line(&format!("{:?}", self.name))
+                ),
+            ));
+        }
         if let Some(e) = &self.external {
             if e.gain.len() != n || e.gain.iter().any(|k| !k.is_finite()) {
                 return Err(self.invalid(
@@ -1070,10 +1081,19 @@ impl Scenario {
                             format!("empty or {n} numbers"),
                         ));
                     }
-                    if !is_positive(e.duration_s) {
+                    // The excitation is simulated sample by sample and fitted whole: bounded as
+                    // an offline run (1e6 s at 1 kHz asked for a 56 GB allocation).
+                    let samples = e.duration_s / self.run.period_s;
+                    let bound = crate::bounds::OFFLINE_SAMPLES_MAX;
+                    if !is_positive(e.duration_s) || samples.is_nan() || samples > bound {
                         return Err(self.invalid(
                             "controller.initial.least-squares.duration_s",
-                            "a positive number of seconds",
+                            format!(
+                                "a positive number of seconds, at most {:e} periods of run.period_s \
+                                 (got {})",
+                                bound,
+                                crate::bounds::num(e.duration_s)
+                            ),
                         ));
                     }
                 }

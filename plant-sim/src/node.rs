@@ -374,7 +374,7 @@ impl Recording {
                 if i > 0 {
                     out.write_all(b",")?;
                 }
-                write!(out, "{v}")?;
+                crate::record::write_compact(&mut out, *v)?;
             }
             out.write_all(b"\n")?;
         }

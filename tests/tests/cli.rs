@@ -239,3 +239,177 @@ fn an_interrupted_margin_exits_130() {
         "the probes were not cancelled"
     );
 }
+
+#[test]
+fn help_lists_every_exit_code() {
+    for args in [
+        vec!["--help"],
+        vec!["run", "--help"],
+        vec!["check", "--help"],
+    ] {
+        let out = hil_tests::run_hil(&args);
+        let text = String::from_utf8_lossy(&out.stdout);
+        for code in [
+            "0 ",
+            "1 ",
+            "2 bad input",
+            "3 IPC",
+            "4 the plant",
+            "130 interrupted",
+        ] {
+            assert!(
+                text.contains(code),
+                "`hil {}` lacks {code:?}: {text}",
+                args.join(" ")
+            );
+        }
+    }
+}
+
+fn run_text(args: &[&str]) -> (Option<i32>, String) {
+    let out = hil_tests::run_hil(args);
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    (out.status.code(), text)
+}
+
+#[test]
+fn a_refused_out_folder_keeps_the_users_files_and_gets_no_lock_and_a_dangling_link_is_bad_input() {
+    let dir = scratch_dir("refused-out");
+    let full = dir.join("full");
+    std::fs::create_dir_all(&full).unwrap();
+    std::fs::write(full.join("notes.txt"), "mine").unwrap();
+    let (code, text) = run_text(&[
+        "run",
+        "pendulum",
+        "--lockstep",
+        "--out",
+        full.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(
+        !full.join(".hil-run.lock").exists(),
+        "a refused run left its lock"
+    );
+    assert_eq!(
+        std::fs::read_to_string(full.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    let link = dir.join("dangling");
+    std::os::unix::fs::symlink(dir.join("nowhere"), &link).unwrap();
+    let (code, text) = run_text(&[
+        "run",
+        "pendulum",
+        "--lockstep",
+        "--out",
+        link.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(text.contains("symbolic link"), "{text}");
+}
+
+#[test]
+fn overwrite_empties_a_sweep_folder_only_after_every_input_is_valid() {
+    let dir = scratch_dir("overwrite-late");
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("keep.txt"), "mine").unwrap();
+    let o = out.to_str().unwrap();
+    let bad = dir.join("not-a-sweep");
+    std::fs::create_dir_all(&bad).unwrap();
+    let (code, text) = run_text(&[
+        "sweep-merge",
+        bad.to_str().unwrap(),
+        "--out",
+        o,
+        "--overwrite",
+    ]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(
+        out.join("keep.txt").exists(),
+        "sweep-merge emptied the folder before refusing"
+    );
+    let (code, text) = run_text(&[
+        "sweep-delay",
+        "pendulum",
+        "--two-stage",
+        "--out",
+        o,
+        "--overwrite",
+    ]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(text.contains("--two-stage"), "{text}");
+    assert!(
+        out.join("keep.txt").exists(),
+        "sweep-delay emptied the folder before refusing"
+    );
+}
+
+#[test]
+fn scenario_names_and_the_least_squares_duration_are_bounded_up_front() {
+    let dir = scratch_dir("scenario-bounds");
+    let base = hil_tests::builtin_text("pendulum-ls");
+    for (label, text, key) in [
+        (
+            "name",
+            base.replace("name = \"pendulum-ls\"", "name = \"pendule-λ\""),
+            "name",
+        ),
+        (
+            "long",
+            base.replace(
+                "name = \"pendulum-ls\"",
+                &format!("name = \"{}\"", "x".repeat(65)),
+            ),
+            "name",
+        ),
+        (
+            "ls",
+            base.replacen("duration_s = 2.0", "duration_s = 1e6", 1),
+            "least-squares.duration_s",
+        ),
+    ] {
+        let path = dir.join(format!("{label}.toml"));
+        std::fs::write(&path, text).unwrap();
+        let started = std::time::Instant::now();
+        let (code, said) = run_text(&["run", path.to_str().unwrap(), "--lockstep"]);
+        assert_eq!(code, Some(2), "{label}: {said}");
+        assert!(said.contains(key), "{label}: {said}");
+        assert!(
+            started.elapsed() < std::time::Duration::from_secs(2),
+            "{label}"
+        );
+    }
+}
+
+#[test]
+fn an_open_loop_run_whose_plant_goes_non_finite_fails_like_the_closed_loop() {
+    let dir = scratch_dir("open-loop-nan");
+    let path = dir.join("huge.toml");
+    let text =
+        hil_tests::builtin_text("pendulum") + "\n[open_loop]\nsignal = \"hold\"\noffset = 1e307\n";
+    std::fs::write(&path, text).unwrap();
+    let out = dir.join("run");
+    let (code, said) = run_text(&[
+        "run",
+        path.to_str().unwrap(),
+        "--open-loop",
+        "--duration",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(1), "{said}");
+    assert!(
+        said.contains("d_theta_dot is not finite at t = 0 s"),
+        "{said}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["diverged"]["column"], "d_theta_dot");
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert!(
+        csv.lines().all(|l| l.len() < 200),
+        "compact numbers in the open-loop CSV too"
+    );
+}

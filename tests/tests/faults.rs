@@ -505,6 +505,16 @@ fn check_rejudges_from_raw_figures_and_refuses_inconsistent_reports() {
         "{}",
         stderr(&result)
     );
+    // The limits are the command line's or the documented defaults, never the report's: a
+    // report whose own limit was raised, or lowered, is judged by the default.
+    for stored in [1e-9, 1e9] {
+        let mut moved = report.clone();
+        moved["limits"]["max_fraction"] = stored.into();
+        let result = check(&moved);
+        assert_eq!(result.status.code(), Some(0), "{}", stderr(&result));
+        let said = String::from_utf8_lossy(&result.stdout);
+        assert!(said.contains("note: the run was judged with"), "{said}");
+    }
     // A report whose raw delay eats the budget fails, whatever `pass` says.
     let mut slow = report.clone();
     let p999 = 30_000_000u64;

@@ -203,7 +203,9 @@ fn cpus_pin_both_processes_lock_their_memory_and_the_run_carries_its_host_baseli
     assert!(r["files"].to_string().contains("host_baseline_after.json"));
     // `hil check` re-derives the expectation from the baseline and finds the report consistent:
     // its verdict is the run's (a stall on a loaded host may fail the outcome, never the check).
-    let check = run_hil(&["check", o]);
+    // The check applies the limits it is given (the run's here), never the report's own.
+    let limit = r["limits"]["max_fraction"].to_string();
+    let check = run_hil(&["check", o, "--max-fraction", &limit]);
     let verdict = if r["pass"] == true { 0 } else { 1 };
     assert_eq!(
         check.status.code(),

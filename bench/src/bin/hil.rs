@@ -16,8 +16,11 @@ use hil::ResolvedScenario;
 use hil_common::{exit, signals};
 
 const EXIT_CODES: &str =
-    "Exit codes: 0 success; 1 the loop diverged (simulate) or the budget could not be \
-established (margin); 2 bad input (scenario, flags); 3 recordings could not be written.";
+    "Exit codes: 0 success or pass; 1 a check failed (budget, misses, rejected commands, open-loop \
+time, outcome; the loop diverged in simulate; margin established no budget); 2 bad input \
+(scenario, flags, a run folder whose files disagree); 3 IPC or recordings could not be written; \
+4 the plant or the controller died, stopped answering, never started or never closed the loop; \
+130 interrupted (SIGINT or SIGTERM).";
 
 #[derive(Parser)]
 #[command(name = "hil", version, about = "Hardware-in-the-loop bench for the adaptive TS-type FNN controller", after_help = EXIT_CODES)]
@@ -168,9 +171,10 @@ sweep.csv's failure column); 2 bad input (flags, a point's scenario, an --out fo
 written; 130 interrupted (the finished points stay in sweep.csv: --resume DIR finishes it).";
 
 const RUN_EXIT_CODES: &str = "Exit codes: 0 pass; 1 the run failed its check (budget, misses, \
-outcome) or the plant diverged; 2 bad input (scenario, flags, an --out folder in use or not \
+rejected commands, open-loop time, outcome, the controller's own exit) or the plant diverged; 2 bad input (scenario, flags, an --out folder in use or not \
 empty, files of another run); 3 IPC or recordings could not be written; 4 the plant or the \
-controller died, stopped answering or never started (report.json from what reached disk); 130 \
+controller died, stopped answering, never started or never closed the loop in the warm-up \
+(report.json from what reached disk); 130 \
 interrupted (report.json marked interrupted).";
 
 #[derive(Subcommand)]
@@ -206,10 +210,11 @@ enum Command {
     Check {
         /// A run's report.json, or the run's folder.
         report: PathBuf,
-        /// Largest allowed consumed_delay_s / allowed_delay_s (default: the run's own limit).
+        /// Largest allowed consumed_delay_s / allowed_delay_s (default 1; never the limit the
+        /// report itself carries).
         #[arg(long)]
         max_fraction: Option<f64>,
-        /// Largest allowed number of deadline misses (default: the run's own limit).
+        /// Largest allowed number of deadline misses (default: no limit).
         #[arg(long)]
         max_misses: Option<u64>,
         /// Largest allowed number of rejected (non-finite) commands (default 0).
@@ -1029,12 +1034,19 @@ fn check(
     if let Err(e) = hil::check::against_rows(&report, dir) {
         return bad_input(e);
     }
+    // The limits are the command line's or their documented defaults, never the report's.
     let limits = Limits {
-        max_fraction: max_fraction.unwrap_or(report.limits.max_fraction),
-        max_misses: max_misses.or(report.limits.max_misses),
+        max_fraction: max_fraction.unwrap_or(Limits::default().max_fraction),
+        max_misses,
         max_rejected: open_loop.max_rejected,
         max_open_loop_s: open_loop.max_open_loop,
     };
+    if report.limits != limits {
+        println!(
+            "note: the run was judged with {:?}; this check applies {limits:?}",
+            report.limits
+        );
+    }
     live::judge(&mut report, limits);
     if full {
         live::print(&report);
@@ -1178,6 +1190,11 @@ fn robustness(options: hil::robustness::SweepOptions, overwrite: bool, json: boo
 
 /// `hil sweep-merge`: the shards joined, then published as one sweep.
 fn sweep_merge(dirs: &[PathBuf], out: &std::path::Path, overwrite: bool, json: bool) -> ExitCode {
+    // The inputs are read and checked whole before the folder is claimed (and emptied).
+    let gathered = match hil::robustness::merge::gather(dirs) {
+        Ok(g) => g,
+        Err(e) => return sweep_failed(e),
+    };
     let _owned = match hil_common::files::RunDir::claim(out, "sweep merge", overwrite) {
         Ok(dir) => dir,
         Err(e) if e.is_io() => {
@@ -1186,7 +1203,7 @@ fn sweep_merge(dirs: &[PathBuf], out: &std::path::Path, overwrite: bool, json: b
         }
         Err(e) => return bad_input(e),
     };
-    match hil::robustness::merge::merge(dirs, out) {
+    match hil::robustness::merge::write(gathered, out) {
         Ok((report, file)) => publish_sweep(&report, &file.definition, out, json),
         Err(e) => sweep_failed(e),
     }
@@ -1292,6 +1309,11 @@ fn sweep(
     };
     options.out = out
         .unwrap_or_else(|| offline::default_out_dir(&format!("sweep-{}", resolved.scenario.name)));
+    // Every input is checked before the folder is claimed: --overwrite empties it only then.
+    let prepared = match hil::sweep::prepare(&resolved, &options) {
+        Ok(p) => p,
+        Err(e) => return failed(&e),
+    };
     let _owned = match hil_common::files::RunDir::claim(
         &options.out,
         &format!("sweep-delay of {scenario}"),
@@ -1304,7 +1326,7 @@ fn sweep(
         }
         Err(e) => return bad_input(e),
     };
-    match hil::sweep::sweep(&resolved, &options) {
+    match hil::sweep::sweep_prepared(&resolved, &options, prepared) {
         Ok(report) => {
             let path = options.out.join("sweep.json");
             let text = serde_json::to_string_pretty(&report).expect("sweep report serializes");
@@ -1399,7 +1421,16 @@ fn run_open_loop(
                     println!("  wrote {f}");
                 }
             }
-            ExitCode::SUCCESS
+            match &report.diverged {
+                None => ExitCode::SUCCESS,
+                Some(d) => {
+                    eprintln!(
+                        "the plant diverged: {} is not finite at t = {} s (recordings kept)",
+                        d.column, d.t
+                    );
+                    ExitCode::from(exit::CHECK_FAILED)
+                }
+            }
         }
         Err(e) => {
             eprintln!("error: {e}");

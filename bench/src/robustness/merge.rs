@@ -12,6 +12,19 @@ use super::{
 /// sweep-definition.json, sweep.csv in index order, and the report. Every point of the sweep
 /// must be in some input; a point in two inputs must have the same result in both.
 pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<(SweepReport, DefinitionFile), SweepError> {
+    write(gather(inputs)?, out)
+}
+
+/// Every point of one sweep, read from its shards and checked whole: nothing written yet.
+pub struct Gathered {
+    definition: super::Definition,
+    points: Vec<PointResult>,
+    total: usize,
+}
+
+/// Reads and checks the shards of one sweep (the same definition, points that agree, none
+/// missing), before anything is written.
+pub fn gather(inputs: &[PathBuf]) -> Result<Gathered, SweepError> {
     let first = inputs
         .first()
         .ok_or_else(|| bad("nothing to merge: give the sweep folders"))?;
@@ -52,15 +65,29 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<(SweepReport, DefinitionF
             first.join(", ")
         )));
     }
+    let points = points.into_values().map(|(r, _)| r).collect();
+    Ok(Gathered {
+        definition,
+        points,
+        total,
+    })
+}
+
+/// Writes a gathered sweep into `out` as one whole sweep.
+pub fn write(gathered: Gathered, out: &Path) -> Result<(SweepReport, DefinitionFile), SweepError> {
+    let Gathered {
+        definition,
+        points,
+        total,
+    } = gathered;
     let file = DefinitionFile {
         definition,
         shard: None,
     };
     write_definition(out, &file)?;
     let csv = table::Table::create(out, &file.definition)?;
-    let results: Vec<PointResult> = points.into_values().map(|(r, _)| r).collect();
-    for r in &results {
+    for r in &points {
         csv.push(r)?;
     }
-    Ok((SweepReport::new(&file, total, results), file))
+    Ok((SweepReport::new(&file, total, points), file))
 }
