@@ -106,6 +106,9 @@ pub enum RunError {
     #[error("{0}")]
     /// A flag, scenario or file is unusable.
     BadInput(String),
+    #[error("{0}")]
+    /// The plant's watchdog ended a plant call that did not return (exit 4).
+    PlantHung(String),
     #[error("{what}: {source}")]
     /// A file could not be read or written.
     Io {
@@ -145,6 +148,7 @@ impl RunError {
             | RunError::PlantRejectedInput
             | RunError::ControllerRejectedInput => exit::BAD_INPUT,
             RunError::Budget(budget::BudgetError::Interrupted) => exit::INTERRUPTED,
+            RunError::PlantHung(_) => exit::PEER_LOST,
             RunError::Budget(_) => exit::CHECK_FAILED,
             RunError::Claim(e) if e.is_io() => exit::IO,
             RunError::Claim(_) => exit::BAD_INPUT,
@@ -872,10 +876,18 @@ fn plant_side(
                     }
                     Err(e) => return Err(e.into()),
                 };
-            let how = format!(
-                "the plant process died ({}) without its report",
-                ended(status)
-            );
+            let watchdog = std::fs::read_to_string(out.join(plant_sim::watchdog::WATCHDOG_FILE));
+            let how = match watchdog {
+                Ok(said) => format!(
+                    "the plant process was ended ({}): {}",
+                    ended(status),
+                    said.trim()
+                ),
+                Err(_) => format!(
+                    "the plant process died ({}) without its report",
+                    ended(status)
+                ),
+            };
             let template = planned_plant_report(resolved, options, run);
             let (report, latencies) =
                 recorded::lost_plant_report(template, &recorded.trajectory, rows, how);

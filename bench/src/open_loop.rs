@@ -93,6 +93,11 @@ pub fn run(
             what: format!("start {}", plant_bin.display()),
             source,
         })?;
+    let watchdog = out.join(plant_sim::watchdog::WATCHDOG_FILE);
+    if status.code() == Some(plant_sim::watchdog::WATCHDOG_EXIT) && watchdog.is_file() {
+        let said = std::fs::read_to_string(&watchdog).unwrap_or_default();
+        return Err(RunError::PlantHung(said.trim().to_owned()));
+    }
     if !status.success() {
         return Err(RunError::BadInput(format!(
             "the open-loop plant run failed (exit code {:?}, see its message above)",

@@ -527,6 +527,10 @@ pub struct RunSpec {
     #[serde(default = "default_period")]
     /// Sample period h, s.
     pub period_s: f64,
+    /// The longest one plant call (an FMU's doStep, derivatives, instantiation) may take, s
+    /// (default: 10 periods but at least 1 s in real time, 10 s otherwise; at most 3600).
+    #[serde(default)]
+    pub call_timeout_s: Option<f64>,
     /// Run length, s.
     pub duration_s: f64,
     /// x(0).
@@ -816,6 +820,10 @@ impl Scenario {
         }
         if !(1..=10_000).contains(&r.substeps) {
             return Err(self.invalid("run.substeps", "an integer in [1, 10000]"));
+        }
+        if let Some(limit) = r.call_timeout_s {
+            bounds::positive_up_to("run.call_timeout_s", limit, bounds::TIMEOUT_MAX_S)
+                .map_err(|e| self.bounds(e))?;
         }
         bounds::positive_up_to("run.settle_tolerance", r.settle_tolerance, 1e6)
             .map_err(|e| self.bounds(e))?;

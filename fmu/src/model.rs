@@ -76,6 +76,8 @@ pub const FAIL_AT: u32 = 17;
 pub const KICK_AT: u32 = 18;
 /// Test-only: the jump of θ̇ at [`KICK_AT`], rad/s.
 pub const KICK: u32 = 19;
+/// Fault injection: `doStep` never returns from this time on (0: never), a hung FMU.
+pub const HANG_AT: u32 = 20;
 
 /// How many of [`VARIABLES`] the public FMU publishes: all but the test hooks.
 pub const PUBLIC_COUNT: usize = 17;
@@ -122,7 +124,7 @@ const fn var(
 }
 
 /// Every variable, in value-reference order; [`variables`] is what a build publishes.
-pub const VARIABLES: [Variable; 20] = [
+pub const VARIABLES: [Variable; 21] = [
     var(
         "theta",
         THETA,
@@ -282,6 +284,14 @@ pub const VARIABLES: [Variable; 20] = [
         Some(0.0),
         "rad/s",
         "test-only: the jump of theta_dot at kick_at",
+    ),
+    var(
+        "hang_at",
+        HANG_AT,
+        Causality::Parameter,
+        Some(0.0),
+        "s",
+        "fault injection: doStep never returns from this time on (0: never)",
     ),
 ];
 
@@ -600,6 +610,12 @@ impl Instance {
                 "currentCommunicationPoint {current} is not the FMU's time {}",
                 self.time
             )));
+        }
+        let hang_at = self.values[HANG_AT as usize];
+        if cfg!(fault_injection) && hang_at > 0.0 && current + h > hang_at + 1e-12 {
+            loop {
+                std::thread::sleep(std::time::Duration::from_secs(1));
+            }
         }
         let fail_at = self.values[FAIL_AT as usize];
         if cfg!(fault_injection) && fail_at > 0.0 && current + h > fail_at + 1e-12 {

@@ -29,6 +29,7 @@ pub mod sampling;
 pub mod sensor;
 pub mod spec;
 pub mod stepper;
+pub mod watchdog;
 
 pub use plant_models::{delay, msd, pendulum, reference, rk4};
 pub use plant_models::{

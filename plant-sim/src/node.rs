@@ -65,6 +65,8 @@ pub struct PlantOptions {
     pub faults: LinkFaults,
     /// Real time: warm-up periods the controller must answer in time, in a row, before t = 0.
     pub warmup_periods: u64,
+    /// The watchdog on every plant call (None: unwatched).
+    pub watchdog: Option<crate::watchdog::Watchdog>,
 }
 
 /// Why the plant stopped.
@@ -352,33 +354,6 @@ impl PlantReport {
             events: None,
             realtime: Default::default(),
         }
-    }
-}
-
-/// A recorded run, row-major (the open-loop run's, held in memory: it is short by design).
-#[derive(Debug, Clone, Default)]
-pub struct Recording {
-    /// Column names.
-    pub columns: Vec<String>,
-    /// Values, `columns.len()` per row.
-    pub values: Vec<f64>,
-}
-
-impl Recording {
-    /// Writes the CSV (header, then a line per sample).
-    pub fn write_csv(&self, path: &Path) -> std::io::Result<()> {
-        let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
-        writeln!(out, "{}", self.columns.join(","))?;
-        for row in self.values.chunks(self.columns.len()) {
-            for (i, v) in row.iter().enumerate() {
-                if i > 0 {
-                    out.write_all(b",")?;
-                }
-                crate::record::write_compact(&mut out, *v)?;
-            }
-            out.write_all(b"\n")?;
-        }
-        out.flush()
     }
 }
 
@@ -971,6 +946,18 @@ impl Seam for Live<'_> {
         t + h
     }
 
+    fn plant_call(&mut self, call: crate::watchdog::PlantCall, t: f64) {
+        if let Some(w) = &self.options.watchdog {
+            w.enter(call, t);
+        }
+    }
+
+    fn plant_returned(&mut self) {
+        if let Some(w) = &self.options.watchdog {
+            w.leave();
+        }
+    }
+
     fn stop_requested(&mut self) -> bool {
         let stop = signals::stop_requested();
         if stop {
@@ -1131,37 +1118,69 @@ pub fn write_outputs(
     files::write_atomic(&dir.join("plant.json"), (text + "\n").as_bytes())
 }
 
-/// An open-loop run: no controller, the input follows `signal`; every sample records the states
-/// and their derivatives.
+/// Why an open-loop run stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum OpenLoopError {
+    /// The plant refused a read or a step (the rows before it are on disk).
+    #[error(transparent)]
+    Step(#[from] crate::StepError),
+    /// trajectory.csv could not be written.
+    #[error("cannot write trajectory.csv: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// An open-loop run: no controller, the input follows `signal`; every sample's states and
+/// derivatives stream to `csv` (header, then a row per sample, each flushed before the next
+/// plant call, so a plant that hangs or crashes leaves every row before it). Returns the rows.
 pub fn open_loop(
     plant: &mut dyn Stepper,
     signal: &dyn Fn(f64) -> f64,
     period_s: f64,
     duration_s: f64,
-) -> Result<Recording, crate::StepError> {
+    watchdog: Option<&crate::watchdog::Watchdog>,
+    csv: &mut dyn Write,
+) -> Result<u64, OpenLoopError> {
+    use crate::watchdog::PlantCall;
+    let enter = |call: PlantCall, t: f64| watchdog.inspect(|w| w.enter(call, t));
+    let leave = || watchdog.inspect(|w| w.leave());
     let n = plant.states();
     let names = plant.state_names();
     let mut columns = vec!["t".to_owned()];
     columns.extend(names.iter().cloned());
     columns.extend(names.iter().map(|s| format!("d_{s}")));
     columns.push("u".into());
+    writeln!(csv, "{}", columns.join(","))?;
     let steps = (duration_s / period_s).round() as u64;
-    let mut values = Vec::with_capacity((steps as usize + 1) * columns.len());
     let (mut x, mut xdot) = ([0.0; MAX_STATES], [0.0; MAX_STATES]);
     for k in 0..=steps {
         let t = k as f64 * period_s;
         let u = signal(t);
         // u(t) first: an output with direct feedthrough, and a finite difference over it, are
         // read with the row's input applied, the state column from the same reading.
-        plant.read_derivatives(t, u, &mut xdot[..n])?;
-        plant.read_state(&mut x[..n])?;
-        values.push(t);
-        values.extend_from_slice(&x[..n]);
-        values.extend_from_slice(&xdot[..n]);
-        values.push(u);
+        enter(PlantCall::Read, t);
+        let read = plant
+            .read_derivatives(t, u, &mut xdot[..n])
+            .and_then(|()| plant.read_state(&mut x[..n]));
+        leave();
+        read?;
+        let row = std::iter::once(t)
+            .chain(x[..n].iter().copied())
+            .chain(xdot[..n].iter().copied())
+            .chain(std::iter::once(u));
+        for (i, v) in row.enumerate() {
+            if i > 0 {
+                csv.write_all(b",")?;
+            }
+            crate::record::write_compact(csv, v)?;
+        }
+        csv.write_all(b"\n")?;
+        csv.flush()?;
         if k < steps {
-            plant.step(t, period_s, u)?;
+            enter(PlantCall::Step, t);
+            let stepped = plant.step(t, period_s, u);
+            leave();
+            stepped?;
         }
     }
-    Ok(Recording { columns, values })
+    Ok(steps + 1)
 }

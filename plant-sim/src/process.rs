@@ -53,7 +53,13 @@ fn bad(message: impl std::fmt::Display) -> ProcessError {
 /// Runs the plant process this configuration describes.
 pub fn run(config: &RunConfig) -> Result<Finished, ProcessError> {
     let scenario = Scenario::load(&config.scenario).map_err(bad)?;
-    let options = options(config, &scenario)?;
+    let mut options = options(config, &scenario)?;
+    let limit = scenario.run.call_timeout_s.map_or_else(
+        || crate::watchdog::default_limit(config.lockstep || config.open_loop, options.period_s),
+        Duration::from_secs_f64,
+    );
+    let watchdog = crate::watchdog::Watchdog::start(limit, config.out.clone());
+    options.watchdog = Some(watchdog.clone());
     let initial_state = config
         .initial_state
         .clone()
@@ -65,7 +71,10 @@ pub fn run(config: &RunConfig) -> Result<Finished, ProcessError> {
             scenario.states()
         )));
     }
-    let mut plant = crate::spec::stepper(&scenario, &initial_state).map_err(bad)?;
+    watchdog.enter(crate::watchdog::PlantCall::Instantiate, 0.0);
+    let opened = crate::spec::stepper(&scenario, &initial_state);
+    watchdog.leave();
+    let mut plant = opened.map_err(bad)?;
     if config.open_loop {
         return open_loop(config, &scenario, plant.as_mut(), &options);
     }
@@ -74,12 +83,14 @@ pub fn run(config: &RunConfig) -> Result<Finished, ProcessError> {
             "the plant has no input (plant.input is empty): it can only run --open-loop",
         ));
     }
+    watchdog.enter(crate::watchdog::PlantCall::Instantiate, 0.0);
     let swap = config
         .swap
         .as_ref()
         .map(|sw| swap_target(&scenario, sw))
-        .transpose()
-        .map_err(bad)?;
+        .transpose();
+    watchdog.leave();
+    let swap = swap.map_err(bad)?;
     let realtime = config.defence().apply(false);
     for refused in &realtime.refused {
         eprintln!("plant-sim: warning: refused: {refused}");
@@ -157,6 +168,7 @@ fn options(config: &RunConfig, scenario: &Scenario) -> Result<PlantOptions, Proc
         },
         net: config.net.clone(),
         faults: config.faults.clone(),
+        watchdog: None,
         warmup_periods: match config.warmup_periods {
             n @ 0..=crate::config::MAX_WARMUP_PERIODS => n,
             n => {
@@ -182,19 +194,28 @@ fn open_loop(
 ) -> Result<Finished, ProcessError> {
     let spec = scenario.open_loop.clone();
     let signal = move |t: f64| spec.as_ref().map_or(0.0, |s| s.at(t));
-    let recording = node::open_loop(plant, &signal, options.period_s, options.duration_s)
-        .map_err(|e| bad(format!("the plant failed in the open-loop run: {e}")))?;
     let out = &config.out;
+    let io = |e: std::io::Error| ProcessError::Io(format!("cannot write {}: {e}", out.display()));
+    std::fs::create_dir_all(out).map_err(io)?;
+    let file = std::fs::File::create(out.join("trajectory.csv")).map_err(io)?;
+    let mut csv = std::io::BufWriter::new(file);
+    let samples = node::open_loop(
+        plant,
+        &signal,
+        options.period_s,
+        options.duration_s,
+        options.watchdog.as_ref(),
+        &mut csv,
+    )
+    .map_err(|e| match e {
+        node::OpenLoopError::Step(e) => bad(format!("the plant failed in the open-loop run: {e}")),
+        node::OpenLoopError::Io(e) => io(e),
+    })?;
     let events = serde_json::json!({ "events": plant.events() });
-    std::fs::create_dir_all(out)
-        .and_then(|()| recording.write_csv(&out.join("trajectory.csv")))
-        .and_then(|()| {
-            let text = serde_json::to_string_pretty(&events).expect("events serialize");
-            files::write_atomic(&out.join(EVENTS_FILE), (text + "\n").as_bytes())
-        })
-        .map_err(|e| ProcessError::Io(format!("cannot write {}: {e}", out.display())))?;
+    let text = serde_json::to_string_pretty(&events).expect("events serialize");
+    files::write_atomic(&out.join(EVENTS_FILE), (text + "\n").as_bytes()).map_err(io)?;
     Ok(Finished::OpenLoop {
-        samples: recording.values.len() / recording.columns.len(),
+        samples: samples as usize,
         plant: plant.describe(),
     })
 }

@@ -408,7 +408,7 @@ impl Writer {
 
 /// Writes `v` in its shortest round-trip form, positional or with an exponent, whichever is
 /// shorter (positional on a tie): `0.001` is `1e-3`, `1.5e-300` stays short. Allocation-free.
-pub fn write_compact(out: &mut impl Write, v: f64) -> std::io::Result<()> {
+pub fn write_compact<W: Write + ?Sized>(out: &mut W, v: f64) -> std::io::Result<()> {
     let mut positional = [0u8; 400];
     let mut exponent = [0u8; 40];
     let p = formatted(&mut positional, format_args!("{v}"));

@@ -80,6 +80,12 @@ pub trait Seam {
     }
     /// A plant was swapped in at `t`; the hand-over took `handover`.
     fn swapped(&mut self, _t: f64, _swap: &Swap, _handover: Duration) {}
+    /// The path enters a plant call for the sample at `t` (the plant process's watchdog).
+    #[inline]
+    fn plant_call(&mut self, _call: crate::watchdog::PlantCall, _t: f64) {}
+    /// The plant call returned.
+    #[inline]
+    fn plant_returned(&mut self) {}
 }
 
 /// A plant to swap in at a sample boundary.
@@ -429,7 +435,10 @@ fn period<P: Stepper + ?Sized, S: Seam>(
         last,
         splits,
     } = at;
-    let applied = match path.read(plant, k, t, n) {
+    seam.plant_call(crate::watchdog::PlantCall::Read, t);
+    let read = path.read(plant, k, t, n);
+    seam.plant_returned();
+    let applied = match read {
         Ok(applied) => applied,
         Err(end) => return Ok(Some(end)),
     };
@@ -442,9 +451,11 @@ fn period<P: Stepper + ?Sized, S: Seam>(
         return Ok(Some(End::Ran { last: k }));
     }
     let end = seam.period_end(k, t, h);
+    seam.plant_call(crate::watchdog::PlantCall::Step, t);
     let stepped = path
         .delay
         .advance_with(t, end, |from, dt, u| plant.step(from, dt, u));
+    seam.plant_returned();
     Ok(stepped
         .err()
         .map(|error| End::PlantFailed { k: k + 1, error }))

@@ -151,9 +151,11 @@ fn a_controller_slow_to_start_is_warmed_up_before_t0_so_the_loop_is_closed_from_
     );
     assert!(dir.join("warm/warmup.csv").is_file());
 
-    // Without the warm-up the first half second runs open: the gate says so.
+    // Without the warm-up the first half second runs open: the gate says so. (On a loaded
+    // host the silence can pass the 1 s unresponsive limit too: exit 4 then, still a failure.)
     let (code, text, report) = run(&dir.join("cold"), "0");
-    assert_eq!(code, Some(1), "{text}");
+    assert!(matches!(code, Some(1) | Some(4)), "{text}");
+    assert_eq!(report["pass"], false, "{text}");
     assert!(
         report["open_loop"]["longest_s"].as_f64().unwrap() >= 0.4,
         "{text}"
@@ -242,8 +244,9 @@ fn a_long_lockstep_run_stopped_by_sigterm_reports_in_under_2_s_with_compact_rows
         .unwrap();
     let csv = out.join("trajectory.csv");
     let deadline = Instant::now() + Duration::from_secs(120);
-    while std::fs::metadata(&csv).map_or(0, |m| m.len()) < 40 << 20 {
-        assert!(Instant::now() < deadline, "40 MB never written");
+    // Past the 16 MiB above which `hil run` reads the rows sparsely.
+    while std::fs::metadata(&csv).map_or(0, |m| m.len()) < 20 << 20 {
+        assert!(Instant::now() < deadline, "20 MB never written");
         std::thread::sleep(Duration::from_millis(100));
     }
     // SAFETY: kill(2) on our own child.

@@ -498,3 +498,62 @@ fn open_loop_accepts_an_fmu_without_inputs() {
     assert_eq!(plant.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&plant.stderr).contains("only run --open-loop"));
 }
+
+/// The faulty FMU hung in `doStep` from t = 0.5 s, with a 1 s call limit.
+fn hung_scenario(dir: &std::path::Path, open_loop: bool) -> std::path::PathBuf {
+    let fmu = hil_tests::faulty_fmu();
+    scenario_with(dir, &fmu, |t| {
+        let t = t
+            .replace("b = 2214.3\n", "b = 2214.3\nhang_at = 0.5\n")
+            .replace("[run]\n", "[run]\ncall_timeout_s = 1.0\n");
+        match open_loop {
+            true => t + "\n[open_loop]\nsignal = \"hold\"\n",
+            false => t,
+        }
+    })
+}
+
+#[test]
+fn a_hung_do_step_ends_the_run_in_bounded_time_in_every_mode_naming_the_call() {
+    for mode in ["--lockstep", "real-time", "--open-loop"] {
+        let dir = scratch_dir(&format!("hung-{}", mode.trim_start_matches('-')));
+        let scenario = hung_scenario(&dir, mode == "--open-loop");
+        let out = dir.join("run");
+        let (s, o) = (scenario.to_str().unwrap(), out.to_str().unwrap());
+        let started = std::time::Instant::now();
+        let result = match mode {
+            "real-time" => hil_tests::run_real_time(&["run", s, "--out", o]),
+            m => hil(&["run", s, m, "--out", o]),
+        };
+        let took = started.elapsed();
+        let text = String::from_utf8_lossy(&result.stdout).into_owned()
+            + &String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(4), "{mode}: {text}");
+        assert!(
+            took < std::time::Duration::from_secs(30),
+            "{mode}: {took:?}"
+        );
+        assert!(
+            text.contains("doStep") && text.contains("at t = 0.5 s did not return within 1 s"),
+            "{mode}: {text}"
+        );
+        // Every row up to the hung step reached the disk.
+        let csv = out.join("trajectory.csv");
+        let rows = match mode {
+            "--open-loop" => hil_tests::csv_rows(&csv),
+            _ => hil_tests::hil_rows(&csv),
+        };
+        let last = rows.last().map_or(f64::NAN, |r| r[0]);
+        assert!((last - 0.5).abs() < 1e-9, "{mode}: last row at {last}");
+        if mode != "--open-loop" {
+            let report: Value =
+                serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap())
+                    .unwrap();
+            assert_eq!(report["plant_exit"], "plant-lost", "{mode}");
+            assert!(
+                report["failure"].as_str().unwrap().contains("doStep"),
+                "{mode}"
+            );
+        }
+    }
+}
