@@ -53,6 +53,11 @@ fn spawn_real_time_pair(out: &Path, duration_s: &str) -> (Child, Child) {
             &run_id,
             "--duration",
             duration_s,
+            // These tests time their faults from the plant's start, with both loops spinning at
+            // the default policy: a warm-up (tested in every_sample.rs) that a loaded host keeps
+            // from closing would move or prevent them.
+            "--warmup-periods",
+            "0",
             "--out",
         ])
         .arg(out)
@@ -320,8 +325,7 @@ fn killed_controller_is_detected_and_the_plant_flushes() {
     let report = read_json(&out.join("plant.json"));
     assert_eq!(report["exit"], "controller-lost");
     let lost_at = report["lost_at_s"].as_f64().unwrap();
-    // The start-up and the warm-up before t = 0 take some of the 1.5 s.
-    assert!((0.2..3.0).contains(&lost_at), "lost at {lost_at}");
+    assert!((1.0..3.0).contains(&lost_at), "lost at {lost_at}");
     let rows = csv_rows(&out.join("trajectory.csv"));
     assert_eq!(rows.len() as u64, report["samples"].as_u64().unwrap());
     for (k, row) in rows.iter().enumerate() {
