@@ -133,6 +133,11 @@ fn delays_disagree(report: &Report, rows: &RowBookkeeping) -> Vec<String> {
         ),
         ("latency_ns.total", report.latency_ns.total, summary.total),
         (
+            "latency_ns.transport",
+            report.latency_ns.transport,
+            summary.transport,
+        ),
+        (
             "latency_ns.compute",
             report.latency_ns.compute,
             summary.compute,

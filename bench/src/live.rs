@@ -11,6 +11,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
+mod credentials;
+
 use controller::node::Wake;
 use controller::run_config::{ProcessConfig, RunConfig as ControllerRunConfig};
 use hil_common::files::{self, RunDir};
@@ -352,8 +354,13 @@ fn children(
         true => Stdio::null(),
         false => Stdio::inherit(),
     };
+    let secret = credentials::has_secret(options.net.as_ref());
     let controller_path = out.join("controller-config.json");
-    write_config(&controller_path, &controller_config(options, run, resolved))?;
+    write_config(
+        &controller_path,
+        &controller_config(options, run, resolved),
+        secret,
+    )?;
     let mut controller = match (&options.controller_cmd, &options.controller_via) {
         _ if options.remote_controller => remote_controller(options, run, &controller_path),
         (Some(cmd), _) => foreign_controller(cmd, options, run, resolved)?,
@@ -374,7 +381,11 @@ fn children(
         }
     };
     let plant_path = out.join("plant-config.json");
-    write_config(&plant_path, &plant_config(options, run, scenario_arg))?;
+    write_config(
+        &plant_path,
+        &plant_config(options, run, scenario_arg),
+        secret,
+    )?;
     let mut plant = Command::new(sibling("plant-sim")?);
     plant.arg("--config").arg(&plant_path);
     die_with_parent(&mut plant)
@@ -397,14 +408,15 @@ fn children(
 
 /// The report's warning for a zenoh link off this host that no credential guards.
 fn unauthenticated_warning(t: &plant_sim::node::TransportReport) -> Option<String> {
-    let local = |e: &String| {
-        let host = e.split_once('/').map_or("", |(_, rest)| rest);
-        host.starts_with("127.") || host.starts_with("[::1]") || host.starts_with("localhost")
-    };
-    let off_host = t.endpoints.iter().any(|e| !local(e));
+    let endpoint = |e: &String| e.rsplit(' ').next().unwrap_or_default().to_owned();
+    let off_host = t
+        .endpoints
+        .iter()
+        .any(|e| !hil_net::session::is_loopback(&endpoint(e)));
     (off_host && !t.authenticated).then(|| {
-        "the zenoh link crosses hosts without authentication: any peer that reaches the \
-         endpoints can publish commands; use --tls-cert/--tls-key/--tls-ca or --user/--password"
+        "the zenoh link crosses hosts without authentication (--insecure): any peer that \
+         reaches the endpoints can publish commands; use --tls-cert/--tls-key/--tls-ca or \
+         --user/--password"
             .to_owned()
     })
 }
@@ -447,9 +459,14 @@ fn shell_quoted(s: &str) -> String {
     format!("'{}'", s.replace('\'', r"'\''"))
 }
 
-fn write_config(path: &Path, config: &impl serde::Serialize) -> Result<(), RunError> {
+/// Writes a run config, owner-only when it carries a password.
+fn write_config(path: &Path, config: &impl serde::Serialize, secret: bool) -> Result<(), RunError> {
     let text = serde_json::to_string_pretty(config).expect("run config serializes");
-    files::write_atomic(path, text.as_bytes()).map_err(io(format!("write {}", path.display())))
+    let write = match secret {
+        true => files::write_private,
+        false => files::write_atomic,
+    };
+    write(path, text.as_bytes()).map_err(io(format!("write {}", path.display())))
 }
 
 /// The user's controller: `sh -c CMD` in a process group of its own (a stop is sent to the
@@ -515,6 +532,11 @@ fn foreign_controller(
         )
         .stdout(log)
         .stderr(log_err);
+    if let Some(u) = options.net.as_ref().and_then(|n| n.user_password.as_ref()) {
+        command
+            .env("HIL_ZENOH_USER", &u.user)
+            .env("HIL_ZENOH_PASSWORD", &u.password);
+    }
     let defence = foreign_defence(options);
     if let Some(cpu) = defence.cpu {
         command.env("HIL_CPU", cpu.to_string());
@@ -987,8 +1009,12 @@ pub fn run(
     if hil_common::signals::stop_requested() {
         return stopped_before_start(resolved, budget.clone(), options, run, baseline);
     }
+    let private = credentials::per_run(options, run.dir.path())?;
+    let options = private.as_ref().unwrap_or(options);
     let commands = children(options, run, resolved, &scenario_arg)?;
-    let supervised = match supervise(commands, options, run) {
+    let supervised = supervise(commands, options, run);
+    credentials::forget(run.dir.path());
+    let supervised = match supervised {
         Err(e @ RunError::ControllerRejectedInput) => {
             // Nothing ran: the folder is left empty for the corrected run.
             let _ = run.dir.clear();
@@ -1064,7 +1090,7 @@ fn host_baseline(
         [options.cpus.map(|c| c[0]), options.cpus.map(|c| c[1])],
         options.rt_priority,
     );
-    write_config(&run.dir.path().join(file), &baseline)?;
+    write_config(&run.dir.path().join(file), &baseline, false)?;
     Ok(Some(baseline))
 }
 
@@ -1145,6 +1171,7 @@ fn assemble(
         open_loop: plant.open_loop,
         warmup: plant.warmup,
         malformed_commands: plant.malformed_commands,
+        intrusions: plant.intrusions,
         plant_exit: plant.exit,
         plant: plant.plant,
         swap: plant.swap,

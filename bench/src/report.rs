@@ -375,6 +375,10 @@ pub struct Report {
     /// zenoh: wrong-size commands skipped, from plant.json.
     #[serde(default)]
     pub malformed_commands: u64,
+    /// iceoryx2: commands refused for coming from a publisher other than the controller's,
+    /// from plant.json. Any fails the run.
+    #[serde(default)]
+    pub intrusions: plant_sim::node::Intrusions,
     /// How the plant's run ended.
     pub plant_exit: PlantExit,
     /// What the plant was (native model or FMU).
@@ -400,9 +404,10 @@ pub struct Report {
     /// Zero-order hold: h/2.
     #[serde(with = "hil_common::float")]
     pub sampling_delay_s: f64,
-    /// The delay counted against the budget beyond sampling and injection: the p99.9 of every
-    /// sample's delay (`latency_ns.applied`: its latency, or the age of the command applied in
-    /// its place; docs/concepts.md).
+    /// The delay counted against the budget beyond sampling and injection ([`counted_delay_s`]):
+    /// in real time the p99.9 of every sample's delay (`latency_ns.applied`: its latency, or the
+    /// age of the command applied in its place); in lock-step the controller's compute p99.9
+    /// plus the link's transport p50 (docs/concepts.md).
     #[serde(with = "hil_common::float")]
     pub transport_delay_s: f64,
     /// The p99.9 of the answers that arrived (`latency_ns.total`), a second figure: what the
@@ -629,12 +634,7 @@ pub struct Derived {
 /// Derives the verdict's figures from the report's raw ones.
 pub fn derive(report: &Report) -> Derived {
     let sampling = report.period_s / 2.0;
-    let applied = &report.latency_ns.applied;
-    let transport = delay_s(applied.p999);
-    let worst = match report.open_loop.unbounded > 0 {
-        true => f64::INFINITY,
-        false => delay_s(applied.max),
-    };
+    let (transport, worst) = counted_delay_s(report);
     let consumed = sampling + report.inject_delay_s + transport;
     let allowed = report.budget.allowed(sampling);
     let completed = report.plant_exit == PlantExit::Completed;
@@ -650,6 +650,33 @@ pub fn derive(report: &Report) -> Derived {
         stabilized: report.outcome.holds(completed, report.stages.as_ref()),
     }
 }
+
+/// The delay counted beyond sampling and injection, at p99.9 and at its worst (docs/concepts.md).
+///
+/// - Real time: every sample's delay (`latency_ns.applied`), infinite when a sample went
+///   unanswered.
+/// - Lock-step: the plant waits for each answer, so no wall latency acts on it. What counts is
+///   what real time would add: the controller's own compute at p99.9 (max) plus the link's
+///   typical transport (`latency_ns.transport.p50`). A busy host's stalls between the two
+///   processes stay in `answer_latency_p999_s`, beside the verdict.
+pub fn counted_delay_s(report: &Report) -> (f64, f64) {
+    let l = &report.latency_ns;
+    let link = delay_s(l.transport.p50);
+    let (p999, max) = match report.mode == LOCKSTEP {
+        true => (
+            delay_s(l.compute.p999) + link,
+            delay_s(l.compute.max) + link,
+        ),
+        false => (delay_s(l.applied.p999), delay_s(l.applied.max)),
+    };
+    match report.open_loop.unbounded > 0 {
+        true => (p999, f64::INFINITY),
+        false => (p999, max),
+    }
+}
+
+/// `Report::mode` of a lock-step run.
+pub const LOCKSTEP: &str = "lockstep";
 
 /// Err naming every stored figure that disagrees with what the raw ones give.
 pub fn check_consistency(report: &Report) -> Result<(), String> {
@@ -669,7 +696,10 @@ pub fn check_consistency(report: &Report) -> Result<(), String> {
             "transport_delay_s",
             report.transport_delay_s,
             d.transport_delay_s,
-            "latency_ns.applied.p999",
+            match report.mode == LOCKSTEP {
+                true => "latency_ns.compute.p999 + latency_ns.transport.p50",
+                false => "latency_ns.applied.p999",
+            },
         ),
         (
             "answer_latency_p999_s",
@@ -844,6 +874,19 @@ fn open_loop_reasons(report: &Report, d: &Derived, limits: Limits) -> Vec<String
 /// its controller.json (an impostor that answered in its place leaves neither).
 fn controller_reasons(report: &Report) -> Vec<String> {
     let mut reasons = Vec::new();
+    let i = &report.intrusions;
+    if i.count > 0 {
+        reasons.push(format!(
+            "{} commands came from a publisher that is not the controller's ({:x}, {}): an \
+             intruder answered in its place",
+            i.count,
+            i.controller_publisher.unwrap_or(0),
+            match i.announced {
+                true => "as it announced",
+                false => "the first to answer",
+            }
+        ));
+    }
     if report.controller_started == ControllerStarted::Remote {
         return reasons;
     }
@@ -946,6 +989,13 @@ fn print_open_loop(report: &Report) {
         println!(
             "  malformed commands skipped: {}",
             report.malformed_commands
+        );
+    }
+    if report.intrusions.count > 0 {
+        println!(
+            "  intrusions: {} commands from publisher {:x}, refused",
+            report.intrusions.count,
+            report.intrusions.last_publisher.unwrap_or(0)
         );
     }
     for l in &report.limits_loosened {
@@ -1093,10 +1143,16 @@ pub fn print(report: &Report) {
         "    injected                     {:>10.6} s",
         report.inject_delay_s
     );
-    println!(
-        "    every sample's delay (p99.9) {:>10.6} s (answers that arrived: {:.6} s)",
-        report.transport_delay_s, report.answer_latency_p999_s
-    );
+    match report.mode == LOCKSTEP {
+        true => println!(
+            "    compute p99.9 + link p50     {:>10.6} s (wall answers p99.9: {:.6} s, not acting in lock-step)",
+            report.transport_delay_s, report.answer_latency_p999_s
+        ),
+        false => println!(
+            "    every sample's delay (p99.9) {:>10.6} s (answers that arrived: {:.6} s)",
+            report.transport_delay_s, report.answer_latency_p999_s
+        ),
+    }
     println!(
         "    total                        {:>10.6} s = {:.2}% of the budget (worst sample {:.2}%), {:.6} s left",
         report.consumed_delay_s,

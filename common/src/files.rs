@@ -26,9 +26,26 @@ pub fn temporary_name(path: &Path) -> PathBuf {
 
 /// Writes `bytes` to `path` atomically: temporary file, fsync, rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    write_through(path, bytes, 0o666)
+}
+
+/// [`write_atomic`] for a file that holds a secret: created owner-only (mode 0600) before a
+/// byte is written.
+pub fn write_private(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    write_through(path, bytes, 0o600)
+}
+
+/// The temporary file created new with `mode` (less the umask), written, synced, renamed.
+fn write_through(path: &Path, bytes: &[u8], mode: u32) -> std::io::Result<()> {
+    use std::os::unix::fs::OpenOptionsExt;
     let tmp = temporary_name(path);
     let written = (|| {
-        let mut file = File::create(&tmp)?;
+        let _ = std::fs::remove_file(&tmp);
+        let mut file = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(mode)
+            .open(&tmp)?;
         file.write_all(bytes)?;
         file.sync_all()
     })();

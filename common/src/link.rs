@@ -211,6 +211,8 @@ pub struct Services {
     pub info: String,
     /// Event service whose attributes carry the controller's ABI declaration.
     pub controller_info: String,
+    /// Event service whose `publisher_id` attribute names the controller's command publisher.
+    pub controller_publisher: String,
 }
 
 impl Services {
@@ -223,6 +225,7 @@ impl Services {
             wake: format!("fnn-hil/{run_id}/wake"),
             info: format!("fnn-hil/{run_id}/info"),
             controller_info: format!("fnn-hil/{run_id}/controller-info"),
+            controller_publisher: format!("fnn-hil/{run_id}/controller-publisher"),
         }
     }
 
@@ -545,6 +548,55 @@ pub fn declare_controller(
         .event()
         .create_with_attributes(&attributes)
         .map_err(ipc("create controller declaration"))
+}
+
+/// Announces the controller's command publisher to the plant: `fnn-hil/RUN/controller-publisher`
+/// with attribute `publisher_id`, the publisher's iceoryx2 id in hex. The plant applies commands
+/// from that publisher alone and counts any other's as an intrusion (docs/wire.md).
+pub fn announce_publisher(
+    node: &Node<ipc::Service>,
+    services: &Services,
+    publisher_id: u128,
+) -> Result<InfoService, LinkError> {
+    let key = AttributeKey::try_from(PUBLISHER_ID_KEY).map_err(ipc("publisher id key"))?;
+    let value = AttributeValue::try_from(format!("{publisher_id:x}").as_str())
+        .map_err(ipc("publisher id value"))?;
+    let attributes = AttributeSpecifier::new()
+        .define(&key, &value)
+        .map_err(ipc("publisher id"))?;
+    let name = ServiceName::new(&services.controller_publisher).map_err(ipc("publisher name"))?;
+    node.service_builder(&name)
+        .event()
+        .create_with_attributes(&attributes)
+        .map_err(ipc("announce the command publisher"))
+}
+
+/// The attribute of [`announce_publisher`].
+pub const PUBLISHER_ID_KEY: &str = "publisher_id";
+
+/// The command publisher the controller announced, if it has (Err when it announced something
+/// that is not a hex id).
+pub fn announced_publisher(
+    node: &Node<ipc::Service>,
+    services: &Services,
+) -> Result<Option<u128>, String> {
+    let Ok(Some(factory)) = open_info(node, &services.controller_publisher) else {
+        return Ok(None);
+    };
+    let key = AttributeKey::try_from(PUBLISHER_ID_KEY).map_err(|e| format!("{e:?}"))?;
+    let Some(value) = factory
+        .attributes()
+        .key_value(&key, 0)
+        .map(|v| v.to_string())
+    else {
+        return Err(format!(
+            "{} has no {PUBLISHER_ID_KEY}",
+            services.controller_publisher
+        ));
+    };
+    u128::from_str_radix(&value, 16)
+        .map(Some)
+        .map_err(|_| format!("the controller announced publisher_id {value:?}, not a hex id"))
 }
 
 /// What a controller declared that differs from this side, each naming both values ("the

@@ -88,6 +88,7 @@ pub struct IpcLink {
     publisher: Publisher<ipc::Service, Command, ()>,
     listener: Option<Listener<ipc::Service>>,
     _declared: link::InfoService,
+    _announced: link::InfoService,
     _node: link::IpcNode,
     plant_node: String,
 }
@@ -201,6 +202,7 @@ fn open_ipc(waiting: &Waiting<'_>) -> Opened {
         .publisher_builder()
         .create()
         .map_err(link::ipc("create command publisher"))?;
+    let announced = link::announce_publisher(&node, &services, publisher.id().value())?;
     let listener = match waiting.wake {
         Wake::Event => Some(
             link::wake_service(&node, &services)?
@@ -215,6 +217,7 @@ fn open_ipc(waiting: &Waiting<'_>) -> Opened {
         publisher,
         listener,
         _declared: declared,
+        _announced: announced,
         _node: node,
         plant_node: services.plant_node(),
     };

@@ -121,7 +121,10 @@ pub struct SwapReport {
 
 pub use crate::record::{Latencies, LatencySummary};
 
+mod origin;
 mod warmup;
+
+pub use origin::Intrusions;
 use warmup::write_warmup;
 pub use warmup::WARMUP_TAG;
 
@@ -172,6 +175,9 @@ pub struct PlantReport {
     /// zenoh: payloads of the wrong size on the command key, skipped.
     #[serde(default)]
     pub malformed_commands: u64,
+    /// iceoryx2: commands from a publisher other than the controller's, refused.
+    #[serde(default)]
+    pub intrusions: Intrusions,
     /// Simulation time at which the controller was lost.
     #[serde(with = "hil_common::float")]
     pub lost_at_s: Option<f64>,
@@ -338,6 +344,7 @@ impl PlantReport {
             open_loop: OpenLoop::default(),
             warmup: None,
             malformed_commands: 0,
+            intrusions: Intrusions::default(),
             lost_at_s: None,
             failure: None,
             plant,
@@ -447,12 +454,16 @@ impl PlantLink {
 
     fn receive(&mut self) -> Result<Option<Command>, PlantError> {
         match self {
-            Self::Ipc(link) => Ok(link
-                .subscriber
-                .receive()
-                .map_err(link::ipc("receive command"))?
-                .map(|c| *c)),
+            Self::Ipc(link) => link.receive(),
             Self::Net(net) => net.receive().map_err(PlantError::from),
+        }
+    }
+
+    /// iceoryx2: the commands refused for coming from another publisher than the controller's.
+    fn intrusions(&self) -> Intrusions {
+        match self {
+            Self::Ipc(link) => link.origin.intrusions(),
+            Self::Net(_) => Intrusions::default(),
         }
     }
 
@@ -503,6 +514,7 @@ struct IpcLink {
     subscriber: Subscriber<ipc::Service, Command, ()>,
     notifier: Option<Notifier<ipc::Service>>,
     controller_node: String,
+    origin: origin::Origin,
 }
 
 impl IpcLink {
@@ -542,7 +554,32 @@ impl IpcLink {
             publisher,
             subscriber,
             notifier,
+            origin: origin::Origin::default(),
         })
+    }
+
+    /// The next command from the controller's own publisher; any other's is counted and
+    /// dropped (the announcement is read once, at the first command).
+    fn receive(&mut self) -> Result<Option<Command>, PlantError> {
+        loop {
+            let Some(c) = self
+                .subscriber
+                .receive()
+                .map_err(link::ipc("receive command"))?
+            else {
+                return Ok(None);
+            };
+            let (node, services) = (&self._node, &self.services);
+            let admitted = self
+                .origin
+                .admits(c.origin().value(), || {
+                    link::announced_publisher(node, services)
+                })
+                .map_err(PlantError::Handshake)?;
+            if admitted {
+                return Ok(Some(*c));
+            }
+        }
     }
 
     /// Waits for both of the controller's ports (no history is kept), a signal, the timeout, or
@@ -730,6 +767,7 @@ pub fn run(
     report.link_faults = faults.map(|f| f.counts);
     report.open_loop = OpenLoop::of(&age, options.period_s);
     report.malformed_commands = link.malformed_commands();
+    report.intrusions = link.intrusions();
     if report.warmup.is_some() {
         write_warmup(&options.out, &options.run_id, &warmup_rows)?;
     }

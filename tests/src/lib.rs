@@ -105,9 +105,12 @@ pub fn run_hil(args: &[&str]) -> std::process::Output {
         .expect("run hil")
 }
 
-/// `hil run ARGS` in real time for a functional test: the budget gate is opened wide
-/// (`--max-fraction 1e6`). A noisy host can push the p99.9 latency past the budget and fail the
-/// gate; that is measured (`make run`, benchmarks) and the gate itself is tested on its own.
+/// `hil run ARGS` in real time for a functional test: the budget gates are opened wide
+/// (`--max-fraction 1e6`, and `--max-open-loop 0.5` unless ARGS set it). A noisy host can push
+/// every sample's p99.9 delay past the budget, or stall the controller for a few dozen periods;
+/// that is measured (`make run`, benchmarks) and the gates themselves are tested on their own.
+/// The CI host of 2026-12-21 (plant wake-up p99 480 µs at SCHED_FIFO) left a Python controller
+/// 23 periods without an answer in a run that balanced.
 ///
 /// The loop runs as it should on a busy machine: event wake-ups (unless ARGS choose) and
 /// SCHED_FIFO (`--rt-priority 10`). Measured while a release build loaded both cores: spin at
@@ -121,6 +124,9 @@ pub fn run_real_time(args: &[&str]) -> std::process::Output {
     assert_eq!(args.first(), Some(&"run"));
     let mut all = args.to_vec();
     all.extend(["--max-fraction", "1e6", "--rt-priority", "10"]);
+    if !args.contains(&"--max-open-loop") {
+        all.extend(["--max-open-loop", "0.5"]);
+    }
     if !args.contains(&"--wake") {
         all.extend(["--wake", "event"]);
     }

@@ -130,7 +130,15 @@ fn a_controller_slow_to_start_is_warmed_up_before_t0_so_the_loop_is_closed_from_
     // The first answer takes 0.5 s (a controller still faulting its pages in).
     let cmd = python(&dir, "slow.py", "if calls[0] == 1: time.sleep(0.5)");
     let run = |out: &Path, warmup: &str| {
-        let flags = ["--duration", "3", "--warmup-periods", warmup];
+        // The open-loop gate at its default (the allowed delay), which run_real_time loosens.
+        let flags = [
+            "--duration",
+            "3",
+            "--warmup-periods",
+            warmup,
+            "--max-open-loop",
+            "0.02",
+        ];
         let result = run_real_time(&foreign(&flags, &cmd, out));
         (
             result.status.code(),

@@ -515,15 +515,19 @@ fn check_rejudges_from_raw_figures_and_refuses_inconsistent_reports() {
         let said = String::from_utf8_lossy(&result.stdout);
         assert!(said.contains("note: the run was judged with"), "{said}");
     }
-    // A report whose raw delay eats the budget fails, whatever `pass` says.
+    // A report whose raw delay eats the budget fails, whatever `pass` says. The run is
+    // lock-step: its counted delay is the compute's p99.9 plus the link's p50.
+    assert_eq!(report["mode"], "lockstep");
     let mut slow = report.clone();
     let p999 = 30_000_000u64;
-    slow["latency_ns"]["applied"]["p999"] = p999.into();
-    slow["latency_ns"]["applied"]["max"] = p999.into();
+    slow["latency_ns"]["compute"]["p999"] = p999.into();
+    slow["latency_ns"]["compute"]["max"] = p999.into();
     let sampling = slow["sampling_delay_s"].as_f64().unwrap();
     let allowed = slow["budget"]["allowed_delay_s"].as_f64().unwrap();
-    let consumed = sampling + p999 as f64 * 1e-9;
-    slow["transport_delay_s"] = (p999 as f64 * 1e-9).into();
+    let link = slow["latency_ns"]["transport"]["p50"].as_f64().unwrap() * 1e-9;
+    let counted = p999 as f64 * 1e-9 + link;
+    let consumed = sampling + counted;
+    slow["transport_delay_s"] = counted.into();
     slow["consumed_delay_s"] = consumed.into();
     slow["consumed_fraction"] = (consumed / allowed).into();
     slow["consumed_fraction_worst"] = (consumed / allowed).into();
@@ -532,7 +536,7 @@ fn check_rejudges_from_raw_figures_and_refuses_inconsistent_reports() {
     let result = check(&slow);
     assert_eq!(result.status.code(), Some(2), "{}", stderr(&result));
     assert!(
-        stderr(&result).contains("latency_ns.applied"),
+        stderr(&result).contains("latency_ns.compute"),
         "{}",
         stderr(&result)
     );

@@ -113,7 +113,15 @@ fn lockstep_run_stabilizes_and_every_sample_is_answered() {
     assert!((0.022..0.023).contains(&b["simulated_max_delay_s"].as_f64().unwrap()));
     let allowed = b["allowed_delay_s"].as_f64().unwrap();
     let consumed = r["consumed_delay_s"].as_f64().unwrap();
-    let expected = 0.0005 + r["latency_ns"]["total"]["p999"].as_f64().unwrap() * 1e-9;
+    // Lock-step counts the controller's compute p99.9 and the link's median (docs/concepts.md);
+    // the wall answers' p99.9 stays beside it.
+    let l = &r["latency_ns"];
+    let ns = |k: &str, p: &str| l[k][p].as_f64().unwrap() * 1e-9;
+    let expected = 0.0005 + ns("compute", "p999") + ns("transport", "p50");
+    assert_eq!(
+        r["answer_latency_p999_s"].as_f64().unwrap(),
+        ns("total", "p999")
+    );
     assert!(
         (consumed - expected).abs() < 1e-12
             && (r["sampling_delay_s"].as_f64().unwrap() - 0.0005).abs() < 1e-15

@@ -58,6 +58,10 @@ pub struct NetArgs {
     /// zenoh user/password authentication: the accepted `user:password` lines (listening side).
     #[arg(long, requires = "user")]
     pub user_dictionary: Option<PathBuf>,
+    /// zenoh: accept an endpoint off this host without TLS or user/password (refused without
+    /// it: any peer that reaches it could drive the plant).
+    #[arg(long)]
+    pub insecure: bool,
 }
 
 impl NetArgs {
@@ -76,6 +80,7 @@ impl NetArgs {
                 password: self.password.clone().unwrap_or_default(),
                 dictionary: self.user_dictionary.clone(),
             }),
+            insecure: self.insecure,
         };
         match self.transport {
             Transport::Zenoh => options.check().map(|()| Some(options)),

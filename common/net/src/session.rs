@@ -48,12 +48,55 @@ pub struct NetOptions {
     /// User/password authentication.
     #[serde(default)]
     pub user_password: Option<UserPassword>,
+    /// Accept an endpoint off this host that neither TLS nor user/password guards
+    /// (`--insecure`): without it such a run is refused.
+    #[serde(default)]
+    pub insecure: bool,
+}
+
+/// Whether `endpoint` (`tcp/HOST:PORT`...) stays on this host: 127.0.0.0/8, [::1], localhost.
+pub fn is_loopback(endpoint: &str) -> bool {
+    let address = endpoint.split_once('/').map_or("", |(_, rest)| rest);
+    let host = address.rsplit_once(':').map_or(address, |(host, _)| host);
+    match host.parse::<std::net::Ipv4Addr>() {
+        Ok(ip) => ip.is_loopback(),
+        Err(_) => host == "[::1]" || host == "localhost",
+    }
 }
 
 impl NetOptions {
-    /// Whether the peer must prove who it is (mutual TLS or user/password).
+    /// Whether the peer must prove who it is on every endpoint: user/password (zenoh asks it on
+    /// every link), or mutual TLS with every endpoint `tls/` ([`Self::check`] refuses a plain
+    /// one beside TLS).
     pub fn authenticated(&self) -> bool {
-        self.tls.is_some() || self.user_password.is_some()
+        let all_tls = self.endpoint_list().all(|e| e.starts_with("tls/"));
+        self.user_password.is_some() || (self.tls.is_some() && all_tls)
+    }
+
+    fn endpoint_list(&self) -> impl Iterator<Item = &String> {
+        self.listen.iter().chain(&self.connect)
+    }
+
+    /// Refuses what would let a stranger in: a plain endpoint beside TLS, and an endpoint off
+    /// this host that no credential guards (unless `insecure`).
+    fn check_guarded(&self) -> Result<(), NetError> {
+        if self.tls.is_some() && self.user_password.is_none() {
+            if let Some(plain) = self.endpoint_list().find(|e| !e.starts_with("tls/")) {
+                return Err(NetError::Options(format!(
+                    "endpoint `{plain}` is plain beside TLS: a peer without a certificate \
+                     could use it; make every endpoint tls/HOST:PORT (or add --user/--password)"
+                )));
+            }
+        }
+        let open = self.endpoint_list().find(|e| !is_loopback(e));
+        match open {
+            Some(e) if !self.authenticated() && !self.insecure => Err(NetError::Options(format!(
+                "endpoint `{e}` leaves this host and no credential guards it: any peer that \
+                 reaches it could drive the plant; add --tls-cert/--tls-key/--tls-ca or \
+                 --user/--password, or --insecure to accept that"
+            ))),
+            _ => Ok(()),
+        }
     }
 
     /// Every endpoint, listened on and connected to, for reports.
@@ -85,6 +128,7 @@ impl NetOptions {
                 )));
             }
         }
+        self.check_guarded()?;
         let files = self.tls.iter().flat_map(|t| [&t.cert, &t.key, &t.ca]);
         let dictionary = self.user_password.iter().flat_map(|u| u.dictionary.iter());
         for path in files.chain(dictionary) {
@@ -235,5 +279,51 @@ mod tests {
         };
         assert!(good.config().is_ok());
         assert_eq!(good.endpoints(), vec!["listen tcp/127.0.0.1:7447"]);
+    }
+
+    #[test]
+    fn a_plain_endpoint_beside_tls_and_an_unguarded_one_off_host_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = |name: &str| {
+            let p = dir.path().join(name);
+            std::fs::write(&p, "pem").unwrap();
+            p
+        };
+        let tls = Tls {
+            cert: file("c.pem"),
+            key: file("k.pem"),
+            ca: file("ca.pem"),
+        };
+        let mixed = NetOptions {
+            listen: vec!["tls/10.0.0.1:7447".into(), "tcp/10.0.0.1:7448".into()],
+            tls: Some(tls.clone()),
+            ..NetOptions::default()
+        };
+        let said = mixed.check().unwrap_err().to_string();
+        assert!(
+            said.contains("`tcp/10.0.0.1:7448` is plain beside TLS"),
+            "{said}"
+        );
+        assert!(!mixed.authenticated());
+        let all_tls = NetOptions {
+            listen: vec!["tls/10.0.0.1:7447".into()],
+            tls: Some(tls),
+            ..NetOptions::default()
+        };
+        assert!(all_tls.check().is_ok() && all_tls.authenticated());
+        let open = NetOptions {
+            listen: vec!["tcp/10.0.0.1:7447".into()],
+            ..NetOptions::default()
+        };
+        let said = open.check().unwrap_err().to_string();
+        assert!(said.contains("--insecure"), "{said}");
+        let accepted = NetOptions {
+            insecure: true,
+            ..open
+        };
+        assert!(accepted.check().is_ok() && !accepted.authenticated());
+        assert!(is_loopback("tcp/127.0.0.1:7447") && is_loopback("udp/[::1]:7447"));
+        assert!(!is_loopback("tcp/127.evil.example:7447"));
+        assert!(!is_loopback("tcp/10.0.0.1:7447") && !is_loopback("tcp/localhost.evil:1"));
     }
 }

@@ -108,6 +108,9 @@ fn serve(run_id: &str, args: &Args) -> Result<u64, String> {
         .publisher_builder()
         .create()
         .map_err(|e| format!("{e:?}"))?;
+    // The plant takes commands from the announced publisher alone (docs/wire.md).
+    let _announced = link::announce_publisher(&node, &services, publisher.id().value())
+        .map_err(|e| e.to_string())?;
     // Event mode: sleep on the plant's wake event between samples instead of spinning.
     let listener = match info.notify {
         true => Some(

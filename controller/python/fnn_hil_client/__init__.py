@@ -55,6 +55,10 @@ class PlantSample(ctypes.Structure):
         return "fnn_hil::PlantSample.v1"
 
 
+# How long a client whose ports were refused keeps its declaration up before it exits.
+DECLARATION_GRACE_S = 0.3
+
+
 class Command(ctypes.Structure):
     """`fnn_hil::Command.v1`, 56 bytes (docs/wire.md)."""
 
@@ -142,8 +146,15 @@ class Link(Serving):
         self._declared = self._declare()
         self.info = self._wait_for_info(timeout_s)
         self._check_abi()
-        self.subscriber = self._service("sample", PlantSample).subscriber_builder().create()
-        self.publisher = self._service("command", Command).publisher_builder().create()
+        try:
+            self.subscriber = self._service("sample", PlantSample).subscriber_builder().create()
+            self.publisher = self._service("command", Command).publisher_builder().create()
+        except Exception:
+            # Ports of another type or size: the declaration names the difference to the plant,
+            # which reads it while this process lives (it polls every millisecond).
+            time.sleep(DECLARATION_GRACE_S)
+            raise
+        self._announced = self._announce(self.publisher.id.value)
         # Event mode (the plant notifies after each sample): sleep on the wake event between
         # samples instead of spinning.
         self.listener = None
@@ -158,7 +169,10 @@ class Link(Serving):
         run_id = os.environ["HIL_RUN_ID"]
         if os.environ.get("HIL_TRANSPORT") == "zenoh":
             connect = [e for e in os.environ.get("HIL_ZENOH_CONNECT", "").split(",") if e]
-            return ZenohLink(run_id, connect=connect)
+            # A loopback run's per-run credentials (docs/network.md): the plant refuses others.
+            user = os.environ.get("HIL_ZENOH_USER")
+            credentials = (user, os.environ.get("HIL_ZENOH_PASSWORD", "")) if user else None
+            return ZenohLink(run_id, connect=connect, credentials=credentials)
         return cls(run_id)
 
     def _name(self, what):
@@ -178,6 +192,14 @@ class Link(Serving):
         for key, value in declared.items():
             spec = spec.define(iox2.AttributeKey.new(key), iox2.AttributeValue.new(value))
         return self.node.service_builder(self._name("controller-info")).event().create_with_attributes(spec)
+
+    def _announce(self, publisher_id):
+        # The plant applies commands from this publisher alone (docs/wire.md, "Who may answer").
+        spec = iox2.AttributeSpecifier.new().define(
+            iox2.AttributeKey.new("publisher_id"), iox2.AttributeValue.new(f"{publisher_id:x}")
+        )
+        name = self._name("controller-publisher")
+        return self.node.service_builder(name).event().create_with_attributes(spec)
 
     def _wait_for_info(self, timeout_s):
         started = time.monotonic()
@@ -227,12 +249,15 @@ class ZenohLink(Serving):
     payloads on `fnn-hil/RUN/sample` and `fnn-hil/RUN/command`, the run information from the
     plant's queryable `fnn-hil/RUN/info`, and a liveliness token declaring this ABI."""
 
-    def __init__(self, run_id, connect=(), listen=(), timeout_s=10.0):
+    def __init__(self, run_id, connect=(), listen=(), timeout_s=10.0, credentials=None):
         import zenoh
 
         self.run_id = run_id
         config = zenoh.Config()
         config.insert_json5("mode", '"peer"')
+        if credentials is not None:
+            config.insert_json5("transport/auth/usrpwd/user", json.dumps(credentials[0]))
+            config.insert_json5("transport/auth/usrpwd/password", json.dumps(credentials[1]))
         config.insert_json5("connect/endpoints", json.dumps(list(connect)))
         config.insert_json5("listen/endpoints", json.dumps(list(listen)))
         config.insert_json5("scouting/multicast/enabled", "false")

@@ -1,0 +1,198 @@
+//! Only the intended parts take part (issue 27), through the real binaries: commands from a
+//! publisher that is not the controller's are refused, counted and fail the run; a loopback
+//! zenoh run is private to its user.
+
+use std::os::unix::fs::PermissionsExt;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use hil_tests::{run_hil, scratch_dir, venv_python};
+use serde_json::Value;
+
+fn read_json(path: &Path) -> Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+/// A Python controller that, at its 200th answer, drops its announced publisher and answers
+/// on from a new one: what an impostor taking over the command service looks like.
+fn publisher_swapping_controller(dir: &Path) -> String {
+    let script = dir.join("swap.py");
+    std::fs::write(
+        &script,
+        "from fnn_hil_client import Link, Command\n\
+         link = Link.from_env()\n\
+         calls = [0]\n\
+         def step(x, xdot, x_ref, xdot_ref, t):\n\
+         \x20   calls[0] += 1\n\
+         \x20   if calls[0] == 200:\n\
+         \x20       link.publisher.delete()\n\
+         \x20       link.publisher = link._service('command', Command).publisher_builder().create()\n\
+         \x20   return [-(0.009032 * x[0] + 0.112587 * x[1])]\n\
+         link.serve(step)\n",
+    )
+    .unwrap();
+    format!("{} {}", venv_python().display(), script.display())
+}
+
+#[test]
+fn commands_from_a_publisher_other_than_the_announced_one_are_intrusions_and_fail_the_run() {
+    let dir = scratch_dir("intruder");
+    let out = dir.join("run");
+    let cmd = publisher_swapping_controller(&dir);
+    let result = run_hil(&[
+        "run",
+        "pendulum",
+        "--lockstep",
+        "--duration",
+        "2",
+        "--allowed-delay",
+        "0.02",
+        "--controller-cmd",
+        &cmd,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&result.stdout).into_owned()
+        + &String::from_utf8_lossy(&result.stderr);
+    assert_ne!(result.status.code(), Some(0), "{text}");
+    let report = read_json(&out.join("report.json"));
+    let intrusions = &report["intrusions"];
+    assert!(intrusions["count"].as_u64().unwrap() >= 1, "{text}");
+    assert_eq!(intrusions["announced"], true, "{intrusions}");
+    assert_ne!(
+        intrusions["last_publisher"], intrusions["controller_publisher"],
+        "{intrusions}"
+    );
+    assert_eq!(report["pass"], false);
+    assert!(
+        report["reasons"].to_string().contains("intruder"),
+        "{}",
+        report["reasons"]
+    );
+    // The plant's own file carries the same count, and no intruder's command was applied:
+    // the rows stop being fresh at the swap (199 answers in time, the 200th and on refused).
+    let plant = read_json(&out.join("plant.json"));
+    assert_eq!(plant["intrusions"], *intrusions);
+    assert_eq!(report["answered"], 199, "{text}");
+}
+
+/// A second local user (created here; the suite runs as root in CI), or None when not root.
+fn stranger() -> Option<&'static str> {
+    const NAME: &str = "hil-stranger";
+    // SAFETY: geteuid(2) has no preconditions.
+    if unsafe { libc::geteuid() } != 0 {
+        eprintln!("not root: the second-user case needs useradd");
+        return None;
+    }
+    let exists = Command::new("id")
+        .arg(NAME)
+        .output()
+        .unwrap()
+        .status
+        .success();
+    if !exists {
+        let made = Command::new("useradd")
+            .args(["--system", "--no-create-home", NAME])
+            .output()
+            .unwrap();
+        assert!(made.status.success(), "{made:?}");
+    }
+    Some(NAME)
+}
+
+#[test]
+fn another_local_user_cannot_reach_a_loopback_zenoh_run() {
+    let Some(user) = stranger() else { return };
+    let dir = scratch_dir("zenoh-stranger");
+    let out = dir.join("run");
+    let endpoint = hil_net::loopback_endpoint().unwrap();
+    let hil = Command::new(hil_tests::hil_bin())
+        .args([
+            "run",
+            "pendulum",
+            "--transport",
+            "zenoh",
+            "--listen",
+            &endpoint,
+        ])
+        .args(["--duration", "6", "--wake", "event", "--rt-priority", "10"])
+        .args(["--max-fraction", "1e6", "--max-open-loop", "0.5"])
+        .args(["--json", "--out", out.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let run_id = wait_for_run_id(&out);
+    // The configs carry the run's password: owner-only.
+    for file in [
+        "controller-config.json",
+        "plant-config.json",
+        "zenoh-users.txt",
+    ] {
+        let mode = std::fs::metadata(out.join(file))
+            .unwrap()
+            .permissions()
+            .mode();
+        assert_eq!(mode & 0o077, 0, "{file} is {mode:o}");
+    }
+    // The stranger knows everything but the password: the run's controller config without
+    // it, the run id and the port.
+    let theirs = dir.join("stranger");
+    std::fs::create_dir_all(&theirs).unwrap();
+    std::fs::set_permissions(&theirs, std::fs::Permissions::from_mode(0o777)).unwrap();
+    let mut config = read_json(&out.join("controller-config.json"));
+    assert_eq!(config["process"]["run_id"], run_id.as_str());
+    assert!(config["process"]["net"]["user_password"]["password"].is_string());
+    config["process"]["net"]["user_password"] = Value::Null;
+    let copy = theirs.join("controller-config.json");
+    std::fs::write(&copy, config.to_string()).unwrap();
+    let rogue = Command::new("runuser")
+        .args(["-u", user, "--"])
+        .arg(hil_tests::bin("controller"))
+        .args(["--config", copy.to_str().unwrap()])
+        .args(["--transport", "zenoh", "--connect", &endpoint])
+        .args(["--startup-timeout", "3"])
+        .args(["--report", theirs.join("rogue.json").to_str().unwrap()])
+        .output()
+        .unwrap();
+    hil_tests::assert_exit(&rogue, 4);
+    let rogue_report = std::fs::read_to_string(theirs.join("rogue.json")).unwrap();
+    assert!(
+        rogue_report.contains("\"plant-never-started\""),
+        "{rogue_report}"
+    );
+    let output = hil.wait_with_output().unwrap();
+    let r: Value = serde_json::from_slice(&output.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&output.stderr)));
+    assert_eq!(r["transport"]["authenticated"], true, "{r}");
+    assert!(r["transport_warning"].is_null(), "{r}");
+    assert_eq!(r["outcome"]["stabilized"], true, "{r}");
+    assert!(
+        !out.join("zenoh-users.txt").exists(),
+        "the password outlives the run"
+    );
+}
+
+/// The run id from the run folder's trajectory.csv tag, once the run has rows.
+fn wait_for_run_id(out: &Path) -> String {
+    let started = Instant::now();
+    loop {
+        let text = std::fs::read_to_string(out.join("trajectory.csv")).unwrap_or_default();
+        if let Some(id) = text
+            .lines()
+            .next()
+            .and_then(|l| l.split("run_id=").nth(1))
+            .filter(|_| text.lines().count() > 100)
+        {
+            return id.trim().to_owned();
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(20),
+            "no rows in {}",
+            out.display()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
