@@ -1,19 +1,31 @@
 # One-command entry points. `make run` runs the main job, `make test` the test suite; both install
-# what is missing first (Debian packages for bindgen and plot fonts).
+# what is missing first. `make run` needs only the build's Debian packages (bindgen, plot fonts)
+# and builds only the three binaries and the FMU library it runs; `make test` adds chromium, the
+# Python peers and cargo-nextest, and builds the rest of the workspace on top of the same build.
 CARGO ?= cargo
-APT_PACKAGES := libclang-dev pkg-config fonts-dejavu-core chromium
+RUN_PACKAGES := libclang-dev pkg-config fonts-dejavu-core
+TEST_PACKAGES := $(RUN_PACKAGES) chromium
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 HIL := target/release/hil
 VENV := .venv
+# What `make run` runs: hil, plant-sim, controller and the pendulum FMU's library.
+RUN_CRATES := -p hil-bench -p plant-sim -p controller -p pendulum-fmu
 
-.PHONY: deps run test lint bench soak fuzz clean-runs
+.PHONY: deps deps-run run test lint bench soak fuzz clean-runs
 
-deps:
-	@missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+define apt_install
+	@missing=""; for p in $(1); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
 	if [ -n "$$missing" ]; then \
 		echo "installing:$$missing"; \
 		$(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $$missing; \
 	fi
+endef
+
+deps-run:
+	$(call apt_install,$(RUN_PACKAGES))
+
+deps:
+	$(call apt_install,$(TEST_PACKAGES))
 	@command -v cargo-nextest >/dev/null 2>&1 || $(CARGO) install --locked cargo-nextest
 	@[ -x $(VENV)/bin/fmpy ] && $(VENV)/bin/python -c "import libcosimpy" 2>/dev/null || { \
 		echo "creating $(VENV) with the FMI peer tools (fmpy, libcosimpy)"; \
@@ -23,33 +35,34 @@ deps:
 		$(VENV)/bin/pip install -q -e './controller/python[zenoh]'; }
 
 # The main job: a real-time two-process pendulum run and its latency-vs-budget report.
-run: deps
-	$(CARGO) build --release --workspace
+run: deps-run
+	$(CARGO) build --release $(RUN_CRATES)
 	$(HIL) fmu build
 	$(HIL) run pendulum --wake event --rt-priority 10
 
 # The CLI tests call the binaries (and pack the FMU library) of the same profile: build them first.
 # nextest does not run doc tests: the rustdoc examples run after it.
 test: deps
-	$(CARGO) build --profile ci --workspace
-	target/ci/hil fmu build
-	$(CARGO) nextest run --cargo-profile ci --workspace --no-fail-fast
-	$(CARGO) test --profile ci --doc --workspace
+	$(CARGO) build --release --workspace
+	$(HIL) fmu build
+	$(CARGO) nextest run --cargo-profile release --workspace --no-fail-fast
+	$(CARGO) test --release --doc --workspace
 
 lint:
 	$(CARGO) fmt --all -- --check
-	$(CARGO) clippy --profile ci --all-targets -- -D warnings
-	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --no-deps --workspace --profile ci
+	$(CARGO) clippy --release --all-targets -- -D warnings
+	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --no-deps --workspace --release
 
 bench: deps
 	@command -v fmi-sim >/dev/null 2>&1 || $(CARGO) install --locked fmi-sim
-	$(CARGO) build --release --workspace
-	$(CARGO) bench -p hil-bench --bench controller_step --bench offline --bench link --bench fmu --bench foreign --bench sweep
+	$(CARGO) build --profile fat --workspace
+	target/fat/hil fmu build
+	$(CARGO) bench --profile fat -p hil-bench --bench controller_step --bench offline --bench link --bench fmu --bench foreign --bench sweep
 
 # One hour of real time (SOAK_S overrides): the plant's and controller's RSS stay flat.
 soak: deps
-	$(CARGO) build --release --workspace
-	$(CARGO) bench -p hil-bench --bench soak
+	$(CARGO) build --profile fat --workspace
+	$(CARGO) bench --profile fat -p hil-bench --bench soak
 
 # cargo-fuzz targets (nightly): scenario, report, trajectory_csv, model_description, 10^6 runs each.
 fuzz: deps

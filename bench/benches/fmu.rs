@@ -42,7 +42,7 @@ fn main() {
     }
     let dir = std::env::temp_dir().join(format!("hil-fmu-bench-{}", std::process::id()));
     let fmu = hil::fmu_build::build(&dir)
-        .expect("pack the FMU (cargo build --release --workspace first)")
+        .expect("pack the FMU (make bench builds and packs it)")
         .remove(0);
     let names = vec!["theta_dot".to_owned(), "theta".to_owned()];
     let derivatives = vec!["theta_ddot".to_owned(), "theta_dot".to_owned()];

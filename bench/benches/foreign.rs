@@ -12,7 +12,7 @@ fn release(name: &str) -> PathBuf {
     let path = exe.parent().and_then(|d| d.parent()).unwrap().join(name);
     assert!(
         path.is_file(),
-        "{} missing: cargo build --release --workspace --bins",
+        "{} missing: cargo build --profile fat --workspace --bins (make bench does)",
         path.display()
     );
     path

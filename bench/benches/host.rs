@@ -19,7 +19,7 @@ fn hil() -> std::path::PathBuf {
     let bin = exe.parent().and_then(|d| d.parent()).unwrap().join("hil");
     assert!(
         bin.is_file(),
-        "{} missing: cargo build --release --workspace --bins",
+        "{} missing: cargo build --profile fat --workspace --bins (make bench does)",
         bin.display()
     );
     bin

@@ -272,7 +272,7 @@ fn bench_link(wake: &str) -> Figures {
         .join("controller");
     assert!(
         controller_bin.is_file(),
-        "{} missing: cargo build --release --workspace --bins",
+        "{} missing: cargo build --profile fat --workspace --bins (make bench does)",
         controller_bin.display()
     );
     let mut controller = Process::new(controller_bin);
@@ -377,7 +377,7 @@ fn controller_bin() -> std::path::PathBuf {
         .join("controller");
     assert!(
         bin.is_file(),
-        "{} missing: cargo build --release --workspace --bins",
+        "{} missing: cargo build --profile fat --workspace --bins (make bench does)",
         bin.display()
     );
     bin

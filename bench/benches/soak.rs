@@ -7,7 +7,7 @@
 //! held rows in memory would grow by ~100 MB per hour at 1 kHz; streamed, the ratio is ~1.
 //!
 //! `make soak` runs it. `SOAK_S` sets the run length (seconds, ≥ 120), `HIL_BIN` the `hil`
-//! binary (default target/release/hil).
+//! binary (default target/fat/hil).
 
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
@@ -47,7 +47,7 @@ fn main() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let hil = std::env::var_os("HIL_BIN")
         .map(PathBuf::from)
-        .unwrap_or_else(|| root.join("target/release/hil"));
+        .unwrap_or_else(|| root.join("target/fat/hil"));
     let out = std::env::temp_dir().join(format!("hil-soak-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let mut run = Command::new(&hil)
