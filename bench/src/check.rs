@@ -163,3 +163,99 @@ fn delays_disagree(report: &Report, rows: &RowBookkeeping) -> Vec<String> {
     }
     problems
 }
+
+/// The report against plant.json, the plant process's own account: the mode, period and
+/// injected delay it ran with, how it ended, and its counters. A completed run holds every
+/// sample of its planned duration.
+pub fn against_plant(report: &Report, dir: &Path) -> Result<(), String> {
+    use plant_sim::node::{PlantExit, PlantReport};
+    let path = dir.join("plant.json");
+    let plant: PlantReport = match std::fs::read_to_string(&path) {
+        Ok(text) => serde_json::from_str(&text)
+            .map_err(|e| format!("{}: not a plant report: {e}", path.display()))?,
+        Err(_) if report.samples == 0 => return Ok(()),
+        Err(e) => {
+            return Err(format!(
+                "{}: {e}: the plant's own account is missing",
+                path.display()
+            ))
+        }
+    };
+    let mode = match plant.lockstep {
+        true => crate::report::LOCKSTEP,
+        false => "real-time",
+    };
+    let mut problems = Vec::new();
+    let mut differ = |name: &str, ours: String, theirs: String| {
+        if ours != theirs {
+            problems.push(format!("{name} is {ours}, plant.json says {theirs}"));
+        }
+    };
+    differ("mode", report.mode.clone(), mode.into());
+    differ(
+        "period_s",
+        report.period_s.to_string(),
+        plant.period_s.to_string(),
+    );
+    differ(
+        "inject_delay_s",
+        report.inject_delay_s.to_string(),
+        plant.inject_delay_s.to_string(),
+    );
+    for (name, ours, theirs) in [
+        ("samples", report.samples, plant.samples),
+        ("answered", report.answered, plant.answered),
+        (
+            "deadline_misses",
+            report.deadline_misses,
+            plant.deadline_misses,
+        ),
+        (
+            "misses_published_late",
+            report.misses_published_late,
+            plant.misses_published_late,
+        ),
+        ("late_commands", report.late_commands, plant.late_commands),
+        (
+            "rejected_commands",
+            report.rejected_commands,
+            plant.rejected_commands,
+        ),
+        (
+            "held_by_controller",
+            report.held_by_controller,
+            plant.held_by_controller,
+        ),
+        ("cut_short", report.cut_short, plant.cut_short),
+        (
+            "intrusions.count",
+            report.intrusions.count,
+            plant.intrusions.count,
+        ),
+    ] {
+        differ(name, ours.to_string(), theirs.to_string());
+    }
+    let completed = PlantExit::Completed;
+    if report.plant_exit == completed && plant.exit != completed {
+        differ(
+            "plant_exit",
+            format!("{completed:?}"),
+            format!("{:?}", plant.exit),
+        );
+    }
+    let planned = (plant.planned_duration_s / plant.period_s).round() as u64 + 1;
+    if report.plant_exit == completed && report.samples != planned {
+        problems.push(format!(
+            "a completed run of {} s at h = {} s has {planned} samples, the report {}",
+            plant.planned_duration_s, plant.period_s, report.samples
+        ));
+    }
+    match problems.is_empty() {
+        true => Ok(()),
+        false => Err(format!(
+            "{} disagrees with the report: {}",
+            path.display(),
+            problems.join("; ")
+        )),
+    }
+}

@@ -13,6 +13,7 @@
 //! | [`recorded`] | reading a run's own files back, bounded in memory | `run`, `check` |
 //! | [`report`] | report.json: derive, check, judge, print | `run`, `check` |
 //! | [`check`] | the report rebuilt from trajectory.csv's rows, every disagreement named | `check` |
+//! | [`signature`] | signature.json: an HMAC-SHA256 over every file of a run folder | `run --sign-key`, `check --key` |
 //! | [`sweep`] | the live maximum delay by bisection | `sweep-delay` |
 //! | [`budget_file`] | a lock-step sweep's budget, tied to its scenario and controller | `sweep-delay`, `run --budget` |
 //! | [`open_loop`] | an FMU driven by the scenario's input signal | `run --open-loop` |
@@ -36,6 +37,7 @@ pub mod recorded;
 pub mod report;
 pub mod robustness;
 pub mod setup;
+pub mod signature;
 pub mod simulate;
 pub mod step_experiment;
 pub mod sweep;

@@ -65,6 +65,7 @@ fn load(path: &Path) -> anyhow::Result<RunConfig> {
 /// The file's process settings with the flags laid over them, checked.
 fn settle(args: Args, file: Option<ProcessConfig>) -> anyhow::Result<ProcessConfig> {
     let net = args.net.options()?;
+    refuse_another_runs_report(&args, file.as_ref())?;
     let run_id = args.run_id.or(file.as_ref().map(|p| p.run_id.clone()));
     let run_id =
         run_id.context("--run-id is required (the configuration has no process.run_id)")?;
@@ -90,6 +91,23 @@ fn settle(args: Args, file: Option<ProcessConfig>) -> anyhow::Result<ProcessConf
         hil_common::realtime::check_cpu(key, cpu).map_err(anyhow::Error::msg)?;
     }
     Ok(process)
+}
+
+/// A controller started by hand for another run than its configuration's must not write its
+/// report into that run's folder (it would overwrite that run's controller.json).
+fn refuse_another_runs_report(args: &Args, file: Option<&ProcessConfig>) -> anyhow::Result<()> {
+    let (Some(theirs), Some(ours)) = (file, &args.run_id) else {
+        return Ok(());
+    };
+    match (&theirs.report, &args.report) {
+        (Some(path), None) if theirs.run_id != *ours => anyhow::bail!(
+            "--run-id {ours} is not the configuration's run {}: its report {} is that run's; \
+             give --report for this one",
+            theirs.run_id,
+            path.display()
+        ),
+        _ => Ok(()),
+    }
 }
 
 fn main() -> ExitCode {

@@ -196,3 +196,35 @@ fn wait_for_run_id(out: &Path) -> String {
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+#[test]
+fn a_controller_started_by_hand_for_another_run_cannot_overwrite_an_old_runs_report() {
+    let dir = scratch_dir("by-hand-old-run");
+    let old = dir.join("old");
+    let done = run_hil(&[
+        "run",
+        "pendulum",
+        "--lockstep",
+        "--duration",
+        "5",
+        "--out",
+        old.to_str().unwrap(),
+    ]);
+    assert_eq!(done.status.code(), Some(0), "{done:?}");
+    let before = std::fs::read(old.join("controller.json")).unwrap();
+    // The README's by-hand controller, pointed at the old run's config for a new run id.
+    let by_hand = Command::new(hil_tests::bin("controller"))
+        .args([
+            "--config",
+            old.join("controller-config.json").to_str().unwrap(),
+        ])
+        .args(["--run-id", "new-run", "--startup-timeout", "0.5"])
+        .output()
+        .unwrap();
+    hil_tests::assert_exit(&by_hand, 2);
+    let said = String::from_utf8_lossy(&by_hand.stderr);
+    assert!(said.contains("give --report for this one"), "{said}");
+    assert_eq!(std::fs::read(old.join("controller.json")).unwrap(), before);
+    let check = run_hil(&["check", old.to_str().unwrap()]);
+    assert_eq!(check.status.code(), Some(0), "{check:?}");
+}

@@ -123,6 +123,10 @@ struct RunArgs {
     /// Print report.json instead of the human report.
     #[arg(long)]
     json: bool,
+    /// Sign the run folder with this key file (16 bytes to 64 KiB): signature.json holds every
+    /// file's SHA-256 and an HMAC-SHA256 over them; `hil check --key FILE` verifies it.
+    #[arg(long, value_name = "FILE")]
+    sign_key: Option<PathBuf>,
     /// Start the built-in controller through this command prefix, e.g. `ip netns exec B` or
     /// `ssh B` (with --transport zenoh; the run folder must be the same path there).
     #[arg(long, value_name = "PREFIX", conflicts_with = "controller_cmd")]
@@ -226,6 +230,10 @@ enum Command {
         /// Print the whole stored report, as `hil run` printed it, before the verdict.
         #[arg(long)]
         full: bool,
+        /// Verify the folder's signature.json (hil run --sign-key) with this key file first:
+        /// exit 2 if any file, the file list or the HMAC disagrees.
+        #[arg(long, value_name = "FILE")]
+        key: Option<PathBuf>,
     },
     /// Largest injected delay the live two-process loop survives, by bisection, beside the
     /// simulated maximum and the thesis's indirect estimate of the computational delay.
@@ -463,6 +471,7 @@ fn main() -> ExitCode {
             max_rejected,
             max_open_loop,
             full,
+            key,
         } => check(
             &report,
             max_fraction,
@@ -472,6 +481,7 @@ fn main() -> ExitCode {
                 max_open_loop,
             },
             full,
+            key.as_deref(),
         ),
         Command::HostCheck {
             period,
@@ -905,6 +915,10 @@ fn run(args: RunArgs) -> ExitCode {
     if let Err(e) = open_loop_limit(args.max_open_loop) {
         return bad_input(e);
     }
+    let sign_key = match args.sign_key.as_deref().map(hil::signature::SignKey::read) {
+        Some(Err(e)) => return bad_input(e),
+        key => key.and_then(Result::ok),
+    };
     if let Err(e) = options.faults.check() {
         return bad_input(e);
     }
@@ -945,6 +959,15 @@ fn run(args: RunArgs) -> ExitCode {
         }
         Err(e) => Err(e),
     };
+    let result = result.and_then(|report| match &sign_key {
+        Some(key) => hil::signature::sign(claimed.dir.path(), key)
+            .map(|()| report)
+            .map_err(|e| live::RunError::Io {
+                what: "sign the run folder".into(),
+                source: std::io::Error::other(e.to_string()),
+            }),
+        None => Ok(report),
+    });
     match result {
         Ok(report) => {
             if args.json {
@@ -959,6 +982,21 @@ fn run(args: RunArgs) -> ExitCode {
         }
         Err(e) => failed(&e),
     }
+}
+
+/// `hil check --key`: the folder's signature verified, or a note that it has one unverified.
+fn signed(dir: &std::path::Path, key: Option<&std::path::Path>) -> Result<(), String> {
+    let Some(key) = key else {
+        if dir.join(hil::signature::FILE).is_file() {
+            println!("note: the folder is signed; --key FILE verifies it");
+        }
+        return Ok(());
+    };
+    let key = hil::signature::SignKey::read(key).map_err(|e| e.to_string())?;
+    let files = hil::signature::verify(dir, &key)
+        .map_err(|e| format!("{}: the signature does not hold: {e}", dir.display()))?;
+    println!("signature: {files} files as the run signed them");
+    Ok(())
 }
 
 fn failed(e: &live::RunError) -> ExitCode {
@@ -987,6 +1025,7 @@ fn check(
     max_misses: Option<u64>,
     open_loop: OpenLoopLimits,
     full: bool,
+    key: Option<&std::path::Path>,
 ) -> ExitCode {
     if let Err(e) = open_loop_limit(open_loop.max_open_loop) {
         return bad_input(e);
@@ -998,6 +1037,9 @@ fn check(
     } else {
         path
     };
+    if let Err(e) = signed(path.parent().unwrap_or(std::path::Path::new(".")), key) {
+        return bad_input(e);
+    }
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) => return bad_input(format!("cannot read {}: {e}", path.display())),
@@ -1031,7 +1073,9 @@ fn check(
         return bad_input(format!("{}: {e}", path.display()));
     }
     let dir = path.parent().unwrap_or(std::path::Path::new("."));
-    if let Err(e) = hil::check::against_rows(&report, dir) {
+    if let Err(e) =
+        hil::check::against_rows(&report, dir).and_then(|_| hil::check::against_plant(&report, dir))
+    {
         return bad_input(e);
     }
     // The limits are the command line's or their documented defaults, never the report's.

@@ -83,6 +83,7 @@ impl NetArgs {
             insecure: self.insecure,
         };
         match self.transport {
+            Transport::Zenoh if !cfg!(feature = "zenoh") => Err(NetError::Unavailable),
             Transport::Zenoh => options.check().map(|()| Some(options)),
             Transport::Iceoryx2 if options == NetOptions::default() => Ok(None),
             Transport::Iceoryx2 => Err(NetError::Options(

@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
+#[cfg(feature = "zenoh")]
 use zenoh::Wait;
 
 use crate::NetError;
@@ -143,6 +144,7 @@ impl NetOptions {
     }
 
     /// The zenoh configuration: peer mode, these endpoints, scouting off, the credentials.
+    #[cfg(feature = "zenoh")]
     pub fn config(&self) -> Result<zenoh::Config, NetError> {
         self.check()?;
         let mut c = zenoh::Config::default();
@@ -186,6 +188,7 @@ impl NetOptions {
     }
 
     /// Opens the peer session, zenoh's own log on stderr (see [`init_logging`]).
+    #[cfg(feature = "zenoh")]
     pub fn open(&self) -> Result<zenoh::Session, NetError> {
         init_logging();
         let config = self.config()?;
@@ -204,6 +207,7 @@ pub const LOG_FILTER: &str = "warn,zenoh::net::runtime::orchestrator=error,\
 /// zenoh's own log on stderr ([`LOG_FILTER`]; `RUST_LOG` overrides it), once per process:
 /// refused connections (a wrong certificate, a failed handshake) show there, and the run goes
 /// on.
+#[cfg(feature = "zenoh")]
 pub fn init_logging() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
@@ -217,6 +221,7 @@ pub fn init_logging() {
     });
 }
 
+#[cfg(feature = "zenoh")]
 mod erased {
     /// A value as JSON text, for `insert_json5`.
     pub trait Json {
@@ -229,7 +234,7 @@ mod erased {
     }
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "zenoh"))]
 mod tests {
     use super::*;
 
