@@ -102,6 +102,7 @@ pub enum Presence {
 }
 
 /// The ABI version a controller token's key ends with (`.../abi-1`).
+#[cfg_attr(not(feature = "zenoh"), allow(dead_code))]
 fn abi_of(key: &str) -> Option<u32> {
     key.rsplit('/').next()?.strip_prefix("abi-")?.parse().ok()
 }

@@ -100,8 +100,10 @@ class Serving:
     """What both links share: the serve loop over receive, send and wait."""
 
     def serve(self, step, idle_timeout_s=5.0):
-        """Answers every sample with `step(x, xdot, x_ref, xdot_ref, t)` until the last one;
-        returns the number answered. The step's own time goes into `compute_ns`."""
+        """Answers each newest sample with `step(x, xdot, x_ref, xdot_ref, t)` until the last
+        one; returns the number answered. The step's own time goes into `compute_ns`. When it
+        fell behind and several samples wait, the older ones are dropped: their deadlines have
+        passed, and answering them would only make the newest late too (docs/wire.md)."""
         answered, last = 0, time.monotonic()
         while True:
             s = self.receive()
@@ -110,6 +112,9 @@ class Serving:
                     raise TimeoutError(f"no sample for {idle_timeout_s} s: the plant is gone")
                 self.wait()
                 continue
+            newer = self.receive()
+            while newer is not None:
+                s, newer = newer, self.receive()
             last = time.monotonic()
             n = s.states
             started = time.perf_counter_ns()
