@@ -50,6 +50,10 @@ pub struct BudgetFile {
     pub period_s: f64,
     /// The `--controller-cmd` swept; none for the built-in controller.
     pub controller_cmd: Option<String>,
+    /// The sweep's `--controller-name`: when set, a run is matched by this name, not by its
+    /// command line (the user vouches that the name is the same controller).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub controller_name: Option<String>,
     /// Always "lockstep": a real-time maximum already has the transport taken out.
     pub mode: String,
     /// The largest injected delay the live loop survived, s.
@@ -122,6 +126,8 @@ pub struct RunIdentity<'a> {
     pub period_s: f64,
     /// Its `--controller-cmd`.
     pub controller_cmd: Option<&'a str>,
+    /// Its `--controller-name`.
+    pub controller_name: Option<&'a str>,
 }
 
 impl BudgetFile {
@@ -256,6 +262,17 @@ impl BudgetFile {
                 format!("{} s", self.period_s),
                 format!("{} s", run.period_s),
             ));
+        }
+        if let Some(name) = &self.controller_name {
+            return match run.controller_name == Some(name.as_str()) {
+                true => Ok(()),
+                false => Err(mismatch(
+                    "controller name",
+                    format!("{name:?}"),
+                    run.controller_name
+                        .map_or("none (give --controller-name)".into(), |n| format!("{n:?}")),
+                )),
+            };
         }
         if self.controller_cmd.as_deref() != run.controller_cmd {
             let show =

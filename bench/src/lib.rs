@@ -12,6 +12,7 @@
 //! | [`live`] | a two-process HIL run: claim the folder, spawn, supervise, collect | `run` |
 //! | [`recorded`] | reading a run's own files back, bounded in memory | `run`, `check` |
 //! | [`report`] | report.json: derive, check, judge, print | `run`, `check` |
+//! | [`rejudge`] | `hil check`: a stored run folder judged again under the command line's limits | `check` |
 //! | [`check`] | the report rebuilt from trajectory.csv's rows, every disagreement named | `check` |
 //! | [`signature`] | signature.json: an HMAC-SHA256 over every file of a run folder | `run --sign-key`, `check --key` |
 //! | [`sweep`] | the live maximum delay by bisection | `sweep-delay` |
@@ -34,6 +35,7 @@ pub mod offline;
 pub mod open_loop;
 pub mod plot;
 pub mod recorded;
+pub mod rejudge;
 pub mod report;
 pub mod robustness;
 pub mod setup;

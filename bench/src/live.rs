@@ -72,6 +72,8 @@ pub struct RunOptions {
     /// Run this shell command as the controller instead of the built-in one (wire ABI v1,
     /// docs/wire.md); its output goes to controller.log.
     pub controller_cmd: Option<String>,
+    /// The stable name a budget file is matched by instead of the command (`--controller-name`).
+    pub controller_name: Option<String>,
     /// zenoh instead of iceoryx2: the plant's session (the built-in controller connects to
     /// what it listens on).
     pub net: Option<hil_net::NetOptions>,
@@ -639,6 +641,7 @@ pub fn file_budget(
         resolved,
         period_s: options.period_s.unwrap_or(resolved.scenario.run.period_s),
         controller_cmd: options.controller_cmd.as_deref(),
+        controller_name: options.controller_name.as_deref(),
     };
     file.matches(&path, &identity).map_err(bad)?;
     Ok(BudgetReport::swept(&file, &path))

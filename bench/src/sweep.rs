@@ -35,6 +35,8 @@ pub struct SweepOptions {
     pub two_stage: bool,
     /// Sweep this foreign controller (`--controller-cmd`) instead of the built-in one.
     pub controller_cmd: Option<String>,
+    /// The stable name the budget file is tied to instead of the command (`--controller-name`).
+    pub controller_name: Option<String>,
     /// zenoh instead of iceoryx2: the plant's session.
     pub net: Option<hil_net::NetOptions>,
 }
@@ -64,6 +66,9 @@ pub struct SweepReport {
     pub scenario: String,
     /// The foreign controller swept (`--controller-cmd`); none for the built-in one.
     pub controller_cmd: Option<String>,
+    /// Its `--controller-name`, if given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub controller_name: Option<String>,
     /// "lockstep" or "real-time".
     pub mode: String,
     /// Largest injected delay the live loop survived (lower end of the final bracket).
@@ -123,6 +128,7 @@ impl SweepReport {
             plant_sha256: budget_file::plant_sha256(resolved)?,
             period_s,
             controller_cmd: report.controller_cmd.clone(),
+            controller_name: report.controller_name.clone(),
             mode: report.mode.clone(),
             swept_max_delay_s: report.hil_max_delay_s,
             first_unstable_s: report.hil_first_unstable_s,
@@ -207,6 +213,7 @@ fn sweep_run(options: &SweepOptions, out: PathBuf, delay_s: f64) -> RunOptions {
         // A probe is judged by its envelope; a host baseline each would only lengthen it.
         host_baseline_s: 0.0,
         controller_cmd: options.controller_cmd.clone(),
+        controller_name: options.controller_name.clone(),
         net: options.net.clone(),
         faults: Default::default(),
         controller_via: None,
@@ -489,6 +496,7 @@ pub fn sweep_prepared(
     Ok(SweepReport {
         scenario: resolved.scenario.name.clone(),
         controller_cmd: options.controller_cmd.clone(),
+        controller_name: options.controller_name.clone(),
         mode: if options.lockstep {
             "lockstep".into()
         } else {

@@ -65,13 +65,14 @@ fn load(path: &Path) -> anyhow::Result<RunConfig> {
 /// The file's process settings with the flags laid over them, checked.
 fn settle(args: Args, file: Option<ProcessConfig>) -> anyhow::Result<ProcessConfig> {
     let net = args.net.options()?;
-    refuse_another_runs_report(&args, file.as_ref())?;
-    let run_id = args.run_id.or(file.as_ref().map(|p| p.run_id.clone()));
+    let theirs = file.as_ref().map(|p| p.run_id.clone());
+    let run_id = args.run_id.clone().or(theirs.clone());
     let run_id =
         run_id.context("--run-id is required (the configuration has no process.run_id)")?;
     let mut process = file.unwrap_or_else(|| ProcessConfig::new(run_id.clone()));
     process.run_id = run_id;
     process.wake = args.wake.unwrap_or(process.wake);
+    keep_out_of_another_run(&args, &mut process, theirs.as_deref());
     process.report = args.report.or(process.report);
     process.rt_priority = args.rt_priority.or(process.rt_priority);
     process.cpu = args.cpu.map(usize::from).or(process.cpu);
@@ -93,20 +94,21 @@ fn settle(args: Args, file: Option<ProcessConfig>) -> anyhow::Result<ProcessConf
     Ok(process)
 }
 
-/// A controller started by hand for another run than its configuration's must not write its
-/// report into that run's folder (it would overwrite that run's controller.json).
-fn refuse_another_runs_report(args: &Args, file: Option<&ProcessConfig>) -> anyhow::Result<()> {
-    let (Some(theirs), Some(ours)) = (file, &args.run_id) else {
-        return Ok(());
+/// A controller started by hand for another run than its configuration's does not write its
+/// report into that run's folder (it would overwrite that run's controller.json): without
+/// `--report` it writes none, and says so.
+fn keep_out_of_another_run(args: &Args, process: &mut ProcessConfig, theirs: Option<&str>) {
+    let (Some(theirs), Some(ours), None) = (theirs, &args.run_id, &args.report) else {
+        return;
     };
-    match (&theirs.report, &args.report) {
-        (Some(path), None) if theirs.run_id != *ours => anyhow::bail!(
-            "--run-id {ours} is not the configuration's run {}: its report {} is that run's; \
-             give --report for this one",
-            theirs.run_id,
-            path.display()
-        ),
-        _ => Ok(()),
+    if theirs != ours {
+        if let Some(path) = process.report.take() {
+            eprintln!(
+                "controller: --run-id {ours} is not the configuration's run {theirs}: not writing \
+                 into that run's {}; give --report for this one",
+                path.display()
+            );
+        }
     }
 }
 

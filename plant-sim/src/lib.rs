@@ -13,6 +13,8 @@
 //! | [`record`] | the wait-free hand-off of rows to the writer thread; trajectory.csv and the histograms |
 //! | [`process`] | the process around the loop: configuration checked, plant opened, run, recordings written |
 //! | [`config`] | [`config::RunConfig`], what one plant process is told (plant-config.json) |
+//! | [`link_faults`] | network faults injected at the plant: dropped commands, jitter delay, outages |
+//! | [`watchdog`] | the limit on one plant call (a hung FMU ends the run with exit 4) |
 //!
 //! Plants are written as ẋ = f(t, x, u) over slices, so native models and FMUs sit behind one
 //! trait. Nothing on the per-sample path allocates, locks or does I/O.

@@ -503,6 +503,9 @@ impl PlantLink {
     }
 }
 
+/// How long the plant waits, once the controller's ports are up, for its announced publisher.
+const ANNOUNCE_GRACE: Duration = Duration::from_millis(100);
+
 /// The plant's end of one run's iceoryx2 link.
 struct IpcLink {
     _node: Node<ipc::Service>,
@@ -558,8 +561,24 @@ impl IpcLink {
         })
     }
 
+    /// Pins the publisher the controller announces right after it creates it (given
+    /// [`ANNOUNCE_GRACE`]; a controller that announces none has its first answer pinned).
+    fn expect_announced(&mut self) -> Option<(PlantExit, Option<String>)> {
+        let since = Instant::now();
+        let announced = loop {
+            match link::announced_publisher(&self._node, &self.services) {
+                Err(e) => return Some((PlantExit::AbiMismatch, Some(e))),
+                Ok(Some(id)) => break Some(id),
+                Ok(None) if since.elapsed() >= ANNOUNCE_GRACE => break None,
+                Ok(None) => std::thread::sleep(Duration::from_millis(1)),
+            }
+        };
+        self.origin = origin::Origin::expecting(announced);
+        None
+    }
+
     /// The next command from the controller's own publisher; any other's is counted and
-    /// dropped (the announcement is read once, at the first command).
+    /// dropped.
     fn receive(&mut self) -> Result<Option<Command>, PlantError> {
         loop {
             let Some(c) = self
@@ -569,14 +588,7 @@ impl IpcLink {
             else {
                 return Ok(None);
             };
-            let (node, services) = (&self._node, &self.services);
-            let admitted = self
-                .origin
-                .admits(c.origin().value(), || {
-                    link::announced_publisher(node, services)
-                })
-                .map_err(PlantError::Handshake)?;
-            if admitted {
+            if self.origin.admits(c.origin().value()) {
                 return Ok(Some(*c));
             }
         }
@@ -584,7 +596,7 @@ impl IpcLink {
 
     /// Waits for both of the controller's ports (no history is kept), a signal, the timeout, or
     /// a controller that declares another wire ABI (its version is returned).
-    fn wait_for_controller(&self, timeout: Duration) -> Option<(PlantExit, Option<String>)> {
+    fn wait_for_controller(&mut self, timeout: Duration) -> Option<(PlantExit, Option<String>)> {
         let since = Instant::now();
         loop {
             if signals::stop_requested() {
@@ -596,7 +608,7 @@ impl IpcLink {
             let subscribed = self.samples.dynamic_config().number_of_subscribers() >= 1;
             let publishing = self.commands.dynamic_config().number_of_publishers() >= 1;
             if subscribed && publishing {
-                return None;
+                return self.expect_announced();
             }
             if since.elapsed() >= timeout {
                 return Some((PlantExit::ControllerNeverStarted, None));

@@ -157,3 +157,58 @@ fn refusals(dir: &Path, scenario: &Path, budget: &Path, cmd: &str) {
         "allowed_delay_s is 0.5, but swept_max_delay_s + period_s / 2",
     );
 }
+
+#[test]
+fn a_named_budget_holds_the_controller_whatever_its_flags_and_only_under_its_name() {
+    let dir = scratch_dir("budget-named");
+    let scenario = scenario(&dir);
+    let sweep_dir = dir.join("sweep");
+    let cmd = python_pole_placement(POLE, "");
+    let out = run_hil(&[
+        "sweep-delay",
+        scenario.to_str().unwrap(),
+        "--lockstep",
+        "--horizon",
+        "10",
+        "--controller-cmd",
+        &cmd,
+        "--controller-name",
+        "pole-10",
+        "--out",
+        sweep_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{}", text_of(&out));
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sweep_dir.join("budget.json")).unwrap())
+            .unwrap();
+    assert_eq!(file["controller_name"], "pole-10");
+    // The same controller with one more flag: held by its name.
+    let flagged = python_pole_placement(POLE, "--slow-ms 0");
+    assert_ne!(flagged, cmd);
+    let named = ["--controller-name", "pole-10"];
+    let out = run_with_budget(&scenario, &sweep_dir, &flagged, &dir.join("named"), &named);
+    assert_eq!(out.status.code(), Some(0), "{}", text_of(&out));
+    // Without the name, or under another, it is refused before anything runs.
+    for (extra, needle) in [
+        (&[][..], "none (give --controller-name)"),
+        (&["--controller-name", "pole-12"][..], "\"pole-12\""),
+    ] {
+        let run_dir = dir.join("refused");
+        let out = run_with_budget(&scenario, &sweep_dir, &flagged, &run_dir, extra);
+        assert_eq!(out.status.code(), Some(2), "{}", text_of(&out));
+        assert!(
+            text_of(&out).contains(needle),
+            "{needle}: {}",
+            text_of(&out)
+        );
+    }
+    let bad = run_hil(&[
+        "run",
+        "pendulum",
+        "--controller-cmd",
+        &cmd,
+        "--controller-name",
+        "a b",
+    ]);
+    assert_eq!(bad.status.code(), Some(2));
+}

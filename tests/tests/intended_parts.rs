@@ -198,7 +198,7 @@ fn wait_for_run_id(out: &Path) -> String {
 }
 
 #[test]
-fn a_controller_started_by_hand_for_another_run_cannot_overwrite_an_old_runs_report() {
+fn a_controller_started_by_hand_for_another_run_leaves_the_old_runs_report_alone() {
     let dir = scratch_dir("by-hand-old-run");
     let old = dir.join("old");
     let done = run_hil(&[
@@ -221,9 +221,10 @@ fn a_controller_started_by_hand_for_another_run_cannot_overwrite_an_old_runs_rep
         .args(["--run-id", "new-run", "--startup-timeout", "0.5"])
         .output()
         .unwrap();
-    hil_tests::assert_exit(&by_hand, 2);
+    // No plant for "new-run": it gives up (exit 4), and writes nothing into the old folder.
+    hil_tests::assert_exit(&by_hand, 4);
     let said = String::from_utf8_lossy(&by_hand.stderr);
-    assert!(said.contains("give --report for this one"), "{said}");
+    assert!(said.contains("not writing into that run's"), "{said}");
     assert_eq!(std::fs::read(old.join("controller.json")).unwrap(), before);
     let check = run_hil(&["check", old.to_str().unwrap()]);
     assert_eq!(check.status.code(), Some(0), "{check:?}");

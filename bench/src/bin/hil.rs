@@ -108,6 +108,11 @@ struct RunArgs {
     /// goes to controller.log. Needs a delay budget: --allowed-delay or `[external] gain`.
     #[arg(long, value_name = "CMD")]
     controller_cmd: Option<String>,
+    /// A stable name for the --controller-cmd controller: a budget file swept with a name is
+    /// matched by it, not by the exact command line, so flags can change without a new sweep
+    /// (the user vouches that it is the same controller). 1-64 of [A-Za-z0-9_.-].
+    #[arg(long, value_name = "NAME", requires = "controller_cmd", value_parser = controller_name)]
+    controller_name: Option<String>,
     /// The delay budget of a --controller-cmd controller, seconds, as the user states it.
     #[arg(
         long,
@@ -158,6 +163,14 @@ fn parse_cpu_pair(text: &str) -> Result<[usize; 2], String> {
 
 /// The plant's zenoh session from the flags: a loopback port of its own when zenoh is asked
 /// for without endpoints.
+/// `--controller-name`: 1-64 of [A-Za-z0-9_.-], as scenario names.
+fn controller_name(name: &str) -> Result<String, String> {
+    match hil_common::bounds::is_scenario_name(name) {
+        true => Ok(name.to_owned()),
+        false => Err("expected 1 to 64 of A-Z a-z 0-9 _ . -".into()),
+    }
+}
+
 fn plant_net(args: &hil_net::NetArgs) -> Result<Option<hil_net::NetOptions>, String> {
     let mut args = args.clone();
     if args.transport == hil_net::Transport::Zenoh
@@ -268,6 +281,11 @@ enum Command {
         /// --controller-cmd`). A lock-step sweep writes budget.json for `hil run --budget`.
         #[arg(long, value_name = "CMD")]
         controller_cmd: Option<String>,
+        /// A stable name for the --controller-cmd controller: a budget file swept with a name is
+        /// matched by it, not by the exact command line, so flags can change without a new sweep
+        /// (the user vouches that it is the same controller). 1-64 of [A-Za-z0-9_.-].
+        #[arg(long, value_name = "NAME", requires = "controller_cmd", value_parser = controller_name)]
+        controller_name: Option<String>,
         #[command(flatten)]
         net: Box<hil_net::NetArgs>,
     },
@@ -474,11 +492,11 @@ fn main() -> ExitCode {
             key,
         } => check(
             &report,
-            max_fraction,
-            max_misses,
-            OpenLoopLimits {
+            hil::rejudge::Asked {
+                max_fraction,
+                max_misses,
                 max_rejected,
-                max_open_loop,
+                max_open_loop_s: max_open_loop,
             },
             full,
             key.as_deref(),
@@ -545,6 +563,7 @@ fn main() -> ExitCode {
             two_stage,
             overwrite,
             controller_cmd,
+            controller_name,
             net,
         } => sweep(
             &scenario,
@@ -560,6 +579,7 @@ fn main() -> ExitCode {
                 progress: !json,
                 two_stage,
                 controller_cmd,
+                controller_name,
                 net: match plant_net(&net) {
                     Ok(net) => net,
                     Err(e) => return bad_input(e),
@@ -902,6 +922,7 @@ fn run(args: RunArgs) -> ExitCode {
         lock_memory: args.lock_memory,
         host_baseline_s: args.host_baseline,
         controller_cmd: args.controller_cmd.clone(),
+        controller_name: args.controller_name.clone(),
         net: match plant_net(&args.net) {
             Ok(net) => net,
             Err(e) => return bad_input(e),
@@ -984,30 +1005,9 @@ fn run(args: RunArgs) -> ExitCode {
     }
 }
 
-/// `hil check --key`: the folder's signature verified, or a note that it has one unverified.
-fn signed(dir: &std::path::Path, key: Option<&std::path::Path>) -> Result<(), String> {
-    let Some(key) = key else {
-        if dir.join(hil::signature::FILE).is_file() {
-            println!("note: the folder is signed; --key FILE verifies it");
-        }
-        return Ok(());
-    };
-    let key = hil::signature::SignKey::read(key).map_err(|e| e.to_string())?;
-    let files = hil::signature::verify(dir, &key)
-        .map_err(|e| format!("{}: the signature does not hold: {e}", dir.display()))?;
-    println!("signature: {files} files as the run signed them");
-    Ok(())
-}
-
 fn failed(e: &live::RunError) -> ExitCode {
     eprintln!("error: {e}");
     ExitCode::from(e.exit_code())
-}
-
-/// `--max-rejected` and `--max-open-loop`: the gates on samples run without a fresh command.
-struct OpenLoopLimits {
-    max_rejected: u64,
-    max_open_loop: Option<f64>,
 }
 
 /// `--max-open-loop S`: finite, in (0, 1e7].
@@ -1021,84 +1021,25 @@ fn open_loop_limit(s: Option<f64>) -> Result<(), String> {
 
 fn check(
     path: &std::path::Path,
-    max_fraction: Option<f64>,
-    max_misses: Option<u64>,
-    open_loop: OpenLoopLimits,
+    asked: hil::rejudge::Asked,
     full: bool,
     key: Option<&std::path::Path>,
 ) -> ExitCode {
-    if let Err(e) = open_loop_limit(open_loop.max_open_loop) {
-        return bad_input(e);
-    }
-    let joined;
-    let path = if path.is_dir() {
-        joined = path.join("report.json");
-        joined.as_path()
-    } else {
-        path
+    let judged = match hil::rejudge::rejudge(path, asked, key) {
+        Ok(j) => j,
+        Err(e) => return bad_input(e),
     };
-    if let Err(e) = signed(path.parent().unwrap_or(std::path::Path::new(".")), key) {
-        return bad_input(e);
+    for note in &judged.notes {
+        println!("{note}");
     }
-    let text = match std::fs::read_to_string(path) {
-        Ok(t) => t,
-        Err(e) => return bad_input(format!("cannot read {}: {e}", path.display())),
-    };
-    let mut report: live::Report = match serde_json::from_str(&text) {
-        Ok(r) => r,
-        Err(e) => {
-            let hint = match e.to_string().contains("missing field") {
-                true => {
-                    " (a report without the figures its verdict is re-derived from, such as \
-                         outcome.kind and outcome.tolerance, cannot be re-judged: run it again)"
-                }
-                false => "",
-            };
-            return bad_input(format!(
-                "{} is not a hil run report: {e}{hint}",
-                path.display()
-            ));
-        }
-    };
-    if let Some(f) = max_fraction {
-        if let Err(e) = hil_common::bounds::within("--max-fraction", f, f64::MIN_POSITIVE, f64::MAX)
-        {
-            return bad_input(e);
-        }
-    }
-    if let Err(e) = same_run(path, &report.run_id).and_then(|()| same_baseline(path, &report)) {
-        return bad_input(e);
-    }
-    if let Err(e) = live::check_consistency(&report) {
-        return bad_input(format!("{}: {e}", path.display()));
-    }
-    let dir = path.parent().unwrap_or(std::path::Path::new("."));
-    if let Err(e) =
-        hil::check::against_rows(&report, dir).and_then(|_| hil::check::against_plant(&report, dir))
-    {
-        return bad_input(e);
-    }
-    // The limits are the command line's or their documented defaults, never the report's.
-    let limits = Limits {
-        max_fraction: max_fraction.unwrap_or(Limits::default().max_fraction),
-        max_misses,
-        max_rejected: open_loop.max_rejected,
-        max_open_loop_s: open_loop.max_open_loop,
-    };
-    if report.limits != limits {
-        println!(
-            "note: the run was judged with {:?}; this check applies {limits:?}",
-            report.limits
-        );
-    }
-    live::judge(&mut report, limits);
+    let (report, limits) = (&judged.report, judged.limits);
     if full {
-        live::print(&report);
+        live::print(report);
     }
     println!(
         "{}: consumed {:.6} s of the allowed {:.6} s ({:.2}%, limit {:.2}%), {} deadline misses \
          ({} sent late by the host; limit {})",
-        path.display(),
+        judged.path.display(),
         report.consumed_delay_s,
         report.budget.allowed_delay_s,
         100.0 * report.consumed_fraction,
@@ -1116,29 +1057,6 @@ fn check(
         }
         ExitCode::from(exit::CHECK_FAILED)
     }
-}
-
-/// The plant.json and trajectory.csv beside a report, where present, are of the report's run.
-fn same_run(report: &std::path::Path, run_id: &str) -> Result<(), String> {
-    let dir = report.parent().unwrap_or(std::path::Path::new("."));
-    let plant = dir.join("plant.json");
-    if let Ok(text) = std::fs::read_to_string(&plant) {
-        let found = serde_json::from_str::<serde_json::Value>(&text)
-            .ok()
-            .and_then(|v| v.get("run_id")?.as_str().map(String::from));
-        if found.as_deref() != Some(run_id) {
-            return Err(format!(
-                "{} is of run {}, the report of run {run_id}: files from another run",
-                plant.display(),
-                found.unwrap_or_else(|| "unknown".into())
-            ));
-        }
-    }
-    let csv = dir.join("trajectory.csv");
-    if csv.is_file() {
-        hil::recorded::check_run_id(&csv, run_id).map_err(|e| e.to_string())?;
-    }
-    Ok(())
 }
 
 /// A scenario's name for a folder: a built-in's name, or a file's stem.
@@ -1294,43 +1212,6 @@ fn publish_sweep(
         false => hil::robustness::print(report, &files),
     }
     ExitCode::from(exit::OK)
-}
-
-/// The report's host baselines are the host_baseline.json and host_baseline_after.json beside
-/// it, and each file is there iff the report has that baseline.
-fn same_baseline(report_path: &std::path::Path, report: &live::Report) -> Result<(), String> {
-    let dir = report_path.parent().unwrap_or(std::path::Path::new("."));
-    same_baseline_file(&dir.join("host_baseline.json"), &report.host_baseline)?;
-    same_baseline_file(
-        &dir.join("host_baseline_after.json"),
-        &report.host_baseline_after,
-    )
-}
-
-/// `file` holds `baseline`, or is absent when it is None.
-fn same_baseline_file(
-    file: &std::path::Path,
-    baseline: &Option<hil::host_check::HostBaseline>,
-) -> Result<(), String> {
-    let on_disk = match std::fs::read_to_string(file) {
-        Ok(text) => Some(
-            serde_json::from_str::<hil::host_check::HostBaseline>(&text)
-                .map_err(|e| format!("{}: {e}", file.display()))?,
-        ),
-        Err(_) => None,
-    };
-    match (baseline, on_disk) {
-        (None, None) => Ok(()),
-        (Some(r), Some(f)) if *r == f => Ok(()),
-        (Some(_), None) => Err(format!(
-            "the report has a host baseline but {} is missing",
-            file.display()
-        )),
-        _ => Err(format!(
-            "the report's host baseline is not the one in {}",
-            file.display()
-        )),
-    }
 }
 
 fn sweep(

@@ -55,7 +55,7 @@ pub struct NetOptions {
     pub insecure: bool,
 }
 
-/// Whether `endpoint` (`tcp/HOST:PORT`...) stays on this host: 127.0.0.0/8, [::1], localhost.
+/// Whether `endpoint` (`tcp/HOST:PORT`...) stays on this host: 127.0.0.0/8, `[::1]`, `localhost`.
 pub fn is_loopback(endpoint: &str) -> bool {
     let address = endpoint.split_once('/').map_or("", |(_, rest)| rest);
     let host = address.rsplit_once(':').map_or(address, |(host, _)| host);

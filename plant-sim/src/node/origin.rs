@@ -1,6 +1,6 @@
 //! Who may answer (docs/wire.md): the plant applies commands from one iceoryx2 publisher, the
-//! one the controller announced (`fnn-hil/RUN/controller-publisher`), or failing an
-//! announcement the first that sent one. A command from any other publisher is an intrusion:
+//! one the controller announced (`fnn-hil/RUN/controller-publisher`, read while the plant
+//! waits for the controller), or failing an announcement the first that sent one. A command from any other publisher is an intrusion:
 //! counted, never applied, and the run fails.
 
 use serde::{Deserialize, Serialize};
@@ -28,30 +28,30 @@ pub struct Origin {
 }
 
 impl Origin {
-    /// Whether a command from `publisher` may be applied. `announced` is asked once, for the
-    /// first command: the controller's announcement (an Err names a malformed one).
-    pub fn admits(
-        &mut self,
-        publisher: u128,
-        announced: impl FnOnce() -> Result<Option<u128>, String>,
-    ) -> Result<bool, String> {
-        let pinned = match self.intrusions.controller_publisher {
-            Some(p) => p,
-            None => {
-                let said = announced()?;
-                self.intrusions.announced = said.is_some();
-                *self
-                    .intrusions
-                    .controller_publisher
-                    .insert(said.unwrap_or(publisher))
-            }
-        };
+    /// Expecting the publisher the controller announced (read before the loop, so the
+    /// per-sample path does no I/O), or with None the first one to answer.
+    pub fn expecting(announced: Option<u128>) -> Self {
+        Self {
+            intrusions: Intrusions {
+                controller_publisher: announced,
+                announced: announced.is_some(),
+                ..Intrusions::default()
+            },
+        }
+    }
+
+    /// Whether a command from `publisher` may be applied (allocation-free).
+    pub fn admits(&mut self, publisher: u128) -> bool {
+        let pinned = *self
+            .intrusions
+            .controller_publisher
+            .get_or_insert(publisher);
         if pinned == publisher {
-            return Ok(true);
+            return true;
         }
         self.intrusions.count += 1;
         self.intrusions.last_publisher = Some(publisher);
-        Ok(false)
+        false
     }
 
     /// What was refused.
@@ -84,10 +84,10 @@ mod tests {
 
     #[test]
     fn the_announced_publisher_is_pinned_and_every_other_is_refused() {
-        let mut origin = Origin::default();
-        assert_eq!(origin.admits(7, || Ok(Some(5))), Ok(false));
-        assert_eq!(origin.admits(5, || unreachable!()), Ok(true));
-        assert_eq!(origin.admits(7, || unreachable!()), Ok(false));
+        let mut origin = Origin::expecting(Some(5));
+        assert!(!origin.admits(7));
+        assert!(origin.admits(5));
+        assert!(!origin.admits(7));
         let i = origin.intrusions();
         assert_eq!((i.count, i.last_publisher, i.announced), (2, Some(7), true));
         let json = serde_json::to_string(&i).unwrap();
@@ -96,11 +96,10 @@ mod tests {
 
     #[test]
     fn without_an_announcement_the_first_to_answer_is_pinned() {
-        let mut origin = Origin::default();
-        assert_eq!(origin.admits(3, || Ok(None)), Ok(true));
-        assert_eq!(origin.admits(4, || unreachable!()), Ok(false));
+        let mut origin = Origin::expecting(None);
+        assert!(origin.admits(3));
+        assert!(!origin.admits(4));
         assert_eq!(origin.intrusions().controller_publisher, Some(3));
         assert!(!origin.intrusions().announced);
-        assert!(Origin::default().admits(1, || Err("bad".into())).is_err());
     }
 }
