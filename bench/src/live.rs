@@ -820,7 +820,13 @@ fn supervise(
     if !foreign && early.is_some_and(|s| s.code() == Some(i32::from(exit::BAD_INPUT))) {
         return Err(RunError::ControllerRejectedInput);
     }
-    let controller_status = match wait_child(&mut controller, Duration::from_secs(3)) {
+    // A plant that ended before its first row (a refused input, an FMU that cannot load) sent
+    // no end sample: the controller is still waiting for the plant, so stop it at once.
+    let grace = match has_rows(&run.dir.path().join("trajectory.csv")) {
+        true => Duration::from_secs(3),
+        false => Duration::ZERO,
+    };
+    let controller_status = match wait_child(&mut controller, grace) {
         Some(s) => Some(s),
         None => {
             stop_controller(&controller);

@@ -197,6 +197,10 @@ fn a_controller_that_never_answers_in_time_ends_the_run_as_never_ready_naming_ho
     assert!(failure.contains("of the 100 asked for"), "{failure}");
 }
 
+fn n_unbounded(report: &Value) -> u64 {
+    report["open_loop"]["unbounded"].as_u64().unwrap()
+}
+
 #[test]
 fn a_sigkilled_controller_gives_a_loss_report_that_hil_check_judges_and_counts_whole() {
     let dir = scratch_dir("every-loss");
@@ -230,9 +234,15 @@ fn a_sigkilled_controller_gives_a_loss_report_that_hil_check_judges_and_counts_w
         n("answered") + n("deadline_misses") + n("cut_short"),
         n("samples")
     );
+    // The cut-short sample has no command. (So may row 0, when a loaded host makes the first
+    // answer miss its deadline: no command came before it.)
+    assert!(n_unbounded(&report) >= 1, "{}", report["open_loop"]);
+    let rows = hil_tests::hil_rows(&out.join("trajectory.csv"));
+    let last = rows.last().unwrap();
     assert_eq!(
-        report["open_loop"]["unbounded"], 1,
-        "the cut-short sample has no command"
+        last[last.len() - 1],
+        f64::INFINITY,
+        "the cut-short row: {last:?}"
     );
     let (code, text) = check(&out);
     assert_eq!(code, Some(1), "{text}");

@@ -138,7 +138,17 @@ fn a_folder_in_use_refuses_a_second_run_naming_the_first() {
     let dir = scratch_dir("shared-out");
     let out = dir.join("X");
     let x = out.to_str().unwrap();
-    let first = spawn_hil(&["run", "pendulum", "--duration", "3", "--json", "--out", x]);
+    let first = spawn_hil(&[
+        "run",
+        "pendulum",
+        "--duration",
+        "3",
+        "--warmup-periods",
+        "0",
+        "--json",
+        "--out",
+        x,
+    ]);
     wait_for_child(first.id(), "plant-sim", Duration::from_secs(20));
     let holder = std::fs::read_to_string(out.join(".hil-run.lock")).unwrap();
     let second = run_hil(&["run", "msd", "--lockstep", "--overwrite", "--out", x]);
@@ -162,11 +172,16 @@ fn a_folder_in_use_refuses_a_second_run_naming_the_first() {
 fn a_plant_killed_mid_run_leaves_its_rows_up_to_100_ms_before_the_kill() {
     let dir = scratch_dir("killed-plant");
     let out = dir.join("run");
+    // No warm-up: the fault is timed from the first row, and on a host loaded by two busy
+    // loops a spinning pair at the default policy may never close 100 periods in a row
+    // (never-ready, exit 4: correct, but then there is no run to kill).
     let mut run = spawn_hil(&[
         "run",
         "pendulum",
         "--duration",
         "6",
+        "--warmup-periods",
+        "0",
         "--out",
         out.to_str().unwrap(),
     ]);

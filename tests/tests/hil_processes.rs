@@ -384,7 +384,16 @@ fn ctrl_c_flushes_all_recordings() {
     let out = scratch_dir("ctrl-c");
     // Like a terminal's Ctrl-C: SIGINT to the whole process group.
     let child = Command::new(hil_bin())
-        .args(["run", "pendulum", "--duration", "30", "--out"])
+        // No warm-up: the signal is timed from the start (see the kill tests).
+        .args([
+            "run",
+            "pendulum",
+            "--duration",
+            "30",
+            "--warmup-periods",
+            "0",
+            "--out",
+        ])
         .arg(&out)
         .process_group(0)
         .stdout(Stdio::piped())

@@ -229,3 +229,36 @@ fn a_controller_started_by_hand_for_another_run_leaves_the_old_runs_report_alone
     let check = run_hil(&["check", old.to_str().unwrap()]);
     assert_eq!(check.status.code(), Some(0), "{check:?}");
 }
+
+#[test]
+fn a_plant_whose_fmu_cannot_load_ends_a_lockstep_run_at_once() {
+    let dir = scratch_dir("fmu-unloadable");
+    std::fs::write(dir.join("bad.fmu"), vec![0x55u8; 5000]).unwrap();
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/pendulum-fmu.toml"),
+    )
+    .unwrap()
+    .replace("${fmu_dir}/pendulum-fmi2.fmu", "bad.fmu")
+    .replace("name = \"pendulum-fmu\"", "name = \"bad-fmu\"");
+    let scenario = dir.join("bad.toml");
+    std::fs::write(&scenario, text).unwrap();
+    let started = Instant::now();
+    let out = dir.join("run");
+    let result = run_hil(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--lockstep",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let took = started.elapsed();
+    let said = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(2), "{said}");
+    assert!(
+        said.contains("cannot open FMU") && said.contains("bad.fmu"),
+        "{said}"
+    );
+    // It used to wait out the controller's 3 s grace (4.1 s in all); measured 0.74 s now on a
+    // loaded host. The bound leaves room for a busy one.
+    assert!(took < Duration::from_millis(2500), "{took:?}");
+}
