@@ -38,6 +38,7 @@ fn report(label: &str, mut ns: Vec<u64>) -> u64 {
 }
 
 fn main() {
+    println!("machine: {}", hil_common::realtime::cpu_model());
     let resolved = ResolvedScenario::load("pendulum").expect("pendulum scenario");
     let options = LoopOptions {
         duration_s: 10.0,

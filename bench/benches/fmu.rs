@@ -37,6 +37,7 @@ fn steps_per_second(plant: &mut dyn Stepper, steps: usize) -> f64 {
 }
 
 fn main() {
+    println!("machine: {}", hil_common::realtime::cpu_model());
     if std::env::args().any(|a| a == "--list") {
         return;
     }

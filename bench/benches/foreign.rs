@@ -54,6 +54,7 @@ fn line(label: &str, (p50, p99, compute): (u64, u64, u64)) {
 }
 
 fn main() {
+    println!("machine: {}", hil_common::realtime::cpu_model());
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let python = root.join(".venv/bin/python");
     assert!(python.is_file(), "{} missing: make deps", python.display());

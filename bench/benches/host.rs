@@ -148,6 +148,7 @@ fn loop_beside_baseline() {
 }
 
 fn main() {
+    println!("machine: {}", hil_common::realtime::cpu_model());
     if std::env::args().any(|a| a == "--list") {
         return;
     }

@@ -533,6 +533,7 @@ fn budget_share(transport: &str) -> Option<(f64, f64)> {
 }
 
 fn main() {
+    println!("machine: {}", hil_common::realtime::cpu_model());
     link::init_logging();
     if let Ok(role) = std::env::var("HIL_LINK_BENCH_ROLE") {
         let arg = std::env::var("HIL_LINK_BENCH_ARG").unwrap_or_default();

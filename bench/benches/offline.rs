@@ -20,6 +20,7 @@ fn median(mut d: Vec<Duration>) -> Duration {
 }
 
 fn main() {
+    println!("machine: {}", hil_common::realtime::cpu_model());
     let resolved = ResolvedScenario::load("pendulum").expect("pendulum scenario");
     let options = LoopOptions {
         duration_s: 10.0,

@@ -36,6 +36,7 @@ fn child_named(parent: u32, name: &str) -> Option<u32> {
 }
 
 fn main() {
+    println!("machine: {}", hil_common::realtime::cpu_model());
     if std::env::args().any(|a| a == "--list") {
         return;
     }

@@ -11,6 +11,7 @@ use std::time::Instant;
 use hil::robustness::{sweep, Definition, Measure, SweepOptions};
 
 fn main() {
+    println!("machine: {}", hil_common::realtime::cpu_model());
     let side: usize = std::env::var("SWEEP_BENCH_SIDE")
         .ok()
         .and_then(|s| s.parse().ok())

@@ -1212,6 +1212,7 @@ fn assemble(
         transport: plant.transport.clone(),
         link_faults: plant.link_faults.clone(),
         rt_priority: options.rt_priority,
+        machine: hil_common::realtime::cpu_model(),
         realtime: crate::report::RealtimeReport {
             plant: plant.realtime.clone(),
             controller: controller

@@ -457,6 +457,10 @@ pub struct Report {
     /// The SCHED_FIFO priority asked for both processes (`--rt-priority`).
     #[serde(default)]
     pub rt_priority: Option<u8>,
+    /// The machine the run was measured on: CPU model, online CPUs, AVX-512
+    /// (`hil_common::realtime::cpu_model`).
+    #[serde(default)]
+    pub machine: String,
     /// What each process asked for against the host and got (`--cpus`, `--lock-memory`,
     /// `--rt-priority`).
     #[serde(default)]
@@ -1036,6 +1040,9 @@ pub fn print(report: &Report) {
         print_baseline(b, report.host_baseline_after.as_ref(), expected, report);
     }
     print_realtime(&report.realtime);
+    if !report.machine.is_empty() {
+        println!("  machine: {}", report.machine);
+    }
     println!("  plant: {}", report.plant);
     let t = &report.transport;
     match t.endpoints.is_empty() {

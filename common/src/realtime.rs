@@ -198,6 +198,31 @@ fn read_i64(path: &str) -> Option<i64> {
     std::fs::read_to_string(path).ok()?.trim().parse().ok()
 }
 
+/// The machine a figure was measured on, as a benchmark prints it: the CPU's model name from
+/// /proc/cpuinfo, the online CPUs, and whether it has AVX-512 (issue 32: the same code ran 1.6 to
+/// 2.2 times slower on a 2-core EPYC without it than on a Xeon with it).
+pub fn cpu_model() -> String {
+    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    cpu_model_of(&info, online_cpus().len())
+}
+
+/// [`cpu_model`] of a /proc/cpuinfo text.
+pub fn cpu_model_of(info: &str, cpus: usize) -> String {
+    let field = |key: &str| {
+        info.lines()
+            .find(|l| l.split(':').next().is_some_and(|k| k.trim() == key))
+            .and_then(|l| l.split_once(':'))
+            .map(|(_, v)| v.trim().to_owned())
+    };
+    let model = field("model name").unwrap_or_else(|| "unknown CPU".into());
+    let avx512 = field("flags").is_some_and(|f| f.split_whitespace().any(|x| x == "avx512f"));
+    let avx = match avx512 {
+        true => "AVX-512",
+        false => "no AVX-512",
+    };
+    format!("{model}, {cpus} CPU(s) online, {avx}")
+}
+
 /// The CPUs `/sys/devices/system/cpu/isolated` lists (none when it is empty or absent).
 pub fn isolated_cpus() -> Vec<usize> {
     std::fs::read_to_string("/sys/devices/system/cpu/isolated")
@@ -365,6 +390,20 @@ pub fn memlock_limit() -> Option<u64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_cpu_is_named_with_its_avx512() {
+        let info = "processor\t: 0\nmodel name\t: AMD EPYC\nflags\t\t: fpu sse avx2\n";
+        assert_eq!(
+            cpu_model_of(info, 2),
+            "AMD EPYC, 2 CPU(s) online, no AVX-512"
+        );
+        let xeon = "model name : Intel Xeon\nflags : avx2 avx512f\n";
+        assert_eq!(
+            cpu_model_of(xeon, 2),
+            "Intel Xeon, 2 CPU(s) online, AVX-512"
+        );
+    }
 
     #[test]
     fn cpu_lists_read_as_the_kernel_writes_them() {
