@@ -1020,8 +1020,9 @@ pub fn run(
     }
     let private = credentials::per_run(options, run.dir.path())?;
     let options = private.as_ref().unwrap_or(options);
-    let commands = children(options, run, resolved, &scenario_arg)?;
-    let supervised = supervise(commands, options, run);
+    // The run's password goes with the run, however the processes end or fail to start.
+    let supervised =
+        children(options, run, resolved, &scenario_arg).and_then(|c| supervise(c, options, run));
     credentials::forget(run.dir.path());
     let supervised = match supervised {
         Err(e @ RunError::ControllerRejectedInput) => {

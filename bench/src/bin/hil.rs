@@ -1012,11 +1012,11 @@ fn failed(e: &live::RunError) -> ExitCode {
 
 /// `--max-open-loop S`: finite, in (0, 1e7].
 fn open_loop_limit(s: Option<f64>) -> Result<(), String> {
-    s.map_or(Ok(()), |s| {
-        hil_common::bounds::within("--max-open-loop", s, f64::MIN_POSITIVE, 1e7)
-            .map(|_| ())
-            .map_err(|e| e.to_string())
-    })
+    hil::rejudge::Asked {
+        max_open_loop_s: s,
+        ..Default::default()
+    }
+    .check()
 }
 
 fn check(
