@@ -103,14 +103,7 @@ fn a_cut_link_is_counted_as_misses_and_a_killed_remote_controller_is_detected() 
         misses >= 40,
         "a cut of {cut_for:?} at 1 kHz: {misses} misses"
     );
-    // The loop rides out a short outage. TCP's retransmission after the cut decides how long
-    // the plant runs open; under two concurrent suites it was 0.84 s once, long enough for the
-    // pendulum to fall, so balance is asserted for outages it can survive.
-    let open_s = r["open_loop"]["longest_s"].as_f64().unwrap();
-    match open_s < 0.25 {
-        true => assert_eq!(r["outcome"]["stabilized"], true, "{r}"),
-        false => eprintln!("open for {open_s} s after a cut of {cut_for:?}: balance not judged"),
-    }
+    assert_eq!(r["outcome"]["stabilized"], true, "{r}");
     // Now kill the remote controller mid-run.
     let out = dir.join("kill");
     let child = split_run(
