@@ -126,7 +126,11 @@ fn raw_names(run_id: &str) -> (ServiceName, ServiceName) {
 
 /// Child: echo raw iceoryx2 samples as commands until the END flag.
 fn raw_echo(run_id: &str) {
-    let node = link::node(&format!("raw-echo/{run_id}")).unwrap();
+    let node = link::node(
+        &format!("raw-echo/{run_id}"),
+        std::time::Duration::from_secs(10),
+    )
+    .unwrap();
     let (ping, pong) = raw_names(run_id);
     let sub = node
         .service_builder(&ping)
@@ -162,7 +166,11 @@ fn raw_echo(run_id: &str) {
 
 fn raw_iceoryx2() -> Figures {
     let run_id = link::new_run_id();
-    let node = link::node(&format!("raw-ping/{run_id}")).unwrap();
+    let node = link::node(
+        &format!("raw-ping/{run_id}"),
+        std::time::Duration::from_secs(10),
+    )
+    .unwrap();
     let (ping, pong) = raw_names(&run_id);
     let ping_service = node
         .service_builder(&ping)
@@ -232,7 +240,7 @@ fn pin_rows(cpus: Option<(usize, usize)>) {
 fn bench_link(wake: &str) -> Figures {
     let run_id = link::new_run_id();
     let services = Services::new(&run_id);
-    let node = link::node(&services.plant_node()).unwrap();
+    let node = link::node(&services.plant_node(), std::time::Duration::from_secs(10)).unwrap();
     // What a plant tells its controller before the first sample (docs/wire.md).
     let info = link::RunInfo {
         abi_version: link::ABI_VERSION,

@@ -111,7 +111,8 @@ pub enum RunError {
     /// A flag, scenario or file is unusable.
     BadInput(String),
     #[error("{0}")]
-    /// The plant's watchdog ended a plant call that did not return (exit 4).
+    /// The plant's watchdog ended a plant call that did not return, or its FMU called `exit` or
+    /// crashed inside one (exit 4).
     PlantHung(String),
     #[error("{what}: {source}")]
     /// A file could not be read or written.
@@ -438,9 +439,17 @@ fn remote_controller(options: &RunOptions, run: &Claimed, config: &Path) -> Comm
             connect.join(" --connect ")
         ),
     };
+    let namespace = iceoryx2_config(options).map_or_else(String::new, |file| {
+        format!(
+            " (a foreign controller loads the iceoryx2 configuration {}: {}={} before it)",
+            file.display(),
+            hil_common::ipc_root::CONFIG_ENV,
+            file.display()
+        )
+    });
     let message = format!(
         "hil: waiting up to {REMOTE_STARTUP_S} s for the controller; on its host run: \
-         controller --config {} --run-id {} --report {}{transport}",
+         controller --config {} --run-id {} --report {}{transport}{namespace}",
         config.display(),
         run.run_id,
         run.dir.path().join("controller.json").display()
@@ -454,6 +463,16 @@ fn remote_controller(options: &RunOptions, run: &Claimed, config: &Path) -> Comm
         ))
         .process_group(0);
     stand_in
+}
+
+/// The iceoryx2 configuration file a controller must load to meet the plant (docs/wire.md):
+/// this user's private namespace, or what `HIL_IOX2_CONFIG` names; None over zenoh or for
+/// iceoryx2's shared default.
+fn iceoryx2_config(options: &RunOptions) -> Option<PathBuf> {
+    match options.net {
+        Some(_) => None,
+        None => hil_common::ipc_root::root().ok()?.file.clone(),
+    }
 }
 
 /// `s` in single quotes for `sh -c`.
@@ -534,6 +553,9 @@ fn foreign_controller(
         )
         .stdout(log)
         .stderr(log_err);
+    if let Some(file) = iceoryx2_config(options) {
+        command.env(hil_common::ipc_root::CONFIG_ENV, file);
+    }
     if let Some(u) = options.net.as_ref().and_then(|n| n.user_password.as_ref()) {
         command
             .env("HIL_ZENOH_USER", &u.user)
@@ -857,7 +879,7 @@ fn ended(status: &ExitStatus) -> String {
     use std::os::unix::process::ExitStatusExt;
     match (status.code(), status.signal()) {
         (Some(code), _) => format!("exit code {code}"),
-        (None, Some(sig)) => format!("signal {sig}"),
+        (None, Some(sig)) => format!("signal {sig}, {}", plant_sim::plant_end::signal_name(sig)),
         _ => "an unknown status".into(),
     }
 }
@@ -907,8 +929,7 @@ fn plant_side(
                     }
                     Err(e) => return Err(e.into()),
                 };
-            let watchdog = std::fs::read_to_string(out.join(plant_sim::watchdog::WATCHDOG_FILE));
-            let how = match watchdog {
+            let how = match last_words(out) {
                 Ok(said) => format!(
                     "the plant process was ended ({}): {}",
                     ended(status),
@@ -928,6 +949,13 @@ fn plant_side(
             Ok((report, recorded))
         }
     }
+}
+
+/// What the plant process said of its own end: its watchdog ended a hung call, or its FMU
+/// called `exit` or crashed inside one.
+pub fn last_words(out: &Path) -> std::io::Result<String> {
+    std::fs::read_to_string(out.join(plant_sim::watchdog::WATCHDOG_FILE))
+        .or_else(|_| std::fs::read_to_string(out.join(plant_sim::plant_end::FILE)))
 }
 
 /// Rows `hil run` holds in memory at most; a longer run keeps its judged windows whole and an

@@ -76,6 +76,8 @@ pub fn run(
     let events_path = out.join(plant_sim::process::EVENTS_FILE);
     // This run's events only: plant-sim writes the file anew.
     let _ = std::fs::remove_file(&events_path);
+    let _ = std::fs::remove_file(out.join(plant_sim::watchdog::WATCHDOG_FILE));
+    let _ = std::fs::remove_file(out.join(plant_sim::plant_end::FILE));
     let config_path = out.join("plant-config.json");
     let text = serde_json::to_string_pretty(&config).expect("run config serializes");
     hil_common::files::write_atomic(&config_path, text.as_bytes()).map_err(|source| {
@@ -93,10 +95,10 @@ pub fn run(
             what: format!("start {}", plant_bin.display()),
             source,
         })?;
-    let watchdog = out.join(plant_sim::watchdog::WATCHDOG_FILE);
-    if status.code() == Some(plant_sim::watchdog::WATCHDOG_EXIT) && watchdog.is_file() {
-        let said = std::fs::read_to_string(&watchdog).unwrap_or_default();
-        return Err(RunError::PlantHung(said.trim().to_owned()));
+    if !status.success() {
+        if let Ok(said) = live::last_words(out) {
+            return Err(RunError::PlantHung(said.trim().to_owned()));
+        }
     }
     if !status.success() {
         return Err(RunError::BadInput(format!(

@@ -3,6 +3,7 @@
 //! | module | what |
 //! |---|---|
 //! | [`scenario`] | the scenario format (TOML), checked key by key |
+//! | [`ipc_root`] | the bench's own iceoryx2 namespace per user (root folder, prefix, owner-only) |
 //! | [`link`] | the link's `#[repr(C)]` payloads, status codes and per-run service names |
 //! | [`latency`] | the HDR histograms of compute, transport and sampling delay |
 //! | [`bounds`] | every numeric input's documented range |
@@ -16,6 +17,7 @@
 
 pub mod bounds;
 pub mod files;
+pub mod ipc_root;
 pub mod latency;
 pub mod link;
 pub mod realtime;

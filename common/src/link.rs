@@ -274,20 +274,72 @@ pub fn init_logging() {
     set_log_level_from_env_or(LogLevel::Error);
 }
 
-/// Creates a node named `name` with iceoryx2's signal handling disabled (see [`crate::signals`]).
-pub fn node(name: &str) -> Result<Node<ipc::Service>, LinkError> {
+/// Creates a node named `name` in the bench's namespace ([`crate::ipc_root`]), with
+/// iceoryx2's signal handling disabled (see [`crate::signals`]). iceoryx2's shared state must
+/// open within `startup`: a damaged management segment is otherwise reopened forever.
+pub fn node(name: &str, startup: std::time::Duration) -> Result<Node<ipc::Service>, LinkError> {
+    let root = crate::ipc_root::root().map_err(|detail| LinkError::Ipc {
+        what: "set up the bench's iceoryx2 namespace",
+        detail,
+    })?;
     let name = NodeName::new(name).map_err(ipc("node name"))?;
-    NodeBuilder::new()
+    opens_within(&root.config, startup)?;
+    let node = builder(&root.config)
         .name(&name)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
-        .map_err(ipc("create node"))
+        .map_err(ipc("create node"))?;
+    crate::ipc_root::seal(root);
+    Ok(node)
+}
+
+fn builder(config: &Config) -> NodeBuilder {
+    NodeBuilder::new()
+        .config(config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+}
+
+/// A throwaway node, in a thread of its own: iceoryx2's shared state opens within `limit`.
+fn opens_within(config: &Config, limit: std::time::Duration) -> Result<(), LinkError> {
+    let (done, opened) = std::sync::mpsc::channel();
+    let prefix = config.global.prefix.to_string();
+    let config = config.clone();
+    std::thread::Builder::new()
+        .name("iceoryx2-open".into())
+        .spawn(move || {
+            let node = builder(&config).create::<ipc::Service>();
+            let _ = done.send(node.map(drop).map_err(|e| format!("{e:?}")));
+        })
+        .map_err(ipc("start the opening thread"))?;
+    match opened.recv_timeout(limit) {
+        Ok(Ok(())) => Ok(()),
+        Ok(Err(detail)) => Err(LinkError::Ipc {
+            what: "create node",
+            detail,
+        }),
+        Err(_) => Err(LinkError::Ipc {
+            what: "open iceoryx2's shared state",
+            detail: format!(
+                "not opened within the startup timeout ({} s): its management segment under \
+                 /dev/shm (prefix {}) is damaged or held; remove the files with that \
+                 prefix or set {} to another configuration",
+                limit.as_secs_f64(),
+                prefix,
+                crate::ipc_root::CONFIG_ENV
+            ),
+        }),
+    }
+}
+
+/// The configuration nodes are listed with: the bench's namespace, or iceoryx2's default if
+/// it cannot be set up (the listing then finds none of the bench's nodes).
+fn list_config() -> &'static Config {
+    crate::ipc_root::root().map_or_else(|_| Config::global_config(), |r| &r.config)
 }
 
 /// Removes what dead nodes (e.g. a SIGKILLed run) left in shared memory; returns how many.
 pub fn remove_stale_nodes() -> usize {
     let mut dead = Vec::new();
-    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
+    let _ = Node::<ipc::Service>::list(list_config(), |state| {
         if let NodeState::Dead(view) = state {
             dead.push(view);
         }
@@ -315,7 +367,7 @@ pub fn peer_state(name: &str) -> Peer {
         details.as_ref().is_some_and(|d| d.name().as_str() == name)
     };
     let mut found = Peer::Absent;
-    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
+    let _ = Node::<ipc::Service>::list(list_config(), |state| {
         match &state {
             NodeState::Alive(view) if named(view.details()) => found = Peer::Alive,
             NodeState::Dead(view) if named(view.details()) => {

@@ -188,7 +188,7 @@ type Opened = Result<Result<(ControllerLink, RunInfo), Waited>, TransportError>;
 
 fn open_ipc(waiting: &Waiting<'_>) -> Opened {
     let services = Services::new(waiting.run_id);
-    let node = link::node(&services.controller_node())?;
+    let node = link::node(&services.controller_node(), waiting.startup_timeout)?;
     let declared = link::declare_controller(&node, &services, link::ABI_VERSION)?;
     let info = match wait_for_info(waiting, || Ok(link::read_run_info(&node, &services)?))? {
         Ok(info) => info,

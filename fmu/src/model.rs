@@ -78,6 +78,11 @@ pub const KICK_AT: u32 = 18;
 pub const KICK: u32 = 19;
 /// Fault injection: `doStep` never returns from this time on (0: never), a hung FMU.
 pub const HANG_AT: u32 = 20;
+/// Fault injection: `doStep` calls `exit(3)` from this time on (0: never), an FMU that ends
+/// its host.
+pub const EXIT_AT: u32 = 21;
+/// Fault injection: `doStep` raises SIGSEGV from this time on (0: never), a crashing FMU.
+pub const CRASH_AT: u32 = 22;
 
 /// How many of [`VARIABLES`] the public FMU publishes: all but the test hooks.
 pub const PUBLIC_COUNT: usize = 17;
@@ -124,7 +129,7 @@ const fn var(
 }
 
 /// Every variable, in value-reference order; [`variables`] is what a build publishes.
-pub const VARIABLES: [Variable; 21] = [
+pub const VARIABLES: [Variable; 23] = [
     var(
         "theta",
         THETA,
@@ -292,6 +297,22 @@ pub const VARIABLES: [Variable; 21] = [
         Some(0.0),
         "s",
         "fault injection: doStep never returns from this time on (0: never)",
+    ),
+    var(
+        "exit_at",
+        EXIT_AT,
+        Causality::Parameter,
+        Some(0.0),
+        "s",
+        "fault injection: doStep calls exit(3) from this time on (0: never)",
+    ),
+    var(
+        "crash_at",
+        CRASH_AT,
+        Causality::Parameter,
+        Some(0.0),
+        "s",
+        "fault injection: doStep raises SIGSEGV from this time on (0: never)",
     ),
 ];
 
@@ -558,6 +579,23 @@ impl Instance {
         (cfg!(fault_injection) && at > 0.0 && !self.kicked).then_some(at)
     }
 
+    /// Fault injection: the test-only FMU ends its host, by `exit(3)` or SIGSEGV, in a step
+    /// that ends after `exit_at` or `crash_at`.
+    fn end_host_if_due(&self, step_end: f64) {
+        let due = |at: f64| cfg!(fault_injection) && at > 0.0 && step_end > at + 1e-12;
+        if due(self.values[EXIT_AT as usize]) {
+            std::process::exit(3);
+        }
+        if due(self.values[CRASH_AT as usize]) {
+            extern "C" {
+                fn raise(signal: i32) -> i32;
+            }
+            const SIGSEGV: i32 = 11;
+            // SAFETY: raise(3) takes any signal number; the default action ends the process.
+            unsafe { raise(SIGSEGV) };
+        }
+    }
+
     /// The event at the current time and state: the kick when due, a release from a stop, a
     /// rebound (θ̇ → −e θ̇) or a hold at a stop reached. True when the states changed.
     pub fn update_discrete_states(&mut self) -> bool {
@@ -617,6 +655,7 @@ impl Instance {
                 std::thread::sleep(std::time::Duration::from_secs(1));
             }
         }
+        self.end_host_if_due(current + h);
         let fail_at = self.values[FAIL_AT as usize];
         if cfg!(fault_injection) && fail_at > 0.0 && current + h > fail_at + 1e-12 {
             return Err(Refusal::BadStep(format!(

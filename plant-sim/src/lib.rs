@@ -15,6 +15,7 @@
 //! | [`config`] | [`config::RunConfig`], what one plant process is told (plant-config.json) |
 //! | [`link_faults`] | network faults injected at the plant: dropped commands, jitter delay, outages |
 //! | [`watchdog`] | the limit on one plant call (a hung FMU ends the run with exit 4) |
+//! | [`plant_end`] | an FMU's own `exit` or crash inside a plant call, named as the FMU's |
 //!
 //! Plants are written as ẋ = f(t, x, u) over slices, so native models and FMUs sit behind one
 //! trait. Nothing on the per-sample path allocates, locks or does I/O.
@@ -25,6 +26,7 @@ pub mod config;
 pub mod fmu_import;
 pub mod link_faults;
 pub mod node;
+pub mod plant_end;
 pub mod process;
 pub mod record;
 pub mod sampling;

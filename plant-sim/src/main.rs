@@ -14,7 +14,7 @@ use plant_sim::process::{self, Finished};
 #[command(
     version,
     after_help = "Exit codes: 0 completed; 1 the controller ended the run (swing-up out of time; \
-recordings flushed) or the plant diverged (a state went non-finite; recordings flushed); 2 bad input; 3 IPC or write failure; 4 the controller died, stopped answering or never started (recordings flushed); 130 interrupted (recordings flushed)."
+recordings flushed) or the plant diverged (a state went non-finite; recordings flushed); 2 bad input; 3 IPC or write failure; 4 the controller died, stopped answering or never started, or a plant call hung (recordings flushed); 5 the plant's FMU called exit() inside a plant call (plant-fmu-ended.txt; recordings flushed; a crash inside one ends by its signal, also said there); 130 interrupted (recordings flushed)."
 )]
 struct Args {
     /// The whole run as a JSON run configuration (what `hil run` writes to plant-config.json);

@@ -523,7 +523,7 @@ struct IpcLink {
 impl IpcLink {
     fn open(options: &PlantOptions, info: &RunInfo) -> Result<Self, PlantError> {
         let services = Services::new(&options.run_id);
-        let node = link::node(&services.plant_node())?;
+        let node = link::node(&services.plant_node(), options.startup_timeout)?;
         let info = link::publish_run_info(&node, &services, info)?;
         if let Some(mismatch) = link::declared_mismatch(&node, &services) {
             return Err(PlantError::Handshake(mismatch));

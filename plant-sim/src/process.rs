@@ -60,6 +60,7 @@ pub fn run(config: &RunConfig) -> Result<Finished, ProcessError> {
     );
     let watchdog = crate::watchdog::Watchdog::start(limit, config.out.clone());
     options.watchdog = Some(watchdog.clone());
+    crate::plant_end::install(&watchdog, &config.out);
     let initial_state = config
         .initial_state
         .clone()

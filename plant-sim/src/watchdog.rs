@@ -7,7 +7,7 @@
 //! which call it is in; the watchdog thread samples them and sees a call that has not moved.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicU64, AtomicU8, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -45,6 +45,8 @@ struct Shared {
     calls: AtomicU64,
     current: AtomicU8,
     time_bits: AtomicU64,
+    /// The watchdog itself is ending the process: not the plant's end.
+    ending: AtomicBool,
 }
 
 /// The loop's handle; the watchdog thread runs until the process ends.
@@ -67,6 +69,7 @@ impl Watchdog {
             calls: AtomicU64::new(0),
             current: AtomicU8::new(PlantCall::Idle as u8),
             time_bits: AtomicU64::new(0),
+            ending: AtomicBool::new(false),
         });
         let watched = Arc::clone(&shared);
         let _ = std::thread::Builder::new()
@@ -91,6 +94,18 @@ impl Watchdog {
             .current
             .store(PlantCall::Idle as u8, Ordering::Relaxed);
     }
+
+    /// The plant call in progress and its sample time, unless none is or the watchdog is
+    /// ending the process. Lock-free: an exit handler or a signal handler may ask.
+    pub fn in_call(&self) -> Option<(&'static str, f64)> {
+        let s = &self.shared;
+        let call = s.current.load(Ordering::Relaxed);
+        if call == PlantCall::Idle as u8 || s.ending.load(Ordering::Relaxed) {
+            return None;
+        }
+        let t = f64::from_bits(s.time_bits.load(Ordering::Relaxed));
+        Some((PlantCall::name(call), t))
+    }
 }
 
 /// Samples the loop's call every `limit / 8` (1 ms to 100 ms); the same call seen in progress
@@ -108,6 +123,7 @@ fn watch(shared: &Shared, limit: Duration, out: &std::path::Path) {
         }
         if seen.1.elapsed() >= limit {
             let t = f64::from_bits(shared.time_bits.load(Ordering::Relaxed));
+            shared.ending.store(true, Ordering::Relaxed);
             overrun(PlantCall::name(call), t, limit, out);
         }
     }

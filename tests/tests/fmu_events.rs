@@ -286,3 +286,49 @@ fn fmpy_fixed_step_model_exchange_matches_plant_sims_euler_within_1e_9() {
         assert!(apart > 1e-4, "{version}: Euler within {apart:e} of RK4");
     }
 }
+
+#[test]
+fn a_time_event_on_a_sample_time_lands_after_the_event_in_model_exchange_as_in_co_simulation() {
+    // Sample times whose sums of sub-steps round above or below the decimal event time; and a
+    // period (0.0007 s) whose multiples do not round exactly either.
+    let fmu = hil_tests::faulty_fmu();
+    let dir = scratch_dir("time-event-on-sample");
+    for (period, samples) in [
+        (0.001, [3, 7, 11, 17, 23, 29, 41]),
+        (0.0007, [3, 6, 9, 13, 27, 33, 49]),
+    ] {
+        for version in ["fmi2", "fmi3"] {
+            let fmu = fmu.with_file_name(format!("pendulum-faulty-{version}.fmu"));
+            for m in samples {
+                let kick_at: f64 = format!("{:.6}", m as f64 * period).parse().unwrap();
+                let run = |interface: &str| {
+                    let extra = format!("kick_at = {kick_at}\nkick = 2.0");
+                    let scenario = stop_scenario(&dir, &fmu, interface, &extra);
+                    let text = std::fs::read_to_string(&scenario)
+                        .unwrap()
+                        .replace("theta_max = 0.5", "theta_max = 0.0")
+                        .replace("step = 0.0001", &format!("step = {}", period / 10.0))
+                        .replace(
+                            &format!("period_s = {PERIOD}"),
+                            &format!("period_s = {period}"),
+                        )
+                        .replace("duration_s = 1.5", "duration_s = 0.06")
+                        .replace("amplitude = -0.05", "amplitude = 0.0");
+                    std::fs::write(&scenario, text).unwrap();
+                    let out = dir.join(format!("{version}-{interface}-{period}-{m}"));
+                    open_loop(&scenario, &out);
+                    states(&out)
+                };
+                let (me, cs) = (run("model-exchange"), run("co-simulation"));
+                let what =
+                    format!("{version}, period {period} s, kick at {kick_at} s (sample {m})");
+                let jump = me[m][0] - me[m - 1][0];
+                assert!(
+                    jump > 1.9,
+                    "{what}: model exchange's sample {m} is before the kick (θ̇ rose {jump})"
+                );
+                assert_follows(&me, &cs, 1e-9, &what);
+            }
+        }
+    }
+}

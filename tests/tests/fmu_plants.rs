@@ -557,3 +557,61 @@ fn a_hung_do_step_ends_the_run_in_bounded_time_in_every_mode_naming_the_call() {
         }
     }
 }
+
+#[test]
+fn an_fmu_that_exits_or_crashes_is_named_as_the_fmus_end_and_every_row_before_it_is_kept() {
+    let fmu = hil_tests::faulty_fmu();
+    for (fault, said) in [
+        ("exit_at", "called exit(3)"),
+        ("crash_at", "crashed (signal 11, SIGSEGV)"),
+    ] {
+        for mode in ["--lockstep", "real-time", "--open-loop"] {
+            let dir = scratch_dir(&format!("{fault}-{}", mode.trim_start_matches('-')));
+            let scenario = scenario_with(&dir, &fmu, |t| {
+                let t = t.replace("b = 2214.3\n", &format!("b = 2214.3\n{fault} = 0.5\n"));
+                match mode {
+                    "--open-loop" => t + "\n[open_loop]\nsignal = \"hold\"\n",
+                    _ => t,
+                }
+            });
+            let out = dir.join("run");
+            let (s, o) = (scenario.to_str().unwrap(), out.to_str().unwrap());
+            let result = match mode {
+                "real-time" => run_real_time(&["run", s, "--out", o]),
+                m => hil(&["run", s, m, "--out", o]),
+            };
+            let text = String::from_utf8_lossy(&result.stdout).into_owned()
+                + &String::from_utf8_lossy(&result.stderr);
+            let what = format!("{fault}, {mode}");
+            assert_eq!(result.status.code(), Some(4), "{what}: {text}");
+            assert!(
+                text.contains(&format!("the plant's FMU {said} inside the plant's step"))
+                    && text.contains("at t = 0.5 s"),
+                "{what}: {text}"
+            );
+            assert!(
+                !text.contains("could not write its recordings"),
+                "{what}: {text}"
+            );
+            let csv = out.join("trajectory.csv");
+            let rows = match mode {
+                "--open-loop" => hil_tests::csv_rows(&csv),
+                _ => hil_tests::hil_rows(&csv),
+            };
+            let last = rows.last().map_or(f64::NAN, |r| r[0]);
+            assert!((last - 0.5).abs() < 1e-9, "{what}: last row at {last}");
+            assert_eq!(rows.len(), 501, "{what}: every row before the step");
+            if mode != "--open-loop" {
+                let report: Value = serde_json::from_str(
+                    &std::fs::read_to_string(out.join("report.json")).unwrap(),
+                )
+                .unwrap();
+                assert_eq!(report["plant_exit"], "plant-lost", "{what}");
+                assert!(
+                    report["failure"].as_str().unwrap().contains(said),
+                    "{what}: {report}"
+                );
+            }
+        }
+    }
+}

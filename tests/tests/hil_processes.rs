@@ -475,7 +475,11 @@ fn non_finite_commands_are_rejected_and_the_last_good_one_held() {
         .spawn()
         .unwrap();
     let services = Services::new(&run_id);
-    let node = link::node(&services.controller_node()).unwrap();
+    let node = link::node(
+        &services.controller_node(),
+        std::time::Duration::from_secs(10),
+    )
+    .unwrap();
     let samples = link::sample_service(&node, &services)
         .unwrap()
         .subscriber_builder()

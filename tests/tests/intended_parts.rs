@@ -262,3 +262,197 @@ fn a_plant_whose_fmu_cannot_load_ends_a_lockstep_run_at_once() {
     // loaded host. The bound leaves room for a busy one.
     assert!(took < Duration::from_millis(2500), "{took:?}");
 }
+
+/// A `sh` script, run as `user`, that writes garbage into every iceoryx2 file in /dev/shm it
+/// can open and tries the bench's private folder; it prints what it managed.
+const GARBAGE_EVERY_IOX2_FILE: &str = r#"
+for f in /dev/shm/iox2_*; do
+  if printf 'garbage-garbage-garbage' 2>/dev/null > "$f"; then
+    case "$f" in /dev/shm/iox2_hil*) echo "WROTE $f";; *) echo "damaged $f";; esac
+  else
+    echo "refused $f"
+  fi
+done
+ls "$1" >/dev/null 2>&1 && echo "LISTED $1"
+cat "$1/iceoryx2.toml" >/dev/null 2>&1 && echo "READ $1/iceoryx2.toml"
+true
+"#;
+
+#[test]
+fn another_local_user_can_neither_open_nor_break_the_benchs_iceoryx2_state() {
+    let Some(user) = stranger() else { return };
+    let folder = hil_common::ipc_root::private_folder().unwrap();
+    let dir = scratch_dir("iox2-stranger");
+    // A run in iceoryx2's shared default (HIL_IOX2_CONFIG=shared) leaves its management
+    // segment there, open to every user: what the stranger can damage.
+    let shared = Command::new(hil_tests::hil_bin())
+        .args(["run", "pendulum", "--lockstep", "--out"])
+        .arg(dir.join("shared"))
+        .env(
+            hil_common::ipc_root::CONFIG_ENV,
+            hil_common::ipc_root::SHARED,
+        )
+        .output()
+        .unwrap();
+    hil_tests::assert_exit(&shared, 0);
+    let out = dir.join("run");
+    let hil = Command::new(hil_tests::hil_bin())
+        .args(["run", "pendulum", "--duration", "6", "--wake", "event"])
+        .args([
+            "--rt-priority",
+            "10",
+            "--max-fraction",
+            "1e6",
+            "--max-open-loop",
+            "0.5",
+        ])
+        .args(["--json", "--out", out.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for_run_id(&out);
+    let attack = Command::new("runuser")
+        .args(["-u", user, "--", "sh", "-c", GARBAGE_EVERY_IOX2_FILE, "sh"])
+        .arg(&folder)
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&attack.stdout).into_owned();
+    assert!(
+        !said.contains("WROTE") && !said.contains("LISTED") && !said.contains("READ"),
+        "{said}"
+    );
+    assert!(
+        said.contains("refused /dev/shm/iox2_hil"),
+        "the run's files: {said}"
+    );
+    let output = hil.wait_with_output().unwrap();
+    let r: Value = serde_json::from_slice(&output.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&output.stderr)));
+    assert_eq!(r["outcome"]["stabilized"], true, "{r}");
+    assert_eq!(r["intrusions"]["count"], 0, "{r}");
+    // A later run is untouched by what the stranger damaged in iceoryx2's shared default.
+    let later = run_hil(&[
+        "run",
+        "pendulum",
+        "--lockstep",
+        "--out",
+        dir.join("later").to_str().unwrap(),
+    ]);
+    hil_tests::assert_exit(&later, 0);
+    // Leave iceoryx2's shared default as it was: what the stranger damaged goes.
+    for line in said.lines().filter_map(|l| l.strip_prefix("damaged ")) {
+        let _ = std::fs::remove_file(line);
+    }
+}
+
+#[test]
+fn a_private_folder_another_user_made_is_refused_before_the_run() {
+    let Some(user) = stranger() else { return };
+    let dir = scratch_dir("iox2-squat");
+    let runtime = dir.join("xdg");
+    std::fs::create_dir_all(&runtime).unwrap();
+    std::fs::set_permissions(&runtime, std::fs::Permissions::from_mode(0o777)).unwrap();
+    let made = Command::new("runuser")
+        .args(["-u", user, "--", "mkdir", "-m", "0777"])
+        .arg(runtime.join("fnn-hil"))
+        .output()
+        .unwrap();
+    hil_tests::assert_exit(&made, 0);
+    let run = Command::new(hil_tests::hil_bin())
+        .args(["run", "pendulum", "--lockstep", "--out"])
+        .arg(dir.join("run"))
+        .env("XDG_RUNTIME_DIR", &runtime)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(3), "{text}");
+    assert!(text.contains("another user made it"), "{text}");
+}
+
+#[test]
+fn a_damaged_iceoryx2_management_segment_ends_startup_within_its_timeout() {
+    let dir = scratch_dir("iox2-damaged");
+    let prefix = format!("iox2_hiltest{}_", std::process::id());
+    let config = dir.join("iceoryx2.toml");
+    let text = format!(
+        "[global]\nroot-path = \"{}/iox/\"\nprefix = \"{prefix}\"\n",
+        dir.display()
+    );
+    std::fs::write(&config, text).unwrap();
+    let first = dir.join("first");
+    let made = Command::new(hil_tests::hil_bin())
+        .args([
+            "run",
+            "pendulum",
+            "--lockstep",
+            "--duration",
+            "1.5",
+            "--out",
+        ])
+        .arg(&first)
+        .env(hil_common::ipc_root::CONFIG_ENV, &config)
+        .output()
+        .unwrap();
+    assert!(first.join("plant.json").is_file(), "{made:?}");
+    let ours = || {
+        std::fs::read_dir("/dev/shm")
+            .unwrap()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+            .map(|e| e.path())
+            .collect::<Vec<_>>()
+    };
+    let segments: Vec<_> = ours()
+        .into_iter()
+        .filter(|p| p.to_string_lossy().ends_with("global_mgmt"))
+        .collect();
+    assert!(!segments.is_empty(), "no management segment with {prefix}");
+    for segment in &segments {
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open(segment)
+            .unwrap()
+            .set_len(0)
+            .unwrap();
+    }
+    let processes = [
+        (
+            hil_tests::bin("plant-sim"),
+            vec!["pendulum", "--run-id", "damaged", "--out"],
+        ),
+        (
+            hil_tests::bin("controller"),
+            vec!["--run-id", "damaged", "--config"],
+        ),
+    ];
+    for (binary, args) in processes {
+        let last = match args[0] {
+            "pendulum" => dir.join("plant"),
+            _ => first.join("controller-config.json"),
+        };
+        let started = Instant::now();
+        let ended = Command::new(&binary)
+            .args(&args)
+            .arg(last)
+            .args(["--startup-timeout", "2"])
+            .env(hil_common::ipc_root::CONFIG_ENV, &config)
+            .output()
+            .unwrap();
+        let took = started.elapsed();
+        let text = String::from_utf8_lossy(&ended.stderr);
+        assert_eq!(ended.status.code(), Some(3), "{}: {text}", binary.display());
+        assert!(
+            took < Duration::from_secs(8),
+            "{}: {took:?}",
+            binary.display()
+        );
+        assert!(
+            text.contains("not opened within the startup timeout (2 s)") && text.contains(&prefix),
+            "{text}"
+        );
+    }
+    for file in ours() {
+        let _ = std::fs::remove_file(file);
+    }
+}

@@ -120,7 +120,7 @@ fn assert_refused(command: &mut std::process::Command, message: &str) {
 #[test]
 fn the_run_information_a_plant_publishes_reads_back_whole() {
     let services = link::Services::new(&link::new_run_id());
-    let plant = link::node(&services.plant_node()).unwrap();
+    let plant = link::node(&services.plant_node(), std::time::Duration::from_secs(10)).unwrap();
     let info = link::RunInfo {
         measured_state: Some(1),
         notify: true,
@@ -128,7 +128,11 @@ fn the_run_information_a_plant_publishes_reads_back_whole() {
         ..pendulum_info(link::ABI_VERSION)
     };
     let _service = link::publish_run_info(&plant, &services, &info).unwrap();
-    let reader = link::node(&services.controller_node()).unwrap();
+    let reader = link::node(
+        &services.controller_node(),
+        std::time::Duration::from_secs(10),
+    )
+    .unwrap();
     assert_eq!(link::read_run_info(&reader, &services).unwrap(), Some(info));
     let other = link::Services::new(&link::new_run_id());
     assert_eq!(link::read_run_info(&reader, &other).unwrap(), None);
@@ -138,7 +142,7 @@ fn the_run_information_a_plant_publishes_reads_back_whole() {
 fn a_controller_refuses_a_plant_of_another_abi_naming_both_versions() {
     let run_id = link::new_run_id();
     let services = link::Services::new(&run_id);
-    let plant = link::node(&services.plant_node()).unwrap();
+    let plant = link::node(&services.plant_node(), std::time::Duration::from_secs(10)).unwrap();
     let _service = link::publish_run_info(&plant, &services, &pendulum_info(2)).unwrap();
     let dir = hil_tests::scratch_dir("abi-controller");
     let config = dir.join("controller-config.json");
@@ -157,7 +161,11 @@ fn a_controller_refuses_a_plant_of_another_abi_naming_both_versions() {
 fn a_plant_refuses_a_controller_of_another_abi_naming_both_versions() {
     let run_id = link::new_run_id();
     let services = link::Services::new(&run_id);
-    let controller = link::node(&services.controller_node()).unwrap();
+    let controller = link::node(
+        &services.controller_node(),
+        std::time::Duration::from_secs(10),
+    )
+    .unwrap();
     let _declared = link::declare_controller(&controller, &services, 3).unwrap();
     let dir = hil_tests::scratch_dir("abi-plant");
     assert_refused(

@@ -84,10 +84,13 @@ fn main() -> ExitCode {
     }
 }
 
+/// How long the client waits for iceoryx2 and then for the plant.
+const STARTUP: Duration = Duration::from_secs(10);
+
 /// Answers samples until the plant's last one; the number answered.
 fn serve(run_id: &str, args: &Args) -> Result<u64, String> {
     let services = Services::new(run_id);
-    let node = link::node(&services.controller_node()).map_err(|e| e.to_string())?;
+    let node = link::node(&services.controller_node(), STARTUP).map_err(|e| e.to_string())?;
     let _declared =
         link::declare_controller(&node, &services, ABI_VERSION).map_err(|e| e.to_string())?;
     let info = wait_for_plant(&node, &services)?;
@@ -178,7 +181,7 @@ fn wait_for_plant(node: &link::IpcNode, services: &Services) -> Result<link::Run
         if let Some(info) = link::read_run_info(node, services).map_err(|e| e.to_string())? {
             return Ok(info);
         }
-        if started.elapsed() > Duration::from_secs(10) {
+        if started.elapsed() > STARTUP {
             return Err("no plant published its run information within 10 s".into());
         }
         std::thread::sleep(Duration::from_millis(1));

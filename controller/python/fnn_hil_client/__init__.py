@@ -140,6 +140,24 @@ def _command(seq, u, compute_ns, status):
     return command
 
 
+def iceoryx2_config():
+    """The iceoryx2 configuration file the plant uses (docs/wire.md): HIL_IOX2_CONFIG, else this
+    user's private one if it exists; None for iceoryx2's shared default (HIL_IOX2_CONFIG=shared)."""
+    named = os.environ.get("HIL_IOX2_CONFIG")
+    if named == "shared":
+        return None
+    if named:
+        return named
+    runtime = os.environ.get("XDG_RUNTIME_DIR")
+    folder = (
+        os.path.join(runtime, "fnn-hil")
+        if runtime and os.path.isabs(runtime)
+        else f"/tmp/fnn-hil-{os.getuid()}"
+    )
+    path = os.path.join(folder, "iceoryx2.toml")
+    return path if os.path.exists(path) else None
+
+
 class Link(Serving):
     """One run's link over iceoryx2, on the controller's side."""
 
@@ -147,7 +165,11 @@ class Link(Serving):
         iox2.set_log_level_from_env_or(iox2.LogLevel.Warn)
         self.run_id = run_id
         name = iox2.NodeName.new(f"controller/{run_id}")
-        self.node = iox2.NodeBuilder.new().name(name).create(iox2.ServiceType.Ipc)
+        builder = iox2.NodeBuilder.new().name(name)
+        config = iceoryx2_config()
+        if config is not None:
+            builder = builder.config(iox2.config.from_file(iox2.FilePath.new(config)))
+        self.node = builder.create(iox2.ServiceType.Ipc)
         self._declared = self._declare()
         self.info = self._wait_for_info(timeout_s)
         self._check_abi()

@@ -386,16 +386,21 @@ impl<I: MeInstance, Imp> Me<I, Imp> {
     fn sub_step(&mut self, mut t0: f64, end: f64, h: f64) -> Result<(), String> {
         let mut whole = true;
         for _ in 0..MAX_EVENTS_PER_STEP {
-            let time_event = self.next_time_event.filter(|&te| te < end);
+            let time_event = self
+                .next_time_event
+                .filter(|&te| te < end || on_time(te, end));
             let len = match time_event {
-                None if whole => h,
-                None => end - t0,
-                Some(te) => (te - t0).max(0.0),
+                Some(te) if !on_time(te, end) => (te - t0).max(0.0),
+                _ if whole => h,
+                _ => end - t0,
             };
             let (done, state_event) = self.step_to_event(t0, len)?;
             whole = false;
             t0 = match (state_event, time_event) {
                 (false, None) => end,
+                // At the step's end: the event at its own time (never before it, which the
+                // FMU may not take as due), the state at the end.
+                (false, Some(te)) if on_time(te, end) => te.max(end),
                 (false, Some(te)) => te.max(t0),
                 (true, _) => t0 + done,
             };
@@ -423,6 +428,13 @@ impl<I: MeInstance, Imp> Me<I, Imp> {
             "more than {MAX_EVENTS_PER_STEP} events inside one step at t = {t0} s"
         ))
     }
+}
+
+/// Whether a time event at `te` falls on the step end `end`, within the rounding of sums of
+/// steps (16 ulps of the end): it is then handled at the end, so the sample there is the
+/// post-event one, as in Co-Simulation and FMPy, whichever way k·h rounded.
+fn on_time(te: f64, end: f64) -> bool {
+    (te - end).abs() <= 16.0 * f64::EPSILON * end.abs().max(f64::MIN_POSITIVE)
 }
 
 /// The FMU's derivative function as a [`Plant`], for [`Rk4`]: the instance, and where the
