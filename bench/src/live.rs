@@ -12,6 +12,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 mod credentials;
+pub mod identity;
 
 use controller::node::Wake;
 use controller::run_config::{ProcessConfig, RunConfig as ControllerRunConfig};
@@ -87,6 +88,8 @@ pub struct RunOptions {
     pub controller_connect: Vec<String>,
     /// Start no controller: wait up to [`REMOTE_STARTUP_S`] for one started by hand.
     pub remote_controller: bool,
+    /// zenoh TLS: the built-in controller's own certificate ([`identity`]).
+    pub controller_identity: Option<identity::ControllerIdentity>,
     /// Real time: warm-up periods the controller must answer in time, in a row, before t = 0.
     pub warmup_periods: u64,
 }
@@ -239,6 +242,7 @@ pub fn validate(resolved: &ResolvedScenario, options: &RunOptions) -> Result<(),
     )
     .map_err(bad)?;
     check_host_options(options)?;
+    identity::check(options)?;
     let too_short = |key: &str, needs: f64| {
         RunError::BadInput(format!(
             "--duration {duration} s is shorter than {key} ({needs} s) of {}: the outcome would \
@@ -430,7 +434,14 @@ fn remote_controller(options: &RunOptions, run: &Claimed, config: &Path) -> Comm
     let connect = options
         .net
         .as_ref()
-        .map(|n| controller_session(n, &options.controller_connect).connect)
+        .map(|n| {
+            controller_session(
+                n,
+                &options.controller_connect,
+                options.controller_identity.as_ref(),
+            )
+            .connect
+        })
         .unwrap_or_default();
     let transport = match connect.is_empty() {
         true => String::new(),
@@ -545,9 +556,13 @@ fn foreign_controller(
                 .net
                 .as_ref()
                 .map(|n| {
-                    controller_session(n, &options.controller_connect)
-                        .connect
-                        .join(",")
+                    controller_session(
+                        n,
+                        &options.controller_connect,
+                        options.controller_identity.as_ref(),
+                    )
+                    .connect
+                    .join(",")
                 })
                 .unwrap_or_default(),
         )
@@ -671,7 +686,11 @@ pub fn file_budget(
 
 /// The controller's session: connected to `connect`, or else to each endpoint the plant
 /// listens on (a wildcard address through loopback), with the plant's credentials.
-pub fn controller_session(plant: &hil_net::NetOptions, connect: &[String]) -> hil_net::NetOptions {
+pub fn controller_session(
+    plant: &hil_net::NetOptions,
+    connect: &[String],
+    id: Option<&identity::ControllerIdentity>,
+) -> hil_net::NetOptions {
     let listened = plant.listen.iter().map(|e| {
         e.replace("/0.0.0.0:", "/127.0.0.1:")
             .replace("/[::]:", "/[::1]:")
@@ -682,6 +701,7 @@ pub fn controller_session(plant: &hil_net::NetOptions, connect: &[String]) -> hi
             true => listened.collect(),
             false => connect.to_vec(),
         },
+        tls: plant.tls.as_ref().map(|t| identity::controller_tls(t, id)),
         ..plant.clone()
     }
 }
@@ -701,10 +721,13 @@ fn controller_config(
             cpu: options.cpus.map(|c| c[1]),
             lock_memory: options.locks_memory(),
             plant_cpu: options.cpus.map(|c| c[0]),
-            net: options
-                .net
-                .as_ref()
-                .map(|n| controller_session(n, &options.controller_connect)),
+            net: options.net.as_ref().map(|n| {
+                controller_session(
+                    n,
+                    &options.controller_connect,
+                    options.controller_identity.as_ref(),
+                )
+            }),
             ..ProcessConfig::new(run.run_id.clone())
         }),
     }
@@ -1237,7 +1260,8 @@ fn assemble(
         failure,
         rows_dropped: plant.rows_dropped,
         fmu_events: plant.events.clone(),
-        transport_warning: unauthenticated_warning(&plant.transport),
+        transport_warning: unauthenticated_warning(&plant.transport)
+            .or_else(|| identity::unnamed_warning(&plant.transport)),
         transport: plant.transport.clone(),
         link_faults: plant.link_faults.clone(),
         rt_priority: options.rt_priority,

@@ -1058,6 +1058,16 @@ pub fn print(report: &Report) {
             }
         ),
     }
+    if let Some(name) = &t.peer_name {
+        println!("  controller named: CN={name}");
+    }
+    if t.refused > 0 {
+        println!(
+            "  refused: {} TLS connection(s), the last: {}",
+            t.refused,
+            t.last_refused.as_deref().unwrap_or("?")
+        );
+    }
     if let Some(w) = &report.transport_warning {
         println!("  warning: {w}");
     }

@@ -219,6 +219,7 @@ fn sweep_run(options: &SweepOptions, out: PathBuf, delay_s: f64) -> RunOptions {
         controller_via: None,
         controller_connect: Vec::new(),
         remote_controller: false,
+        controller_identity: None,
         warmup_periods: plant_sim::config::default_warmup_periods(),
     }
 }

@@ -279,6 +279,16 @@ pub struct TransportReport {
     /// zenoh: whether the peer had to authenticate (mutual TLS or user/password).
     #[serde(default)]
     pub authenticated: bool,
+    /// zenoh TLS: the common name the controller's certificate had to carry (None: any the CA
+    /// signed).
+    #[serde(default)]
+    pub peer_name: Option<String>,
+    /// zenoh TLS: connections refused during the run (a failed handshake, another name).
+    #[serde(default)]
+    pub refused: u64,
+    /// The last refusal's reason.
+    #[serde(default)]
+    pub last_refused: Option<String>,
 }
 
 impl TransportReport {
@@ -290,6 +300,8 @@ impl TransportReport {
                 kind: hil_net::Transport::Zenoh,
                 endpoints: n.endpoints(),
                 authenticated: n.authenticated(),
+                peer_name: n.tls.as_ref().and_then(|t| t.peer_name.clone()),
+                ..Self::default()
             },
         }
     }
@@ -780,6 +792,10 @@ pub fn run(
     report.open_loop = OpenLoop::of(&age, options.period_s);
     report.malformed_commands = link.malformed_commands();
     report.intrusions = link.intrusions();
+    (report.transport.refused, report.transport.last_refused) = match options.net {
+        Some(_) => hil_net::session::refused(),
+        None => (0, None),
+    };
     if report.warmup.is_some() {
         write_warmup(&options.out, &options.run_id, &warmup_rows)?;
     }

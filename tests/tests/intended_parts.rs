@@ -456,3 +456,58 @@ fn a_damaged_iceoryx2_management_segment_ends_startup_within_its_timeout() {
         let _ = std::fs::remove_file(file);
     }
 }
+
+#[test]
+fn a_named_tls_peer_needs_a_controller_certificate_of_its_own_and_of_that_name() {
+    let dir = scratch_dir("tls-names");
+    let ca = hil_tests::certs::authority(&dir, "ca");
+    let (plant_cert, plant_key) = hil_tests::certs::signed(&dir, "ca", "plant", "127.0.0.1");
+    let (other_cert, other_key) = hil_tests::certs::signed(&dir, "ca", "other", "127.0.0.1");
+    let p = |p: &Path| p.to_str().unwrap().to_owned();
+    let out = p(&dir.join("run"));
+    let mut base: Vec<String> = ["run", "pendulum", "--lockstep", "--transport", "zenoh"]
+        .map(String::from)
+        .into();
+    base.extend([
+        "--listen".into(),
+        "tls/127.0.0.1:7999".into(),
+        "--out".into(),
+        out,
+    ]);
+    base.extend([
+        "--tls-cert".into(),
+        p(&plant_cert),
+        "--tls-key".into(),
+        p(&plant_key),
+    ]);
+    base.extend([
+        "--tls-ca".into(),
+        p(&ca),
+        "--tls-peer-name".into(),
+        "controller".into(),
+    ]);
+    let refused = |extra: &[String], said: &str| {
+        let args: Vec<&str> = base.iter().chain(extra).map(String::as_str).collect();
+        let run = run_hil(&args);
+        let text = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{extra:?}: {text}");
+        assert!(text.contains(said), "{extra:?}: {text}");
+        assert!(!dir.join("run").join("report.json").exists());
+    };
+    refused(
+        &[],
+        "give the built-in controller one with --controller-tls-cert",
+    );
+    let other = [
+        "--controller-tls-cert".into(),
+        p(&other_cert),
+        "--controller-tls-key".into(),
+        p(&other_key),
+    ];
+    refused(
+        &other,
+        "names CN=other, but --tls-peer-name asks for controller",
+    );
+    let plain = ["--listen".into(), "tcp/127.0.0.1:7998".into()];
+    refused(&plain, "is plain beside TLS");
+}

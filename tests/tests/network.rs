@@ -460,7 +460,12 @@ fn a_mutual_tls_link_flooded_both_ways_never_closes() {
     let endpoint = hil_net::loopback_endpoint()
         .unwrap()
         .replace("tcp/", "tls/");
-    let tls = Some(Tls { cert, key, ca });
+    let tls = Some(Tls {
+        cert,
+        key,
+        ca,
+        peer_name: Some("peer".into()),
+    });
     let listen = NetOptions {
         listen: vec![endpoint.clone()],
         tls: tls.clone(),

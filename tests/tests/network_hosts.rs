@@ -148,8 +148,12 @@ fn a_third_party_with_the_wrong_certificate_cannot_reach_a_mutual_tls_split() {
     std::fs::create_dir_all(&certs).unwrap();
     let ca = hil_tests::certs::authority(&certs, "bench-ca");
     let (plant_cert, plant_key) = hil_tests::certs::signed(&certs, "bench-ca", "plant", &ns.a_ip);
+    let (own_cert, own_key) = hil_tests::certs::signed(&certs, "bench-ca", "controller", &ns.b_ip);
     let rogue_ca = hil_tests::certs::authority(&certs, "rogue-ca");
     let (rogue_cert, rogue_key) = hil_tests::certs::signed(&certs, "rogue-ca", "rogue", &ns.a_ip_c);
+    // A stranger whose certificate the bench's own CA signed, for another name.
+    let (named_cert, named_key) =
+        hil_tests::certs::signed(&certs, "bench-ca", "stranger", &ns.a_ip_c);
     let path = |p: &std::path::PathBuf| p.display().to_string();
     let out = dir.join("run");
     let mut c = Command::new("ip");
@@ -167,44 +171,72 @@ fn a_third_party_with_the_wrong_certificate_cannot_reach_a_mutual_tls_split() {
             "--tls-key",
             &path(&plant_key),
         ])
-        .args(["--tls-ca", &path(&ca)])
+        .args(["--tls-ca", &path(&ca), "--tls-peer-name", "controller"])
+        .args(["--controller-tls-cert", &path(&own_cert)])
+        .args(["--controller-tls-key", &path(&own_key)])
         .args(["--controller-via", &Namespaces::exec(&ns.b)])
         .args(["--json", "--out", out.to_str().unwrap()])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
     let child = c.spawn().unwrap();
     wait_rows(&out, 1000);
-    // The third party: a controller of the same run, in namespace c, with a certificate of
-    // another CA, trying to publish commands into the plant.
-    let rogue = Command::new("ip")
-        .args(["netns", "exec", &ns.c])
-        .arg(hil_tests::bin("controller"))
-        .args([
-            "--config",
-            out.join("controller-config.json").to_str().unwrap(),
-        ])
-        .args([
-            "--transport",
-            "zenoh",
-            "--connect",
-            &format!("tls/{}:7448", ns.a_ip_c),
-        ])
-        .args([
-            "--tls-cert",
-            &path(&rogue_cert),
-            "--tls-key",
-            &path(&rogue_key),
-        ])
-        .args(["--tls-ca", &path(&rogue_ca), "--startup-timeout", "4"])
-        .args(["--report", dir.join("rogue.json").to_str().unwrap()])
-        .output()
-        .unwrap();
+    // The built-in controller has its own certificate: the plant's key stays on the plant.
+    let config = std::fs::read_to_string(out.join("controller-config.json")).unwrap();
+    assert!(
+        config.contains("controller.key") && !config.contains("plant.key"),
+        "{config}"
+    );
+    // The third parties: controllers of the same run, in namespace c, trying to publish
+    // commands into the plant: one with a certificate of another CA, one with the bench CA's
+    // certificate for another name.
+    let stranger = |cert: &std::path::PathBuf,
+                    key: &std::path::PathBuf,
+                    ca: &std::path::PathBuf,
+                    name: &str| {
+        Command::new("ip")
+            .args(["netns", "exec", &ns.c])
+            .arg(hil_tests::bin("controller"))
+            .args([
+                "--config",
+                out.join("controller-config.json").to_str().unwrap(),
+            ])
+            .args([
+                "--transport",
+                "zenoh",
+                "--connect",
+                &format!("tls/{}:7448", ns.a_ip_c),
+            ])
+            .args(["--tls-cert", &path(cert), "--tls-key", &path(key)])
+            .args(["--tls-ca", &path(ca), "--startup-timeout", "4"])
+            .args([
+                "--report",
+                dir.join(format!("{name}.json")).to_str().unwrap(),
+            ])
+            .output()
+            .unwrap()
+    };
+    let rogue = stranger(&rogue_cert, &rogue_key, &rogue_ca, "rogue");
+    let named = stranger(&named_cert, &named_key, &ca, "named");
     let output = child.wait_with_output().unwrap();
     let r = report(&output);
     let plant_log = String::from_utf8_lossy(&output.stderr);
     assert_eq!(r["pass"], true, "{r}\n{plant_log}");
     assert_eq!(r["transport"]["authenticated"], true);
-    assert!(r["transport_warning"].is_null());
+    assert!(r["transport_warning"].is_null(), "{r}");
+    assert_eq!(r["transport"]["peer_name"], "controller", "{r}");
+    // Both strangers were refused at the handshake and counted: the other CA's and the
+    // CA-signed certificate of another name.
+    assert!(r["transport"]["refused"].as_u64().unwrap() >= 2, "{r}");
+    hil_tests::assert_exit(&named, 4);
+    let named_report = std::fs::read_to_string(dir.join("named.json")).unwrap();
+    assert!(
+        named_report.contains("\"plant-never-started\""),
+        "{named_report}"
+    );
+    assert!(
+        plant_log.contains("names CN=stranger, not controller"),
+        "{plant_log}"
+    );
     // The rogue never got a session: it saw no plant, and no command of its reached the plant:
     // each sample was answered once or missed, and every late command is the controller's own
     // late answer to a missed sample.

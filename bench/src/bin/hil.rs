@@ -145,6 +145,14 @@ struct RunArgs {
     /// listens on tcp/0.0.0.0:7447 (default: the plant's --listen endpoints); repeatable.
     #[arg(long, value_name = "ENDPOINT")]
     controller_connect: Vec<String>,
+    /// zenoh mutual TLS: the built-in controller's own certificate (PEM, signed by --tls-ca),
+    /// with --controller-tls-key; it then asks the plant for its certificate's name. Without
+    /// it the controller gets the plant's certificate.
+    #[arg(long, value_name = "FILE", requires = "controller_tls_key")]
+    controller_tls_cert: Option<PathBuf>,
+    /// zenoh mutual TLS: the built-in controller's private key (PEM).
+    #[arg(long, value_name = "FILE", requires = "controller_tls_cert")]
+    controller_tls_key: Option<PathBuf>,
     #[command(flatten)]
     net: hil_net::NetArgs,
     #[command(flatten)]
@@ -931,6 +939,11 @@ fn run(args: RunArgs) -> ExitCode {
         controller_via: args.controller_via.clone(),
         controller_connect: args.controller_connect.clone(),
         remote_controller: args.controller == "remote",
+        controller_identity: args
+            .controller_tls_cert
+            .clone()
+            .zip(args.controller_tls_key.clone())
+            .map(|(cert, key)| hil::live::identity::ControllerIdentity { cert, key }),
         warmup_periods: args.warmup_periods,
     };
     if let Err(e) = open_loop_limit(args.max_open_loop) {

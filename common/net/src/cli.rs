@@ -49,6 +49,10 @@ pub struct NetArgs {
     /// zenoh mutual TLS: the CA that signed both sides' certificates (PEM).
     #[arg(long, requires = "tls_cert")]
     pub tls_ca: Option<PathBuf>,
+    /// zenoh mutual TLS: the common name (CN) the other side's certificate must carry; any
+    /// other certificate, even one the CA signed, is refused at the handshake and counted.
+    #[arg(long, requires = "tls_cert")]
+    pub tls_peer_name: Option<String>,
     /// zenoh user/password authentication: this side's user, with --password.
     #[arg(long, requires = "password")]
     pub user: Option<String>,
@@ -74,6 +78,7 @@ impl NetArgs {
                 cert: cert.clone(),
                 key: self.tls_key.clone().unwrap_or_default(),
                 ca: self.tls_ca.clone().unwrap_or_default(),
+                peer_name: self.tls_peer_name.clone(),
             }),
             user_password: self.user.as_ref().map(|user| UserPassword {
                 user: user.clone(),

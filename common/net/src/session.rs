@@ -19,6 +19,11 @@ pub struct Tls {
     pub key: PathBuf,
     /// The CA certificate that signed both sides' (PEM).
     pub ca: PathBuf,
+    /// The common name (CN) the other side's certificate must carry: a peer with any other
+    /// certificate, even one the CA signed, is refused at the handshake and counted. None:
+    /// any certificate the CA signed.
+    #[serde(default)]
+    pub peer_name: Option<String>,
 }
 
 /// zenoh's user/password authentication: this side's credentials, and on the listening side
@@ -187,14 +192,44 @@ impl NetOptions {
         Ok(c)
     }
 
-    /// Opens the peer session, zenoh's own log on stderr (see [`init_logging`]).
+    /// Opens the peer session, zenoh's own log on stderr (see [`init_logging`]); a TLS peer
+    /// without [`Tls::peer_name`] is refused from now on.
     #[cfg(feature = "zenoh")]
     pub fn open(&self) -> Result<zenoh::Session, NetError> {
         init_logging();
         let config = self.config()?;
+        let name = self.tls.as_ref().and_then(|t| t.peer_name.clone());
+        zenoh_link_tls::peer_check::expect_peer_name(name);
         zenoh::open(config)
             .wait()
             .map_err(|e| NetError::zenoh("open the zenoh session")(e))
+    }
+}
+
+/// TLS connections this process refused so far (a failed handshake, a peer of another name),
+/// and the last one's reason.
+pub fn refused() -> (u64, Option<String>) {
+    #[cfg(feature = "zenoh")]
+    return zenoh_link_tls::peer_check::refused();
+    #[cfg(not(feature = "zenoh"))]
+    (0, None)
+}
+
+/// The common name (CN) of the PEM certificate in `path`, if it has one.
+pub fn common_name(path: &std::path::Path) -> Result<Option<String>, NetError> {
+    let bad = |why: String| NetError::Options(format!("certificate {}: {why}", path.display()));
+    let pem = std::fs::read(path).map_err(|e| bad(e.to_string()))?;
+    #[cfg(feature = "zenoh")]
+    {
+        let (_, pem) = x509_parser::pem::parse_x509_pem(&pem).map_err(|e| bad(e.to_string()))?;
+        let cert = pem.parse_x509().map_err(|e| bad(e.to_string()))?;
+        let cn = cert.subject().iter_common_name().next();
+        Ok(cn.and_then(|cn| cn.as_str().ok()).map(str::to_owned))
+    }
+    #[cfg(not(feature = "zenoh"))]
+    {
+        let _ = pem;
+        Err(NetError::Unavailable)
     }
 }
 
@@ -202,6 +237,7 @@ impl NetOptions {
 /// each session the listening side accepts or refuses (a wrong password: "Invalid password").
 pub const LOG_FILTER: &str = "warn,zenoh::net::runtime::orchestrator=error,\
                               zenoh::net::routing::hat=error,zenoh_link_tls::utils=error,\
+                              zenoh_link_tls::peer_check=warn,\
                               zenoh_transport::unicast::establishment::accept=debug";
 
 /// zenoh's own log on stderr ([`LOG_FILTER`]; `RUST_LOG` overrides it), once per process:
@@ -270,6 +306,7 @@ mod tests {
                 cert: "/nonexistent/c.pem".into(),
                 key: "/nonexistent/k.pem".into(),
                 ca: "/nonexistent/ca.pem".into(),
+                peer_name: None,
             }),
             ..NetOptions::default()
         };
@@ -298,6 +335,7 @@ mod tests {
             cert: file("c.pem"),
             key: file("k.pem"),
             ca: file("ca.pem"),
+            peer_name: None,
         };
         let mixed = NetOptions {
             listen: vec!["tls/10.0.0.1:7447".into(), "tcp/10.0.0.1:7448".into()],
