@@ -795,6 +795,50 @@ struct Supervised {
     foreign_realtime: Option<hil_common::realtime::Applied>,
     /// A foreign controller ended before the plant's first row: the plant was stopped.
     exited_before_start: Option<ExitStatus>,
+    /// How the controller ended, in words ([`end_controller`]).
+    controller_end: String,
+}
+
+/// How long a controller gets to end after a stop request before it is killed.
+const STOP_GRACE: Duration = Duration::from_secs(2);
+
+/// Ends the controller once the plant has: it may end on its own within `grace` (the plant's
+/// end sample reached it), else it is sent a stop request, and after [`STOP_GRACE`] killed,
+/// its whole process group when it has one (`--controller-cmd`, `--controller-via`: a process
+/// it started would outlive it otherwise). Returns its status and how it ended.
+fn end_controller(
+    controller: &mut Child,
+    grace: Duration,
+    group: bool,
+) -> (Option<ExitStatus>, String) {
+    if let Some(status) = wait_child(controller, grace) {
+        return (Some(status), format!("exited ({})", ended(&status)));
+    }
+    let waited = grace.as_secs_f64();
+    match group {
+        true => interrupt_group(controller),
+        false => interrupt(controller),
+    }
+    if let Some(status) = wait_child(controller, STOP_GRACE) {
+        let how = format!(
+            "ended by hil: stopped (SIGINT) {waited} s after the plant ended ({})",
+            ended(&status)
+        );
+        return (Some(status), how);
+    }
+    if group {
+        // SAFETY: kill(2) on the group our own child leads (spawned with process_group(0)).
+        unsafe { libc::kill(-(controller.id() as libc::pid_t), libc::SIGKILL) };
+    }
+    let _ = controller.kill();
+    let status = controller.wait().ok();
+    let whom = if group { "its process group" } else { "it" };
+    let how = format!(
+        "ended by hil: killed {whom} (SIGKILL) {} s after the plant ended, a stop request \
+         unanswered",
+        waited + STOP_GRACE.as_secs_f64()
+    );
+    (status, how)
 }
 
 /// How long a plant may go on waiting after a foreign controller ended before the first row.
@@ -871,19 +915,11 @@ fn supervise(
         true => Duration::from_secs(3),
         false => Duration::ZERO,
     };
-    let controller_status = match wait_child(&mut controller, grace) {
-        Some(s) => Some(s),
-        None => {
-            stop_controller(&controller);
-            wait_child(&mut controller, Duration::from_secs(2)).or_else(|| {
-                let _ = controller.kill();
-                controller.wait().ok()
-            })
-        }
-    };
+    let (controller_status, controller_end) = end_controller(&mut controller, grace, group);
     Ok(Supervised {
         plant: plant_status,
         controller: controller_status,
+        controller_end,
         foreign_realtime,
         exited_before_start,
     })
@@ -1111,6 +1147,7 @@ pub fn run(
     report.host_baseline = baseline;
     report.host_baseline_after = after;
     report.controller_exit_code = supervised.controller.and_then(|s| s.code());
+    report.controller_end = Some(supervised.controller_end.clone());
     if let Some(status) = supervised.exited_before_start {
         report.plant_exit = PlantExit::ControllerNeverStarted;
         report.failure = Some(format!(
@@ -1237,6 +1274,7 @@ fn assemble(
         plant: plant.plant,
         swap: plant.swap,
         controller_exit_code: None,
+        controller_end: None,
         controller_json: false,
         controller_started: match (&options.controller_cmd, options.remote_controller) {
             (Some(_), _) => crate::report::ControllerStarted::Foreign,

@@ -387,6 +387,10 @@ pub struct Report {
     pub swap: Option<plant_sim::node::SwapReport>,
     /// The controller process's exit code.
     pub controller_exit_code: Option<i32>,
+    /// How the controller process ended: on its own, or stopped or killed by `hil` after the
+    /// plant ended (docs/report.md); None in reports of older versions.
+    #[serde(default)]
+    pub controller_end: Option<String>,
     /// Which controller the run started.
     #[serde(default)]
     pub controller_started: ControllerStarted,

@@ -29,6 +29,19 @@ fn split_run(ns: &Namespaces, extra: &[&str], out: &Path) -> Command {
     c
 }
 
+/// [`split_run`] in real time without credentials, for `duration` s, its output piped.
+fn real_time_split(ns: &Namespaces, duration: &str, out: &Path) -> std::process::Child {
+    split_run(
+        ns,
+        &[REAL_TIME, &["--duration", duration, INSECURE]].concat(),
+        out,
+    )
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap()
+}
+
 fn report(output: &Output) -> serde_json::Value {
     serde_json::from_slice(&output.stdout)
         .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&output.stderr)))
@@ -85,15 +98,7 @@ fn a_cut_link_is_counted_as_misses_and_a_killed_remote_controller_is_detected() 
     let ns = Namespaces::new("cut");
     let dir = scratch_dir("netns-cut");
     let out = dir.join("run");
-    let child = split_run(
-        &ns,
-        &[REAL_TIME, &["--duration", "8", INSECURE]].concat(),
-        &out,
-    )
-    .stdout(Stdio::piped())
-    .stderr(Stdio::piped())
-    .spawn()
-    .unwrap();
+    let child = real_time_split(&ns, "8", &out);
     wait_rows(&out, 3000);
     let cut_for = ns.cut_for(Duration::from_millis(50)).unwrap();
     let r = report(&child.wait_with_output().unwrap());
@@ -106,15 +111,7 @@ fn a_cut_link_is_counted_as_misses_and_a_killed_remote_controller_is_detected() 
     assert_eq!(r["outcome"]["stabilized"], true, "{r}");
     // Now kill the remote controller mid-run.
     let out = dir.join("kill");
-    let child = split_run(
-        &ns,
-        &[REAL_TIME, &["--duration", "30", INSECURE]].concat(),
-        &out,
-    )
-    .stdout(Stdio::piped())
-    .stderr(Stdio::piped())
-    .spawn()
-    .unwrap();
+    let child = real_time_split(&ns, "30", &out);
     wait_rows(&out, 1000);
     let pid = hil_tests::controller_pid(&out).expect("the controller in namespace b");
     // SAFETY: kill(2) on the controller's pid.
@@ -255,4 +252,42 @@ fn a_third_party_with_the_wrong_certificate_cannot_reach_a_mutual_tls_split() {
     let refused =
         plant_log.contains("fatal alert") || plant_log.contains("invalid peer certificate");
     assert!(refused, "each refused attempt is logged: {plant_log}");
+}
+
+#[test]
+fn a_long_cut_ends_the_remote_controller_with_the_run_and_the_report_says_how() {
+    let ns = Namespaces::new("orphan");
+    let dir = scratch_dir("netns-orphan");
+    let out = dir.join("run");
+    let child = real_time_split(&ns, "30", &out);
+    wait_rows(&out, 1000);
+    let pid = hil_tests::controller_pid(&out).expect("the controller in namespace b");
+    // Longer than the plant's unresponsive limit (1 s) and zenoh's lease: the plant gives up
+    // while the link is down, and hil ends the run with the controller still cut off.
+    // Alive: /proc has it and it is no zombie (a killed grandchild waits there for init).
+    let alive = |pid: i32| {
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+        let state = stat
+            .rsplit_once(") ")
+            .and_then(|(_, rest)| rest.chars().next());
+        state.is_some_and(|c| c != 'Z' && c != 'X')
+    };
+    let (output, orphaned) = std::thread::scope(|s| {
+        let cutter = s.spawn(|| ns.cut_for(Duration::from_secs(12)));
+        let output = child.wait_with_output().unwrap();
+        let orphaned = alive(pid);
+        cutter.join().unwrap().unwrap();
+        (output, orphaned)
+    });
+    assert!(!orphaned, "the controller outlived hil");
+    let r = report(&output);
+    assert_eq!(output.status.code(), Some(4), "{r}");
+    let lost = ["controller-lost", "controller-unresponsive"];
+    assert!(lost.contains(&r["plant_exit"].as_str().unwrap()), "{r}");
+    // The controller saw the plant's liveliness go and ended on its own, its report written:
+    // as a controller on another host (`--controller-via 'ssh B'`) must, where hil cannot
+    // reach it.
+    let end = r["controller_end"].as_str().unwrap_or_default();
+    assert!(end.starts_with("exited (exit code 4)"), "{r}");
+    assert_eq!(r["controller_json"], true, "{r}");
 }

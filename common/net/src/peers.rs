@@ -10,6 +10,28 @@ use zenoh::Wait;
 
 use crate::{abi_of, info_from_json, info_json, Keys, Malformed, NetError, NetOptions, Presence};
 
+/// How long closing a session may take. zenoh's own default is 10 s, spent in full over a
+/// link that is down: the process (a remote controller after a cut link) would outlive its
+/// run by that long, its report unwritten.
+pub const CLOSE_TIMEOUT: Duration = Duration::from_millis(500);
+
+/// Closes `session`, waiting at most [`CLOSE_TIMEOUT`]: the close goes on in a thread of its
+/// own, which holds the last handle (zenoh's close timeout is not public), and ends with the
+/// process if it is still waiting then.
+fn close(session: &zenoh::Session) {
+    let (done, closed) = std::sync::mpsc::channel();
+    let session = session.clone();
+    let closing = std::thread::Builder::new()
+        .name("zenoh-close".into())
+        .spawn(move || {
+            let _ = session.close().wait();
+            let _ = done.send(());
+        });
+    if closing.is_ok() {
+        let _ = closed.recv_timeout(CLOSE_TIMEOUT);
+    }
+}
+
 /// Tracks a peer's liveliness token from a liveliness subscriber.
 struct Liveness {
     subscriber: Subscriber<FifoChannelHandler<Sample>>,
@@ -84,7 +106,6 @@ fn next<T: WireBytes>(
 /// The plant's end: publishes samples, takes commands, answers run-information queries, and
 /// watches the controller's token.
 pub struct PlantNet {
-    // Declared before the session: they undeclare before it closes.
     publisher: Publisher<'static>,
     commands: Subscriber<FifoChannelHandler<Sample>>,
     controller: Liveness,
@@ -93,6 +114,12 @@ pub struct PlantNet {
     session: zenoh::Session,
     /// Payloads of the wrong size on the command key, skipped.
     pub malformed: Malformed,
+}
+
+impl Drop for PlantNet {
+    fn drop(&mut self) {
+        close(&self.session);
+    }
 }
 
 impl PlantNet {
@@ -170,6 +197,12 @@ pub struct ControllerNet {
     keys: Keys,
     /// Payloads of the wrong size on the sample key, skipped.
     pub malformed: Malformed,
+}
+
+impl Drop for ControllerNet {
+    fn drop(&mut self) {
+        close(&self.session);
+    }
 }
 
 impl ControllerNet {
