@@ -1,7 +1,8 @@
-//! The `hil` tool's library. `hil` (src/bin/hil.rs) is a thin main over it.
+//! The `hil` tool's library. `hil` (src/bin/hil.rs) is a six-line main over [`cli::main`].
 //!
 //! | module | what | `hil` command |
 //! |---|---|---|
+//! | [`cli`] | the command line: flags, and per command the calls and what they print | all |
 //! | [`setup`] | a scenario made concrete: plant, W(0), controller ([`ResolvedScenario`]) | all |
 //! | [`simulate`] | the offline closed loop: the in-process seam of the plant path | `simulate`, `margin` |
 //! | [`offline`] | an offline run's recording, summary and plots | `simulate` |
@@ -28,6 +29,7 @@ pub mod bisection;
 pub mod budget;
 pub mod budget_file;
 pub mod check;
+pub mod cli;
 pub mod fmu_build;
 pub mod host_check;
 pub mod live;

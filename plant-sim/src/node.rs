@@ -3,7 +3,6 @@
 //! (plus any injected delay), and integrates the period in parts. Every latency is a difference
 //! of the plant's own timestamps, so the processes need no clock sync.
 
-use std::io::Write;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -11,20 +10,16 @@ use std::path::PathBuf;
 
 use hil_common::files;
 use hil_common::link::{
-    self, Command, LinkError, Peer, PlantSample, RunInfo, Services, Status, ABI_VERSION, FLAG_END,
-    WARMUP_SEQ,
+    Command, LinkError, Peer, PlantSample, RunInfo, Status, ABI_VERSION, FLAG_END, WARMUP_SEQ,
 };
 use hil_common::scenario::SensorSpec;
 use hil_common::signals;
-use iceoryx2::port::{notifier::Notifier, publisher::Publisher, subscriber::Subscriber};
-use iceoryx2::prelude::{ipc, Node, PortFactory};
-use serde::{Deserialize, Serialize};
 
 use crate::command_age::{Answered, CommandAge};
-use crate::link_faults::{Fate, FaultCounts, Injector, LinkFaults};
+use crate::link_faults::{Fate, Injector, LinkFaults};
 use crate::record::{RecordError, Recorder, Row, RowSink, SampleLatency, MAX_COLUMNS};
 use crate::sampling::{self, Answer, End, PathOptions, PlantPath, Plants, Sample, Seam};
-use crate::{Sensor, SineReference, Stepper, MAX_STATES};
+use crate::{Sensor, SineReference, Stepper};
 
 /// How to run the plant.
 #[derive(Debug, Clone)]
@@ -69,258 +64,21 @@ pub struct PlantOptions {
     pub watchdog: Option<crate::watchdog::Watchdog>,
 }
 
-/// Why the plant stopped.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum PlantExit {
-    /// The duration ran out.
-    Completed,
-    /// The controller process died (iceoryx2 dead-node detection) or vanished.
-    ControllerLost,
-    /// The controller is alive but stopped answering.
-    ControllerUnresponsive,
-    /// The controller's ports never appeared.
-    ControllerNeverStarted,
-    /// SIGINT or SIGTERM.
-    Interrupted,
-    /// The plant itself failed (an FMU refused a step); see `failure`.
-    PlantFailed,
-    /// The controller ended the run (a swing-up out of time); its report says why.
-    ControllerEnded,
-    /// A plant state or derivative went NaN or infinite; `failure` gives the time and state.
-    PlantDiverged,
-    /// The plant process died without its report (`hil run` says so from what reached disk).
-    PlantLost,
-    /// The controller declared another wire ABI version; `failure` names both.
-    AbiMismatch,
-    /// The controller never answered the warm-up in time for the periods asked for, within the
-    /// startup timeout; `failure` says how far it got.
-    ControllerNeverReady,
-}
-
-pub use crate::sampling::Swap;
-
-/// What the swap did.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct SwapReport {
-    /// The sample boundary of the swap.
-    #[serde(with = "hil_common::float")]
-    pub at_s: f64,
-    /// The scenario or FMU swapped to.
-    pub to: String,
-    /// What it is (native model or FMU).
-    pub plant: String,
-    /// Time to hand the state over (reset and re-initialize the new plant), µs.
-    #[serde(with = "hil_common::float")]
-    pub handover_us: f64,
-    /// Deadline misses before the swap.
-    pub misses_before: u64,
-    /// Deadline misses in the period of the swap.
-    pub misses_in_swap_period: u64,
-}
-
 pub use crate::record::{Latencies, LatencySummary};
 
+mod open_loop;
 mod origin;
+mod plant_link;
+mod report;
 mod warmup;
+
+pub use open_loop::{open_loop, OpenLoopError};
+use plant_link::PlantLink;
+pub use report::*;
 
 pub use origin::Intrusions;
 use warmup::write_warmup;
 pub use warmup::WARMUP_TAG;
-
-/// What the plant process reports (`plant.json`).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct PlantReport {
-    /// The run this report belongs to.
-    pub run_id: String,
-    /// Lock-step (true) or real time.
-    pub lockstep: bool,
-    #[serde(with = "hil_common::float")]
-    /// Sample period h, s.
-    pub period_s: f64,
-    #[serde(with = "hil_common::float")]
-    /// Delay injected on every command, s.
-    pub inject_delay_s: f64,
-    #[serde(with = "hil_common::float")]
-    /// The run length asked for, s.
-    pub planned_duration_s: f64,
-    /// How the run ended.
-    pub exit: PlantExit,
-    /// Samples published.
-    pub samples: u64,
-    /// Samples answered in time.
-    pub answered: u64,
-    /// Samples whose command did not arrive by its deadline.
-    pub deadline_misses: u64,
-    /// Of those, samples that went out at or after their own deadline: the host ran the plant
-    /// late, so no command could have made it.
-    #[serde(default)]
-    pub misses_published_late: u64,
-    /// Commands that arrived after their deadline (discarded).
-    pub late_commands: u64,
-    /// Non-finite commands (rejected, last good one held).
-    pub rejected_commands: u64,
-    /// Commands the controller marked as held (it rejected its input).
-    pub held_by_controller: u64,
-    /// Samples whose wait a lost controller or a signal cut short (neither answered nor
-    /// missed; at most 1): answered + deadline_misses + cut_short = samples.
-    #[serde(default)]
-    pub cut_short: u64,
-    /// The longest stretch of samples without a fresh command (missed, late, rejected, held).
-    #[serde(default)]
-    pub open_loop: OpenLoop,
-    /// The warm-up before t = 0 (absent in lock-step and with 0 warm-up periods).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub warmup: Option<Warmup>,
-    /// zenoh: payloads of the wrong size on the command key, skipped.
-    #[serde(default)]
-    pub malformed_commands: u64,
-    /// iceoryx2: commands from a publisher other than the controller's, refused.
-    #[serde(default)]
-    pub intrusions: Intrusions,
-    /// Simulation time at which the controller was lost.
-    #[serde(with = "hil_common::float")]
-    pub lost_at_s: Option<f64>,
-    /// What failed, for `plant-failed`.
-    pub failure: Option<String>,
-    /// What the plant is (native model or FMU, estimated derivatives).
-    pub plant: String,
-    /// The live swap, if one happened.
-    pub swap: Option<SwapReport>,
-    #[serde(with = "hil_common::float")]
-    /// Simulation time of the last sample, s.
-    pub sim_time_s: f64,
-    #[serde(with = "hil_common::float")]
-    /// Wall time from the first sample to the end, s.
-    pub wall_time_s: f64,
-    /// The plant's state names, in the link's order.
-    pub state_names: Vec<String>,
-    #[serde(with = "hil_common::float")]
-    /// The state at the last sample.
-    pub final_state: Vec<f64>,
-    /// Percentiles of the four delays, ns.
-    pub latency_ns: LatencySummary,
-    /// Rows that reached trajectory.csv.
-    #[serde(default)]
-    pub rows_written: u64,
-    /// Rows lost because the writer fell 16 s behind (the ring was full); 0 in a sound run.
-    #[serde(default)]
-    pub rows_dropped: u64,
-    /// The link: `iceoryx2`, or `zenoh` with its endpoints.
-    #[serde(default)]
-    pub transport: TransportReport,
-    /// The network faults injected and what they did (absent when none were asked for).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub link_faults: Option<FaultCounts>,
-    /// The events a Model Exchange FMU that started the run handled (absent for other plants).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub events: Option<crate::fmu_import::EventLog>,
-    /// The pinning, SCHED_FIFO and memory lock the process asked for and got.
-    #[serde(default)]
-    pub realtime: hil_common::realtime::Applied,
-}
-
-/// The longest stretch of samples the plant ran without a fresh command.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct OpenLoop {
-    /// Samples in the stretch.
-    pub longest_samples: u64,
-    /// The same in time: samples × h, s.
-    #[serde(with = "hil_common::float")]
-    pub longest_s: f64,
-    /// The time of its first sample, s.
-    #[serde(with = "hil_common::float")]
-    pub from_s: f64,
-    /// Samples whose delay was infinite (no command acted on them).
-    #[serde(default)]
-    pub unbounded: u64,
-}
-
-impl OpenLoop {
-    /// The stretch `age` found, in a run of period `period_s`.
-    pub fn of(age: &CommandAge, period_s: f64) -> Self {
-        let (samples, from) = age.longest;
-        Self {
-            longest_samples: samples,
-            longest_s: samples as f64 * period_s,
-            from_s: from as f64 * period_s,
-            unbounded: age.unbounded,
-        }
-    }
-}
-
-/// The warm-up before t = 0: samples outside the experiment's time until the controller has
-/// answered `required_periods` in a row in time (warmup.csv holds each one).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct Warmup {
-    /// Periods in a row asked for.
-    pub required_periods: u64,
-    /// Warm-up samples sent.
-    pub samples: u64,
-    /// Of those, answered in time.
-    pub answered_in_time: u64,
-    /// The longest run of in-time answers.
-    pub best_streak: u64,
-    /// Wall time from the first warm-up sample to t = 0 (or to giving up), s.
-    #[serde(with = "hil_common::float")]
-    pub wall_s: f64,
-    /// The loop closed and the experiment started.
-    pub ready: bool,
-}
-
-/// Which link a run used.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct TransportReport {
-    /// `iceoryx2` or `zenoh`.
-    pub kind: hil_net::Transport,
-    /// zenoh: the endpoints (`listen tcp/...`, `connect tcp/...`).
-    #[serde(default)]
-    pub endpoints: Vec<String>,
-    /// zenoh: whether the peer had to authenticate (mutual TLS or user/password).
-    #[serde(default)]
-    pub authenticated: bool,
-    /// zenoh TLS: the common name the controller's certificate had to carry (None: any the CA
-    /// signed).
-    #[serde(default)]
-    pub peer_name: Option<String>,
-    /// zenoh TLS: connections refused during the run (a failed handshake, another name).
-    #[serde(default)]
-    pub refused: u64,
-    /// The last refusal's reason.
-    #[serde(default)]
-    pub last_refused: Option<String>,
-}
-
-impl TransportReport {
-    /// The report of a link opened with `net` (None: iceoryx2).
-    pub fn of(net: Option<&hil_net::NetOptions>) -> Self {
-        match net {
-            None => Self::default(),
-            Some(n) => Self {
-                kind: hil_net::Transport::Zenoh,
-                endpoints: n.endpoints(),
-                authenticated: n.authenticated(),
-                peer_name: n.tls.as_ref().and_then(|t| t.peer_name.clone()),
-                ..Self::default()
-            },
-        }
-    }
-}
-
-/// What a run was asked to be, before any sample.
-#[derive(Debug, Clone)]
-pub struct Planned {
-    /// Run id.
-    pub run_id: String,
-    /// Lock-step or real time.
-    pub lockstep: bool,
-    /// Sample period, s.
-    pub period_s: f64,
-    /// Injected delay, s.
-    pub inject_delay_s: f64,
-    /// Run length, s.
-    pub duration_s: f64,
-}
 
 impl PlantOptions {
     /// What this run was asked to be.
@@ -331,47 +89,6 @@ impl PlantOptions {
             period_s: self.period_s,
             inject_delay_s: self.inject_delay_s,
             duration_s: self.duration_s,
-        }
-    }
-}
-
-impl PlantReport {
-    /// The report of a run that has not started yet (exit `completed` until it ends otherwise).
-    pub fn new(planned: Planned, plant: String, state_names: Vec<String>) -> Self {
-        Self {
-            run_id: planned.run_id,
-            lockstep: planned.lockstep,
-            period_s: planned.period_s,
-            inject_delay_s: planned.inject_delay_s,
-            planned_duration_s: planned.duration_s,
-            exit: PlantExit::Completed,
-            samples: 0,
-            answered: 0,
-            deadline_misses: 0,
-            misses_published_late: 0,
-            late_commands: 0,
-            rejected_commands: 0,
-            held_by_controller: 0,
-            cut_short: 0,
-            open_loop: OpenLoop::default(),
-            warmup: None,
-            malformed_commands: 0,
-            intrusions: Intrusions::default(),
-            lost_at_s: None,
-            failure: None,
-            plant,
-            swap: None,
-            sim_time_s: 0.0,
-            wall_time_s: 0.0,
-            final_state: Vec::with_capacity(state_names.len()),
-            state_names,
-            latency_ns: Latencies::default().summary(),
-            rows_written: 0,
-            rows_dropped: 0,
-            transport: TransportReport::default(),
-            link_faults: None,
-            events: None,
-            realtime: Default::default(),
         }
     }
 }
@@ -404,245 +121,6 @@ pub enum PlantError {
     /// was opened); the message names both sides' values.
     #[error("{0}")]
     Handshake(String),
-}
-
-type SampleService =
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, PlantSample, ()>;
-type CommandService =
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, Command, ()>;
-
-/// The plant's end of one run's link: iceoryx2 shared memory, or a zenoh session.
-enum PlantLink {
-    Ipc(Box<IpcLink>),
-    Net(Box<hil_net::PlantNet>),
-}
-
-impl PlantLink {
-    fn open(options: &PlantOptions, info: &RunInfo) -> Result<Self, PlantError> {
-        match &options.net {
-            None => IpcLink::open(options, info).map(|l| Self::Ipc(Box::new(l))),
-            Some(net) => Ok(Self::Net(Box::new(hil_net::PlantNet::open(
-                net,
-                &options.run_id,
-                info,
-            )?))),
-        }
-    }
-
-    /// Waits for the controller (see [`IpcLink::wait_for_controller`]); over zenoh, for its
-    /// liveliness token and its subscription to the samples.
-    fn wait_for_controller(&mut self, timeout: Duration) -> Option<(PlantExit, Option<String>)> {
-        let net = match self {
-            Self::Ipc(link) => return link.wait_for_controller(timeout),
-            Self::Net(net) => net,
-        };
-        let since = Instant::now();
-        loop {
-            if signals::stop_requested() {
-                return Some((PlantExit::Interrupted, None));
-            }
-            match net.controller() {
-                hil_net::Presence::Alive(Some(v)) if v != ABI_VERSION => {
-                    let said =
-                        format!("the controller speaks wire ABI v{v}, this plant v{ABI_VERSION}");
-                    return Some((PlantExit::AbiMismatch, Some(said)));
-                }
-                hil_net::Presence::Alive(_) if net.subscribed() => return None,
-                _ => {}
-            }
-            if since.elapsed() >= timeout {
-                return Some((PlantExit::ControllerNeverStarted, None));
-            }
-            std::thread::sleep(Duration::from_millis(1));
-        }
-    }
-
-    fn send(&mut self, payload: PlantSample) -> Result<(), PlantError> {
-        match self {
-            Self::Ipc(link) => link.send(payload).map_err(PlantError::from),
-            Self::Net(net) => net.send(&payload).map_err(PlantError::from),
-        }
-    }
-
-    fn receive(&mut self) -> Result<Option<Command>, PlantError> {
-        match self {
-            Self::Ipc(link) => link.receive(),
-            Self::Net(net) => net.receive().map_err(PlantError::from),
-        }
-    }
-
-    /// iceoryx2: the commands refused for coming from another publisher than the controller's.
-    fn intrusions(&self) -> Intrusions {
-        match self {
-            Self::Ipc(link) => link.origin.intrusions(),
-            Self::Net(_) => Intrusions::default(),
-        }
-    }
-
-    /// zenoh: the wrong-size commands skipped so far (none over iceoryx2, whose types are
-    /// checked at connection).
-    fn malformed_commands(&self) -> u64 {
-        match self {
-            Self::Ipc(_) => 0,
-            Self::Net(net) => net.malformed.count,
-        }
-    }
-
-    /// zenoh: a command of the wrong size, named against this plant's (iceoryx2 refuses such a
-    /// connection itself, and a declared one is named at the handshake).
-    fn size_mismatch(&self) -> Option<String> {
-        match self {
-            Self::Net(net) if net.malformed.count > 0 => Some(format!(
-                "the controller sends {}-byte commands, this plant expects {} ({})",
-                net.malformed.last_len,
-                std::mem::size_of::<Command>(),
-                link::COMMAND_TYPE_NAME
-            )),
-            _ => None,
-        }
-    }
-
-    /// The controller's liveness: iceoryx2's dead-node detection, or its zenoh token.
-    fn controller(&mut self) -> Peer {
-        match self {
-            Self::Ipc(link) => link::peer_state(&link.controller_node),
-            Self::Net(net) => match net.controller() {
-                hil_net::Presence::Alive(_) => Peer::Alive,
-                hil_net::Presence::Gone => Peer::Dead,
-                hil_net::Presence::Absent => Peer::Absent,
-            },
-        }
-    }
-}
-
-/// How long the plant waits, once the controller's ports are up, for its announced publisher.
-const ANNOUNCE_GRACE: Duration = Duration::from_millis(100);
-
-/// The plant's end of one run's iceoryx2 link.
-struct IpcLink {
-    _node: Node<ipc::Service>,
-    _info: link::InfoService,
-    services: Services,
-    samples: SampleService,
-    commands: CommandService,
-    publisher: Publisher<ipc::Service, PlantSample, ()>,
-    subscriber: Subscriber<ipc::Service, Command, ()>,
-    notifier: Option<Notifier<ipc::Service>>,
-    controller_node: String,
-    origin: origin::Origin,
-}
-
-impl IpcLink {
-    fn open(options: &PlantOptions, info: &RunInfo) -> Result<Self, PlantError> {
-        let services = Services::new(&options.run_id);
-        let node = link::node(&services.plant_node(), options.startup_timeout)?;
-        let info = link::publish_run_info(&node, &services, info)?;
-        if let Some(mismatch) = link::declared_mismatch(&node, &services) {
-            return Err(PlantError::Handshake(mismatch));
-        }
-        let samples = link::sample_service(&node, &services)?;
-        let commands = link::command_service(&node, &services)?;
-        let publisher = samples
-            .publisher_builder()
-            .create()
-            .map_err(link::ipc("create sample publisher"))?;
-        let subscriber = commands
-            .subscriber_builder()
-            .create()
-            .map_err(link::ipc("create command subscriber"))?;
-        let notifier = match options.notify {
-            true => Some(
-                link::wake_service(&node, &services)?
-                    .notifier_builder()
-                    .create()
-                    .map_err(link::ipc("create wake notifier"))?,
-            ),
-            false => None,
-        };
-        Ok(Self {
-            _node: node,
-            _info: info,
-            controller_node: services.controller_node(),
-            services,
-            samples,
-            commands,
-            publisher,
-            subscriber,
-            notifier,
-            origin: origin::Origin::default(),
-        })
-    }
-
-    /// Pins the publisher the controller announces right after it creates it (given
-    /// [`ANNOUNCE_GRACE`]; a controller that announces none has its first answer pinned).
-    fn expect_announced(&mut self) -> Option<(PlantExit, Option<String>)> {
-        let since = Instant::now();
-        let announced = loop {
-            match link::announced_publisher(&self._node, &self.services) {
-                Err(e) => return Some((PlantExit::AbiMismatch, Some(e))),
-                Ok(Some(id)) => break Some(id),
-                Ok(None) if since.elapsed() >= ANNOUNCE_GRACE => break None,
-                Ok(None) => std::thread::sleep(Duration::from_millis(1)),
-            }
-        };
-        self.origin = origin::Origin::expecting(announced);
-        None
-    }
-
-    /// The next command from the controller's own publisher; any other's is counted and
-    /// dropped.
-    fn receive(&mut self) -> Result<Option<Command>, PlantError> {
-        loop {
-            let Some(c) = self
-                .subscriber
-                .receive()
-                .map_err(link::ipc("receive command"))?
-            else {
-                return Ok(None);
-            };
-            if self.origin.admits(c.origin().value()) {
-                return Ok(Some(*c));
-            }
-        }
-    }
-
-    /// Waits for both of the controller's ports (no history is kept), a signal, the timeout, or
-    /// a controller that declares another wire ABI (its version is returned).
-    fn wait_for_controller(&mut self, timeout: Duration) -> Option<(PlantExit, Option<String>)> {
-        let since = Instant::now();
-        loop {
-            if signals::stop_requested() {
-                return Some((PlantExit::Interrupted, None));
-            }
-            if let Some(mismatch) = link::declared_mismatch(&self._node, &self.services) {
-                return Some((PlantExit::AbiMismatch, Some(mismatch)));
-            }
-            let subscribed = self.samples.dynamic_config().number_of_subscribers() >= 1;
-            let publishing = self.commands.dynamic_config().number_of_publishers() >= 1;
-            if subscribed && publishing {
-                return self.expect_announced();
-            }
-            if since.elapsed() >= timeout {
-                return Some((PlantExit::ControllerNeverStarted, None));
-            }
-            std::thread::sleep(Duration::from_millis(1));
-        }
-    }
-
-    fn send(&self, payload: PlantSample) -> Result<(), LinkError> {
-        let sample = self
-            .publisher
-            .loan_uninit()
-            .map_err(link::ipc("loan sample"))?;
-        sample
-            .write_payload(payload)
-            .send()
-            .map_err(link::ipc("send sample"))?;
-        if let Some(notifier) = &self.notifier {
-            notifier.notify().map_err(link::ipc("notify controller"))?;
-        }
-        Ok(())
-    }
 }
 
 /// trajectory.csv's columns: t, the states, their references, then per sample: the input
@@ -686,6 +164,29 @@ struct Arrival {
     latency_ns: Option<(u64, u64)>,
     arrival: Option<Instant>,
     late: u64,
+}
+
+/// What a period's answer does to the plant ([`Live::apply`]).
+#[derive(Debug, Clone, Copy)]
+struct Applied {
+    /// The row's command: NaN if none arrived in time or it was rejected.
+    command: f64,
+    /// A non-finite command, refused.
+    rejected: bool,
+    /// The controller held its last command (status held).
+    held: bool,
+    /// The command for the delay line and when in the period it arrived, s (0 in lock-step).
+    queued: Option<(f64, f64)>,
+}
+
+impl Applied {
+    /// No command this period.
+    const NONE: Self = Self {
+        command: f64::NAN,
+        rejected: false,
+        held: false,
+        queued: None,
+    };
 }
 
 /// What one sample's exchange found, kept for its row.
@@ -936,7 +437,12 @@ impl Seam for Live<'_> {
         let arrival = self.wait(s.k, s.t, sent, deadline)?;
         let published_late = deadline.is_some_and(|d| sent >= d);
         let misses = self.report.deadline_misses;
-        let (command, rejected, held, queued) = self.apply(&arrival, sent, published_late);
+        let Applied {
+            command,
+            rejected,
+            held,
+            queued,
+        } = self.apply(&arrival, sent, published_late);
         let missed = self.report.deadline_misses > misses;
         let answered = match (queued.is_some() && !held, arrival.latency_ns) {
             (true, Some((latency, _))) => Answered::Fresh(latency),
@@ -1133,15 +639,9 @@ impl Live<'_> {
         }
     }
 
-    /// Counts the answer: a miss, a late or rejected command, a hold, an abort. Returns the row's
-    /// command (NaN if none or rejected), whether it was rejected, whether the controller held,
-    /// and what to queue (the command and its arrival after the sample, 0 in lock-step).
-    fn apply(
-        &mut self,
-        answer: &Arrival,
-        sent: Instant,
-        published_late: bool,
-    ) -> (f64, bool, bool, Option<(f64, f64)>) {
+    /// Counts the answer: a miss, a late or rejected command, a hold, an abort; returns what it
+    /// does to the plant.
+    fn apply(&mut self, answer: &Arrival, sent: Instant, published_late: bool) -> Applied {
         let report = &mut self.report;
         report.late_commands += answer.late;
         let (Some(c), Some(arrival)) = (answer.command, answer.arrival) else {
@@ -1150,7 +650,7 @@ impl Live<'_> {
                 report.misses_published_late += u64::from(published_late);
             }
             self.silent_since.get_or_insert(sent);
-            return (f64::NAN, false, false, None);
+            return Applied::NONE;
         };
         self.silent_since = None;
         report.answered += 1;
@@ -1162,13 +662,22 @@ impl Live<'_> {
         }
         if !c.u[0].is_finite() {
             report.rejected_commands += 1;
-            return (f64::NAN, true, held, None);
+            return Applied {
+                rejected: true,
+                held,
+                ..Applied::NONE
+            };
         }
         let arrived_after = match self.options.lockstep {
             true => 0.0,
             false => (arrival - sent).as_secs_f64(),
         };
-        (c.u[0], false, held, Some((c.u[0], arrived_after)))
+        Applied {
+            command: c.u[0],
+            rejected: false,
+            held,
+            queued: Some((c.u[0], arrived_after)),
+        }
     }
 }
 
@@ -1182,71 +691,4 @@ pub fn write_outputs(
     latencies.write_hgrm(dir, &report.run_id)?;
     let text = serde_json::to_string_pretty(report).expect("report serializes");
     files::write_atomic(&dir.join("plant.json"), (text + "\n").as_bytes())
-}
-
-/// Why an open-loop run stopped early.
-#[derive(Debug, thiserror::Error)]
-pub enum OpenLoopError {
-    /// The plant refused a read or a step (the rows before it are on disk).
-    #[error(transparent)]
-    Step(#[from] crate::StepError),
-    /// trajectory.csv could not be written.
-    #[error("cannot write trajectory.csv: {0}")]
-    Io(#[from] std::io::Error),
-}
-
-/// An open-loop run: no controller, the input follows `signal`; every sample's states and
-/// derivatives stream to `csv` (header, then a row per sample, each flushed before the next
-/// plant call, so a plant that hangs or crashes leaves every row before it). Returns the rows.
-pub fn open_loop(
-    plant: &mut dyn Stepper,
-    signal: &dyn Fn(f64) -> f64,
-    period_s: f64,
-    duration_s: f64,
-    watchdog: Option<&crate::watchdog::Watchdog>,
-    csv: &mut dyn Write,
-) -> Result<u64, OpenLoopError> {
-    use crate::watchdog::PlantCall;
-    let enter = |call: PlantCall, t: f64| watchdog.inspect(|w| w.enter(call, t));
-    let leave = || watchdog.inspect(|w| w.leave());
-    let n = plant.states();
-    let names = plant.state_names();
-    let mut columns = vec!["t".to_owned()];
-    columns.extend(names.iter().cloned());
-    columns.extend(names.iter().map(|s| format!("d_{s}")));
-    columns.push("u".into());
-    writeln!(csv, "{}", columns.join(","))?;
-    let steps = (duration_s / period_s).round() as u64;
-    let (mut x, mut xdot) = ([0.0; MAX_STATES], [0.0; MAX_STATES]);
-    for k in 0..=steps {
-        let t = k as f64 * period_s;
-        let u = signal(t);
-        // u(t) first: an output with direct feedthrough, and a finite difference over it, are
-        // read with the row's input applied, the state column from the same reading.
-        enter(PlantCall::Read, t);
-        let read = plant
-            .read_derivatives(t, u, &mut xdot[..n])
-            .and_then(|()| plant.read_state(&mut x[..n]));
-        leave();
-        read?;
-        let row = std::iter::once(t)
-            .chain(x[..n].iter().copied())
-            .chain(xdot[..n].iter().copied())
-            .chain(std::iter::once(u));
-        for (i, v) in row.enumerate() {
-            if i > 0 {
-                csv.write_all(b",")?;
-            }
-            crate::record::write_compact(csv, v)?;
-        }
-        csv.write_all(b"\n")?;
-        csv.flush()?;
-        if k < steps {
-            enter(PlantCall::Step, t);
-            let stepped = plant.step(t, period_s, u);
-            leave();
-            stepped?;
-        }
-    }
-    Ok(steps + 1)
 }
