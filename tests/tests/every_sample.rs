@@ -151,6 +151,11 @@ fn a_controller_slow_to_start_is_warmed_up_before_t0_so_the_loop_is_closed_from_
     assert_eq!(w["ready"], true, "{text}");
     assert!(w["samples"].as_u64().unwrap() >= 100 + 400, "{w}");
     assert!(w["wall_s"].as_f64().unwrap() >= 0.45, "{w}");
+    // The controller's liveness is asked only after a missed answer: a check (about a 10 kHz
+    // period of node listing) every 16 periods broke every streak at 10 kHz, so no 10 kHz run
+    // could start.
+    let missed = w["samples"].as_u64().unwrap() - w["answered_in_time"].as_u64().unwrap();
+    assert!(w["liveness_checks"].as_u64().unwrap() <= missed, "{w}");
     let rows = hil_tests::hil_rows(&dir.join("warm/trajectory.csv"));
     assert_eq!(rows[0][7], 0.0, "sample 0 answered in time: {:?}", rows[0]);
     assert!(

@@ -190,6 +190,10 @@ pub struct Warmup {
     pub answered_in_time: u64,
     /// The longest run of in-time answers.
     pub best_streak: u64,
+    /// Liveness checks of the controller (node listings, each about a 10 kHz period): only
+    /// after a missed answer, at most every 20 ms, so none breaks a streak of answers in time.
+    #[serde(default)]
+    pub liveness_checks: u64,
     /// Wall time from the first warm-up sample to t = 0 (or to giving up), s.
     #[serde(with = "hil_common::float")]
     pub wall_s: f64,

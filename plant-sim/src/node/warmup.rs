@@ -13,6 +13,9 @@ use super::{wait_until, Live, PlantError, PlantExit, Warmup};
 use crate::record::RecordError;
 use crate::Stepper;
 
+/// How often the warm-up looks for a controller that died, at most.
+const LIVENESS_EVERY: Duration = Duration::from_millis(20);
+
 /// The warm-up: real-time samples before t = 0, outside the experiment.
 impl Live<'_> {
     /// Sends warm-up samples of the initial state each period until the controller has answered
@@ -36,6 +39,7 @@ impl Live<'_> {
             ..Warmup::default()
         };
         let mut streak = 0;
+        let mut last_check = start;
         let end = loop {
             let scheduled = start + Duration::from_secs_f64(w.samples as f64 * h);
             wait_until(scheduled);
@@ -63,10 +67,15 @@ impl Live<'_> {
             if streak >= need {
                 break None;
             }
-            // The node listing is not free: every 16th period is within ~16 ms at 1 kHz.
-            let check = w.samples.is_multiple_of(16);
-            if check && matches!(self.link.controller(), Peer::Dead) {
-                break Some(PlantExit::ControllerLost);
+            // An answer in time proves the controller alive. The node listing is not free
+            // (about a 10 kHz period): only after a missed answer, and at most every
+            // LIVENESS_EVERY, or it would break every streak it lands in.
+            if !in_time && last_check.elapsed() >= LIVENESS_EVERY {
+                last_check = Instant::now();
+                w.liveness_checks += 1;
+                if matches!(self.link.controller(), Peer::Dead) {
+                    break Some(PlantExit::ControllerLost);
+                }
             }
             if let Some(mismatch) = self.link.size_mismatch() {
                 self.report.failure = Some(mismatch);
