@@ -32,3 +32,13 @@ pub fn set_fifo(priority: u8) -> Result<(), SchedError> {
         }),
     }
 }
+
+/// Puts the calling thread back under the default policy (SCHED_OTHER): a helper thread of a
+/// SCHED_FIFO process (it inherits the policy) that must not take the loop's CPU from it, and
+/// runs on idle time and the kernel's RT throttling slack instead. Errors are ignored: the
+/// thread then keeps what it had.
+pub fn set_thread_default() {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: sched_setscheduler on the calling thread (pid 0) with a valid parameter block.
+    unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &param) };
+}

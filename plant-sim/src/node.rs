@@ -245,8 +245,13 @@ pub fn run(
     let link = PlantLink::open(options, &info)?;
     let mut path = plant_path(options);
     let columns = columns(&names, path.tracking(), path.measured());
-    let (recorder, sink) =
-        Recorder::start(&options.out, &options.run_id, &columns, options.lockstep)?;
+    let (recorder, sink) = Recorder::start(
+        &options.out,
+        &options.run_id,
+        &columns,
+        options.lockstep,
+        options.period_s,
+    )?;
     recorder.keep_off(&options.loop_cpus);
     let now = Instant::now();
     let mut live = Live {

@@ -33,9 +33,21 @@ pub const BURST_PAUSE: Duration = Duration::from_micros(100);
 const IDLE_PAUSE: Duration = Duration::from_millis(10);
 /// Most columns a row can hold (t, 8 states, 8 references and the per-sample bookkeeping).
 pub const MAX_COLUMNS: usize = 40;
-/// Rows the ring holds: 16 s at 1 kHz, 0.16 s at the shortest period; the writer drains it
-/// every 10 ms.
+/// Rows the ring holds at least: 16 s at 1 kHz; the writer drains it every 10 ms.
 pub const RING_ROWS: usize = 16_384;
+/// Rows the ring holds at most (about 24 MB): 3.3 s at 20 kHz.
+pub const RING_ROWS_MAX: usize = 65_536;
+/// What the ring holds in time, where [`RING_ROWS_MAX`] allows: the kernel's RT throttling
+/// period (1 s) over, with room. Under SCHED_FIFO loops on every CPU the writer runs only in
+/// the throttling slack, once a second.
+pub const RING_SECONDS: f64 = 3.0;
+
+/// The ring's rows for a sample period: [`RING_SECONDS`] of rows, within [`RING_ROWS`] and
+/// [`RING_ROWS_MAX`].
+pub fn ring_rows(period_s: f64) -> usize {
+    let rows = (RING_SECONDS / period_s).ceil();
+    (rows.min(RING_ROWS_MAX as f64) as usize).max(RING_ROWS)
+}
 /// The first line of trajectory.csv: what it is and which run wrote it.
 pub const CSV_TAG: &str = "# fnn-hil trajectory v1, run_id=";
 
@@ -230,6 +242,7 @@ impl Recorder {
         run_id: &str,
         columns: &[String],
         wait_when_full: bool,
+        period_s: f64,
     ) -> Result<(Self, RowSink), RecordError> {
         if columns.len() > MAX_COLUMNS {
             return Err(RecordError::TooManyColumns(columns.len()));
@@ -243,17 +256,26 @@ impl Recorder {
         writeln!(csv, "{CSV_TAG}{run_id}").map_err(create)?;
         writeln!(csv, "{}", columns.join(",")).map_err(create)?;
         csv.flush().map_err(create)?;
-        let (producer, consumer) = rtrb::RingBuffer::new(RING_ROWS);
+        let capacity = ring_rows(period_s);
+        let (producer, consumer) = rtrb::RingBuffer::new(capacity);
         let writer = Writer {
             csv,
             dir: dir.to_path_buf(),
             run_id: run_id.to_owned(),
             latencies: Latencies::default(),
             paced: !wait_when_full,
+            capacity,
         };
         let thread = std::thread::Builder::new()
             .name("recorder".into())
-            .spawn(move || writer.run(consumer))
+            .spawn(move || {
+                // Not the loop's SCHED_FIFO: spinning at one priority, the loop gave a writer
+                // of its own priority too little of its CPU (15,553 of 100,001 rows lost at
+                // 10 kHz); under the default policy it gets the idle time and the RT
+                // throttling slack.
+                hil_common::sched::set_thread_default();
+                writer.run(consumer)
+            })
             .map_err(create)?;
         Ok((
             Self { thread },
@@ -296,6 +318,8 @@ struct Writer {
     latencies: Latencies,
     /// Real time: short bursts and pauses, histograms one file at a time.
     paced: bool,
+    /// The ring's rows.
+    capacity: usize,
 }
 
 /// When the next flush and histogram files are due.
@@ -322,7 +346,7 @@ impl Writer {
         };
         loop {
             let closed = rows.is_abandoned();
-            let behind = rows.slots() > RING_ROWS / 2;
+            let behind = rows.slots() > self.capacity / 2;
             let budget = if self.paced && !closed && !behind {
                 BURST_ROWS
             } else {
@@ -339,7 +363,7 @@ impl Writer {
             let wrote_file = self.flush_when_due(&mut due)?;
             let pause = if drained == budget || wrote_file {
                 BURST_PAUSE
-            } else if !self.paced && drained >= RING_ROWS / 2 {
+            } else if !self.paced && drained >= self.capacity / 2 {
                 Duration::ZERO
             } else {
                 IDLE_PAUSE
@@ -430,6 +454,14 @@ fn formatted<'a>(buffer: &'a mut [u8], args: std::fmt::Arguments<'_>) -> &'a [u8
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_ring_holds_three_seconds_of_rows_within_its_bounds() {
+        assert_eq!(ring_rows(1e-3), RING_ROWS);
+        assert_eq!(ring_rows(1e-4), 30_000);
+        assert_eq!(ring_rows(1e-5), RING_ROWS_MAX);
+        assert_eq!(ring_rows(0.5), RING_ROWS);
+    }
+
     use super::*;
 
     #[test]
@@ -480,7 +512,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("hil-record-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let columns: Vec<String> = ["t", "x", "latency_ns"].map(String::from).to_vec();
-        let (recorder, mut sink) = Recorder::start(&dir, "run-1", &columns, true).unwrap();
+        let (recorder, mut sink) = Recorder::start(&dir, "run-1", &columns, true, 1e-3).unwrap();
         for k in 0..(3 * RING_ROWS as u64) {
             let latency = SampleLatency {
                 answer_ns: Some((2000 + k, 300)),
@@ -506,6 +538,7 @@ mod tests {
             run_id: "run-2".into(),
             latencies: Latencies::default(),
             paced,
+            capacity: RING_ROWS,
         }
     }
 
