@@ -1,6 +1,6 @@
 //! The FMI 2.0 C ABI over [`Instance`]: the common and Co-Simulation functions (Model Exchange's
 //! are in [`crate::fmi2_me`]).
-#![allow(non_snake_case, clippy::missing_safety_doc)]
+#![allow(non_snake_case)]
 
 use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
 use std::ptr;
@@ -93,6 +93,7 @@ pub(crate) unsafe fn component<'a>(c: Component) -> Option<&'a mut Fmi2> {
 /// Runs `$body` with the instance behind `$c`, or returns fmi2Error for a null handle.
 macro_rules! with_component {
     ($c:expr, $f:ident => $body:expr) => {
+        // SAFETY: the FMI contract: `$c` is null or the handle fmi2Instantiate returned, not yet freed.
         match unsafe { component($c) } {
             Some($f) => $body,
             None => ERROR,
@@ -115,6 +116,10 @@ pub extern "C" fn fmi2GetVersion() -> *const c_char {
 
 #[no_mangle]
 /// FMI 2.0 `fmi2SetDebugLogging`: accepted, nothing to filter.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2SetDebugLogging(
     c: Component,
     _on: c_int,
@@ -127,6 +132,10 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
 #[no_mangle]
 /// FMI 2.0 `fmi2Instantiate`: a Model Exchange or Co-Simulation instance, after checking the
 /// GUID.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2Instantiate(
     name: *const c_char,
     kind: c_int,
@@ -139,10 +148,12 @@ pub unsafe extern "C" fn fmi2Instantiate(
     let name = if name.is_null() {
         "pendulum".to_owned()
     } else {
+        // SAFETY: `name` is not null (checked above) and, as FMI requires, NUL-terminated.
         unsafe { CStr::from_ptr(name) }
             .to_string_lossy()
             .into_owned()
     };
+    // SAFETY: `functions` is null or the environment's callback struct, alive as long as the instance (FMI 2.0, 2.1.5).
     let (logger, environment) = match unsafe { functions.as_ref() } {
         Some(f) => (f.logger, f.component_environment),
         None => (None, ptr::null_mut()),
@@ -162,6 +173,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
     let given = if guid.is_null() {
         String::new()
     } else {
+        // SAFETY: `guid` is not null (checked above) and, as FMI requires, NUL-terminated.
         unsafe { CStr::from_ptr(guid) }
             .to_string_lossy()
             .into_owned()
@@ -178,6 +190,10 @@ pub unsafe extern "C" fn fmi2Instantiate(
 
 #[no_mangle]
 /// FMI 2.0 `fmi2FreeInstance`.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2FreeInstance(c: Component) {
     if !c.is_null() {
         // SAFETY: created by Box::into_raw in fmi2Instantiate.
@@ -187,6 +203,10 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: Component) {
 
 #[no_mangle]
 /// FMI 2.0 `fmi2SetupExperiment`: the start time.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2SetupExperiment(
     c: Component,
     _tol_defined: c_int,
@@ -203,6 +223,10 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
 
 #[no_mangle]
 /// FMI 2.0 `fmi2EnterInitializationMode`.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Component) -> Status {
     with_component!(c, f => {
         let t = f.instance.time;
@@ -213,6 +237,10 @@ pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Component) -> Status {
 
 #[no_mangle]
 /// FMI 2.0 `fmi2ExitInitializationMode`: the start values become the state.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Component) -> Status {
     with_component!(c, f => {
         f.call(ERROR, |i| i.exit_initialization())
@@ -221,6 +249,10 @@ pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Component) -> Status {
 
 #[no_mangle]
 /// FMI 2.0 `fmi2Terminate`.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2Terminate(c: Component) -> Status {
     with_component!(c, f => {
         f.instance.phase = Phase::Terminated;
@@ -230,6 +262,10 @@ pub unsafe extern "C" fn fmi2Terminate(c: Component) -> Status {
 
 #[no_mangle]
 /// FMI 2.0 `fmi2Reset`: back to the instantiated state and the start values.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2Reset(c: Component) -> Status {
     with_component!(c, f => {
         f.instance.reset();
@@ -239,6 +275,10 @@ pub unsafe extern "C" fn fmi2Reset(c: Component) -> Status {
 
 #[no_mangle]
 /// FMI 2.0 `fmi2GetReal`, by value reference.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2GetReal(
     c: Component,
     vr: *const c_uint,
@@ -257,6 +297,10 @@ pub unsafe extern "C" fn fmi2GetReal(
 
 #[no_mangle]
 /// FMI 2.0 `fmi2SetReal`: inputs and parameters, refused where the causality forbids it.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2SetReal(
     c: Component,
     vr: *const c_uint,
@@ -278,6 +322,9 @@ macro_rules! no_variables_of_this_type {
     ($($name:ident($($arg:ty),*)),* $(,)?) => {$(
         #[no_mangle]
         #[doc = concat!("FMI 2.0 `", stringify!($name), "`: this FMU has no variables of this type; refused unless empty.")]
+        #[doc = ""]
+        #[doc = "# Safety"]
+        #[doc = "The FMI 2.0 calling contract: the instance is null or one this FMU returned and has not freed; every pointer argument is null or valid for the count it comes with."]
         pub unsafe extern "C" fn $name(c: Component, _vr: *const c_uint, n: usize, $(_: $arg),*) -> Status {
             with_component!(c, f => {
                 if n == 0 {
@@ -302,20 +349,35 @@ no_variables_of_this_type!(
 
 #[no_mangle]
 /// FMI 2.0 `fmi2GetFMUstate`: a snapshot of the instance.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2GetFMUstate(c: Component, state: *mut *mut c_void) -> Status {
+    // SAFETY: `state` is the host's out-parameter for the FMU state; snapshot::get checks it for null.
     with_component!(c, f => if unsafe { snapshot::get(&f.instance, state) } { OK } else { ERROR })
 }
 
 #[no_mangle]
 /// FMI 2.0 `fmi2SetFMUstate`: restores a snapshot.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2SetFMUstate(c: Component, state: *mut c_void) -> Status {
+    // SAFETY: `state` is null or a state this FMU's get or deserialize made; snapshot::set checks null.
     with_component!(c, f => if unsafe { snapshot::set(&mut f.instance, state) } { OK } else { ERROR })
 }
 
 #[no_mangle]
 /// FMI 2.0 `fmi2FreeFMUstate`.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut *mut c_void) -> Status {
     with_component!(c, _f => {
+        // SAFETY: `state` is null or points to a state this FMU made and has not freed.
         unsafe { snapshot::free(state) };
         OK
     })
@@ -323,11 +385,16 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut *mut c_void)
 
 #[no_mangle]
 /// FMI 2.0 `fmi2SerializedFMUstateSize`.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
     c: Component,
     _state: *mut c_void,
     size: *mut usize,
 ) -> Status {
+    // SAFETY: `size` is null or the host's size_t out-parameter.
     with_component!(c, _f => match unsafe { size.as_mut() } {
         Some(size) => {
             *size = Snapshot::BYTES;
@@ -339,23 +406,33 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
 
 #[no_mangle]
 /// FMI 2.0 `fmi2SerializeFMUstate`.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2SerializeFMUstate(
     c: Component,
     state: *mut c_void,
     bytes: *mut c_char,
     size: usize,
 ) -> Status {
+    // SAFETY: `bytes` holds `size` bytes, as the host gave them; snapshot::serialize checks null and the size.
     with_component!(c, _f => if unsafe { snapshot::serialize(state, bytes as *mut u8, size) } { OK } else { ERROR })
 }
 
 #[no_mangle]
 /// FMI 2.0 `fmi2DeSerializeFMUstate`: refuses bytes of another size or version.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     c: Component,
     bytes: *const c_char,
     size: usize,
     state: *mut *mut c_void,
 ) -> Status {
+    // SAFETY: `bytes` holds `size` bytes, as the host gave them; snapshot::deserialize checks null and the size.
     with_component!(c, f => if unsafe { snapshot::deserialize(bytes as *const u8, size, state) } {
         OK
     } else {
@@ -366,6 +443,10 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
 
 #[no_mangle]
 /// FMI 2.0 `fmi2GetDirectionalDerivative`: not provided (the capability flag says so).
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     c: Component,
     _u: *const c_uint,
@@ -383,6 +464,10 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
 
 #[no_mangle]
 /// FMI 2.0 `fmi2SetRealInputDerivatives`: not provided.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     c: Component,
     _vr: *const c_uint,
@@ -398,6 +483,10 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
 
 #[no_mangle]
 /// FMI 2.0 `fmi2GetRealOutputDerivatives`: not provided.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     c: Component,
     _vr: *const c_uint,
@@ -413,6 +502,10 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
 
 #[no_mangle]
 /// FMI 2.0 `fmi2DoStep`: RK4 over the communication step.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2DoStep(
     c: Component,
     current: f64,
@@ -424,6 +517,10 @@ pub unsafe extern "C" fn fmi2DoStep(
 
 #[no_mangle]
 /// FMI 2.0 `fmi2CancelStep`: steps are synchronous, nothing to cancel.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2CancelStep(c: Component) -> Status {
     with_component!(c, _f => ERROR)
 }
@@ -432,6 +529,9 @@ macro_rules! no_async_status {
     ($($name:ident($out:ty)),* $(,)?) => {$(
         #[no_mangle]
         #[doc = concat!("FMI 2.0 `", stringify!($name), "`: steps are synchronous, no status to report.")]
+        #[doc = ""]
+        #[doc = "# Safety"]
+        #[doc = "The FMI 2.0 calling contract: the instance is null or one this FMU returned and has not freed; every pointer argument is null or valid for the count it comes with."]
         pub unsafe extern "C" fn $name(c: Component, _kind: c_int, _value: *mut $out) -> Status {
             with_component!(c, _f => DISCARD)
         }

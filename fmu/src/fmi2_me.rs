@@ -1,7 +1,7 @@
 //! The FMI 2.0 Model Exchange C ABI over [`crate::Instance`]: the importer integrates the
 //! continuous states [θ, θ̇] with its own solver. Events: three event indicators for the end
 //! stops (state events), and the test-only FMU's kick (a time event).
-#![allow(non_snake_case, clippy::missing_safety_doc)]
+#![allow(non_snake_case)]
 
 use std::ffi::c_int;
 
@@ -36,6 +36,10 @@ fn copied(ok: bool) -> Status {
 
 #[no_mangle]
 /// FMI 2.0 `fmi2SetTime`.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2SetTime(c: Component, time: f64) -> Status {
     with_component!(c, f => {
         if !time.is_finite() {
@@ -48,8 +52,13 @@ pub unsafe extern "C" fn fmi2SetTime(c: Component, time: f64) -> Status {
 
 #[no_mangle]
 /// FMI 2.0 `fmi2SetContinuousStates`: [θ, θ̇].
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2SetContinuousStates(c: Component, x: *const f64, nx: usize) -> Status {
     with_component!(c, f => {
+        // SAFETY: the array is null or holds the count of values FMI says; state_arrays checks null and the count.
         let Some(x) = (unsafe { state_arrays::read(x, nx) }) else {
             return ERROR;
         };
@@ -62,34 +71,58 @@ pub unsafe extern "C" fn fmi2SetContinuousStates(c: Component, x: *const f64, nx
 
 #[no_mangle]
 /// FMI 2.0 `fmi2GetContinuousStates`: [θ, θ̇].
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2GetContinuousStates(c: Component, x: *mut f64, nx: usize) -> Status {
+    // SAFETY: the array is null or holds the count of values FMI says; state_arrays checks null and the count.
     with_component!(c, f => copied(unsafe { state_arrays::write(x, nx, f.instance.continuous_states()) }))
 }
 
 #[no_mangle]
 /// FMI 2.0 `fmi2GetDerivatives`: [θ̇, θ̈].
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2GetDerivatives(c: Component, dx: *mut f64, nx: usize) -> Status {
+    // SAFETY: the array is null or holds the count of values FMI says; state_arrays checks null and the count.
     with_component!(c, f => copied(unsafe { state_arrays::write(dx, nx, f.instance.state_derivatives()) }))
 }
 
 #[no_mangle]
 /// FMI 2.0 `fmi2GetNominalsOfContinuousStates`: 1 for both.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
     c: Component,
     nominals: *mut f64,
     nx: usize,
 ) -> Status {
+    // SAFETY: the array is null or holds the count of values FMI says; state_arrays checks null and the count.
     with_component!(c, _f => copied(unsafe { state_arrays::write(nominals, nx, [1.0; NX]) }))
 }
 
 #[no_mangle]
 /// FMI 2.0 `fmi2GetEventIndicators`: the end stops' three.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2GetEventIndicators(c: Component, z: *mut f64, ni: usize) -> Status {
+    // SAFETY: the array is null or holds the count of values FMI says; state_arrays checks null and the count.
     with_component!(c, f => copied(unsafe { state_arrays::write(z, ni, f.instance.event_indicators()) }))
 }
 
 #[no_mangle]
 /// FMI 2.0 `fmi2EnterEventMode`.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2EnterEventMode(c: Component) -> Status {
     with_component!(c, _f => OK)
 }
@@ -97,6 +130,10 @@ pub unsafe extern "C" fn fmi2EnterEventMode(c: Component) -> Status {
 #[no_mangle]
 /// FMI 2.0 `fmi2NewDiscreteStates`: the event at the current time and state (a rebound, a
 /// hold or release at a stop, the kick); one round always ends the iteration.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2NewDiscreteStates(c: Component, info: *mut EventInfo) -> Status {
     with_component!(c, f => {
         // SAFETY: the importer passes its fmi2EventInfo, or null.
@@ -119,12 +156,20 @@ pub unsafe extern "C" fn fmi2NewDiscreteStates(c: Component, info: *mut EventInf
 
 #[no_mangle]
 /// FMI 2.0 `fmi2EnterContinuousTimeMode`.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2EnterContinuousTimeMode(c: Component) -> Status {
     with_component!(c, _f => OK)
 }
 
 #[no_mangle]
 /// FMI 2.0 `fmi2CompletedIntegratorStep`: no step event, no request to end.
+///
+/// # Safety
+/// The FMI 2.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi2CompletedIntegratorStep(
     c: Component,
     _no_set_prior: c_int,

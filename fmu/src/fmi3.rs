@@ -1,6 +1,6 @@
 //! The FMI 3.0 C ABI over [`Instance`]: common and Co-Simulation functions (no event mode,
 //! Float64 variables only); Model Exchange's are in [`crate::fmi3_me`].
-#![allow(non_snake_case, clippy::missing_safety_doc)]
+#![allow(non_snake_case)]
 
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::ptr;
@@ -70,6 +70,7 @@ pub(crate) unsafe fn instance<'a>(c: *mut c_void) -> Option<&'a mut Fmi3> {
 /// Runs `$body` with the instance behind `$c`, or returns fmi3Error for a null handle.
 macro_rules! with_instance {
     ($c:expr, $f:ident => $body:expr) => {
+        // SAFETY: the FMI contract: `$c` is null or the handle fmi3Instantiate* returned, not yet freed.
         match unsafe { instance($c) } {
             Some($f) => $body,
             None => ERROR,
@@ -86,6 +87,10 @@ pub extern "C" fn fmi3GetVersion() -> *const c_char {
 
 #[no_mangle]
 /// FMI 3.0 `fmi3SetDebugLogging`: accepted, nothing to filter.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3SetDebugLogging(
     c: *mut c_void,
     _on: bool,
@@ -97,6 +102,10 @@ pub unsafe extern "C" fn fmi3SetDebugLogging(
 
 #[no_mangle]
 /// FMI 3.0 `fmi3InstantiateCoSimulation`, after checking the instantiation token.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
     name: *const c_char,
     token: *const c_char,
@@ -111,6 +120,7 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
     log: Log,
     _intermediate: *mut c_void,
 ) -> *mut c_void {
+    // SAFETY: the instantiate arguments as FMI 3.0 defines them; `checked` reads each only after its null check.
     let Some(fmu) = (unsafe { checked(name, token, environment, log) }) else {
         return ptr::null_mut();
     };
@@ -160,6 +170,10 @@ pub(crate) unsafe fn checked(
 
 #[no_mangle]
 /// FMI 3.0 `fmi3FreeInstance`.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3FreeInstance(c: *mut c_void) {
     if !c.is_null() {
         // SAFETY: created by Box::into_raw above.
@@ -169,6 +183,10 @@ pub unsafe extern "C" fn fmi3FreeInstance(c: *mut c_void) {
 
 #[no_mangle]
 /// FMI 3.0 `fmi3EnterInitializationMode`: the start time.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3EnterInitializationMode(
     c: *mut c_void,
     _tol_defined: bool,
@@ -185,6 +203,10 @@ pub unsafe extern "C" fn fmi3EnterInitializationMode(
 
 #[no_mangle]
 /// FMI 3.0 `fmi3ExitInitializationMode`: the start values become the state.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3ExitInitializationMode(c: *mut c_void) -> Status {
     with_instance!(c, f => {
         f.call(ERROR, |i| i.exit_initialization())
@@ -193,6 +215,10 @@ pub unsafe extern "C" fn fmi3ExitInitializationMode(c: *mut c_void) -> Status {
 
 #[no_mangle]
 /// FMI 3.0 `fmi3EnterStepMode`.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3EnterStepMode(c: *mut c_void) -> Status {
     with_instance!(c, _f => OK)
 }
@@ -200,12 +226,20 @@ pub unsafe extern "C" fn fmi3EnterStepMode(c: *mut c_void) -> Status {
 #[no_mangle]
 /// FMI 3.0 `fmi3EnterEventMode`: the model has no events; Model Exchange's event iteration ends
 /// at once ([`crate::fmi3_me`]).
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3EnterEventMode(c: *mut c_void) -> Status {
     with_instance!(c, _f => OK)
 }
 
 #[no_mangle]
 /// FMI 3.0 `fmi3Terminate`.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3Terminate(c: *mut c_void) -> Status {
     with_instance!(c, f => {
         f.instance.phase = Phase::Terminated;
@@ -215,6 +249,10 @@ pub unsafe extern "C" fn fmi3Terminate(c: *mut c_void) -> Status {
 
 #[no_mangle]
 /// FMI 3.0 `fmi3Reset`.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3Reset(c: *mut c_void) -> Status {
     with_instance!(c, f => {
         f.instance.reset();
@@ -224,6 +262,10 @@ pub unsafe extern "C" fn fmi3Reset(c: *mut c_void) -> Status {
 
 #[no_mangle]
 /// FMI 3.0 `fmi3GetFloat64`, by value reference.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3GetFloat64(
     c: *mut c_void,
     vr: *const u32,
@@ -246,6 +288,10 @@ pub unsafe extern "C" fn fmi3GetFloat64(
 
 #[no_mangle]
 /// FMI 3.0 `fmi3SetFloat64`: inputs and parameters.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3SetFloat64(
     c: *mut c_void,
     vr: *const u32,
@@ -268,6 +314,10 @@ pub unsafe extern "C" fn fmi3SetFloat64(
 
 #[no_mangle]
 /// FMI 3.0 `fmi3DoStep`: RK4 over the communication step.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3DoStep(
     c: *mut c_void,
     current: f64,
@@ -297,20 +347,35 @@ pub unsafe extern "C" fn fmi3DoStep(
 
 #[no_mangle]
 /// FMI 3.0 `fmi3GetFMUState`.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3GetFMUState(c: *mut c_void, state: *mut *mut c_void) -> Status {
+    // SAFETY: `state` is the host's out-parameter for the FMU state; snapshot::get checks it for null.
     with_instance!(c, f => if unsafe { snapshot::get(&f.instance, state) } { OK } else { ERROR })
 }
 
 #[no_mangle]
 /// FMI 3.0 `fmi3SetFMUState`.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3SetFMUState(c: *mut c_void, state: *mut c_void) -> Status {
+    // SAFETY: `state` is null or a state this FMU's get or deserialize made; snapshot::set checks null.
     with_instance!(c, f => if unsafe { snapshot::set(&mut f.instance, state) } { OK } else { ERROR })
 }
 
 #[no_mangle]
 /// FMI 3.0 `fmi3FreeFMUState`.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3FreeFMUState(c: *mut c_void, state: *mut *mut c_void) -> Status {
     with_instance!(c, _f => {
+        // SAFETY: `state` is null or points to a state this FMU made and has not freed.
         unsafe { snapshot::free(state) };
         OK
     })
@@ -318,11 +383,16 @@ pub unsafe extern "C" fn fmi3FreeFMUState(c: *mut c_void, state: *mut *mut c_voi
 
 #[no_mangle]
 /// FMI 3.0 `fmi3SerializedFMUStateSize`.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3SerializedFMUStateSize(
     c: *mut c_void,
     _state: *mut c_void,
     size: *mut usize,
 ) -> Status {
+    // SAFETY: `size` is null or the host's size_t out-parameter.
     with_instance!(c, _f => match unsafe { size.as_mut() } {
         Some(size) => {
             *size = Snapshot::BYTES;
@@ -334,23 +404,33 @@ pub unsafe extern "C" fn fmi3SerializedFMUStateSize(
 
 #[no_mangle]
 /// FMI 3.0 `fmi3SerializeFMUState`.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3SerializeFMUState(
     c: *mut c_void,
     state: *mut c_void,
     bytes: *mut u8,
     size: usize,
 ) -> Status {
+    // SAFETY: `bytes` holds `size` bytes, as the host gave them; snapshot::serialize checks null and the size.
     with_instance!(c, _f => if unsafe { snapshot::serialize(state, bytes, size) } { OK } else { ERROR })
 }
 
 #[no_mangle]
 /// FMI 3.0 `fmi3DeserializeFMUState`.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3DeserializeFMUState(
     c: *mut c_void,
     bytes: *const u8,
     size: usize,
     state: *mut *mut c_void,
 ) -> Status {
+    // SAFETY: `bytes` holds `size` bytes, as the host gave them; snapshot::deserialize checks null and the size.
     with_instance!(c, f => if unsafe { snapshot::deserialize(bytes, size, state) } {
         OK
     } else {
@@ -375,6 +455,10 @@ fn float32_allowed(f: &Fmi3, call: &str, nvr: usize, n_values: usize) -> bool {
 
 #[no_mangle]
 /// FMI 3.0 `fmi3GetFloat32`: refused unless empty in the public FMU; the test-only one converts.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3GetFloat32(
     c: *mut c_void,
     vr: *const u32,
@@ -406,6 +490,10 @@ pub unsafe extern "C" fn fmi3GetFloat32(
 
 #[no_mangle]
 /// FMI 3.0 `fmi3SetFloat32`: refused unless empty in the public FMU; the test-only one converts.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3SetFloat32(
     c: *mut c_void,
     vr: *const u32,
@@ -437,6 +525,9 @@ macro_rules! no_variables_of_this_type {
     ($($name:ident),* $(,)?) => {$(
         #[no_mangle]
         #[doc = concat!("FMI 3.0 `", stringify!($name), "`: this FMU has no variables of this type; refused unless empty.")]
+        #[doc = ""]
+        #[doc = "# Safety"]
+        #[doc = "The FMI 3.0 calling contract: the instance is null or one this FMU returned and has not freed; every pointer argument is null or valid for the count it comes with."]
         pub unsafe extern "C" fn $name(c: *mut c_void, _vr: *const u32, nvr: usize) -> Status {
             with_instance!(c, f => {
                 if nvr == 0 {
@@ -483,6 +574,9 @@ macro_rules! not_supported {
     ($($name:ident),* $(,)?) => {$(
         #[no_mangle]
         #[doc = concat!("FMI 3.0 `", stringify!($name), "`: not supported by this Co-Simulation FMU.")]
+        #[doc = ""]
+        #[doc = "# Safety"]
+        #[doc = "The FMI 3.0 calling contract: the instance is null or one this FMU returned and has not freed; every pointer argument is null or valid for the count it comes with."]
         pub unsafe extern "C" fn $name(c: *mut c_void) -> Status {
             with_instance!(c, f => {
                 f.log(ERROR, concat!(stringify!($name), " is not supported by this Co-Simulation FMU"));

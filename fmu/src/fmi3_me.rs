@@ -1,7 +1,7 @@
 //! The FMI 3.0 Model Exchange C ABI over [`crate::Instance`]: the importer integrates the
 //! continuous states [θ, θ̇] with its own solver. Events: three event indicators for the end
 //! stops (state events), and the test-only FMU's kick (a time event).
-#![allow(non_snake_case, clippy::missing_safety_doc)]
+#![allow(non_snake_case)]
 
 use std::ffi::{c_char, c_void};
 use std::ptr;
@@ -29,6 +29,10 @@ unsafe fn put<T>(out: *mut T, value: T) {
 
 #[no_mangle]
 /// FMI 3.0 `fmi3InstantiateModelExchange`, after checking the instantiation token.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3InstantiateModelExchange(
     name: *const c_char,
     token: *const c_char,
@@ -38,6 +42,7 @@ pub unsafe extern "C" fn fmi3InstantiateModelExchange(
     environment: *mut c_void,
     log: Log,
 ) -> *mut c_void {
+    // SAFETY: the instantiate arguments as FMI 3.0 defines them; `checked` reads each only after its null check.
     match unsafe { checked(name, token, environment, log) } {
         Some(fmu) => Box::into_raw(Box::new(fmu)) as *mut c_void,
         None => ptr::null_mut(),
@@ -46,6 +51,10 @@ pub unsafe extern "C" fn fmi3InstantiateModelExchange(
 
 #[no_mangle]
 /// FMI 3.0 `fmi3SetTime`.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3SetTime(c: *mut c_void, time: f64) -> Status {
     with_instance!(c, f => {
         if !time.is_finite() {
@@ -58,12 +67,17 @@ pub unsafe extern "C" fn fmi3SetTime(c: *mut c_void, time: f64) -> Status {
 
 #[no_mangle]
 /// FMI 3.0 `fmi3SetContinuousStates`: [θ, θ̇].
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3SetContinuousStates(
     c: *mut c_void,
     x: *const f64,
     nx: usize,
 ) -> Status {
     with_instance!(c, f => {
+        // SAFETY: the array is null or holds the count of values FMI says; state_arrays checks null and the count.
         let Some(x) = (unsafe { state_arrays::read(x, nx) }) else {
             return ERROR;
         };
@@ -76,34 +90,54 @@ pub unsafe extern "C" fn fmi3SetContinuousStates(
 
 #[no_mangle]
 /// FMI 3.0 `fmi3GetContinuousStates`: [θ, θ̇].
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3GetContinuousStates(c: *mut c_void, x: *mut f64, nx: usize) -> Status {
+    // SAFETY: the array is null or holds the count of values FMI says; state_arrays checks null and the count.
     with_instance!(c, f => copied(unsafe { state_arrays::write(x, nx, f.instance.continuous_states()) }))
 }
 
 #[no_mangle]
 /// FMI 3.0 `fmi3GetContinuousStateDerivatives`: [θ̇, θ̈].
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3GetContinuousStateDerivatives(
     c: *mut c_void,
     dx: *mut f64,
     nx: usize,
 ) -> Status {
+    // SAFETY: the array is null or holds the count of values FMI says; state_arrays checks null and the count.
     with_instance!(c, f => copied(unsafe { state_arrays::write(dx, nx, f.instance.state_derivatives()) }))
 }
 
 #[no_mangle]
 /// FMI 3.0 `fmi3GetNominalsOfContinuousStates`: 1 for both.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3GetNominalsOfContinuousStates(
     c: *mut c_void,
     nominals: *mut f64,
     nx: usize,
 ) -> Status {
+    // SAFETY: the array is null or holds the count of values FMI says; state_arrays checks null and the count.
     with_instance!(c, _f => copied(unsafe { state_arrays::write(nominals, nx, [1.0; NX]) }))
 }
 
 #[no_mangle]
 /// FMI 3.0 `fmi3GetNumberOfContinuousStates`: 2.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3GetNumberOfContinuousStates(c: *mut c_void, n: *mut usize) -> Status {
     with_instance!(c, _f => {
+        // SAFETY: `n` is null or the host's out-parameter; `put` checks null.
         unsafe { put(n, NX) };
         OK
     })
@@ -111,8 +145,13 @@ pub unsafe extern "C" fn fmi3GetNumberOfContinuousStates(c: *mut c_void, n: *mut
 
 #[no_mangle]
 /// FMI 3.0 `fmi3GetNumberOfEventIndicators`: the end stops' three.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3GetNumberOfEventIndicators(c: *mut c_void, n: *mut usize) -> Status {
     with_instance!(c, _f => {
+        // SAFETY: `n` is null or the host's out-parameter; `put` checks null.
         unsafe { put(n, INDICATORS.len()) };
         OK
     })
@@ -120,13 +159,22 @@ pub unsafe extern "C" fn fmi3GetNumberOfEventIndicators(c: *mut c_void, n: *mut 
 
 #[no_mangle]
 /// FMI 3.0 `fmi3GetEventIndicators`: the end stops' three.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3GetEventIndicators(c: *mut c_void, z: *mut f64, n: usize) -> Status {
+    // SAFETY: the array is null or holds the count of values FMI says; state_arrays checks null and the count.
     with_instance!(c, f => copied(unsafe { state_arrays::write(z, n, f.instance.event_indicators()) }))
 }
 
 #[no_mangle]
 /// FMI 3.0 `fmi3UpdateDiscreteStates`: the event at the current time and state (a rebound, a
 /// hold or release at a stop, the kick); one round always ends the iteration.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3UpdateDiscreteStates(
     c: *mut c_void,
     update_needed: *mut bool,
@@ -139,6 +187,7 @@ pub unsafe extern "C" fn fmi3UpdateDiscreteStates(
     with_instance!(c, f => {
         let changed = f.instance.update_discrete_states();
         let next = f.instance.next_time_event();
+        // SAFETY: the host's out-parameters, each null or valid for one write; `put` checks null.
         unsafe {
             put(update_needed, false);
             put(terminate, false);
@@ -153,12 +202,20 @@ pub unsafe extern "C" fn fmi3UpdateDiscreteStates(
 
 #[no_mangle]
 /// FMI 3.0 `fmi3EnterContinuousTimeMode`.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3EnterContinuousTimeMode(c: *mut c_void) -> Status {
     with_instance!(c, _f => OK)
 }
 
 #[no_mangle]
 /// FMI 3.0 `fmi3CompletedIntegratorStep`: no step event, no request to end.
+///
+/// # Safety
+/// The FMI 3.0 calling contract: the instance is null or one this FMU returned and
+/// has not freed; every pointer argument is null or valid for the count it comes with.
 pub unsafe extern "C" fn fmi3CompletedIntegratorStep(
     c: *mut c_void,
     _no_set_prior: bool,
@@ -166,6 +223,7 @@ pub unsafe extern "C" fn fmi3CompletedIntegratorStep(
     terminate: *mut bool,
 ) -> Status {
     with_instance!(c, _f => {
+        // SAFETY: the host's out-parameters, each null or valid for one write; `put` checks null.
         unsafe {
             put(enter_event_mode, false);
             put(terminate, false);

@@ -16,6 +16,8 @@
 //! | [`state_arrays`] | the importer's continuous-state arrays, for both ME ABIs |
 //! | [`xml`] | modelDescription.xml for both versions |
 #![warn(missing_docs)]
+// Every unsafe block of the C ABI says why it holds (issue 28).
+#![warn(clippy::undocumented_unsafe_blocks)]
 
 pub mod fmi2;
 pub mod fmi2_me;

@@ -64,6 +64,7 @@ pub unsafe fn serialize(state: *mut c_void, bytes: *mut u8, size: usize) -> bool
     match unsafe { (state as *const Snapshot).as_ref() } {
         Some(s) if size >= Snapshot::BYTES && !bytes.is_null() => {
             let data = s.to_bytes();
+            // SAFETY: `bytes` is not null and holds at least `data.len()` bytes (both checked above).
             unsafe { ptr::copy_nonoverlapping(data.as_ptr(), bytes, data.len()) };
             true
         }
@@ -82,6 +83,7 @@ pub unsafe fn deserialize(bytes: *const u8, size: usize, slot: *mut *mut c_void)
     // SAFETY: per the contract above.
     match Snapshot::from_bytes(unsafe { std::slice::from_raw_parts(bytes, size) }) {
         Some(s) => {
+            // SAFETY: `slot` is not null (checked above): the host's out-parameter for the state.
             unsafe { *slot = Box::into_raw(Box::new(s)) as *mut c_void };
             true
         }

@@ -3,6 +3,8 @@
 //! `pendulum_fmu_faulty`. The public FMU has no such variable. `hil fmu build --test-fmus` packs
 //! it as `pendulum-faulty-fmi2.fmu` and `pendulum-faulty-fmi3.fmu`.
 #![warn(missing_docs)]
+// Every unsafe block of the C ABI says why it holds (issue 28).
+#![warn(clippy::undocumented_unsafe_blocks)]
 
 #[path = "../../src/fmi2.rs"]
 pub mod fmi2;
