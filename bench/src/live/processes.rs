@@ -112,21 +112,20 @@ pub(super) fn children(
     })
 }
 
+/// zenoh: the endpoints the controller connects to (none over iceoryx2).
+fn controller_endpoints(options: &RunOptions) -> Vec<String> {
+    let id = options.controller_identity.as_ref();
+    options
+        .net
+        .as_ref()
+        .map(|n| controller_session(n, &options.controller_connect, id).connect)
+        .unwrap_or_default()
+}
+
 /// `--controller remote`: no controller process, only a stand-in that says what to start on
 /// the controller's host and waits (it ends with the run).
 pub(super) fn remote_controller(options: &RunOptions, run: &Claimed, config: &Path) -> Command {
-    let connect = options
-        .net
-        .as_ref()
-        .map(|n| {
-            controller_session(
-                n,
-                &options.controller_connect,
-                options.controller_identity.as_ref(),
-            )
-            .connect
-        })
-        .unwrap_or_default();
+    let connect = controller_endpoints(options);
     let transport = match connect.is_empty() {
         true => String::new(),
         false => format!(
@@ -238,22 +237,7 @@ pub(super) fn foreign_controller(
                 None => "iceoryx2",
             },
         )
-        .env(
-            "HIL_ZENOH_CONNECT",
-            options
-                .net
-                .as_ref()
-                .map(|n| {
-                    controller_session(
-                        n,
-                        &options.controller_connect,
-                        options.controller_identity.as_ref(),
-                    )
-                    .connect
-                    .join(",")
-                })
-                .unwrap_or_default(),
-        )
+        .env("HIL_ZENOH_CONNECT", controller_endpoints(options).join(","))
         .stdout(log)
         .stderr(log_err);
     if let Some(file) = iceoryx2_config(options) {
