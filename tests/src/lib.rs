@@ -105,6 +105,19 @@ pub fn run_hil(args: &[&str]) -> std::process::Output {
         .expect("run hil")
 }
 
+/// What [`run_real_time`] adds to a run's flags, whole: event wake-ups at SCHED_FIFO with the
+/// budget and open-loop gates opened, for a run a test starts and waits on itself.
+pub const REAL_TIME_GATES_OPEN: [&str; 8] = [
+    "--wake",
+    "event",
+    "--rt-priority",
+    "10",
+    "--max-fraction",
+    "1e6",
+    "--max-open-loop",
+    "0.5",
+];
+
 /// `hil run ARGS` in real time for a functional test: the budget gates are opened wide
 /// (`--max-fraction 1e6`, and `--max-open-loop 0.5` unless ARGS set it). A noisy host can push
 /// every sample's p99.9 delay past the budget, or stall the controller for a few dozen periods;

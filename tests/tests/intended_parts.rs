@@ -78,6 +78,20 @@ fn commands_from_a_publisher_other_than_the_announced_one_are_intrusions_and_fai
     assert_eq!(report["answered"], 199, "{text}");
 }
 
+/// `hil run pendulum --duration 6 EXTRA --json --out OUT` in real time, gates open, started
+/// and left running: its output piped.
+fn six_seconds_real_time(extra: &[&str], out: &Path) -> std::process::Child {
+    Command::new(hil_tests::hil_bin())
+        .args(["run", "pendulum", "--duration", "6"])
+        .args(hil_tests::REAL_TIME_GATES_OPEN)
+        .args(extra)
+        .args(["--json", "--out", out.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 /// A second local user (created here; the suite runs as root in CI), or None when not root.
 fn stranger() -> Option<&'static str> {
     const NAME: &str = "hil-stranger";
@@ -108,22 +122,7 @@ fn another_local_user_cannot_reach_a_loopback_zenoh_run() {
     let dir = scratch_dir("zenoh-stranger");
     let out = dir.join("run");
     let endpoint = hil_net::loopback_endpoint().unwrap();
-    let hil = Command::new(hil_tests::hil_bin())
-        .args([
-            "run",
-            "pendulum",
-            "--transport",
-            "zenoh",
-            "--listen",
-            &endpoint,
-        ])
-        .args(["--duration", "6", "--wake", "event", "--rt-priority", "10"])
-        .args(["--max-fraction", "1e6", "--max-open-loop", "0.5"])
-        .args(["--json", "--out", out.to_str().unwrap()])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let hil = six_seconds_real_time(&["--transport", "zenoh", "--listen", &endpoint], &out);
     let run_id = wait_for_run_id(&out);
     // The configs carry the run's password: owner-only.
     for file in [
@@ -296,21 +295,7 @@ fn another_local_user_can_neither_open_nor_break_the_benchs_iceoryx2_state() {
         .unwrap();
     hil_tests::assert_exit(&shared, 0);
     let out = dir.join("run");
-    let hil = Command::new(hil_tests::hil_bin())
-        .args(["run", "pendulum", "--duration", "6", "--wake", "event"])
-        .args([
-            "--rt-priority",
-            "10",
-            "--max-fraction",
-            "1e6",
-            "--max-open-loop",
-            "0.5",
-        ])
-        .args(["--json", "--out", out.to_str().unwrap()])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let hil = six_seconds_real_time(&[], &out);
     wait_for_run_id(&out);
     let attack = Command::new("runuser")
         .args(["-u", user, "--", "sh", "-c", GARBAGE_EVERY_IOX2_FILE, "sh"])

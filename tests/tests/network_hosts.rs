@@ -54,20 +54,14 @@ fn the_pendulum_balances_with_plant_and_controller_in_two_network_namespaces() {
     // Real time as the project's real-time tests run it: event wake-up, SCHED_FIFO, the budget
     // gates opened (hil_tests::run_real_time says why); the split, not the host, is tested.
     let real_time = [
-        "--duration",
-        "10",
-        "--wake",
-        "event",
-        "--rt-priority",
-        "10",
-        "--max-fraction",
-        "1e6",
-        "--max-open-loop",
-        "0.5",
-    ];
+        &["--duration", "10"],
+        &hil_tests::REAL_TIME_GATES_OPEN[..],
+        &[INSECURE],
+    ]
+    .concat();
     for (mode, extra) in [
         ("lockstep", &["--lockstep", INSECURE][..]),
-        ("real-time", &[&real_time[..], &[INSECURE]].concat()[..]),
+        ("real-time", &real_time[..]),
     ] {
         let out = dir.join(mode);
         let output = split_run(&ns, extra, &out).output().unwrap();
@@ -157,9 +151,8 @@ fn a_third_party_with_the_wrong_certificate_cannot_reach_a_mutual_tls_split() {
     c.args(["netns", "exec", &ns.a])
         .arg(hil_bin())
         .args(["run", "pendulum", "--transport", "zenoh", "--duration", "8"])
-        .args(REAL_TIME)
         // The budget gates open (hil_tests::run_real_time says why): the rogue is tested.
-        .args(["--max-fraction", "1e6", "--max-open-loop", "0.5"])
+        .args(hil_tests::REAL_TIME_GATES_OPEN)
         .args(["--listen", &format!("tls/{}:7448", ns.a_ip)])
         .args(["--listen", &format!("tls/{}:7448", ns.a_ip_c)])
         .args([
