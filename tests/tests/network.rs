@@ -414,7 +414,10 @@ fn a_zenoh_controller_that_loses_its_plant_exits_4() {
     let config = dir.join("cfg").join("controller-config.json");
     let endpoint = hil_net::loopback_endpoint().unwrap();
     let mut plant = Command::new(hil_tests::bin("plant-sim"))
+        // No warm-up: the kill is timed from the first rows, as in the other loss tests (on a
+        // loaded host a spinning pair at the default policy may never close 100 in a row).
         .args(["pendulum", "--run-id", "lost-1", "--duration", "60"])
+        .args(["--warmup-periods", "0"])
         .args(["--out", out.to_str().unwrap(), "--transport", "zenoh"])
         .args(["--listen", &endpoint])
         .stderr(Stdio::null())
