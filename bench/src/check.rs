@@ -181,10 +181,7 @@ pub fn against_plant(report: &Report, dir: &Path) -> Result<(), String> {
             ))
         }
     };
-    let mode = match plant.lockstep {
-        true => crate::report::LOCKSTEP,
-        false => "real-time",
-    };
+    let mode = crate::report::mode(plant.lockstep, plant.replayed);
     let mut problems = Vec::new();
     let mut differ = |name: &str, ours: String, theirs: String| {
         if ours != theirs {

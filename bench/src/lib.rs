@@ -38,6 +38,7 @@ pub mod open_loop;
 pub mod plot;
 pub mod recorded;
 pub mod rejudge;
+pub mod replay;
 pub mod report;
 pub mod robustness;
 pub mod setup;

@@ -111,6 +111,8 @@ pub struct RunOptions {
     pub controller_identity: Option<identity::ControllerIdentity>,
     /// Real time: warm-up periods the controller must answer in time, in a row, before t = 0.
     pub warmup_periods: u64,
+    /// Lock-step under this recorded timing (`hil replay`, [`crate::replay`]).
+    pub replay_timing: Option<PathBuf>,
 }
 
 /// Default of [`RunOptions::host_baseline_s`], s.
@@ -462,6 +464,7 @@ fn plant_config(options: &RunOptions, run: &Claimed, scenario_arg: &str) -> RunC
         net: options.net.clone(),
         faults: options.faults.clone(),
         warmup_periods: options.warmup_periods,
+        replay_timing: options.replay_timing.clone(),
         startup_timeout_s: match options.remote_controller {
             true => REMOTE_STARTUP_S,
             false => plant_sim::config::default_startup_timeout(),
@@ -504,6 +507,7 @@ pub fn run(
 ) -> Result<Report, RunError> {
     link::remove_stale_nodes();
     let scenario_arg = write_inputs(resolved, run)?;
+    crate::replay::write_record(resolved, options, run, &scenario_arg)?;
     let baseline = host_baseline(resolved, options, run, "host_baseline.json")?;
     if hil_common::signals::stop_requested() {
         return stopped_before_start(resolved, budget.clone(), options, run, baseline);
@@ -653,10 +657,7 @@ fn assemble(
     Report {
         scenario: resolved.scenario.name.clone(),
         run_id: plant.run_id,
-        mode: match plant.lockstep {
-            true => "lockstep".into(),
-            false => "real-time".into(),
-        },
+        mode: crate::report::mode(plant.lockstep, plant.replayed).into(),
         wake: options.wake.name().into(),
         period_s: plant.period_s,
         duration_s: plant.sim_time_s,
@@ -808,4 +809,22 @@ fn draw(
         }
     }
     files
+}
+
+/// `hil run`'s exit code for a report (its `--help` lists them).
+pub fn exit_code(report: &Report) -> u8 {
+    use plant_sim::node::PlantExit;
+    match report.plant_exit {
+        PlantExit::Interrupted => exit::INTERRUPTED,
+        PlantExit::PlantFailed | PlantExit::AbiMismatch => exit::BAD_INPUT,
+        PlantExit::ControllerLost
+        | PlantExit::ControllerUnresponsive
+        | PlantExit::ControllerNeverStarted
+        | PlantExit::ControllerNeverReady
+        | PlantExit::PlantLost => exit::PEER_LOST,
+        PlantExit::Completed if report.pass => exit::OK,
+        PlantExit::Completed | PlantExit::ControllerEnded | PlantExit::PlantDiverged => {
+            exit::CHECK_FAILED
+        }
+    }
 }

@@ -685,6 +685,18 @@ pub fn counted_delay_s(report: &Report) -> (f64, f64) {
 
 /// `Report::mode` of a lock-step run.
 pub const LOCKSTEP: &str = "lockstep";
+/// `Report::mode` of a replayed run (`hil replay`): lock-step under a recorded run's timing,
+/// judged as the real-time run it replays.
+pub const REPLAY: &str = "replay";
+
+/// `Report::mode` for a plant report's flags.
+pub fn mode(lockstep: bool, replayed: bool) -> &'static str {
+    match (lockstep, replayed) {
+        (true, true) => REPLAY,
+        (true, false) => LOCKSTEP,
+        (false, _) => "real-time",
+    }
+}
 
 /// Err naming every stored figure that disagrees with what the raw ones give.
 pub fn check_consistency(report: &Report) -> Result<(), String> {

@@ -221,6 +221,7 @@ fn sweep_run(options: &SweepOptions, out: PathBuf, delay_s: f64) -> RunOptions {
         remote_controller: false,
         controller_identity: None,
         warmup_periods: plant_sim::config::default_warmup_periods(),
+        replay_timing: None,
     }
 }
 

@@ -72,6 +72,9 @@ pub struct RunConfig {
     /// (0 to [`MAX_WARMUP_PERIODS`]; 0 starts the clock on the controller's subscription).
     #[serde(default = "default_warmup_periods")]
     pub warmup_periods: u64,
+    /// Lock-step only: re-impose this recorded timing file ([`crate::replay`], `hil replay`).
+    #[serde(default)]
+    pub replay_timing: Option<PathBuf>,
 }
 
 /// Default of `warmup_periods`.
@@ -137,6 +140,7 @@ impl RunConfig {
             net: None,
             warmup_periods: default_warmup_periods(),
             faults: Default::default(),
+            replay_timing: None,
         }
     }
 }

@@ -29,6 +29,7 @@ pub mod node;
 pub mod plant_end;
 pub mod process;
 pub mod record;
+pub mod replay;
 pub mod sampling;
 pub mod sensor;
 pub mod spec;

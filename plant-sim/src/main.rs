@@ -91,6 +91,9 @@ struct Args {
     #[arg(long, default_value_t = config::default_warmup_periods(),
           value_parser = clap::value_parser!(u64).range(0..=config::MAX_WARMUP_PERIODS))]
     warmup_periods: u64,
+    /// With --lockstep: re-impose this recorded timing file (`hil replay` writes it).
+    #[arg(long, value_name = "FILE", requires = "lockstep")]
+    replay_timing: Option<PathBuf>,
 }
 
 /// The run configuration: from `--config`, or from the flags.
@@ -129,6 +132,7 @@ fn run_config(args: Args) -> Result<RunConfig, String> {
         net: args.net.options().map_err(|e| e.to_string())?,
         faults: args.faults.faults(),
         warmup_periods: args.warmup_periods,
+        replay_timing: args.replay_timing,
     })
 }
 

@@ -62,6 +62,8 @@ pub struct PlantOptions {
     pub warmup_periods: u64,
     /// The watchdog on every plant call (None: unwatched).
     pub watchdog: Option<crate::watchdog::Watchdog>,
+    /// Lock-step: the recorded timing to re-impose (`hil replay`).
+    pub replay: Option<std::sync::Arc<crate::replay::Timing>>,
 }
 
 pub use crate::record::{Latencies, LatencySummary};
@@ -89,6 +91,7 @@ impl PlantOptions {
             period_s: self.period_s,
             inject_delay_s: self.inject_delay_s,
             duration_s: self.duration_s,
+            replayed: self.replay.is_some(),
         }
     }
 }
@@ -337,7 +340,12 @@ impl Live<'_> {
         mut swap: Option<Swap>,
         path: &mut PlantPath,
     ) -> Result<(), PlantError> {
-        let steps = (self.options.duration_s / self.options.period_s).round() as u64;
+        let planned = (self.options.duration_s / self.options.period_s).round() as u64;
+        let steps = self
+            .options
+            .replay
+            .as_ref()
+            .map_or(planned, |r| r.steps.min(planned));
         self.origin = Instant::now();
         self.last_check = self.origin;
         let mut plants = Plants::new(first, swap.as_mut());
@@ -439,8 +447,13 @@ impl Seam for Live<'_> {
             realtime.then(|| sent.saturating_duration_since(scheduled).as_nanos() as u64);
         let deadline =
             realtime.then(|| scheduled + period - options.deadline_guard.min(period / 2));
-        let arrival = self.wait(s.k, s.t, sent, deadline)?;
-        let published_late = deadline.is_some_and(|d| sent >= d);
+        let mut arrival = self.wait(s.k, s.t, sent, deadline)?;
+        let mut published_late = deadline.is_some_and(|d| sent >= d);
+        let mut jitter_ns = jitter_ns;
+        if let Some(timing) = &options.replay {
+            let timed = timing.at(s.k);
+            (arrival, jitter_ns, published_late) = replayed(timed, arrival, sent);
+        }
         let misses = self.report.deadline_misses;
         let Applied {
             command,
@@ -465,9 +478,10 @@ impl Seam for Live<'_> {
             held,
             delay_ns: self.age.next(s.k, answered),
         };
+        let unrecorded = options.replay.as_ref().is_some_and(|r| r.at(s.k).is_none());
         Ok(Answer {
             command: queued,
-            stop: self.report.exit != PlantExit::Completed,
+            stop: self.report.exit != PlantExit::Completed || unrecorded,
         })
     }
 
@@ -673,7 +687,7 @@ impl Live<'_> {
                 ..Applied::NONE
             };
         }
-        let arrived_after = match self.options.lockstep {
+        let arrived_after = match self.options.lockstep && self.options.replay.is_none() {
             true => 0.0,
             false => (arrival - sent).as_secs_f64(),
         };
@@ -684,6 +698,35 @@ impl Live<'_> {
             queued: Some((c.u[0], arrived_after)),
         }
     }
+}
+
+/// What the recording says of a replayed sample, over what the lock-step wait received: the
+/// command counts only if it arrived in time then, and then at its recorded latency (exact to
+/// the nanosecond the row holds). A sample past the recording gets nothing.
+fn replayed(
+    timed: Option<&crate::replay::Timed>,
+    received: Arrival,
+    sent: Instant,
+) -> (Arrival, Option<u64>, bool) {
+    let Some(t) = timed else {
+        return (Arrival::default(), None, false);
+    };
+    let ns = |v: f64| (!v.is_nan()).then_some(v as u64);
+    let latency_ns = ns(t.latency_ns).map(|l| (l, ns(t.compute_ns).unwrap_or(0)));
+    let arrival = match (t.arrived, latency_ns) {
+        (true, Some((l, _))) => Arrival {
+            command: received.command,
+            latency_ns,
+            arrival: received.command.map(|_| sent + Duration::from_nanos(l)),
+            late: t.late,
+        },
+        _ => Arrival {
+            latency_ns,
+            late: t.late,
+            ..Arrival::default()
+        },
+    };
+    (arrival, ns(t.jitter_ns), t.published_late)
 }
 
 /// Writes the final histograms and plant.json into `dir` (each atomically). trajectory.csv has

@@ -11,6 +11,9 @@ use crate::config::{RunConfig, SwapConfig};
 use crate::node::{self, PlantOptions, PlantReport, Swap};
 use crate::Stepper;
 
+/// How long before the next sample a command must arrive to count as on time.
+pub const DEADLINE_GUARD: Duration = Duration::from_micros(50);
+
 /// Why the process could not run, each with its exit code ([`ProcessError::exit_code`]).
 #[derive(Debug, thiserror::Error)]
 pub enum ProcessError {
@@ -156,7 +159,7 @@ fn options(config: &RunConfig, scenario: &Scenario) -> Result<PlantOptions, Proc
         startup_timeout,
         loss_check_after: Duration::from_millis(20),
         unresponsive_after,
-        deadline_guard: Duration::from_micros(50),
+        deadline_guard: DEADLINE_GUARD,
         sensor: scenario.sensor.as_ref().map(|s| match config.ideal_sensor {
             true => s.ideal(),
             false => s.clone(),
@@ -170,6 +173,7 @@ fn options(config: &RunConfig, scenario: &Scenario) -> Result<PlantOptions, Proc
         net: config.net.clone(),
         faults: config.faults.clone(),
         watchdog: None,
+        replay: replay_timing(config)?,
         warmup_periods: match config.warmup_periods {
             n @ 0..=crate::config::MAX_WARMUP_PERIODS => n,
             n => {
@@ -180,6 +184,23 @@ fn options(config: &RunConfig, scenario: &Scenario) -> Result<PlantOptions, Proc
             }
         },
     })
+}
+
+/// The recorded timing a replay re-imposes: lock-step only, and without injected faults (the
+/// recording holds their effect).
+fn replay_timing(
+    config: &RunConfig,
+) -> Result<Option<std::sync::Arc<crate::replay::Timing>>, ProcessError> {
+    let Some(path) = &config.replay_timing else {
+        return Ok(None);
+    };
+    if !config.lockstep || config.open_loop || config.faults.any() {
+        return Err(bad(
+            "replay_timing: needs a lock-step closed-loop run without injected faults",
+        ));
+    }
+    let timing = crate::replay::Timing::read(path).map_err(bad)?;
+    Ok(Some(std::sync::Arc::new(timing)))
 }
 
 /// What an open-loop run writes beside trajectory.csv: `{"events": EventLog or null}`.

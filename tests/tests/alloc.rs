@@ -196,6 +196,7 @@ fn lockstep_plant_loop_allocates_only_iceoryx2s_loan_per_sample() {
         loop_cpus: Vec::new(),
         warmup_periods: 0,
         watchdog: None,
+        replay: None,
     };
     let mut plant = plant_sim::spec::stepper(&scenario, &scenario.run.initial_state).unwrap();
     let mut report = None;

@@ -5,6 +5,7 @@
 //! |---|---|
 //! | this one | the command tree, `fmu build`, `host-check` |
 //! | `run` | `run` (also `--open-loop`), `check` |
+//! | `replay` | `replay` |
 //! | `offline_runs` | `simulate`, `margin`, `identify` |
 //! | `sweeps` | `sweep-delay`, `sweep`, `sweep-merge` |
 
@@ -24,10 +25,12 @@ use fnn::train::StepWeighting;
 use hil_common::{exit, signals};
 
 mod offline_runs;
+mod replay;
 mod run;
 mod sweeps;
 
 use offline_runs::*;
+use replay::*;
 use run::*;
 use sweeps::*;
 
@@ -85,6 +88,10 @@ enum Command {
     /// delay measured and held against the loop's delay budget.
     #[command(after_help = RUN_EXIT_CODES)]
     Run(Box<RunArgs>),
+    /// Re-run a recorded real-time run in lock-step under its recorded timing and compare it
+    /// with the recording bit for bit; or ask "what if" with the timing made worse.
+    #[command(after_help = REPLAY_EXIT_CODES)]
+    Replay(Box<ReplayArgs>),
     /// CI delay-margin gate on a report.json: exit 0 on pass, 1 on a violation, 2 on bad input.
     #[command(after_help = EXIT_CODES)]
     Check {
@@ -342,6 +349,7 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Run(args) => run(*args),
+        Command::Replay(args) => replay(*args),
         Command::Fmu {
             action: FmuAction::Build { out, test_fmus },
         } => fmu_build(out, test_fmus),

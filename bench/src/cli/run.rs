@@ -164,20 +164,7 @@ pub(super) fn plant_net(args: &hil_net::NetArgs) -> Result<Option<hil_net::NetOp
 }
 
 pub(super) fn run_exit_code(report: &live::Report) -> u8 {
-    use plant_sim::node::PlantExit;
-    match report.plant_exit {
-        PlantExit::Interrupted => exit::INTERRUPTED,
-        PlantExit::PlantFailed | PlantExit::AbiMismatch => exit::BAD_INPUT,
-        PlantExit::ControllerLost
-        | PlantExit::ControllerUnresponsive
-        | PlantExit::ControllerNeverStarted
-        | PlantExit::ControllerNeverReady
-        | PlantExit::PlantLost => exit::PEER_LOST,
-        PlantExit::Completed if report.pass => exit::OK,
-        PlantExit::Completed | PlantExit::ControllerEnded | PlantExit::PlantDiverged => {
-            exit::CHECK_FAILED
-        }
-    }
+    live::exit_code(report)
 }
 
 /// `hil run`: validate, claim the folder, compute the budget, run, report.
@@ -236,6 +223,7 @@ pub(super) fn run(args: RunArgs) -> ExitCode {
             .zip(args.controller_tls_key.clone())
             .map(|(cert, key)| crate::live::identity::ControllerIdentity { cert, key }),
         warmup_periods: args.warmup_periods,
+        replay_timing: None,
     };
     if let Err(e) = open_loop_limit(args.max_open_loop) {
         return bad_input(e);

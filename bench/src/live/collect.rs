@@ -119,6 +119,7 @@ pub(super) fn planned_plant_report(
         period_s: options.period_s.unwrap_or(s.run.period_s),
         inject_delay_s: options.inject_delay_s,
         duration_s: options.duration_s.unwrap_or(s.run.duration_s),
+        replayed: options.replay_timing.is_some(),
     };
     let mut report = PlantReport::new(planned, s.name.clone(), resolved.state_names());
     report.exit = PlantExit::Interrupted;

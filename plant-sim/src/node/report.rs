@@ -64,6 +64,9 @@ pub struct PlantReport {
     pub run_id: String,
     /// Lock-step (true) or real time.
     pub lockstep: bool,
+    /// Lock-step under a recorded run's timing (`hil replay`): the latencies are the recording's.
+    #[serde(default)]
+    pub replayed: bool,
     #[serde(with = "hil_common::float")]
     /// Sample period h, s.
     pub period_s: f64,
@@ -253,6 +256,8 @@ pub struct Planned {
     pub inject_delay_s: f64,
     /// Run length, s.
     pub duration_s: f64,
+    /// Lock-step under a recorded run's timing (`hil replay`).
+    pub replayed: bool,
 }
 
 impl PlantReport {
@@ -261,6 +266,7 @@ impl PlantReport {
         Self {
             run_id: planned.run_id,
             lockstep: planned.lockstep,
+            replayed: planned.replayed,
             period_s: planned.period_s,
             inject_delay_s: planned.inject_delay_s,
             planned_duration_s: planned.duration_s,
