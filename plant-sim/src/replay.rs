@@ -156,7 +156,7 @@ mod tests {
             arrived,
             latency_ns,
             compute_ns: 210.0,
-            jitter_ns: f64::NAN,
+            jitter_ns: if arrived { 3.0 } else { f64::NAN },
             late: u64::from(!arrived),
             published_late: false,
         };
