@@ -31,6 +31,9 @@ deps:
 	@[ -x $(VENV)/bin/fmpy ] && $(VENV)/bin/python -c "import libcosimpy" 2>/dev/null || { \
 		echo "creating $(VENV) with the FMI peer tools (fmpy, libcosimpy)"; \
 		python3 -m venv $(VENV) && $(VENV)/bin/pip install -q --upgrade pip && $(VENV)/bin/pip install -q fmpy libcosimpy; }
+	@$(VENV)/bin/python -c "import mcap, junitparser" 2>/dev/null || { \
+		echo "installing the readers the export tests use (mcap, junitparser) into $(VENV)"; \
+		$(VENV)/bin/pip install -q mcap==1.3.1 junitparser==4.0.2; }
 	@$(VENV)/bin/python -c "import fnn_hil_client, zenoh" 2>/dev/null || { \
 		echo "installing the Python controller client (controller/python, iceoryx2==0.10.0, eclipse-zenoh==1.10.2) into $(VENV)"; \
 		$(VENV)/bin/pip install -q -e './controller/python[zenoh]'; }

@@ -821,59 +821,167 @@ pub fn judge(report: &mut Report, limits: Limits) {
     report.outcome.stabilized = d.stabilized;
     report.limits = limits;
     report.limits_loosened = limits.loosened();
-    let mut reasons = Vec::new();
-    if report.plant_exit != PlantExit::Completed {
-        reasons.push(match &report.failure {
-            Some(f) => format!("the run did not complete: {:?}: {f}", report.plant_exit),
-            None => format!("the run did not complete: {:?}", report.plant_exit),
-        });
-    }
-    if !d.stabilized {
-        reasons.push(format!(
+    let gates = gates(report, &d, limits);
+    report.reasons = gates.into_iter().flat_map(|g| g.failures).collect();
+    report.pass = report.reasons.is_empty();
+}
+
+/// An optional figure in a line: the number, or "none".
+fn optional(v: Option<f64>) -> String {
+    v.map_or("none".into(), |v| format!("{v:.6}"))
+}
+
+/// One gate of the verdict: its name, what it measured, and why it failed (empty: it held).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gate {
+    /// The gate's name (`hil check --junit` names its test case so).
+    pub name: &'static str,
+    /// What it measured, in a line.
+    pub measured: String,
+    /// Why it failed; empty when it held.
+    pub failures: Vec<String>,
+}
+
+/// Every gate of the verdict, in order, from the derived figures and the limits.
+pub fn gates(report: &Report, d: &Derived, limits: Limits) -> Vec<Gate> {
+    let gate = |name, measured: String, failures: Vec<String>| Gate {
+        name,
+        measured,
+        failures,
+    };
+    let completed = match (&report.plant_exit, &report.failure) {
+        (PlantExit::Completed, _) => Vec::new(),
+        (exit, Some(f)) => vec![format!("the run did not complete: {exit:?}: {f}")],
+        (exit, None) => vec![format!("the run did not complete: {exit:?}")],
+    };
+    let outcome = match d.stabilized {
+        true => Vec::new(),
+        false => vec![format!(
             "the loop did not meet its outcome ({})",
             report.outcome.criterion
-        ));
-    }
+        )],
+    };
     let fraction = d.consumed_fraction;
-    if fraction.is_nan() || fraction > limits.max_fraction {
-        reasons.push(format!(
+    let budget = match fraction.is_nan() || fraction > limits.max_fraction {
+        true => vec![format!(
             "consumed delay {:.6} s is {:.4} of the allowed {:.6} s, above --max-fraction {}",
             d.consumed_delay_s, fraction, d.allowed_delay_s, limits.max_fraction
-        ));
-    }
-    if let Some(max) = limits.max_misses {
-        if report.deadline_misses > max {
-            reasons.push(format!(
-                "{} deadline misses, above --max-misses {max} ({} of them sent after their own \
-                 deadline: the host ran the plant late)",
-                report.deadline_misses, report.misses_published_late
-            ));
-        }
-    }
-    reasons.extend(open_loop_reasons(report, &d, limits));
-    reasons.extend(controller_reasons(report));
-    if report.rows_dropped > 0 {
-        reasons.push(format!(
-            "{} recorded rows were lost (the writer fell behind): the run's data is incomplete",
-            report.rows_dropped
-        ));
-    }
-    report.pass = reasons.is_empty();
-    report.reasons = reasons;
+        )],
+        false => Vec::new(),
+    };
+    let misses = match limits.max_misses {
+        Some(max) if report.deadline_misses > max => vec![format!(
+            "{} deadline misses, above --max-misses {max} ({} of them sent after their own \
+             deadline: the host ran the plant late)",
+            report.deadline_misses, report.misses_published_late
+        )],
+        _ => Vec::new(),
+    };
+    let rows = match report.rows_dropped {
+        0 => Vec::new(),
+        n => vec![format!(
+            "{n} recorded rows were lost (the writer fell behind): the run's data is incomplete"
+        )],
+    };
+    let (open_loop, rejected) = open_loop_reasons(report, d, limits);
+    vec![
+        gate(
+            "completed",
+            format!("plant exit {:?}", report.plant_exit),
+            completed,
+        ),
+        gate("outcome", report.outcome.criterion.clone(), outcome),
+        gate(
+            "budget-fraction",
+            format!(
+                "consumed {:.6} s of the allowed {:.6} s ({:.2}%, limit {:.2}%)",
+                d.consumed_delay_s,
+                d.allowed_delay_s,
+                100.0 * fraction,
+                100.0 * limits.max_fraction
+            ),
+            budget,
+        ),
+        gate(
+            "budget-source",
+            format!(
+                "{}: allowed {:.6} s (analytic margin {} s, simulated maximum {} s)",
+                serde_json::to_value(report.budget.source)
+                    .ok()
+                    .and_then(|v| v.as_str().map(String::from))
+                    .unwrap_or_default(),
+                d.allowed_delay_s,
+                optional(report.budget.analytic_delay_margin_s),
+                optional(Some(report.budget.simulated_max_delay_s).filter(|v| v.is_finite()))
+            ),
+            match d.allowed_delay_s > 0.0 {
+                true => Vec::new(),
+                false => vec!["the run has no delay budget to hold the delay against".into()],
+            },
+        ),
+        gate(
+            "misses",
+            format!(
+                "{} deadline misses of {} samples (limit {})",
+                report.deadline_misses,
+                report.samples,
+                limits.max_misses.map_or("none".into(), |m| m.to_string())
+            ),
+            misses,
+        ),
+        gate(
+            "host",
+            format!(
+                "{} misses sent late by the host; the host baseline expected {}",
+                report.misses_published_late,
+                report
+                    .host_late_expected
+                    .map_or("none (no baseline)".into(), |e| format!("{e:.1}"))
+            ),
+            Vec::new(),
+        ),
+        gate(
+            "rejected",
+            format!(
+                "{} rejected commands (limit {})",
+                report.rejected_commands, limits.max_rejected
+            ),
+            rejected,
+        ),
+        gate(
+            "open-loop",
+            format!(
+                "longest stretch without a fresh command {:.6} s",
+                report.open_loop.longest_s
+            ),
+            open_loop,
+        ),
+        gate(
+            "controller",
+            format!("{:?}", report.controller_started),
+            controller_reasons(report),
+        ),
+        gate(
+            "recordings",
+            format!("{} rows lost", report.rows_dropped),
+            rows,
+        ),
+    ]
 }
 
 /// The gates on samples the plant ran without a fresh command: rejected commands, and the
 /// longest stretch against the allowed delay (or `--max-open-loop`).
-fn open_loop_reasons(report: &Report, d: &Derived, limits: Limits) -> Vec<String> {
-    let mut reasons = Vec::new();
+fn open_loop_reasons(report: &Report, d: &Derived, limits: Limits) -> (Vec<String>, Vec<String>) {
+    let mut rejected = Vec::new();
     if report.rejected_commands > limits.max_rejected {
-        reasons.push(format!(
+        rejected.push(format!(
             "{} rejected (non-finite) commands, above --max-rejected {}",
             report.rejected_commands, limits.max_rejected
         ));
     }
     let limit = limits.max_open_loop_s.unwrap_or(d.allowed_delay_s);
     let open = &report.open_loop;
+    let mut reasons = Vec::new();
     if limit.is_nan() || open.longest_s > limit {
         reasons.push(format!(
             "{} samples ({:.6} s) from t = {:.4} s ran without a fresh command, longer than {} \
@@ -887,7 +995,7 @@ fn open_loop_reasons(report: &Report, d: &Derived, limits: Limits) -> Vec<String
             }
         ));
     }
-    reasons
+    (reasons, rejected)
 }
 
 /// The controller the run started must have ended cleanly: exit 0, and for the built-in one

@@ -5,7 +5,7 @@
 //! |---|---|
 //! | this one | the command tree, `fmu build`, `host-check` |
 //! | `run` | `run` (also `--open-loop`), `check` |
-//! | `replay` | `replay` |
+//! | `replay` | `replay`, `export` |
 //! | `offline_runs` | `simulate`, `margin`, `identify` |
 //! | `sweeps` | `sweep-delay`, `sweep`, `sweep-merge` |
 
@@ -92,6 +92,9 @@ enum Command {
     /// with the recording bit for bit; or ask "what if" with the timing made worse.
     #[command(after_help = REPLAY_EXIT_CODES)]
     Replay(Box<ReplayArgs>),
+    /// Write a run folder in a format other tools open: `--mcap FILE` for Foxglove and the MCAP
+    /// tools. Exit 0 written, 2 not a run folder (or FILE exists), 3 FILE could not be written.
+    Export(ExportArgs),
     /// CI delay-margin gate on a report.json: exit 0 on pass, 1 on a violation, 2 on bad input.
     #[command(after_help = EXIT_CODES)]
     Check {
@@ -117,6 +120,10 @@ enum Command {
         /// exit 2 if any file, the file list or the HMAC disagrees.
         #[arg(long, value_name = "FILE")]
         key: Option<PathBuf>,
+        /// Also write the verdict as JUnit XML: one test case per gate, a failing one with its
+        /// reason (a folder that cannot be judged: one erroring case).
+        #[arg(long, value_name = "FILE")]
+        junit: Option<PathBuf>,
     },
     /// Largest injected delay the live two-process loop survives, by bisection, beside the
     /// simulated maximum and the thesis's indirect estimate of the computational delay.
@@ -350,6 +357,7 @@ pub fn main() -> ExitCode {
     match cli.command {
         Command::Run(args) => run(*args),
         Command::Replay(args) => replay(*args),
+        Command::Export(args) => export(args),
         Command::Fmu {
             action: FmuAction::Build { out, test_fmus },
         } => fmu_build(out, test_fmus),
@@ -362,6 +370,7 @@ pub fn main() -> ExitCode {
             max_open_loop,
             full,
             key,
+            junit,
         } => check(
             &report,
             crate::rejudge::Asked {
@@ -372,6 +381,7 @@ pub fn main() -> ExitCode {
             },
             full,
             key.as_deref(),
+            junit.as_deref(),
         ),
         Command::HostCheck {
             period,

@@ -1,4 +1,5 @@
-//! `hil replay`: a recorded run re-run under its recorded timing, or made worse.
+//! `hil replay`: a recorded run re-run under its recorded timing, or made worse; `hil export`:
+//! a run folder in the formats other tools open.
 
 use super::*;
 
@@ -120,6 +121,39 @@ fn print_replayed(r: &crate::replay::Replayed, out: &std::path::Path) {
             d.replayed,
             d.difference
         )
+        }
+    }
+}
+
+/// `hil export`'s flags.
+#[derive(clap::Args)]
+pub(super) struct ExportArgs {
+    /// The run's folder.
+    run_dir: PathBuf,
+    /// Write the run as an MCAP file (one JSON channel per signal group, with JSON Schemas).
+    #[arg(long, value_name = "FILE")]
+    mcap: PathBuf,
+    /// Replace an existing FILE.
+    #[arg(long)]
+    overwrite: bool,
+}
+
+/// `hil export RUN_DIR --mcap FILE`.
+pub(super) fn export(args: ExportArgs) -> ExitCode {
+    match crate::export::mcap(&args.run_dir, &args.mcap, args.overwrite) {
+        Ok(e) => {
+            let topics: Vec<String> = e.messages.iter().map(|(t, n)| format!("{t} {n}")).collect();
+            println!(
+                "wrote {}: {} samples; messages: {}",
+                e.file.display(),
+                e.samples,
+                topics.join(", ")
+            );
+            ExitCode::from(exit::OK)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code())
         }
     }
 }

@@ -287,6 +287,9 @@ pub(super) fn run(args: RunArgs) -> ExitCode {
     });
     match result {
         Ok(report) => {
+            let gates = crate::ci_report::gates_of(&report);
+            let summary = crate::ci_report::markdown(&report, &gates, claimed.dir.path());
+            crate::ci_report::append_step_summary(&summary);
             if args.json {
                 println!(
                     "{}",
@@ -315,16 +318,52 @@ pub(super) fn open_loop_limit(s: Option<f64>) -> Result<(), String> {
     .check()
 }
 
+/// Writes `--junit FILE` (atomically); false, said, when it cannot.
+fn write_junit(file: &std::path::Path, xml: &str) -> bool {
+    match hil_common::files::write_atomic(file, xml.as_bytes()) {
+        Ok(()) => true,
+        Err(e) => {
+            eprintln!("error: cannot write {}: {e}", file.display());
+            false
+        }
+    }
+}
+
+/// The run folder a `hil check` path names (the folder, or report.json's).
+fn run_folder(path: &std::path::Path) -> &std::path::Path {
+    match path.is_dir() {
+        true => path,
+        false => path.parent().unwrap_or(path),
+    }
+}
+
 pub(super) fn check(
     path: &std::path::Path,
     asked: crate::rejudge::Asked,
     full: bool,
     key: Option<&std::path::Path>,
+    junit: Option<&std::path::Path>,
 ) -> ExitCode {
     let judged = match crate::rejudge::rejudge(path, asked, key) {
         Ok(j) => j,
-        Err(e) => return bad_input(e),
+        Err(e) => {
+            if let Some(file) = junit {
+                write_junit(file, &crate::ci_report::junit_error(path, &e.to_string()));
+            }
+            return bad_input(e);
+        }
     };
+    let gates = crate::ci_report::gates_of(&judged.report);
+    if let Some(file) = junit {
+        if !write_junit(file, &crate::ci_report::junit(&judged.report, &gates)) {
+            return ExitCode::from(exit::IO);
+        }
+    }
+    crate::ci_report::append_step_summary(&crate::ci_report::markdown(
+        &judged.report,
+        &gates,
+        run_folder(path),
+    ));
     for note in &judged.notes {
         println!("{note}");
     }
