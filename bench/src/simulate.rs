@@ -31,6 +31,9 @@ pub struct LoopOptions {
     pub divergence_bound: f64,
     /// The rig's sensor: the controller then sees one measured state only.
     pub sensor: Option<SensorSpec>,
+    /// A recorded run's timing as the delay model (`hil sweep --timing-from`): each command
+    /// acts at its recorded arrival offset, a recorded miss holds the last one.
+    pub timing: Option<std::sync::Arc<plant_sim::replay::Timing>>,
 }
 
 impl LoopOptions {
@@ -46,6 +49,7 @@ impl LoopOptions {
             substeps: s.run.substeps,
             divergence_bound: 1e6,
             sensor: s.sensor.clone(),
+            timing: None,
         }
     }
 }
@@ -105,6 +109,7 @@ struct InProcess<'c, F> {
     held_commands: u64,
     keep_going: bool,
     aborted: Option<SwingUpFailure>,
+    timing: Option<&'c plant_sim::replay::Timing>,
 }
 
 impl<F: FnMut(&Sample<'_>) -> bool> Seam for InProcess<'_, F> {
@@ -134,8 +139,15 @@ impl<F: FnMut(&Sample<'_>) -> bool> Seam for InProcess<'_, F> {
                 self.last_good
             }
         };
+        let arrived_after = match self.timing.map(|t| t.at(s.k)) {
+            None => Some(0.0),
+            Some(Some(r)) if r.arrived => {
+                Some(std::time::Duration::from_nanos(r.latency_ns as u64).as_secs_f64())
+            }
+            Some(_) => None,
+        };
         Ok(Answer {
-            command: Some((command, 0.0)),
+            command: arrived_after.map(|after| (command, after)),
             stop: false,
         })
     }
@@ -181,7 +193,8 @@ pub fn run_stepper_loop<P: Stepper + ?Sized>(
     let mut path = PlantPath::new(PathOptions {
         period_s: h,
         delay_s: options.delay_s,
-        max_wait_s: options.delay_s,
+        // A recorded command may arrive up to a period after its sample.
+        max_wait_s: options.delay_s + if options.timing.is_some() { h } else { 0.0 },
         divergence_bound: options.divergence_bound,
         reference: options.reference,
         sensor: options.sensor.as_ref().map(Sensor::new),
@@ -193,6 +206,7 @@ pub fn run_stepper_loop<P: Stepper + ?Sized>(
         held_commands: 0,
         keep_going: true,
         aborted: None,
+        timing: options.timing.as_deref(),
     };
     let Ok(end) = sampling::run(&mut Plants::new(plant, None), &mut path, &mut seam, steps);
     let (samples, diverged) = match end {

@@ -294,6 +294,64 @@ fn what_if_scale_one_is_the_plain_replay_and_a_delay_at_the_simulated_maximum_fa
     assert_eq!(doubled.unwrap()["changes"][0], "every latency × 2");
 }
 
+/// The outcome ratio a report's measure gives (what `hil sweep --measure outcome` reports).
+fn outcome_ratio(report: &serde_json::Value) -> f64 {
+    let o = &report["outcome"];
+    let ratio = |i: usize| o["measure"][i].as_f64().unwrap() / o["scale"][i].as_f64().unwrap();
+    let n = o["measure"].as_array().unwrap().len();
+    (0..n).map(ratio).fold(f64::NEG_INFINITY, f64::max) / o["tolerance"].as_f64().unwrap()
+}
+
+#[test]
+fn a_robustness_map_takes_a_recorded_runs_timing_as_its_delay_model() {
+    let dir = scratch_dir("replay-sweep");
+    let run = dir.join("run");
+    run_real_time(&["run", "pendulum", "--out", run.to_str().unwrap()]);
+    let recorded = outcome_ratio(&json(&run.join("report.json")));
+    let sweep = |label: &str, extra: &[&str]| {
+        let out = dir.join(label);
+        let mut args = vec![
+            "sweep",
+            "pendulum",
+            "--vary",
+            "plant.b=2214.3",
+            "--measure",
+            "outcome",
+        ];
+        args.extend(["--json", "--out", out.to_str().unwrap()]);
+        args.extend(extra);
+        let result = run_hil(&args);
+        assert_eq!(result.status.code(), Some(0), "{result:?}");
+        let report: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+        report["points"][0]["outcome_ratio"].as_f64().unwrap()
+    };
+    // The scenario's own point under the recorded timing is the recorded run, offline.
+    let timed = sweep("timed", &["--timing-from", run.to_str().unwrap()]);
+    assert!(
+        (timed - recorded).abs() <= 1e-9 * recorded,
+        "{timed} vs {recorded}"
+    );
+    let untimed = sweep("untimed", &[]);
+    assert!(
+        (untimed - recorded).abs() > 1e-6 * recorded,
+        "{untimed} vs {recorded}"
+    );
+    let definition = json(&dir.join("timed/sweep-definition.json"));
+    assert_eq!(definition["timing_from"]["run_dir"], run.to_str().unwrap());
+    let refused = run_hil(&[
+        "sweep",
+        "pendulum",
+        "--vary",
+        "plant.b=2214.3",
+        "--timing-from",
+        run.to_str().unwrap(),
+        "--out",
+        dir.join("max").to_str().unwrap(),
+    ]);
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("needs --measure outcome"));
+}
+
 #[test]
 fn an_unusable_run_folder_or_flag_exits_2_naming_it() {
     let dir = scratch_dir("replay-bad");

@@ -185,6 +185,11 @@ enum Command {
         /// The delay `growth` and `outcome` are judged at, seconds (default 0).
         #[arg(long)]
         at_delay: Option<f64>,
+        /// With --measure outcome: every point runs under this recorded real-time run's
+        /// timing (each command at its recorded arrival, each recorded miss held; docs/replay.md),
+        /// on top of --at-delay.
+        #[arg(long, value_name = "RUN_DIR")]
+        timing_from: Option<PathBuf>,
         /// Draw N Monte-Carlo points from the keys' ranges (lo:hi, lo:hi:log) and lists instead
         /// of the grid.
         #[arg(long, value_name = "N")]
@@ -406,6 +411,7 @@ pub fn main() -> ExitCode {
             vary,
             measure,
             at_delay,
+            timing_from,
             samples,
             seed,
             shard,
@@ -420,6 +426,7 @@ pub fn main() -> ExitCode {
                 vary,
                 measure,
                 at_delay,
+                timing_from,
                 samples: samples.map(|count| crate::robustness::Sampling { count, seed }),
                 shard,
             };

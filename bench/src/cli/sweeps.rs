@@ -15,6 +15,7 @@ pub(super) struct SweepRequest {
     pub(super) vary: Vec<crate::robustness::Vary>,
     pub(super) measure: Option<crate::robustness::Measure>,
     pub(super) at_delay: Option<f64>,
+    pub(super) timing_from: Option<PathBuf>,
     pub(super) samples: Option<crate::robustness::Sampling>,
     pub(super) shard: Option<crate::robustness::Shard>,
 }
@@ -41,7 +42,7 @@ pub(super) fn sweep_options(
         let out = out.unwrap_or_else(|| {
             offline::default_out_dir(&format!("robustness-{}", scenario_stem(&scenario)))
         });
-        let definition = Definition::new(
+        let mut definition = Definition::new(
             &scenario,
             request.vary,
             request
@@ -50,6 +51,9 @@ pub(super) fn sweep_options(
             request.at_delay.unwrap_or(0.0),
             request.samples,
         )?;
+        if let Some(dir) = &request.timing_from {
+            definition.timing_from = Some(crate::robustness::TimingFrom::of(dir)?);
+        }
         return Ok(options(definition, request.shard, out, false));
     };
     let stored = read_definition(&dir)?;
@@ -59,6 +63,9 @@ pub(super) fn sweep_options(
         || request.shard.is_some_and(|s| Some(s) != stored.shard)
         || request.measure.is_some_and(|m| m != d.measure)
         || request.at_delay.is_some_and(|a| a != d.at_delay_s)
+        || request.timing_from.as_ref().is_some_and(|t| {
+            Some(t.display().to_string()) != d.timing_from.as_ref().map(|f| f.run_dir.clone())
+        })
         || request.samples.is_some_and(|s| Some(s) != d.samples);
     if differs {
         return Err(SweepError::BadInput(format!(

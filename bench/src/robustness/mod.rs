@@ -99,6 +99,59 @@ pub struct Definition {
     pub at_delay_s: f64,
     /// Monte-Carlo draws instead of the grid.
     pub samples: Option<Sampling>,
+    /// `outcome` only: a recorded real-time run's timing as every point's delay model
+    /// (`--timing-from RUN_DIR`; docs/replay.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timing_from: Option<TimingFrom>,
+}
+
+/// A recorded run's timing and the period it was recorded at.
+#[derive(Debug, Clone)]
+pub struct RecordedTiming {
+    /// Per sample: arrived, when.
+    pub timing: std::sync::Arc<plant_sim::replay::Timing>,
+    /// The run's period, s: a point of another period cannot take it.
+    pub period_s: f64,
+}
+
+/// The recorded run a sweep takes its timing from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TimingFrom {
+    /// The run folder.
+    pub run_dir: String,
+    /// Its run id (another run in that folder is not the same sweep).
+    pub run_id: String,
+}
+
+impl TimingFrom {
+    /// The run's recorded timing, checked as `hil replay` checks the folder.
+    pub fn load(&self) -> Result<RecordedTiming, SweepError> {
+        let recording = crate::replay::Recording::open(Path::new(&self.run_dir))
+            .map_err(|e| bad(format!("--timing-from {}: {e}", self.run_dir)))?;
+        if recording.plant.run_id != self.run_id {
+            return Err(bad(format!(
+                "--timing-from {} now holds run {}, not {}: it is not the same sweep",
+                self.run_dir, recording.plant.run_id, self.run_id
+            )));
+        }
+        let timing = recording
+            .timing(&crate::replay::WhatIf::default())
+            .map_err(|e| bad(e.to_string()))?;
+        Ok(RecordedTiming {
+            timing: std::sync::Arc::new(timing),
+            period_s: recording.plant.period_s,
+        })
+    }
+
+    /// The recorded run's period and last sample, for the points to be checked against.
+    pub fn of(run_dir: &Path) -> Result<Self, SweepError> {
+        let recording = crate::replay::Recording::open(run_dir)
+            .map_err(|e| bad(format!("--timing-from {}: {e}", run_dir.display())))?;
+        Ok(Self {
+            run_dir: run_dir.display().to_string(),
+            run_id: recording.plant.run_id,
+        })
+    }
 }
 
 /// `sweep-definition.json`: the definition and the shard this folder holds.
@@ -128,6 +181,7 @@ impl Definition {
             measure,
             at_delay_s,
             samples,
+            timing_from: None,
         };
         definition.check()?;
         Ok(definition)
@@ -158,6 +212,11 @@ impl Definition {
             hil_common::bounds::DELAY_MAX_S,
         )
         .map_err(|e| bad(e.to_string()))?;
+        if self.timing_from.is_some() && self.measure != Measure::Outcome {
+            return Err(bad(
+                "--timing-from: needs --measure outcome (a whole run under the recorded timing)",
+            ));
+        }
         self.points().map(|_| ())
     }
 
@@ -183,8 +242,14 @@ impl Definition {
         toml::from_str(&text).map_err(|e| bad(format!("{}: {e}", self.scenario)))
     }
 
-    fn probe<'a>(&'a self, base: &'a toml::Table, keys: &'a [String]) -> point::Probe<'a> {
+    fn probe<'a>(
+        &'a self,
+        base: &'a toml::Table,
+        keys: &'a [String],
+        timing: Option<&'a RecordedTiming>,
+    ) -> point::Probe<'a> {
         point::Probe {
+            timing,
             base,
             source: &self.scenario,
             keys,
@@ -310,7 +375,12 @@ pub fn sweep(options: &SweepOptions) -> Result<SweepReport, SweepError> {
     let base = definition.base()?;
     let points = definition.points()?;
     let keys = definition.keys();
-    let probe = definition.probe(&base, &keys);
+    let timing = definition
+        .timing_from
+        .as_ref()
+        .map(TimingFrom::load)
+        .transpose()?;
+    let probe = definition.probe(&base, &keys, timing.as_ref());
     let owned: Vec<usize> = (0..points.len())
         .filter(|i| options.shard.is_none_or(|s| s.owns(*i)))
         .collect();

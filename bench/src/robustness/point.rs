@@ -219,6 +219,8 @@ pub struct Probe<'a> {
     pub at_delay_s: f64,
     /// Monte-Carlo draws: integer keys take the nearest whole number.
     pub round_integers: bool,
+    /// `outcome`: a recorded run's timing as the delay model (`--timing-from`).
+    pub timing: Option<&'a super::RecordedTiming>,
 }
 
 impl Probe<'_> {
@@ -283,7 +285,7 @@ impl Probe<'_> {
         let measured = match self.measure {
             Measure::MaxDelay => max_delay(&resolved, &mut result),
             Measure::Growth => growth(&resolved, delay, &mut result),
-            Measure::Outcome => outcome(&resolved, delay, &mut result),
+            Measure::Outcome => outcome(&resolved, delay, self.timing, &mut result),
         };
         match measured {
             Ok(()) => {}
@@ -335,9 +337,34 @@ fn growth(
 fn outcome(
     resolved: &ResolvedScenario,
     delay_s: f64,
+    timing: Option<&super::RecordedTiming>,
     r: &mut PointResult,
 ) -> Result<(), BudgetError> {
-    let options = LoopOptions::from_bench(resolved, delay_s);
+    let options = LoopOptions {
+        timing: timing.map(|t| t.timing.clone()),
+        ..LoopOptions::from_bench(resolved, delay_s)
+    };
+    if let Some(recorded) = timing {
+        let steps = (options.duration_s / options.period_s).round() as u64;
+        let plant_error = |message| BudgetError::Plant { delay_s, message };
+        if options.period_s != recorded.period_s {
+            return Err(plant_error(format!(
+                "the point's period is {} s, the recorded timing's {} s",
+                options.period_s, recorded.period_s
+            )));
+        }
+        let t = &recorded.timing;
+        if steps > t.steps {
+            return Err(BudgetError::Plant {
+                delay_s,
+                message: format!(
+                    "the point runs {steps} periods, the recorded timing holds {}: shorten \
+                     run.duration_s",
+                    t.steps
+                ),
+            });
+        }
+    }
     let (traj, ran, controller, _) = crate::simulate::record_scenario(resolved, &options)
         .map_err(|message| BudgetError::Plant { delay_s, message })?;
     let completed = !ran.diverged && ran.aborted.is_none();
