@@ -245,6 +245,8 @@ pub struct Recording {
     pub plant: PlantReport,
     /// trajectory.csv, every row.
     pub trajectory: Trajectory,
+    /// unanswered.csv: the samples the controller never answered (skipped).
+    pub unanswered: Vec<u64>,
 }
 
 fn read_json<T: serde::de::DeserializeOwned>(
@@ -289,7 +291,11 @@ impl Recording {
         let plant_config: RunConfig = read_json(dir, "plant-config.json", "plant configuration")?;
         let report: Report = read_json(dir, "report.json", "run report")?;
         let plant: PlantReport = read_json(dir, "plant.json", "plant report")?;
+        let unanswered =
+            plant_sim::replay::read_unanswered(&dir.join("unanswered.csv"), &plant.run_id)
+                .map_err(bad)?;
         let recording = Self {
+            unanswered,
             trajectory: trajectory(dir, &plant)?,
             dir: dir.to_path_buf(),
             record,
@@ -376,6 +382,7 @@ impl Recording {
         let rows = (0..latency.len())
             .map(|k| {
                 let recorded = Timed {
+                    sent: self.unanswered.binary_search(&(k as u64)).is_err(),
                     arrived: missed[k] == 0.0 && !latency[k].is_nan(),
                     latency_ns: latency[k],
                     compute_ns: compute[k],

@@ -121,6 +121,11 @@ impl<F: FnMut(&Sample<'_>) -> bool> Seam for InProcess<'_, F> {
 
     /// Steps the controller; a refused sample holds the last good command.
     fn exchange(&mut self, s: &sampling::Sample<'_>) -> Result<Answer, Self::Error> {
+        let timed = self.timing.map(|t| t.at(s.k));
+        if timed.flatten().is_some_and(|r| !r.sent) {
+            // The recorded controller skipped this sample: it is not stepped on it either.
+            return Ok(Answer::default());
+        }
         let obs = Observation {
             t: s.t,
             x: s.x_seen,
@@ -139,7 +144,7 @@ impl<F: FnMut(&Sample<'_>) -> bool> Seam for InProcess<'_, F> {
                 self.last_good
             }
         };
-        let arrived_after = match self.timing.map(|t| t.at(s.k)) {
+        let arrived_after = match timed {
             None => Some(0.0),
             Some(Some(r)) if r.arrived => {
                 Some(std::time::Duration::from_nanos(r.latency_ns as u64).as_secs_f64())

@@ -225,6 +225,7 @@ struct Live<'a> {
     faults: Option<Injector>,
     age: CommandAge,
     warmup_rows: Vec<[f64; 3]>,
+    answered: crate::replay::Answered,
 }
 
 /// Runs the plant side of a HIL run until the duration, a loss, a divergence or a signal. The
@@ -272,6 +273,9 @@ pub fn run(
         faults: options.faults.any().then(|| Injector::new(&options.faults)),
         age: CommandAge::new(options.period_s),
         warmup_rows: Vec::new(),
+        answered: crate::replay::Answered::new(
+            (options.duration_s / options.period_s).round() as u64
+        ),
     };
     live.report.transport = TransportReport::of(options.net.as_ref());
     let looped = match live.link.wait_for_controller(options.startup_timeout) {
@@ -285,6 +289,7 @@ pub fn run(
             false => Ok(()),
         }),
     };
+    live.drain_late_answers();
     live.end_for_given_up();
     let Live {
         mut report,
@@ -295,6 +300,7 @@ pub fn run(
         age,
         warmup_rows,
         link,
+        answered,
         ..
     } = live;
     report.link_faults = faults.map(|f| f.counts);
@@ -308,6 +314,9 @@ pub fn run(
     if report.warmup.is_some() {
         write_warmup(&options.out, &options.run_id, &warmup_rows)?;
     }
+    let unanswered = answered.unanswered_csv(&options.run_id);
+    files::write_atomic(&options.out.join("unanswered.csv"), unanswered.as_bytes())
+        .map_err(|e| PlantError::Record(RecordError::Write(e)))?;
     report.rows_dropped = sink.dropped();
     let rows = recorder.finish(sink)?;
     looped?;
@@ -387,6 +396,24 @@ impl Live<'_> {
         }
     }
 
+    /// Real time: counts the answers that come in the moments after the last sample (a
+    /// controller behind the clock answers samples after the run's own wait for them ended), so
+    /// unanswered.csv lists only the samples the controller skipped.
+    fn drain_late_answers(&mut self) {
+        if self.options.lockstep {
+            return;
+        }
+        let until = Instant::now() + Duration::from_millis(20);
+        while Instant::now() < until {
+            match self.link.receive() {
+                Ok(Some(c)) if c.seq & WARMUP_SEQ == 0 => self.answered.set(c.seq),
+                Ok(Some(_)) => {}
+                Ok(None) => std::thread::sleep(Duration::from_micros(200)),
+                Err(_) => return,
+            }
+        }
+    }
+
     /// Sends the end-of-run sample to a controller the plant gave up on (lost, unresponsive,
     /// never ready, interrupted), as wire.md says; best effort, since the peer may be gone.
     fn end_for_given_up(&mut self) {
@@ -438,7 +465,13 @@ impl Seam for Live<'_> {
         let mut payload = self.payload(s);
         let sent = Instant::now();
         payload.sent_ns = (sent - self.origin).as_nanos() as u64;
-        self.link.send(payload)?;
+        let skipped = options
+            .replay
+            .as_ref()
+            .is_some_and(|r| r.at(s.k).is_some_and(|t| !t.sent));
+        if !skipped {
+            self.link.send(payload)?;
+        }
         self.report.samples += 1;
         let period = Duration::from_secs_f64(options.period_s);
         let realtime = !options.lockstep;
@@ -447,7 +480,11 @@ impl Seam for Live<'_> {
             realtime.then(|| sent.saturating_duration_since(scheduled).as_nanos() as u64);
         let deadline =
             realtime.then(|| scheduled + period - options.deadline_guard.min(period / 2));
-        let mut arrival = self.wait(s.k, s.t, sent, deadline)?;
+        let mut arrival = match skipped {
+            // The controller never answered it in the run: it is not handed the sample now.
+            true => Arrival::default(),
+            false => self.wait(s.k, s.t, sent, deadline)?,
+        };
         let mut published_late = deadline.is_some_and(|d| sent >= d);
         let mut jitter_ns = jitter_ns;
         if let Some(timing) = &options.replay {
@@ -523,6 +560,7 @@ impl Seam for Live<'_> {
             at += 1;
         }
         self.sink.push(Row::new(&values[..at], latency));
+        self.answered.ran(s.k);
         self.report.sim_time_s = s.t;
         self.report.final_state.clear();
         self.report.final_state.extend_from_slice(s.x);
@@ -585,9 +623,14 @@ impl Live<'_> {
             if let Some(c) = self.link.receive()? {
                 if c.seq != k {
                     // A warm-up answer that came after t = 0 is no experiment sample's.
-                    answer.late += u64::from(c.seq & WARMUP_SEQ == 0);
+                    let experiment = c.seq & WARMUP_SEQ == 0;
+                    answer.late += u64::from(experiment);
+                    if experiment {
+                        self.answered.set(c.seq);
+                    }
                     continue;
                 }
+                self.answered.set(k);
                 let Some(now) = self.injected(t, deadline) else {
                     return Ok(answer);
                 };

@@ -12,7 +12,8 @@ use std::path::Path;
 /// The tag line's start; the samples to run follow it (`steps=N`).
 pub const TAG: &str = "# fnn-hil replay timing v1, steps=";
 /// The columns, in order.
-pub const COLUMNS: [&str; 6] = [
+pub const COLUMNS: [&str; 7] = [
+    "sent",
     "arrived",
     "latency_ns",
     "compute_ns",
@@ -28,6 +29,9 @@ const MAX_NS: f64 = 1e16;
 /// One sample's recorded fate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Timed {
+    /// The controller answered the sample in the run, in time or late: the replay hands it to
+    /// the controller. One it never answered (skipped: its queue overflowed) is not sent.
+    pub sent: bool,
     /// The command came in time: it acts [`Timed::latency_ns`] after the sample's publication.
     pub arrived: bool,
     /// Publication to arrival, ns (NaN: nothing arrived).
@@ -63,9 +67,13 @@ impl Timing {
         writeln!(out, "{TAG}{}", self.steps)?;
         writeln!(out, "{}", COLUMNS.join(","))?;
         for r in &self.rows {
-            let (a, p) = (u8::from(r.arrived), u8::from(r.published_late));
+            let (s, a, p) = (
+                u8::from(r.sent),
+                u8::from(r.arrived),
+                u8::from(r.published_late),
+            );
             let (l, c, j) = (r.latency_ns, r.compute_ns, r.jitter_ns);
-            writeln!(out, "{a},{l},{c},{j},{},{p}", r.late)?;
+            writeln!(out, "{s},{a},{l},{c},{j},{},{p}", r.late)?;
         }
         out.into_inner().map_err(|e| e.into_error())?.sync_all()
     }
@@ -129,19 +137,109 @@ fn parse_row(line: &str) -> Result<Timed, String> {
         )),
     };
     let row = Timed {
-        arrived: flag(0)?,
-        latency_ns: ns(1)?,
-        compute_ns: ns(2)?,
-        jitter_ns: ns(3)?,
-        late: cells[4]
+        sent: flag(0)?,
+        arrived: flag(1)?,
+        latency_ns: ns(2)?,
+        compute_ns: ns(3)?,
+        jitter_ns: ns(4)?,
+        late: cells[5]
             .parse::<u64>()
-            .map_err(|_| format!("late: expected a count, got `{}`", cells[4]))?,
-        published_late: flag(5)?,
+            .map_err(|_| format!("late: expected a count, got `{}`", cells[5]))?,
+        published_late: flag(6)?,
     };
-    match row.arrived && row.latency_ns.is_nan() {
-        true => Err("arrived without a latency_ns".into()),
-        false => Ok(row),
+    match (
+        row.arrived && row.latency_ns.is_nan(),
+        row.arrived && !row.sent,
+    ) {
+        (true, _) => Err("arrived without a latency_ns".into()),
+        (_, true) => Err("arrived but not sent".into()),
+        _ => Ok(row),
     }
+}
+
+/// The first line of unanswered.csv, which lists the samples of a real-time run whose answer
+/// never reached the plant, in time, late or lost to an injected fault: the controller skipped
+/// them (or answered after the run). A replay does not hand them to the controller.
+pub const UNANSWERED_TAG: &str = "# fnn-hil unanswered v1, run_id=";
+
+/// Which samples of a run the controller answered: one bit each, allocated once before the
+/// first sample (setting one allocates nothing).
+#[derive(Debug, Clone, Default)]
+pub struct Answered {
+    bits: Vec<u64>,
+    samples: u64,
+}
+
+impl Answered {
+    /// Room for samples 0 to `steps`.
+    pub fn new(steps: u64) -> Self {
+        let words = usize::try_from(steps / 64 + 1).unwrap_or(0);
+        Self {
+            bits: vec![0; words],
+            samples: 0,
+        }
+    }
+
+    /// Sample `k`'s answer arrived; a `k` beyond the room is ignored.
+    #[inline]
+    pub fn set(&mut self, k: u64) {
+        if let Some(w) = usize::try_from(k / 64)
+            .ok()
+            .and_then(|i| self.bits.get_mut(i))
+        {
+            *w |= 1 << (k % 64);
+        }
+    }
+
+    /// Sample `k` was run (its row recorded).
+    #[inline]
+    pub fn ran(&mut self, k: u64) {
+        self.samples = self.samples.max(k + 1);
+    }
+
+    /// Whether sample `k`'s answer arrived.
+    pub fn get(&self, k: u64) -> bool {
+        usize::try_from(k / 64)
+            .ok()
+            .and_then(|i| self.bits.get(i))
+            .is_some_and(|w| w & (1 << (k % 64)) != 0)
+    }
+
+    /// unanswered.csv's text: the tag, the header, the samples run but never answered.
+    pub fn unanswered_csv(&self, run_id: &str) -> String {
+        let mut text = format!("{UNANSWERED_TAG}{run_id}\nsample\n");
+        for k in (0..self.samples).filter(|k| !self.get(*k)) {
+            text.push_str(&k.to_string());
+            text.push('\n');
+        }
+        text
+    }
+}
+
+/// Reads unanswered.csv of `run_id`: the samples never answered.
+pub fn read_unanswered(path: &Path, run_id: &str) -> Result<Vec<u64>, String> {
+    let shown = path.display();
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{shown}: {e}"))?;
+    let mut lines = text.lines();
+    match lines.next().and_then(|l| l.strip_prefix(UNANSWERED_TAG)) {
+        Some(id) if id == run_id => {}
+        Some(id) => return Err(format!("{shown} was written by run {id}, not {run_id}")),
+        None => {
+            return Err(format!(
+                "{shown} is no unanswered.csv (expected `{UNANSWERED_TAG}`)"
+            ))
+        }
+    }
+    if lines.next() != Some("sample") {
+        return Err(format!("{shown}: expected the header `sample`"));
+    }
+    lines
+        .enumerate()
+        .map(|(i, l)| {
+            l.parse::<u64>()
+                .map_err(|_| format!("{shown} line {}: `{l}` is no sample index", i + 3))
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -153,6 +251,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("timing.csv");
         let row = |arrived, latency_ns: f64| Timed {
+            sent: true,
             arrived,
             latency_ns,
             compute_ns: 210.0,
@@ -171,7 +270,7 @@ mod tests {
         assert!(back.rows[1].latency_ns.is_nan() && !back.rows[1].arrived);
         assert_eq!(back.at(2), None);
         let text = std::fs::read_to_string(&path).unwrap();
-        std::fs::write(&path, text.replace("1,12345,", "1,-4,")).unwrap();
+        std::fs::write(&path, text.replace("1,1,12345,", "1,1,-4,")).unwrap();
         let err = Timing::read(&path).unwrap_err();
         assert!(err.contains("line 3: latency_ns"), "{err}");
         std::fs::write(&path, "trajectory\n").unwrap();

@@ -391,6 +391,9 @@ fn an_unusable_run_folder_or_flag_exits_2_naming_it() {
     let older = copy("older");
     std::fs::remove_file(older.join("replay.json")).unwrap();
     refused(&older, &[], "replay.json: missing");
+    let skips_unknown = copy("skips-unknown");
+    std::fs::remove_file(skips_unknown.join("unanswered.csv")).unwrap();
+    refused(&skips_unknown, &[], "unanswered.csv: No such file");
     let other = copy("other");
     edit(
         &other,
