@@ -292,6 +292,28 @@ fn what_if_scale_one_is_the_plain_replay_and_a_delay_at_the_simulated_maximum_fa
         "{p50} -> {doubled_p50}"
     );
     assert_eq!(doubled.unwrap()["changes"][0], "every latency × 2");
+    // Extra drops: drawn from the seed, so the same seed gives the same run.
+    let drops = |label: &str| {
+        let out = dir.join(label);
+        let (_, replayed, text) = replay(&run, &out, &["--drop-extra", "0.3", "--seed", "3"]);
+        let replayed = replayed.unwrap_or_else(|| panic!("{text}"));
+        assert_eq!(
+            replayed["changes"][0],
+            "each arrived command lost with p = 0.3 (seed 3)"
+        );
+        let report = json(&out.join("report.json"));
+        (rows_text(&out), report["deadline_misses"].as_u64().unwrap())
+    };
+    let (rows_a, misses_a) = drops("drops-a");
+    let (rows_b, misses_b) = drops("drops-b");
+    assert_eq!((rows_a, misses_a), (rows_b, misses_b));
+    let answered = recorded["answered"].as_u64().unwrap();
+    let recorded_misses = recorded["deadline_misses"].as_u64().unwrap();
+    let extra = (misses_a - recorded_misses) as f64 / answered as f64;
+    assert!(
+        (extra - 0.3).abs() < 0.03,
+        "{extra} of the answered commands lost"
+    );
 }
 
 /// The outcome ratio a report's measure gives (what `hil sweep --measure outcome` reports).
