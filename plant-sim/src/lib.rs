@@ -16,6 +16,7 @@
 //! | [`link_faults`] | network faults injected at the plant: dropped commands, jitter delay, outages |
 //! | [`watchdog`] | the limit on one plant call (a hung FMU ends the run with exit 4) |
 //! | [`plant_end`] | an FMU's own `exit` or crash inside a plant call, named as the FMU's |
+//! | [`replay`] | a recorded run's timing re-imposed on a lock-step run; the samples a controller answered |
 //!
 //! Plants are written as ẋ = f(t, x, u) over slices, so native models and FMUs sit behind one
 //! trait. Nothing on the per-sample path allocates, locks or does I/O.
