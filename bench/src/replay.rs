@@ -389,6 +389,7 @@ impl Recording {
                     jitter_ns: jitter[k],
                     late: late[k] as u64,
                     published_late: published_late[k] == 1.0,
+                    cut_short: missed[k] == 0.0 && latency[k].is_nan(),
                 };
                 worse(recorded, what_if, deadline_ns, &mut drops)
             })
@@ -583,6 +584,17 @@ impl Replayed {
     }
 }
 
+/// Whether the replay ended as the recording: the same way where the plant or the controller
+/// ended the run; where the run was ended from outside (a signal, a lost peer), by ending at the
+/// same sample, which the rows show.
+fn same_end(recorded: PlantExit, replayed: PlantExit) -> bool {
+    use PlantExit::*;
+    match recorded {
+        Completed | PlantDiverged | PlantFailed | ControllerEnded => recorded == replayed,
+        _ => true,
+    }
+}
+
 /// What `hil replay` is asked.
 #[derive(Debug, Clone)]
 pub struct ReplayOptions {
@@ -686,7 +698,7 @@ pub fn replay(options: &ReplayOptions) -> Result<(Replayed, Report), ReplayError
         run_id: claimed.run_id.clone(),
         changes: options.what_if.changes(),
         what_if: options.what_if,
-        reproduced: plain && difference.is_none() && report.plant_exit == rec.plant.exit,
+        reproduced: plain && difference.is_none() && same_end(rec.plant.exit, report.plant_exit),
         first_difference: difference,
         rows_recorded: rec.trajectory.rows() as u64,
         rows_replayed: replayed.rows() as u64,

@@ -167,6 +167,9 @@ struct Arrival {
     latency_ns: Option<(u64, u64)>,
     arrival: Option<Instant>,
     late: u64,
+    /// A replay: the recorded run ended in this sample's wait (a signal, a lost controller), so
+    /// it is no miss.
+    cut_short: bool,
 }
 
 /// What a period's answer does to the plant ([`Live::apply`]).
@@ -465,10 +468,12 @@ impl Seam for Live<'_> {
         let mut payload = self.payload(s);
         let sent = Instant::now();
         payload.sent_ns = (sent - self.origin).as_nanos() as u64;
-        let skipped = options
-            .replay
-            .as_ref()
-            .is_some_and(|r| r.at(s.k).is_some_and(|t| !t.sent));
+        // The last sample is always sent: it tells the controller the run ended.
+        let skipped = !s.last
+            && options
+                .replay
+                .as_ref()
+                .is_some_and(|r| r.at(s.k).is_some_and(|t| !t.sent));
         if !skipped {
             self.link.send(payload)?;
         }
@@ -707,7 +712,10 @@ impl Live<'_> {
         let report = &mut self.report;
         report.late_commands += answer.late;
         let (Some(c), Some(arrival)) = (answer.command, answer.arrival) else {
-            if report.exit == PlantExit::Completed && !signals::stop_requested() {
+            if report.exit == PlantExit::Completed
+                && !signals::stop_requested()
+                && !answer.cut_short
+            {
                 report.deadline_misses += 1;
                 report.misses_published_late += u64::from(published_late);
             }
@@ -762,10 +770,12 @@ fn replayed(
             latency_ns,
             arrival: received.command.map(|_| sent + Duration::from_nanos(l)),
             late: t.late,
+            cut_short: false,
         },
         _ => Arrival {
             latency_ns,
             late: t.late,
+            cut_short: t.cut_short,
             ..Arrival::default()
         },
     };

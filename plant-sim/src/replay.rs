@@ -12,7 +12,7 @@ use std::path::Path;
 /// The tag line's start; the samples to run follow it (`steps=N`).
 pub const TAG: &str = "# fnn-hil replay timing v1, steps=";
 /// The columns, in order.
-pub const COLUMNS: [&str; 7] = [
+pub const COLUMNS: [&str; 8] = [
     "sent",
     "arrived",
     "latency_ns",
@@ -20,6 +20,7 @@ pub const COLUMNS: [&str; 7] = [
     "jitter_ns",
     "late",
     "published_late",
+    "cut_short",
 ];
 /// Most rows a timing file may hold (40 bytes each in memory): 2,000 s at 10 kHz.
 pub const MAX_ROWS: usize = 20_000_000;
@@ -44,6 +45,8 @@ pub struct Timed {
     pub late: u64,
     /// The host sent the sample after its deadline (a miss that is the host's).
     pub published_late: bool,
+    /// The run ended in this sample's wait (a signal, a lost controller): no answer, no miss.
+    pub cut_short: bool,
 }
 
 /// A run's timing: the samples to run and each one's [`Timed`].
@@ -72,8 +75,13 @@ impl Timing {
                 u8::from(r.arrived),
                 u8::from(r.published_late),
             );
-            let (l, c, j) = (r.latency_ns, r.compute_ns, r.jitter_ns);
-            writeln!(out, "{s},{a},{l},{c},{j},{},{p}", r.late)?;
+            let (l, c, j, x) = (
+                r.latency_ns,
+                r.compute_ns,
+                r.jitter_ns,
+                u8::from(r.cut_short),
+            );
+            writeln!(out, "{s},{a},{l},{c},{j},{},{p},{x}", r.late)?;
         }
         out.into_inner().map_err(|e| e.into_error())?.sync_all()
     }
@@ -146,6 +154,7 @@ fn parse_row(line: &str) -> Result<Timed, String> {
             .parse::<u64>()
             .map_err(|_| format!("late: expected a count, got `{}`", cells[5]))?,
         published_late: flag(6)?,
+        cut_short: flag(7)?,
     };
     match (
         row.arrived && row.latency_ns.is_nan(),
@@ -258,6 +267,7 @@ mod tests {
             jitter_ns: if arrived { 3.0 } else { f64::NAN },
             late: u64::from(!arrived),
             published_late: false,
+            cut_short: false,
         };
         let timing = Timing {
             steps: 2,

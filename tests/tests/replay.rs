@@ -463,3 +463,38 @@ fn an_unusable_run_folder_or_flag_exits_2_naming_it() {
         "--drop-extra: expected 0 to 1",
     );
 }
+
+#[test]
+fn an_interrupted_run_replays_up_to_its_stop_and_its_controller_ends_cleanly() {
+    let dir = scratch_dir("replay-interrupted");
+    let (run, out) = (dir.join("run"), dir.join("replay"));
+    let mut hil = Command::new(hil_tests::hil_bin())
+        .args([
+            "run",
+            "pendulum",
+            "--wake",
+            "event",
+            "--out",
+            run.to_str().unwrap(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    while !run.join("trajectory.csv").is_file() && started.elapsed().as_secs() < 30 {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    // SAFETY: kill(2) on our own child.
+    unsafe { libc::kill(hil.id() as i32, libc::SIGINT) };
+    assert_eq!(hil.wait().unwrap().code(), Some(130));
+    let recorded = json(&run.join("plant.json"));
+    assert_eq!(recorded["exit"], "interrupted");
+    // Stopped inside a sample's wait, that sample is cut short (no miss); the replay ends there too.
+    let replayed = assert_reproduced(&run, &out);
+    assert!(replayed["samples"].as_u64().unwrap() < 10_000);
+    // The replay's controller saw the end and exited 0, though it skipped the run's last samples.
+    let report = json(&out.join("report.json"));
+    assert_eq!(report["controller_exit_code"], 0, "{report}");
+}
