@@ -41,6 +41,7 @@ pub mod plot;
 pub mod recorded;
 pub mod rejudge;
 pub mod replay;
+pub mod replay_record;
 pub mod report;
 pub mod robustness;
 pub mod setup;

@@ -6,6 +6,7 @@
 //! that reached disk; a verdict is re-derived from the raw figures ([`derive()`]), also by
 //! `hil check`.
 
+use crate::replay_record::RecordedController;
 use std::os::unix::process::CommandExt;
 
 use std::path::{Path, PathBuf};
@@ -497,6 +498,32 @@ fn write_inputs(resolved: &ResolvedScenario, run: &Claimed) -> Result<String, Ru
     }
 }
 
+/// `replay.json` for the run about to start ([`crate::replay_record`]).
+fn write_replay_record(
+    resolved: &ResolvedScenario,
+    options: &RunOptions,
+    run: &Claimed,
+    scenario_arg: &str,
+) -> Result<(), RunError> {
+    let controller = match (&options.controller_cmd, options.remote_controller) {
+        (Some(command), _) => RecordedController::Foreign {
+            command: command.clone(),
+            name: options.controller_name.clone(),
+        },
+        (None, true) => RecordedController::Remote,
+        (None, false) => RecordedController::BuiltIn,
+    };
+    let swap_to = options.swap.as_ref().map(|(_, to)| to.as_str());
+    crate::replay_record::write_record(run.dir.path(), resolved, scenario_arg, swap_to, controller)
+        .map_err(|e| match e {
+            crate::replay_record::RecordError::Read(m) => RunError::BadInput(m),
+            crate::replay_record::RecordError::Write(source) => RunError::Io {
+                what: "write replay.json".into(),
+                source,
+            },
+        })
+}
+
 /// Runs the two processes in the claimed folder and writes report.json, plots and the plant's
 /// recordings there.
 pub fn run(
@@ -507,7 +534,7 @@ pub fn run(
 ) -> Result<Report, RunError> {
     link::remove_stale_nodes();
     let scenario_arg = write_inputs(resolved, run)?;
-    crate::replay::write_record(resolved, options, run, &scenario_arg)?;
+    write_replay_record(resolved, options, run, &scenario_arg)?;
     let baseline = host_baseline(resolved, options, run, "host_baseline.json")?;
     if hil_common::signals::stop_requested() {
         return stopped_before_start(resolved, budget.clone(), options, run, baseline);
