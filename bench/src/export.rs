@@ -220,9 +220,7 @@ fn group_channels<W: std::io::Write + std::io::Seek>(
             .filter(|&i| i == 0 || (i > 0 && Group::of(&columns[i]) == group))
             .collect();
         let names: Vec<&str> = picked.iter().map(|&i| columns[i].as_str()).collect();
-        let schema_id = w.add_schema(topic, "jsonschema", &schema(topic, &names))?;
-        let id = w.add_channel(schema_id, topic, "json", &BTreeMap::new())?;
-        channels.push((id, picked));
+        channels.push((channel(w, topic, &schema(topic, &names))?, picked));
     }
     Ok(channels)
 }
@@ -250,18 +248,12 @@ fn write_mcap(
                 channels = Some(group_channels(&mut w, columns)?);
             }
             for (id, picked) in channels.as_ref().expect("made above") {
-                let message: Map<String, Value> = picked
+                let fields: Map<String, Value> = picked
                     .iter()
                     .map(|&i| (columns[i].clone(), number(row[i])))
                     .collect();
-                let header = mcap::records::MessageHeader {
-                    channel_id: *id,
-                    sequence: samples as u32,
-                    log_time: log_time(row[0]),
-                    publish_time: log_time(row[0]),
-                };
-                let data = serde_json::to_vec(&message).expect("message serializes");
-                w.write_to_known_channel(&header, &data)?;
+                let data = serde_json::to_vec(&fields).expect("message serializes");
+                message(&mut w, *id, samples as u32, row[0], &data)?;
             }
             Ok(())
         })();
@@ -278,53 +270,9 @@ fn write_mcap(
         .iter()
         .map(|(t, _)| (t.to_string(), samples))
         .collect();
-    let event_schema = schema("/events", &["t", "kind", "detail"]);
-    let schema_id = w
-        .add_schema("/events", "jsonschema", &event_schema)
-        .map_err(werr)?;
-    let events_id = w
-        .add_channel(schema_id, "/events", "json", &BTreeMap::new())
-        .map_err(werr)?;
-    let all = events(report);
-    for (n, (t, e)) in all.iter().enumerate() {
-        let h = mcap::records::MessageHeader {
-            channel_id: events_id,
-            sequence: n as u32,
-            log_time: log_time(*t),
-            publish_time: log_time(*t),
-        };
-        w.write_to_known_channel(&h, &serde_json::to_vec(e).expect("event serializes"))
-            .map_err(werr)?;
-    }
-    messages.insert("/events".into(), all.len() as u64);
-    let report_schema = br#"{"title":"/report","description":"report.json of the run (docs/report.md)","type":"object"}"#;
-    let schema_id = w
-        .add_schema("/report", "jsonschema", report_schema)
-        .map_err(werr)?;
-    let report_id = w
-        .add_channel(schema_id, "/report", "json", &BTreeMap::new())
-        .map_err(werr)?;
-    let end = log_time(report.duration_s);
-    let h = mcap::records::MessageHeader {
-        channel_id: report_id,
-        sequence: 0,
-        log_time: end,
-        publish_time: end,
-    };
-    w.write_to_known_channel(&h, report_text.trim_end().as_bytes())
-        .map_err(werr)?;
+    let events = write_run_channels(&mut w, report, report_text, &header.columns).map_err(werr)?;
+    messages.insert("/events".into(), events);
     messages.insert("/report".into(), 1);
-    let metadata = mcap::records::Metadata {
-        name: "fnn-hil run".into(),
-        metadata: BTreeMap::from([
-            ("run_id".to_string(), report.run_id.clone()),
-            ("scenario".to_string(), report.scenario.clone()),
-            ("mode".to_string(), report.mode.clone()),
-            ("pass".to_string(), report.pass.to_string()),
-            ("columns".to_string(), header.columns.join(",")),
-        ]),
-    };
-    w.write_metadata(&metadata).map_err(werr)?;
     w.finish().map_err(werr)?;
     let mut inner = w.into_inner();
     std::io::Write::flush(&mut inner).map_err(|e| Failed::Write(e.to_string()))?;
@@ -333,4 +281,61 @@ fn write_mcap(
         .sync_all()
         .map_err(|e| Failed::Write(e.to_string()))?;
     Ok((samples, messages))
+}
+
+/// A channel of its own JSON Schema.
+fn channel<W: std::io::Write + std::io::Seek>(
+    w: &mut mcap::Writer<W>,
+    topic: &str,
+    schema: &[u8],
+) -> Result<u16, mcap::McapError> {
+    let schema_id = w.add_schema(topic, "jsonschema", schema)?;
+    w.add_channel(schema_id, topic, "json", &BTreeMap::new())
+}
+
+/// One message at run time `t`.
+fn message<W: std::io::Write + std::io::Seek>(
+    w: &mut mcap::Writer<W>,
+    channel_id: u16,
+    sequence: u32,
+    t: f64,
+    data: &[u8],
+) -> Result<(), mcap::McapError> {
+    let header = mcap::records::MessageHeader {
+        channel_id,
+        sequence,
+        log_time: log_time(t),
+        publish_time: log_time(t),
+    };
+    w.write_to_known_channel(&header, data)
+}
+
+/// `/events`, `/report` and the metadata record; returns the events written.
+fn write_run_channels<W: std::io::Write + std::io::Seek>(
+    w: &mut mcap::Writer<W>,
+    report: &Report,
+    report_text: &str,
+    columns: &[String],
+) -> Result<u64, mcap::McapError> {
+    let events_id = channel(w, "/events", &schema("/events", &["t", "kind", "detail"]))?;
+    let all = events(report);
+    for (n, (t, e)) in all.iter().enumerate() {
+        let data = serde_json::to_vec(e).expect("event serializes");
+        message(w, events_id, n as u32, *t, &data)?;
+    }
+    let report_schema = br#"{"title":"/report","description":"report.json of the run (docs/report.md)","type":"object"}"#;
+    let report_id = channel(w, "/report", report_schema)?;
+    let text = report_text.trim_end().as_bytes();
+    message(w, report_id, 0, report.duration_s, text)?;
+    w.write_metadata(&mcap::records::Metadata {
+        name: "fnn-hil run".into(),
+        metadata: BTreeMap::from([
+            ("run_id".to_string(), report.run_id.clone()),
+            ("scenario".to_string(), report.scenario.clone()),
+            ("mode".to_string(), report.mode.clone()),
+            ("pass".to_string(), report.pass.to_string()),
+            ("columns".to_string(), columns.join(",")),
+        ]),
+    })?;
+    Ok(all.len() as u64)
 }

@@ -842,34 +842,108 @@ pub struct Gate {
     pub failures: Vec<String>,
 }
 
+impl Gate {
+    fn new(name: &'static str, measured: String, failures: Vec<String>) -> Self {
+        Self {
+            name,
+            measured,
+            failures,
+        }
+    }
+}
+
 /// Every gate of the verdict, in order, from the derived figures and the limits.
 pub fn gates(report: &Report, d: &Derived, limits: Limits) -> Vec<Gate> {
-    let gate = |name, measured: String, failures: Vec<String>| Gate {
-        name,
-        measured,
-        failures,
-    };
-    let completed = match (&report.plant_exit, &report.failure) {
+    let (open_loop, rejected) = open_loop_reasons(report, d, limits);
+    let open = format!(
+        "longest stretch without a fresh command {:.6} s",
+        report.open_loop.longest_s
+    );
+    let rejected_measured = format!(
+        "{} rejected commands (limit {})",
+        report.rejected_commands, limits.max_rejected
+    );
+    let controller = format!("{:?}", report.controller_started);
+    vec![
+        completed_gate(report),
+        outcome_gate(report, d),
+        budget_gate(d, limits),
+        budget_source_gate(report, d),
+        misses_gate(report, limits),
+        host_gate(report),
+        Gate::new("rejected", rejected_measured, rejected),
+        Gate::new("open-loop", open, open_loop),
+        Gate::new("controller", controller, controller_reasons(report)),
+        rows_gate(report),
+    ]
+}
+
+/// The plant ran to its end.
+fn completed_gate(report: &Report) -> Gate {
+    let failures = match (&report.plant_exit, &report.failure) {
         (PlantExit::Completed, _) => Vec::new(),
         (exit, Some(f)) => vec![format!("the run did not complete: {exit:?}: {f}")],
         (exit, None) => vec![format!("the run did not complete: {exit:?}")],
     };
-    let outcome = match d.stabilized {
+    Gate::new(
+        "completed",
+        format!("plant exit {:?}", report.plant_exit),
+        failures,
+    )
+}
+
+/// The scenario's outcome criterion held.
+fn outcome_gate(report: &Report, d: &Derived) -> Gate {
+    let criterion = report.outcome.criterion.clone();
+    let failures = match d.stabilized {
         true => Vec::new(),
-        false => vec![format!(
-            "the loop did not meet its outcome ({})",
-            report.outcome.criterion
-        )],
+        false => vec![format!("the loop did not meet its outcome ({criterion})")],
     };
+    Gate::new("outcome", criterion, failures)
+}
+
+/// The consumed delay within `--max-fraction` of the allowed delay.
+fn budget_gate(d: &Derived, limits: Limits) -> Gate {
     let fraction = d.consumed_fraction;
-    let budget = match fraction.is_nan() || fraction > limits.max_fraction {
+    let failures = match fraction.is_nan() || fraction > limits.max_fraction {
         true => vec![format!(
             "consumed delay {:.6} s is {:.4} of the allowed {:.6} s, above --max-fraction {}",
             d.consumed_delay_s, fraction, d.allowed_delay_s, limits.max_fraction
         )],
         false => Vec::new(),
     };
-    let misses = match limits.max_misses {
+    let measured = format!(
+        "consumed {:.6} s of the allowed {:.6} s ({:.2}%, limit {:.2}%)",
+        d.consumed_delay_s,
+        d.allowed_delay_s,
+        100.0 * fraction,
+        100.0 * limits.max_fraction
+    );
+    Gate::new("budget-fraction", measured, failures)
+}
+
+/// Where the allowed delay came from; it must be one.
+fn budget_source_gate(report: &Report, d: &Derived) -> Gate {
+    let source = serde_json::to_value(report.budget.source)
+        .ok()
+        .and_then(|v| v.as_str().map(String::from))
+        .unwrap_or_default();
+    let measured = format!(
+        "{source}: allowed {:.6} s (analytic margin {} s, simulated maximum {} s)",
+        d.allowed_delay_s,
+        optional(report.budget.analytic_delay_margin_s),
+        optional(Some(report.budget.simulated_max_delay_s).filter(|v| v.is_finite()))
+    );
+    let failures = match d.allowed_delay_s > 0.0 {
+        true => Vec::new(),
+        false => vec!["the run has no delay budget to hold the delay against".into()],
+    };
+    Gate::new("budget-source", measured, failures)
+}
+
+/// Deadline misses within `--max-misses`.
+fn misses_gate(report: &Report, limits: Limits) -> Gate {
+    let failures = match limits.max_misses {
         Some(max) if report.deadline_misses > max => vec![format!(
             "{} deadline misses, above --max-misses {max} ({} of them sent after their own \
              deadline: the host ran the plant late)",
@@ -877,96 +951,40 @@ pub fn gates(report: &Report, d: &Derived, limits: Limits) -> Vec<Gate> {
         )],
         _ => Vec::new(),
     };
-    let rows = match report.rows_dropped {
+    let measured = format!(
+        "{} deadline misses of {} samples (limit {})",
+        report.deadline_misses,
+        report.samples,
+        limits.max_misses.map_or("none".into(), |m| m.to_string())
+    );
+    Gate::new("misses", measured, failures)
+}
+
+/// The misses the host caused, beside what its baseline expected (said, not gated).
+fn host_gate(report: &Report) -> Gate {
+    let expected = report
+        .host_late_expected
+        .map_or("none (no baseline)".into(), |e| format!("{e:.1}"));
+    let measured = format!(
+        "{} misses sent late by the host; the host baseline expected {expected}",
+        report.misses_published_late
+    );
+    Gate::new("host", measured, Vec::new())
+}
+
+/// Every recorded row reached disk.
+fn rows_gate(report: &Report) -> Gate {
+    let failures = match report.rows_dropped {
         0 => Vec::new(),
         n => vec![format!(
             "{n} recorded rows were lost (the writer fell behind): the run's data is incomplete"
         )],
     };
-    let (open_loop, rejected) = open_loop_reasons(report, d, limits);
-    vec![
-        gate(
-            "completed",
-            format!("plant exit {:?}", report.plant_exit),
-            completed,
-        ),
-        gate("outcome", report.outcome.criterion.clone(), outcome),
-        gate(
-            "budget-fraction",
-            format!(
-                "consumed {:.6} s of the allowed {:.6} s ({:.2}%, limit {:.2}%)",
-                d.consumed_delay_s,
-                d.allowed_delay_s,
-                100.0 * fraction,
-                100.0 * limits.max_fraction
-            ),
-            budget,
-        ),
-        gate(
-            "budget-source",
-            format!(
-                "{}: allowed {:.6} s (analytic margin {} s, simulated maximum {} s)",
-                serde_json::to_value(report.budget.source)
-                    .ok()
-                    .and_then(|v| v.as_str().map(String::from))
-                    .unwrap_or_default(),
-                d.allowed_delay_s,
-                optional(report.budget.analytic_delay_margin_s),
-                optional(Some(report.budget.simulated_max_delay_s).filter(|v| v.is_finite()))
-            ),
-            match d.allowed_delay_s > 0.0 {
-                true => Vec::new(),
-                false => vec!["the run has no delay budget to hold the delay against".into()],
-            },
-        ),
-        gate(
-            "misses",
-            format!(
-                "{} deadline misses of {} samples (limit {})",
-                report.deadline_misses,
-                report.samples,
-                limits.max_misses.map_or("none".into(), |m| m.to_string())
-            ),
-            misses,
-        ),
-        gate(
-            "host",
-            format!(
-                "{} misses sent late by the host; the host baseline expected {}",
-                report.misses_published_late,
-                report
-                    .host_late_expected
-                    .map_or("none (no baseline)".into(), |e| format!("{e:.1}"))
-            ),
-            Vec::new(),
-        ),
-        gate(
-            "rejected",
-            format!(
-                "{} rejected commands (limit {})",
-                report.rejected_commands, limits.max_rejected
-            ),
-            rejected,
-        ),
-        gate(
-            "open-loop",
-            format!(
-                "longest stretch without a fresh command {:.6} s",
-                report.open_loop.longest_s
-            ),
-            open_loop,
-        ),
-        gate(
-            "controller",
-            format!("{:?}", report.controller_started),
-            controller_reasons(report),
-        ),
-        gate(
-            "recordings",
-            format!("{} rows lost", report.rows_dropped),
-            rows,
-        ),
-    ]
+    Gate::new(
+        "recordings",
+        format!("{} rows lost", report.rows_dropped),
+        failures,
+    )
 }
 
 /// The gates on samples the plant ran without a fresh command: rejected commands, and the
