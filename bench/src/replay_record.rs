@@ -71,11 +71,9 @@ pub enum RecordError {
     Write(std::io::Error),
 }
 
-/// Hex SHA-256 of a file's bytes.
+/// Hex SHA-256 of a file's bytes ([`crate::signature::digest_of`]).
 pub fn sha256_of(path: &Path) -> Result<String, String> {
-    std::fs::read(path)
-        .map(|bytes| hil_common::scenario::sha256_hex(&bytes))
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))
+    crate::signature::digest_of(path).map_err(|e| e.to_string())
 }
 
 /// Writes `replay.json` into `dir` for a run about to start: the scenario file the plant reads

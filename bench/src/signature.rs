@@ -184,7 +184,8 @@ fn digests(dir: &Path) -> Result<BTreeMap<String, String>, SignatureError> {
     Ok(out)
 }
 
-fn digest_of(path: &Path) -> Result<String, SignatureError> {
+/// Hex SHA-256 of a file, read in 64 KiB blocks.
+pub fn digest_of(path: &Path) -> Result<String, SignatureError> {
     let io = |source| SignatureError::Io {
         path: path.into(),
         source,

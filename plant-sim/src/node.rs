@@ -468,12 +468,10 @@ impl Seam for Live<'_> {
         let mut payload = self.payload(s);
         let sent = Instant::now();
         payload.sent_ns = (sent - self.origin).as_nanos() as u64;
+        // A replay: this sample's recorded timing (None past the recording), looked up once.
+        let replay = options.replay.as_deref().map(|r| r.at(s.k));
         // The last sample is always sent: it tells the controller the run ended.
-        let skipped = !s.last
-            && options
-                .replay
-                .as_ref()
-                .is_some_and(|r| r.at(s.k).is_some_and(|t| !t.sent));
+        let skipped = !s.last && replay.flatten().is_some_and(|t| !t.sent);
         if !skipped {
             self.link.send(payload)?;
         }
@@ -492,8 +490,7 @@ impl Seam for Live<'_> {
         };
         let mut published_late = deadline.is_some_and(|d| sent >= d);
         let mut jitter_ns = jitter_ns;
-        if let Some(timing) = &options.replay {
-            let timed = timing.at(s.k);
+        if let Some(timed) = replay {
             (arrival, jitter_ns, published_late) = replayed(timed, arrival, sent);
         }
         let misses = self.report.deadline_misses;
@@ -520,7 +517,7 @@ impl Seam for Live<'_> {
             held,
             delay_ns: self.age.next(s.k, answered),
         };
-        let unrecorded = options.replay.as_ref().is_some_and(|r| r.at(s.k).is_none());
+        let unrecorded = replay.is_some_and(|t| t.is_none());
         Ok(Answer {
             command: queued,
             stop: self.report.exit != PlantExit::Completed || unrecorded,
