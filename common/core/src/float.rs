@@ -196,6 +196,31 @@ mod tests {
         assert_eq!(back.window, all.window);
     }
 
+    /// serde_json's default float parser can be one ulp off (1662 × 1e-3 read back as 1.662):
+    /// the workspace enables `float_roundtrip`, so a report's times compare bit for bit with
+    /// the rows' (a `hil check` of a passing run once failed on that ulp).
+    #[test]
+    fn every_sample_time_of_a_run_reads_back_to_the_bit() {
+        for period in [1e-3, 1e-4, 2e-3, 5e-4] {
+            for k in 0..20_000u32 {
+                let t = f64::from(k) * period;
+                let text = serde_json::to_string(&All {
+                    one: t,
+                    maybe: Some(t),
+                    none: None,
+                    many: vec![t],
+                    pair: [t, -t],
+                    window: None,
+                })
+                .unwrap();
+                let back: All = serde_json::from_str(&text).unwrap();
+                assert_eq!(back.one.to_bits(), t.to_bits(), "{text}");
+                assert_eq!(back.many[0].to_bits(), t.to_bits(), "{text}");
+                assert_eq!(back.pair[1].to_bits(), (-t).to_bits(), "{text}");
+            }
+        }
+    }
+
     #[test]
     fn other_strings_are_refused() {
         let err = serde_json::from_str::<All>(
