@@ -13,50 +13,7 @@ use std::path::{Path, PathBuf};
 /// The lock file inside a run folder; the run holding it owns the folder.
 pub const LOCK_FILE: &str = ".hil-run.lock";
 
-/// The temporary name `path` is written under before the rename: hidden, and with the same
-/// extension (plot backends choose the format by it).
-pub fn temporary_name(path: &Path) -> PathBuf {
-    let name = path.file_name().map_or_else(Default::default, |n| {
-        let mut s = std::ffi::OsString::from(format!(".{}.tmp.", std::process::id()));
-        s.push(n);
-        s
-    });
-    path.with_file_name(name)
-}
-
-/// Writes `bytes` to `path` atomically: temporary file, fsync, rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    write_through(path, bytes, 0o666)
-}
-
-/// [`write_atomic`] for a file that holds a secret: created owner-only (mode 0600) before a
-/// byte is written.
-pub fn write_private(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    write_through(path, bytes, 0o600)
-}
-
-/// The temporary file created new with `mode` (less the umask), written, synced, renamed.
-fn write_through(path: &Path, bytes: &[u8], mode: u32) -> std::io::Result<()> {
-    use std::os::unix::fs::OpenOptionsExt;
-    let tmp = temporary_name(path);
-    let written = (|| {
-        let _ = std::fs::remove_file(&tmp);
-        let mut file = std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .mode(mode)
-            .open(&tmp)?;
-        file.write_all(bytes)?;
-        file.sync_all()
-    })();
-    match written.and_then(|()| std::fs::rename(&tmp, path)) {
-        Ok(()) => Ok(()),
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(e)
-        }
-    }
-}
+pub use hil_wire::atomic::{temporary_name, write_atomic, write_private};
 
 /// Renders into the temporary name with `render`, then renames it to `path` (for writers that
 /// take a path, such as plot backends).

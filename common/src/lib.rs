@@ -3,29 +3,29 @@
 //! | module | what |
 //! |---|---|
 //! | [`scenario`] | the scenario format (TOML), checked key by key |
-//! | [`ipc_root`] | the bench's own iceoryx2 namespace per user (root folder, prefix, owner-only) |
-//! | [`link`] | the link's `#[repr(C)]` payloads, status codes and per-run service names |
+//! | [`link`], [`ipc_root`], [`signals`] | the wire ABI v1 (from `hil-wire`, which foreign Rust clients take alone) |
 //! | [`latency`] | the HDR histograms of compute, transport and sampling delay |
 //! | [`bounds`] | every numeric input's documented range |
 //! | [`files`] | atomic writes and the run folder's lock |
 //! | [`sched`] | SCHED_FIFO for the loop's processes |
 //! | [`realtime`] | pinning, SCHED_FIFO, locked memory: what each process asked for and got |
-//! | [`signals`] | SIGINT/SIGTERM as a stop request |
 //! | [`float`] | NaN and ±∞ in the bench's JSON (from `hil-core`) |
 //! | [`exit`] | the exit codes all three binaries share |
 #![warn(missing_docs)]
 
 pub mod bounds;
 pub mod files;
-pub mod ipc_root;
 pub mod latency;
-pub mod link;
 pub mod realtime;
 pub mod scenario;
 pub mod sched;
-pub mod signals;
 
 pub use hil_core::float;
+pub use hil_wire::{ipc_root, link, signals};
+
+// The wire's ABI v1 capacities are the bench's: one sample holds any plant the bench runs.
+const _: () = assert!(hil_wire::MAX_STATES == hil_core::MAX_STATES);
+const _: () = assert!(hil_wire::MAX_INPUTS == hil_core::MAX_INPUTS);
 pub use scenario::{Scenario, ScenarioError};
 
 /// Exit codes shared by `hil`, `plant-sim` and `controller`.

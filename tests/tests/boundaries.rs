@@ -5,26 +5,23 @@
 
 use std::process::Command;
 
-/// The normal (non-dev, non-build) dependency tree of `package`, one crate name a line.
-fn dependencies(package: &str) -> Vec<String> {
+/// `cargo ARGS --offline --manifest-path <the workspace's>`, its stdout; fails on an error.
+fn cargo(args: &[&str]) -> Vec<u8> {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let manifest = concat!(env!("CARGO_MANIFEST_DIR"), "/../Cargo.toml");
     let out = Command::new(cargo)
-        .args([
-            "tree",
-            "--offline",
-            "-e",
-            "normal",
-            "--prefix",
-            "none",
-            "--manifest-path",
-        ])
-        .arg(manifest)
-        .args(["-p", package])
+        .args(args)
+        .args(["--offline", "--manifest-path", manifest])
         .output()
-        .expect("run cargo tree");
+        .expect("run cargo");
     hil_tests::assert_exit(&out, 0);
-    String::from_utf8_lossy(&out.stdout)
+    out.stdout
+}
+
+/// The normal (non-dev, non-build) dependency tree of `package`, one crate name a line.
+fn dependencies(package: &str) -> Vec<String> {
+    let out = cargo(&["tree", "-e", "normal", "--prefix", "none", "-p", package]);
+    String::from_utf8_lossy(&out)
         .lines()
         .filter_map(|l| l.split_whitespace().next().map(String::from))
         .collect()
@@ -166,14 +163,45 @@ fn no_crate_has_an_import_cycle_among_its_modules() {
     }
 }
 
+/// The names of the workspace's own packages.
+fn project_crates() -> Vec<String> {
+    let out = cargo(&["metadata", "--no-deps", "--format-version", "1"]);
+    let meta: serde_json::Value = serde_json::from_slice(&out).expect("metadata JSON");
+    meta["packages"]
+        .as_array()
+        .expect("packages")
+        .iter()
+        .filter_map(|p| p["name"].as_str().map(String::from))
+        .collect()
+}
+
 #[test]
-fn the_example_client_needs_the_link_types_alone() {
+fn the_example_client_needs_the_wire_crate_and_iceoryx2_alone() {
+    let ours = project_crates();
+    assert!(ours.len() >= 12, "{ours:?}");
     let deps = dependencies("hil-example-client");
-    assert!(deps.iter().any(|d| d == "hil-common"), "{deps:?}");
-    for forbidden in ["controller", "fnn", "plant-sim", "hil-bench", "clap", "fmi"] {
+    let mut own: Vec<&String> = deps.iter().filter(|d| ours.contains(d)).collect();
+    own.sort();
+    own.dedup();
+    assert_eq!(own, ["hil-example-client", "hil-wire"], "{deps:?}");
+    assert!(deps.iter().any(|d| d == "iceoryx2"), "{deps:?}");
+    for forbidden in [
+        "clap",
+        "fmi",
+        "hdrhistogram",
+        "sha2",
+        "nalgebra",
+        "serde_json",
+    ] {
         assert!(
             !deps.iter().any(|d| d == forbidden),
             "{forbidden} in {deps:?}"
         );
     }
+    let wire = dependencies("hil-wire");
+    assert_eq!(
+        wire.iter().filter(|d| ours.contains(d)).collect::<Vec<_>>(),
+        ["hil-wire"],
+        "{wire:?}"
+    );
 }

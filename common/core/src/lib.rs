@@ -1,6 +1,7 @@
 //! What every layer of the bench shares, with no dependencies of its own:
 //!
-//! - the capacities ([`MAX_STATES`], [`MAX_INPUTS`]), defined here alone;
+//! - the capacities ([`MAX_STATES`], [`MAX_INPUTS`]) for every layer; `hil-wire` carries the
+//!   same numbers as ABI v1, and `hil-common` asserts at compile time that they agree;
 //! - [`float`] (feature `serde`, on by default): the JSON spelling of NaN and ±∞ the bench's
 //!   files use.
 //!

@@ -3,7 +3,7 @@
 
 use std::time::Duration;
 
-use hil_common::link::{Command, PlantSample, RunInfo};
+use hil_wire::link::{Command, PlantSample, RunInfo};
 
 use crate::{Malformed, NetError, NetOptions, Presence};
 

@@ -1,6 +1,6 @@
 #![warn(missing_docs)]
 //! The plant–controller link across hosts: wire ABI v1 payloads (the same bytes as over
-//! iceoryx2, [`hil_common::link::WireBytes`]) over a zenoh peer session (docs/network.md).
+//! iceoryx2, [`hil_wire::link::WireBytes`]) over a zenoh peer session (docs/network.md).
 //!
 //! | key expression | what |
 //! |---|---|
@@ -15,7 +15,7 @@
 pub mod cli;
 pub mod session;
 
-use hil_common::link::{RunInfo, INFO_KEYS};
+use hil_wire::link::{RunInfo, INFO_KEYS};
 
 pub use cli::{NetArgs, Transport};
 pub use session::{NetOptions, Tls, UserPassword};
@@ -143,7 +143,7 @@ pub fn info_from_json(text: &[u8]) -> Option<RunInfo> {
 #[cfg(all(test, feature = "zenoh"))]
 mod tests {
     use super::*;
-    use hil_common::link::{Command, PlantSample};
+    use hil_wire::link::{Command, PlantSample};
     use std::time::Duration;
 
     #[test]

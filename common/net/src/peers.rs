@@ -2,7 +2,7 @@
 
 use std::time::Duration;
 
-use hil_common::link::{Command, PlantSample, RunInfo, WireBytes};
+use hil_wire::link::{Command, PlantSample, RunInfo, WireBytes};
 use zenoh::handlers::{FifoChannel, FifoChannelHandler};
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::sample::{Sample, SampleKind};

@@ -12,7 +12,7 @@
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use hil_common::link::{self, Command, PlantSample, Services, ABI_VERSION, STATUS_OK};
+use hil_wire::link::{self, Command, PlantSample, Services, ABI_VERSION, STATUS_OK};
 
 /// The command line: `--a A --b B --poles P1,P2 [--slow-us N]`.
 struct Args {

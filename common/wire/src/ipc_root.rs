@@ -108,7 +108,7 @@ pub fn private_default() -> Result<Root, RootError> {
         private_prefix()
     );
     if std::fs::read_to_string(&path).ok().as_deref() != Some(text.as_str()) {
-        crate::files::write_private(&path, text.as_bytes()).map_err(|e| RootError::Config {
+        crate::atomic::write_private(&path, text.as_bytes()).map_err(|e| RootError::Config {
             path: path.clone(),
             why: e.to_string(),
         })?;

@@ -6,7 +6,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::attribute::{AttributeKey, AttributeSpecifier, AttributeValue};
 
 /// Largest state and input counts a sample carries.
-pub use hil_core::{MAX_INPUTS, MAX_STATES};
+pub use crate::{MAX_INPUTS, MAX_STATES};
 
 /// The wire ABI's version. The payloads' iceoryx2 type names carry it ([`SAMPLE_TYPE_NAME`],
 /// [`COMMAND_TYPE_NAME`]), and the plant states it in its run information (docs/wire.md).
