@@ -36,6 +36,10 @@ fn steps_per_second(plant: &mut dyn Stepper, steps: usize) -> f64 {
     steps as f64 / start.elapsed().as_secs_f64()
 }
 
+#[allow(
+    clippy::too_many_lines,
+    reason = "the benchmark's table: every row measured and printed in the order it appears"
+)]
 fn main() {
     println!("machine: {}", hil_common::realtime::cpu_model());
     if std::env::args().any(|a| a == "--list") {

@@ -237,6 +237,10 @@ fn pin_rows(cpus: Option<(usize, usize)>) {
     *ECHO_CPU.lock().unwrap() = cpus;
 }
 
+#[allow(
+    clippy::too_many_lines,
+    reason = "one link configuration measured end to end: spawn, pin, warm up, time, collect"
+)]
 fn bench_link(wake: &str) -> Figures {
     let run_id = link::new_run_id();
     let services = Services::new(&run_id);
@@ -540,6 +544,10 @@ fn budget_share(transport: &str) -> Option<(f64, f64)> {
     ))
 }
 
+#[allow(
+    clippy::too_many_lines,
+    reason = "the benchmark's table: every row measured and printed in the order it appears"
+)]
 fn main() {
     println!("machine: {}", hil_common::realtime::cpu_model());
     link::init_logging();

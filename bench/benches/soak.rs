@@ -35,6 +35,10 @@ fn child_named(parent: u32, name: &str) -> Option<u32> {
     })
 }
 
+#[allow(
+    clippy::too_many_lines,
+    reason = "the soak run and its printed figures, read top to bottom"
+)]
 fn main() {
     println!("machine: {}", hil_common::realtime::cpu_model());
     if std::env::args().any(|a| a == "--list") {

@@ -168,7 +168,7 @@ fn delays_disagree(report: &Report, rows: &RowBookkeeping) -> Vec<String> {
 /// injected delay it ran with, how it ended, and its counters. A completed run holds every
 /// sample of its planned duration.
 pub fn against_plant(report: &Report, dir: &Path) -> Result<(), String> {
-    use plant_sim::node::{PlantExit, PlantReport};
+    use plant_sim::node::PlantReport;
     let path = dir.join("plant.json");
     let plant: PlantReport = match std::fs::read_to_string(&path) {
         Ok(text) => serde_json::from_str(&text)
@@ -181,6 +181,20 @@ pub fn against_plant(report: &Report, dir: &Path) -> Result<(), String> {
             ))
         }
     };
+    let problems = plant_disagreements(report, &plant);
+    match problems.is_empty() {
+        true => Ok(()),
+        false => Err(format!(
+            "{} disagrees with the report: {}",
+            path.display(),
+            problems.join("; ")
+        )),
+    }
+}
+
+/// What the report says that plant.json, the plant's own account, does not.
+fn plant_disagreements(report: &Report, plant: &plant_sim::node::PlantReport) -> Vec<String> {
+    use plant_sim::node::PlantExit;
     let mode = crate::report::mode(plant.lockstep, plant.replayed);
     let mut problems = Vec::new();
     let mut differ = |name: &str, ours: String, theirs: String| {
@@ -247,12 +261,5 @@ pub fn against_plant(report: &Report, dir: &Path) -> Result<(), String> {
             plant.planned_duration_s, plant.period_s, report.samples
         ));
     }
-    match problems.is_empty() {
-        true => Ok(()),
-        false => Err(format!(
-            "{} disagrees with the report: {}",
-            path.display(),
-            problems.join("; ")
-        )),
-    }
+    problems
 }

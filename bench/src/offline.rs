@@ -216,18 +216,9 @@ pub fn summarize(resolved: &ResolvedScenario, options: &LoopOptions, traj: &Traj
         })
         .collect();
     // A two-stage run is judged by its stage timeline (its sensor noise keeps |x| near 1e-3).
-    let settled_1e3_s = if options.reference.is_none() && resolved.config.swing_up.is_none() {
-        let last_out = (0..t.len())
-            .rev()
-            .find(|&i| states.iter().any(|v| v[i].abs() >= 1e-3));
-        match last_out {
-            None => Some(0.0),
-            Some(i) if i + 1 < t.len() => Some(t[i + 1]),
-            Some(_) => None,
-        }
-    } else {
-        None
-    };
+    let settled_1e3_s = (options.reference.is_none() && resolved.config.swing_up.is_none())
+        .then(|| settled_within_1e3(&t, &states))
+        .flatten();
     let window = resolved
         .scenario
         .reference
@@ -236,16 +227,7 @@ pub fn summarize(resolved: &ResolvedScenario, options: &LoopOptions, traj: &Traj
     let tracking_rms_error = options.reference.map(|r| {
         let pos = state(&names[r.position]);
         let reference = state(&format!("{}_ref", names[r.position]));
-        let [from, to] = window.unwrap_or([0.0, end]);
-        let (sum, count) = pos
-            .iter()
-            .zip(&reference)
-            .zip(&t)
-            .filter(|(_, t)| **t >= from && **t <= to)
-            .fold((0.0, 0usize), |(s, c), ((p, r), _)| {
-                (s + (p - r).powi(2), c + 1)
-            });
-        (sum / count.max(1) as f64).sqrt()
+        rms_error(&pos, &reference, &t, window.unwrap_or([0.0, end]))
     });
     let final_state = states
         .iter()
@@ -280,6 +262,32 @@ pub fn summarize(resolved: &ResolvedScenario, options: &LoopOptions, traj: &Traj
         identification: identification(resolved),
         files: Vec::new(),
     }
+}
+
+/// The time from which every state stays within 1e-3 to the end; None if the last sample is
+/// still out.
+fn settled_within_1e3(t: &[f64], states: &[Vec<f64>]) -> Option<f64> {
+    let last_out = (0..t.len())
+        .rev()
+        .find(|&i| states.iter().any(|v| v[i].abs() >= 1e-3));
+    match last_out {
+        None => Some(0.0),
+        Some(i) if i + 1 < t.len() => Some(t[i + 1]),
+        Some(_) => None,
+    }
+}
+
+/// RMS of position − reference over the samples with t in `[from, to]`.
+fn rms_error(pos: &[f64], reference: &[f64], t: &[f64], [from, to]: [f64; 2]) -> f64 {
+    let (sum, count) = pos
+        .iter()
+        .zip(reference)
+        .zip(t)
+        .filter(|(_, t)| **t >= from && **t <= to)
+        .fold((0.0, 0usize), |(s, c), ((p, r), _)| {
+            (s + (p - r).powi(2), c + 1)
+        });
+    (sum / count.max(1) as f64).sqrt()
 }
 
 /// Why the outputs could not be written.

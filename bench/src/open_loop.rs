@@ -54,18 +54,13 @@ fn first_divergence(traj: &crate::simulate::Trajectory) -> Option<Diverged> {
     })
 }
 
-/// Runs `plant-sim --open-loop` for the scenario and writes its CSV, plots and report.json.
-pub fn run(
-    scenario: &Scenario,
+/// Runs `plant-sim --open-loop` to its end; Ok is its events file.
+fn run_plant(
     scenario_arg: &str,
     duration_s: Option<f64>,
     period_s: Option<f64>,
     out: &Path,
-) -> Result<OpenLoopReport, RunError> {
-    std::fs::create_dir_all(out).map_err(|source| RunError::Io {
-        what: format!("create {}", out.display()),
-        source,
-    })?;
+) -> Result<PathBuf, RunError> {
     let plant_bin = live::sibling("plant-sim")?;
     let config = plant_sim::config::RunConfig {
         duration_s,
@@ -106,6 +101,22 @@ pub fn run(
             status.code()
         )));
     }
+    Ok(events_path)
+}
+
+/// Runs `plant-sim --open-loop` for the scenario and writes its CSV, plots and report.json.
+pub fn run(
+    scenario: &Scenario,
+    scenario_arg: &str,
+    duration_s: Option<f64>,
+    period_s: Option<f64>,
+    out: &Path,
+) -> Result<OpenLoopReport, RunError> {
+    std::fs::create_dir_all(out).map_err(|source| RunError::Io {
+        what: format!("create {}", out.display()),
+        source,
+    })?;
+    let events_path = run_plant(scenario_arg, duration_s, period_s, out)?;
     let csv = out.join("trajectory.csv");
     let traj = live::read_csv(&csv)?;
     let mut files = vec![csv.display().to_string()];

@@ -353,6 +353,10 @@ type Bar = (String, f64, RGBColor);
 
 /// The delay budget of a HIL run at a glance: each share of the consumed delay as a bar on a
 /// log axis of seconds, against the allowed delay and the figures it is the minimum of.
+#[allow(
+    clippy::too_many_lines,
+    reason = "one chart's builder calls in drawing order (bars, limits, labels)"
+)]
 pub fn budget(
     dir: &Path,
     stem: &str,

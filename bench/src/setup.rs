@@ -8,7 +8,8 @@ use fnn::train::{StepWeighting, TrainConfig};
 use fnn::FuzzyGrid;
 use fnn::{ControlLaw, ControllerConfig, TrainInput};
 use hil_common::scenario::{
-    ExcitationSpec, InitialSpec, PlantSpec, Scenario, StepWeightingSpec, TrainInputSpec,
+    ControllerSpec, ExcitationSpec, InitialSpec, PlantSpec, Scenario, StepWeightingSpec,
+    TrainInputSpec,
 };
 use plant_sim::Plant;
 
@@ -163,92 +164,11 @@ impl ResolvedScenario {
             .iter()
             .map(|&[row, state]| Kinematic { row, state })
             .collect();
-        let grid_of = |scenario: &Scenario| {
-            FuzzyGrid::new(c.operating_points.clone()).map_err(|source| SetupError::Grid {
-                scenario: scenario.source.clone(),
-                source,
-            })
-        };
-        let (initial_w, initial) = match &c.initial {
-            InitialSpec::Table(table) => (table.clone(), InitialSource::Table),
-            InitialSpec::Steps(st) => {
-                let grid = grid_of(&scenario)?;
-                let fit = crate::step_experiment::identify_steps(
-                    plant.as_ref(),
-                    scenario.sensor.as_ref(),
-                    st,
-                    &grid,
-                    &kinematic,
-                    scenario.run.period_s,
-                    scenario.run.substeps,
-                )
-                .map_err(|source| SetupError::Identify {
-                    scenario: scenario.source.clone(),
-                    source,
-                })?;
-                (
-                    fit.fits.iter().map(|f| f.w.clone()).collect(),
-                    InitialSource::Steps(fit),
-                )
-            }
-            InitialSpec::LeastSquares(e) => {
-                let grid = grid_of(&scenario)?;
-                let data = excite(
-                    plant.as_ref(),
-                    e,
-                    scenario.run.period_s,
-                    scenario.run.substeps,
-                );
-                let fits =
-                    identify::least_squares_rows(&grid, &data, &kinematic).map_err(|source| {
-                        SetupError::Identify {
-                            scenario: scenario.source.clone(),
-                            source,
-                        }
-                    })?;
-                (
-                    fits.iter().map(|f| f.w.clone()).collect(),
-                    InitialSource::LeastSquares {
-                        fits,
-                        samples: data.len(),
-                    },
-                )
-            }
-        };
-        let estimator = c.estimator.as_ref().and_then(|e| {
-            let sensor = scenario.sensor.as_ref()?;
-            let velocity = kinematic.iter().find(|k| k.row == sensor.state)?.state;
-            Some(EstimatorConfig {
-                position: sensor.state,
-                velocity,
-                bandwidth_rad_s: e.bandwidth_rad_s,
-                period_s: scenario.run.period_s,
-                model: Some(crate::step_experiment::acceleration_model(
-                    &initial_w,
-                    sensor.state,
-                    velocity,
-                )),
-            })
-        });
-        let swing_up = scenario.swing_up.as_ref().map(|sw| {
-            let (gravity, gain) = crate::step_experiment::gravity_and_gain_rows(
-                &initial_w,
-                sw.angle_state,
-                sw.rate_state,
-            );
-            SwingUpConfig {
-                angle: sw.angle_state,
-                rate: sw.rate_state,
-                v_max: sw.v_max,
-                handover_rad: sw.handover_deg.to_radians(),
-                arrive_rad: sw.arrive_deg.to_radians(),
-                time_limit_s: sw.time_limit_s,
-                gravity,
-                gain,
-            }
-        });
+        let (initial_w, initial) = initial_model(&scenario, c, plant.as_ref(), &kinematic)?;
         let config = ControllerConfig {
             operating_points: c.operating_points.clone(),
+            estimator: estimator_config(&scenario, c, &kinematic, &initial_w),
+            swing_up: swing_up_config(&scenario, &initial_w),
             initial_w,
             kinematic,
             poles: DesiredPoles {
@@ -277,8 +197,6 @@ impl ResolvedScenario {
                 ControlLaw::Regulation
             },
             u_limit: c.u_limit,
-            estimator,
-            swing_up,
         };
         fnn::build(&config).map_err(|source| SetupError::Controller {
             scenario: scenario.source.clone(),
@@ -336,4 +254,106 @@ impl ResolvedScenario {
             .map(|s| if s > 0.0 { s } else { 1.0 })
             .collect()
     }
+}
+
+/// W_i(0) per rule: n rows of Aᵀ, then Bᵀ.
+type InitialW = Vec<Vec<Vec<f64>>>;
+
+/// W(0) as the scenario says: its table, the step experiment (thesis 3.4) or least squares
+/// over an open-loop excitation.
+fn initial_model(
+    scenario: &Scenario,
+    c: &ControllerSpec,
+    plant: &dyn Plant,
+    kinematic: &[Kinematic],
+) -> Result<(InitialW, InitialSource), SetupError> {
+    let grid_of = |scenario: &Scenario| {
+        FuzzyGrid::new(c.operating_points.clone()).map_err(|source| SetupError::Grid {
+            scenario: scenario.source.clone(),
+            source,
+        })
+    };
+    let initial = match &c.initial {
+        InitialSpec::Table(table) => (table.clone(), InitialSource::Table),
+        InitialSpec::Steps(st) => {
+            let grid = grid_of(scenario)?;
+            let fit = crate::step_experiment::identify_steps(
+                plant,
+                scenario.sensor.as_ref(),
+                st,
+                &grid,
+                kinematic,
+                scenario.run.period_s,
+                scenario.run.substeps,
+            )
+            .map_err(|source| SetupError::Identify {
+                scenario: scenario.source.clone(),
+                source,
+            })?;
+            (
+                fit.fits.iter().map(|f| f.w.clone()).collect(),
+                InitialSource::Steps(fit),
+            )
+        }
+        InitialSpec::LeastSquares(e) => {
+            let grid = grid_of(scenario)?;
+            let data = excite(plant, e, scenario.run.period_s, scenario.run.substeps);
+            let fits = identify::least_squares_rows(&grid, &data, kinematic).map_err(|source| {
+                SetupError::Identify {
+                    scenario: scenario.source.clone(),
+                    source,
+                }
+            })?;
+            (
+                fits.iter().map(|f| f.w.clone()).collect(),
+                InitialSource::LeastSquares {
+                    fits,
+                    samples: data.len(),
+                },
+            )
+        }
+    };
+    Ok(initial)
+}
+
+/// The rate estimator a `[sensor]` scenario needs, from W(0)'s acceleration rows.
+fn estimator_config(
+    scenario: &Scenario,
+    c: &ControllerSpec,
+    kinematic: &[Kinematic],
+    initial_w: &[Vec<Vec<f64>>],
+) -> Option<EstimatorConfig> {
+    c.estimator.as_ref().and_then(|e| {
+        let sensor = scenario.sensor.as_ref()?;
+        let velocity = kinematic.iter().find(|k| k.row == sensor.state)?.state;
+        Some(EstimatorConfig {
+            position: sensor.state,
+            velocity,
+            bandwidth_rad_s: e.bandwidth_rad_s,
+            period_s: scenario.run.period_s,
+            model: Some(crate::step_experiment::acceleration_model(
+                initial_w,
+                sensor.state,
+                velocity,
+            )),
+        })
+    })
+}
+
+/// The swing-up stage, its gravity and gain rows from W(0).
+fn swing_up_config(scenario: &Scenario, initial_w: &[Vec<Vec<f64>>]) -> Option<SwingUpConfig> {
+    scenario.swing_up.as_ref().map(|sw| {
+        let (gravity, gain) =
+            crate::step_experiment::gravity_and_gain_rows(initial_w, sw.angle_state, sw.rate_state);
+        SwingUpConfig {
+            angle: sw.angle_state,
+            rate: sw.rate_state,
+            v_max: sw.v_max,
+            handover_rad: sw.handover_deg.to_radians(),
+            arrive_rad: sw.arrive_deg.to_radians(),
+            time_limit_s: sw.time_limit_s,
+            gravity,
+            gain,
+        }
+    })
 }

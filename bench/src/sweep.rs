@@ -633,6 +633,11 @@ pub fn print(r: &SweepReport) {
         "  {:<44} {:>10.6} s (not in either estimate: both loops sample)",
         "sampling share h/2", r.sampling_delay_s
     );
+    print_beside_the_thesis(r);
+}
+
+/// The thesis's rig figures and the whole two-stage experiment live, beside the sweep's.
+fn print_beside_the_thesis(r: &SweepReport) {
     if let Some(t) = &r.thesis {
         println!(
             "  thesis (DS1104 rig): simulated {:.3} s, rig {:.3} s stable / {:.3} s not, indirect {:.3} s",

@@ -153,36 +153,45 @@ pub fn with_stage_columns(traj: &Trajectory, angle: &str, handover_s: Option<f64
 
 /// The timeline as the human reports print it.
 pub fn print_timeline(s: &StageTimeline) {
-    let opt = |v: Option<f64>| v.map_or("—".to_owned(), |v| format!("{v:.3} s"));
-    println!(
-        "  stages: {:?}; swing-up {} half-swings, hand-over (|θ| < {}°) at {}{}",
-        s.stage,
-        s.swings,
-        s.handover_window_deg,
-        opt(s.handover_s),
-        match (s.handover_angle_deg, s.handover_rate_rad_s) {
-            (Some(a), Some(r)) => format!(" at θ = {a:.2}°, θ̇ = {r:.3} rad/s"),
-            _ => String::new(),
+    print!("{s}");
+}
+
+impl std::fmt::Display for StageTimeline {
+    fn fmt(&self, out: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let opt = |v: Option<f64>| v.map_or("—".to_owned(), |v| format!("{v:.3} s"));
+        writeln!(
+            out,
+            "  stages: {:?}; swing-up {} half-swings, hand-over (|θ| < {}°) at {}{}",
+            self.stage,
+            self.swings,
+            self.handover_window_deg,
+            opt(self.handover_s),
+            match (self.handover_angle_deg, self.handover_rate_rad_s) {
+                (Some(a), Some(r)) => format!(" at θ = {a:.2}°, θ̇ = {r:.3} rad/s"),
+                _ => String::new(),
+            }
+        )?;
+        writeln!(
+            out,
+            "    settled in ±{}° from {}; max |θ| over [{:.1}, {:.1}] s = {:.4}°: {}",
+            self.hold_band_deg,
+            opt(self.settle_s),
+            self.hold_window_s[0],
+            self.hold_window_s[1],
+            self.hold_max_abs_deg,
+            if self.held { "held" } else { "NOT held" }
+        )?;
+        writeln!(out,
+            "    stage 2 peak demand {:.2} (saturated {} samples), authority k̂_v·u_limit {:.1} rad/s²",
+            self.stage2_peak_demand, self.stage2_saturated_samples, self.authority_rad_s2
+        )?;
+        if let Some(t) = self.fell_at_s {
+            writeln!(out, "    stage 2 lost the pendulum (|θ| > 90°) at {t:.3} s")?;
         }
-    );
-    println!(
-        "    settled in ±{}° from {}; max |θ| over [{:.1}, {:.1}] s = {:.4}°: {}",
-        s.hold_band_deg,
-        opt(s.settle_s),
-        s.hold_window_s[0],
-        s.hold_window_s[1],
-        s.hold_max_abs_deg,
-        if s.held { "held" } else { "NOT held" }
-    );
-    println!(
-        "    stage 2 peak demand {:.2} (saturated {} samples), authority k̂_v·u_limit {:.1} rad/s²",
-        s.stage2_peak_demand, s.stage2_saturated_samples, s.authority_rad_s2
-    );
-    if let Some(t) = s.fell_at_s {
-        println!("    stage 2 lost the pendulum (|θ| > 90°) at {t:.3} s");
-    }
-    if let Some(f) = &s.failure {
-        println!("    FAILED: {f}");
+        if let Some(f) = &self.failure {
+            writeln!(out, "    FAILED: {f}")?;
+        }
+        Ok(())
     }
 }
 

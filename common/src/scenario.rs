@@ -704,6 +704,9 @@ fn is_negative(v: f64) -> bool {
     v < 0.0
 }
 
+/// One section's checks of a parsed scenario.
+type SectionCheck = fn(&Scenario) -> Result<(), ScenarioError>;
+
 impl Scenario {
     /// Resolves a built-in name or reads a file.
     pub fn load(name_or_path: &str) -> Result<Self, ScenarioError> {
@@ -917,8 +920,29 @@ impl Scenario {
         }
     }
 
+    /// Every section's checks, in the order their first error is reported (a table: a new
+    /// section adds a row).
     fn validate(&self) -> Result<(), ScenarioError> {
-        let n = self.states();
+        let sections: [SectionCheck; 13] = [
+            Self::validate_name,
+            Self::validate_external,
+            Self::validate_pendulum_plant,
+            Self::validate_fmu_plant,
+            Self::validate_controller,
+            Self::validate_initial,
+            Self::validate_run,
+            Self::validate_reference,
+            Self::validate_margin_section,
+            Self::validate_sensor,
+            Self::validate_estimator,
+            Self::validate_swing_up,
+            Self::validate_closure,
+        ];
+        sections.iter().try_for_each(|check| check(self))
+    }
+
+    /// `name`: it names services, folders and plots.
+    fn validate_name(&self) -> Result<(), ScenarioError> {
         if !crate::bounds::is_scenario_name(&self.name) {
             return Err(self.invalid(
                 "name",
@@ -930,6 +954,12 @@ impl Scenario {
                 ),
             ));
         }
+        Ok(())
+    }
+
+    /// `[external] gain`: one finite number per state.
+    fn validate_external(&self) -> Result<(), ScenarioError> {
+        let n = self.states();
         if let Some(e) = &self.external {
             if e.gain.len() != n || e.gain.iter().any(|k| !k.is_finite()) {
                 return Err(self.invalid(
@@ -938,6 +968,11 @@ impl Scenario {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// A pendulum `[plant]`: `a`/`b` or `physical`, and `u_max`.
+    fn validate_pendulum_plant(&self) -> Result<(), ScenarioError> {
         if let PlantSpec::Pendulum(p) = &self.plant {
             match (p.a, p.b, &p.physical) {
                 (Some(_), Some(_), None) | (None, None, Some(_)) => {}
@@ -953,6 +988,11 @@ impl Scenario {
             }
             self.validate_pendulum(p)?;
         }
+        Ok(())
+    }
+
+    /// An FMU `[plant]`: the state and derivative names, tolerances, the twin.
+    fn validate_fmu_plant(&self) -> Result<(), ScenarioError> {
         if let PlantSpec::Fmu(f) = &self.plant {
             if f.states.is_empty() || f.states.len() > crate::link::MAX_STATES {
                 return Err(self.invalid(
@@ -982,138 +1022,182 @@ impl Scenario {
                 return Err(self.invalid("plant.twin", "a native scenario other than this one"));
             }
         }
-        if let Some(c) = &self.controller {
-            if c.poles.len() + 2 * c.pole_pairs.len() != n {
-                return Err(self.invalid(
-                    "controller.poles",
-                    format!("{n} poles in all (with pole_pairs counting two each)"),
-                ));
-            }
-            if c.poles.iter().any(|p| !is_negative(*p))
-                || c.pole_pairs.iter().any(|p| !is_negative(p[0]))
-            {
-                return Err(self.invalid(
-                    "controller.poles",
-                    "poles in the open left half plane (negative real parts)",
-                ));
-            }
-            if c.operating_points.len() != n {
-                return Err(self.invalid(
-                    "controller.operating_points",
-                    format!("{n} lists, one per state"),
-                ));
-            }
-            if c.operating_points.iter().any(|axis| {
-                axis.is_empty()
-                    || axis
-                        .windows(2)
-                        .any(|w| w[0].partial_cmp(&w[1]) != Some(std::cmp::Ordering::Less))
-            }) {
-                return Err(self.invalid(
-                    "controller.operating_points",
-                    "non-empty, strictly increasing lists",
-                ));
-            }
-            if c.kinematic
-                .iter()
-                .any(|[row, state]| *row >= n || *state >= n)
-            {
-                return Err(self.invalid(
-                    "controller.kinematic",
-                    format!("[row, state] pairs with indices below {n}"),
-                ));
-            }
-            if c.train_every == 0 {
-                return Err(self.invalid("controller.train_every", "an integer ≥ 1"));
-            }
-            self.validate_training(c)?;
-            if c.u_limit.is_some_and(|u| !is_positive(u)) {
-                return Err(self.invalid("controller.u_limit", "a positive number"));
-            }
-            let rules: usize = c.operating_points.iter().map(Vec::len).product();
-            match &c.initial {
-                InitialSpec::Table(table) => {
-                    if table.len() != rules {
-                        return Err(self.invalid(
-                            "controller.initial.table",
-                            format!("{rules} matrices, one per rule"),
-                        ));
-                    }
-                    if table
-                        .iter()
-                        .any(|w| w.len() != n + 1 || w.iter().any(|row| row.len() != n))
-                    {
-                        return Err(self.invalid(
-                            "controller.initial.table",
-                            format!(
-                                "each W_i as {} rows of {n} numbers ({n} rows of Aᵀ, then Bᵀ)",
-                                n + 1
-                            ),
-                        ));
-                    }
-                }
-                InitialSpec::Steps(st) => {
-                    if n != 2 || c.kinematic.is_empty() {
-                        return Err(self.invalid(
-                            "controller.initial.steps",
-                            "a two-state angle/rate plant with a `kinematic` row (the pendulum)",
-                        ));
-                    }
-                    if !is_positive(st.volts)
-                        || !is_positive(st.window_s)
-                        || st.trigger_deg.is_empty()
-                        || st.trigger_deg.iter().any(|d| !is_positive(*d))
-                    {
-                        return Err(self.invalid(
-                            "controller.initial.steps",
-                            "positive volts and window_s and a non-empty list of positive trigger_deg",
-                        ));
-                    }
-                    if st.smoothing_half_width < 2 {
-                        return Err(self.invalid(
-                            "controller.initial.steps.smoothing_half_width",
-                            "at least 2 samples",
-                        ));
-                    }
-                }
-                InitialSpec::LeastSquares(e) => {
-                    if e.initial_state.len() != n {
-                        return Err(self.invalid(
-                            "controller.initial.least-squares.initial_state",
-                            format!("{n} numbers"),
-                        ));
-                    }
-                    if !e.state_bound.is_empty() && e.state_bound.len() != n {
-                        return Err(self.invalid(
-                            "controller.initial.least-squares.state_bound",
-                            format!("empty or {n} numbers"),
-                        ));
-                    }
-                    // The excitation is simulated sample by sample and fitted whole: bounded as
-                    // an offline run (1e6 s at 1 kHz asked for a 56 GB allocation).
-                    let samples = e.duration_s / self.run.period_s;
-                    let bound = crate::bounds::OFFLINE_SAMPLES_MAX;
-                    if !is_positive(e.duration_s) || samples.is_nan() || samples > bound {
-                        return Err(self.invalid(
-                            "controller.initial.least-squares.duration_s",
-                            format!(
-                                "a positive number of seconds, at most {:e} periods of run.period_s \
-                                 (got {})",
-                                bound,
-                                crate::bounds::num(e.duration_s)
-                            ),
-                        ));
-                    }
-                }
-            }
+        Ok(())
+    }
+
+    /// `[controller]`: poles, operating points, kinematic rows, training, limits.
+    fn validate_controller(&self) -> Result<(), ScenarioError> {
+        let n = self.states();
+        let Some(c) = &self.controller else {
+            return Ok(());
+        };
+        if c.poles.len() + 2 * c.pole_pairs.len() != n {
+            return Err(self.invalid(
+                "controller.poles",
+                format!("{n} poles in all (with pole_pairs counting two each)"),
+            ));
         }
-        self.validate_run()?;
+        if c.poles.iter().any(|p| !is_negative(*p))
+            || c.pole_pairs.iter().any(|p| !is_negative(p[0]))
+        {
+            return Err(self.invalid(
+                "controller.poles",
+                "poles in the open left half plane (negative real parts)",
+            ));
+        }
+        if c.operating_points.len() != n {
+            return Err(self.invalid(
+                "controller.operating_points",
+                format!("{n} lists, one per state"),
+            ));
+        }
+        if c.operating_points.iter().any(|axis| {
+            axis.is_empty()
+                || axis
+                    .windows(2)
+                    .any(|w| w[0].partial_cmp(&w[1]) != Some(std::cmp::Ordering::Less))
+        }) {
+            return Err(self.invalid(
+                "controller.operating_points",
+                "non-empty, strictly increasing lists",
+            ));
+        }
+        if c.kinematic
+            .iter()
+            .any(|[row, state]| *row >= n || *state >= n)
+        {
+            return Err(self.invalid(
+                "controller.kinematic",
+                format!("[row, state] pairs with indices below {n}"),
+            ));
+        }
+        if c.train_every == 0 {
+            return Err(self.invalid("controller.train_every", "an integer ≥ 1"));
+        }
+        self.validate_training(c)?;
+        if c.u_limit.is_some_and(|u| !is_positive(u)) {
+            return Err(self.invalid("controller.u_limit", "a positive number"));
+        }
+        Ok(())
+    }
+
+    /// `[controller.initial]`: W(0) as a table, from step experiments, or by least squares.
+    fn validate_initial(&self) -> Result<(), ScenarioError> {
+        let Some(c) = &self.controller else {
+            return Ok(());
+        };
+        match &c.initial {
+            InitialSpec::Table(table) => self.validate_table(c, table),
+            InitialSpec::Steps(st) => self.validate_steps(c, st),
+            InitialSpec::LeastSquares(e) => self.validate_excitation(e),
+        }
+    }
+
+    /// W_i(0) as a table: one (n+1)×n matrix per rule.
+    fn validate_table(
+        &self,
+        c: &ControllerSpec,
+        table: &[Vec<Vec<f64>>],
+    ) -> Result<(), ScenarioError> {
+        let n = self.states();
+        let rules: usize = c.operating_points.iter().map(Vec::len).product();
+        if table.len() != rules {
+            return Err(self.invalid(
+                "controller.initial.table",
+                format!("{rules} matrices, one per rule"),
+            ));
+        }
+        if table
+            .iter()
+            .any(|w| w.len() != n + 1 || w.iter().any(|row| row.len() != n))
+        {
+            return Err(self.invalid(
+                "controller.initial.table",
+                format!(
+                    "each W_i as {} rows of {n} numbers ({n} rows of Aᵀ, then Bᵀ)",
+                    n + 1
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// W(0) from the step experiment: the pendulum, positive amplitudes and triggers.
+    fn validate_steps(&self, c: &ControllerSpec, st: &StepSpec) -> Result<(), ScenarioError> {
+        let n = self.states();
+        if n != 2 || c.kinematic.is_empty() {
+            return Err(self.invalid(
+                "controller.initial.steps",
+                "a two-state angle/rate plant with a `kinematic` row (the pendulum)",
+            ));
+        }
+        if !is_positive(st.volts)
+            || !is_positive(st.window_s)
+            || st.trigger_deg.is_empty()
+            || st.trigger_deg.iter().any(|d| !is_positive(*d))
+        {
+            return Err(self.invalid(
+                "controller.initial.steps",
+                "positive volts and window_s and a non-empty list of positive trigger_deg",
+            ));
+        }
+        if st.smoothing_half_width < 2 {
+            return Err(self.invalid(
+                "controller.initial.steps.smoothing_half_width",
+                "at least 2 samples",
+            ));
+        }
+        Ok(())
+    }
+
+    /// W(0) by least squares: the excitation's initial state, bounds and length.
+    fn validate_excitation(&self, e: &ExcitationSpec) -> Result<(), ScenarioError> {
+        let n = self.states();
+        if e.initial_state.len() != n {
+            return Err(self.invalid(
+                "controller.initial.least-squares.initial_state",
+                format!("{n} numbers"),
+            ));
+        }
+        if !e.state_bound.is_empty() && e.state_bound.len() != n {
+            return Err(self.invalid(
+                "controller.initial.least-squares.state_bound",
+                format!("empty or {n} numbers"),
+            ));
+        }
+        // The excitation is simulated sample by sample and fitted whole: bounded as
+        // an offline run (1e6 s at 1 kHz asked for a 56 GB allocation).
+        let samples = e.duration_s / self.run.period_s;
+        let bound = crate::bounds::OFFLINE_SAMPLES_MAX;
+        if !is_positive(e.duration_s) || samples.is_nan() || samples > bound {
+            return Err(self.invalid(
+                "controller.initial.least-squares.duration_s",
+                format!(
+                    "a positive number of seconds, at most {:e} periods of run.period_s \
+                     (got {})",
+                    bound,
+                    crate::bounds::num(e.duration_s)
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// `[reference]`: state indices and the error window.
+    fn validate_reference(&self) -> Result<(), ScenarioError> {
+        let n = self.states();
         if let Some(reference) = &self.reference {
             if reference.position_state >= n || reference.velocity_state >= n {
                 return Err(self.invalid("reference", format!("state indices below {n}")));
             }
             self.validate_error_window(reference)?;
         }
+        Ok(())
+    }
+
+    /// `[margin]`: the perturbation and the search.
+    fn validate_margin_section(&self) -> Result<(), ScenarioError> {
+        let n = self.states();
         if let Some(m) = &self.margin {
             if m.perturbation.len() != n || m.perturbation.iter().all(|p| *p == 0.0) {
                 return Err(
@@ -1122,6 +1206,12 @@ impl Scenario {
             }
             self.validate_margin(m)?;
         }
+        Ok(())
+    }
+
+    /// `[sensor]`: one measured state, its noise, and an estimator to go with it.
+    fn validate_sensor(&self) -> Result<(), ScenarioError> {
+        let n = self.states();
         if let Some(sensor) = &self.sensor {
             if sensor.state >= n {
                 return Err(self.invalid("sensor.state", format!("a state index below {n}")));
@@ -1140,6 +1230,12 @@ impl Scenario {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// `[controller.estimator]`: its bandwidth and the plant it can serve.
+    fn validate_estimator(&self) -> Result<(), ScenarioError> {
+        let n = self.states();
         if let Some(c) = self.controller.as_ref().filter(|c| c.estimator.is_some()) {
             let est = c.estimator.as_ref().expect("filtered");
             if !is_positive(est.bandwidth_rad_s) {
@@ -1154,6 +1250,12 @@ impl Scenario {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// `[swing_up]`: the two-state plant, the voltage, the window.
+    fn validate_swing_up(&self) -> Result<(), ScenarioError> {
+        let n = self.states();
         if let Some(sw) = &self.swing_up {
             if n != 2
                 || sw.angle_state >= n
@@ -1181,6 +1283,11 @@ impl Scenario {
                 return Err(self.invalid("controller", "a stage-2 controller after the swing-up"));
             }
         }
+        Ok(())
+    }
+
+    /// A closed loop or an open-loop experiment: one of the two.
+    fn validate_closure(&self) -> Result<(), ScenarioError> {
         if self.controller.is_none() && self.open_loop.is_none() {
             return Err(self.invalid(
                 "controller",

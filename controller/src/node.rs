@@ -4,12 +4,12 @@
 
 use std::time::{Duration, Instant};
 
-use hil_common::link::{self, Command, LinkError, Peer, Status, MAX_INPUTS};
+use hil_common::link::{self, Command, LinkError, Peer, PlantSample, Status, MAX_INPUTS};
 use hil_common::signals;
 use serde::{Deserialize, Serialize};
 
 use fnn::stage::StageReport;
-use fnn::{BuildError, ControllerConfig, ControllerStats, Observation};
+use fnn::{BuildError, ControllerConfig, ControllerStats, LoopController, Observation};
 
 use crate::transport::{ControllerLink, Waited, Waiting};
 
@@ -118,36 +118,10 @@ impl From<crate::transport::TransportError> for NodeError {
 pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeReport, NodeError> {
     let mut controller = fnn::build(config)?;
     let n = controller.states();
-    let waiting = Waiting {
-        run_id: &options.run_id,
-        wake: options.wake,
-        startup_timeout: options.startup_timeout,
+    let mut link = match open_link(options, n)? {
+        Ok(link) => link,
+        Err(exit) => return Ok(report(options, exit, 0, controller.as_ref())),
     };
-    let (mut link, info) = match ControllerLink::open(options.net.as_ref(), &waiting)? {
-        Ok(opened) => opened,
-        Err(Waited::Interrupted) => {
-            return Ok(report(options, Exit::Interrupted, 0, controller.as_ref()))
-        }
-        Err(Waited::NeverStarted) => {
-            return Ok(report(
-                options,
-                Exit::PlantNeverStarted,
-                0,
-                controller.as_ref(),
-            ))
-        }
-    };
-    if info.abi_version != link::ABI_VERSION {
-        return Err(NodeError::Abi {
-            plant: info.abi_version,
-        });
-    }
-    if info.states.len() != n {
-        return Err(NodeError::Dimension {
-            given: info.states.len(),
-            expected: n,
-        });
-    }
     let started = Instant::now();
     let mut last_sample = Instant::now();
     let mut seen_plant = false;
@@ -193,32 +167,7 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
             last_sample = Instant::now();
             continue;
         }
-        let start = Instant::now();
-        let obs = Observation {
-            t: s.sim_time,
-            x: &s.x[..n],
-            xdot: &s.xdot[..n],
-            u_applied: s.u_applied[0],
-            x_ref: &s.x_ref[..n],
-            xdot_ref: &s.xdot_ref[..n],
-        };
-        let (u, mut status) = match controller.step(&obs) {
-            Ok(u) => (u, Status::Ok),
-            Err(_) => (controller.last_command(), Status::Held),
-        };
-        let aborted = controller.aborted().is_some();
-        if aborted {
-            status = Status::Abort;
-        }
-        let compute_ns = start.elapsed().as_nanos() as u64;
-        let mut command = Command {
-            seq: s.seq,
-            compute_ns,
-            u: [0.0; MAX_INPUTS],
-            inputs: 1,
-            status: status.code(),
-        };
-        command.u[0] = u;
+        let (command, aborted) = answer(controller.as_mut(), &s, n);
         let end = s.is_end();
         link.send(command)?;
         samples += 1;
@@ -231,6 +180,65 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
         }
     };
     Ok(report(options, exit, samples, controller.as_ref()))
+}
+
+/// Waits for the plant and opens the link; Ok(Err(exit)) when the plant never came or a signal
+/// arrived first. Refuses a plant of another ABI or state count.
+fn open_link(options: &NodeOptions, n: usize) -> Result<Result<ControllerLink, Exit>, NodeError> {
+    let waiting = Waiting {
+        run_id: &options.run_id,
+        wake: options.wake,
+        startup_timeout: options.startup_timeout,
+    };
+    let (link, info) = match ControllerLink::open(options.net.as_ref(), &waiting)? {
+        Ok(opened) => opened,
+        Err(Waited::Interrupted) => return Ok(Err(Exit::Interrupted)),
+        Err(Waited::NeverStarted) => return Ok(Err(Exit::PlantNeverStarted)),
+    };
+    if info.abi_version != link::ABI_VERSION {
+        return Err(NodeError::Abi {
+            plant: info.abi_version,
+        });
+    }
+    if info.states.len() != n {
+        return Err(NodeError::Dimension {
+            given: info.states.len(),
+            expected: n,
+        });
+    }
+    Ok(Ok(link))
+}
+
+/// The controller's step on one sample, timed: the command (held, or aborting, when the step
+/// failed or gave up) and whether the controller aborted.
+fn answer(controller: &mut dyn LoopController, s: &PlantSample, n: usize) -> (Command, bool) {
+    let start = Instant::now();
+    let obs = Observation {
+        t: s.sim_time,
+        x: &s.x[..n],
+        xdot: &s.xdot[..n],
+        u_applied: s.u_applied[0],
+        x_ref: &s.x_ref[..n],
+        xdot_ref: &s.xdot_ref[..n],
+    };
+    let (u, mut status) = match controller.step(&obs) {
+        Ok(u) => (u, Status::Ok),
+        Err(_) => (controller.last_command(), Status::Held),
+    };
+    let aborted = controller.aborted().is_some();
+    if aborted {
+        status = Status::Abort;
+    }
+    let compute_ns = start.elapsed().as_nanos() as u64;
+    let mut command = Command {
+        seq: s.seq,
+        compute_ns,
+        u: [0.0; MAX_INPUTS],
+        inputs: 1,
+        status: status.code(),
+    };
+    command.u[0] = u;
+    (command, aborted)
 }
 
 /// The exit report.

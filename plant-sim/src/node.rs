@@ -231,6 +231,65 @@ struct Live<'a> {
     answered: crate::replay::Answered,
 }
 
+/// The run information the plant publishes for its controller.
+fn run_info(options: &PlantOptions, names: &[String]) -> RunInfo {
+    RunInfo {
+        abi_version: ABI_VERSION,
+        scenario: options.scenario.clone(),
+        states: names.to_vec(),
+        inputs: vec!["u".into()],
+        period_s: options.period_s,
+        lockstep: options.lockstep,
+        notify: options.notify,
+        measured_state: options.sensor.as_ref().map(|s| s.state),
+    }
+}
+
+/// Ends the run: the counts into the report, the warm-up and unanswered files, the recorder
+/// flushed; then the loop's own error, if it had one.
+fn close(
+    live: Live<'_>,
+    recorder: Recorder,
+    first: &mut dyn Stepper,
+    looped: Result<(), PlantError>,
+) -> Result<(PlantReport, Latencies), PlantError> {
+    let options = live.options;
+    let Live {
+        mut report,
+        latencies,
+        sink,
+        origin,
+        faults,
+        age,
+        warmup_rows,
+        link,
+        answered,
+        ..
+    } = live;
+    report.link_faults = faults.map(|f| f.counts);
+    report.open_loop = OpenLoop::of(&age, options.period_s);
+    report.malformed_commands = link.malformed_commands();
+    report.intrusions = link.intrusions();
+    (report.transport.refused, report.transport.last_refused) = match options.net {
+        Some(_) => hil_net::session::refused(),
+        None => (0, None),
+    };
+    if report.warmup.is_some() {
+        write_warmup(&options.out, &options.run_id, &warmup_rows)?;
+    }
+    let unanswered = answered.unanswered_csv(&options.run_id);
+    files::write_atomic(&options.out.join("unanswered.csv"), unanswered.as_bytes())
+        .map_err(|e| PlantError::Record(RecordError::Write(e)))?;
+    report.rows_dropped = sink.dropped();
+    let rows = recorder.finish(sink)?;
+    looped?;
+    report.rows_written = rows;
+    report.events = first.events();
+    report.wall_time_s = origin.elapsed().as_secs_f64();
+    report.latency_ns = latencies.summary();
+    Ok((report, latencies))
+}
+
 /// Runs the plant side of a HIL run until the duration, a loss, a divergence or a signal. The
 /// recordings stream to `options.out` as the run goes.
 pub fn run(
@@ -239,16 +298,7 @@ pub fn run(
     options: &PlantOptions,
 ) -> Result<(PlantReport, Latencies), PlantError> {
     let names = first.state_names();
-    let info = RunInfo {
-        abi_version: ABI_VERSION,
-        scenario: options.scenario.clone(),
-        states: names.clone(),
-        inputs: vec!["u".into()],
-        period_s: options.period_s,
-        lockstep: options.lockstep,
-        notify: options.notify,
-        measured_state: options.sensor.as_ref().map(|s| s.state),
-    };
+    let info = run_info(options, &names);
     let link = PlantLink::open(options, &info)?;
     let mut path = plant_path(options);
     let columns = columns(&names, path.tracking(), path.measured());
@@ -294,40 +344,7 @@ pub fn run(
     };
     live.drain_late_answers();
     live.end_for_given_up();
-    let Live {
-        mut report,
-        latencies,
-        sink,
-        origin,
-        faults,
-        age,
-        warmup_rows,
-        link,
-        answered,
-        ..
-    } = live;
-    report.link_faults = faults.map(|f| f.counts);
-    report.open_loop = OpenLoop::of(&age, options.period_s);
-    report.malformed_commands = link.malformed_commands();
-    report.intrusions = link.intrusions();
-    (report.transport.refused, report.transport.last_refused) = match options.net {
-        Some(_) => hil_net::session::refused(),
-        None => (0, None),
-    };
-    if report.warmup.is_some() {
-        write_warmup(&options.out, &options.run_id, &warmup_rows)?;
-    }
-    let unanswered = answered.unanswered_csv(&options.run_id);
-    files::write_atomic(&options.out.join("unanswered.csv"), unanswered.as_bytes())
-        .map_err(|e| PlantError::Record(RecordError::Write(e)))?;
-    report.rows_dropped = sink.dropped();
-    let rows = recorder.finish(sink)?;
-    looped?;
-    report.rows_written = rows;
-    report.events = first.events();
-    report.wall_time_s = origin.elapsed().as_secs_f64();
-    report.latency_ns = latencies.summary();
-    Ok((report, latencies))
+    close(live, recorder, first, looped)
 }
 
 /// The plant side's per-sample path for these options. In real time a command may arrive up to

@@ -4,7 +4,7 @@ column (a lock-step run's wall-clock latency columns excepted), summaries and pr
 (paths and run ids normalized)."""
 import csv, json, os, re, sys
 B, A = sys.argv[1], sys.argv[2]
-WALL = {"latency_ns", "compute_ns", "jitter_ns"}  # wall-clock columns of a lock-step run
+WALL = {"latency_ns", "compute_ns", "jitter_ns", "delay_ns"}  # wall-clock columns of a lock-step run
 def rows(p):
     with open(p) as f:
         lines = [l for l in f if not l.startswith("#")]

@@ -23,7 +23,9 @@ pub struct Reference {
 /// The stops, the restitution and the reference's fine step.
 #[derive(Debug, Clone, Copy)]
 pub struct Stops {
+    /// The stop angle, |θ| ≤ theta_max, rad.
     pub theta_max: f64,
+    /// Restitution e of the bounce, θ̇ ← −e θ̇.
     pub restitution: f64,
     /// Fine RK4 steps per sample period.
     pub fine_steps: u32,

@@ -21,6 +21,7 @@ pub fn scenario_with(dir: &Path, fmu: &Path, edit: impl Fn(String) -> String) ->
     path
 }
 
+/// Runs `plant-sim` on `scenario` alone, with a 0.2 s startup timeout (no controller comes).
 pub fn plant_sim(scenario: &Path, out: &Path) -> Output {
     Command::new(bin("plant-sim"))
         .arg(scenario)
@@ -30,6 +31,7 @@ pub fn plant_sim(scenario: &Path, out: &Path) -> Output {
         .unwrap()
 }
 
+/// Asserts `plant-sim` refuses `scenario` with exit 2, every needle in its stderr, no panic.
 pub fn assert_bad_fmu(scenario: &Path, dir: &Path, needles: &[&str]) {
     let result = plant_sim(scenario, &dir.join("out"));
     let stderr = String::from_utf8_lossy(&result.stderr);
@@ -50,6 +52,7 @@ pub fn repack(path: &Path, entries: &[(&str, Vec<u8>)]) {
     zip.finish().unwrap();
 }
 
+/// The built FMU's modelDescription.xml and its Linux library.
 pub fn fmu_parts() -> (String, Vec<u8>) {
     fmu_parts_of(&built_fmu())
 }

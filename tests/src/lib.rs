@@ -12,10 +12,12 @@ use std::sync::atomic::{AtomicU32, Ordering};
 pub struct Rng(u64);
 
 impl Rng {
+    /// A generator seeded with `seed` (0 counts as 1).
     pub fn new(seed: u64) -> Self {
         Self(seed.max(1))
     }
 
+    /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
         self.0 ^= self.0 >> 12;
         self.0 ^= self.0 << 25;

@@ -43,16 +43,21 @@ fn note() {
     }
 }
 
+// SAFETY: every call forwards to the system allocator with the caller's arguments unchanged;
+// `note` only bumps thread-local counters and never allocates.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         note();
+        // SAFETY: the caller upholds GlobalAlloc::alloc's contract, passed on as is.
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: `ptr` came from System.alloc with this layout (every allocation goes there).
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
         note();
+        // SAFETY: as for dealloc; the caller upholds realloc's size contract.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }

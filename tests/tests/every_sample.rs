@@ -306,6 +306,7 @@ fn rt_priority_and_cpus_reach_a_foreign_controller_and_the_report_says_what_it_g
     let text = text_of(&result);
     let report = read_json(&out.join("report.json"));
     let controller = &report["realtime"]["controller"];
+    // SAFETY: geteuid takes no argument and cannot fail.
     let root = unsafe { libc::geteuid() } == 0;
     if root {
         assert_eq!(controller["rt_priority"], 10, "{text}");

@@ -166,6 +166,10 @@ fn an_mcap_export_read_back_by_the_python_reader_equals_trajectory_csv_value_for
 }
 
 #[test]
+#[allow(
+    clippy::too_many_lines,
+    reason = "an end-to-end scenario read top to bottom: each step's assertion beside the step"
+)]
 fn junit_files_of_a_passing_a_failing_and_an_unusable_run_parse_with_junitparser() {
     let dir = scratch_dir("export-junit");
     let run = dir.join("run");

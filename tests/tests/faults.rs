@@ -358,6 +358,10 @@ fn bad_scenario_numbers_exit_2_naming_the_key_at_once() {
 }
 
 #[test]
+#[allow(
+    clippy::too_many_lines,
+    reason = "an end-to-end scenario read top to bottom: each step's assertion beside the step"
+)]
 fn unbounded_flags_exit_2_naming_the_flag_instead_of_crashing_or_hanging() {
     let dir = scratch_dir("bad-flags");
     let out = dir.join("never");

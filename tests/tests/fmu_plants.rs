@@ -275,6 +275,10 @@ fn swap_targets_that_cannot_take_the_state_or_the_commands_are_refused_before_th
 }
 
 #[test]
+#[allow(
+    clippy::too_many_lines,
+    reason = "an end-to-end scenario read top to bottom: each step's assertion beside the step"
+)]
 fn open_loop_run_of_an_fmu_matches_fmpy() {
     let fmu = built_fmu();
     let dir = scratch_dir("open-loop");
@@ -405,6 +409,10 @@ fn fixed_step_fmu_disables_period_splitting_and_says_so() {
 }
 
 #[test]
+#[allow(
+    clippy::too_many_lines,
+    reason = "an end-to-end scenario read top to bottom: each step's assertion beside the step"
+)]
 fn open_loop_accepts_an_fmu_without_inputs() {
     // A second FMU: the pendulum library packed with a modelDescription that offers no input.
     let dir = scratch_dir("no-inputs");

@@ -89,6 +89,10 @@ type Forgery = (&'static str, Base, Option<i32>, Box<dyn Fn(&Path, &Path)>);
 
 /// Each forgery: its name, what a keyless check must give (None: only the key catches it), and
 /// how it edits a copy of its base folder (the copy, the passing run).
+#[allow(
+    clippy::too_many_lines,
+    reason = "an end-to-end scenario read top to bottom: each step's assertion beside the step"
+)]
 fn forgeries() -> Vec<Forgery> {
     let report = |d: &Path| d.join("report.json");
     let csv = |d: &Path| d.join("trajectory.csv");

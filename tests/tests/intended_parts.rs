@@ -356,6 +356,10 @@ fn a_private_folder_another_user_made_is_refused_before_the_run() {
 }
 
 #[test]
+#[allow(
+    clippy::too_many_lines,
+    reason = "an end-to-end scenario read top to bottom: each step's assertion beside the step"
+)]
 fn a_damaged_iceoryx2_management_segment_ends_startup_within_its_timeout() {
     let dir = scratch_dir("iox2-damaged");
     let prefix = format!("iox2_hiltest{}_", std::process::id());

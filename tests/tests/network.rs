@@ -454,6 +454,10 @@ fn a_zenoh_controller_that_loses_its_plant_exits_4() {
 /// "handshake not complete", the link closed, and each end saw the other's token gone. The
 /// workspace patches that crate (common/net/vendor/zenoh-link-tls); this test guards it.
 #[test]
+#[allow(
+    clippy::too_many_lines,
+    reason = "an end-to-end scenario read top to bottom: each step's assertion beside the step"
+)]
 fn a_mutual_tls_link_flooded_both_ways_never_closes() {
     use hil_common::link::{Command as Cmd, PlantSample, RunInfo};
     use hil_net::{ControllerNet, NetOptions, PlantNet, Presence, Tls};

@@ -132,6 +132,10 @@ fn wait_rows(out: &Path, rows: usize) {
 }
 
 #[test]
+#[allow(
+    clippy::too_many_lines,
+    reason = "an end-to-end scenario read top to bottom: each step's assertion beside the step"
+)]
 fn a_third_party_with_the_wrong_certificate_cannot_reach_a_mutual_tls_split() {
     let ns = Namespaces::new("tls");
     let dir = scratch_dir("netns-tls");

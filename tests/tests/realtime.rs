@@ -103,6 +103,10 @@ fn assert_memory(side: &Value, lock_allowed: bool) {
 }
 
 #[test]
+#[allow(
+    clippy::too_many_lines,
+    reason = "an end-to-end scenario read top to bottom: each step's assertion beside the step"
+)]
 fn cpus_pin_both_processes_lock_their_memory_and_the_run_carries_its_host_baseline() {
     let dir = scratch_dir("realtime-pinned");
     let out = dir.join("run");

@@ -375,6 +375,10 @@ fn a_robustness_map_takes_a_recorded_runs_timing_as_its_delay_model() {
 }
 
 #[test]
+#[allow(
+    clippy::too_many_lines,
+    reason = "an end-to-end scenario read top to bottom: each step's assertion beside the step"
+)]
 fn an_unusable_run_folder_or_flag_exits_2_naming_it() {
     let dir = scratch_dir("replay-bad");
     let run = dir.join("run");

@@ -243,3 +243,73 @@ pub(super) fn identify(scenario: &str, json: bool) -> ExitCode {
     }
     ExitCode::SUCCESS
 }
+
+// `hil simulate`'s flags (the variant's doc is its help).
+#[derive(clap::Args)]
+pub(super) struct SimulateArgs {
+    /// Built-in scenario name (pendulum, pendulum-ls, msd) or a TOML file.
+    #[arg(default_value = "pendulum")]
+    pub(super) scenario: String,
+    /// Transport delay on the command, seconds.
+    #[arg(long, default_value_t = 0.0)]
+    pub(super) delay: f64,
+    /// Run length, seconds (default: the scenario's).
+    #[arg(long)]
+    pub(super) duration: Option<f64>,
+    /// Output folder (default: runs/simulate-<scenario>-<timestamp>).
+    #[arg(long)]
+    pub(super) out: Option<PathBuf>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub(super) json: bool,
+    /// Override the scenario's training step: uniform (eq. 20) or membership (∂J/∂W_i).
+    #[arg(long, value_parser = parser::<StepWeighting>(StepWeighting::NAMES))]
+    pub(super) step_weighting: Option<StepWeighting>,
+}
+
+impl SimulateArgs {
+    pub(super) fn execute(self) -> ExitCode {
+        simulate(
+            &self.scenario,
+            self.delay,
+            self.duration,
+            self.out,
+            self.json,
+            self.step_weighting,
+        )
+    }
+}
+
+// `hil margin`'s flags (the variant's doc is its help).
+#[derive(clap::Args)]
+pub(super) struct MarginArgs {
+    #[arg(default_value = "pendulum")]
+    pub(super) scenario: String,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub(super) json: bool,
+    /// Override the scenario's training step: uniform (eq. 20) or membership (∂J/∂W_i).
+    #[arg(long, value_parser = parser::<StepWeighting>(StepWeighting::NAMES))]
+    pub(super) step_weighting: Option<StepWeighting>,
+}
+
+impl MarginArgs {
+    pub(super) fn execute(self) -> ExitCode {
+        margin_command(&self.scenario, self.json, self.step_weighting)
+    }
+}
+
+// `hil identify`'s flags (the variant's doc is its help).
+#[derive(clap::Args)]
+pub(super) struct IdentifyArgs {
+    #[arg(default_value = "rig")]
+    pub(super) scenario: String,
+    #[arg(long)]
+    pub(super) json: bool,
+}
+
+impl IdentifyArgs {
+    pub(super) fn execute(self) -> ExitCode {
+        identify(&self.scenario, self.json)
+    }
+}

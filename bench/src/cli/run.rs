@@ -182,6 +182,52 @@ pub(super) fn run(args: RunArgs) -> ExitCode {
         Ok(b) => b,
         Err(e) => return bad_input(e),
     };
+    let (options, sign_key) = match run_options(&args, &resolved) {
+        Ok(checked) => checked,
+        Err(e) => return bad_input(e),
+    };
+    if options.rt_priority.is_some() {
+        let spins = options.wake == Wake::Spin;
+        if let Some(w) = hil_common::realtime::throttling_warning(spins) {
+            eprintln!("warning: --rt-priority with --wake spin: {w}");
+        }
+    }
+    // A budget file's or a foreign controller's budget is checked before anything is claimed.
+    let foreign = match (&args.budget, &options.controller_cmd) {
+        (Some(file), _) => live::file_budget(&resolved, &options, file).map(Some),
+        (None, Some(_)) => live::foreign_budget(&resolved, args.allowed_delay).map(Some),
+        (None, None) => Ok(None),
+    };
+    let claimed = match foreign.and_then(|foreign| {
+        live::validate(&resolved, &options)
+            .and_then(|()| live::claim(&options))
+            .map(|claimed| (foreign, claimed))
+    }) {
+        Ok(c) => c,
+        Err(e) => return failed(&e),
+    };
+    let (foreign, claimed) = claimed;
+    let result = run_claimed(&resolved, foreign, &options, &claimed);
+    let result = result.and_then(|report| match &sign_key {
+        Some(key) => crate::signature::sign(claimed.dir.path(), key)
+            .map(|()| report)
+            .map_err(|e| live::RunError::Io {
+                what: "sign the run folder".into(),
+                source: std::io::Error::other(e.to_string()),
+            }),
+        None => Ok(report),
+    });
+    match result {
+        Ok(report) => publish_run(&report, claimed.dir.path(), args.json),
+        Err(e) => failed(&e),
+    }
+}
+
+/// The run's options from its flags, and the signing key: Err names the first bad flag.
+fn run_options(
+    args: &RunArgs,
+    resolved: &ResolvedScenario,
+) -> Result<(RunOptions, Option<crate::signature::SignKey>), String> {
     let options = RunOptions {
         lockstep: args.lockstep,
         duration_s: args.duration,
@@ -191,6 +237,7 @@ pub(super) fn run(args: RunArgs) -> ExitCode {
         wake: args.wake,
         out: args
             .out
+            .clone()
             .unwrap_or_else(|| offline::default_out_dir(&resolved.scenario.name)),
         overwrite: args.overwrite,
         limits: Limits {
@@ -201,7 +248,7 @@ pub(super) fn run(args: RunArgs) -> ExitCode {
         },
         plots: true,
         quiet: false,
-        swap: args.swap_at.zip(args.swap_to),
+        swap: args.swap_at.zip(args.swap_to.clone()),
         ideal_sensor: false,
         rt_priority: args.rt_priority,
         cpus: args.cpus,
@@ -209,10 +256,7 @@ pub(super) fn run(args: RunArgs) -> ExitCode {
         host_baseline_s: args.host_baseline,
         controller_cmd: args.controller_cmd.clone(),
         controller_name: args.controller_name.clone(),
-        net: match plant_net(&args.net) {
-            Ok(net) => net,
-            Err(e) => return bad_input(e),
-        },
+        net: plant_net(&args.net)?,
         faults: args.faults.faults(),
         controller_via: args.controller_via.clone(),
         controller_connect: args.controller_connect.clone(),
@@ -225,83 +269,52 @@ pub(super) fn run(args: RunArgs) -> ExitCode {
         warmup_periods: args.warmup_periods,
         replay_timing: None,
     };
-    if let Err(e) = open_loop_limit(args.max_open_loop) {
-        return bad_input(e);
-    }
-    let sign_key = match args
+    open_loop_limit(args.max_open_loop)?;
+    let sign_key = args
         .sign_key
         .as_deref()
         .map(crate::signature::SignKey::read)
-    {
-        Some(Err(e)) => return bad_input(e),
-        key => key.and_then(Result::ok),
-    };
-    if let Err(e) = options.faults.check() {
-        return bad_input(e);
-    }
-    if options.rt_priority.is_some() {
-        let spins = options.wake == Wake::Spin;
-        if let Some(w) = hil_common::realtime::throttling_warning(spins) {
-            eprintln!("warning: --rt-priority with --wake spin: {w}");
-        }
-    }
-    // A budget file's or a foreign controller's budget is checked before anything is claimed.
-    let foreign = match (&args.budget, &options.controller_cmd) {
-        (Some(file), _) => match live::file_budget(&resolved, &options, file) {
-            Ok(b) => Some(b),
-            Err(e) => return failed(&e),
-        },
-        (None, Some(_)) => match live::foreign_budget(&resolved, args.allowed_delay) {
-            Ok(b) => Some(b),
-            Err(e) => return failed(&e),
-        },
-        (None, None) => None,
-    };
-    let claimed = match live::validate(&resolved, &options).and_then(|()| live::claim(&options)) {
-        Ok(c) => c,
-        Err(e) => return failed(&e),
-    };
+        .transpose()
+        .map_err(|e| e.to_string())?;
+    options.faults.check().map_err(|e| e.to_string())?;
+    Ok((options, sign_key))
+}
+
+/// The budget (the foreign one, or the built-in controller's), then the run; a stop during
+/// the budget gives the interrupted report.
+fn run_claimed(
+    resolved: &ResolvedScenario,
+    foreign: Option<BudgetReport>,
+    options: &RunOptions,
+    claimed: &live::Claimed,
+) -> Result<live::Report, live::RunError> {
     let budget = match foreign {
         Some(b) => Ok(b),
-        None => {
-            live::budget_for(&resolved, options.period_s).map(|b| BudgetReport::from_budget(&b))
-        }
+        None => live::budget_for(resolved, options.period_s).map(|b| BudgetReport::from_budget(&b)),
     };
-    let result = match budget {
-        Ok(budget) if !signals::stop_requested() => {
-            live::run(&resolved, &budget, &options, &claimed)
-        }
+    match budget {
+        Ok(budget) if !signals::stop_requested() => live::run(resolved, &budget, options, claimed),
         Ok(_) | Err(live::RunError::Budget(crate::budget::BudgetError::Interrupted)) => {
-            live::interrupted_before_start(&resolved, &options, &claimed)
+            live::interrupted_before_start(resolved, options, claimed)
         }
         Err(e) => Err(e),
-    };
-    let result = result.and_then(|report| match &sign_key {
-        Some(key) => crate::signature::sign(claimed.dir.path(), key)
-            .map(|()| report)
-            .map_err(|e| live::RunError::Io {
-                what: "sign the run folder".into(),
-                source: std::io::Error::other(e.to_string()),
-            }),
-        None => Ok(report),
-    });
-    match result {
-        Ok(report) => {
-            let gates = crate::ci_report::gates_of(&report);
-            let summary = crate::ci_report::markdown(&report, &gates, claimed.dir.path());
-            crate::ci_report::append_step_summary(&summary);
-            if args.json {
-                println!(
-                    "{}",
-                    serde_json::to_string_pretty(&report).expect("report serializes")
-                );
-            } else {
-                live::print(&report);
-            }
-            ExitCode::from(run_exit_code(&report))
-        }
-        Err(e) => failed(&e),
     }
+}
+
+/// The step summary, the report on stdout (JSON or human), the exit code.
+fn publish_run(report: &live::Report, dir: &std::path::Path, json: bool) -> ExitCode {
+    let gates = crate::ci_report::gates_of(report);
+    let summary = crate::ci_report::markdown(report, &gates, dir);
+    crate::ci_report::append_step_summary(&summary);
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(report).expect("report serializes")
+        );
+    } else {
+        live::print(report);
+    }
+    ExitCode::from(run_exit_code(report))
 }
 
 pub(super) fn failed(e: &live::RunError) -> ExitCode {
@@ -446,5 +459,54 @@ pub(super) fn run_open_loop(
             eprintln!("error: {e}");
             ExitCode::from(e.exit_code())
         }
+    }
+}
+
+// `hil check`'s flags (the variant's doc is its help).
+#[derive(clap::Args)]
+pub(super) struct CheckArgs {
+    /// A run's report.json, or the run's folder.
+    pub(super) report: PathBuf,
+    /// Largest allowed consumed_delay_s / allowed_delay_s (default 1; never the limit the
+    /// report itself carries).
+    #[arg(long)]
+    pub(super) max_fraction: Option<f64>,
+    /// Largest allowed number of deadline misses (default: no limit).
+    #[arg(long)]
+    pub(super) max_misses: Option<u64>,
+    /// Largest allowed number of rejected (non-finite) commands (default 0).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub(super) max_rejected: u64,
+    /// Longest allowed stretch without a fresh command, seconds (default: the allowed delay).
+    #[arg(long, value_name = "S")]
+    pub(super) max_open_loop: Option<f64>,
+    /// Print the whole stored report, as `hil run` printed it, before the verdict.
+    #[arg(long)]
+    pub(super) full: bool,
+    /// Verify the folder's signature.json (hil run --sign-key) with this key file first:
+    /// exit 2 if any file, the file list or the HMAC disagrees.
+    #[arg(long, value_name = "FILE")]
+    pub(super) key: Option<PathBuf>,
+    /// Also write the verdict as JUnit XML: one test case per gate, a failing one with its
+    /// reason (a folder that cannot be judged: one erroring case).
+    #[arg(long, value_name = "FILE")]
+    pub(super) junit: Option<PathBuf>,
+}
+
+impl CheckArgs {
+    pub(super) fn execute(self) -> ExitCode {
+        let asked = crate::rejudge::Asked {
+            max_fraction: self.max_fraction,
+            max_misses: self.max_misses,
+            max_rejected: self.max_rejected,
+            max_open_loop_s: self.max_open_loop,
+        };
+        check(
+            &self.report,
+            asked,
+            self.full,
+            self.key.as_deref(),
+            self.junit.as_deref(),
+        )
     }
 }

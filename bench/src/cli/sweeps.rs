@@ -267,3 +267,158 @@ pub(super) fn write_budget_file(
         .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(Some(path))
 }
+
+// `hil sweep`'s flags (the variant's doc is its help).
+#[derive(clap::Args)]
+pub(super) struct SweepArgs {
+    /// Built-in scenario name or a TOML file (with --resume: optional, must match).
+    #[arg(required_unless_present = "resume")]
+    pub(super) scenario: Option<String>,
+    /// A key and its values, e.g. plant.a=100:200:11 (repeat it: two make a grid).
+    #[arg(long, required_unless_present = "resume", value_name = "KEY=SPEC")]
+    pub(super) vary: Vec<crate::robustness::Vary>,
+    /// max-delay (bisection, beside the point's analytic margin; the default), growth or
+    /// outcome (both at --at-delay).
+    #[arg(long, value_enum)]
+    pub(super) measure: Option<crate::robustness::Measure>,
+    /// The delay `growth` and `outcome` are judged at, seconds (default 0).
+    #[arg(long)]
+    pub(super) at_delay: Option<f64>,
+    /// With --measure outcome: every point runs under this recorded real-time run's
+    /// timing (each command at its recorded arrival, each recorded miss held; docs/replay.md),
+    /// on top of --at-delay.
+    #[arg(long, value_name = "RUN_DIR")]
+    pub(super) timing_from: Option<PathBuf>,
+    /// Draw N Monte-Carlo points from the keys' ranges (lo:hi, lo:hi:log) and lists instead
+    /// of the grid.
+    #[arg(long, value_name = "N")]
+    pub(super) samples: Option<usize>,
+    /// The seed of the draws: point i depends on (seed, i) only.
+    #[arg(long, default_value_t = 0, requires = "samples")]
+    pub(super) seed: u64,
+    /// Compute only the points whose index is K-1 modulo N (join the parts with hil
+    /// sweep-merge).
+    #[arg(long, value_name = "K/N")]
+    pub(super) shard: Option<crate::robustness::Shard>,
+    /// Finish the interrupted sweep in DIR: its definition is read from there and its
+    /// finished points are kept.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "overwrite"])]
+    pub(super) resume: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long, default_value_t = 0)]
+    pub(super) jobs: usize,
+    /// Output folder (default: runs/robustness-<scenario>-<UTC time>); new or empty.
+    #[arg(long)]
+    pub(super) out: Option<PathBuf>,
+    /// Empty a non-empty --out folder first instead of refusing it.
+    #[arg(long)]
+    pub(super) overwrite: bool,
+    #[arg(long)]
+    pub(super) json: bool,
+}
+
+impl SweepArgs {
+    pub(super) fn execute(self) -> ExitCode {
+        let request = SweepRequest {
+            scenario: self.scenario,
+            vary: self.vary,
+            measure: self.measure,
+            at_delay: self.at_delay,
+            timing_from: self.timing_from,
+            samples: self.samples.map(|count| crate::robustness::Sampling {
+                count,
+                seed: self.seed,
+            }),
+            shard: self.shard,
+        };
+        match sweep_options(request, self.resume, self.out, self.jobs) {
+            Ok(options) => robustness(options, self.overwrite, self.json),
+            Err(e) => bad_input(e),
+        }
+    }
+}
+
+// `hil sweep-merge`'s flags (the variant's doc is its help).
+#[derive(clap::Args)]
+pub(super) struct SweepMergeArgs {
+    /// The sweep folders.
+    #[arg(required = true)]
+    pub(super) dirs: Vec<PathBuf>,
+    /// Output folder; new or empty.
+    #[arg(long)]
+    pub(super) out: PathBuf,
+    /// Empty a non-empty --out folder first instead of refusing it.
+    #[arg(long)]
+    pub(super) overwrite: bool,
+    #[arg(long)]
+    pub(super) json: bool,
+}
+
+impl SweepMergeArgs {
+    pub(super) fn execute(self) -> ExitCode {
+        sweep_merge(&self.dirs, &self.out, self.overwrite, self.json)
+    }
+}
+
+// `hil sweep-delay`'s flags (the variant's doc is its help).
+#[derive(clap::Args)]
+pub(super) struct SweepDelayArgs {
+    #[arg(default_value = "pendulum")]
+    pub(super) scenario: String,
+    /// Probe in lock-step instead of real time (fast; then transport does not act on the loop).
+    #[arg(long)]
+    pub(super) lockstep: bool,
+    #[arg(long, default_value = "spin", value_parser = parser::<Wake>(Wake::NAMES))]
+    pub(super) wake: Wake,
+    /// Seconds of each probe.
+    #[arg(long, default_value_t = 40.0)]
+    pub(super) horizon: f64,
+    /// Stop when the bracket is this narrow, seconds.
+    #[arg(long, default_value_t = 5e-5)]
+    pub(super) tolerance: f64,
+    /// Output folder for the probes (default: runs/sweep-<scenario>-<UTC time>).
+    #[arg(long)]
+    pub(super) out: Option<PathBuf>,
+    #[arg(long)]
+    pub(super) json: bool,
+    /// Two-stage scenarios: also run the whole experiment (swing-up, catch, hold) live at the
+    /// offline scan's edge and at the thesis's 14, 19 and 20 ms.
+    #[arg(long)]
+    pub(super) two_stage: bool,
+    /// Empty a non-empty --out folder first instead of refusing it.
+    #[arg(long)]
+    pub(super) overwrite: bool,
+    /// Sweep this command as the controller instead of the built-in one (as `hil run
+    /// --controller-cmd`). A lock-step sweep writes budget.json for `hil run --budget`.
+    #[arg(long, value_name = "CMD")]
+    pub(super) controller_cmd: Option<String>,
+    /// A stable name for the --controller-cmd controller: a budget file swept with a name is
+    /// matched by it, not by the exact command line, so flags can change without a new sweep
+    /// (the user vouches that it is the same controller). 1-64 of [A-Za-z0-9_.-].
+    #[arg(long, value_name = "NAME", requires = "controller_cmd", value_parser = controller_name)]
+    pub(super) controller_name: Option<String>,
+    #[command(flatten)]
+    pub(super) net: Box<hil_net::NetArgs>,
+}
+
+impl SweepDelayArgs {
+    pub(super) fn execute(self) -> ExitCode {
+        let net = match plant_net(&self.net) {
+            Ok(net) => net,
+            Err(e) => return bad_input(e),
+        };
+        let options = crate::sweep::SweepOptions {
+            lockstep: self.lockstep,
+            wake: self.wake,
+            horizon_s: self.horizon,
+            tolerance_s: self.tolerance,
+            out: PathBuf::new(),
+            progress: !self.json,
+            two_stage: self.two_stage,
+            controller_cmd: self.controller_cmd,
+            controller_name: self.controller_name,
+            net,
+        };
+        sweep(&self.scenario, self.out, self.overwrite, self.json, options)
+    }
+}

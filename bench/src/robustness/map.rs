@@ -189,6 +189,10 @@ fn short(v: &toml::Value) -> String {
     }
 }
 
+#[allow(
+    clippy::too_many_lines,
+    reason = "one chart's builder calls in drawing order (series, mesh, curves, verdict dots, legend)"
+)]
 fn draw_curve<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,

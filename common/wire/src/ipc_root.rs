@@ -122,17 +122,21 @@ pub fn private_default() -> Result<Root, RootError> {
     })
 }
 
+/// This process's real user id.
+fn uid() -> u32 {
+    // SAFETY: getuid takes no argument, cannot fail and touches no memory of ours.
+    unsafe { libc::getuid() }
+}
+
 /// The prefix of this user's shared-memory files.
 pub fn private_prefix() -> String {
-    // SAFETY: getuid cannot fail.
-    format!("iox2_hil{}_", unsafe { libc::getuid() })
+    format!("iox2_hil{}_", uid())
 }
 
 /// `$XDG_RUNTIME_DIR/fnn-hil` where the session has one, else `/tmp/fnn-hil-<uid>`: created
 /// mode 0700, and refused unless it is a real folder of this user's that no one else can open.
 pub fn private_folder() -> Result<PathBuf, RootError> {
-    // SAFETY: getuid cannot fail.
-    let uid = unsafe { libc::getuid() };
+    let uid = uid();
     let folder = match std::env::var_os("XDG_RUNTIME_DIR") {
         Some(dir) if Path::new(&dir).is_absolute() => PathBuf::from(dir).join("fnn-hil"),
         _ => PathBuf::from(format!("/tmp/fnn-hil-{uid}")),
@@ -176,8 +180,7 @@ fn load(path: &Path) -> Result<Config, RootError> {
 
 /// Refuses a shared-memory file with `prefix` that another user owns.
 fn refuse_squatters(prefix: &str) -> Result<(), RootError> {
-    // SAFETY: getuid cannot fail.
-    let uid = unsafe { libc::getuid() };
+    let uid = uid();
     let Ok(entries) = std::fs::read_dir("/dev/shm") else {
         return Ok(());
     };
@@ -213,7 +216,7 @@ pub fn seal(root: &Root) {
         let name = entry.file_name();
         let open_to_others = entry
             .metadata()
-            .is_ok_and(|m| m.mode() & 0o077 != 0 && m.uid() == unsafe { libc::getuid() });
+            .is_ok_and(|m| m.mode() & 0o077 != 0 && m.uid() == uid());
         if name.to_string_lossy().starts_with(&prefix) && open_to_others {
             let _ = std::fs::set_permissions(entry.path(), std::fs::Permissions::from_mode(0o600));
         }

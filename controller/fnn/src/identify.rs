@@ -107,6 +107,10 @@ const RANK_TOLERANCE: f64 = 1e-9;
 
 /// W_i(0) = (Θᵀ Λ_i Θ)⁻¹ Θᵀ Λ_i Y for each rule, Λ_i = diag(μ_i(x_k)), eq. (5). Rows named in
 /// `kinematic` are fixed instead of estimated.
+#[allow(
+    clippy::too_many_lines,
+    reason = "the weighted least-squares fit of eq. (5) per rule, with its rank test, as one algorithm"
+)]
 pub fn least_squares<const N: usize, const M: usize>(
     grid: &FuzzyGrid,
     data: &[Measurement<N, M>],

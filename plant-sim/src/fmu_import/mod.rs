@@ -545,38 +545,21 @@ fn instantiate(
     })
 }
 
-impl FmuPlant {
-    /// Opens, maps, instantiates and initializes the FMU at t = 0.
-    pub fn open(path: &Path, mapping: &Mapping<'_>) -> Result<Self, FmuError> {
-        fmu_log::install();
-        let shown = path.display().to_string();
-        let unpacked = archive::unpack(path).map_err(|e| FmuError::Open {
-            path: shown.clone(),
-            detail: format!("{e}{}", missing_hint(path)),
-        })?;
-        let md = unpacked.description.clone();
-        let chosen = chosen(&md, &shown, mapping.interface)?;
-        let integration = model_exchange::Integration {
-            solver: mapping.solver,
-            substeps: mapping.substeps,
-            event_tolerance_s: mapping.event_tolerance_s,
-        };
-        let backend = instantiate(&shown, unpacked, &chosen, integration)?;
-        let (variable_steps, interface) = match &chosen {
-            Chosen::CoSimulation(cs) => (cs.variable_step, "Co-Simulation".to_owned()),
-            Chosen::ModelExchange(_) => (
-                true,
-                format!(
-                    "Model Exchange (plant-sim {}, {} sub-step(s) per period, {} event \
-                     indicator(s))",
-                    mapping.solver.name(),
-                    mapping.substeps.max(1),
-                    md.event_indicators
-                ),
-            ),
-        };
+/// The value references a mapping names, each checked for its kind and causality.
+struct Refs {
+    states: Vec<u32>,
+    derivatives: Vec<Option<u32>>,
+    input: Option<u32>,
+    initial: Vec<u32>,
+    parameters: Vec<u32>,
+}
+
+impl Refs {
+    /// Looks every mapped name up in the model description; Err names the first that is not
+    /// there or not of a kind its role accepts.
+    fn mapped(md: &ModelDescription, shown: &str, mapping: &Mapping<'_>) -> Result<Self, FmuError> {
         let lookup =
-            |name: &str, wanted: &[Kind], role: &str| lookup(&md, &shown, name, wanted, role);
+            |name: &str, wanted: &[Kind], role: &str| lookup(md, shown, name, wanted, role);
         let readable = [Kind::Output, Kind::Local];
         let settable = [Kind::Parameter, Kind::Input, Kind::Local, Kind::Output];
         let state_refs = mapping
@@ -610,15 +593,56 @@ impl FmuPlant {
             .iter()
             .map(|(n, _)| lookup(n, &[Kind::Parameter, Kind::Input], "a parameter"))
             .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self {
+            states: state_refs,
+            derivatives: derivative_refs,
+            input: input_ref,
+            initial: initial_refs,
+            parameters: parameter_refs,
+        })
+    }
+}
+
+impl FmuPlant {
+    /// Opens, maps, instantiates and initializes the FMU at t = 0.
+    pub fn open(path: &Path, mapping: &Mapping<'_>) -> Result<Self, FmuError> {
+        fmu_log::install();
+        let shown = path.display().to_string();
+        let unpacked = archive::unpack(path).map_err(|e| FmuError::Open {
+            path: shown.clone(),
+            detail: format!("{e}{}", missing_hint(path)),
+        })?;
+        let md = unpacked.description.clone();
+        let chosen = chosen(&md, &shown, mapping.interface)?;
+        let integration = model_exchange::Integration {
+            solver: mapping.solver,
+            substeps: mapping.substeps,
+            event_tolerance_s: mapping.event_tolerance_s,
+        };
+        let backend = instantiate(&shown, unpacked, &chosen, integration)?;
+        let (variable_steps, interface) = match &chosen {
+            Chosen::CoSimulation(cs) => (cs.variable_step, "Co-Simulation".to_owned()),
+            Chosen::ModelExchange(_) => (
+                true,
+                format!(
+                    "Model Exchange (plant-sim {}, {} sub-step(s) per period, {} event \
+                     indicator(s))",
+                    mapping.solver.name(),
+                    mapping.substeps.max(1),
+                    md.event_indicators
+                ),
+            ),
+        };
+        let refs = Refs::mapped(&md, &shown, mapping)?;
         let mut plant = Self {
             backend,
             path: shown,
             names: mapping.states.to_vec(),
-            state_refs,
-            derivative_refs,
-            input_ref,
-            initial_refs,
-            parameter_refs,
+            state_refs: refs.states,
+            derivative_refs: refs.derivatives,
+            input_ref: refs.input,
+            initial_refs: refs.initial,
+            parameter_refs: refs.parameters,
             parameter_values: mapping.parameters.iter().map(|(_, v)| *v).collect(),
             previous: None,
             variable_steps,

@@ -449,6 +449,7 @@ struct Derivatives<'a, I: MeInstance> {
 // on that thread only; `Plant`'s Send + Sync bound is for models shared across sweeps, which
 // this never is.
 unsafe impl<I: MeInstance> Send for Derivatives<'_, I> {}
+// SAFETY: as for Send above: never shared across threads.
 unsafe impl<I: MeInstance> Sync for Derivatives<'_, I> {}
 
 impl<I: MeInstance> Plant for Derivatives<'_, I> {
