@@ -8,7 +8,7 @@
 
 use std::time::Instant;
 
-use hil::robustness::{sweep, Definition, Measure, SweepOptions};
+use hil::sweep::{sweep, Definition, Measure, SweepOptions};
 
 fn main() {
     println!("machine: {}", hil_common::realtime::cpu_model());

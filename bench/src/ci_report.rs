@@ -16,7 +16,7 @@ pub const SUITE: &str = "hil check";
 /// dropped.
 fn xml(text: &str) -> String {
     let allowed = |c: &char| !c.is_control() || matches!(c, '\t' | '\n' | '\r');
-    crate::robustness::html::escape(&text.chars().filter(allowed).collect::<String>())
+    crate::sweep::html::escape(&text.chars().filter(allowed).collect::<String>())
 }
 
 /// The JUnit XML of a judged run: one `<testcase>` per gate.

@@ -55,14 +55,15 @@ pub enum Fmi {
 }
 
 /// Writes a Co-Simulation FMU: the generated modelDescription.xml and the library, which
-/// exports both the FMI 2.0 and the FMI 3.0 functions.
+/// exports both the FMI 2.0 and the FMI 3.0 functions. The archive is packed in memory and
+/// replaces `path` atomically, so a run opening the FMU while another build packs it reads the
+/// old archive or the new one, never a truncated one.
 fn pack(flavor: &Flavor, library: &[u8], fmi: Fmi, path: &Path) -> Result<(), FmuBuildError> {
     let err = |e: &dyn std::fmt::Display| FmuBuildError::Write {
         path: path.display().to_string(),
         message: e.to_string(),
     };
-    let file = std::fs::File::create(path).map_err(|e| err(&e))?;
-    let mut zip = zip::ZipWriter::new(file);
+    let mut zip = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
     let options = SimpleFileOptions::default().unix_permissions(0o755);
     let (xml, platform) = match fmi {
         Fmi::V2 => (pendulum_fmu::xml::fmi2_of(flavor), "linux64"),
@@ -77,8 +78,8 @@ fn pack(flavor: &Flavor, library: &[u8], fmi: Fmi, path: &Path) -> Result<(), Fm
     )
     .map_err(|e| err(&e))?;
     zip.write_all(library).map_err(|e| err(&e))?;
-    zip.finish().map_err(|e| err(&e))?;
-    Ok(())
+    let archive = zip.finish().map_err(|e| err(&e))?.into_inner();
+    hil_common::files::write_atomic(path, &archive).map_err(|e| err(&e))
 }
 
 /// Packs `pendulum-fmi2.fmu` and `pendulum-fmi3.fmu` into `dir`; returns the written paths.

@@ -16,11 +16,11 @@
 //! | [`rejudge`] | `hil check`: a stored run folder judged again under the command line's limits | `check` |
 //! | [`check`] | the report rebuilt from trajectory.csv's rows, every disagreement named | `check` |
 //! | [`signature`] | signature.json: an HMAC-SHA256 over every file of a run folder | `run --sign-key`, `check --key` |
-//! | [`sweep`] | the live maximum delay by bisection | `sweep-delay` |
+//! | [`sweep_delay`] | the live maximum delay by bisection | `sweep-delay` |
 //! | [`budget_file`] | a lock-step sweep's budget, tied to its scenario and controller | `sweep-delay`, `run --budget` |
 //! | [`open_loop`] | an FMU driven by the scenario's input signal | `run --open-loop` |
 //! | [`fmu_build`] | packing the project's own FMUs | `fmu build` |
-//! | [`robustness`] | robustness maps: the scenario over a grid of its keys, each point measured | `sweep` |
+//! | [`sweep`] | robustness maps: the scenario over a grid of its keys, each point measured | `sweep` |
 //! | [`host_check`] | qualifying the machine for a loop period: wake-up latency per CPU, host setup | `host-check` |
 //! | [`plot`] | the budget, latency and trajectory figures (SVG, PNG) | all that record |
 #![warn(missing_docs)]
@@ -43,12 +43,12 @@ pub mod rejudge;
 pub mod replay;
 pub mod replay_record;
 pub mod report;
-pub mod robustness;
 pub mod setup;
 pub mod signature;
 pub mod simulate;
 pub mod step_experiment;
 pub mod sweep;
+pub mod sweep_delay;
 pub mod timeline;
 
 pub use setup::{ResolvedScenario, SetupError};

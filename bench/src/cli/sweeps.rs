@@ -12,12 +12,12 @@ pub(super) fn scenario_stem(scenario: &str) -> String {
 /// `hil sweep`'s flags that define the sweep.
 pub(super) struct SweepRequest {
     pub(super) scenario: Option<String>,
-    pub(super) vary: Vec<crate::robustness::Vary>,
-    pub(super) measure: Option<crate::robustness::Measure>,
+    pub(super) vary: Vec<crate::sweep::Vary>,
+    pub(super) measure: Option<crate::sweep::Measure>,
     pub(super) at_delay: Option<f64>,
     pub(super) timing_from: Option<PathBuf>,
-    pub(super) samples: Option<crate::robustness::Sampling>,
-    pub(super) shard: Option<crate::robustness::Shard>,
+    pub(super) samples: Option<crate::sweep::Sampling>,
+    pub(super) shard: Option<crate::sweep::Shard>,
 }
 
 /// The sweep to run: defined by the flags, or with --resume read from the folder (the flags
@@ -27,8 +27,8 @@ pub(super) fn sweep_options(
     resume: Option<PathBuf>,
     out: Option<PathBuf>,
     jobs: usize,
-) -> Result<crate::robustness::SweepOptions, crate::robustness::SweepError> {
-    use crate::robustness::{read_definition, Definition, SweepError, SweepOptions};
+) -> Result<crate::sweep::SweepOptions, crate::sweep::SweepError> {
+    use crate::sweep::{read_definition, Definition, SweepError, SweepOptions};
     let options = |definition, shard, out, resume| SweepOptions {
         definition,
         shard,
@@ -45,14 +45,12 @@ pub(super) fn sweep_options(
         let mut definition = Definition::new(
             &scenario,
             request.vary,
-            request
-                .measure
-                .unwrap_or(crate::robustness::Measure::MaxDelay),
+            request.measure.unwrap_or(crate::sweep::Measure::MaxDelay),
             request.at_delay.unwrap_or(0.0),
             request.samples,
         )?;
         if let Some(dir) = &request.timing_from {
-            definition.timing_from = Some(crate::robustness::TimingFrom::of(dir)?);
+            definition.timing_from = Some(crate::sweep::TimingFrom::of(dir)?);
         }
         return Ok(options(definition, request.shard, out, false));
     };
@@ -82,7 +80,7 @@ pub(super) fn sweep_options(
 
 /// `hil sweep`: the map, sweep.csv streamed, sweep.json, the pictures and sweep.html at the end.
 pub(super) fn robustness(
-    options: crate::robustness::SweepOptions,
+    options: crate::sweep::SweepOptions,
     overwrite: bool,
     json: bool,
 ) -> ExitCode {
@@ -98,7 +96,7 @@ pub(super) fn robustness(
             Err(e) => return bad_input(e),
         },
     };
-    match crate::robustness::sweep(&options) {
+    match crate::sweep::sweep(&options) {
         Ok(report) => publish_sweep(&report, &options.definition, &options.out, json),
         Err(e) => sweep_failed(e),
     }
@@ -112,7 +110,7 @@ pub(super) fn sweep_merge(
     json: bool,
 ) -> ExitCode {
     // The inputs are read and checked whole before the folder is claimed (and emptied).
-    let gathered = match crate::robustness::merge::gather(dirs) {
+    let gathered = match crate::sweep::merge::gather(dirs) {
         Ok(g) => g,
         Err(e) => return sweep_failed(e),
     };
@@ -124,15 +122,15 @@ pub(super) fn sweep_merge(
         }
         Err(e) => return bad_input(e),
     };
-    match crate::robustness::merge::write(gathered, out) {
+    match crate::sweep::merge::write(gathered, out) {
         Ok((report, file)) => publish_sweep(&report, &file.definition, out, json),
         Err(e) => sweep_failed(e),
     }
 }
 
 /// Why a sweep has no report, and its exit code.
-pub(super) fn sweep_failed(e: crate::robustness::SweepError) -> ExitCode {
-    use crate::robustness::SweepError;
+pub(super) fn sweep_failed(e: crate::sweep::SweepError) -> ExitCode {
+    use crate::sweep::SweepError;
     match e {
         SweepError::Io { .. } => {
             eprintln!("error: {e}");
@@ -148,12 +146,12 @@ pub(super) fn sweep_failed(e: crate::robustness::SweepError) -> ExitCode {
 
 /// Writes the sweep's report files and prints it.
 pub(super) fn publish_sweep(
-    report: &crate::robustness::SweepReport,
-    definition: &crate::robustness::Definition,
+    report: &crate::sweep::SweepReport,
+    definition: &crate::sweep::Definition,
     out: &std::path::Path,
     json: bool,
 ) -> ExitCode {
-    let files = match crate::robustness::publish(report, definition, out) {
+    let files = match crate::sweep::publish(report, definition, out) {
         Ok((files, warnings)) => {
             warnings.iter().for_each(|w| eprintln!("warning: {w}"));
             files
@@ -168,7 +166,7 @@ pub(super) fn publish_sweep(
             "{}",
             serde_json::to_string_pretty(report).expect("sweep report serializes")
         ),
-        false => crate::robustness::print(report, &files),
+        false => crate::sweep::print(report, &files),
     }
     ExitCode::from(exit::OK)
 }
@@ -178,7 +176,7 @@ pub(super) fn sweep(
     out: Option<PathBuf>,
     overwrite: bool,
     json: bool,
-    mut options: crate::sweep::SweepOptions,
+    mut options: crate::sweep_delay::SweepOptions,
 ) -> ExitCode {
     let (horizon, tolerance) = (options.horizon_s, options.tolerance_s);
     use hil_common::bounds::{positive_up_to, within, DELAY_MAX_S, HORIZON_MAX_S, TOLERANCE_MIN_S};
@@ -194,7 +192,7 @@ pub(super) fn sweep(
     options.out = out
         .unwrap_or_else(|| offline::default_out_dir(&format!("sweep-{}", resolved.scenario.name)));
     // Every input is checked before the folder is claimed: --overwrite empties it only then.
-    let prepared = match crate::sweep::prepare(&resolved, &options) {
+    let prepared = match crate::sweep_delay::prepare(&resolved, &options) {
         Ok(p) => p,
         Err(e) => return failed(&e),
     };
@@ -210,7 +208,7 @@ pub(super) fn sweep(
         }
         Err(e) => return bad_input(e),
     };
-    match crate::sweep::sweep_prepared(&resolved, &options, prepared) {
+    match crate::sweep_delay::sweep_prepared(&resolved, &options, prepared) {
         Ok(report) => {
             let path = options.out.join("sweep.json");
             let text = serde_json::to_string_pretty(&report).expect("sweep report serializes");
@@ -229,7 +227,7 @@ pub(super) fn sweep(
             if json {
                 println!("{text}");
             } else {
-                crate::sweep::print(&report);
+                crate::sweep_delay::print(&report);
                 println!("  wrote {}", path.display());
                 match budget {
                     Some(b) => println!("  wrote {} (for hil run --budget)", b.display()),
@@ -251,7 +249,7 @@ pub(super) fn sweep(
 /// A lock-step sweep's budget.json beside its sweep.json; None for a real-time sweep.
 pub(super) fn write_budget_file(
     resolved: &ResolvedScenario,
-    report: &crate::sweep::SweepReport,
+    report: &crate::sweep_delay::SweepReport,
     sweep_json: &std::path::Path,
 ) -> anyhow::Result<Option<PathBuf>> {
     use anyhow::Context;
@@ -276,11 +274,11 @@ pub(super) struct SweepArgs {
     pub(super) scenario: Option<String>,
     /// A key and its values, e.g. plant.a=100:200:11 (repeat it: two make a grid).
     #[arg(long, required_unless_present = "resume", value_name = "KEY=SPEC")]
-    pub(super) vary: Vec<crate::robustness::Vary>,
+    pub(super) vary: Vec<crate::sweep::Vary>,
     /// max-delay (bisection, beside the point's analytic margin; the default), growth or
     /// outcome (both at --at-delay).
     #[arg(long, value_enum)]
-    pub(super) measure: Option<crate::robustness::Measure>,
+    pub(super) measure: Option<crate::sweep::Measure>,
     /// The delay `growth` and `outcome` are judged at, seconds (default 0).
     #[arg(long)]
     pub(super) at_delay: Option<f64>,
@@ -299,7 +297,7 @@ pub(super) struct SweepArgs {
     /// Compute only the points whose index is K-1 modulo N (join the parts with hil
     /// sweep-merge).
     #[arg(long, value_name = "K/N")]
-    pub(super) shard: Option<crate::robustness::Shard>,
+    pub(super) shard: Option<crate::sweep::Shard>,
     /// Finish the interrupted sweep in DIR: its definition is read from there and its
     /// finished points are kept.
     #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "overwrite"])]
@@ -325,7 +323,7 @@ impl SweepArgs {
             measure: self.measure,
             at_delay: self.at_delay,
             timing_from: self.timing_from,
-            samples: self.samples.map(|count| crate::robustness::Sampling {
+            samples: self.samples.map(|count| crate::sweep::Sampling {
                 count,
                 seed: self.seed,
             }),
@@ -407,7 +405,7 @@ impl SweepDelayArgs {
             Ok(net) => net,
             Err(e) => return bad_input(e),
         };
-        let options = crate::sweep::SweepOptions {
+        let options = crate::sweep_delay::SweepOptions {
             lockstep: self.lockstep,
             wake: self.wake,
             horizon_s: self.horizon,

@@ -9,7 +9,7 @@
 //! [`merge::merge`] joins.
 //!
 //! ```
-//! use hil::robustness::Spec;
+//! use hil::sweep::Spec;
 //! assert_eq!(Spec::parse("0:1:3").unwrap().values().unwrap(), vec![0.0.into(), 0.5.into(), 1.0.into()]);
 //! assert_eq!(Spec::parse("1:100:3:log").unwrap().values().unwrap()[1], 10.0.into());
 //! assert_eq!(Spec::parse("120,149.3").unwrap().values().unwrap().len(), 2);
