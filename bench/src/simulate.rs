@@ -105,7 +105,6 @@ pub fn run_loop(
 struct InProcess<'c, F> {
     controller: &'c mut dyn LoopController,
     observe: F,
-    last_good: f64,
     held_commands: u64,
     keep_going: bool,
     aborted: Option<SwingUpFailure>,
@@ -134,16 +133,8 @@ impl<F: FnMut(&Sample<'_>) -> bool> Seam for InProcess<'_, F> {
             x_ref: s.x_ref,
             xdot_ref: s.xdot_ref,
         };
-        let command = match self.controller.step(&obs) {
-            Ok(u) => {
-                self.last_good = u;
-                u
-            }
-            Err(_) => {
-                self.held_commands += 1;
-                self.last_good
-            }
-        };
+        let (command, held) = self.controller.answer(&obs);
+        self.held_commands += u64::from(held);
         let arrived_after = match timed {
             None => Some(0.0),
             Some(Some(r)) if r.arrived => {
@@ -207,7 +198,6 @@ pub fn run_stepper_loop<P: Stepper + ?Sized>(
     let mut seam = InProcess {
         controller,
         observe,
-        last_good: 0.0,
         held_commands: 0,
         keep_going: true,
         aborted: None,

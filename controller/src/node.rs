@@ -221,10 +221,8 @@ fn answer(controller: &mut dyn LoopController, s: &PlantSample, n: usize) -> (Co
         x_ref: &s.x_ref[..n],
         xdot_ref: &s.xdot_ref[..n],
     };
-    let (u, mut status) = match controller.step(&obs) {
-        Ok(u) => (u, Status::Ok),
-        Err(_) => (controller.last_command(), Status::Held),
-    };
+    let (u, held) = controller.answer(&obs);
+    let mut status = if held { Status::Held } else { Status::Ok };
     let aborted = controller.aborted().is_some();
     if aborted {
         status = Status::Abort;

@@ -78,6 +78,14 @@ pub trait LoopController: Send {
     fn stats(&self) -> ControllerStats;
     /// The last command given (held when a step fails).
     fn last_command(&self) -> f64;
+    /// One sample's answer, the same in every loop (offline and live): the step's command, or
+    /// the last command held (`true`) when the step refuses the sample or its command.
+    fn answer(&mut self, obs: &Observation<'_>) -> (f64, bool) {
+        match self.step(obs) {
+            Ok(u) => (u, false),
+            Err(_) => (self.last_command(), true),
+        }
+    }
     /// W_i of every rule, row by row (Table 3-1 layout).
     fn weights(&self) -> Vec<Vec<Vec<f64>>>;
     /// The state the control law last used, where it differs from the sample (estimated).
