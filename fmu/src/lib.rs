@@ -7,13 +7,14 @@
 //!
 //! | module | what |
 //! |---|---|
-//! | [`model`] | the instance: parameters, state, RK4 steps ([`Instance`]), the variable table |
+//! | [`model`] | the instance: parameters, state, RK4 steps ([`Instance`]) |
 //! | [`fmi2`] | the FMI 2.0 C ABI: common and Co-Simulation functions |
 //! | [`fmi2_me`] | the FMI 2.0 Model Exchange functions |
 //! | [`fmi3`] | the FMI 3.0 C ABI: common and Co-Simulation functions |
 //! | [`fmi3_me`] | the FMI 3.0 Model Exchange functions |
 //! | [`snapshot`] | FMU state get/set/serialize |
 //! | [`state_arrays`] | the importer's continuous-state arrays, for both ME ABIs |
+//! | [`variables`] | the variable table: value references, causality, units, start values |
 //! | [`xml`] | modelDescription.xml for both versions |
 #![warn(missing_docs)]
 // Every unsafe block of the C ABI says why it holds (issue 28).
@@ -26,6 +27,7 @@ pub mod fmi3_me;
 pub mod model;
 pub mod snapshot;
 pub mod state_arrays;
+pub mod variables;
 pub mod xml;
 
 pub use model::{variables, Instance, Variable, VARIABLES};

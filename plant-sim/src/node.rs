@@ -6,13 +6,10 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use std::path::PathBuf;
-
 use hil_common::files;
 use hil_common::link::{
     Command, LinkError, Peer, PlantSample, RunInfo, Status, ABI_VERSION, FLAG_END, WARMUP_SEQ,
 };
-use hil_common::scenario::SensorSpec;
 use hil_common::signals;
 
 use crate::command_age::{Answered, CommandAge};
@@ -21,80 +18,23 @@ use crate::record::{RecordError, Recorder, Row, RowSink, SampleLatency, MAX_COLU
 use crate::sampling::{self, Answer, End, PathOptions, PlantPath, Plants, Sample, Seam};
 use crate::{Sensor, SineReference, Stepper};
 
-/// How to run the plant.
-#[derive(Debug, Clone)]
-pub struct PlantOptions {
-    /// Run id shared with the controller (it names the services).
-    pub run_id: String,
-    /// The scenario's name, as the run information tells the controller.
-    pub scenario: String,
-    /// Wait for each command and do not pace (deterministic, for CI).
-    pub lockstep: bool,
-    /// Sample period h, s.
-    pub period_s: f64,
-    /// Run length, s.
-    pub duration_s: f64,
-    /// Extra transport delay on the command, emulating the thesis's "Integer Delay".
-    pub inject_delay_s: f64,
-    /// Notify the controller's wake event after each sample (its event mode).
-    pub notify: bool,
-    /// The tracking reference the samples carry.
-    pub reference: Option<SineReference>,
-    /// Give up if the controller's ports do not appear within this.
-    pub startup_timeout: Duration,
-    /// Missing commands for this long trigger an iceoryx2 liveness check of the controller.
-    pub loss_check_after: Duration,
-    /// A live controller silent for this long is given up as unresponsive.
-    pub unresponsive_after: Duration,
-    /// A command must arrive this long before the next sample to count as on time.
-    pub deadline_guard: Duration,
-    /// The rig's sensor: the controller receives the measured state only.
-    pub sensor: Option<SensorSpec>,
-    /// The run folder the recordings stream to.
-    pub out: PathBuf,
-    /// The CPUs the loops are pinned to: the recorder runs on the others, if the host has any.
-    pub loop_cpus: Vec<usize>,
-    /// zenoh instead of iceoryx2: the session's endpoints and credentials.
-    pub net: Option<hil_net::NetOptions>,
-    /// Network faults injected on the arriving commands.
-    pub faults: LinkFaults,
-    /// Real time: warm-up periods the controller must answer in time, in a row, before t = 0.
-    pub warmup_periods: u64,
-    /// The watchdog on every plant call (None: unwatched).
-    pub watchdog: Option<crate::watchdog::Watchdog>,
-    /// Lock-step: the recorded timing to re-impose (`hil replay`).
-    pub replay: Option<std::sync::Arc<crate::replay::Timing>>,
-}
-
 pub use crate::record::{Latencies, LatencySummary};
 
 mod open_loop;
+mod options;
 mod origin;
 mod plant_link;
 mod report;
 mod warmup;
 
 pub use open_loop::{open_loop, OpenLoopError};
+pub use options::{PlantError, PlantOptions};
 use plant_link::PlantLink;
 pub use report::*;
 
 pub use origin::Intrusions;
 use warmup::write_warmup;
 pub use warmup::WARMUP_TAG;
-
-impl PlantOptions {
-    /// What this run was asked to be.
-    pub fn planned(&self) -> Planned {
-        Planned {
-            run_id: self.run_id.clone(),
-            lockstep: self.lockstep,
-            period_s: self.period_s,
-            inject_delay_s: self.inject_delay_s,
-            duration_s: self.duration_s,
-            replayed: self.replay.is_some(),
-        }
-    }
-}
 
 /// Sleeps until shortly before `target`, then spins to it.
 fn wait_until(target: Instant) {
@@ -106,24 +46,6 @@ fn wait_until(target: Instant) {
     while Instant::now() < target {
         std::hint::spin_loop();
     }
-}
-
-/// Failures of the plant process.
-#[derive(Debug, thiserror::Error)]
-pub enum PlantError {
-    #[error(transparent)]
-    /// The link failed.
-    Link(#[from] LinkError),
-    #[error(transparent)]
-    /// The zenoh link failed.
-    Net(#[from] hil_net::NetError),
-    #[error(transparent)]
-    /// The recordings failed.
-    Record(#[from] RecordError),
-    /// The controller declared another wire ABI, payload type name or size (before any port
-    /// was opened); the message names both sides' values.
-    #[error("{0}")]
-    Handshake(String),
 }
 
 /// trajectory.csv's columns: t, the states, their references, then per sample: the input

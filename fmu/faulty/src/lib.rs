@@ -20,6 +20,8 @@ pub mod model;
 pub mod snapshot;
 #[path = "../../src/state_arrays.rs"]
 pub mod state_arrays;
+#[path = "../../src/variables.rs"]
+pub mod variables;
 #[path = "../../src/xml.rs"]
 pub mod xml;
 

@@ -1,0 +1,141 @@
+//! The FMI-version-specific calls of a Co-Simulation plant: one [`Backend`] trait, an FMI 2.0
+//! and an FMI 3.0 implementation over the `fmi` crate.
+
+use super::*;
+
+/// The FMI-version-specific calls.
+pub(crate) trait Backend {
+    fn version(&self) -> &'static str;
+    fn set(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String>;
+    fn get(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String>;
+    /// Before parameters are set (FMI 2: fmi2SetupExperiment).
+    fn begin(&mut self, t: f64) -> Result<(), String>;
+    /// Enter and exit initialization mode at `t`.
+    fn initialize(&mut self, t: f64) -> Result<(), String>;
+    fn reset(&mut self) -> Result<(), String>;
+    fn step(&mut self, t: f64, dt: f64) -> Result<(), String>;
+    /// The events handled so far (Model Exchange).
+    fn events(&self) -> Option<&EventLog> {
+        None
+    }
+}
+
+// Field order matters in both: the instance must drop before the import deletes its files.
+pub(super) struct Fmi2 {
+    pub(super) instance: Instance2,
+    pub(super) _import: Fmi2Import,
+}
+
+pub(super) struct Fmi3 {
+    pub(super) instance: Instance3,
+    pub(super) float32: float32::Float32Refs,
+    pub(super) _import: Fmi3Import,
+}
+
+impl Backend for Fmi2 {
+    fn version(&self) -> &'static str {
+        "FMI 2.0"
+    }
+    fn set(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
+        self.instance.set_real(vrs, values).map(drop).map_err(text)
+    }
+    fn get(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String> {
+        self.instance.get_real(vrs, values).map(drop).map_err(text)
+    }
+    fn begin(&mut self, t: f64) -> Result<(), String> {
+        self.instance
+            .setup_experiment(None, t, None)
+            .map(drop)
+            .map_err(text)
+    }
+    fn initialize(&mut self, _t: f64) -> Result<(), String> {
+        Common2::enter_initialization_mode(&mut self.instance).map_err(text)?;
+        Common2::exit_initialization_mode(&mut self.instance)
+            .map(drop)
+            .map_err(text)
+    }
+    fn reset(&mut self) -> Result<(), String> {
+        Common2::reset(&mut self.instance).map(drop).map_err(text)
+    }
+    fn step(&mut self, t: f64, dt: f64) -> Result<(), String> {
+        self.instance.do_step(t, dt, true).map(drop).map_err(text)
+    }
+}
+
+impl Backend for Fmi3 {
+    fn version(&self) -> &'static str {
+        "FMI 3.0"
+    }
+    fn set(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
+        let instance = std::cell::RefCell::new(&mut self.instance);
+        self.float32.set(
+            vrs,
+            values,
+            |v, x| {
+                instance
+                    .borrow_mut()
+                    .set_float64(v, x)
+                    .map(drop)
+                    .map_err(text)
+            },
+            |v, x| {
+                instance
+                    .borrow_mut()
+                    .set_float32(v, x)
+                    .map(drop)
+                    .map_err(text)
+            },
+        )
+    }
+    fn get(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String> {
+        let instance = std::cell::RefCell::new(&mut self.instance);
+        self.float32.get(
+            vrs,
+            values,
+            |v, x| {
+                instance
+                    .borrow_mut()
+                    .get_float64(v, x)
+                    .map(drop)
+                    .map_err(text)
+            },
+            |v, x| {
+                instance
+                    .borrow_mut()
+                    .get_float32(v, x)
+                    .map(drop)
+                    .map_err(text)
+            },
+        )
+    }
+    fn begin(&mut self, _t: f64) -> Result<(), String> {
+        Ok(())
+    }
+    fn initialize(&mut self, t: f64) -> Result<(), String> {
+        Common3::enter_initialization_mode(&mut self.instance, None, t, None).map_err(text)?;
+        Common3::exit_initialization_mode(&mut self.instance)
+            .map(drop)
+            .map_err(text)
+    }
+    fn reset(&mut self) -> Result<(), String> {
+        Common3::reset(&mut self.instance).map(drop).map_err(text)
+    }
+    fn step(&mut self, t: f64, dt: f64) -> Result<(), String> {
+        let (mut event, mut terminate, mut early, mut last) = (false, false, false, 0.0);
+        self.instance
+            .do_step(
+                t,
+                dt,
+                true,
+                &mut event,
+                &mut terminate,
+                &mut early,
+                &mut last,
+            )
+            .map_err(text)?;
+        if terminate {
+            return Err("the FMU asked to terminate".into());
+        }
+        Ok(())
+    }
+}
