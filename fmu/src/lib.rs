@@ -2,7 +2,7 @@
 //! Co-Simulation FMU. The model is `plant_models::Pendulum` integrated by `plant_models::Rk4`, so the
 //! FMU and the native plant agree to rounding. One shared library exports the FMI 2.0 (`fmi2*`)
 //! and FMI 3.0 (`fmi3*`) C ABIs; the modelDescription.xml of each is generated from
-//! [`variables`], the table the code reads and writes through. The test-only twin in
+//! [`variables()`], the table the code reads and writes through. The test-only twin in
 //! `fmu/faulty` compiles these sources with `cfg(fault_injection)`: it also publishes `fail_at`.
 //!
 //! | module | what |
@@ -14,7 +14,7 @@
 //! | [`fmi3_me`] | the FMI 3.0 Model Exchange functions |
 //! | [`snapshot`] | FMU state get/set/serialize |
 //! | [`state_arrays`] | the importer's continuous-state arrays, for both ME ABIs |
-//! | [`variables`] | the variable table: value references, causality, units, start values |
+//! | [`mod@variables`] | the variable table: value references, causality, units, start values |
 //! | [`xml`] | modelDescription.xml for both versions |
 #![warn(missing_docs)]
 // Every unsafe block of the C ABI says why it holds (issue 28).

@@ -1,5 +1,5 @@
 //! The instance state both ABIs wrap: parameters, state, RK4 steps, events, snapshots. The
-//! variable table is in [`crate::variables`] (re-exported here).
+//! variable table is in [`mod@crate::variables`] (re-exported here).
 
 use plant_models::event::{crossed, locate, EVENT_TOLERANCE_S};
 use plant_models::{Pendulum, Plant, Rk4};

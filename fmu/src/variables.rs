@@ -85,7 +85,7 @@ pub const CRASH_AT: u32 = 22;
 /// How many of [`VARIABLES`] the public FMU publishes: all but the test hooks.
 pub const PUBLIC_COUNT: usize = 17;
 
-/// Every variable's slot in [`Instance::values`].
+/// Every variable's slot in [`crate::model::Instance::values`].
 pub const COUNT: usize = VARIABLES.len();
 
 /// The event indicators, in their FMI order.
