@@ -333,6 +333,14 @@ fn trajectory(dir: &Path, plant: &PlantReport) -> Result<Trajectory, ReplayError
             plant.samples
         )));
     }
+    if rows == 0 {
+        return Err(bad(format!(
+            "{}: no sample: the run ended ({:?}) before t = 0, in its warm-up, so it has no \
+             timing to replay",
+            path.display(),
+            plant.exit
+        )));
+    }
     Ok(read.trajectory)
 }
 

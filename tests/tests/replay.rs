@@ -485,11 +485,14 @@ fn an_interrupted_run_replays_up_to_its_stop_and_its_controller_ends_cleanly() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
+    // Stopped once the loop runs (a loaded host can spend seconds in the warm-up before t = 0).
     let started = std::time::Instant::now();
-    while !run.join("trajectory.csv").is_file() && started.elapsed().as_secs() < 30 {
+    let rows =
+        || std::fs::read_to_string(run.join("trajectory.csv")).map_or(0, |t| t.lines().count());
+    while rows() < 500 && started.elapsed().as_secs() < 60 {
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
-    std::thread::sleep(std::time::Duration::from_secs(2));
+    std::thread::sleep(std::time::Duration::from_millis(500));
     // SAFETY: kill(2) on our own child.
     unsafe { libc::kill(hil.id() as i32, libc::SIGINT) };
     assert_eq!(hil.wait().unwrap().code(), Some(130));
