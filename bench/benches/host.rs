@@ -9,8 +9,9 @@
 //!
 //! Then the loop beside its host baseline: `hil run pendulum` for 10 s at 1 kHz and 10 kHz
 //! (controller spinning, default policy), unpinned and with `--cpus 0,1` (pinned, memory locked).
-//! Printed: samples, deadline misses, those the plant sent late, the baseline's
-//! `host_late_expected`, and misses over expected (the issue's goal at 10 kHz: at most 1.2).
+//! 5 runs each. Printed: deadline misses; `host_late_expected`, the host's share from the run's
+//! own timing, and `misses_by_compute`; misses over the host's share (issue 32: within 1.5× in 4
+//! of 5); those the plant sent late; and the 1 s baselines' forecast with its 95 % interval.
 
 use std::process::Command;
 
@@ -117,12 +118,13 @@ fn loop_run(period_s: f64, extra: &[&str], index: usize) -> serde_json::Value {
     report
 }
 
-/// The loop's misses against what its host baseline predicts.
+/// The loop's misses against the host's share its own timing gives, and against what its host
+/// baseline forecast: 5 runs per setup.
 fn loop_beside_baseline() {
-    println!("pendulum, 10 s, controller spinning: misses against the host baseline's expectation");
+    println!("pendulum, 10 s, controller spinning, 5 runs each: misses against the host's share");
     println!(
-        "  {:<28} {:>8} {:>8} {:>10} {:>10} {:>9}",
-        "run", "samples", "misses", "sent late", "expected", "ratio"
+        "  {:<18} {:>7} {:>6} {:>8} {:>7} {:>6} {:>22}",
+        "run", "misses", "host's", "compute", "ratio", "sent", "forecast (95 %)"
     );
     let mut index = 0;
     for (rate, period_s) in [("1 kHz", 1e-3), ("10 kHz", 1e-4)] {
@@ -130,18 +132,34 @@ fn loop_beside_baseline() {
             ("unpinned", &[][..]),
             ("--cpus 0,1", &["--cpus", "0,1"][..]),
         ] {
-            index += 1;
-            let r = loop_run(period_s, extra, index);
-            let misses = r["deadline_misses"].as_u64().unwrap();
-            let expected = r["host_late_expected"].as_f64().unwrap();
+            let (mut within, mut inside) = (0, 0);
+            for _ in 0..5 {
+                index += 1;
+                let r = loop_run(period_s, extra, index);
+                let misses = r["deadline_misses"].as_u64().unwrap() as f64;
+                let host = r["host_late_expected"].as_f64().unwrap();
+                let f = &r["host_late_forecast"];
+                let [expected, low, high] =
+                    ["expected", "low", "high"].map(|k| f[k].as_f64().unwrap_or(f64::NAN));
+                let ratio = misses.max(1.0) / host.max(1.0);
+                within += usize::from((1.0 / 1.5..=1.5).contains(&ratio));
+                inside += usize::from((low..=high).contains(&misses));
+                println!(
+                    "  {:<18} {:>7} {:>6} {:>8} {:>7.2} {:>6} {:>8.1} ({:.1} to {:.1})",
+                    format!("{rate}, {name}"),
+                    misses,
+                    host,
+                    r["misses_by_compute"],
+                    ratio,
+                    r["misses_published_late"],
+                    expected,
+                    low,
+                    high
+                );
+            }
             println!(
-                "  {:<28} {:>8} {:>8} {:>10} {:>10.1} {:>9.2}",
-                format!("{rate}, {name}"),
-                r["samples"],
-                misses,
-                r["misses_published_late"],
-                expected,
-                misses as f64 / expected.max(1.0)
+                "  {rate}, {name}: misses within 1.5x of the host's share in {within} of 5; \
+                 inside the baseline forecast's 95 % interval in {inside} of 5"
             );
         }
     }

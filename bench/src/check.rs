@@ -93,6 +93,11 @@ fn counters_disagree(report: &Report, rows: &RowBookkeeping) -> Vec<String> {
         ),
         ("late_commands", report.late_commands, rows.late_commands),
         (
+            "misses_by_compute",
+            report.misses_by_compute,
+            rows.misses_by_compute,
+        ),
+        (
             "rejected_commands",
             report.rejected_commands,
             rows.rejected_commands,
@@ -227,6 +232,11 @@ fn plant_disagreements(report: &Report, plant: &plant_sim::node::PlantReport) ->
             plant.misses_published_late,
         ),
         ("late_commands", report.late_commands, plant.late_commands),
+        (
+            "misses_by_compute",
+            report.misses_by_compute,
+            plant.misses_by_compute,
+        ),
         (
             "rejected_commands",
             report.rejected_commands,

@@ -21,6 +21,7 @@
 //! | [`open_loop`] | an FMU driven by the scenario's input signal | `run --open-loop` |
 //! | [`fmu_build`] | packing the project's own FMUs | `fmu build` |
 //! | [`sweep`] | robustness maps: the scenario over a grid of its keys, each point measured | `sweep` |
+//! | [`poisson`] | the 95 % interval of a forecast from a few late periods | `run`, `check` |
 //! | [`host_check`] | qualifying the machine for a loop period: wake-up latency per CPU, host setup | `host-check` |
 //! | [`plot`] | the budget, latency and trajectory figures (SVG, PNG) | all that record |
 #![warn(missing_docs)]
@@ -38,6 +39,7 @@ pub mod live;
 pub mod offline;
 pub mod open_loop;
 pub mod plot;
+pub mod poisson;
 pub mod recorded;
 pub mod rejudge;
 pub mod replay;

@@ -447,8 +447,13 @@ pub fn run(
         &recorded.trajectory,
         controller_report.as_ref(),
     );
-    report.host_late_expected =
-        crate::report::host_late_expected(baseline.as_ref(), after.as_ref(), report.samples);
+    report.host_late_expected = crate::report::host_late_expected(
+        &report.mode,
+        report.deadline_misses,
+        report.misses_by_compute,
+    );
+    report.host_late_forecast =
+        crate::report::host_late_forecast(baseline.as_ref(), after.as_ref(), report.samples);
     report.host_baseline = baseline;
     report.host_baseline_after = after;
     report.controller_exit_code = supervised.controller.and_then(|s| s.code());
@@ -531,7 +536,7 @@ fn stopped_before_start(
     plant.failure = Some("interrupted before the run started".into());
     let traj = empty_recording(resolved).trajectory;
     let mut report = assemble(resolved, budget, options, plant, &traj, None);
-    report.host_late_expected = crate::report::host_late_expected(baseline.as_ref(), None, 0);
+    report.host_late_forecast = crate::report::host_late_forecast(baseline.as_ref(), None, 0);
     report.host_baseline = baseline;
     judge(&mut report, options.limits);
     finish(resolved, options, run, &traj, report)
@@ -565,6 +570,7 @@ fn assemble(
         deadline_misses: plant.deadline_misses,
         misses_published_late: plant.misses_published_late,
         late_commands: plant.late_commands,
+        misses_by_compute: plant.misses_by_compute,
         rejected_commands: plant.rejected_commands,
         held_by_controller: plant.held_by_controller,
         cut_short: plant.cut_short,
@@ -615,6 +621,7 @@ fn assemble(
         host_baseline: None,
         host_baseline_after: None,
         host_late_expected: None,
+        host_late_forecast: None,
         limits: options.limits,
         limits_loosened: Vec::new(),
         pass: false,

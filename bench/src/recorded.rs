@@ -536,6 +536,8 @@ pub struct RowBookkeeping {
     pub misses_published_late: u64,
     /// Late commands.
     pub late_commands: u64,
+    /// Misses the rows put on the controller's compute (`misses_by_compute`).
+    pub misses_by_compute: u64,
     /// Rejected commands.
     pub rejected_commands: u64,
     /// Commands the controller held.
@@ -558,13 +560,13 @@ pub struct RowBookkeeping {
 /// Counts a plant trajectory's rows one at a time: each sample's miss, late, rejected and held
 /// flags and its latencies.
 pub struct RowCounter {
-    at: [Option<usize>; 10],
+    at: [Option<usize>; 11],
     rows: RowBookkeeping,
     age: CommandAge,
     period_s: f64,
 }
 
-const COUNTED: [&str; 10] = [
+const COUNTED: [&str; 11] = [
     "t",
     "missed",
     "latency_ns",
@@ -575,6 +577,7 @@ const COUNTED: [&str; 10] = [
     "rejected",
     "held",
     "delay_ns",
+    "misses_by_compute",
 ];
 
 impl RowCounter {
@@ -630,6 +633,7 @@ impl RowCounter {
         r.late_commands += flag(get(6));
         r.rejected_commands += flag(get(7));
         r.held_by_controller += flag(get(8));
+        r.misses_by_compute += flag(get(10));
     }
 
     /// The counts.
@@ -699,6 +703,7 @@ pub fn lost_plant_report(
         deadline_misses: rows.deadline_misses,
         misses_published_late: rows.misses_published_late,
         late_commands: rows.late_commands,
+        misses_by_compute: rows.misses_by_compute,
         rejected_commands: rows.rejected_commands,
         held_by_controller: rows.held_by_controller,
         cut_short: rows.cut_short,

@@ -25,12 +25,14 @@ mod options;
 mod origin;
 mod plant_link;
 mod report;
+mod slack;
 mod warmup;
 
 pub use open_loop::{open_loop, OpenLoopError};
 pub use options::{PlantError, PlantOptions};
 use plant_link::PlantLink;
 pub use report::*;
+use slack::Slack;
 
 pub use origin::Intrusions;
 use warmup::write_warmup;
@@ -66,7 +68,7 @@ pub fn columns(names: &[String], reference: bool, measured: Option<usize>) -> Ve
 }
 
 /// The per-sample columns after the states and references.
-pub const BOOKKEEPING: [&str; 11] = [
+pub const BOOKKEEPING: [&str; 12] = [
     "u_applied",
     "u_command",
     "latency_ns",
@@ -78,6 +80,7 @@ pub const BOOKKEEPING: [&str; 11] = [
     "held",
     "published_late",
     "delay_ns",
+    "misses_by_compute",
 ];
 
 /// What one period's wait for the command found.
@@ -89,6 +92,8 @@ struct Arrival {
     latency_ns: Option<(u64, u64)>,
     arrival: Option<Instant>,
     late: u64,
+    /// The misses the late answers put on the controller's compute ([`Slack`]).
+    misses_by_compute: u64,
     /// A replay: the recorded run ended in this sample's wait (a signal, a lost controller), so
     /// it is no miss.
     cut_short: bool,
@@ -151,6 +156,7 @@ struct Live<'a> {
     age: CommandAge,
     warmup_rows: Vec<[f64; 3]>,
     answered: crate::replay::Answered,
+    slack: Slack,
 }
 
 /// The run information the plant publishes for its controller.
@@ -250,6 +256,11 @@ pub fn run(
         warmup_rows: Vec::new(),
         answered: crate::replay::Answered::new(
             (options.duration_s / options.period_s).round() as u64
+        ),
+        slack: Slack::new(
+            Duration::from_secs_f64(options.period_s),
+            options.deadline_guard,
+            options.lockstep || options.replay.is_some(),
         ),
     };
     live.report.transport = TransportReport::of(options.net.as_ref());
@@ -422,6 +433,8 @@ impl Seam for Live<'_> {
             realtime.then(|| sent.saturating_duration_since(scheduled).as_nanos() as u64);
         let deadline =
             realtime.then(|| scheduled + period - options.deadline_guard.min(period / 2));
+        let misses = self.report.deadline_misses;
+        self.slack.published(s.k, jitter_ns.unwrap_or(0), misses);
         let mut arrival = match skipped {
             // The controller never answered it in the run: it is not handed the sample now.
             true => Arrival::default(),
@@ -492,6 +505,7 @@ impl Seam for Live<'_> {
             flag(c.held),
             flag(c.published_late && missed),
             c.delay_ns,
+            c.arrival.misses_by_compute as f64,
         ];
         let mut at = head.len();
         values[at..at + tail.len()].copy_from_slice(&tail);
@@ -568,6 +582,9 @@ impl Live<'_> {
                     answer.late += u64::from(experiment);
                     if experiment {
                         self.answered.set(c.seq);
+                        let misses = self.report.deadline_misses;
+                        answer.misses_by_compute +=
+                            self.slack.blamed(c.seq, k, c.compute_ns, misses);
                     }
                     continue;
                 }
@@ -579,6 +596,8 @@ impl Live<'_> {
                 if deadline.is_some_and(|d| now > d) {
                     // Answered, but too late to act on: measured, counted, not applied.
                     answer.late += 1;
+                    let misses = self.report.deadline_misses;
+                    answer.misses_by_compute += self.slack.blamed(k, k, c.compute_ns, misses);
                 } else {
                     answer.command = Some(c);
                     answer.arrival = Some(now);
@@ -647,6 +666,7 @@ impl Live<'_> {
     fn apply(&mut self, answer: &Arrival, sent: Instant, published_late: bool) -> Applied {
         let report = &mut self.report;
         report.late_commands += answer.late;
+        report.misses_by_compute += answer.misses_by_compute;
         let (Some(c), Some(arrival)) = (answer.command, answer.arrival) else {
             if report.exit == PlantExit::Completed
                 && !signals::stop_requested()
@@ -706,6 +726,7 @@ fn replayed(
             latency_ns,
             arrival: received.command.map(|_| sent + Duration::from_nanos(l)),
             late: t.late,
+            misses_by_compute: 0,
             cut_short: false,
         },
         _ => Arrival {

@@ -48,6 +48,22 @@ fn foreign<'a>(flags: &[&'a str], cmd: &'a str, out: &'a Path) -> Vec<&'a str> {
     args
 }
 
+/// A trajectory.csv's column names.
+fn header_of(csv: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(csv).unwrap();
+    let header = text.lines().find(|l| !l.starts_with('#')).unwrap();
+    header.split(',').map(String::from).collect()
+}
+
+/// The sum of one column of a trajectory.csv.
+fn column_sum(csv: &Path, name: &str) -> u64 {
+    let at = header_of(csv).iter().position(|c| c == name).unwrap();
+    hil_tests::hil_rows(csv)
+        .iter()
+        .map(|row| row[at] as u64)
+        .sum()
+}
+
 fn check(dir: &Path) -> (Option<i32>, String) {
     let out = run_hil(&["check", dir.to_str().unwrap()]);
     (out.status.code(), text_of(&out))
@@ -73,7 +89,20 @@ fn a_controller_5_ms_late_every_100th_sample_carries_those_5_ms_into_the_verdict
         "counted {counted} s, answers {answers} s: {text}"
     );
     assert!(answers < counted, "{text}");
-    assert!(report["deadline_misses"].as_u64().unwrap() >= 29, "{text}");
+    let misses = report["deadline_misses"].as_u64().unwrap();
+    assert!(misses >= 29, "{text}");
+    // Each sleep is longer than any sample's slack: its own sample's miss and those of the
+    // samples published behind it (about 5 per sleep at 1 kHz) are the controller's compute,
+    // and the host's share is the rest.
+    let by_compute = report["misses_by_compute"].as_u64().unwrap();
+    assert!(
+        (25..=misses).contains(&by_compute) && by_compute >= 4 * 25,
+        "{text}"
+    );
+    let host = report["host_late_expected"].as_f64().unwrap();
+    assert_eq!(host, (misses - by_compute) as f64, "{text}");
+    let rows: u64 = column_sum(&out.join("trajectory.csv"), "misses_by_compute");
+    assert_eq!(rows, by_compute, "the rows carry the report's count");
     assert_eq!(
         report["latency_ns"]["applied"]["count"], report["samples"],
         "every sample's delay is in the histogram"
@@ -244,11 +273,11 @@ fn a_sigkilled_controller_gives_a_loss_report_that_hil_check_judges_and_counts_w
     assert!(n_unbounded(&report) >= 1, "{}", report["open_loop"]);
     let rows = hil_tests::hil_rows(&out.join("trajectory.csv"));
     let last = rows.last().unwrap();
-    assert_eq!(
-        last[last.len() - 1],
-        f64::INFINITY,
-        "the cut-short row: {last:?}"
-    );
+    let delay_at = header_of(&out.join("trajectory.csv"))
+        .iter()
+        .position(|c| c == "delay_ns")
+        .unwrap();
+    assert_eq!(last[delay_at], f64::INFINITY, "the cut-short row: {last:?}");
     let (code, text) = check(&out);
     assert_eq!(code, Some(1), "{text}");
     assert!(text.contains("did not complete"), "{text}");

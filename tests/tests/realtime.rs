@@ -1,7 +1,7 @@
 //! Defending the loop (issue 14): `--cpus` pins both processes (the kernel's own affinity list
 //! shows it while they run), memory is locked and prefaulted, SCHED_FIFO is taken, the report
 //! says what was applied or refused, and every real-time run carries a host baseline that
-//! `host_late_expected` is computed from.
+//! `host_late_forecast` is computed from.
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -186,12 +186,28 @@ fn cpus_pin_both_processes_lock_their_memory_and_the_run_carries_its_host_baseli
     );
     let late_after = a["late_either"].as_u64().unwrap();
     let samples = r["samples"].as_u64().unwrap();
-    let expected = r["host_late_expected"].as_f64().unwrap();
+    let f = &r["host_late_forecast"];
+    assert_eq!(
+        (f["late"].clone(), f["periods"].clone()),
+        ((late + late_after).into(), 2000.into())
+    );
+    let expected = f["expected"].as_f64().unwrap();
     let pooled = (late + late_after) as f64 / 2000.0 * samples as f64;
     assert!(
         (expected - pooled).abs() < 1e-9 * samples as f64,
         "{expected} {pooled}"
     );
+    // The exact 95 % interval of the pooled count, scaled: it holds the expectation.
+    let (low, high) = (f["low"].as_f64().unwrap(), f["high"].as_f64().unwrap());
+    assert!(
+        low <= expected && expected < high && high >= 3.688 * samples as f64 / 2000.0,
+        "{f}"
+    );
+    // The host's share is every miss the controller's own compute did not make (the built-in
+    // controller computes in microseconds: none).
+    let misses = r["deadline_misses"].as_u64().unwrap();
+    assert_eq!(r["misses_by_compute"], 0, "{r}");
+    assert_eq!(r["host_late_expected"].as_f64().unwrap(), misses as f64);
     let p50 = b["latency_ns"]["p50"].as_u64().unwrap();
     assert!(p50 > 0 && p50 <= b["latency_ns"]["max"].as_u64().unwrap());
     // The file the figures come from is the run's own.
@@ -306,7 +322,7 @@ fn a_foreign_controller_is_pinned_before_its_command_starts_and_the_report_print
         "{stdout}"
     );
     assert!(
-        stdout.contains("misses expected from the host alone"),
+        stdout.contains("misses from the host alone (95 % "),
         "{stdout}"
     );
     let r: Value =
@@ -327,6 +343,7 @@ fn a_lockstep_run_takes_no_baseline_and_bad_host_options_exit_2() {
     assert_eq!(r["host_baseline"], Value::Null);
     assert_eq!(r["host_baseline_after"], Value::Null);
     assert_eq!(r["host_late_expected"], Value::Null);
+    assert_eq!(r["host_late_forecast"], Value::Null);
     assert_eq!(r["realtime"]["plant"]["cpu"], Value::Null);
     assert_eq!(r["realtime"]["plant"]["memory_locked"], false);
     assert!(!out.join("host_baseline.json").exists());

@@ -73,7 +73,7 @@ pub(super) struct RunArgs {
     #[arg(long)]
     lock_memory: bool,
     /// Seconds of host baseline before a real-time run: the plant's wake-ups alone, at its
-    /// period, CPU and priority (host_baseline.json, `host_late_expected`); 0 for none; up to 60.
+    /// period, CPU and priority (host_baseline.json, `host_late_forecast`); 0 for none; up to 60.
     #[arg(long, value_name = "S", default_value_t = live::DEFAULT_HOST_BASELINE_S)]
     host_baseline: f64,
     /// Run this command as the controller instead of the built-in one (through `sh -c`; wire
@@ -386,13 +386,16 @@ pub(super) fn check(
     }
     println!(
         "{}: consumed {:.6} s of the allowed {:.6} s ({:.2}%, limit {:.2}%), {} deadline misses \
-         ({} sent late by the host; limit {})",
+         ({} the host's, {} sent late by it; limit {})",
         judged.path.display(),
         report.consumed_delay_s,
         report.budget.allowed_delay_s,
         100.0 * report.consumed_fraction,
         100.0 * limits.max_fraction,
         report.deadline_misses,
+        report
+            .host_late_expected
+            .map_or("none".into(), |h| h.to_string()),
         report.misses_published_late,
         limits.max_misses.map_or("none".into(), |m| m.to_string())
     );

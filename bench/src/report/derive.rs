@@ -3,7 +3,7 @@
 
 use plant_sim::node::PlantExit;
 
-use super::{delay_s, host_late_expected, Report, LOCKSTEP};
+use super::{delay_s, host_late_expected, host_late_forecast, Report, LOCKSTEP};
 
 /// The figures a verdict rests on, re-derived from the raw ones: the period, the injected delay,
 /// the latency percentiles, the budget's parts and the outcome's measure.
@@ -163,22 +163,7 @@ fn figure_problems(report: &Report, d: &Derived) -> Vec<String> {
 /// The host's expectation and the sample counts against their parts.
 fn count_problems(report: &Report) -> Vec<String> {
     let mut problems = Vec::new();
-    let expected = host_late_expected(
-        report.host_baseline.as_ref(),
-        report.host_baseline_after.as_ref(),
-        report.samples,
-    );
-    let agrees = match (report.host_late_expected, expected) {
-        (Some(a), Some(b)) => same(a, b),
-        (a, b) => a.is_none() && b.is_none(),
-    };
-    if !agrees {
-        problems.push(format!(
-            "host_late_expected is {:?} but the host baselines' late fraction × samples \
-             gives {expected:?}",
-            report.host_late_expected
-        ));
-    }
+    problems.extend(host_problems(report));
     if report.answered + report.deadline_misses + report.cut_short != report.samples {
         problems.push(format!(
             "answered {} + deadline_misses {} + cut_short {} is not samples {}",
@@ -190,6 +175,55 @@ fn count_problems(report: &Report) -> Vec<String> {
             "latency_ns.applied counts {} samples of {}: every sample's delay is in the verdict \
              (a report written before it was carried cannot be re-judged: run it again)",
             report.latency_ns.applied.count, report.samples
+        ));
+    }
+    problems
+}
+
+/// The host's share and the baselines' forecast against the counts and baselines they come
+/// from. A report of an earlier version (a baseline, no forecast) held the forecast's expected
+/// count as `host_late_expected`.
+fn host_problems(report: &Report) -> Vec<String> {
+    let mut problems = Vec::new();
+    let forecast = host_late_forecast(
+        report.host_baseline.as_ref(),
+        report.host_baseline_after.as_ref(),
+        report.samples,
+    );
+    let earlier_version = report.host_baseline.is_some() && report.host_late_forecast.is_none();
+    let host = match earlier_version {
+        true => forecast.map(|f| f.expected),
+        false => host_late_expected(
+            &report.mode,
+            report.deadline_misses,
+            report.misses_by_compute,
+        ),
+    };
+    let agrees = |a: Option<f64>, b: Option<f64>| match (a, b) {
+        (Some(a), Some(b)) => same(a, b),
+        (a, b) => a.is_none() && b.is_none(),
+    };
+    if !agrees(report.host_late_expected, host) {
+        problems.push(format!(
+            "host_late_expected is {:?} but deadline_misses {} − misses_by_compute {} gives \
+             {host:?}",
+            report.host_late_expected, report.deadline_misses, report.misses_by_compute
+        ));
+    }
+    let stored = report.host_late_forecast;
+    let forecast_agrees = earlier_version
+        || match (stored, forecast) {
+            (Some(a), Some(b)) => {
+                (a.late, a.periods) == (b.late, b.periods)
+                    && [(a.expected, b.expected), (a.low, b.low), (a.high, b.high)]
+                        .iter()
+                        .all(|(x, y)| same(*x, *y))
+            }
+            (a, b) => a.is_none() && b.is_none(),
+        };
+    if !forecast_agrees {
+        problems.push(format!(
+            "host_late_forecast is {stored:?} but the host baselines give {forecast:?}"
         ));
     }
     problems

@@ -139,14 +139,20 @@ fn misses_gate(report: &Report, limits: Limits) -> Gate {
     Gate::new("misses", measured, failures)
 }
 
-/// The misses the host caused, beside what its baseline expected (said, not gated).
+/// The misses the host caused, beside what its baseline forecast (said, not gated).
 fn host_gate(report: &Report) -> Gate {
-    let expected = report
+    let host = report
         .host_late_expected
-        .map_or("none (no baseline)".into(), |e| format!("{e:.1}"));
+        .map_or("none (not real time)".into(), |h| format!("{h}"));
+    let forecast = report
+        .host_late_forecast
+        .map_or("none (no baseline)".into(), |f| {
+            format!("{:.1} (95 % {:.1} to {:.1})", f.expected, f.low, f.high)
+        });
     let measured = format!(
-        "{} misses sent late by the host; the host baseline expected {expected}",
-        report.misses_published_late
+        "{host} of {} misses the host's ({} sent late by it, {} the controller's compute); the \
+         host baseline forecast {forecast}",
+        report.deadline_misses, report.misses_published_late, report.misses_by_compute
     );
     Gate::new("host", measured, Vec::new())
 }

@@ -26,14 +26,7 @@ fn counts(out: &mut fmt::Formatter<'_>, report: &Report) -> fmt::Result {
         report.samples,
         report.inject_delay_s
     )?;
-    let host_share = if report.misses_published_late > 0 {
-        format!(
-            " ({} sent after their own deadline: the host ran the plant late)",
-            report.misses_published_late
-        )
-    } else {
-        String::new()
-    };
+    let host_share = whose_misses(report);
     writeln!(
         out,
         "  plant exit: {:?}; deadline misses {}{host_share}, late {}, rejected {}, held {}",
@@ -44,14 +37,8 @@ fn counts(out: &mut fmt::Formatter<'_>, report: &Report) -> fmt::Result {
         report.held_by_controller
     )?;
     open_loop(out, report)?;
-    if let (Some(b), Some(expected)) = (&report.host_baseline, report.host_late_expected) {
-        baseline(
-            out,
-            b,
-            report.host_baseline_after.as_ref(),
-            expected,
-            report,
-        )?;
+    if let (Some(b), Some(forecast)) = (&report.host_baseline, &report.host_late_forecast) {
+        baseline(out, b, report.host_baseline_after.as_ref(), forecast)?;
     }
     realtime(out, &report.realtime)?;
     Ok(())
@@ -262,13 +249,28 @@ fn verdict(out: &mut fmt::Formatter<'_>, report: &Report) -> fmt::Result {
     Ok(())
 }
 
-/// The host baseline's line: each side's wake-ups, and the misses the host alone would make.
+/// Whose the misses were: the host's (of them, those it sent late) and the controller's compute.
+fn whose_misses(report: &Report) -> String {
+    match report.host_late_expected {
+        Some(host) if report.deadline_misses > 0 => format!(
+            " ({host} the host's, {} of them sent after their own deadline; {} the controller's \
+             own compute)",
+            report.misses_published_late, report.misses_by_compute
+        ),
+        _ if report.misses_published_late > 0 => format!(
+            " ({} sent after their own deadline: the host ran the plant late)",
+            report.misses_published_late
+        ),
+        _ => String::new(),
+    }
+}
+
+/// The host baseline's line: each side's wake-ups, and the misses they forecast.
 fn baseline(
     out: &mut fmt::Formatter<'_>,
     b: &crate::host_check::HostBaseline,
     after: Option<&crate::host_check::HostBaseline>,
-    expected: f64,
-    report: &Report,
+    f: &crate::report::Forecast,
 ) -> fmt::Result {
     let us = |ns: u64| ns as f64 / 1000.0;
     let cpu = |c: Option<usize>| c.map_or(String::new(), |c| format!(" (CPU {c})"));
@@ -295,14 +297,15 @@ fn baseline(
     });
     writeln!(
         out,
-        "  host baseline ({} s before the run): {}; {} of {} periods late{after_text}, so \
-         {expected:.1} misses expected from the host alone against {} ({} sent late)",
+        "  host baseline ({} s before the run): {}; {} of {} periods late{after_text}: a \
+         forecast of {:.1} misses from the host alone (95 % {:.1} to {:.1})",
         b.duration_s,
         sides.join("; "),
         late(b),
         b.wakeups,
-        report.deadline_misses,
-        report.misses_published_late
+        f.expected,
+        f.low,
+        f.high
     )?;
     Ok(())
 }

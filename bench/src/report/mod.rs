@@ -310,27 +310,53 @@ pub struct RealtimeReport {
     pub controller: Option<hil_common::realtime::Applied>,
 }
 
-/// Misses the host alone would have made over `samples`: the late fraction of the baseline
-/// before the run, pooled with the one after it when that was measured, scaled.
-pub fn host_late_expected(
+/// The misses that are the host's, from the run's own timing: every deadline miss but those the
+/// controller's own compute made late. None outside real time.
+pub fn host_late_expected(mode: &str, misses: u64, by_compute: u64) -> Option<f64> {
+    (mode == REAL_TIME).then(|| misses.saturating_sub(by_compute) as f64)
+}
+
+/// A forecast of misses from the host baselines: the expected count and its 95 % interval.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Forecast {
+    /// Late periods of the baselines, pooled.
+    pub late: u64,
+    /// Periods the baselines measured.
+    pub periods: u64,
+    /// late / periods × samples.
+    #[serde(with = "hil_common::float")]
+    pub expected: f64,
+    /// The exact (Garwood) 95 % Poisson interval of `late`, scaled the same way.
+    #[serde(with = "hil_common::float")]
+    pub low: f64,
+    /// Its upper end.
+    #[serde(with = "hil_common::float")]
+    pub high: f64,
+}
+
+/// Misses the host alone would make over `samples`, forecast from the baseline before the run
+/// pooled with the one after it: late periods over periods, scaled, with the interval a count
+/// of so few late periods allows (docs/timing.md, "Whose miss").
+pub fn host_late_forecast(
     before: Option<&crate::host_check::HostBaseline>,
     after: Option<&crate::host_check::HostBaseline>,
     samples: u64,
-) -> Option<f64> {
+) -> Option<Forecast> {
+    let late_of =
+        |b: &crate::host_check::HostBaseline| (b.late_fraction * b.wakeups as f64).round() as u64;
     let b = before?;
-    let fraction = match after {
-        None => b.late_fraction,
-        Some(a) => {
-            let periods = (b.wakeups + a.wakeups) as f64;
-            let late = b.late_fraction * b.wakeups as f64 + a.late_fraction * a.wakeups as f64;
-            if periods > 0.0 {
-                late / periods
-            } else {
-                0.0
-            }
-        }
-    };
-    Some(fraction * samples as f64)
+    let (late, periods) = after.map_or((late_of(b), b.wakeups), |a| {
+        (late_of(b) + late_of(a), b.wakeups + a.wakeups)
+    });
+    let scale = samples as f64 / periods.max(1) as f64;
+    let (low, high) = crate::poisson::interval95(late);
+    Some(Forecast {
+        late,
+        periods,
+        expected: late as f64 * scale,
+        low: low * scale,
+        high: high * scale,
+    })
 }
 
 /// `report.json`.
@@ -364,6 +390,10 @@ pub struct Report {
     pub misses_published_late: u64,
     /// Commands that arrived after their deadline.
     pub late_commands: u64,
+    /// The misses that are the controller's own compute (plant.json's count; the rows'
+    /// `misses_by_compute`): not the host's.
+    #[serde(default)]
+    pub misses_by_compute: u64,
     /// Non-finite commands (rejected).
     pub rejected_commands: u64,
     /// Commands the controller marked held.
@@ -482,11 +512,16 @@ pub struct Report {
     /// when the run was stopped, and in reports of earlier versions).
     #[serde(default)]
     pub host_baseline_after: Option<crate::host_check::HostBaseline>,
-    /// The deadline misses the host alone would have made: the late fraction of the baselines
-    /// before and after the run, pooled over their periods, times the samples. Compare with
-    /// `misses_published_late`.
+    /// The deadline misses that are the host's, from this run's own timing (real time only):
+    /// every miss but those the controller's own compute made late, `deadline_misses −
+    /// misses_by_compute` ([`host_late_expected`]). Reports of earlier versions held the
+    /// baseline's forecast here; theirs is checked as such.
     #[serde(default, with = "hil_common::float")]
     pub host_late_expected: Option<f64>,
+    /// What the host baselines forecast for the run's samples, with its 95 % interval
+    /// ([`host_late_forecast`]; absent without a baseline).
+    #[serde(default)]
+    pub host_late_forecast: Option<Forecast>,
     /// The gate's limits.
     pub limits: Limits,
     /// The limits looser than their defaults, in words.
@@ -620,6 +655,8 @@ pub fn two_stage_outcome(
     outcome
 }
 
+/// `Report::mode` of a real-time run.
+pub const REAL_TIME: &str = "real-time";
 /// `Report::mode` of a lock-step run.
 pub const LOCKSTEP: &str = "lockstep";
 /// `Report::mode` of a replayed run (`hil replay`): lock-step under a recorded run's timing,
@@ -631,7 +668,7 @@ pub fn mode(lockstep: bool, replayed: bool) -> &'static str {
     match (lockstep, replayed) {
         (true, true) => REPLAY,
         (true, false) => LOCKSTEP,
-        (false, _) => "real-time",
+        (false, _) => REAL_TIME,
     }
 }
 

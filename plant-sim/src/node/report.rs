@@ -90,6 +90,12 @@ pub struct PlantReport {
     pub misses_published_late: u64,
     /// Commands that arrived after their deadline (discarded).
     pub late_commands: u64,
+    /// The misses that are the controller's compute: those of samples whose answer reported
+    /// more compute than the time left before the deadline once published, and of the samples
+    /// published while it computed. The others are the host's (`host_late_expected` in
+    /// report.json). 0 in lock-step and in a replay.
+    #[serde(default)]
+    pub misses_by_compute: u64,
     /// Non-finite commands (rejected, last good one held).
     pub rejected_commands: u64,
     /// Commands the controller marked as held (it rejected its input).
@@ -276,6 +282,7 @@ impl PlantReport {
             deadline_misses: 0,
             misses_published_late: 0,
             late_commands: 0,
+            misses_by_compute: 0,
             rejected_commands: 0,
             held_by_controller: 0,
             cut_short: 0,
