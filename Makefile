@@ -58,6 +58,7 @@ lint:
 	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --no-deps --workspace --release
 
 bench: deps
+	$(call apt_install,rt-tests)
 	@command -v fmi-sim >/dev/null 2>&1 || $(CARGO) install --locked fmi-sim
 	$(CARGO) build --profile fat --workspace
 	target/fat/hil fmu build

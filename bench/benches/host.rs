@@ -1,11 +1,12 @@
 //! `hil host-check` against cyclictest (rt-tests), in the same run (issue 14).
 //!
-//! Method: on each CPU, one after the other, 10 s of wake-ups every 100 µs on absolute
-//! CLOCK_MONOTONIC timers, SCHED_OTHER, memory locked: `hil host-check --method sleep` (the same
-//! clock_nanosleep cyclictest uses), then `cyclictest -m -t1 -a CPU -i100 -D10 -q -h 100000`
-//! whose histogram gives its percentiles. Printed: each one's p50, p99, p99.9 and max, and the
-//! ratio at p99 (target: within 20 %). Then the plant's own method (`--method sleep-spin`) beside
-//! it. Needs cyclictest (`apt-get install rt-tests`); the row says so when it is missing.
+//! Method: 5 rounds; in each, on each CPU in turn, 10 s of wake-ups every 100 µs on absolute
+//! CLOCK_MONOTONIC timers, memory locked: `hil host-check --method sleep --rt-priority 90` (the
+//! same clock_nanosleep cyclictest uses), then `cyclictest -p90 -m -t1 -a CPU -i100 -D10 -q -h
+//! 100000` whose histogram gives its percentiles; then the same at the default policy. Printed:
+//! each one's p50, p99, p99.9 and max, the ratio at p99, and in how many rounds it fell within
+//! 1.2× (issue 32: 4 of 5 on each CPU). Then the plant's own method (`--method sleep-spin`) beside
+//! it. Needs cyclictest (`make bench` installs rt-tests); the row says so when it is missing.
 //!
 //! Then the loop beside its host baseline: `hil run pendulum` for 10 s at 1 kHz and 10 kHz
 //! (controller spinning, default policy), unpinned and with `--cpus 0,1` (pinned, memory locked).
@@ -26,8 +27,10 @@ fn hil() -> std::path::PathBuf {
     bin
 }
 
-/// (p50, p99, p99.9, max) of `hil host-check` on `cpu`, µs.
-fn host_check(cpu: usize, method: &str) -> [f64; 4] {
+/// (p50, p99, p99.9, max) of `hil host-check` on `cpu`, µs, at SCHED_FIFO `policy`.
+fn host_check(cpu: usize, method: &str, policy: Option<u8>) -> [f64; 4] {
+    let priority = policy.map(|p| p.to_string());
+    let fifo = priority.iter().flat_map(|p| ["--rt-priority", p.as_str()]);
     let out = Command::new(hil())
         .args([
             "host-check",
@@ -45,6 +48,7 @@ fn host_check(cpu: usize, method: &str) -> [f64; 4] {
             "--cpus",
             &cpu.to_string(),
         ])
+        .args(fifo)
         .output()
         .unwrap();
     let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -52,9 +56,12 @@ fn host_check(cpu: usize, method: &str) -> [f64; 4] {
     ["p50", "p99", "p999", "max"].map(|q| l[q].as_f64().unwrap() / 1e3)
 }
 
-/// (p50, p99, p99.9, max) of cyclictest on `cpu`, µs, from its 1 µs histogram.
-fn cyclictest(cpu: usize) -> Option<[f64; 4]> {
+/// (p50, p99, p99.9, max) of cyclictest on `cpu`, µs, from its 1 µs histogram, at SCHED_FIFO
+/// `policy`.
+fn cyclictest(cpu: usize, policy: Option<u8>) -> Option<[f64; 4]> {
+    let priority = policy.map(|p| format!("-p{p}"));
     let out = Command::new("cyclictest")
+        .args(priority)
         .args([
             "-m",
             "-t1",
@@ -165,39 +172,58 @@ fn loop_beside_baseline() {
     }
 }
 
+/// 5 rounds, each CPU in turn: `hil host-check --method sleep` then cyclictest, 10 s each at
+/// 100 µs, under SCHED_FIFO `policy` (None: the default policy); then the plant's sleep-spin.
+fn host_check_beside_cyclictest(cpus: usize, policy: Option<u8>) {
+    let name = policy.map_or("SCHED_OTHER".into(), |p| format!("SCHED_FIFO {p}"));
+    println!("wake-up latency every 100 µs, 10 s per CPU, {name}, 5 rounds interleaved (µs)");
+    let row = |name: &str, f: [f64; 4]| {
+        println!(
+            "  {name:<48} p50 {:>6.1} p99 {:>6.1} p99.9 {:>7.1} max {:>7.1}",
+            f[0], f[1], f[2], f[3]
+        )
+    };
+    let mut within = vec![0; cpus];
+    for round in 1..=5 {
+        for (cpu, within) in within.iter_mut().enumerate() {
+            let ours = host_check(cpu, "sleep", policy);
+            row(
+                &format!("{round}: cpu {cpu}, hil host-check --method sleep"),
+                ours,
+            );
+            let Some(theirs) = cyclictest(cpu, policy) else {
+                println!("  cpu {cpu}: cyclictest not measured (apt-get install rt-tests)");
+                return;
+            };
+            row(
+                &format!("{round}: cpu {cpu}, baseline cyclictest -m -i100"),
+                theirs,
+            );
+            let ratio = ours[1] / theirs[1];
+            *within += usize::from((1.0 / 1.2..=1.2).contains(&ratio));
+            println!("  {round}: cpu {cpu}, ratio host-check / cyclictest at p99: {ratio:.2}");
+        }
+    }
+    for (cpu, n) in within.iter().enumerate() {
+        println!("  cpu {cpu}: p99 within 1.2x of cyclictest in {n} of 5 rounds ({name})");
+        row(
+            &format!("cpu {cpu}: hil host-check --method sleep-spin"),
+            host_check(cpu, "sleep-spin", policy),
+        );
+    }
+}
+
 fn main() {
     println!("machine: {}", hil_common::realtime::cpu_model());
     if std::env::args().any(|a| a == "--list") {
         return;
     }
-    loop_beside_baseline();
+    // `cargo bench --bench host -- --host-check-only` skips the loop runs.
+    if !std::env::args().any(|a| a == "--host-check-only") {
+        loop_beside_baseline();
+    }
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
-    println!("wake-up latency every 100 µs, 10 s per CPU, SCHED_OTHER (µs): p50 p99 p99.9 max");
-    let row = |name: &str, f: [f64; 4]| {
-        println!(
-            "  {name:<44} {:>7.1} {:>7.1} {:>8.1} {:>8.1}",
-            f[0], f[1], f[2], f[3]
-        )
-    };
-    for cpu in 0..cpus {
-        let ours = host_check(cpu, "sleep");
-        row(&format!("cpu {cpu}: hil host-check --method sleep"), ours);
-        match cyclictest(cpu) {
-            Some(theirs) => {
-                row(
-                    &format!("cpu {cpu}: baseline cyclictest -m -t1 -i100"),
-                    theirs,
-                );
-                println!(
-                    "  cpu {cpu}: ratio host-check / cyclictest at p99: {:.2} (target 0.8 to 1.2)",
-                    ours[1] / theirs[1]
-                );
-            }
-            None => println!("  cpu {cpu}: cyclictest not measured (apt-get install rt-tests)"),
-        }
-        row(
-            &format!("cpu {cpu}: hil host-check --method sleep-spin"),
-            host_check(cpu, "sleep-spin"),
-        );
+    for policy in [Some(90), None] {
+        host_check_beside_cyclictest(cpus, policy);
     }
 }

@@ -14,6 +14,11 @@
 //! - **zenoh**: the bench's link over a zenoh peer session (`hil_net`, issue 13) answered by the
 //!   real `controller` binary, on loopback TCP and across a veth pair into a network namespace
 //!   (root only; the row says why when it cannot), 3 runs of 20,000 trips after 2,000.
+//! - **raw zenoh**: the same payloads' bytes over a bare zenoh peer pair on loopback TCP (scouting
+//!   off, as the link's): this process spins on its subscriber's channel as the plant does; a
+//!   child copy of this benchmark answers in the same wake mode as the controller (spinning on
+//!   `try_recv`, or blocking in `recv`), and from the subscriber's callback as zenoh's `z_pong`
+//!   does. The zenoh link's ratios are against the raw pair of its wake mode.
 //! - **zenoh split at 1 kHz**: the share of the pendulum's delay budget a 10 s real-time `hil run
 //!   --transport zenoh` consumes, beside the same run over iceoryx2.
 //!
@@ -457,8 +462,10 @@ fn zenoh_link(wake: &str, host: &str, veth: Option<&Veth>) -> Figures {
         .unwrap()
         .port();
     let endpoint = format!("tcp/{host}:{port}");
+    // The veth pair is this host's own namespace, reached by nobody else.
     let plant_side = hil_net::NetOptions {
         listen: vec![endpoint.clone()],
+        insecure: veth.is_some(),
         ..hil_net::NetOptions::default()
     };
     let info = link::RunInfo {
@@ -490,6 +497,7 @@ fn zenoh_link(wake: &str, host: &str, veth: Option<&Veth>) -> Figures {
         .arg(&config)
         .args(["--run-id", &run_id, "--wake", wake, "--transport", "zenoh"])
         .args(["--connect", &endpoint])
+        .args(veth.map(|_| "--insecure"))
         .spawn()
         .unwrap();
     while !(matches!(plant.controller(), hil_net::Presence::Alive(_)) && plant.subscribed()) {
@@ -514,6 +522,141 @@ fn zenoh_link(wake: &str, host: &str, veth: Option<&Veth>) -> Figures {
         .unwrap();
     let _ = child.wait();
     let _ = std::fs::remove_dir_all(&dir);
+    figures
+}
+
+/// A bare zenoh peer session (scouting off, as the link's): listening on `listen` or
+/// connecting to `connect`.
+fn raw_zenoh_session(listen: Option<&str>, connect: Option<&str>) -> zenoh::Session {
+    use zenoh::Wait;
+    let mut c = zenoh::Config::default();
+    let list = |e: Option<&str>| serde_json::to_string(&e.into_iter().collect::<Vec<_>>()).unwrap();
+    for (key, value) in [
+        ("mode", "\"peer\"".to_owned()),
+        ("listen/endpoints", list(listen)),
+        ("connect/endpoints", list(connect)),
+        ("scouting/multicast/enabled", "false".into()),
+        ("scouting/gossip/enabled", "false".into()),
+    ] {
+        c.insert_json5(key, &value).unwrap();
+    }
+    zenoh::open(c).wait().unwrap()
+}
+
+/// The command answering a raw zenoh ping, None for a ping that ends the run.
+fn raw_answer(ping: &zenoh::sample::Sample) -> Option<Command> {
+    use hil_common::link::WireBytes;
+    let s = PlantSample::from_wire(&ping.payload().to_bytes())?;
+    (s.flags & FLAG_END == 0).then_some(Command {
+        seq: s.seq,
+        inputs: 1,
+        ..Command::default()
+    })
+}
+
+/// Child: answers each raw zenoh ping (a `PlantSample`'s bytes) with a `Command`'s until the END
+/// flag. `arg`: "ENDPOINT KEY WAKE", WAKE `spin` (spinning on `try_recv`, as the spinning
+/// controller), `event` (blocking in `recv`, as the event controller) or `callback` (answering
+/// from the subscriber's callback, as zenoh's own `z_pong`).
+fn raw_zenoh_echo(arg: &str) {
+    use hil_common::link::WireBytes;
+    use zenoh::Wait;
+    let parts: Vec<&str> = arg.split(' ').collect();
+    let (endpoint, key, wake) = (parts[0], parts[1], parts[2]);
+    let session = raw_zenoh_session(None, Some(endpoint));
+    let publisher = session
+        .declare_publisher(format!("{key}/pong"))
+        .wait()
+        .unwrap();
+    let subscriber = session.declare_subscriber(format!("{key}/ping"));
+    if wake == "callback" {
+        let (end_tx, end_rx) = std::sync::mpsc::channel();
+        let _sub = subscriber
+            .callback(move |ping| match raw_answer(&ping) {
+                Some(c) => publisher.put(c.as_wire()).wait().unwrap(),
+                None => drop(end_tx.send(())),
+            })
+            .wait()
+            .unwrap();
+        let _ = end_rx.recv();
+        return;
+    }
+    let sub = subscriber
+        .with(zenoh::handlers::FifoChannel::new(1024))
+        .wait()
+        .unwrap();
+    loop {
+        let ping = match wake {
+            "spin" => match sub.try_recv() {
+                Ok(Some(ping)) => ping,
+                _ => {
+                    std::hint::spin_loop();
+                    continue;
+                }
+            },
+            _ => sub.recv().unwrap(),
+        };
+        match raw_answer(&ping) {
+            Some(c) => publisher.put(c.as_wire()).wait().unwrap(),
+            None => return,
+        }
+    }
+}
+
+/// Raw zenoh ping-pong on loopback TCP: the link's payloads over a bare peer pair, this process
+/// listening and spinning on its subscriber's channel as the plant does, a child copy of this
+/// benchmark answering the `wake` way ([`raw_zenoh_echo`]); as many trips as the zenoh link rows.
+fn raw_zenoh(wake: &str) -> Figures {
+    use hil_common::link::WireBytes;
+    use zenoh::Wait;
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let key = format!("raw-bench/{}", link::new_run_id());
+    let session = raw_zenoh_session(Some(&endpoint), None);
+    let publisher = session
+        .declare_publisher(format!("{key}/ping"))
+        .wait()
+        .unwrap();
+    let sub = session
+        .declare_subscriber(format!("{key}/pong"))
+        .with(zenoh::handlers::FifoChannel::new(1024))
+        .wait()
+        .unwrap();
+    let mut child = spawn_self("zenoh", &format!("{endpoint} {key} {wake}"));
+    // Until the echo's subscriber is routed: a ping it answers.
+    let started = Instant::now();
+    'ready: while started.elapsed() < Duration::from_secs(20) {
+        publisher.put(sample(0).as_wire()).wait().unwrap();
+        if let Ok(Some(_)) = sub.recv_timeout(Duration::from_millis(10)) {
+            break 'ready;
+        }
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    while let Ok(Some(_)) = sub.try_recv() {}
+    let figures = time_n_trips(20_000, 2_000, |seq| {
+        publisher.put(sample(seq).as_wire()).wait().unwrap();
+        loop {
+            match sub.try_recv() {
+                Ok(Some(pong)) => {
+                    let answer = Command::from_wire(&pong.payload().to_bytes());
+                    if answer.is_some_and(|c| c.seq == seq) {
+                        return 0;
+                    }
+                }
+                _ => std::hint::spin_loop(),
+            }
+        }
+    });
+    let end = PlantSample {
+        flags: FLAG_END,
+        ..sample(u64::MAX)
+    };
+    publisher.put(end.as_wire()).wait().unwrap();
+    let _ = child.wait();
     figures
 }
 
@@ -562,6 +705,7 @@ fn main() {
         match role.as_str() {
             "raw" => raw_echo(&arg),
             "uds" => uds_echo(&arg),
+            "zenoh" => raw_zenoh_echo(&arg),
             _ => {}
         }
         return;
@@ -616,10 +760,25 @@ fn main() {
         "  ratio link(event) / link(spin) at p50: {:.1}x",
         event.p50 / spin.p50
     );
+    let raw_spin = raw_zenoh("spin");
+    let raw_event = raw_zenoh("event");
+    let raw_callback = raw_zenoh("callback");
     let zenoh = zenoh_link("spin", "127.0.0.1", None);
     let zenoh_event = zenoh_link("event", "127.0.0.1", None);
+    line("baseline: raw zenoh, loopback TCP, spin", raw_spin);
+    line("baseline: raw zenoh, loopback TCP, event", raw_event);
+    line("baseline: raw zenoh, loopback, callback echo", raw_callback);
     line("zenoh link, loopback TCP, spin", zenoh);
     line("zenoh link, loopback TCP, event", zenoh_event);
+    for (name, f, raw) in [("spin", zenoh, raw_spin), ("event", zenoh_event, raw_event)] {
+        println!(
+            "  ratio zenoh link({name}) / raw zenoh({name}): p50 {:.2}x (target ≤ 1.2), p99 {:.2}x \
+             (target ≤ 1.5), p99.9 {:.2}x",
+            f.p50 / raw.p50,
+            f.p99 / raw.p99,
+            f.p999 / raw.p999
+        );
+    }
     match Veth::new() {
         Ok(veth) => {
             let across = zenoh_link("spin", &veth.here.clone(), Some(&veth));

@@ -40,6 +40,9 @@ pub struct HostCheckOptions {
     pub method: Method,
     /// Late periods per hour the period may have and still be servable.
     pub miss_budget_per_hour: f64,
+    /// SCHED_FIFO priority of the measuring threads (cyclictest's `-p`); None: the default
+    /// policy.
+    pub rt_priority: Option<u8>,
 }
 
 /// One CPU's wake-up latencies.
@@ -55,6 +58,8 @@ pub struct CpuFigures {
     pub latency_ns: Percentiles,
     /// Whether the thread could be pinned there.
     pub pinned: bool,
+    /// The SCHED_FIFO priority it measured at (None: the default policy, asked or refused).
+    pub rt_priority: Option<u8>,
 }
 
 /// What the host is set up for.
@@ -99,6 +104,13 @@ pub struct HostCheck {
     pub late_periods_per_hour: f64,
     /// The miss budget it was held against, late periods per hour.
     pub miss_budget_per_hour: f64,
+    /// The SCHED_FIFO priority asked for (`--rt-priority`).
+    pub rt_priority: Option<u8>,
+    /// Whether idle CPUs were held in their shallowest state while it measured
+    /// (`/dev/cpu_dma_latency` at 0, as cyclictest does; root only).
+    pub zero_wake_latency: bool,
+    /// Why not, when it was refused.
+    pub zero_wake_latency_refused: Option<String>,
     /// `late_periods_per_hour ≤ miss_budget_per_hour`.
     pub servable: bool,
     /// The host's setup.
@@ -131,10 +143,15 @@ pub fn run(options: &HostCheckOptions) -> HostCheck {
         false => options.cpus.clone(),
     };
     let deadline = deadline_of(options.period_s);
+    let held = hil_common::realtime::ZeroWakeLatency::request();
     let figures: Vec<CpuFigures> = cpus
         .iter()
         .map(|&cpu| measure(cpu, options, deadline))
         .collect();
+    let (zero_wake_latency, zero_wake_latency_refused) = match held {
+        Ok(_) => (true, None),
+        Err(why) => (false, Some(why)),
+    };
     let late: u64 = figures.iter().map(|f| f.late).sum();
     let wakeups: u64 = figures.iter().map(|f| f.wakeups).sum();
     let (late_fraction, late_periods_per_hour, servable) = verdict(
@@ -152,6 +169,9 @@ pub fn run(options: &HostCheckOptions) -> HostCheck {
         late_fraction,
         late_periods_per_hour,
         miss_budget_per_hour: options.miss_budget_per_hour,
+        rt_priority: options.rt_priority,
+        zero_wake_latency,
+        zero_wake_latency_refused,
         servable,
         host: host_setup(),
     }
@@ -208,9 +228,9 @@ fn measure(cpu: usize, options: &HostCheckOptions, deadline_s: f64) -> CpuFigure
         wakeups,
         method: options.method,
         deadline_s,
-        rt_priority: None,
+        rt_priority: options.rt_priority,
     };
-    let (latency, late, pinned) = how.measure();
+    let (latency, late, pinned, fifo) = how.measure();
     CpuFigures {
         cpu,
         // Fewer than asked when Ctrl-C stopped it.
@@ -218,6 +238,7 @@ fn measure(cpu: usize, options: &HostCheckOptions, deadline_s: f64) -> CpuFigure
         late,
         latency_ns: latency.percentiles(),
         pinned,
+        rt_priority: options.rt_priority.filter(|_| fifo),
     }
 }
 
@@ -240,12 +261,14 @@ struct Seen {
     late: u64,
     late_bits: Vec<u64>,
     pinned: bool,
+    /// SCHED_FIFO was asked for and taken.
+    fifo: bool,
 }
 
 impl Wakeups {
-    /// The lateness histogram, the wake-ups later than the deadline, and whether the thread
-    /// was pinned as asked.
-    fn measure(&self) -> (Latency, u64, bool) {
+    /// The lateness histogram, the wake-ups later than the deadline, whether the thread was
+    /// pinned as asked, and whether it took SCHED_FIFO.
+    fn measure(&self) -> (Latency, u64, bool, bool) {
         let seen = std::thread::scope(|scope| {
             scope
                 .spawn(move || self.wake(None))
@@ -254,7 +277,7 @@ impl Wakeups {
         });
         // SAFETY: undoes the measuring thread's mlockall.
         unsafe { libc::munlockall() };
-        (seen.latency, seen.late, seen.pinned)
+        (seen.latency, seen.late, seen.pinned, seen.fifo)
     }
 
     /// The measuring thread's body: wakes every period from a period after its setup on, or
@@ -266,9 +289,9 @@ impl Wakeups {
         let pinned = self
             .cpu
             .is_none_or(|c| hil_common::realtime::pin_current_thread(c).is_ok());
-        if let Some(p) = self.rt_priority {
-            let _ = hil_common::sched::set_fifo(p);
-        }
+        let fifo = self
+            .rt_priority
+            .is_some_and(|p| hil_common::sched::set_fifo(p).is_ok());
         // As cyclictest: no timer slack (the default lets the kernel delay a wake-up by up to
         // 50 µs to batch it with others), memory locked.
         // SAFETY: prctl and mlockall on this thread and process.
@@ -281,6 +304,7 @@ impl Wakeups {
             late: 0,
             late_bits: vec![0; (self.wakeups as usize).div_ceil(64)],
             pinned,
+            fifo,
         };
         let first = || now_ns() + period_ns;
         let mut target = match together {
@@ -483,12 +507,14 @@ fn memory_lock() -> (bool, Option<u64>) {
 /// The human report.
 pub fn print(c: &HostCheck) {
     println!(
-        "host check for a {} s period ({}), {} s per CPU; deadline {:.1} µs into each period",
+        "host check for a {} s period ({}, {}), {} s per CPU; deadline {:.1} µs into each period",
         c.period_s,
         match c.method {
             Method::SleepSpin => "sleep-spin",
             Method::Sleep => "sleep",
         },
+        c.rt_priority
+            .map_or("default policy".into(), |p| format!("SCHED_FIFO {p}")),
         c.duration_s,
         c.deadline_s * 1e6
     );
@@ -505,7 +531,12 @@ pub fn print(c: &HostCheck) {
             us(l.p99),
             us(l.p999),
             us(l.max),
-            if f.pinned { "" } else { "  (not pinned)" }
+            match (f.pinned, c.rt_priority.is_some() && f.rt_priority.is_none()) {
+                (true, false) => "",
+                (false, false) => "  (not pinned)",
+                (true, true) => "  (SCHED_FIFO refused)",
+                (false, true) => "  (not pinned, SCHED_FIFO refused)",
+            }
         );
     }
     let h = &c.host;
@@ -524,6 +555,12 @@ pub fn print(c: &HostCheck) {
         h.memory_lockable,
         h.clock_source
     );
+    match &c.zero_wake_latency_refused {
+        None => println!(
+            "  idle CPUs held in their shallowest state (cpu_dma_latency 0, as cyclictest)"
+        ),
+        Some(why) => println!("  idle CPUs not held in their shallowest state: {why}"),
+    }
     println!(
         "  {}: {:.1} periods per hour late from the host alone ({:.4} % of wake-ups), budget {:.1}",
         if c.servable {

@@ -407,6 +407,12 @@ pub fn run(
     let scenario_arg = write_inputs(resolved, run)?;
     write_replay_record(resolved, options, run, &scenario_arg)?;
     let baseline = host_baseline(resolved, options, run, "host_baseline.json")?;
+    if let Some(warning) = baseline
+        .as_ref()
+        .and_then(|b| busy_host(b, options.warmup_periods))
+    {
+        eprintln!("warning: {warning}");
+    }
     if hil_common::signals::stop_requested() {
         return stopped_before_start(resolved, budget.clone(), options, run, baseline);
     }
@@ -446,11 +452,6 @@ pub fn run(
         plant_report,
         &recorded.trajectory,
         controller_report.as_ref(),
-    );
-    report.host_late_expected = crate::report::host_late_expected(
-        &report.mode,
-        report.deadline_misses,
-        report.misses_by_compute,
     );
     report.host_late_forecast =
         crate::report::host_late_forecast(baseline.as_ref(), after.as_ref(), report.samples);
@@ -502,6 +503,45 @@ fn host_baseline(
     Ok(Some(baseline))
 }
 
+/// Above this late fraction in the baseline before the run, `hil run` warns before it starts.
+pub const BUSY_HOST_FRACTION: f64 = 0.01;
+
+/// The warning for a host whose baseline made at least [`BUSY_HOST_FRACTION`] of its periods
+/// late: the run will miss about as many, and the warm-up's streak may never close.
+pub fn busy_host(b: &crate::host_check::HostBaseline, warmup_periods: u64) -> Option<String> {
+    let streak = (1.0 - b.late_fraction).powf(warmup_periods as f64);
+    (b.late_fraction >= BUSY_HOST_FRACTION).then(|| {
+        format!(
+            "the host made {:.1} % of {} s periods late in the baseline before the run: expect \
+             about that share of misses, and a warm-up of {warmup_periods} periods in a row has \
+             a {:.2e} chance per try of closing (--warmup-periods, --period, or free the CPUs; \
+             docs/timing.md)",
+            100.0 * b.late_fraction,
+            b.period_s,
+            streak
+        )
+    })
+}
+
+/// Below this much time from a sample to its deadline, an event wake-up is warned about.
+pub const EVENT_WAKE_MIN_DEADLINE_S: f64 = 100e-6;
+
+/// The warning for `--wake event` at a period whose deadline comes less than
+/// [`EVENT_WAKE_MIN_DEADLINE_S`] after each sample: waking the controller by an event costs tens
+/// of µs on a VM, so a share of the samples will miss (docs/timing.md).
+pub fn short_deadline_warning(period_s: f64, wake: Wake, lockstep: bool) -> Option<String> {
+    let deadline_s = crate::host_check::deadline_of(period_s);
+    (!lockstep && wake == Wake::Event && deadline_s < EVENT_WAKE_MIN_DEADLINE_S).then(|| {
+        format!(
+            "--wake event at a {period_s} s period leaves {:.0} µs from each sample to its \
+             deadline, and waking the controller by an event costs tens of µs (on the 2-CPU test \
+             VM 16 to 32 % of 10 kHz samples missed): use --wake spin or a longer period \
+             (docs/timing.md)",
+            deadline_s * 1e6
+        )
+    })
+}
+
 /// Validates, claims `options.out` and runs (what a sweep's probes do).
 pub fn run_in(
     resolved: &ResolvedScenario,
@@ -542,6 +582,12 @@ fn stopped_before_start(
     finish(resolved, options, run, &traj, report)
 }
 
+/// The misses that are the host's, from the plant's counts (real time only).
+fn host_share(plant: &PlantReport) -> Option<f64> {
+    let mode = crate::report::mode(plant.lockstep, plant.replayed);
+    crate::report::host_late_expected(mode, plant.deadline_misses, plant.misses_by_compute)
+}
+
 /// The report from the plant's and controller's reports and the recorded trajectory.
 fn assemble(
     resolved: &ResolvedScenario,
@@ -557,6 +603,7 @@ fn assemble(
     let failure = controller
         .and_then(|r| r.failure.clone())
         .or_else(|| plant.failure.clone());
+    let host = host_share(&plant);
     Report {
         scenario: resolved.scenario.name.clone(),
         run_id: plant.run_id,
@@ -620,7 +667,7 @@ fn assemble(
         },
         host_baseline: None,
         host_baseline_after: None,
-        host_late_expected: None,
+        host_late_expected: host,
         host_late_forecast: None,
         limits: options.limits,
         limits_loosened: Vec::new(),
@@ -731,5 +778,41 @@ pub fn exit_code(report: &Report) -> u8 {
         PlantExit::Completed | PlantExit::ControllerEnded | PlantExit::PlantDiverged => {
             exit::CHECK_FAILED
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_busy_baseline_warns_with_its_share_and_the_warm_ups_chance() {
+        let baseline = |late: u64| crate::host_check::HostBaseline {
+            duration_s: 1.0,
+            period_s: 1e-4,
+            deadline_s: 5e-5,
+            cpu: None,
+            rt_priority: None,
+            wakeups: 10_000,
+            late,
+            late_fraction: late as f64 / 10_000.0,
+            latency_ns: Default::default(),
+            controller: None,
+            late_either: Some(late),
+        };
+        assert_eq!(busy_host(&baseline(99), 100), None);
+        let said = busy_host(&baseline(1_600), 100).unwrap();
+        // 16 % late: 100 in a row has a chance of 0.84^100 = 2.68e-8 per try.
+        assert!(said.contains("16.0 % of 0.0001 s periods late"), "{said}");
+        assert!(said.contains("2.68e-8 chance"), "{said}");
+    }
+
+    #[test]
+    fn event_wake_ups_are_warned_about_below_100_us_to_the_deadline_only() {
+        let said = short_deadline_warning(1e-4, Wake::Event, false).unwrap();
+        assert!(said.contains("leaves 50 µs"), "{said}");
+        assert_eq!(short_deadline_warning(2e-4, Wake::Event, false), None);
+        assert_eq!(short_deadline_warning(1e-4, Wake::Spin, false), None);
+        assert_eq!(short_deadline_warning(1e-4, Wake::Event, true), None);
     }
 }

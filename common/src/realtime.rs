@@ -199,11 +199,18 @@ fn read_i64(path: &str) -> Option<i64> {
 }
 
 /// The machine a figure was measured on, as a benchmark prints it: the CPU's model name from
-/// /proc/cpuinfo, the online CPUs, and whether it has AVX-512 (issue 32: the same code ran 1.6 to
-/// 2.2 times slower on a 2-core EPYC without it than on a Xeon with it).
+/// /proc/cpuinfo, the online CPUs, whether it has AVX-512 (issue 32: the same code ran 1.6 to
+/// 2.2 times slower on a 2-core EPYC without it than on a Xeon with it), and the kernel release.
 pub fn cpu_model() -> String {
     let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    cpu_model_of(&info, online_cpus().len())
+    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease").unwrap_or_default();
+    match kernel.trim() {
+        "" => cpu_model_of(&info, online_cpus().len()),
+        release => format!(
+            "{}, Linux {release}",
+            cpu_model_of(&info, online_cpus().len())
+        ),
+    }
 }
 
 /// [`cpu_model`] of a /proc/cpuinfo text.
@@ -385,6 +392,29 @@ pub fn memlock_limit() -> Option<u64> {
     // SAFETY: getrlimit into a valid struct.
     let status = unsafe { libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut limit) };
     (status == 0).then_some(limit.rlim_cur)
+}
+
+/// A PM QoS request of 0 µs wake-up latency (`/dev/cpu_dma_latency`, as cyclictest makes by
+/// default): while it is held, idle CPUs stay in their shallowest idle state, so a sleeping thread
+/// wakes without leaving a deep C-state (on a VM, without the halt and its exit). Dropping it
+/// ends the request.
+pub struct ZeroWakeLatency(
+    #[allow(dead_code, reason = "held open: closing ends the request")] std::fs::File,
+);
+
+impl ZeroWakeLatency {
+    /// Takes the request; the reason it was refused otherwise (root only).
+    pub fn request() -> Result<Self, String> {
+        use std::io::Write;
+        let path = "/dev/cpu_dma_latency";
+        let mut file = std::fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map_err(|e| format!("{path}: {e}"))?;
+        file.write_all(&0i32.to_ne_bytes())
+            .map_err(|e| format!("{path}: {e}"))?;
+        Ok(Self(file))
+    }
 }
 
 #[cfg(test)]

@@ -107,3 +107,54 @@ fn ctrl_c_stops_an_hour_long_check_at_once_with_the_figures_so_far() {
     assert!(measured > 0 && measured < 3_600_000, "{measured} wake-ups");
     assert_eq!(r["cpus"][0]["latency_ns"]["count"].as_u64(), Some(measured));
 }
+
+/// The policy a thread of `pid` runs under, from `/proc/PID/task/*/sched` (`policy : N`).
+fn fifo_threads(pid: u32) -> usize {
+    let tasks = std::fs::read_dir(format!("/proc/{pid}/task"))
+        .into_iter()
+        .flatten();
+    tasks
+        .flatten()
+        .filter_map(|t| std::fs::read_to_string(t.path().join("sched")).ok())
+        .filter(|s| {
+            s.lines()
+                .any(|l| l.split_whitespace().collect::<Vec<_>>() == ["policy", ":", "1"])
+        })
+        .count()
+}
+
+#[test]
+fn rt_priority_measures_under_sched_fifo_and_says_so_per_cpu() {
+    let child = std::process::Command::new(hil_tests::hil_bin())
+        .args([
+            "host-check",
+            "--duration",
+            "1",
+            "--cpus",
+            "0",
+            "--rt-priority",
+            "20",
+        ])
+        .args(["--miss-budget", "1e12", "--json"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // While it measures, its measuring thread is SCHED_FIFO (policy 1) when the host allows it.
+    std::thread::sleep(std::time::Duration::from_millis(400));
+    let fifo_seen = fifo_threads(child.id());
+    let output = child.wait_with_output().unwrap();
+    let r: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(r["rt_priority"], 20, "{r}");
+    let applied = &r["cpus"][0]["rt_priority"];
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } == 0 {
+        assert_eq!(applied, 20, "{r}");
+        assert_eq!(fifo_seen, 1, "one measuring thread under SCHED_FIFO");
+    } else {
+        assert!(applied == 20 || applied.is_null(), "{r}");
+    }
+    for bad in ["0", "100"] {
+        let out = run_hil(&["host-check", "--rt-priority", bad]);
+        assert_eq!(out.status.code(), Some(2), "{bad}");
+    }
+}

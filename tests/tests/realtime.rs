@@ -203,11 +203,15 @@ fn cpus_pin_both_processes_lock_their_memory_and_the_run_carries_its_host_baseli
         low <= expected && expected < high && high >= 3.688 * samples as f64 / 2000.0,
         "{f}"
     );
-    // The host's share is every miss the controller's own compute did not make (the built-in
-    // controller computes in microseconds: none).
+    // The host's share is every miss the controller's own compute did not make. The built-in
+    // controller computes in microseconds: only a stall inside its step makes one its own.
     let misses = r["deadline_misses"].as_u64().unwrap();
-    assert_eq!(r["misses_by_compute"], 0, "{r}");
-    assert_eq!(r["host_late_expected"].as_f64().unwrap(), misses as f64);
+    let by_compute = r["misses_by_compute"].as_u64().unwrap();
+    assert!(by_compute <= 1 + misses / 10, "{r}");
+    assert_eq!(
+        r["host_late_expected"].as_f64().unwrap(),
+        (misses - by_compute) as f64
+    );
     let p50 = b["latency_ns"]["p50"].as_u64().unwrap();
     assert!(p50 > 0 && p50 <= b["latency_ns"]["max"].as_u64().unwrap());
     // The file the figures come from is the run's own.

@@ -20,6 +20,10 @@ pub(super) struct HostCheckArgs {
     /// Late periods per hour allowed (default: one in 10 000 periods).
     #[arg(long)]
     pub(super) miss_budget: Option<f64>,
+    /// Measure under SCHED_FIFO at this priority, 1 to 99, as the loop's `--rt-priority` (and
+    /// cyclictest's `-p`); refused without CAP_SYS_NICE, and said so per CPU.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(1..=99))]
+    pub(super) rt_priority: Option<u8>,
     #[arg(long)]
     pub(super) json: bool,
 }
@@ -34,6 +38,7 @@ impl HostCheckArgs {
             miss_budget_per_hour: self
                 .miss_budget
                 .unwrap_or_else(|| crate::host_check::default_miss_budget(self.period)),
+            rt_priority: self.rt_priority,
         };
         host_check(options, self.json)
     }

@@ -192,6 +192,10 @@ pub(super) fn run(args: RunArgs) -> ExitCode {
             eprintln!("warning: --rt-priority with --wake spin: {w}");
         }
     }
+    let period_s = options.period_s.unwrap_or(resolved.scenario.run.period_s);
+    if let Some(w) = live::short_deadline_warning(period_s, options.wake, options.lockstep) {
+        eprintln!("warning: {w}");
+    }
     // A budget file's or a foreign controller's budget is checked before anything is claimed.
     let foreign = match (&args.budget, &options.controller_cmd) {
         (Some(file), _) => live::file_budget(&resolved, &options, file).map(Some),

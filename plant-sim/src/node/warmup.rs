@@ -93,11 +93,12 @@ impl Live<'_> {
         if exit == PlantExit::ControllerNeverReady {
             self.report.failure = Some(format!(
                 "the controller never closed the loop: {} of {} warm-up samples answered in time, \
-                 at best {} in a row of the {need} asked for, within the startup timeout of {:.1} s",
+                 at best {} in a row of the {need} asked for, within the startup timeout of {:.1} s{}",
                 w.answered_in_time,
                 w.samples,
                 w.best_streak,
-                self.options.startup_timeout.as_secs_f64()
+                self.options.startup_timeout.as_secs_f64(),
+                busy_host_hint(&w)
             ));
         }
         Ok(false)
@@ -169,3 +170,15 @@ pub(super) fn write_warmup(dir: &Path, run_id: &str, rows: &[[f64; 3]]) -> Resul
 
 /// The first line of warmup.csv.
 pub const WARMUP_TAG: &str = "# fnn-hil warm-up v1, run_id=";
+
+/// What to change when the controller answered most warm-up samples but never enough in a row:
+/// the host made too many periods late for the streak (`--warmup-periods` sets it).
+fn busy_host_hint(w: &Warmup) -> &'static str {
+    match 2 * w.answered_in_time > w.samples {
+        true => {
+            "; the controller answers, but the host makes too many periods late for the streak: \
+             lower --warmup-periods, or free the CPUs (docs/timing.md)"
+        }
+        false => "",
+    }
+}
