@@ -629,10 +629,14 @@ fn raw_zenoh(wake: &str) -> Figures {
     let mut child = spawn_self("zenoh", &format!("{endpoint} {key} {wake}"));
     // Until the echo's subscriber is routed: a ping it answers.
     let started = Instant::now();
-    'ready: while started.elapsed() < Duration::from_secs(20) {
+    loop {
+        assert!(
+            started.elapsed() < Duration::from_secs(20),
+            "the raw zenoh echo never answered"
+        );
         publisher.put(sample(0).as_wire()).wait().unwrap();
         if let Ok(Some(_)) = sub.recv_timeout(Duration::from_millis(10)) {
-            break 'ready;
+            break;
         }
     }
     std::thread::sleep(Duration::from_millis(100));

@@ -52,8 +52,9 @@ impl Slack {
             false => (0, 0),
         };
         let overran = offset < self.deadline_ns && compute_ns > self.deadline_ns - offset;
-        let from = seq.max(self.judged_below);
-        if !overran || from > now || now - from >= RING {
+        // Only the samples the ring still holds can be counted.
+        let from = seq.max(self.judged_below).max(now.saturating_sub(RING - 1));
+        if !overran || from > now {
             return 0;
         }
         if seq == now {
@@ -109,5 +110,20 @@ mod tests {
         s.published(60, 1_000, 8);
         s.published(61, 1_000, 9);
         assert_eq!(s.blamed(60, 61, 2_000, 9), 0);
+    }
+
+    #[test]
+    fn an_answer_older_than_the_ring_is_judged_as_published_on_time_over_the_ring() {
+        let mut s = slack();
+        // Every sample missed: misses before sample k are k.
+        let now = 2 * RING;
+        for k in RING..=now {
+            s.published(k, 1_000, k);
+        }
+        // Sample 5's answer, 0.9 s of compute: its misses are those the ring still holds.
+        assert_eq!(s.blamed(5, now, 900_000_000, now), RING - 1);
+        // Beside a deadline it would have met had it been published on time: nobody's.
+        let mut s = slack();
+        assert_eq!(s.blamed(5, now, 900_000, now), 0);
     }
 }
