@@ -111,6 +111,16 @@ fn a_controller_5_ms_late_every_100th_sample_carries_those_5_ms_into_the_verdict
     assert!((consumed - (0.0005 + counted)).abs() < 1e-12, "{consumed}");
     let (code, text) = check(&out);
     assert!(code == Some(0) || code == Some(1), "{text}");
+    // A report that puts every miss on the host, consistently with itself, is refused by the
+    // rows and by plant.json, which count the controller's compute.
+    let mut forged = report.clone();
+    forged["misses_by_compute"] = 0.into();
+    forged["host_late_expected"] = (misses as f64).into();
+    let path = out.join("report.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&forged).unwrap()).unwrap();
+    let (code, text) = check(&out);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(text.contains("misses_by_compute is 0"), "{text}");
 }
 
 #[test]
