@@ -38,6 +38,17 @@ pub enum BudgetError {
         /// The largest delay tried, s.
         delay: f64,
     },
+    #[error("the controller failed at delay {delay_s} s: {message}")]
+    /// The controller (a controller FMU) failed a step in a small-signal run.
+    Controller {
+        /// The delay of the run, s.
+        delay_s: f64,
+        /// Why.
+        message: String,
+    },
+    #[error(transparent)]
+    /// A finite-difference probe of the controller FMU failed.
+    ControllerGain(#[from] crate::controller_gain::GainError),
     #[error("interrupted while the delay budget was computed")]
     /// SIGINT or SIGTERM between probes.
     Interrupted,
@@ -68,18 +79,72 @@ pub struct DesignLoop {
     pub a: Vec<f64>,
     /// B, a column.
     pub b: Vec<f64>,
-    /// The gain K placed for (A, B).
+    /// The gain K placed for (A, B), or a controller FMU's.
     pub gain: Vec<f64>,
+    /// Where a controller FMU's K came from (None: placed for the FNN).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gain_source: Option<GainSource>,
     #[serde(skip)]
     /// The analytic delay margin of this loop.
     pub margin: DelayMargin,
 }
 
-/// Analytic delay margin of u = −K x on the plant linearized at x = 0, u = 0.
+/// Analytic delay margin of u = −K x on the plant linearized at x = 0, u = 0: K placed for the
+/// FNN, or a controller FMU's ([`GainSource`]).
 pub fn design_loop(resolved: &ResolvedScenario) -> Result<DesignLoop, BudgetError> {
     let n = resolved.states();
     let (a, b) = resolved.plant.linearize(&vec![0.0; n], &[0.0]);
-    placed_loop(resolved, a, b)
+    let Some(source) = GainSource::of(resolved) else {
+        return placed_loop(resolved, a, b);
+    };
+    let gain = match source {
+        GainSource::External => resolved.scenario.external.as_ref().map(|e| e.gain.clone()),
+        GainSource::FiniteDifferences => Some(crate::controller_gain::linearized(resolved)?),
+    };
+    gain_loop(a, b, gain.unwrap_or_default(), Some(source))
+}
+
+/// The delay margin of u = −K x on (A, B).
+fn gain_loop(
+    a: Vec<f64>,
+    b: Vec<f64>,
+    gain: Vec<f64>,
+    gain_source: Option<GainSource>,
+) -> Result<DesignLoop, BudgetError> {
+    let n = b.len();
+    let margin = delay_margin(
+        &DMatrix::from_row_slice(n, n, &a),
+        &DVector::from_column_slice(&b),
+        &DVector::from_column_slice(&gain),
+    )?;
+    Ok(DesignLoop {
+        a,
+        b,
+        gain,
+        gain_source,
+        margin,
+    })
+}
+
+/// Where a controller FMU's gain K for the analytic margin came from (the FNN's is placed).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GainSource {
+    /// The scenario's `[external] gain`.
+    External,
+    /// Central finite differences of the FMU's command at the equilibrium.
+    FiniteDifferences,
+}
+
+impl GainSource {
+    /// None for the FNN; `[external] gain` when the scenario gives one, else finite differences.
+    pub fn of(resolved: &ResolvedScenario) -> Option<Self> {
+        resolved.controller_fmu.as_ref()?;
+        Some(match resolved.scenario.external {
+            Some(_) => Self::External,
+            None => Self::FiniteDifferences,
+        })
+    }
 }
 
 /// K placed for (A, B) and the delay margin of u = −K x on that model.
@@ -88,14 +153,8 @@ fn placed_loop(
     a: Vec<f64>,
     b: Vec<f64>,
 ) -> Result<DesignLoop, BudgetError> {
-    let n = resolved.states();
     let gain = place_rows(&a, &b, &resolved.config.poles)?;
-    let margin = delay_margin(
-        &DMatrix::from_row_slice(n, n, &a),
-        &DVector::from_column_slice(&b),
-        &DVector::from_column_slice(&gain),
-    )?;
-    Ok(DesignLoop { a, b, gain, margin })
+    gain_loop(a, b, gain, None)
 }
 
 /// The loop as the controller designs it at the start: the FNN's W(0) inferred at x = 0
@@ -349,6 +408,12 @@ fn envelope_until(
             observe,
         ),
     };
+    if let Some(message) = controller.failure() {
+        return Err(BudgetError::Controller {
+            delay_s,
+            message: message.to_owned(),
+        });
+    }
     let mut env = tracker.envelope;
     env.exploded |= outcome.diverged;
     Ok(env)
@@ -476,6 +541,10 @@ pub struct Budget {
     pub phase_margin_rad: Option<f64>,
     /// The design loop's K.
     pub design_gain: Vec<f64>,
+    /// A controller FMU's K: `external` (`[external] gain`) or `finite-differences`; absent for
+    /// the FNN, whose K is placed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub design_gain_source: Option<GainSource>,
     /// The same for the controller's initial model (W(0) at x = 0, e.g. identified from steps).
     pub identified_delay_margin_s: Option<f64>,
     /// K placed for the initial model.
@@ -518,7 +587,9 @@ pub fn window_for(design: &DesignLoop, horizon_s: f64) -> f64 {
 
 /// The same for a loop whose gain-crossover frequency is `omega_rad_s` (1 rad/s if none).
 pub fn window_for_crossover(omega_rad_s: Option<f64>, horizon_s: f64) -> f64 {
-    (4.0 * std::f64::consts::PI / omega_rad_s.unwrap_or(1.0)).clamp(0.5, horizon_s / 8.0)
+    let longest = horizon_s / 8.0;
+    // A horizon under 4 s caps the window below 0.5 s rather than inverting the bounds.
+    (4.0 * std::f64::consts::PI / omega_rad_s.unwrap_or(1.0)).clamp(0.5f64.min(longest), longest)
 }
 
 /// Analytic margin plus bisection of the simulated maximum delay to `margin.tolerance_s`, and for
@@ -554,6 +625,7 @@ pub fn establish_on(resolved: &ResolvedScenario, subject: Subject) -> Result<Bud
         crossover_rad_s: critical.map(|c| c.omega_rad_s),
         phase_margin_rad: critical.map(|c| c.phase_margin_rad),
         design_gain: design.gain,
+        design_gain_source: design.gain_source,
         identified_delay_margin_s: identified
             .as_ref()
             .ok()

@@ -7,6 +7,7 @@
 //! | [`simulate`] | the offline closed loop: the in-process seam of the plant path | `simulate`, `margin` |
 //! | [`offline`] | an offline run's recording, summary and plots | `simulate` |
 //! | [`budget`] | the delay budget: analytic margin, simulated maximum delay (growth-rate bisection) | `margin` |
+//! | [`controller_gain`] | a controller FMU's gain K by finite differences, for the analytic margin | `margin` |
 //! | [`bisection`] | the search's rounds, and a pool of probe workers judging ahead of them | `margin` |
 //! | [`step_experiment`] | the rig's step experiment and its least-squares fit beside Table 3-2 | `identify` |
 //! | [`timeline`] | the stage timeline of a two-stage rig run | `simulate`, `run` |
@@ -32,6 +33,7 @@ pub mod budget_file;
 pub mod check;
 pub mod ci_report;
 pub mod cli;
+pub mod controller_gain;
 pub mod export;
 pub mod fmu_build;
 pub mod host_check;

@@ -296,6 +296,7 @@ fn controller_config(
 ) -> ControllerRunConfig {
     ControllerRunConfig {
         controller: resolved.config.clone(),
+        fmu: resolved.controller_fmu.clone(),
         process: Some(ProcessConfig {
             wake: options.wake,
             report: Some(run.dir.path().join("controller.json")),

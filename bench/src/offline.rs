@@ -73,6 +73,9 @@ pub struct Summary {
     pub stages: Option<StageTimeline>,
     /// Why the run ended early (stage 1 out of time), if it did.
     pub failure: Option<String>,
+    /// The controller failed (a controller FMU's step): the run ended there.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub controller_failure: Option<String>,
     /// Step-experiment identification (initial = steps): per-rule fits beside Table 3-2.
     pub identification: Option<Identification>,
     /// The files written.
@@ -259,6 +262,7 @@ pub fn summarize(resolved: &ResolvedScenario, options: &LoopOptions, traj: &Traj
         handover_s: None,
         stages: None,
         failure: None,
+        controller_failure: None,
         identification: identification(resolved),
         files: Vec::new(),
     }
@@ -334,6 +338,7 @@ pub fn simulate(
     summary.held_commands = outcome.held_commands;
     summary.final_gain = controller.gain().to_vec();
     summary.final_w = controller.weights();
+    summary.controller_failure = controller.failure().map(str::to_owned);
     let timeline = controller
         .stages()
         .and_then(|report| crate::timeline::timeline_of(resolved, &traj, &report));

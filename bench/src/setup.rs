@@ -1,5 +1,6 @@
 //! Turns a [`Scenario`] into a plant, the controller's initial model and its configuration.
 
+use controller::fmu::{ControllerFmuError, FmuController};
 use fnn::identify::{self, IdentifyError, Kinematic, RuleFitRows};
 use fnn::place::DesiredPoles;
 use fnn::sense::EstimatorConfig;
@@ -7,11 +8,13 @@ use fnn::swing_up::SwingUpConfig;
 use fnn::train::{StepWeighting, TrainConfig};
 use fnn::FuzzyGrid;
 use fnn::{ControlLaw, ControllerConfig, TrainInput};
+use hil_common::scenario::ControllerFmuSpec;
 use hil_common::scenario::{
     ControllerSpec, ExcitationSpec, InitialSpec, PlantSpec, Scenario, StepWeightingSpec,
     TrainInputSpec,
 };
 use plant_sim::Plant;
+use std::path::Path;
 
 /// Why a scenario cannot be set up.
 #[derive(Debug, thiserror::Error)]
@@ -59,6 +62,14 @@ pub enum SetupError {
         /// Why.
         source: fnn::BuildError,
     },
+    #[error("{scenario}: {source}")]
+    /// The controller FMU cannot take the controller's place.
+    ControllerFmu {
+        /// The scenario.
+        scenario: String,
+        /// Why.
+        source: ControllerFmuError,
+    },
 }
 
 /// Where W(0) came from.
@@ -89,6 +100,8 @@ pub struct ResolvedScenario {
     pub config: ControllerConfig,
     /// Where W(0) came from.
     pub initial: InitialSource,
+    /// A controller FMU in the FNN's place: its path resolved and the run's period filled in.
+    pub controller_fmu: Option<ControllerFmuSpec>,
 }
 
 /// The native model behind a scenario: its own plant, or for an FMU scenario its twin's (used
@@ -202,12 +215,14 @@ impl ResolvedScenario {
             scenario: scenario.source.clone(),
             source,
         })?;
+        let controller_fmu = controller_fmu(&scenario, plant.states())?;
         Ok(Self {
             scenario,
             margin,
             plant,
             config,
             initial,
+            controller_fmu,
         })
     }
 
@@ -219,12 +234,36 @@ impl ResolvedScenario {
             plant: design_plant(&self.scenario).expect("the twin loaded in ResolvedScenario::new"),
             config: self.config.clone(),
             initial: self.initial.clone(),
+            controller_fmu: self.controller_fmu.clone(),
         }
     }
 
-    /// A fresh controller in its initial state.
+    /// Loads a scenario with `controller_fmu` (`--controller-fmu`) in the controller's place.
+    pub fn load_with(
+        name_or_path: &str,
+        controller_fmu: Option<&Path>,
+    ) -> Result<Self, SetupError> {
+        let mut scenario = Scenario::load(name_or_path)?;
+        if let (Some(path), Some(c)) = (controller_fmu, scenario.controller.as_mut()) {
+            let given = c.fmu.take();
+            c.fmu = Some(ControllerFmuSpec {
+                path: path.display().to_string(),
+                ..given.unwrap_or_else(|| ControllerFmuSpec::at(""))
+            });
+        }
+        Self::new(scenario)
+    }
+
+    /// A fresh controller in its initial state: the controller FMU if there is one, else the FNN.
     pub fn controller(&self) -> Box<dyn fnn::LoopController> {
-        fnn::build(&self.config).expect("configuration was checked in ResolvedScenario::new")
+        match &self.controller_fmu {
+            Some(spec) => Box::new(
+                FmuController::open(Path::new(&spec.path), spec, self.states())
+                    .expect("the controller FMU opened in ResolvedScenario::new"),
+            ),
+            None => fnn::build(&self.config)
+                .expect("configuration was checked in ResolvedScenario::new"),
+        }
     }
 
     /// State dimension n.
@@ -254,6 +293,25 @@ impl ResolvedScenario {
             .map(|s| if s > 0.0 { s } else { 1.0 })
             .collect()
     }
+}
+
+/// The scenario's controller FMU, its path resolved, the period filled in, opened once to check
+/// the mapping.
+fn controller_fmu(
+    scenario: &Scenario,
+    states: usize,
+) -> Result<Option<ControllerFmuSpec>, SetupError> {
+    let Some(mut spec) = scenario.controller.as_ref().and_then(|c| c.fmu.clone()) else {
+        return Ok(None);
+    };
+    let path = plant_sim::fmu_import::resolve_path(&spec.path, &scenario.source);
+    spec.path = path.display().to_string();
+    spec.period_s = scenario.run.period_s;
+    FmuController::open(&path, &spec, states).map_err(|source| SetupError::ControllerFmu {
+        scenario: scenario.source.clone(),
+        source,
+    })?;
+    Ok(Some(spec))
 }
 
 /// W_i(0) per rule: n rows of Aᵀ, then Bᵀ.

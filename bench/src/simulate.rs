@@ -167,6 +167,10 @@ impl<F: FnMut(&Sample<'_>) -> bool> Seam for InProcess<'_, F> {
             self.aborted = Some(failure);
             self.keep_going = false;
         }
+        if self.controller.failure().is_some() {
+            // A controller FMU's step failed: the run ends here, as a live run does.
+            self.keep_going = false;
+        }
         Ok(())
     }
 

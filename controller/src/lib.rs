@@ -1,5 +1,6 @@
 //! The controller process of a HIL run, a thin layer over the algorithms of the [`fnn`] crate:
 //!
+//! - [`fmu`]: a controller FMU in the FNN's place ([`fmu::FmuController`]);
 //! - [`node`]: subscribe to the plant's samples, step the controller, publish each command with
 //!   its measured compute time; the exit report;
 //! - [`run_config`]: what one controller process is told ([`run_config::RunConfig`]), as `hil
@@ -9,6 +10,7 @@
 //! The binary (`controller`) is a thin main over this.
 #![warn(missing_docs)]
 
+pub mod fmu;
 pub mod node;
 pub mod run_config;
 pub mod transport;

@@ -117,14 +117,16 @@ fn main() -> ExitCode {
     hil_common::link::init_logging();
     let args = Args::parse();
     let config_path = args.config.clone();
-    let (config, process) =
-        match load(&config_path).and_then(|c| Ok((c.controller, settle(args, c.process)?))) {
-            Ok(c) => c,
-            Err(e) => {
-                eprintln!("controller: error: {e:#}");
-                return ExitCode::from(exit::BAD_INPUT);
-            }
-        };
+    let (config, process) = match load(&config_path).and_then(|mut c| {
+        let process = settle(args, c.process.take())?;
+        Ok((c, process))
+    }) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("controller: error: {e:#}");
+            return ExitCode::from(exit::BAD_INPUT);
+        }
+    };
     let realtime = process.defence().apply(process.wake == Wake::Spin);
     for refused in &realtime.refused {
         eprintln!("controller: warning: refused: {refused}");
@@ -137,9 +139,11 @@ fn main() -> ExitCode {
         net: process.net.clone(),
         yield_when_spinning: yields(&realtime, process.plant_cpu),
     };
-    let mut report = match node::run(&config, &options) {
+    let mut report = match config.build().and_then(|c| node::run(c, &options)) {
         Ok(r) => r,
-        Err(e @ (node::NodeError::Build(_) | node::NodeError::Abi { .. })) => {
+        Err(
+            e @ (node::NodeError::Build(_) | node::NodeError::Fmu(_) | node::NodeError::Abi { .. }),
+        ) => {
             eprintln!("controller: error: {e}");
             return ExitCode::from(exit::BAD_INPUT);
         }
@@ -187,6 +191,13 @@ fn exit_for(report: &NodeReport, process: &ProcessConfig) -> ExitCode {
                 report.failure.as_deref().unwrap_or("stage 1 failed")
             );
             ExitCode::from(exit::CHECK_FAILED)
+        }
+        Exit::Failed => {
+            eprintln!(
+                "controller: failed: {}",
+                report.failure.as_deref().unwrap_or("the controller failed")
+            );
+            ExitCode::from(exit::PEER_LOST)
         }
         Exit::Interrupted => {
             eprintln!("controller: interrupted after {} samples", report.samples);

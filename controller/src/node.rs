@@ -9,7 +9,7 @@ use hil_common::signals;
 use serde::{Deserialize, Serialize};
 
 use fnn::stage::StageReport;
-use fnn::{BuildError, ControllerConfig, ControllerStats, LoopController, Observation};
+use fnn::{BuildError, ControllerStats, LoopController, Observation};
 
 use crate::transport::{ControllerLink, Waited, Waiting};
 
@@ -47,6 +47,8 @@ pub enum Exit {
     Interrupted,
     /// The controller ended the run (stage 1 out of time); see `failure`.
     Aborted,
+    /// The controller itself failed (a controller FMU's step); see `failure`.
+    Failed,
 }
 
 /// What the controller process reports at exit.
@@ -86,6 +88,9 @@ pub enum NodeError {
     /// The configuration does not build a controller.
     #[error("controller configuration: {0}")]
     Build(#[from] BuildError),
+    /// The controller FMU cannot take the controller's place.
+    #[error(transparent)]
+    Fmu(#[from] crate::fmu::ControllerFmuError),
     /// The plant speaks another wire ABI version.
     #[error(
         "the plant speaks wire ABI v{plant}, this controller v{}",
@@ -115,8 +120,10 @@ impl From<crate::transport::TransportError> for NodeError {
 }
 
 /// Runs the controller until the plant ends, dies, or a signal arrives.
-pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeReport, NodeError> {
-    let mut controller = fnn::build(config)?;
+pub fn run(
+    mut controller: Box<dyn LoopController>,
+    options: &NodeOptions,
+) -> Result<NodeReport, NodeError> {
     let n = controller.states();
     let mut link = match open_link(options, n)? {
         Ok(link) => link,
@@ -168,6 +175,9 @@ pub fn run(config: &ControllerConfig, options: &NodeOptions) -> Result<NodeRepor
             continue;
         }
         let (command, aborted) = answer(controller.as_mut(), &s, n);
+        if controller.failure().is_some() {
+            break Exit::Failed;
+        }
         let end = s.is_end();
         link.send(command)?;
         samples += 1;
@@ -265,7 +275,10 @@ fn report(
         stats: controller.stats(),
         final_gain: controller.gain().to_vec(),
         stages: controller.stages(),
-        failure: controller.aborted().map(|f| f.to_string()),
+        failure: controller
+            .aborted()
+            .map(|f| f.to_string())
+            .or_else(|| controller.failure().map(str::to_owned)),
         realtime: Default::default(),
     }
 }

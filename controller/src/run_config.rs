@@ -22,9 +22,24 @@ pub struct RunConfig {
     /// The controller's algorithm configuration (its fields sit at the top level of the file).
     #[serde(flatten)]
     pub controller: ControllerConfig,
+    /// A controller FMU in the FNN's place (the FNN configuration still gives the state count).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fmu: Option<hil_common::scenario::ControllerFmuSpec>,
     /// The process's settings; absent from a file written by hand.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub process: Option<ProcessConfig>,
+}
+
+impl RunConfig {
+    /// The controller this configuration names: its controller FMU, else the FNN.
+    pub fn build(&self) -> Result<Box<dyn fnn::LoopController>, crate::node::NodeError> {
+        let fnn = fnn::build(&self.controller)?;
+        let Some(spec) = &self.fmu else {
+            return Ok(fnn);
+        };
+        let fmu = crate::fmu::FmuController::open(spec.path.as_ref(), spec, fnn.states())?;
+        Ok(Box::new(fmu))
+    }
 }
 
 /// The process's settings, the ones the `controller` flags also give.

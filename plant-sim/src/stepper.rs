@@ -51,7 +51,7 @@ pub trait Stepper {
         true
     }
     /// The events a Model Exchange FMU handled so far (None for other plants).
-    fn events(&self) -> Option<crate::fmu_import::EventLog> {
+    fn events(&self) -> Option<hil_fmu_import::EventLog> {
         None
     }
 }

@@ -180,7 +180,8 @@ fn lockstep_plant_loop_allocates_only_iceoryx2s_loan_per_sample() {
         startup_timeout: Duration::from_secs(20),
         yield_when_spinning: true,
     };
-    let controller = std::thread::spawn(move || controller::node::run(&config, &node));
+    let controller =
+        std::thread::spawn(move || controller::node::run(fnn::build(&config).unwrap(), &node));
     let options = plant_sim::node::PlantOptions {
         net: None,
         faults: Default::default(),

@@ -79,10 +79,32 @@ fn the_controller_process_is_a_layer_over_the_algorithms() {
     for needed in ["fnn", "hil-common", "iceoryx2", "clap"] {
         assert!(deps.iter().any(|d| d == needed), "{needed} not in {deps:?}");
     }
-    assert!(
-        !deps.iter().any(|d| d == "plant-sim" || d == "fmi"),
-        "{deps:?}"
-    );
+    // A controller FMU comes through the importer alone, never through the plant's crate.
+    assert!(!deps.iter().any(|d| d == "plant-sim"), "{deps:?}");
+    let fmi_users: Vec<&str> = ["hil-fmu-import", "fmi"]
+        .into_iter()
+        .filter(|c| deps.iter().any(|d| d == c))
+        .collect();
+    assert_eq!(fmi_users, ["hil-fmu-import", "fmi"], "{deps:?}");
+}
+
+#[test]
+fn the_fmu_importer_serves_every_role_without_the_processes() {
+    let deps = dependencies("hil-fmu-import");
+    assert!(deps.iter().any(|d| d == "fmi"), "{deps:?}");
+    for forbidden in [
+        "plant-sim",
+        "controller",
+        "hil-bench",
+        "iceoryx2",
+        "clap",
+        "hil-net",
+    ] {
+        assert!(
+            !deps.iter().any(|d| d == forbidden),
+            "{forbidden} in {deps:?}"
+        );
+    }
 }
 
 /// Module `name`'s `crate::` references outside comments and its test module.
@@ -158,6 +180,7 @@ fn no_crate_has_an_import_cycle_among_its_modules() {
         "plant-sim/models/src",
         "common/src",
         "fmu/src",
+        "fmu/import/src",
     ] {
         assert_eq!(import_cycle(src), None, "{src}");
     }

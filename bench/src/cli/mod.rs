@@ -125,13 +125,14 @@ where
         .try_map(|s: String| s.parse::<T>().map_err(|_| "not one of the listed names"))
 }
 
-/// Loads a scenario, with the training step overridden if asked.
+/// Loads a scenario, with the training step overridden or a controller FMU in place if asked.
 fn load_bench(
     scenario: &str,
-    weighting: Option<StepWeighting>,
+    choice: &offline_runs::ControllerChoice,
 ) -> Result<ResolvedScenario, String> {
-    let mut resolved = ResolvedScenario::load(scenario).map_err(|e| e.to_string())?;
-    if let Some(w) = weighting {
+    let fmu = choice.controller_fmu.as_deref();
+    let mut resolved = ResolvedScenario::load_with(scenario, fmu).map_err(|e| e.to_string())?;
+    if let Some(w) = choice.step_weighting {
         resolved.config.train.weighting = w;
     }
     Ok(resolved)

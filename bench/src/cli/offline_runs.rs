@@ -9,13 +9,13 @@ pub(super) fn simulate(
     duration: Option<f64>,
     out: Option<PathBuf>,
     json: bool,
-    step_weighting: Option<StepWeighting>,
+    choice: &ControllerChoice,
 ) -> ExitCode {
     let delay_max = hil_common::bounds::DELAY_MAX_S;
     if let Err(e) = hil_common::bounds::within("--delay", delay, 0.0, delay_max) {
         return bad_input(e);
     }
-    let resolved = match load_bench(scenario, step_weighting) {
+    let resolved = match load_bench(scenario, choice) {
         Ok(b) => b,
         Err(e) => return bad_input(e),
     };
@@ -67,6 +67,10 @@ pub(super) fn simulate(
     } else {
         print_summary(&summary);
     }
+    if let Some(failure) = &summary.controller_failure {
+        eprintln!("error: {failure}");
+        return ExitCode::from(exit::PEER_LOST);
+    }
     if summary.diverged || summary.failure.is_some() {
         ExitCode::from(exit::CHECK_FAILED)
     } else {
@@ -75,12 +79,8 @@ pub(super) fn simulate(
 }
 
 /// `hil margin`: the delay budget.
-pub(super) fn margin_command(
-    scenario: &str,
-    json: bool,
-    step_weighting: Option<StepWeighting>,
-) -> ExitCode {
-    let resolved = match load_bench(scenario, step_weighting) {
+pub(super) fn margin_command(scenario: &str, json: bool, choice: &ControllerChoice) -> ExitCode {
+    let resolved = match load_bench(scenario, choice) {
         Ok(b) => b,
         Err(e) => return bad_input(e),
     };
@@ -100,6 +100,7 @@ pub(super) fn margin_command(
             eprintln!("error: {e}");
             match e {
                 budget::BudgetError::Interrupted => ExitCode::from(exit::INTERRUPTED),
+                budget::BudgetError::Controller { .. } => ExitCode::from(exit::PEER_LOST),
                 _ => ExitCode::from(exit::CHECK_FAILED),
             }
         }
@@ -244,6 +245,19 @@ pub(super) fn identify(scenario: &str, json: bool) -> ExitCode {
     ExitCode::SUCCESS
 }
 
+/// Which controller an offline command runs: the FNN (its training step overridden if asked) or
+/// a controller FMU.
+#[derive(clap::Args, Clone, Default)]
+pub(super) struct ControllerChoice {
+    /// Override the scenario's training step: uniform (eq. 20) or membership (∂J/∂W_i).
+    #[arg(long, value_parser = parser::<StepWeighting>(StepWeighting::NAMES))]
+    pub(super) step_weighting: Option<StepWeighting>,
+    /// Run this controller FMU (FMI 2.0 / 3.0 Co-Simulation) in the FNN's place, mapped by the
+    /// scenario's [controller.fmu] table or by default (docs/fmu.md, "Controllers as FMUs").
+    #[arg(long, value_name = "FMU", conflicts_with = "step_weighting")]
+    pub(super) controller_fmu: Option<PathBuf>,
+}
+
 // `hil simulate`'s flags (the variant's doc is its help).
 #[derive(clap::Args)]
 pub(super) struct SimulateArgs {
@@ -262,9 +276,8 @@ pub(super) struct SimulateArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     pub(super) json: bool,
-    /// Override the scenario's training step: uniform (eq. 20) or membership (∂J/∂W_i).
-    #[arg(long, value_parser = parser::<StepWeighting>(StepWeighting::NAMES))]
-    pub(super) step_weighting: Option<StepWeighting>,
+    #[command(flatten)]
+    pub(super) choice: ControllerChoice,
 }
 
 impl SimulateArgs {
@@ -275,7 +288,7 @@ impl SimulateArgs {
             self.duration,
             self.out,
             self.json,
-            self.step_weighting,
+            &self.choice,
         )
     }
 }
@@ -288,14 +301,13 @@ pub(super) struct MarginArgs {
     /// Print the result as JSON.
     #[arg(long)]
     pub(super) json: bool,
-    /// Override the scenario's training step: uniform (eq. 20) or membership (∂J/∂W_i).
-    #[arg(long, value_parser = parser::<StepWeighting>(StepWeighting::NAMES))]
-    pub(super) step_weighting: Option<StepWeighting>,
+    #[command(flatten)]
+    pub(super) choice: ControllerChoice,
 }
 
 impl MarginArgs {
     pub(super) fn execute(self) -> ExitCode {
-        margin_command(&self.scenario, self.json, self.step_weighting)
+        margin_command(&self.scenario, self.json, &self.choice)
     }
 }
 

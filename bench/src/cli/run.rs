@@ -81,6 +81,11 @@ pub(super) struct RunArgs {
     /// goes to controller.log. Needs a delay budget: --allowed-delay or `[external] gain`.
     #[arg(long, value_name = "CMD")]
     controller_cmd: Option<String>,
+    /// Run this controller FMU (FMI 2.0 / 3.0 Co-Simulation) in the built-in controller's
+    /// process, in the FNN's place; mapped by the scenario's [controller.fmu] table or by default
+    /// (docs/fmu.md, "Controllers as FMUs").
+    #[arg(long, value_name = "FMU", conflicts_with_all = ["controller_cmd", "controller"])]
+    controller_fmu: Option<PathBuf>,
     /// A stable name for the --controller-cmd controller: a budget file swept with a name is
     /// matched by it, not by the exact command line, so flags can change without a new sweep
     /// (the user vouches that it is the same controller). 1-64 of [A-Za-z0-9_.-].
@@ -178,7 +183,8 @@ pub(super) fn run(args: RunArgs) -> ExitCode {
             args.json,
         );
     }
-    let resolved = match ResolvedScenario::load(&args.scenario) {
+    let resolved = match ResolvedScenario::load_with(&args.scenario, args.controller_fmu.as_deref())
+    {
         Ok(b) => b,
         Err(e) => return bad_input(e),
     };

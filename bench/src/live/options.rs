@@ -123,6 +123,7 @@ impl RunError {
             | RunError::PlantRejectedInput
             | RunError::ControllerRejectedInput => exit::BAD_INPUT,
             RunError::Budget(budget::BudgetError::Interrupted) => exit::INTERRUPTED,
+            RunError::Budget(budget::BudgetError::Controller { .. }) => exit::PEER_LOST,
             RunError::PlantHung(_) => exit::PEER_LOST,
             RunError::Budget(_) => exit::CHECK_FAILED,
             RunError::Claim(e) if e.is_io() => exit::IO,

@@ -8,7 +8,10 @@ use std::path::Path;
 
 use serde::Deserialize;
 
+mod controller_fmu;
 mod validate;
+
+pub use controller_fmu::ControllerFmuSpec;
 
 /// Built-in scenarios: name and file text (the shipped `scenarios/*.toml`).
 pub const BUILTINS: &[(&str, &str)] = &[
@@ -110,39 +113,7 @@ pub struct Scenario {
     pub sha256: String,
 }
 
-/// `plant.interface` of an FMU plant.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum FmuInterface {
-    /// Co-Simulation if the FMU has it, else Model Exchange.
-    #[default]
-    Auto,
-    /// The FMU's own solver, one doStep per period part.
-    CoSimulation,
-    /// The FMU's derivatives, integrated by plant-sim's RK4.
-    ModelExchange,
-}
-
-/// `plant.solver`: how plant-sim integrates a Model Exchange FMU.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum MeSolver {
-    /// Classical RK4, the native plants' integrator.
-    #[default]
-    Rk4,
-    /// Forward Euler, x += h ẋ (FMPy's fixed-step solver, for comparisons).
-    Euler,
-}
-
-impl MeSolver {
-    /// Its scenario name.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Rk4 => "RK4",
-            Self::Euler => "forward Euler",
-        }
-    }
-}
+pub use hil_core::fmu_choice::{FmuInterface, MeSolver};
 
 /// `[external]`: what the bench knows of a foreign controller.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -407,6 +378,10 @@ pub struct ControllerSpec {
     /// Estimate the unmeasured states from the `[sensor]` state.
     #[serde(default)]
     pub estimator: Option<EstimatorSpec>,
+    /// A controller FMU in the FNN's place (`fmu = "path"` or a `[controller.fmu]` table); the
+    /// FNN fields above still design the offline baseline.
+    #[serde(default, deserialize_with = "controller_fmu::either")]
+    pub fmu: Option<ControllerFmuSpec>,
 }
 
 /// Fading-memory (critically damped α-β-γ) estimator of position, rate and acceleration.

@@ -24,6 +24,9 @@ pub enum StepError {
     #[error("the control law produced a non-finite command")]
     /// The law's command is NaN or infinite.
     NonFiniteCommand,
+    #[error("the controller failed (see its failure)")]
+    /// The controller cannot go on (a controller FMU's failed step): the run ends.
+    Failed,
 }
 
 /// One sample as the controller sees it.
@@ -99,5 +102,9 @@ pub trait LoopController: Send {
     /// Set once the controller has ended the run (stage 1 out of time).
     fn aborted(&self) -> Option<SwingUpFailure> {
         self.stages().and_then(|report| report.failure)
+    }
+    /// Why the controller cannot go on (a controller FMU's step failed); the run ends with it.
+    fn failure(&self) -> Option<&str> {
+        None
     }
 }

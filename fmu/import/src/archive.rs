@@ -4,7 +4,7 @@
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
-use super::model_description::{DescriptionError, ModelDescription};
+use crate::model_description::{DescriptionError, ModelDescription};
 
 /// Every unpacked FMU's folder is `<temp>/fnn-hil-fmu-<pid>-<random>`.
 const PREFIX: &str = "fnn-hil-fmu-";

@@ -1,18 +1,29 @@
 //! The FMI-version-specific calls of a Co-Simulation plant: one [`Backend`] trait, an FMI 2.0
 //! and an FMI 3.0 implementation over the `fmi` crate.
 
-use super::*;
+use fmi::fmi2::import::Fmi2Import;
+use fmi::fmi2::instance::{CoSimulation as _, Common as Common2, InstanceCS as Instance2};
+use fmi::fmi3::import::Fmi3Import;
+use fmi::fmi3::instance::InstanceCS as Instance3;
+use fmi::fmi3::{CoSimulation as _, Common as Common3, GetSet as _};
 
-/// The FMI-version-specific calls.
-pub(crate) trait Backend {
+use crate::{float32, text, EventLog};
+
+/// The FMI-version-specific calls; Err is the status and what the FMU logged.
+pub trait Backend {
+    /// "FMI 2.0" or "FMI 3.0".
     fn version(&self) -> &'static str;
+    /// Sets Real/Float64 variables (Float32 ones converted).
     fn set(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String>;
+    /// Reads Real/Float64 variables (Float32 ones converted).
     fn get(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String>;
     /// Before parameters are set (FMI 2: fmi2SetupExperiment).
     fn begin(&mut self, t: f64) -> Result<(), String>;
     /// Enter and exit initialization mode at `t`.
     fn initialize(&mut self, t: f64) -> Result<(), String>;
+    /// Back to the instantiated state.
     fn reset(&mut self) -> Result<(), String>;
+    /// One communication step (Model Exchange: the integration) from `t` to `t + dt`.
     fn step(&mut self, t: f64, dt: f64) -> Result<(), String>;
     /// The events handled so far (Model Exchange).
     fn events(&self) -> Option<&EventLog> {
@@ -21,15 +32,15 @@ pub(crate) trait Backend {
 }
 
 // Field order matters in both: the instance must drop before the import deletes its files.
-pub(super) struct Fmi2 {
-    pub(super) instance: Instance2,
-    pub(super) _import: Fmi2Import,
+pub(crate) struct Fmi2 {
+    pub(crate) instance: Instance2,
+    pub(crate) _import: Fmi2Import,
 }
 
-pub(super) struct Fmi3 {
-    pub(super) instance: Instance3,
-    pub(super) float32: float32::Float32Refs,
-    pub(super) _import: Fmi3Import,
+pub(crate) struct Fmi3 {
+    pub(crate) instance: Instance3,
+    pub(crate) float32: float32::Float32Refs,
+    pub(crate) _import: Fmi3Import,
 }
 
 impl Backend for Fmi2 {

@@ -15,13 +15,13 @@ use std::cell::RefCell;
 use fmi::fmi2::instance::{Common as Common2, ModelExchange as Me2};
 use fmi::fmi3::{Common as Common3, GetSet as GetSet3, ModelExchange as Me3};
 use fmi::EventFlags;
-use hil_common::scenario::MeSolver;
+use hil_core::fmu_choice::MeSolver;
 use plant_models::event::{crossed, locate, MAX_INDICATORS};
 use plant_models::{Plant, Rk4};
 use serde::{Deserialize, Serialize};
 
-use super::{text, Backend};
-use crate::MAX_STATES;
+use crate::{text, Backend};
+use plant_models::MAX_STATES;
 
 /// Event times a run keeps, per kind; later ones are counted only.
 pub const KEPT_EVENT_TIMES: usize = 1000;
@@ -38,10 +38,10 @@ pub struct EventLog {
     /// Events where an input set between periods moved an indicator across.
     pub input_events: u64,
     /// When the first [`KEPT_EVENT_TIMES`] state events were handled, s.
-    #[serde(with = "hil_common::float")]
+    #[serde(with = "hil_core::float")]
     pub state_event_times_s: Vec<f64>,
     /// When the first [`KEPT_EVENT_TIMES`] time events were handled, s.
-    #[serde(with = "hil_common::float")]
+    #[serde(with = "hil_core::float")]
     pub time_event_times_s: Vec<f64>,
 }
 
@@ -86,7 +86,7 @@ impl EventLog {
 }
 
 /// The calls the integrator makes, for the FMI 2.0 and 3.0 ME instances of the fmi crate.
-pub(super) trait MeInstance {
+pub(crate) trait MeInstance {
     /// "FMI 2.0" or "FMI 3.0".
     const VERSION: &'static str;
     fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String>;
@@ -204,14 +204,28 @@ impl MeInstance for fmi::fmi3::instance::InstanceME {
 
 /// How the integrator runs: the solver, its steps per period, the event tolerance.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct Integration {
+pub struct Integration {
+    /// The integrator.
     pub solver: MeSolver,
+    /// Integrator sub-steps per period.
     pub substeps: u32,
+    /// How late a state event may be handled, s.
     pub event_tolerance_s: f64,
 }
 
+impl Default for Integration {
+    /// RK4, one sub-step, the models' event tolerance (unused by Co-Simulation).
+    fn default() -> Self {
+        Self {
+            solver: MeSolver::default(),
+            substeps: 1,
+            event_tolerance_s: plant_models::event::EVENT_TOLERANCE_S,
+        }
+    }
+}
+
 /// An ME instance and the integrator over its continuous states.
-pub(super) struct Me<I: MeInstance, Imp> {
+pub(crate) struct Me<I: MeInstance, Imp> {
     instance: RefCell<I>,
     rk: Rk4,
     integration: Integration,
@@ -225,7 +239,7 @@ pub(super) struct Me<I: MeInstance, Imp> {
     next_time_event: Option<f64>,
     events: EventLog,
     /// Its Float32 variables, converted.
-    float32: super::float32::Float32Refs,
+    float32: crate::float32::Float32Refs,
     /// The first error an FMU call inside the integrator returned.
     failed: RefCell<Option<String>>,
     // Drops after the instance: it deletes the unpacked files.
@@ -238,7 +252,7 @@ const MAX_EVENTS_PER_STEP: u32 = 10_000;
 
 impl<I: MeInstance, Imp> Me<I, Imp> {
     /// An instance of `import` with `nx` continuous states and `nz` event indicators.
-    pub(super) fn new(
+    pub(crate) fn new(
         import: Imp,
         instance: I,
         (nx, nz): (usize, usize),
@@ -274,7 +288,7 @@ impl<I: MeInstance, Imp> Me<I, Imp> {
     }
 
     /// The same, reading and writing `float32`'s variables through fmi3Get/SetFloat32.
-    pub(super) fn with_float32(self, float32: super::float32::Float32Refs) -> Self {
+    pub(crate) fn with_float32(self, float32: crate::float32::Float32Refs) -> Self {
         Self { float32, ..self }
     }
 

@@ -4,15 +4,15 @@
 
 /// An FMU's Float32 value references (FMI 3 references are unique per FMU), sorted.
 #[derive(Debug, Clone, Default)]
-pub(super) struct Float32Refs(Vec<u32>);
+pub(crate) struct Float32Refs(Vec<u32>);
 
 impl Float32Refs {
     /// The scalar Float32 variables of `md`.
-    pub(super) fn of(md: &super::ModelDescription) -> Self {
+    pub(crate) fn of(md: &crate::model_description::ModelDescription) -> Self {
         let mut vrs: Vec<u32> = md
             .variables
             .iter()
-            .filter(|v| v.kind == super::VariableType::Float32 && !v.array)
+            .filter(|v| v.kind == crate::model_description::VariableType::Float32 && !v.array)
             .map(|v| v.value_reference)
             .collect();
         vrs.sort_unstable();
@@ -24,7 +24,7 @@ impl Float32Refs {
     }
 
     /// Gets `vrs` into `values`: by `f64s` when all are Float64, else one by one.
-    pub(super) fn get(
+    pub(crate) fn get(
         &self,
         vrs: &[u32],
         values: &mut [f64],
@@ -47,7 +47,7 @@ impl Float32Refs {
     }
 
     /// Sets `vrs` to `values`: by `f64s` when all are Float64, else one by one.
-    pub(super) fn set(
+    pub(crate) fn set(
         &self,
         vrs: &[u32],
         values: &[f64],

@@ -1,80 +1,27 @@
-//! FMI 2.0 and 3.0 Co-Simulation FMUs as HIL plants. The `fmi` crate drives the binary
-//! interface; [`model_description`] reads the XML tolerantly (fmi 0.8's schema refuses valid
-//! FMUs), [`archive`] unpacks, [`fmu_log`] keeps what the FMU logs for the messages.
+//! FMI 2.0 and 3.0 FMUs as HIL plants: [`FmuPlant`] maps an FMU opened by [`hil_fmu_import`] onto
+//! the loop's states, input and initial state, and steps it as a [`Stepper`].
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use fmi::fmi2::import::Fmi2Import;
-use fmi::fmi2::instance::{CoSimulation as _, Common as Common2, InstanceCS as Instance2};
-use fmi::fmi3::import::Fmi3Import;
-use fmi::fmi3::instance::InstanceCS as Instance3;
-use fmi::fmi3::{CoSimulation as _, Common as Common3, Fmi3Model as _, GetSet as _};
-use fmi::traits::FmiImport;
+use hil_fmu_import::model_description::{FmiVersion, ModelDescription};
+use hil_fmu_import::{lookup, Backend, Chosen, Integration, Kind, OpenError, VariableError};
 
-pub mod archive;
-mod backend;
-mod float32;
-pub mod fmu_log;
-pub mod model_description;
-mod model_exchange;
-
-pub(crate) use backend::Backend;
-use backend::{Fmi2, Fmi3};
-use hil_common::scenario::FmuInterface;
-use model_description::{Causality, FmiVersion, ModelDescription, VariableType};
-pub use model_exchange::{EventLog, KEPT_EVENT_TIMES};
+pub use hil_fmu_import::{
+    archive, default_fmu_dir, fmu_log, model_description, resolve_path, EventLog, KEPT_EVENT_TIMES,
+};
 
 use crate::stepper::{StepError, Stepper};
 use crate::MAX_STATES;
-use plant_models::event::MAX_INDICATORS;
 
 /// Why an FMU cannot serve as a plant.
 #[derive(Debug, thiserror::Error)]
 pub enum FmuError {
-    /// The archive or its modelDescription.xml could not be read.
-    #[error("cannot open FMU {path}: {detail}")]
-    Open {
-        /// The FMU.
-        path: String,
-        /// Why.
-        detail: String,
-    },
-    /// Neither FMI 2.0 nor 3.0.
-    #[error("FMU {path} is FMI {version}; plant-sim loads FMI 2.0 and 3.0 Co-Simulation FMUs")]
-    Version {
-        /// The FMU.
-        path: String,
-        /// The FMI version it declares.
-        version: String,
-    },
-    /// No Co-Simulation interface.
-    #[error(
-        "FMU {path} has no Co-Simulation interface ({has}); plant-sim imports Co-Simulation FMUs"
-    )]
-    NotCoSimulation {
-        /// The FMU.
-        path: String,
-        /// The interfaces it has, by their names in the standard.
-        has: String,
-    },
-    /// No shared library for this platform.
-    #[error("FMU {path} has no binary for this platform: {detail}")]
-    NoBinary {
-        /// The FMU.
-        path: String,
-        /// What was looked for.
-        detail: String,
-    },
-    #[error("FMU {path}: variable `{name}` {problem}")]
+    /// The FMU cannot be opened.
+    #[error(transparent)]
+    Open(#[from] OpenError),
     /// A mapped variable is missing or unusable.
-    Variable {
-        /// The FMU.
-        path: String,
-        /// The variable.
-        name: String,
-        /// What is wrong with it.
-        problem: String,
-    },
+    #[error(transparent)]
+    Variable(#[from] VariableError),
     /// run.initial_state cannot be set and is not where the FMU starts by itself.
     #[error(
         "FMU {path} starts in {has:?} by its own start values, not in run.initial_state \
@@ -90,7 +37,7 @@ pub enum FmuError {
         wanted: Vec<f64>,
     },
     #[error("FMU {path}: {call} failed: {detail}")]
-    /// An FMI call failed.
+    /// An FMI call during initialization failed.
     Call {
         /// The FMU.
         path: String,
@@ -126,32 +73,6 @@ pub struct Mapping<'a> {
     pub event_tolerance_s: f64,
 }
 
-/// What a mapping needs to know of a variable's causality.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Kind {
-    Parameter,
-    Input,
-    Output,
-    Local,
-    Other,
-}
-
-impl From<Causality> for Kind {
-    fn from(c: Causality) -> Self {
-        match c {
-            Causality::Parameter | Causality::StructuralParameter => Self::Parameter,
-            Causality::Input => Self::Input,
-            Causality::Output => Self::Output,
-            Causality::Local => Self::Local,
-            Causality::CalculatedParameter | Causality::Independent => Self::Other,
-        }
-    }
-}
-
-pub(crate) fn text<E: std::fmt::Debug>(e: E) -> String {
-    format!("{e:?}")
-}
-
 /// A Co-Simulation FMU with the controller's signal mapping.
 pub struct FmuPlant {
     backend: Box<dyn Backend>,
@@ -178,26 +99,6 @@ pub struct FmuPlant {
     last_t: f64,
 }
 
-/// The library an import would load, checked to exist in the archive.
-fn check_binary(
-    path: &str,
-    root: &Path,
-    relative: Result<PathBuf, fmi::Error>,
-) -> Result<(), FmuError> {
-    let relative = relative.map_err(|e| FmuError::NoBinary {
-        path: path.to_owned(),
-        detail: e.to_string(),
-    })?;
-    if root.join(&relative).is_file() {
-        Ok(())
-    } else {
-        Err(FmuError::NoBinary {
-            path: path.to_owned(),
-            detail: format!("{} is not in the archive", relative.display()),
-        })
-    }
-}
-
 /// An FMU's refusal of `call` at `t`, naming the FMU and `what` was touched, with what the FMU
 /// logged.
 #[cold]
@@ -208,207 +109,6 @@ fn refusal(path: &str, call: &'static str, t: f64, what: &str, detail: String) -
         t,
         detail: fmu_log::with_fmu_log(format!("FMU {path}, {what}: {detail}")),
     }
-}
-
-/// " (the project's FMUs are packed by `hil fmu build` ...)" for a missing project FMU.
-fn missing_hint(path: &Path) -> &'static str {
-    if !path.exists() && path.starts_with(default_fmu_dir()) {
-        " (the project's FMUs are packed by `hil fmu build`; `make run` and `make test` do it)"
-    } else {
-        ""
-    }
-}
-
-/// The interfaces an FMU has, named as the standard names them.
-fn interfaces(md: &ModelDescription) -> String {
-    let has: Vec<&str> = [
-        (md.model_exchange.is_some(), "Model Exchange only"),
-        (md.scheduled_execution.is_some(), "Scheduled Execution only"),
-    ]
-    .iter()
-    .filter(|(present, _)| *present)
-    .map(|(_, name)| *name)
-    .collect();
-    match has.len() {
-        0 => "no interface at all".into(),
-        1 => has[0].into(),
-        _ => "Model Exchange and Scheduled Execution only".into(),
-    }
-}
-
-/// The variable `name`, checked to be a scalar Real/Float64 (or FMI 3 Float32, converted) of a
-/// causality in `wanted`.
-fn lookup(
-    md: &ModelDescription,
-    path: &str,
-    name: &str,
-    wanted: &[Kind],
-    role: &str,
-) -> Result<u32, FmuError> {
-    let refuse = |problem: String| FmuError::Variable {
-        path: path.to_owned(),
-        name: name.to_owned(),
-        problem,
-    };
-    let v = md
-        .variable(name)
-        .ok_or_else(|| refuse("does not exist".into()))?;
-    let real = VariableType::Float64.name(md.version);
-    if v.array {
-        return Err(refuse(format!(
-            "is an array ({}); as {role} map a scalar {real} variable",
-            v.kind.name(md.version)
-        )));
-    }
-    if !matches!(v.kind, VariableType::Float64 | VariableType::Float32) {
-        let kind = v.kind.name(md.version);
-        let article = if kind.starts_with(['A', 'E', 'I', 'O', 'U']) {
-            "an"
-        } else {
-            "a"
-        };
-        return Err(refuse(format!(
-            "is {article} {kind} variable; as {role} it must be a {real}"
-        )));
-    }
-    let is_state = role == "a state" || role == "a derivative";
-    if is_state && !v.continuous {
-        return Err(refuse(format!(
-            "is not continuous; as {role} it must be a continuous {real}"
-        )));
-    }
-    let kind = Kind::from(v.causality);
-    if !wanted.contains(&kind) {
-        return Err(refuse(format!(
-            "has causality {kind:?}, but as {role} it must be one of {wanted:?}"
-        )));
-    }
-    Ok(v.value_reference)
-}
-
-/// The interface an FMU plant runs.
-enum Chosen {
-    CoSimulation(model_description::Interface),
-    ModelExchange(model_description::Interface),
-}
-
-/// The interface `wanted` names, or for `auto` Co-Simulation if the FMU has it, else Model
-/// Exchange; refused if the FMU lacks it or has what the importer cannot integrate.
-fn chosen(md: &ModelDescription, path: &str, wanted: FmuInterface) -> Result<Chosen, FmuError> {
-    let refuse = |detail: String| FmuError::Open {
-        path: path.to_owned(),
-        detail,
-    };
-    let (cs, me) = (md.co_simulation.clone(), md.model_exchange.clone());
-    match (wanted, cs, me) {
-        (FmuInterface::CoSimulation | FmuInterface::Auto, Some(cs), _) => {
-            Ok(Chosen::CoSimulation(cs))
-        }
-        (FmuInterface::ModelExchange | FmuInterface::Auto, _, Some(me)) => {
-            if md.event_indicators > MAX_INDICATORS {
-                return Err(refuse(format!(
-                    "its Model Exchange interface has {} event indicators, more than the {} \
-                     plant-sim locates",
-                    md.event_indicators, MAX_INDICATORS
-                )));
-            }
-            Ok(Chosen::ModelExchange(me))
-        }
-        (FmuInterface::ModelExchange, _, None) => Err(refuse(
-            "plant.interface = \"model-exchange\", but the FMU has no Model Exchange interface"
-                .into(),
-        )),
-        _ => Err(FmuError::NotCoSimulation {
-            path: path.to_owned(),
-            has: interfaces(md),
-        }),
-    }
-}
-
-/// The unpacked FMU's import by the `fmi` crate, its library checked to be there.
-fn imported<Imp: FmiImport>(
-    path: &str,
-    unpacked: archive::Unpacked,
-    model_identifier: &str,
-) -> Result<Imp, FmuError> {
-    let xml = unpacked.description.for_fmi_crate();
-    let import = Imp::new(unpacked.dir, &xml).map_err(|e| FmuError::Open {
-        path: path.to_owned(),
-        detail: e.to_string(),
-    })?;
-    check_binary(
-        path,
-        import.archive_path(),
-        import.shared_lib_path(model_identifier),
-    )?;
-    Ok(import)
-}
-
-/// The `fmi` crate's instance of the chosen interface: Co-Simulation, or Model Exchange
-/// integrated by plant-sim with `substeps` RK4 steps per period.
-fn instantiate(
-    path: &str,
-    unpacked: archive::Unpacked,
-    chosen: &Chosen,
-    integration: model_exchange::Integration,
-) -> Result<Box<dyn Backend>, FmuError> {
-    let version = unpacked.description.version;
-    let float32 = float32::Float32Refs::of(&unpacked.description);
-    let sizes = (
-        unpacked.description.continuous_states,
-        unpacked.description.event_indicators,
-    );
-    let call_err = |call: &'static str| {
-        move |e: fmi::Error| FmuError::Call {
-            path: path.to_owned(),
-            call,
-            detail: fmu_log::with_fmu_log(e.to_string()),
-        }
-    };
-    let too_many = |detail: String| FmuError::Open {
-        path: path.to_owned(),
-        detail,
-    };
-    Ok(match (chosen, version) {
-        (Chosen::CoSimulation(cs), FmiVersion::Fmi2) => {
-            let import: Fmi2Import = imported(path, unpacked, &cs.model_identifier)?;
-            let instance = import
-                .instantiate_cs("plant", false, false)
-                .map_err(call_err("fmi2Instantiate"))?;
-            Box::new(Fmi2 {
-                instance,
-                _import: import,
-            })
-        }
-        (Chosen::CoSimulation(cs), FmiVersion::Fmi3) => {
-            let import: Fmi3Import = imported(path, unpacked, &cs.model_identifier)?;
-            let instance = import
-                .instantiate_cs("plant", false, false, false, false, &[])
-                .map_err(call_err("fmi3InstantiateCoSimulation"))?;
-            Box::new(Fmi3 {
-                instance,
-                float32: float32.clone(),
-                _import: import,
-            })
-        }
-        (Chosen::ModelExchange(me), FmiVersion::Fmi2) => {
-            let import: Fmi2Import = imported(path, unpacked, &me.model_identifier)?;
-            let instance = import
-                .instantiate_me("plant", false, false)
-                .map_err(call_err("fmi2Instantiate"))?;
-            Box::new(
-                model_exchange::Me::new(import, instance, sizes, integration).map_err(too_many)?,
-            )
-        }
-        (Chosen::ModelExchange(me), FmiVersion::Fmi3) => {
-            let import: Fmi3Import = imported(path, unpacked, &me.model_identifier)?;
-            let instance = import
-                .instantiate_me("plant", false, false)
-                .map_err(call_err("fmi3InstantiateModelExchange"))?;
-            let me = model_exchange::Me::new(import, instance, sizes, integration);
-            Box::new(me.map_err(too_many)?.with_float32(float32))
-        }
-    })
 }
 
 /// The value references a mapping names, each checked for its kind and causality.
@@ -472,20 +172,14 @@ impl Refs {
 impl FmuPlant {
     /// Opens, maps, instantiates and initializes the FMU at t = 0.
     pub fn open(path: &Path, mapping: &Mapping<'_>) -> Result<Self, FmuError> {
-        fmu_log::install();
         let shown = path.display().to_string();
-        let unpacked = archive::unpack(path).map_err(|e| FmuError::Open {
-            path: shown.clone(),
-            detail: format!("{e}{}", missing_hint(path)),
-        })?;
-        let md = unpacked.description.clone();
-        let chosen = chosen(&md, &shown, mapping.interface)?;
-        let integration = model_exchange::Integration {
+        let integration = Integration {
             solver: mapping.solver,
             substeps: mapping.substeps,
             event_tolerance_s: mapping.event_tolerance_s,
         };
-        let backend = instantiate(&shown, unpacked, &chosen, integration)?;
+        let opened = hil_fmu_import::open(path, mapping.interface, integration, "plant")?;
+        let (backend, md, chosen) = (opened.backend, opened.description, opened.interface);
         let (variable_steps, interface) = match &chosen {
             Chosen::CoSimulation(cs) => (cs.variable_step, "Co-Simulation".to_owned()),
             Chosen::ModelExchange(_) => (
@@ -725,38 +419,5 @@ impl Stepper for FmuPlant {
                 estimated.join(", ")
             )
         }
-    }
-}
-
-/// Where `hil fmu build` packs FMUs: `<target>/fmu`, beside the running binary's profile folder
-/// (`$HIL_FMU_DIR` overrides).
-pub fn default_fmu_dir() -> PathBuf {
-    if let Some(dir) = std::env::var_os("HIL_FMU_DIR") {
-        return PathBuf::from(dir);
-    }
-    let exe = std::env::current_exe().unwrap_or_default();
-    let mut dir = exe.parent().map(Path::to_path_buf).unwrap_or_default();
-    // Test executables live one level deeper, in target/<profile>/deps.
-    if dir.file_name().is_some_and(|n| n == "deps") {
-        dir.pop();
-    }
-    dir.parent()
-        .map(Path::to_path_buf)
-        .unwrap_or_default()
-        .join("fmu")
-}
-
-/// Resolves a scenario's FMU path: `${fmu_dir}` is [`default_fmu_dir`]; a relative path is taken
-/// from the scenario file's folder (from the working directory for built-in scenarios).
-pub fn resolve_path(spec_path: &str, scenario_source: &str) -> PathBuf {
-    let expanded = spec_path.replace("${fmu_dir}", &default_fmu_dir().display().to_string());
-    let path = Path::new(&expanded);
-    if path.is_absolute() {
-        return path.to_path_buf();
-    }
-    let source = Path::new(scenario_source);
-    match source.parent() {
-        Some(dir) if source.is_file() => dir.join(path),
-        _ => path.to_path_buf(),
     }
 }

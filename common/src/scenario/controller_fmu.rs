@@ -1,0 +1,78 @@
+//! `[controller] fmu`: a controller FMU in the controller's place, and the mapping of the
+//! sample's fields onto its variables (docs/fmu.md, "Controllers as FMUs").
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Deserializer, Serialize};
+
+use super::FmuInterface;
+
+/// A controller FMU and its mapping. In a scenario either `fmu = "path"` (every mapping at its
+/// default) or a `[controller.fmu]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerFmuSpec {
+    /// The FMU (`${fmu_dir}` and paths relative to the scenario's folder as for plants).
+    pub path: String,
+    /// The FMU inputs the sample's states feed, in the loop's state order ("" feeds none).
+    /// Empty: the FMU's Real inputs, in the order it declares them, one per state.
+    #[serde(default)]
+    pub states: Vec<String>,
+    /// The FMU inputs the sample's derivatives ẋ feed ("" feeds none); empty: none.
+    #[serde(default)]
+    pub derivatives: Vec<String>,
+    /// The FMU inputs the reference state x_r feeds ("" feeds none); empty: none.
+    #[serde(default)]
+    pub reference: Vec<String>,
+    /// The FMU input the sample's time feeds; "" none.
+    #[serde(default)]
+    pub time: String,
+    /// The FMU output that is the command u; "" the FMU's only Real output.
+    #[serde(default)]
+    pub output: String,
+    /// Parameters set before initialization, by name.
+    #[serde(default)]
+    pub parameters: BTreeMap<String, f64>,
+    /// `co-simulation` or `auto` (Co-Simulation; a controller FMU is not integrated).
+    #[serde(default)]
+    pub interface: FmuInterface,
+    /// The communication step, s: the run's period, filled in by the bench.
+    #[serde(default)]
+    pub period_s: f64,
+}
+
+impl ControllerFmuSpec {
+    /// The FMU at `path`, every mapping at its default.
+    pub fn at(path: impl Into<String>) -> Self {
+        Self {
+            path: path.into(),
+            states: Vec::new(),
+            derivatives: Vec::new(),
+            reference: Vec::new(),
+            time: String::new(),
+            output: String::new(),
+            parameters: BTreeMap::new(),
+            interface: FmuInterface::Auto,
+            period_s: 0.0,
+        }
+    }
+}
+
+/// `fmu = "path"` or a table.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum Given {
+    Path(String),
+    Table(ControllerFmuSpec),
+}
+
+/// Reads `[controller] fmu` in either form.
+pub(super) fn either<'de, D: Deserializer<'de>>(
+    d: D,
+) -> Result<Option<ControllerFmuSpec>, D::Error> {
+    Ok(match Option::<Given>::deserialize(d)? {
+        None => None,
+        Some(Given::Path(path)) => Some(ControllerFmuSpec::at(path)),
+        Some(Given::Table(spec)) => Some(spec),
+    })
+}
