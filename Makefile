@@ -8,9 +8,9 @@ TEST_PACKAGES := $(RUN_PACKAGES) chromium
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 HIL := target/release/hil
 VENV := .venv
-# What `make run` runs: hil, plant-sim, controller and the pendulum FMU's library, without the
+# What `make run` runs: hil, plant-sim, controller and the FMU libraries (pendulum, FNN controller), without the
 # zenoh link (two thirds of the dependency tree; make test builds it in).
-RUN_CRATES := --no-default-features -p hil-bench -p plant-sim -p controller -p pendulum-fmu
+RUN_CRATES := --no-default-features -p hil-bench -p plant-sim -p controller -p pendulum-fmu -p fnn-fmu
 
 .PHONY: deps deps-run run test lint bench soak fuzz clean-runs
 

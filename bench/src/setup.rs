@@ -215,7 +215,7 @@ impl ResolvedScenario {
             scenario: scenario.source.clone(),
             source,
         })?;
-        let controller_fmu = controller_fmu(&scenario, plant.states())?;
+        let controller_fmu = controller_fmu(&scenario, names_of(&scenario, plant.as_ref()))?;
         Ok(Self {
             scenario,
             margin,
@@ -273,15 +273,7 @@ impl ResolvedScenario {
 
     /// State names as the plant process records them (the FMU's variables for an FMU plant).
     pub fn state_names(&self) -> Vec<String> {
-        match &self.scenario.plant {
-            PlantSpec::Fmu(f) => f.states.clone(),
-            _ => self
-                .plant
-                .state_names()
-                .iter()
-                .map(|s| s.to_string())
-                .collect(),
-        }
+        names_of(&self.scenario, self.plant.as_ref())
     }
 
     /// Scale of each state for envelope norms: the largest operating point magnitude.
@@ -299,19 +291,29 @@ impl ResolvedScenario {
 /// the mapping.
 fn controller_fmu(
     scenario: &Scenario,
-    states: usize,
+    state_names: Vec<String>,
 ) -> Result<Option<ControllerFmuSpec>, SetupError> {
+    let states = state_names.len();
     let Some(mut spec) = scenario.controller.as_ref().and_then(|c| c.fmu.clone()) else {
         return Ok(None);
     };
     let path = plant_sim::fmu_import::resolve_path(&spec.path, &scenario.source);
     spec.path = path.display().to_string();
     spec.period_s = scenario.run.period_s;
+    spec.state_names = state_names;
     FmuController::open(&path, &spec, states).map_err(|source| SetupError::ControllerFmu {
         scenario: scenario.source.clone(),
         source,
     })?;
     Ok(Some(spec))
+}
+
+/// State names as the plant process records them (the FMU's variables for an FMU plant).
+fn names_of(scenario: &Scenario, plant: &dyn Plant) -> Vec<String> {
+    match &scenario.plant {
+        PlantSpec::Fmu(f) => f.states.clone(),
+        _ => plant.state_names().iter().map(|s| s.to_string()).collect(),
+    }
 }
 
 /// W_i(0) per rule: n rows of Aᵀ, then Bᵀ.

@@ -47,6 +47,7 @@ enum Feed {
     State(usize),
     Derivative(usize),
     Reference(usize),
+    Applied,
     Time,
 }
 
@@ -87,6 +88,32 @@ fn reals(md: &ModelDescription, causality: Causality) -> Vec<String> {
         .collect()
 }
 
+/// `spec` with an empty state mapping filled by the bench's convention, if the FMU follows it:
+/// `x_<state>` inputs for every state, and `xdot_<state>` and `u_applied` where it has them.
+fn conventional(md: &ModelDescription, spec: &ControllerFmuSpec) -> ControllerFmuSpec {
+    let inputs = reals(md, Causality::Input);
+    let has = |name: &String| inputs.contains(name);
+    let named = |prefix: &str| -> Vec<String> {
+        spec.state_names
+            .iter()
+            .map(|s| format!("{prefix}{s}"))
+            .collect()
+    };
+    let (states, derivatives) = (named("x_"), named("xdot_"));
+    if !spec.states.is_empty() || states.is_empty() || !states.iter().all(has) {
+        return spec.clone();
+    }
+    let mut filled = spec.clone();
+    filled.states = states;
+    if spec.derivatives.is_empty() && derivatives.iter().all(has) {
+        filled.derivatives = derivatives;
+    }
+    if spec.applied.is_empty() && has(&"u_applied".to_owned()) {
+        filled.applied = "u_applied".into();
+    }
+    filled
+}
+
 impl Mapped {
     /// Looks every mapped name up; the defaults are the FMU's Real inputs (one per state) and its
     /// only Real output.
@@ -100,6 +127,7 @@ impl Mapped {
             path: path.to_owned(),
             problem,
         };
+        let spec = &conventional(md, spec);
         let inputs = if spec.states.is_empty() {
             reals(md, Causality::Input)
         } else {
@@ -129,6 +157,10 @@ impl Mapped {
         feed(&inputs, Feed::State, "states")?;
         feed(&spec.derivatives, Feed::Derivative, "derivatives")?;
         feed(&spec.reference, Feed::Reference, "reference")?;
+        if !spec.applied.is_empty() {
+            let vr = lookup(md, path, &spec.applied, &[Kind::Input], "an input")?;
+            fed.push((vr, Feed::Applied));
+        }
         if !spec.time.is_empty() {
             fed.push((
                 lookup(md, path, &spec.time, &[Kind::Input], "an input")?,
@@ -253,6 +285,7 @@ impl FmuController {
                 Feed::State(j) => (obs.x[j], "x"),
                 Feed::Derivative(j) => (obs.xdot[j], "xdot"),
                 Feed::Reference(j) => (obs.x_ref[j], "x_ref"),
+                Feed::Applied => (obs.u_applied, "u_applied"),
                 Feed::Time => (obs.t, "t"),
             };
             if !v.is_finite() {

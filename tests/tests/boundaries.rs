@@ -89,6 +89,22 @@ fn the_controller_process_is_a_layer_over_the_algorithms() {
 }
 
 #[test]
+fn the_exported_controller_fmu_is_the_algorithms_and_the_shims_alone() {
+    let deps = dependencies("fnn-fmu");
+    for needed in ["fnn", "hil-fmu-export"] {
+        assert!(deps.iter().any(|d| d == needed), "{needed} not in {deps:?}");
+    }
+    for forbidden in BENCH_ONLY.iter().chain(&["controller", "hil-fmu-import"]) {
+        assert!(
+            !deps.iter().any(|d| d == forbidden),
+            "{forbidden} in {deps:?}"
+        );
+    }
+    // The shims need nothing at all.
+    assert_eq!(dependencies("hil-fmu-export"), ["hil-fmu-export"]);
+}
+
+#[test]
 fn the_fmu_importer_serves_every_role_without_the_processes() {
     let deps = dependencies("hil-fmu-import");
     assert!(deps.iter().any(|d| d == "fmi"), "{deps:?}");
@@ -181,6 +197,8 @@ fn no_crate_has_an_import_cycle_among_its_modules() {
         "common/src",
         "fmu/src",
         "fmu/import/src",
+        "fmu/export/src",
+        "fmu/controller/src",
     ] {
         assert_eq!(import_cycle(src), None, "{src}");
     }

@@ -1,6 +1,7 @@
-//! A controller FMU in the controller's place (issue 31): a fixed-gain pole-placement controller
-//! written in C apart from the FNN code (tests/fixtures/fixed-gain-fmu), compiled and packed
-//! here, run offline and live, and its failures.
+//! Controller FMUs (issue 31): a fixed-gain pole-placement controller written in C apart from the
+//! FNN code (tests/fixtures/fixed-gain-fmu), compiled and packed here, run offline and live, and
+//! its failures; and the FNN exported by `hil fmu build`, in `hil run` against the built-in
+//! controller and closed against the pendulum FMU in FMPy and libcosim.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -122,7 +123,14 @@ fn a_c_controller_fmu_balances_the_pendulum_in_both_modes() {
         let report = json(&out);
         assert_eq!(report["outcome"]["stabilized"], true, "{report}");
         let compute = &report["latency_ns"]["compute"];
-        assert_eq!(compute["count"], report["samples"], "{compute}");
+        // Every answer's step is timed: the in-time ones and the late ones, never more than the
+        // samples (a real-time controller answers only the newest of queued samples).
+        let timed = compute["count"].as_u64().unwrap();
+        let answered = report["answered"].as_u64().unwrap();
+        assert!(
+            answered <= timed && timed <= report["samples"].as_u64().unwrap(),
+            "{compute}"
+        );
         assert!(
             compute["p50"].as_f64().is_some_and(|c| c > 0.0),
             "{compute}"
@@ -169,5 +177,119 @@ fn bad_controller_fmus_end_with_a_clear_exit_code() {
         let stderr = String::from_utf8_lossy(&out.stderr);
         let name = named.split('"').nth(1).unwrap();
         assert!(stderr.contains(&format!("`{name}`")), "{stderr}");
+    }
+}
+
+/// `hil fmu build` into a fresh folder: (the folder, the pendulum FMU of `version`, the FNN
+/// controller FMU of `version`).
+fn project_fmus(version: &str) -> (tempfile::TempDir, PathBuf, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    hil_tests::build_fmus(Some(dir.path()));
+    let pendulum = dir.path().join(format!("pendulum-{version}.fmu"));
+    let controller = dir.path().join(format!("fnn-controller-{version}.fmu"));
+    (dir, pendulum, controller)
+}
+
+/// trajectory.csv's rows up to and including u_command (t, the states, u_applied, u_command).
+fn loop_columns(run: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(run.join("trajectory.csv")).unwrap();
+    let mut lines = text.lines().skip(1);
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let upto = header.iter().position(|c| *c == "u_command").unwrap() + 1;
+    std::iter::once(header[..upto].join(","))
+        .chain(lines.map(|l| l.split(',').take(upto).collect::<Vec<_>>().join(",")))
+        .collect()
+}
+
+/// In lock-step, the exported FNN, FMI 2.0 and 3.0, against the native pendulum gives the
+/// built-in controller's trajectory bit for bit.
+#[test]
+fn the_exported_fnn_fmu_gives_the_built_in_trajectory_bit_for_bit() {
+    let (dir, _, _) = project_fmus("fmi2");
+    let run = |name: &str, extra: &[&str]| {
+        let out_dir = dir.path().join(name);
+        let mut args = vec![
+            "run",
+            "pendulum",
+            "--lockstep",
+            "--out",
+            out_dir.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        assert_exit(&run_hil(&args), 0);
+        loop_columns(&out_dir)
+    };
+    let built_in = run("built-in", &[]);
+    assert_eq!(built_in.len(), 10_002);
+    for version in ["fmi2", "fmi3"] {
+        let fmu = dir.path().join(format!("fnn-controller-{version}.fmu"));
+        let rows = run(version, &["--controller-fmu", fmu.to_str().unwrap()]);
+        let first = built_in.iter().zip(&rows).position(|(a, b)| a != b);
+        assert_eq!(first, None, "{version}: first differing row");
+        assert_eq!(rows.len(), built_in.len());
+    }
+}
+
+/// `hil simulate pendulum`'s t, θ̇, θ and u.
+fn simulated(dir: &Path) -> Vec<[f64; 4]> {
+    let out = dir.join("simulate");
+    assert_exit(
+        &run_hil(&["simulate", "pendulum", "--out", out.to_str().unwrap()]),
+        0,
+    );
+    read_rows(
+        &out.join("trajectory.csv"),
+        ["t", "theta_dot", "theta", "u"],
+    )
+}
+
+fn read_rows(path: &Path, columns: [&str; 4]) -> Vec<[f64; 4]> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let at = columns.map(|c| header.iter().position(|h| *h == c).unwrap());
+    lines
+        .map(|l| {
+            let fields: Vec<f64> = l.split(',').map(|f| f.parse().unwrap()).collect();
+            at.map(|i| fields[i])
+        })
+        .collect()
+}
+
+/// FMPy (FMI 2.0 and 3.0) and libcosim (FMI 2.0; it loads no FMI 3.0) close the loop of the FNN
+/// controller FMU and the pendulum FMU at h = 1 ms: over 10 s the trajectory is `hil simulate
+/// pendulum`'s within 1e-9.
+#[test]
+fn peers_close_the_two_fmus_as_hil_simulate_does() {
+    let (dir, _, _) = project_fmus("fmi2");
+    let reference = simulated(dir.path());
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("peers/closed_loop.py");
+    for (tool, version) in [("fmpy", "fmi2"), ("fmpy", "fmi3"), ("cosim", "fmi2")] {
+        let csv = dir.path().join(format!("{tool}-{version}.csv"));
+        let out = Command::new(hil_tests::venv_python())
+            .arg(&script)
+            .arg(tool)
+            .arg(dir.path().join(format!("fnn-controller-{version}.fmu")))
+            .arg(dir.path().join(format!("pendulum-{version}.fmu")))
+            .arg(&csv)
+            .args(["0.001", "10", "-2.0", "0.17"])
+            .output()
+            .unwrap();
+        assert_exit(&out, 0);
+        let rows = read_rows(&csv, ["t", "theta_dot", "theta", "u"]);
+        assert_eq!(rows.len(), reference.len(), "{tool} {version}");
+        let worst = rows
+            .iter()
+            .zip(&reference)
+            .flat_map(|(a, b)| (1..4).map(move |j| (a[j] - b[j]).abs()))
+            .fold(0.0f64, f64::max);
+        assert!(
+            worst <= 1e-9,
+            "{tool} {version}: largest difference {worst:e}"
+        );
+        assert!(rows
+            .iter()
+            .zip(&reference)
+            .all(|(a, b)| (a[0] - b[0]).abs() < 1e-12));
     }
 }

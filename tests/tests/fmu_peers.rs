@@ -69,7 +69,13 @@ fn fmpy_validates_every_fmu_the_project_packs() {
     hil_tests::build_fmus(Some(&dir));
     let faulty = hil_tests::faulty_fmu();
     let fmpy = python().with_file_name("fmpy");
-    let packed = ["pendulum-fmi2.fmu", "pendulum-fmi3.fmu"].map(|n| dir.join(n));
+    let packed = [
+        "pendulum-fmi2.fmu",
+        "pendulum-fmi3.fmu",
+        "fnn-controller-fmi2.fmu",
+        "fnn-controller-fmi3.fmu",
+    ]
+    .map(|n| dir.join(n));
     let test_only = [
         faulty.clone(),
         faulty.with_file_name("pendulum-faulty-fmi3.fmu"),

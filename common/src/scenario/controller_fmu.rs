@@ -15,7 +15,9 @@ pub struct ControllerFmuSpec {
     /// The FMU (`${fmu_dir}` and paths relative to the scenario's folder as for plants).
     pub path: String,
     /// The FMU inputs the sample's states feed, in the loop's state order ("" feeds none).
-    /// Empty: the FMU's Real inputs, in the order it declares them, one per state.
+    /// Empty: the bench's convention if the FMU follows it (inputs `x_<state>`, and where present
+    /// `xdot_<state>` and `u_applied`, as `hil fmu build`'s controller FMU has), else the FMU's
+    /// Real inputs, in the order it declares them, one per state.
     #[serde(default)]
     pub states: Vec<String>,
     /// The FMU inputs the sample's derivatives ẋ feed ("" feeds none); empty: none.
@@ -24,6 +26,9 @@ pub struct ControllerFmuSpec {
     /// The FMU inputs the reference state x_r feeds ("" feeds none); empty: none.
     #[serde(default)]
     pub reference: Vec<String>,
+    /// The FMU input the command the plant applied over the last period feeds; "" none.
+    #[serde(default)]
+    pub applied: String,
     /// The FMU input the sample's time feeds; "" none.
     #[serde(default)]
     pub time: String,
@@ -39,6 +44,9 @@ pub struct ControllerFmuSpec {
     /// The communication step, s: the run's period, filled in by the bench.
     #[serde(default)]
     pub period_s: f64,
+    /// The loop's state names, filled in by the bench (for the naming convention).
+    #[serde(default)]
+    pub state_names: Vec<String>,
 }
 
 impl ControllerFmuSpec {
@@ -49,11 +57,13 @@ impl ControllerFmuSpec {
             states: Vec::new(),
             derivatives: Vec::new(),
             reference: Vec::new(),
+            applied: String::new(),
             time: String::new(),
             output: String::new(),
             parameters: BTreeMap::new(),
             interface: FmuInterface::Auto,
             period_s: 0.0,
+            state_names: Vec::new(),
         }
     }
 }
@@ -63,7 +73,7 @@ impl ControllerFmuSpec {
 #[serde(untagged)]
 enum Given {
     Path(String),
-    Table(ControllerFmuSpec),
+    Table(Box<ControllerFmuSpec>),
 }
 
 /// Reads `[controller] fmu` in either form.
@@ -73,6 +83,6 @@ pub(super) fn either<'de, D: Deserializer<'de>>(
     Ok(match Option::<Given>::deserialize(d)? {
         None => None,
         Some(Given::Path(path)) => Some(ControllerFmuSpec::at(path)),
-        Some(Given::Table(spec)) => Some(spec),
+        Some(Given::Table(spec)) => Some(*spec),
     })
 }

@@ -1,0 +1,279 @@
+//! The FMI 3.0 Co-Simulation functions over a [`Slave`]; [`crate::export_fmi3!`] names them.
+//! Every function here takes the FMI calling contract of the crate root as its safety contract.
+#![allow(clippy::missing_safety_doc)]
+
+use std::ffi::{c_char, c_void, CString};
+use std::ptr;
+
+use crate::instance::{self, into_handle, Logger, ERROR};
+pub use crate::instance::{none_of_type, unsupported, Status, OK};
+use crate::{resource_dir, text, Slave};
+
+/// `fmi3LogMessageCallback`.
+pub type Log = Option<unsafe extern "C" fn(*mut c_void, Status, *const c_char, *const c_char)>;
+
+/// The FMI 3.0 logger: the callback and its environment.
+pub struct Fmi3Logger {
+    log: Log,
+    environment: *mut c_void,
+}
+
+impl Logger for Fmi3Logger {
+    fn log(&self, status: Status, text: &str) {
+        let Some(log) = self.log else { return };
+        let message = CString::new(text).unwrap_or_default();
+        // SAFETY: the environment's callback, with two NUL-terminated strings.
+        unsafe {
+            log(
+                self.environment,
+                status,
+                c"logStatusError".as_ptr(),
+                message.as_ptr(),
+            )
+        };
+    }
+}
+
+/// `fmi3InstantiateCoSimulation`: without event mode.
+pub unsafe fn instantiate<S: Slave>(
+    name: *const c_char,
+    token: *const c_char,
+    resources: *const c_char,
+    event_mode_used: bool,
+    environment: *mut c_void,
+    log: Log,
+) -> *mut c_void {
+    // SAFETY: the crate's contract for each string.
+    let (name, token, resources) =
+        unsafe { (text(name, "fmu"), text(token, ""), text(resources, "")) };
+    let logger = Fmi3Logger { log, environment };
+    if event_mode_used {
+        logger.log(ERROR, "this FMU has no event mode (hasEventMode=false)");
+        return ptr::null_mut();
+    }
+    match S::instantiate(&name, &token, resource_dir(&resources).as_deref()) {
+        Ok(slave) => into_handle(slave, logger, 0.0),
+        Err(e) => {
+            logger.log(ERROR, &e);
+            ptr::null_mut()
+        }
+    }
+}
+
+/// `fmi3FreeInstance`.
+pub unsafe fn free<S: Slave>(c: *mut c_void) {
+    // SAFETY: the crate's contract.
+    unsafe { instance::free::<S, Fmi3Logger>(c) }
+}
+
+/// Runs `call` on the instance behind `c`; fmi3Error for a null handle.
+pub unsafe fn with<S: Slave>(
+    c: *mut c_void,
+    call: impl FnOnce(&mut instance::Instance<S, Fmi3Logger>) -> Status,
+) -> Status {
+    // SAFETY: the crate's contract.
+    unsafe { instance::with(c, call) }
+}
+
+/// `fmi3EnterInitializationMode`.
+pub unsafe fn enter_initialization<S: Slave>(c: *mut c_void, start: f64) -> Status {
+    // SAFETY: the crate's contract.
+    unsafe {
+        with::<S>(c, |i| {
+            i.time = start;
+            i.run(|s| s.enter_initialization(start))
+        })
+    }
+}
+
+/// `fmi3ExitInitializationMode`.
+pub unsafe fn exit_initialization<S: Slave>(c: *mut c_void) -> Status {
+    // SAFETY: the crate's contract.
+    unsafe { with::<S>(c, |i| i.run(|s| s.exit_initialization())) }
+}
+
+/// `fmi3Reset`.
+pub unsafe fn reset<S: Slave>(c: *mut c_void) -> Status {
+    // SAFETY: the crate's contract.
+    unsafe { with::<S>(c, |i| i.run(|s| s.reset())) }
+}
+
+/// `fmi3GetFloat64` (scalars: one value per reference).
+pub unsafe fn get_float64<S: Slave>(
+    c: *mut c_void,
+    vr: *const u32,
+    n: usize,
+    value: *mut f64,
+    n_values: usize,
+) -> Status {
+    // SAFETY: the crate's contract.
+    unsafe { instance::get::<S, Fmi3Logger>(c, vr, n, value, n_values) }
+}
+
+/// `fmi3SetFloat64` (scalars: one value per reference).
+pub unsafe fn set_float64<S: Slave>(
+    c: *mut c_void,
+    vr: *const u32,
+    n: usize,
+    value: *const f64,
+    n_values: usize,
+) -> Status {
+    // SAFETY: the crate's contract.
+    unsafe { instance::set::<S, Fmi3Logger>(c, vr, n, value, n_values) }
+}
+
+/// `fmi3DoStep`: no events, no early return; the last successful time is the step's end.
+pub unsafe fn do_step<S: Slave>(
+    c: *mut c_void,
+    t: f64,
+    h: f64,
+    flags: [*mut bool; 3],
+    last_successful_time: *mut f64,
+) -> Status {
+    let mut end = None;
+    // SAFETY: the crate's contract.
+    let status = unsafe {
+        with::<S>(c, |i| {
+            let status = i.run(|s| s.do_step(t, h));
+            if status == OK {
+                i.time = t + h;
+            }
+            end = Some(i.time);
+            status
+        })
+    };
+    for flag in flags {
+        // SAFETY: out-parameters from the importer, each null or valid.
+        if let Some(flag) = unsafe { flag.as_mut() } {
+            *flag = false;
+        }
+    }
+    // SAFETY: as above.
+    if let (Some(last), Some(end)) = (unsafe { last_successful_time.as_mut() }, end) {
+        *last = end;
+    }
+    status
+}
+
+/// Every FMI 3.0 Co-Simulation symbol for `$slave` (see [`crate::export_co_simulation!`]).
+#[macro_export]
+macro_rules! export_fmi3 {
+    ($slave:ty) => {
+        const _: () = {
+            use std::ffi::{c_char, c_void};
+            use $crate::fmi3 as f;
+
+            /// FMI 3.0 `fmi3GetVersion`.
+            #[no_mangle]
+            pub extern "C" fn fmi3GetVersion() -> *const c_char {
+                c"3.0".as_ptr()
+            }
+            /// FMI 3.0 `fmi3SetDebugLogging`: accepted.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3SetDebugLogging(c: *mut c_void, _on: bool, _n: usize, _cat: *const *const c_char) -> f::Status {
+                // SAFETY: the FMI calling contract.
+                unsafe { f::with::<$slave>(c, |_| f::OK) }
+            }
+            /// FMI 3.0 `fmi3InstantiateCoSimulation`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3InstantiateCoSimulation(name: *const c_char, token: *const c_char, resources: *const c_char, _visible: bool, _logging: bool, event_mode_used: bool, _early_return: bool, _required: *const u32, _n_required: usize, environment: *mut c_void, log: f::Log, _intermediate: *mut c_void) -> *mut c_void {
+                // SAFETY: the FMI calling contract.
+                unsafe { f::instantiate::<$slave>(name, token, resources, event_mode_used, environment, log) }
+            }
+            /// FMI 3.0 `fmi3InstantiateModelExchange`: not this FMU's interface (null).
+            #[no_mangle]
+            pub extern "C" fn fmi3InstantiateModelExchange() -> *mut c_void {
+                std::ptr::null_mut()
+            }
+            /// FMI 3.0 `fmi3InstantiateScheduledExecution`: not this FMU's interface (null).
+            #[no_mangle]
+            pub extern "C" fn fmi3InstantiateScheduledExecution() -> *mut c_void {
+                std::ptr::null_mut()
+            }
+            /// FMI 3.0 `fmi3FreeInstance`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3FreeInstance(c: *mut c_void) {
+                // SAFETY: the FMI calling contract.
+                unsafe { f::free::<$slave>(c) }
+            }
+            /// FMI 3.0 `fmi3EnterInitializationMode`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3EnterInitializationMode(c: *mut c_void, _tol_on: bool, _tol: f64, start: f64, _stop_on: bool, _stop: f64) -> f::Status {
+                // SAFETY: the FMI calling contract.
+                unsafe { f::enter_initialization::<$slave>(c, start) }
+            }
+            /// FMI 3.0 `fmi3ExitInitializationMode`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3ExitInitializationMode(c: *mut c_void) -> f::Status {
+                // SAFETY: the FMI calling contract.
+                unsafe { f::exit_initialization::<$slave>(c) }
+            }
+            /// FMI 3.0 `fmi3EnterStepMode`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3EnterStepMode(c: *mut c_void) -> f::Status {
+                // SAFETY: the FMI calling contract.
+                unsafe { f::with::<$slave>(c, |_| f::OK) }
+            }
+            /// FMI 3.0 `fmi3Terminate`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3Terminate(c: *mut c_void) -> f::Status {
+                // SAFETY: the FMI calling contract.
+                unsafe { f::with::<$slave>(c, |_| f::OK) }
+            }
+            /// FMI 3.0 `fmi3Reset`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3Reset(c: *mut c_void) -> f::Status {
+                // SAFETY: the FMI calling contract.
+                unsafe { f::reset::<$slave>(c) }
+            }
+            /// FMI 3.0 `fmi3GetFloat64`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3GetFloat64(c: *mut c_void, vr: *const u32, n: usize, v: *mut f64, nv: usize) -> f::Status {
+                // SAFETY: the FMI calling contract.
+                unsafe { f::get_float64::<$slave>(c, vr, n, v, nv) }
+            }
+            /// FMI 3.0 `fmi3SetFloat64`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3SetFloat64(c: *mut c_void, vr: *const u32, n: usize, v: *const f64, nv: usize) -> f::Status {
+                // SAFETY: the FMI calling contract.
+                unsafe { f::set_float64::<$slave>(c, vr, n, v, nv) }
+            }
+            /// FMI 3.0 `fmi3DoStep`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3DoStep(c: *mut c_void, t: f64, h: f64, _no_prior: bool, event: *mut bool, terminate: *mut bool, early: *mut bool, last: *mut f64) -> f::Status {
+                // SAFETY: the FMI calling contract.
+                unsafe { f::do_step::<$slave>(c, t, h, [event, terminate, early], last) }
+            }
+            $crate::fmi3_none_of_type!($slave: fmi3GetFloat32, fmi3GetInt8, fmi3GetUInt8, fmi3GetInt16, fmi3GetUInt16, fmi3GetInt32, fmi3GetUInt32, fmi3GetInt64, fmi3GetUInt64, fmi3GetBoolean, fmi3GetString, fmi3GetBinary, fmi3GetClock, fmi3SetFloat32, fmi3SetInt8, fmi3SetUInt8, fmi3SetInt16, fmi3SetUInt16, fmi3SetInt32, fmi3SetUInt32, fmi3SetInt64, fmi3SetUInt64, fmi3SetBoolean, fmi3SetString, fmi3SetBinary, fmi3SetClock);
+            $crate::fmi3_unsupported!($slave: fmi3EnterEventMode, fmi3GetFMUState, fmi3SetFMUState, fmi3FreeFMUState, fmi3SerializedFMUStateSize, fmi3SerializeFMUState, fmi3DeserializeFMUState, fmi3ActivateModelPartition, fmi3EnterConfigurationMode, fmi3EvaluateDiscreteStates, fmi3UpdateDiscreteStates, fmi3ExitConfigurationMode, fmi3GetAdjointDerivative, fmi3GetDirectionalDerivative, fmi3GetIntervalDecimal, fmi3GetIntervalFraction, fmi3GetNumberOfVariableDependencies, fmi3GetOutputDerivatives, fmi3GetShiftDecimal, fmi3GetShiftFraction, fmi3GetVariableDependencies, fmi3SetIntervalDecimal, fmi3SetIntervalFraction, fmi3SetShiftDecimal, fmi3SetShiftFraction, fmi3EnterContinuousTimeMode, fmi3CompletedIntegratorStep, fmi3SetTime, fmi3SetContinuousStates, fmi3GetContinuousStateDerivatives, fmi3GetEventIndicators, fmi3GetContinuousStates, fmi3GetNominalsOfContinuousStates, fmi3GetNumberOfEventIndicators, fmi3GetNumberOfContinuousStates);
+        };
+    };
+}
+
+/// Getters and setters of types without variables (see [`none_of_type()`]).
+#[macro_export]
+#[doc(hidden)]
+macro_rules! fmi3_none_of_type {
+    ($slave:ty: $($name:ident),*) => {$(
+        #[doc = concat!("FMI 3.0 `", stringify!($name), "`: no variables of this type.")]
+        #[no_mangle]
+        pub unsafe extern "C" fn $name(c: *mut c_void, _vr: *const u32, n: usize) -> $crate::fmi3::Status {
+            // SAFETY: the FMI calling contract.
+            unsafe { $crate::fmi3::none_of_type::<$slave, $crate::fmi3::Fmi3Logger>(c, n, stringify!($name)) }
+        }
+    )*};
+}
+
+/// Functions the FMU does not offer (see [`unsupported()`]); the extra arguments are ignored.
+#[macro_export]
+#[doc(hidden)]
+macro_rules! fmi3_unsupported {
+    ($slave:ty: $($name:ident),*) => {$(
+        #[doc = concat!("FMI 3.0 `", stringify!($name), "`: not offered by this FMU.")]
+        #[no_mangle]
+        pub unsafe extern "C" fn $name(c: *mut c_void) -> $crate::fmi3::Status {
+            // SAFETY: the FMI calling contract.
+            unsafe { $crate::fmi3::unsupported::<$slave, $crate::fmi3::Fmi3Logger>(c, stringify!($name)) }
+        }
+    )*};
+}

@@ -1,0 +1,177 @@
+//! What both versions share: an instance (the model and the environment's logger), the calls
+//! through its handle, and the value arrays. Status codes are the same numbers in FMI 2.0 and 3.0.
+
+use std::ffi::{c_int, c_void};
+
+use crate::{slice, slice_mut, Slave};
+
+/// `fmi2Status` / `fmi3Status`.
+pub type Status = c_int;
+/// `fmi2OK` / `fmi3OK`.
+pub const OK: Status = 0;
+/// `fmi2Error` / `fmi3Error`.
+pub const ERROR: Status = 3;
+
+/// The environment's logging callback of one version.
+pub trait Logger {
+    /// Passes `message` with `status` to the environment.
+    fn log(&self, status: Status, message: &str);
+}
+
+/// An instance: the model, the environment's logger, the time of its last step.
+pub struct Instance<S, L> {
+    /// The model.
+    pub slave: S,
+    /// The environment's callback.
+    pub logger: L,
+    /// The end of the last successful step (or the start time).
+    pub time: f64,
+}
+
+impl<S: Slave, L: Logger> Instance<S, L> {
+    /// Runs `call` on the model: OK, or Error with the error logged.
+    pub fn run(&mut self, call: impl FnOnce(&mut S) -> Result<(), String>) -> Status {
+        let result = call(&mut self.slave);
+        self.status(result)
+    }
+
+    /// OK, or Error with the error logged.
+    pub fn status(&self, result: Result<(), String>) -> Status {
+        match result {
+            Ok(()) => OK,
+            Err(e) => {
+                self.logger.log(ERROR, &e);
+                ERROR
+            }
+        }
+    }
+}
+
+/// A new handle for `slave`.
+pub fn into_handle<S: Slave, L: Logger>(slave: S, logger: L, time: f64) -> *mut c_void {
+    Box::into_raw(Box::new(Instance {
+        slave,
+        logger,
+        time,
+    })) as *mut c_void
+}
+
+/// Frees a handle [`into_handle`] made (null: nothing).
+///
+/// # Safety
+/// The crate's contract: `c` is null or a live handle, freed once.
+pub unsafe fn free<S: Slave, L: Logger>(c: *mut c_void) {
+    if !c.is_null() {
+        // SAFETY: made by Box::into_raw in `into_handle`, freed once by the contract.
+        drop(unsafe { Box::from_raw(c as *mut Instance<S, L>) });
+    }
+}
+
+/// Runs `call` on the instance behind `c`; Error for a null handle.
+///
+/// # Safety
+/// The crate's contract: `c` is null or a live handle [`into_handle`] made.
+pub unsafe fn with<S: Slave, L: Logger>(
+    c: *mut c_void,
+    call: impl FnOnce(&mut Instance<S, L>) -> Status,
+) -> Status {
+    // SAFETY: the contract above.
+    match unsafe { (c as *mut Instance<S, L>).as_mut() } {
+        Some(i) => call(i),
+        None => ERROR,
+    }
+}
+
+/// Reads `vr[..n]` into `value[..n_values]` (scalars: the counts must agree).
+///
+/// # Safety
+/// The crate's contract: `c` a live handle or null; `vr` valid for `n`, `value` for `n_values`.
+pub unsafe fn get<S: Slave, L: Logger>(
+    c: *mut c_void,
+    vr: *const u32,
+    n: usize,
+    value: *mut f64,
+    n_values: usize,
+) -> Status {
+    // SAFETY: the contract above.
+    let (vrs, values) = unsafe { (slice(vr, n), slice_mut(value, n_values)) };
+    // SAFETY: the contract above.
+    unsafe {
+        with::<S, L>(c, |i| {
+            let read = paired(vrs, values).and_then(|(vrs, values)| {
+                vrs.iter().zip(values).try_for_each(|(vr, v)| {
+                    *v = i.slave.get(*vr)?;
+                    Ok(())
+                })
+            });
+            i.status(read)
+        })
+    }
+}
+
+/// Sets `vr[..n]` from `value[..n_values]` (scalars: the counts must agree).
+///
+/// # Safety
+/// The crate's contract: `c` a live handle or null; `vr` valid for `n`, `value` for `n_values`.
+pub unsafe fn set<S: Slave, L: Logger>(
+    c: *mut c_void,
+    vr: *const u32,
+    n: usize,
+    value: *const f64,
+    n_values: usize,
+) -> Status {
+    // SAFETY: the contract above.
+    let (vrs, values) = unsafe { (slice(vr, n), slice(value, n_values)) };
+    // SAFETY: the contract above.
+    unsafe {
+        with::<S, L>(c, |i| {
+            let set = paired(vrs, values).and_then(|(vrs, values)| {
+                vrs.iter()
+                    .zip(values)
+                    .try_for_each(|(vr, v)| i.slave.set(*vr, *v))
+            });
+            i.status(set)
+        })
+    }
+}
+
+/// Both arrays, of equal length; Err for a null one or a count mismatch.
+fn paired<A, B: AsRef<[f64]>>(vrs: Option<A>, values: Option<B>) -> Result<(A, B), String>
+where
+    A: AsRef<[u32]>,
+{
+    match (vrs, values) {
+        (Some(v), Some(x)) if v.as_ref().len() == x.as_ref().len() => Ok((v, x)),
+        (Some(_), Some(_)) => Err("one value per (scalar) variable".into()),
+        _ => Err("null array with a nonzero count".into()),
+    }
+}
+
+/// A function this FMU does not offer (the modelDescription says so): logged, Error.
+///
+/// # Safety
+/// The crate's contract: `c` is null or a live handle.
+pub unsafe fn unsupported<S: Slave, L: Logger>(c: *mut c_void, name: &str) -> Status {
+    // SAFETY: the contract above.
+    unsafe {
+        with::<S, L>(c, |i| {
+            i.logger
+                .log(ERROR, &format!("{name} is not supported by this FMU"));
+            ERROR
+        })
+    }
+}
+
+/// A getter or setter of a type this FMU has no variables of: OK for none, else Error.
+///
+/// # Safety
+/// The crate's contract: `c` is null or a live handle.
+pub unsafe fn none_of_type<S: Slave, L: Logger>(c: *mut c_void, n: usize, name: &str) -> Status {
+    // SAFETY: the contract above.
+    unsafe {
+        match n {
+            0 => with::<S, L>(c, |_| OK),
+            _ => unsupported::<S, L>(c, name),
+        }
+    }
+}
