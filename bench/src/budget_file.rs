@@ -46,6 +46,9 @@ pub struct BudgetFile {
     /// SHA-256 of an FMU plant's file.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub plant_sha256: Option<String>,
+    /// SHA-256 of the controller FMU swept in the FNN's place, if one was.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub controller_fmu_sha256: Option<String>,
     /// Sample period h, s.
     pub period_s: f64,
     /// The `--controller-cmd` swept; none for the built-in controller.
@@ -248,13 +251,31 @@ impl BudgetFile {
                 format!("{} (sha256 {})", scenario.name, scenario.sha256),
             ));
         }
-        let plant = plant_sha256(run.resolved).map_err(|e| BudgetFileError::Read {
-            path: "the FMU".into(),
-            source: e,
-        })?;
-        if self.plant_sha256 != plant {
-            let show = |s: &Option<String>| s.clone().unwrap_or_else(|| "no FMU".into());
-            return Err(mismatch("plant", show(&self.plant_sha256), show(&plant)));
+        let files = [
+            (
+                "plant",
+                "the FMU",
+                "no FMU",
+                &self.plant_sha256,
+                plant_sha256 as Hash,
+            ),
+            (
+                "controller FMU",
+                "the controller FMU",
+                "no controller FMU",
+                &self.controller_fmu_sha256,
+                controller_fmu_sha256,
+            ),
+        ];
+        for (what, path, none, in_file, hash) in files {
+            let in_run = hash(run.resolved).map_err(|source| BudgetFileError::Read {
+                path: path.into(),
+                source,
+            })?;
+            if *in_file != in_run {
+                let show = |s: &Option<String>| s.clone().unwrap_or_else(|| none.into());
+                return Err(mismatch(what, show(in_file), show(&in_run)));
+            }
         }
         if (self.period_s - run.period_s).abs() > 1e-15 {
             return Err(mismatch(
@@ -284,6 +305,22 @@ impl BudgetFile {
             ));
         }
         Ok(())
+    }
+}
+
+/// The SHA-256 of one of a run's files, None where it has none.
+type Hash = fn(&ResolvedScenario) -> Result<Option<String>, std::io::Error>;
+
+/// SHA-256 of the controller FMU's file; None without one.
+pub fn controller_fmu_sha256(
+    resolved: &ResolvedScenario,
+) -> Result<Option<String>, std::io::Error> {
+    match &resolved.controller_fmu {
+        Some(spec) => {
+            let bytes = std::fs::read(&spec.path)?;
+            Ok(Some(hil_common::scenario::sha256_hex(&bytes)))
+        }
+        None => Ok(None),
     }
 }
 

@@ -126,6 +126,7 @@ impl SweepReport {
             scenario: resolved.scenario.name.clone(),
             scenario_sha256: resolved.scenario.sha256.clone(),
             plant_sha256: budget_file::plant_sha256(resolved)?,
+            controller_fmu_sha256: budget_file::controller_fmu_sha256(resolved)?,
             period_s,
             controller_cmd: report.controller_cmd.clone(),
             controller_name: report.controller_name.clone(),

@@ -54,7 +54,8 @@ fn scenario(dir: &Path, fmu: &Path, extra: &str, horizon_s: f64) -> PathBuf {
         K[0],
         K[1],
     );
-    let path = dir.join(format!("fixed-gain-{}.toml", extra.len()));
+    let tag: String = extra.chars().filter(char::is_ascii_alphanumeric).collect();
+    let path = dir.join(format!("fixed-gain-{tag}-{horizon_s}.toml"));
     std::fs::write(&path, text).unwrap();
     path
 }
@@ -114,7 +115,8 @@ fn a_c_controller_fmu_balances_the_pendulum_in_both_modes() {
     let dir = tempfile::tempdir().unwrap();
     let fmu = fixed_gain_fmu(dir.path());
     let toml = scenario(dir.path(), &fmu, "", 200.0);
-    for mode in [&["--lockstep"][..], &[]] {
+    // Real time without the warm-up's gate: a loaded host must not keep the run from starting.
+    for mode in [&["--lockstep"][..], &["--warmup-periods", "0"]] {
         let out_dir = dir.path().join(format!("run{}", mode.len()));
         let mut args = vec!["run", toml.to_str().unwrap(), "--json", "--out"];
         args.push(out_dir.to_str().unwrap());
@@ -292,4 +294,127 @@ fn peers_close_the_two_fmus_as_hil_simulate_does() {
             .zip(&reference)
             .all(|(a, b)| (a[0] - b[0]).abs() < 1e-12));
     }
+}
+
+/// A step that sleeps past the deadline is counted like any late answer, and on the
+/// controller's own compute; one that aborts the controller process ends the run as the
+/// controller's loss (exit 4). `hil check` agrees with both from the rows.
+#[test]
+fn a_sleeping_or_aborting_controller_fmu_is_counted_as_it_happened() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = fixed_gain_fmu(dir.path());
+    let sleeping = scenario(
+        dir.path(),
+        &fmu,
+        ", fault = 3, fault_at = 1.5, fault_sleep_s = 0.02",
+        1.0,
+    );
+    let run_dir = dir.path().join("sleeping");
+    let out = run_hil(&[
+        "run",
+        sleeping.to_str().unwrap(),
+        "--duration",
+        "2.5",
+        "--warmup-periods",
+        "0",
+        "--json",
+        "--out",
+        run_dir.to_str().unwrap(),
+    ]);
+    assert_exit(&out, 1);
+    let report = json(&out);
+    let misses = report["deadline_misses"].as_u64().unwrap();
+    let by_compute = report["misses_by_compute"].as_u64().unwrap();
+    // 1 s of 20 ms steps: ~50 answers, each late and each covering ~20 samples.
+    assert!(
+        by_compute >= 500 && by_compute <= misses,
+        "{by_compute} of {misses}"
+    );
+    assert_exit(&run_hil(&["check", run_dir.to_str().unwrap()]), 1);
+    let aborting = scenario(dir.path(), &fmu, ", fault = 4, fault_at = 1.5", 1.0);
+    let run_dir = dir.path().join("aborting");
+    let args = [
+        "run",
+        aborting.to_str().unwrap(),
+        "--lockstep",
+        "--json",
+        "--out",
+    ];
+    let out = run_hil(&[&args[..], &[run_dir.to_str().unwrap()]].concat());
+    assert_exit(&out, 4);
+    let report = json(&out);
+    assert_eq!(report["plant_exit"], "controller-lost", "{report}");
+    assert_eq!(report["pass"], false);
+}
+
+/// A foreign controller FMU's live lock-step sweep lands on its offline simulated maximum within
+/// the sweep's tolerance, and its budget file belongs to that FMU: the same scenario run with
+/// another FMU is refused.
+#[test]
+fn a_controller_fmus_live_sweep_stands_beside_its_offline_budget() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = fixed_gain_fmu(dir.path());
+    let toml = scenario(dir.path(), &fmu, "", 200.0);
+    let margin = json(&run_hil(&["margin", toml.to_str().unwrap(), "--json"]));
+    let offline = margin["simulated_max_delay_s"].as_f64().unwrap();
+    let sweep_dir = dir.path().join("sweep");
+    let out = run_hil(&[
+        "sweep-delay",
+        toml.to_str().unwrap(),
+        "--lockstep",
+        "--horizon",
+        "30",
+        "--tolerance",
+        "0.002",
+        "--json",
+        "--out",
+        sweep_dir.to_str().unwrap(),
+    ]);
+    assert_exit(&out, 0);
+    let live = json(&out)["hil_max_delay_s"].as_f64().unwrap();
+    // The lower end of a bracket 2 ms wide, against the offline one (10 µs).
+    assert!(
+        (live - offline).abs() <= 0.002,
+        "live {live} s, offline {offline} s"
+    );
+    let budget = sweep_dir.join("budget.json");
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&budget).unwrap()).unwrap();
+    assert_eq!(
+        file["controller_fmu_sha256"].as_str().map(str::len),
+        Some(64)
+    );
+    // The same FMU with one more member: other bytes, so another controller to the budget.
+    let other = dir.path().join("other.fmu");
+    std::fs::copy(&fmu, &other).unwrap();
+    let mut zip = zip::ZipWriter::new_append(
+        std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(&other)
+            .unwrap(),
+    )
+    .unwrap();
+    zip.start_file(
+        "documentation/note.txt",
+        zip::write::SimpleFileOptions::default(),
+    )
+    .unwrap();
+    std::io::Write::write_all(&mut zip, b"a rebuilt controller").unwrap();
+    zip.finish().unwrap();
+    let run_dir = dir.path().join("refused");
+    let out = run_hil(&[
+        "run",
+        toml.to_str().unwrap(),
+        "--lockstep",
+        "--controller-fmu",
+        other.to_str().unwrap(),
+        "--budget",
+        budget.to_str().unwrap(),
+        "--out",
+        run_dir.to_str().unwrap(),
+    ]);
+    assert_exit(&out, 2);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("controller FMU"), "{stderr}");
 }

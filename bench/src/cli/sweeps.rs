@@ -171,8 +171,9 @@ pub(super) fn publish_sweep(
     ExitCode::from(exit::OK)
 }
 
+/// `hil sweep-delay`: `scenario` with its controller FMU if one is given.
 pub(super) fn sweep(
-    scenario: &str,
+    (scenario, controller_fmu): (&str, Option<&std::path::Path>),
     out: Option<PathBuf>,
     overwrite: bool,
     json: bool,
@@ -185,7 +186,7 @@ pub(super) fn sweep(
     if let Err(e) = checked {
         return bad_input(e);
     }
-    let resolved = match ResolvedScenario::load(scenario) {
+    let resolved = match ResolvedScenario::load_with(scenario, controller_fmu) {
         Ok(b) => b,
         Err(e) => return bad_input(e),
     };
@@ -395,6 +396,10 @@ pub(super) struct SweepDelayArgs {
     /// (the user vouches that it is the same controller). 1-64 of [A-Za-z0-9_.-].
     #[arg(long, value_name = "NAME", requires = "controller_cmd", value_parser = controller_name)]
     pub(super) controller_name: Option<String>,
+    /// Sweep this controller FMU in the built-in controller's place (as `hil run
+    /// --controller-fmu`): its live maximum delay beside `hil margin --controller-fmu`.
+    #[arg(long, value_name = "FMU", conflicts_with = "controller_cmd")]
+    pub(super) controller_fmu: Option<PathBuf>,
     #[command(flatten)]
     pub(super) net: Box<hil_net::NetArgs>,
 }
@@ -417,6 +422,7 @@ impl SweepDelayArgs {
             controller_name: self.controller_name,
             net,
         };
-        sweep(&self.scenario, self.out, self.overwrite, self.json, options)
+        let scenario = (self.scenario.as_str(), self.controller_fmu.as_deref());
+        sweep(scenario, self.out, self.overwrite, self.json, options)
     }
 }
