@@ -325,9 +325,11 @@ fn a_sleeping_or_aborting_controller_fmu_is_counted_as_it_happened() {
     let report = json(&out);
     let misses = report["deadline_misses"].as_u64().unwrap();
     let by_compute = report["misses_by_compute"].as_u64().unwrap();
-    // 1 s of 20 ms steps: ~50 answers, each late and each covering ~20 samples.
+    // From 1.5 s every step sleeps 20 ms (and steps through the periods it skipped): the last
+    // second is all misses, and some are put on the controller's compute.
+    assert!(misses >= 500, "{misses} misses");
     assert!(
-        by_compute >= 500 && by_compute <= misses,
+        by_compute > 0 && by_compute <= misses,
         "{by_compute} of {misses}"
     );
     assert_exit(&run_hil(&["check", run_dir.to_str().unwrap()]), 1);
