@@ -7,7 +7,7 @@
 //! hands it [`ModelDescription::for_fmi_crate`]: the few fields its binary interface reads.
 //!
 //! ```
-//! use plant_sim::fmu_import::model_description::{ModelDescription, VariableType};
+//! use hil_fmu_import::model_description::{ModelDescription, VariableType};
 //! let xml = r#"<fmiModelDescription fmiVersion="3.0" modelName="m" instantiationToken="{1}">
 //!   <CoSimulation modelIdentifier="m"/>
 //!   <UnitDefinitions><Unit name="rad"/></UnitDefinitions>
