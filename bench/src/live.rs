@@ -296,7 +296,12 @@ fn controller_config(
 ) -> ControllerRunConfig {
     ControllerRunConfig {
         controller: resolved.config.clone(),
-        fmu: resolved.controller_fmu.clone(),
+        fmu: resolved.controller_fmu.clone().map(|mut spec| {
+            spec.period_s = options.period_s.unwrap_or(spec.period_s);
+            let live = hil_common::scenario::live_call_limit_s(spec.period_s);
+            spec.call_limit_s.get_or_insert(live);
+            spec
+        }),
         process: Some(ProcessConfig {
             wake: options.wake,
             report: Some(run.dir.path().join("controller.json")),
@@ -468,6 +473,10 @@ pub fn run(
         ));
     }
     report.controller_json = controller_report.is_some();
+    if let Some(hung) = controller_watchdog(run, controller_report.is_some()) {
+        let said = report.failure.take().map_or(String::new(), |f| f + "; ");
+        report.failure = Some(format!("{said}{hung}"));
+    }
     if supervised.foreign_realtime.is_some() {
         report.realtime.controller = supervised.foreign_realtime;
     }
@@ -480,6 +489,14 @@ pub fn run(
     }
     judge(&mut report, options.limits);
     finish(resolved, options, run, &recorded.trajectory, report)
+}
+
+/// What the controller's watchdog said of a controller-FMU call that hung, if it ended the
+/// controller (which then wrote no report).
+fn controller_watchdog(run: &Claimed, reported: bool) -> Option<String> {
+    let file = run.dir.path().join(controller::fmu::WATCHDOG_FILE);
+    let said = std::fs::read_to_string(file).ok().filter(|_| !reported)?;
+    Some(said.trim().to_owned())
 }
 
 /// A real-time run's host baseline, on the plant's and the controller's CPUs and priority,

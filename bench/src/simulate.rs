@@ -6,6 +6,7 @@ use fnn::LoopController;
 use fnn::Observation;
 use hil_common::scenario::SensorSpec;
 use plant_sim::sampling::{self, Answer, End, PathOptions, PlantPath, Plants, Seam};
+use plant_sim::watchdog::Watchdog;
 use plant_sim::{Native, Plant, Sensor, StepError, Stepper};
 
 use crate::ResolvedScenario;
@@ -34,7 +35,13 @@ pub struct LoopOptions {
     /// A recorded run's timing as the delay model (`hil sweep --timing-from`): each command
     /// acts at its recorded arrival offset, a recorded miss holds the last one.
     pub timing: Option<std::sync::Arc<plant_sim::replay::Timing>>,
+    /// The limit of one call into a plant FMU ([`OFFLINE_CALL_LIMIT`] unless the scenario's
+    /// `[run] call_timeout_s`): a call past it ends the process with exit 4, naming it.
+    pub call_limit: std::time::Duration,
 }
+
+/// The default limit of one plant-FMU call offline, as in lock-step.
+pub const OFFLINE_CALL_LIMIT: std::time::Duration = std::time::Duration::from_secs(10);
 
 impl LoopOptions {
     /// The scenario's own run settings with the given delay.
@@ -50,6 +57,10 @@ impl LoopOptions {
             divergence_bound: 1e6,
             sensor: s.sensor.clone(),
             timing: None,
+            call_limit: s
+                .run
+                .call_timeout_s
+                .map_or(OFFLINE_CALL_LIMIT, std::time::Duration::from_secs_f64),
         }
     }
 }
@@ -109,6 +120,15 @@ struct InProcess<'c, F> {
     keep_going: bool,
     aborted: Option<SwingUpFailure>,
     timing: Option<&'c plant_sim::replay::Timing>,
+    watchdog: Option<Watchdog>,
+}
+
+/// A watchdog on a plant FMU run inside `hil`: a hung call ends `hil` with exit 4, named.
+fn plant_watchdog(limit: std::time::Duration) -> Watchdog {
+    Watchdog::with(limit, |o| {
+        eprintln!("hil: {}", o.message("plant"));
+        std::process::exit(i32::from(hil_common::exit::PEER_LOST))
+    })
 }
 
 impl<F: FnMut(&Sample<'_>) -> bool> Seam for InProcess<'_, F> {
@@ -177,6 +197,20 @@ impl<F: FnMut(&Sample<'_>) -> bool> Seam for InProcess<'_, F> {
     fn stop_requested(&mut self) -> bool {
         !self.keep_going
     }
+
+    #[inline]
+    fn plant_call(&mut self, call: plant_sim::watchdog::PlantCall, t: f64) {
+        if let Some(w) = &self.watchdog {
+            w.enter(call, t);
+        }
+    }
+
+    #[inline]
+    fn plant_returned(&mut self) {
+        if let Some(w) = &self.watchdog {
+            w.leave();
+        }
+    }
 }
 
 /// The same loop over any [`Stepper`] (an FMU loaded in this process, for `hil simulate` of an
@@ -206,6 +240,7 @@ pub fn run_stepper_loop<P: Stepper + ?Sized>(
         keep_going: true,
         aborted: None,
         timing: options.timing.as_deref(),
+        watchdog: plant.may_hang().then(|| plant_watchdog(options.call_limit)),
     };
     let Ok(end) = sampling::run(&mut Plants::new(plant, None), &mut path, &mut seam, steps);
     let (samples, diverged) = match end {

@@ -2,12 +2,28 @@
 //! inputs (states, derivatives, reference, time), steps the FMU over the period and reads `u`.
 //! FMI 2.0 and 3.0 Co-Simulation, through the same importer as plant FMUs.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use fnn::{ControllerStats, LoopController, Observation, StepError};
 use hil_common::scenario::{ControllerFmuSpec, FmuInterface};
 use hil_fmu_import::model_description::{Causality, ModelDescription, VariableType};
+use hil_fmu_import::watchdog::{Overrun, Watchdog};
 use hil_fmu_import::{fmu_log, lookup, Backend, Integration, Kind, OpenError, VariableError};
+
+/// The file the watchdog leaves in the run folder before it ends the process.
+pub const WATCHDOG_FILE: &str = "controller-watchdog.txt";
+
+/// The exit code of a process the watchdog ended (the bench's "peer lost").
+pub const WATCHDOG_EXIT: i32 = 4;
+
+/// The watched calls, by code.
+const CALLS: &[&str] = &[
+    "no call",
+    "the controller FMU's setup and initialization",
+    "the controller FMU's period (set the inputs, doStep, get u)",
+];
+const SETUP: u8 = 1;
+const PERIOD: u8 = 2;
 
 /// Most inputs a controller FMU is fed: states, derivatives, reference and time.
 const MAX_FED: usize = 3 * hil_common::link::MAX_STATES + 1;
@@ -72,6 +88,7 @@ pub struct FmuController {
     last_u: f64,
     stats: ControllerStats,
     failed: Option<String>,
+    watchdog: Watchdog,
 }
 
 // SAFETY: the instance is only ever called from the thread that holds the controller, one call
@@ -207,14 +224,61 @@ impl Mapped {
     }
 }
 
+/// Says which call hung (on stderr and in `file`, if given) and ends the process.
+fn overrun(o: Overrun, path: &str, file: Option<&Path>) {
+    let message = format!("controller FMU {path}: {}", o.message("controller FMU"));
+    eprintln!("controller: {message}");
+    if let Some(file) = file {
+        let _ = hil_common::files::write_atomic(file, (message + "\n").as_bytes());
+    }
+    std::process::exit(WATCHDOG_EXIT)
+}
+
 impl FmuController {
-    /// Opens, maps and initializes the FMU at t = 0 for a loop of `states` states.
+    /// Opens, maps and initializes the FMU at t = 0 for a loop of `states` states, watched:
+    /// a call past the spec's limit ends the process with [`WATCHDOG_EXIT`].
     pub fn open(
         path: &Path,
         spec: &ControllerFmuSpec,
         states: usize,
     ) -> Result<Self, ControllerFmuError> {
+        Self::open_watched(path, spec, states, None)
+    }
+
+    /// As [`open`](Self::open); an overrun also leaves its message in `watchdog_file`.
+    pub fn open_watched(
+        path: &Path,
+        spec: &ControllerFmuSpec,
+        states: usize,
+        watchdog_file: Option<PathBuf>,
+    ) -> Result<Self, ControllerFmuError> {
         let shown = path.display().to_string();
+        let limit = spec
+            .call_limit()
+            .map_err(|problem| ControllerFmuError::Mapping {
+                path: shown.clone(),
+                problem,
+            })?;
+        let watched = shown.clone();
+        let watchdog = Watchdog::start(limit, CALLS, move |o| {
+            overrun(o, &watched, watchdog_file.as_deref());
+        });
+        watchdog.enter(SETUP, 0.0);
+        let opened = Self::opened(path, spec, states, &shown, watchdog);
+        if let Ok(c) = &opened {
+            c.watchdog.leave();
+        }
+        opened
+    }
+
+    fn opened(
+        path: &Path,
+        spec: &ControllerFmuSpec,
+        states: usize,
+        shown: &str,
+        watchdog: Watchdog,
+    ) -> Result<Self, ControllerFmuError> {
+        let shown = shown.to_owned();
         if spec.interface == FmuInterface::ModelExchange {
             return Err(ControllerFmuError::Mapping {
                 path: shown,
@@ -249,6 +313,7 @@ impl FmuController {
             last_u: 0.0,
             stats: ControllerStats::default(),
             failed: None,
+            watchdog,
         };
         controller.initialize(&mapped.parameters)?;
         Ok(controller)
@@ -333,7 +398,10 @@ impl LoopController for FmuController {
             return Err(e);
         }
         self.stats.samples += 1;
-        match self.exchange(obs.t) {
+        self.watchdog.enter(PERIOD, obs.t);
+        let exchanged = self.exchange(obs.t);
+        self.watchdog.leave();
+        match exchanged {
             Ok(u) if u.is_finite() => {
                 self.last_u = u;
                 Ok(u)

@@ -139,7 +139,8 @@ fn main() -> ExitCode {
         net: process.net.clone(),
         yield_when_spinning: yields(&realtime, process.plant_cpu),
     };
-    let mut report = match config.build().and_then(|c| node::run(c, &options)) {
+    let run_dir = process.report.as_deref().and_then(std::path::Path::parent);
+    let mut report = match config.build(run_dir).and_then(|c| node::run(c, &options)) {
         Ok(r) => r,
         Err(
             e @ (node::NodeError::Build(_) | node::NodeError::Fmu(_) | node::NodeError::Abi { .. }),

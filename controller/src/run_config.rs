@@ -9,12 +9,15 @@
 //! assert_eq!((process.wake.name(), process.startup_timeout_s), ("event", 10.0));
 //! ```
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use fnn::ControllerConfig;
 use serde::{Deserialize, Serialize};
 
 use crate::node::Wake;
+
+/// The file in the run folder a controller FMU's log messages go to, one a line.
+pub const FMU_LOG: &str = "controller-fmu.log";
 
 /// One controller run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -31,13 +34,29 @@ pub struct RunConfig {
 }
 
 impl RunConfig {
-    /// The controller this configuration names: its controller FMU, else the FNN.
-    pub fn build(&self) -> Result<Box<dyn fnn::LoopController>, crate::node::NodeError> {
+    /// The controller this configuration names: its controller FMU, else the FNN. A controller
+    /// FMU's log goes to [`FMU_LOG`] in `run_dir` (the report's folder), where its watchdog
+    /// also leaves [`WATCHDOG_FILE`](crate::fmu::WATCHDOG_FILE) if a call hangs.
+    pub fn build(
+        &self,
+        run_dir: Option<&Path>,
+    ) -> Result<Box<dyn fnn::LoopController>, crate::node::NodeError> {
         let fnn = fnn::build(&self.controller)?;
         let Some(spec) = &self.fmu else {
             return Ok(fnn);
         };
-        let fmu = crate::fmu::FmuController::open(spec.path.as_ref(), spec, fnn.states())?;
+        if let Some(dir) = run_dir {
+            if let Err(e) = hil_fmu_import::fmu_log::mirror_to(&dir.join(FMU_LOG)) {
+                eprintln!("controller: warning: the FMU's log is not kept in {FMU_LOG}: {e}");
+            }
+        }
+        let watchdog_file = run_dir.map(|d| d.join(crate::fmu::WATCHDOG_FILE));
+        let fmu = crate::fmu::FmuController::open_watched(
+            spec.path.as_ref(),
+            spec,
+            fnn.states(),
+            watchdog_file,
+        )?;
         Ok(Box::new(fmu))
     }
 }

@@ -384,6 +384,10 @@ impl Stepper for FmuPlant {
         self.variable_steps
     }
 
+    fn may_hang(&self) -> bool {
+        true
+    }
+
     fn describe(&self) -> String {
         let estimated: Vec<&str> = self
             .derivative_refs

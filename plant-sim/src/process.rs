@@ -53,6 +53,9 @@ fn bad(message: impl std::fmt::Display) -> ProcessError {
     ProcessError::BadInput(message.to_string())
 }
 
+/// The file in the run folder a plant FMU's log messages go to, one a line.
+pub const FMU_LOG: &str = "plant-fmu.log";
+
 /// Runs the plant process this configuration describes.
 pub fn run(config: &RunConfig) -> Result<Finished, ProcessError> {
     let scenario = Scenario::load(&config.scenario).map_err(bad)?;
@@ -74,6 +77,12 @@ pub fn run(config: &RunConfig) -> Result<Finished, ProcessError> {
             initial_state.len(),
             scenario.states()
         )));
+    }
+    if matches!(scenario.plant, hil_common::scenario::PlantSpec::Fmu(_)) || config.swap.is_some() {
+        let log = config.out.join(FMU_LOG);
+        if let Err(e) = hil_fmu_import::fmu_log::mirror_to(&log) {
+            eprintln!("plant-sim: warning: the FMU's log is not kept in {FMU_LOG}: {e}");
+        }
     }
     watchdog.enter(crate::watchdog::PlantCall::Instantiate, 0.0);
     let opened = crate::spec::stepper(&scenario, &initial_state);

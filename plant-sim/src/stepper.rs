@@ -36,6 +36,10 @@ pub trait Stepper {
     fn restart(&mut self, t: f64, x0: &[f64]) -> Result<(), StepError>;
     /// One line for reports: what runs, and any estimated derivatives.
     fn describe(&self) -> String;
+    /// A foreign plant (an FMU), whose calls may hang and are watched.
+    fn may_hang(&self) -> bool {
+        false
+    }
     /// Whether a command can drive it (an FMU without inputs runs open loop only).
     fn has_input(&self) -> bool {
         true

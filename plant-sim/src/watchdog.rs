@@ -3,13 +3,13 @@
 //! foreign library cannot be cancelled in its thread, so the process goes, after leaving the
 //! recorder a moment to write the rows that reached it (docs/fmu.md, "Calls that hang").
 //!
-//! The loop's side is two relaxed stores a call and no clock read: it bumps a counter and says
-//! which call it is in; the watchdog thread samples them and sees a call that has not moved.
+//! The watch itself is the FMU importer's ([`hil_fmu_import::watchdog`]): two relaxed stores a
+//! call on the loop's side, no clock read.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
-use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
+
+use hil_fmu_import::watchdog::Overrun;
 
 /// What the plant is doing, as the watchdog names it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -25,117 +25,60 @@ pub enum PlantCall {
     Step = 3,
 }
 
-impl PlantCall {
-    fn name(code: u8) -> &'static str {
-        match code {
-            1 => "the plant's instantiation and initialization",
-            2 => "the plant's state and derivative read",
-            _ => "the plant's step (doStep, or the Model Exchange integration)",
-        }
-    }
-}
-
 /// The file the watchdog leaves in the run folder before it ends the process.
 pub const WATCHDOG_FILE: &str = "plant-watchdog.txt";
 
 /// The exit code of a process the watchdog ended (the bench's "peer lost").
 pub const WATCHDOG_EXIT: i32 = 4;
 
-struct Shared {
-    calls: AtomicU64,
-    current: AtomicU8,
-    time_bits: AtomicU64,
-    /// The watchdog itself is ending the process: not the plant's end.
-    ending: AtomicBool,
-}
+/// The names of the [`PlantCall`] codes, as the watchdog gives them.
+const NAMES: &[&str] = &[
+    "no plant call",
+    "the plant's instantiation and initialization",
+    "the plant's state and derivative read",
+    "the plant's step (doStep, or the Model Exchange integration)",
+];
 
-/// The loop's handle; the watchdog thread runs until the process ends.
-#[derive(Clone)]
-pub struct Watchdog {
-    shared: Arc<Shared>,
-}
-
-impl std::fmt::Debug for Watchdog {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("Watchdog")
-    }
-}
+/// The loop's handle on the FMU importer's watchdog, in plant calls.
+#[derive(Debug, Clone)]
+pub struct Watchdog(hil_fmu_import::watchdog::Watchdog);
 
 impl Watchdog {
     /// Starts the watchdog thread: a call that stays in progress for `limit` ends the
     /// process, after writing [`WATCHDOG_FILE`] into `out`.
     pub fn start(limit: Duration, out: PathBuf) -> Self {
-        let shared = Arc::new(Shared {
-            calls: AtomicU64::new(0),
-            current: AtomicU8::new(PlantCall::Idle as u8),
-            time_bits: AtomicU64::new(0),
-            ending: AtomicBool::new(false),
-        });
-        let watched = Arc::clone(&shared);
-        let _ = std::thread::Builder::new()
-            .name("watchdog".into())
-            .spawn(move || watch(&watched, limit, &out));
-        Self { shared }
+        Self::with(limit, move |o| overrun(o, &out))
+    }
+
+    /// A watchdog whose overrun goes to `on_overrun` (an FMU run offline, inside `hil`).
+    pub fn with(limit: Duration, on_overrun: impl hil_fmu_import::watchdog::OnOverrun) -> Self {
+        Self(hil_fmu_import::watchdog::Watchdog::start(
+            limit, NAMES, on_overrun,
+        ))
     }
 
     /// The loop enters `call` for the sample at `t`.
     #[inline]
     pub fn enter(&self, call: PlantCall, t: f64) {
-        let s = &self.shared;
-        s.time_bits.store(t.to_bits(), Ordering::Relaxed);
-        s.calls.fetch_add(1, Ordering::Relaxed);
-        s.current.store(call as u8, Ordering::Relaxed);
+        self.0.enter(call as u8, t);
     }
 
     /// The call returned.
     #[inline]
     pub fn leave(&self) {
-        self.shared
-            .current
-            .store(PlantCall::Idle as u8, Ordering::Relaxed);
+        self.0.leave();
     }
 
     /// The plant call in progress and its sample time, unless none is or the watchdog is
     /// ending the process. Lock-free: an exit handler or a signal handler may ask.
     pub fn in_call(&self) -> Option<(&'static str, f64)> {
-        let s = &self.shared;
-        let call = s.current.load(Ordering::Relaxed);
-        if call == PlantCall::Idle as u8 || s.ending.load(Ordering::Relaxed) {
-            return None;
-        }
-        let t = f64::from_bits(s.time_bits.load(Ordering::Relaxed));
-        Some((PlantCall::name(call), t))
-    }
-}
-
-/// Samples the loop's call every `limit / 8` (1 ms to 100 ms); the same call seen in progress
-/// for `limit` ends the process.
-fn watch(shared: &Shared, limit: Duration, out: &std::path::Path) {
-    let tick = (limit / 8).clamp(Duration::from_millis(1), Duration::from_millis(100));
-    let mut seen = (u64::MAX, Instant::now());
-    loop {
-        std::thread::sleep(tick);
-        let call = shared.current.load(Ordering::Relaxed);
-        let count = shared.calls.load(Ordering::Relaxed);
-        if call == PlantCall::Idle as u8 || count != seen.0 {
-            seen = (count, Instant::now());
-            continue;
-        }
-        if seen.1.elapsed() >= limit {
-            let t = f64::from_bits(shared.time_bits.load(Ordering::Relaxed));
-            shared.ending.store(true, Ordering::Relaxed);
-            overrun(PlantCall::name(call), t, limit, out);
-        }
+        self.0.in_call()
     }
 }
 
 /// Says which call hung, leaves the recorder time to write what reached it, and ends.
-fn overrun(call: &str, t: f64, limit: Duration, out: &std::path::Path) -> ! {
-    let message = format!(
-        "{call} at t = {t} s did not return within {} s (the plant call limit): the process is \
-         ended, since a call hung in the FMU cannot be cancelled",
-        limit.as_secs_f64()
-    );
+fn overrun(o: Overrun, out: &std::path::Path) {
+    let message = o.message("plant");
     eprintln!("plant-sim: {message}");
     let _ = hil_common::files::write_atomic(&out.join(WATCHDOG_FILE), (message + "\n").as_bytes());
     // The recorder makes its rows durable every 100 ms.

@@ -158,6 +158,12 @@ fn bad_controller_fmus_end_with_a_clear_exit_code() {
     assert_exit(&out, 4);
     let text = String::from_utf8_lossy(&out.stdout) + String::from_utf8_lossy(&out.stderr);
     assert!(text.contains("injected step failure"), "{text}");
+    // The FMU's log is the run's too, beside the report.
+    let log = std::fs::read_to_string(run_dir.join("controller-fmu.log")).unwrap();
+    assert!(
+        log.contains("[ERROR] fixed_gain: injected step failure"),
+        "{log}"
+    );
     let fails_at_once = scenario(dir.path(), &fmu, ", fault = 2", 1.0);
     let sim_dir = dir.path().join("sim");
     let out = run_hil(&[
@@ -179,6 +185,14 @@ fn bad_controller_fmus_end_with_a_clear_exit_code() {
         let stderr = String::from_utf8_lossy(&out.stderr);
         let name = named.split('"').nth(1).unwrap();
         assert!(stderr.contains(&format!("`{name}`")), "{stderr}");
+    }
+    for limit in ["-1.0", "nan", "1e9"] {
+        let bad = dir.path().join("bad-limit.toml");
+        std::fs::write(&bad, format!("{text}call_limit_s = {limit}\n")).unwrap();
+        let out = run_hil(&["simulate", bad.to_str().unwrap()]);
+        assert_exit(&out, 2);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains("call_limit_s"), "{limit}: {stderr}");
     }
 }
 
@@ -347,6 +361,52 @@ fn a_sleeping_or_aborting_controller_fmu_is_counted_as_it_happened() {
     let report = json(&out);
     assert_eq!(report["plant_exit"], "controller-lost", "{report}");
     assert_eq!(report["pass"], false);
+}
+
+/// A step that never returns is ended by the controller FMU's watchdog at its call limit,
+/// naming the call: offline `hil simulate` exits 4 instead of hanging; live, the controller
+/// process ends, the plant's rows up to then are kept, and the report says which call hung.
+#[test]
+fn a_hung_controller_fmu_is_ended_at_its_call_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = fixed_gain_fmu(dir.path());
+    let base = scenario(
+        dir.path(),
+        &fmu,
+        ", fault = 3, fault_at = 1.5, fault_sleep_s = 60.0",
+        1.0,
+    );
+    let hung = dir.path().join("hung.toml");
+    let text = std::fs::read_to_string(&base).unwrap() + "call_limit_s = 0.5\n";
+    std::fs::write(&hung, text).unwrap();
+    let started = std::time::Instant::now();
+    let out = run_hil(&["simulate", hung.to_str().unwrap(), "--duration", "2"]);
+    assert_exit(&out, 4);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("doStep, get u) at t = 1.") && stderr.contains("within 0.5 s"),
+        "{stderr}"
+    );
+    assert!(started.elapsed().as_secs() < 30, "{:?}", started.elapsed());
+    let run_dir = dir.path().join("hung");
+    let args = [
+        "run",
+        hung.to_str().unwrap(),
+        "--lockstep",
+        "--json",
+        "--out",
+    ];
+    let out = run_hil(&[&args[..], &[run_dir.to_str().unwrap()]].concat());
+    assert_exit(&out, 4);
+    let report = json(&out);
+    let failure = report["failure"].as_str().unwrap_or_default();
+    assert!(failure.contains("did not return within 0.5 s"), "{report}");
+    assert_eq!(report["pass"], false);
+    let said = std::fs::read_to_string(run_dir.join("controller-watchdog.txt")).unwrap();
+    assert!(said.contains("the controller FMU's period"), "{said}");
+    let rows = std::fs::read_to_string(run_dir.join("trajectory.csv")).unwrap();
+    let kept = rows.lines().filter(|l| !l.starts_with('#')).count();
+    assert!((1450..=1600).contains(&kept), "{kept} rows kept");
 }
 
 /// A foreign controller FMU's live lock-step sweep lands on its offline simulated maximum within

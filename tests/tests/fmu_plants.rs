@@ -523,7 +523,7 @@ fn hung_scenario(dir: &std::path::Path, open_loop: bool) -> std::path::PathBuf {
 
 #[test]
 fn a_hung_do_step_ends_the_run_in_bounded_time_in_every_mode_naming_the_call() {
-    for mode in ["--lockstep", "real-time", "--open-loop"] {
+    for mode in ["--lockstep", "real-time", "--open-loop", "simulate"] {
         let dir = scratch_dir(&format!("hung-{}", mode.trim_start_matches('-')));
         let scenario = hung_scenario(&dir, mode == "--open-loop");
         let out = dir.join("run");
@@ -531,6 +531,8 @@ fn a_hung_do_step_ends_the_run_in_bounded_time_in_every_mode_naming_the_call() {
         let started = std::time::Instant::now();
         let result = match mode {
             "real-time" => hil_tests::run_real_time(&["run", s, "--out", o]),
+            // Offline the FMU runs inside hil, under the same limit.
+            "simulate" => hil(&["simulate", s, "--out", o]),
             m => hil(&["run", s, m, "--out", o]),
         };
         let took = started.elapsed();
@@ -545,6 +547,9 @@ fn a_hung_do_step_ends_the_run_in_bounded_time_in_every_mode_naming_the_call() {
             text.contains("doStep") && text.contains("at t = 0.5 s did not return within 1 s"),
             "{mode}: {text}"
         );
+        if mode == "simulate" {
+            continue;
+        }
         // Every row up to the hung step reached the disk.
         let csv = out.join("trajectory.csv");
         let rows = match mode {

@@ -47,6 +47,24 @@ pub struct ControllerFmuSpec {
     /// The loop's state names, filled in by the bench (for the naming convention).
     #[serde(default)]
     pub state_names: Vec<String>,
+    /// Seconds one call into the FMU (its setup, or a period's set, `doStep` and get) may take
+    /// before the process is ended, naming the call (a hung FMU cannot be cancelled). Absent:
+    /// [`DEFAULT_CALL_LIMIT_S`] offline, and in `hil run` ten periods but at least 1 s (within
+    /// the plant's 1 s "stopped answering"). From 1 ms to 1 h.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub call_limit_s: Option<f64>,
+}
+
+/// The default limit of one controller-FMU call offline (`hil simulate`, `margin`, `sweep`), s.
+pub const DEFAULT_CALL_LIMIT_S: f64 = 10.0;
+
+/// The range `call_limit_s` takes, s.
+pub const CALL_LIMIT_RANGE_S: (f64, f64) = (1e-3, 3600.0);
+
+/// The default limit of one controller-FMU call in a live run of period `period_s`: ten
+/// periods, but at least 1 s.
+pub fn live_call_limit_s(period_s: f64) -> f64 {
+    (10.0 * period_s).max(1.0)
 }
 
 impl ControllerFmuSpec {
@@ -64,6 +82,21 @@ impl ControllerFmuSpec {
             interface: FmuInterface::Auto,
             period_s: 0.0,
             state_names: Vec::new(),
+            call_limit_s: None,
+        }
+    }
+}
+
+impl ControllerFmuSpec {
+    /// The call limit this spec gives, checked: finite and within [`CALL_LIMIT_RANGE_S`].
+    pub fn call_limit(&self) -> Result<std::time::Duration, String> {
+        let limit = self.call_limit_s.unwrap_or(DEFAULT_CALL_LIMIT_S);
+        let (low, high) = CALL_LIMIT_RANGE_S;
+        match limit.is_finite() && (low..=high).contains(&limit) {
+            true => Ok(std::time::Duration::from_secs_f64(limit)),
+            false => Err(format!(
+                "[controller.fmu] call_limit_s = {limit} is outside {low} s to {high} s"
+            )),
         }
     }
 }

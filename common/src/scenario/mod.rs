@@ -11,7 +11,9 @@ use serde::Deserialize;
 mod controller_fmu;
 mod validate;
 
-pub use controller_fmu::ControllerFmuSpec;
+pub use controller_fmu::{
+    live_call_limit_s, ControllerFmuSpec, CALL_LIMIT_RANGE_S, DEFAULT_CALL_LIMIT_S,
+};
 
 /// Built-in scenarios: name and file text (the shipped `scenarios/*.toml`).
 pub const BUILTINS: &[(&str, &str)] = &[

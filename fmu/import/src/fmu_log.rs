@@ -1,13 +1,48 @@
 //! The FMU's own log messages. The `fmi` crate forwards an FMU's logger callback to the `log`
 //! crate; this logger keeps the last few so a failing call can show what the FMU said (e.g. a
-//! wrong GUID), instead of dropping them.
+//! wrong GUID), instead of dropping them. [`mirror_to`] also writes every message to the run's
+//! log file, one line each, up to [`MIRRORED_MAX`] lines.
 
 use std::collections::VecDeque;
-use std::sync::Mutex;
+use std::io::Write;
+use std::path::Path;
+use std::sync::{Mutex, OnceLock};
 
 /// Messages kept (the newest), and the longest kept message, in characters.
 const KEPT: usize = 8;
 const LONGEST: usize = 400;
+
+/// Lines a mirror file takes at most; one more says the rest were dropped.
+pub const MIRRORED_MAX: u64 = 10_000;
+
+struct Mirror {
+    file: std::fs::File,
+    lines: u64,
+}
+
+static MIRROR: OnceLock<Mutex<Mirror>> = OnceLock::new();
+
+/// Writes every message the FMU logs from now on to `path` as well (created or truncated), for
+/// the run's log. Once per process: a second call is refused.
+pub fn mirror_to(path: &Path) -> std::io::Result<()> {
+    install();
+    let file = std::fs::File::create(path)?;
+    MIRROR
+        .set(Mutex::new(Mirror { file, lines: 0 }))
+        .map_err(|_| std::io::Error::other("the FMU log is mirrored already"))
+}
+
+fn mirror(text: &str) {
+    let Some(Ok(mut m)) = MIRROR.get().map(Mutex::lock) else {
+        return;
+    };
+    m.lines += 1;
+    let _ = match m.lines {
+        n if n <= MIRRORED_MAX => writeln!(m.file, "{text}"),
+        n if n == MIRRORED_MAX + 1 => writeln!(m.file, "[hil] further FMU messages dropped"),
+        _ => Ok(()),
+    };
+}
 
 struct FmuLog {
     messages: Mutex<VecDeque<String>>,
@@ -35,6 +70,7 @@ impl log::Log for FmuLog {
             text.truncate(cut);
             text.push('…');
         }
+        mirror(&text);
         let Ok(mut messages) = self.messages.lock() else {
             return;
         };
@@ -101,5 +137,31 @@ mod tests {
         );
         assert_eq!(take(), None);
         assert_eq!(with_fmu_log("failed".into()), "failed");
+    }
+
+    #[test]
+    fn a_mirror_takes_every_message_up_to_its_bound_then_says_so() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("fmu.log");
+        mirror_to(&path).unwrap();
+        assert!(mirror_to(&path).is_err(), "once per process");
+        for i in 0..MIRRORED_MAX + 5 {
+            log::logger().log(
+                &log::Record::builder()
+                    .args(format_args!("said {i}"))
+                    .level(log::Level::Warn)
+                    .module_path(Some("fmu"))
+                    .build(),
+            );
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len() as u64, MIRRORED_MAX + 1);
+        assert_eq!(lines[0], "[WARN] said 0");
+        assert_eq!(
+            lines[lines.len() - 2],
+            format!("[WARN] said {}", MIRRORED_MAX - 1)
+        );
+        assert_eq!(lines[lines.len() - 1], "[hil] further FMU messages dropped");
     }
 }

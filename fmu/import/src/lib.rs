@@ -11,7 +11,8 @@
 //! | [`model_exchange`] | a Model Exchange FMU integrated by the importer (RK4, events) |
 //! | [`archive`] | bounded unpacking, stale folders removed |
 //! | [`model_description`] | modelDescription.xml, read tolerantly |
-//! | [`fmu_log`] | the FMU's log messages, kept bounded for error messages |
+//! | [`fmu_log`] | the FMU's log messages, kept bounded for error messages, mirrored to a log file |
+//! | [`watchdog`] | the limit on one FMU call (a hung call ends the process, named) |
 
 pub mod archive;
 pub mod backend;
@@ -21,6 +22,7 @@ pub mod model_description;
 pub mod model_exchange;
 pub mod open;
 pub mod variable;
+pub mod watchdog;
 
 pub use backend::Backend;
 pub use model_exchange::{EventLog, Integration, KEPT_EVENT_TIMES};
