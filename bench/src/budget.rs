@@ -1,6 +1,7 @@
 //! The delay budget: the analytic delay margin of the design loop and the largest delay the
 //! full nonlinear adaptive loop survives, found by bisection on a small-signal growth rate.
 
+pub use crate::controller_gain::GainSource;
 use fnn::margin::{delay_margin, DelayMargin, MarginError};
 use fnn::place::{place_rows, PlaceError};
 use nalgebra::{DMatrix, DVector};
@@ -94,14 +95,14 @@ pub struct DesignLoop {
 pub fn design_loop(resolved: &ResolvedScenario) -> Result<DesignLoop, BudgetError> {
     let n = resolved.states();
     let (a, b) = resolved.plant.linearize(&vec![0.0; n], &[0.0]);
-    let Some(source) = GainSource::of(resolved) else {
+    if resolved.controller_fmu.is_none() {
         return placed_loop(resolved, a, b);
+    }
+    let (gain, source) = match &resolved.scenario.external {
+        Some(e) => (e.gain.clone(), GainSource::External),
+        None => crate::controller_gain::linearized(resolved)?,
     };
-    let gain = match source {
-        GainSource::External => resolved.scenario.external.as_ref().map(|e| e.gain.clone()),
-        GainSource::FiniteDifferences => Some(crate::controller_gain::linearized(resolved)?),
-    };
-    gain_loop(a, b, gain.unwrap_or_default(), Some(source))
+    gain_loop(a, b, gain, Some(source))
 }
 
 /// The delay margin of u = −K x on (A, B).
@@ -124,27 +125,6 @@ fn gain_loop(
         gain_source,
         margin,
     })
-}
-
-/// Where a controller FMU's gain K for the analytic margin came from (the FNN's is placed).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum GainSource {
-    /// The scenario's `[external] gain`.
-    External,
-    /// Central finite differences of the FMU's command at the equilibrium.
-    FiniteDifferences,
-}
-
-impl GainSource {
-    /// None for the FNN; `[external] gain` when the scenario gives one, else finite differences.
-    pub fn of(resolved: &ResolvedScenario) -> Option<Self> {
-        resolved.controller_fmu.as_ref()?;
-        Some(match resolved.scenario.external {
-            Some(_) => Self::External,
-            None => Self::FiniteDifferences,
-        })
-    }
 }
 
 /// K placed for (A, B) and the delay margin of u = −K x on that model.

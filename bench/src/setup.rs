@@ -256,14 +256,18 @@ impl ResolvedScenario {
 
     /// A fresh controller in its initial state: the controller FMU if there is one, else the FNN.
     pub fn controller(&self) -> Box<dyn fnn::LoopController> {
-        match &self.controller_fmu {
-            Some(spec) => Box::new(
-                FmuController::open(Path::new(&spec.path), spec, self.states())
-                    .expect("the controller FMU opened in ResolvedScenario::new"),
-            ),
+        match self.controller_fmu_instance() {
+            Some(fmu) => Box::new(fmu),
             None => fnn::build(&self.config)
                 .expect("configuration was checked in ResolvedScenario::new"),
         }
+    }
+
+    /// A fresh instance of the scenario's controller FMU, if it has one.
+    pub fn controller_fmu_instance(&self) -> Option<FmuController> {
+        let spec = self.controller_fmu.as_ref()?;
+        let opened = FmuController::open(Path::new(&spec.path), spec, self.states());
+        Some(opened.expect("the controller FMU opened in ResolvedScenario::new"))
     }
 
     /// State dimension n.

@@ -89,6 +89,8 @@ pub struct FmuController {
     stats: ControllerStats,
     failed: Option<String>,
     watchdog: Watchdog,
+    /// The FMU declares directional derivatives.
+    directional: bool,
 }
 
 // SAFETY: the instance is only ever called from the thread that holds the controller, one call
@@ -314,6 +316,11 @@ impl FmuController {
             stats: ControllerStats::default(),
             failed: None,
             watchdog,
+            directional: opened
+                .description
+                .co_simulation
+                .as_ref()
+                .is_some_and(|cs| cs.directional_derivatives),
         };
         controller.initialize(&mapped.parameters)?;
         Ok(controller)
@@ -341,6 +348,37 @@ impl FmuController {
         read.map_err(fail("get the command", &self.path))?;
         self.last_u = if u[0].is_finite() { u[0] } else { 0.0 };
         Ok(())
+    }
+
+    /// K of u = −K x at the initialized point from the FMU's own directional derivatives,
+    /// K_j = −∂u/∂x_j (0 for a state mapped to no input); None if the FMU declares none or the
+    /// importer cannot ask for them (FMI 3.0).
+    pub fn directional_gain(&mut self) -> Option<Result<Vec<f64>, String>> {
+        if !self.directional {
+            return None;
+        }
+        let mut gain = vec![0.0; self.states];
+        self.watchdog.enter(SETUP, self.time);
+        let asked = self.each_state_derivative(&mut gain);
+        self.watchdog.leave();
+        asked.map(|r| r.map(|()| gain))
+    }
+
+    fn each_state_derivative(&mut self, gain: &mut [f64]) -> Option<Result<(), String>> {
+        for (vr, feed) in self.fed_refs.iter().zip(&self.feeds) {
+            let Feed::State(j) = *feed else { continue };
+            match self.backend.directional_derivative(self.output, *vr)? {
+                Ok(d) if d.is_finite() => gain[j] = -d,
+                Ok(d) => return Some(Err(format!("its directional derivative ∂u/∂x_{j} is {d}"))),
+                Err(e) => {
+                    let detail = fmu_log::with_fmu_log(e);
+                    return Some(Err(format!(
+                        "fmi2GetDirectionalDerivative failed: {detail}"
+                    )));
+                }
+            }
+        }
+        Some(Ok(()))
     }
 
     /// The sample's mapped fields into the input buffer; Err for a non-finite one.

@@ -13,6 +13,11 @@ const K: [f64; 2] = [0.0015806349636453957, 0.06878033690105224];
 
 /// Compiles the C controller and packs it as an FMI 2.0 Co-Simulation FMU in `dir`.
 fn fixed_gain_fmu(dir: &Path) -> PathBuf {
+    packed_fixed_gain_fmu(dir, false)
+}
+
+/// The same, its directional derivatives declared (`providesDirectionalDerivative`) if asked.
+fn packed_fixed_gain_fmu(dir: &Path, directional: bool) -> PathBuf {
     let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/fixed-gain-fmu");
     let library = dir.join("fixed_gain.so");
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
@@ -24,11 +29,21 @@ fn fixed_gain_fmu(dir: &Path) -> PathBuf {
         .output()
         .expect("a C compiler");
     assert_exit(&out, 0);
-    let fmu = dir.join("fixed_gain.fmu");
+    let fmu = dir.join(format!(
+        "fixed_gain{}.fmu",
+        if directional { "-dd" } else { "" }
+    ));
     let mut zip = zip::ZipWriter::new(std::fs::File::create(&fmu).unwrap());
     let options = zip::write::SimpleFileOptions::default();
+    let xml = std::fs::read_to_string(fixture.join("modelDescription.xml")).unwrap();
+    let declared = xml.replace(
+        "canHandleVariableCommunicationStepSize=\"true\"",
+        "canHandleVariableCommunicationStepSize=\"true\" providesDirectionalDerivative=\"true\"",
+    );
+    let description = dir.join("modelDescription.xml");
+    std::fs::write(&description, if directional { declared } else { xml }).unwrap();
     let members = [
-        ("modelDescription.xml", fixture.join("modelDescription.xml")),
+        ("modelDescription.xml", description),
         ("binaries/linux64/fixed_gain.so", library),
     ];
     for (name, path) in members {
@@ -106,6 +121,21 @@ fn a_c_controller_fmu_has_the_margin_its_gain_predicts() {
     // thesis's, and the loop is judged as any other.
     assert!(matches!(out.status.code(), Some(0 | 1)), "{out:?}");
     assert_eq!(json(&out)["placements"], 0);
+    // Declared, the FMU's own directional derivatives give K exactly, and the same margin.
+    let declared = packed_fixed_gain_fmu(dir.path(), true);
+    let toml = scenario(dir.path(), &declared, "", 200.0);
+    let out = run_hil(&["margin", toml.to_str().unwrap(), "--json"]);
+    assert_exit(&out, 0);
+    let d = json(&out);
+    assert_eq!(d["design_gain_source"], "directional-derivatives");
+    for (j, k) in K.iter().enumerate() {
+        assert_eq!(d["design_gain"][j].as_f64().unwrap(), *k, "K[{j}]");
+    }
+    let by_derivatives = d["analytic_delay_margin_s"].as_f64().unwrap();
+    assert!(
+        (by_derivatives - analytic).abs() < 1e-9,
+        "{by_derivatives} vs {analytic}"
+    );
 }
 
 /// Live, in lock-step and in real time: the C controller balances the pendulum, and its step is

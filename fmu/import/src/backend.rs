@@ -29,6 +29,16 @@ pub trait Backend {
     fn events(&self) -> Option<&EventLog> {
         None
     }
+    /// ∂`unknown`/∂`known` at the current point, by the FMU's own directional derivative; None
+    /// where the importer cannot ask (FMI 3.0: the `fmi` crate does not expose
+    /// `fmi3GetDirectionalDerivative`; Model Exchange).
+    fn directional_derivative(
+        &mut self,
+        _unknown: u32,
+        _known: u32,
+    ) -> Option<Result<f64, String>> {
+        None
+    }
 }
 
 // Field order matters in both: the instance must drop before the import deletes its files.
@@ -70,6 +80,17 @@ impl Backend for Fmi2 {
     }
     fn step(&mut self, t: f64, dt: f64) -> Result<(), String> {
         self.instance.do_step(t, dt, true).map(drop).map_err(text)
+    }
+    fn directional_derivative(&mut self, unknown: u32, known: u32) -> Option<Result<f64, String>> {
+        let mut out = [0.0];
+        let asked = Common2::get_directional_derivative(
+            &self.instance,
+            &[unknown],
+            &[known],
+            &[1.0],
+            &mut out,
+        );
+        Some(asked.map(|_| out[0]).map_err(text))
     }
 }
 

@@ -117,6 +117,8 @@ pub struct Interface {
     pub model_identifier: String,
     /// Co-Simulation: `canHandleVariableCommunicationStepSize`.
     pub variable_step: bool,
+    /// `providesDirectionalDerivative` (FMI 2) or `providesDirectionalDerivatives` (FMI 3).
+    pub directional_derivatives: bool,
 }
 
 /// What the importer reads of a modelDescription.xml.
@@ -224,6 +226,8 @@ impl ModelDescription {
                     Ok(Interface {
                         model_identifier: required(&n, "modelIdentifier")?.to_owned(),
                         variable_step: boolean(&n, "canHandleVariableCommunicationStepSize"),
+                        directional_derivatives: boolean(&n, "providesDirectionalDerivative")
+                            || boolean(&n, "providesDirectionalDerivatives"),
                     })
                 })
                 .transpose()
