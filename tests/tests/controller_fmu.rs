@@ -393,6 +393,41 @@ fn a_sleeping_or_aborting_controller_fmu_is_counted_as_it_happened() {
     assert_eq!(report["pass"], false);
 }
 
+/// The rest is as for the built-in controller: the C controller FMU closes the loop over zenoh,
+/// and across a live plant swap at 5 s, in lock-step; both pass, `hil check` agrees.
+#[test]
+fn a_controller_fmu_runs_over_zenoh_and_across_a_plant_swap() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = fixed_gain_fmu(dir.path());
+    let toml = scenario(dir.path(), &fmu, "", 1.0);
+    let cases: [(&str, &[&str]); 2] = [
+        ("zenoh", &["--transport", "zenoh"]),
+        ("swap", &["--swap-at", "5", "--swap-to", "pendulum"]),
+    ];
+    for (name, flags) in cases {
+        let run_dir = dir.path().join(name);
+        let args = [
+            "run",
+            toml.to_str().unwrap(),
+            "--lockstep",
+            "--json",
+            "--out",
+        ];
+        let out = run_hil(&[&args[..], &[run_dir.to_str().unwrap()], flags].concat());
+        assert_exit(&out, 0);
+        let report = json(&out);
+        assert_eq!(report["pass"], true, "{name}: {report}");
+        assert_eq!(report["samples"], 10001, "{name}");
+        match name {
+            "zenoh" => assert_eq!(report["transport"]["kind"], "zenoh"),
+            _ => assert_eq!(report["swap"]["at_s"], 5.0),
+        }
+        let compute = report["latency_ns"]["compute"]["count"].as_u64().unwrap();
+        assert_eq!(compute, 10001, "{name}: every sample's FMU step timed");
+        assert_exit(&run_hil(&["check", run_dir.to_str().unwrap()]), 0);
+    }
+}
+
 /// A step that never returns is ended by the controller FMU's watchdog at its call limit,
 /// naming the call: offline `hil simulate` exits 4 instead of hanging; live, the controller
 /// process ends, the plant's rows up to then are kept, and the report says which call hung.
