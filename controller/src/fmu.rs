@@ -8,6 +8,7 @@ use fnn::{ControllerStats, LoopController, Observation, StepError};
 use hil_common::scenario::{ControllerFmuSpec, FmuInterface};
 use hil_fmu_import::model_description::{Causality, ModelDescription, VariableType};
 use hil_fmu_import::watchdog::{Overrun, Watchdog};
+use hil_fmu_import::StepError as FmuStepError;
 use hil_fmu_import::{fmu_log, lookup, Backend, Integration, Kind, OpenError, VariableError};
 
 /// The file the watchdog leaves in the run folder before it ends the process.
@@ -329,22 +330,26 @@ impl FmuController {
     fn initialize(&mut self, parameters: &[(u32, f64)]) -> Result<(), ControllerFmuError> {
         let fail = |call: &'static str, path: &str| {
             let path = path.to_owned();
-            move |detail: String| ControllerFmuError::Call {
+            move |detail: FmuStepError| ControllerFmuError::Call {
                 path,
                 call,
-                detail: fmu_log::with_fmu_log(detail),
+                detail: fmu_log::with_fmu_log(detail.to_string()),
             }
         };
-        self.backend.begin(0.0).map_err(fail("setup", &self.path))?;
+        let begin = self.backend.begin(0.0).map_err(FmuStepError::from);
+        begin.map_err(fail("setup", &self.path))?;
         let (refs, values): (Vec<u32>, Vec<f64>) = parameters.iter().copied().unzip();
         if !refs.is_empty() {
-            let set = self.backend.set(&refs, &values);
+            let set = self.backend.set(&refs, &values).map_err(FmuStepError::from);
             set.map_err(fail("set parameters", &self.path))?;
         }
         let init = self.backend.initialize(0.0);
         init.map_err(fail("initialization mode", &self.path))?;
         let mut u = [0.0];
-        let read = self.backend.get(&[self.output], &mut u);
+        let read = self
+            .backend
+            .get(&[self.output], &mut u)
+            .map_err(FmuStepError::from);
         read.map_err(fail("get the command", &self.path))?;
         self.last_u = if u[0].is_finite() { u[0] } else { 0.0 };
         Ok(())
@@ -371,7 +376,7 @@ impl FmuController {
                 Ok(d) if d.is_finite() => gain[j] = -d,
                 Ok(d) => return Some(Err(format!("its directional derivative ∂u/∂x_{j} is {d}"))),
                 Err(e) => {
-                    let detail = fmu_log::with_fmu_log(e);
+                    let detail = fmu_log::with_fmu_log(e.to_string());
                     return Some(Err(format!(
                         "fmi2GetDirectionalDerivative failed: {detail}"
                     )));
@@ -400,7 +405,7 @@ impl FmuController {
     }
 
     /// Sets the inputs, steps the FMU up to the end of this sample's period, reads `u`.
-    fn exchange(&mut self, t: f64) -> Result<f64, String> {
+    fn exchange(&mut self, t: f64) -> Result<f64, FmuStepError> {
         let n = self.fed_refs.len();
         if n > 0 {
             self.backend.set(&self.fed_refs, &self.values[..n])?;
@@ -449,7 +454,7 @@ impl LoopController for FmuController {
                 Err(StepError::NonFiniteCommand)
             }
             Err(detail) => {
-                let detail = fmu_log::with_fmu_log(detail);
+                let detail = fmu_log::with_fmu_log(detail.to_string());
                 let at = format!(
                     "controller FMU {} at t = {} s: doStep failed: {detail}",
                     self.path, obs.t

@@ -103,7 +103,13 @@ pub struct FmuPlant {
 /// logged.
 #[cold]
 #[inline(never)]
-fn refusal(path: &str, call: &'static str, t: f64, what: &str, detail: String) -> StepError {
+fn refusal(
+    path: &str,
+    call: &'static str,
+    t: f64,
+    what: &str,
+    detail: impl std::fmt::Display,
+) -> StepError {
     StepError::Fmu {
         call,
         t,
@@ -273,17 +279,25 @@ impl FmuPlant {
         let path = self.path.clone();
         let fail = |call: &'static str| {
             let path = path.clone();
-            move |detail: String| refusal(&path, call, t, "initialization", detail)
+            move |detail: hil_fmu_import::StepError| {
+                refusal(&path, call, t, "initialization", detail)
+            }
         };
-        self.backend.begin(t).map_err(fail("setup"))?;
+        let called = |e: hil_fmu_import::CallError| hil_fmu_import::StepError::Call(e);
+        self.backend
+            .begin(t)
+            .map_err(called)
+            .map_err(fail("setup"))?;
         if !self.parameter_refs.is_empty() {
             self.backend
                 .set(&self.parameter_refs, &self.parameter_values)
+                .map_err(called)
                 .map_err(fail("set parameters"))?;
         }
         if !self.initial_refs.is_empty() && !x0.is_empty() {
             self.backend
                 .set(&self.initial_refs, x0)
+                .map_err(called)
                 .map_err(fail("set initial state"))?;
         }
         self.backend

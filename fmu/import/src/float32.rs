@@ -28,9 +28,9 @@ impl Float32Refs {
         &self,
         vrs: &[u32],
         values: &mut [f64],
-        mut f64s: impl FnMut(&[u32], &mut [f64]) -> Result<(), String>,
-        mut f32s: impl FnMut(&[u32], &mut [f32]) -> Result<(), String>,
-    ) -> Result<(), String> {
+        mut f64s: impl FnMut(&[u32], &mut [f64]) -> Result<(), crate::CallError>,
+        mut f32s: impl FnMut(&[u32], &mut [f32]) -> Result<(), crate::CallError>,
+    ) -> Result<(), crate::CallError> {
         if self.0.is_empty() || !vrs.iter().any(|v| self.has(*v)) {
             return f64s(vrs, values);
         }
@@ -51,9 +51,9 @@ impl Float32Refs {
         &self,
         vrs: &[u32],
         values: &[f64],
-        mut f64s: impl FnMut(&[u32], &[f64]) -> Result<(), String>,
-        mut f32s: impl FnMut(&[u32], &[f32]) -> Result<(), String>,
-    ) -> Result<(), String> {
+        mut f64s: impl FnMut(&[u32], &[f64]) -> Result<(), crate::CallError>,
+        mut f32s: impl FnMut(&[u32], &[f32]) -> Result<(), crate::CallError>,
+    ) -> Result<(), crate::CallError> {
         if self.0.is_empty() || !vrs.iter().any(|v| self.has(*v)) {
             return f64s(vrs, values);
         }
@@ -101,7 +101,7 @@ mod tests {
                 batched += 1;
                 Ok(())
             },
-            |_, _| Err("no".into()),
+            |_, _| Err(crate::CallError::NoFloat32),
         )
         .unwrap();
         assert_eq!(batched, 1);
@@ -109,7 +109,7 @@ mod tests {
         refs.set(
             &[3],
             &[0.1],
-            |_, _| Err("no".into()),
+            |_, _| Err(crate::CallError::NoFloat32),
             |_, v| {
                 set.push(v[0]);
                 Ok(())

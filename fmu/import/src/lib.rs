@@ -8,6 +8,7 @@
 //! | [`open`](mod@open) | unpack, choose the interface, instantiate ([`OpenError`]) |
 //! | [`variable`] | a mapped variable checked for type and causality ([`VariableError`]) |
 //! | [`backend`] | the version-specific calls behind one [`Backend`] trait |
+//! | [`error`] | one error enum per call: [`CallError`], [`StepError`] |
 //! | [`model_exchange`] | a Model Exchange FMU integrated by the importer (RK4, events) |
 //! | [`archive`] | bounded unpacking, stale folders removed |
 //! | [`model_description`] | modelDescription.xml, read tolerantly |
@@ -16,6 +17,7 @@
 
 pub mod archive;
 pub mod backend;
+pub mod error;
 mod float32;
 pub mod fmu_log;
 pub mod model_description;
@@ -25,11 +27,7 @@ pub mod variable;
 pub mod watchdog;
 
 pub use backend::Backend;
+pub use error::{CallError, StepError};
 pub use model_exchange::{EventLog, Integration, KEPT_EVENT_TIMES};
 pub use open::{default_fmu_dir, open, resolve_path, Chosen, OpenError, Opened};
 pub use variable::{lookup, Kind, VariableError};
-
-/// An `fmi` crate error as text.
-pub(crate) fn text<E: std::fmt::Debug>(e: E) -> String {
-    format!("{e:?}")
-}

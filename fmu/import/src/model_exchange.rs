@@ -20,7 +20,8 @@ use plant_models::event::{crossed, locate, MAX_INDICATORS};
 use plant_models::{Plant, Rk4};
 use serde::{Deserialize, Serialize};
 
-use crate::{text, Backend};
+use crate::error::{status, CallError, StepError};
+use crate::Backend;
 use plant_models::MAX_STATES;
 
 /// Event times a run keeps, per kind; later ones are counted only.
@@ -89,39 +90,39 @@ impl EventLog {
 pub(crate) trait MeInstance {
     /// "FMI 2.0" or "FMI 3.0".
     const VERSION: &'static str;
-    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String>;
-    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String>;
+    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), CallError>;
+    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), CallError>;
     /// FMI 3.0 Float32 (FMI 2.0 has none).
-    fn set_f32(&mut self, _vrs: &[u32], _values: &[f32]) -> Result<(), String> {
-        Err("FMI 2.0 has no Float32 variables".into())
+    fn set_f32(&mut self, _vrs: &[u32], _values: &[f32]) -> Result<(), CallError> {
+        Err(CallError::NoFloat32)
     }
     /// See [`MeInstance::set_f32`].
-    fn get_f32(&mut self, _vrs: &[u32], _values: &mut [f32]) -> Result<(), String> {
-        Err("FMI 2.0 has no Float32 variables".into())
+    fn get_f32(&mut self, _vrs: &[u32], _values: &mut [f32]) -> Result<(), CallError> {
+        Err(CallError::NoFloat32)
     }
     /// Before parameters are set (FMI 2: fmi2SetupExperiment).
-    fn begin(&mut self, t: f64) -> Result<(), String>;
+    fn begin(&mut self, t: f64) -> Result<(), CallError>;
     /// Enter and exit initialization mode at `t`.
-    fn initialize(&mut self, t: f64) -> Result<(), String>;
-    fn reset(&mut self) -> Result<(), String>;
-    fn new_discrete_states(&mut self, flags: &mut EventFlags) -> Result<(), String>;
-    fn enter_event_mode(&mut self) -> Result<(), String>;
-    fn enter_continuous_time_mode(&mut self) -> Result<(), String>;
-    fn set_time(&mut self, t: f64) -> Result<(), String>;
-    fn set_states(&mut self, x: &[f64]) -> Result<(), String>;
-    fn get_states(&mut self, x: &mut [f64]) -> Result<(), String>;
-    fn derivatives(&mut self, dx: &mut [f64]) -> Result<(), String>;
-    fn event_indicators(&mut self, z: &mut [f64]) -> Result<(), String>;
+    fn initialize(&mut self, t: f64) -> Result<(), CallError>;
+    fn reset(&mut self) -> Result<(), CallError>;
+    fn new_discrete_states(&mut self, flags: &mut EventFlags) -> Result<(), CallError>;
+    fn enter_event_mode(&mut self) -> Result<(), CallError>;
+    fn enter_continuous_time_mode(&mut self) -> Result<(), CallError>;
+    fn set_time(&mut self, t: f64) -> Result<(), CallError>;
+    fn set_states(&mut self, x: &[f64]) -> Result<(), CallError>;
+    fn get_states(&mut self, x: &mut [f64]) -> Result<(), CallError>;
+    fn derivatives(&mut self, dx: &mut [f64]) -> Result<(), CallError>;
+    fn event_indicators(&mut self, z: &mut [f64]) -> Result<(), CallError>;
     /// (enter event mode, terminate).
-    fn completed_step(&mut self) -> Result<(bool, bool), String>;
+    fn completed_step(&mut self) -> Result<(bool, bool), CallError>;
 }
 
 /// `name(args) => Trait::call;` lines: MeInstance methods that call `Trait::call(self, args)`
 /// and keep only its error, as text.
 macro_rules! forward {
     ($($name:ident($($arg:ident: $ty:ty),*) => $($call:ident)::+;)*) => {
-        $(fn $name(&mut self, $($arg: $ty),*) -> Result<(), String> {
-            $($call)::+(self, $($arg),*).map(drop).map_err(text)
+        $(fn $name(&mut self, $($arg: $ty),*) -> Result<(), CallError> {
+            $($call)::+(self, $($arg),*).map(drop).map_err(status)
         })*
     };
 }
@@ -140,26 +141,26 @@ impl MeInstance for fmi::fmi2::instance::InstanceME {
         get_states(x: &mut [f64]) => Me2::get_continuous_states;
         derivatives(dx: &mut [f64]) => Me2::get_derivatives;
     }
-    fn begin(&mut self, t: f64) -> Result<(), String> {
+    fn begin(&mut self, t: f64) -> Result<(), CallError> {
         Common2::setup_experiment(self, None, t, None)
             .map(drop)
-            .map_err(text)
+            .map_err(status)
     }
-    fn initialize(&mut self, _t: f64) -> Result<(), String> {
-        Common2::enter_initialization_mode(self).map_err(text)?;
+    fn initialize(&mut self, _t: f64) -> Result<(), CallError> {
+        Common2::enter_initialization_mode(self).map_err(status)?;
         Common2::exit_initialization_mode(self)
             .map(drop)
-            .map_err(text)
+            .map_err(status)
     }
-    fn event_indicators(&mut self, z: &mut [f64]) -> Result<(), String> {
-        match Me2::get_event_indicators(self, z).map_err(text)? {
+    fn event_indicators(&mut self, z: &mut [f64]) -> Result<(), CallError> {
+        match Me2::get_event_indicators(self, z).map_err(status)? {
             true => Ok(()),
-            false => Err("fmi2GetEventIndicators discarded".into()),
+            false => Err(CallError::Discarded("fmi2GetEventIndicators")),
         }
     }
-    fn completed_step(&mut self) -> Result<(bool, bool), String> {
+    fn completed_step(&mut self) -> Result<(bool, bool), CallError> {
         let (mut event, mut terminate) = (false, false);
-        Me2::completed_integrator_step(self, true, &mut event, &mut terminate).map_err(text)?;
+        Me2::completed_integrator_step(self, true, &mut event, &mut terminate).map_err(status)?;
         Ok((event, terminate))
     }
 }
@@ -180,24 +181,24 @@ impl MeInstance for fmi::fmi3::instance::InstanceME {
         get_states(x: &mut [f64]) => Me3::get_continuous_states;
         derivatives(dx: &mut [f64]) => Me3::get_continuous_state_derivatives;
     }
-    fn begin(&mut self, _t: f64) -> Result<(), String> {
+    fn begin(&mut self, _t: f64) -> Result<(), CallError> {
         Ok(())
     }
-    fn initialize(&mut self, t: f64) -> Result<(), String> {
-        Common3::enter_initialization_mode(self, None, t, None).map_err(text)?;
+    fn initialize(&mut self, t: f64) -> Result<(), CallError> {
+        Common3::enter_initialization_mode(self, None, t, None).map_err(status)?;
         Common3::exit_initialization_mode(self)
             .map(drop)
-            .map_err(text)
+            .map_err(status)
     }
-    fn event_indicators(&mut self, z: &mut [f64]) -> Result<(), String> {
-        match Me3::get_event_indicators(self, z).map_err(text)? {
+    fn event_indicators(&mut self, z: &mut [f64]) -> Result<(), CallError> {
+        match Me3::get_event_indicators(self, z).map_err(status)? {
             true => Ok(()),
-            false => Err("fmi3GetEventIndicators discarded".into()),
+            false => Err(CallError::Discarded("fmi3GetEventIndicators")),
         }
     }
-    fn completed_step(&mut self) -> Result<(bool, bool), String> {
+    fn completed_step(&mut self) -> Result<(bool, bool), CallError> {
         let (mut event, mut terminate) = (false, false);
-        Me3::completed_integrator_step(self, true, &mut event, &mut terminate).map_err(text)?;
+        Me3::completed_integrator_step(self, true, &mut event, &mut terminate).map_err(status)?;
         Ok((event, terminate))
     }
 }
@@ -224,6 +225,17 @@ impl Default for Integration {
     }
 }
 
+/// A Model Exchange FMU larger than the integrator takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum TooLarge {
+    /// Its continuous states.
+    #[error("{0} continuous states, more than the {MAX_STATES} plant-sim integrates")]
+    States(usize),
+    /// Its event indicators.
+    #[error("{0} event indicators, more than the {MAX_INDICATORS} plant-sim locates")]
+    Indicators(usize),
+}
+
 /// An ME instance and the integrator over its continuous states.
 pub(crate) struct Me<I: MeInstance, Imp> {
     instance: RefCell<I>,
@@ -241,7 +253,7 @@ pub(crate) struct Me<I: MeInstance, Imp> {
     /// Its Float32 variables, converted.
     float32: crate::float32::Float32Refs,
     /// The first error an FMU call inside the integrator returned.
-    failed: RefCell<Option<String>>,
+    failed: RefCell<Option<CallError>>,
     // Drops after the instance: it deletes the unpacked files.
     _import: Imp,
 }
@@ -257,16 +269,12 @@ impl<I: MeInstance, Imp> Me<I, Imp> {
         instance: I,
         (nx, nz): (usize, usize),
         integration: Integration,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, TooLarge> {
         if nx > MAX_STATES {
-            return Err(format!(
-                "{nx} continuous states, more than the {MAX_STATES} plant-sim integrates"
-            ));
+            return Err(TooLarge::States(nx));
         }
         if nz > MAX_INDICATORS {
-            return Err(format!(
-                "{nz} event indicators, more than the {MAX_INDICATORS} plant-sim locates"
-            ));
+            return Err(TooLarge::Indicators(nz));
         }
         Ok(Self {
             instance: RefCell::new(instance),
@@ -294,14 +302,14 @@ impl<I: MeInstance, Imp> Me<I, Imp> {
 
     /// The event iteration: new discrete states until none is needed, then continuous time;
     /// keeps the next time event.
-    fn event_iteration(&mut self) -> Result<(), String> {
+    fn event_iteration(&mut self) -> Result<(), StepError> {
         let instance = self.instance.get_mut();
         let mut flags = EventFlags::default();
         for _ in 0..100 {
             flags.reset();
             instance.new_discrete_states(&mut flags)?;
             if flags.terminate_simulation {
-                return Err("the FMU asked to terminate".into());
+                return Err(StepError::Terminated);
             }
             if !flags.discrete_states_need_update {
                 self.next_time_event = flags.next_event_time;
@@ -309,18 +317,18 @@ impl<I: MeInstance, Imp> Me<I, Imp> {
                 return Ok(());
             }
         }
-        Err("the event iteration did not end in 100 rounds".into())
+        Err(StepError::Unsettled(100))
     }
 
     /// Handles an event at `t`: event mode, the iteration, then the states and indicators the
     /// FMU holds after it.
-    fn event(&mut self, cause: Cause, t: f64) -> Result<(), String> {
+    fn event(&mut self, cause: Cause, t: f64) -> Result<(), StepError> {
         self.events.count(cause, t);
         self.instance.get_mut().enter_event_mode()?;
         self.event_iteration()?;
         let instance = self.instance.get_mut();
         instance.get_states(&mut self.x[..self.nx])?;
-        instance.event_indicators(&mut self.z[..self.nz])
+        Ok(instance.event_indicators(&mut self.z[..self.nz])?)
     }
 
     /// The states `len` after `t0`, from `x0`, by one step of the solver.
@@ -329,7 +337,7 @@ impl<I: MeInstance, Imp> Me<I, Imp> {
         x0: &[f64; MAX_STATES],
         t0: f64,
         len: f64,
-    ) -> Result<[f64; MAX_STATES], String> {
+    ) -> Result<[f64; MAX_STATES], CallError> {
         let mut x = *x0;
         let derivatives = Derivatives {
             instance: &self.instance,
@@ -360,7 +368,7 @@ impl<I: MeInstance, Imp> Me<I, Imp> {
         t: f64,
         x: &[f64; MAX_STATES],
         z: &mut [f64; MAX_INDICATORS],
-    ) -> Result<(), String> {
+    ) -> Result<(), CallError> {
         let instance = self.instance.get_mut();
         instance.set_time(t)?;
         instance.set_states(&x[..self.nx])?;
@@ -369,7 +377,7 @@ impl<I: MeInstance, Imp> Me<I, Imp> {
 
     /// One solver step from (t0, x) over `len`, cut at the first state event inside it.
     /// Returns the length integrated and whether it ended at a state event.
-    fn step_to_event(&mut self, t0: f64, len: f64) -> Result<(f64, bool), String> {
+    fn step_to_event(&mut self, t0: f64, len: f64) -> Result<(f64, bool), StepError> {
         let x0 = self.x;
         let mut x = self.integrate(&x0, t0, len)?;
         let mut z = [1.0; MAX_INDICATORS];
@@ -388,7 +396,7 @@ impl<I: MeInstance, Imp> Me<I, Imp> {
         let hit = locate(len, tol, |l| {
             let x = self.integrate(&x0, t0, l)?;
             self.indicators(t0 + l, &x, &mut z)?;
-            Ok::<_, String>(crossed(&before[..nz], &z[..nz]))
+            Ok::<_, CallError>(crossed(&before[..nz], &z[..nz]))
         })?;
         x = self.integrate(&x0, t0, hit)?;
         self.indicators(t0 + hit, &x, &mut z)?;
@@ -397,7 +405,7 @@ impl<I: MeInstance, Imp> Me<I, Imp> {
     }
 
     /// One sub-step from `t0` to `end` (`whole` of length `h`), cut at events.
-    fn sub_step(&mut self, mut t0: f64, end: f64, h: f64) -> Result<(), String> {
+    fn sub_step(&mut self, mut t0: f64, end: f64, h: f64) -> Result<(), StepError> {
         let mut whole = true;
         for _ in 0..MAX_EVENTS_PER_STEP {
             let time_event = self
@@ -423,7 +431,7 @@ impl<I: MeInstance, Imp> Me<I, Imp> {
             instance.set_states(&self.x[..self.nx])?;
             let (step_event, terminate) = instance.completed_step()?;
             if terminate {
-                return Err("the FMU asked to terminate".into());
+                return Err(StepError::Terminated);
             }
             let cause = match (state_event, time_event, step_event) {
                 (true, _, _) => Some(Cause::State),
@@ -438,9 +446,10 @@ impl<I: MeInstance, Imp> Me<I, Imp> {
                 return Ok(());
             }
         }
-        Err(format!(
-            "more than {MAX_EVENTS_PER_STEP} events inside one step at t = {t0} s"
-        ))
+        Err(StepError::TooManyEvents {
+            max: MAX_EVENTS_PER_STEP,
+            t: t0,
+        })
     }
 }
 
@@ -455,7 +464,7 @@ fn on_time(te: f64, end: f64) -> bool {
 /// first failed call goes.
 struct Derivatives<'a, I: MeInstance> {
     instance: &'a RefCell<I>,
-    failed: &'a RefCell<Option<String>>,
+    failed: &'a RefCell<Option<CallError>>,
     nx: usize,
 }
 
@@ -493,7 +502,7 @@ impl<I: MeInstance, Imp> Backend for Me<I, Imp> {
     fn version(&self) -> &'static str {
         I::VERSION
     }
-    fn set(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
+    fn set(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), CallError> {
         let instance = &self.instance;
         self.float32.set(
             vrs,
@@ -502,7 +511,7 @@ impl<I: MeInstance, Imp> Backend for Me<I, Imp> {
             |v, x| instance.borrow_mut().set_f32(v, x),
         )
     }
-    fn get(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String> {
+    fn get(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), CallError> {
         let instance = &self.instance;
         self.float32.get(
             vrs,
@@ -511,22 +520,22 @@ impl<I: MeInstance, Imp> Backend for Me<I, Imp> {
             |v, x| instance.borrow_mut().get_f32(v, x),
         )
     }
-    fn begin(&mut self, t: f64) -> Result<(), String> {
+    fn begin(&mut self, t: f64) -> Result<(), CallError> {
         self.instance.get_mut().begin(t)
     }
-    fn initialize(&mut self, t: f64) -> Result<(), String> {
+    fn initialize(&mut self, t: f64) -> Result<(), StepError> {
         self.instance.get_mut().initialize(t)?;
         self.event_iteration()?;
         let instance = self.instance.get_mut();
         instance.set_time(t)?;
         instance.get_states(&mut self.x[..self.nx])?;
-        instance.event_indicators(&mut self.z[..self.nz])
+        Ok(instance.event_indicators(&mut self.z[..self.nz])?)
     }
-    fn reset(&mut self) -> Result<(), String> {
+    fn reset(&mut self) -> Result<(), CallError> {
         self.next_time_event = None;
         self.instance.get_mut().reset()
     }
-    fn step(&mut self, t: f64, dt: f64) -> Result<(), String> {
+    fn step(&mut self, t: f64, dt: f64) -> Result<(), StepError> {
         if self.nz > 0 {
             let mut z = [1.0; MAX_INDICATORS];
             self.instance

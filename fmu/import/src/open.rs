@@ -258,7 +258,8 @@ fn instantiate(
                 .instantiate_me(instance_name, false, false)
                 .map_err(call_err("fmi2Instantiate"))?;
             Box::new(
-                model_exchange::Me::new(import, instance, sizes, integration).map_err(too_many)?,
+                model_exchange::Me::new(import, instance, sizes, integration)
+                    .map_err(|e| too_many(e.to_string()))?,
             )
         }
         (Chosen::ModelExchange(me), FmiVersion::Fmi3) => {
@@ -267,7 +268,10 @@ fn instantiate(
                 .instantiate_me(instance_name, false, false)
                 .map_err(call_err("fmi3InstantiateModelExchange"))?;
             let me = model_exchange::Me::new(import, instance, sizes, integration);
-            Box::new(me.map_err(too_many)?.with_float32(float32))
+            Box::new(
+                me.map_err(|e| too_many(e.to_string()))?
+                    .with_float32(float32),
+            )
         }
     })
 }
