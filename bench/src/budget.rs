@@ -167,13 +167,13 @@ pub struct Verdict {
     /// Judged stable (the envelope decayed).
     pub stable: bool,
     /// What the run did.
-    pub outcome: Outcome,
+    pub outcome: GrowthOutcome,
 }
 
 /// What the small-signal run did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Outcome {
+pub enum GrowthOutcome {
     /// The envelope decayed (fitted growth < 0).
     Decayed,
     /// The envelope grew (fitted growth ≥ 0).
@@ -370,7 +370,7 @@ fn envelope_until(
     };
     let mut tracker = EnvelopeTracker::new(resolved, initial_state, horizon_s, window_s);
     let mut controller = resolved.controller();
-    let observe = |s: &crate::simulate::Sample<'_>| {
+    let observe = |s: &crate::simulate::LoopSample<'_>| {
         tracker.observe(s.t, s.x) && !cancel.load(Ordering::Relaxed)
     };
     let plant_error = |message: String| BudgetError::Plant { delay_s, message };
@@ -404,20 +404,20 @@ impl Envelope {
     pub fn verdict(&self, delay_s: f64) -> Verdict {
         let growth = self.growth_rate();
         let outcome = if self.exploded {
-            Outcome::LeftSmallSignal
+            GrowthOutcome::LeftSmallSignal
         } else if self.vanished {
-            Outcome::Vanished
+            GrowthOutcome::Vanished
         } else if growth.is_nan() {
-            Outcome::Inconclusive
+            GrowthOutcome::Inconclusive
         } else if growth < 0.0 {
-            Outcome::Decayed
+            GrowthOutcome::Decayed
         } else {
-            Outcome::Grew
+            GrowthOutcome::Grew
         };
         Verdict {
             delay_s,
             growth_rate_per_s: growth,
-            stable: matches!(outcome, Outcome::Decayed | Outcome::Vanished),
+            stable: matches!(outcome, GrowthOutcome::Decayed | GrowthOutcome::Vanished),
             outcome,
         }
     }

@@ -29,13 +29,13 @@ use processes::*;
 
 use controller::node::Wake;
 
-use controller::run_config::{ProcessConfig, RunConfig as ControllerRunConfig};
+use controller::run_config::{ControllerRunConfig, ProcessConfig};
 
 use hil_common::files::{self, RunDir};
 
 use hil_common::{exit, link, signals};
 
-use plant_sim::config::{RunConfig, SwapConfig};
+use plant_sim::config::{PlantRunConfig, SwapConfig};
 
 use plant_sim::node::{PlantExit, PlantReport};
 
@@ -117,7 +117,7 @@ pub fn claim(options: &RunOptions) -> Result<Claimed, RunError> {
 pub fn validate(resolved: &ResolvedScenario, options: &RunOptions) -> Result<(), RunError> {
     let s = &resolved.scenario;
     let duration = options.duration_s.unwrap_or(s.run.duration_s);
-    let timing = hil_common::bounds::Timing {
+    let timing = hil_common::bounds::TimingInputs {
         period_s: options.period_s.unwrap_or(s.run.period_s),
         duration_s: duration,
         inject_delay_s: options.inject_delay_s,
@@ -322,8 +322,8 @@ fn controller_config(
 }
 
 /// The plant's run configuration (`plant-config.json`) for these options.
-fn plant_config(options: &RunOptions, run: &Claimed, scenario_arg: &str) -> RunConfig {
-    RunConfig {
+fn plant_config(options: &RunOptions, run: &Claimed, scenario_arg: &str) -> PlantRunConfig {
+    PlantRunConfig {
         lockstep: options.lockstep,
         duration_s: options.duration_s,
         period_s: options.period_s,
@@ -347,7 +347,7 @@ fn plant_config(options: &RunOptions, run: &Claimed, scenario_arg: &str) -> RunC
             true => REMOTE_STARTUP_S,
             false => plant_sim::config::default_startup_timeout(),
         },
-        ..RunConfig::new(
+        ..PlantRunConfig::new(
             scenario_arg,
             run.run_id.clone(),
             run.dir.path().to_path_buf(),

@@ -62,11 +62,11 @@ fn run_plant(
     out: &Path,
 ) -> Result<PathBuf, RunError> {
     let plant_bin = live::sibling("plant-sim")?;
-    let config = plant_sim::config::RunConfig {
+    let config = plant_sim::config::PlantRunConfig {
         duration_s,
         period_s,
         open_loop: true,
-        ..plant_sim::config::RunConfig::new(scenario_arg, "open-loop", out.to_path_buf())
+        ..plant_sim::config::PlantRunConfig::new(scenario_arg, "open-loop", out.to_path_buf())
     };
     let events_path = out.join(plant_sim::process::EVENTS_FILE);
     // This run's events only: plant-sim writes the file anew.

@@ -11,7 +11,7 @@
 use std::path::{Path, PathBuf};
 
 use hil_common::exit;
-use plant_sim::config::RunConfig;
+use plant_sim::config::PlantRunConfig;
 use plant_sim::node::{PlantExit, PlantReport};
 use plant_sim::replay::{Timed, Timing};
 use rand::{Rng, SeedableRng};
@@ -123,7 +123,7 @@ pub struct Recording {
     /// `replay.json`.
     pub record: Record,
     /// `plant-config.json`: how the plant was started.
-    pub plant_config: RunConfig,
+    pub plant_config: PlantRunConfig,
     /// `report.json`: the budget, limits and verdict.
     pub report: Report,
     /// `plant.json`: the plant's own account.
@@ -173,7 +173,8 @@ impl Recording {
             }
         }
         let record: Record = read_json(dir, RECORD_FILE, "a replay record")?;
-        let plant_config: RunConfig = read_json(dir, "plant-config.json", "plant configuration")?;
+        let plant_config: PlantRunConfig =
+            read_json(dir, "plant-config.json", "plant configuration")?;
         let report: Report = read_json(dir, "report.json", "run report")?;
         let plant: PlantReport = read_json(dir, "plant.json", "plant report")?;
         let unanswered =

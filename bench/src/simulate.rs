@@ -67,7 +67,7 @@ impl LoopOptions {
 
 /// One sample of the loop as an observer sees it.
 #[derive(Clone, Copy)]
-pub struct Sample<'a> {
+pub struct LoopSample<'a> {
     /// Run time, s.
     pub t: f64,
     /// The true state.
@@ -105,7 +105,7 @@ pub fn run_loop(
     plant: &(dyn Plant + 'static),
     controller: &mut dyn LoopController,
     options: &LoopOptions,
-    observe: impl FnMut(&Sample<'_>) -> bool,
+    observe: impl FnMut(&LoopSample<'_>) -> bool,
 ) -> LoopOutcome {
     let mut native = Native::new(plant, options.substeps, &options.initial_state);
     run_stepper_loop(&mut native, controller, options, observe)
@@ -131,7 +131,7 @@ fn plant_watchdog(limit: std::time::Duration) -> Watchdog {
     })
 }
 
-impl<F: FnMut(&Sample<'_>) -> bool> Seam for InProcess<'_, F> {
+impl<F: FnMut(&LoopSample<'_>) -> bool> Seam for InProcess<'_, F> {
     type Error = std::convert::Infallible;
 
     fn due(&mut self, _k: u64, _t: f64) -> Result<bool, Self::Error> {
@@ -174,7 +174,7 @@ impl<F: FnMut(&Sample<'_>) -> bool> Seam for InProcess<'_, F> {
         answer: &Answer,
         head: &[f64],
     ) -> Result<(), Self::Error> {
-        self.keep_going = (self.observe)(&Sample {
+        self.keep_going = (self.observe)(&LoopSample {
             t: s.t,
             x: s.x,
             x_ref: s.x_ref,
@@ -220,7 +220,7 @@ pub fn run_stepper_loop<P: Stepper + ?Sized>(
     plant: &mut P,
     controller: &mut dyn LoopController,
     options: &LoopOptions,
-    observe: impl FnMut(&Sample<'_>) -> bool,
+    observe: impl FnMut(&LoopSample<'_>) -> bool,
 ) -> Result<LoopOutcome, StepError> {
     let h = options.period_s;
     let steps = (options.duration_s / h).round() as u64;

@@ -17,7 +17,7 @@ use crate::ResolvedScenario;
 
 /// Sweep settings.
 #[derive(Debug, Clone)]
-pub struct SweepOptions {
+pub struct DelaySweepOptions {
     /// Lock-step probes instead of real time.
     pub lockstep: bool,
     /// The controller's wake-up mode.
@@ -43,7 +43,7 @@ pub struct SweepOptions {
 
 /// One live probe.
 #[derive(Debug, Clone, Serialize)]
-pub struct Probe {
+pub struct DelayProbe {
     #[serde(flatten)]
     /// The probe's small-signal verdict.
     pub verdict: Verdict,
@@ -61,7 +61,7 @@ pub struct Probe {
 
 /// What `hil sweep-delay` reports.
 #[derive(Debug, Clone, Serialize)]
-pub struct SweepReport {
+pub struct DelaySweepReport {
     /// The scenario.
     pub scenario: String,
     /// The foreign controller swept (`--controller-cmd`); none for the built-in one.
@@ -102,13 +102,13 @@ pub struct SweepReport {
     /// The stability criterion, in words.
     pub criterion: &'static str,
     /// Every live probe.
-    pub probes: Vec<Probe>,
+    pub probes: Vec<DelayProbe>,
     /// With `--two-stage`: the whole experiment (swing-up, catch, hold) run live, per delay.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub two_stage_live: Vec<LiveCatch>,
 }
 
-impl SweepReport {
+impl DelaySweepReport {
     /// The budget of a lock-step sweep; None for a real-time one.
     pub fn budget_file(
         &self,
@@ -193,7 +193,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// A quiet, unplotted HIL run of the scenario as it stands, at `delay_s` of injected delay.
-fn sweep_run(options: &SweepOptions, out: PathBuf, delay_s: f64) -> RunOptions {
+fn sweep_run(options: &DelaySweepOptions, out: PathBuf, delay_s: f64) -> RunOptions {
     RunOptions {
         lockstep: options.lockstep,
         duration_s: None,
@@ -242,7 +242,7 @@ struct Prior {
 }
 
 impl Prior {
-    fn of(resolved: &ResolvedScenario, options: &SweepOptions) -> Result<Self, RunError> {
+    fn of(resolved: &ResolvedScenario, options: &DelaySweepOptions) -> Result<Self, RunError> {
         if options.controller_cmd.is_none() {
             let budget = budget::establish(resolved)?;
             return Ok(Self {
@@ -286,10 +286,10 @@ impl Prior {
 fn probe(
     resolved: &ResolvedScenario,
     prior: &Prior,
-    options: &SweepOptions,
+    options: &DelaySweepOptions,
     delay_s: f64,
     index: usize,
-) -> Result<Probe, RunError> {
+) -> Result<DelayProbe, RunError> {
     let dir = options.out.join(format!("probe-{index:02}-{delay_s:.6}"));
     let run = RunOptions {
         duration_s: Some(options.horizon_s),
@@ -331,7 +331,7 @@ fn probe(
             break;
         }
     }
-    Ok(Probe {
+    Ok(DelayProbe {
         verdict: tracker.envelope.verdict(delay_s),
         samples: report.samples,
         deadline_misses: report.deadline_misses,
@@ -344,7 +344,7 @@ fn probe(
 /// Err for flag combinations a sweep cannot do, and for a horizon too short for the criterion.
 fn check_options(
     resolved: &ResolvedScenario,
-    options: &SweepOptions,
+    options: &DelaySweepOptions,
     window_s: f64,
 ) -> Result<(), RunError> {
     if options.two_stage && resolved.config.swing_up.is_none() {
@@ -381,7 +381,7 @@ struct Bracket {
 /// Brackets the live maximum and bisects it; `stable(delay)` runs one probe.
 fn bisect(
     prior: &Prior,
-    options: &SweepOptions,
+    options: &DelaySweepOptions,
     max_delay_s: f64,
     mut stable: impl FnMut(f64) -> Result<bool, RunError>,
     mut planned: impl FnMut(u64),
@@ -430,7 +430,10 @@ fn bisect(
 }
 
 /// Bisection on the injected delay around the expected maximum.
-pub fn sweep(resolved: &ResolvedScenario, options: &SweepOptions) -> Result<SweepReport, RunError> {
+pub fn sweep(
+    resolved: &ResolvedScenario,
+    options: &DelaySweepOptions,
+) -> Result<DelaySweepReport, RunError> {
     let prepared = prepare(resolved, options)?;
     sweep_prepared(resolved, options, prepared)
 }
@@ -441,7 +444,10 @@ pub struct Prepared(Prior);
 /// Checks the sweep's flags against the scenario and computes what it starts from: every bad
 /// input is refused here, before `hil sweep-delay` claims (and with `--overwrite` empties) its
 /// folder.
-pub fn prepare(resolved: &ResolvedScenario, options: &SweepOptions) -> Result<Prepared, RunError> {
+pub fn prepare(
+    resolved: &ResolvedScenario,
+    options: &DelaySweepOptions,
+) -> Result<Prepared, RunError> {
     if options.two_stage && options.controller_cmd.is_some() {
         check_options(resolved, options, 0.0)?;
     }
@@ -453,9 +459,9 @@ pub fn prepare(resolved: &ResolvedScenario, options: &SweepOptions) -> Result<Pr
 /// [`sweep`] from its [`prepare`]d inputs.
 pub fn sweep_prepared(
     resolved: &ResolvedScenario,
-    options: &SweepOptions,
+    options: &DelaySweepOptions,
     Prepared(prior): Prepared,
-) -> Result<SweepReport, RunError> {
+) -> Result<DelaySweepReport, RunError> {
     let h = prior.period_s;
     let bar = if options.progress {
         ProgressBar::new(12)
@@ -466,7 +472,7 @@ pub fn sweep_prepared(
         ProgressStyle::with_template("{spinner} [{elapsed_precise}] probe {pos}/{len} {msg}")
             .expect("static template"),
     );
-    let probes = std::cell::RefCell::new(Vec::<Probe>::new());
+    let probes = std::cell::RefCell::new(Vec::<DelayProbe>::new());
     let run_probe = |delay: f64| -> Result<bool, RunError> {
         bar.set_message(format!("injected delay {delay:.6} s"));
         let index = probes.borrow().len();
@@ -496,7 +502,7 @@ pub fn sweep_prepared(
     };
     let fnn = prior.fnn.as_ref();
     let sim = fnn.map_or(f64::NAN, |b| b.simulated_max_delay_s);
-    Ok(SweepReport {
+    Ok(DelaySweepReport {
         scenario: resolved.scenario.name.clone(),
         controller_cmd: options.controller_cmd.clone(),
         controller_name: options.controller_name.clone(),
@@ -531,7 +537,7 @@ pub fn sweep_prepared(
 fn live_catches(
     resolved: &ResolvedScenario,
     budget: &BudgetReport,
-    options: &SweepOptions,
+    options: &DelaySweepOptions,
     scan: &crate::timeline::CatchSearch,
 ) -> Result<Vec<LiveCatch>, RunError> {
     let mut delays: Vec<f64> = std::iter::once(scan.max_delay_s)
@@ -573,7 +579,7 @@ fn live_catches(
 }
 
 /// The human report.
-pub fn print(r: &SweepReport) {
+pub fn print(r: &DelaySweepReport) {
     println!(
         "delay sweep of {} on the live two-process loop ({}), {} probes of {} s",
         r.scenario,
@@ -638,7 +644,7 @@ pub fn print(r: &SweepReport) {
 }
 
 /// The thesis's rig figures and the whole two-stage experiment live, beside the sweep's.
-fn print_beside_the_thesis(r: &SweepReport) {
+fn print_beside_the_thesis(r: &DelaySweepReport) {
     if let Some(t) = &r.thesis {
         println!(
             "  thesis (DS1104 rig): simulated {:.3} s, rig {:.3} s stable / {:.3} s not, indirect {:.3} s",

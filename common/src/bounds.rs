@@ -95,7 +95,7 @@ pub fn positive_up_to(key: &str, value: f64, hi: f64) -> Result<f64, BoundsError
 
 /// The timing of one run, checked together (each against the others).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Timing {
+pub struct TimingInputs {
     /// Sample period h, s.
     pub period_s: f64,
     /// Run length, s.
@@ -106,7 +106,7 @@ pub struct Timing {
     pub swap_at_s: Option<f64>,
 }
 
-impl Timing {
+impl TimingInputs {
     /// Period in [10 µs, 1 s), duration of at least two periods and at most 10⁷ s and 10¹⁰
     /// samples, injected delay in [0, min(10 s, duration)], swap time inside the run.
     pub fn check(&self, flags: &TimingFlags) -> Result<(), BoundsError> {
@@ -210,8 +210,8 @@ pub fn run_id(flag: &str, id: &str) -> Result<(), BoundsError> {
 mod tests {
     use super::*;
 
-    fn timing(period_s: f64, duration_s: f64, inject_delay_s: f64) -> Timing {
-        Timing {
+    fn timing(period_s: f64, duration_s: f64, inject_delay_s: f64) -> TimingInputs {
+        TimingInputs {
             period_s,
             duration_s,
             inject_delay_s,
@@ -237,7 +237,7 @@ mod tests {
             assert_eq!(err.key, flag, "{err}");
         }
         timing(1e-3, 10.0, 0.022).check(&flags).unwrap();
-        let late_swap = Timing {
+        let late_swap = TimingInputs {
             swap_at_s: Some(100.0),
             ..timing(1e-3, 1.0, 0.0)
         };

@@ -3,7 +3,7 @@
 //! - [`fmu`]: a controller FMU in the FNN's place ([`fmu::FmuController`]);
 //! - [`node`]: subscribe to the plant's samples, step the controller, publish each command with
 //!   its measured compute time; the exit report;
-//! - [`run_config`]: what one controller process is told ([`run_config::RunConfig`]), as `hil
+//! - [`run_config`]: what one controller process is told ([`run_config::ControllerRunConfig`]), as `hil
 //!   run` writes it to controller-config.json;
 //! - [`transport`]: the link, iceoryx2 on one host or zenoh across hosts.
 //!

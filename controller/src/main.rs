@@ -8,7 +8,7 @@ use anyhow::Context;
 use clap::builder::TypedValueParser as _;
 use clap::Parser;
 use controller::node::{self, Exit, NodeOptions, NodeReport, Wake};
-use controller::run_config::{ProcessConfig, RunConfig};
+use controller::run_config::{ControllerRunConfig, ProcessConfig};
 use hil_common::{exit, signals};
 
 /// Adaptive TS-type FNN controller process: answers each plant sample with a command over iceoryx2.
@@ -55,7 +55,7 @@ struct Args {
     net: hil_net::NetArgs,
 }
 
-fn load(path: &Path) -> anyhow::Result<RunConfig> {
+fn load(path: &Path) -> anyhow::Result<ControllerRunConfig> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     serde_json::from_str(&text)

@@ -21,7 +21,7 @@ pub const FMU_LOG: &str = "controller-fmu.log";
 
 /// One controller run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunConfig {
+pub struct ControllerRunConfig {
     /// The controller's algorithm configuration (its fields sit at the top level of the file).
     #[serde(flatten)]
     pub controller: ControllerConfig,
@@ -33,7 +33,7 @@ pub struct RunConfig {
     pub process: Option<ProcessConfig>,
 }
 
-impl RunConfig {
+impl ControllerRunConfig {
     /// The controller this configuration names: its controller FMU, else the FNN. A controller
     /// FMU's log goes to [`FMU_LOG`] in `run_dir` (the report's folder), where its watchdog
     /// also leaves [`WATCHDOG_FILE`](crate::fmu::WATCHDOG_FILE) if a call hangs.

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 /// One plant run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct RunConfig {
+pub struct PlantRunConfig {
     /// Built-in scenario name or TOML file.
     pub scenario: String,
     /// Run id shared with the controller process.
@@ -106,7 +106,7 @@ pub fn default_unresponsive_after() -> f64 {
     1.0
 }
 
-impl RunConfig {
+impl PlantRunConfig {
     /// What the process is asked to do against the host before its first sample.
     pub fn defence(&self) -> hil_common::realtime::Defence {
         hil_common::realtime::Defence {
@@ -151,20 +151,20 @@ mod tests {
 
     #[test]
     fn a_config_round_trips_and_refuses_unknown_keys() {
-        let mut config = RunConfig::new("pendulum", "r1", PathBuf::from("/tmp/x"));
+        let mut config = PlantRunConfig::new("pendulum", "r1", PathBuf::from("/tmp/x"));
         config.swap = Some(SwapConfig {
             at_s: 2.0,
             to: "pendulum-fmu".into(),
         });
         config.inject_delay_s = f64::NAN;
         let text = serde_json::to_string(&config).unwrap();
-        let back: RunConfig = serde_json::from_str(&text).unwrap();
+        let back: PlantRunConfig = serde_json::from_str(&text).unwrap();
         assert!(back.inject_delay_s.is_nan());
         assert_eq!(back.swap, config.swap);
-        let minimal: RunConfig =
+        let minimal: PlantRunConfig =
             serde_json::from_str(r#"{"scenario":"msd","run_id":"r","out":"o"}"#).unwrap();
         assert_eq!(minimal.startup_timeout_s, 10.0);
-        let err = serde_json::from_str::<RunConfig>(
+        let err = serde_json::from_str::<PlantRunConfig>(
             r#"{"scenario":"msd","run_id":"r","out":"o","period":1}"#,
         )
         .unwrap_err();

@@ -12,7 +12,7 @@
 //! | [`command_age`] | the delay each sample lived with: its latency, or the age of the command held in its place |
 //! | [`record`] | the wait-free hand-off of rows to the writer thread; trajectory.csv and the histograms |
 //! | [`process`] | the process around the loop: configuration checked, plant opened, run, recordings written |
-//! | [`config`] | [`config::RunConfig`], what one plant process is told (plant-config.json) |
+//! | [`config`] | [`config::PlantRunConfig`], what one plant process is told (plant-config.json) |
 //! | [`link_faults`] | network faults injected at the plant: dropped commands, jitter delay, outages |
 //! | [`watchdog`] | the limit on one plant call (a hung FMU ends the run with exit 4) |
 //! | [`plant_end`] | an FMU's own `exit` or crash inside a plant call, named as the FMU's |

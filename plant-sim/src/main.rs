@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use hil_common::{exit, signals};
-use plant_sim::config::{self, RunConfig, SwapConfig};
+use plant_sim::config::{self, PlantRunConfig, SwapConfig};
 use plant_sim::node::{PlantExit, PlantReport};
 use plant_sim::process::{self, Finished};
 
@@ -97,7 +97,7 @@ struct Args {
 }
 
 /// The run configuration: from `--config`, or from the flags.
-fn run_config(args: Args) -> Result<RunConfig, String> {
+fn run_config(args: Args) -> Result<PlantRunConfig, String> {
     if let Some(path) = &args.config {
         let text = std::fs::read_to_string(path)
             .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
@@ -110,7 +110,7 @@ fn run_config(args: Args) -> Result<RunConfig, String> {
         _ => return Err("--swap-at and --swap-to go together".into()),
     };
     let missing = "given unless --config (clap checks)";
-    Ok(RunConfig {
+    Ok(PlantRunConfig {
         scenario: args.scenario.expect(missing),
         run_id: args.run_id.expect(missing),
         out: args.out.expect(missing),

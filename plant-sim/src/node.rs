@@ -155,7 +155,7 @@ struct Live<'a> {
     faults: Option<Injector>,
     age: CommandAge,
     warmup_rows: Vec<[f64; 3]>,
-    answered: crate::replay::Answered,
+    answered: crate::replay::AnswerLog,
     slack: Slack,
 }
 
@@ -254,7 +254,7 @@ pub fn run(
         faults: options.faults.any().then(|| Injector::new(&options.faults)),
         age: CommandAge::new(options.period_s),
         warmup_rows: Vec::new(),
-        answered: crate::replay::Answered::new(
+        answered: crate::replay::AnswerLog::new(
             (options.duration_s / options.period_s).round() as u64
         ),
         slack: Slack::new(

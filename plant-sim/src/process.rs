@@ -1,4 +1,4 @@
-//! The plant process around [`crate::node::run`]: one [`RunConfig`] in, checked against the
+//! The plant process around [`crate::node::run`]: one [`PlantRunConfig`] in, checked against the
 //! scenario, the plant (and any swap target) opened, the run made, its recordings written. The
 //! `plant-sim` binary is a thin main over [`run`].
 
@@ -7,7 +7,7 @@ use std::time::Duration;
 use hil_common::scenario::PlantSpec;
 use hil_common::{bounds, exit, files, Scenario};
 
-use crate::config::{RunConfig, SwapConfig};
+use crate::config::{PlantRunConfig, SwapConfig};
 use crate::node::{self, PlantOptions, PlantReport, Swap};
 use crate::Stepper;
 
@@ -57,7 +57,7 @@ fn bad(message: impl std::fmt::Display) -> ProcessError {
 pub const FMU_LOG: &str = "plant-fmu.log";
 
 /// Runs the plant process this configuration describes.
-pub fn run(config: &RunConfig) -> Result<Finished, ProcessError> {
+pub fn run(config: &PlantRunConfig) -> Result<Finished, ProcessError> {
     let scenario = Scenario::load(&config.scenario).map_err(bad)?;
     let mut options = options(config, &scenario)?;
     let limit = scenario.run.call_timeout_s.map_or_else(
@@ -125,7 +125,7 @@ pub fn run(config: &RunConfig) -> Result<Finished, ProcessError> {
 
 /// The plant loop's options: the configuration's timing checked against its documented ranges,
 /// the scenario's reference and sensor.
-fn options(config: &RunConfig, scenario: &Scenario) -> Result<PlantOptions, ProcessError> {
+fn options(config: &PlantRunConfig, scenario: &Scenario) -> Result<PlantOptions, ProcessError> {
     if config
         .rt_priority
         .is_some_and(|p| !hil_common::sched::PRIORITY_RANGE.contains(&p))
@@ -136,7 +136,7 @@ fn options(config: &RunConfig, scenario: &Scenario) -> Result<PlantOptions, Proc
     hil_common::realtime::check_cpu("controller_cpu", config.controller_cpu).map_err(bad)?;
     let period_s = config.period_s.unwrap_or(scenario.run.period_s);
     let duration_s = config.duration_s.unwrap_or(scenario.run.duration_s);
-    let timing = bounds::Timing {
+    let timing = bounds::TimingInputs {
         period_s,
         duration_s,
         inject_delay_s: config.inject_delay_s,
@@ -198,7 +198,7 @@ fn options(config: &RunConfig, scenario: &Scenario) -> Result<PlantOptions, Proc
 /// The recorded timing a replay re-imposes: lock-step only, and without injected faults (the
 /// recording holds their effect).
 fn replay_timing(
-    config: &RunConfig,
+    config: &PlantRunConfig,
 ) -> Result<Option<std::sync::Arc<crate::replay::Timing>>, ProcessError> {
     let Some(path) = &config.replay_timing else {
         return Ok(None);
@@ -218,7 +218,7 @@ pub const EVENTS_FILE: &str = "events.json";
 /// The open-loop run: the scenario's [open_loop] input drives the plant; trajectory.csv and
 /// events.json.
 fn open_loop(
-    config: &RunConfig,
+    config: &PlantRunConfig,
     scenario: &Scenario,
     plant: &mut dyn Stepper,
     options: &PlantOptions,

@@ -174,12 +174,12 @@ pub const UNANSWERED_TAG: &str = "# fnn-hil unanswered v1, run_id=";
 /// Which samples of a run the controller answered: one bit each, allocated once before the
 /// first sample (setting one allocates nothing).
 #[derive(Debug, Clone, Default)]
-pub struct Answered {
+pub struct AnswerLog {
     bits: Vec<u64>,
     samples: u64,
 }
 
-impl Answered {
+impl AnswerLog {
     /// Room for samples 0 to `steps`.
     pub fn new(steps: u64) -> Self {
         let words = usize::try_from(steps / 64 + 1).unwrap_or(0);

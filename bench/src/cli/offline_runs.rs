@@ -23,7 +23,7 @@ pub(super) fn simulate(
     if let Some(d) = duration {
         options.duration_s = d;
     }
-    let timing = hil_common::bounds::Timing {
+    let timing = hil_common::bounds::TimingInputs {
         period_s: resolved.scenario.run.period_s,
         duration_s: options.duration_s,
         inject_delay_s: delay,

@@ -177,7 +177,7 @@ pub(super) fn sweep(
     out: Option<PathBuf>,
     overwrite: bool,
     json: bool,
-    mut options: crate::sweep_delay::SweepOptions,
+    mut options: crate::sweep_delay::DelaySweepOptions,
 ) -> ExitCode {
     let (horizon, tolerance) = (options.horizon_s, options.tolerance_s);
     use hil_common::bounds::{positive_up_to, within, DELAY_MAX_S, HORIZON_MAX_S, TOLERANCE_MIN_S};
@@ -250,7 +250,7 @@ pub(super) fn sweep(
 /// A lock-step sweep's budget.json beside its sweep.json; None for a real-time sweep.
 pub(super) fn write_budget_file(
     resolved: &ResolvedScenario,
-    report: &crate::sweep_delay::SweepReport,
+    report: &crate::sweep_delay::DelaySweepReport,
     sweep_json: &std::path::Path,
 ) -> anyhow::Result<Option<PathBuf>> {
     use anyhow::Context;
@@ -410,7 +410,7 @@ impl SweepDelayArgs {
             Ok(net) => net,
             Err(e) => return bad_input(e),
         };
-        let options = crate::sweep_delay::SweepOptions {
+        let options = crate::sweep_delay::DelaySweepOptions {
             lockstep: self.lockstep,
             wake: self.wake,
             horizon_s: self.horizon,

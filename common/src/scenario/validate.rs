@@ -47,14 +47,14 @@ impl Scenario {
 
     /// `run`: period, duration (at least two periods), sub-steps and the settle criterion.
     fn validate_run(&self) -> Result<(), ScenarioError> {
-        use crate::bounds::{self, Timing, TimingFlags};
+        use crate::bounds::{self, TimingFlags, TimingInputs};
         let r = &self.run;
         let flags = TimingFlags {
             period: "run.period_s",
             duration: "run.duration_s",
             inject_delay: "run",
         };
-        Timing {
+        TimingInputs {
             period_s: r.period_s,
             duration_s: r.duration_s,
             inject_delay_s: 0.0,
