@@ -603,7 +603,8 @@ fn stopped_before_start(
 /// The misses that are the host's, from the plant's counts (real time only).
 fn host_share(plant: &PlantReport) -> Option<f64> {
     let mode = crate::report::mode(plant.lockstep, plant.replayed);
-    crate::report::host_late_expected(mode, plant.deadline_misses, plant.misses_by_compute)
+    let (misses, by_compute) = (plant.deadline_misses, plant.misses_by_compute);
+    crate::report::host_share_of(mode, plant.exit, misses, by_compute)
 }
 
 /// The report from the plant's and controller's reports and the recorded trajectory.

@@ -92,6 +92,8 @@ pub struct FmuController {
     watchdog: Watchdog,
     /// The FMU declares directional derivatives.
     directional: bool,
+    /// The FMU takes a variable communication step.
+    variable_step: bool,
 }
 
 // SAFETY: the instance is only ever called from the thread that holds the controller, one call
@@ -303,6 +305,7 @@ impl FmuController {
             "controller",
         )?;
         let mapped = Mapped::of(&opened.description, &shown, spec, states)?;
+        let cs = opened.description.co_simulation.as_ref();
         let mut controller = Self {
             backend: opened.backend,
             path: shown,
@@ -317,11 +320,8 @@ impl FmuController {
             stats: ControllerStats::default(),
             failed: None,
             watchdog,
-            directional: opened
-                .description
-                .co_simulation
-                .as_ref()
-                .is_some_and(|cs| cs.directional_derivatives),
+            directional: cs.is_some_and(|cs| cs.directional_derivatives),
+            variable_step: cs.is_some_and(|cs| cs.variable_step),
         };
         controller.initialize(&mapped.parameters)?;
         Ok(controller)
@@ -410,14 +410,25 @@ impl FmuController {
         if n > 0 {
             self.backend.set(&self.fed_refs, &self.values[..n])?;
         }
-        // Whole periods: a fixed-step FMU takes each; missed samples are stepped through.
+        // Whole periods, the last one the sample's own. The periods a real-time run skipped
+        // before it are stepped over in one call when the FMU takes a variable step (a slow
+        // step would otherwise multiply into the next sample's), else one at a time.
         let behind = ((t + self.period - self.time) / self.period)
             .round()
             .max(1.0) as u64;
-        for _ in 0..behind {
-            self.backend.step(self.time, self.period)?;
-            self.time += self.period;
+        let skipped = behind - 1;
+        if skipped > 0 && self.variable_step {
+            let gap = skipped as f64 * self.period;
+            self.backend.step(self.time, gap)?;
+            self.time += gap;
+        } else {
+            for _ in 0..skipped {
+                self.backend.step(self.time, self.period)?;
+                self.time += self.period;
+            }
         }
+        self.backend.step(self.time, self.period)?;
+        self.time += self.period;
         let mut u = [0.0];
         self.backend.get(&[self.output], &mut u)?;
         Ok(u[0])

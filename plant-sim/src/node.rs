@@ -614,12 +614,16 @@ impl Live<'_> {
                 continue;
             }
             let now = Instant::now();
-            if deadline.is_some_and(|d| now >= d) || signals::stop_requested() {
-                return Ok(answer);
-            }
-            if let Some(exit) = self.controller_lost(now, sent) {
+            let past_deadline = deadline.is_some_and(|d| now >= d) || signals::stop_requested();
+            // Asked past the deadline too (for death only: late answers are signs of life): on
+            // a host that wakes the plant past its deadlines, a dead controller would otherwise
+            // never be noticed.
+            if let Some(exit) = self.controller_lost(now, sent, past_deadline) {
                 self.report.exit = exit;
                 self.report.lost_at_s = Some(t);
+                return Ok(answer);
+            }
+            if past_deadline {
                 return Ok(answer);
             }
         }
@@ -642,8 +646,14 @@ impl Live<'_> {
         }
     }
 
-    /// A silent controller: asks the link whether it is still alive (fault path only).
-    fn controller_lost(&mut self, now: Instant, sent: Instant) -> Option<PlantExit> {
+    /// A silent controller: asks the link whether it is still alive (fault path only); only
+    /// whether it died when `death_only`.
+    fn controller_lost(
+        &mut self,
+        now: Instant,
+        sent: Instant,
+        death_only: bool,
+    ) -> Option<PlantExit> {
         let since = self.silent_since.unwrap_or(sent);
         let options = self.options;
         if now - since < options.loss_check_after
@@ -654,7 +664,7 @@ impl Live<'_> {
         self.last_check = now;
         match self.link.controller() {
             Peer::Dead | Peer::Absent => Some(PlantExit::ControllerLost),
-            Peer::Alive if now - since >= options.unresponsive_after => {
+            Peer::Alive if !death_only && now - since >= options.unresponsive_after => {
                 Some(PlantExit::ControllerUnresponsive)
             }
             Peer::Alive => None,

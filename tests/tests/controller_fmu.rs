@@ -139,7 +139,8 @@ fn a_c_controller_fmu_has_the_margin_its_gain_predicts() {
 }
 
 /// Live, in lock-step and in real time: the C controller balances the pendulum, and its step is
-/// timed into compute_ns.
+/// timed into compute_ns. (Real time at spin and the default policy let the pendulum fall while
+/// a second build loaded both cores: 9,877 of 10,001 samples late.)
 #[test]
 fn a_c_controller_fmu_balances_the_pendulum_in_both_modes() {
     let dir = tempfile::tempdir().unwrap();
@@ -151,7 +152,12 @@ fn a_c_controller_fmu_balances_the_pendulum_in_both_modes() {
         let mut args = vec!["run", toml.to_str().unwrap(), "--json", "--out"];
         args.push(out_dir.to_str().unwrap());
         args.extend_from_slice(mode);
-        let out = run_hil(&args);
+        // Real time as the suite runs it on a busy host: event wake-ups at SCHED_FIFO, one more
+        // run if the host itself sent samples late.
+        let out = match mode.len() {
+            1 => run_hil(&args),
+            _ => hil_tests::run_real_time(&args),
+        };
         let report = json(&out);
         assert_eq!(report["outcome"]["stabilized"], true, "{report}");
         let compute = &report["latency_ns"]["compute"];
@@ -369,11 +375,13 @@ fn a_sleeping_or_aborting_controller_fmu_is_counted_as_it_happened() {
     let report = json(&out);
     let misses = report["deadline_misses"].as_u64().unwrap();
     let by_compute = report["misses_by_compute"].as_u64().unwrap();
-    // From 1.5 s every step sleeps 20 ms (and steps through the periods it skipped): the last
-    // second is all misses, and some are put on the controller's compute.
+    // From 1.5 s every step sleeps 20 ms (the periods it skipped are one more step of the
+    // variable-step FMU, not one each): the last second is all misses, and most are put on the
+    // controller's compute (988 of 1,005 on a quiet host; 362 when each skipped period was a
+    // step of its own).
     assert!(misses >= 500, "{misses} misses");
     assert!(
-        by_compute > 0 && by_compute <= misses,
+        2 * by_compute >= misses && by_compute <= misses,
         "{by_compute} of {misses}"
     );
     assert_exit(&run_hil(&["check", run_dir.to_str().unwrap()]), 1);
@@ -472,6 +480,25 @@ fn a_hung_controller_fmu_is_ended_at_its_call_limit() {
     let rows = std::fs::read_to_string(run_dir.join("trajectory.csv")).unwrap();
     let kept = rows.lines().filter(|l| !l.starts_with('#')).count();
     assert!((1450..=1600).contains(&kept), "{kept} rows kept");
+    // Real time, the default limit (1 s): the samples it never answered are not the host's.
+    let no_limit = dir.path().join("hung-default.toml");
+    std::fs::write(&no_limit, std::fs::read_to_string(&base).unwrap()).unwrap();
+    let run_dir = dir.path().join("hung-rt");
+    let args = [
+        "run",
+        no_limit.to_str().unwrap(),
+        "--warmup-periods",
+        "0",
+        "--json",
+    ];
+    let out = run_hil(&[&args[..], &["--out", run_dir.to_str().unwrap()]].concat());
+    assert_exit(&out, 4);
+    let report = json(&out);
+    let failure = report["failure"].as_str().unwrap_or_default();
+    assert!(failure.contains("did not return within 1 s"), "{report}");
+    assert!(report["deadline_misses"].as_u64().unwrap() > 0, "{report}");
+    assert_eq!(report["host_late_expected"], serde_json::Value::Null);
+    assert_exit(&run_hil(&["check", run_dir.to_str().unwrap()]), 1);
 }
 
 /// A foreign controller FMU's live lock-step sweep lands on its offline simulated maximum within

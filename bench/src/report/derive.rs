@@ -203,7 +203,15 @@ fn host_problems(report: &Report) -> Vec<String> {
         (Some(a), Some(b)) => same(a, b),
         (a, b) => a.is_none() && b.is_none(),
     };
-    if !agrees(report.host_late_expected, host) {
+    // Since 2026-12-25 a run whose controller was lost has no host share; earlier reports
+    // gave the plain difference, which stays accepted for them.
+    let lost = super::host_share_of(
+        &report.mode,
+        report.plant_exit,
+        report.deadline_misses,
+        report.misses_by_compute,
+    );
+    if !agrees(report.host_late_expected, host) && !agrees(report.host_late_expected, lost) {
         problems.push(format!(
             "host_late_expected is {:?} but deadline_misses {} − misses_by_compute {} gives \
              {host:?}",

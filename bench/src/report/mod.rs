@@ -316,6 +316,16 @@ pub fn host_late_expected(mode: &str, misses: u64, by_compute: u64) -> Option<f6
     (mode == REAL_TIME).then(|| misses.saturating_sub(by_compute) as f64)
 }
 
+/// The host's share of a run that ended as `exit`: none when the controller died or stopped
+/// answering, since the samples it never answered are misses no compute time was reported for
+/// (they are the controller's, not the host's); else [`host_late_expected`].
+pub fn host_share_of(mode: &str, exit: PlantExit, misses: u64, by_compute: u64) -> Option<f64> {
+    match exit {
+        PlantExit::ControllerLost | PlantExit::ControllerUnresponsive => None,
+        _ => host_late_expected(mode, misses, by_compute),
+    }
+}
+
 /// A forecast of misses from the host baselines: the expected count and its 95 % interval.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Forecast {
