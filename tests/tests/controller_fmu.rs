@@ -75,6 +75,13 @@ fn scenario(dir: &Path, fmu: &Path, extra: &str, horizon_s: f64) -> PathBuf {
     path
 }
 
+/// `hil run SCENARIO FLAGS... --out RUN_DIR`.
+fn run_into(scenario: &Path, run_dir: &Path, flags: &[&str]) -> std::process::Output {
+    let head = ["run", scenario.to_str().unwrap()];
+    let out = ["--out", run_dir.to_str().unwrap()];
+    run_hil(&[&head[..], flags, &out[..]].concat())
+}
+
 fn json(out: &std::process::Output) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
         panic!("{e}: {}", String::from_utf8_lossy(&out.stderr));
@@ -188,8 +195,7 @@ fn bad_controller_fmus_end_with_a_clear_exit_code() {
     let out = run_hil(&["margin", failing.to_str().unwrap()]);
     assert_exit(&out, 0);
     let run_dir = dir.path().join("failing");
-    let args = ["run", failing.to_str().unwrap(), "--lockstep", "--out"];
-    let out = run_hil(&[&args[..], &[run_dir.to_str().unwrap()]].concat());
+    let out = run_into(&failing, &run_dir, &["--lockstep"]);
     // The budget's runs end at the margin horizon (1 s), before the fault at 2 s.
     assert_exit(&out, 4);
     let text = String::from_utf8_lossy(&out.stdout) + String::from_utf8_lossy(&out.stderr);
@@ -387,14 +393,7 @@ fn a_sleeping_or_aborting_controller_fmu_is_counted_as_it_happened() {
     assert_exit(&run_hil(&["check", run_dir.to_str().unwrap()]), 1);
     let aborting = scenario(dir.path(), &fmu, ", fault = 4, fault_at = 1.5", 1.0);
     let run_dir = dir.path().join("aborting");
-    let args = [
-        "run",
-        aborting.to_str().unwrap(),
-        "--lockstep",
-        "--json",
-        "--out",
-    ];
-    let out = run_hil(&[&args[..], &[run_dir.to_str().unwrap()]].concat());
+    let out = run_into(&aborting, &run_dir, &["--lockstep", "--json"]);
     assert_exit(&out, 4);
     let report = json(&out);
     assert_eq!(report["plant_exit"], "controller-lost", "{report}");
@@ -414,14 +413,11 @@ fn a_controller_fmu_runs_over_zenoh_and_across_a_plant_swap() {
     ];
     for (name, flags) in cases {
         let run_dir = dir.path().join(name);
-        let args = [
-            "run",
-            toml.to_str().unwrap(),
-            "--lockstep",
-            "--json",
-            "--out",
-        ];
-        let out = run_hil(&[&args[..], &[run_dir.to_str().unwrap()], flags].concat());
+        let out = run_into(
+            &toml,
+            &run_dir,
+            &[&["--lockstep", "--json"][..], flags].concat(),
+        );
         assert_exit(&out, 0);
         let report = json(&out);
         assert_eq!(report["pass"], true, "{name}: {report}");
@@ -462,14 +458,7 @@ fn a_hung_controller_fmu_is_ended_at_its_call_limit() {
     );
     assert!(started.elapsed().as_secs() < 30, "{:?}", started.elapsed());
     let run_dir = dir.path().join("hung");
-    let args = [
-        "run",
-        hung.to_str().unwrap(),
-        "--lockstep",
-        "--json",
-        "--out",
-    ];
-    let out = run_hil(&[&args[..], &[run_dir.to_str().unwrap()]].concat());
+    let out = run_into(&hung, &run_dir, &["--lockstep", "--json"]);
     assert_exit(&out, 4);
     let report = json(&out);
     let failure = report["failure"].as_str().unwrap_or_default();
@@ -484,14 +473,7 @@ fn a_hung_controller_fmu_is_ended_at_its_call_limit() {
     let no_limit = dir.path().join("hung-default.toml");
     std::fs::write(&no_limit, std::fs::read_to_string(&base).unwrap()).unwrap();
     let run_dir = dir.path().join("hung-rt");
-    let args = [
-        "run",
-        no_limit.to_str().unwrap(),
-        "--warmup-periods",
-        "0",
-        "--json",
-    ];
-    let out = run_hil(&[&args[..], &["--out", run_dir.to_str().unwrap()]].concat());
+    let out = run_into(&no_limit, &run_dir, &["--warmup-periods", "0", "--json"]);
     assert_exit(&out, 4);
     let report = json(&out);
     let failure = report["failure"].as_str().unwrap_or_default();
