@@ -72,7 +72,7 @@ fn main() {
 
     let mut steps = Vec::with_capacity(samples.len() * rounds);
     for _ in 0..rounds {
-        let mut controller = resolved.controller();
+        let mut controller = resolved.controller().expect("the built-in controller");
         for (x, xdot, u) in &samples {
             steps.push(timed_step(controller.as_mut(), 0.0, x, xdot, *u));
         }
@@ -126,7 +126,7 @@ fn rig_steps() -> Vec<u64> {
     let mut steps = Vec::with_capacity(theta.len() * 3);
     for _ in 0..3 {
         let mut sensor = plant_sim::Sensor::new(resolved.scenario.sensor.as_ref().unwrap());
-        let mut controller = resolved.controller();
+        let mut controller = resolved.controller().expect("the built-in controller");
         for (k, (th, u)) in theta.iter().zip(&applied).enumerate() {
             let x = [f64::NAN, sensor.read(*th)];
             steps.push(timed_step(

@@ -49,7 +49,7 @@ fn main() {
     let full = median(
         (0..20)
             .map(|_| {
-                let mut controller = resolved.controller();
+                let mut controller = resolved.controller().expect("the built-in controller");
                 let start = Instant::now();
                 black_box(run_loop(
                     resolved.plant.as_ref(),

@@ -369,7 +369,10 @@ fn envelope_until(
         ..LoopOptions::from_bench(resolved, delay_s)
     };
     let mut tracker = EnvelopeTracker::new(resolved, initial_state, horizon_s, window_s);
-    let mut controller = resolved.controller();
+    let mut controller = resolved.controller().map_err(|e| BudgetError::Controller {
+        delay_s,
+        message: e.to_string(),
+    })?;
     let observe = |s: &crate::simulate::LoopSample<'_>| {
         tracker.observe(s.t, s.x) && !cancel.load(Ordering::Relaxed)
     };

@@ -36,7 +36,11 @@ const RELATIVE_STEP: f64 = 1e-6;
 
 /// K of u = −K x, one entry per state, and where it came from.
 pub fn linearized(resolved: &ResolvedScenario) -> Result<(Vec<f64>, GainSource), GainError> {
-    if let Some(mut fmu) = resolved.controller_fmu_instance() {
+    let opened = resolved.controller_fmu_instance().map_err(|e| GainError {
+        state: 0,
+        message: e.to_string(),
+    })?;
+    if let Some(mut fmu) = opened {
         if let Some(gain) = fmu.directional_gain() {
             let gain = gain.map_err(|message| GainError { state: 0, message })?;
             return Ok((gain, GainSource::DirectionalDerivatives));
@@ -69,7 +73,10 @@ fn probe(resolved: &ResolvedScenario, j: usize, d: f64) -> Result<f64, GainError
         x_ref: &zeros,
         xdot_ref: &zeros,
     };
-    let mut controller = resolved.controller();
+    let mut controller = resolved.controller().map_err(|e| GainError {
+        state: j,
+        message: e.to_string(),
+    })?;
     controller.step(&obs).map_err(|e| GainError {
         state: j,
         message: controller

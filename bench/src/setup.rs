@@ -255,19 +255,27 @@ impl ResolvedScenario {
     }
 
     /// A fresh controller in its initial state: the controller FMU if there is one, else the FNN.
-    pub fn controller(&self) -> Box<dyn fnn::LoopController> {
-        match self.controller_fmu_instance() {
+    /// The FMU is opened again, so a file replaced or removed since [`new`](Self::new) is an
+    /// error here, not a panic.
+    pub fn controller(&self) -> Result<Box<dyn fnn::LoopController>, SetupError> {
+        Ok(match self.controller_fmu_instance()? {
             Some(fmu) => Box::new(fmu),
             None => fnn::build(&self.config)
                 .expect("configuration was checked in ResolvedScenario::new"),
-        }
+        })
     }
 
     /// A fresh instance of the scenario's controller FMU, if it has one.
-    pub fn controller_fmu_instance(&self) -> Option<FmuController> {
-        let spec = self.controller_fmu.as_ref()?;
-        let opened = FmuController::open(Path::new(&spec.path), spec, self.states());
-        Some(opened.expect("the controller FMU opened in ResolvedScenario::new"))
+    pub fn controller_fmu_instance(&self) -> Result<Option<FmuController>, SetupError> {
+        let Some(spec) = self.controller_fmu.as_ref() else {
+            return Ok(None);
+        };
+        FmuController::open(Path::new(&spec.path), spec, self.states())
+            .map(Some)
+            .map_err(|source| SetupError::ControllerFmu {
+                scenario: self.scenario.source.clone(),
+                source,
+            })
     }
 
     /// State dimension n.

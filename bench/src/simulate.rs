@@ -367,7 +367,11 @@ pub fn record_on<P: Stepper + ?Sized>(
     plant: &mut P,
     options: &LoopOptions,
 ) -> Result<(Trajectory, LoopOutcome, Box<dyn LoopController>), StepError> {
-    let mut controller = resolved.controller();
+    let mut controller = resolved.controller().map_err(|e| StepError::Fmu {
+        call: "open (the controller FMU)",
+        t: 0.0,
+        detail: e.to_string(),
+    })?;
     let names = resolved.state_names();
     let mut columns = vec!["t".to_owned()];
     columns.extend(names.iter().map(|s| s.to_string()));

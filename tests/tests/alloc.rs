@@ -77,7 +77,7 @@ fn count(f: impl FnOnce()) -> usize {
 fn controller_step_allocates_nothing() {
     for scenario in ["pendulum", "msd"] {
         let resolved = ResolvedScenario::load(scenario).unwrap();
-        let mut controller = resolved.controller();
+        let mut controller = resolved.controller().expect("the built-in controller");
         let zeros = [0.0; 2];
         let mut x = [0.3, 0.1];
         let allocations = count(|| {
@@ -109,7 +109,7 @@ fn closed_loop_allocates_only_its_delay_line_once() {
             duration_s: duration,
             ..LoopOptions::from_bench(&resolved, 0.0123)
         };
-        let mut controller = resolved.controller();
+        let mut controller = resolved.controller().expect("the built-in controller");
         totals.push(count(|| {
             run_loop(
                 resolved.plant.as_ref(),
@@ -136,7 +136,7 @@ fn rig_loop_with_sensor_estimator_and_swing_up_allocates_nothing_per_sample() {
             duration_s: duration,
             ..LoopOptions::from_bench(&resolved, 0.0)
         };
-        let mut controller = resolved.controller();
+        let mut controller = resolved.controller().expect("the built-in controller");
         totals.push(count(|| {
             run_loop(
                 resolved.plant.as_ref(),

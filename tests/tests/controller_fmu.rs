@@ -554,3 +554,24 @@ fn a_controller_fmus_live_sweep_stands_beside_its_offline_budget() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("controller FMU"), "{stderr}");
 }
+
+/// A controller FMU removed after the scenario was resolved (replaced by a build mid-command) is
+/// an error naming the file from every fresh instance the offline runs ask for, not a panic.
+#[test]
+fn a_controller_fmu_gone_after_setup_is_an_error_not_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = fixed_gain_fmu(dir.path());
+    let resolved =
+        hil::ResolvedScenario::load(scenario(dir.path(), &fmu, "", 20.0).to_str().unwrap())
+            .unwrap();
+    assert!(resolved.controller().is_ok());
+    std::fs::remove_file(&fmu).unwrap();
+    let message = resolved
+        .controller()
+        .err()
+        .expect("the FMU is gone")
+        .to_string();
+    assert!(message.contains("fixed_gain.fmu"), "{message}");
+    let gain = hil::controller_gain::linearized(&resolved).unwrap_err();
+    assert!(gain.message.contains("fixed_gain.fmu"), "{}", gain.message);
+}
