@@ -187,6 +187,25 @@ pub(crate) fn atomically(
     })
 }
 
+/// Draws a `size` figure into an RGB buffer and writes it to `path` as a PNG. The `png` crate
+/// encodes it: plotters' own encoder (its `bitmap_encoder`) brings the `image` crate, with JPEG
+/// and BMP codecs the bench never writes, into `make run`'s build.
+pub(crate) fn png_file(
+    path: &Path,
+    (width, height): (u32, u32),
+    draw: impl FnOnce(DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), String>,
+) -> Result<(), String> {
+    let mut rgb = vec![0u8; width as usize * height as usize * 3];
+    draw(BitMapBackend::with_buffer(&mut rgb, (width, height)).into_drawing_area())?;
+    let file = std::fs::File::create(path).map_err(|e| e.to_string())?;
+    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    let mut writer = encoder.write_header().map_err(|e| e.to_string())?;
+    writer.write_image_data(&rgb).map_err(|e| e.to_string())?;
+    writer.finish().map_err(|e| e.to_string())
+}
+
 /// Writes `<stem>.svg` and `<stem>.png` with one panel per entry of `panels`.
 pub fn trajectory(
     dir: &Path,
@@ -207,12 +226,7 @@ pub fn trajectory(
         )
     })?;
     atomically(&png, |tmp| {
-        draw(
-            BitMapBackend::new(tmp, (900, height)).into_drawing_area(),
-            title,
-            traj,
-            panels,
-        )
+        png_file(tmp, (900, height), |area| draw(area, title, traj, panels))
     })?;
     Ok(vec![svg.display().to_string(), png.display().to_string()])
 }
@@ -339,11 +353,7 @@ pub fn latency(
         )
     })?;
     atomically(&png, |tmp| {
-        draw_latency(
-            BitMapBackend::new(tmp, (900, 560)).into_drawing_area(),
-            &title,
-            &curves,
-        )
+        png_file(tmp, (900, 560), |area| draw_latency(area, &title, &curves))
     })?;
     Ok(vec![svg.display().to_string(), png.display().to_string()])
 }
@@ -452,12 +462,9 @@ pub fn budget(
         )
     })?;
     atomically(&png, |tmp| {
-        draw_budget(
-            BitMapBackend::new(tmp, (900, 420)).into_drawing_area(),
-            &title,
-            &bars,
-            &marks,
-        )
+        png_file(tmp, (900, 420), |area| {
+            draw_budget(area, &title, &bars, &marks)
+        })
     })?;
     Ok(vec![svg.display().to_string(), png.display().to_string()])
 }

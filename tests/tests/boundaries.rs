@@ -246,3 +246,48 @@ fn the_example_client_needs_the_wire_crate_and_iceoryx2_alone() {
         "{wire:?}"
     );
 }
+
+/// Every (package, features) a build resolves, normal and build edges, one `name vX|features`
+/// a line.
+fn resolved_features(selection: &[&str]) -> std::collections::BTreeSet<String> {
+    let format = [
+        "tree",
+        "-e",
+        "normal,build",
+        "--prefix",
+        "none",
+        "--format",
+        "{p}|{f}",
+    ];
+    let out = cargo(&[&format[..], selection].concat());
+    String::from_utf8_lossy(&out)
+        .lines()
+        .map(|l| l.replace(" (*)", "").replace(" (proc-macro)", ""))
+        .collect()
+}
+
+/// `make run` builds the Makefile's RUN_CRATES; `make test` then builds the workspace. Every
+/// package `make run` builds gets the features the workspace build gives it (bench/pins asks
+/// for them), so `make test` rebuilds only the crates that take the zenoh link.
+#[test]
+fn make_tests_build_reuses_every_unit_of_make_runs_but_the_zenoh_crates() {
+    let makefile = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../Makefile"))
+        .expect("the Makefile");
+    let run_crates: Vec<&str> = makefile
+        .lines()
+        .find_map(|l| l.strip_prefix("RUN_CRATES := "))
+        .expect("RUN_CRATES in the Makefile")
+        .split_whitespace()
+        .collect();
+    assert!(run_crates.contains(&"hil-bench"), "{run_crates:?}");
+    let workspace = resolved_features(&["--workspace"]);
+    let differ: Vec<String> = resolved_features(&run_crates)
+        .difference(&workspace)
+        .map(|l| l.split(' ').next().unwrap_or_default().to_owned())
+        .collect();
+    assert_eq!(
+        differ,
+        ["controller", "hil-bench", "hil-net", "plant-sim"],
+        "make test would rebuild these and everything above them"
+    );
+}

@@ -25,6 +25,14 @@ fn simulate_writes_csv_plots_and_summary() {
         let meta = std::fs::metadata(out.join(file)).unwrap_or_else(|_| panic!("{file} missing"));
         assert!(meta.len() > 100, "{file} is empty");
     }
+    // The PNG decodes at the figure's size (900 × (220 per panel + 40), three panels), with the
+    // curves drawn: the state panels' blue and the command's red.
+    let pixels = hil_tests::png_rgb(&out.join("trajectory.png"));
+    assert_eq!(pixels.len(), 900 * (3 * 220 + 40));
+    for colour in [[0, 0, 255], [255, 0, 0]] {
+        let drawn = pixels.iter().filter(|p| **p == colour).count();
+        assert!(drawn > 500, "{drawn} pixels of {colour:?}");
+    }
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     let header = csv.lines().next().unwrap();
     assert_eq!(

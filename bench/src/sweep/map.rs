@@ -8,7 +8,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::{value_text, Measure, PointResult, SweepReport};
-use crate::plot::{atomically, PlotError};
+use crate::plot::{atomically, png_file, PlotError};
 
 /// The figure a point is coloured or drawn by: the simulated maximum delay, the growth rate
 /// (−inf: the response vanished, +inf: it left the small-signal region), or the outcome's
@@ -141,11 +141,7 @@ pub fn draw(report: &SweepReport, out: &Path) -> Result<Vec<PathBuf>, PlotError>
         )
     })?;
     atomically(&png, |tmp| {
-        render(
-            BitMapBackend::new(tmp, size).into_drawing_area(),
-            &title,
-            report,
-        )
+        png_file(tmp, size, |area| render(area, &title, report))
     })?;
     Ok(vec![svg, png])
 }
