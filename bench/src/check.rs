@@ -14,7 +14,7 @@ use crate::report::Report;
 /// without a fresh command, and each row's recorded delay against its flags and latencies.
 pub fn against_rows(report: &Report, dir: &Path) -> Result<RowBookkeeping, String> {
     let csv = dir.join("trajectory.csv");
-    if report.samples == 0 && !csv.exists() {
+    if report.counts.samples == 0 && !csv.exists() {
         // Nothing ran (stopped before the processes started): no row to re-derive.
         return Ok(RowBookkeeping::default());
     }
@@ -70,44 +70,48 @@ pub fn against_rows(report: &Report, dir: &Path) -> Result<RowBookkeeping, Strin
 /// The report's counters against the rows' (all of them, unless rows were lost).
 fn counters_disagree(report: &Report, rows: &RowBookkeeping) -> Vec<String> {
     if report.rows_dropped > 0 {
-        return match rows.samples + report.rows_dropped == report.samples {
+        return match rows.counts.samples + report.rows_dropped == report.counts.samples {
             true => Vec::new(),
             false => vec![format!(
                 "{} rows + {} dropped is not samples {}",
-                rows.samples, report.rows_dropped, report.samples
+                rows.counts.samples, report.rows_dropped, report.counts.samples
             )],
         };
     }
     [
-        ("samples", report.samples, rows.samples),
-        ("answered", report.answered, rows.answered),
+        ("samples", report.counts.samples, rows.counts.samples),
+        ("answered", report.counts.answered, rows.counts.answered),
         (
             "deadline_misses",
-            report.deadline_misses,
-            rows.deadline_misses,
+            report.counts.deadline_misses,
+            rows.counts.deadline_misses,
         ),
         (
             "misses_published_late",
-            report.misses_published_late,
-            rows.misses_published_late,
+            report.counts.misses_published_late,
+            rows.counts.misses_published_late,
         ),
-        ("late_commands", report.late_commands, rows.late_commands),
+        (
+            "late_commands",
+            report.counts.late_commands,
+            rows.counts.late_commands,
+        ),
         (
             "misses_by_compute",
-            report.misses_by_compute,
-            rows.misses_by_compute,
+            report.counts.misses_by_compute,
+            rows.counts.misses_by_compute,
         ),
         (
             "rejected_commands",
-            report.rejected_commands,
-            rows.rejected_commands,
+            report.counts.rejected_commands,
+            rows.counts.rejected_commands,
         ),
         (
             "held_by_controller",
-            report.held_by_controller,
-            rows.held_by_controller,
+            report.counts.held_by_controller,
+            rows.counts.held_by_controller,
         ),
-        ("cut_short", report.cut_short, rows.cut_short),
+        ("cut_short", report.counts.cut_short, rows.counts.cut_short),
     ]
     .into_iter()
     .filter(|(_, stored, counted)| stored != counted)
@@ -157,7 +161,7 @@ fn delays_disagree(report: &Report, rows: &RowBookkeeping) -> Vec<String> {
             ));
         }
     }
-    let (a, b) = (&report.open_loop, &rows.open_loop);
+    let (a, b) = (&report.counts.open_loop, &rows.counts.open_loop);
     if (a.longest_samples, a.unbounded) != (b.longest_samples, b.unbounded)
         || a.from_s.to_bits() != b.from_s.to_bits()
     {
@@ -178,7 +182,7 @@ pub fn against_plant(report: &Report, dir: &Path) -> Result<(), String> {
     let plant: PlantReport = match std::fs::read_to_string(&path) {
         Ok(text) => serde_json::from_str(&text)
             .map_err(|e| format!("{}: not a plant report: {e}", path.display()))?,
-        Err(_) if report.samples == 0 => return Ok(()),
+        Err(_) if report.counts.samples == 0 => return Ok(()),
         Err(e) => {
             return Err(format!(
                 "{}: {e}: the plant's own account is missing",
@@ -219,39 +223,43 @@ fn plant_disagreements(report: &Report, plant: &plant_sim::node::PlantReport) ->
         plant.inject_delay_s.to_string(),
     );
     for (name, ours, theirs) in [
-        ("samples", report.samples, plant.samples),
-        ("answered", report.answered, plant.answered),
+        ("samples", report.counts.samples, plant.counts.samples),
+        ("answered", report.counts.answered, plant.counts.answered),
         (
             "deadline_misses",
-            report.deadline_misses,
-            plant.deadline_misses,
+            report.counts.deadline_misses,
+            plant.counts.deadline_misses,
         ),
         (
             "misses_published_late",
-            report.misses_published_late,
-            plant.misses_published_late,
+            report.counts.misses_published_late,
+            plant.counts.misses_published_late,
         ),
-        ("late_commands", report.late_commands, plant.late_commands),
+        (
+            "late_commands",
+            report.counts.late_commands,
+            plant.counts.late_commands,
+        ),
         (
             "misses_by_compute",
-            report.misses_by_compute,
-            plant.misses_by_compute,
+            report.counts.misses_by_compute,
+            plant.counts.misses_by_compute,
         ),
         (
             "rejected_commands",
-            report.rejected_commands,
-            plant.rejected_commands,
+            report.counts.rejected_commands,
+            plant.counts.rejected_commands,
         ),
         (
             "held_by_controller",
-            report.held_by_controller,
-            plant.held_by_controller,
+            report.counts.held_by_controller,
+            plant.counts.held_by_controller,
         ),
-        ("cut_short", report.cut_short, plant.cut_short),
+        ("cut_short", report.counts.cut_short, plant.counts.cut_short),
         (
             "intrusions.count",
-            report.intrusions.count,
-            plant.intrusions.count,
+            report.counts.intrusions.count,
+            plant.counts.intrusions.count,
         ),
     ] {
         differ(name, ours.to_string(), theirs.to_string());
@@ -265,10 +273,10 @@ fn plant_disagreements(report: &Report, plant: &plant_sim::node::PlantReport) ->
         );
     }
     let planned = (plant.planned_duration_s / plant.period_s).round() as u64 + 1;
-    if report.plant_exit == completed && report.samples != planned {
+    if report.plant_exit == completed && report.counts.samples != planned {
         problems.push(format!(
             "a completed run of {} s at h = {} s has {planned} samples, the report {}",
-            plant.planned_duration_s, plant.period_s, report.samples
+            plant.planned_duration_s, plant.period_s, report.counts.samples
         ));
     }
     problems

@@ -460,7 +460,7 @@ pub fn run(
         controller_report.as_ref(),
     );
     report.host_late_forecast =
-        crate::report::host_late_forecast(baseline.as_ref(), after.as_ref(), report.samples);
+        crate::report::host_late_forecast(baseline.as_ref(), after.as_ref(), report.counts.samples);
     report.host_baseline = baseline;
     report.host_baseline_after = after;
     report.controller_exit_code = supervised.controller.and_then(|s| s.code());
@@ -603,7 +603,7 @@ fn stopped_before_start(
 /// The misses that are the host's, from the plant's counts (real time only).
 fn host_share(plant: &PlantReport) -> Option<f64> {
     let mode = crate::report::mode(plant.lockstep, plant.replayed);
-    let (misses, by_compute) = (plant.deadline_misses, plant.misses_by_compute);
+    let (misses, by_compute) = (plant.counts.deadline_misses, plant.counts.misses_by_compute);
     crate::report::host_share_of(mode, plant.exit, misses, by_compute)
 }
 
@@ -631,19 +631,7 @@ fn assemble(
         period_s: plant.period_s,
         duration_s: plant.sim_time_s,
         inject_delay_s: plant.inject_delay_s,
-        samples: plant.samples,
-        answered: plant.answered,
-        deadline_misses: plant.deadline_misses,
-        misses_published_late: plant.misses_published_late,
-        late_commands: plant.late_commands,
-        misses_by_compute: plant.misses_by_compute,
-        rejected_commands: plant.rejected_commands,
-        held_by_controller: plant.held_by_controller,
-        cut_short: plant.cut_short,
-        open_loop: plant.open_loop,
-        warmup: plant.warmup,
-        malformed_commands: plant.malformed_commands,
-        intrusions: plant.intrusions,
+        counts: plant.counts,
         plant_exit: plant.exit,
         plant: plant.plant,
         swap: plant.swap,

@@ -340,7 +340,7 @@ pub fn latency(
         report.scenario,
         report.mode,
         link_label(&report.transport),
-        report.samples,
+        report.counts.samples,
         report.run_id
     );
     let svg = dir.join(format!("{stem}.svg"));

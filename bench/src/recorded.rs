@@ -214,7 +214,7 @@ pub fn read_run(
         || RowCounter::new(&header.columns, keep.period_s).finish(),
         RowCounter::finish,
     );
-    let total = rows.samples as usize;
+    let total = rows.counts.samples as usize;
     let end = rows.last_t.unwrap_or(0.0);
     let stride = total.div_ceil(keep.max_rows.max(1)).max(1);
     let mut values = Vec::new();
@@ -526,26 +526,9 @@ pub fn read_trajectory(path: &Path, run_id: &str) -> Result<Recorded, RecordedEr
 /// The plant's counters and histograms as its rows give them.
 #[derive(Debug, Clone, Default)]
 pub struct RowBookkeeping {
-    /// Rows.
-    pub samples: u64,
-    /// Rows answered in time.
-    pub answered: u64,
-    /// Rows marked missed.
-    pub deadline_misses: u64,
-    /// Of those, sent at or after their own deadline.
-    pub misses_published_late: u64,
-    /// Late commands.
-    pub late_commands: u64,
-    /// Misses the rows put on the controller's compute (`misses_by_compute`).
-    pub misses_by_compute: u64,
-    /// Rejected commands.
-    pub rejected_commands: u64,
-    /// Commands the controller held.
-    pub held_by_controller: u64,
-    /// Rows neither answered nor missed: the wait a loss or a signal cut short.
-    pub cut_short: u64,
-    /// The longest stretch without a fresh command, re-derived from the rows.
-    pub open_loop: OpenLoop,
+    /// The counts the rows give (`samples` is the rows; the warm-up, malformed commands and
+    /// intrusions are not in the rows and stay at their defaults).
+    pub counts: plant_sim::node::SampleCounts,
     /// Rows whose recorded `delay_ns` differs from the one their flags and latencies give,
     /// and the first of them.
     pub delay_mismatches: u64,
@@ -601,8 +584,8 @@ impl RowCounter {
         let as_ns = |v: Option<f64>| v.filter(|v| v.is_finite() && *v >= 0.0).map(|v| v as u64);
         let flag = |v: Option<f64>| v.filter(|v| v.is_finite()).map_or(0, |v| v as u64);
         let r = &mut self.rows;
-        let k = r.samples;
-        r.samples += 1;
+        let k = r.counts.samples;
+        r.counts.samples += 1;
         r.last_t = get(0);
         let missed = get(1).is_some_and(|m| m != 0.0);
         let latency = as_ns(get(2));
@@ -614,9 +597,9 @@ impl RowCounter {
             (false, Some(l)) => Answered::Fresh(l),
         };
         let cut = answered == Answered::CutShort;
-        r.deadline_misses += u64::from(missed);
-        r.cut_short += u64::from(cut);
-        r.answered += u64::from(!missed && !cut);
+        r.counts.deadline_misses += u64::from(missed);
+        r.counts.cut_short += u64::from(cut);
+        r.counts.answered += u64::from(!missed && !cut);
         let delay = self.age.next(k, answered);
         if let Some(recorded) = get(9) {
             if recorded.to_bits() != delay.to_bits() {
@@ -629,16 +612,16 @@ impl RowCounter {
             jitter_ns: as_ns(get(4)),
             applied_ns: Some(CommandAge::as_ns(delay)),
         });
-        r.misses_published_late += flag(get(5));
-        r.late_commands += flag(get(6));
-        r.rejected_commands += flag(get(7));
-        r.held_by_controller += flag(get(8));
-        r.misses_by_compute += flag(get(10));
+        r.counts.misses_published_late += flag(get(5));
+        r.counts.late_commands += flag(get(6));
+        r.counts.rejected_commands += flag(get(7));
+        r.counts.held_by_controller += flag(get(8));
+        r.counts.misses_by_compute += flag(get(10));
     }
 
     /// The counts.
     pub fn finish(mut self) -> RowBookkeeping {
-        self.rows.open_loop = OpenLoop::of(&self.age, self.period_s);
+        self.rows.counts.open_loop = OpenLoop::of(&self.age, self.period_s);
         self.rows
     }
 }
@@ -663,20 +646,24 @@ pub fn cross_check(report: &PlantReport, rows: &RowBookkeeping) -> Result<(), Re
         }
     };
     if report.rows_dropped == 0 {
-        same("samples", report.samples, rows.samples);
+        same("samples", report.counts.samples, rows.counts.samples);
         same(
             "deadline_misses",
-            report.deadline_misses,
-            rows.deadline_misses,
+            report.counts.deadline_misses,
+            rows.counts.deadline_misses,
         );
-        same("late_commands", report.late_commands, rows.late_commands);
+        same(
+            "late_commands",
+            report.counts.late_commands,
+            rows.counts.late_commands,
+        );
         same(
             "rejected_commands",
-            report.rejected_commands,
-            rows.rejected_commands,
+            report.counts.rejected_commands,
+            rows.counts.rejected_commands,
         );
     }
-    same("rows_written", report.rows_written, rows.samples);
+    same("rows_written", report.rows_written, rows.counts.samples);
     match problems.is_empty() {
         true => Ok(()),
         false => Err(RecordedError::Inconsistent(problems.join("; "))),
@@ -696,27 +683,24 @@ pub fn lost_plant_report(
         .iter()
         .map(|n| traj.column(n).and_then(Iterator::last).unwrap_or(f64::NAN))
         .collect();
+    let counts = plant_sim::node::SampleCounts {
+        warmup: template.counts.warmup,
+        malformed_commands: template.counts.malformed_commands,
+        intrusions: template.counts.intrusions,
+        ..rows.counts
+    };
     let report = PlantReport {
         exit: PlantExit::PlantLost,
-        samples: rows.samples,
-        answered: rows.answered,
-        deadline_misses: rows.deadline_misses,
-        misses_published_late: rows.misses_published_late,
-        late_commands: rows.late_commands,
-        misses_by_compute: rows.misses_by_compute,
-        rejected_commands: rows.rejected_commands,
-        held_by_controller: rows.held_by_controller,
-        cut_short: rows.cut_short,
-        open_loop: rows.open_loop,
+        counts,
         lost_at_s: rows.last_t,
         failure: Some(format!(
             "{how}; this report is built from the {} rows that reached trajectory.csv",
-            rows.samples
+            rows.counts.samples
         )),
         sim_time_s: rows.last_t.unwrap_or(0.0),
         final_state,
         latency_ns: rows.latencies.summary(),
-        rows_written: rows.samples,
+        rows_written: rows.counts.samples,
         ..template
     };
     (report, rows.latencies)

@@ -327,11 +327,11 @@ fn trajectory(dir: &Path, plant: &PlantReport) -> Result<Trajectory, ReplayError
     let path = dir.join("trajectory.csv");
     let read = recorded::read_trajectory(&path, &plant.run_id).map_err(|e| bad(e.to_string()))?;
     let rows = read.trajectory.rows() as u64;
-    if read.truncated_tail || rows != plant.samples {
+    if read.truncated_tail || rows != plant.counts.samples {
         return Err(bad(format!(
             "{}: truncated: {rows} whole rows of the {} samples plant.json counts",
             path.display(),
-            plant.samples
+            plant.counts.samples
         )));
     }
     if rows == 0 {

@@ -333,8 +333,8 @@ fn probe(
     }
     Ok(DelayProbe {
         verdict: tracker.envelope.verdict(delay_s),
-        samples: report.samples,
-        deadline_misses: report.deadline_misses,
+        samples: report.counts.samples,
+        deadline_misses: report.counts.deadline_misses,
         latency_p50_s: report.latency_ns.total.p50 as f64 * 1e-9,
         latency_p999_s: report.latency_ns.total.p999 as f64 * 1e-9,
         dir: dir.display().to_string(),
@@ -562,7 +562,7 @@ fn live_catches(
             .map(|(_, held)| *held);
         let entry = LiveCatch {
             run: crate::timeline::CatchRun::from_timeline(delay_s, report.stages.as_ref()),
-            deadline_misses: report.deadline_misses,
+            deadline_misses: report.counts.deadline_misses,
             offline_held,
             thesis_held,
             dir: dir.display().to_string(),

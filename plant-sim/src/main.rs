@@ -216,7 +216,7 @@ fn exit_for(report: &PlantReport, out: &Path) -> ExitCode {
                     _ => "controller never started",
                 },
                 report.lost_at_s.unwrap_or(report.sim_time_s),
-                report.deadline_misses,
+                report.counts.deadline_misses,
             );
             ExitCode::from(exit::PEER_LOST)
         }

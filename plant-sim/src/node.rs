@@ -195,14 +195,14 @@ fn close(
         ..
     } = live;
     report.link_faults = faults.map(|f| f.counts);
-    report.open_loop = OpenLoop::of(&age, options.period_s);
-    report.malformed_commands = link.malformed_commands();
-    report.intrusions = link.intrusions();
+    report.counts.open_loop = OpenLoop::of(&age, options.period_s);
+    report.counts.malformed_commands = link.malformed_commands();
+    report.counts.intrusions = link.intrusions();
     (report.transport.refused, report.transport.last_refused) = match options.net {
         Some(_) => hil_net::session::refused(),
         None => (0, None),
     };
-    if report.warmup.is_some() {
+    if report.counts.warmup.is_some() {
         write_warmup(&options.out, &options.run_id, &warmup_rows)?;
     }
     let unanswered = answered.unanswered_csv(&options.run_id);
@@ -377,7 +377,7 @@ impl Live<'_> {
         ) {
             return;
         }
-        let end = self.end_sample(self.report.samples, self.report.sim_time_s);
+        let end = self.end_sample(self.report.counts.samples, self.report.sim_time_s);
         let _ = self.link.send(end);
     }
 
@@ -425,7 +425,7 @@ impl Seam for Live<'_> {
         if !skipped {
             self.link.send(payload)?;
         }
-        self.report.samples += 1;
+        self.report.counts.samples += 1;
         let period = Duration::from_secs_f64(options.period_s);
         let realtime = !options.lockstep;
         let scheduled = self.scheduled;
@@ -433,7 +433,7 @@ impl Seam for Live<'_> {
             realtime.then(|| sent.saturating_duration_since(scheduled).as_nanos() as u64);
         let deadline =
             realtime.then(|| scheduled + period - options.deadline_guard.min(period / 2));
-        let misses = self.report.deadline_misses;
+        let misses = self.report.counts.deadline_misses;
         self.slack.published(s.k, jitter_ns.unwrap_or(0), misses);
         let mut arrival = match skipped {
             // The controller never answered it in the run: it is not handed the sample now.
@@ -445,20 +445,20 @@ impl Seam for Live<'_> {
         if let Some(timed) = replay {
             (arrival, jitter_ns, published_late) = replayed(timed, arrival, sent);
         }
-        let misses = self.report.deadline_misses;
+        let misses = self.report.counts.deadline_misses;
         let Applied {
             command,
             rejected,
             held,
             queued,
         } = self.apply(&arrival, sent, published_late);
-        let missed = self.report.deadline_misses > misses;
+        let missed = self.report.counts.deadline_misses > misses;
         let answered = match (queued.is_some() && !held, arrival.latency_ns) {
             (true, Some((latency, _))) => Answered::Fresh(latency),
             _ if !missed && arrival.command.is_none() => Answered::CutShort,
             _ => Answered::Stale,
         };
-        self.report.cut_short += u64::from(answered == Answered::CutShort);
+        self.report.counts.cut_short += u64::from(answered == Answered::CutShort);
         self.current = Exchanged {
             missed,
             arrival,
@@ -519,7 +519,7 @@ impl Seam for Live<'_> {
         self.report.sim_time_s = s.t;
         self.report.final_state.clear();
         self.report.final_state.extend_from_slice(s.x);
-        let misses = self.report.deadline_misses;
+        let misses = self.report.counts.deadline_misses;
         if let Some(sw) = self.report.swap.as_mut().filter(|sw| sw.at_s == s.t) {
             sw.misses_in_swap_period = misses - sw.misses_before;
         }
@@ -556,7 +556,7 @@ impl Seam for Live<'_> {
             to: swap.label.clone(),
             plant: swap.to.describe(),
             handover_us: handover.as_secs_f64() * 1e6,
-            misses_before: self.report.deadline_misses,
+            misses_before: self.report.counts.deadline_misses,
             misses_in_swap_period: 0,
         });
     }
@@ -582,7 +582,7 @@ impl Live<'_> {
                     answer.late += u64::from(experiment);
                     if experiment {
                         self.answered.set(c.seq);
-                        let misses = self.report.deadline_misses;
+                        let misses = self.report.counts.deadline_misses;
                         answer.misses_by_compute +=
                             self.slack.blamed(c.seq, k, c.compute_ns, misses);
                     }
@@ -596,7 +596,7 @@ impl Live<'_> {
                 if deadline.is_some_and(|d| now > d) {
                     // Answered, but too late to act on: measured, counted, not applied.
                     answer.late += 1;
-                    let misses = self.report.deadline_misses;
+                    let misses = self.report.counts.deadline_misses;
                     answer.misses_by_compute += self.slack.blamed(k, k, c.compute_ns, misses);
                 } else {
                     answer.command = Some(c);
@@ -675,29 +675,29 @@ impl Live<'_> {
     /// does to the plant.
     fn apply(&mut self, answer: &Arrival, sent: Instant, published_late: bool) -> Applied {
         let report = &mut self.report;
-        report.late_commands += answer.late;
-        report.misses_by_compute += answer.misses_by_compute;
+        report.counts.late_commands += answer.late;
+        report.counts.misses_by_compute += answer.misses_by_compute;
         let (Some(c), Some(arrival)) = (answer.command, answer.arrival) else {
             if report.exit == PlantExit::Completed
                 && !signals::stop_requested()
                 && !answer.cut_short
             {
-                report.deadline_misses += 1;
-                report.misses_published_late += u64::from(published_late);
+                report.counts.deadline_misses += 1;
+                report.counts.misses_published_late += u64::from(published_late);
             }
             self.silent_since.get_or_insert(sent);
             return Applied::NONE;
         };
         self.silent_since = None;
-        report.answered += 1;
+        report.counts.answered += 1;
         let held = c.status() == Status::Held;
-        report.held_by_controller += u64::from(held);
+        report.counts.held_by_controller += u64::from(held);
         if c.status() == Status::Abort {
             report.exit = PlantExit::ControllerEnded;
             report.failure = Some("the controller ended the run (see controller.json)".into());
         }
         if !c.u[0].is_finite() {
-            report.rejected_commands += 1;
+            report.counts.rejected_commands += 1;
             return Applied {
                 rejected: true,
                 held,

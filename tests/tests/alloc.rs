@@ -212,15 +212,21 @@ fn lockstep_plant_loop_allocates_only_iceoryx2s_loan_per_sample() {
     let (report, _) = report.unwrap();
     controller.join().unwrap().unwrap();
     assert_eq!(report.exit, plant_sim::node::PlantExit::Completed);
-    assert_eq!(report.answered, report.samples, "every sample answered");
+    assert_eq!(
+        report.counts.answered, report.counts.samples,
+        "every sample answered"
+    );
     let (in_path, in_loan) = (
         IN_PATH.load(Ordering::SeqCst),
         IN_LOAN.load(Ordering::SeqCst),
     );
     assert_eq!(
         (in_path, in_loan),
-        (report.samples as usize, report.samples as usize),
+        (
+            report.counts.samples as usize,
+            report.counts.samples as usize
+        ),
         "allocations in the per-sample path, and of them in iceoryx2's loan, over {} samples",
-        report.samples
+        report.counts.samples
     );
 }

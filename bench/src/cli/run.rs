@@ -402,11 +402,11 @@ pub(super) fn check(
         report.budget.allowed_delay_s,
         100.0 * report.consumed_fraction,
         100.0 * limits.max_fraction,
-        report.deadline_misses,
+        report.counts.deadline_misses,
         report
             .host_late_expected
             .map_or("none".into(), |h| h.to_string()),
-        report.misses_published_late,
+        report.counts.misses_published_late,
         limits.max_misses.map_or("none".into(), |m| m.to_string())
     );
     if report.pass {

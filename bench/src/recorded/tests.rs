@@ -49,7 +49,10 @@ fn a_long_run_keeps_its_judged_windows_whole_and_counts_every_row() {
         period_s: 0.01,
     };
     let (recorded, rows) = read_run(&path, "r", &keep).unwrap();
-    assert_eq!((rows.samples, rows.deadline_misses), (1000, 100));
+    assert_eq!(
+        (rows.counts.samples, rows.counts.deadline_misses),
+        (1000, 100)
+    );
     let t: Vec<f64> = recorded.trajectory.column("t").unwrap().collect();
     let within = |a: f64, b: f64| {
         t.iter()

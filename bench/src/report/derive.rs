@@ -67,7 +67,7 @@ pub fn counted_delay_s(report: &Report) -> (f64, f64) {
         ),
         false => (delay_s(l.applied.p999), delay_s(l.applied.max)),
     };
-    match report.open_loop.unbounded > 0 {
+    match report.counts.open_loop.unbounded > 0 {
         true => (p999, f64::INFINITY),
         false => (p999, max),
     }
@@ -164,17 +164,22 @@ fn figure_problems(report: &Report, d: &Derived) -> Vec<String> {
 fn count_problems(report: &Report) -> Vec<String> {
     let mut problems = Vec::new();
     problems.extend(host_problems(report));
-    if report.answered + report.deadline_misses + report.cut_short != report.samples {
+    if report.counts.answered + report.counts.deadline_misses + report.counts.cut_short
+        != report.counts.samples
+    {
         problems.push(format!(
             "answered {} + deadline_misses {} + cut_short {} is not samples {}",
-            report.answered, report.deadline_misses, report.cut_short, report.samples
+            report.counts.answered,
+            report.counts.deadline_misses,
+            report.counts.cut_short,
+            report.counts.samples
         ));
     }
-    if report.samples > 0 && report.latency_ns.applied.count != report.samples {
+    if report.counts.samples > 0 && report.latency_ns.applied.count != report.counts.samples {
         problems.push(format!(
             "latency_ns.applied counts {} samples of {}: every sample's delay is in the verdict \
              (a report written before it was carried cannot be re-judged: run it again)",
-            report.latency_ns.applied.count, report.samples
+            report.latency_ns.applied.count, report.counts.samples
         ));
     }
     problems
@@ -188,15 +193,15 @@ fn host_problems(report: &Report) -> Vec<String> {
     let forecast = host_late_forecast(
         report.host_baseline.as_ref(),
         report.host_baseline_after.as_ref(),
-        report.samples,
+        report.counts.samples,
     );
     let earlier_version = report.host_baseline.is_some() && report.host_late_forecast.is_none();
     let host = match earlier_version {
         true => forecast.map(|f| f.expected),
         false => host_late_expected(
             &report.mode,
-            report.deadline_misses,
-            report.misses_by_compute,
+            report.counts.deadline_misses,
+            report.counts.misses_by_compute,
         ),
     };
     let agrees = |a: Option<f64>, b: Option<f64>| match (a, b) {
@@ -208,14 +213,16 @@ fn host_problems(report: &Report) -> Vec<String> {
     let lost = super::host_share_of(
         &report.mode,
         report.plant_exit,
-        report.deadline_misses,
-        report.misses_by_compute,
+        report.counts.deadline_misses,
+        report.counts.misses_by_compute,
     );
     if !agrees(report.host_late_expected, host) && !agrees(report.host_late_expected, lost) {
         problems.push(format!(
             "host_late_expected is {:?} but deadline_misses {} − misses_by_compute {} gives \
              {host:?}",
-            report.host_late_expected, report.deadline_misses, report.misses_by_compute
+            report.host_late_expected,
+            report.counts.deadline_misses,
+            report.counts.misses_by_compute
         ));
     }
     let stored = report.host_late_forecast;

@@ -36,11 +36,11 @@ pub fn gates(report: &Report, d: &Derived, limits: Limits) -> Vec<Gate> {
     let (open_loop, rejected) = open_loop_reasons(report, d, limits);
     let open = format!(
         "longest stretch without a fresh command {:.6} s",
-        report.open_loop.longest_s
+        report.counts.open_loop.longest_s
     );
     let rejected_measured = format!(
         "{} rejected commands (limit {})",
-        report.rejected_commands, limits.max_rejected
+        report.counts.rejected_commands, limits.max_rejected
     );
     let controller = format!("{:?}", report.controller_started);
     vec![
@@ -123,17 +123,17 @@ fn budget_source_gate(report: &Report, d: &Derived) -> Gate {
 /// Deadline misses within `--max-misses`.
 fn misses_gate(report: &Report, limits: Limits) -> Gate {
     let failures = match limits.max_misses {
-        Some(max) if report.deadline_misses > max => vec![format!(
+        Some(max) if report.counts.deadline_misses > max => vec![format!(
             "{} deadline misses, above --max-misses {max} ({} of them sent after their own \
              deadline: the host ran the plant late)",
-            report.deadline_misses, report.misses_published_late
+            report.counts.deadline_misses, report.counts.misses_published_late
         )],
         _ => Vec::new(),
     };
     let measured = format!(
         "{} deadline misses of {} samples (limit {})",
-        report.deadline_misses,
-        report.samples,
+        report.counts.deadline_misses,
+        report.counts.samples,
         limits.max_misses.map_or("none".into(), |m| m.to_string())
     );
     Gate::new("misses", measured, failures)
@@ -152,7 +152,9 @@ fn host_gate(report: &Report) -> Gate {
     let measured = format!(
         "{host} of {} misses the host's ({} sent late by it, {} the controller's compute); the \
          host baseline forecast {forecast}",
-        report.deadline_misses, report.misses_published_late, report.misses_by_compute
+        report.counts.deadline_misses,
+        report.counts.misses_published_late,
+        report.counts.misses_by_compute
     );
     Gate::new("host", measured, Vec::new())
 }
@@ -176,14 +178,14 @@ fn rows_gate(report: &Report) -> Gate {
 /// longest stretch against the allowed delay (or `--max-open-loop`).
 fn open_loop_reasons(report: &Report, d: &Derived, limits: Limits) -> (Vec<String>, Vec<String>) {
     let mut rejected = Vec::new();
-    if report.rejected_commands > limits.max_rejected {
+    if report.counts.rejected_commands > limits.max_rejected {
         rejected.push(format!(
             "{} rejected (non-finite) commands, above --max-rejected {}",
-            report.rejected_commands, limits.max_rejected
+            report.counts.rejected_commands, limits.max_rejected
         ));
     }
     let limit = limits.max_open_loop_s.unwrap_or(d.allowed_delay_s);
-    let open = &report.open_loop;
+    let open = &report.counts.open_loop;
     let mut reasons = Vec::new();
     if limit.is_nan() || open.longest_s > limit {
         reasons.push(format!(
@@ -205,7 +207,7 @@ fn open_loop_reasons(report: &Report, d: &Derived, limits: Limits) -> (Vec<Strin
 /// its controller.json (an impostor that answered in its place leaves neither).
 fn controller_reasons(report: &Report) -> Vec<String> {
     let mut reasons = Vec::new();
-    let i = &report.intrusions;
+    let i = &report.counts.intrusions;
     if i.count > 0 {
         reasons.push(format!(
             "{} commands came from a publisher that is not the controller's ({:x}, {}): an \

@@ -23,7 +23,7 @@ fn counts(out: &mut fmt::Formatter<'_>, report: &Report) -> fmt::Result {
         report.mode,
         report.wake,
         report.period_s,
-        report.samples,
+        report.counts.samples,
         report.inject_delay_s
     )?;
     let host_share = whose_misses(report);
@@ -31,10 +31,10 @@ fn counts(out: &mut fmt::Formatter<'_>, report: &Report) -> fmt::Result {
         out,
         "  plant exit: {:?}; deadline misses {}{host_share}, late {}, rejected {}, held {}",
         report.plant_exit,
-        report.deadline_misses,
-        report.late_commands,
-        report.rejected_commands,
-        report.held_by_controller
+        report.counts.deadline_misses,
+        report.counts.late_commands,
+        report.counts.rejected_commands,
+        report.counts.held_by_controller
     )?;
     open_loop(out, report)?;
     if let (Some(b), Some(forecast)) = (&report.host_baseline, &report.host_late_forecast) {
@@ -252,14 +252,14 @@ fn verdict(out: &mut fmt::Formatter<'_>, report: &Report) -> fmt::Result {
 /// Whose the misses were: the host's (of them, those it sent late) and the controller's compute.
 fn whose_misses(report: &Report) -> String {
     match report.host_late_expected {
-        Some(host) if report.deadline_misses > 0 => format!(
+        Some(host) if report.counts.deadline_misses > 0 => format!(
             " ({host} the host's, {} of them sent after their own deadline; {} the controller's \
              own compute)",
-            report.misses_published_late, report.misses_by_compute
+            report.counts.misses_published_late, report.counts.misses_by_compute
         ),
-        _ if report.misses_published_late > 0 => format!(
+        _ if report.counts.misses_published_late > 0 => format!(
             " ({} sent after their own deadline: the host ran the plant late)",
-            report.misses_published_late
+            report.counts.misses_published_late
         ),
         _ => String::new(),
     }
@@ -331,13 +331,13 @@ fn realtime(out: &mut fmt::Formatter<'_>, r: &RealtimeReport) -> fmt::Result {
 
 /// The warm-up and the samples run without a fresh command.
 fn open_loop(out: &mut fmt::Formatter<'_>, report: &Report) -> fmt::Result {
-    if let Some(w) = &report.warmup {
+    if let Some(w) = &report.counts.warmup {
         writeln!(out,
             "  warm-up: {} samples in {:.3} s before t = 0 ({} answered in time, {} in a row asked for)",
             w.samples, w.wall_s, w.answered_in_time, w.required_periods
         )?;
     }
-    let o = &report.open_loop;
+    let o = &report.counts.open_loop;
     writeln!(
         out,
         "  longest stretch without a fresh command: {} samples ({:.6} s) from t = {:.4} s{}",
@@ -349,19 +349,19 @@ fn open_loop(out: &mut fmt::Formatter<'_>, report: &Report) -> fmt::Result {
             n => format!("; {n} sample(s) with no command at all"),
         }
     )?;
-    if report.malformed_commands > 0 {
+    if report.counts.malformed_commands > 0 {
         writeln!(
             out,
             "  malformed commands skipped: {}",
-            report.malformed_commands
+            report.counts.malformed_commands
         )?;
     }
-    if report.intrusions.count > 0 {
+    if report.counts.intrusions.count > 0 {
         writeln!(
             out,
             "  intrusions: {} commands from publisher {:x}, refused",
-            report.intrusions.count,
-            report.intrusions.last_publisher.unwrap_or(0)
+            report.counts.intrusions.count,
+            report.counts.intrusions.last_publisher.unwrap_or(0)
         )?;
     }
     for l in &report.limits_loosened {

@@ -389,41 +389,10 @@ pub struct Report {
     #[serde(with = "hil_common::float")]
     /// Delay injected on every command, s.
     pub inject_delay_s: f64,
-    /// Samples published.
-    pub samples: u64,
-    /// Samples answered in time.
-    pub answered: u64,
-    /// Samples whose command missed its deadline.
-    pub deadline_misses: u64,
-    /// Misses whose sample the plant itself sent after the deadline (host scheduling).
-    #[serde(default)]
-    pub misses_published_late: u64,
-    /// Commands that arrived after their deadline.
-    pub late_commands: u64,
-    /// The misses that are the controller's own compute (plant.json's count; the rows'
-    /// `misses_by_compute`): not the host's.
-    #[serde(default)]
-    pub misses_by_compute: u64,
-    /// Non-finite commands (rejected).
-    pub rejected_commands: u64,
-    /// Commands the controller marked held.
-    pub held_by_controller: u64,
-    /// Samples a loss or a signal cut short (neither answered nor missed; at most 1).
-    #[serde(default)]
-    pub cut_short: u64,
-    /// The longest stretch of samples without a fresh command, from plant.json.
-    #[serde(default)]
-    pub open_loop: plant_sim::node::OpenLoop,
-    /// The warm-up before t = 0 (real time), from plant.json.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub warmup: Option<plant_sim::node::Warmup>,
-    /// zenoh: wrong-size commands skipped, from plant.json.
-    #[serde(default)]
-    pub malformed_commands: u64,
-    /// iceoryx2: commands refused for coming from a publisher other than the controller's,
-    /// from plant.json. Any fails the run.
-    #[serde(default)]
-    pub intrusions: plant_sim::node::Intrusions,
+    /// What became of every sample, from plant.json (flattened: `samples`, `answered`,
+    /// `deadline_misses`... stay top-level fields).
+    #[serde(flatten)]
+    pub counts: plant_sim::node::SampleCounts,
     /// How the plant's run ended.
     pub plant_exit: PlantExit,
     /// What the plant was (native model or FMU).

@@ -57,27 +57,10 @@ pub struct SwapReport {
     pub misses_in_swap_period: u64,
 }
 
-/// What the plant process reports (`plant.json`).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct PlantReport {
-    /// The run this report belongs to.
-    pub run_id: String,
-    /// Lock-step (true) or real time.
-    pub lockstep: bool,
-    /// Lock-step under a recorded run's timing (`hil replay`): the latencies are the recording's.
-    #[serde(default)]
-    pub replayed: bool,
-    #[serde(with = "hil_common::float")]
-    /// Sample period h, s.
-    pub period_s: f64,
-    #[serde(with = "hil_common::float")]
-    /// Delay injected on every command, s.
-    pub inject_delay_s: f64,
-    #[serde(with = "hil_common::float")]
-    /// The run length asked for, s.
-    pub planned_duration_s: f64,
-    /// How the run ended.
-    pub exit: PlantExit,
+/// What became of every sample of a run, as plant.json counts it and report.json carries it
+/// (flattened into both, so the fields keep their names and places).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct SampleCounts {
     /// Samples published.
     pub samples: u64,
     /// Samples answered in time.
@@ -116,6 +99,32 @@ pub struct PlantReport {
     /// iceoryx2: commands from a publisher other than the controller's, refused.
     #[serde(default)]
     pub intrusions: Intrusions,
+}
+
+/// What the plant process reports (`plant.json`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PlantReport {
+    /// The run this report belongs to.
+    pub run_id: String,
+    /// Lock-step (true) or real time.
+    pub lockstep: bool,
+    /// Lock-step under a recorded run's timing (`hil replay`): the latencies are the recording's.
+    #[serde(default)]
+    pub replayed: bool,
+    #[serde(with = "hil_common::float")]
+    /// Sample period h, s.
+    pub period_s: f64,
+    #[serde(with = "hil_common::float")]
+    /// Delay injected on every command, s.
+    pub inject_delay_s: f64,
+    #[serde(with = "hil_common::float")]
+    /// The run length asked for, s.
+    pub planned_duration_s: f64,
+    /// How the run ended.
+    pub exit: PlantExit,
+    /// What became of every sample: answered, missed, late, rejected, held, cut short.
+    #[serde(flatten)]
+    pub counts: SampleCounts,
     /// Simulation time at which the controller was lost.
     #[serde(with = "hil_common::float")]
     pub lost_at_s: Option<f64>,
@@ -277,19 +286,7 @@ impl PlantReport {
             inject_delay_s: planned.inject_delay_s,
             planned_duration_s: planned.duration_s,
             exit: PlantExit::Completed,
-            samples: 0,
-            answered: 0,
-            deadline_misses: 0,
-            misses_published_late: 0,
-            late_commands: 0,
-            misses_by_compute: 0,
-            rejected_commands: 0,
-            held_by_controller: 0,
-            cut_short: 0,
-            open_loop: OpenLoop::default(),
-            warmup: None,
-            malformed_commands: 0,
-            intrusions: Intrusions::default(),
+            counts: SampleCounts::default(),
             lost_at_s: None,
             failure: None,
             plant,

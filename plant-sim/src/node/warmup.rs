@@ -87,7 +87,7 @@ impl Live<'_> {
         };
         w.wall_s = start.elapsed().as_secs_f64();
         w.ready = end.is_none();
-        self.report.warmup = Some(w);
+        self.report.counts.warmup = Some(w);
         let Some(exit) = end else { return Ok(true) };
         self.report.exit = exit;
         if exit == PlantExit::ControllerNeverReady {
