@@ -230,3 +230,87 @@ fn lockstep_plant_loop_allocates_only_iceoryx2s_loan_per_sample() {
         report.counts.samples
     );
 }
+
+/// The zenoh link's per-sample calls, each on its caller's thread: `PlantNet::send` and
+/// `ControllerNet::receive`, over TCP loopback. zenoh 1.10 wraps every payload in a `ZSlice`
+/// (an `Arc<dyn ZSliceBuffer>`: `From<&[u8]>`, `From<[u8; N]>` and `From<Bytes>` all make one),
+/// so no put through its public API is allocation-free. The bench adds none of its own: a
+/// `&[u8]` payload cost a second (its copy into a `Vec`), the fixed-size array it sends now
+/// does not. The count is held from one batch to the next.
+#[test]
+fn zenoh_link_allocates_only_zenohs_payload_arc_per_sample() {
+    use hil_common::link::{PlantSample, RunInfo};
+    use hil_net::{ControllerNet, NetOptions, PlantNet, Presence};
+    let endpoint = hil_net::loopback_endpoint().unwrap();
+    let listen = NetOptions {
+        listen: vec![endpoint.clone()],
+        ..NetOptions::default()
+    };
+    let connect = NetOptions {
+        connect: vec![endpoint],
+        ..NetOptions::default()
+    };
+    let info = RunInfo {
+        abi_version: 1,
+        scenario: "alloc".into(),
+        states: vec!["x".into()],
+        inputs: vec!["u".into()],
+        period_s: 1e-3,
+        lockstep: true,
+        notify: true,
+        measured_state: None,
+    };
+    let mut plant = PlantNet::open(&listen, "alloc", &info).unwrap();
+    let mut controller = ControllerNet::open(&connect, "alloc", 1).unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    while plant.controller() != Presence::Alive(Some(1)) || !plant.subscribed() {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the session never opened"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    // Each sample is sent, then taken at the controller's end, one at a time: (send, receive)
+    // allocations per sample over two batches after a warm-up.
+    let mut trip = |k: u64| {
+        let sent = count(|| {
+            plant
+                .send(&PlantSample {
+                    seq: k,
+                    ..PlantSample::default()
+                })
+                .unwrap();
+        });
+        let wait = std::time::Instant::now() + std::time::Duration::from_secs(5);
+        let received = count(|| {
+            while controller.receive().unwrap().is_none() {
+                assert!(std::time::Instant::now() < wait, "sample {k} never arrived");
+            }
+        });
+        (sent, received)
+    };
+    for k in 0..200 {
+        trip(k);
+    }
+    let batches: Vec<(f64, f64)> = (0..2u64)
+        .map(|batch| {
+            let (sent, received) = (0..2_000)
+                .map(|k| trip(200 + 2_000 * batch + k))
+                .fold((0, 0), |(a, b), (s, r)| (a + s, b + r));
+            (sent as f64 / 2_000.0, received as f64 / 2_000.0)
+        })
+        .collect();
+    eprintln!("allocations per sample (send, receive), two batches: {batches:?}");
+    let [(send, receive), (send_again, receive_again)] = batches[..] else {
+        unreachable!()
+    };
+    assert!(
+        (send - send_again).abs() < 0.5 && (receive - receive_again).abs() < 0.5,
+        "grows with the samples sent: {batches:?}"
+    );
+    assert!(
+        send >= 1.0,
+        "zenoh's put stopped allocating: {batches:?} (then hold it at 0)"
+    );
+    assert!(send <= 16.0 && receive <= 4.0, "{batches:?}");
+}

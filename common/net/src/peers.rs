@@ -77,6 +77,9 @@ fn queue(
         .map_err(NetError::zenoh("declare subscriber"))
 }
 
+/// A publisher of one payload type. Payloads go out as fixed-size arrays: zenoh 1.10 wraps every
+/// payload in an `Arc` (its `ZSlice`), one allocation per put, and a `&[u8]` would be copied
+/// into a `Vec` first, a second (tests/tests/alloc.rs counts them).
 fn publisher(session: &zenoh::Session, key: &str) -> Result<Publisher<'static>, NetError> {
     session
         .declare_publisher(key.to_owned())
@@ -169,8 +172,10 @@ impl PlantNet {
 
     /// Publishes a sample.
     pub fn send(&self, sample: &PlantSample) -> Result<(), NetError> {
+        let mut bytes = [0u8; PlantSample::SIZE];
+        bytes.copy_from_slice(sample.as_wire());
         self.publisher
-            .put(sample.as_wire())
+            .put(bytes)
             .wait()
             .map_err(NetError::zenoh("publish sample"))
     }
@@ -282,8 +287,10 @@ impl ControllerNet {
 
     /// Publishes a command.
     pub fn send(&self, command: &Command) -> Result<(), NetError> {
+        let mut bytes = [0u8; Command::SIZE];
+        bytes.copy_from_slice(command.as_wire());
         self.publisher
-            .put(command.as_wire())
+            .put(bytes)
             .wait()
             .map_err(NetError::zenoh("publish command"))
     }
