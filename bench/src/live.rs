@@ -624,6 +624,7 @@ fn assemble(
         .or_else(|| plant.failure.clone());
     let host = host_share(&plant);
     Report {
+        report_version: crate::report::REPORT_VERSION,
         scenario: resolved.scenario.name.clone(),
         run_id: plant.run_id,
         mode: crate::report::mode(plant.lockstep, plant.replayed).into(),

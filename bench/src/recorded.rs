@@ -7,7 +7,7 @@ use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
 use hil_common::bounds::one_line;
-use plant_sim::command_age::{Answered, CommandAge};
+use plant_sim::command_age::{Answered, CommandAge, RowFate};
 use plant_sim::node::OpenLoop;
 use plant_sim::node::{PlantExit, PlantReport};
 use plant_sim::record::{Latencies, SampleLatency, CSV_TAG};
@@ -543,13 +543,13 @@ pub struct RowBookkeeping {
 /// Counts a plant trajectory's rows one at a time: each sample's miss, late, rejected and held
 /// flags and its latencies.
 pub struct RowCounter {
-    at: [Option<usize>; 11],
+    at: [Option<usize>; 12],
     rows: RowBookkeeping,
     age: CommandAge,
     period_s: f64,
 }
 
-const COUNTED: [&str; 11] = [
+const COUNTED: [&str; 12] = [
     "t",
     "missed",
     "latency_ns",
@@ -561,6 +561,7 @@ const COUNTED: [&str; 11] = [
     "held",
     "delay_ns",
     "misses_by_compute",
+    "u_command",
 ];
 
 impl RowCounter {
@@ -589,13 +590,15 @@ impl RowCounter {
         r.last_t = get(0);
         let missed = get(1).is_some_and(|m| m != 0.0);
         let latency = as_ns(get(2));
-        let stale = flag(get(7)) > 0 || flag(get(8)) > 0;
-        let answered = match (missed, latency) {
-            (true, _) => Answered::Stale,
-            (false, None) => Answered::CutShort,
-            (false, Some(_)) if stale => Answered::Stale,
-            (false, Some(l)) => Answered::Fresh(l),
-        };
+        let answered = RowFate {
+            missed,
+            latency_ns: latency,
+            // Without the column, the latency alone decides.
+            command: get(11).unwrap_or(0.0),
+            rejected: flag(get(7)) > 0,
+            held: flag(get(8)) > 0,
+        }
+        .answered();
         let cut = answered == Answered::CutShort;
         r.counts.deadline_misses += u64::from(missed);
         r.counts.cut_short += u64::from(cut);

@@ -11,6 +11,7 @@
 use std::path::{Path, PathBuf};
 
 use hil_common::exit;
+use plant_sim::command_age::{Answered, RowFate};
 use plant_sim::config::PlantRunConfig;
 use plant_sim::node::{PlantExit, PlantReport};
 use plant_sim::replay::{Timed, Timing};
@@ -261,21 +262,32 @@ impl Recording {
             std::array::from_fn(|i| column(TIMING_COLUMNS[i]));
         let (latency, compute, missed) = (latency?, compute?, missed?);
         let (jitter, late, published_late) = (jitter?, late?, published_late?);
+        let [command, rejected, held] = ["u_command", "rejected", "held"].map(column);
+        let (command, rejected, held) = (command?, rejected?, held?);
         let period = self.plant.period_s;
         let guard = plant_sim::process::DEADLINE_GUARD.as_secs_f64();
         let deadline_ns = 1e9 * (period - guard.min(period / 2.0));
         let mut drops = rand_pcg::Pcg64Mcg::seed_from_u64(what_if.seed);
         let rows = (0..latency.len())
             .map(|k| {
+                let cut_short = RowFate {
+                    missed: missed[k] != 0.0,
+                    latency_ns: (!latency[k].is_nan()).then_some(latency[k] as u64),
+                    command: command[k],
+                    rejected: rejected[k] != 0.0,
+                    held: held[k] != 0.0,
+                }
+                .answered()
+                    == Answered::CutShort;
                 let recorded = Timed {
                     sent: self.unanswered.binary_search(&(k as u64)).is_err(),
-                    arrived: missed[k] == 0.0 && !latency[k].is_nan(),
+                    arrived: missed[k] == 0.0 && !latency[k].is_nan() && !cut_short,
                     latency_ns: latency[k],
                     compute_ns: compute[k],
                     jitter_ns: jitter[k],
                     late: late[k] as u64,
                     published_late: published_late[k] == 1.0,
-                    cut_short: missed[k] == 0.0 && latency[k].is_nan(),
+                    cut_short,
                 };
                 worse(recorded, what_if, deadline_ns, &mut drops)
             })

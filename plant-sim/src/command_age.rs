@@ -20,6 +20,35 @@ pub enum Answered {
     CutShort,
 }
 
+/// A sample's fate as its row records it: the flags the plant wrote, and the command that acted
+/// (NaN when none did). The plant loop, `hil check` and `hil replay` all classify by it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RowFate {
+    /// The sample's deadline passed without a command (a miss).
+    pub missed: bool,
+    /// Publication to arrival of its answer, in time or late, ns.
+    pub latency_ns: Option<u64>,
+    /// The command the sample applied (NaN: none arrived in time, or it was rejected).
+    pub command: f64,
+    /// The command arrived in time but was not finite.
+    pub rejected: bool,
+    /// The command arrived in time marked held.
+    pub held: bool,
+}
+
+impl RowFate {
+    /// How the sample's command ended. A sample neither missed nor given a command in time was
+    /// cut short, even when its answer came late (the stop came during its wait).
+    pub fn answered(&self) -> Answered {
+        match (self.missed || self.rejected || self.held, self.latency_ns) {
+            (true, _) => Answered::Stale,
+            (false, _) if self.command.is_nan() => Answered::CutShort,
+            (false, Some(latency)) => Answered::Fresh(latency),
+            (false, None) => Answered::CutShort,
+        }
+    }
+}
+
 /// An infinite delay in the recordings (`inf` in trajectory.csv).
 pub const UNBOUNDED: f64 = f64::INFINITY;
 
@@ -109,5 +138,41 @@ mod tests {
         assert_eq!(age.unbounded, 2);
         assert_eq!(age.longest, (1, 0));
         assert_eq!(CommandAge::as_ns(f64::INFINITY), u64::MAX);
+    }
+
+    #[test]
+    fn a_late_answer_to_a_sample_the_stop_cut_short_leaves_it_cut_short() {
+        let fate = |missed, latency_ns, command, rejected, held| RowFate {
+            missed,
+            latency_ns,
+            command,
+            rejected,
+            held,
+        };
+        let nan = f64::NAN;
+        assert_eq!(
+            fate(false, Some(9), 0.5, false, false).answered(),
+            Answered::Fresh(9)
+        );
+        assert_eq!(
+            fate(false, Some(9), nan, false, false).answered(),
+            Answered::CutShort
+        );
+        assert_eq!(
+            fate(false, None, nan, false, false).answered(),
+            Answered::CutShort
+        );
+        assert_eq!(
+            fate(true, Some(9), nan, false, false).answered(),
+            Answered::Stale
+        );
+        assert_eq!(
+            fate(false, Some(9), nan, true, false).answered(),
+            Answered::Stale
+        );
+        assert_eq!(
+            fate(false, Some(9), 0.5, false, true).answered(),
+            Answered::Stale
+        );
     }
 }

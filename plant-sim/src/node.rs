@@ -12,7 +12,7 @@ use hil_common::link::{
 };
 use hil_common::signals;
 
-use crate::command_age::{Answered, CommandAge};
+use crate::command_age::{Answered, CommandAge, RowFate};
 use crate::link_faults::{Fate, Injector, LinkFaults};
 use crate::record::{RecordError, Recorder, Row, RowSink, SampleLatency, MAX_COLUMNS};
 use crate::sampling::{self, Answer, End, PathOptions, PlantPath, Plants, Sample, Seam};
@@ -453,11 +453,14 @@ impl Seam for Live<'_> {
             queued,
         } = self.apply(&arrival, sent, published_late);
         let missed = self.report.counts.deadline_misses > misses;
-        let answered = match (queued.is_some() && !held, arrival.latency_ns) {
-            (true, Some((latency, _))) => Answered::Fresh(latency),
-            _ if !missed && arrival.command.is_none() => Answered::CutShort,
-            _ => Answered::Stale,
-        };
+        let answered = RowFate {
+            missed,
+            latency_ns: arrival.latency_ns.map(|(latency, _)| latency),
+            command,
+            rejected,
+            held,
+        }
+        .answered();
         self.report.counts.cut_short += u64::from(answered == Answered::CutShort);
         self.current = Exchanged {
             missed,

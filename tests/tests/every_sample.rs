@@ -291,6 +291,20 @@ fn a_sigkilled_controller_gives_a_loss_report_that_hil_check_judges_and_counts_w
     let (code, text) = check(&out);
     assert_eq!(code, Some(1), "{text}");
     assert!(text.contains("did not complete"), "{text}");
+    // A lost controller's run has no host share (report version 1). Given the plain
+    // difference, the report is refused; unversioned, it is read by the rules of its time.
+    assert_eq!(report["report_version"], 1);
+    assert!(report["host_late_expected"].is_null(), "{report}");
+    let mut forged = report.clone();
+    forged["host_late_expected"] = ((n("deadline_misses") - n("misses_by_compute")) as f64).into();
+    let write = |r: &Value| std::fs::write(out.join("report.json"), r.to_string()).unwrap();
+    write(&forged);
+    let (code, text) = check(&out);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(text.contains("host_late_expected"), "{text}");
+    forged.as_object_mut().unwrap().remove("report_version");
+    write(&forged);
+    assert_eq!(check(&out).0, Some(1));
 }
 
 #[test]

@@ -478,6 +478,8 @@ fn an_interrupted_run_replays_up_to_its_stop_and_its_controller_ends_cleanly() {
             "pendulum",
             "--wake",
             "event",
+            "--warmup-periods",
+            "0",
             "--out",
             run.to_str().unwrap(),
         ])
@@ -498,6 +500,13 @@ fn an_interrupted_run_replays_up_to_its_stop_and_its_controller_ends_cleanly() {
     assert_eq!(hil.wait().unwrap().code(), Some(130));
     let recorded = json(&run.join("plant.json"));
     assert_eq!(recorded["exit"], "interrupted");
+    // The rows agree with the report (a late answer to the last sample leaves it cut short):
+    // `hil check` judges the run, FAIL (1), rather than refusing the folder (2).
+    let check = Command::new(hil_tests::hil_bin())
+        .args(["check", run.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(check.status.code(), Some(1), "{check:?}");
     // Stopped inside a sample's wait, that sample is cut short (no miss); the replay ends there too.
     let replayed = assert_reproduced(&run, &out);
     assert!(replayed["samples"].as_u64().unwrap() < 10_000);

@@ -104,3 +104,42 @@ fn max_abs_propagates_nan() {
     assert!(max_abs([1.0, f64::NAN, 2.0].into_iter()).is_nan());
     assert_eq!(max_abs([1.0, -3.0].into_iter()), 3.0);
 }
+
+#[test]
+fn a_late_answer_to_the_sample_a_signal_cut_short_counts_as_cut_short() {
+    // The last two rows of an interrupted run: its last answer came 3.3 ms late, after the stop.
+    let columns: Vec<String> = ["t", "theta_dot", "theta"]
+        .into_iter()
+        .chain(plant_sim::node::BOOKKEEPING)
+        .map(String::from)
+        .collect();
+    let rows = [
+        [
+            1.026, 0.16, -0.25, 0.0169, 0.0168, 27451.0, 451.0, 0.0, 611.0, 0.0, 0.0, 0.0, 0.0,
+            27451.0, 0.0,
+        ],
+        [
+            1.027,
+            0.16,
+            -0.25,
+            0.0168,
+            f64::NAN,
+            3273055.0,
+            2403.0,
+            0.0,
+            1364.0,
+            1.0,
+            0.0,
+            0.0,
+            0.0,
+            f64::INFINITY,
+            0.0,
+        ],
+    ];
+    let mut counter = RowCounter::new(&columns, 1e-3);
+    rows.iter().for_each(|row| counter.add(row));
+    let rows = counter.finish();
+    assert_eq!((rows.counts.answered, rows.counts.cut_short), (1, 1));
+    assert_eq!(rows.counts.late_commands, 1);
+    assert_eq!(rows.delay_mismatches, 0);
+}

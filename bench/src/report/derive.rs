@@ -208,15 +208,24 @@ fn host_problems(report: &Report) -> Vec<String> {
         (Some(a), Some(b)) => same(a, b),
         (a, b) => a.is_none() && b.is_none(),
     };
-    // Since 2026-12-25 a run whose controller was lost has no host share; earlier reports
-    // gave the plain difference, which stays accepted for them.
+    // Version 1 gives a run whose controller was lost no host share. Unversioned reports gave
+    // the plain difference, or (written on 2026-12-25) already none: either stays accepted.
     let lost = super::host_share_of(
         &report.mode,
         report.plant_exit,
         report.counts.deadline_misses,
         report.counts.misses_by_compute,
     );
-    if !agrees(report.host_late_expected, host) && !agrees(report.host_late_expected, lost) {
+    let accepted = match report.report_version {
+        0 => agrees(report.host_late_expected, host) || agrees(report.host_late_expected, lost),
+        _ => agrees(report.host_late_expected, lost),
+    };
+    if !accepted {
+        let host = if report.report_version == 0 {
+            host
+        } else {
+            lost
+        };
         problems.push(format!(
             "host_late_expected is {:?} but deadline_misses {} − misses_by_compute {} gives \
              {host:?}",

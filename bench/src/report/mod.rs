@@ -369,9 +369,16 @@ pub fn host_late_forecast(
     })
 }
 
+/// The version of the report's rules this build writes (docs/report.md). 1: a run whose
+/// controller was lost has no host share. Reports before it carry none (0).
+pub const REPORT_VERSION: u32 = 1;
+
 /// `report.json`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Report {
+    /// The rules it was written by ([`REPORT_VERSION`]; 0 in older reports).
+    #[serde(default)]
+    pub report_version: u32,
     /// The scenario.
     pub scenario: String,
     /// The run id every file carries.
