@@ -291,3 +291,39 @@ fn make_tests_build_reuses_every_unit_of_make_runs_but_the_zenoh_crates() {
         "make test would rebuild these and everything above them"
     );
 }
+
+/// The project's own Rust files under `dir` (not the vendored crates or build output).
+fn rust_files(dir: &std::path::Path, found: &mut Vec<std::path::PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for path in entries.flatten().map(|e| e.path()) {
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        if path.is_dir() && !matches!(name, "target" | "vendor" | "runs" | ".git" | ".venv") {
+            rust_files(&path, found);
+        } else if name.ends_with(".rs") {
+            found.push(path);
+        }
+    }
+}
+
+/// The reason a file may run over 800 lines, stated in its module doc.
+const LONG_FILE: &str = "//! Longer than 800 lines:";
+
+#[test]
+fn no_file_runs_over_800_lines_without_a_stated_reason() {
+    let root = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
+    let mut files = Vec::new();
+    rust_files(root, &mut files);
+    assert!(files.len() > 100, "{} files found", files.len());
+    let long: Vec<String> = files
+        .iter()
+        .filter_map(|f| {
+            let text = std::fs::read_to_string(f).ok()?;
+            let stated = text.lines().any(|l| l.starts_with(LONG_FILE));
+            let n = text.lines().count();
+            (n > 800 && !stated).then(|| format!("{} ({n} lines)", f.display()))
+        })
+        .collect();
+    assert!(long.is_empty(), "over 800 lines, no `{LONG_FILE}`: {long:?}");
+}
