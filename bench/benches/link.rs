@@ -98,6 +98,21 @@ fn time_n_trips(trips: usize, warmup: usize, mut trip: impl FnMut(u64) -> u64) -
     median_of(runs)
 }
 
+/// What a plant tells its controller before the first sample (docs/wire.md): the pendulum
+/// at 1 kHz in lock-step, woken as `wake` says.
+fn pendulum_info(wake: &str) -> link::RunInfo {
+    link::RunInfo {
+        abi_version: link::ABI_VERSION,
+        scenario: "pendulum".into(),
+        states: vec!["theta_dot".into(), "theta".into()],
+        inputs: vec!["u".into()],
+        period_s: 1e-3,
+        lockstep: true,
+        notify: wake == "event",
+        measured_state: None,
+    }
+}
+
 fn sample(seq: u64) -> PlantSample {
     let mut s = PlantSample {
         seq,
@@ -254,17 +269,7 @@ fn bench_link(wake: &str) -> Figures {
     let run_id = link::new_run_id();
     let services = Services::new(&run_id);
     let node = link::node(&services.plant_node(), std::time::Duration::from_secs(10)).unwrap();
-    // What a plant tells its controller before the first sample (docs/wire.md).
-    let info = link::RunInfo {
-        abi_version: link::ABI_VERSION,
-        scenario: "pendulum".into(),
-        states: vec!["theta_dot".into(), "theta".into()],
-        inputs: vec!["u".into()],
-        period_s: 1e-3,
-        lockstep: true,
-        notify: wake == "event",
-        measured_state: None,
-    };
+    let info = pendulum_info(wake);
     let _info = link::publish_run_info(&node, &services, &info).unwrap();
     let samples = link::sample_service(&node, &services).unwrap();
     let commands = link::command_service(&node, &services).unwrap();

@@ -325,5 +325,8 @@ fn no_file_runs_over_800_lines_without_a_stated_reason() {
             (n > 800 && !stated).then(|| format!("{} ({n} lines)", f.display()))
         })
         .collect();
-    assert!(long.is_empty(), "over 800 lines, no `{LONG_FILE}`: {long:?}");
+    assert!(
+        long.is_empty(),
+        "over 800 lines, no `{LONG_FILE}`: {long:?}"
+    );
 }

@@ -71,16 +71,7 @@ pub(crate) fn zenoh_link(wake: &str, host: &str, veth: Option<&Veth>) -> Figures
         insecure: veth.is_some(),
         ..hil_net::NetOptions::default()
     };
-    let info = link::RunInfo {
-        abi_version: link::ABI_VERSION,
-        scenario: "pendulum".into(),
-        states: vec!["theta_dot".into(), "theta".into()],
-        inputs: vec!["u".into()],
-        period_s: 1e-3,
-        lockstep: true,
-        notify: wake == "event",
-        measured_state: None,
-    };
+    let info = pendulum_info(wake);
     let mut plant = hil_net::PlantNet::open(&plant_side, &run_id, &info).unwrap();
     let dir = std::env::temp_dir().join(format!("hil-zenoh-bench-{run_id}"));
     std::fs::create_dir_all(&dir).unwrap();
