@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use pendulum_fmu::xml::Flavor;
+use pendulum_fmu_model::xml::Flavor;
 use zip::write::SimpleFileOptions;
 
 /// Why the FMU could not be packed.
@@ -34,7 +34,7 @@ pub enum FmuBuildError {
 
 /// The public FMU's shared library next to the running executable.
 pub fn library_path() -> PathBuf {
-    library_of(&pendulum_fmu::xml::PUBLIC)
+    library_of(&pendulum_fmu_model::xml::PUBLIC)
 }
 
 /// A flavor's shared library next to the running executable.
@@ -71,8 +71,8 @@ pub enum Fmi {
 /// old archive or the new one, never a truncated one.
 fn pack(flavor: &Flavor, library: &[u8], fmi: Fmi, path: &Path) -> Result<(), FmuBuildError> {
     let xml = match fmi {
-        Fmi::V2 => pendulum_fmu::xml::fmi2_of(flavor),
-        Fmi::V3 => pendulum_fmu::xml::fmi3_of(flavor),
+        Fmi::V2 => pendulum_fmu_model::xml::fmi2_of(flavor),
+        Fmi::V3 => pendulum_fmu_model::xml::fmi3_of(flavor),
     };
     let members = Members {
         xml: &xml,
@@ -123,7 +123,7 @@ fn write_fmu(members: &Members<'_>, fmi: Fmi, path: &Path) -> Result<(), FmuBuil
 /// Packs `pendulum-fmi2.fmu` and `pendulum-fmi3.fmu`, and the FNN controller's
 /// `fnn-controller-fmi2.fmu` and `fnn-controller-fmi3.fmu`, into `dir`; returns the written paths.
 pub fn build(dir: &Path) -> Result<Vec<PathBuf>, FmuBuildError> {
-    let mut written = build_flavor(&pendulum_fmu::xml::PUBLIC, "pendulum", dir)?;
+    let mut written = build_flavor(&pendulum_fmu_model::xml::PUBLIC, "pendulum", dir)?;
     written.extend(build_controller("pendulum", dir)?);
     Ok(written)
 }
@@ -139,13 +139,13 @@ pub fn controller_spec(scenario: &str) -> Result<fnn_fmu::ExportSpec, FmuBuildEr
     let units = names
         .iter()
         .map(|n| {
-            let unit = pendulum_fmu::VARIABLES
+            let unit = pendulum_fmu_model::VARIABLES
                 .iter()
                 .find(|v| v.name == n.as_str());
             unit.map_or("", |v| v.unit).to_owned()
         })
         .collect();
-    let command = pendulum_fmu::VARIABLES.iter().find(|v| v.name == "u");
+    let command = pendulum_fmu_model::VARIABLES.iter().find(|v| v.name == "u");
     Ok(fnn_fmu::ExportSpec {
         scenario: resolved.scenario.name.clone(),
         state_names: names,
@@ -186,7 +186,7 @@ pub fn build_controller(scenario: &str, dir: &Path) -> Result<Vec<PathBuf>, FmuB
 /// Packs the test-only FMUs of `fmu/faulty` (`fail_at` fault injection) into `dir` as
 /// `pendulum-faulty-fmi2.fmu` and `pendulum-faulty-fmi3.fmu`.
 pub fn build_test_fmus(dir: &Path) -> Result<Vec<PathBuf>, FmuBuildError> {
-    build_flavor(&pendulum_fmu::xml::FAULTY, "pendulum-faulty", dir)
+    build_flavor(&pendulum_fmu_model::xml::FAULTY, "pendulum-faulty", dir)
 }
 
 fn build_flavor(flavor: &Flavor, stem: &str, dir: &Path) -> Result<Vec<PathBuf>, FmuBuildError> {

@@ -7,7 +7,7 @@
 
 use plant_sim::{Pendulum, Plant, Rk4};
 
-pub use pendulum_fmu::model::HOLD_SPEED;
+pub use pendulum_fmu_model::model::HOLD_SPEED;
 
 /// What the reference found.
 #[derive(Debug, Clone, Default)]

@@ -39,11 +39,28 @@ const BENCH_ONLY: [&str; 8] = [
 ];
 
 #[test]
-fn the_exported_fmu_depends_on_the_plant_models_alone() {
-    // The public FMU, and its test-only twin (the same sources with fault injection).
-    for fmu in ["pendulum-fmu", "pendulum-fmu-faulty"] {
+fn the_exported_fmu_depends_on_the_plant_models_and_the_shims_alone() {
+    // The public FMU, its test-only twin (the same sources with fault injection) and the
+    // model the bench links (no C symbols).
+    for (fmu, expected) in [
+        (
+            "pendulum-fmu",
+            &[
+                "hil-fmu-export",
+                "pendulum-fmu-model",
+                "plant-models",
+                "hil-core",
+            ][..],
+        ),
+        (
+            "pendulum-fmu-faulty",
+            &["hil-fmu-export", "plant-models", "hil-core"],
+        ),
+        ("pendulum-fmu-model", &["plant-models", "hil-core"]),
+    ] {
         let deps = dependencies(fmu);
-        assert_eq!(deps, [fmu, "plant-models", "hil-core"], "{deps:?}");
+        assert_eq!(deps[0], fmu);
+        assert_eq!(deps[1..], *expected, "{deps:?}");
         for forbidden in BENCH_ONLY {
             assert!(
                 !deps.iter().any(|d| d == forbidden),
@@ -196,6 +213,7 @@ fn no_crate_has_an_import_cycle_among_its_modules() {
         "plant-sim/models/src",
         "common/src",
         "fmu/src",
+        "fmu/model/src",
         "fmu/import/src",
         "fmu/export/src",
         "fmu/controller/src",
@@ -329,4 +347,59 @@ fn no_file_runs_over_800_lines_without_a_stated_reason() {
         long.is_empty(),
         "over 800 lines, no `{LONG_FILE}`: {long:?}"
     );
+}
+
+/// The layers, bottom up (docs/architecture.md, "Layers"): each crate depends only on crates of
+/// layers below its own.
+const LAYERS: [(&str, &[&str]); 7] = [
+    (
+        "core",
+        &["hil-core", "hil-wire", "hil-fmu-export", "hil-feature-pins"],
+    ),
+    ("models", &["plant-models", "fnn"]),
+    (
+        "edges",
+        &[
+            "hil-common",
+            "hil-net",
+            "hil-fmu-import",
+            "pendulum-fmu-model",
+            "hil-example-client",
+        ],
+    ),
+    (
+        "exports",
+        &["pendulum-fmu", "pendulum-fmu-faulty", "fnn-fmu"],
+    ),
+    ("processes", &["plant-sim", "controller"]),
+    ("bench", &["hil-bench"]),
+    ("tests", &["hil-tests"]),
+];
+
+#[test]
+fn every_crate_has_a_layer_and_depends_only_on_the_layers_below() {
+    let layer_of = |name: &str| LAYERS.iter().position(|(_, crates)| crates.contains(&name));
+    let out = cargo(&["metadata", "--no-deps", "--format-version", "1"]);
+    let meta: serde_json::Value = serde_json::from_slice(&out).expect("metadata JSON");
+    let mut problems = Vec::new();
+    for package in meta["packages"].as_array().expect("packages") {
+        let name = package["name"].as_str().unwrap_or_default();
+        let Some(layer) = layer_of(name) else {
+            problems.push(format!("{name} has no layer"));
+            continue;
+        };
+        let normal = package["dependencies"].as_array().into_iter().flatten();
+        for dep in normal.filter(|d| d["kind"].is_null()) {
+            let dep = dep["name"].as_str().unwrap_or_default();
+            match layer_of(dep) {
+                Some(below) if below < layer => {}
+                Some(other) => problems.push(format!(
+                    "{name} ({}) depends on {dep} ({})",
+                    LAYERS[layer].0, LAYERS[other].0
+                )),
+                None => {}
+            }
+        }
+    }
+    assert!(problems.is_empty(), "{problems:#?}");
 }

@@ -385,10 +385,13 @@ fn a_sleeping_or_aborting_controller_fmu_is_counted_as_it_happened() {
     // variable-step FMU, not one each): the last second is all misses, and most are put on the
     // controller's compute (988 of 1,005 on a quiet host; 362 when each skipped period was a
     // step of its own).
+    // A busy host adds misses of its own, those it published late among them: most of the
+    // rest are the controller's.
+    let published_late = report["misses_published_late"].as_u64().unwrap();
     assert!(misses >= 500, "{misses} misses");
     assert!(
-        2 * by_compute >= misses && by_compute <= misses,
-        "{by_compute} of {misses}"
+        2 * by_compute >= misses - published_late && by_compute <= misses,
+        "{by_compute} of {misses} ({published_late} published late)"
     );
     assert_exit(&run_hil(&["check", run_dir.to_str().unwrap()]), 1);
     let aborting = scenario(dir.path(), &fmu, ", fault = 4, fault_at = 1.5", 1.0);

@@ -116,7 +116,7 @@ fn missing_or_wrong_causality_variables() {
 fn failing_instantiate() {
     let dir = scratch_dir("instantiate");
     let (xml, lib) = fmu_parts();
-    let token = pendulum_fmu::xml::token();
+    let token = pendulum_fmu_model::xml::token();
     let fmu = dir.join("guid.fmu");
     repack(
         &fmu,

@@ -238,8 +238,8 @@ fn libcosim_cosimulation_matches_the_native_model() {
 
 #[test]
 fn fmi3_model_description_comes_from_the_same_table() {
-    let xml = pendulum_fmu::xml::fmi3();
-    for v in pendulum_fmu::variables() {
+    let xml = pendulum_fmu_model::xml::fmi3();
+    for v in pendulum_fmu_model::variables() {
         assert!(
             xml.contains(&format!(
                 r#"<Float64 name="{}" valueReference="{}""#,
@@ -249,15 +249,15 @@ fn fmi3_model_description_comes_from_the_same_table() {
             v.name
         );
     }
-    assert!(xml.contains(r#"fmiVersion="3.0""#) && xml.contains(&pendulum_fmu::xml::token()));
+    assert!(xml.contains(r#"fmiVersion="3.0""#) && xml.contains(&pendulum_fmu_model::xml::token()));
 }
 
 #[test]
 fn model_description_comes_from_the_variable_table() {
-    let xml = pendulum_fmu::xml::fmi2();
-    for v in pendulum_fmu::variables()
+    let xml = pendulum_fmu_model::xml::fmi2();
+    for v in pendulum_fmu_model::variables()
         .iter()
-        .filter(|v| v.causality != pendulum_fmu::model::Causality::Independent)
+        .filter(|v| v.causality != pendulum_fmu_model::model::Causality::Independent)
     {
         assert!(
             xml.contains(&format!(
@@ -268,7 +268,7 @@ fn model_description_comes_from_the_variable_table() {
             v.name
         );
     }
-    assert!(xml.contains(&pendulum_fmu::xml::token()));
+    assert!(xml.contains(&pendulum_fmu_model::xml::token()));
     assert!(
         xml.contains(r#"canHandleVariableCommunicationStepSize="true""#)
             && xml.contains(r#"canGetAndSetFMUstate="true""#)

@@ -1,13 +1,14 @@
-//! The FMI 3.0 Co-Simulation functions over a [`Slave`]; [`crate::export_fmi3!`] names them.
+//! The FMI 3.0 functions over a [`Slave`] (Model Exchange's over a [`ModelExchange`]);
+//! [`crate::export_fmi3!`] names them.
 //! Every function here takes the FMI calling contract of the crate root as its safety contract.
 #![allow(clippy::missing_safety_doc)]
 
 use std::ffi::{c_char, c_void, CString};
 use std::ptr;
 
-use crate::instance::{self, into_handle, Logger, ERROR};
+use crate::instance::{self, put, Logger, ERROR};
 pub use crate::instance::{none_of_type, unsupported, Status, OK};
-use crate::{resource_dir, text, Slave};
+use crate::{resource_dir, text, ModelExchange, Slave};
 
 /// `fmi3LogMessageCallback`.
 pub type Log = Option<unsafe extern "C" fn(*mut c_void, Status, *const c_char, *const c_char)>;
@@ -51,13 +52,24 @@ pub unsafe fn instantiate<S: Slave>(
         logger.log(ERROR, "this FMU has no event mode (hasEventMode=false)");
         return ptr::null_mut();
     }
-    match S::instantiate(&name, &token, resource_dir(&resources).as_deref()) {
-        Ok(slave) => into_handle(slave, logger, 0.0),
-        Err(e) => {
-            logger.log(ERROR, &e);
-            ptr::null_mut()
-        }
-    }
+    let made = S::instantiate(&name, &token, resource_dir(&resources).as_deref());
+    instance::instantiated(made, logger)
+}
+
+/// `fmi3InstantiateModelExchange`.
+pub unsafe fn instantiate_model_exchange<M: ModelExchange>(
+    name: *const c_char,
+    token: *const c_char,
+    resources: *const c_char,
+    environment: *mut c_void,
+    log: Log,
+) -> *mut c_void {
+    // SAFETY: the crate's contract for each string.
+    let (name, token, resources) =
+        unsafe { (text(name, "fmu"), text(token, ""), text(resources, "")) };
+    let logger = Fmi3Logger { log, environment };
+    let made = M::instantiate(&name, &token, resource_dir(&resources).as_deref());
+    instance::instantiated(made, logger)
 }
 
 /// `fmi3FreeInstance`.
@@ -86,16 +98,42 @@ pub unsafe fn enter_initialization<S: Slave>(c: *mut c_void, start: f64) -> Stat
     }
 }
 
-/// `fmi3ExitInitializationMode`.
-pub unsafe fn exit_initialization<S: Slave>(c: *mut c_void) -> Status {
+/// `fmi3GetFloat32`: the variables converted where [`Slave::FLOAT32_CONVERTED`], else none.
+pub unsafe fn get_float32<S: Slave>(
+    c: *mut c_void,
+    vr: *const u32,
+    n: usize,
+    value: *mut f32,
+    n_values: usize,
+) -> Status {
     // SAFETY: the crate's contract.
-    unsafe { with::<S>(c, |i| i.run(|s| s.exit_initialization())) }
+    unsafe {
+        match S::FLOAT32_CONVERTED {
+            true => {
+                instance::get_as::<S, Fmi3Logger, f32>(c, (vr, n), (value, n_values), |v| v as f32)
+            }
+            false => none_of_type::<S, Fmi3Logger>(c, n, "fmi3GetFloat32"),
+        }
+    }
 }
 
-/// `fmi3Reset`.
-pub unsafe fn reset<S: Slave>(c: *mut c_void) -> Status {
+/// `fmi3SetFloat32`: the variables converted where [`Slave::FLOAT32_CONVERTED`], else none.
+pub unsafe fn set_float32<S: Slave>(
+    c: *mut c_void,
+    vr: *const u32,
+    n: usize,
+    value: *const f32,
+    n_values: usize,
+) -> Status {
     // SAFETY: the crate's contract.
-    unsafe { with::<S>(c, |i| i.run(|s| s.reset())) }
+    unsafe {
+        match S::FLOAT32_CONVERTED {
+            true => {
+                instance::set_as::<S, Fmi3Logger, f32>(c, (vr, n), (value, n_values), f64::from)
+            }
+            false => none_of_type::<S, Fmi3Logger>(c, n, "fmi3SetFloat32"),
+        }
+    }
 }
 
 /// `fmi3GetFloat64` (scalars: one value per reference).
@@ -122,7 +160,8 @@ pub unsafe fn set_float64<S: Slave>(
     unsafe { instance::set::<S, Fmi3Logger>(c, vr, n, value, n_values) }
 }
 
-/// `fmi3DoStep`: no events, no early return; the last successful time is the step's end.
+/// `fmi3DoStep`: no events, no early return; the last successful time is the step's end. A
+/// refused step is [`Slave::REFUSED_STEP`], with the model's message logged.
 pub unsafe fn do_step<S: Slave>(
     c: *mut c_void,
     t: f64,
@@ -134,10 +173,11 @@ pub unsafe fn do_step<S: Slave>(
     // SAFETY: the crate's contract.
     let status = unsafe {
         with::<S>(c, |i| {
-            let status = i.run(|s| s.do_step(t, h));
-            if status == OK {
+            let stepped = i.slave.do_step(t, h);
+            if stepped.is_ok() {
                 i.time = t + h;
             }
+            let status = i.status_as(S::REFUSED_STEP, stepped);
             end = Some(i.time);
             status
         })
@@ -155,10 +195,83 @@ pub unsafe fn do_step<S: Slave>(
     status
 }
 
-/// Every FMI 3.0 Co-Simulation symbol for `$slave` (see [`crate::export_co_simulation!`]).
+/// `fmi3GetNumberOfContinuousStates` / `fmi3GetNumberOfEventIndicators`: `count` into `n`.
+pub unsafe fn number_of<M: ModelExchange>(c: *mut c_void, n: *mut usize, count: usize) -> Status {
+    // SAFETY: the crate's contract.
+    unsafe {
+        with::<M>(c, |i| match n.is_null() {
+            true => i.status(Err("null count out-parameter".into())),
+            false => {
+                put(n, count);
+                OK
+            }
+        })
+    }
+}
+
+/// `fmi3UpdateDiscreteStates`'s out-parameters: update needed, terminate, nominals changed,
+/// values changed, next time defined; then the next time.
+pub type DiscreteFlags = ([*mut bool; 5], *mut f64);
+
+/// `fmi3UpdateDiscreteStates`: one round, which always ends the iteration.
+pub unsafe fn update_discrete_states<M: ModelExchange>(
+    c: *mut c_void,
+    (flags, next_time): DiscreteFlags,
+) -> Status {
+    // SAFETY: the crate's contract.
+    unsafe {
+        with::<M>(c, |i| {
+            let round = i.slave.update_discrete_states();
+            let next = round.next_event_time;
+            let values = [false, false, false, round.states_changed, next.is_some()];
+            for (flag, value) in flags.into_iter().zip(values) {
+                put(flag, value);
+            }
+            put(next_time, next.unwrap_or(0.0));
+            OK
+        })
+    }
+}
+
+/// `fmi3CompletedIntegratorStep`: no step event, no request to end.
+pub unsafe fn completed_integrator_step<M: ModelExchange>(
+    c: *mut c_void,
+    enter_event_mode: *mut bool,
+    terminate: *mut bool,
+) -> Status {
+    // SAFETY: the crate's contract.
+    unsafe {
+        with::<M>(c, |_| {
+            put(enter_event_mode, false);
+            put(terminate, false);
+            OK
+        })
+    }
+}
+
+/// Every FMI 3.0 symbol for `$slave`: Co-Simulation (see [`crate::export_co_simulation!`]),
+/// or with `model_exchange` also Model Exchange and FMU state (see [`crate::export_model!`]).
 #[macro_export]
 macro_rules! export_fmi3 {
     ($slave:ty) => {
+        $crate::export_fmi3!(@common $slave);
+        const _: () = {
+            use std::ffi::c_void;
+
+            /// FMI 3.0 `fmi3InstantiateModelExchange`: not this FMU's interface (null).
+            #[no_mangle]
+            pub extern "C" fn fmi3InstantiateModelExchange() -> *mut c_void {
+                std::ptr::null_mut()
+            }
+            $crate::fmi3_unsupported!($slave: fmi3EnterEventMode, fmi3GetFMUState, fmi3SetFMUState, fmi3FreeFMUState, fmi3SerializedFMUStateSize, fmi3SerializeFMUState, fmi3DeserializeFMUState, fmi3UpdateDiscreteStates, fmi3EnterContinuousTimeMode, fmi3CompletedIntegratorStep, fmi3SetTime, fmi3SetContinuousStates, fmi3GetContinuousStateDerivatives, fmi3GetEventIndicators, fmi3GetContinuousStates, fmi3GetNominalsOfContinuousStates, fmi3GetNumberOfEventIndicators, fmi3GetNumberOfContinuousStates);
+        };
+    };
+    ($model:ty, model_exchange) => {
+        $crate::export_fmi3!(@common $model);
+        $crate::export_fmi3!(@state $model);
+        $crate::export_fmi3!(@model_exchange $model);
+    };
+    (@common $slave:ty) => {
         const _: () = {
             use std::ffi::{c_char, c_void};
             use $crate::fmi3 as f;
@@ -179,11 +292,6 @@ macro_rules! export_fmi3 {
             pub unsafe extern "C" fn fmi3InstantiateCoSimulation(name: *const c_char, token: *const c_char, resources: *const c_char, _visible: bool, _logging: bool, event_mode_used: bool, _early_return: bool, _required: *const u32, _n_required: usize, environment: *mut c_void, log: f::Log, _intermediate: *mut c_void) -> *mut c_void {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::instantiate::<$slave>(name, token, resources, event_mode_used, environment, log) }
-            }
-            /// FMI 3.0 `fmi3InstantiateModelExchange`: not this FMU's interface (null).
-            #[no_mangle]
-            pub extern "C" fn fmi3InstantiateModelExchange() -> *mut c_void {
-                std::ptr::null_mut()
             }
             /// FMI 3.0 `fmi3InstantiateScheduledExecution`: not this FMU's interface (null).
             #[no_mangle]
@@ -206,7 +314,7 @@ macro_rules! export_fmi3 {
             #[no_mangle]
             pub unsafe extern "C" fn fmi3ExitInitializationMode(c: *mut c_void) -> f::Status {
                 // SAFETY: the FMI calling contract.
-                unsafe { f::exit_initialization::<$slave>(c) }
+                unsafe { $crate::instance::exit_initialization::<$slave, f::Fmi3Logger>(c) }
             }
             /// FMI 3.0 `fmi3EnterStepMode`.
             #[no_mangle]
@@ -218,36 +326,112 @@ macro_rules! export_fmi3 {
             #[no_mangle]
             pub unsafe extern "C" fn fmi3Terminate(c: *mut c_void) -> f::Status {
                 // SAFETY: the FMI calling contract.
-                unsafe { f::with::<$slave>(c, |_| f::OK) }
+                unsafe { $crate::instance::terminate::<$slave, f::Fmi3Logger>(c) }
             }
             /// FMI 3.0 `fmi3Reset`.
             #[no_mangle]
             pub unsafe extern "C" fn fmi3Reset(c: *mut c_void) -> f::Status {
                 // SAFETY: the FMI calling contract.
-                unsafe { f::reset::<$slave>(c) }
+                unsafe { $crate::instance::reset::<$slave, f::Fmi3Logger>(c) }
             }
-            /// FMI 3.0 `fmi3GetFloat64`.
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetFloat64(c: *mut c_void, vr: *const u32, n: usize, v: *mut f64, nv: usize) -> f::Status {
-                // SAFETY: the FMI calling contract.
-                unsafe { f::get_float64::<$slave>(c, vr, n, v, nv) }
-            }
-            /// FMI 3.0 `fmi3SetFloat64`.
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetFloat64(c: *mut c_void, vr: *const u32, n: usize, v: *const f64, nv: usize) -> f::Status {
-                // SAFETY: the FMI calling contract.
-                unsafe { f::set_float64::<$slave>(c, vr, n, v, nv) }
-            }
+            $crate::fmi3_floats!($slave: fmi3GetFloat64, fmi3SetFloat64 = f64, get_float64, set_float64; fmi3GetFloat32, fmi3SetFloat32 = f32, get_float32, set_float32);
             /// FMI 3.0 `fmi3DoStep`.
             #[no_mangle]
             pub unsafe extern "C" fn fmi3DoStep(c: *mut c_void, t: f64, h: f64, _no_prior: bool, event: *mut bool, terminate: *mut bool, early: *mut bool, last: *mut f64) -> f::Status {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::do_step::<$slave>(c, t, h, [event, terminate, early], last) }
             }
-            $crate::fmi3_none_of_type!($slave: fmi3GetFloat32, fmi3GetInt8, fmi3GetUInt8, fmi3GetInt16, fmi3GetUInt16, fmi3GetInt32, fmi3GetUInt32, fmi3GetInt64, fmi3GetUInt64, fmi3GetBoolean, fmi3GetString, fmi3GetBinary, fmi3GetClock, fmi3SetFloat32, fmi3SetInt8, fmi3SetUInt8, fmi3SetInt16, fmi3SetUInt16, fmi3SetInt32, fmi3SetUInt32, fmi3SetInt64, fmi3SetUInt64, fmi3SetBoolean, fmi3SetString, fmi3SetBinary, fmi3SetClock);
-            $crate::fmi3_unsupported!($slave: fmi3EnterEventMode, fmi3GetFMUState, fmi3SetFMUState, fmi3FreeFMUState, fmi3SerializedFMUStateSize, fmi3SerializeFMUState, fmi3DeserializeFMUState, fmi3ActivateModelPartition, fmi3EnterConfigurationMode, fmi3EvaluateDiscreteStates, fmi3UpdateDiscreteStates, fmi3ExitConfigurationMode, fmi3GetAdjointDerivative, fmi3GetDirectionalDerivative, fmi3GetIntervalDecimal, fmi3GetIntervalFraction, fmi3GetNumberOfVariableDependencies, fmi3GetOutputDerivatives, fmi3GetShiftDecimal, fmi3GetShiftFraction, fmi3GetVariableDependencies, fmi3SetIntervalDecimal, fmi3SetIntervalFraction, fmi3SetShiftDecimal, fmi3SetShiftFraction, fmi3EnterContinuousTimeMode, fmi3CompletedIntegratorStep, fmi3SetTime, fmi3SetContinuousStates, fmi3GetContinuousStateDerivatives, fmi3GetEventIndicators, fmi3GetContinuousStates, fmi3GetNominalsOfContinuousStates, fmi3GetNumberOfEventIndicators, fmi3GetNumberOfContinuousStates);
+            $crate::fmi3_none_of_type!($slave: fmi3GetInt8, fmi3GetUInt8, fmi3GetInt16, fmi3GetUInt16, fmi3GetInt32, fmi3GetUInt32, fmi3GetInt64, fmi3GetUInt64, fmi3GetBoolean, fmi3GetString, fmi3GetBinary, fmi3GetClock, fmi3SetInt8, fmi3SetUInt8, fmi3SetInt16, fmi3SetUInt16, fmi3SetInt32, fmi3SetUInt32, fmi3SetInt64, fmi3SetUInt64, fmi3SetBoolean, fmi3SetString, fmi3SetBinary, fmi3SetClock);
+            $crate::fmi3_unsupported!($slave: fmi3ActivateModelPartition, fmi3EnterConfigurationMode, fmi3EvaluateDiscreteStates, fmi3ExitConfigurationMode, fmi3GetAdjointDerivative, fmi3GetDirectionalDerivative, fmi3GetIntervalDecimal, fmi3GetIntervalFraction, fmi3GetNumberOfVariableDependencies, fmi3GetOutputDerivatives, fmi3GetShiftDecimal, fmi3GetShiftFraction, fmi3GetVariableDependencies, fmi3SetIntervalDecimal, fmi3SetIntervalFraction, fmi3SetShiftDecimal, fmi3SetShiftFraction);
         };
     };
+    (@state $model:ty) => {
+        $crate::fmu_state_symbols!($model, $crate::fmi3::Fmi3Logger, u8: fmi3GetFMUState, fmi3SetFMUState, fmi3FreeFMUState, fmi3SerializedFMUStateSize, fmi3SerializeFMUState, fmi3DeserializeFMUState);
+    };
+    (@model_exchange $model:ty) => {
+        const _: () = {
+            use std::ffi::{c_char, c_void};
+            use $crate::fmi3::{self as f, Fmi3Logger as L, Status};
+            use $crate::model_exchange as me;
+            use $crate::ModelExchange;
+
+            /// FMI 3.0 `fmi3InstantiateModelExchange`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3InstantiateModelExchange(name: *const c_char, token: *const c_char, resources: *const c_char, _visible: bool, _logging: bool, environment: *mut c_void, log: f::Log) -> *mut c_void {
+                // SAFETY: the FMI calling contract.
+                unsafe { f::instantiate_model_exchange::<$model>(name, token, resources, environment, log) }
+            }
+            /// FMI 3.0 `fmi3EnterEventMode`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3EnterEventMode(c: *mut c_void) -> Status {
+                // SAFETY: the FMI calling contract.
+                unsafe { f::with::<$model>(c, |_| f::OK) }
+            }
+            $crate::model_exchange_arrays!($model, L: fmi3GetContinuousStates => States, fmi3GetContinuousStateDerivatives => Derivatives, fmi3GetNominalsOfContinuousStates => Nominals, fmi3GetEventIndicators => Indicators);
+            /// FMI 3.0 `fmi3SetTime`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3SetTime(c: *mut c_void, t: f64) -> Status {
+                // SAFETY: the FMI calling contract.
+                unsafe { me::set_time::<$model, L>(c, t) }
+            }
+            /// FMI 3.0 `fmi3SetContinuousStates`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3SetContinuousStates(c: *mut c_void, x: *const f64, n: usize) -> Status {
+                // SAFETY: the FMI calling contract.
+                unsafe { me::set_states::<$model, L>(c, x, n) }
+            }
+            /// FMI 3.0 `fmi3GetNumberOfContinuousStates`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3GetNumberOfContinuousStates(c: *mut c_void, n: *mut usize) -> Status {
+                // SAFETY: the FMI calling contract.
+                unsafe { f::number_of::<$model>(c, n, <$model as ModelExchange>::STATES) }
+            }
+            /// FMI 3.0 `fmi3GetNumberOfEventIndicators`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3GetNumberOfEventIndicators(c: *mut c_void, n: *mut usize) -> Status {
+                // SAFETY: the FMI calling contract.
+                unsafe { f::number_of::<$model>(c, n, <$model as ModelExchange>::INDICATORS) }
+            }
+            /// FMI 3.0 `fmi3UpdateDiscreteStates`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3UpdateDiscreteStates(c: *mut c_void, needed: *mut bool, terminate: *mut bool, nominals: *mut bool, values: *mut bool, next_defined: *mut bool, next: *mut f64) -> Status {
+                // SAFETY: the FMI calling contract.
+                unsafe { f::update_discrete_states::<$model>(c, ([needed, terminate, nominals, values, next_defined], next)) }
+            }
+            /// FMI 3.0 `fmi3EnterContinuousTimeMode`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3EnterContinuousTimeMode(c: *mut c_void) -> Status {
+                // SAFETY: the FMI calling contract.
+                unsafe { f::with::<$model>(c, |_| f::OK) }
+            }
+            /// FMI 3.0 `fmi3CompletedIntegratorStep`.
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3CompletedIntegratorStep(c: *mut c_void, _no_prior: bool, event: *mut bool, terminate: *mut bool) -> Status {
+                // SAFETY: the FMI calling contract.
+                unsafe { f::completed_integrator_step::<$model>(c, event, terminate) }
+            }
+        };
+    };
+}
+
+/// The getter and setter of each float type, over the functions that convert it.
+#[macro_export]
+#[doc(hidden)]
+macro_rules! fmi3_floats {
+    ($slave:ty: $($get:ident, $set:ident = $t:ty, $getter:ident, $setter:ident);*) => {$(
+        #[doc = concat!("FMI 3.0 `", stringify!($get), "`.")]
+        #[no_mangle]
+        pub unsafe extern "C" fn $get(c: *mut c_void, vr: *const u32, n: usize, v: *mut $t, nv: usize) -> $crate::fmi3::Status {
+            // SAFETY: the FMI calling contract.
+            unsafe { $crate::fmi3::$getter::<$slave>(c, vr, n, v, nv) }
+        }
+        #[doc = concat!("FMI 3.0 `", stringify!($set), "`.")]
+        #[no_mangle]
+        pub unsafe extern "C" fn $set(c: *mut c_void, vr: *const u32, n: usize, v: *const $t, nv: usize) -> $crate::fmi3::Status {
+            // SAFETY: the FMI calling contract.
+            unsafe { $crate::fmi3::$setter::<$slave>(c, vr, n, v, nv) }
+        }
+    )*};
 }
 
 /// Getters and setters of types without variables (see [`none_of_type()`]).

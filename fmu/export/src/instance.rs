@@ -37,13 +37,67 @@ impl<S: Slave, L: Logger> Instance<S, L> {
 
     /// OK, or Error with the error logged.
     pub fn status(&self, result: Result<(), String>) -> Status {
+        self.status_as(ERROR, result)
+    }
+
+    /// OK, or `failed` with the error logged.
+    pub fn status_as(&self, failed: Status, result: Result<(), String>) -> Status {
         match result {
             Ok(()) => OK,
             Err(e) => {
-                self.logger.log(ERROR, &e);
-                ERROR
+                self.logger.log(failed, &e);
+                failed
             }
         }
+    }
+}
+
+/// Writes `value` through the importer's out-parameter `out`, if it is not null.
+///
+/// # Safety
+/// The crate's contract: `out` is null or valid for one write.
+pub unsafe fn put<T>(out: *mut T, value: T) {
+    // SAFETY: the contract above.
+    if let Some(out) = unsafe { out.as_mut() } {
+        *out = value;
+    }
+}
+
+/// `fill` writes the importer's array `out` of `n` entries, which must be `expected` long.
+///
+/// # Safety
+/// The crate's contract: `out` is null or valid for `n` writes.
+pub unsafe fn write_array(
+    out: *mut f64,
+    n: usize,
+    expected: usize,
+    fill: impl FnOnce(&mut [f64]),
+) -> Result<(), String> {
+    // SAFETY: the contract above.
+    match unsafe { slice_mut(out, n) } {
+        Some(out) if n == expected => {
+            fill(out);
+            Ok(())
+        }
+        Some(_) => Err(format!("an array of {n} entries where {expected} are")),
+        None => Err("null array with a nonzero count".into()),
+    }
+}
+
+/// The importer's array `x` of `n` entries, which must be `expected` long.
+///
+/// # Safety
+/// The crate's contract: `x` is null or valid for `n` reads.
+pub unsafe fn read_array<'a>(
+    x: *const f64,
+    n: usize,
+    expected: usize,
+) -> Result<&'a [f64], String> {
+    // SAFETY: the contract above.
+    match unsafe { slice(x, n) } {
+        Some(x) if n == expected => Ok(x),
+        Some(_) => Err(format!("an array of {n} entries where {expected} are")),
+        None => Err("null array with a nonzero count".into()),
     }
 }
 
@@ -94,13 +148,27 @@ pub unsafe fn get<S: Slave, L: Logger>(
     n_values: usize,
 ) -> Status {
     // SAFETY: the contract above.
+    unsafe { get_as::<S, L, f64>(c, (vr, n), (value, n_values), |v| v) }
+}
+
+/// [`get`] into values of type `T`, each converted by `to`.
+///
+/// # Safety
+/// As [`get`].
+pub unsafe fn get_as<S: Slave, L: Logger, T>(
+    c: *mut c_void,
+    (vr, n): (*const u32, usize),
+    (value, n_values): (*mut T, usize),
+    to: fn(f64) -> T,
+) -> Status {
+    // SAFETY: the contract above.
     let (vrs, values) = unsafe { (slice(vr, n), slice_mut(value, n_values)) };
     // SAFETY: the contract above.
     unsafe {
         with::<S, L>(c, |i| {
             let read = paired(vrs, values).and_then(|(vrs, values)| {
                 vrs.iter().zip(values).try_for_each(|(vr, v)| {
-                    *v = i.slave.get(*vr)?;
+                    *v = to(i.slave.get(*vr)?);
                     Ok(())
                 })
             });
@@ -121,6 +189,20 @@ pub unsafe fn set<S: Slave, L: Logger>(
     n_values: usize,
 ) -> Status {
     // SAFETY: the contract above.
+    unsafe { set_as::<S, L, f64>(c, (vr, n), (value, n_values), |v| v) }
+}
+
+/// [`set`] from values of type `T`, each converted by `from`.
+///
+/// # Safety
+/// As [`set`].
+pub unsafe fn set_as<S: Slave, L: Logger, T: Copy>(
+    c: *mut c_void,
+    (vr, n): (*const u32, usize),
+    (value, n_values): (*const T, usize),
+    from: fn(T) -> f64,
+) -> Status {
+    // SAFETY: the contract above.
     let (vrs, values) = unsafe { (slice(vr, n), slice(value, n_values)) };
     // SAFETY: the contract above.
     unsafe {
@@ -128,7 +210,7 @@ pub unsafe fn set<S: Slave, L: Logger>(
             let set = paired(vrs, values).and_then(|(vrs, values)| {
                 vrs.iter()
                     .zip(values)
-                    .try_for_each(|(vr, v)| i.slave.set(*vr, *v))
+                    .try_for_each(|(vr, v)| i.slave.set(*vr, from(*v)))
             });
             i.status(set)
         })
@@ -136,14 +218,57 @@ pub unsafe fn set<S: Slave, L: Logger>(
 }
 
 /// Both arrays, of equal length; Err for a null one or a count mismatch.
-fn paired<A, B: AsRef<[f64]>>(vrs: Option<A>, values: Option<B>) -> Result<(A, B), String>
-where
-    A: AsRef<[u32]>,
-{
+fn paired<A: AsRef<[u32]>, B: AsRef<[T]>, T>(
+    vrs: Option<A>,
+    values: Option<B>,
+) -> Result<(A, B), String> {
     match (vrs, values) {
         (Some(v), Some(x)) if v.as_ref().len() == x.as_ref().len() => Ok((v, x)),
         (Some(_), Some(_)) => Err("one value per (scalar) variable".into()),
         _ => Err("null array with a nonzero count".into()),
+    }
+}
+
+/// `fmi2ExitInitializationMode` / `fmi3ExitInitializationMode`.
+///
+/// # Safety
+/// The crate's contract: `c` is null or a live handle.
+pub unsafe fn exit_initialization<S: Slave, L: Logger>(c: *mut c_void) -> Status {
+    // SAFETY: the contract above.
+    unsafe { with::<S, L>(c, |i| i.run(|s| s.exit_initialization())) }
+}
+
+/// `fmi2Terminate` / `fmi3Terminate`.
+///
+/// # Safety
+/// The crate's contract: `c` is null or a live handle.
+pub unsafe fn terminate<S: Slave, L: Logger>(c: *mut c_void) -> Status {
+    // SAFETY: the contract above.
+    unsafe { with::<S, L>(c, |i| i.run(|s| s.terminate())) }
+}
+
+/// `fmi2Reset` / `fmi3Reset`: the model and the time back to their start.
+///
+/// # Safety
+/// The crate's contract: `c` is null or a live handle.
+pub unsafe fn reset<S: Slave, L: Logger>(c: *mut c_void) -> Status {
+    // SAFETY: the contract above.
+    unsafe {
+        with::<S, L>(c, |i| {
+            i.time = 0.0;
+            i.run(|s| s.reset())
+        })
+    }
+}
+
+/// The handle of a model `instantiate` gave, or null with its error logged.
+pub fn instantiated<S: Slave, L: Logger>(made: Result<S, String>, logger: L) -> *mut c_void {
+    match made {
+        Ok(slave) => into_handle(slave, logger, 0.0),
+        Err(e) => {
+            logger.log(ERROR, &e);
+            std::ptr::null_mut()
+        }
     }
 }
 

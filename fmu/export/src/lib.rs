@@ -1,17 +1,23 @@
-//! FMI 2.0 and 3.0 Co-Simulation C entry points, written once over one trait: a model implements
-//! [`Slave`] (Real/Float64 variables by value reference, initialization, steps, reset), and
-//! [`export_co_simulation!`] generates every `fmi2*` and `fmi3*` symbol an importer loads.
+//! FMI 2.0 and 3.0 C entry points, written once over traits: a model implements [`Slave`]
+//! (Real/Float64 variables by value reference, initialization, steps, reset), and
+//! [`export_co_simulation!`] generates every `fmi2*` and `fmi3*` symbol an importer loads. A
+//! model that also implements [`ModelExchange`] (the importer integrates its continuous states)
+//! and [`Snapshots`] (FMU state get, set and serialize) is exported by [`export_model!`], with
+//! Co-Simulation and Model Exchange in one library.
 //!
 //! The C pointers are turned into slices by one checked helper ([`slice()`], [`slice_mut()`]) under
 //! one SAFETY contract, the FMI calling contract: an instance handle is null or one this FMU
 //! returned and has not freed; every array pointer is null only with a count of 0, and otherwise
-//! valid for its count; strings are NUL-terminated.
+//! valid for its count; strings are NUL-terminated; an FMU state is null or one this FMU made
+//! and has not freed.
 //!
 //! | module | what |
 //! |---|---|
-//! | [`fmi2`] | the FMI 2.0 Co-Simulation functions over a [`Slave`] |
-//! | [`fmi3`] | the FMI 3.0 Co-Simulation functions over a [`Slave`] |
+//! | [`fmi2`] | the FMI 2.0 functions over a [`Slave`] |
+//! | [`fmi3`] | the FMI 3.0 functions over a [`Slave`] |
 //! | [`instance`] | what both share: the instance, calls through its handle, value arrays |
+//! | [`model_exchange`] | the Model Exchange calls both versions share, over a [`ModelExchange`] |
+//! | [`state`] | FMU state get, set, free and serialize, over [`Snapshots`] |
 
 use std::ffi::{c_char, CStr};
 use std::path::{Path, PathBuf};
@@ -19,9 +25,17 @@ use std::path::{Path, PathBuf};
 pub mod fmi2;
 pub mod fmi3;
 pub mod instance;
+pub mod model_exchange;
+pub mod state;
 
 /// A Co-Simulation model with Real (FMI 3: Float64) variables only.
 pub trait Slave: Sized + 'static {
+    /// The status of a refused doStep: Error, or Discard where the importer may go on (a
+    /// shorter step, another point).
+    const REFUSED_STEP: instance::Status = instance::ERROR;
+    /// Answers the Float32 calls for its variables, converted (a test FMU whose description
+    /// declares some of them Float32); otherwise it has no Float32 variables.
+    const FLOAT32_CONVERTED: bool = false;
     /// A new instance named `name` with the importer's `token` (GUID or instantiation token),
     /// its resources in `resources`; Err (logged) refuses it.
     fn instantiate(name: &str, token: &str, resources: Option<&Path>) -> Result<Self, String>;
@@ -37,6 +51,56 @@ pub trait Slave: Sized + 'static {
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), String>;
     /// Back to the state after instantiation.
     fn reset(&mut self) -> Result<(), String>;
+    /// The end of the simulation.
+    fn terminate(&mut self) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+/// What one round of a Model Exchange event iteration did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Discrete {
+    /// The continuous states changed (a rebound, a kick).
+    pub states_changed: bool,
+    /// The next time event, if one is due.
+    pub next_event_time: Option<f64>,
+}
+
+/// A model the importer integrates (Model Exchange): its continuous states, their derivatives
+/// and its event indicators. One event round always ends the iteration.
+pub trait ModelExchange: Slave {
+    /// Continuous states.
+    const STATES: usize;
+    /// Event indicators.
+    const INDICATORS: usize;
+    /// Sets the independent variable.
+    fn set_time(&mut self, t: f64) -> Result<(), String>;
+    /// The continuous states into `x` (`STATES` long).
+    fn states(&self, x: &mut [f64]);
+    /// Sets the continuous states from `x` (`STATES` long).
+    fn set_states(&mut self, x: &[f64]) -> Result<(), String>;
+    /// The states' derivatives into `dx` (`STATES` long).
+    fn derivatives(&self, dx: &mut [f64]);
+    /// The event indicators into `z` (`INDICATORS` long).
+    fn indicators(&self, z: &mut [f64]);
+    /// The event at the current time and state.
+    fn update_discrete_states(&mut self) -> Discrete;
+}
+
+/// A model whose state the importer may save, restore and serialize (FMU state).
+pub trait Snapshots: Slave {
+    /// What a saved state holds.
+    type State: 'static;
+    /// Length of a serialized state, bytes.
+    const SERIALIZED_BYTES: usize;
+    /// The current state.
+    fn snapshot(&self) -> Self::State;
+    /// Back to a saved state.
+    fn restore(&mut self, state: &Self::State);
+    /// `state` as `SERIALIZED_BYTES` bytes.
+    fn to_bytes(state: &Self::State) -> Vec<u8>;
+    /// A state from bytes [`Snapshots::to_bytes`] wrote; None for any other bytes.
+    fn from_bytes(bytes: &[u8]) -> Option<Self::State>;
 }
 
 /// `ptr[..n]`, or None for a null `ptr` with `n > 0`.
@@ -125,6 +189,19 @@ macro_rules! export_co_simulation {
         $crate::export_fmi3!($slave);
     };
 }
+
+/// Every FMI 2.0 and 3.0 symbol, Co-Simulation and Model Exchange with FMU state, for
+/// `$model` ([`Slave`] + [`ModelExchange`] + [`Snapshots`]). Use it once per shared library.
+#[macro_export]
+macro_rules! export_model {
+    ($model:ty) => {
+        $crate::export_fmi2!($model, model_exchange);
+        $crate::export_fmi3!($model, model_exchange);
+    };
+}
+
+#[cfg(test)]
+mod abi_tests;
 
 #[cfg(test)]
 mod tests {
