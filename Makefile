@@ -63,6 +63,7 @@ bench: deps
 	$(CARGO) build --profile fat --workspace
 	target/fat/hil fmu build
 	$(CARGO) bench --profile fat -p hil-bench --bench controller_step --bench offline --bench link --bench fmu --bench foreign --bench sweep
+	cd bench/zenoh-shm && $(CARGO) run --release --locked
 
 # One hour of real time (SOAK_S overrides): the plant's and controller's RSS stay flat.
 soak: deps
