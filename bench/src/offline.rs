@@ -326,8 +326,12 @@ pub fn simulate(
 ) -> Result<(Summary, Vec<String>), OutputError> {
     std::fs::create_dir_all(out).map_err(io_error(out))?;
     // An FMU scenario runs its FMU, loaded in this process through the FMI ABI.
-    let (traj, outcome, controller, plant) =
-        crate::simulate::record_scenario(resolved, options).map_err(OutputError::Plant)?;
+    let crate::simulate::SimulatedRun {
+        trajectory: traj,
+        outcome,
+        controller,
+        plant,
+    } = crate::simulate::record_scenario(resolved, options).map_err(OutputError::Plant)?;
     let mut summary = summarize(resolved, options, &traj);
     summary.plant = plant;
     let stats = controller.stats();

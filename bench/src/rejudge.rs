@@ -4,7 +4,78 @@
 
 use std::path::{Path, PathBuf};
 
+use hil_common::bounds::BoundsError;
+
+use crate::recorded::RecordedError;
 use crate::report::{check_consistency, judge, Limits, Report};
+use crate::signature::SignatureError;
+
+/// Why `hil check` refuses a run folder rather than judge it (exit 2); each names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckError {
+    /// A limit on the command line is out of range.
+    #[error(transparent)]
+    Limit(#[from] BoundsError),
+    /// The key cannot be read.
+    #[error(transparent)]
+    Key(SignatureError),
+    /// The folder's signature does not hold for the key.
+    #[error("{}: the signature does not hold: {source}", dir.display())]
+    Signature {
+        /// The run folder.
+        dir: PathBuf,
+        /// Which file and why.
+        source: SignatureError,
+    },
+    /// report.json cannot be read.
+    #[error("cannot read {}: {source}", path.display())]
+    Unreadable {
+        /// The report.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// report.json is no report of this version.
+    #[error("{} is not a hil run report: {source}{hint}", path.display())]
+    NotAReport {
+        /// The report.
+        path: PathBuf,
+        /// The parse error.
+        source: serde_json::Error,
+        /// What to do about it, where known.
+        hint: &'static str,
+    },
+    /// plant.json is another run's.
+    #[error(
+        "{} is of run {found}, the report of run {run_id}: files from another run",
+        plant.display()
+    )]
+    ForeignPlant {
+        /// plant.json.
+        plant: PathBuf,
+        /// The run it names ("unknown" when none).
+        found: String,
+        /// The report's run.
+        run_id: String,
+    },
+    /// trajectory.csv is unreadable or another run's.
+    #[error(transparent)]
+    Rows(#[from] RecordedError),
+    /// A host baseline file and the report disagree.
+    #[error("{0}")]
+    Baseline(String),
+    /// The report's figures disagree with one another.
+    #[error("{}: {detail}", path.display())]
+    Inconsistent {
+        /// The report.
+        path: PathBuf,
+        /// What disagrees.
+        detail: String,
+    },
+    /// The report disagrees with the rows or with plant.json.
+    #[error("{0}")]
+    Disagrees(String),
+}
 
 /// `hil check`'s limits as given on its command line (None: the documented default).
 #[derive(Debug, Clone, Copy, Default)]
@@ -31,14 +102,12 @@ impl Asked {
     }
 
     /// Each given limit is finite and in range.
-    pub fn check(self) -> Result<(), String> {
+    pub fn check(self) -> Result<(), BoundsError> {
         if let Some(f) = self.max_fraction {
-            hil_common::bounds::within("--max-fraction", f, f64::MIN_POSITIVE, f64::MAX)
-                .map_err(|e| e.to_string())?;
+            hil_common::bounds::within("--max-fraction", f, f64::MIN_POSITIVE, f64::MAX)?;
         }
         if let Some(s) = self.max_open_loop_s {
-            hil_common::bounds::within("--max-open-loop", s, f64::MIN_POSITIVE, 1e7)
-                .map_err(|e| e.to_string())?;
+            hil_common::bounds::within("--max-open-loop", s, f64::MIN_POSITIVE, 1e7)?;
         }
         Ok(())
     }
@@ -59,7 +128,7 @@ pub struct Rejudged {
 
 /// Judges the run at `path` (its report.json, or the folder holding it) again; Err (exit 2)
 /// names what is missing, unreadable or inconsistent.
-pub fn rejudge(path: &Path, asked: Asked, key: Option<&Path>) -> Result<Rejudged, String> {
+pub fn rejudge(path: &Path, asked: Asked, key: Option<&Path>) -> Result<Rejudged, CheckError> {
     asked.check()?;
     let path = match path.is_dir() {
         true => path.join("report.json"),
@@ -69,10 +138,14 @@ pub fn rejudge(path: &Path, asked: Asked, key: Option<&Path>) -> Result<Rejudged
     let mut notes = Vec::new();
     signed(dir, key, &mut notes)?;
     let mut report = load(&path)?;
-    same_run(&path, &report.run_id).and_then(|()| same_baseline(&path, &report))?;
-    check_consistency(&report).map_err(|e| format!("{}: {e}", path.display()))?;
-    crate::check::against_rows(&report, dir)?;
-    crate::check::against_plant(&report, dir)?;
+    same_run(&path, &report.run_id)?;
+    same_baseline(&path, &report).map_err(CheckError::Baseline)?;
+    check_consistency(&report).map_err(|detail| CheckError::Inconsistent {
+        path: path.clone(),
+        detail,
+    })?;
+    crate::check::against_rows(&report, dir).map_err(CheckError::Disagrees)?;
+    crate::check::against_plant(&report, dir).map_err(CheckError::Disagrees)?;
     let limits = asked.limits();
     if report.limits != limits {
         notes.push(format!(
@@ -90,38 +163,43 @@ pub fn rejudge(path: &Path, asked: Asked, key: Option<&Path>) -> Result<Rejudged
 }
 
 /// report.json, read and parsed.
-fn load(path: &Path) -> Result<Report, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    serde_json::from_str(&text).map_err(|e| {
-        let hint = match e.to_string().contains("missing field") {
+fn load(path: &Path) -> Result<Report, CheckError> {
+    let text = std::fs::read_to_string(path).map_err(|source| CheckError::Unreadable {
+        path: path.into(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|source| CheckError::NotAReport {
+        path: path.into(),
+        hint: match source.to_string().contains("missing field") {
             true => {
                 " (a report without the figures its verdict is re-derived from, such as \
                  outcome.kind and outcome.tolerance, cannot be re-judged: run it again)"
             }
             false => "",
-        };
-        format!("{} is not a hil run report: {e}{hint}", path.display())
+        },
+        source,
     })
 }
 
 /// `hil check --key`: the folder's signature verified, or a note that it has one unverified.
-fn signed(dir: &Path, key: Option<&Path>, notes: &mut Vec<String>) -> Result<(), String> {
+fn signed(dir: &Path, key: Option<&Path>, notes: &mut Vec<String>) -> Result<(), CheckError> {
     let Some(key) = key else {
         if dir.join(crate::signature::FILE).is_file() {
             notes.push("note: the folder is signed; --key FILE verifies it".into());
         }
         return Ok(());
     };
-    let key = crate::signature::SignKey::read(key).map_err(|e| e.to_string())?;
-    let files = crate::signature::verify(dir, &key)
-        .map_err(|e| format!("{}: the signature does not hold: {e}", dir.display()))?;
+    let key = crate::signature::SignKey::read(key).map_err(CheckError::Key)?;
+    let files = crate::signature::verify(dir, &key).map_err(|source| CheckError::Signature {
+        dir: dir.into(),
+        source,
+    })?;
     notes.push(format!("signature: {files} files as the run signed them"));
     Ok(())
 }
 
 /// The plant.json and trajectory.csv beside a report, where present, are of the report's run.
-fn same_run(report: &Path, run_id: &str) -> Result<(), String> {
+fn same_run(report: &Path, run_id: &str) -> Result<(), CheckError> {
     let dir = report.parent().unwrap_or(Path::new("."));
     let plant = dir.join("plant.json");
     if let Ok(text) = std::fs::read_to_string(&plant) {
@@ -129,16 +207,16 @@ fn same_run(report: &Path, run_id: &str) -> Result<(), String> {
             .ok()
             .and_then(|v| v.get("run_id")?.as_str().map(String::from));
         if found.as_deref() != Some(run_id) {
-            return Err(format!(
-                "{} is of run {}, the report of run {run_id}: files from another run",
-                plant.display(),
-                found.unwrap_or_else(|| "unknown".into())
-            ));
+            return Err(CheckError::ForeignPlant {
+                plant,
+                found: found.unwrap_or_else(|| "unknown".into()),
+                run_id: run_id.into(),
+            });
         }
     }
     let csv = dir.join("trajectory.csv");
     if csv.is_file() {
-        crate::recorded::check_run_id(&csv, run_id).map_err(|e| e.to_string())?;
+        crate::recorded::check_run_id(&csv, run_id)?;
     }
     Ok(())
 }

@@ -336,8 +336,17 @@ pub fn record(
     record_on(resolved, &mut native, options).expect("a native plant does not fail a step")
 }
 
-/// A recorded run, its outcome, the controller after it, and the plant that ran.
-pub type Recorded = (Trajectory, LoopOutcome, Box<dyn LoopController>, String);
+/// An offline run of a scenario's own plant.
+pub struct SimulatedRun {
+    /// Its rows.
+    pub trajectory: Trajectory,
+    /// How the loop ended.
+    pub outcome: LoopOutcome,
+    /// The controller after the run (its statistics, its stages).
+    pub controller: Box<dyn LoopController>,
+    /// The plant that ran ("native model", or the FMU's description).
+    pub plant: String,
+}
 
 /// [`record`] on the scenario's own plant: an FMU scenario's FMU, loaded in this process
 /// through the FMI ABI, or the native model. An FMU that cannot open or fails a step gives
@@ -345,18 +354,28 @@ pub type Recorded = (Trajectory, LoopOutcome, Box<dyn LoopController>, String);
 pub fn record_scenario(
     resolved: &ResolvedScenario,
     options: &LoopOptions,
-) -> Result<Recorded, String> {
+) -> Result<SimulatedRun, String> {
     match &resolved.scenario.plant {
         hil_common::scenario::PlantSpec::Fmu(_) => {
             let mut fmu = plant_sim::spec::stepper(&resolved.scenario, &options.initial_state)
                 .map_err(|e| e.to_string())?;
-            let (traj, outcome, controller) =
+            let (trajectory, outcome, controller) =
                 record_on(resolved, fmu.as_mut(), options).map_err(|e| e.to_string())?;
-            Ok((traj, outcome, controller, fmu.describe()))
+            Ok(SimulatedRun {
+                trajectory,
+                outcome,
+                controller,
+                plant: fmu.describe(),
+            })
         }
         _ => {
-            let (traj, outcome, controller) = record(resolved, options);
-            Ok((traj, outcome, controller, "native model".to_owned()))
+            let (trajectory, outcome, controller) = record(resolved, options);
+            Ok(SimulatedRun {
+                trajectory,
+                outcome,
+                controller,
+                plant: "native model".to_owned(),
+            })
         }
     }
 }

@@ -279,7 +279,7 @@ fn run_options(
         warmup_periods: args.warmup_periods,
         replay_timing: None,
     };
-    open_loop_limit(args.max_open_loop)?;
+    open_loop_limit(args.max_open_loop).map_err(|e| e.to_string())?;
     let sign_key = args
         .sign_key
         .as_deref()
@@ -333,7 +333,7 @@ pub(super) fn failed(e: &live::RunError) -> ExitCode {
 }
 
 /// `--max-open-loop S`: finite, in (0, 1e7].
-pub(super) fn open_loop_limit(s: Option<f64>) -> Result<(), String> {
+pub(super) fn open_loop_limit(s: Option<f64>) -> Result<(), hil_common::bounds::BoundsError> {
     crate::rejudge::Asked {
         max_open_loop_s: s,
         ..Default::default()

@@ -365,7 +365,12 @@ fn outcome(
             });
         }
     }
-    let (traj, ran, controller, _) = crate::simulate::record_scenario(resolved, &options)
+    let crate::simulate::SimulatedRun {
+        trajectory: traj,
+        outcome: ran,
+        controller,
+        ..
+    } = crate::simulate::record_scenario(resolved, &options)
         .map_err(|message| BudgetError::Plant { delay_s, message })?;
     let completed = !ran.diverged && ran.aborted.is_none();
     let stages = controller.stages();
