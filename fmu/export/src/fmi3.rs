@@ -44,16 +44,28 @@ pub unsafe fn instantiate<S: Slave>(
     environment: *mut c_void,
     log: Log,
 ) -> *mut c_void {
-    // SAFETY: the crate's contract for each string.
-    let (name, token, resources) =
-        unsafe { (text(name, "fmu"), text(token, ""), text(resources, "")) };
-    let logger = Fmi3Logger { log, environment };
     if event_mode_used {
+        let logger = Fmi3Logger { log, environment };
         logger.log(ERROR, "this FMU has no event mode (hasEventMode=false)");
         return ptr::null_mut();
     }
+    // SAFETY: the crate's contract.
+    unsafe { made::<S>(name, token, resources, environment, log) }
+}
+
+/// An instance of `S` from the instantiate call's strings, or null with its refusal logged.
+unsafe fn made<S: Slave>(
+    name: *const c_char,
+    token: *const c_char,
+    resources: *const c_char,
+    environment: *mut c_void,
+    log: Log,
+) -> *mut c_void {
+    // SAFETY: the crate's contract for each string.
+    let (name, token, resources) =
+        unsafe { (text(name, "fmu"), text(token, ""), text(resources, "")) };
     let made = S::instantiate(&name, &token, resource_dir(&resources).as_deref());
-    instance::instantiated(made, logger)
+    instance::instantiated(made, Fmi3Logger { log, environment })
 }
 
 /// `fmi3InstantiateModelExchange`.
@@ -64,12 +76,8 @@ pub unsafe fn instantiate_model_exchange<M: ModelExchange>(
     environment: *mut c_void,
     log: Log,
 ) -> *mut c_void {
-    // SAFETY: the crate's contract for each string.
-    let (name, token, resources) =
-        unsafe { (text(name, "fmu"), text(token, ""), text(resources, "")) };
-    let logger = Fmi3Logger { log, environment };
-    let made = M::instantiate(&name, &token, resource_dir(&resources).as_deref());
-    instance::instantiated(made, logger)
+    // SAFETY: the crate's contract.
+    unsafe { made::<M>(name, token, resources, environment, log) }
 }
 
 /// `fmi3FreeInstance`.
