@@ -13,7 +13,9 @@ use hil_common::scenario::{
     ControllerSpec, ExcitationSpec, InitialSpec, PlantSpec, Scenario, StepWeightingSpec,
     TrainInputSpec,
 };
+use plant_sim::sampling::{self, Answer, PathOptions, PlantPath, Sample};
 use plant_sim::Plant;
+use std::convert::Infallible;
 use std::path::Path;
 
 /// Why a scenario cannot be set up.
@@ -119,37 +121,63 @@ pub fn design_plant(scenario: &Scenario) -> Result<Box<dyn Plant>, SetupError> {
     }
 }
 
-/// Open-loop excitation u = A sin(ωt) sampled every period: (x, u, ẋ) rows for eq. (6)-(7).
+/// Open-loop excitation u = A sin(ωt) sampled every period: (x, u, ẋ) rows for eq. (6)-(7),
+/// through the shared sample path ([`sampling::run`]) behind the `Excitation` seam.
 pub fn excite(
-    plant: &dyn Plant,
+    plant: &(dyn Plant + 'static),
     spec: &ExcitationSpec,
     period_s: f64,
     substeps: u32,
 ) -> Vec<(Vec<f64>, f64, Vec<f64>)> {
-    let ExcitationSpec {
-        amplitude,
-        omega_rad_s: omega,
-        duration_s,
-        initial_state,
-        state_bound,
-    } = spec;
-    let mut rk = plant_sim::Rk4::new(substeps);
-    let mut x = initial_state.clone();
-    let mut xdot = vec![0.0; x.len()];
-    let steps = (duration_s / period_s).round() as usize;
-    let mut data = Vec::with_capacity(steps + 1);
-    for k in 0..=steps {
-        let t = k as f64 * period_s;
-        let out_of_bounds = state_bound.iter().zip(&x).any(|(b, v)| v.abs() > *b);
-        if out_of_bounds || !x.iter().all(|v| v.is_finite()) {
-            break;
-        }
-        let u = amplitude * (omega * t).sin();
-        plant.derivatives(t, &x, &[u], &mut xdot);
-        data.push((x.clone(), u, xdot.clone()));
-        rk.advance(plant, t, &mut x, &[u], period_s);
+    let mut native = plant_sim::Native::new(plant, substeps, &spec.initial_state);
+    let steps = (spec.duration_s / period_s).round() as u64;
+    let mut seam = Excitation {
+        spec,
+        rows: Vec::with_capacity(steps as usize + 1),
+    };
+    let mut path = PlantPath::new(PathOptions::open_loop(period_s));
+    let mut plants = sampling::Plants::new(&mut native, None);
+    let Ok(_) = sampling::run(&mut plants, &mut path, &mut seam, steps);
+    seam.rows
+}
+
+/// The excitation's seam: the input is A sin(ωt) at the row's time, held for exactly h; the run
+/// stops before a state beyond its bound or non-finite.
+struct Excitation<'a> {
+    spec: &'a ExcitationSpec,
+    rows: Vec<(Vec<f64>, f64, Vec<f64>)>,
+}
+
+impl sampling::Seam for Excitation<'_> {
+    type Error = Infallible;
+
+    fn due(&mut self, _k: u64, _t: f64) -> Result<bool, Self::Error> {
+        Ok(true)
     }
-    data
+
+    fn input(&mut self, _k: u64, t: f64) -> Option<f64> {
+        Some(self.spec.amplitude * (self.spec.omega_rad_s * t).sin())
+    }
+
+    fn exchange(&mut self, s: &Sample<'_>) -> Result<Answer, Infallible> {
+        let bounds = &self.spec.state_bound;
+        let out_of_bounds = bounds.iter().zip(s.x).any(|(b, v)| v.abs() > *b);
+        Ok(Answer {
+            command: None,
+            stop: out_of_bounds || !s.x.iter().all(|v| v.is_finite()),
+        })
+    }
+
+    fn record(&mut self, s: &Sample<'_>, answer: &Answer, _: &[f64]) -> Result<(), Infallible> {
+        if !answer.stop {
+            self.rows.push((s.x.to_vec(), s.applied, s.xdot.to_vec()));
+        }
+        Ok(())
+    }
+
+    fn period_end(&self, _k: u64, _t: f64, h: f64) -> sampling::PeriodEnd {
+        sampling::PeriodEnd::After(h)
+    }
 }
 
 impl ResolvedScenario {
@@ -336,7 +364,7 @@ type InitialW = Vec<Vec<Vec<f64>>>;
 fn initial_model(
     scenario: &Scenario,
     c: &ControllerSpec,
-    plant: &dyn Plant,
+    plant: &(dyn Plant + 'static),
     kinematic: &[Kinematic],
 ) -> Result<(InitialW, InitialSource), SetupError> {
     let grid_of = |scenario: &Scenario| {

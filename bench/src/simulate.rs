@@ -229,7 +229,7 @@ pub fn run_stepper_loop<P: Stepper + ?Sized>(
         delay_s: options.delay_s,
         // A recorded command may arrive up to a period after its sample.
         max_wait_s: options.delay_s + if options.timing.is_some() { h } else { 0.0 },
-        divergence_bound: options.divergence_bound,
+        divergence_bound: Some(options.divergence_bound),
         reference: options.reference,
         sensor: options.sensor.as_ref().map(Sensor::new),
     });

@@ -288,7 +288,7 @@ fn plant_path(options: &PlantOptions) -> PlantPath {
         period_s: options.period_s,
         delay_s: options.inject_delay_s,
         max_wait_s: options.inject_delay_s + slack * options.period_s,
-        divergence_bound: f64::INFINITY,
+        divergence_bound: Some(f64::INFINITY),
         reference: options.reference,
         sensor: options.sensor.as_ref().map(Sensor::new),
     })
@@ -529,8 +529,8 @@ impl Seam for Live<'_> {
         Ok(())
     }
 
-    fn period_end(&self, _k: u64, t: f64, h: f64) -> f64 {
-        t + h
+    fn period_end(&self, _k: u64, t: f64, h: f64) -> sampling::PeriodEnd {
+        sampling::PeriodEnd::At(t + h)
     }
 
     fn plant_call(&mut self, call: crate::watchdog::PlantCall, t: f64) {

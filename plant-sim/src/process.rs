@@ -240,6 +240,7 @@ fn open_loop(
     )
     .map_err(|e| match e {
         node::OpenLoopError::Step(e) => bad(format!("the plant failed in the open-loop run: {e}")),
+        node::OpenLoopError::Ended(_) => bad(e),
         node::OpenLoopError::Io(e) => io(e),
     })?;
     let events = serde_json::json!({ "events": plant.events() });

@@ -72,11 +72,17 @@ pub trait Seam {
     fn stop_requested(&mut self) -> bool {
         false
     }
-    /// Where the period after sample `k` (at `t`) ends, s: the clock's count of samples,
+    /// Where the period after sample `k` (at `t`) ends: at the clock's count of samples,
     /// (k + 1)·h, by default. The HIL run's plant adds a period to the sample's time instead
-    /// (t + h); each keeps its own so that trajectories stay bit-identical across releases.
-    fn period_end(&self, k: u64, _t: f64, h: f64) -> f64 {
-        (k + 1) as f64 * h
+    /// (t + h), and the open-loop runs step by h itself; each keeps its own so that
+    /// trajectories stay bit-identical across releases.
+    fn period_end(&self, k: u64, _t: f64, h: f64) -> PeriodEnd {
+        PeriodEnd::At((k + 1) as f64 * h)
+    }
+    /// The input the seam sets for sample `k` itself (an open-loop signal), or `None`, the
+    /// default, for the delay line's. The row reads under it, and it holds over the period.
+    fn input(&mut self, _k: u64, _t: f64) -> Option<f64> {
+        None
     }
     /// A plant was swapped in at `t`; the hand-over took `handover`.
     fn swapped(&mut self, _t: f64, _swap: &Swap, _handover: Duration) {}
@@ -86,6 +92,15 @@ pub trait Seam {
     /// The plant call returned.
     #[inline]
     fn plant_returned(&mut self) {}
+}
+
+/// Where a period ends.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PeriodEnd {
+    /// At this run time, s.
+    At(f64),
+    /// After exactly this long, s.
+    After(f64),
 }
 
 /// A plant to swap in at a sample boundary.
@@ -139,7 +154,7 @@ pub enum End {
 pub struct PlantPath {
     period_s: f64,
     delay_s: f64,
-    divergence_bound: f64,
+    divergence_bound: Option<f64>,
     reference: Option<SineReference>,
     sensor: Option<Sensor>,
     delay: DelayLine,
@@ -161,12 +176,29 @@ pub struct PathOptions {
     pub delay_s: f64,
     /// Longest time a command may wait on the delay line, s (sizes it, once).
     pub max_wait_s: f64,
-    /// |x_j| beyond this ends the run as diverged (∞: non-finite values only).
-    pub divergence_bound: f64,
+    /// |x_j| beyond this ends the run as diverged (∞: non-finite values only). `None`: the path
+    /// judges no divergence and records what the plant does (an open-loop run, whose rows are
+    /// judged afterwards).
+    pub divergence_bound: Option<f64>,
     /// The tracking reference.
     pub reference: Option<SineReference>,
     /// The rig's sensor: the controller then receives one measured state only.
     pub sensor: Option<Sensor>,
+}
+
+impl PathOptions {
+    /// An offline open-loop run's path: no transport delay, no reference or sensor, and no
+    /// divergence judged (the run stops itself, or its rows are judged afterwards).
+    pub fn open_loop(period_s: f64) -> Self {
+        Self {
+            period_s,
+            delay_s: 0.0,
+            max_wait_s: 0.0,
+            divergence_bound: None,
+            reference: None,
+            sensor: None,
+        }
+    }
 }
 
 impl PlantPath {
@@ -209,7 +241,8 @@ impl PlantPath {
         self.delay.dropped()
     }
 
-    /// Reads sample `k`: state, derivative under the applied input, reference and sensor.
+    /// Reads sample `k`: state, derivative under the applied input (the seam's `own`, or the
+    /// delay line's), reference and sensor.
     #[inline]
     fn read<P: Stepper + ?Sized>(
         &mut self,
@@ -217,23 +250,27 @@ impl PlantPath {
         k: u64,
         t: f64,
         n: usize,
+        own: Option<f64>,
     ) -> Result<f64, End> {
-        let applied = self.delay.applied();
+        let applied = own.unwrap_or_else(|| self.delay.applied());
         let failed = |error| End::PlantFailed { k, error };
+        if own.is_some() {
+            // The row's own input first: an output with direct feedthrough reads under it.
+            plant
+                .read_derivatives(t, applied, &mut self.xdot[..n])
+                .map_err(failed)?;
+        }
         plant.read_state(&mut self.x[..n]).map_err(failed)?;
-        if let Some(message) = self.state_diverged(t, n) {
-            return Err(End::Diverged { k, message });
+        let diverged = |message| End::Diverged { k, message };
+        self.state_diverged(t, n)
+            .map_or(Ok(()), |m| Err(diverged(m)))?;
+        if own.is_none() {
+            plant
+                .read_derivatives(t, applied, &mut self.xdot[..n])
+                .map_err(failed)?;
         }
-        plant
-            .read_derivatives(t, applied, &mut self.xdot[..n])
-            .map_err(failed)?;
-        if self.xdot[..n].iter().any(|v| !v.is_finite()) {
-            let (x, xdot) = (&self.x[..n], &self.xdot[..n]);
-            let message = format!(
-                "the plant's derivatives went non-finite at t = {t} s: x = {x:?}, ẋ = {xdot:?}"
-            );
-            return Err(End::Diverged { k, message });
-        }
+        self.derivatives_diverged(t, n)
+            .map_or(Ok(()), |m| Err(diverged(m)))?;
         if let Some(r) = &self.reference {
             r.at(t, &mut self.x_ref[..n], &mut self.xdot_ref[..n]);
         }
@@ -250,18 +287,26 @@ impl PlantPath {
     /// Why the state read at `t` ends the run, or None while it is finite and in bounds.
     fn state_diverged(&self, t: f64, n: usize) -> Option<String> {
         let x = &self.x[..n];
+        let bound = self.divergence_bound?;
         if x.iter().any(|v| !v.is_finite()) {
             Some(format!(
                 "the plant state went non-finite at t = {t} s: x = {x:?}"
             ))
-        } else if x.iter().any(|v| v.abs() > self.divergence_bound) {
+        } else if x.iter().any(|v| v.abs() > bound) {
             Some(format!(
-                "the plant state left |x| <= {} at t = {t} s: x = {x:?}",
-                self.divergence_bound
+                "the plant state left |x| <= {bound} at t = {t} s: x = {x:?}"
             ))
         } else {
             None
         }
+    }
+
+    /// Why the derivatives read at `t` end the run, or None while they are finite.
+    fn derivatives_diverged(&self, t: f64, n: usize) -> Option<String> {
+        let (x, xdot) = (&self.x[..n], &self.xdot[..n]);
+        (self.divergence_bound.is_some() && xdot.iter().any(|v| !v.is_finite())).then(|| {
+            format!("the plant's derivatives went non-finite at t = {t} s: x = {x:?}, ẋ = {xdot:?}")
+        })
     }
 
     /// The sample just read.
@@ -435,8 +480,9 @@ fn period<P: Stepper + ?Sized, S: Seam>(
         last,
         splits,
     } = at;
+    let own = seam.input(k, t);
     seam.plant_call(crate::watchdog::PlantCall::Read, t);
-    let read = path.read(plant, k, t, n);
+    let read = path.read(plant, k, t, n, own);
     seam.plant_returned();
     let applied = match read {
         Ok(applied) => applied,
@@ -446,15 +492,19 @@ fn period<P: Stepper + ?Sized, S: Seam>(
     let sample = path.sample(k, t, n, applied, last);
     let answer = seam.exchange(&sample)?;
     seam.record(&sample, &answer, &path.head[..width])?;
+    if let Some(u) = own {
+        path.delay.push(t, u);
+    }
     path.queue(&answer, t, splits);
     if answer.stop || last || seam.stop_requested() {
         return Ok(Some(End::Ran { last: k }));
     }
-    let end = seam.period_end(k, t, h);
+    let step = |from, dt, u| plant.step(from, dt, u);
     seam.plant_call(crate::watchdog::PlantCall::Step, t);
-    let stepped = path
-        .delay
-        .advance_with(t, end, |from, dt, u| plant.step(from, dt, u));
+    let stepped = match seam.period_end(k, t, h) {
+        PeriodEnd::At(end) => path.delay.advance_with(t, end, step),
+        PeriodEnd::After(length) => path.delay.advance_by(t, length, step),
+    };
     seam.plant_returned();
     Ok(stepped
         .err()

@@ -77,4 +77,70 @@ impl DelayLine {
         }
         Ok(())
     }
+
+    /// The same over a period of exactly `length`: where no command splits it, one step of
+    /// `length` itself (not `(from + length) − from`, which may differ in the last bit).
+    pub fn advance_by<E>(
+        &mut self,
+        from: f64,
+        length: f64,
+        mut step: impl FnMut(f64, f64, f64) -> Result<(), E>,
+    ) -> Result<(), E> {
+        let end = from + length;
+        self.advance_with(from, end, |t, dt, u| {
+            let whole = t == from && dt == end - from;
+            step(t, if whole { length } else { dt }, u)
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::DelayLine;
+
+    /// Every `step(t, dt, u)` call a period makes.
+    fn parts(line: &mut DelayLine, by: bool, from: f64, length: f64) -> Vec<(f64, f64, f64)> {
+        let mut calls = Vec::new();
+        let step = |t, dt, u| {
+            calls.push((t, dt, u));
+            Ok::<(), ()>(())
+        };
+        let _ = match by {
+            true => line.advance_by(from, length, step),
+            false => line.advance_with(from, from + length, step),
+        };
+        calls
+    }
+
+    #[test]
+    fn a_whole_period_steps_by_its_length_to_the_last_bit() {
+        let (from, h) = (0.7, 0.1);
+        assert_ne!((from + h) - from, h, "the case where the two differ");
+        let mut line = DelayLine::new(0.0, h, 0.5);
+        assert_eq!(parts(&mut line, true, from, h), [(from, h, 0.5)]);
+        assert_eq!(
+            parts(&mut line, false, from, h),
+            [(from, (from + h) - from, 0.5)]
+        );
+    }
+
+    #[test]
+    fn a_command_due_at_the_start_holds_over_the_whole_period() {
+        let mut line = DelayLine::new(0.0, 0.1, 0.0);
+        line.push(0.7, 2.0);
+        assert_eq!(parts(&mut line, true, 0.7, 0.1), [(0.7, 0.1, 2.0)]);
+        assert_eq!(line.applied(), 2.0);
+    }
+
+    #[test]
+    fn a_command_inside_the_period_splits_it_at_its_instant() {
+        let mut line = DelayLine::new(0.0, 0.1, 1.0);
+        line.push(0.75, 3.0);
+        let calls = parts(&mut line, true, 0.7, 0.1);
+        assert_eq!(calls.len(), 2);
+        assert_eq!((calls[0].0, calls[0].2), (0.7, 1.0));
+        assert!((calls[0].1 - 0.05).abs() < 1e-15);
+        assert_eq!((calls[1].0, calls[1].2), (0.75, 3.0));
+        assert_eq!(calls[1].1, (0.7 + 0.1) - 0.75);
+    }
 }

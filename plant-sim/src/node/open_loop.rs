@@ -1,9 +1,12 @@
 //! An open-loop run: no controller, the input follows a signal, every sample's states and
-//! derivatives stream to trajectory.csv.
+//! derivatives stream to trajectory.csv. The samples go through [`sampling::run`], the one
+//! per-sample plant path, behind the `OpenLoop` seam.
 
 use std::io::Write;
 
-use crate::{Stepper, MAX_STATES};
+use crate::sampling::{self, Answer, End, PathOptions, PeriodEnd, PlantPath, Plants, Sample, Seam};
+use crate::watchdog::{PlantCall, Watchdog};
+use crate::Stepper;
 
 /// Why an open-loop run stopped early.
 #[derive(Debug, thiserror::Error)]
@@ -11,6 +14,9 @@ pub enum OpenLoopError {
     /// The plant refused a read or a step (the rows before it are on disk).
     #[error(transparent)]
     Step(#[from] crate::StepError),
+    /// The shared sample path ended the run for a reason of its own.
+    #[error("the open-loop run ended early: {0}")]
+    Ended(String),
     /// trajectory.csv could not be written.
     #[error("cannot write trajectory.csv: {0}")]
     Io(#[from] std::io::Error),
@@ -24,50 +30,85 @@ pub fn open_loop(
     signal: &dyn Fn(f64) -> f64,
     period_s: f64,
     duration_s: f64,
-    watchdog: Option<&crate::watchdog::Watchdog>,
+    watchdog: Option<&Watchdog>,
     csv: &mut dyn Write,
 ) -> Result<u64, OpenLoopError> {
-    use crate::watchdog::PlantCall;
-    let enter = |call: PlantCall, t: f64| watchdog.inspect(|w| w.enter(call, t));
-    let leave = || watchdog.inspect(|w| w.leave());
-    let n = plant.states();
     let names = plant.state_names();
     let mut columns = vec!["t".to_owned()];
     columns.extend(names.iter().cloned());
     columns.extend(names.iter().map(|s| format!("d_{s}")));
     columns.push("u".into());
     writeln!(csv, "{}", columns.join(","))?;
+    let mut path = PlantPath::new(PathOptions::open_loop(period_s));
+    let mut seam = OpenLoop {
+        signal,
+        watchdog,
+        csv,
+        rows: 0,
+    };
     let steps = (duration_s / period_s).round() as u64;
-    let (mut x, mut xdot) = ([0.0; MAX_STATES], [0.0; MAX_STATES]);
-    for k in 0..=steps {
-        let t = k as f64 * period_s;
-        let u = signal(t);
-        // u(t) first: an output with direct feedthrough, and a finite difference over it, are
-        // read with the row's input applied, the state column from the same reading.
-        enter(PlantCall::Read, t);
-        let read = plant
-            .read_derivatives(t, u, &mut xdot[..n])
-            .and_then(|()| plant.read_state(&mut x[..n]));
-        leave();
-        read?;
-        let row = std::iter::once(t)
-            .chain(x[..n].iter().copied())
-            .chain(xdot[..n].iter().copied())
-            .chain(std::iter::once(u));
-        for (i, v) in row.enumerate() {
-            if i > 0 {
-                csv.write_all(b",")?;
-            }
-            crate::record::write_compact(csv, v)?;
-        }
-        csv.write_all(b"\n")?;
-        csv.flush()?;
-        if k < steps {
-            enter(PlantCall::Step, t);
-            let stepped = plant.step(t, period_s, u);
-            leave();
-            stepped?;
+    match sampling::run(&mut Plants::new(plant, None), &mut path, &mut seam, steps)? {
+        End::Ran { .. } | End::Stopped { .. } => Ok(seam.rows),
+        End::PlantFailed { error, .. } => Err(error.into()),
+        // Neither is expected: the path judges no divergence here (`hil run --open-loop` judges
+        // the rows), and no swap runs in an open loop.
+        End::Diverged { message, .. } | End::SwapFailed { message, .. } => {
+            Err(OpenLoopError::Ended(message))
         }
     }
-    Ok(steps + 1)
+}
+
+/// The open-loop seam: the input is the signal at the row's time, held over the period (exactly
+/// h); the row is t, the states, their derivatives and u.
+struct OpenLoop<'a> {
+    signal: &'a dyn Fn(f64) -> f64,
+    watchdog: Option<&'a Watchdog>,
+    csv: &'a mut dyn Write,
+    rows: u64,
+}
+
+impl Seam for OpenLoop<'_> {
+    type Error = std::io::Error;
+
+    fn due(&mut self, _k: u64, _t: f64) -> std::io::Result<bool> {
+        Ok(true)
+    }
+
+    fn input(&mut self, _k: u64, t: f64) -> Option<f64> {
+        Some((self.signal)(t))
+    }
+
+    fn exchange(&mut self, _sample: &Sample<'_>) -> std::io::Result<Answer> {
+        Ok(Answer::default())
+    }
+
+    fn record(&mut self, s: &Sample<'_>, _: &Answer, head: &[f64]) -> std::io::Result<()> {
+        let row = head.iter().chain(s.xdot).chain(std::iter::once(&s.applied));
+        for (i, &v) in row.enumerate() {
+            if i > 0 {
+                self.csv.write_all(b",")?;
+            }
+            crate::record::write_compact(&mut *self.csv, v)?;
+        }
+        self.csv.write_all(b"\n")?;
+        self.csv.flush()?;
+        self.rows += 1;
+        Ok(())
+    }
+
+    fn period_end(&self, _k: u64, _t: f64, h: f64) -> PeriodEnd {
+        PeriodEnd::After(h)
+    }
+
+    fn plant_call(&mut self, call: PlantCall, t: f64) {
+        if let Some(w) = self.watchdog {
+            w.enter(call, t);
+        }
+    }
+
+    fn plant_returned(&mut self) {
+        if let Some(w) = self.watchdog {
+            w.leave();
+        }
+    }
 }
