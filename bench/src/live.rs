@@ -378,8 +378,8 @@ fn write_replay_record(
     let swap_to = options.swap.as_ref().map(|(_, to)| to.as_str());
     crate::replay_record::write_record(run.dir.path(), resolved, scenario_arg, swap_to, controller)
         .map_err(|e| match e {
-            crate::replay_record::RecordError::Read(m) => RunError::BadInput(m),
-            crate::replay_record::RecordError::Write(source) => RunError::Io {
+            crate::replay_record::ReplayRecordError::Read(m) => RunError::BadInput(m),
+            crate::replay_record::ReplayRecordError::Write(source) => RunError::Io {
                 what: "write replay.json".into(),
                 source,
             },

@@ -62,7 +62,7 @@ pub enum RecordedController {
 
 /// Why replay.json could not be written.
 #[derive(Debug, thiserror::Error)]
-pub enum RecordError {
+pub enum ReplayRecordError {
     /// A file the run opens cannot be read (exit 2).
     #[error("{0}")]
     Read(String),
@@ -84,11 +84,11 @@ pub fn write_record(
     scenario_arg: &str,
     swap_to: Option<&str>,
     controller: RecordedController,
-) -> Result<(), RecordError> {
+) -> Result<(), ReplayRecordError> {
     let s = &resolved.scenario;
-    let digest = |path: PathBuf| -> Result<Digest, RecordError> {
+    let digest = |path: PathBuf| -> Result<Digest, ReplayRecordError> {
         Ok(Digest {
-            sha256: sha256_of(&path).map_err(RecordError::Read)?,
+            sha256: sha256_of(&path).map_err(ReplayRecordError::Read)?,
             path: path.display().to_string(),
         })
     };
@@ -122,5 +122,5 @@ pub fn write_record(
     };
     let text = serde_json::to_string_pretty(&record).expect("record serializes") + "\n";
     hil_common::files::write_atomic(&dir.join(RECORD_FILE), text.as_bytes())
-        .map_err(RecordError::Write)
+        .map_err(ReplayRecordError::Write)
 }

@@ -7,7 +7,7 @@ use fnn::Observation;
 use hil_common::scenario::SensorSpec;
 use plant_sim::sampling::{self, Answer, End, PathOptions, PlantPath, Plants, Seam};
 use plant_sim::watchdog::Watchdog;
-use plant_sim::{Native, Plant, Sensor, StepError, Stepper};
+use plant_sim::{Native, Plant, Sensor, Stepper, StepperError};
 
 use crate::ResolvedScenario;
 
@@ -221,7 +221,7 @@ pub fn run_stepper_loop<P: Stepper + ?Sized>(
     controller: &mut dyn LoopController,
     options: &LoopOptions,
     observe: impl FnMut(&LoopSample<'_>) -> bool,
-) -> Result<LoopOutcome, StepError> {
+) -> Result<LoopOutcome, StepperError> {
     let h = options.period_s;
     let steps = (options.duration_s / h).round() as u64;
     let mut path = PlantPath::new(PathOptions {
@@ -249,7 +249,7 @@ pub fn run_stepper_loop<P: Stepper + ?Sized>(
         End::Diverged { k, .. } => (k, true),
         End::PlantFailed { error, .. } => return Err(error),
         End::SwapFailed { k, message } => {
-            return Err(StepError::Fmu {
+            return Err(StepperError::Fmu {
                 call: "swap",
                 t: k as f64 * h,
                 detail: message,
@@ -385,8 +385,8 @@ pub fn record_on<P: Stepper + ?Sized>(
     resolved: &ResolvedScenario,
     plant: &mut P,
     options: &LoopOptions,
-) -> Result<(Trajectory, LoopOutcome, Box<dyn LoopController>), StepError> {
-    let mut controller = resolved.controller().map_err(|e| StepError::Fmu {
+) -> Result<(Trajectory, LoopOutcome, Box<dyn LoopController>), StepperError> {
+    let mut controller = resolved.controller().map_err(|e| StepperError::Fmu {
         call: "open (the controller FMU)",
         t: 0.0,
         detail: e.to_string(),

@@ -4,10 +4,10 @@
 
 use std::path::{Path, PathBuf};
 
-use fnn::{ControllerStats, LoopController, Observation, StepError};
+use fnn::{ControllerStats, LawError, LoopController, Observation};
 use hil_common::scenario::{ControllerFmuSpec, FmuInterface};
 use hil_fmu_import::model_description::{Causality, ModelDescription, VariableType};
-use hil_fmu_import::watchdog::{Overrun, Watchdog};
+use hil_fmu_import::watchdog::{CallWatchdog, Overrun};
 use hil_fmu_import::StepError as FmuStepError;
 use hil_fmu_import::{fmu_log, lookup, Backend, Integration, Kind, OpenError, VariableError};
 
@@ -89,7 +89,7 @@ pub struct FmuController {
     last_u: f64,
     stats: ControllerStats,
     failed: Option<String>,
-    watchdog: Watchdog,
+    watchdog: CallWatchdog,
     /// The FMU declares directional derivatives.
     directional: bool,
     /// The FMU takes a variable communication step.
@@ -265,7 +265,7 @@ impl FmuController {
                 problem,
             })?;
         let watched = shown.clone();
-        let watchdog = Watchdog::start(limit, CALLS, move |o| {
+        let watchdog = CallWatchdog::start(limit, CALLS, move |o| {
             overrun(o, &watched, watchdog_file.as_deref());
         });
         watchdog.enter(SETUP, 0.0);
@@ -281,7 +281,7 @@ impl FmuController {
         spec: &ControllerFmuSpec,
         states: usize,
         shown: &str,
-        watchdog: Watchdog,
+        watchdog: CallWatchdog,
     ) -> Result<Self, ControllerFmuError> {
         let shown = shown.to_owned();
         if spec.interface == FmuInterface::ModelExchange {
@@ -387,7 +387,7 @@ impl FmuController {
     }
 
     /// The sample's mapped fields into the input buffer; Err for a non-finite one.
-    fn gather(&mut self, obs: &Observation<'_>) -> Result<(), StepError> {
+    fn gather(&mut self, obs: &Observation<'_>) -> Result<(), LawError> {
         for (value, feed) in self.values.iter_mut().zip(&self.feeds) {
             let (v, field) = match *feed {
                 Feed::State(j) => (obs.x[j], "x"),
@@ -397,7 +397,7 @@ impl FmuController {
                 Feed::Time => (obs.t, "t"),
             };
             if !v.is_finite() {
-                return Err(StepError::NonFiniteInput { field });
+                return Err(LawError::NonFiniteInput { field });
             }
             *value = v;
         }
@@ -436,13 +436,13 @@ impl FmuController {
 }
 
 impl LoopController for FmuController {
-    fn step(&mut self, obs: &Observation<'_>) -> Result<f64, StepError> {
+    fn step(&mut self, obs: &Observation<'_>) -> Result<f64, LawError> {
         if self.failed.is_some() {
-            return Err(StepError::Failed);
+            return Err(LawError::Failed);
         }
         if obs.x.len() != self.states {
             self.stats.rejected_samples += 1;
-            return Err(StepError::Dimension {
+            return Err(LawError::Dimension {
                 given: obs.x.len(),
                 expected: self.states,
             });
@@ -462,7 +462,7 @@ impl LoopController for FmuController {
             }
             Ok(_) => {
                 self.stats.rejected_commands += 1;
-                Err(StepError::NonFiniteCommand)
+                Err(LawError::NonFiniteCommand)
             }
             Err(detail) => {
                 let detail = fmu_log::with_fmu_log(detail.to_string());
@@ -471,7 +471,7 @@ impl LoopController for FmuController {
                     self.path, obs.t
                 );
                 self.failed = Some(at);
-                Err(StepError::Failed)
+                Err(LawError::Failed)
             }
         }
     }

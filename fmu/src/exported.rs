@@ -1,22 +1,22 @@
-//! The pendulum behind the C entry points: [`Instance`] as a [`Slave`], a [`ModelExchange`]
+//! The pendulum behind the C entry points: [`PendulumInstance`] as a [`Slave`], a [`ModelExchange`]
 //! and [`Snapshots`], which `hil-fmu-export` turns into every `fmi2*` and `fmi3*` symbol.
 
 use std::path::Path;
 
-use hil_fmu_export::instance::Status;
+use hil_fmu_export::instance::FmiStatus;
 use hil_fmu_export::{Discrete, ModelExchange, Slave, Snapshots};
 
-use crate::model::{Instance, Phase, Snapshot, INDICATORS};
+use crate::model::{PendulumInstance, Phase, Snapshot, INDICATORS};
 use crate::xml;
 
 /// `fmi2Discard` / `fmi3Discard`: a refused step leaves the instance usable.
-const DISCARD: Status = 2;
+const DISCARD: FmiStatus = 2;
 
 /// One instance of the pendulum FMU.
-pub struct PendulumFmu(pub Instance);
+pub struct PendulumFmu(pub PendulumInstance);
 
 impl Slave for PendulumFmu {
-    const REFUSED_STEP: Status = DISCARD;
+    const REFUSED_STEP: FmiStatus = DISCARD;
     // The test-only twin answers Float32 calls, so a test can declare some variables Float32.
     const FLOAT32_CONVERTED: bool = cfg!(fault_injection);
 
@@ -28,7 +28,7 @@ impl Slave for PendulumFmu {
                 "GUID or instantiation token {token} does not match this binary's {expected}"
             ));
         }
-        Ok(Self(Instance::new(name)))
+        Ok(Self(PendulumInstance::new(name)))
     }
 
     fn enter_initialization(&mut self, start_time: f64) -> Result<(), String> {

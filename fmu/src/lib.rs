@@ -10,6 +10,8 @@
 //! | [`exported`] | the instance as `Slave`, `ModelExchange` and `Snapshots`, and the symbols |
 #![warn(missing_docs)]
 
-pub use pendulum_fmu_model::{model, variables, xml, Instance, Variable, VARIABLES};
+pub use pendulum_fmu_model::{
+    model, variables, xml, PendulumInstance, PendulumVariable, VARIABLES,
+};
 
 pub mod exported;

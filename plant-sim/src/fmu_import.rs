@@ -10,7 +10,7 @@ pub use hil_fmu_import::{
     archive, default_fmu_dir, fmu_log, model_description, resolve_path, EventLog, KEPT_EVENT_TIMES,
 };
 
-use crate::stepper::{StepError, Stepper};
+use crate::stepper::{Stepper, StepperError};
 use crate::MAX_STATES;
 
 /// Why an FMU cannot serve as a plant.
@@ -109,8 +109,8 @@ fn refusal(
     t: f64,
     what: &str,
     detail: impl std::fmt::Display,
-) -> StepError {
-    StepError::Fmu {
+) -> StepperError {
+    StepperError::Fmu {
         call,
         t,
         detail: fmu_log::with_fmu_log(format!("FMU {path}, {what}: {detail}")),
@@ -263,7 +263,7 @@ impl FmuPlant {
         })
     }
 
-    fn set_input(&mut self, t: f64, u: f64) -> Result<(), StepError> {
+    fn set_input(&mut self, t: f64, u: f64) -> Result<(), StepperError> {
         match self.input_ref {
             Some(vr) => self.backend.set(&[vr], &[u]).map_err(|detail| {
                 let what = format!("input {} = {u}", self.input_name);
@@ -274,7 +274,7 @@ impl FmuPlant {
     }
 
     /// Parameters, initial state, then initialization mode at time `t`.
-    fn initialize(&mut self, t: f64, x0: &[f64]) -> Result<(), StepError> {
+    fn initialize(&mut self, t: f64, x0: &[f64]) -> Result<(), StepperError> {
         self.last_t = t;
         let path = self.path.clone();
         let fail = |call: &'static str| {
@@ -317,7 +317,7 @@ impl Stepper for FmuPlant {
         self.names.clone()
     }
 
-    fn read_state(&mut self, x: &mut [f64]) -> Result<(), StepError> {
+    fn read_state(&mut self, x: &mut [f64]) -> Result<(), StepperError> {
         let n = self.state_refs.len();
         let t = self.last_t;
         let names = &self.names;
@@ -329,7 +329,7 @@ impl Stepper for FmuPlant {
             })
     }
 
-    fn read_derivatives(&mut self, t: f64, u: f64, xdot: &mut [f64]) -> Result<(), StepError> {
+    fn read_derivatives(&mut self, t: f64, u: f64, xdot: &mut [f64]) -> Result<(), StepperError> {
         let n = self.state_refs.len();
         self.last_t = t;
         self.set_input(t, u)?;
@@ -355,7 +355,7 @@ impl Stepper for FmuPlant {
         Ok(())
     }
 
-    fn step(&mut self, t: f64, dt: f64, u: f64) -> Result<(), StepError> {
+    fn step(&mut self, t: f64, dt: f64, u: f64) -> Result<(), StepperError> {
         let call = self.step_call;
         self.set_input(t, u)?;
         self.last_t = t;
@@ -366,9 +366,9 @@ impl Stepper for FmuPlant {
         Ok(())
     }
 
-    fn restart(&mut self, t: f64, x0: &[f64]) -> Result<(), StepError> {
+    fn restart(&mut self, t: f64, x0: &[f64]) -> Result<(), StepperError> {
         if self.initial_refs.is_empty() {
-            return Err(StepError::Fmu {
+            return Err(StepperError::Fmu {
                 call: "restart",
                 t,
                 detail:

@@ -43,4 +43,4 @@ pub use plant_models::{
     MAX_STATES,
 };
 pub use sensor::Sensor;
-pub use stepper::{Native, StepError, Stepper};
+pub use stepper::{Native, Stepper, StepperError};

@@ -13,7 +13,7 @@
 
 use std::time::{Duration, Instant};
 
-use crate::{DelayLine, Sensor, SineReference, StepError, Stepper, MAX_STATES};
+use crate::{DelayLine, Sensor, SineReference, Stepper, StepperError, MAX_STATES};
 
 /// One sample as the plant side hands it over.
 #[derive(Debug, Clone, Copy)]
@@ -139,7 +139,7 @@ pub enum End {
         /// The sample.
         k: u64,
         /// The plant's refusal.
-        error: StepError,
+        error: StepperError,
     },
     /// The swap's hand-over failed at sample `k`.
     SwapFailed {

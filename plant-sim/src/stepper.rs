@@ -6,7 +6,7 @@ use crate::{Plant, Rk4, MAX_STATES};
 
 /// Why a plant could not advance or be read.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum StepError {
+pub enum StepperError {
     #[error("the FMU refused {call} at t = {t} s: {detail}")]
     /// An FMU refused a call.
     Fmu {
@@ -26,14 +26,14 @@ pub trait Stepper {
     /// State names, in the loop's order.
     fn state_names(&self) -> Vec<String>;
     /// The current state.
-    fn read_state(&mut self, x: &mut [f64]) -> Result<(), StepError>;
+    fn read_state(&mut self, x: &mut [f64]) -> Result<(), StepperError>;
     /// ẋ at the current state with input `u` held (a finite difference where the plant gives
     /// none).
-    fn read_derivatives(&mut self, t: f64, u: f64, xdot: &mut [f64]) -> Result<(), StepError>;
+    fn read_derivatives(&mut self, t: f64, u: f64, xdot: &mut [f64]) -> Result<(), StepperError>;
     /// Advances from `t` by `dt` with `u` held.
-    fn step(&mut self, t: f64, dt: f64, u: f64) -> Result<(), StepError>;
+    fn step(&mut self, t: f64, dt: f64, u: f64) -> Result<(), StepperError>;
     /// Restarts the plant at time `t` in state `x0` (a live swap hands the state over).
-    fn restart(&mut self, t: f64, x0: &[f64]) -> Result<(), StepError>;
+    fn restart(&mut self, t: f64, x0: &[f64]) -> Result<(), StepperError>;
     /// One line for reports: what runs, and any estimated derivatives.
     fn describe(&self) -> String;
     /// A foreign plant (an FMU), whose calls may hang and are watched.
@@ -96,26 +96,26 @@ impl<P: Deref<Target = dyn Plant>> Stepper for Native<P> {
             .collect()
     }
 
-    fn read_state(&mut self, x: &mut [f64]) -> Result<(), StepError> {
+    fn read_state(&mut self, x: &mut [f64]) -> Result<(), StepperError> {
         let n = self.n;
         x[..n].copy_from_slice(&self.x[..n]);
         Ok(())
     }
 
-    fn read_derivatives(&mut self, t: f64, u: f64, xdot: &mut [f64]) -> Result<(), StepError> {
+    fn read_derivatives(&mut self, t: f64, u: f64, xdot: &mut [f64]) -> Result<(), StepperError> {
         let n = self.n;
         self.plant
             .derivatives(t, &self.x[..n], &[u], &mut xdot[..n]);
         Ok(())
     }
 
-    fn step(&mut self, t: f64, dt: f64, u: f64) -> Result<(), StepError> {
+    fn step(&mut self, t: f64, dt: f64, u: f64) -> Result<(), StepperError> {
         let n = self.n;
         self.rk.advance(&*self.plant, t, &mut self.x[..n], &[u], dt);
         Ok(())
     }
 
-    fn restart(&mut self, _t: f64, x0: &[f64]) -> Result<(), StepError> {
+    fn restart(&mut self, _t: f64, x0: &[f64]) -> Result<(), StepperError> {
         self.x[..x0.len()].copy_from_slice(x0);
         Ok(())
     }

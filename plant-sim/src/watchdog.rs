@@ -41,7 +41,7 @@ const NAMES: &[&str] = &[
 
 /// The loop's handle on the FMU importer's watchdog, in plant calls.
 #[derive(Debug, Clone)]
-pub struct Watchdog(hil_fmu_import::watchdog::Watchdog);
+pub struct Watchdog(hil_fmu_import::watchdog::CallWatchdog);
 
 impl Watchdog {
     /// Starts the watchdog thread: a call that stays in progress for `limit` ends the
@@ -52,7 +52,7 @@ impl Watchdog {
 
     /// A watchdog whose overrun goes to `on_overrun` (an FMU run offline, inside `hil`).
     pub fn with(limit: Duration, on_overrun: impl hil_fmu_import::watchdog::OnOverrun) -> Self {
-        Self(hil_fmu_import::watchdog::Watchdog::start(
+        Self(hil_fmu_import::watchdog::CallWatchdog::start(
             limit, NAMES, on_overrun,
         ))
     }

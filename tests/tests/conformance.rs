@@ -6,7 +6,7 @@
 //! doStep; its Model Exchange functions have no fault to inject yet).
 
 use hil_common::Scenario;
-use plant_sim::{StepError, Stepper};
+use plant_sim::{Stepper, StepperError};
 
 /// The initial state of every test: [θ̇, θ], near the top.
 const X0: [f64; 2] = [-0.3, 0.05];
@@ -167,7 +167,7 @@ fn a_failing_fmu_step_names_its_call_and_time_in_both_fmi_versions() {
             let failed = (0..100)
                 .find_map(|k| stepper.step(k as f64 * H, H, 0.0).err().map(|e| (k, e)))
                 .unwrap_or_else(|| panic!("{interface} {path:?}: no step failed"));
-            let (k, StepError::Fmu { call, t, detail }) = failed;
+            let (k, StepperError::Fmu { call, t, detail }) = failed;
             let name = format!("{} {interface}", path.display());
             assert_eq!(call, co_sim_call, "{name}");
             assert!((t - 0.05).abs() <= H, "{name}: failed at t = {t}, step {k}");

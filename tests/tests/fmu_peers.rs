@@ -257,7 +257,7 @@ fn model_description_comes_from_the_variable_table() {
     let xml = pendulum_fmu_model::xml::fmi2();
     for v in pendulum_fmu_model::variables()
         .iter()
-        .filter(|v| v.causality != pendulum_fmu_model::model::Causality::Independent)
+        .filter(|v| v.causality != pendulum_fmu_model::model::PendulumCausality::Independent)
     {
         assert!(
             xml.contains(&format!(

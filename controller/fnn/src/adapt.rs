@@ -5,7 +5,7 @@ use nalgebra::{SMatrix, SVector};
 use crate::config::{BuildError, ControllerConfig};
 use crate::fuzzy::FuzzyGrid;
 use crate::identify::Kinematic;
-use crate::law::{ControllerStats, LoopController, Observation, StepError};
+use crate::law::{ControllerStats, LawError, LoopController, Observation};
 use crate::model::{Fnn, LocalModel};
 use crate::place::Placer;
 use crate::train::{self, TrainConfig};
@@ -109,7 +109,7 @@ impl<const N: usize> AdaptiveController<N> {
         }
     }
 
-    fn typed_step(&mut self, obs: &Observation<'_>) -> Result<f64, StepError> {
+    fn typed_step(&mut self, obs: &Observation<'_>) -> Result<f64, LawError> {
         for (field, values) in [
             ("x", obs.x),
             ("xdot", obs.xdot),
@@ -117,17 +117,17 @@ impl<const N: usize> AdaptiveController<N> {
             ("xdot_ref", obs.xdot_ref),
         ] {
             if values.len() != N {
-                return Err(StepError::Dimension {
+                return Err(LawError::Dimension {
                     given: values.len(),
                     expected: N,
                 });
             }
             if !values.iter().all(|v| v.is_finite()) {
-                return Err(StepError::NonFiniteInput { field });
+                return Err(LawError::NonFiniteInput { field });
             }
         }
         if !obs.u_applied.is_finite() {
-            return Err(StepError::NonFiniteInput { field: "u_applied" });
+            return Err(LawError::NonFiniteInput { field: "u_applied" });
         }
         let x = SVector::<f64, N>::from_column_slice(obs.x);
         let xdot = SVector::<f64, N>::from_column_slice(obs.xdot);
@@ -185,7 +185,7 @@ impl<const N: usize> AdaptiveController<N> {
             }
         };
         if !command.is_finite() {
-            return Err(StepError::NonFiniteCommand);
+            return Err(LawError::NonFiniteCommand);
         }
         let command = match self.u_limit {
             Some(limit) => command.clamp(-limit, limit),
@@ -197,10 +197,10 @@ impl<const N: usize> AdaptiveController<N> {
 }
 
 impl<const N: usize> LoopController for AdaptiveController<N> {
-    fn step(&mut self, obs: &Observation<'_>) -> Result<f64, StepError> {
+    fn step(&mut self, obs: &Observation<'_>) -> Result<f64, LawError> {
         let result = self.typed_step(obs);
         match result {
-            Err(StepError::NonFiniteCommand) => self.stats.rejected_commands += 1,
+            Err(LawError::NonFiniteCommand) => self.stats.rejected_commands += 1,
             Err(_) => self.stats.rejected_samples += 1,
             Ok(_) => {}
         }
@@ -285,7 +285,7 @@ mod tests {
         let u = c.step(&good).unwrap();
         for bad in [[f64::NAN, 0.0], [0.0, f64::INFINITY]] {
             let obs = Observation { x: &bad, ..good };
-            assert_eq!(c.step(&obs), Err(StepError::NonFiniteInput { field: "x" }));
+            assert_eq!(c.step(&obs), Err(LawError::NonFiniteInput { field: "x" }));
         }
         let obs = Observation {
             u_applied: f64::NAN,
@@ -293,7 +293,7 @@ mod tests {
         };
         assert_eq!(
             c.step(&obs),
-            Err(StepError::NonFiniteInput { field: "u_applied" })
+            Err(LawError::NonFiniteInput { field: "u_applied" })
         );
         assert_eq!(c.stats().rejected_samples, 3);
         assert_eq!(c.last_command(), u, "the last good command is kept");

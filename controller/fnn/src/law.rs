@@ -6,7 +6,7 @@ use crate::stage::{StageReport, SwingUpFailure};
 
 /// Why a step produced no command; the caller holds the last good one.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-pub enum StepError {
+pub enum LawError {
     #[error("non-finite {field} in the sample")]
     /// The sample holds NaN or infinity where the law needs a number.
     NonFiniteInput {
@@ -66,7 +66,7 @@ pub struct ControllerStats {
 /// The controller behind a state-dimension-free interface, for runtime dispatch.
 pub trait LoopController: Send {
     /// One sample in, one command out. Allocation-free.
-    fn step(&mut self, obs: &Observation<'_>) -> Result<f64, StepError>;
+    fn step(&mut self, obs: &Observation<'_>) -> Result<f64, LawError>;
     /// State dimension n.
     fn states(&self) -> usize;
     /// Rule count.

@@ -49,7 +49,7 @@ pub use config::{BuildError, ControllerConfig};
 pub use dispatch::build;
 pub use fuzzy::FuzzyGrid;
 pub use identify::{IdentifyError, Kinematic, Measurement};
-pub use law::{ControllerStats, LoopController, Observation, StepError};
+pub use law::{ControllerStats, LawError, LoopController, Observation};
 pub use margin::{delay_margin, DelayMargin};
 pub use model::{Fnn, LocalModel};
 pub use place::{DesiredPoles, PlaceError, Placer};

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::law::{ControllerStats, LoopController, Observation, StepError};
+use crate::law::{ControllerStats, LawError, LoopController, Observation};
 use crate::sense::{Estimator, EstimatorConfig};
 pub use crate::stage::{Stage, StageReport, SwingUpFailure};
 use crate::MAX_STATES;
@@ -125,10 +125,10 @@ impl Staged {
     }
 
     /// Fills `self.x`, `self.xdot` from the observation (estimating what is not measured).
-    fn observe(&mut self, obs: &Observation<'_>) -> Result<(), StepError> {
+    fn observe(&mut self, obs: &Observation<'_>) -> Result<(), LawError> {
         let n = self.inner.states();
         if obs.x.len() != n || obs.xdot.len() != n {
-            return Err(StepError::Dimension {
+            return Err(LawError::Dimension {
                 given: obs.x.len(),
                 expected: n,
             });
@@ -137,7 +137,7 @@ impl Staged {
             Some((est, c)) => {
                 let reading = obs.x[c.position];
                 if !reading.is_finite() {
-                    return Err(StepError::NonFiniteInput { field: "x" });
+                    return Err(LawError::NonFiniteInput { field: "x" });
                 }
                 let (p, v, a) = est.update(reading, obs.u_applied);
                 self.x[c.position] = p;
@@ -157,7 +157,7 @@ impl Staged {
     }
 
     /// The stage logic on the state [`Self::observe`] filled in.
-    fn typed_step(&mut self, obs: &Observation<'_>) -> Result<f64, StepError> {
+    fn typed_step(&mut self, obs: &Observation<'_>) -> Result<f64, LawError> {
         let n = self.inner.states();
         if let Some(s) = self.swing {
             let (theta, rate) = (self.x[s.angle], self.x[s.rate]);
@@ -225,7 +225,7 @@ impl Staged {
 }
 
 impl LoopController for Staged {
-    fn step(&mut self, obs: &Observation<'_>) -> Result<f64, StepError> {
+    fn step(&mut self, obs: &Observation<'_>) -> Result<f64, LawError> {
         // Samples this wrapper refuses (before the FNN sees them) are counted here; the FNN
         // counts its own.
         if let Err(e) = self.observe(obs) {

@@ -17,6 +17,6 @@ pub mod slave;
 pub mod spec;
 pub mod xml;
 
-pub use spec::{ExportSpec, Role, Variable};
+pub use spec::{ControllerVariable, ExportSpec, Role};
 
 hil_fmu_export::export_co_simulation!(slave::FnnSlave);

@@ -6,12 +6,12 @@ use std::path::Path;
 use fnn::{LoopController, Observation};
 use hil_fmu_export::Slave;
 
-use crate::spec::{token, ExportSpec, Role, Variable};
+use crate::spec::{token, ControllerVariable, ExportSpec, Role};
 
 /// One controller FMU instance.
 pub struct FnnSlave {
     spec: ExportSpec,
-    variables: Vec<Variable>,
+    variables: Vec<ControllerVariable>,
     /// The configuration with the parameters set so far.
     config: fnn::ControllerConfig,
     /// Built at the end of initialization.

@@ -46,7 +46,7 @@ pub enum Role {
 
 /// One variable of the FMU.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Variable {
+pub struct ControllerVariable {
     /// Its name.
     pub name: String,
     /// Its value reference (its index).
@@ -61,7 +61,7 @@ pub struct Variable {
 
 impl ExportSpec {
     /// The variables, value reference = index: states, derivatives, applied, u, parameters.
-    pub fn variables(&self) -> Vec<Variable> {
+    pub fn variables(&self) -> Vec<ControllerVariable> {
         let n = self.state_names.len();
         let unit = |j: usize| self.state_units.get(j).cloned().unwrap_or_default();
         let mut roles: Vec<(String, Role, String, String)> = Vec::new();
@@ -131,7 +131,7 @@ impl ExportSpec {
         roles
             .into_iter()
             .enumerate()
-            .map(|(i, (name, role, unit, description))| Variable {
+            .map(|(i, (name, role, unit, description))| ControllerVariable {
                 name,
                 value_reference: i as u32,
                 role,

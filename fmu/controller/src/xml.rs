@@ -2,7 +2,7 @@
 
 use std::fmt::Write as _;
 
-use crate::spec::{ExportSpec, Role, Variable};
+use crate::spec::{ControllerVariable, ExportSpec, Role};
 
 /// The library's model identifier: `fnn_fmu` (libfnn_fmu.so in binaries/).
 pub const MODEL_IDENTIFIER: &str = "fnn_fmu";
@@ -15,7 +15,7 @@ fn escape(s: &str) -> String {
 }
 
 /// Causality, variability, initial and start of a variable.
-fn attributes(spec: &ExportSpec, v: &Variable) -> (&'static str, &'static str, String) {
+fn attributes(spec: &ExportSpec, v: &ControllerVariable) -> (&'static str, &'static str, String) {
     match v.role {
         Role::State(_) | Role::Derivative(_) | Role::Applied => {
             ("input", "continuous", r#" start="0""#.into())
@@ -33,14 +33,14 @@ fn attributes(spec: &ExportSpec, v: &Variable) -> (&'static str, &'static str, S
 }
 
 /// ` unit="…"`, or nothing for a unitless variable.
-fn unit_attribute(v: &Variable) -> String {
+fn unit_attribute(v: &ControllerVariable) -> String {
     match v.unit.as_str() {
         "" => String::new(),
         u => format!(r#" unit="{}""#, escape(u)),
     }
 }
 
-fn units<'a>(variables: &'a [Variable], extra: &[&'a str]) -> Vec<&'a str> {
+fn units<'a>(variables: &'a [ControllerVariable], extra: &[&'a str]) -> Vec<&'a str> {
     let mut units: Vec<&str> = variables
         .iter()
         .map(|v| v.unit.as_str())
@@ -52,7 +52,7 @@ fn units<'a>(variables: &'a [Variable], extra: &[&'a str]) -> Vec<&'a str> {
     units
 }
 
-fn unit_definitions(x: &mut String, variables: &[Variable], extra: &[&str]) {
+fn unit_definitions(x: &mut String, variables: &[ControllerVariable], extra: &[&str]) {
     let _ = writeln!(x, "  <UnitDefinitions>");
     for u in units(variables, extra) {
         let _ = writeln!(x, r#"    <Unit name="{}"/>"#, escape(u));

@@ -7,12 +7,12 @@ use std::ffi::{c_char, c_int, c_void, CString};
 use std::ptr;
 
 use crate::instance::{self, put, Logger, ERROR};
-pub use crate::instance::{none_of_type, unsupported, Status, OK};
+pub use crate::instance::{none_of_type, unsupported, FmiStatus, OK};
 use crate::{resource_dir, text, ModelExchange, Slave};
 
 /// The environment's printf-style logger.
 pub type Callback = Option<
-    unsafe extern "C" fn(*mut c_void, *const c_char, Status, *const c_char, *const c_char, ...),
+    unsafe extern "C" fn(*mut c_void, *const c_char, FmiStatus, *const c_char, *const c_char, ...),
 >;
 
 /// `fmi2CallbackFunctions`.
@@ -25,7 +25,7 @@ pub struct CallbackFunctions {
     /// Unused.
     pub free_memory: Option<unsafe extern "C" fn(*mut c_void)>,
     /// Unused: steps are synchronous.
-    pub step_finished: Option<unsafe extern "C" fn(*mut c_void, Status)>,
+    pub step_finished: Option<unsafe extern "C" fn(*mut c_void, FmiStatus)>,
     /// Passed back to the logger.
     pub component_environment: *mut c_void,
 }
@@ -38,7 +38,7 @@ pub struct Fmi2Logger {
 }
 
 impl Logger for Fmi2Logger {
-    fn log(&self, status: Status, text: &str) {
+    fn log(&self, status: FmiStatus, text: &str) {
         let Some(callback) = self.callback else {
             return;
         };
@@ -104,14 +104,14 @@ pub unsafe fn free<S: Slave>(c: *mut c_void) {
 /// Runs `call` on the instance behind `c`; fmi2Error for a null handle.
 pub unsafe fn with<S: Slave>(
     c: *mut c_void,
-    call: impl FnOnce(&mut instance::Instance<S, Fmi2Logger>) -> Status,
-) -> Status {
+    call: impl FnOnce(&mut instance::Instance<S, Fmi2Logger>) -> FmiStatus,
+) -> FmiStatus {
     // SAFETY: the crate's contract.
     unsafe { instance::with(c, call) }
 }
 
 /// `fmi2SetupExperiment`: the start time, for the initialization mode that follows.
-pub unsafe fn setup<S: Slave>(c: *mut c_void, start: f64) -> Status {
+pub unsafe fn setup<S: Slave>(c: *mut c_void, start: f64) -> FmiStatus {
     // SAFETY: the crate's contract.
     unsafe {
         with::<S>(c, |i| match start.is_finite() {
@@ -125,7 +125,7 @@ pub unsafe fn setup<S: Slave>(c: *mut c_void, start: f64) -> Status {
 }
 
 /// `fmi2EnterInitializationMode`, at the start time of `fmi2SetupExperiment`.
-pub unsafe fn enter_initialization<S: Slave>(c: *mut c_void) -> Status {
+pub unsafe fn enter_initialization<S: Slave>(c: *mut c_void) -> FmiStatus {
     // SAFETY: the crate's contract.
     unsafe {
         with::<S>(c, |i| {
@@ -141,7 +141,7 @@ pub unsafe fn get_real<S: Slave>(
     vr: *const u32,
     n: usize,
     value: *mut f64,
-) -> Status {
+) -> FmiStatus {
     // SAFETY: the crate's contract.
     unsafe { instance::get::<S, Fmi2Logger>(c, vr, n, value, n) }
 }
@@ -152,13 +152,13 @@ pub unsafe fn set_real<S: Slave>(
     vr: *const u32,
     n: usize,
     value: *const f64,
-) -> Status {
+) -> FmiStatus {
     // SAFETY: the crate's contract.
     unsafe { instance::set::<S, Fmi2Logger>(c, vr, n, value, n) }
 }
 
 /// `fmi2DoStep`: a refused step is [`Slave::REFUSED_STEP`], with the model's message logged.
-pub unsafe fn do_step<S: Slave>(c: *mut c_void, t: f64, h: f64) -> Status {
+pub unsafe fn do_step<S: Slave>(c: *mut c_void, t: f64, h: f64) -> FmiStatus {
     // SAFETY: the crate's contract.
     unsafe {
         with::<S>(c, |i| {
@@ -192,7 +192,7 @@ pub struct EventInfo {
 pub unsafe fn new_discrete_states<M: ModelExchange>(
     c: *mut c_void,
     info: *mut EventInfo,
-) -> Status {
+) -> FmiStatus {
     // SAFETY: the crate's contract.
     unsafe {
         with::<M>(c, |i| {
@@ -218,7 +218,7 @@ pub unsafe fn completed_integrator_step<M: ModelExchange>(
     c: *mut c_void,
     enter_event_mode: *mut c_int,
     terminate: *mut c_int,
-) -> Status {
+) -> FmiStatus {
     // SAFETY: the crate's contract.
     unsafe {
         with::<M>(c, |i| {
@@ -265,7 +265,7 @@ macro_rules! export_fmi2 {
             }
             /// FMI 2.0 `fmi2SetDebugLogging`: accepted.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi2SetDebugLogging(c: *mut c_void, _on: c_int, _n: usize, _cat: *const *const c_char) -> f::Status {
+            pub unsafe extern "C" fn fmi2SetDebugLogging(c: *mut c_void, _on: c_int, _n: usize, _cat: *const *const c_char) -> f::FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::with::<$slave>(c, |_| f::OK) }
             }
@@ -283,49 +283,49 @@ macro_rules! export_fmi2 {
             }
             /// FMI 2.0 `fmi2SetupExperiment`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi2SetupExperiment(c: *mut c_void, _tol_on: c_int, _tol: f64, start: f64, _stop_on: c_int, _stop: f64) -> f::Status {
+            pub unsafe extern "C" fn fmi2SetupExperiment(c: *mut c_void, _tol_on: c_int, _tol: f64, start: f64, _stop_on: c_int, _stop: f64) -> f::FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::setup::<$slave>(c, start) }
             }
             /// FMI 2.0 `fmi2EnterInitializationMode`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi2EnterInitializationMode(c: *mut c_void) -> f::Status {
+            pub unsafe extern "C" fn fmi2EnterInitializationMode(c: *mut c_void) -> f::FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::enter_initialization::<$slave>(c) }
             }
             /// FMI 2.0 `fmi2ExitInitializationMode`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi2ExitInitializationMode(c: *mut c_void) -> f::Status {
+            pub unsafe extern "C" fn fmi2ExitInitializationMode(c: *mut c_void) -> f::FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { $crate::instance::exit_initialization::<$slave, f::Fmi2Logger>(c) }
             }
             /// FMI 2.0 `fmi2Terminate`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi2Terminate(c: *mut c_void) -> f::Status {
+            pub unsafe extern "C" fn fmi2Terminate(c: *mut c_void) -> f::FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { $crate::instance::terminate::<$slave, f::Fmi2Logger>(c) }
             }
             /// FMI 2.0 `fmi2Reset`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi2Reset(c: *mut c_void) -> f::Status {
+            pub unsafe extern "C" fn fmi2Reset(c: *mut c_void) -> f::FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { $crate::instance::reset::<$slave, f::Fmi2Logger>(c) }
             }
             /// FMI 2.0 `fmi2GetReal`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi2GetReal(c: *mut c_void, vr: *const u32, n: usize, value: *mut f64) -> f::Status {
+            pub unsafe extern "C" fn fmi2GetReal(c: *mut c_void, vr: *const u32, n: usize, value: *mut f64) -> f::FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::get_real::<$slave>(c, vr, n, value) }
             }
             /// FMI 2.0 `fmi2SetReal`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi2SetReal(c: *mut c_void, vr: *const u32, n: usize, value: *const f64) -> f::Status {
+            pub unsafe extern "C" fn fmi2SetReal(c: *mut c_void, vr: *const u32, n: usize, value: *const f64) -> f::FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::set_real::<$slave>(c, vr, n, value) }
             }
             /// FMI 2.0 `fmi2DoStep`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi2DoStep(c: *mut c_void, t: f64, h: f64, _no_prior: c_int) -> f::Status {
+            pub unsafe extern "C" fn fmi2DoStep(c: *mut c_void, t: f64, h: f64, _no_prior: c_int) -> f::FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::do_step::<$slave>(c, t, h) }
             }
@@ -339,43 +339,43 @@ macro_rules! export_fmi2 {
     (@model_exchange $model:ty) => {
         const _: () = {
             use std::ffi::{c_int, c_void};
-            use $crate::fmi2::{self as f, Fmi2Logger as L, Status};
+            use $crate::fmi2::{self as f, Fmi2Logger as L, FmiStatus};
             use $crate::model_exchange as me;
 
             $crate::model_exchange_arrays!($model, L: fmi2GetContinuousStates => States, fmi2GetDerivatives => Derivatives, fmi2GetNominalsOfContinuousStates => Nominals, fmi2GetEventIndicators => Indicators);
             /// FMI 2.0 `fmi2SetTime`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi2SetTime(c: *mut c_void, t: f64) -> Status {
+            pub unsafe extern "C" fn fmi2SetTime(c: *mut c_void, t: f64) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { me::set_time::<$model, L>(c, t) }
             }
             /// FMI 2.0 `fmi2SetContinuousStates`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi2SetContinuousStates(c: *mut c_void, x: *const f64, n: usize) -> Status {
+            pub unsafe extern "C" fn fmi2SetContinuousStates(c: *mut c_void, x: *const f64, n: usize) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { me::set_states::<$model, L>(c, x, n) }
             }
             /// FMI 2.0 `fmi2EnterEventMode`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi2EnterEventMode(c: *mut c_void) -> Status {
+            pub unsafe extern "C" fn fmi2EnterEventMode(c: *mut c_void) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::with::<$model>(c, |_| f::OK) }
             }
             /// FMI 2.0 `fmi2NewDiscreteStates`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi2NewDiscreteStates(c: *mut c_void, info: *mut f::EventInfo) -> Status {
+            pub unsafe extern "C" fn fmi2NewDiscreteStates(c: *mut c_void, info: *mut f::EventInfo) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::new_discrete_states::<$model>(c, info) }
             }
             /// FMI 2.0 `fmi2EnterContinuousTimeMode`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi2EnterContinuousTimeMode(c: *mut c_void) -> Status {
+            pub unsafe extern "C" fn fmi2EnterContinuousTimeMode(c: *mut c_void) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::with::<$model>(c, |_| f::OK) }
             }
             /// FMI 2.0 `fmi2CompletedIntegratorStep`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi2CompletedIntegratorStep(c: *mut c_void, _no_prior: c_int, event: *mut c_int, terminate: *mut c_int) -> Status {
+            pub unsafe extern "C" fn fmi2CompletedIntegratorStep(c: *mut c_void, _no_prior: c_int, event: *mut c_int, terminate: *mut c_int) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::completed_integrator_step::<$model>(c, event, terminate) }
             }
@@ -390,7 +390,7 @@ macro_rules! fmi2_none_of_type {
     ($slave:ty: $($name:ident),*) => {$(
         #[doc = concat!("FMI 2.0 `", stringify!($name), "`: no variables of this type.")]
         #[no_mangle]
-        pub unsafe extern "C" fn $name(c: *mut c_void, _vr: *const u32, n: usize, _v: *mut c_void) -> $crate::fmi2::Status {
+        pub unsafe extern "C" fn $name(c: *mut c_void, _vr: *const u32, n: usize, _v: *mut c_void) -> $crate::fmi2::FmiStatus {
             // SAFETY: the FMI calling contract.
             unsafe { $crate::fmi2::none_of_type::<$slave, $crate::fmi2::Fmi2Logger>(c, n, stringify!($name)) }
         }
@@ -404,7 +404,7 @@ macro_rules! fmi2_unsupported {
     ($slave:ty: $($name:ident),*) => {$(
         #[doc = concat!("FMI 2.0 `", stringify!($name), "`: not offered by this FMU.")]
         #[no_mangle]
-        pub unsafe extern "C" fn $name(c: *mut c_void) -> $crate::fmi2::Status {
+        pub unsafe extern "C" fn $name(c: *mut c_void) -> $crate::fmi2::FmiStatus {
             // SAFETY: the FMI calling contract.
             unsafe { $crate::fmi2::unsupported::<$slave, $crate::fmi2::Fmi2Logger>(c, stringify!($name)) }
         }

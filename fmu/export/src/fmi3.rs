@@ -7,11 +7,11 @@ use std::ffi::{c_char, c_void, CString};
 use std::ptr;
 
 use crate::instance::{self, put, Logger, ERROR};
-pub use crate::instance::{none_of_type, unsupported, Status, OK};
+pub use crate::instance::{none_of_type, unsupported, FmiStatus, OK};
 use crate::{resource_dir, text, ModelExchange, Slave};
 
 /// `fmi3LogMessageCallback`.
-pub type Log = Option<unsafe extern "C" fn(*mut c_void, Status, *const c_char, *const c_char)>;
+pub type Log = Option<unsafe extern "C" fn(*mut c_void, FmiStatus, *const c_char, *const c_char)>;
 
 /// The FMI 3.0 logger: the callback and its environment.
 pub struct Fmi3Logger {
@@ -20,7 +20,7 @@ pub struct Fmi3Logger {
 }
 
 impl Logger for Fmi3Logger {
-    fn log(&self, status: Status, text: &str) {
+    fn log(&self, status: FmiStatus, text: &str) {
         let Some(log) = self.log else { return };
         let message = CString::new(text).unwrap_or_default();
         // SAFETY: the environment's callback, with two NUL-terminated strings.
@@ -89,14 +89,14 @@ pub unsafe fn free<S: Slave>(c: *mut c_void) {
 /// Runs `call` on the instance behind `c`; fmi3Error for a null handle.
 pub unsafe fn with<S: Slave>(
     c: *mut c_void,
-    call: impl FnOnce(&mut instance::Instance<S, Fmi3Logger>) -> Status,
-) -> Status {
+    call: impl FnOnce(&mut instance::Instance<S, Fmi3Logger>) -> FmiStatus,
+) -> FmiStatus {
     // SAFETY: the crate's contract.
     unsafe { instance::with(c, call) }
 }
 
 /// `fmi3EnterInitializationMode`.
-pub unsafe fn enter_initialization<S: Slave>(c: *mut c_void, start: f64) -> Status {
+pub unsafe fn enter_initialization<S: Slave>(c: *mut c_void, start: f64) -> FmiStatus {
     // SAFETY: the crate's contract.
     unsafe {
         with::<S>(c, |i| {
@@ -113,7 +113,7 @@ pub unsafe fn get_float32<S: Slave>(
     n: usize,
     value: *mut f32,
     n_values: usize,
-) -> Status {
+) -> FmiStatus {
     // SAFETY: the crate's contract.
     unsafe {
         match S::FLOAT32_CONVERTED {
@@ -132,7 +132,7 @@ pub unsafe fn set_float32<S: Slave>(
     n: usize,
     value: *const f32,
     n_values: usize,
-) -> Status {
+) -> FmiStatus {
     // SAFETY: the crate's contract.
     unsafe {
         match S::FLOAT32_CONVERTED {
@@ -151,7 +151,7 @@ pub unsafe fn get_float64<S: Slave>(
     n: usize,
     value: *mut f64,
     n_values: usize,
-) -> Status {
+) -> FmiStatus {
     // SAFETY: the crate's contract.
     unsafe { instance::get::<S, Fmi3Logger>(c, vr, n, value, n_values) }
 }
@@ -163,7 +163,7 @@ pub unsafe fn set_float64<S: Slave>(
     n: usize,
     value: *const f64,
     n_values: usize,
-) -> Status {
+) -> FmiStatus {
     // SAFETY: the crate's contract.
     unsafe { instance::set::<S, Fmi3Logger>(c, vr, n, value, n_values) }
 }
@@ -176,7 +176,7 @@ pub unsafe fn do_step<S: Slave>(
     h: f64,
     flags: [*mut bool; 3],
     last_successful_time: *mut f64,
-) -> Status {
+) -> FmiStatus {
     let mut end = None;
     // SAFETY: the crate's contract.
     let status = unsafe {
@@ -204,7 +204,11 @@ pub unsafe fn do_step<S: Slave>(
 }
 
 /// `fmi3GetNumberOfContinuousStates` / `fmi3GetNumberOfEventIndicators`: `count` into `n`.
-pub unsafe fn number_of<M: ModelExchange>(c: *mut c_void, n: *mut usize, count: usize) -> Status {
+pub unsafe fn number_of<M: ModelExchange>(
+    c: *mut c_void,
+    n: *mut usize,
+    count: usize,
+) -> FmiStatus {
     // SAFETY: the crate's contract.
     unsafe {
         with::<M>(c, |i| match n.is_null() {
@@ -225,7 +229,7 @@ pub type DiscreteFlags = ([*mut bool; 5], *mut f64);
 pub unsafe fn update_discrete_states<M: ModelExchange>(
     c: *mut c_void,
     (flags, next_time): DiscreteFlags,
-) -> Status {
+) -> FmiStatus {
     // SAFETY: the crate's contract.
     unsafe {
         with::<M>(c, |i| {
@@ -246,7 +250,7 @@ pub unsafe fn completed_integrator_step<M: ModelExchange>(
     c: *mut c_void,
     enter_event_mode: *mut bool,
     terminate: *mut bool,
-) -> Status {
+) -> FmiStatus {
     // SAFETY: the crate's contract.
     unsafe {
         with::<M>(c, |_| {
@@ -291,7 +295,7 @@ macro_rules! export_fmi3 {
             }
             /// FMI 3.0 `fmi3SetDebugLogging`: accepted.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetDebugLogging(c: *mut c_void, _on: bool, _n: usize, _cat: *const *const c_char) -> f::Status {
+            pub unsafe extern "C" fn fmi3SetDebugLogging(c: *mut c_void, _on: bool, _n: usize, _cat: *const *const c_char) -> f::FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::with::<$slave>(c, |_| f::OK) }
             }
@@ -314,38 +318,38 @@ macro_rules! export_fmi3 {
             }
             /// FMI 3.0 `fmi3EnterInitializationMode`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3EnterInitializationMode(c: *mut c_void, _tol_on: bool, _tol: f64, start: f64, _stop_on: bool, _stop: f64) -> f::Status {
+            pub unsafe extern "C" fn fmi3EnterInitializationMode(c: *mut c_void, _tol_on: bool, _tol: f64, start: f64, _stop_on: bool, _stop: f64) -> f::FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::enter_initialization::<$slave>(c, start) }
             }
             /// FMI 3.0 `fmi3ExitInitializationMode`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3ExitInitializationMode(c: *mut c_void) -> f::Status {
+            pub unsafe extern "C" fn fmi3ExitInitializationMode(c: *mut c_void) -> f::FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { $crate::instance::exit_initialization::<$slave, f::Fmi3Logger>(c) }
             }
             /// FMI 3.0 `fmi3EnterStepMode`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3EnterStepMode(c: *mut c_void) -> f::Status {
+            pub unsafe extern "C" fn fmi3EnterStepMode(c: *mut c_void) -> f::FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::with::<$slave>(c, |_| f::OK) }
             }
             /// FMI 3.0 `fmi3Terminate`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3Terminate(c: *mut c_void) -> f::Status {
+            pub unsafe extern "C" fn fmi3Terminate(c: *mut c_void) -> f::FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { $crate::instance::terminate::<$slave, f::Fmi3Logger>(c) }
             }
             /// FMI 3.0 `fmi3Reset`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3Reset(c: *mut c_void) -> f::Status {
+            pub unsafe extern "C" fn fmi3Reset(c: *mut c_void) -> f::FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { $crate::instance::reset::<$slave, f::Fmi3Logger>(c) }
             }
             $crate::fmi3_floats!($slave: fmi3GetFloat64, fmi3SetFloat64 = f64, get_float64, set_float64; fmi3GetFloat32, fmi3SetFloat32 = f32, get_float32, set_float32);
             /// FMI 3.0 `fmi3DoStep`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3DoStep(c: *mut c_void, t: f64, h: f64, _no_prior: bool, event: *mut bool, terminate: *mut bool, early: *mut bool, last: *mut f64) -> f::Status {
+            pub unsafe extern "C" fn fmi3DoStep(c: *mut c_void, t: f64, h: f64, _no_prior: bool, event: *mut bool, terminate: *mut bool, early: *mut bool, last: *mut f64) -> f::FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::do_step::<$slave>(c, t, h, [event, terminate, early], last) }
             }
@@ -359,7 +363,7 @@ macro_rules! export_fmi3 {
     (@model_exchange $model:ty) => {
         const _: () = {
             use std::ffi::{c_char, c_void};
-            use $crate::fmi3::{self as f, Fmi3Logger as L, Status};
+            use $crate::fmi3::{self as f, Fmi3Logger as L, FmiStatus};
             use $crate::model_exchange as me;
             use $crate::ModelExchange;
 
@@ -371,50 +375,50 @@ macro_rules! export_fmi3 {
             }
             /// FMI 3.0 `fmi3EnterEventMode`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3EnterEventMode(c: *mut c_void) -> Status {
+            pub unsafe extern "C" fn fmi3EnterEventMode(c: *mut c_void) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::with::<$model>(c, |_| f::OK) }
             }
             $crate::model_exchange_arrays!($model, L: fmi3GetContinuousStates => States, fmi3GetContinuousStateDerivatives => Derivatives, fmi3GetNominalsOfContinuousStates => Nominals, fmi3GetEventIndicators => Indicators);
             /// FMI 3.0 `fmi3SetTime`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetTime(c: *mut c_void, t: f64) -> Status {
+            pub unsafe extern "C" fn fmi3SetTime(c: *mut c_void, t: f64) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { me::set_time::<$model, L>(c, t) }
             }
             /// FMI 3.0 `fmi3SetContinuousStates`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetContinuousStates(c: *mut c_void, x: *const f64, n: usize) -> Status {
+            pub unsafe extern "C" fn fmi3SetContinuousStates(c: *mut c_void, x: *const f64, n: usize) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { me::set_states::<$model, L>(c, x, n) }
             }
             /// FMI 3.0 `fmi3GetNumberOfContinuousStates`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetNumberOfContinuousStates(c: *mut c_void, n: *mut usize) -> Status {
+            pub unsafe extern "C" fn fmi3GetNumberOfContinuousStates(c: *mut c_void, n: *mut usize) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::number_of::<$model>(c, n, <$model as ModelExchange>::STATES) }
             }
             /// FMI 3.0 `fmi3GetNumberOfEventIndicators`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetNumberOfEventIndicators(c: *mut c_void, n: *mut usize) -> Status {
+            pub unsafe extern "C" fn fmi3GetNumberOfEventIndicators(c: *mut c_void, n: *mut usize) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::number_of::<$model>(c, n, <$model as ModelExchange>::INDICATORS) }
             }
             /// FMI 3.0 `fmi3UpdateDiscreteStates`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3UpdateDiscreteStates(c: *mut c_void, needed: *mut bool, terminate: *mut bool, nominals: *mut bool, values: *mut bool, next_defined: *mut bool, next: *mut f64) -> Status {
+            pub unsafe extern "C" fn fmi3UpdateDiscreteStates(c: *mut c_void, needed: *mut bool, terminate: *mut bool, nominals: *mut bool, values: *mut bool, next_defined: *mut bool, next: *mut f64) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::update_discrete_states::<$model>(c, ([needed, terminate, nominals, values, next_defined], next)) }
             }
             /// FMI 3.0 `fmi3EnterContinuousTimeMode`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3EnterContinuousTimeMode(c: *mut c_void) -> Status {
+            pub unsafe extern "C" fn fmi3EnterContinuousTimeMode(c: *mut c_void) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::with::<$model>(c, |_| f::OK) }
             }
             /// FMI 3.0 `fmi3CompletedIntegratorStep`.
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3CompletedIntegratorStep(c: *mut c_void, _no_prior: bool, event: *mut bool, terminate: *mut bool) -> Status {
+            pub unsafe extern "C" fn fmi3CompletedIntegratorStep(c: *mut c_void, _no_prior: bool, event: *mut bool, terminate: *mut bool) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { f::completed_integrator_step::<$model>(c, event, terminate) }
             }
@@ -429,13 +433,13 @@ macro_rules! fmi3_floats {
     ($slave:ty: $($get:ident, $set:ident = $t:ty, $getter:ident, $setter:ident);*) => {$(
         #[doc = concat!("FMI 3.0 `", stringify!($get), "`.")]
         #[no_mangle]
-        pub unsafe extern "C" fn $get(c: *mut c_void, vr: *const u32, n: usize, v: *mut $t, nv: usize) -> $crate::fmi3::Status {
+        pub unsafe extern "C" fn $get(c: *mut c_void, vr: *const u32, n: usize, v: *mut $t, nv: usize) -> $crate::fmi3::FmiStatus {
             // SAFETY: the FMI calling contract.
             unsafe { $crate::fmi3::$getter::<$slave>(c, vr, n, v, nv) }
         }
         #[doc = concat!("FMI 3.0 `", stringify!($set), "`.")]
         #[no_mangle]
-        pub unsafe extern "C" fn $set(c: *mut c_void, vr: *const u32, n: usize, v: *const $t, nv: usize) -> $crate::fmi3::Status {
+        pub unsafe extern "C" fn $set(c: *mut c_void, vr: *const u32, n: usize, v: *const $t, nv: usize) -> $crate::fmi3::FmiStatus {
             // SAFETY: the FMI calling contract.
             unsafe { $crate::fmi3::$setter::<$slave>(c, vr, n, v, nv) }
         }
@@ -449,7 +453,7 @@ macro_rules! fmi3_none_of_type {
     ($slave:ty: $($name:ident),*) => {$(
         #[doc = concat!("FMI 3.0 `", stringify!($name), "`: no variables of this type.")]
         #[no_mangle]
-        pub unsafe extern "C" fn $name(c: *mut c_void, _vr: *const u32, n: usize) -> $crate::fmi3::Status {
+        pub unsafe extern "C" fn $name(c: *mut c_void, _vr: *const u32, n: usize) -> $crate::fmi3::FmiStatus {
             // SAFETY: the FMI calling contract.
             unsafe { $crate::fmi3::none_of_type::<$slave, $crate::fmi3::Fmi3Logger>(c, n, stringify!($name)) }
         }
@@ -463,7 +467,7 @@ macro_rules! fmi3_unsupported {
     ($slave:ty: $($name:ident),*) => {$(
         #[doc = concat!("FMI 3.0 `", stringify!($name), "`: not offered by this FMU.")]
         #[no_mangle]
-        pub unsafe extern "C" fn $name(c: *mut c_void) -> $crate::fmi3::Status {
+        pub unsafe extern "C" fn $name(c: *mut c_void) -> $crate::fmi3::FmiStatus {
             // SAFETY: the FMI calling contract.
             unsafe { $crate::fmi3::unsupported::<$slave, $crate::fmi3::Fmi3Logger>(c, stringify!($name)) }
         }

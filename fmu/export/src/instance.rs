@@ -1,21 +1,21 @@
 //! What both versions share: an instance (the model and the environment's logger), the calls
-//! through its handle, and the value arrays. Status codes are the same numbers in FMI 2.0 and 3.0.
+//! through its handle, and the value arrays. FmiStatus codes are the same numbers in FMI 2.0 and 3.0.
 
 use std::ffi::{c_int, c_void};
 
 use crate::{slice, slice_mut, Slave};
 
 /// `fmi2Status` / `fmi3Status`.
-pub type Status = c_int;
+pub type FmiStatus = c_int;
 /// `fmi2OK` / `fmi3OK`.
-pub const OK: Status = 0;
+pub const OK: FmiStatus = 0;
 /// `fmi2Error` / `fmi3Error`.
-pub const ERROR: Status = 3;
+pub const ERROR: FmiStatus = 3;
 
 /// The environment's logging callback of one version.
 pub trait Logger {
     /// Passes `message` with `status` to the environment.
-    fn log(&self, status: Status, message: &str);
+    fn log(&self, status: FmiStatus, message: &str);
 }
 
 /// An instance: the model, the environment's logger, the time of its last step.
@@ -30,18 +30,18 @@ pub struct Instance<S, L> {
 
 impl<S: Slave, L: Logger> Instance<S, L> {
     /// Runs `call` on the model: OK, or Error with the error logged.
-    pub fn run(&mut self, call: impl FnOnce(&mut S) -> Result<(), String>) -> Status {
+    pub fn run(&mut self, call: impl FnOnce(&mut S) -> Result<(), String>) -> FmiStatus {
         let result = call(&mut self.slave);
         self.status(result)
     }
 
     /// OK, or Error with the error logged.
-    pub fn status(&self, result: Result<(), String>) -> Status {
+    pub fn status(&self, result: Result<(), String>) -> FmiStatus {
         self.status_as(ERROR, result)
     }
 
     /// OK, or `failed` with the error logged.
-    pub fn status_as(&self, failed: Status, result: Result<(), String>) -> Status {
+    pub fn status_as(&self, failed: FmiStatus, result: Result<(), String>) -> FmiStatus {
         match result {
             Ok(()) => OK,
             Err(e) => {
@@ -127,8 +127,8 @@ pub unsafe fn free<S: Slave, L: Logger>(c: *mut c_void) {
 /// The crate's contract: `c` is null or a live handle [`into_handle`] made.
 pub unsafe fn with<S: Slave, L: Logger>(
     c: *mut c_void,
-    call: impl FnOnce(&mut Instance<S, L>) -> Status,
-) -> Status {
+    call: impl FnOnce(&mut Instance<S, L>) -> FmiStatus,
+) -> FmiStatus {
     // SAFETY: the contract above.
     match unsafe { (c as *mut Instance<S, L>).as_mut() } {
         Some(i) => call(i),
@@ -146,7 +146,7 @@ pub unsafe fn get<S: Slave, L: Logger>(
     n: usize,
     value: *mut f64,
     n_values: usize,
-) -> Status {
+) -> FmiStatus {
     // SAFETY: the contract above.
     unsafe { get_as::<S, L, f64>(c, (vr, n), (value, n_values), |v| v) }
 }
@@ -160,7 +160,7 @@ pub unsafe fn get_as<S: Slave, L: Logger, T>(
     (vr, n): (*const u32, usize),
     (value, n_values): (*mut T, usize),
     to: fn(f64) -> T,
-) -> Status {
+) -> FmiStatus {
     // SAFETY: the contract above.
     let (vrs, values) = unsafe { (slice(vr, n), slice_mut(value, n_values)) };
     // SAFETY: the contract above.
@@ -187,7 +187,7 @@ pub unsafe fn set<S: Slave, L: Logger>(
     n: usize,
     value: *const f64,
     n_values: usize,
-) -> Status {
+) -> FmiStatus {
     // SAFETY: the contract above.
     unsafe { set_as::<S, L, f64>(c, (vr, n), (value, n_values), |v| v) }
 }
@@ -201,7 +201,7 @@ pub unsafe fn set_as<S: Slave, L: Logger, T: Copy>(
     (vr, n): (*const u32, usize),
     (value, n_values): (*const T, usize),
     from: fn(T) -> f64,
-) -> Status {
+) -> FmiStatus {
     // SAFETY: the contract above.
     let (vrs, values) = unsafe { (slice(vr, n), slice(value, n_values)) };
     // SAFETY: the contract above.
@@ -233,7 +233,7 @@ fn paired<A: AsRef<[u32]>, B: AsRef<[T]>, T>(
 ///
 /// # Safety
 /// The crate's contract: `c` is null or a live handle.
-pub unsafe fn exit_initialization<S: Slave, L: Logger>(c: *mut c_void) -> Status {
+pub unsafe fn exit_initialization<S: Slave, L: Logger>(c: *mut c_void) -> FmiStatus {
     // SAFETY: the contract above.
     unsafe { with::<S, L>(c, |i| i.run(|s| s.exit_initialization())) }
 }
@@ -242,7 +242,7 @@ pub unsafe fn exit_initialization<S: Slave, L: Logger>(c: *mut c_void) -> Status
 ///
 /// # Safety
 /// The crate's contract: `c` is null or a live handle.
-pub unsafe fn terminate<S: Slave, L: Logger>(c: *mut c_void) -> Status {
+pub unsafe fn terminate<S: Slave, L: Logger>(c: *mut c_void) -> FmiStatus {
     // SAFETY: the contract above.
     unsafe { with::<S, L>(c, |i| i.run(|s| s.terminate())) }
 }
@@ -251,7 +251,7 @@ pub unsafe fn terminate<S: Slave, L: Logger>(c: *mut c_void) -> Status {
 ///
 /// # Safety
 /// The crate's contract: `c` is null or a live handle.
-pub unsafe fn reset<S: Slave, L: Logger>(c: *mut c_void) -> Status {
+pub unsafe fn reset<S: Slave, L: Logger>(c: *mut c_void) -> FmiStatus {
     // SAFETY: the contract above.
     unsafe {
         with::<S, L>(c, |i| {
@@ -276,7 +276,7 @@ pub fn instantiated<S: Slave, L: Logger>(made: Result<S, String>, logger: L) -> 
 ///
 /// # Safety
 /// The crate's contract: `c` is null or a live handle.
-pub unsafe fn unsupported<S: Slave, L: Logger>(c: *mut c_void, name: &str) -> Status {
+pub unsafe fn unsupported<S: Slave, L: Logger>(c: *mut c_void, name: &str) -> FmiStatus {
     // SAFETY: the contract above.
     unsafe {
         with::<S, L>(c, |i| {
@@ -291,7 +291,7 @@ pub unsafe fn unsupported<S: Slave, L: Logger>(c: *mut c_void, name: &str) -> St
 ///
 /// # Safety
 /// The crate's contract: `c` is null or a live handle.
-pub unsafe fn none_of_type<S: Slave, L: Logger>(c: *mut c_void, n: usize, name: &str) -> Status {
+pub unsafe fn none_of_type<S: Slave, L: Logger>(c: *mut c_void, n: usize, name: &str) -> FmiStatus {
     // SAFETY: the contract above.
     unsafe {
         match n {

@@ -32,7 +32,7 @@ pub mod state;
 pub trait Slave: Sized + 'static {
     /// The status of a refused doStep: Error, or Discard where the importer may go on (a
     /// shorter step, another point).
-    const REFUSED_STEP: instance::Status = instance::ERROR;
+    const REFUSED_STEP: instance::FmiStatus = instance::ERROR;
     /// Answers the Float32 calls for its variables, converted (a test FMU whose description
     /// declares some of them Float32); otherwise it has no Float32 variables.
     const FLOAT32_CONVERTED: bool = false;

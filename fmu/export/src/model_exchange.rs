@@ -4,14 +4,14 @@
 
 use std::ffi::c_void;
 
-use crate::instance::{read_array, with, write_array, Logger, Status};
+use crate::instance::{read_array, with, write_array, FmiStatus, Logger};
 use crate::ModelExchange;
 
 /// `fmi2SetTime` / `fmi3SetTime`: a finite time.
 ///
 /// # Safety
 /// The crate's contract: `c` a live handle or null.
-pub unsafe fn set_time<M: ModelExchange, L: Logger>(c: *mut c_void, time: f64) -> Status {
+pub unsafe fn set_time<M: ModelExchange, L: Logger>(c: *mut c_void, time: f64) -> FmiStatus {
     // SAFETY: the contract above.
     unsafe {
         with::<M, L>(c, |i| match time.is_finite() {
@@ -29,7 +29,7 @@ pub unsafe fn set_states<M: ModelExchange, L: Logger>(
     c: *mut c_void,
     x: *const f64,
     n: usize,
-) -> Status {
+) -> FmiStatus {
     // SAFETY: the contract above.
     let x = unsafe { read_array(x, n, M::STATES) };
     // SAFETY: the contract above.
@@ -59,7 +59,7 @@ pub unsafe fn get_array<M: ModelExchange, L: Logger>(
     array: Array,
     out: *mut f64,
     n: usize,
-) -> Status {
+) -> FmiStatus {
     let expected = match array {
         Array::Indicators => M::INDICATORS,
         _ => M::STATES,
@@ -86,7 +86,7 @@ macro_rules! model_exchange_arrays {
     ($model:ty, $logger:ty: $($name:ident => $array:ident),*) => {$(
         #[doc = concat!("`", stringify!($name), "`.")]
         #[no_mangle]
-        pub unsafe extern "C" fn $name(c: *mut c_void, out: *mut f64, n: usize) -> $crate::instance::Status {
+        pub unsafe extern "C" fn $name(c: *mut c_void, out: *mut f64, n: usize) -> $crate::instance::FmiStatus {
             use $crate::model_exchange::{get_array, Array};
             // SAFETY: the FMI calling contract.
             unsafe { get_array::<$model, $logger>(c, Array::$array, out, n) }

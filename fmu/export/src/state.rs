@@ -3,7 +3,7 @@
 
 use std::ffi::c_void;
 
-use crate::instance::{with, Logger, Status, ERROR, OK};
+use crate::instance::{with, FmiStatus, Logger, ERROR, OK};
 use crate::{slice, slice_mut, Snapshots};
 
 /// A state's opaque pointer, as the importer holds it.
@@ -16,7 +16,7 @@ fn boxed<S: Snapshots>(state: *mut c_void) -> *mut S::State {
 /// # Safety
 /// The crate's contract: `c` a live handle or null; `slot` null or valid, holding null or a
 /// state this FMU made.
-pub unsafe fn get<S: Snapshots, L: Logger>(c: *mut c_void, slot: *mut *mut c_void) -> Status {
+pub unsafe fn get<S: Snapshots, L: Logger>(c: *mut c_void, slot: *mut *mut c_void) -> FmiStatus {
     // SAFETY: the contract above.
     unsafe {
         with::<S, L>(c, |i| {
@@ -37,7 +37,7 @@ pub unsafe fn get<S: Snapshots, L: Logger>(c: *mut c_void, slot: *mut *mut c_voi
 ///
 /// # Safety
 /// The crate's contract: `c` a live handle or null; `state` null or a state this FMU made.
-pub unsafe fn set<S: Snapshots, L: Logger>(c: *mut c_void, state: *mut c_void) -> Status {
+pub unsafe fn set<S: Snapshots, L: Logger>(c: *mut c_void, state: *mut c_void) -> FmiStatus {
     // SAFETY: the contract above.
     unsafe {
         with::<S, L>(c, |i| match boxed::<S>(state).as_ref() {
@@ -55,7 +55,7 @@ pub unsafe fn set<S: Snapshots, L: Logger>(c: *mut c_void, state: *mut c_void) -
 /// # Safety
 /// The crate's contract: `c` a live handle or null; `slot` null or valid, holding null or a
 /// state this FMU made and has not freed.
-pub unsafe fn free<S: Snapshots, L: Logger>(c: *mut c_void, slot: *mut *mut c_void) -> Status {
+pub unsafe fn free<S: Snapshots, L: Logger>(c: *mut c_void, slot: *mut *mut c_void) -> FmiStatus {
     // SAFETY: the contract above.
     unsafe {
         with::<S, L>(c, |_| {
@@ -74,7 +74,7 @@ pub unsafe fn free<S: Snapshots, L: Logger>(c: *mut c_void, slot: *mut *mut c_vo
 ///
 /// # Safety
 /// The crate's contract: `c` a live handle or null; `size` null or valid.
-pub unsafe fn size<S: Snapshots, L: Logger>(c: *mut c_void, size: *mut usize) -> Status {
+pub unsafe fn size<S: Snapshots, L: Logger>(c: *mut c_void, size: *mut usize) -> FmiStatus {
     // SAFETY: the contract above.
     unsafe {
         with::<S, L>(c, |_| match size.as_mut() {
@@ -97,7 +97,7 @@ pub unsafe fn serialize<S: Snapshots, L: Logger>(
     state: *mut c_void,
     bytes: *mut u8,
     n: usize,
-) -> Status {
+) -> FmiStatus {
     // SAFETY: the contract above.
     unsafe {
         with::<S, L>(c, |i| {
@@ -128,7 +128,7 @@ pub unsafe fn deserialize<S: Snapshots, L: Logger>(
     bytes: *const u8,
     n: usize,
     slot: *mut *mut c_void,
-) -> Status {
+) -> FmiStatus {
     // SAFETY: the contract above.
     unsafe {
         with::<S, L>(c, |i| {
@@ -153,24 +153,24 @@ macro_rules! fmu_state_symbols {
     ($model:ty, $logger:ty, $byte:ty: $get:ident, $set:ident, $free:ident, $size:ident, $serialize:ident, $deserialize:ident) => {
         const _: () = {
             use std::ffi::c_void;
-            use $crate::instance::Status;
+            use $crate::instance::FmiStatus;
             use $crate::state;
 
             #[doc = concat!("`", stringify!($get), "`.")]
             #[no_mangle]
-            pub unsafe extern "C" fn $get(c: *mut c_void, s: *mut *mut c_void) -> Status {
+            pub unsafe extern "C" fn $get(c: *mut c_void, s: *mut *mut c_void) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { state::get::<$model, $logger>(c, s) }
             }
             #[doc = concat!("`", stringify!($set), "`.")]
             #[no_mangle]
-            pub unsafe extern "C" fn $set(c: *mut c_void, s: *mut c_void) -> Status {
+            pub unsafe extern "C" fn $set(c: *mut c_void, s: *mut c_void) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { state::set::<$model, $logger>(c, s) }
             }
             #[doc = concat!("`", stringify!($free), "`.")]
             #[no_mangle]
-            pub unsafe extern "C" fn $free(c: *mut c_void, s: *mut *mut c_void) -> Status {
+            pub unsafe extern "C" fn $free(c: *mut c_void, s: *mut *mut c_void) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { state::free::<$model, $logger>(c, s) }
             }
@@ -180,7 +180,7 @@ macro_rules! fmu_state_symbols {
                 c: *mut c_void,
                 _s: *mut c_void,
                 n: *mut usize,
-            ) -> Status {
+            ) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { state::size::<$model, $logger>(c, n) }
             }
@@ -191,7 +191,7 @@ macro_rules! fmu_state_symbols {
                 s: *mut c_void,
                 bytes: *mut $byte,
                 n: usize,
-            ) -> Status {
+            ) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { state::serialize::<$model, $logger>(c, s, bytes as *mut u8, n) }
             }
@@ -202,7 +202,7 @@ macro_rules! fmu_state_symbols {
                 bytes: *const $byte,
                 n: usize,
                 s: *mut *mut c_void,
-            ) -> Status {
+            ) -> FmiStatus {
                 // SAFETY: the FMI calling contract.
                 unsafe { state::deserialize::<$model, $logger>(c, bytes as *const u8, n, s) }
             }

@@ -13,4 +13,4 @@ pub mod variables;
 #[path = "../../model/src/xml.rs"]
 pub mod xml;
 
-pub use model::{variables, Instance, Variable, VARIABLES};
+pub use model::{variables, PendulumInstance, PendulumVariable, VARIABLES};

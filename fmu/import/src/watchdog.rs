@@ -10,8 +10,8 @@
 //!
 //! ```
 //! use std::time::Duration;
-//! use hil_fmu_import::watchdog::{Overrun, Watchdog};
-//! let watchdog = Watchdog::start(Duration::from_secs(10), &["idle", "the step"], |o: Overrun| {
+//! use hil_fmu_import::watchdog::{Overrun, CallWatchdog};
+//! let watchdog = CallWatchdog::start(Duration::from_secs(10), &["idle", "the step"], |o: Overrun| {
 //!     eprintln!("{}", o.message("FMU"));
 //!     std::process::exit(4)
 //! });
@@ -86,17 +86,17 @@ impl Drop for Owner {
 
 /// The caller's handle on one watched FMU.
 #[derive(Clone)]
-pub struct Watchdog {
+pub struct CallWatchdog {
     owner: Arc<Owner>,
 }
 
-impl std::fmt::Debug for Watchdog {
+impl std::fmt::Debug for CallWatchdog {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("Watchdog")
+        f.write_str("CallWatchdog")
     }
 }
 
-impl Watchdog {
+impl CallWatchdog {
     /// Starts the watchdog thread: a call that stays in progress for `limit` is handed to
     /// `on_overrun`. `names[code]` names call `code` ([`IDLE`] is 0).
     pub fn start(
@@ -190,7 +190,7 @@ mod tests {
     #[test]
     fn a_call_past_its_limit_is_handed_over_with_its_name_and_time() {
         let (tx, rx) = mpsc::channel();
-        let watchdog = Watchdog::start(Duration::from_millis(40), NAMES, move |o: Overrun| {
+        let watchdog = CallWatchdog::start(Duration::from_millis(40), NAMES, move |o: Overrun| {
             tx.send(o).unwrap();
             // Stand in for the owner's exit: keep the thread from ending the test process.
             loop {
@@ -218,7 +218,7 @@ mod tests {
     #[test]
     fn the_thread_ends_with_the_last_handle() {
         let (tx, rx) = mpsc::channel::<()>();
-        let watchdog = Watchdog::start(Duration::from_secs(3600), NAMES, move |_| drop(tx));
+        let watchdog = CallWatchdog::start(Duration::from_secs(3600), NAMES, move |_| drop(tx));
         let thread = watchdog.owner.thread.clone().unwrap();
         let copy = watchdog.clone();
         drop(watchdog);

@@ -6,7 +6,7 @@
 //!
 //! | module | what |
 //! |---|---|
-//! | [`model`] | the instance: parameters, state, RK4 steps, events, snapshots ([`Instance`]) |
+//! | [`model`] | the instance: parameters, state, RK4 steps, events, snapshots ([`PendulumInstance`]) |
 //! | [`mod@variables`] | the variable table: value references, causality, units, start values |
 //! | [`xml`] | modelDescription.xml for both versions |
 #![warn(missing_docs)]
@@ -15,4 +15,4 @@ pub mod model;
 pub mod variables;
 pub mod xml;
 
-pub use model::{variables, Instance, Variable, VARIABLES};
+pub use model::{variables, PendulumInstance, PendulumVariable, VARIABLES};

@@ -38,7 +38,7 @@ pub struct Snapshot {
 
 /// One FMU instance.
 #[derive(Debug, Clone)]
-pub struct Instance {
+pub struct PendulumInstance {
     /// The instance name the importer gave.
     pub name: String,
     /// Parameter and input values by value reference (outputs are computed).
@@ -88,7 +88,7 @@ impl std::fmt::Display for Refusal {
     }
 }
 
-impl Instance {
+impl PendulumInstance {
     /// An instance named `name`, at the start values.
     pub fn new(name: &str) -> Self {
         let mut values = [0.0; COUNT];
@@ -168,9 +168,11 @@ impl Instance {
             .get(vr as usize)
             .ok_or(Refusal::UnknownReference(vr))?;
         let allowed = match variable.causality {
-            Causality::Output | Causality::Independent | Causality::Local => false,
-            Causality::Input => true,
-            Causality::Parameter => {
+            PendulumCausality::Output
+            | PendulumCausality::Independent
+            | PendulumCausality::Local => false,
+            PendulumCausality::Input => true,
+            PendulumCausality::Parameter => {
                 matches!(self.phase, Phase::Instantiated | Phase::Initialization)
             }
         };
@@ -191,7 +193,7 @@ impl Instance {
         Ok(())
     }
 
-    /// [`Instance::get`] for each value reference.
+    /// [`PendulumInstance::get`] for each value reference.
     pub fn get_many(&self, vrs: &[u32], values: &mut [f64]) -> Result<(), Refusal> {
         for (vr, value) in vrs.iter().zip(values.iter_mut()) {
             *value = self.get(*vr)?;
@@ -199,7 +201,7 @@ impl Instance {
         Ok(())
     }
 
-    /// [`Instance::set`] for each value reference.
+    /// [`PendulumInstance::set`] for each value reference.
     pub fn set_many(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), Refusal> {
         for (vr, value) in vrs.iter().zip(values) {
             self.set(*vr, *value)?;
@@ -258,7 +260,7 @@ impl Instance {
         }
     }
 
-    /// [`Instance::indicators_at`] the current state.
+    /// [`PendulumInstance::indicators_at`] the current state.
     pub fn event_indicators(&self) -> [f64; 3] {
         self.indicators_at(&self.x)
     }

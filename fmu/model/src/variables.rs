@@ -1,9 +1,9 @@
 //! The variable table both ABIs read and write through, and from which both
 //! modelDescription.xml files are generated: value references, causality, units, start values.
 
-/// Causality of a variable.
+/// PendulumCausality of a variable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Causality {
+pub enum PendulumCausality {
     /// The simulation time.
     Independent,
     /// Set before initialization.
@@ -18,13 +18,13 @@ pub enum Causality {
 
 /// One model variable: the single source of the modelDescription and of get/set.
 #[derive(Debug, Clone, Copy)]
-pub struct Variable {
+pub struct PendulumVariable {
     /// Name in modelDescription.xml.
     pub name: &'static str,
     /// Value reference.
     pub value_reference: u32,
     /// What the variable is to the importer.
-    pub causality: Causality,
+    pub causality: PendulumCausality,
     /// Start value, if any.
     pub start: Option<f64>,
     /// SI unit.
@@ -85,7 +85,7 @@ pub const CRASH_AT: u32 = 22;
 /// How many of [`VARIABLES`] the public FMU publishes: all but the test hooks.
 pub const PUBLIC_COUNT: usize = 17;
 
-/// Every variable's slot in [`crate::model::Instance::values`].
+/// Every variable's slot in [`crate::model::PendulumInstance::values`].
 pub const COUNT: usize = VARIABLES.len();
 
 /// The event indicators, in their FMI order.
@@ -104,19 +104,19 @@ pub const PUBLISHED: usize = if cfg!(fault_injection) {
 
 /// The variables this build publishes, in value-reference order: the modelDescription's, and
 /// the only ones get and set accept.
-pub fn variables() -> &'static [Variable] {
+pub fn variables() -> &'static [PendulumVariable] {
     &VARIABLES[..PUBLISHED]
 }
 
 const fn var(
     name: &'static str,
     value_reference: u32,
-    causality: Causality,
+    causality: PendulumCausality,
     start: Option<f64>,
     unit: &'static str,
     description: &'static str,
-) -> Variable {
-    Variable {
+) -> PendulumVariable {
+    PendulumVariable {
         name,
         value_reference,
         causality,
@@ -127,11 +127,11 @@ const fn var(
 }
 
 /// Every variable, in value-reference order; [`variables`] is what a build publishes.
-pub const VARIABLES: [Variable; 23] = [
+pub const VARIABLES: [PendulumVariable; 23] = [
     var(
         "theta",
         THETA,
-        Causality::Output,
+        PendulumCausality::Output,
         None,
         "rad",
         "pendulum angle from upright",
@@ -139,7 +139,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "theta_dot",
         THETA_DOT,
-        Causality::Output,
+        PendulumCausality::Output,
         None,
         "rad/s",
         "angular velocity",
@@ -147,7 +147,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "theta_ddot",
         THETA_DDOT,
-        Causality::Output,
+        PendulumCausality::Output,
         None,
         "rad/s2",
         "angular acceleration at the current input",
@@ -155,7 +155,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "u",
         U,
-        Causality::Input,
+        PendulumCausality::Input,
         Some(0.0),
         "N.m",
         "input: motor torque (eq. 22); volts for a rig-like b = k_v",
@@ -163,7 +163,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "a",
         A,
-        Causality::Parameter,
+        PendulumCausality::Parameter,
         Some(149.3003),
         "1/s2",
         "gravity term of eq. (22)",
@@ -171,7 +171,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "b",
         B,
-        Causality::Parameter,
+        PendulumCausality::Parameter,
         Some(2214.3),
         "rad/(N.m.s2)",
         "input gain of eq. (22) (k_v for volts)",
@@ -179,7 +179,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "c",
         C,
-        Causality::Parameter,
+        PendulumCausality::Parameter,
         Some(0.0),
         "1/s",
         "viscous friction",
@@ -187,7 +187,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "u_max",
         U_MAX,
-        Causality::Parameter,
+        PendulumCausality::Parameter,
         Some(0.0),
         "N.m",
         "input saturation |u| <= u_max (0: none)",
@@ -195,7 +195,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "theta_start",
         THETA_START,
-        Causality::Parameter,
+        PendulumCausality::Parameter,
         Some(0.0),
         "rad",
         "initial angle",
@@ -203,7 +203,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "theta_dot_start",
         THETA_DOT_START,
-        Causality::Parameter,
+        PendulumCausality::Parameter,
         Some(0.0),
         "rad/s",
         "initial angular velocity",
@@ -211,7 +211,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "step",
         STEP,
-        Causality::Parameter,
+        PendulumCausality::Parameter,
         Some(1e-3),
         "s",
         "largest internal RK4 step",
@@ -219,7 +219,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "time",
         TIME,
-        Causality::Independent,
+        PendulumCausality::Independent,
         None,
         "s",
         "simulation time",
@@ -227,7 +227,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "theta_max",
         THETA_MAX,
-        Causality::Parameter,
+        PendulumCausality::Parameter,
         Some(0.0),
         "rad",
         "end stops at +-theta_max, state events (0: none)",
@@ -235,7 +235,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "restitution",
         RESTITUTION,
-        Causality::Parameter,
+        PendulumCausality::Parameter,
         Some(0.5),
         "1",
         "coefficient of restitution at the end stops, 0 to 1",
@@ -243,7 +243,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "stop_upper",
         STOP_UPPER,
-        Causality::Local,
+        PendulumCausality::Local,
         None,
         "rad",
         "event indicator theta_max - theta",
@@ -251,7 +251,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "stop_lower",
         STOP_LOWER,
-        Causality::Local,
+        PendulumCausality::Local,
         None,
         "rad",
         "event indicator theta + theta_max",
@@ -259,7 +259,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "stop_release",
         STOP_RELEASE,
-        Causality::Local,
+        PendulumCausality::Local,
         None,
         "rad/s2",
         "event indicator of the release from a stop",
@@ -267,7 +267,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "fail_at",
         FAIL_AT,
-        Causality::Parameter,
+        PendulumCausality::Parameter,
         Some(0.0),
         "s",
         "fault injection: doStep fails from this time on (0: never)",
@@ -275,7 +275,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "kick_at",
         KICK_AT,
-        Causality::Parameter,
+        PendulumCausality::Parameter,
         Some(0.0),
         "s",
         "test-only time event: theta_dot jumps by kick at this time (0: never)",
@@ -283,7 +283,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "kick",
         KICK,
-        Causality::Parameter,
+        PendulumCausality::Parameter,
         Some(0.0),
         "rad/s",
         "test-only: the jump of theta_dot at kick_at",
@@ -291,7 +291,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "hang_at",
         HANG_AT,
-        Causality::Parameter,
+        PendulumCausality::Parameter,
         Some(0.0),
         "s",
         "fault injection: doStep never returns from this time on (0: never)",
@@ -299,7 +299,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "exit_at",
         EXIT_AT,
-        Causality::Parameter,
+        PendulumCausality::Parameter,
         Some(0.0),
         "s",
         "fault injection: doStep calls exit(3) from this time on (0: never)",
@@ -307,7 +307,7 @@ pub const VARIABLES: [Variable; 23] = [
     var(
         "crash_at",
         CRASH_AT,
-        Causality::Parameter,
+        PendulumCausality::Parameter,
         Some(0.0),
         "s",
         "fault injection: doStep raises SIGSEGV from this time on (0: never)",

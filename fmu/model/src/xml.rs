@@ -3,15 +3,15 @@
 use std::fmt::Write;
 
 use crate::model::{
-    Causality, Variable, A, B, C, INDICATORS, PUBLIC_COUNT, RESTITUTION, THETA, THETA_DDOT,
-    THETA_DOT, THETA_DOT_START, THETA_MAX, THETA_START, U, U_MAX, VARIABLES,
+    PendulumCausality, PendulumVariable, A, B, C, INDICATORS, PUBLIC_COUNT, RESTITUTION, THETA,
+    THETA_DDOT, THETA_DOT, THETA_DOT_START, THETA_MAX, THETA_START, U, U_MAX, VARIABLES,
 };
 
 /// One FMU built from these sources: the variables it publishes and its library's name.
 #[derive(Debug, Clone, Copy)]
 pub struct Flavor {
     /// Its variables, in value-reference order.
-    pub variables: &'static [Variable],
+    pub variables: &'static [PendulumVariable],
     /// The shared library's base name (`binaries/<platform>/<id>.so`).
     pub model_identifier: &'static str,
 }
@@ -143,13 +143,13 @@ fn derivative_of(vr: u32) -> Option<u32> {
 }
 
 /// causality, variability, initial and start attributes (the same in FMI 2.0 and 3.0).
-fn attributes(v: &Variable) -> (&'static str, &'static str, &'static str, String) {
+fn attributes(v: &PendulumVariable) -> (&'static str, &'static str, &'static str, String) {
     let (causality, variability, initial) = match v.causality {
-        Causality::Independent => ("independent", "continuous", ""),
-        Causality::Parameter => ("parameter", "fixed", r#" initial="exact""#),
-        Causality::Input => ("input", "continuous", ""),
-        Causality::Output => ("output", "continuous", r#" initial="calculated""#),
-        Causality::Local => ("local", "continuous", r#" initial="calculated""#),
+        PendulumCausality::Independent => ("independent", "continuous", ""),
+        PendulumCausality::Parameter => ("parameter", "fixed", r#" initial="exact""#),
+        PendulumCausality::Input => ("input", "continuous", ""),
+        PendulumCausality::Output => ("output", "continuous", r#" initial="calculated""#),
+        PendulumCausality::Local => ("local", "continuous", r#" initial="calculated""#),
     };
     let start = v
         .start
@@ -270,11 +270,11 @@ pub fn fmi3_of(flavor: &Flavor) -> String {
 }
 
 /// The FMI 2 variable list: all but the independent variable (FMI 2.0 leaves it optional).
-fn fmi2_variables(flavor: &Flavor) -> impl Iterator<Item = &'static Variable> {
+fn fmi2_variables(flavor: &Flavor) -> impl Iterator<Item = &'static PendulumVariable> {
     flavor
         .variables
         .iter()
-        .filter(|v| v.causality != Causality::Independent)
+        .filter(|v| v.causality != PendulumCausality::Independent)
 }
 
 /// A variable's 1-based index in the FMI 2 list.

@@ -13,7 +13,7 @@ use crate::Stepper;
 pub enum OpenLoopError {
     /// The plant refused a read or a step (the rows before it are on disk).
     #[error(transparent)]
-    Step(#[from] crate::StepError),
+    Step(#[from] crate::StepperError),
     /// The shared sample path ended the run for a reason of its own.
     #[error("the open-loop run ended early: {0}")]
     Ended(String),
