@@ -1,11 +1,13 @@
 //! `hil host-check` against cyclictest (rt-tests), in the same run (issue 14).
 //!
 //! Method: 5 rounds; in each, on each CPU in turn, 10 s of wake-ups every 100 µs on absolute
-//! CLOCK_MONOTONIC timers, memory locked: `hil host-check --method sleep --rt-priority 90` (the
-//! same clock_nanosleep cyclictest uses), then `cyclictest -p90 -m -t1 -a CPU -i100 -D10 -q -h
-//! 100000` whose histogram gives its percentiles; then the same at the default policy. Printed:
-//! each one's p50, p99, p99.9 and max, the ratio at p99, and in how many rounds it fell within
-//! 1.2× (issue 32: 4 of 5 on each CPU). Then the plant's own method (`--method sleep-spin`) beside
+//! CLOCK_MONOTONIC timers, memory locked: `cyclictest -p90 -m -t1 -a CPU -i100 -D10 -q -h
+//! 100000` (its histogram gives its percentiles), `hil host-check --method sleep --rt-priority
+//! 90` (the same clock_nanosleep cyclictest uses), then cyclictest again; then the same at the
+//! default policy. Printed: each one's p50, p99, p99.9 and max; at p99 host-check over the
+//! cyclictest before it, over the mean of the two around it, and the second cyclictest over the
+//! first (the host's own noise floor); and in how many rounds each fell within 1.2× (issue 32:
+//! 4 of 5 on each CPU). Then the plant's own method (`--method sleep-spin`) beside
 //! it. Needs cyclictest (`make bench` installs rt-tests); the row says so when it is missing.
 //!
 //! Then the loop beside its host baseline: `hil run pendulum` for 10 s at 1 kHz and 10 kHz
@@ -172,45 +174,83 @@ fn loop_beside_baseline() {
     }
 }
 
-/// 5 rounds, each CPU in turn: `hil host-check --method sleep` then cyclictest, 10 s each at
-/// 100 µs, under SCHED_FIFO `policy` (None: the default policy); then the plant's sleep-spin.
+/// In how many rounds each ratio fell within 1.2×, per CPU.
+#[derive(Default, Clone, Copy)]
+struct Within {
+    first: usize,
+    bracket: usize,
+    itself: usize,
+}
+
+/// 5 rounds, each CPU in turn: cyclictest, `hil host-check --method sleep`, cyclictest again,
+/// 10 s each at 100 µs, under SCHED_FIFO `policy` (None: the default policy); then the plant's
+/// sleep-spin. The second cyclictest against the first is the host's own noise floor: how well
+/// cyclictest agrees with itself ten seconds later.
 fn host_check_beside_cyclictest(cpus: usize, policy: Option<u8>) {
     let name = policy.map_or("SCHED_OTHER".into(), |p| format!("SCHED_FIFO {p}"));
     println!("wake-up latency every 100 µs, 10 s per CPU, {name}, 5 rounds interleaved (µs)");
-    let row = |name: &str, f: [f64; 4]| {
-        println!(
-            "  {name:<48} p50 {:>6.1} p99 {:>6.1} p99.9 {:>7.1} max {:>7.1}",
-            f[0], f[1], f[2], f[3]
-        )
-    };
-    let mut within = vec![0; cpus];
+    let mut within = vec![Within::default(); cpus];
     for round in 1..=5 {
         for (cpu, within) in within.iter_mut().enumerate() {
-            let ours = host_check(cpu, "sleep", policy);
-            row(
-                &format!("{round}: cpu {cpu}, hil host-check --method sleep"),
-                ours,
-            );
-            let Some(theirs) = cyclictest(cpu, policy) else {
-                println!("  cpu {cpu}: cyclictest not measured (apt-get install rt-tests)");
+            if !host_check_round(round, cpu, policy, within) {
                 return;
-            };
-            row(
-                &format!("{round}: cpu {cpu}, baseline cyclictest -m -i100"),
-                theirs,
-            );
-            let ratio = ours[1] / theirs[1];
-            *within += usize::from((1.0 / 1.2..=1.2).contains(&ratio));
-            println!("  {round}: cpu {cpu}, ratio host-check / cyclictest at p99: {ratio:.2}");
+            }
         }
     }
-    for (cpu, n) in within.iter().enumerate() {
-        println!("  cpu {cpu}: p99 within 1.2x of cyclictest in {n} of 5 rounds ({name})");
+    for (cpu, w) in within.iter().enumerate() {
+        println!(
+            "  cpu {cpu}: p99 within 1.2x in 5 rounds ({name}): host-check / the cyclictest \
+             before it {}, host-check / the mean of the two around it {}, cyclictest / itself \
+             10 s later {}",
+            w.first, w.bracket, w.itself
+        );
         row(
             &format!("cpu {cpu}: hil host-check --method sleep-spin"),
             host_check(cpu, "sleep-spin", policy),
         );
     }
+}
+
+fn row(name: &str, f: [f64; 4]) {
+    println!(
+        "  {name:<48} p50 {:>6.1} p99 {:>6.1} p99.9 {:>7.1} max {:>7.1}",
+        f[0], f[1], f[2], f[3]
+    )
+}
+
+/// One round on one CPU: cyclictest, host-check, cyclictest; `false` if cyclictest is missing.
+fn host_check_round(round: usize, cpu: usize, policy: Option<u8>, within: &mut Within) -> bool {
+    let missing = || println!("  cpu {cpu}: cyclictest not measured (apt-get install rt-tests)");
+    let Some(before) = cyclictest(cpu, policy) else {
+        missing();
+        return false;
+    };
+    row(&format!("{round}: cpu {cpu}, cyclictest -m -i100"), before);
+    let ours = host_check(cpu, "sleep", policy);
+    row(
+        &format!("{round}: cpu {cpu}, hil host-check --method sleep"),
+        ours,
+    );
+    let Some(after) = cyclictest(cpu, policy) else {
+        missing();
+        return false;
+    };
+    row(&format!("{round}: cpu {cpu}, cyclictest again"), after);
+    let ratios = [
+        ours[1] / before[1],
+        2.0 * ours[1] / (before[1] + after[1]),
+        after[1] / before[1],
+    ];
+    let close = ratios.map(|r| usize::from((1.0 / 1.2..=1.2).contains(&r)));
+    within.first += close[0];
+    within.bracket += close[1];
+    within.itself += close[2];
+    println!(
+        "  {round}: cpu {cpu}, p99 ratios: host-check / cyclictest before {:.2}, / the mean of \
+         both {:.2}; cyclictest after / before {:.2}",
+        ratios[0], ratios[1], ratios[2]
+    );
+    true
 }
 
 fn main() {
@@ -221,6 +261,10 @@ fn main() {
     // `cargo bench --bench host -- --host-check-only` skips the loop runs.
     if !std::env::args().any(|a| a == "--host-check-only") {
         loop_beside_baseline();
+    }
+    // `-- --loops-only` skips the host-check rounds.
+    if std::env::args().any(|a| a == "--loops-only") {
+        return;
     }
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
     for policy in [Some(90), None] {

@@ -488,10 +488,15 @@ fn main() {
     line("baseline: Unix datagram socket (spin)", unix);
     line("baseline: raw iceoryx2, pinned 0 / 1", raw_pinned);
     line("bench link, spin, pinned 0 / 1 (no yield)", spin_pinned);
-    for (name, link, raw) in [("unpinned", spin, raw), ("pinned", spin_pinned, raw_pinned)] {
+    // Issue 32's targets: unpinned p50 ≤ 1.2×, p99 ≤ 1.5×; pinned the same way, both ≤ 1.3×.
+    let rows = [
+        ("unpinned", spin, raw, (1.2, 1.5)),
+        ("pinned", spin_pinned, raw_pinned, (1.3, 1.3)),
+    ];
+    for (name, link, raw, (p50_target, p99_target)) in rows {
         println!(
-            "  ratio link(spin) / raw iceoryx2, {name}: p50 {:.2}x (target ≤ 1.2), p99 {:.2}x \
-             (target ≤ 1.5), p99.9 {:.2}x",
+            "  ratio link(spin) / raw iceoryx2, {name}: p50 {:.2}x (target ≤ {p50_target}), p99 \
+             {:.2}x (target ≤ {p99_target}), p99.9 {:.2}x",
             link.p50 / raw.p50,
             link.p99 / raw.p99,
             link.p999 / raw.p999
