@@ -265,6 +265,9 @@ fn the_recorder_keeps_off_the_loops_cpus_when_the_host_has_others() {
     let out = dir.join("run");
     let child = Command::new(hil_bin())
         .args(["run", "pendulum", "--cpus", "0,0", "--duration", "3"])
+        // No warm-up: both loops spin on one CPU, and on a loaded host their streak of 100
+        // answers in time never came (3,013 of 9,744 in time); the test is the recorder's CPU.
+        .args(["--warmup-periods", "0"])
         .args([
             "--max-fraction",
             "1e6",
